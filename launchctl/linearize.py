@@ -35,6 +35,7 @@ from typing import Any
 import numpy as np
 
 from .config import Vehicle, load_vehicle
+from .core import fcs
 from .core import model as M
 from .core.frames import euler_from_quat, quat_multiply
 from .errors import ConfigError, TrimError
@@ -59,6 +60,21 @@ CHANNELS = {  # loop -> (attitude output, command input, rate output, body-error
     "z": ("psi", "zeta_diff", "r_B", "dth_z"),
 }
 CMD_SIGN = {"x": 1.0, "y": -1.0, "z": -1.0}  # loop output -> nozzle command (core.fcs)
+
+#: The guidance reference (outputs of :func:`launchctl.core.fcs.guidance_ref`), rad and rad/s.
+REF_NAMES = ("psi_ref", "theta_ref", "phi_ref", "psi_ref_rate", "theta_ref_rate", "phi_ref_rate")
+REF_UNITS = ("rad", "rad", "rad", "rad/s", "rad/s", "rad/s")
+#: What the flight computer senses (:func:`launchctl.core.integrator._measure`), rad and rad/s.
+MEAS_NAMES = ("psi_meas", "theta_meas", "phi_meas", "p_meas", "q_meas", "r_meas")
+MEAS_UNITS = ("rad", "rad", "rad", "rad/s", "rad/s", "rad/s")
+#: The errors the laws act on (:func:`launchctl.core.fcs.attitude_error_body`): body-axis
+#: attitude error (rad) and rate error (rad/s) of loops x, y, z.
+ERR_NAMES = ("e_x", "e_y", "e_z", "de_x", "de_y", "de_z")
+ERR_UNITS = ("rad", "rad", "rad", "rad/s", "rad/s", "rad/s")
+#: Keys of the flight-computer linearization stored with each slice (see
+#: :func:`linearize_flight_computer`): guidance from the 15 states and the wind, attitude
+#: error from the measurement and the reference.
+FC_KEYS = ("guid_x", "guid_w", "err_meas", "err_ref")
 
 
 def _vehicle_ops(vehicle: Vehicle, t: float):
@@ -207,6 +223,10 @@ class LinearSlice:
     x0: np.ndarray
     u0: np.ndarray
     data: dict[str, Any] = field(default_factory=dict)
+    #: The flight computer linearized at this slice (:func:`linearize_flight_computer`:
+    #: ``guid_x``, ``guid_w``, ``err_meas``, ``err_ref``, ``ref0``); ``None`` for a slice
+    #: linearized without a guidance law.
+    fc: dict[str, np.ndarray] | None = None
 
     def index(self, kind: str, name: str) -> int:
         names = {"state": LIN_STATES, "input": LIN_INPUTS, "output": LIN_OUTPUTS}[kind]
@@ -237,6 +257,113 @@ class LinearSlice:
         c[0, 0] = 1.0
         c[1, 1] = 1.0
         return a, b, c, np.zeros((2, 1))
+
+
+def guidance_states(program: Any, r: Any, times: Sequence[float]) -> list[np.ndarray]:
+    """The compiled guidance's parameter array (with its internal state) at ``times``.
+
+    The guidance keeps state between ticks (the start time of the exo-atmospheric bias
+    and the largest dynamic pressure so far, ``gparams[7:9]``). It is rebuilt by
+    replaying :func:`launchctl.core.fcs.guidance_ref` over the nominal flight ``r``'s
+    records, which are the flight-computer ticks (same states and ``aux`` as the loop
+    saw), so the linearization uses exactly the state the flight had at each time.
+    """
+    gk = program.kernel()
+    g = np.array(gk.gparams, dtype=float)
+    if r.meta.get("output_every_steps") != r.meta.get("controller_every_steps"):
+        raise ConfigError("guidance_states needs a nominal flight recorded at the flight-computer rate")
+    ref = np.zeros(6)
+    u = np.zeros(9)
+    out: list[np.ndarray] = []
+    want = sorted((float(t), k) for k, t in enumerate(times))
+    res: dict[int, np.ndarray] = {}
+    j = 0
+    for i in range(r.t.shape[0]):
+        while j < len(want) and want[j][0] < r.t[i] - 1e-9:
+            res[want[j][1]] = g.copy()
+            j += 1
+        if j >= len(want):
+            break
+        fcs.guidance_ref(gk.guid_code, g, float(r.t[i]), r.x[i], r.aux[i], u, ref)
+    while j < len(want):
+        res[want[j][1]] = g.copy()
+        j += 1
+    out = [res[k] for k in range(len(times))]
+    return out
+
+
+def linearize_flight_computer(vehicle: Vehicle, t_s: float, x0: np.ndarray, u0: np.ndarray,
+                              guid_code: int, gparams: np.ndarray, *,
+                              rel_step: float = DEFAULT_REL_STEP) -> dict[str, np.ndarray]:
+    """Central-difference Jacobians of the compiled guidance and attitude-error steps.
+
+    The same compiled functions that fly (:func:`launchctl.core.fcs.guidance_ref` and
+    :func:`launchctl.core.fcs.attitude_error_body`) are differenced, so the linear flight
+    computer cannot drift from the flown one. The guidance sees the true state
+    (navigation is exact for the guidance, as in the simulator) and the auxiliary
+    quantities :func:`launchctl.core.model.eom` computes from it (specific force,
+    gravity, air-relative velocity, dynamic pressure).
+
+    Returns
+    -------
+    dict
+        ``guid_x`` (6 x 15): d(reference :data:`REF_NAMES`)/d(linear states
+        :data:`LIN_STATES`); ``guid_w`` (6 x 3): d(reference)/d(wind_E, m/s);
+        ``err_meas`` (6 x 6) and ``err_ref`` (6 x 6): d(errors :data:`ERR_NAMES`)/d(
+        measurement :data:`MEAS_NAMES`) and /d(reference), taken where the attitude equals
+        its reference (the integrators of the laws trim the steady tracking error to 0);
+        ``ref0`` (6): the reference at the operating point.
+    """
+    p, br, co = _vehicle_ops(vehicle, t_s)
+    noise = np.zeros(M.N_NOISE)
+    xd = np.empty(M.N_STATE)
+    aux = np.empty(M.N_AUX)
+    ref = np.zeros(6)
+
+    def guid(dz: np.ndarray, dw: np.ndarray) -> np.ndarray:
+        xx = _full_state(x0, dz)
+        uu = u0.copy()
+        uu[3:6] += dw
+        M.eom(t_s, xx, uu, p, br, co, noise, xd, aux)
+        fcs.guidance_ref(guid_code, gparams.copy(), t_s, xx, aux, uu, ref)
+        return ref.copy()
+
+    n = len(LIN_STATES)
+    gx = np.empty((6, n))
+    gw = np.empty((6, 3))
+    z0 = np.zeros(n)
+    w0 = np.zeros(3)
+    ref0 = guid(z0, w0)
+    for j in range(n):
+        e = np.zeros(n)
+        e[j] = rel_step * STEP_SCALE[j]
+        d = guid(e, w0) - guid(-e, w0)
+        d[0:3] = (d[0:3] + np.pi) % (2 * np.pi) - np.pi
+        gx[:, j] = d / (2 * e[j])
+    for j in range(3):
+        e = np.zeros(3)
+        e[j] = rel_step * INPUT_SCALE[3 + j]
+        d = guid(z0, e) - guid(z0, -e)
+        d[0:3] = (d[0:3] + np.pi) % (2 * np.pi) - np.pi
+        gw[:, j] = d / (2 * e[j])
+    psi, theta, phi = euler_from_quat(x0[6:10])
+    meas0 = np.array([psi, theta, phi, x0[10], x0[11], x0[12]])
+    r0 = np.concatenate((meas0[:3], ref0[3:6]))
+    err = np.empty(6)
+
+    def error(m: np.ndarray, r: np.ndarray) -> np.ndarray:
+        fcs.attitude_error_body(m, r, err)
+        return err.copy()
+
+    em = np.empty((6, 6))
+    er = np.empty((6, 6))
+    h = 1e-6
+    for j in range(6):
+        e = np.zeros(6)
+        e[j] = h
+        em[:, j] = (error(meas0 + e, r0) - error(meas0 - e, r0)) / (2 * h)
+        er[:, j] = (error(meas0, r0 + e) - error(meas0, r0 - e)) / (2 * h)
+    return {"guid_x": gx, "guid_w": gw, "err_meas": em, "err_ref": er, "ref0": ref0}
 
 
 def linearize_at(vehicle: Vehicle, t_s: float, x: np.ndarray, *, rel_step: float = DEFAULT_REL_STEP,
@@ -341,6 +468,9 @@ class LinearPath:
         for i, s in enumerate(self.slices):
             for k in ("A", "B", "C", "D", "x0", "u0"):
                 arrays[f"s{i}_{k}"] = getattr(s, k)
+            if s.fc is not None:
+                for k in (*FC_KEYS, "ref0"):
+                    arrays[f"s{i}_fc_{k}"] = s.fc[k]
         from .provenance import record
 
         meta = dict(self.meta)
@@ -381,8 +511,17 @@ class LinearPath:
                         raise ConfigError(f"{path}: slice {i} is incomplete") from None
                     if arrs[0].shape != (15, 15) or arrs[1].shape != (15, 9):
                         raise ConfigError(f"{path}: slice {i} has matrices of the wrong shape")
+                    fc = None
+                    if f"s{i}_fc_guid_x" in z.files:
+                        fc = {k: np.array(z[f"s{i}_fc_{k}"], dtype=float) for k in (*FC_KEYS, "ref0")}
+                        shapes = {"guid_x": (6, 15), "guid_w": (6, 3), "err_meas": (6, 6),
+                                  "err_ref": (6, 6), "ref0": (6,)}
+                        for k, shp in shapes.items():
+                            if fc[k].shape != shp or not np.all(np.isfinite(fc[k])):
+                                raise ConfigError(f"{path}: slice {i}: flight-computer matrix {k} must be "
+                                                  f"finite with shape {shp}, got {fc[k].shape}")
                     sl.append(LinearSlice(arrs[0], arrs[1], arrs[2], arrs[3], arrs[4], arrs[5],
-                                          data=dict(doc["data"][i])))
+                                          data=dict(doc["data"][i]), fc=fc))
         except ConfigError:
             raise
         except (OSError, ValueError, EOFError, KeyError, TypeError, AttributeError, IndexError,
@@ -422,7 +561,12 @@ def linearize_path(vehicle: Vehicle | None = None, times: Sequence[float] | None
     for t in ts:
         if not (r.t[0] <= t <= r.t[-1]):
             raise ConfigError(f"times: {t:g} s is outside the nominal flight (0 to {r.t[-1]:.2f} s)")
-        i = int(np.argmin(np.abs(r.t - t)))
-        slices.append(linearize_at(veh, float(r.t[i]), r.x[i], rel_step=rel_step))
+    idx = [int(np.argmin(np.abs(r.t - t))) for t in ts]
+    gstates = guidance_states(prog, r, [float(r.t[i]) for i in idx])
+    gcode = prog.kernel().guid_code
+    for i, gs in zip(idx, gstates, strict=True):
+        sl = linearize_at(veh, float(r.t[i]), r.x[i], rel_step=rel_step)
+        sl.fc = linearize_flight_computer(veh, sl.data["t_s"], sl.x0, sl.u0, gcode, gs, rel_step=rel_step)
+        slices.append(sl)
     return LinearPath(slices, meta={"config_hash": veh.config_hash(), "program": prog.to_dict(),
                                     "controller": controller, "vehicle": veh.name})

@@ -31,7 +31,53 @@ STATUS_TEXT = {
     itg.QUAT_DRIFT: "diverged",
     itg.TUMBLING: "tumbling",
     itg.T_MAX: "t_max",
+    itg.LOST_CONTROL: "lost_control",
 }
+
+#: Loss-of-control limit (deg): a closed-loop run whose body-axis attitude error (the
+#: angle between the reference and the actual body frame) exceeds it stops with status
+#: ``lost_control``. 30 deg is far outside any controlled flight of this vehicle (the
+#: verification requirement is 0.5 deg) and well before the aerodynamic loads or the
+#: tumbling-rate stop would end the run.
+LOSS_OF_CONTROL_DEG = 30.0
+
+
+@dataclass(frozen=True)
+class LoopInsertion:
+    """A loop-gain factor and an extra delay at the nozzle-command break point.
+
+    From ``t_on_s`` on, the flight computer's output of loop x, y and z (the nozzle
+    command ``xi_cmd``, ``zeta_cmd``, ``zeta_diff``) is multiplied by ``gain[i]`` and
+    delayed by ``delay_s[i]`` seconds (a delayed zero-order hold, resolved to the
+    integration step). Used by the nonlinear confirmation of the linear margins
+    (:mod:`launchctl.design.confirm`).
+    """
+
+    t_on_s: float
+    gain: tuple[float, float, float] = (1.0, 1.0, 1.0)
+    delay_s: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+    def __post_init__(self) -> None:
+        if not (isinstance(self.t_on_s, int | float) and math.isfinite(self.t_on_s) and self.t_on_s >= 0):
+            raise ConfigError(f"insertion.t_on_s must be a finite time >= 0 s, got {self.t_on_s!r}")
+        g = tuple(float(v) for v in self.gain)
+        d = tuple(float(v) for v in self.delay_s)
+        if len(g) != 3 or len(d) != 3:
+            raise ConfigError("insertion.gain and insertion.delay_s need 3 values (loops x, y, z)")
+        for i, v in enumerate(g):
+            if not (math.isfinite(v) and v > 0):
+                raise ConfigError(f"insertion.gain[{'xyz'[i]}] must be a finite loop-gain factor > 0, got {v!r}")
+        for i, v in enumerate(d):
+            if not (math.isfinite(v) and 0 <= v <= 5.0):
+                raise ConfigError(f"insertion.delay_s[{'xyz'[i]}] must be in [0, 5] s, got {v!r}")
+        object.__setattr__(self, "gain", g)
+        object.__setattr__(self, "delay_s", d)
+
+    def arrays(self, ctrl_period_s: float) -> tuple[np.ndarray, np.ndarray]:
+        """The ``brk`` and ``hist`` arrays of :func:`launchctl.core.integrator.run_loop`."""
+        n = int(math.ceil(max(self.delay_s) / ctrl_period_s)) + 3
+        return (np.array([self.t_on_s, *self.gain, *self.delay_s], dtype=float),
+                np.zeros((n + 1, 4)))
 
 
 @dataclass(frozen=True)
@@ -284,7 +330,9 @@ def simulate(vehicle: Vehicle | None = None, *, euler0_rad: Sequence[float] = (0
              output_rate_hz: float | None = None, controller_rate_hz: float | None = None,
              wind_E_mps: np.ndarray | None = None, wind_rate_hz: float | None = None,
              torque_B_Nm: Sequence[float] = (0.0, 0.0, 0.0), cmd0_rad: Sequence[float] = (0.0, 0.0, 0.0),
-             frozen_mass_time_s: float = -1.0, noise: np.ndarray | None = None) -> SimResult:
+             frozen_mass_time_s: float = -1.0, noise: np.ndarray | None = None,
+             insertion: LoopInsertion | None = None,
+             max_attitude_error_rad: float | None = math.radians(LOSS_OF_CONTROL_DEG)) -> SimResult:
     """Fly the first stage from the pad (or from ``x0`` at ``t0``).
 
     Parameters
@@ -312,6 +360,12 @@ def simulate(vehicle: Vehicle | None = None, *, euler0_rad: Sequence[float] = (0
         If >= 0, mass properties and thrust are frozen at that time (for linear studies).
     noise : numpy.ndarray (n, 13), optional
         Standard-normal samples to use instead of drawing them from ``seed``.
+    insertion : LoopInsertion, optional
+        A loop-gain factor and extra delay at the nozzle-command break point (for the
+        nonlinear confirmation of margins).
+    max_attitude_error_rad : float or None
+        Loss-of-control limit of a closed-loop run, rad (default
+        :data:`LOSS_OF_CONTROL_DEG`); ``None`` disables it. Open-loop runs have none.
 
     Returns
     -------
@@ -397,6 +451,17 @@ def simulate(vehicle: Vehicle | None = None, *, euler0_rad: Sequence[float] = (0
     else:
         raise ConfigError(f"guidance must be None or a guidance object, got {type(guidance).__name__}")
     gparams = np.array(gk.gparams, dtype=float)  # the loop keeps guidance state in it: copy
+    if insertion is not None and not isinstance(insertion, LoopInsertion):
+        raise ConfigError(f"insertion must be a LoopInsertion, got {type(insertion).__name__}")
+    if insertion is not None:
+        brk, hist = insertion.arrays(ctrl_every * dt)
+    else:
+        brk, hist = np.zeros(0), np.zeros((2, 4))
+    if max_attitude_error_rad is not None and not (isinstance(max_attitude_error_rad, int | float)
+                                                   and max_attitude_error_rad > 0):
+        raise ConfigError(f"max_attitude_error_rad must be > 0 rad or None, got {max_attitude_error_rad!r}")
+    att_lim = (math.inf if controller is None or max_attitude_error_rad is None
+               else float(max_attitude_error_rad))
     if controller is not None and not isinstance(controller, Kernel) and hasattr(controller, "kernel"):
         controller = controller.kernel()
     if controller is None or isinstance(controller, Kernel):
@@ -406,13 +471,13 @@ def simulate(vehicle: Vehicle | None = None, *, euler0_rad: Sequence[float] = (0
             t0, xs, step0, n_steps, dt, p, breaks, coefs, nz, noise_every, wind, wind_every,
             torque, ctrl_every, k.fcs_code, k.cparams, cstate, gk.guid_code, gparams, cmd,
             out_every, 0, out_t, out_x, out_aux, out_cmd, out_ref, code, t_until, t_max,
-            sim.max_body_rate_radps, events, x_end, np.empty(6), np.empty(6))
+            sim.max_body_rate_radps, events, x_end, np.empty(6), np.empty(6), brk, hist, att_lim)
     elif hasattr(controller, "update"):
         n_out, status, t_end = _run_python_hook(
             controller, t0, xs, step0, n_steps, dt, p, breaks, coefs, nz, noise_every, wind,
             wind_every, torque, ctrl_every, cmd, out_every, out_t, out_x, out_aux, out_cmd,
             out_ref, code, t_until, t_max, sim.max_body_rate_radps, events, x_end,
-            gk.guid_code, gparams)
+            gk.guid_code, gparams, brk, hist, att_lim)
     else:
         raise ConfigError(f"controller must be None, a Kernel or an object with update(t, meas, ref), got {type(controller).__name__}")
 
@@ -432,7 +497,7 @@ def simulate(vehicle: Vehicle | None = None, *, euler0_rad: Sequence[float] = (0
 
     st = STATUS_TEXT[status]
     success = status == itg.DONE
-    msg = _message(status, t_end, until_s, x_end, sim.max_body_rate_radps)
+    msg = _message(status, t_end, until_s, x_end, sim.max_body_rate_radps, att_lim)
     ev = {"burnout_time_s": float(events[0]), "apogee_time_s": float(events[1]),
           "apogee_m": float(events[2]), "impact_time_s": float(events[3])}
     return SimResult(status=st, success=success, message=msg, t=out_t[:n_out].copy(),
@@ -442,13 +507,19 @@ def simulate(vehicle: Vehicle | None = None, *, euler0_rad: Sequence[float] = (0
                      meta={"step_s": dt, "output_every_steps": out_every,
                            "controller_every_steps": ctrl_every, "vehicle": veh.name,
                            "closed_loop": controller is not None,
+                           # the end of the run, to continue it (flight-computer state,
+                           # guidance state, held command)
+                           "cstate_end": cstate.copy() if controller is None or isinstance(controller, Kernel)
+                           else None,
+                           "gparams_end": gparams.copy(), "cmd_end": cmd.copy(),
                            "max_deflection_rad": veh.nozzle.max_deflection_rad,
                            "transient_end_s": float(getattr(guidance, "transient_end_s", 0.0)),
                            "controller": (controller.law or "kernel") if isinstance(controller, Kernel)
                            else ("none" if controller is None else type(controller).__name__)})
 
 
-def _message(status: int, t: float, until: str, x: np.ndarray, max_rate: float) -> str:
+def _message(status: int, t: float, until: str, x: np.ndarray, max_rate: float,
+             max_att_err: float = math.inf) -> str:
     if status == itg.DONE:
         return f"reached {until} at t = {t:.3f} s"
     if status == itg.IMPACT:
@@ -460,6 +531,9 @@ def _message(status: int, t: float, until: str, x: np.ndarray, max_rate: float) 
     if status == itg.TUMBLING:
         w = float(np.linalg.norm(x[10:13]))
         return f"tumbling at t = {t:.3f} s: body rate {w:.2f} rad/s above the {max_rate:g} rad/s limit"
+    if status == itg.LOST_CONTROL:
+        return (f"lost control at t = {t:.3f} s: attitude error above the "
+                f"{math.degrees(max_att_err):g} deg limit")
     if status == itg.T_MAX:
         return f"stopped at t_max = {t:.3f} s before reaching {until}"
     return f"stopped at t = {t:.3f} s"
@@ -472,7 +546,8 @@ def _run_python_hook(ctrl: Any, t0: float, xs: np.ndarray, step0: int, n_steps: 
                      out_x: np.ndarray, out_aux: np.ndarray, out_cmd: np.ndarray,
                      out_ref: np.ndarray, code: int, t_until: float, t_max: float,
                      max_rate: float, events: np.ndarray, x_end: np.ndarray,
-                     guid_code: int, gparams: np.ndarray) -> tuple[int, int, float]:
+                     guid_code: int, gparams: np.ndarray, brk: np.ndarray, hist: np.ndarray,
+                     att_lim: float) -> tuple[int, int, float]:
     """Drive :func:`run_loop` one flight-computer period at a time around a Python law."""
     x = xs.copy()
     t = t0
@@ -502,7 +577,8 @@ def _run_python_hook(ctrl: Any, t0: float, xs: np.ndarray, step0: int, n_steps: 
         n_out, status, t, k = itg.run_loop(
             t, x, step, n, dt, p, breaks, coefs, nz, noise_every, wind, wind_every, torque,
             ctrl_every, 0, dummy_p, dummy_p, guid_code, gparams, cmd, out_every, n_out, out_t, out_x,
-            out_aux, out_cmd, out_ref, code, t_until, t_max, max_rate, events, x_end, meas, ref)
+            out_aux, out_cmd, out_ref, code, t_until, t_max, max_rate, events, x_end, meas, ref,
+            brk, hist, att_lim)
         x[:] = x_end
         step += k
         done += k

@@ -8,6 +8,18 @@ one period), which keeps the noise sequence and the events identical.
 Integration: classical 4th-order Runge-Kutta with the inputs (commands, held noise,
 wind) constant over each step; the step is split at the burnout time so the thrust
 cut-off falls on a step boundary; the quaternion is renormalised after every step.
+
+Break-point insertion (for the nonlinear confirmation of the linear margins): the
+array ``brk`` = ``[t_on, k_x, k_y, k_z, d_x, d_y, d_z]`` multiplies, from ``t_on`` (s)
+on, the flight computer's output of loop x, y, z (the nozzle command of that channel)
+by the loop-gain factor ``k_*`` and delays it by ``d_*`` seconds (the command applied
+at time t is the one the flight computer computed at the last tick at or before
+``t - d``: a delayed zero-order hold, resolved to the integration step). An empty
+``brk`` leaves the loop as flown.
+
+Loss of control: when a control law is active (``max_att_err`` finite), the run stops
+with status :data:`LOST_CONTROL` as soon as the angle of the body-axis attitude error
+(reference against attitude, the quantity the law acts on) exceeds ``max_att_err``.
 """
 
 from __future__ import annotations
@@ -17,7 +29,7 @@ import math
 import numpy as np
 from numba import njit
 
-from .fcs import fcs_step, guidance_ref
+from .fcs import attitude_error_body, fcs_step, guidance_ref
 from .frames import euler_from_quat
 from .model import N_AUX, N_STATE, P_TBURN, eom
 
@@ -30,6 +42,7 @@ NONFINITE = 4
 QUAT_DRIFT = 5
 TUMBLING = 6
 T_MAX = 7
+LOST_CONTROL = 8
 
 # until codes
 UNTIL_BURNOUT = 0
@@ -85,7 +98,8 @@ def run_loop(t0: float, x0: np.ndarray, step0: int, n_steps_max: int, dt: float,
              out_aux: np.ndarray, out_cmd: np.ndarray, out_ref: np.ndarray,
              until_code: int, t_until: float, t_max: float, max_rate: float,
              events: np.ndarray, x_end: np.ndarray, meas_out: np.ndarray,
-             ref_out: np.ndarray) -> tuple[int, int, float, int]:
+             ref_out: np.ndarray, brk: np.ndarray, hist: np.ndarray,
+             max_att_err: float) -> tuple[int, int, float, int]:
     """Integrate from ``(t0, x0)`` for at most ``n_steps_max`` steps.
 
     ``step0`` is the global step index of ``t0`` (it selects the held noise sample and
@@ -94,6 +108,11 @@ def run_loop(t0: float, x0: np.ndarray, step0: int, n_steps_max: int, dt: float,
     ``cmd`` (3) is the held nozzle command, updated in place by the flight computer.
     ``meas_out`` and ``ref_out`` (6 each) receive the measured attitude and rates and the
     guidance reference at the final state (for a Python flight-computer hook).
+    ``brk`` (0 or 7) is the break-point insertion of the module docstring; ``hist``
+    (n, 4) is its command history (rows ``t, cmd_x, cmd_y, cmd_z``, a ring buffer
+    filled at the flight-computer ticks; ``hist[0, 0]`` counts the rows written, and
+    ``n - 1`` ticks must cover the largest delay). ``max_att_err`` (rad) is the
+    loss-of-control limit (``inf``: none).
 
     Returns
     -------
@@ -108,6 +127,9 @@ def run_loop(t0: float, x0: np.ndarray, step0: int, n_steps_max: int, dt: float,
     nz = np.zeros(noise.shape[1])
     work = np.empty((5, N_STATE))
     work_aux = np.empty(N_AUX)
+    errv = np.empty(6)
+    use_brk = brk.shape[0] >= 7
+    n_hist = hist.shape[0] - 1
     n_out = out_start
     n_out_max = out_t.shape[0]
     status = RUNNING
@@ -140,9 +162,37 @@ def run_loop(t0: float, x0: np.ndarray, step0: int, n_steps_max: int, dt: float,
             guidance_ref(guid_code, gparams, t, x, aux, u, ref)
             _measure(x, meas)
             fcs_step(fcs_code, cparams, cstate, t, ctrl_every * dt, meas, ref, cmd)
+            if max_att_err < math.inf:
+                attitude_error_body(meas, ref, errv)
+                ang = math.sqrt(errv[0] ** 2 + errv[1] ** 2 + errv[2] ** 2)
+                if not ang <= max_att_err:
+                    status = LOST_CONTROL
+                    break
+            if use_brk:
+                w = int(hist[0, 0])
+                row = 1 + w % n_hist
+                hist[row, 0] = t
+                hist[row, 1] = cmd[0]
+                hist[row, 2] = cmd[1]
+                hist[row, 3] = cmd[2]
+                hist[0, 0] = w + 1
         u[0] = cmd[0]
         u[1] = cmd[1]
         u[2] = cmd[2]
+        if use_brk and t >= brk[0] - 1e-9:
+            w = int(hist[0, 0])
+            for c in range(3):
+                d = brk[4 + c]
+                v = cmd[c]
+                if d > 0.0:
+                    # newest tick at or before t - d (ZOH of the delayed command)
+                    v = hist[1 + (w - 1) % n_hist, 1 + c]
+                    for back in range(min(w, n_hist)):
+                        rr = 1 + (w - 1 - back) % n_hist
+                        v = hist[rr, 1 + c]
+                        if hist[rr, 0] <= t - d + 1e-9:
+                            break
+                u[c] = brk[1 + c] * v
         # one step, split at burnout
         t_next = t0 + (k + 1) * dt
         if t < t_burn and t_next > t_burn:

@@ -591,6 +591,11 @@ def _siso_disk_margin(
 # --------------------------------------------------------------------------------------
 # Nyquist encirclements on an indented contour
 # --------------------------------------------------------------------------------------
+#: Budget of evaluation points of one contour segment of the Nyquist count; beyond it the
+#: count is reported as not well defined instead of refining without end.
+_MAX_CONTOUR_POINTS = 60000
+
+
 def _arg_change(
     L: System, s_of_t, t0: np.ndarray, max_passes: int = 40, dmax: float = 0.3
 ) -> float:
@@ -607,6 +612,10 @@ def _arg_change(
         bad = np.nonzero(~(np.abs(step) <= dmax))[0]
         if bad.size == 0:
             break
+        if t.size + bad.size > _MAX_CONTOUR_POINTS:
+            # the curve keeps jumping however finely it is sampled (1 + L passes through
+            # or next to 0, or a pole cluster sits on the contour): the count is undefined
+            return math.nan
         tm = 0.5 * (t[bad] + t[bad + 1])
         zm = 1.0 + _eval(L, s_of_t(tm))
         t = np.insert(t, bad + 1, tm)
