@@ -65,7 +65,7 @@ from ..linearize import (
     MEAS_NAMES,
     REF_NAMES,
 )
-from .margins import LoopMargins, MimoDiskMargin, loop_margins, mimo_disk_margin
+from .margins import LoopMargins, MimoDiskMargin, loop_margins
 
 LOOPS = ("x", "y", "z")
 NOZZLE_CMDS = ("xi_cmd", "zeta_cmd", "zeta_diff")
@@ -407,6 +407,7 @@ class FlownSliceMargins:
     mimo_output: MimoDiskMargin | None
     poles: np.ndarray
     pole_info: dict[str, Any]
+    verified: dict[str, dict[str, bool]] = field(default_factory=dict)
     data: dict[str, Any] = field(default_factory=dict)
 
 
@@ -443,14 +444,61 @@ def flown_slice_margins(sl: Any, law: str, g: np.ndarray, cfg: FlownLoopConfig |
         if p not in BREAK_POINTS:
             raise ConfigError(f"unknown break point {p!r} (known: {', '.join(BREAK_POINTS)})")
     w = FLOWN_OMEGA if omega is None else omega
-    siso = {p: loop_margins(prepare_loop(fl.loop(p)), w) for p in pts}
+    siso: dict[str, LoopMargins] = {}
+    verified: dict[str, dict[str, bool]] = {}
+    for p in pts:
+        L = prepare_loop(fl.loop(p))
+        siso[p] = loop_margins(L, w)
+        verified[p] = verify_margins(L, siso[p])
     mi = mo = None
     if mimo:
-        mi = mimo_disk_margin(prepare_loop(fl.loop_mimo("input")), MIMO_OMEGA)
-        mo = mimo_disk_margin(prepare_loop(fl.loop_mimo("output")), MIMO_OMEGA)
+        mi = multiloop_disk_margin(prepare_loop(fl.loop_mimo("input")))
+        mo = multiloop_disk_margin(prepare_loop(fl.loop_mimo("output")))
     info = classify_poles(fl)
     info["unfrozen"] = classify_poles(build_flown_loop(sl, law, g, cfg, freeze_altitude=False))
-    return FlownSliceMargins(fl.t_s, law, siso, mi, mo, np.linalg.eigvals(fl.a_closed), info, dict(fl.data))
+    return FlownSliceMargins(fl.t_s, law, siso, mi, mo, np.linalg.eigvals(fl.a_closed), info, verified,
+                             dict(fl.data))
+
+
+def _stable(a: np.ndarray) -> bool:
+    ev = np.linalg.eigvals(a)
+    return bool(np.all(ev.real < -1e-10 * max(1.0, float(np.max(np.abs(ev))))))
+
+
+def verify_margins(L: ct.StateSpace, m: LoopMargins, *, rel: float = 0.02) -> dict[str, bool]:
+    """Check the gain and delay margins of ``m`` against closed-loop eigenvalues.
+
+    Independent of the frequency-domain crossing search: each margin boundary must be a
+    stability boundary, with the closed loop stable ``rel`` inside it and unstable
+    ``rel`` outside it (gains ``k_lo (1 +- rel)``, ``k_hi (1 -+ rel)``; the delay margin with a
+    6th-order Pade delay of ``(1 -+ rel)`` times it). A margin that does not exist (no
+    lower boundary, infinite margin) is checked as stable at 1e-3 / 1e3 times the gain or
+    at 10 s of delay. This replaces the Nyquist encirclement count as the consistency
+    check of the flown loops, where chains of integrators (vacuum, cross-range) split
+    numerically around the origin and make the count fragile.
+    """
+    if not m.closed_loop_stable:
+        return {"gain_margin_lower": False, "gain_margin_upper": False, "delay_margin": False}
+    A, B, C = (np.asarray(M, dtype=float) for M in (L.A, L.B, L.C))
+
+    def st(k: float) -> bool:
+        return _stable(A - k * B @ C)
+
+    out = {}
+    klo = m.gain_margin_lower
+    out["gain_margin_lower"] = (st(klo * (1 + rel)) and not st(klo * (1 - rel))) if klo > 0 else st(1e-3)
+    khi = m.gain_margin_upper
+    out["gain_margin_upper"] = (st(khi * (1 - rel)) and not st(khi * (1 + rel))) if math.isfinite(khi) else st(1e3)
+
+    def st_delay(tau: float) -> bool:
+        num, den = ct.pade(tau, 6)
+        cl = ct.feedback(ct.ss(ct.tf(num, den)) * L, 1)
+        return _stable(np.asarray(cl.A))
+
+    dm = m.delay_margin_s
+    out["delay_margin"] = (st_delay(dm * (1 - rel)) and not st_delay(dm * (1 + rel))) if math.isfinite(dm) \
+        else st_delay(10.0)
+    return out
 
 
 #: Grid of the MIMO disk margins (rad/s): structured singular values are costly per point.
@@ -501,3 +549,301 @@ def prepare_loop(L: ct.StateSpace) -> ct.StateSpace:
     if not changed:
         return L
     return ct.ss(A, B, C, D)
+
+
+def _osborne_mu(M: np.ndarray, iters: int = 10, d0: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Upper bound of the structured singular value (diagonal complex blocks) per frequency.
+
+    ``M`` is (n_w, n, n). ``mu <= min_D sigma_max(D M D^-1)``; the diagonal scaling ``D`` is
+    Osborne's (balancing the row and column norms of ``|M|``, which minimizes the
+    Frobenius norm of ``D M D^-1``), followed by ``sigma_max``. The bound is never below
+    ``mu`` (so the margin it gives is never optimistic) and equals it for ``n <= 3`` up to
+    the gap between the Frobenius-optimal and the 2-norm-optimal scaling.
+    """
+    a = np.abs(M)
+    n = a.shape[1]
+    d = np.ones(a.shape[:2]) if d0 is None else np.broadcast_to(d0, a.shape[:2]).copy()
+    for _ in range(iters):
+        for i in range(n):
+            # scaled entries |M_ij| d_j / d_i: row i scales as 1/d_i, column i as d_i
+            r = np.sqrt(np.maximum(np.sum((a[:, i, :] * d / d[:, [i]]) ** 2, axis=1) - a[:, i, i] ** 2, 0.0))
+            c = np.sqrt(np.maximum(np.sum((a[:, :, i] * d[:, [i]] / d) ** 2, axis=1) - a[:, i, i] ** 2, 0.0))
+            ok = (r > 1e-300) & (c > 1e-300)
+            d[ok, i] *= np.sqrt(r[ok] / c[ok])
+        # keep the scaling finite: loops that do not couple at all would drive it apart
+        d /= d.max(axis=1, keepdims=True)
+        np.clip(d, 1e-8, 1.0, out=d)
+    Ms = M * d[:, None, :] / d[:, :, None]
+    with np.errstate(all="ignore"):
+        sd = np.linalg.svd(Ms, compute_uv=False)[:, 0]
+        s1 = np.linalg.svd(M, compute_uv=False)[:, 0]
+    return np.minimum(np.where(np.isfinite(sd), sd, np.inf), s1), d
+
+
+def multiloop_disk_margin(L: ct.StateSpace, omega: np.ndarray | None = None) -> MimoDiskMargin:
+    """Simultaneous (multiloop, balanced) disk margin of a square MIMO loop, fast.
+
+    ``alpha = 1 / max_w mu(S(jw) - I/2)`` with ``S = (I + L)^-1`` and ``mu`` for independent
+    complex perturbations in every loop, bounded above by :func:`_osborne_mu` (so
+    ``alpha`` is a guaranteed lower bound); the grid maximum is refined by a golden-section
+    search between its neighbours. ``alpha_unstructured`` is ``1 / max sigma_max(S - I/2)``
+    (a full coupled perturbation). The tests compare it with python-control's
+    :func:`control.disk_margins` (slycot ``ab13md``), which is exact for up to three loops
+    but costs about 0.3 s per frequency for six loops.
+    """
+    A, B, C, D = (np.asarray(M, dtype=float) for M in (L.A, L.B, L.C, L.D))
+    n = C.shape[0]
+    eye = np.eye(n)
+    acl = A - B @ np.linalg.solve(eye + D, C)
+    if not _stable(acl):
+        lo, hi, pm = _disk_ratios(0.0)
+        return MimoDiskMargin(0.0, lo, hi, pm, math.nan, 0.0, False)
+    w = MIMO_OMEGA if omega is None else np.asarray(omega, dtype=float)
+    # resolve lightly damped closed-loop modes (a resonance narrower than the grid step)
+    cl = np.linalg.eigvals(acl)
+    cl = cl[(cl.imag > 0) & (np.abs(cl.real) < 0.3 * np.abs(cl))]
+    if cl.size:
+        u = np.linspace(-4.0, 4.0, 17)
+        extra = (cl.imag[:, None] + np.abs(cl.real)[:, None] * u[None, :]).ravel()
+        w = np.unique(np.concatenate((w, extra[(extra > w[0]) & (extra < w[-1])])))
+    ev, V = np.linalg.eig(A)
+    use_modal = np.linalg.cond(V) < 1e10
+    if use_modal:
+        Vi = np.linalg.solve(V, B)
+        CV = C @ V
+
+    def resp(ws: np.ndarray) -> np.ndarray:
+        if use_modal:
+            g = 1.0 / (1j * ws[:, None] - ev[None, :])
+            return np.einsum("ik,wk,kj->wij", CV, g, Vi) + D[None]
+        s = 1j * ws[:, None, None] * np.eye(A.shape[0])[None] - A[None]
+        return C[None] @ np.linalg.solve(s, np.broadcast_to(B, (ws.size, *B.shape))) + D[None]
+
+    def mu_of(ws: np.ndarray, d0: np.ndarray | None = None, iters: int = 10) -> tuple[np.ndarray, np.ndarray,
+                                                                                        np.ndarray]:
+        Lw = resp(ws)
+        Mw = np.linalg.inv(eye[None] + Lw) - 0.5 * eye[None]
+        mu_w, d_w = _osborne_mu(Mw, iters, d0)
+        return mu_w, d_w, np.linalg.svd(Mw, compute_uv=False)[:, 0]
+
+    mu, dsc, sv = mu_of(w)
+    i = int(np.argmax(mu))
+    best, w_best = float(mu[i]), float(w[i])
+    a, b = math.log10(w[max(i - 1, 0)]), math.log10(w[min(i + 1, w.size - 1)])
+    gr = (math.sqrt(5) - 1) / 2
+    for _ in range(16):
+        x1, x2 = b - gr * (b - a), a + gr * (b - a)
+        m1, m2 = mu_of(np.array([10.0**x1, 10.0**x2]), dsc[i], 3)[0]
+        if m1 > m2:
+            b = x2
+            if m1 > best:
+                best, w_best = float(m1), 10.0**x1
+        else:
+            a = x1
+            if m2 > best:
+                best, w_best = float(m2), 10.0**x2
+    alpha = 1.0 / best if best > 0 else math.inf
+    lo, hi, pm = _disk_ratios(alpha)
+    return MimoDiskMargin(alpha, lo, hi, pm, w_best, float(1.0 / np.max(sv)), True)
+
+
+def _disk_ratios(alpha: float) -> tuple[float, float, float]:
+    half = 0.5 * alpha
+    if half >= 1.0:
+        return 0.0, math.inf, math.degrees(2.0 * math.atan(half))
+    return (1.0 - half) / (1.0 + half), (1.0 + half) / (1.0 - half), math.degrees(2.0 * math.atan(half))
+
+
+# ----------------------------------------------------------------------- along the path
+#: Margins reported per break point (attribute of LoopMargins, unit).
+FLOWN_KEYS = (
+    ("gain_margin_lower_dB", "dB"), ("gain_margin_upper_dB", "dB"), ("phase_margin_deg", "deg"),
+    ("delay_margin_s", "s"), ("disk_margin_alpha", "-"), ("crossover_rad_s", "rad/s"),
+)
+
+
+def _num(v: Any) -> float | None:
+    v = float(v)
+    return v if math.isfinite(v) else None
+
+
+@dataclass
+class FlownAnalysis:
+    """Flown-loop margins of one gain schedule at every slice and break point.
+
+    Attributes
+    ----------
+    law : str
+    slices : list of FlownSliceMargins
+    requirements : MarginRequirements
+    config : FlownLoopConfig
+    """
+
+    law: str
+    slices: list[FlownSliceMargins]
+    requirements: Any
+    config: FlownLoopConfig
+    path_meta: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def t_s(self) -> np.ndarray:
+        return np.array([s.t_s for s in self.slices])
+
+    @property
+    def points(self) -> tuple[str, ...]:
+        return tuple(self.slices[0].siso) if self.slices else ()
+
+    def check(self, i: int, point: str) -> dict[str, bool]:
+        """Pass/fail of each requirement at slice ``i`` and break point ``point``.
+
+        The requirement set of :class:`~launchctl.design.requirements.MarginRequirements`;
+        the consistency check is ``margins_verified`` (:func:`verify_margins`, eigenvalues)
+        instead of the Nyquist count.
+        """
+        s = self.slices[i]
+        c = self.requirements.check(s.siso[point])
+        c.pop("nyquist_consistent", None)
+        c["margins_verified"] = bool(all(s.verified[point].values()))
+        return c
+
+    @property
+    def all_pass(self) -> bool:
+        return all(all(self.check(i, p).values()) for i in range(len(self.slices)) for p in self.points)
+
+    def failures(self) -> list[dict[str, Any]]:
+        out = []
+        for i, s in enumerate(self.slices):
+            for p in self.points:
+                bad = [k for k, v in self.check(i, p).items() if not v]
+                if bad:
+                    out.append({"t_s": s.t_s, "point": p, "failed": bad})
+        return out
+
+    def worst(self) -> dict[str, dict[str, Any]]:
+        """Per break point, the worst value of each margin over the flight and where."""
+        out: dict[str, dict[str, Any]] = {}
+        for p in self.points:
+            out[p] = {}
+            for k, unit in FLOWN_KEYS[:5]:
+                best = None
+                for s in self.slices:
+                    m = s.siso[p]
+                    v = float(getattr(m, k))
+                    if not math.isfinite(v):
+                        v = -math.inf if not m.closed_loop_stable else math.inf
+                    if best is None or v < best[0]:
+                        best = (v, s)
+                assert best is not None
+                out[p][k] = {"value": _num(best[0]), "unit": unit, "t_s": best[1].t_s,
+                             "mach": _num(best[1].data.get("mach", math.nan))}
+        for side in ("input", "output"):
+            vals = [(getattr(s, f"mimo_{side}"), s) for s in self.slices if getattr(s, f"mimo_{side}") is not None]
+            if vals:
+                m, s = min(vals, key=lambda ms: ms[0].alpha)
+                out[f"mimo_{side}"] = {"disk_margin_alpha": {"value": _num(m.alpha), "unit": "-", "t_s": s.t_s,
+                                                             "mach": _num(s.data.get("mach", math.nan))}}
+        return out
+
+    def rows(self) -> list[dict[str, Any]]:
+        """One row per slice and break point (JSON-ready)."""
+        rows = []
+        for i, s in enumerate(self.slices):
+            for p in self.points:
+                m = s.siso[p]
+                row: dict[str, Any] = {"t_s": s.t_s, "point": p, "side": BREAK_POINTS[p][0],
+                                       "mach": _num(s.data.get("mach", math.nan)),
+                                       "dynamic_pressure_Pa": _num(s.data.get("dynamic_pressure_Pa", math.nan))}
+                for k, _ in FLOWN_KEYS:
+                    row[k] = _num(getattr(m, k))
+                row["closed_loop_stable"] = bool(m.closed_loop_stable)
+                row["nyquist_encirclements"] = int(m.nyquist_encirclements)
+                row["open_loop_unstable_poles"] = int(m.open_loop_unstable_poles)
+                row["nyquist_consistent"] = bool(m.nyquist_consistent)
+                row["verified"] = s.verified[p]
+                row["pass"] = self.check(i, p)
+                row["all_pass"] = all(row["pass"].values())
+                rows.append(row)
+        return rows
+
+    def slice_rows(self) -> list[dict[str, Any]]:
+        """One row per slice: MIMO disk margins and the closed-loop eigenvalues."""
+        out = []
+        for s in self.slices:
+            out.append({"t_s": s.t_s, "mach": _num(s.data.get("mach", math.nan)),
+                        "mimo_input_alpha": None if s.mimo_input is None else _num(s.mimo_input.alpha),
+                        "mimo_output_alpha": None if s.mimo_output is None else _num(s.mimo_output.alpha),
+                        "mimo_input_alpha_unstructured": None if s.mimo_input is None
+                        else _num(s.mimo_input.alpha_unstructured),
+                        "mimo_output_alpha_unstructured": None if s.mimo_output is None
+                        else _num(s.mimo_output.alpha_unstructured),
+                        "poles_real": [float(p.real) for p in s.poles],
+                        "poles_imag": [float(p.imag) for p in s.poles],
+                        "least_damped": _least_damped(s.poles),
+                        "unstable": s.pole_info["unstable"],
+                        "unfrozen_unstable": s.pole_info.get("unfrozen", {}).get("unstable", [])})
+        return out
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"law": self.law, "all_pass": self.all_pass, "requirements": self.requirements.to_dict(),
+                "config": {"hold_s": self.config.hold_s, "latency_s": self.config.latency_s,
+                           "pade_order": self.config.pade_order},
+                "break_points": {p: BREAK_POINTS[p][0] for p in self.points},
+                "worst": self.worst(), "failures": self.failures(), "rows": self.rows(),
+                "slices": self.slice_rows()}
+
+
+def _least_damped(poles: np.ndarray) -> dict[str, float] | None:
+    """The oscillatory closed-loop pole of smallest damping ratio (above 0.05 rad/s)."""
+    p = np.asarray(poles)
+    p = p[(p.imag > 0.05)]
+    if p.size == 0:
+        return None
+    z = -p.real / np.abs(p)
+    j = int(np.argmin(z))
+    return {"freq_rad_s": float(abs(p[j])), "damping": float(z[j]), "real_rad_s": float(p[j].real),
+            "imag_rad_s": float(p[j].imag)}
+
+
+def analyse_flown(path: Any, schedule: Any, req: Any = None, cfg: FlownLoopConfig | None = None, *,
+                  mimo: bool = True, points: tuple[str, ...] | None = None) -> FlownAnalysis:
+    """Flown-loop margins of ``schedule`` at every slice of ``path`` (see the module docstring).
+
+    Parameters
+    ----------
+    path : launchctl.linearize.LinearPath
+        Linear path with the flight-computer linearization (``lvctl linearize``).
+    schedule : launchctl.control.GainSchedule
+    req : MarginRequirements, optional
+    cfg : FlownLoopConfig, optional
+        Default: 5 ms hold, no latency (the 100 Hz flight computer of the built-in
+        vehicle); use :meth:`FlownLoopConfig.from_vehicle` for another vehicle.
+    mimo : bool
+        Also the simultaneous disk margins at the plant input and output.
+    points : tuple of str, optional
+        Break points (default all of :data:`BREAK_POINTS`).
+    """
+    from .requirements import MarginRequirements
+
+    req = req or MarginRequirements()
+    cfg = cfg or FlownLoopConfig()
+    if not path.slices:
+        raise ConfigError("the linear path has no slices")
+    out = []
+    for sl in path.slices:
+        out.append(flown_slice_margins(sl, schedule.law, schedule.at(sl.data["t_s"]), cfg, points=points, mimo=mimo))
+    return FlownAnalysis(schedule.law, out, req, cfg, dict(path.meta or {}))
+
+
+def slice_index(path: Any, *, t_s: float | None = None, mach: float | None = None) -> int:
+    """Index of the slice nearest a flight time or a Mach number; outside the flight: ConfigError."""
+    ts = np.array([s.data["t_s"] for s in path.slices])
+    if (t_s is None) == (mach is None):
+        raise ConfigError("give exactly one of t_s and mach to pick a slice")
+    if t_s is not None:
+        if not (isinstance(t_s, int | float) and math.isfinite(t_s)) or t_s < ts[0] - 1.0 or t_s > ts[-1] + 1.0:
+            raise ConfigError(f"slice time {t_s!r} s is outside the linear path ({ts[0]:g} to {ts[-1]:g} s)")
+        return int(np.argmin(np.abs(ts - t_s)))
+    ms = np.array([s.data["mach"] for s in path.slices])
+    if not (isinstance(mach, int | float) and math.isfinite(mach)) or mach < ms.min() or mach > ms.max():
+        raise ConfigError(f"Mach {mach!r} is outside the linear path (Mach {ms.min():.2f} to {ms.max():.2f})")
+    return int(np.argmin(np.abs(ms - mach)))

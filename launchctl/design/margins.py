@@ -319,8 +319,10 @@ _MODAL_CACHE: dict[int, tuple[object, np.ndarray | None, np.ndarray, np.ndarray,
 def _modal(L: System) -> tuple[np.ndarray | None, np.ndarray, np.ndarray, complex]:
     """Cached modal form of a SISO state space: ``L(s) = D + sum r_i / (s - lambda_i)``.
 
-    ``None`` for the poles when the eigenvectors are ill-conditioned (then the
-    library's Horner evaluation is used).
+    ``None`` for the poles when the eigenvectors are ill-conditioned (condition number
+    above 1e8 and the modal form off the library's Horner evaluation by more than 1e-5
+    relative at nine test frequencies from max(the smallest pole, 0.01 rad/s) to ten times the
+    largest pole, or above 1e13): then Horner is used.
     """
     hit = _MODAL_CACHE.get(id(L))
     if hit is not None and hit[0] is L:
@@ -332,9 +334,27 @@ def _modal(L: System) -> tuple[np.ndarray | None, np.ndarray, np.ndarray, comple
         A, B, C = np.asarray(L.A), np.asarray(L.B), np.asarray(L.C)
         d = complex(np.asarray(L.D)[0, 0])
         ev, V = np.linalg.eig(A)
-        if np.linalg.cond(V) < 1e8:
+        cond = np.linalg.cond(V)
+        if cond < 1e8:
             lam = ev.astype(np.complex128)
             res = (C @ V)[0] * np.linalg.solve(V, B)[:, 0]
+        elif cond < 1e13:
+            # poorly conditioned eigenvectors (repeated poles, integrator chains): accept the
+            # modal form only where it matches the library's Horner evaluation to 1e-5 at
+            # test frequencies spanning the poles
+            lam_t = ev.astype(np.complex128)
+            res_t = (C @ V)[0] * np.linalg.solve(V, B)[:, 0]
+            mags = np.abs(ev[np.abs(ev) > 0])
+            lo = float(mags.min()) if mags.size else 1e-2
+            hi = float(mags.max()) if mags.size else 1e2
+            wt = np.logspace(max(math.log10(lo), -2.0), min(math.log10(hi) + 1.0, 3.5), 9)
+            with np.errstate(all="ignore"), warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                ref = np.asarray(L(1j * wt, warn_infinite=False), dtype=np.complex128).reshape(-1)
+                mod = d + np.sum(res_t[:, None] / (1j * wt[None, :] - lam_t[:, None]), axis=0)
+                err = np.abs(mod - ref) / np.maximum(np.abs(ref), 1e-300)
+            if np.all(np.isfinite(err)) and float(err.max()) < 1e-5:
+                lam, res = lam_t, res_t
     if len(_MODAL_CACHE) > 256:
         _MODAL_CACHE.clear()
     _MODAL_CACHE[id(L)] = (L, lam, res, np.zeros(0), d)
@@ -593,7 +613,7 @@ def _siso_disk_margin(
 # --------------------------------------------------------------------------------------
 #: Budget of evaluation points of one contour segment of the Nyquist count; beyond it the
 #: count is reported as not well defined instead of refining without end.
-_MAX_CONTOUR_POINTS = 60000
+_MAX_CONTOUR_POINTS = 20000
 
 
 def _arg_change(
