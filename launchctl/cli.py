@@ -10,6 +10,7 @@ import json
 import math
 import sys
 from collections.abc import Sequence
+from pathlib import Path
 from typing import Any, NoReturn
 
 from .errors import LaunchctlError
@@ -114,7 +115,25 @@ def build_parser() -> argparse.ArgumentParser:
     mp.add_argument("--path", metavar="FILE", default=None, help="linear path .npz (default: linearize now)")
     mp.add_argument("--vehicle", metavar="FILE", default=None, help="vehicle TOML file")
     mp.add_argument("--requirements", metavar="FILE", default=None, help="margin requirements JSON")
-    mp.add_argument("--delay-ms", type=float, default=20.0, help="flight-computer delay in the loop, ms")
+    mp.add_argument("--delay-ms", type=float, default=20.0,
+                    help="design delay of the attitude-loop-alone view, ms (the flown loop models the "
+                         "flight computer's own hold and latency)")
+    mp.add_argument("--view", choices=("flown", "alone", "both"), default="both",
+                    help="flown: the whole flight control system, every loop closed (the verdict); "
+                         "alone: each attitude channel broken alone with the reference held")
+    mp.add_argument("--points", metavar="LIST", default=None,
+                    help="flown-loop break points, comma list of xi_cmd,zeta_cmd,zeta_diff (plant input) and "
+                         "psi_meas,theta_meas,phi_meas,p_meas,q_meas,r_meas (plant output); default all")
+    mp.add_argument("--confirm", action="store_true",
+                    help="confirm the flown-loop gain and delay margins at the nozzle commands with nonlinear "
+                         "6DoF flights (bisection on the loop gain and an extra delay)")
+    mp.add_argument("--confirm-times", metavar="T1,T2,...", default=None,
+                    help="slice times of the confirmation, s (default: Ma 1, max q, 60 s and 115 s)")
+    mp.add_argument("--confirm-channels", metavar="LIST", default="x,y",
+                    help="channels of the confirmation (x: pitch plane, y: out of plane, z: roll)")
+    mp.add_argument("--program", metavar="FILE", default=None,
+                    help="pitch program JSON flown by the confirmation (default: the built-in program)")
+    mp.add_argument("--workers", type=int, default=2, help="processes of the confirmation flights")
     mp.add_argument("--force", action="store_true", help="overwrite files in --report")
     mp.add_argument("--json", action="store_true", help="print one JSON object")
     vp = sub.add_parser("verify", help="nonlinear verification on noisy sensing (and truth) with Rerun logs",
@@ -313,42 +332,125 @@ def _cmd_design(a: argparse.Namespace) -> int:
     return 0 if res.all_pass else 1
 
 
+def _float_list(text: str, name: str) -> list[float]:
+    from .errors import ConfigError
+
+    try:
+        vals = [float(v) for v in text.split(",") if v.strip()]
+    except ValueError:
+        raise ConfigError(f"{name} must be a comma list of numbers, got {text!r}") from None
+    if not vals or not all(math.isfinite(v) for v in vals):
+        raise ConfigError(f"{name} must be a comma list of finite numbers, got {text!r}")
+    return vals
+
+
 def _cmd_margins(a: argparse.Namespace) -> int:
     import warnings
 
     from .control import load_gains
+    from .design import flown as fl
     from .design.synthesis import analyse, margin_rows, worst_margins
+    from .errors import ConfigError
 
     sched = load_gains(a.gains)
     veh, path, req, cfg = _design_inputs(a)
+    points = None
+    if a.points:
+        points = tuple(p.strip() for p in a.points.split(",") if p.strip())
+        for p in points:
+            if p not in fl.BREAK_POINTS:
+                raise ConfigError(f"--points: unknown break point {p!r} (known: {', '.join(fl.BREAK_POINTS)})")
+    channels = [c.strip() for c in a.confirm_channels.split(",") if c.strip()]
+    for c in channels:
+        if c not in ("x", "y", "z"):
+            raise ConfigError(f"--confirm-channels: unknown channel {c!r} (x, y or z)")
+    ctimes = None
+    if a.confirm_times:
+        ctimes = _float_list(a.confirm_times, "--confirm-times")
+        t_end = path.slices[-1].data["t_s"]
+        for t in ctimes:
+            if not 0 < t < t_end:
+                raise ConfigError(f"--confirm-times: {t:g} s is outside the flight (0 to {t_end:.2f} s)")
+    if isinstance(a.workers, bool) or a.workers < 1 or a.workers > 256:
+        raise ConfigError(f"--workers must be in [1, 256], got {a.workers}")
+    program = None
+    if a.program:
+        from .guidance import GravityTurn
+
+        program = GravityTurn.load(a.program)
+    if a.report and not a.force:
+        from .design.report import REPORT_FILES
+
+        for f in REPORT_FILES:
+            if (Path(a.report) / f).exists():
+                raise ConfigError(f"{str(Path(a.report) / f)!r} exists; pass --force to overwrite the report")
+    fcfg = fl.FlownLoopConfig.from_vehicle(veh)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         res = analyse(path, sched, req, cfg)
+        fa = fl.analyse_flown(path, sched, req, fcfg, points=points) if a.view != "alone" else None
     rows = margin_rows(path, res)
     worst = worst_margins(path, res)
+    conf = None
+    if a.confirm:
+        from .design.confirm import confirm_margins
+
+        conf = confirm_margins(ctimes, laws=[sched.law], channels=channels, vehicle=veh, program=program,
+                               gains={sched.law: sched}, workers=a.workers, path=path)
     report = None
     if a.report:
         from .design.report import write_margin_report
 
-        report = write_margin_report(a.report, path, {sched.law: res}, veh, force=a.force)
-    out = {"gains": a.gains, "law": sched.law, "all_pass": res.all_pass, "requirements": req.to_dict(),
-           "worst": worst, "report": report, "rows": rows}
+        report = write_margin_report(a.report, path, {sched.law: res}, veh, force=True,
+                                     flown={sched.law: fa} if fa is not None else None,
+                                     confirmation=conf)
+    verdict_ok = fa.all_pass if fa is not None else res.all_pass
+    out: dict[str, Any] = {"gains": a.gains, "law": sched.law, "all_pass": verdict_ok,
+                           "verdict_from": "flown" if fa is not None else "alone",
+                           "requirements": req.to_dict(), "report": report}
+    if fa is not None:
+        out["flown"] = fa.to_dict()
+    if a.view != "flown":
+        out["alone"] = {"all_pass": res.all_pass, "worst": worst, "rows": rows,
+                        "delay_s": cfg.delay_s}
+    if conf is not None:
+        out["confirmation"] = conf.to_dict()
+        if fa is not None:
+            out["confirmation_vs_prediction"] = fl.prediction_table(fa, conf)
     if a.json:
-        print(json.dumps(out, allow_nan=False))
-    else:
-        print(f"{sched.law.upper()} schedule {a.gains}: {'ALL REQUIREMENTS MET' if res.all_pass else 'REQUIREMENTS NOT MET'}")
-        print(f"{'t_s':>7} {'loop':>4} {'GM-lo dB':>9} {'GM-up dB':>9} {'PM deg':>7} {'DM s':>6} {'disk a':>7}  pass")
-        for r in rows:
-            def f(v: Any, fmt: str) -> str:
-                return format(v, fmt) if v is not None else "   n/a"
-            print(f"{r['t_s']:7.2f} {r['loop']:>4} {f(r['gain_margin_lower_dB'], '9.2f')} {f(r['gain_margin_upper_dB'], '9.2f')} "
-                  f"{f(r['phase_margin_deg'], '7.1f')} {f(r['delay_margin_s'], '6.3f')} {f(r['disk_margin_alpha'], '7.3f')}  "
-                  f"{'ok' if r['all_pass'] else 'FAIL: ' + ','.join(k for k, v in r['pass'].items() if not v)}")
+        print(json.dumps(_json_clean(out), allow_nan=False))
+        return 0 if verdict_ok else 1
+    law = sched.law.upper()
+    if fa is not None:
+        print(f"{law} schedule {a.gains}, the loop that flies (guidance and all channels closed, "
+              f"{fcfg.delay_s * 1e3:.0f} ms hold): {'ALL REQUIREMENTS MET' if fa.all_pass else 'REQUIREMENTS NOT MET'}")
+        print(fl.worst_table(fa))
+        nfail = len(fa.failures())
+        if nfail:
+            print(f"{nfail} slice/break-point pairs fail; the JSON (--json) and the report list them")
+    if a.view != "flown":
+        print(f"attitude loop alone (each channel broken alone, reference held, {cfg.delay_s * 1e3:.0f} ms delay): "
+              f"{'all requirements met' if res.all_pass else 'requirements not met'}")
         for k, v in worst.items():
-            print(f"worst {k}: {v['value']} {v['unit']} at t = {v['t_s']:.2f} s, loop {v['loop']}")
-        if report:
-            print(f"report: {report['html']}")
-    return 0 if res.all_pass else 1
+            print(f"  worst {k}: {v['value']} {v['unit']} at t = {v['t_s']:.2f} s, loop {v['loop']}")
+    if conf is not None:
+        print("nonlinear confirmation (6DoF, guidance active, gain or delay inserted at the nozzle command):")
+        print(fl.prediction_text(fa, conf) if fa is not None else conf.table())
+    if report:
+        print(f"report: {report['html']}")
+    return 0 if verdict_ok else 1
+
+
+def _json_clean(obj: Any) -> Any:
+    if isinstance(obj, float):
+        return obj if math.isfinite(obj) else None
+    if isinstance(obj, dict):
+        return {str(k): _json_clean(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [_json_clean(v) for v in obj]
+    if hasattr(obj, "tolist"):
+        return _json_clean(obj.tolist())
+    return obj
 
 
 def _cmd_verify(a: argparse.Namespace) -> int:

@@ -1235,3 +1235,66 @@ def plot_tornado(nominal: float, rows: Sequence[tuple[str, float, float]], *, qu
     ax.grid(True, axis="x", alpha=0.3)
     ax.legend(fontsize=7, loc="lower right")
     return fig
+
+
+def plot_predicted_vs_flown(rows: Sequence[Mapping[str, Any]], *, gain_tol_dB: float = 1.0,
+                            delay_tol: float = 0.15, title: str = "") -> Figure:
+    """Linear prediction against nonlinear confirmation of the critical gains and delay.
+
+    ``rows`` are :func:`launchctl.design.flown.prediction_table` rows. Left: the critical
+    loop-gain factors (below and above 1) in dB, predicted (x) against flown (y), with the
+    identity line and a +-``gain_tol_dB`` band. Right: the critical extra delay in ms with
+    a +-``delay_tol`` relative band. Colour: channel; marker: law (circle PID, square UIR);
+    filled: the lower gain / the delay, open: the upper gain.
+    """
+    fig, axes = new_figure(1, 2, figsize=(11.0, 4.8),
+                           title=title or "Critical loop gain and delay: flown-loop prediction vs nonlinear 6DoF")
+    ax, bx = axes[0, 0], axes[0, 1]
+    markers = {"pid": "o", "uir": "s"}
+    g_all: list[float] = []
+    d_all: list[float] = []
+    seen: set[str] = set()
+    for r in rows:
+        c = CHANNEL_COLORS.get(str(r["channel"]), "k")
+        mk = markers.get(str(r["law"]), "^")
+        lab = f"{str(r['law']).upper()} {r['channel']}"
+        for k, filled in (("k_lo", True), ("k_hi", False)):
+            p, f = r.get(f"{k}_predicted"), r.get(f"{k}_flown")
+            if p is None or f is None or p <= 0 or f <= 0:
+                continue
+            x, y = 20 * math.log10(p), 20 * math.log10(f)
+            g_all += [x, y]
+            ax.plot(x, y, mk, color=c, mfc=c if filled else "none", ms=7,
+                    label=lab if (lab not in seen and filled) else None)
+            if filled:
+                seen.add(lab)
+        p, f = r.get("d_crit_predicted_s"), r.get("d_crit_flown_s")
+        if p is not None and f is not None:
+            d_all += [1e3 * p, 1e3 * f]
+            bx.plot(1e3 * p, 1e3 * f, mk, color=c, ms=7)
+    if g_all:
+        lo, hi = min(g_all) - 2.0, max(g_all) + 2.0
+        xx = np.array([lo, hi])
+        ax.plot(xx, xx, "k-", lw=0.8, label="flown = predicted")
+        ax.fill_between(xx, xx - gain_tol_dB, xx + gain_tol_dB, color="0.5", alpha=0.2,
+                        label=f"+-{gain_tol_dB:g} dB")
+        ax.set_xlim(lo, hi)
+        ax.set_ylim(lo, hi)
+    ax.set_xlabel(axis_label("predicted critical loop gain 20 log10(k)", "dB"))
+    ax.set_ylabel(axis_label("flown critical loop gain 20 log10(k)", "dB"))
+    ax.set_title("filled: below 1 (k_lo), open: above 1 (k_hi)", fontsize=9)
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=7, loc="upper left")
+    if d_all:
+        hi = max(d_all) * 1.15
+        xx = np.array([0.0, hi])
+        bx.plot(xx, xx, "k-", lw=0.8)
+        bx.fill_between(xx, xx * (1 - delay_tol), xx * (1 + delay_tol), color="0.5", alpha=0.2,
+                        label=f"+-{100 * delay_tol:g} %")
+        bx.set_xlim(0.0, hi)
+        bx.set_ylim(0.0, hi)
+        bx.legend(fontsize=7, loc="upper left")
+    bx.set_xlabel(axis_label("predicted critical extra delay", "ms"))
+    bx.set_ylabel(axis_label("flown critical extra delay", "ms"))
+    bx.grid(True, alpha=0.3)
+    return fig

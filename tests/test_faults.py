@@ -32,7 +32,7 @@ from launchctl.linearize import linearize_at, trim
 from launchctl.metrics import flight_metrics
 from launchctl.sim import initial_state, simulate
 
-STATUSES = {"done", "impact", "diverged", "tumbling", "t_max"}
+STATUSES = {"done", "impact", "diverged", "tumbling", "t_max", "lost_control"}
 
 
 @pytest.fixture(scope="module")
@@ -152,14 +152,19 @@ def test_thrust_below_weight_reports_the_real_impact_time(veh):
 # ------------------------------------------------------------------ saturation
 def test_nozzles_saturated_for_the_whole_run_still_complete(veh):
     """PID with enormous gains and a 0.5 rad reference after burnout (no thrust, no
-    authority): the nozzles go to the limit and stay there; the run completes and the
-    metrics report saturation_fraction ~ 1."""
+    authority): the nozzles go to the limit and stay there. With the loss-of-control stop
+    switched off the run completes and the metrics report saturation_fraction ~ 1; with
+    it on (the default) the 40 deg attitude error ends the run at once as lost_control."""
     r0 = simulate(veh, until="burnout")
     sched = GainSchedule.constant([[1e6, 1e3, 1e6, 0.02]] * 3)
     ctrl = PIDController(sched, veh.nozzle.max_deflection_rad)
     ref = TableGuidance(np.array([0.0, 1000.0]), np.array([(0.0, 0.5, 0.5)] * 2))
+    lost = simulate(veh, controller=ctrl, guidance=ref, x0=r0.x[-1], t0=r0.t_final_s, until=r0.t_final_s + 30.0)
+    _check_common(lost, "lost_control")
+    assert lost.t_final_s == pytest.approx(r0.t_final_s, abs=0.011)  # the first tick sees the 40 deg error
+    assert "30 deg" in lost.message
     r = _timed(lambda: simulate(veh, controller=ctrl, guidance=ref, x0=r0.x[-1], t0=r0.t_final_s,
-                                until=r0.t_final_s + 30.0))
+                                until=r0.t_final_s + 30.0, max_attitude_error_rad=None))
     _check_common(r, "done")
     assert np.all(np.isfinite(r.aux))
     m = flight_metrics(r)
@@ -172,7 +177,11 @@ def test_saturated_powered_flight_ends_with_a_status(veh):
     sched = GainSchedule.constant([[1e6, 0.0, 0.0, 0.02]] * 3)
     ctrl = PIDController(sched, veh.nozzle.max_deflection_rad)
     ref = TableGuidance(np.array([0.0, 1000.0]), np.array([(0.0, 1.2, 1.2)] * 2))
-    r = _timed(lambda: simulate(veh, controller=ctrl, guidance=ref, until=30.0))
+    # a 69 deg reference step at liftoff: by default the run stops at once as lost_control
+    lost = simulate(veh, controller=ctrl, guidance=ref, until=30.0)
+    _check_common(lost, "lost_control")
+    # with the loss-of-control stop off, the saturated vehicle flies until a stop of its own
+    r = _timed(lambda: simulate(veh, controller=ctrl, guidance=ref, until=30.0, max_attitude_error_rad=None))
     assert r.status in STATUSES
     _check_common(r, r.status)
     assert flight_metrics(r)["saturation_fraction"] > 0.5

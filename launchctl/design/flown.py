@@ -847,3 +847,198 @@ def slice_index(path: Any, *, t_s: float | None = None, mach: float | None = Non
     if not (isinstance(mach, int | float) and math.isfinite(mach)) or mach < ms.min() or mach > ms.max():
         raise ConfigError(f"Mach {mach!r} is outside the linear path (Mach {ms.min():.2f} to {ms.max():.2f})")
     return int(np.argmin(np.abs(ms - mach)))
+
+
+# ------------------------------------------------------------------------- text and tables
+_WORST_COLS = (("gain_margin_lower_dB", "GM lo dB", ".2f"), ("gain_margin_upper_dB", "GM up dB", ".1f"),
+               ("phase_margin_deg", "PM deg", ".1f"), ("delay_margin_s", "DM s", ".3f"),
+               ("disk_margin_alpha", "disk", ".3f"))
+
+
+def worst_table(fa: FlownAnalysis) -> str:
+    """The worst flown-loop margin per break point over the flight, as a text table."""
+    w = fa.worst()
+    req = fa.requirements
+    lim = {"gain_margin_lower_dB": req.gain_margin_min_dB, "gain_margin_upper_dB": req.gain_margin_min_dB,
+           "phase_margin_deg": req.phase_margin_min_deg, "delay_margin_s": req.delay_margin_min_s,
+           "disk_margin_alpha": req.disk_alpha_min}
+    head = f"  {'break point':<11}" + "".join(f" {lab:>17}" for _, lab, _ in _WORST_COLS)
+    lines = [head, f"  {'(required)':<11}" + "".join(f" {'>= ' + format(lim[k], f):>17}" for k, _, f in _WORST_COLS)]
+    for p in fa.points:
+        cells = []
+        for k, _, f in _WORST_COLS:
+            v = w[p][k]
+            val = "unstable" if v["value"] is None else format(v["value"], f)
+            flag = "" if v["value"] is not None and v["value"] >= lim[k] else "!"
+            cells.append(f" {val + flag + ' @' + format(v['t_s'], '.0f') + 's':>17}")
+        lines.append(f"  {p:<11}" + "".join(cells))
+    for side in ("input", "output"):
+        key = f"mimo_{side}"
+        if key in w:
+            v = w[key]["disk_margin_alpha"]
+            lines.append(f"  simultaneous disk margin at the plant {side}: alpha {v['value']:.3f} at t = {v['t_s']:.1f} s")
+    lines.append("  (! : below the requirement; @: where the worst value is)")
+    return "\n".join(lines)
+
+
+def prediction_table(fa: FlownAnalysis, conf: Any, *, gain_tol_dB: float = 1.0,
+                     delay_tol: float = 0.15) -> list[dict[str, Any]]:
+    """Predicted (flown-loop, nozzle-command break) against flown (nonlinear 6DoF) margins.
+
+    One row per confirmation row of ``fa.law``: the critical loop-gain factors below and
+    above 1 and the critical extra delay, the prediction at the nearest slice, the
+    difference in dB (gains) and relative (delay), and whether it is within
+    ``gain_tol_dB`` and ``delay_tol``.
+    """
+    rows = []
+    ts = fa.t_s
+    for r in conf.rows:
+        if r.law != fa.law:
+            continue
+        i = int(np.argmin(np.abs(ts - r.t_s)))
+        m = fa.slices[i].siso.get(CHANNEL_BREAK[r.channel])
+        if m is None:
+            continue
+        pred = {"k_lo": float(m.gain_margin_lower), "k_hi": float(m.gain_margin_upper),
+                "d_crit_s": float(m.delay_margin_s)}
+        flown = {"k_lo": r.k_lo, "k_hi": r.k_hi, "d_crit_s": r.d_crit_s}
+        row: dict[str, Any] = {"t_s": float(r.t_s), "slice_t_s": float(ts[i]), "law": r.law, "channel": r.channel,
+                               "break_point": CHANNEL_BREAK[r.channel]}
+        for k in ("k_lo", "k_hi"):
+            p, f = pred[k], flown[k]
+            row[f"{k}_predicted"] = _num(p)
+            row[f"{k}_flown"] = None if f is None else _num(f)
+            ok = None
+            err = None
+            if f is not None and p > 0 and math.isfinite(p) and f > 0:
+                err = 20.0 * math.log10(f / p)
+                ok = abs(err) <= gain_tol_dB
+            row[f"{k}_error_dB"] = err
+            row[f"{k}_ok"] = ok
+        p, f = pred["d_crit_s"], flown["d_crit_s"]
+        row["d_crit_predicted_s"] = _num(p)
+        row["d_crit_flown_s"] = None if f is None else _num(f)
+        err = (f - p) / p if f is not None and math.isfinite(p) and p > 0 else None
+        row["d_crit_error_rel"] = err
+        row["d_crit_ok"] = None if err is None else abs(err) <= delay_tol
+        rows.append(row)
+    return rows
+
+
+def prediction_text(fa: FlownAnalysis, conf: Any) -> str:
+    """:func:`prediction_table` as text."""
+    def f(v: Any, fmt: str) -> str:
+        return "-" if v is None else format(v, fmt)
+
+    lines = [f"  {'t s':>7} {'law':>4} {'ch':>2}  {'k_lo pred':>9} {'flown':>7} {'dB':>6}   {'k_hi pred':>9} {'flown':>7} "
+             f"{'dB':>6}   {'delay pred s':>12} {'flown':>7} {'err %':>6}"]
+    for r in prediction_table(fa, conf):
+        de = r["d_crit_error_rel"]
+        lines.append(f"  {r['t_s']:7.2f} {r['law']:>4} {r['channel']:>2}  {f(r['k_lo_predicted'], '9.3f')} "
+                     f"{f(r['k_lo_flown'], '7.3f')} {f(r['k_lo_error_dB'], '+6.2f')}   {f(r['k_hi_predicted'], '9.2f')} "
+                     f"{f(r['k_hi_flown'], '7.2f')} {f(r['k_hi_error_dB'], '+6.2f')}   {f(r['d_crit_predicted_s'], '12.3f')} "
+                     f"{f(r['d_crit_flown_s'], '7.3f')} {f(None if de is None else 100 * de, '+6.1f')}")
+    return "\n".join(lines)
+
+
+# ------------------------------------------------------------- linear against nonlinear
+@dataclass
+class StepComparison:
+    """A small step through the flown loop, linear against the nonlinear 6DoF.
+
+    ``t_s`` (n,) time since the step, s; ``linear`` and ``nonlinear`` map each output name
+    to its response (n,) (the nonlinear one is the difference between the flight with the
+    step and the same flight without it); ``error_of_peak`` the largest difference over
+    the window divided by the nonlinear peak, per output.
+    """
+
+    slice_t_s: float
+    law: str
+    input: str
+    amplitude: float
+    t_s: np.ndarray
+    linear: dict[str, np.ndarray]
+    nonlinear: dict[str, np.ndarray]
+    error_of_peak: dict[str, float]
+    status: str
+
+
+#: Nonlinear signals matching the flown loop's outputs (SimResult signal names).
+_NONLINEAR_OF = {"theta_meas": "theta_rad", "phi_meas": "phi_rad", "psi_meas": "psi_rad",
+                 "p_meas": "p_B", "q_meas": "q_B", "r_meas": "r_B"}
+
+
+def step_comparison(path: Any, i: int, schedule: Any, *, vehicle: Any = None, program: Any = None,
+                    input: str = "torque_y_B", amplitude: float = 2e4, duration_s: float = 10.0,
+                    outputs: tuple[str, ...] = ("theta_meas", "phi_meas", "q_meas", "p_meas"),
+                    cfg: FlownLoopConfig | None = None) -> StepComparison:
+    """Step ``input`` by ``amplitude`` at slice ``i`` in the linear flown loop and in the 6DoF.
+
+    The nonlinear flight is the nominal closed loop (guidance active, no disturbances)
+    flown from liftoff to the slice time, then continued twice for ``duration_s`` with the
+    mass frozen at the slice time (as in the linear model): once as it is and once with the
+    step (a constant body torque ``torque_*_B``, N m, or a reference offset
+    ``*_ref_offset``, rad, added to the guidance's reference). The difference is compared
+    with the step response of :func:`flown_interconnect` of the same slice.
+    """
+    from ..config import load_vehicle
+    from ..control import make_controller
+    from ..guidance import default_program
+    from ..sim import GuidanceKernel, Kernel, simulate
+
+    ext = (*TORQUE_INPUTS, *REF_OFFSETS)
+    if input not in ext:
+        raise ConfigError(f"step input must be one of {', '.join(ext)}, got {input!r}")
+    for o in outputs:
+        if o not in _NONLINEAR_OF:
+            raise ConfigError(f"step output must be one of {', '.join(_NONLINEAR_OF)}, got {o!r}")
+    if not (isinstance(amplitude, int | float) and math.isfinite(amplitude) and amplitude != 0):
+        raise ConfigError(f"step amplitude must be a finite non-zero number, got {amplitude!r}")
+    if not (isinstance(duration_s, int | float) and 0 < duration_s <= 60):
+        raise ConfigError(f"step duration_s must be in (0, 60] s, got {duration_s!r}")
+    veh = vehicle if vehicle is not None else load_vehicle()
+    prog = program if program is not None else default_program()
+    sl = path.slices[i]
+    t_s = float(sl.data["t_s"])
+    k = make_controller(schedule.law, schedule, veh.nozzle.max_deflection_rad).kernel()
+    gk = prog.kernel()
+    r0 = simulate(veh, controller=k, guidance=gk, until=t_s)
+    if not r0.success:
+        raise ConfigError(f"the nominal flight to t = {t_s:g} s failed: {r0.message}")
+    t0 = float(r0.t[-1])
+    gp = np.array(r0.meta["gparams_end"], dtype=float)
+    common: dict[str, Any] = dict(x0=r0.x[-1].copy(), t0=t0, until=t0 + duration_s, frozen_mass_time_s=t_s,
+                                  cmd0_rad=np.array(r0.meta["cmd_end"]))
+
+    def fly(torque: tuple[float, float, float], g: np.ndarray) -> Any:
+        kk = Kernel(k.fcs_code, k.cparams, np.array(r0.meta["cstate_end"]), k.law)
+        return simulate(veh, controller=kk, guidance=GuidanceKernel(gk.guid_code, g), torque_B_Nm=torque, **common)
+
+    base = fly((0.0, 0.0, 0.0), gp.copy())
+    torque = [0.0, 0.0, 0.0]
+    g2 = gp.copy()
+    if input in TORQUE_INPUTS:
+        torque[TORQUE_INPUTS.index(input)] = float(amplitude)
+    else:
+        if g2.shape[0] < 15:
+            raise ConfigError("reference steps need a gravity-turn program")
+        g2[11] = t0
+        g2[12 + REF_OFFSETS.index(input)] = float(amplitude)
+    pert = fly((torque[0], torque[1], torque[2]), g2)
+    n = min(base.t.size, pert.t.size)
+    tt = pert.t[:n] - t0
+    sys = flown_interconnect(sl, schedule.law, schedule.at(t_s), cfg)
+    resp = ct.forced_response(sys[list(outputs), input], T=tt, U=np.full(tt.size, float(amplitude)))
+    lin = {o: np.asarray(resp.outputs[j] if len(outputs) > 1 else resp.outputs).reshape(-1)
+           for j, o in enumerate(outputs)}
+    non: dict[str, np.ndarray] = {}
+    err: dict[str, float] = {}
+    for o in outputs:
+        d = pert[_NONLINEAR_OF[o]][:n] - base[_NONLINEAR_OF[o]][:n]
+        if o.endswith("_meas") and not o.startswith(("p_", "q_", "r_")):
+            d = (d + np.pi) % (2 * np.pi) - np.pi
+        non[o] = d
+        peak = float(np.max(np.abs(d)))
+        err[o] = float(np.max(np.abs(d - lin[o]))) / peak if peak > 0 else math.inf
+    status = pert.status if pert.status != "done" else base.status
+    return StepComparison(t_s, schedule.law, input, float(amplitude), tt, lin, non, err, status)

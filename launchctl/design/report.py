@@ -639,12 +639,159 @@ def _caption(name: str) -> str:
     }.get(kind, name)
 
 
+# ----------------------------------------------------------------------------- flown loop
+FLOWN_NOZZLE_POINTS = ("xi_cmd", "zeta_cmd", "zeta_diff")
+POINT_CHANNEL = {"xi_cmd": "x", "zeta_cmd": "y", "zeta_diff": "z"}
+FLOWN_FIGS = (("gain_margin_lower_dB", "lower gain margin", "dB", "gain_margin_min_dB", 1.0),
+              ("disk_margin_alpha", "disk margin alpha", "-", "disk_alpha_min", 1.0),
+              ("delay_margin_s", "delay margin", "ms", "delay_margin_min_s", 1000.0))
+
+
+def flown_figure_names(laws: Sequence[str], flown: bool, confirmation: bool) -> list[str]:
+    names = [f"flown_{k}" for k, *_ in FLOWN_FIGS] if flown else []
+    if confirmation:
+        names.append("confirmation")
+    return names
+
+
+def _flown_figures(path: Any, results: Mapping[str, DesignResult], flown: Mapping[str, Any]) -> dict[str, Any]:
+    """Flown-loop margins at the nozzle commands against time, beside the attitude loop alone."""
+    from .. import plots
+
+    figs = {}
+    for key, label, unit, req_attr, scale in FLOWN_FIGS:
+        series: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+        styles: dict[str, dict[str, Any]] = {}
+        for law, fa in flown.items():
+            t = fa.t_s
+            for pt in FLOWN_NOZZLE_POINTS:
+                lp = POINT_CHANNEL[pt]
+                v = np.array([float(getattr(s.siso[pt], key)) if pt in s.siso else math.nan
+                              for s in fa.slices]) * scale
+                lab = f"{LAW_NAMES[law]} flown, {pt} ({CHANNEL_NAMES[lp]})"
+                series[lab] = (t, v)
+                st = {"color": plots.CHANNEL_COLORS[lp], "lw": 2.0, "marker": "."}
+                st["ls"] = "-" if law == "pid" else "--"
+                styles[lab] = st
+            res = results.get(law)
+            if res is not None:
+                for lp in ("x", "y"):
+                    ta = np.array([sl.data["t_s"] for sl in path.slices])
+                    v = np.array([float(getattr(res.margins[i, lp], key)) for i in range(len(ta))]) * scale
+                    lab = f"{LAW_NAMES[law]} attitude loop alone, {CHANNEL_NAMES[lp]}"
+                    series[lab] = (ta, v)
+                    styles[lab] = {"color": plots.CHANNEL_COLORS[lp], "lw": 0.9, "ls": ":", "marker": ""}
+        first = next(iter(flown.values()))
+        req = getattr(first.requirements, req_attr) * scale
+        figs[f"flown_{key}"] = plots.plot_margins_vs_time(
+            series, quantity=label, unit=unit, requirement=req, styles=styles, marks=_marks(path),
+            title=f"{label[0].upper() + label[1:]} at each nozzle command: the loop that flies (solid, "
+                  f"dashed) and the attitude loop alone (dotted)")
+    return figs
+
+
+def _flown_worst_rows(flown: Mapping[str, Any], results: Mapping[str, DesignResult],
+                      path: Any) -> tuple[list[str], list[list[tuple[str, bool | None]]]]:
+    first = next(iter(flown.values()))
+    req = first.requirements
+    lim = {"gain_margin_lower_dB": req.gain_margin_min_dB, "gain_margin_upper_dB": req.gain_margin_min_dB,
+           "phase_margin_deg": req.phase_margin_min_deg, "delay_margin_s": req.delay_margin_min_s,
+           "disk_margin_alpha": req.disk_alpha_min}
+    keys = (("gain_margin_lower_dB", "GM lo", "dB", 1.0, ".2f"), ("gain_margin_upper_dB", "GM up", "dB", 1.0, ".1f"),
+            ("phase_margin_deg", "PM", "deg", 1.0, ".1f"), ("delay_margin_s", "DM", "ms", 1000.0, ".0f"),
+            ("disk_margin_alpha", "disk alpha", "-", 1.0, ".3f"))
+    hdr = ["law", "break point"] + [f"{lab} >= {lim[k] * sc:g}{_unit(u)} (worst, at t)" for k, lab, u, sc, _ in keys]
+    rows: list[list[tuple[str, bool | None]]] = []
+    for law, fa in flown.items():
+        w = fa.worst()
+        for pt in fa.points:
+            cells: list[tuple[str, bool | None]] = [(LAW_NAMES[law], None), (pt, None)]
+            for k, _, _, sc, fmt in keys:
+                v = w[pt][k]
+                if v["value"] is None:
+                    cells.append(("unstable", False))
+                else:
+                    cells.append((f"{format(v['value'] * sc, fmt)} at {v['t_s']:.1f} s", v["value"] >= lim[k]))
+            rows.append(cells)
+        res = results.get(law)
+        if res is not None:
+            wa = worst_margins(path, res)
+            cells = [(LAW_NAMES[law], None), ("attitude loop alone (old view)", None)]
+            for k, _, _, sc, fmt in keys:
+                v = wa[k]
+                if v["value"] is None:
+                    cells.append(("unstable", False))
+                else:
+                    cells.append((f"{format(v['value'] * sc, fmt)} at {v['t_s']:.1f} s, {v['loop']}",
+                                  v["value"] >= lim[k]))
+            rows.append(cells)
+    return hdr, rows
+
+
+def _flown_pole_rows(flown: Mapping[str, Any], path: Any) -> tuple[list[str], list[list[tuple[str, bool | None]]]]:
+    hdr = ["law", "slice", "least-damped closed-loop mode", "simultaneous disk alpha, input / output",
+           "unstable modes (altitude frozen)", "unstable modes (altitude free)"]
+    rows: list[list[tuple[str, bool | None]]] = []
+    ops = operating_points(path)
+    for law, fa in flown.items():
+        for lab, i in ops:
+            s = fa.slices[i]
+            ld = s.data.get("least") or None
+            from .flown import _least_damped
+
+            ld = _least_damped(s.poles)
+            ldt = "-" if ld is None else f"{ld['freq_rad_s']:.3f} rad/s, damping {ld['damping']:.3f}"
+            mi = "-" if s.mimo_input is None else f"{s.mimo_input.alpha:.3f}"
+            mo = "-" if s.mimo_output is None else f"{s.mimo_output.alpha:.3f}"
+            uf = s.pole_info.get("unfrozen", {}).get("unstable", [])
+            uft = "; ".join(f"{u['real_rad_s']:+.4f} rad/s (doubles in {u['time_to_double_s']:.0f} s; "
+                            f"{', '.join(u['dominant_states'])}; not held by the guidance)" for u in uf) or "none"
+            un = s.pole_info["unstable"]
+            unt = "; ".join(f"{u['real_rad_s']:+.4f} rad/s" for u in un) or "none"
+            rows.append([(LAW_NAMES[law], None), (f"{lab} t = {s.t_s:.2f} s", None),
+                         (ldt, None if ld is None else ld["damping"] >= 0.1), (f"{mi} / {mo}", None),
+                         (unt, not un), (uft, None)])
+    return hdr, rows
+
+
+def _confirmation_rows(pred: Sequence[Mapping[str, Any]]) -> tuple[list[str], list[list[tuple[str, bool | None]]]]:
+    def f(v: Any, fmt: str) -> str:
+        return "-" if v is None else format(v, fmt)
+
+    hdr = ["t s", "law", "channel", "k_lo predicted", "k_lo flown", "error dB (<= 1)", "k_hi predicted",
+           "k_hi flown", "error dB (<= 1)", "delay predicted ms", "delay flown ms", "error % (<= 15)"]
+    rows = []
+    for r in pred:
+        de = r["d_crit_error_rel"]
+        rows.append([(f"{r['t_s']:.2f}", None), (LAW_NAMES.get(r["law"], r["law"]), None), (r["channel"], None),
+                     (f(r["k_lo_predicted"], ".3f"), None), (f(r["k_lo_flown"], ".3f"), None),
+                     (f(r["k_lo_error_dB"], "+.2f"), r["k_lo_ok"]),
+                     (f(r["k_hi_predicted"], ".2f"), None), (f(r["k_hi_flown"], ".2f"), None),
+                     (f(r["k_hi_error_dB"], "+.2f"), r["k_hi_ok"]),
+                     (f(None if r["d_crit_predicted_s"] is None else 1e3 * r["d_crit_predicted_s"], ".0f"), None),
+                     (f(None if r["d_crit_flown_s"] is None else 1e3 * r["d_crit_flown_s"], ".0f"), None),
+                     (f(None if de is None else 100 * de, "+.1f"), r["d_crit_ok"])])
+    return hdr, rows
+
+
+def _confirmation_figure(pred: Sequence[Mapping[str, Any]]) -> Any:
+    from .. import plots
+
+    return plots.plot_predicted_vs_flown(pred)
+
+
+
 def _build_documents(path: Any, results: Mapping[str, DesignResult], vehicle: Any, title: str,
-                     figs: Mapping[str, bytes], doc: Mapping[str, Any]) -> tuple[str, str]:
+                     figs: Mapping[str, bytes], doc: Mapping[str, Any], flown: Mapping[str, Any] | None = None,
+                     pred: Sequence[Mapping[str, Any]] | None = None) -> tuple[str, str]:
     laws = list(results)
     n = len(path.slices)
     sections: list[tuple[str, list[Any]]] = []  # (heading, blocks); block = ("p", text) | ("table", ...) | ("fig", name)
-    verdicts = [("verdict", doc["laws"][law]["verdict"], results[law].all_pass) for law in laws]
+    verdicts = []
+    if flown:
+        verdicts += [("verdict", doc["flown"][law]["verdict"], flown[law].all_pass) for law in flown]
+    verdicts += [("verdict", ("Attitude loop alone (each channel broken alone, reference held): "
+                              if flown else "") + doc["laws"][law]["verdict"], results[law].all_pass) for law in laws]
     ops = operating_points(path)
     intro = (f"Vehicle: {getattr(vehicle, 'name', '?')} (config hash {doc['config_hash']}). "
              f"Linear path: {n} slices from t = {path.slices[0].data['t_s']:.2f} s to "
@@ -653,12 +800,43 @@ def _build_documents(path: Any, results: Mapping[str, DesignResult], vehicle: An
              f"Generated {doc['created_utc']} with launchctl {doc['versions'].get('launchctl')}, "
              f"python-control {doc['versions'].get('control')}.")
     sections.append(("Verdict", [*verdicts, ("p", intro)] + [("p", "Note: " + s) for s in doc["notes"]]))
+    if flown:
+        first = next(iter(flown.values()))
+        hdr_f, rows_f = _flown_worst_rows(flown, results, path)
+        sections.append(("The loop that flies", [
+            ("p", "The flight control system as flown, one linear model per slice: the full 15-state plant "
+                  "(translational states included), the guidance linearized about the nominal by differencing "
+                  "the compiled guidance step (path feedback, cross-range steering, load relief, the reference "
+                  "rate), the body-axis attitude error, the laws as the flight computer runs them, the servos "
+                  f"and a {first.config.delay_s * 1e3:.0f} ms Pade model of the flight computer's hold and "
+                  "latency. Each break point is opened alone with every other loop closed: the nozzle commands "
+                  "(plant input) and the sensed angles and rates (plant output; the guidance keeps reading the "
+                  "navigation state). The altitude is frozen at the slice, like the mass; margins are checked "
+                  "against closed-loop eigenvalues (2 % inside stable, 2 % outside unstable). The last row per "
+                  "law is the attitude loop alone, the old single-channel view, for comparison."),
+            ("table", hdr_f, rows_f, 2)] + [("fig", f"flown_{k}") for k, *_ in FLOWN_FIGS]))
+        hdr_p, rows_p = _flown_pole_rows(flown, path)
+        sections.append(("Closed-loop eigenvalues of the whole system", [
+            ("p", "At the operating points: the least-damped oscillatory mode of the whole closed loop, the "
+                  "simultaneous (multiloop) disk margins at the plant input and output, and the unstable modes "
+                  "with the altitude frozen (the margin model) and free (the slow altitude-density-thrust path "
+                  "mode, which no loop acts on). The JSON has every eigenvalue of every slice."),
+            ("table", hdr_p, rows_p, 2)]))
+    if pred:
+        hdr_c, rows_c = _confirmation_rows(pred)
+        sections.append(("Nonlinear confirmation", [
+            ("p", "The 6DoF flies each slice with the guidance active, a loop-gain factor or an extra delay "
+                  "inserted at the channel's nozzle command, excited by a small body-rate pulse; the growth "
+                  "rate of the response is bisected for the critical gains below and above 1 and the critical "
+                  "extra delay. Predicted: the flown-loop margins at the same break point and slice."),
+            ("table", hdr_c, rows_c, 3), ("fig", "confirmation")]))
     hdr, rows = _req_rows(path, results)
     sections.append(("Requirements", [("p", "Every requirement applies at every slice and in every channel; "
                                             "'worst' is the smallest value over the flight, 'where' its slice "
                                             "and channel."), ("table", hdr, rows, 2)]))
-    sections.append(("The loop and the margin definitions", [("dl", _loop_text(results, vehicle))]))
-    sections.append(("Margins versus flight time", [("fig", r.fname) for r in REQS]))
+    pre = "Attitude loop alone: " if flown else ""
+    sections.append((pre + "the loop and the margin definitions", [("dl", _loop_text(results, vehicle))]))
+    sections.append((pre + "margins versus flight time", [("fig", r.fname) for r in REQS]))
     blocks: list[Any] = []
     for law in laws:
         hdr, rows = _slice_table(path, results[law])
@@ -727,7 +905,8 @@ def figure_names(laws: Sequence[str]) -> list[str]:
 
 
 def write_margin_report(out_dir: str | Path, path: Any, results: Mapping[str, DesignResult], vehicle: Any = None,
-                        *, force: bool = False, title: str | None = None) -> dict[str, str]:
+                        *, force: bool = False, title: str | None = None,
+                        flown: Mapping[str, Any] | None = None, confirmation: Any = None) -> dict[str, str]:
     """Write the margin report of one or two designed schedules into ``out_dir``.
 
     Parameters
@@ -746,6 +925,12 @@ def write_margin_report(out_dir: str | Path, path: Any, results: Mapping[str, De
         For the config hash and the servo bandwidth (default: the built-in vehicle).
     title : str, optional
         Report title.
+    flown : dict, optional
+        ``{"pid": FlownAnalysis, ...}`` (:func:`launchctl.design.flown.analyse_flown`): the
+        margins of the loop that flies, shown first and giving the verdict.
+    confirmation : ConfirmationResult, optional
+        Nonlinear confirmation flights (:func:`launchctl.design.confirm.confirm_margins`),
+        shown against the flown-loop prediction.
 
     Returns
     -------
@@ -769,7 +954,15 @@ def write_margin_report(out_dir: str | Path, path: Any, results: Mapping[str, De
 
     # ---- refuse to overwrite before drawing or writing anything
     files = {"json": out / REPORT_FILES[0], "md": out / REPORT_FILES[1], "html": out / REPORT_FILES[2]}
-    pngs = {name: out / f"{name}.png" for name in figure_names(laws)}
+    flown = {k: flown[k] for k in laws if flown and flown.get(k) is not None} or None
+    pred: list[dict[str, Any]] = []
+    if confirmation is not None and flown:
+        from .flown import prediction_table
+
+        for fa in flown.values():
+            pred += prediction_table(fa, confirmation)
+    fig_names = flown_figure_names(laws, bool(flown), bool(pred)) + figure_names(laws)
+    pngs = {name: out / f"{name}.png" for name in fig_names}
     if not force:
         for p in (*files.values(), *pngs.values()):
             if p.exists():
@@ -777,6 +970,10 @@ def write_margin_report(out_dir: str | Path, path: Any, results: Mapping[str, De
 
     # ---- figures (drawn first, written last)
     figures: dict[str, Any] = {}
+    if flown:
+        figures.update(_flown_figures(path, results, flown))
+    if pred:
+        figures["confirmation"] = _confirmation_figure(pred)
     figures.update(_margin_figures(path, results))
     figures.update(_frequency_figures(path, results))
     figures["poles"] = _pole_figure(path, results)
@@ -824,8 +1021,25 @@ def write_margin_report(out_dir: str | Path, path: Any, results: Mapping[str, De
             "schedule": {"t_s": s.t_s, "params": dict(zip(names, units, strict=True)),
                          "loops": {lp: {names[k]: s.gains[j, k] for k in range(4)} for j, lp in enumerate(LOOPS)}},
         }
+    if flown:
+        doc["flown"] = {}
+        for law, fa in flown.items():
+            d = fa.to_dict()
+            nf = len(d["failures"])
+            d["verdict"] = (f"{LAW_NAMES[law]}, the loop that flies: "
+                            + ("every requirement met at every slice and break point" if fa.all_pass else
+                               f"requirements NOT met at {nf} slice/break-point pairs; worst lower gain margin "
+                               + ", ".join(f"{p} {d['worst'][p]['gain_margin_lower_dB']['value']:.2f} dB at "
+                                           f"{d['worst'][p]['gain_margin_lower_dB']['t_s']:.1f} s"
+                                           for p in FLOWN_NOZZLE_POINTS if p in d["worst"]
+                                           and d["worst"][p]["gain_margin_lower_dB"]["value"] is not None)))
+            doc["flown"][law] = d
+        doc["verdict_from"] = "flown"
+    if confirmation is not None:
+        doc["confirmation"] = confirmation.to_dict()
+        doc["confirmation_vs_prediction"] = pred
     text_json = json.dumps(_json_safe(doc), indent=1, allow_nan=False) + "\n"
-    text_html, text_md = _build_documents(path, results, vehicle, title, png, doc)
+    text_html, text_md = _build_documents(path, results, vehicle, title, png, doc, flown, pred)
 
     # ---- write
     try:
