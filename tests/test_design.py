@@ -376,9 +376,11 @@ def test_cli_design_then_margins_report(path, designs, tmp_path, capsys):
     np.testing.assert_allclose(sched.t_s, designs["pid"].schedule.t_s)
     rep = tmp_path / "report"
     capsys.readouterr()
-    assert main(["margins", "--gains", str(g), "--path", str(npz), "--report", str(rep), "--json"]) == 0
+    # the attitude loop alone (the old view) meets every requirement ...
+    assert main(["margins", "--gains", str(g), "--path", str(npz), "--report", str(rep), "--json",
+                 "--view", "alone"]) == 0
     out = json.loads(capsys.readouterr().out)
-    assert out["all_pass"] is True
+    assert out["all_pass"] is True and out["verdict_from"] == "alone"
     for k, name in (("json", REPORT_FILES[0]), ("md", REPORT_FILES[1]), ("html", REPORT_FILES[2])):
         assert out["report"][k] == str(rep / name) and (rep / name).stat().st_size > 0
     html = (rep / "margin_report.html").read_text(encoding="utf-8")
@@ -392,6 +394,14 @@ def test_cli_design_then_margins_report(path, designs, tmp_path, capsys):
     md = (rep / "margin_report.md").read_text(encoding="utf-8")
     for png in re.findall(r"\]\(([^)]+\.png)\)", md):
         assert (rep / png).exists()
+    # ... the loop that flies (the default view, guidance closed) does not: exit 1, a complete report
+    rep2 = tmp_path / "report_flown"
+    assert main(["margins", "--gains", str(g), "--path", str(npz), "--report", str(rep2), "--json"]) == 1
+    out = json.loads(capsys.readouterr().out)
+    assert out["all_pass"] is False and out["verdict_from"] == "flown"
+    html2 = (rep2 / "margin_report.html").read_text(encoding="utf-8")
+    assert "PID, the loop that flies: requirements NOT met" in html2
+    assert "Attitude loop alone (each channel broken alone, reference held): PID: all requirements met" in html2
     # a second report into the same folder needs --force (tested with force=True above)
     _one_line_exit_2(capsys, ["margins", "--gains", str(g), "--path", str(npz), "--report", str(rep)],
                      "margin_report.json' exists")
