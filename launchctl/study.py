@@ -95,10 +95,16 @@ def run_study(out_dir: str | Path, *, vehicle_path: str | None = None, force: bo
     pr.done("design", t)
 
     t = time.perf_counter()
-    pr.step("4/6 writing the margin report")
+    pr.step("4/6 margins of the loop that flies (guidance and every channel closed) and the margin report")
+    from .design.flown import FlownLoopConfig, analyse_flown
+
+    fcfg = FlownLoopConfig.from_vehicle(veh)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        rep = write_margin_report(out / "margins", path, designs, veh, force=True)
+        flown = {law: analyse_flown(path, designs[law].schedule, designs[law].requirements, fcfg) for law in designs}
+        rep = write_margin_report(out / "margins", path, designs, veh, force=True, flown=flown)
+    summary["flown"] = {law: {"all_pass": fa.all_pass, "worst": fa.worst(), "n_fail": len(fa.failures())}
+                        for law, fa in flown.items()}
     summary["margin_report"] = str(Path(rep["html"]).relative_to(out))
     pr.done("margin report", t)
 
@@ -204,6 +210,18 @@ def _index_html(s: dict[str, Any], out: Path) -> str:
                     f"<td>{r['burnout_altitude_m'] / 1000:.2f}</td><td>{r['burnout_flight_path_angle_deg']:.2f}</td>"
                     f"<td class={'ok' if r['all_pass'] else 'bad'}>{esc(verdict)}</td>"
                     f"<td><a href='verification/{esc(Path(r['rrd']).name) if r.get('rrd') else ''}'>.rrd</a></td></tr>")
+    fl_rows = []
+    for law, d in s.get("flown", {}).items():
+        w = d["worst"]
+        for pt in ("xi_cmd", "zeta_cmd", "zeta_diff"):
+            if pt not in w:
+                continue
+            fl_rows.append(f"<tr><td>{law.upper()}</td><td>{pt}</td>"
+                           f"<td class={'ok' if d['all_pass'] else 'bad'}>{'met' if d['all_pass'] else 'NOT met'}</td>"
+                           + "".join(f"<td>{'unstable' if w[pt][k]['value'] is None else format(w[pt][k]['value'], '.3g')}"
+                                     f" ({w[pt][k]['t_s']:.0f} s)</td>"
+                                     for k in ("gain_margin_lower_dB", "gain_margin_upper_dB", "phase_margin_deg",
+                                               "delay_margin_s", "disk_margin_alpha")) + "</tr>")
     des = []
     for law, d in s["design"].items():
         w = d["worst"]
@@ -230,6 +248,12 @@ nominal flight reaches {tgt['achieved']['altitude_m'] / 1000:.2f} km, {tgt['achi
 <h2>2. Margins along the flight ({s['slices']} slices x 3 channels)</h2>
 <p>Requirements: gain margins &ge; 6 dB both sides, phase &ge; 30 deg, delay &ge; 100 ms, disk alpha &ge; 0.5.
 <a href="{esc(s['margin_report'])}">Full margin report</a>.</p>
+<h3>The loop that flies (guidance and every channel closed; the verdict)</h3>
+<p>Worst over the flight at each nozzle command; the report has every break point (the sensed angles and rates too)
+and the closed-loop eigenvalues.</p>
+<table><tr><th>law</th><th>break point</th><th>verdict (all break points)</th><th>worst lower GM [dB]</th><th>worst upper GM [dB]</th><th>worst PM [deg]</th><th>worst delay margin [s]</th><th>worst disk alpha</th></tr>{''.join(fl_rows)}</table>
+<img src="margins/flown_gain_margin_lower_dB.png" alt="lower gain margin of the flown loop versus flight time">
+<h3>The attitude loop alone (each channel broken alone, reference held; the old view)</h3>
 <table><tr><th>law</th><th>verdict</th><th>worst lower GM [dB]</th><th>worst upper GM [dB]</th><th>worst PM [deg]</th><th>worst delay margin [s]</th><th>worst disk alpha</th></tr>{''.join(des)}</table>
 <img src="margins/margin_gm_lower.png" alt="lower gain margin versus flight time">
 <h2>3. Nonlinear verification (every disturbance on, sensors + Kalman filter)</h2>
@@ -254,9 +278,15 @@ def print_summary(s: dict[str, Any]) -> None:
     a = s["target"]["achieved"]
     print(f"  burnout target: {a['altitude_m'] / 1000:.2f} km, {a['flight_path_angle_deg']:.2f} deg "
           f"(target {s['target']['target']['altitude_m'] / 1000:.0f} km, {s['target']['target']['flight_path_angle_deg']:.0f} deg)")
+    for law, d in s.get("flown", {}).items():
+        w = d["worst"]
+        print(f"  {law.upper()} margins of the loop that flies: {'ALL MET' if d['all_pass'] else 'NOT MET'} "
+              f"({d['n_fail']} slice/break-point pairs fail); worst lower GM "
+              + ", ".join(f"{pt} {w[pt]['gain_margin_lower_dB']['value']:.2f} dB" for pt in ("xi_cmd", "zeta_cmd")
+                          if pt in w and w[pt]['gain_margin_lower_dB']['value'] is not None))
     for law, d in s["design"].items():
         w = d["worst"]
-        print(f"  {law.upper()} margins over {s['slices']} slices: {'ALL MET' if d['all_pass'] else 'NOT MET'}; worst "
+        print(f"  {law.upper()} attitude loop alone over {s['slices']} slices: {'ALL MET' if d['all_pass'] else 'NOT MET'}; worst "
               f"GM {w['gain_margin_lower_dB']['value']:.1f}/{w['gain_margin_upper_dB']['value']:.1f} dB, "
               f"PM {w['phase_margin_deg']['value']:.1f} deg, DM {w['delay_margin_s']['value'] * 1000:.0f} ms, "
               f"disk {w['disk_margin_alpha']['value']:.2f}")
