@@ -1,0 +1,1314 @@
+"""Nonlinear confirmation of the linear stability margins.
+
+The linear margins (:mod:`launchctl.design.margins`, :mod:`launchctl.design.flown`) are
+computed on frozen-time linear models. This module checks them on the nonlinear 6DoF:
+it flies the closed loop with a loop-gain factor ``k`` or an extra delay ``d`` inserted
+at the nozzle-command break point of one channel (:class:`launchctl.sim.LoopInsertion`),
+excites it with a small pulse and measures whether the response grows; a bracketing
+search then finds the critical gains below 1 (``k_lo``) and above 1 (``k_hi``) and the
+critical extra delay (``d_crit``).
+
+Method
+------
+For a slice time ``t_s``, a law and a channel ``c`` (``x``, ``y`` or ``z``: the loop of
+body axis x, y or z, nozzle command ``xi_cmd``, ``zeta_cmd`` or ``zeta_diff``; on the
+built-in gravity turn ``x`` is the pitch-plane channel and ``y`` the out-of-plane one):
+
+1. **Prefix** (:func:`prepare_slice`): the nominal closed loop (guidance active, no
+   disturbances) is flown once from lift-off to ``t_on = t_s - W/2`` (``W``: the
+   observation window, default 12 s, at least :data:`MIN_WINDOW_S`; ``t_on`` rounded to a
+   flight-computer tick). Its end state, flight-computer state, guidance state and held
+   command are kept; continuing from them reproduces the uninterrupted flight (to
+   1e-14).
+2. **Trial** (:func:`fly_trial`): two continuations from ``t_on`` to ``t_on + W`` with
+   the mass and thrust frozen at ``t_s`` (``frozen_mass_time_s = t_s``, like the
+   frozen-time linear model), the insertion active from ``t_on``, integration step
+   1 ms (:data:`TRIAL_STEP_S`: the delay resolution) with the flight computer at its own
+   100 Hz: one unperturbed, one with the body rate of channel ``c`` kicked by
+   ``pulse_radps`` (default 1e-3 rad/s, divided by ``k`` for ``k > 1`` so that the
+   nozzle motion stays as small as at ``k = 1``, far below the servo rate limit) at
+   ``t_on``. Their difference is the pulse response about the (gain- or delay-changed)
+   flight; it removes the transient that the insertion itself causes. The signals are
+   the small-angle body-axis attitude difference ``2 vec(conj(q_a) (x) q_b)`` (rad) and
+   the body-rate difference (rad/s), three axes each, every 0.02 s.
+3. **Growth rate** (:func:`growth_rate`): a multichannel matrix-pencil fit (Hua & Sarkar
+   1990) of the response after its first 0.2 s as a sum of damped exponentials, on the
+   signal weighted by ``exp(-alpha t)`` (``alpha`` the mean decay of its energy: evens
+   out the dynamic range so the late window constrains the fit; it shifts every pole by
+   ``-alpha`` exactly, which is added back). The flight is slowly time varying (the
+   trajectory and the aerodynamics keep changing during the window: Mach 0.9 to 1.3
+   around max q), and a pencil fits one mode with a drifting frequency by a spray of
+   close poles, some growing, some decaying. So poles closer in frequency than the
+   window resolves (``2 pi / W``) are merged into clusters, and a cluster's growth rate
+   is the slope of the logarithm of its envelope (its analytic component, summed over
+   the channels) over the middle half of the window, which centres the estimate on
+   ``t_s`` (a single-pole cluster: that pole's real part, exact for a time-invariant
+   response). Clusters count when their envelope holds at least ``min_energy``
+   (default 1e-3) of the signal energy over that middle half (this drops the fitting
+   artefacts and the fast modes that have died out); poles with ``|lambda| < 0.2`` 1/s
+   (the slow path/trajectory modes, which a 12 s window cannot resolve and which no
+   attitude margin is about) do not count. The growth rate is the largest among the
+   counted clusters. A trial is **unstable** when it is > 0, or when a flight stops
+   early (``lost_control``: attitude error above 30 deg, ``tumbling``, ``diverged``).
+4. **Search** (:func:`find_crossing`): from the nominal loop (``k = 1``, ``d = 0``; it
+   must be stable) outward on a coarse grid (:data:`GAIN_GRID_DB`: 1, 2, 4, 8, 16, 24,
+   32, 40 dB of gain reduction or increase; :data:`DELAY_GRID_S`: 0.02, 0.04, ..., 0.64,
+   1.0 s) to the first unstable trial, then Brent's method
+   (:func:`scipy.optimize.brentq`: bisection safeguarded interpolation) on the growth
+   rate as a function of the gain in dB (log space) or of the delay (on the 1 ms grid),
+   until the stable/unstable bracket is narrower than 0.1 dB or 2 ms. The critical value
+   is the middle of the final bracket (the geometric mean for gains); the bracket ends,
+   their growth rates and the frequency of the growing mode are kept.
+5. **Parallel** (:func:`confirm_margins`): the (slice, law, channel, kind) jobs run in a
+   :class:`concurrent.futures.ProcessPoolExecutor` (``workers``; 1 runs in this
+   process), with OpenBLAS held to one thread per process (:func:`_blas_threads`:
+   the fits are small factorizations, and spinning BLAS threads of two workers beside
+   each other made each SVD 50 times slower). The jobs are deterministic (no noise,
+   fixed grids), so the results do not depend on the worker count: the default
+   confirmation gives identical JSON with 1 and 2 workers.
+
+Conventions: gains are multiplicative factors on the loop at the break point; the
+``_dB`` values are positive dB of gain reduction (``k_lo_dB = -20 log10 k_lo``) or
+increase (``k_hi_dB = 20 log10 k_hi``), as in :mod:`launchctl.design.margins`. Delays
+are *extra* delays (s) on top of what the loop already has (the flight computer's
+sample-and-hold): the nonlinear counterpart of the delay margin. Growth rates are in
+1/s (positive: growing), frequencies in rad/s.
+
+Measured
+--------
+Built-in vehicle, shipped schedules (``gains_pid_default.json``,
+``gains_uir_default.json``), default pitch program, W = 12 s, the four
+:func:`default_confirmation_times` (60 s, Ma 1 at 82.82 s, max q at 86.31 s, 115 s);
+``python -m launchctl.design.confirm``. "-": stable up to the end of the grid (k = 100,
+40 dB). In brackets the flown-loop linear margins at the same nozzle-command break
+point (:mod:`launchctl.design.flown`, work in progress when this was measured)::
+
+    t_s    law ch   k_lo (lin)      k_lo_dB  k_hi (lin)     d_crit_s (lin)
+    60.00  pid  x   0.416 (0.421)   7.62     -    (113)     0.517 (0.512)
+    60.00  pid  y   0.744 (0.741)   2.57     33.1 (25.0)    0.394 (0.390)
+    60.00  uir  x   0.334 (0.335)   9.53     -    (221)     0.509 (0.509)
+    60.00  uir  y   0.576 (0.570)   4.78     -    (109)     0.432 (0.432)
+    82.82  pid  x   0.480 (0.474)   6.38     -    (77.9)    0.467 (0.457)
+    82.82  pid  y   0.933 (0.904)   0.60     27.3 (21.8)    0.192 (0.235)
+    82.82  uir  x   0.399 (0.395)   7.97     -    (291)     0.460 (0.454)
+    82.82  uir  y   0.745 (0.702)   2.56     93.0 (96.1)    0.389 (0.386)
+    86.31  pid  x   0.476 (0.471)   6.45     -    (69.6)    0.444 (0.435)
+    86.31  pid  y   0.957 (0.913)   0.38     27.6 (20.7)    0.157 (0.208)
+    86.31  uir  x   0.393 (0.391)   8.11     -    (291)     0.439 (0.432)
+    86.31  uir  y   0.729 (0.704)   2.74     95.2 (91.8)    0.369 (0.369)
+    115.00 pid  x   0.381 (0.378)   8.39     -    (50.3)    0.479 (0.475)
+    115.00 pid  y   0.845 (0.812)   1.46     32.7 (24.7)    0.330 (0.341)
+    115.00 uir  x   0.319 (0.315)   9.92     -    (480)     0.472 (0.473)
+    115.00 uir  y   0.645 (0.627)   3.80     -    (108)     0.420 (0.422)
+
+Wall time of this default confirmation (2 laws x 4 slices x channels x, y x k_lo,
+k_hi, delay: 48 jobs, 938 flights of 12 s): 27 to 30 s with 2 workers on a 2-core
+machine that was also running another job at 100 % of one core (40 s with
+``workers=1``; identical results).
+
+Reading: subsonic (60 s) the nonlinear and linear lower margins and delay margins agree
+within 1.5 %. Around Ma 1 and max q the out-of-plane PID channel ``y`` is nonlinearly
+less stable than any frozen-time linear model in its window predicts (the linear
+``k_lo`` from 78 to 94 s stays below 0.918; measured 0.94 to 0.96 with W = 8, 12 and
+16 s, mass frozen or not): its 1.2 rad/s mode is damped by only 0.03 to 0.05 1/s
+there, so a damping difference of 0.02 1/s (the suspect: the rate of change of the
+transonic aerodynamics, which a frozen-time model leaves out) moves ``k_lo`` by 0.4 dB
+and the delay margin from 0.21 to 0.16 s. The upper gain margins are 2 to 2.5 dB
+higher nonlinearly for PID (above 40 dB in ``x`` against 34 to 41 dB linearly); a
+likely cause: near 30 to 60 rad/s the flown loop's continuous rate filter
+``1/(tf s + 1)`` lags 7 to 14 deg more than the flight computer's discrete update
+``D_k = a D_{k-1} + (1 - a) de_k`` (``a = exp(-T/tf)``), which takes in the current
+sample. The growth-rate boundary is local (the window); a flight that keeps the
+insertion to burnout sees the transonic stretch pass: from 80.31 s with the PID ``y``
+loop changed, the out-of-plane rate response exceeds its initial 1e-3 rad/s for
+``k <= 0.88`` or ``d >= 0.20`` s, and it does not reach loss of control even at
+``k = 0.84`` or ``d = 0.26`` s.
+
+Limitations: only the mass and thrust are frozen; the trajectory keeps evolving
+during the window, so a result belongs to ``t_s +- W/2`` rather than to the instant
+``t_s``. The growth-rate estimate of a time-varying response scatters by about
++-0.005 1/s with the fit settings, i.e. +-0.1 dB on ``k_lo`` in the transonic ``y``
+channel. Gains above 40 dB are not searched, and modes above the 157 rad/s Nyquist
+frequency of the 0.02 s fit are seen aliased (their growth rate is kept).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
+from dataclasses import asdict, dataclass, field
+from typing import Any
+
+import numpy as np
+
+from ..config import Vehicle, load_vehicle
+from ..errors import ConfigError
+
+__all__ = [
+    "CHANNELS",
+    "KINDS",
+    "LAWS",
+    "ConfirmationResult",
+    "ConfirmationRow",
+    "Crossing",
+    "GrowthEstimate",
+    "SearchResult",
+    "SliceSetup",
+    "Trial",
+    "confirm_margins",
+    "default_confirmation_times",
+    "find_crossing",
+    "fly_trial",
+    "growth_rate",
+    "prepare_slice",
+]
+
+CHANNELS = ("x", "y", "z")
+LAWS = ("pid", "uir")
+KINDS = ("k_lo", "k_hi", "delay")
+
+#: Coarse search grids: gain change in dB (reduction for k_lo, increase for k_hi) and
+#: extra delay in s. The search stops at the first unstable point.
+GAIN_GRID_DB = (1.0, 2.0, 4.0, 8.0, 16.0, 24.0, 32.0, 40.0)
+DELAY_GRID_S = (0.02, 0.04, 0.08, 0.16, 0.32, 0.64, 1.0)
+#: Statuses of a flight that count as unstable.
+UNSTABLE_STATUS = ("lost_control", "tumbling", "diverged")
+#: Integration step of the trial flights, s (the delay resolution).
+TRIAL_STEP_S = 0.001
+#: Sample interval of the recorded trial signals, s (= the growth-rate fit interval).
+TRIAL_OUTPUT_S = 0.02
+
+#: Shortest observation window, s.
+MIN_WINDOW_S = 4.0
+
+
+# --------------------------------------------------------------------------------------
+# Growth-rate estimate
+# --------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class GrowthEstimate:
+    """Dominant growth rate of a signal fitted as a sum of damped exponentials.
+
+    Attributes
+    ----------
+    rate_per_s : float
+        Growth rate (1/s, positive: growing) of the fastest-growing significant
+        cluster of poles (see :func:`growth_rate`).
+    frequency_rad_s : float
+        Frequency of that cluster (energy-weighted mean of its poles' ``|Im|``), rad/s.
+    modes : numpy.ndarray (n, 4)
+        All fitted poles: real part (1/s), imaginary part (rad/s), share of the residue
+        energy (of the weighted signal), cluster index (-1: a slow pole, not counted);
+        sorted by decreasing share.
+    clusters : numpy.ndarray (c, 3)
+        Per cluster: growth rate (1/s), frequency (rad/s), share of the signal energy
+        over the span.
+    order : int
+        Model order of the fit (number of exponentials).
+    residual : float
+        Relative RMS of the fit residual (0: exact).
+    """
+
+    rate_per_s: float
+    frequency_rad_s: float
+    modes: np.ndarray
+    clusters: np.ndarray
+    order: int
+    residual: float
+
+
+def growth_rate(t: np.ndarray, y: np.ndarray, *, skip_s: float = 0.2, dt_fit_s: float = 0.02,
+                max_order: int = 30, sv_tol: float = 1e-7, min_energy: float = 1e-3,
+                resolution: float = 1.0, span: tuple[float, float] = (0.25, 0.75),
+                slow_rad_s: float = 0.2, weighting: bool = True) -> GrowthEstimate:
+    """Growth rate of a (multichannel) response by a matrix-pencil fit.
+
+    1. The response after ``skip_s``, resampled every ``dt_fit_s``, is weighted by
+       ``exp(-alpha t)`` (``alpha``: half the least-squares slope of the log of its
+       energy; ``weighting=False``: none), which evens out the dynamic range of a
+       decaying or growing response and shifts every pole by exactly ``-alpha``.
+    2. Matrix pencil (Hua & Sarkar 1990) on the block-Hankel matrix of all channels
+       (pencil parameter ``n/2``, singular values above ``sv_tol`` of the largest, at most
+       ``max_order`` poles); residues by least squares; ``alpha`` added back to the poles.
+    3. Clusters: oscillatory poles closer in frequency than ``resolution`` times the
+       Rayleigh resolution ``2 pi / T`` of the window ``T`` form one cluster (a window
+       cannot tell them apart; in a slowly time-varying response, one mode with a
+       drifting frequency is fitted by a spray of close poles, some growing and some
+       decaying); every non-oscillatory pole (with its conjugate) is its own cluster;
+       poles with ``|lambda| < slow_rad_s`` (slow path modes) belong to none and do not
+       count.
+    4. Each cluster's analytic (positive-frequency) component, summed over the
+       channels, gives its envelope. Its growth rate is the pole's real part for a
+       single pole (exact for a time-invariant response), else the least-squares slope
+       of the log-envelope over ``span`` of the window (plus ``alpha``). Its share is its
+       envelope energy over ``span`` divided by the data's (analytic) energy there.
+    5. The growth rate is the largest among the clusters with a share of at least
+       ``min_energy`` (if none has, the cluster of the largest share).
+
+    Parameters
+    ----------
+    t : numpy.ndarray (n,)
+        Uniformly spaced times, s.
+    y : numpy.ndarray (n,) or (n, m)
+        The response (any units; channels of different units should have comparable
+        magnitudes, e.g. rad and rad/s for modes near 1 rad/s).
+    skip_s : float
+        Time skipped at the start, s (fast transients of the pulse).
+    dt_fit_s : float
+        Resample interval of the fit, s (rounded to a whole number of samples; modes
+        above its Nyquist frequency ``pi / dt_fit_s`` are seen aliased, with their
+        growth rate).
+    max_order : int
+        Largest number of exponentials.
+    sv_tol : float
+        Singular values below ``sv_tol`` times the largest are dropped.
+    min_energy : float
+        Smallest share of the signal energy over ``span`` for a cluster to count.
+    resolution : float
+        Cluster width as a fraction of ``2 pi / T``.
+    span : (float, float)
+        Part of the fitted window (fractions of its length) over which the envelopes
+        are compared; the default, the middle half, centres the estimate on the middle
+        of the window.
+    slow_rad_s : float
+        Poles slower than this (``|lambda|``, 1/s) do not count.
+    weighting : bool
+        Exponential weighting of step 1.
+
+    Returns
+    -------
+    GrowthEstimate
+
+    Raises
+    ------
+    ConfigError
+        On non-uniform or too short data, a signal that is zero everywhere, or one with
+        slow modes only.
+
+    Notes
+    -----
+    The linear algebra runs with OpenBLAS held to one thread (restored afterwards).
+    """
+    with _single_thread_blas():
+        return _growth_rate(t, y, skip_s=skip_s, dt_fit_s=dt_fit_s, max_order=max_order, sv_tol=sv_tol,
+                            min_energy=min_energy, resolution=resolution, span=span, slow_rad_s=slow_rad_s,
+                            weighting=weighting)
+
+
+def _growth_rate(t: np.ndarray, y: np.ndarray, *, skip_s: float, dt_fit_s: float, max_order: int,
+                 sv_tol: float, min_energy: float, resolution: float, span: tuple[float, float],
+                 slow_rad_s: float, weighting: bool) -> GrowthEstimate:
+    t = np.asarray(t, dtype=float).reshape(-1)
+    Y = np.asarray(y, dtype=float)
+    if Y.ndim == 1:
+        Y = Y[:, None]
+    if Y.ndim != 2 or Y.shape[0] != t.shape[0]:
+        raise ConfigError(f"growth_rate: y must have one row per time ({t.shape[0]}), got shape {Y.shape}")
+    if t.shape[0] < 8:
+        raise ConfigError(f"growth_rate: need at least 8 samples, got {t.shape[0]}")
+    if not (np.all(np.isfinite(t)) and np.all(np.isfinite(Y))):
+        raise ConfigError("growth_rate: t and y must be finite")
+    dt = float(np.median(np.diff(t)))
+    if not dt > 0 or np.max(np.abs(np.diff(t) - dt)) > 1e-6 * dt:
+        raise ConfigError("growth_rate: t must be uniformly spaced and increasing")
+    every = max(1, int(round(dt_fit_s / dt)))
+    i0 = int(math.ceil(skip_s / dt - 1e-9))
+    Ys = Y[i0::every]
+    h = dt * every
+    n = Ys.shape[0]
+    if n < 8:
+        raise ConfigError(f"growth_rate: only {n} samples left after skip_s and resampling (need 8)")
+    scale = float(np.max(np.abs(Ys)))
+    if not scale > 0:
+        raise ConfigError("growth_rate: the signal is zero everywhere")
+    Ys = Ys / scale
+    Ys = Ys[:, np.any(Ys != 0.0, axis=0)]
+    # exponential weighting e^{-alpha t} (alpha: the mean decay of the signal energy)
+    # evens out the dynamic range over the window, so the late part of a decaying
+    # response constrains the fit as much as the early part; it shifts every pole by
+    # -alpha exactly (alpha is added back below)
+    tt = np.arange(n) * h
+    e_t = np.log(np.sum(Ys ** 2, axis=1) + 1e-300)
+    alpha = float(0.5 * np.polyfit(tt, e_t, 1)[0]) if weighting else 0.0
+    Ys = Ys * np.exp(-alpha * tt)[:, None]
+    Ys = Ys / float(np.max(np.abs(Ys)))
+    L = n // 2
+    H = np.vstack([np.lib.stride_tricks.sliding_window_view(Ys[:, j], L + 1) for j in range(Ys.shape[1])])
+    _, s, vt = np.linalg.svd(H, full_matrices=False)
+    order = int(max(1, min(max_order, L - 1, int(np.sum(s > sv_tol * s[0])))))
+    V = vt[:order].T
+    z = np.linalg.eigvals(np.linalg.pinv(V[:-1]) @ V[1:]).astype(complex)
+    z[z == 0] = 1e-300
+    logz = np.log(z)
+    lam = logz / h + alpha
+    # residues, with each pole's column scaled to unit norm (growing poles stay conditioned)
+    kk = np.arange(n)[:, None]
+    Z = np.exp(np.clip(logz.real[None, :] * kk, -700.0, 700.0) + 1j * logz.imag[None, :] * kk)
+    norms = np.linalg.norm(Z, axis=0)
+    norms[~(norms > 0)] = 1.0
+    Zn = Z / norms
+    R, *_ = np.linalg.lstsq(Zn, Ys.astype(complex), rcond=None)
+    resid = float(np.linalg.norm((Zn @ R).real - Ys) / max(float(np.linalg.norm(Ys)), 1e-300))
+    energy = np.sum(np.abs(R) ** 2, axis=1)
+    energy = energy / max(float(np.sum(energy)), 1e-300)
+    # clusters: oscillatory poles closer in frequency than the window resolves are one
+    # cluster; every non-oscillatory pole is its own; slow poles (|lambda| < slow_rad_s)
+    # are cluster -1 and do not count
+    width = resolution * 2.0 * math.pi / (n * h)
+    w_abs = np.abs(lam.imag)
+    osc = w_abs >= max(slow_rad_s, 0.5 * width)
+    cl = np.full(order, -1, dtype=int)
+    c = 0
+    idx = [i for i in np.argsort(w_abs, kind="stable") if osc[i]]
+    for a, i in enumerate(idx):
+        if a > 0 and w_abs[i] - w_abs[idx[a - 1]] > width:
+            c += 1
+        cl[i] = c
+    if idx:
+        c += 1
+    non = [i for i in np.nonzero(~osc)[0] if abs(lam[i]) >= slow_rad_s]
+    for i in non:
+        if lam[i].imag >= 0.0:
+            cl[i] = c
+            c += 1
+    for i in non:
+        if lam[i].imag < 0.0:
+            # with its conjugate partner when there is one
+            part = [j for j in non if lam[j].imag > 0.0]
+            if part:
+                jp = min(part, key=lambda q: abs(lam[q] - np.conj(lam[i])))
+                if abs(lam[jp] - np.conj(lam[i])) <= 1e-6 * max(1.0, abs(lam[i])):
+                    cl[i] = cl[jp]
+                    continue
+            cl[i] = c
+            c += 1
+    rows = []
+    m = (tt >= span[0] * tt[-1]) & (tt <= span[1] * tt[-1])
+    if np.count_nonzero(m) < 4:
+        m = np.ones(n, dtype=bool)
+    # the data's energy over the span (x2: the analytic signal of an oscillation)
+    e_span = 2.0 * max(float(np.sum(Ys[m] ** 2)), 1e-300)
+    for ci in range(c):
+        mem = np.nonzero(cl == ci)[0]
+        e_c = float(np.sum(energy[mem]))
+        w_c = float(np.sum(energy[mem] * w_abs[mem]) / e_c) if e_c > 0 else float(np.mean(w_abs[mem]))
+        pos = mem[lam.imag[mem] >= 0.0]
+        if len(pos) == 0:
+            pos = mem
+        # the analytic (positive-frequency) part of the cluster and its envelope
+        yc = Zn[:, pos] @ (R[pos] * np.where(lam.imag[pos] > 0, 2.0, 1.0)[:, None])
+        env = np.maximum(np.sqrt(np.sum(np.abs(yc) ** 2, axis=1)), 1e-300)
+        share = float(np.sum(env[m] ** 2)) / e_span
+        if len(pos) == 1:
+            g = float(lam[pos[0]].real)
+        else:
+            # the envelope's slope over the span (in the weighted signal: plus alpha)
+            g = float(np.polyfit(tt[m], np.log(env[m]), 1)[0]) + alpha
+        rows.append((g, w_c, share))
+    clusters = np.array(rows, dtype=float).reshape(-1, 3)
+    o = np.argsort(-energy)
+    modes = np.column_stack([lam.real[o], lam.imag[o], energy[o], cl[o].astype(float)])
+    sig = clusters[clusters[:, 2] >= min_energy]
+    if sig.shape[0] == 0:
+        if clusters.shape[0] == 0:
+            raise ConfigError("growth_rate: the signal has only slow modes (|lambda| < slow_rad_s)")
+        sig = clusters[np.argmax(clusters[:, 2])][None, :]
+    j = int(np.argmax(sig[:, 0]))
+    return GrowthEstimate(float(sig[j, 0]), float(sig[j, 1]), modes, clusters, order, resid)
+
+
+# --------------------------------------------------------------------------------------
+# Bracketing search
+# --------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class SearchResult:
+    """Outcome of :func:`find_crossing` in the search variable ``u``.
+
+    ``u_stable`` / ``u_unstable`` are the ends of the final bracket (None if the search
+    did not find the crossing); ``f_*`` the growth rates there (1/s; stops count as a
+    positive value, see :func:`confirm_margins`); ``evaluations`` all (u, f) pairs in the
+    order evaluated.
+    """
+
+    u_crit: float | None
+    u_stable: float | None
+    u_unstable: float | None
+    f_stable: float | None
+    f_unstable: float | None
+    n_evals: int
+    evaluations: tuple[tuple[float, float], ...]
+    note: str = ""
+
+
+def find_crossing(fn: Callable[[float], float], grid: Sequence[float], tol: float, *,
+                  u0: float = 0.0) -> SearchResult:
+    """The first sign change of ``fn`` from ``u0`` along ``grid``, refined to ``tol``.
+
+    Parameters
+    ----------
+    fn : callable
+        ``fn(u)``: growth rate (1/s) at the search variable ``u``; > 0 is unstable.
+    grid : sequence of float
+        Increasing coarse points after ``u0``, searched in order for the first ``fn > 0``.
+    tol : float
+        Width of the final bracket (units of ``u``).
+    u0 : float
+        The nominal point (must be stable).
+
+    Returns
+    -------
+    SearchResult
+        ``u_crit`` is the middle of the final stable/unstable bracket.
+    """
+    from scipy.optimize import brentq
+
+    if not tol > 0:
+        raise ConfigError(f"find_crossing: tol must be > 0, got {tol!r}")
+    evals: list[tuple[float, float]] = []
+    seen: dict[float, float] = {}
+
+    def f(u: float) -> float:
+        u = float(u)
+        if u not in seen:  # (brentq evaluates the bracket ends again)
+            seen[u] = float(fn(u))
+            evals.append((u, seen[u]))
+        return seen[u]
+
+    fa = f(u0)
+    if not fa < 0:
+        return SearchResult(None, None, None, None, None, len(evals), tuple(evals),
+                            f"unstable at the nominal point (growth rate {fa:.4g} 1/s)")
+    a = u0
+    b = None
+    fb = math.nan
+    for u in grid:
+        if u <= a:
+            continue
+        fu = f(u)
+        if fu >= 0:
+            b, fb = u, fu
+            break
+        a, fa = u, fu
+    if b is None:
+        return SearchResult(None, a, None, fa, None, len(evals), tuple(evals),
+                            f"stable up to the end of the search grid (u = {a:g})")
+    if fb == 0.0:
+        return SearchResult(b, a, b, fa, fb, len(evals), tuple(evals))
+    if b - a > tol:
+        brentq(f, a, b, xtol=tol, rtol=4 * np.finfo(float).eps, maxiter=60, full_output=True, disp=False)
+
+    def bracket() -> tuple[float, float, float, float]:
+        # the tightest stable/unstable pair among the evaluated points in [a, b]
+        st = [(u, v) for u, v in seen.items() if v < 0 and a <= u <= b]
+        us, vs = max(st, key=lambda p: p[0])
+        uu, vu = min(((u, v) for u, v in seen.items() if v >= 0 and us < u <= b), key=lambda p: p[0])
+        return us, vs, uu, vu
+
+    us, vs, uu, vu = bracket()
+    for _ in range(64):  # bisection where Brent stopped short (e.g. it hit f = 0 exactly)
+        if uu - us <= tol * (1 + 1e-9):
+            break
+        f(0.5 * (us + uu))
+        us, vs, uu, vu = bracket()
+    note = "" if uu - us <= tol * (1 + 1e-9) else f"bracket {uu - us:.3g} wider than tol {tol:g}"
+    return SearchResult(0.5 * (us + uu), us, uu, vs, vu, len(evals), tuple(evals), note)
+
+
+# --------------------------------------------------------------------------------------
+# Slices and trials
+# --------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class SliceSetup:
+    """The nominal flight up to the start of a confirmation window (the prefix).
+
+    Attributes
+    ----------
+    t_s : float
+        Slice time, s (mass and thrust are frozen at it).
+    law : str
+        ``pid`` or ``uir``.
+    t_on_s : float
+        Start of the window, s (a flight-computer tick).
+    window_s : float
+        Length of the window, s.
+    x0, cstate, gparams, cmd0 : numpy.ndarray
+        State, flight-computer state, guidance state and held command (rad) at ``t_on_s``.
+    fcs_code, guid_code : int
+        Compiled law and guidance codes; ``cparams`` the law's parameters.
+    mach, dynamic_pressure_Pa : float
+        Operating point at ``t_s`` on the nominal flight of the law.
+    burnout_s : float
+        Burnout time of the vehicle, s.
+    """
+
+    t_s: float
+    law: str
+    t_on_s: float
+    window_s: float
+    x0: np.ndarray
+    cstate: np.ndarray
+    gparams: np.ndarray
+    cmd0: np.ndarray
+    fcs_code: int
+    cparams: np.ndarray
+    guid_code: int
+    mach: float
+    dynamic_pressure_Pa: float
+    burnout_s: float
+    vehicle: Vehicle = field(repr=False)
+
+
+def _check_law(law: str) -> None:
+    if law not in LAWS:
+        raise ConfigError(f"law must be one of {', '.join(LAWS)}, got {law!r}")
+
+
+def _check_channel(channel: str) -> int:
+    if channel not in CHANNELS:
+        raise ConfigError(f"channel must be one of {', '.join(CHANNELS)} (the loop of body axis x, y or z), "
+                          f"got {channel!r}")
+    return CHANNELS.index(channel)
+
+
+def _default_gains(law: str) -> Any:
+    from pathlib import Path
+
+    from ..control import load_gains
+
+    return load_gains(Path(__file__).resolve().parents[1] / "data" / f"gains_{law}_default.json")
+
+
+def _check_window(t_s: Any, window_s: Any, burnout_s: float) -> tuple[float, float]:
+    try:
+        ts = float(t_s)
+        w = float(window_s)
+    except (TypeError, ValueError):
+        raise ConfigError(f"slice time and window must be numbers in s, got {t_s!r}, {window_s!r}") from None
+    if not (math.isfinite(w) and w >= MIN_WINDOW_S):
+        raise ConfigError(f"window_s must be a finite time >= {MIN_WINDOW_S:g} s (about one period of the "
+                          f"slowest attitude mode), got {window_s!r}")
+    if not (math.isfinite(ts) and 0 < ts < burnout_s):
+        raise ConfigError(f"slice time {t_s!r} s is outside the flight (0, {burnout_s:.2f}) s (lift-off to burnout)")
+    if ts - w / 2 <= 0 or ts + w / 2 >= burnout_s:
+        raise ConfigError(f"the window {ts:g} +- {w / 2:g} s of the slice at {ts:g} s does not fit inside the "
+                          f"flight (0, {burnout_s:.2f}) s; use a shorter window_s")
+    return ts, w
+
+
+def prepare_slice(t_s: float, law: str = "pid", *, vehicle: Vehicle | None = None, program: Any = None,
+                  gains: Any = None, window_s: float = 12.0, nominal: Any = None) -> SliceSetup:
+    """Fly the nominal closed loop from lift-off to the start of a confirmation window.
+
+    Parameters
+    ----------
+    t_s : float
+        Slice time, s; the window ``t_s +- window_s / 2`` must lie inside (0, burnout).
+    law : str
+        ``pid`` or ``uir``.
+    vehicle : Vehicle, optional
+        Default: the built-in vehicle.
+    program : guidance object, optional
+        Default: :func:`launchctl.guidance.default_program`.
+    gains : GainSchedule, optional
+        Default: the shipped schedule of the law (``launchctl/data/gains_<law>_default.json``).
+    window_s : float
+        Observation window, s.
+    nominal : SimResult, optional
+        The law's nominal flight (for the Mach number and dynamic pressure at ``t_s``);
+        flown when not given.
+
+    Returns
+    -------
+    SliceSetup
+    """
+    from ..control import make_controller
+    from ..guidance import default_program
+    from ..sim import simulate
+
+    _check_law(law)
+    veh = vehicle if vehicle is not None else load_vehicle()
+    ts, w = _check_window(t_s, window_s, veh.burn_time_s)
+    prog = program if program is not None else default_program()
+    sched = gains if gains is not None else _default_gains(law)
+    if getattr(sched, "law", law) != law:
+        raise ConfigError(f"the gain schedule is for law {sched.law!r}, not {law!r}")
+    kern = make_controller(law, sched, veh.nozzle.max_deflection_rad).kernel()
+    period = 1.0 / veh.simulation.controller_rate_hz
+    t_on = round(round((ts - w / 2) / period) * period, 9)
+    r0 = simulate(veh, controller=kern, guidance=prog, until=t_on)
+    if not r0.success or abs(r0.t[-1] - t_on) > 1e-6:
+        raise ConfigError(f"the nominal {law} flight did not reach t = {t_on:g} s: {r0.message}")
+    if nominal is None:
+        nominal = simulate(veh, controller=kern, guidance=prog, until="burnout")
+    mach = float(np.interp(ts, nominal.t, nominal["mach"]))
+    qbar = float(np.interp(ts, nominal.t, nominal["dynamic_pressure_Pa"]))
+    gk = prog.kernel()
+    return SliceSetup(ts, law, float(t_on), w, r0.x[-1].copy(), np.asarray(r0.meta["cstate_end"]).copy(),
+                      np.asarray(r0.meta["gparams_end"]).copy(), np.asarray(r0.meta["cmd_end"]).copy(),
+                      int(kern.fcs_code), np.asarray(kern.cparams).copy(), int(gk.guid_code), mach, qbar,
+                      float(veh.burn_time_s), veh)
+
+
+@dataclass(frozen=True)
+class Trial:
+    """One trial (two flights) of :func:`fly_trial`.
+
+    Attributes
+    ----------
+    gain, delay_s : float
+        Loop-gain factor and extra delay (s) of the channel.
+    stable : bool
+        Growth rate < 0 and both flights reached the end of the window.
+    rate_per_s : float or None
+        Growth rate of the pulse response, 1/s (None if a flight stopped too early).
+    frequency_rad_s : float or None
+        Frequency of that mode, rad/s.
+    status : str
+        ``done`` or the stop status of the first flight that stopped.
+    t_stop_s : float
+        End time of the shorter flight, s.
+    search_value : float
+        The value the search uses: the growth rate, or for a stopped flight a positive
+        value (``max(rate, 0) + 1 / (t_stop - t_on)``).
+    """
+
+    gain: float
+    delay_s: float
+    stable: bool
+    rate_per_s: float | None
+    frequency_rad_s: float | None
+    status: str
+    t_stop_s: float
+    search_value: float
+
+
+def _small_angle(qa: np.ndarray, qb: np.ndarray) -> np.ndarray:
+    """Body-axis small-angle rotation (rad) from attitude ``qa`` to ``qb`` (rows, scalar first)."""
+    a0, a1, a2, a3 = qa.T
+    b0, b1, b2, b3 = qb.T
+    e0 = a0 * b0 + a1 * b1 + a2 * b2 + a3 * b3
+    e1 = a0 * b1 - a1 * b0 - a2 * b3 + a3 * b2
+    e2 = a0 * b2 + a1 * b3 - a2 * b0 - a3 * b1
+    e3 = a0 * b3 - a1 * b2 + a2 * b1 - a3 * b0
+    s = np.where(e0 >= 0, 2.0, -2.0)
+    return s[:, None] * np.column_stack([e1, e2, e3])
+
+
+def _check_gain_delay(gain: Any, delay_s: Any) -> tuple[float, float]:
+    try:
+        g = float(gain)
+        d = float(delay_s)
+    except (TypeError, ValueError):
+        raise ConfigError(f"gain and delay_s must be numbers, got {gain!r}, {delay_s!r}") from None
+    if not (math.isfinite(g) and g > 0):
+        raise ConfigError(f"gain must be a finite loop-gain factor > 0, got {gain!r}")
+    if not (math.isfinite(d) and d >= 0):
+        raise ConfigError(f"delay_s must be a finite extra delay >= 0 s, got {delay_s!r}")
+    if d > 5.0:
+        raise ConfigError(f"delay_s must be at most 5 s, got {delay_s!r}")
+    return g, d
+
+
+def fly_trial(setup: SliceSetup, channel: str, *, gain: float = 1.0, delay_s: float = 0.0,
+              pulse_radps: float = 1e-3, min_energy: float = 1e-3, freeze_mass: bool = True) -> Trial:
+    """Fly one trial: the unperturbed and the pulsed continuation over the window.
+
+    Parameters
+    ----------
+    setup : SliceSetup
+        From :func:`prepare_slice`.
+    channel : str
+        ``x``, ``y`` or ``z``.
+    gain : float
+        Loop-gain factor at the channel's break point (> 0).
+    delay_s : float
+        Extra delay at the channel's break point, s (>= 0; resolved to 1 ms).
+    pulse_radps : float
+        Initial body-rate kick of the channel, rad/s (the search of
+        :func:`confirm_margins` passes its pulse divided by ``gain`` when ``gain > 1``).
+    min_energy : float
+        See :func:`growth_rate`.
+    freeze_mass : bool
+        Freeze the mass properties and thrust at the slice time (default, like the
+        frozen-time linear model); False flies them as they evolve.
+
+    Returns
+    -------
+    Trial
+    """
+    from ..sim import GuidanceKernel, Kernel, LoopInsertion, simulate
+
+    loop = _check_channel(channel)
+    g, d = _check_gain_delay(gain, delay_s)
+    if not (isinstance(pulse_radps, int | float) and math.isfinite(pulse_radps) and pulse_radps != 0):
+        raise ConfigError(f"pulse_radps must be a finite non-zero body rate in rad/s, got {pulse_radps!r}")
+    gains = [1.0, 1.0, 1.0]
+    gains[loop] = g
+    delays = [0.0, 0.0, 0.0]
+    delays[loop] = d
+    ins = LoopInsertion(setup.t_on_s, tuple(gains), tuple(delays))  # type: ignore[arg-type]
+    t_end = setup.t_on_s + setup.window_s
+    runs = []
+    for kick in (0.0, float(pulse_radps)):
+        x0 = setup.x0.copy()
+        x0[10 + loop] += kick
+        runs.append(simulate(setup.vehicle, x0=x0, t0=setup.t_on_s,
+                             controller=Kernel(setup.fcs_code, setup.cparams, setup.cstate, setup.law),
+                             guidance=GuidanceKernel(setup.guid_code, setup.gparams), cmd0_rad=tuple(float(v) for v in setup.cmd0),
+                             until=t_end, step_s=TRIAL_STEP_S,
+                             controller_rate_hz=setup.vehicle.simulation.controller_rate_hz,
+                             output_rate_hz=1.0 / TRIAL_OUTPUT_S,
+                             frozen_mass_time_s=setup.t_s if freeze_mass else -1.0,
+                             insertion=ins))
+    ra, rb = runs
+    n = min(len(ra.t), len(rb.t))
+    t_stop = float(min(ra.t_final_s, rb.t_final_s))
+    status = next((r.status for r in runs if r.status != "done"), "done")
+    dq = _small_angle(ra.x[:n, 6:10], rb.x[:n, 6:10])
+    dw = rb.x[:n, 10:13] - ra.x[:n, 10:13]
+    # the appended final record of a stopped run is off the output grid: use the grid only
+    tt = ra.t[:n]
+    on_grid = np.abs((tt - tt[0]) / TRIAL_OUTPUT_S - np.round((tt - tt[0]) / TRIAL_OUTPUT_S)) < 1e-6
+    sel = np.nonzero(on_grid)[0]
+    rate: float | None = None
+    freq: float | None = None
+    if len(sel) >= 60:
+        est = growth_rate(tt[sel], np.hstack([dq, dw])[sel], min_energy=min_energy)
+        rate, freq = est.rate_per_s, est.frequency_rad_s
+    if status == "done":
+        if rate is None:
+            raise ConfigError(f"window {setup.window_s:g} s is too short for a growth-rate estimate")
+        return Trial(g, d, rate < 0, rate, freq, status, t_stop, rate)
+    if status not in UNSTABLE_STATUS:
+        raise ConfigError(f"trial flight stopped with status {status!r} at {t_stop:.3f} s "
+                          f"(slice {setup.t_s:g} s): {next(r.message for r in runs if r.status != 'done')}")
+    value = max(rate if rate is not None else 0.0, 0.0) + 1.0 / max(t_stop - setup.t_on_s, 1e-3)
+    return Trial(g, d, False, rate, freq, status, t_stop, value)
+
+
+# --------------------------------------------------------------------------------------
+# Jobs
+# --------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Crossing:
+    """Critical value of one kind (``k_lo``, ``k_hi`` or ``delay``) of one channel.
+
+    Attributes
+    ----------
+    kind : str
+        ``k_lo``, ``k_hi`` or ``delay``.
+    value : float or None
+        Critical gain factor (geometric middle of the bracket) or extra delay (s); None
+        if not found (see ``note``).
+    stable_end, unstable_end : float or None
+        Final bracket: the last stable and the first unstable gain (or delay).
+    rate_stable, rate_unstable : float or None
+        Growth rates (1/s) at the bracket ends (None for a stopped flight).
+    frequency_unstable_rad_s : float or None
+        Frequency (rad/s) of the growing mode at the unstable end.
+    status_unstable : str
+        Status of the unstable-end trial (``done`` or a stop status).
+    n_flights : int
+        Nonlinear flights spent (two per trial).
+    trials : tuple
+        (gain, delay_s, search value, status) of every trial, in order.
+    note : str
+        Why ``value`` is None, or a remark.
+    """
+
+    kind: str
+    value: float | None
+    stable_end: float | None
+    unstable_end: float | None
+    rate_stable: float | None
+    rate_unstable: float | None
+    frequency_unstable_rad_s: float | None
+    status_unstable: str
+    n_flights: int
+    trials: tuple[tuple[float, float, float, str], ...]
+    note: str = ""
+
+
+def _search(setup: SliceSetup, channel: str, kind: str, *, pulse_radps: float, gain_tol_dB: float,
+            delay_tol_s: float, gain_grid_dB: Sequence[float], delay_grid_s: Sequence[float],
+            min_energy: float, freeze_mass: bool = True) -> Crossing:
+    if kind not in KINDS:
+        raise ConfigError(f"kind must be one of {', '.join(KINDS)}, got {kind!r}")
+    trials: dict[float, Trial] = {}
+    flown: dict[tuple[float, float], Trial] = {}
+
+    def to_gd(u: float) -> tuple[float, float]:
+        if kind == "k_lo":
+            return 10.0 ** (-u / 20.0), 0.0
+        if kind == "k_hi":
+            return 10.0 ** (u / 20.0), 0.0
+        # the delay is resolved to the integration step: search on that grid
+        return 1.0, round(u / TRIAL_STEP_S) * TRIAL_STEP_S
+
+    def fn(u: float) -> float:
+        g, d = to_gd(u)
+        if (g, d) not in flown:  # (delays on the 1 ms grid can repeat)
+            # the pulse scaled by 1/k above k = 1: the nozzle motion stays as small as at
+            # k = 1 (far from the servo rate limit), so the trial sees the small-signal loop
+            flown[(g, d)] = fly_trial(setup, channel, gain=g, delay_s=d,
+                                      pulse_radps=pulse_radps / max(g, 1.0), min_energy=min_energy,
+                                      freeze_mass=freeze_mass)
+        trials[u] = flown[(g, d)]
+        return trials[u].search_value
+
+    grid = gain_grid_dB if kind != "delay" else delay_grid_s
+    tol = gain_tol_dB if kind != "delay" else delay_tol_s
+    res = find_crossing(fn, grid, tol)
+    log = tuple((tr.gain, tr.delay_s, tr.search_value, tr.status) for tr in flown.values())
+    nfl = 2 * len(flown)
+
+    def val(u: float | None) -> float | None:
+        if u is None:
+            return None
+        g, d = to_gd(u)
+        return g if kind != "delay" else d
+
+    def rate(u: float | None) -> float | None:
+        return None if u is None else trials[u].rate_per_s
+
+    note = res.note
+    if res.u_crit is None and res.u_stable is not None and res.u_unstable is None:
+        lim = val(res.u_stable)
+        note = {"k_lo": f"stable down to k = {lim:.4g}", "k_hi": f"stable up to k = {lim:.4g}",
+                "delay": f"stable up to an extra delay of {lim:.4g} s"}[kind]
+    un = trials[res.u_unstable] if res.u_unstable is not None else None
+    return Crossing(kind, val(res.u_crit), val(res.u_stable), val(res.u_unstable), rate(res.u_stable),
+                    rate(res.u_unstable), un.frequency_rad_s if un is not None else None,
+                    un.status if un is not None else "", nfl, log, note)
+
+
+_BLAS_SYMBOLS = (("scipy_openblas_get_num_threads64_", "scipy_openblas_set_num_threads64_"),
+                 ("scipy_openblas_get_num_threads", "scipy_openblas_set_num_threads"),
+                 ("openblas_get_num_threads64_", "openblas_set_num_threads64_"),
+                 ("openblas_get_num_threads", "openblas_set_num_threads"))
+_BLAS_FUNCS: list[tuple[Any, Any]] | None = None
+
+
+def _blas_funcs() -> list[tuple[Any, Any]]:
+    """(get, set) thread-count functions of the OpenBLAS libraries loaded in this process."""
+    global _BLAS_FUNCS
+    if _BLAS_FUNCS is None:
+        import ctypes
+
+        funcs: list[tuple[Any, Any]] = []
+        try:
+            with open("/proc/self/maps") as fh:
+                libs = sorted({ln.split()[-1] for ln in fh if "openblas" in ln.lower() and "/" in ln})
+        except OSError:
+            libs = []
+        for path in libs:
+            try:
+                lib = ctypes.CDLL(path)
+            except OSError:
+                continue
+            for get, set_ in _BLAS_SYMBOLS:
+                fg, fs = getattr(lib, get, None), getattr(lib, set_, None)
+                if fg is not None and fs is not None:
+                    funcs.append((fg, fs))
+                    break
+        _BLAS_FUNCS = funcs
+    return _BLAS_FUNCS
+
+
+def _blas_threads(n: int | None) -> int | None:
+    """Set the thread count of the OpenBLAS that NumPy loaded; returns the previous one.
+
+    The growth-rate fit is a few small dense factorizations per trial; multithreaded
+    OpenBLAS on a loaded machine (worker processes side by side) spends most of its time
+    in spinning threads (measured: 25 ms single-threaded, 1.2 s with two threads beside
+    a busy process, per SVD). ``n = None`` only reads the count. Without an OpenBLAS
+    (another BLAS, or no ``/proc``) nothing is changed and None is returned.
+    """
+    prev = None
+    for fg, fs in _blas_funcs():
+        if prev is None:
+            prev = int(fg())
+        if n is not None:
+            fs(int(n))
+    return prev
+
+
+@contextmanager
+def _single_thread_blas() -> Iterator[None]:
+    prev = _blas_threads(1)
+    try:
+        yield
+    finally:
+        if prev is not None and prev != 1:
+            _blas_threads(prev)
+
+
+def _worker_init() -> None:
+    _blas_threads(1)
+
+
+def _job(args: tuple[Any, ...]) -> tuple[tuple[float, str, str, str], Crossing, float]:
+    setup, channel, kind, opts = args
+    t0 = time.perf_counter()
+    c = _search(setup, channel, kind, **opts)
+    return (setup.t_s, setup.law, channel, kind), c, time.perf_counter() - t0
+
+
+# --------------------------------------------------------------------------------------
+# Results
+# --------------------------------------------------------------------------------------
+def _db(k: float | None, sign: float) -> float | None:
+    return None if k is None else sign * 20.0 * math.log10(k)
+
+
+def _clean(v: Any) -> Any:
+    if isinstance(v, float | np.floating):
+        return float(v) if math.isfinite(v) else None
+    if isinstance(v, dict):
+        return {str(k): _clean(x) for k, x in v.items()}
+    if isinstance(v, list | tuple):
+        return [_clean(x) for x in v]
+    if isinstance(v, np.ndarray):
+        return _clean(v.tolist())
+    if isinstance(v, np.integer):
+        return int(v)
+    return v
+
+
+@dataclass(frozen=True)
+class ConfirmationRow:
+    """Nonlinear critical gains and delay of one slice, law and channel.
+
+    Attributes
+    ----------
+    t_s : float
+        Slice time, s (window ``t_on_s`` to ``t_on_s + window_s``).
+    law, channel : str
+        Control law and channel.
+    mach, dynamic_pressure_Pa : float
+        Operating point at ``t_s`` (nominal flight of the law).
+    k_lo, k_hi : float or None
+        Critical loop-gain factors below and above 1 (None: not found or not searched).
+    k_lo_dB, k_hi_dB : float or None
+        The same as positive dB of gain reduction / increase.
+    d_crit_s : float or None
+        Critical extra delay, s.
+    k_lo_search, k_hi_search, delay_search : Crossing or None
+        The searches (brackets, growth rates at the bracket ends, flights, notes).
+    """
+
+    t_s: float
+    t_on_s: float
+    window_s: float
+    law: str
+    channel: str
+    mach: float
+    dynamic_pressure_Pa: float
+    k_lo_search: Crossing | None
+    k_hi_search: Crossing | None
+    delay_search: Crossing | None
+
+    @property
+    def k_lo(self) -> float | None:
+        return self.k_lo_search.value if self.k_lo_search else None
+
+    @property
+    def k_hi(self) -> float | None:
+        return self.k_hi_search.value if self.k_hi_search else None
+
+    @property
+    def d_crit_s(self) -> float | None:
+        return self.delay_search.value if self.delay_search else None
+
+    @property
+    def k_lo_dB(self) -> float | None:
+        return _db(self.k_lo, -1.0)
+
+    @property
+    def k_hi_dB(self) -> float | None:
+        return _db(self.k_hi, 1.0)
+
+    @property
+    def n_flights(self) -> int:
+        return sum(c.n_flights for c in (self.k_lo_search, self.k_hi_search, self.delay_search) if c)
+
+    @property
+    def notes(self) -> list[str]:
+        return [f"{c.kind}: {c.note}" for c in (self.k_lo_search, self.k_hi_search, self.delay_search)
+                if c and c.note]
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready (no NaN: None)."""
+        d: dict[str, Any] = {"t_s": self.t_s, "t_on_s": self.t_on_s, "window_s": self.window_s, "law": self.law,
+                             "channel": self.channel, "mach": self.mach,
+                             "dynamic_pressure_Pa": self.dynamic_pressure_Pa,
+                             "k_lo": self.k_lo, "k_lo_dB": self.k_lo_dB, "k_hi": self.k_hi,
+                             "k_hi_dB": self.k_hi_dB, "d_crit_s": self.d_crit_s,
+                             "n_flights": self.n_flights, "notes": self.notes}
+        for nm, c in (("k_lo", self.k_lo_search), ("k_hi", self.k_hi_search), ("delay", self.delay_search)):
+            if c is None:
+                d[f"{nm}_search"] = None
+                continue
+            cd = asdict(c)
+            cd["trials"] = [{"gain": g, "delay_s": dl, "value": v, "status": s} for g, dl, v, s in c.trials]
+            d[f"{nm}_search"] = cd
+        return _clean(d)
+
+
+@dataclass
+class ConfirmationResult:
+    """All rows of a confirmation, with the settings and timing in ``meta``."""
+
+    rows: list[ConfirmationRow]
+    meta: dict[str, Any] = field(default_factory=dict)
+
+    def row(self, t_s: float, law: str, channel: str) -> ConfirmationRow:
+        """The row of a slice (nearest time), law and channel."""
+        cand = [r for r in self.rows if r.law == law and r.channel == channel]
+        if not cand:
+            raise ConfigError(f"no row for law {law!r}, channel {channel!r}")
+        return min(cand, key=lambda r: abs(r.t_s - t_s))
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready (no NaN: None)."""
+        return _clean({"kind": "launchctl.margin_confirmation", "version": 1, "meta": self.meta,
+                       "rows": [r.to_dict() for r in self.rows]})
+
+    def table(self) -> str:
+        """A plain-text table (one line per row)."""
+        def f(v: float | None, fmt: str) -> str:
+            return format(v, fmt) if v is not None else "-"
+
+        lines = [f"{'t_s':>7} {'Mach':>5} {'q_kPa':>6} {'law':>4} {'ch':>2} {'k_lo':>6} {'dB':>5} "
+                 f"{'k_hi':>7} {'dB':>5} {'d_crit_s':>8} {'flights':>7}"]
+        for r in self.rows:
+            lines.append(f"{r.t_s:7.2f} {r.mach:5.2f} {r.dynamic_pressure_Pa / 1e3:6.1f} {r.law:>4} {r.channel:>2} "
+                         f"{f(r.k_lo, '6.3f'):>6} {f(r.k_lo_dB, '5.2f'):>5} {f(r.k_hi, '7.2f'):>7} "
+                         f"{f(r.k_hi_dB, '5.1f'):>5} {f(r.d_crit_s, '8.3f'):>8} {r.n_flights:7d}"
+                         + ("  " + "; ".join(r.notes) if r.notes else ""))
+        return "\n".join(lines)
+
+
+# --------------------------------------------------------------------------------------
+# Slice times
+# --------------------------------------------------------------------------------------
+def default_confirmation_times(path_or_nominal: Any = None, extra_s: Sequence[float] = (60.0, 115.0)) -> list[float]:
+    """Ma 1, max q and two more slices (default near 60 s and 115 s).
+
+    Parameters
+    ----------
+    path_or_nominal : LinearPath, SimResult or None
+        A :class:`launchctl.linearize.LinearPath`: its slice with the Mach number nearest
+        to 1, its slice of the largest dynamic pressure, and its slices nearest to
+        ``extra_s``. A nominal flight (:class:`launchctl.sim.SimResult`): the first
+        output time with Mach >= 1, the time of the largest dynamic pressure and
+        ``extra_s``. None: the nominal PID flight of the built-in vehicle.
+    extra_s : sequence of float
+        The other slice times, s.
+
+    Returns
+    -------
+    list of float
+        Sorted slice times, s (duplicates removed).
+    """
+    from ..linearize import LinearPath
+    from ..sim import SimResult
+
+    if path_or_nominal is None:
+        from ..guidance import default_program, fly_nominal
+
+        path_or_nominal = fly_nominal(default_program(), load_vehicle(), "pid", _default_gains("pid"))
+    if isinstance(path_or_nominal, LinearPath):
+        if not path_or_nominal.slices:
+            raise ConfigError("default_confirmation_times: the linear path has no slices")
+        ts = np.array([float(s.data["t_s"]) for s in path_or_nominal.slices])
+        mach = np.array([float(s.data["mach"]) for s in path_or_nominal.slices])
+        q = np.array([float(s.data["dynamic_pressure_Pa"]) for s in path_or_nominal.slices])
+        times = [ts[int(np.argmin(np.abs(mach - 1.0)))], ts[int(np.argmax(q))]]
+        times += [ts[int(np.argmin(np.abs(ts - float(e))))] for e in extra_s]
+    elif isinstance(path_or_nominal, SimResult):
+        r = path_or_nominal
+        m = r["mach"]
+        k = np.nonzero((m[:-1] < 1) & (m[1:] >= 1))[0]
+        if not len(k):
+            raise ConfigError("default_confirmation_times: the flight never reaches Mach 1")
+        times = [float(r.t[k[0] + 1]), float(r.t[int(np.argmax(r["dynamic_pressure_Pa"]))])]
+        times += [float(e) for e in extra_s]
+    else:
+        raise ConfigError("default_confirmation_times needs a LinearPath, a SimResult or None, "
+                          f"got {type(path_or_nominal).__name__}")
+    return sorted({round(float(t), 6) for t in times})
+
+
+# --------------------------------------------------------------------------------------
+# The confirmation
+# --------------------------------------------------------------------------------------
+def confirm_margins(times: Sequence[float] | None = None, *, laws: Sequence[str] = LAWS,
+                    channels: Sequence[str] = ("x", "y"), kinds: Sequence[str] = KINDS,
+                    vehicle: Vehicle | None = None, program: Any = None,
+                    gains: dict[str, Any] | None = None, window_s: float = 12.0,
+                    pulse_radps: float = 1e-3, gain_tol_dB: float = 0.1, delay_tol_s: float = 0.002,
+                    gain_grid_dB: Sequence[float] = GAIN_GRID_DB, delay_grid_s: Sequence[float] = DELAY_GRID_S,
+                    min_energy: float = 1e-3, freeze_mass: bool = True, workers: int = 2,
+                    path: Any = None) -> ConfirmationResult:
+    """Critical loop gains and extra delay of the nonlinear 6DoF (see the module docstring).
+
+    Parameters
+    ----------
+    times : sequence of float, optional
+        Slice times, s. Default: :func:`default_confirmation_times` of ``path`` (or of the
+        nominal PID flight).
+    laws : sequence of str
+        ``pid`` and/or ``uir``.
+    channels : sequence of str
+        ``x``, ``y`` and/or ``z``.
+    kinds : sequence of str
+        ``k_lo``, ``k_hi`` and/or ``delay``.
+    vehicle : Vehicle, optional
+        Default: the built-in vehicle.
+    program : guidance object, optional
+        Default: :func:`launchctl.guidance.default_program`.
+    gains : dict, optional
+        Gain schedule per law; default: the shipped schedules.
+    window_s : float
+        Observation window, s.
+    pulse_radps : float
+        Body-rate pulse, rad/s.
+    gain_tol_dB, delay_tol_s : float
+        Widths of the final brackets, dB and s.
+    gain_grid_dB, delay_grid_s : sequence of float
+        Coarse search grids (dB of gain change, s of delay).
+    min_energy : float
+        See :func:`growth_rate`.
+    freeze_mass : bool
+        See :func:`fly_trial`.
+    workers : int
+        Worker processes (1: this process).
+    path : LinearPath, optional
+        For the default slice times.
+
+    Returns
+    -------
+    ConfirmationResult
+        One row per slice, law and channel (in that order).
+    """
+    from ..guidance import default_program
+    from ..sim import simulate
+
+    t_start = time.perf_counter()
+    laws = list(laws)
+    channels = list(channels)
+    kinds = list(kinds)
+    for lw in laws:
+        _check_law(lw)
+    for c in channels:
+        _check_channel(c)
+    for k in kinds:
+        if k not in KINDS:
+            raise ConfigError(f"kind must be one of {', '.join(KINDS)}, got {k!r}")
+    if not laws or not channels or not kinds:
+        raise ConfigError("laws, channels and kinds must not be empty")
+    if isinstance(workers, bool) or not isinstance(workers, int | np.integer) or workers < 1:
+        raise ConfigError(f"workers must be an integer >= 1, got {workers!r}")
+    for nm, v in (("pulse_radps", pulse_radps), ("gain_tol_dB", gain_tol_dB), ("delay_tol_s", delay_tol_s)):
+        if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
+            raise ConfigError(f"{nm} must be a finite number > 0, got {v!r}")
+    for nm, grid in (("gain_grid_dB", gain_grid_dB), ("delay_grid_s", delay_grid_s)):
+        g = np.asarray(grid, dtype=float)
+        if g.ndim != 1 or not len(g) or not np.all(np.isfinite(g)) or np.any(g <= 0) or np.any(np.diff(g) <= 0):
+            raise ConfigError(f"{nm} must be increasing positive numbers, got {list(grid)!r}")
+    if max(delay_grid_s) > 5.0:
+        raise ConfigError("delay_grid_s must stay at or below 5 s")
+    veh = vehicle if vehicle is not None else load_vehicle()
+    prog = program if program is not None else default_program()
+    if times is None:
+        times = default_confirmation_times(path) if path is not None else None
+    if gains is not None and not isinstance(gains, dict):
+        raise ConfigError(f"gains must map a law (pid, uir) to its GainSchedule, got {type(gains).__name__}")
+    scheds = {lw: gains[lw] if gains is not None and gains.get(lw) is not None else _default_gains(lw)
+              for lw in laws}
+    nominals = {}
+    from ..control import make_controller
+
+    for lw in laws:
+        kern = make_controller(lw, scheds[lw], veh.nozzle.max_deflection_rad).kernel()
+        nominals[lw] = simulate(veh, controller=kern, guidance=prog, until="burnout")
+        if not nominals[lw].success:
+            raise ConfigError(f"the nominal {lw} flight failed: {nominals[lw].message}")
+    if times is None:
+        times = default_confirmation_times(nominals[laws[0]])
+    ts_list = [float(t) for t in times]
+    for t in ts_list:
+        _check_window(t, window_s, veh.burn_time_s)
+    setups = {(t, lw): prepare_slice(t, lw, vehicle=veh, program=prog, gains=scheds[lw], window_s=window_s,
+                                     nominal=nominals[lw]) for t in ts_list for lw in laws}
+    g_grid = [float(v) for v in gain_grid_dB]
+    d_grid = [float(v) for v in delay_grid_s]
+    opts = {"pulse_radps": float(pulse_radps), "gain_tol_dB": float(gain_tol_dB), "delay_tol_s": float(delay_tol_s),
+            "gain_grid_dB": tuple(g_grid), "delay_grid_s": tuple(d_grid), "min_energy": float(min_energy),
+            "freeze_mass": bool(freeze_mass)}
+    # the longest searches first (k_hi walks the furthest on its grid)
+    order = {"k_hi": 0, "delay": 1, "k_lo": 2}
+    jobs = [(setups[(t, lw)], c, k, opts) for k in sorted(kinds, key=order.__getitem__)
+            for t in ts_list for lw in laws for c in channels]
+    out: dict[tuple[float, str, str, str], Crossing] = {}
+    busy = 0.0
+    if workers == 1:
+        for j in jobs:
+            key, cr, el = _job(j)
+            out[key] = cr
+            busy += el
+    else:
+        import multiprocessing
+        from concurrent.futures import ProcessPoolExecutor
+
+        methods = multiprocessing.get_all_start_methods()
+        ctx = multiprocessing.get_context("forkserver" if "forkserver" in methods else "spawn")
+        with ProcessPoolExecutor(int(workers), mp_context=ctx, initializer=_worker_init) as ex:
+            for key, cr, el in ex.map(_job, jobs):
+                out[key] = cr
+                busy += el
+    rows = []
+    for t in ts_list:
+        for lw in laws:
+            s = setups[(t, lw)]
+            for c in channels:
+                rows.append(ConfirmationRow(t, s.t_on_s, s.window_s, lw, c, s.mach, s.dynamic_pressure_Pa,
+                                            out.get((t, lw, c, "k_lo")), out.get((t, lw, c, "k_hi")),
+                                            out.get((t, lw, c, "delay"))))
+    meta = {"window_s": float(window_s), "pulse_radps": float(pulse_radps), "gain_tol_dB": float(gain_tol_dB),
+            "delay_tol_s": float(delay_tol_s), "gain_grid_dB": g_grid, "delay_grid_s": d_grid,
+            "min_energy": float(min_energy), "freeze_mass": bool(freeze_mass),
+            "trial_step_s": TRIAL_STEP_S, "controller_rate_hz": float(veh.simulation.controller_rate_hz),
+            "workers": int(workers), "wall_time_s": time.perf_counter() - t_start, "job_time_s": busy,
+            "n_flights": sum(r.n_flights for r in rows), "vehicle": veh.name, "config_hash": veh.config_hash(),
+            "laws": laws, "channels": channels, "kinds": kinds, "times_s": ts_list,
+            "method": "difference of a pulsed and an unpulsed continuation; matrix-pencil growth rate; "
+                      "coarse grid then Brent on the growth rate"}
+    return ConfirmationResult(rows, meta)
+
+
+def main(argv: Sequence[str] | None = None) -> int:  # pragma: no cover - measurement helper
+    """Run the default confirmation and print the table and the wall time."""
+    import argparse
+    import json
+
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--window", type=float, default=12.0)
+    ap.add_argument("--json", default="")
+    a = ap.parse_args(argv)
+    res = confirm_margins(workers=a.workers, window_s=a.window)
+    print(res.table())
+    print(f"wall time {res.meta['wall_time_s']:.1f} s, {res.meta['n_flights']} flights, "
+          f"job time {res.meta['job_time_s']:.1f} s, workers {a.workers}")
+    if a.json:
+        with open(a.json, "w") as fh:
+            json.dump(res.to_dict(), fh, indent=1, allow_nan=False)
+    return 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    raise SystemExit(main())
