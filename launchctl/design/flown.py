@@ -33,10 +33,13 @@ flies, from these blocks (signal names in brackets):
 ``wiring``
     the loop-output-to-nozzle signs (:data:`launchctl.linearize.CMD_SIGN`)
     [``xi_fc``, ``zeta_fc``, ``zeta_diff_fc``].
-``hold``
-    the zero-order hold and latencies of the flight computer as a Pade delay of
-    ``hold_s + latency_s`` per channel (:class:`FlownLoopConfig`), feeding the plant's
-    nozzle commands.
+``hold_direct``, ``hold_state``, ``hold``
+    the zero-order hold and latencies of the flight computer as Pade delays per channel
+    (:class:`FlownLoopConfig`): ``hold_s + latency_s`` on the laws' direct path, and on the
+    path through the laws' states the same corrected for how the flight computer
+    discretizes them (0 for PID, whose integral and rate filter use the current sample;
+    a whole period for UIR's forward-Euler integrator); ``hold`` sums them into the
+    plant's nozzle commands.
 
 Break points (:data:`BREAK_POINTS`): each nozzle command (plant input) and each sensed
 angle and rate (plant output). At a break point the loop transfer function is
@@ -118,7 +121,20 @@ class FlownLoopConfig:
 
     @property
     def delay_s(self) -> float:
+        """Delay of the laws' direct (proportional) path: hold plus latency, s."""
         return float(self.hold_s + self.latency_s)
+
+    def state_path_delay_s(self, law: str) -> float:
+        """Delay of the path through the law's own states (integrator, rate filter), s.
+
+        The flight computer updates those states before it uses them (PID: the integral
+        with the current error, the rate filter with the current sample: ``z/(z - 1)``
+        and ``z/(z - a)`` forms, a half-period *lead* against the continuous law) or after
+        (UIR: forward Euler, ``1/(z - 1)``, a half-period lag). Added to the hold: 0 for
+        PID, a whole period for UIR (plus the latency).
+        """
+        shift = -self.hold_s if law == "pid" else self.hold_s
+        return float(max(0.0, self.hold_s + shift) + self.latency_s)
 
     @classmethod
     def from_vehicle(cls, vehicle: Any) -> FlownLoopConfig:
@@ -149,11 +165,13 @@ def law_matrices(law: str, g: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.nd
     raise ConfigError(f"law must be pid or uir, got {law!r}")
 
 
-def delay_matrices(cfg: FlownLoopConfig) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """SISO Pade delay of ``cfg.delay_s`` as (A, B, C, D) (a unit gain for no delay)."""
-    if cfg.delay_s <= 0:
+def delay_matrices(cfg: FlownLoopConfig, delay_s: float | None = None) -> tuple[np.ndarray, np.ndarray,
+                                                                                np.ndarray, np.ndarray]:
+    """SISO Pade delay of ``delay_s`` (default ``cfg.delay_s``) as (A, B, C, D) (unit gain for 0)."""
+    tau = cfg.delay_s if delay_s is None else float(delay_s)
+    if tau <= 0:
         return np.zeros((0, 0)), np.zeros((0, 1)), np.zeros((1, 0)), np.ones((1, 1))
-    num, den = ct.pade(cfg.delay_s, cfg.pade_order)
+    num, den = ct.pade(tau, cfg.pade_order)
     d = ct.ss(ct.tf(num, den))
     return np.asarray(d.A), np.asarray(d.B), np.asarray(d.C), np.asarray(d.D)
 
@@ -293,47 +311,60 @@ def build_flown_loop(sl: Any, law: str, g: np.ndarray, cfg: FlownLoopConfig | No
         lnames += [f"law_{LOOPS[k]}.{nm}" for nm in names]
         o += m
     S = np.diag([CMD_SIGN[lp] for lp in LOOPS])
-    ad, bd, cd, dd = delay_matrices(cfg)
-    m1 = ad.shape[0]
-    nd = 3 * m1
-    Ad = np.kron(np.eye(3), ad) if m1 else np.zeros((0, 0))
-    Bd = np.kron(np.eye(3), bd) if m1 else np.zeros((0, 3))
-    Cd = np.kron(np.eye(3), cd) if m1 else np.zeros((3, 0))
-    Dd = np.eye(3) * float(dd[0, 0])
-    N = n + nl + nd
-    iL, iD = slice(n, n + nl), slice(n + nl, N)
+    # two holds per channel: the law's direct (proportional) path and the path through
+    # its states (see FlownLoopConfig.state_path_delay_s)
+    d1 = _kron_delay(cfg, cfg.delay_s)
+    d2 = _kron_delay(cfg, cfg.state_path_delay_s(law))
+    (Ad1, Bd1, Cd1, Dd1), (Ad2, Bd2, Cd2, Dd2) = d1, d2
+    n1, n2 = Ad1.shape[0], Ad2.shape[0]
+    N = n + nl + n1 + n2
+    iL, iD1, iD2 = slice(n, n + nl), slice(n + nl, n + nl + n1), slice(n + nl + n1, N)
     A0 = np.zeros((N, N))
     A0[:n, :n] = A
     A0[iL, :n] = Bl @ Er @ Gx
     A0[iL, iL] = Al
-    A0[iD, :n] = Bd @ S @ Dl @ Er @ Gx
-    A0[iD, iL] = Bd @ S @ Cl
-    A0[iD, iD] = Ad
+    A0[iD1, :n] = Bd1 @ S @ Dl @ Er @ Gx
+    A0[iD1, iD1] = Ad1
+    A0[iD2, iL] = Bd2 @ S @ Cl
+    A0[iD2, iD2] = Ad2
     Bm = np.zeros((N, 6))
     Bm[iL] = Bl @ Em
-    Bm[iD] = Bd @ S @ Dl @ Em
+    Bm[iD1] = Bd1 @ S @ Dl @ Em
     Bv = np.zeros((N, 3))
     Bv[:n] = Bu
     Cm = np.zeros((6, N))
     Cm[:, :n] = Cm_p
     Cv = np.zeros((3, N))
-    Cv[:, :n] = Dd @ S @ Dl @ Er @ Gx
-    Cv[:, iL] = Dd @ S @ Cl
-    Cv[:, iD] = Cd
-    Dvm = Dd @ S @ Dl @ Em
+    Cv[:, :n] = Dd1 @ S @ Dl @ Er @ Gx
+    Cv[:, iL] = Dd2 @ S @ Cl
+    Cv[:, iD1] = Cd1
+    Cv[:, iD2] = Cd2
+    Dvm = Dd1 @ S @ Dl @ Em
     # external inputs: wind (3), body torque (3), reference angle offsets (3)
     E_ext = np.hstack([Er @ Gw, np.zeros((6, 3)), Er[:, 0:3]])  # their effect on the errors
     Bext = np.zeros((N, 9))
     Bext[:n, 0:3] = Bw
     Bext[:n, 3:6] = Bt
-    Bext[:n] += Bu @ Dd @ S @ Dl @ E_ext
+    Bext[:n] += Bu @ Dd1 @ S @ Dl @ E_ext
     Bext[iL] = Bl @ E_ext
-    Bext[iD] = Bd @ S @ Dl @ E_ext
-    names = (*(LIN_STATES[j] for j in keep), *lnames, *(f"hold_{LOOPS[k]}.x{j}" for k in range(3) for j in range(m1)))
+    Bext[iD1] = Bd1 @ S @ Dl @ E_ext
+    m1, m2 = n1 // 3, n2 // 3
+    names = (*(LIN_STATES[j] for j in keep), *lnames,
+             *(f"hold_{LOOPS[k]}.direct_x{j}" for k in range(3) for j in range(m1)),
+             *(f"hold_{LOOPS[k]}.state_x{j}" for k in range(3) for j in range(m2)))
     return FlownLoop(float(sl.data["t_s"]), law, A0, Bm, Bv, Cm, Cv, Dvm, Bext,
                      (*WIND_INPUTS, *TORQUE_INPUTS, *REF_OFFSETS), tuple(names), n,
                      data={"mach": sl.data.get("mach"), "dynamic_pressure_Pa": sl.data.get("dynamic_pressure_Pa"),
-                           "delay_s": cfg.delay_s})
+                           "delay_s": cfg.delay_s, "state_path_delay_s": cfg.state_path_delay_s(law)})
+
+
+def _kron_delay(cfg: FlownLoopConfig, tau: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Three identical SISO delays (one per channel) as block-diagonal matrices."""
+    ad, bd, cd, dd = delay_matrices(cfg, tau)
+    m = ad.shape[0]
+    if m == 0:
+        return np.zeros((0, 0)), np.zeros((0, 3)), np.zeros((3, 0)), np.eye(3) * float(dd[0, 0])
+    return np.kron(np.eye(3), ad), np.kron(np.eye(3), bd), np.kron(np.eye(3), cd), np.eye(3) * float(dd[0, 0])
 
 
 # ------------------------------------------------------------------ named interconnect
@@ -344,8 +375,8 @@ def flown_interconnect(sl: Any, law: str, g: np.ndarray, cfg: FlownLoopConfig | 
     Blocks and signals are those of the module docstring. External inputs: the wind
     ``wind_x_E, wind_y_E, wind_z_E`` (m/s), the body torque ``torque_x_B .. torque_z_B``
     (N m) and the reference offsets ``psi_ref_offset, theta_ref_offset, phi_ref_offset``
-    (rad). Outputs: the sensed attitude and rates, the errors, the loop outputs, the
-    nozzle commands, the guidance reference and the plant's other outputs (``alpha``,
+    (rad). Outputs: the sensed attitude and rates, the errors, the flight computer's
+    commands before the hold (``xi_fc``, ``zeta_fc``, ``zeta_diff_fc``), the nozzle commands, the guidance reference and the plant's other outputs (``alpha``,
     ``a_x_B``, ``a_y_B``, ``airspeed``). Any transfer function can be pulled out by name,
     e.g. ``sys["theta_meas", "torque_y_B"]``; to break a loop, rebuild with
     :func:`build_flown_loop` and :meth:`FlownLoop.loop`.
@@ -371,21 +402,33 @@ def flown_interconnect(sl: Any, law: str, g: np.ndarray, cfg: FlownLoopConfig | 
     laws = []
     for k, lp in enumerate(LOOPS):
         a, b, c, d, sn = law_matrices(law, g[k])
-        laws.append(ct.ss(a, b, c, d, states=sn, inputs=[f"e_{lp}", f"de_{lp}"], outputs=[U_NAMES[k]],
+        # two outputs: the direct (proportional) part and the part through the law's states
+        laws.append(ct.ss(a, b, np.vstack([np.zeros_like(c), c]), np.vstack([d, np.zeros_like(d)]), states=sn,
+                          inputs=[f"e_{lp}", f"de_{lp}"], outputs=[f"{U_NAMES[k]}_direct", f"{U_NAMES[k]}_state"],
                           name=f"law_{lp}"))
     S = np.diag([CMD_SIGN[lp] for lp in LOOPS])
-    wiring = ct.ss(np.zeros((0, 0)), np.zeros((0, 3)), np.zeros((3, 0)), S, inputs=list(U_NAMES),
-                   outputs=list(FC_CMDS), name="wiring")
-    ad, bd, cd, dd = delay_matrices(cfg)
-    m1 = ad.shape[0]
-    hold = ct.ss(np.kron(np.eye(3), ad) if m1 else np.zeros((0, 0)),
-                 np.kron(np.eye(3), bd) if m1 else np.zeros((0, 3)),
-                 np.kron(np.eye(3), cd) if m1 else np.zeros((3, 0)), np.eye(3) * float(dd[0, 0]),
-                 states=[f"{lp}.x{j}" for lp in LOOPS for j in range(m1)], inputs=list(FC_CMDS),
-                 outputs=list(NOZZLE_CMDS), name="hold")
+    u_in = [f"{u}_{part}" for u in U_NAMES for part in ("direct", "state")]
+    fc_parts = [f"{c}_{part}" for c in FC_CMDS for part in ("direct", "state")]
+    Dw = np.zeros((9, 6))
+    for k in range(3):
+        Dw[k, 2 * k] = Dw[k, 2 * k + 1] = S[k, k]          # the command the flight computer computes
+        Dw[3 + 2 * k, 2 * k] = Dw[4 + 2 * k, 2 * k + 1] = S[k, k]
+    wiring = ct.ss(np.zeros((0, 0)), np.zeros((0, 6)), np.zeros((9, 0)), Dw, inputs=u_in,
+                   outputs=[*FC_CMDS, *fc_parts], name="wiring")
+    blocks_hold = []
+    for part, tau in (("direct", cfg.delay_s), ("state", cfg.state_path_delay_s(law))):
+        ad, bd, cd, dd = _kron_delay(cfg, tau)
+        m = ad.shape[0] // 3
+        blocks_hold.append(ct.ss(ad, bd, cd, dd, states=[f"{part}_{lp}.x{j}" for lp in LOOPS for j in range(m)],
+                                 inputs=[f"{c}_{part}" for c in FC_CMDS],
+                                 outputs=[f"{c}_{part}_held" for c in NOZZLE_CMDS], name=f"hold_{part}"))
+    summing = ct.ss(np.zeros((0, 0)), np.zeros((0, 6)), np.zeros((3, 0)), np.hstack([np.eye(3), np.eye(3)]),
+                    inputs=[*(f"{c}_direct_held" for c in NOZZLE_CMDS), *(f"{c}_state_held" for c in NOZZLE_CMDS)],
+                    outputs=list(NOZZLE_CMDS), name="hold")
     ext = [*WIND_INPUTS, *TORQUE_INPUTS, *REF_OFFSETS]
-    outs = [*MEAS_NAMES, *ERR_NAMES, *U_NAMES, *NOZZLE_CMDS, *REF_NAMES, *LIN_OUTPUTS[6:]]
-    return ct.interconnect([plant, guidance, sensors, error, *laws, wiring, hold], inputs=ext, outputs=outs,
+    outs = [*MEAS_NAMES, *ERR_NAMES, *FC_CMDS, *NOZZLE_CMDS, *REF_NAMES, *LIN_OUTPUTS[6:]]
+    return ct.interconnect([plant, guidance, sensors, error, *laws, wiring, *blocks_hold, summing], inputs=ext,
+                           outputs=outs,
                            name=name or f"flown_{law}_t{t:.2f}".replace(".", "_"), check_unused=False)
 
 
@@ -436,8 +479,14 @@ def classify_poles(fl: FlownLoop, *, slow_rad_s: float = 0.1) -> dict[str, Any]:
 
 def flown_slice_margins(sl: Any, law: str, g: np.ndarray, cfg: FlownLoopConfig | None = None, *,
                         points: tuple[str, ...] | None = None, mimo: bool = True,
-                        omega: np.ndarray | None = None) -> FlownSliceMargins:
-    """Every margin of the flown loop of one slice (see :class:`FlownSliceMargins`)."""
+                        omega: np.ndarray | None = None, nyquist: bool = False) -> FlownSliceMargins:
+    """Every margin of the flown loop of one slice (see :class:`FlownSliceMargins`).
+
+    The margins are checked against closed-loop eigenvalues (:func:`verify_margins`);
+    ``nyquist=True`` also counts the Nyquist encirclements (informative: chains of
+    integrators in vacuum and out of plane make the count fragile, and it costs about
+    half of the time).
+    """
     fl = build_flown_loop(sl, law, g, cfg)
     pts = tuple(BREAK_POINTS) if points is None else points
     for p in pts:
@@ -448,7 +497,7 @@ def flown_slice_margins(sl: Any, law: str, g: np.ndarray, cfg: FlownLoopConfig |
     verified: dict[str, dict[str, bool]] = {}
     for p in pts:
         L = prepare_loop(fl.loop(p))
-        siso[p] = loop_margins(L, w)
+        siso[p] = loop_margins(L, w, nyquist=nyquist)
         verified[p] = verify_margins(L, siso[p])
     mi = mo = None
     if mimo:
@@ -463,6 +512,23 @@ def flown_slice_margins(sl: Any, law: str, g: np.ndarray, cfg: FlownLoopConfig |
 def _stable(a: np.ndarray) -> bool:
     ev = np.linalg.eigvals(a)
     return bool(np.all(ev.real < -1e-10 * max(1.0, float(np.max(np.abs(ev))))))
+
+
+def _pade_ss(tau: float, order: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
+    """Controllable canonical form of the Pade approximation of ``exp(-s tau)`` (numpy only)."""
+    num, den = ct.pade(tau, order)
+    num = np.asarray(num, dtype=float) / den[0]
+    den = np.asarray(den, dtype=float) / den[0]
+    n = den.size - 1
+    num = np.concatenate((np.zeros(n + 1 - num.size), num))
+    d = float(num[0])
+    a = np.zeros((n, n))
+    a[0, :] = -den[1:]
+    a[1:, :-1] = np.eye(n - 1)
+    b = np.zeros(n)
+    b[0] = 1.0
+    c = num[1:] - d * den[1:]
+    return a, b, c, d
 
 
 def verify_margins(L: ct.StateSpace, m: LoopMargins, *, rel: float = 0.02) -> dict[str, bool]:
@@ -491,9 +557,10 @@ def verify_margins(L: ct.StateSpace, m: LoopMargins, *, rel: float = 0.02) -> di
     out["gain_margin_upper"] = (st(khi * (1 - rel)) and not st(khi * (1 + rel))) if math.isfinite(khi) else st(1e3)
 
     def st_delay(tau: float) -> bool:
-        num, den = ct.pade(tau, 6)
-        cl = ct.feedback(ct.ss(ct.tf(num, den)) * L, 1)
-        return _stable(np.asarray(cl.A))
+        ad, bd, cd, dd = _pade_ss(tau, 6)
+        # u = -(delayed y): x' = A x - B (Cd xd + Dd C x), xd' = Ad xd + Bd C x
+        acl = np.block([[A - dd * (B @ C), -B @ cd[None, :]], [np.outer(bd, C[0]), ad]])
+        return _stable(acl)
 
     dm = m.delay_margin_s
     out["delay_margin"] = (st_delay(dm * (1 - rel)) and not st_delay(dm * (1 + rel))) if math.isfinite(dm) \
@@ -551,7 +618,7 @@ def prepare_loop(L: ct.StateSpace) -> ct.StateSpace:
     return ct.ss(A, B, C, D)
 
 
-def _osborne_mu(M: np.ndarray, iters: int = 10, d0: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+def _osborne_mu(M: np.ndarray, iters: int = 6, d0: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Upper bound of the structured singular value (diagonal complex blocks) per frequency.
 
     ``M`` is (n_w, n, n). ``mu <= min_D sigma_max(D M D^-1)``; the diagonal scaling ``D`` is
@@ -585,8 +652,8 @@ def multiloop_disk_margin(L: ct.StateSpace, omega: np.ndarray | None = None) -> 
 
     ``alpha = 1 / max_w mu(S(jw) - I/2)`` with ``S = (I + L)^-1`` and ``mu`` for independent
     complex perturbations in every loop, bounded above by :func:`_osborne_mu` (so
-    ``alpha`` is a guaranteed lower bound); the grid maximum is refined by a golden-section
-    search between its neighbours. ``alpha_unstructured`` is ``1 / max sigma_max(S - I/2)``
+    ``alpha`` is a guaranteed lower bound); the grid maximum is refined by two zooms of 41
+    points between its neighbours. ``alpha_unstructured`` is ``1 / max sigma_max(S - I/2)``
     (a full coupled perturbation). The tests compare it with python-control's
     :func:`control.disk_margins` (slycot ``ab13md``), which is exact for up to three loops
     but costs about 0.3 s per frequency for six loops.
@@ -630,18 +697,13 @@ def multiloop_disk_margin(L: ct.StateSpace, omega: np.ndarray | None = None) -> 
     i = int(np.argmax(mu))
     best, w_best = float(mu[i]), float(w[i])
     a, b = math.log10(w[max(i - 1, 0)]), math.log10(w[min(i + 1, w.size - 1)])
-    gr = (math.sqrt(5) - 1) / 2
-    for _ in range(16):
-        x1, x2 = b - gr * (b - a), a + gr * (b - a)
-        m1, m2 = mu_of(np.array([10.0**x1, 10.0**x2]), dsc[i], 3)[0]
-        if m1 > m2:
-            b = x2
-            if m1 > best:
-                best, w_best = float(m1), 10.0**x1
-        else:
-            a = x1
-            if m2 > best:
-                best, w_best = float(m2), 10.0**x2
+    for _ in range(2):  # two zooms of 41 points between the neighbours of the maximum
+        ws = 10.0 ** np.linspace(a, b, 41)
+        m2 = mu_of(ws, dsc[i], 3)[0]
+        j = int(np.argmax(m2))
+        if m2[j] > best:
+            best, w_best = float(m2[j]), float(ws[j])
+        a, b = math.log10(ws[max(j - 1, 0)]), math.log10(ws[min(j + 1, ws.size - 1)])
     alpha = 1.0 / best if best > 0 else math.inf
     lo, hi, pm = _disk_ratios(alpha)
     return MimoDiskMargin(alpha, lo, hi, pm, w_best, float(1.0 / np.max(sv)), True)
