@@ -326,3 +326,60 @@ def test_cli_flown_margins_verdict_and_errors(path, gains, tmp_path, capsys):
         rc = main(["margins", "--gains", f"{DATA}/gains_pid_default.json", "--path", str(pf), *args])
         err = capsys.readouterr().err
         assert rc == 2 and msg in err and len(err.strip().splitlines()) == 1 and "Traceback" not in err
+
+
+# ------------------------------------------------------- predicted against flown (nonlinear)
+CONFIRM_TIMES = (60.0, 82.82, 86.31, 115.0)  # Ma 1, max q and two more (default_confirmation_times)
+
+
+@pytest.fixture(scope="module")
+def predicted_vs_flown(path, gains):
+    """The default confirmation (both laws, 4 slices, channels x and y, k_lo, k_hi, delay)
+    against the flown-loop prediction at the same slices and nozzle-command break points."""
+    from launchctl.design.confirm import confirm_margins, default_confirmation_times
+    from launchctl.linearize import LinearPath
+
+    assert tuple(default_confirmation_times(path)) == CONFIRM_TIMES
+    conf = confirm_margins(list(CONFIRM_TIMES), laws=["pid", "uir"], channels=["x", "y"], gains=gains, workers=2)
+    sub = LinearPath([path.slices[_i(path, t)] for t in CONFIRM_TIMES], meta=path.meta)
+    rows = []
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        for law in ("pid", "uir"):
+            fa = F.analyse_flown(sub, gains[law], points=("xi_cmd", "zeta_cmd"), mimo=False)
+            rows += F.prediction_table(fa, conf)
+    assert len(rows) == 16
+    return rows
+
+
+def test_predicted_critical_gains_within_1_dB(predicted_vs_flown):
+    """Critical gain below 1 everywhere within 1 dB; above 1 within 1 dB where the flights
+    found it (the search ends at k = 100, 40 dB: beyond it the prediction must be too)."""
+    for r in predicted_vs_flown:
+        assert r["k_lo_flown"] is not None, r
+        assert abs(r["k_lo_error_dB"]) <= 1.0, r
+        if r["k_hi_flown"] is None:
+            assert r["k_hi_predicted"] is None or r["k_hi_predicted"] > 100.0, r
+        else:
+            assert abs(r["k_hi_error_dB"]) <= 1.0, r
+
+
+KNOWN_DELAY_MISS = {(86.31, "pid", "y")}
+
+
+def test_predicted_critical_delay_within_15_percent(predicted_vs_flown):
+    for r in predicted_vs_flown:
+        if (r["t_s"], r["law"], r["channel"]) in KNOWN_DELAY_MISS:
+            continue
+        assert r["d_crit_flown_s"] is not None, r
+        assert abs(r["d_crit_error_rel"]) <= 0.15, r
+
+
+@pytest.mark.xfail(strict=True, reason=(
+    "PID out of plane at max q: the 6DoF's critical extra delay in the 12 s window around "
+    "86.31 s is about 20 % below the frozen-time prediction (0.157 s flown, 0.197 s predicted). "
+    "The window crosses Mach 0.9 to 1.3, where the aerodynamics change fastest; windows at "
+    "75, 90, 95 and 100 s agree within 9 %. Open: the frozen-time model misses it."))
+def test_predicted_critical_delay_pid_out_of_plane_at_max_q(predicted_vs_flown):
+    r = next(r for r in predicted_vs_flown if (r["t_s"], r["law"], r["channel"]) == (86.31, "pid", "y"))
+    assert abs(r["d_crit_error_rel"]) <= 0.15, r
