@@ -18,6 +18,7 @@ BENCH_MODULES: list[str] = [
     "bench_flight",
     "bench_linearize",
     "bench_design",
+    "bench_flown",
     "bench_rerun",
     "bench_campaign",
 ]

@@ -618,7 +618,7 @@ def prepare_loop(L: ct.StateSpace) -> ct.StateSpace:
     return ct.ss(A, B, C, D)
 
 
-def _osborne_mu(M: np.ndarray, iters: int = 6, d0: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+def _osborne_mu(M: np.ndarray, iters: int = 4, d0: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Upper bound of the structured singular value (diagonal complex blocks) per frequency.
 
     ``M`` is (n_w, n, n). ``mu <= min_D sigma_max(D M D^-1)``; the diagonal scaling ``D`` is
@@ -670,7 +670,7 @@ def multiloop_disk_margin(L: ct.StateSpace, omega: np.ndarray | None = None) -> 
     cl = np.linalg.eigvals(acl)
     cl = cl[(cl.imag > 0) & (np.abs(cl.real) < 0.3 * np.abs(cl))]
     if cl.size:
-        u = np.linspace(-4.0, 4.0, 17)
+        u = np.linspace(-4.0, 4.0, 9)
         extra = (cl.imag[:, None] + np.abs(cl.real)[:, None] * u[None, :]).ravel()
         w = np.unique(np.concatenate((w, extra[(extra > w[0]) & (extra < w[-1])])))
     ev, V = np.linalg.eig(A)

@@ -226,6 +226,9 @@ def _open_loop_poles(L: System) -> np.ndarray:
     mean, which is accurate to machine precision. Used to count ``P`` and to find
     imaginary-axis poles, never to decide closed-loop stability.
     """
+    hit = _POLE_CACHE.get(id(L))
+    if hit is not None and hit[0] is L:
+        return hit[1].copy()
     poles = np.asarray(L.poles(), dtype=np.complex128).ravel()
     n = poles.size
     label = list(range(n))
@@ -244,7 +247,13 @@ def _open_loop_poles(L: System) -> np.ndarray:
     for r in set(roots.tolist()):
         members = roots == r
         out[members] = poles[members].mean()
+    if len(_POLE_CACHE) > 256:
+        _POLE_CACHE.clear()
+    _POLE_CACHE[id(L)] = (L, out.copy())
     return out
+
+
+_POLE_CACHE: dict[int, tuple[object, np.ndarray]] = {}
 
 
 def _on_axis(poles: np.ndarray) -> np.ndarray:
@@ -818,7 +827,7 @@ def _nyquist_count(L: System, Lss: ct.StateSpace, w: np.ndarray) -> tuple[int, b
 # --------------------------------------------------------------------------------------
 # Public API
 # --------------------------------------------------------------------------------------
-def loop_margins(L: System, omega: np.ndarray | None = None) -> LoopMargins:
+def loop_margins(L: System, omega: np.ndarray | None = None, *, nyquist: bool = True) -> LoopMargins:
     """Gain (lower and upper), phase, delay and disk margins of a SISO loop.
 
     Parameters
@@ -834,6 +843,11 @@ def loop_margins(L: System, omega: np.ndarray | None = None) -> LoopMargins:
         with 121 points around each lightly damped (damping < 0.3) open-loop pole, zero and
         closed-loop pole, so narrow flexible-mode resonances are not stepped over.
         ``w = 0`` and ``w = inf`` are always examined analytically.
+    nyquist : bool, default True
+        Count the Nyquist encirclements (the consistency check of the margins). With
+        False the count is skipped: ``nyquist_encirclements`` is 0 and
+        ``nyquist_consistent`` False (not checked); the caller checks the margins another
+        way (:func:`launchctl.design.flown.verify_margins` checks them by eigenvalues).
 
     Returns
     -------
@@ -898,9 +912,12 @@ def loop_margins(L: System, omega: np.ndarray | None = None) -> LoopMargins:
     dgm_lo, dgm_hi, dpm = _gain_margin_ratios(alpha)
 
     # ---- Nyquist ----
-    n_cw, well_defined = _nyquist_count(L, Lss, w)
-    z_nyq = n_cw + p_rhp
-    consistent = well_defined and (z_nyq == _n_rhp(cl_poles)) and ((z_nyq == 0) == cl_stable)
+    if nyquist:
+        n_cw, well_defined = _nyquist_count(L, Lss, w)
+        z_nyq = n_cw + p_rhp
+        consistent = well_defined and (z_nyq == _n_rhp(cl_poles)) and ((z_nyq == 0) == cl_stable)
+    else:
+        n_cw, consistent = 0, False
 
     return LoopMargins(
         gain_margin_lower=float(k_lo),
