@@ -157,12 +157,16 @@ __all__ = [
     "SearchResult",
     "SliceSetup",
     "Trial",
+    "EstimatedSliceSetup",
     "confirm_margins",
+    "critical_gain_estimated",
     "default_confirmation_times",
     "find_crossing",
     "fly_trial",
+    "fly_trial_estimated",
     "growth_rate",
     "prepare_slice",
+    "prepare_slice_estimated",
 ]
 
 CHANNELS = ("x", "y", "z")
@@ -1312,3 +1316,362 @@ def main(argv: Sequence[str] | None = None) -> int:  # pragma: no cover - measur
 
 if __name__ == "__main__":  # pragma: no cover
     raise SystemExit(main())
+
+
+# --------------------------------------------------------------------------------------
+# The same search flown on the sensors (estimating flight computer)
+# --------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class EstimatedSliceSetup:
+    """The prefix of :func:`prepare_slice_estimated`: flown on the estimating flight computer.
+
+    Attributes
+    ----------
+    t_s, law, t_on_s, window_s : float, str, float, float
+        As in :class:`SliceSetup`.
+    seed : int
+        Seed of the sensors (:class:`launchctl.flight_computer.EstimatingFlightComputer`).
+    x0, gparams, cmd0 : numpy.ndarray
+        State, guidance state and held command (rad) at ``t_on_s``.
+    guid_code : int
+        Compiled guidance code.
+    hook : EstimatingFlightComputer
+        The flight computer at ``t_on_s`` (sensor random state, bias random walk, filter
+        state and covariance, the law's state, the truth delay line). Never flown
+        itself: every continuation flies a deep copy.
+    attitude_error_deg : numpy.ndarray (3,)
+        Estimated minus true attitude (body-axis small angles, deg) at the last
+        flight-computer tick of the prefix.
+    rate_error_degps : numpy.ndarray (3,)
+        Estimated minus true body rates (deg/s) at that tick.
+    """
+
+    t_s: float
+    law: str
+    t_on_s: float
+    window_s: float
+    seed: int
+    x0: np.ndarray
+    gparams: np.ndarray
+    cmd0: np.ndarray
+    guid_code: int
+    hook: Any = field(repr=False)
+    attitude_error_deg: np.ndarray = field(repr=False)
+    rate_error_degps: np.ndarray = field(repr=False)
+    vehicle: Vehicle = field(repr=False)
+
+    def copy_hook(self) -> Any:
+        """A deep copy of the flight computer at ``t_on_s`` (the vehicle is shared, not copied)."""
+        import copy
+
+        return copy.deepcopy(self.hook, memo={id(self.vehicle): self.vehicle})
+
+
+def prepare_slice_estimated(t_s: float, law: str = "pid", *, seed: int = 1, vehicle: Vehicle | None = None,
+                            program: Any = None, gains: Any = None,
+                            window_s: float = 12.0) -> EstimatedSliceSetup:
+    """Fly the nominal loop on the estimating flight computer from lift-off to ``t_on``.
+
+    Like :func:`prepare_slice` (same ``t_on = t_s - window_s / 2`` on a flight-computer
+    tick, guidance active, no plant disturbances), but the flight computer is
+    :class:`launchctl.flight_computer.EstimatingFlightComputer` (seeded gyros and
+    attitude sensor, MEKF, the law on the estimate) instead of the compiled law on the
+    true state.
+
+    Parameters
+    ----------
+    t_s : float
+        Slice time, s.
+    law : str
+        ``pid`` or ``uir``.
+    seed : int
+        Sensor seed (>= 0).
+    vehicle, program, gains, window_s
+        As in :func:`prepare_slice`.
+
+    Returns
+    -------
+    EstimatedSliceSetup
+    """
+    from ..control import make_controller
+    from ..flight_computer import EstimatingFlightComputer
+    from ..guidance import default_program
+    from ..sensors import rotation_error
+    from ..sim import simulate
+
+    _check_law(law)
+    if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
+        raise ConfigError(f"seed must be an integer >= 0, got {seed!r}")
+    veh = vehicle if vehicle is not None else load_vehicle()
+    ts, w = _check_window(t_s, window_s, veh.burn_time_s)
+    prog = program if program is not None else default_program()
+    sched = gains if gains is not None else _default_gains(law)
+    if getattr(sched, "law", law) != law:
+        raise ConfigError(f"the gain schedule is for law {sched.law!r}, not {law!r}")
+    rate_hz = veh.simulation.controller_rate_hz
+    if abs(veh.sensors.gyro_rate_hz - rate_hz) > 1e-9 * rate_hz:
+        raise ConfigError(f"the estimating flight computer runs at the gyro rate ({veh.sensors.gyro_rate_hz:g} Hz), "
+                          f"which must equal the flight-computer rate ({rate_hz:g} Hz)")
+    period = 1.0 / rate_hz
+    t_on = round(round((ts - w / 2) / period) * period, 9)
+    ctrl = make_controller(law, sched, veh.nozzle.max_deflection_rad)
+    hook = EstimatingFlightComputer(veh, ctrl, int(seed), record=False)
+    r0 = simulate(veh, controller=hook, guidance=prog, until=t_on)
+    if not r0.success or abs(r0.t[-1] - t_on) > 1e-6:
+        raise ConfigError(f"the {law} flight on the estimating flight computer did not reach t = {t_on:g} s: "
+                          f"{r0.message}")
+    est = hook.est
+    if est is None or not hook._truth:  # (the hook has run at least once)
+        raise ConfigError("the estimating flight computer did not run before t_on")
+    q_true, w_true = hook._truth[-1]
+    att = np.degrees(rotation_error(q_true, est.q))
+    rate = np.degrees(est.omega - w_true)
+    gk = prog.kernel()
+    return EstimatedSliceSetup(ts, law, float(t_on), w, int(seed), r0.x[-1].copy(),
+                               np.asarray(r0.meta["gparams_end"]).copy(), np.asarray(r0.meta["cmd_end"]).copy(),
+                               int(gk.guid_code), hook, np.asarray(att, dtype=float), np.asarray(rate, dtype=float),
+                               veh)
+
+
+def _continue_estimated(setup: EstimatedSliceSetup, x0: np.ndarray, insertion: Any, *,
+                        freeze_mass: bool = True) -> Any:
+    """One continuation from ``t_on`` over the window, on a deep copy of the flight computer."""
+    from ..sim import GuidanceKernel, simulate
+
+    return simulate(setup.vehicle, x0=x0, t0=setup.t_on_s, controller=setup.copy_hook(),
+                    guidance=GuidanceKernel(setup.guid_code, setup.gparams),
+                    cmd0_rad=tuple(float(v) for v in setup.cmd0), until=setup.t_on_s + setup.window_s,
+                    step_s=TRIAL_STEP_S, controller_rate_hz=setup.vehicle.simulation.controller_rate_hz,
+                    output_rate_hz=1.0 / TRIAL_OUTPUT_S, frozen_mass_time_s=setup.t_s if freeze_mass else -1.0,
+                    insertion=insertion)
+
+
+def _trial_from_runs(runs: Sequence[Any], g: float, d: float, t_on_s: float, window_s: float, t_s: float,
+                     min_energy: float) -> Trial:
+    """The :class:`Trial` of an unpulsed and a pulsed continuation (as in :func:`fly_trial`)."""
+    ra, rb = runs
+    n = min(len(ra.t), len(rb.t))
+    t_stop = float(min(ra.t_final_s, rb.t_final_s))
+    status = next((r.status for r in runs if r.status != "done"), "done")
+    dq = _small_angle(ra.x[:n, 6:10], rb.x[:n, 6:10])
+    dw = rb.x[:n, 10:13] - ra.x[:n, 10:13]
+    tt = ra.t[:n]
+    on_grid = np.abs((tt - tt[0]) / TRIAL_OUTPUT_S - np.round((tt - tt[0]) / TRIAL_OUTPUT_S)) < 1e-6
+    sel = np.nonzero(on_grid)[0]
+    rate: float | None = None
+    freq: float | None = None
+    if len(sel) >= 60:
+        est = growth_rate(tt[sel], np.hstack([dq, dw])[sel], min_energy=min_energy)
+        rate, freq = est.rate_per_s, est.frequency_rad_s
+    if status == "done":
+        if rate is None:
+            raise ConfigError(f"window {window_s:g} s is too short for a growth-rate estimate")
+        return Trial(g, d, rate < 0, rate, freq, status, t_stop, rate)
+    if status not in UNSTABLE_STATUS:
+        raise ConfigError(f"trial flight stopped with status {status!r} at {t_stop:.3f} s "
+                          f"(slice {t_s:g} s): {next(r.message for r in runs if r.status != 'done')}")
+    value = max(rate if rate is not None else 0.0, 0.0) + 1.0 / max(t_stop - t_on_s, 1e-3)
+    return Trial(g, d, False, rate, freq, status, t_stop, value)
+
+
+def fly_trial_estimated(setup: EstimatedSliceSetup, channel: str, *, gain: float = 1.0, delay_s: float = 0.0,
+                        pulse_radps: float = 1e-3, min_energy: float = 1e-3, freeze_mass: bool = True) -> Trial:
+    """:func:`fly_trial` on the estimating flight computer.
+
+    The two continuations (unpulsed and pulsed) each fly a deep copy of
+    ``setup.hook``: both start from the same filter state and draw the same sensor
+    noise sequence, so their difference is the pulse response of the loop through
+    the sensors and the filter, without the noise (to first order). The insertion acts
+    on the hook's commands like on the compiled law's. Parameters as in
+    :func:`fly_trial`.
+    """
+    from ..sim import LoopInsertion
+
+    loop = _check_channel(channel)
+    g, d = _check_gain_delay(gain, delay_s)
+    if not (isinstance(pulse_radps, int | float) and math.isfinite(pulse_radps) and pulse_radps != 0):
+        raise ConfigError(f"pulse_radps must be a finite non-zero body rate in rad/s, got {pulse_radps!r}")
+    gains = [1.0, 1.0, 1.0]
+    gains[loop] = g
+    delays = [0.0, 0.0, 0.0]
+    delays[loop] = d
+    ins = LoopInsertion(setup.t_on_s, tuple(gains), tuple(delays))  # type: ignore[arg-type]
+    runs = []
+    for kick in (0.0, float(pulse_radps)):
+        x0 = setup.x0.copy()
+        x0[10 + loop] += kick
+        runs.append(_continue_estimated(setup, x0, ins, freeze_mass=freeze_mass))
+    return _trial_from_runs(runs, g, d, setup.t_on_s, setup.window_s, setup.t_s, min_energy)
+
+
+def _search_trials(fly: Callable[[float, float, float], Trial], kind: str, *, pulse_radps: float,
+                   gain_tol_dB: float, delay_tol_s: float, gain_grid_dB: Sequence[float],
+                   delay_grid_s: Sequence[float]) -> Crossing:
+    """The search of :func:`_search` with any trial flyer ``fly(gain, delay_s, pulse) -> Trial``."""
+    if kind not in KINDS:
+        raise ConfigError(f"kind must be one of {', '.join(KINDS)}, got {kind!r}")
+    trials: dict[float, Trial] = {}
+    flown: dict[tuple[float, float], Trial] = {}
+
+    def to_gd(u: float) -> tuple[float, float]:
+        if kind == "k_lo":
+            return 10.0 ** (-u / 20.0), 0.0
+        if kind == "k_hi":
+            return 10.0 ** (u / 20.0), 0.0
+        return 1.0, round(u / TRIAL_STEP_S) * TRIAL_STEP_S
+
+    def fn(u: float) -> float:
+        g, d = to_gd(u)
+        if (g, d) not in flown:
+            flown[(g, d)] = fly(g, d, pulse_radps / max(g, 1.0))
+        trials[u] = flown[(g, d)]
+        return trials[u].search_value
+
+    grid = gain_grid_dB if kind != "delay" else delay_grid_s
+    tol = gain_tol_dB if kind != "delay" else delay_tol_s
+    res = find_crossing(fn, grid, tol)
+    log = tuple((tr.gain, tr.delay_s, tr.search_value, tr.status) for tr in flown.values())
+
+    def val(u: float | None) -> float | None:
+        if u is None:
+            return None
+        g, d = to_gd(u)
+        return g if kind != "delay" else d
+
+    def rate(u: float | None) -> float | None:
+        return None if u is None else trials[u].rate_per_s
+
+    note = res.note
+    if res.u_crit is None and res.u_stable is not None and res.u_unstable is None:
+        lim = val(res.u_stable)
+        note = {"k_lo": f"stable down to k = {lim:.4g}", "k_hi": f"stable up to k = {lim:.4g}",
+                "delay": f"stable up to an extra delay of {lim:.4g} s"}[kind]
+    un = trials[res.u_unstable] if res.u_unstable is not None else None
+    return Crossing(kind, val(res.u_crit), val(res.u_stable), val(res.u_unstable), rate(res.u_stable),
+                    rate(res.u_unstable), un.frequency_rad_s if un is not None else None,
+                    un.status if un is not None else "", 2 * len(flown), log, note)
+
+
+def critical_gain_estimated(t_s: float, law: str, channel: str, kind: str = "k_lo", *, seed: int = 1,
+                            vehicle: Vehicle | None = None, program: Any = None, gains: Any = None,
+                            window_s: float = 12.0, pulse_radps: float = 1e-3, gain_tol_dB: float = 0.1,
+                            delay_tol_s: float = 0.002, gain_grid_dB: Sequence[float] = GAIN_GRID_DB,
+                            delay_grid_s: Sequence[float] = DELAY_GRID_S, min_energy: float = 1e-3,
+                            freeze_mass: bool = True, setup: EstimatedSliceSetup | None = None) -> Crossing:
+    """Critical loop gain (or extra delay) of one channel flown on the estimating flight computer.
+
+    The search of :func:`confirm_margins` (coarse grid, then Brent on the growth rate of
+    the pulse response, same defaults), with the flight computer of the real flight,
+    :class:`launchctl.flight_computer.EstimatingFlightComputer` (gyros, attitude sensor,
+    MEKF, the law on the estimate), in place of the compiled law on the true state.
+    What differs from the truth-feedback search:
+
+    * **Prefix** (:func:`prepare_slice_estimated`): lift-off to ``t_on = t_s - W/2``
+      flown on the sensors (no plant disturbances; sensor noise, gyro biases and the
+      attitude misalignment of ``seed``), so the state at ``t_on`` is that of the
+      estimated-feedback flight (its attitude differs from the truth-feedback one by the
+      estimation error, hundredths of a degree), and the flight computer's state there
+      includes the filter (estimate, covariance, bias estimate), the sensors' random
+      state and the law's state.
+    * **Continuations**: each of the two (unpulsed, pulsed) flies a ``copy.deepcopy`` of
+      that flight computer, so both see the same sensor-noise sequence and start from
+      the same filter state; their difference is then the pulse response of the loop
+      *through the sensors and the filter* (the filter's Kalman gain, its 20 ms
+      latency compensation of the 50 Hz attitude, the gyro-bias estimate), with the
+      noise cancelled to first order (what is left: the filter's slight nonlinearity
+      in the body rate and in its resets). A repeated continuation is bit-identical.
+    * The insertion acts on the hook's commands exactly as on the compiled law's; the
+      law itself is the same compiled code, stepped from Python.
+    * One seed per search: the seed sets the noise, the gyro biases, the misalignment
+      and the alignment error, hence the filter's state; the pulse response changes
+      little with it (PID ``y`` at max q, k = 0.955: 0.17 % between seeds 1 and 2,
+      against 1.8 % between either and truth feedback), but the growth-rate fit can
+      change more (below).
+    * Cost: the flight computer runs in Python (a 12 s continuation about 0.08 s at
+      the 1 ms trial step, the prefix to 80 s under 1 s; a ``k_lo`` search 1 to 3 s,
+      about 3 times the truth-feedback one).
+
+    Measured (built-in vehicle, shipped schedules, max q ``t_s = 86.31`` s, W = 12 s,
+    the default search settings; truth: :func:`confirm_margins` with the same
+    settings)::
+
+        law ch  seed  k_lo truth  k_lo estimated  difference
+        pid y   1     0.9574      0.9525          -0.045 dB
+        pid y   2                 0.9303          -0.249 dB
+        pid y   3                 0.9430          -0.131 dB
+        pid y   7                 0.9300          -0.252 dB
+        uir y   1     0.7293      0.7260          -0.040 dB
+        uir y   2, 3, 7           0.7243 .. 0.7276  -0.06 .. -0.02 dB
+        pid x   1     0.4759      0.4801          +0.077 dB
+
+    (A negative difference: the loop on the estimate tolerates slightly more gain
+    reduction.) The truth-feedback search from the *estimated* prefix state (compiled
+    law, the hook's law state) gives 0.9573 to 0.9575 for all four seeds: the change
+    comes from the sensors and the filter in the loop, not from the slightly different
+    trajectory. The -0.25 dB of seeds 2 and 7 is mostly the growth-rate fit: there a
+    0.60 rad/s pole lies within ``2 pi / W`` of the 1.1 rad/s cluster and is merged
+    into it, which moves that cluster's growth rate by about -0.013 1/s; with clusters
+    half as wide (``resolution`` 0.5 or 0.75 of :func:`growth_rate`, truth search
+    unchanged at 0.9574) seeds 2 and 7 give +0.028 and +0.019 dB (seeds 1 and 3 are
+    unchanged). All below the 0.5 dB that allows the linear flown-loop analysis to
+    leave the estimator out.
+
+    Parameters
+    ----------
+    t_s : float
+        Slice time, s.
+    law : str
+        ``pid`` or ``uir``.
+    channel : str
+        ``x``, ``y`` or ``z``.
+    kind : str
+        ``k_lo`` (default), ``k_hi`` or ``delay``.
+    seed : int
+        Sensor seed.
+    vehicle, program, gains, window_s
+        As in :func:`prepare_slice` (``gains``: the law's schedule).
+    pulse_radps, gain_tol_dB, delay_tol_s, gain_grid_dB, delay_grid_s, min_energy, freeze_mass
+        As in :func:`confirm_margins`.
+    setup : EstimatedSliceSetup, optional
+        A prefix from :func:`prepare_slice_estimated` to reuse (then ``t_s``, ``law``,
+        ``seed``, ``vehicle``, ``program``, ``gains`` and ``window_s`` must match it;
+        ``t_s``, ``law``, ``seed`` and ``window_s`` are checked).
+
+    Returns
+    -------
+    Crossing
+        As the truth-feedback search's (``value``: the critical gain factor or extra
+        delay; the bracket, growth rates and flights).
+    """
+    _check_law(law)
+    _check_channel(channel)
+    if kind not in KINDS:
+        raise ConfigError(f"kind must be one of {', '.join(KINDS)}, got {kind!r}")
+    for nm, v in (("pulse_radps", pulse_radps), ("gain_tol_dB", gain_tol_dB), ("delay_tol_s", delay_tol_s)):
+        if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
+            raise ConfigError(f"{nm} must be a finite number > 0, got {v!r}")
+    for nm, grid in (("gain_grid_dB", gain_grid_dB), ("delay_grid_s", delay_grid_s)):
+        gg = np.asarray(grid, dtype=float)
+        if gg.ndim != 1 or not len(gg) or not np.all(np.isfinite(gg)) or np.any(gg <= 0) or np.any(np.diff(gg) <= 0):
+            raise ConfigError(f"{nm} must be increasing positive numbers, got {list(grid)!r}")
+    if max(delay_grid_s) > 5.0:
+        raise ConfigError("delay_grid_s must stay at or below 5 s")
+    if setup is None:
+        setup = prepare_slice_estimated(t_s, law, seed=seed, vehicle=vehicle, program=program, gains=gains,
+                                        window_s=window_s)
+    elif not isinstance(setup, EstimatedSliceSetup):
+        raise ConfigError(f"setup must be an EstimatedSliceSetup, got {type(setup).__name__}")
+    elif (setup.law != law or setup.seed != seed or abs(setup.t_s - float(t_s)) > 1e-9
+          or abs(setup.window_s - float(window_s)) > 1e-9):
+        raise ConfigError(f"setup is for t_s = {setup.t_s:g} s, law {setup.law}, seed {setup.seed}, window "
+                          f"{setup.window_s:g} s; asked for {t_s!r}, {law!r}, {seed!r}, {window_s!r}")
+    su = setup
+
+    def fly(g: float, d: float, pulse: float) -> Trial:
+        return fly_trial_estimated(su, channel, gain=g, delay_s=d, pulse_radps=pulse, min_energy=min_energy,
+                                   freeze_mass=freeze_mass)
+
+    with _single_thread_blas():
+        return _search_trials(fly, kind, pulse_radps=float(pulse_radps), gain_tol_dB=float(gain_tol_dB),
+                              delay_tol_s=float(delay_tol_s), gain_grid_dB=[float(v) for v in gain_grid_dB],
+                              delay_grid_s=[float(v) for v in delay_grid_s])
