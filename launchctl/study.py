@@ -5,7 +5,9 @@ Steps, each writing into the study folder:
 1. target the gravity turn to the burnout target -> ``pitch_program.json``;
 2. trim and linearize along it -> ``linear_path.npz``;
 3. design the PID and UIR schedules -> ``gains_pid.json``, ``gains_uir.json``;
-4. the margin report of both -> ``margins/margin_report.html`` (+ .md, .json, PNGs);
+4. the margins of the loop that flies (guidance and every channel closed, every break
+   point), their nonlinear confirmation by 6DoF flights, and the margin report of both
+   laws -> ``margins/margin_report.html`` (+ .md, .json, PNGs);
 5. nonlinear verification on noisy sensing and on truth, with Rerun recordings, and
    the linear-vs-nonlinear reference steps -> ``verification/``;
 6. a small Monte Carlo campaign per law and its report -> ``montecarlo/``;
@@ -102,9 +104,18 @@ def run_study(out_dir: str | Path, *, vehicle_path: str | None = None, force: bo
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         flown = {law: analyse_flown(path, designs[law].schedule, designs[law].requirements, fcfg) for law in designs}
-        rep = write_margin_report(out / "margins", path, designs, veh, force=True, flown=flown)
+    pr.step("   nonlinear confirmation of the flown-loop margins (6DoF flights with a gain or delay inserted)")
+    from .design.confirm import confirm_margins
+    from .design.flown import prediction_table
+
+    conf = confirm_margins(laws=tuple(designs), channels=("x", "y"), vehicle=veh, program=tres.program,
+                           gains={law: d.schedule for law, d in designs.items()}, workers=max(1, workers), path=path)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        rep = write_margin_report(out / "margins", path, designs, veh, force=True, flown=flown, confirmation=conf)
     summary["flown"] = {law: {"all_pass": fa.all_pass, "worst": fa.worst(), "n_fail": len(fa.failures())}
                         for law, fa in flown.items()}
+    summary["confirmation"] = [r for fa in flown.values() for r in prediction_table(fa, conf)]
     summary["margin_report"] = str(Path(rep["html"]).relative_to(out))
     pr.done("margin report", t)
 
@@ -284,6 +295,11 @@ def print_summary(s: dict[str, Any]) -> None:
               f"({d['n_fail']} slice/break-point pairs fail); worst lower GM "
               + ", ".join(f"{pt} {w[pt]['gain_margin_lower_dB']['value']:.2f} dB" for pt in ("xi_cmd", "zeta_cmd")
                           if pt in w and w[pt]['gain_margin_lower_dB']['value'] is not None))
+    conf = s.get("confirmation") or []
+    if conf:
+        ok = [r for r in conf if r["k_lo_ok"] and r["k_hi_ok"] is not False and r["d_crit_ok"]]
+        print(f"  nonlinear confirmation: {len(ok)}/{len(conf)} slice/law/channel cases within 1 dB (gains) and "
+              f"15 % (delay) of the flown-loop prediction")
     for law, d in s["design"].items():
         w = d["worst"]
         print(f"  {law.upper()} attitude loop alone over {s['slices']} slices: {'ALL MET' if d['all_pass'] else 'NOT MET'}; worst "

@@ -58,7 +58,6 @@ a uniform fraction dispersion wider than 1.
 from __future__ import annotations
 
 import copy
-import csv
 import json
 import math
 import shutil

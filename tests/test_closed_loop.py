@@ -13,8 +13,15 @@ import pytest
 
 from launchctl.control import make_controller
 from launchctl.errors import ConfigError, TargetingError
-from launchctl.guidance import (BurnoutTarget, GravityTurn, burnout_state, default_gains,
-                                default_program, fly_nominal, target_gravity_turn)
+from launchctl.guidance import (
+    BurnoutTarget,
+    GravityTurn,
+    burnout_state,
+    default_gains,
+    default_program,
+    fly_nominal,
+    target_gravity_turn,
+)
 from launchctl.metrics import ANGLES, angle_errors_rad, closed_loop_metrics, flight_metrics
 from launchctl.sim import simulate
 

@@ -5,8 +5,16 @@ import math
 import numpy as np
 import pytest
 
-from launchctl.control import (GainSchedule, PIDController, UIRController, gains_from_dict,
-                               load_gains, make_controller, save_gains, uir_from_pid)
+from launchctl.control import (
+    GainSchedule,
+    PIDController,
+    UIRController,
+    gains_from_dict,
+    load_gains,
+    make_controller,
+    save_gains,
+    uir_from_pid,
+)
 from launchctl.errors import ConfigError
 
 DT = 0.01

@@ -383,3 +383,36 @@ def test_predicted_critical_delay_within_15_percent(predicted_vs_flown):
 def test_predicted_critical_delay_pid_out_of_plane_at_max_q(predicted_vs_flown):
     r = next(r for r in predicted_vs_flown if (r["t_s"], r["law"], r["channel"]) == (86.31, "pid", "y"))
     assert abs(r["d_crit_error_rel"]) <= 0.15, r
+
+
+def test_margin_report_shows_the_flown_loop_first(path, gains, tmp_path):
+    """The report's verdict comes from the flown loop; the old view is labelled; the
+    confirmation table and figure are there; the JSON carries rows, worst values,
+    eigenvalues and the prediction table."""
+    from launchctl.design.confirm import confirm_margins
+    from launchctl.design.report import write_margin_report
+    from launchctl.linearize import LinearPath
+
+    sub = LinearPath([path.slices[_i(path, t)] for t in (60.0, 86.31, 115.0)], meta=path.meta)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        res = analyse(sub, gains["uir"])
+        fa = F.analyse_flown(sub, gains["uir"])
+    conf = confirm_margins([86.31], laws=["uir"], channels=["y"], kinds=["k_lo"], gains=gains, workers=1)
+    files = write_margin_report(tmp_path / "rep", sub, {"uir": res}, flown={"uir": fa}, confirmation=conf)
+    html = (tmp_path / "rep" / "margin_report.html").read_text(encoding="utf-8")
+    i_flown = html.index("UIR, the loop that flies: requirements NOT met")
+    i_alone = html.index("Attitude loop alone (each channel broken alone, reference held): UIR")
+    assert i_flown < i_alone
+    for heading in ("The loop that flies", "Closed-loop eigenvalues of the whole system", "Nonlinear confirmation"):
+        assert f">{heading}</h2>" in html
+    for fig in ("flown_gain_margin_lower_dB", "flown_disk_margin_alpha", "flown_delay_margin_s", "confirmation"):
+        assert f"png:{fig}" in files and (tmp_path / "rep" / f"{fig}.png").stat().st_size > 10_000
+    doc = json.loads((tmp_path / "rep" / "margin_report.json").read_text())
+    assert doc["verdict_from"] == "flown"
+    fl = doc["flown"]["uir"]
+    assert len(fl["rows"]) == 3 * 9 and fl["all_pass"] is False
+    assert fl["worst"]["zeta_cmd"]["gain_margin_lower_dB"]["value"] == pytest.approx(3.0, abs=0.3)
+    assert len(fl["slices"][1]["poles_real"]) == len(fl["slices"][1]["poles_imag"]) > 20
+    (row,) = doc["confirmation_vs_prediction"]
+    assert row["law"] == "uir" and row["channel"] == "y" and abs(row["k_lo_error_dB"]) <= 1.0

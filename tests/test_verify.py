@@ -14,8 +14,13 @@ from launchctl.errors import ConfigError
 from launchctl.flight_computer import nees_campaign
 from launchctl.guidance import default_program
 from launchctl.sim import simulate
-from launchctl.verify import (VerificationRequirements, default_schedule, step_comparison, step_times,
-                              verify_run)
+from launchctl.verify import (
+    VerificationRequirements,
+    default_schedule,
+    step_comparison,
+    step_times,
+    verify_run,
+)
 
 
 @pytest.fixture(scope="module")

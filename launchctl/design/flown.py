@@ -349,11 +349,11 @@ def build_flown_loop(sl: Any, law: str, g: np.ndarray, cfg: FlownLoopConfig | No
     Bext[iL] = Bl @ E_ext
     Bext[iD1] = Bd1 @ S @ Dl @ E_ext
     m1, m2 = n1 // 3, n2 // 3
-    names = (*(LIN_STATES[j] for j in keep), *lnames,
-             *(f"hold_{LOOPS[k]}.direct_x{j}" for k in range(3) for j in range(m1)),
-             *(f"hold_{LOOPS[k]}.state_x{j}" for k in range(3) for j in range(m2)))
+    state_names = (*(LIN_STATES[j] for j in keep), *lnames,
+                   *(f"hold_{LOOPS[k]}.direct_x{j}" for k in range(3) for j in range(m1)),
+                   *(f"hold_{LOOPS[k]}.state_x{j}" for k in range(3) for j in range(m2)))
     return FlownLoop(float(sl.data["t_s"]), law, A0, Bm, Bv, Cm, Cv, Dvm, Bext,
-                     (*WIND_INPUTS, *TORQUE_INPUTS, *REF_OFFSETS), tuple(names), n,
+                     (*WIND_INPUTS, *TORQUE_INPUTS, *REF_OFFSETS), tuple(state_names), n,
                      data={"mach": sl.data.get("mach"), "dynamic_pressure_Pa": sl.data.get("dynamic_pressure_Pa"),
                            "delay_s": cfg.delay_s, "state_path_delay_s": cfg.state_path_delay_s(law)})
 

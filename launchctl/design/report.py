@@ -619,9 +619,27 @@ _CAPTIONS = {
 }
 
 
+_FLOWN_CAPTIONS = {
+    "flown_gain_margin_lower_dB": "Lower gain margin at each nozzle command of the loop that flies (guidance and "
+                                  "every other loop closed), PID solid, UIR dashed; dotted: the attitude loop alone "
+                                  "(x and y coincide there).",
+    "flown_disk_margin_alpha": "Disk margin alpha at each nozzle command of the loop that flies; dotted: the "
+                               "attitude loop alone.",
+    "flown_delay_margin_s": "Delay margin at each nozzle command of the loop that flies; dotted: the attitude loop "
+                            "alone (which carries its 20 ms design delay).",
+    "confirmation": "Nonlinear confirmation: the critical loop-gain factors (left, dB; filled below 1, open above 1) "
+                    "and the critical extra delay (right, ms) found by 6DoF flights, against the flown-loop "
+                    "prediction at the same slice and nozzle command. Grey: +-1 dB and +-15 %.",
+}
+
+
 def _caption(name: str) -> str:
     if name in _CAPTIONS:
         return _CAPTIONS[name]
+    if name in _FLOWN_CAPTIONS:
+        return _FLOWN_CAPTIONS[name]
+    if "_" not in name:
+        return name
     kind, law = name.split("_", 1)
     ln = LAW_NAMES.get(law, law)
     return {
