@@ -248,7 +248,7 @@ FROZEN_STATES = ("dz_E",)
 
 
 def build_flown_loop(sl: Any, law: str, g: np.ndarray, cfg: FlownLoopConfig | None = None, *,
-                     freeze_altitude: bool = True) -> FlownLoop:
+                     freeze_altitude: bool = True, guidance_feedback: bool = True) -> FlownLoop:
     """Assemble the flown loop of one slice from its matrices (fast path, numpy only).
 
     Parameters
@@ -268,6 +268,9 @@ def build_flown_loop(sl: Any, law: str, g: np.ndarray, cfg: FlownLoopConfig | No
         (altitude -> density -> thrust and drag -> climb rate; doubling time 75-130 s),
         which no attitude or guidance loop acts on and which would make every margin
         undefined; :func:`classify_poles` reports it from the unfrozen model.
+    guidance_feedback : bool
+        False removes the guidance's state feedback (the reference frozen at its nominal,
+        as the attitude-loop-alone view assumes), to show which modes the guidance holds.
     """
     _check_slice(sl)
     cfg = cfg or FlownLoopConfig()
@@ -278,6 +281,8 @@ def build_flown_loop(sl: Any, law: str, g: np.ndarray, cfg: FlownLoopConfig | No
     A, B = np.array(sl.A, dtype=float), np.asarray(sl.B)
     n = A.shape[0]
     Gx = np.array(sl.fc["guid_x"], dtype=float)
+    if not guidance_feedback:
+        Gx[:] = 0.0
     if freeze_altitude:
         for s_name in FROZEN_STATES:
             j = LIN_STATES.index(s_name)
@@ -473,8 +478,14 @@ def classify_poles(fl: FlownLoop, *, slow_rad_s: float = 0.1) -> dict[str, Any]:
         unstable.append({"real_rad_s": float(ev[i].real), "imag_rad_s": float(ev[i].imag),
                          "time_to_double_s": float(math.log(2) / ev[i].real), "dominant_states": dom,
                          "path_mode": bool(abs(ev[i]) < slow_rad_s)})
+    neutral = []
+    for i in np.nonzero(np.abs(ev) < 1e-6)[0]:
+        v = np.abs(vec[:, i])
+        v = v / (v.max() or 1.0)
+        neutral.append({"real_rad_s": float(ev[i].real), "imag_rad_s": float(ev[i].imag),
+                        "dominant_states": [fl.state_names[j] for j in np.argsort(-v)[:3]]})
     return {"n": int(ev.size), "max_real_rad_s": float(ev.real.max()), "unstable": unstable,
-            "n_unstable": len(unstable)}
+            "n_unstable": len(unstable), "neutral": neutral}
 
 
 def flown_slice_margins(sl: Any, law: str, g: np.ndarray, cfg: FlownLoopConfig | None = None, *,
@@ -505,6 +516,14 @@ def flown_slice_margins(sl: Any, law: str, g: np.ndarray, cfg: FlownLoopConfig |
         mo = multiloop_disk_margin(prepare_loop(fl.loop_mimo("output")))
     info = classify_poles(fl)
     info["unfrozen"] = classify_poles(build_flown_loop(sl, law, g, cfg, freeze_altitude=False))
+    # the modes the guidance holds: unstable with the reference frozen, stable with it
+    open_ref = classify_poles(build_flown_loop(sl, law, g, cfg, guidance_feedback=False))
+    info["unstable_without_guidance"] = open_ref["unstable"]
+    info["neutral_without_guidance"] = open_ref["neutral"]
+    # held by the guidance: how many modes are unstable or drifting (pole at 0) with the
+    # reference frozen at its nominal but not with the guidance's feedback
+    info["n_held_by_guidance"] = max(0, len(open_ref["unstable"]) + len(open_ref["neutral"])
+                                     - info["n_unstable"] - len(info["neutral"]))
     return FlownSliceMargins(fl.t_s, law, siso, mi, mo, np.linalg.eigvals(fl.a_closed), info, verified,
                              dict(fl.data))
 
@@ -569,7 +588,7 @@ def verify_margins(L: ct.StateSpace, m: LoopMargins, *, rel: float = 0.02) -> di
 
 
 #: Grid of the MIMO disk margins (rad/s): structured singular values are costly per point.
-MIMO_OMEGA = np.logspace(-2, 2.5, 160)
+MIMO_OMEGA = np.logspace(-2, 2.5, 100)
 
 
 #: Closed-loop modes slower than this (rad/s; a time constant above 2.8 h, 40 times the

@@ -748,7 +748,8 @@ def _flown_worst_rows(flown: Mapping[str, Any], results: Mapping[str, DesignResu
 
 def _flown_pole_rows(flown: Mapping[str, Any], path: Any) -> tuple[list[str], list[list[tuple[str, bool | None]]]]:
     hdr = ["law", "slice", "least-damped closed-loop mode", "simultaneous disk alpha, input / output",
-           "unstable modes (altitude frozen)", "unstable modes (altitude free)"]
+           "unstable modes (altitude frozen)", "unstable modes (altitude free)",
+           "unstable or drifting (pole at 0) with the reference frozen; how many the guidance holds"]
     rows: list[list[tuple[str, bool | None]]] = []
     ops = operating_points(path)
     for law, fa in flown.items():
@@ -766,9 +767,13 @@ def _flown_pole_rows(flown: Mapping[str, Any], path: Any) -> tuple[list[str], li
                             f"{', '.join(u['dominant_states'])}; not held by the guidance)" for u in uf) or "none"
             un = s.pole_info["unstable"]
             unt = "; ".join(f"{u['real_rad_s']:+.4f} rad/s" for u in un) or "none"
+            wo = s.pole_info.get("unstable_without_guidance", []) + s.pole_info.get("neutral_without_guidance", [])
+            hgt = (f"{len(wo)} without the guidance ("
+                   + "; ".join(f"{u['real_rad_s']:+.4f} rad/s: {', '.join(u['dominant_states'])}" for u in wo)
+                   + f"); {s.pole_info.get('n_held_by_guidance', 0)} held by it") if wo else "none"
             rows.append([(LAW_NAMES[law], None), (f"{lab} t = {s.t_s:.2f} s", None),
                          (ldt, None if ld is None else ld["damping"] >= 0.1), (f"{mi} / {mo}", None),
-                         (unt, not un), (uft, None)])
+                         (unt, not un), (uft, None), (hgt, None)])
     return hdr, rows
 
 
