@@ -86,7 +86,7 @@ BREAK_POINTS: dict[str, tuple[str, int]] = {
 #: The nozzle-command break point of each channel.
 CHANNEL_BREAK = dict(zip(LOOPS, NOZZLE_CMDS, strict=True))
 #: Frequency grid of the flown-loop margins (rad/s).
-FLOWN_OMEGA = np.logspace(-3, 3, 600)
+FLOWN_OMEGA = np.logspace(-3, 3, 300)
 
 
 @dataclass(frozen=True)
@@ -490,13 +490,16 @@ def classify_poles(fl: FlownLoop, *, slow_rad_s: float = 0.1) -> dict[str, Any]:
 
 def flown_slice_margins(sl: Any, law: str, g: np.ndarray, cfg: FlownLoopConfig | None = None, *,
                         points: tuple[str, ...] | None = None, mimo: bool = True,
-                        omega: np.ndarray | None = None, nyquist: bool = False) -> FlownSliceMargins:
+                        omega: np.ndarray | None = None, nyquist: bool = False,
+                        mode_study: bool = True) -> FlownSliceMargins:
     """Every margin of the flown loop of one slice (see :class:`FlownSliceMargins`).
 
     The margins are checked against closed-loop eigenvalues (:func:`verify_margins`);
     ``nyquist=True`` also counts the Nyquist encirclements (informative: chains of
     integrators in vacuum and out of plane make the count fragile, and it costs about
-    half of the time).
+    half of the time). ``mode_study`` adds the eigenvalues with the altitude free and with
+    the guidance's feedback removed (``pole_info["unfrozen"]``, ``"unstable_without_guidance"``,
+    ``"neutral_without_guidance"``, ``"n_held_by_guidance"``).
     """
     fl = build_flown_loop(sl, law, g, cfg)
     pts = tuple(BREAK_POINTS) if points is None else points
@@ -515,6 +518,13 @@ def flown_slice_margins(sl: Any, law: str, g: np.ndarray, cfg: FlownLoopConfig |
         mi = multiloop_disk_margin(prepare_loop(fl.loop_mimo("input")))
         mo = multiloop_disk_margin(prepare_loop(fl.loop_mimo("output")))
     info = classify_poles(fl)
+    if mode_study:
+        _mode_study(info, sl, law, g, cfg)
+    return FlownSliceMargins(fl.t_s, law, siso, mi, mo, np.linalg.eigvals(fl.a_closed), info, verified,
+                             dict(fl.data))
+
+
+def _mode_study(info: dict[str, Any], sl: Any, law: str, g: np.ndarray, cfg: FlownLoopConfig | None) -> None:
     info["unfrozen"] = classify_poles(build_flown_loop(sl, law, g, cfg, freeze_altitude=False))
     # the modes the guidance holds: unstable with the reference frozen, stable with it
     open_ref = classify_poles(build_flown_loop(sl, law, g, cfg, guidance_feedback=False))
@@ -524,8 +534,6 @@ def flown_slice_margins(sl: Any, law: str, g: np.ndarray, cfg: FlownLoopConfig |
     # reference frozen at its nominal but not with the guidance's feedback
     info["n_held_by_guidance"] = max(0, len(open_ref["unstable"]) + len(open_ref["neutral"])
                                      - info["n_unstable"] - len(info["neutral"]))
-    return FlownSliceMargins(fl.t_s, law, siso, mi, mo, np.linalg.eigvals(fl.a_closed), info, verified,
-                             dict(fl.data))
 
 
 def _stable(a: np.ndarray) -> bool:
@@ -637,7 +645,7 @@ def prepare_loop(L: ct.StateSpace) -> ct.StateSpace:
     return ct.ss(A, B, C, D)
 
 
-def _osborne_mu(M: np.ndarray, iters: int = 4, d0: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+def _osborne_mu(M: np.ndarray, iters: int = 3, d0: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Upper bound of the structured singular value (diagonal complex blocks) per frequency.
 
     ``M`` is (n_w, n, n). ``mu <= min_D sigma_max(D M D^-1)``; the diagonal scaling ``D`` is
@@ -671,7 +679,7 @@ def multiloop_disk_margin(L: ct.StateSpace, omega: np.ndarray | None = None) -> 
 
     ``alpha = 1 / max_w mu(S(jw) - I/2)`` with ``S = (I + L)^-1`` and ``mu`` for independent
     complex perturbations in every loop, bounded above by :func:`_osborne_mu` (so
-    ``alpha`` is a guaranteed lower bound); the grid maximum is refined by two zooms of 41
+    ``alpha`` is a guaranteed lower bound); the grid maximum is refined by two zooms of 25
     points between its neighbours. ``alpha_unstructured`` is ``1 / max sigma_max(S - I/2)``
     (a full coupled perturbation). The tests compare it with python-control's
     :func:`control.disk_margins` (slycot ``ab13md``), which is exact for up to three loops
@@ -716,8 +724,8 @@ def multiloop_disk_margin(L: ct.StateSpace, omega: np.ndarray | None = None) -> 
     i = int(np.argmax(mu))
     best, w_best = float(mu[i]), float(w[i])
     a, b = math.log10(w[max(i - 1, 0)]), math.log10(w[min(i + 1, w.size - 1)])
-    for _ in range(2):  # two zooms of 41 points between the neighbours of the maximum
-        ws = 10.0 ** np.linspace(a, b, 41)
+    for _ in range(2):  # two zooms of 25 points between the neighbours of the maximum
+        ws = 10.0 ** np.linspace(a, b, 25)
         m2 = mu_of(ws, dsc[i], 3)[0]
         j = int(np.argmax(m2))
         if m2[j] > best:
@@ -861,7 +869,9 @@ class FlownAnalysis:
                         "poles_imag": [float(p.imag) for p in s.poles],
                         "least_damped": _least_damped(s.poles),
                         "unstable": s.pole_info["unstable"],
-                        "unfrozen_unstable": s.pole_info.get("unfrozen", {}).get("unstable", [])})
+                        "unfrozen_unstable": s.pole_info["unfrozen"]["unstable"] if "unfrozen" in s.pole_info
+                        else None,
+                        "n_held_by_guidance": s.pole_info.get("n_held_by_guidance")})
         return out
 
     def to_dict(self) -> dict[str, Any]:
@@ -910,8 +920,14 @@ def analyse_flown(path: Any, schedule: Any, req: Any = None, cfg: FlownLoopConfi
     if not path.slices:
         raise ConfigError("the linear path has no slices")
     out = []
-    for sl in path.slices:
-        out.append(flown_slice_margins(sl, schedule.law, schedule.at(sl.data["t_s"]), cfg, points=points, mimo=mimo))
+    # the mode study (altitude free, guidance feedback removed) at the operating points the
+    # report shows: liftoff, Ma 1, max q, burnout
+    mach = np.array([s.data["mach"] for s in path.slices])
+    q = np.array([s.data["dynamic_pressure_Pa"] for s in path.slices])
+    study = {0, len(path.slices) - 1, int(np.argmin(np.abs(mach - 1.0))), int(np.argmax(q))}
+    for i, sl in enumerate(path.slices):
+        out.append(flown_slice_margins(sl, schedule.law, schedule.at(sl.data["t_s"]), cfg, points=points, mimo=mimo,
+                                       mode_study=i in study))
     return FlownAnalysis(schedule.law, out, req, cfg, dict(path.meta or {}))
 
 
