@@ -742,17 +742,9 @@ def fly_trial(setup: SliceSetup, channel: str, *, gain: float = 1.0, delay_s: fl
     -------
     Trial
     """
-    from ..sim import GuidanceKernel, Kernel, LoopInsertion, simulate
+    from ..sim import GuidanceKernel, Kernel, simulate
 
-    loop = _check_channel(channel)
-    g, d = _check_gain_delay(gain, delay_s)
-    if not (isinstance(pulse_radps, int | float) and math.isfinite(pulse_radps) and pulse_radps != 0):
-        raise ConfigError(f"pulse_radps must be a finite non-zero body rate in rad/s, got {pulse_radps!r}")
-    gains = [1.0, 1.0, 1.0]
-    gains[loop] = g
-    delays = [0.0, 0.0, 0.0]
-    delays[loop] = d
-    ins = LoopInsertion(setup.t_on_s, tuple(gains), tuple(delays))  # type: ignore[arg-type]
+    loop, g, d, ins = _trial_insertion(setup.t_on_s, channel, gain, delay_s, pulse_radps)
     t_end = setup.t_on_s + setup.window_s
     runs = []
     for kick in (0.0, float(pulse_radps)):
@@ -766,6 +758,28 @@ def fly_trial(setup: SliceSetup, channel: str, *, gain: float = 1.0, delay_s: fl
                              output_rate_hz=1.0 / TRIAL_OUTPUT_S,
                              frozen_mass_time_s=setup.t_s if freeze_mass else -1.0,
                              insertion=ins))
+    return _trial_from_runs(runs, g, d, setup.t_on_s, setup.window_s, setup.t_s, min_energy)
+
+
+def _trial_insertion(t_on_s: float, channel: str, gain: Any, delay_s: Any,
+                     pulse_radps: Any) -> tuple[int, float, float, Any]:
+    """Checked (loop, gain, delay, LoopInsertion) of one trial at one channel."""
+    from ..sim import LoopInsertion
+
+    loop = _check_channel(channel)
+    g, d = _check_gain_delay(gain, delay_s)
+    if not (isinstance(pulse_radps, int | float) and math.isfinite(pulse_radps) and pulse_radps != 0):
+        raise ConfigError(f"pulse_radps must be a finite non-zero body rate in rad/s, got {pulse_radps!r}")
+    gains = [1.0, 1.0, 1.0]
+    gains[loop] = g
+    delays = [0.0, 0.0, 0.0]
+    delays[loop] = d
+    return loop, g, d, LoopInsertion(t_on_s, tuple(gains), tuple(delays))  # type: ignore[arg-type]
+
+
+def _trial_from_runs(runs: Sequence[Any], g: float, d: float, t_on_s: float, window_s: float, t_s: float,
+                     min_energy: float) -> Trial:
+    """The :class:`Trial` of an unpulsed and a pulsed continuation."""
     ra, rb = runs
     n = min(len(ra.t), len(rb.t))
     t_stop = float(min(ra.t_final_s, rb.t_final_s))
@@ -783,12 +797,12 @@ def fly_trial(setup: SliceSetup, channel: str, *, gain: float = 1.0, delay_s: fl
         rate, freq = est.rate_per_s, est.frequency_rad_s
     if status == "done":
         if rate is None:
-            raise ConfigError(f"window {setup.window_s:g} s is too short for a growth-rate estimate")
+            raise ConfigError(f"window {window_s:g} s is too short for a growth-rate estimate")
         return Trial(g, d, rate < 0, rate, freq, status, t_stop, rate)
     if status not in UNSTABLE_STATUS:
         raise ConfigError(f"trial flight stopped with status {status!r} at {t_stop:.3f} s "
-                          f"(slice {setup.t_s:g} s): {next(r.message for r in runs if r.status != 'done')}")
-    value = max(rate if rate is not None else 0.0, 0.0) + 1.0 / max(t_stop - setup.t_on_s, 1e-3)
+                          f"(slice {t_s:g} s): {next(r.message for r in runs if r.status != 'done')}")
+    value = max(rate if rate is not None else 0.0, 0.0) + 1.0 / max(t_stop - t_on_s, 1e-3)
     return Trial(g, d, False, rate, freq, status, t_stop, value)
 
 
@@ -838,54 +852,13 @@ class Crossing:
 def _search(setup: SliceSetup, channel: str, kind: str, *, pulse_radps: float, gain_tol_dB: float,
             delay_tol_s: float, gain_grid_dB: Sequence[float], delay_grid_s: Sequence[float],
             min_energy: float, freeze_mass: bool = True) -> Crossing:
-    if kind not in KINDS:
-        raise ConfigError(f"kind must be one of {', '.join(KINDS)}, got {kind!r}")
-    trials: dict[float, Trial] = {}
-    flown: dict[tuple[float, float], Trial] = {}
+    """The search of one kind at one channel with truth-feedback trials (:func:`fly_trial`)."""
+    def fly(g: float, d: float, pulse: float) -> Trial:
+        return fly_trial(setup, channel, gain=g, delay_s=d, pulse_radps=pulse, min_energy=min_energy,
+                         freeze_mass=freeze_mass)
 
-    def to_gd(u: float) -> tuple[float, float]:
-        if kind == "k_lo":
-            return 10.0 ** (-u / 20.0), 0.0
-        if kind == "k_hi":
-            return 10.0 ** (u / 20.0), 0.0
-        # the delay is resolved to the integration step: search on that grid
-        return 1.0, round(u / TRIAL_STEP_S) * TRIAL_STEP_S
-
-    def fn(u: float) -> float:
-        g, d = to_gd(u)
-        if (g, d) not in flown:  # (delays on the 1 ms grid can repeat)
-            # the pulse scaled by 1/k above k = 1: the nozzle motion stays as small as at
-            # k = 1 (far from the servo rate limit), so the trial sees the small-signal loop
-            flown[(g, d)] = fly_trial(setup, channel, gain=g, delay_s=d,
-                                      pulse_radps=pulse_radps / max(g, 1.0), min_energy=min_energy,
-                                      freeze_mass=freeze_mass)
-        trials[u] = flown[(g, d)]
-        return trials[u].search_value
-
-    grid = gain_grid_dB if kind != "delay" else delay_grid_s
-    tol = gain_tol_dB if kind != "delay" else delay_tol_s
-    res = find_crossing(fn, grid, tol)
-    log = tuple((tr.gain, tr.delay_s, tr.search_value, tr.status) for tr in flown.values())
-    nfl = 2 * len(flown)
-
-    def val(u: float | None) -> float | None:
-        if u is None:
-            return None
-        g, d = to_gd(u)
-        return g if kind != "delay" else d
-
-    def rate(u: float | None) -> float | None:
-        return None if u is None else trials[u].rate_per_s
-
-    note = res.note
-    if res.u_crit is None and res.u_stable is not None and res.u_unstable is None:
-        lim = val(res.u_stable)
-        note = {"k_lo": f"stable down to k = {lim:.4g}", "k_hi": f"stable up to k = {lim:.4g}",
-                "delay": f"stable up to an extra delay of {lim:.4g} s"}[kind]
-    un = trials[res.u_unstable] if res.u_unstable is not None else None
-    return Crossing(kind, val(res.u_crit), val(res.u_stable), val(res.u_unstable), rate(res.u_stable),
-                    rate(res.u_unstable), un.frequency_rad_s if un is not None else None,
-                    un.status if un is not None else "", nfl, log, note)
+    return _search_trials(fly, kind, pulse_radps=pulse_radps, gain_tol_dB=gain_tol_dB, delay_tol_s=delay_tol_s,
+                          gain_grid_dB=gain_grid_dB, delay_grid_s=delay_grid_s)
 
 
 _BLAS_SYMBOLS = (("scipy_openblas_get_num_threads64_", "scipy_openblas_set_num_threads64_"),
@@ -1149,6 +1122,20 @@ def default_confirmation_times(path_or_nominal: Any = None, extra_s: Sequence[fl
 # --------------------------------------------------------------------------------------
 # The confirmation
 # --------------------------------------------------------------------------------------
+def _check_search_settings(pulse_radps: Any, gain_tol_dB: Any, delay_tol_s: Any, gain_grid_dB: Sequence[float],
+                           delay_grid_s: Sequence[float]) -> None:
+    """ConfigError for a non-positive pulse or tolerance, or a bad search grid."""
+    for nm, v in (("pulse_radps", pulse_radps), ("gain_tol_dB", gain_tol_dB), ("delay_tol_s", delay_tol_s)):
+        if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
+            raise ConfigError(f"{nm} must be a finite number > 0, got {v!r}")
+    for nm, grid in (("gain_grid_dB", gain_grid_dB), ("delay_grid_s", delay_grid_s)):
+        g = np.asarray(grid, dtype=float)
+        if g.ndim != 1 or not len(g) or not np.all(np.isfinite(g)) or np.any(g <= 0) or np.any(np.diff(g) <= 0):
+            raise ConfigError(f"{nm} must be increasing positive numbers, got {list(grid)!r}")
+    if max(delay_grid_s) > 5.0:
+        raise ConfigError("delay_grid_s must stay at or below 5 s")
+
+
 def confirm_margins(times: Sequence[float] | None = None, *, laws: Sequence[str] = LAWS,
                     channels: Sequence[str] = ("x", "y"), kinds: Sequence[str] = KINDS,
                     vehicle: Vehicle | None = None, program: Any = None,
@@ -1216,15 +1203,7 @@ def confirm_margins(times: Sequence[float] | None = None, *, laws: Sequence[str]
         raise ConfigError("laws, channels and kinds must not be empty")
     if isinstance(workers, bool) or not isinstance(workers, int | np.integer) or workers < 1:
         raise ConfigError(f"workers must be an integer >= 1, got {workers!r}")
-    for nm, v in (("pulse_radps", pulse_radps), ("gain_tol_dB", gain_tol_dB), ("delay_tol_s", delay_tol_s)):
-        if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
-            raise ConfigError(f"{nm} must be a finite number > 0, got {v!r}")
-    for nm, grid in (("gain_grid_dB", gain_grid_dB), ("delay_grid_s", delay_grid_s)):
-        g = np.asarray(grid, dtype=float)
-        if g.ndim != 1 or not len(g) or not np.all(np.isfinite(g)) or np.any(g <= 0) or np.any(np.diff(g) <= 0):
-            raise ConfigError(f"{nm} must be increasing positive numbers, got {list(grid)!r}")
-    if max(delay_grid_s) > 5.0:
-        raise ConfigError("delay_grid_s must stay at or below 5 s")
+    _check_search_settings(pulse_radps, gain_tol_dB, delay_tol_s, gain_grid_dB, delay_grid_s)
     veh = vehicle if vehicle is not None else load_vehicle()
     prog = program if program is not None else default_program()
     if times is None:
@@ -1446,34 +1425,6 @@ def _continue_estimated(setup: EstimatedSliceSetup, x0: np.ndarray, insertion: A
                     insertion=insertion)
 
 
-def _trial_from_runs(runs: Sequence[Any], g: float, d: float, t_on_s: float, window_s: float, t_s: float,
-                     min_energy: float) -> Trial:
-    """The :class:`Trial` of an unpulsed and a pulsed continuation (as in :func:`fly_trial`)."""
-    ra, rb = runs
-    n = min(len(ra.t), len(rb.t))
-    t_stop = float(min(ra.t_final_s, rb.t_final_s))
-    status = next((r.status for r in runs if r.status != "done"), "done")
-    dq = _small_angle(ra.x[:n, 6:10], rb.x[:n, 6:10])
-    dw = rb.x[:n, 10:13] - ra.x[:n, 10:13]
-    tt = ra.t[:n]
-    on_grid = np.abs((tt - tt[0]) / TRIAL_OUTPUT_S - np.round((tt - tt[0]) / TRIAL_OUTPUT_S)) < 1e-6
-    sel = np.nonzero(on_grid)[0]
-    rate: float | None = None
-    freq: float | None = None
-    if len(sel) >= 60:
-        est = growth_rate(tt[sel], np.hstack([dq, dw])[sel], min_energy=min_energy)
-        rate, freq = est.rate_per_s, est.frequency_rad_s
-    if status == "done":
-        if rate is None:
-            raise ConfigError(f"window {window_s:g} s is too short for a growth-rate estimate")
-        return Trial(g, d, rate < 0, rate, freq, status, t_stop, rate)
-    if status not in UNSTABLE_STATUS:
-        raise ConfigError(f"trial flight stopped with status {status!r} at {t_stop:.3f} s "
-                          f"(slice {t_s:g} s): {next(r.message for r in runs if r.status != 'done')}")
-    value = max(rate if rate is not None else 0.0, 0.0) + 1.0 / max(t_stop - t_on_s, 1e-3)
-    return Trial(g, d, False, rate, freq, status, t_stop, value)
-
-
 def fly_trial_estimated(setup: EstimatedSliceSetup, channel: str, *, gain: float = 1.0, delay_s: float = 0.0,
                         pulse_radps: float = 1e-3, min_energy: float = 1e-3, freeze_mass: bool = True) -> Trial:
     """:func:`fly_trial` on the estimating flight computer.
@@ -1485,17 +1436,7 @@ def fly_trial_estimated(setup: EstimatedSliceSetup, channel: str, *, gain: float
     on the hook's commands like on the compiled law's. Parameters as in
     :func:`fly_trial`.
     """
-    from ..sim import LoopInsertion
-
-    loop = _check_channel(channel)
-    g, d = _check_gain_delay(gain, delay_s)
-    if not (isinstance(pulse_radps, int | float) and math.isfinite(pulse_radps) and pulse_radps != 0):
-        raise ConfigError(f"pulse_radps must be a finite non-zero body rate in rad/s, got {pulse_radps!r}")
-    gains = [1.0, 1.0, 1.0]
-    gains[loop] = g
-    delays = [0.0, 0.0, 0.0]
-    delays[loop] = d
-    ins = LoopInsertion(setup.t_on_s, tuple(gains), tuple(delays))  # type: ignore[arg-type]
+    loop, g, d, ins = _trial_insertion(setup.t_on_s, channel, gain, delay_s, pulse_radps)
     runs = []
     for kick in (0.0, float(pulse_radps)):
         x0 = setup.x0.copy()
@@ -1507,7 +1448,12 @@ def fly_trial_estimated(setup: EstimatedSliceSetup, channel: str, *, gain: float
 def _search_trials(fly: Callable[[float, float, float], Trial], kind: str, *, pulse_radps: float,
                    gain_tol_dB: float, delay_tol_s: float, gain_grid_dB: Sequence[float],
                    delay_grid_s: Sequence[float]) -> Crossing:
-    """The search of :func:`_search` with any trial flyer ``fly(gain, delay_s, pulse) -> Trial``."""
+    """Bracket and refine the critical value of ``kind`` with any trial flyer ``fly(gain, delay_s, pulse)``.
+
+    The pulse is scaled by 1/k above k = 1 (the nozzle motion stays as small as at k = 1,
+    far from the servo rate limit, so the trial sees the small-signal loop); delays are
+    searched on the 1 ms integration grid.
+    """
     if kind not in KINDS:
         raise ConfigError(f"kind must be one of {', '.join(KINDS)}, got {kind!r}")
     trials: dict[float, Trial] = {}
@@ -1647,15 +1593,7 @@ def critical_gain_estimated(t_s: float, law: str, channel: str, kind: str = "k_l
     _check_channel(channel)
     if kind not in KINDS:
         raise ConfigError(f"kind must be one of {', '.join(KINDS)}, got {kind!r}")
-    for nm, v in (("pulse_radps", pulse_radps), ("gain_tol_dB", gain_tol_dB), ("delay_tol_s", delay_tol_s)):
-        if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
-            raise ConfigError(f"{nm} must be a finite number > 0, got {v!r}")
-    for nm, grid in (("gain_grid_dB", gain_grid_dB), ("delay_grid_s", delay_grid_s)):
-        gg = np.asarray(grid, dtype=float)
-        if gg.ndim != 1 or not len(gg) or not np.all(np.isfinite(gg)) or np.any(gg <= 0) or np.any(np.diff(gg) <= 0):
-            raise ConfigError(f"{nm} must be increasing positive numbers, got {list(grid)!r}")
-    if max(delay_grid_s) > 5.0:
-        raise ConfigError("delay_grid_s must stay at or below 5 s")
+    _check_search_settings(pulse_radps, gain_tol_dB, delay_tol_s, gain_grid_dB, delay_grid_s)
     if setup is None:
         setup = prepare_slice_estimated(t_s, law, seed=seed, vehicle=vehicle, program=program, gains=gains,
                                         window_s=window_s)
