@@ -138,3 +138,17 @@ def test_script_main_writes_into_out(tmp_path, capsys):
     printed = json.loads(capsys.readouterr().out)
     assert (out / "fig04_mass_properties.png").is_file()
     assert printed["pngs"] == [str(out / "fig04_mass_properties.png")]
+
+
+def test_flown_ltv_delay_splits_the_transonic_gap(tmp_path):
+    """The one prediction the nonlinear confirmation misses (PID out of plane at max q:
+    0.197 s predicted, 0.157 s flown). The frozen model of the slice gives 0.197 s (the
+    flown-loop delay margin); the same loop simulated time-varying over the confirmation's
+    12 s window gives less (about 0.18 s): part of the gap is the time variation of the
+    frozen models, the rest is not explained by them (still above the 0.157 s flown)."""
+    res = _load("flown_ltv_delay").run(tmp_path, small=True)
+    assert res["critical_delay_frozen_s"] == pytest.approx(0.197, abs=0.003)
+    assert res["critical_delay_worst_frozen_s"] <= res["critical_delay_frozen_s"]
+    assert res["critical_delay_ltv_s"] < res["critical_delay_frozen_s"] - 0.01
+    assert 0.16 < res["critical_delay_ltv_s"] < 0.19
+    assert (tmp_path / "summary.json").exists()
