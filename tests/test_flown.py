@@ -83,7 +83,7 @@ def test_flown_loop_finds_the_out_of_plane_margin_the_report_missed(path, gains,
     x = flown_maxq["pid"].siso["xi_cmd"]
     assert x.gain_margin_lower_dB == pytest.approx(6.5, abs=0.3)
     # the lightly damped out-of-plane mode of the whole closed loop: 1.2 rad/s, damping ~0.05
-    ld = F._least_damped(flown_maxq["pid"].poles)
+    ld = F.least_damped(flown_maxq["pid"].poles)
     assert ld["freq_rad_s"] == pytest.approx(1.2, abs=0.1)
     assert ld["damping"] == pytest.approx(0.05, abs=0.02)
 

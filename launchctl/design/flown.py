@@ -867,7 +867,7 @@ class FlownAnalysis:
                         else _num(s.mimo_output.alpha_unstructured),
                         "poles_real": [float(p.real) for p in s.poles],
                         "poles_imag": [float(p.imag) for p in s.poles],
-                        "least_damped": _least_damped(s.poles),
+                        "least_damped": least_damped(s.poles),
                         "unstable": s.pole_info["unstable"],
                         "unfrozen_unstable": s.pole_info["unfrozen"]["unstable"] if "unfrozen" in s.pole_info
                         else None,
@@ -883,7 +883,7 @@ class FlownAnalysis:
                 "slices": self.slice_rows()}
 
 
-def _least_damped(poles: np.ndarray) -> dict[str, float] | None:
+def least_damped(poles: np.ndarray) -> dict[str, float] | None:
     """The oscillatory closed-loop pole of smallest damping ratio (above 0.05 rad/s)."""
     p = np.asarray(poles)
     p = p[(p.imag > 0.05)]

@@ -751,14 +751,13 @@ def _flown_pole_rows(flown: Mapping[str, Any], path: Any) -> tuple[list[str], li
            "unstable modes (altitude frozen)", "unstable modes (altitude free)",
            "unstable or drifting (pole at 0) with the reference frozen; how many the guidance holds"]
     rows: list[list[tuple[str, bool | None]]] = []
+    from .flown import least_damped
+
     ops = operating_points(path)
     for law, fa in flown.items():
         for lab, i in ops:
             s = fa.slices[i]
-            ld = s.data.get("least") or None
-            from .flown import _least_damped
-
-            ld = _least_damped(s.poles)
+            ld = least_damped(s.poles)
             ldt = "-" if ld is None else f"{ld['freq_rad_s']:.3f} rad/s, damping {ld['damping']:.3f}"
             mi = "-" if s.mimo_input is None else f"{s.mimo_input.alpha:.3f}"
             mo = "-" if s.mimo_output is None else f"{s.mimo_output.alpha:.3f}"
