@@ -324,12 +324,26 @@ def _cmd_design(a: argparse.Namespace) -> int:
         fn = design_pid if a.controller == "pid" else design_uir
         res = fn(path, req, cfg, servo_bandwidth_rad_s=veh.nozzle.servo_bandwidth_radps)
     worst = worst_margins(path, res)
+    # the verdict is the loop that flies (guidance and every channel closed); the design rule
+    # itself works on the attitude loop alone
+    from .design.flown import FlownLoopConfig, analyse_flown
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        fa = analyse_flown(path, res.schedule, req, FlownLoopConfig.from_vehicle(veh), mimo=False)
+    fw = fa.worst()
+    flown_worst = {p: fw[p]["gain_margin_lower_dB"]["value"] for p in ("xi_cmd", "zeta_cmd", "zeta_diff")}
     save_gains(res.schedule, a.out, extra={"config_hash": veh.config_hash(), "requirements": req.to_dict(),
-                                           "delay_s": cfg.delay_s, "all_pass": res.all_pass,
-                                           "worst_margins": worst})
-    _emit({"out": a.out, "controller": a.controller, "slices": len(path.slices), "all_pass": res.all_pass,
-           **{f"worst_{k}": v["value"] for k, v in worst.items()}}, a.json)
-    return 0 if res.all_pass else 1
+                                           "delay_s": cfg.delay_s, "all_pass": fa.all_pass,
+                                           "verdict_from": "flown", "alone_all_pass": res.all_pass,
+                                           "worst_margins": worst,
+                                           "flown_worst_gain_margin_lower_dB": flown_worst})
+    _emit({"out": a.out, "controller": a.controller, "slices": len(path.slices), "all_pass": fa.all_pass,
+           "verdict_from": "flown (guidance and every loop closed)", "flown_failures": len(fa.failures()),
+           **{f"flown_worst_gain_margin_lower_dB_{p}": v for p, v in flown_worst.items()},
+           "alone_all_pass": res.all_pass,
+           **{f"alone_worst_{k}": v["value"] for k, v in worst.items()}}, a.json)
+    return 0 if fa.all_pass else 1
 
 
 def _float_list(text: str, name: str) -> list[float]:

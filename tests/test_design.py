@@ -369,7 +369,11 @@ def test_cli_design_then_margins_report(path, designs, tmp_path, capsys):
     npz = tmp_path / "path.npz"
     path.save(npz)
     g = tmp_path / "gains_pid.json"
-    assert main(["design", "--controller", "pid", "--out", str(g), "--path", str(npz)]) == 0
+    # the design meets the requirements on the attitude loop alone, not on the loop that flies:
+    # exit 1, the gains written all the same
+    assert main(["design", "--controller", "pid", "--out", str(g), "--path", str(npz)]) == 1
+    saved = json.loads(g.read_text())
+    assert saved["all_pass"] is False and saved["alone_all_pass"] is True and saved["verdict_from"] == "flown"
     sched = load_gains(g)
     assert sched.law == "pid"
     np.testing.assert_allclose(sched.gains, designs["pid"].schedule.gains, rtol=1e-12)
