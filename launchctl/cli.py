@@ -122,8 +122,10 @@ def build_parser() -> argparse.ArgumentParser:
                     help="flown: the whole flight control system, every loop closed (the verdict); "
                          "alone: each attitude channel broken alone with the reference held")
     mp.add_argument("--points", metavar="LIST", default=None,
-                    help="flown-loop break points, comma list of xi_cmd,zeta_cmd,zeta_diff (plant input) and "
-                         "psi_meas,theta_meas,phi_meas,p_meas,q_meas,r_meas (plant output); default all")
+                    help="flown-loop break points, comma list of xi_cmd,zeta_cmd,zeta_diff (plant input), "
+                         "psi_meas,theta_meas,phi_meas,p_meas,q_meas,r_meas (plant output); default these nine; "
+                         "also psi_ref,theta_ref,phi_ref (the guidance's outputs: the outer loops and their "
+                         "bandwidth separation)")
     mp.add_argument("--confirm", action="store_true",
                     help="confirm the flown-loop gain and delay margins at the nozzle commands with nonlinear "
                          "6DoF flights (bisection on the loop gain and an extra delay)")
@@ -372,8 +374,8 @@ def _cmd_margins(a: argparse.Namespace) -> int:
     if a.points:
         points = tuple(p.strip() for p in a.points.split(",") if p.strip())
         for p in points:
-            if p not in fl.BREAK_POINTS:
-                raise ConfigError(f"--points: unknown break point {p!r} (known: {', '.join(fl.BREAK_POINTS)})")
+            if p not in fl.ALL_POINTS:
+                raise ConfigError(f"--points: unknown break point {p!r} (known: {', '.join(fl.ALL_POINTS)})")
     channels = [c.strip() for c in a.confirm_channels.split(",") if c.strip()]
     for c in channels:
         if c not in ("x", "y", "z"):
@@ -439,6 +441,11 @@ def _cmd_margins(a: argparse.Namespace) -> int:
         print(f"{law} schedule {a.gains}, the loop that flies (guidance and all channels closed, "
               f"{fcfg.delay_s * 1e3:.0f} ms hold): {'ALL REQUIREMENTS MET' if fa.all_pass else 'REQUIREMENTS NOT MET'}")
         print(fl.worst_table(fa))
+        for ch, d in fa.separation()["channels"].items():
+            wr = d["worst"]
+            print(f"  bandwidth separation, channel {ch}: attitude / guidance crossover at least "
+                  f"{wr['ratio']:.2f} (t = {wr['t_s']:.1f} s; required >= {fl.BANDWIDTH_SEPARATION:g})"
+                  + ("" if d["all_ok"] else "  NOT MET"))
         nfail = len(fa.failures())
         if nfail:
             print(f"{nfail} slice/break-point pairs fail; the JSON (--json) and the report list them")

@@ -416,3 +416,37 @@ def test_margin_report_shows_the_flown_loop_first(path, gains, tmp_path):
     assert len(fl["slices"][1]["poles_real"]) == len(fl["slices"][1]["poles_imag"]) > 20
     (row,) = doc["confirmation_vs_prediction"]
     assert row["law"] == "uir" and row["channel"] == "y" and abs(row["k_lo_error_dB"]) <= 1.0
+
+
+# ------------------------------------------------------------------- the guidance loops
+def test_guidance_break_points_close_the_same_loop(path, gains, maxq):
+    """Breaking at the guidance's angle outputs and closing again gives the same closed loop."""
+    sl = path.slices[maxq]
+    fl = F.build_flown_loop(sl, "pid", gains["pid"].at(sl.data["t_s"]))
+    a, b, c = fl.broken("guidance")
+    np.testing.assert_allclose(a + b @ c, fl.a_closed, rtol=0, atol=1e-9 * np.abs(fl.a_closed).max())
+    a2, b2, c2 = fl.broken("input")
+    np.testing.assert_allclose(a2 + b2 @ c2, fl.a_closed, rtol=0, atol=1e-9 * np.abs(fl.a_closed).max())
+
+
+def test_bandwidth_separation_shows_the_out_of_plane_cause(path, gains):
+    """The shipped cross-range steering (0.2 rad/s) puts the out-of-plane guidance loop's
+    crossover next to the attitude crossover (ratio about 1.2 near max q, required 5); the
+    pitch plane is separated (ratio above 30). With the steering at 0.05 rad/s the
+    separation holds (about 16) and the out-of-plane lower gain margin is back above 6 dB
+    (6.45 dB, the head start measured for the design issue)."""
+    from dataclasses import replace
+
+    pts = ("xi_cmd", "zeta_cmd", "phi_ref", "theta_ref")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        fa = F.analyse_flown(path, gains["pid"], points=pts, mimo=False)
+        sep = fa.separation()["channels"]
+        assert sep["y"]["worst"]["ratio"] == pytest.approx(1.19, abs=0.1) and not sep["y"]["all_ok"]
+        assert sep["x"]["all_ok"] and sep["x"]["worst"]["ratio"] > 30.0
+        slow = linearize_path(load_vehicle(), program=replace(default_program(), crossrange_omega_rad_s=0.05))
+        fb = F.analyse_flown(slow, gains["pid"], points=pts, mimo=False)
+    sb = fb.separation()["channels"]
+    assert sb["y"]["all_ok"] and sb["y"]["worst"]["ratio"] == pytest.approx(16.3, abs=1.0)
+    assert fb.worst()["zeta_cmd"]["gain_margin_lower_dB"]["value"] == pytest.approx(6.45, abs=0.1)
+    assert all(all(v.values()) for s in fb.slices for v in s.verified.values())

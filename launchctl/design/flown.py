@@ -83,8 +83,18 @@ BREAK_POINTS: dict[str, tuple[str, int]] = {
     **{n: ("input", i) for i, n in enumerate(NOZZLE_CMDS)},
     **{n: ("output", i) for i, n in enumerate(MEAS_NAMES)},
 }
+#: Break points at the guidance's angle outputs (the outer loops: the guidance's feedback
+#: through the attitude loop, with every other loop closed); opt-in (``points=``).
+GUIDANCE_POINTS: dict[str, tuple[str, int]] = {n: ("guidance", i) for i, n in enumerate(REF_NAMES[:3])}
+ALL_POINTS: dict[str, tuple[str, int]] = {**BREAK_POINTS, **GUIDANCE_POINTS}
 #: The nozzle-command break point of each channel.
 CHANNEL_BREAK = dict(zip(LOOPS, NOZZLE_CMDS, strict=True))
+#: The guidance (outer-loop) break point of each tilt channel: x (pitch plane) is steered
+#: through phi_ref, y (out of plane) through theta_ref.
+CHANNEL_GUIDANCE = {"x": "phi_ref", "y": "theta_ref"}
+#: Bandwidth separation required between the attitude loop and the guidance loop through it:
+#: guidance crossover at most 1/5 of the attitude crossover of the same channel.
+BANDWIDTH_SEPARATION = 5.0
 #: Frequency grid of the flown-loop margins (rad/s).
 FLOWN_OMEGA = np.logspace(-3, 3, 300)
 
@@ -206,6 +216,10 @@ class FlownLoop:
     state_names: tuple[str, ...]
     n_plant: int
     data: dict[str, Any] = field(default_factory=dict)
+    #: Closed loop with the guidance's angle feedback removed, and the guidance's angle
+    #: outputs from X (for the guidance break points).
+    A_ref_rest: np.ndarray | None = None
+    C_ref: np.ndarray | None = None
 
     @property
     def a_closed(self) -> np.ndarray:
@@ -218,19 +232,22 @@ class FlownLoop:
         ``H = (A_rest, B_s, C_s, 0)`` maps the injected signal to the computed one; the
         closed loop is ``A_rest + B_s C_s``.
         """
-        if point not in BREAK_POINTS and point not in ("input", "output"):
-            raise ConfigError(f"unknown break point {point!r} (known: {', '.join(BREAK_POINTS)})")
-        side = point if point in ("input", "output") else BREAK_POINTS[point][0]
+        if point not in ALL_POINTS and point not in ("input", "output", "guidance"):
+            raise ConfigError(f"unknown break point {point!r} (known: {', '.join(ALL_POINTS)})")
+        side = point if point in ("input", "output", "guidance") else ALL_POINTS[point][0]
         if side == "input":
             return self.A0 + self.Bm @ self.Cm, self.Bv, self.Cv + self.Dvm @ self.Cm
+        if side == "guidance":
+            assert self.A_ref_rest is not None and self.C_ref is not None
+            return self.A_ref_rest, self.Bext[:, 6:9], self.C_ref
         return self.A0 + self.Bv @ self.Cv, self.Bm + self.Bv @ self.Dvm, self.Cm
 
     def loop(self, point: str) -> ct.StateSpace:
         """SISO loop ``L`` at one break point with every other loop closed."""
-        if point not in BREAK_POINTS:
-            raise ConfigError(f"unknown break point {point!r} (known: {', '.join(BREAK_POINTS)})")
+        if point not in ALL_POINTS:
+            raise ConfigError(f"unknown break point {point!r} (known: {', '.join(ALL_POINTS)})")
         a, b, c = self.broken(point)
-        i = BREAK_POINTS[point][1]
+        i = ALL_POINTS[point][1]
         others = [j for j in range(b.shape[1]) if j != i]
         ai = a + b[:, others] @ c[others, :]
         return ct.ss(ai, -b[:, [i]], c[[i], :], np.zeros((1, 1)))
@@ -315,44 +332,56 @@ def build_flown_loop(sl: Any, law: str, g: np.ndarray, cfg: FlownLoopConfig | No
         Dl[k, [k, 3 + k]] = d[0]
         lnames += [f"law_{LOOPS[k]}.{nm}" for nm in names]
         o += m
-    S = np.diag([CMD_SIGN[lp] for lp in LOOPS])
-    # two holds per channel: the law's direct (proportional) path and the path through
-    # its states (see FlownLoopConfig.state_path_delay_s)
-    d1 = _kron_delay(cfg, cfg.delay_s)
-    d2 = _kron_delay(cfg, cfg.state_path_delay_s(law))
-    (Ad1, Bd1, Cd1, Dd1), (Ad2, Bd2, Cd2, Dd2) = d1, d2
-    n1, n2 = Ad1.shape[0], Ad2.shape[0]
-    N = n + nl + n1 + n2
-    iL, iD1, iD2 = slice(n, n + nl), slice(n + nl, n + nl + n1), slice(n + nl + n1, N)
-    A0 = np.zeros((N, N))
-    A0[:n, :n] = A
-    A0[iL, :n] = Bl @ Er @ Gx
-    A0[iL, iL] = Al
-    A0[iD1, :n] = Bd1 @ S @ Dl @ Er @ Gx
-    A0[iD1, iD1] = Ad1
-    A0[iD2, iL] = Bd2 @ S @ Cl
-    A0[iD2, iD2] = Ad2
-    Bm = np.zeros((N, 6))
-    Bm[iL] = Bl @ Em
-    Bm[iD1] = Bd1 @ S @ Dl @ Em
-    Bv = np.zeros((N, 3))
-    Bv[:n] = Bu
-    Cm = np.zeros((6, N))
-    Cm[:, :n] = Cm_p
-    Cv = np.zeros((3, N))
-    Cv[:, :n] = Dd1 @ S @ Dl @ Er @ Gx
-    Cv[:, iL] = Dd2 @ S @ Cl
-    Cv[:, iD1] = Cd1
-    Cv[:, iD2] = Cd2
-    Dvm = Dd1 @ S @ Dl @ Em
-    # external inputs: wind (3), body torque (3), reference angle offsets (3)
-    E_ext = np.hstack([Er @ Gw, np.zeros((6, 3)), Er[:, 0:3]])  # their effect on the errors
-    Bext = np.zeros((N, 9))
-    Bext[:n, 0:3] = Bw
-    Bext[:n, 3:6] = Bt
-    Bext[:n] += Bu @ Dd1 @ S @ Dl @ E_ext
-    Bext[iL] = Bl @ E_ext
-    Bext[iD1] = Bd1 @ S @ Dl @ E_ext
+    def assemble(Gx: np.ndarray) -> tuple[np.ndarray, ...]:
+        S = np.diag([CMD_SIGN[lp] for lp in LOOPS])
+        # two holds per channel: the law's direct (proportional) path and the path through
+        # its states (see FlownLoopConfig.state_path_delay_s)
+        d1 = _kron_delay(cfg, cfg.delay_s)
+        d2 = _kron_delay(cfg, cfg.state_path_delay_s(law))
+        (Ad1, Bd1, Cd1, Dd1), (Ad2, Bd2, Cd2, Dd2) = d1, d2
+        n1, n2 = Ad1.shape[0], Ad2.shape[0]
+        N = n + nl + n1 + n2
+        iL, iD1, iD2 = slice(n, n + nl), slice(n + nl, n + nl + n1), slice(n + nl + n1, N)
+        A0 = np.zeros((N, N))
+        A0[:n, :n] = A
+        A0[iL, :n] = Bl @ Er @ Gx
+        A0[iL, iL] = Al
+        A0[iD1, :n] = Bd1 @ S @ Dl @ Er @ Gx
+        A0[iD1, iD1] = Ad1
+        A0[iD2, iL] = Bd2 @ S @ Cl
+        A0[iD2, iD2] = Ad2
+        Bm = np.zeros((N, 6))
+        Bm[iL] = Bl @ Em
+        Bm[iD1] = Bd1 @ S @ Dl @ Em
+        Bv = np.zeros((N, 3))
+        Bv[:n] = Bu
+        Cm = np.zeros((6, N))
+        Cm[:, :n] = Cm_p
+        Cv = np.zeros((3, N))
+        Cv[:, :n] = Dd1 @ S @ Dl @ Er @ Gx
+        Cv[:, iL] = Dd2 @ S @ Cl
+        Cv[:, iD1] = Cd1
+        Cv[:, iD2] = Cd2
+        Dvm = Dd1 @ S @ Dl @ Em
+        # external inputs: wind (3), body torque (3), reference angle offsets (3)
+        E_ext = np.hstack([Er @ Gw, np.zeros((6, 3)), Er[:, 0:3]])  # their effect on the errors
+        Bext = np.zeros((N, 9))
+        Bext[:n, 0:3] = Bw
+        Bext[:n, 3:6] = Bt
+        Bext[:n] += Bu @ Dd1 @ S @ Dl @ E_ext
+        Bext[iL] = Bl @ E_ext
+        Bext[iD1] = Bd1 @ S @ Dl @ E_ext
+        return A0, Bm, Bv, Cm, Cv, Dvm, Bext, n1, n2
+
+    A0, Bm, Bv, Cm, Cv, Dvm, Bext, n1, n2 = assemble(Gx)
+    # the same loop without the guidance's angle feedback (the reference angles frozen), and
+    # the guidance's angle outputs: the guidance break points
+    g_noang = Gx.copy()
+    g_noang[0:3] = 0.0
+    A0r, Bmr, Bvr, Cmr, Cvr, Dvmr, _, _, _ = assemble(g_noang)
+    A_ref_rest = A0r + Bmr @ Cmr + Bvr @ (Cvr + Dvmr @ Cmr)
+    C_ref = np.zeros((3, A0.shape[0]))
+    C_ref[:, :n] = Gx[0:3]
     m1, m2 = n1 // 3, n2 // 3
     state_names = (*(LIN_STATES[j] for j in keep), *lnames,
                    *(f"hold_{LOOPS[k]}.direct_x{j}" for k in range(3) for j in range(m1)),
@@ -360,7 +389,8 @@ def build_flown_loop(sl: Any, law: str, g: np.ndarray, cfg: FlownLoopConfig | No
     return FlownLoop(float(sl.data["t_s"]), law, A0, Bm, Bv, Cm, Cv, Dvm, Bext,
                      (*WIND_INPUTS, *TORQUE_INPUTS, *REF_OFFSETS), tuple(state_names), n,
                      data={"mach": sl.data.get("mach"), "dynamic_pressure_Pa": sl.data.get("dynamic_pressure_Pa"),
-                           "delay_s": cfg.delay_s, "state_path_delay_s": cfg.state_path_delay_s(law)})
+                           "delay_s": cfg.delay_s, "state_path_delay_s": cfg.state_path_delay_s(law)},
+                     A_ref_rest=A_ref_rest, C_ref=C_ref)
 
 
 def _kron_delay(cfg: FlownLoopConfig, tau: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -504,8 +534,8 @@ def flown_slice_margins(sl: Any, law: str, g: np.ndarray, cfg: FlownLoopConfig |
     fl = build_flown_loop(sl, law, g, cfg)
     pts = tuple(BREAK_POINTS) if points is None else points
     for p in pts:
-        if p not in BREAK_POINTS:
-            raise ConfigError(f"unknown break point {p!r} (known: {', '.join(BREAK_POINTS)})")
+        if p not in ALL_POINTS:
+            raise ConfigError(f"unknown break point {p!r} (known: {', '.join(ALL_POINTS)})")
     w = FLOWN_OMEGA if omega is None else omega
     siso: dict[str, LoopMargins] = {}
     verified: dict[str, dict[str, bool]] = {}
@@ -537,6 +567,8 @@ def _mode_study(info: dict[str, Any], sl: Any, law: str, g: np.ndarray, cfg: Flo
 
 
 def _stable(a: np.ndarray) -> bool:
+    if a.size == 0:
+        return True
     ev = np.linalg.eigvals(a)
     return bool(np.all(ev.real < -1e-10 * max(1.0, float(np.max(np.abs(ev))))))
 
@@ -579,7 +611,8 @@ def verify_margins(L: ct.StateSpace, m: LoopMargins, *, rel: float = 0.02) -> di
 
     out = {}
     klo = m.gain_margin_lower
-    out["gain_margin_lower"] = (st(klo * (1 + rel)) and not st(klo * (1 - rel))) if klo > 0 else st(1e-3)
+    # a lower boundary below 1e-6 is the open loop's own neutral limit: no lower margin
+    out["gain_margin_lower"] = (st(klo * (1 + rel)) and not st(klo * (1 - rel))) if klo > 1e-6 else st(1e-3)
     khi = m.gain_margin_upper
     out["gain_margin_upper"] = (st(khi * (1 - rel)) and not st(khi * (1 + rel))) if math.isfinite(khi) else st(1e3)
 
@@ -824,7 +857,8 @@ class FlownAnalysis:
                         best = (v, s)
                 assert best is not None
                 out[p][k] = {"value": _num(best[0]), "unit": unit, "t_s": best[1].t_s,
-                             "mach": _num(best[1].data.get("mach", math.nan))}
+                             "mach": _num(best[1].data.get("mach", math.nan)),
+                             "infinite": bool(best[0] == math.inf)}
         for side in ("input", "output"):
             vals = [(getattr(s, f"mimo_{side}"), s) for s in self.slices if getattr(s, f"mimo_{side}") is not None]
             if vals:
@@ -839,7 +873,7 @@ class FlownAnalysis:
         for i, s in enumerate(self.slices):
             for p in self.points:
                 m = s.siso[p]
-                row: dict[str, Any] = {"t_s": s.t_s, "point": p, "side": BREAK_POINTS[p][0],
+                row: dict[str, Any] = {"t_s": s.t_s, "point": p, "side": ALL_POINTS[p][0],
                                        "mach": _num(s.data.get("mach", math.nan)),
                                        "dynamic_pressure_Pa": _num(s.data.get("dynamic_pressure_Pa", math.nan))}
                 for k, _ in FLOWN_KEYS:
@@ -853,6 +887,32 @@ class FlownAnalysis:
                 row["all_pass"] = all(row["pass"].values())
                 rows.append(row)
         return rows
+
+    def separation(self) -> dict[str, Any]:
+        """Bandwidth separation of the guidance loops from the attitude loops, per slice.
+
+        For each tilt channel whose guidance and nozzle break points were analysed, the
+        ratio of the attitude crossover (nozzle-command loop) to the guidance crossover
+        (the loop broken at the guidance's angle output, every other loop closed). The
+        rule: at least :data:`BANDWIDTH_SEPARATION` at every slice (a guidance loop with no
+        crossover is separated by definition).
+        """
+        out: dict[str, Any] = {"required_ratio": BANDWIDTH_SEPARATION, "channels": {}}
+        for ch, gp in CHANNEL_GUIDANCE.items():
+            npnt = CHANNEL_BREAK[ch]
+            if gp not in self.points or npnt not in self.points:
+                continue
+            rows = []
+            for s in self.slices:
+                wg = float(s.siso[gp].crossover_rad_s)
+                wa = float(s.siso[npnt].crossover_rad_s)
+                ratio = wa / wg if math.isfinite(wg) and wg > 0 else math.inf
+                rows.append({"t_s": s.t_s, "attitude_crossover_rad_s": _num(wa), "guidance_crossover_rad_s": _num(wg),
+                             "ratio": _num(ratio), "ok": bool(ratio >= BANDWIDTH_SEPARATION)})
+            worst = min(rows, key=lambda r: math.inf if r["ratio"] is None else r["ratio"])
+            out["channels"][ch] = {"guidance_point": gp, "attitude_point": npnt, "rows": rows,
+                                   "worst": worst, "all_ok": all(r["ok"] for r in rows)}
+        return out
 
     def slice_rows(self) -> list[dict[str, Any]]:
         """One row per slice: MIMO disk margins and the closed-loop eigenvalues."""
@@ -878,7 +938,8 @@ class FlownAnalysis:
         return {"law": self.law, "all_pass": self.all_pass, "requirements": self.requirements.to_dict(),
                 "config": {"hold_s": self.config.hold_s, "latency_s": self.config.latency_s,
                            "pade_order": self.config.pade_order},
-                "break_points": {p: BREAK_POINTS[p][0] for p in self.points},
+                "break_points": {p: ALL_POINTS[p][0] for p in self.points},
+                "bandwidth_separation": self.separation(),
                 "worst": self.worst(), "failures": self.failures(), "rows": self.rows(),
                 "slices": self.slice_rows()}
 
@@ -965,8 +1026,11 @@ def worst_table(fa: FlownAnalysis) -> str:
         cells = []
         for k, _, f in _WORST_COLS:
             v = w[p][k]
-            val = "unstable" if v["value"] is None else format(v["value"], f)
-            flag = "" if v["value"] is not None and v["value"] >= lim[k] else "!"
+            if v.get("infinite"):
+                val, flag = "inf", ""
+            else:
+                val = "unstable" if v["value"] is None else format(v["value"], f)
+                flag = "" if v["value"] is not None and v["value"] >= lim[k] else "!"
             cells.append(f" {val + flag + ' @' + format(v['t_s'], '.0f') + 's':>17}")
         lines.append(f"  {p:<11}" + "".join(cells))
     for side in ("input", "output"):

@@ -726,7 +726,9 @@ def _flown_worst_rows(flown: Mapping[str, Any], results: Mapping[str, DesignResu
             cells: list[tuple[str, bool | None]] = [(LAW_NAMES[law], None), (pt, None)]
             for k, _, _, sc, fmt in keys:
                 v = w[pt][k]
-                if v["value"] is None:
+                if v.get("infinite"):
+                    cells.append(("inf", True))
+                elif v["value"] is None:
                     cells.append(("unstable", False))
                 else:
                     cells.append((f"{format(v['value'] * sc, fmt)} at {v['t_s']:.1f} s", v["value"] >= lim[k]))
