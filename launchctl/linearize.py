@@ -496,39 +496,95 @@ class LinearPath:
         p = Path(path)
         if not p.exists():
             raise ConfigError(f"linear path file {str(path)!r} does not exist")
+        if not p.is_file():
+            raise ConfigError(f"linear path file {str(path)!r} is not a regular file")
+        if p.stat().st_size > MAX_PATH_FILE_BYTES:
+            raise ConfigError(f"linear path file {str(path)!r} is larger than {MAX_PATH_FILE_BYTES >> 20} MiB")
+        shapes = {"A": (15, 15), "B": (15, 9), "C": (len(LIN_OUTPUTS), 15), "D": (len(LIN_OUTPUTS), 9),
+                  "x0": (M.N_STATE,), "u0": (M.N_INPUT,), "fc_guid_x": (6, 15), "fc_guid_w": (6, 3),
+                  "fc_err_meas": (6, 6), "fc_err_ref": (6, 6), "fc_ref0": (6,)}
         try:
             with np.load(p, allow_pickle=False) as z:
                 if "meta_json" not in z.files:
                     raise ConfigError(f"{path}: not a launchctl linear path (meta_json missing)")
-                doc = json.loads(bytes(z["meta_json"]).decode())
+                doc = json.loads(bytes(_member(z, "meta_json", None)).decode())
                 if not isinstance(doc, dict) or doc.get("kind") != "launchctl.linear_path":
                     raise ConfigError(f"{path}: kind must be launchctl.linear_path")
-                sl = []
-                for i in range(int(doc["n"])):
+                n = doc.get("n")
+                if not isinstance(n, int) or not 1 <= n <= 10_000 or not isinstance(doc.get("data"), list) \
+                        or len(doc["data"]) != n:
+                    raise ConfigError(f"{path}: n must be the number of slices (1 to 10000) with one data "
+                                      "record each")
+                sl: list[LinearSlice] = []
+                for i in range(n):
                     try:
-                        arrs = [np.array(z[f"s{i}_{k}"], dtype=float) for k in ("A", "B", "C", "D", "x0", "u0")]
+                        arrs = [_member(z, f"s{i}_{k}", shapes[k]) for k in ("A", "B", "C", "D", "x0", "u0")]
                     except KeyError:
                         raise ConfigError(f"{path}: slice {i} is incomplete") from None
-                    if arrs[0].shape != (15, 15) or arrs[1].shape != (15, 9):
-                        raise ConfigError(f"{path}: slice {i} has matrices of the wrong shape")
+                    except _BadShape as exc:
+                        raise ConfigError(f"{path}: slice {i}: {exc}") from None
+                    for k, a in zip(("A", "B", "C", "D", "x0", "u0"), arrs, strict=True):
+                        if not np.all(np.isfinite(a)):
+                            raise ConfigError(f"{path}: slice {i}: matrix {k} must be finite (holds NaN or inf)")
                     fc = None
                     if f"s{i}_fc_guid_x" in z.files:
-                        fc = {k: np.array(z[f"s{i}_fc_{k}"], dtype=float) for k in (*FC_KEYS, "ref0")}
-                        shapes = {"guid_x": (6, 15), "guid_w": (6, 3), "err_meas": (6, 6),
-                                  "err_ref": (6, 6), "ref0": (6,)}
-                        for k, shp in shapes.items():
-                            if fc[k].shape != shp or not np.all(np.isfinite(fc[k])):
-                                raise ConfigError(f"{path}: slice {i}: flight-computer matrix {k} must be "
-                                                  f"finite with shape {shp}, got {fc[k].shape}")
+                        try:
+                            fc = {k: _member(z, f"s{i}_fc_{k}", shapes[f"fc_{k}"]) for k in (*FC_KEYS, "ref0")}
+                        except (KeyError, _BadShape) as exc:
+                            raise ConfigError(f"{path}: slice {i}: flight-computer linearization damaged "
+                                              f"({exc})") from None
+                        for k, a in fc.items():
+                            if not np.all(np.isfinite(a)):
+                                raise ConfigError(f"{path}: slice {i}: flight-computer matrix {k} must be finite")
+                    data = doc["data"][i]
+                    if not isinstance(data, dict):
+                        raise ConfigError(f"{path}: slice {i}: its data record must be a table")
+                    for key in ("t_s", "mach", "dynamic_pressure_Pa"):
+                        v = data.get(key)
+                        if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
+                            raise ConfigError(f"{path}: slice {i}: data.{key} must be a finite number, got {v!r}")
+                    if sl and not data["t_s"] > sl[-1].data["t_s"]:
+                        raise ConfigError(f"{path}: slice {i}: t_s must increase from slice to slice")
                     sl.append(LinearSlice(arrs[0], arrs[1], arrs[2], arrs[3], arrs[4], arrs[5],
-                                          data=dict(doc["data"][i]), fc=fc))
+                                          data=dict(data), fc=fc))
         except ConfigError:
             raise
         except (OSError, ValueError, EOFError, KeyError, TypeError, AttributeError, IndexError,
-                zipfile.BadZipFile, UnicodeDecodeError) as exc:
+                zipfile.BadZipFile, UnicodeDecodeError, _BadShape) as exc:
             raise ConfigError(f"linear path file {str(path)!r} is damaged or not a launchctl .npz "
                               f"({exc.__class__.__name__})") from None
         return cls(sl, meta=doc.get("meta", {}))
+
+
+#: Size limit of a linear path file read by :meth:`LinearPath.load` (a 50-slice path is ~0.4 MB).
+MAX_PATH_FILE_BYTES = 64 << 20
+
+
+class _BadShape(Exception):
+    pass
+
+
+def _member(z: Any, name: str, shape: tuple[int, ...] | None) -> np.ndarray:
+    """One array of an open ``.npz``, its header checked before anything is allocated.
+
+    ``shape`` None: any 1-D uint8 array of at most :data:`MAX_PATH_FILE_BYTES` elements.
+    Raises KeyError (missing) or :class:`_BadShape` (a shape other than ``shape``).
+    """
+    if name not in z.files:
+        raise KeyError(name)
+    with z.zip.open(name + ".npy") as f:
+        version = np.lib.format.read_magic(f)
+        read = np.lib.format.read_array_header_1_0 if version == (1, 0) else np.lib.format.read_array_header_2_0
+        hdr_shape, _, dtype = read(f)
+    if shape is None:
+        if len(hdr_shape) != 1 or hdr_shape[0] > MAX_PATH_FILE_BYTES:
+            raise _BadShape(f"{name} has shape {hdr_shape}")
+    elif tuple(hdr_shape) != shape:
+        raise _BadShape(f"{name} must have shape {shape}, has {tuple(hdr_shape)}")
+    if dtype.hasobject:
+        raise _BadShape(f"{name} holds Python objects")
+    a = z[name]
+    return a if shape is None else np.array(a, dtype=float)
 
 
 def default_times(r_nominal, step_s: float = 5.0, start_s: float = 5.0) -> list[float]:

@@ -1,0 +1,99 @@
+"""A linear path file is validated on load before anything is computed or allocated.
+
+Each damaged file must give a ConfigError naming the slice and the matrix (never a hang in
+the margin computations, never a huge allocation, never a KeyError)."""
+
+from __future__ import annotations
+
+import io
+import json
+import zipfile
+
+import numpy as np
+import pytest
+
+from launchctl.errors import ConfigError
+from launchctl.linearize import LinearPath, linearize_path
+
+
+@pytest.fixture(scope="module")
+def small_path():
+    return linearize_path(times=[60.0, 86.31])
+
+
+def _rewrite(src, dst, *, drop=(), replace=None, meta=None):
+    """Copy the npz ``src`` to ``dst`` with members dropped or replaced (name -> array)."""
+    replace = replace or {}
+    with np.load(src, allow_pickle=False) as z:
+        arrays = {k: z[k] for k in z.files if k not in drop}
+    arrays.update(replace)
+    if meta is not None:
+        arrays["meta_json"] = np.frombuffer(json.dumps(meta).encode(), dtype=np.uint8)
+    buf = io.BytesIO()
+    np.savez(buf, **arrays)
+    dst.write_bytes(buf.getvalue())
+
+
+def _meta(src):
+    with np.load(src, allow_pickle=False) as z:
+        return json.loads(bytes(z["meta_json"]).decode())
+
+
+def test_nan_or_inf_in_a_matrix(small_path, tmp_path):
+    f = tmp_path / "p.npz"
+    small_path.save(f)
+    A = np.array(small_path.slices[1].A)
+    A[3, 4] = np.nan
+    bad = tmp_path / "nan.npz"
+    _rewrite(f, bad, replace={"s1_A": A})
+    with pytest.raises(ConfigError, match="slice 1: matrix A must be finite"):
+        LinearPath.load(bad)
+    B = np.array(small_path.slices[0].B)
+    B[0, 0] = np.inf
+    _rewrite(f, bad, replace={"s0_B": B})
+    with pytest.raises(ConfigError, match="slice 0: matrix B must be finite"):
+        LinearPath.load(bad)
+
+
+def test_wrong_shapes_and_missing_keys(small_path, tmp_path):
+    f = tmp_path / "p.npz"
+    small_path.save(f)
+    bad = tmp_path / "bad.npz"
+    _rewrite(f, bad, replace={"s0_C": np.zeros((9, 15))})
+    with pytest.raises(ConfigError, match=r"slice 0: s0_C must have shape \(10, 15\), has \(9, 15\)"):
+        LinearPath.load(bad)
+    meta = _meta(f)
+    del meta["data"][1]["t_s"]
+    _rewrite(f, bad, meta=meta)
+    with pytest.raises(ConfigError, match="slice 1: data.t_s must be a finite number, got None"):
+        LinearPath.load(bad)
+    meta = _meta(f)
+    meta["n"] = 3
+    _rewrite(f, bad, meta=meta)
+    with pytest.raises(ConfigError, match="n must be the number of slices"):
+        LinearPath.load(bad)
+    _rewrite(f, bad, replace={"s1_fc_guid_x": np.zeros((5, 15))})
+    with pytest.raises(ConfigError, match="slice 1: flight-computer linearization damaged"):
+        LinearPath.load(bad)
+
+
+def test_a_header_claiming_a_huge_array_is_refused_before_allocation(small_path, tmp_path):
+    f = tmp_path / "p.npz"
+    small_path.save(f)
+    bad = tmp_path / "huge.npz"
+    with zipfile.ZipFile(f) as zin, zipfile.ZipFile(bad, "w") as zout:
+        for item in zin.infolist():
+            data = zin.read(item.filename)
+            if item.filename == "s0_A.npy":
+                hdr = io.BytesIO()
+                np.lib.format.write_array_header_1_0(hdr, {"descr": "<f8", "fortran_order": False,
+                                                           "shape": (10**6, 10**6)})
+                data = hdr.getvalue() + b"\0" * 64  # the header (with its magic), then almost no data
+            zout.writestr(item, data)
+    with pytest.raises(ConfigError, match=r"s0_A must have shape \(15, 15\), has \(1000000, 1000000\)"):
+        LinearPath.load(bad)
+
+
+def test_not_a_regular_file(tmp_path):
+    with pytest.raises(ConfigError, match="is not a regular file"):
+        LinearPath.load(tmp_path)
