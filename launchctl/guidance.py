@@ -17,7 +17,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from scipy.optimize import least_squares
 
 from .config import Vehicle, check_number, load_vehicle
 from .core import fcs
@@ -302,6 +301,8 @@ def target_gravity_turn(target: BurnoutTarget | None = None, vehicle: Vehicle | 
     TargetingError
         When the iteration cannot meet the target (out of reach), with the tries.
     """
+    from scipy.optimize import least_squares  # local: a simulation does not need scipy.optimize
+
     tgt = target if target is not None else BurnoutTarget()
     veh = vehicle if vehicle is not None else load_vehicle()
     prog = start if start is not None else GravityTurn()

@@ -2,21 +2,27 @@
 
 from __future__ import annotations
 
-import importlib
 import platform
 from functools import lru_cache
 
 
 @lru_cache(maxsize=1)
 def versions() -> dict[str, str]:
-    """Versions of launchctl, Python and the numerical packages."""
+    """Versions of launchctl, Python and the numerical packages.
+
+    Read from the installed distributions' metadata, so that recording them imports none
+    of the packages (python-control alone would pull matplotlib and scipy.signal into a
+    plain simulation).
+    """
+    from importlib import metadata
+
     from . import __version__
 
     out = {"launchctl": __version__, "python": platform.python_version()}
     for name in ("numpy", "scipy", "numba", "control", "filterpy"):
         try:
-            out[name] = str(importlib.import_module(name).__version__)
-        except Exception:  # noqa: BLE001 - an optional package is just not listed
+            out[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:  # an optional package is just not listed
             pass
     return out
 
