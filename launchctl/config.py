@@ -294,11 +294,12 @@ _AERO_COLUMNS = ["mach", "CL_alpha_per_rad", "CD0", "cop_station_m", "cop_shape_
 
 def load_aero_table(path: Path, key: str = "aero.table") -> AeroTable:
     """Read an aerodynamic CSV (comment lines start with ``#``) and validate it."""
+    from .io import read_input_bytes
+
+    raw = read_input_bytes(path, f"{key}: file")
     try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise ConfigError(f"{key}: file {str(path)!r} does not exist") from None
-    except (OSError, UnicodeDecodeError, ValueError) as exc:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
         raise ConfigError(f"{key}: cannot read {str(path)!r} as UTF-8 text ({exc.__class__.__name__})") from None
     lines = [ln for ln in text.splitlines() if ln.strip() and not ln.lstrip().startswith("#")]
     if not lines:
@@ -466,12 +467,9 @@ def load_vehicle(path: str | Path | None = None) -> Vehicle:
         For any unreadable file, unknown or missing key, or value breaking its rule.
     """
     p = Path(path) if path is not None else DEFAULT_VEHICLE
-    try:
-        raw_bytes = p.read_bytes()
-    except FileNotFoundError:
-        raise ConfigError(f"vehicle file {str(p)!r} does not exist") from None
-    except OSError as exc:
-        raise ConfigError(f"vehicle file {str(p)!r} cannot be read ({exc.strerror})") from None
+    from .io import read_input_bytes
+
+    raw_bytes = read_input_bytes(p, "vehicle file")
     try:
         raw = tomllib.loads(raw_bytes.decode("utf-8"))
     except UnicodeDecodeError:

@@ -48,15 +48,45 @@ def atomic_write_text(path: str | Path, text: str) -> None:
     atomic_write_bytes(path, text.encode("utf-8"))
 
 
+#: Size limit of every input file the project reads (vehicle, aero table, gains, program,
+#: requirements): far above any real one, far below what would exhaust the memory.
+MAX_INPUT_BYTES = 64 << 20
+
+
+def read_input_bytes(path: str | Path, what: str = "file", max_bytes: int = MAX_INPUT_BYTES) -> bytes:
+    """The bytes of an input file; a missing, non-regular (``/dev/zero``, a folder, a FIFO)
+    or oversized file, or any OS error, is a :class:`ConfigError` naming it.
+
+    At most ``max_bytes + 1`` bytes are read, so a file that grows while it is read cannot
+    exhaust the memory either.
+    """
+    p = Path(path)
+    try:
+        st = p.stat()
+    except FileNotFoundError:
+        raise ConfigError(f"{what} {str(p)!r} does not exist") from None
+    except (OSError, ValueError) as exc:
+        raise ConfigError(f"{what} {str(p)!r} cannot be read ({getattr(exc, 'strerror', None) or exc})") from None
+    import stat as _stat
+
+    if not _stat.S_ISREG(st.st_mode):
+        raise ConfigError(f"{what} {str(p)!r} is not a regular file")
+    if st.st_size > max_bytes:
+        raise ConfigError(f"{what} {str(p)!r} is larger than the {max_bytes >> 20} MiB limit")
+    try:
+        with p.open("rb") as f:
+            raw = f.read(max_bytes + 1)
+    except OSError as exc:
+        raise ConfigError(f"{what} {str(p)!r} cannot be read ({exc.strerror})") from None
+    if len(raw) > max_bytes:
+        raise ConfigError(f"{what} {str(p)!r} is larger than the {max_bytes >> 20} MiB limit")
+    return raw
+
+
 def read_json(path: str | Path, what: str = "file") -> dict[str, Any]:
     """Read a JSON object; any problem is a :class:`ConfigError` naming the file."""
     p = Path(path)
-    try:
-        raw = p.read_bytes()
-    except FileNotFoundError:
-        raise ConfigError(f"{what} {str(p)!r} does not exist") from None
-    except OSError as exc:
-        raise ConfigError(f"{what} {str(p)!r} cannot be read ({exc.strerror})") from None
+    raw = read_input_bytes(p, what)
     try:
         doc = json.loads(raw.decode("utf-8"))
     except (UnicodeDecodeError, ValueError, RecursionError) as exc:

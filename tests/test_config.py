@@ -278,7 +278,7 @@ def test_vehicle_file_does_not_exist(tmp_path):
 
 
 def test_vehicle_path_is_a_directory(tmp_path):
-    expect_error(tmp_path, "cannot be read")
+    expect_error(tmp_path, "is not a regular file")  # a folder is refused before reading
 
 
 # ----------------------------------------------------------------------- bad aero CSV

@@ -97,3 +97,30 @@ def test_a_header_claiming_a_huge_array_is_refused_before_allocation(small_path,
 def test_not_a_regular_file(tmp_path):
     with pytest.raises(ConfigError, match="is not a regular file"):
         LinearPath.load(tmp_path)
+
+
+# ------------------------------------------------------------------ bounded input files
+def test_special_and_oversized_input_files_are_refused(tmp_path):
+    """/dev/zero as the vehicle, its aero table or a gains file used to be read without bound
+    (MemoryError); a folder or an oversized file is refused the same way, by name."""
+    from launchctl import io as lio
+    from launchctl.config import load_vehicle
+    from launchctl.control import load_gains
+
+    with pytest.raises(ConfigError, match=r"vehicle file '/dev/zero' is not a regular file"):
+        load_vehicle("/dev/zero")
+    with pytest.raises(ConfigError, match=r"gains file '/dev/zero' is not a regular file"):
+        load_gains("/dev/zero")
+    src = open(lio.__file__.replace("io.py", "data/angara12.toml")).read()
+    veh = tmp_path / "v.toml"
+    veh.write_text(src.replace('table = "aero_angara12.csv"', 'table = "/dev/zero"'))
+    assert "/dev/zero" in veh.read_text()
+    with pytest.raises(ConfigError, match=r"aero.table: file '/dev/zero' is not a regular file"):
+        load_vehicle(veh)
+    with pytest.raises(ConfigError, match="is not a regular file"):
+        load_vehicle(tmp_path)
+    big = tmp_path / "big.json"
+    big.write_bytes(b" " * 2048)
+    with pytest.raises(ConfigError, match=r"gains file '.*big.json' is larger than the 0 MiB limit"):
+        lio.read_input_bytes(big, "gains file", max_bytes=1024)
+    assert lio.read_input_bytes(big, "gains file", max_bytes=4096) == b" " * 2048
