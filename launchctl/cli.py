@@ -23,6 +23,18 @@ class _Parser(argparse.ArgumentParser):
         raise SystemExit(2)
 
 
+class _Help(argparse.ArgumentDefaultsHelpFormatter):
+    """Adds "(default: X)" only where the help does not already say what the default is and
+    the default is a value (not None: "not given")."""
+
+    def _get_help_string(self, action: argparse.Action) -> str:
+        h = action.help or ""
+        if "(default" in h or action.required or action.default is None \
+                or action.default is argparse.SUPPRESS or isinstance(action.default, bool):
+            return h
+        return super()._get_help_string(action) or h
+
+
 def _floats3(text: str) -> tuple[float, float, float]:
     parts = text.split(",")
     if len(parts) != 3:
@@ -49,9 +61,12 @@ def _seed(text: str) -> int:
 def build_parser() -> argparse.ArgumentParser:
     ap = _Parser(prog="lvctl", description="launchctl: design and verify the attitude control of a "
                  "thrust-vector-controlled launcher first stage (6DoF).")
+    from . import __version__
+
+    ap.add_argument("--version", action="version", version=f"lvctl (launchctl) {__version__}")
     sub = ap.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     sp = sub.add_parser("simulate", help="fly the nonlinear 6DoF first stage once",
-                        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+                        formatter_class=_Help)
     sp.add_argument("--vehicle", metavar="FILE", default=None,
                     help="vehicle TOML file (default: the built-in Angara-1.2-like vehicle)")
     sp.add_argument("--euler0-deg", metavar="PSI,THETA,PHI", type=_floats3, default=(0.0, 0.0, 0.0),
@@ -74,7 +89,7 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--json", action="store_true", help="print one JSON object")
 
     tp = sub.add_parser("target", help="tune the gravity-turn pitch program to a burnout target",
-                        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+                        formatter_class=_Help)
     tp.add_argument("--vehicle", metavar="FILE", default=None, help="vehicle TOML file")
     tp.add_argument("--altitude-km", type=float, default=120.0, help="burnout altitude target, km")
     tp.add_argument("--fpa-deg", type=float, default=20.0,
@@ -85,7 +100,7 @@ def build_parser() -> argparse.ArgumentParser:
     tp.add_argument("--force", action="store_true", help="overwrite --out if it exists")
     tp.add_argument("--json", action="store_true", help="print one JSON object")
     lp = sub.add_parser("linearize", help="trim and linearize along the nominal gravity turn",
-                        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+                        formatter_class=_Help)
     lp.add_argument("--vehicle", metavar="FILE", default=None, help="vehicle TOML file")
     lp.add_argument("--program", metavar="FILE", default=None, help="pitch program JSON (default: built-in)")
     lp.add_argument("--times", metavar="T1,T2,...", default=None,
@@ -95,7 +110,7 @@ def build_parser() -> argparse.ArgumentParser:
     lp.add_argument("--force", action="store_true", help="overwrite --out if it exists")
     lp.add_argument("--json", action="store_true", help="print one JSON object")
     dp = sub.add_parser("design", help="design a PID or UIR gain schedule on the linear models",
-                        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+                        formatter_class=_Help)
     dp.add_argument("--controller", choices=("pid", "uir"), required=True, help="control law")
     dp.add_argument("--out", metavar="GAINS", required=True, help="gains JSON to write")
     dp.add_argument("--path", metavar="FILE", default=None,
@@ -109,7 +124,7 @@ def build_parser() -> argparse.ArgumentParser:
     dp.add_argument("--json", action="store_true", help="print one JSON object")
 
     mp = sub.add_parser("margins", help="margins of a gain schedule along the flight, and the report",
-                        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+                        formatter_class=_Help)
     mp.add_argument("--gains", metavar="GAINS", required=True, help="gains JSON (from `lvctl design`)")
     mp.add_argument("--report", metavar="DIR", default=None, help="write the margin report into DIR")
     mp.add_argument("--path", metavar="FILE", default=None, help="linear path .npz (default: linearize now)")
@@ -139,7 +154,7 @@ def build_parser() -> argparse.ArgumentParser:
     mp.add_argument("--force", action="store_true", help="overwrite files in --report")
     mp.add_argument("--json", action="store_true", help="print one JSON object")
     vp = sub.add_parser("verify", help="nonlinear verification on noisy sensing (and truth) with Rerun logs",
-                        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+                        formatter_class=_Help)
     vp.add_argument("--controller", choices=("pid", "uir", "both"), default="both", help="law(s) to verify")
     vp.add_argument("--vehicle", metavar="FILE", default=None, help="vehicle TOML file")
     vp.add_argument("--gains-pid", metavar="FILE", default=None, help="PID gains JSON (default: the shipped design)")
@@ -153,7 +168,7 @@ def build_parser() -> argparse.ArgumentParser:
     vp.add_argument("--force", action="store_true", help="overwrite existing output files")
     vp.add_argument("--json", action="store_true", help="print one JSON object")
     st = sub.add_parser("study", help="the main job: target, linearize, design, margins, verify, Monte Carlo",
-                        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+                        formatter_class=_Help)
     st.add_argument("--out", metavar="DIR", required=True, help="study folder (index.html is written there)")
     st.add_argument("--vehicle", metavar="FILE", default=None, help="vehicle TOML file (default: built-in)")
     st.add_argument("--mc-runs", type=int, default=16, help="Monte Carlo runs per law")
@@ -163,19 +178,13 @@ def build_parser() -> argparse.ArgumentParser:
     st.add_argument("--quiet", action="store_true", help="no progress lines")
     st.add_argument("--json", action="store_true", help="print the summary as one JSON object")
 
-    class _McHelp(argparse.ArgumentDefaultsHelpFormatter):  # no "(default: None/False)" noise
-        def _get_help_string(self, action: argparse.Action) -> str | None:
-            if action.required or action.default is None or action.default is False:
-                return action.help
-            return super()._get_help_string(action)
-
     mcp = sub.add_parser("montecarlo", help="dispersed nonlinear Monte Carlo campaigns: run, report, replay",
                          description="Dispersed Monte Carlo of the verification flight (sensors and estimator in "
                          "the loop, every disturbance on, the vehicle file's [dispersions] drawn per run), "
                          "streamed into a resumable SQLite store.")
     mcs = mcp.add_subparsers(dest="mc_command", metavar="ACTION", parser_class=_Parser)
     mr = mcs.add_parser("run", help="run (or resume) a campaign into a store",
-                        formatter_class=_McHelp)
+                        formatter_class=_Help)
     mr.add_argument("--runs", type=int, required=True, metavar="N", help="number of runs (>= 1)")
     mr.add_argument("--controller", choices=("pid", "uir"), default="pid", help="control law flown")
     ex = mr.add_mutually_exclusive_group()
@@ -198,7 +207,7 @@ def build_parser() -> argparse.ArgumentParser:
     mr.add_argument("--quiet", action="store_true", help="no progress bar (the summary is still printed)")
     mr.add_argument("--json", action="store_true", help="print one JSON object")
     mrep = mcs.add_parser("report", help="write the HTML/JSON report of a campaign store",
-                          formatter_class=_McHelp)
+                          formatter_class=_Help)
     mrep.add_argument("store_file", metavar="FILE", help="campaign store (from `lvctl montecarlo run`)")
     mrep.add_argument("--out", metavar="DIR", required=True,
                       help="report folder (mc_report.html, mc_report.json and the PNG figures)")
@@ -212,7 +221,7 @@ def build_parser() -> argparse.ArgumentParser:
                       help="also the tornado charts of the margins (each parameter alone at -3/+3 sigma; ~30 s)")
     mrep.add_argument("--json", action="store_true", help="print one JSON object")
     mrp = mcs.add_parser("replay", help="re-run one run of a store alone and check that it is identical",
-                         formatter_class=_McHelp)
+                         formatter_class=_Help)
     mrp.add_argument("store_file", metavar="FILE", help="campaign store")
     mrp.add_argument("--run", type=int, required=True, metavar="I", help="run index (0 .. N-1)")
     mrp.add_argument("--rrd", metavar="F", default=None, help="also write a Rerun recording (.rrd) of the flight")

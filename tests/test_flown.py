@@ -450,3 +450,25 @@ def test_bandwidth_separation_shows_the_out_of_plane_cause(path, gains):
     assert sb["y"]["all_ok"] and sb["y"]["worst"]["ratio"] == pytest.approx(16.3, abs=1.0)
     assert fb.worst()["zeta_cmd"]["gain_margin_lower_dB"]["value"] == pytest.approx(6.45, abs=0.1)
     assert all(all(v.values()) for s in fb.slices for v in s.verified.values())
+
+
+def test_cli_version_and_help_defaults(capsys):
+    """`lvctl --version`; help lines say each default once, and never "(default: None)"."""
+    import io
+    from contextlib import redirect_stdout
+
+    from launchctl import __version__
+    from launchctl.cli import build_parser
+
+    with pytest.raises(SystemExit) as e:
+        main(["--version"])
+    assert e.value.code == 0 and capsys.readouterr().out.strip() == f"lvctl (launchctl) {__version__}"
+    ap = build_parser()
+    sub = next(a for a in ap._actions if a.dest == "command")
+    for name, p in sub.choices.items():
+        buf = io.StringIO()
+        with redirect_stdout(buf):
+            p.print_help()
+        text = " ".join(buf.getvalue().split())
+        assert "(default: None)" not in text, name
+        assert ") (default:" not in text, name
