@@ -471,4 +471,6 @@ def test_cli_version_and_help_defaults(capsys):
             p.print_help()
         text = " ".join(buf.getvalue().split())
         assert "(default: None)" not in text, name
-        assert ") (default:" not in text, name
+        import re
+
+        assert not re.search(r"\(default:[^()]*\)\s*\(default:", text), name
