@@ -23,6 +23,12 @@ class _Parser(argparse.ArgumentParser):
         raise SystemExit(2)
 
 
+#: Upper limits of the campaign sizes (documented in docs/cli.md): a million runs is days of
+#: computing on a large cluster; beyond it an argument is a typo, not a plan.
+MAX_RUNS = 1_000_000
+MAX_WORKERS = 256
+
+
 class _Help(argparse.ArgumentDefaultsHelpFormatter):
     """Adds "(default: X)" only where the help does not already say what the default is and
     the default is a value (not None: "not given")."""
@@ -550,8 +556,9 @@ def _cmd_study(a: argparse.Namespace) -> int:
     from .errors import ConfigError
     from .study import print_summary, run_study
 
-    if a.mc_runs < 1 or a.workers < 1:
-        raise ConfigError("--mc-runs and --workers must be >= 1")
+    if not (1 <= a.mc_runs <= MAX_RUNS and 1 <= a.workers <= MAX_WORKERS):
+        raise ConfigError(f"--mc-runs must be in [1, {MAX_RUNS}] and --workers in [1, {MAX_WORKERS}], "
+                          f"got {a.mc_runs} and {a.workers}")
     s = run_study(a.out, vehicle_path=a.vehicle, force=a.force, mc_runs=a.mc_runs, workers=a.workers,
                   seed=a.seed, quiet=a.quiet)
     if a.json:
@@ -663,10 +670,10 @@ def _mc_run(a: argparse.Namespace) -> int:
     from .montecarlo import campaign_config, run_one
     from .montecarlo_report import GOAL, campaign_digest
 
-    if a.runs < 1:
-        raise ConfigError(f"--runs must be >= 1, got {a.runs}")
-    if a.workers < 1:
-        raise ConfigError(f"--workers must be >= 1, got {a.workers}")
+    if not 1 <= a.runs <= MAX_RUNS:
+        raise ConfigError(f"--runs must be in [1, {MAX_RUNS}], got {a.runs}")
+    if not 1 <= a.workers <= MAX_WORKERS:
+        raise ConfigError(f"--workers must be in [1, {MAX_WORKERS}], got {a.workers}")
     if not (math.isfinite(a.history_rate_hz) and 0 < a.history_rate_hz <= 100):
         raise ConfigError(f"--history-rate-hz must be in (0, 100] Hz, got {a.history_rate_hz}")
 

@@ -602,6 +602,9 @@ def write_rrd(path: str | os.PathLike[str], result: SimResult, *,
         rec.flush()
         rec.disconnect()
         rec = None
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)  # the temporary file is 0600: give the usual mode, like every output
         os.replace(tmp, target)
     except BaseException:
         if rec is not None:

@@ -259,7 +259,7 @@ def test_resume_with_another_configuration_leaves_the_store_alone(pool_store, tm
 
 def test_bad_arguments(pool_store, tmp_path, capsys):
     assert _run(tmp_path / "a.db", runs=0) == 2
-    assert "--runs must be >= 1" in capsys.readouterr().err
+    assert "--runs must be in [1, 1000000], got 0" in capsys.readouterr().err
     with pytest.raises(SystemExit) as e:
         _run(tmp_path / "b.db", "--workers", "2", "--scheduler", "tcp://localhost:8786")
     assert e.value.code == 2

@@ -124,3 +124,32 @@ def test_special_and_oversized_input_files_are_refused(tmp_path):
     with pytest.raises(ConfigError, match=r"gains file '.*big.json' is larger than the 0 MiB limit"):
         lio.read_input_bytes(big, "gains file", max_bytes=1024)
     assert lio.read_input_bytes(big, "gains file", max_bytes=4096) == b" " * 2048
+
+
+def test_campaign_sizes_are_bounded(tmp_path, capsys):
+    """--runs 10^12 used to try to allocate 931 GiB and leave a store behind."""
+    from launchctl.cli import main
+
+    store = tmp_path / "mc.sqlite"
+    for args, msg in ((["--runs", "1000000000000"], "--runs must be in [1, 1000000]"),
+                      (["--runs", "4", "--workers", "100000"], "--workers must be in [1, 256]")):
+        rc = main(["montecarlo", "run", "--store", str(store), *args])
+        err = capsys.readouterr().err
+        assert rc == 2 and msg in err and len(err.strip().splitlines()) == 1
+        assert not store.exists()
+
+
+def test_rrd_files_get_the_usual_mode(tmp_path):
+    """Recordings were written 0600 while every other output is 0644 (umask 022)."""
+    import os
+
+    from launchctl.rerun_log import write_rrd
+    from launchctl.sim import simulate
+
+    r = simulate(until=2.0)
+    old = os.umask(0o022)
+    try:
+        write_rrd(tmp_path / "r.rrd", r)
+    finally:
+        os.umask(old)
+    assert (os.stat(tmp_path / "r.rrd").st_mode & 0o777) == 0o644
