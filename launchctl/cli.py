@@ -191,11 +191,11 @@ def build_parser() -> argparse.ArgumentParser:
     mcs = mcp.add_subparsers(dest="mc_command", metavar="ACTION", parser_class=_Parser)
     mr = mcs.add_parser("run", help="run (or resume) a campaign into a store",
                         formatter_class=_Help)
-    mr.add_argument("--runs", type=int, required=True, metavar="N", help="number of runs (>= 1)")
+    mr.add_argument("--runs", type=int, required=True, metavar="N", help="number of runs (1 to 1,000,000)")
     mr.add_argument("--controller", choices=("pid", "uir"), default="pid", help="control law flown")
     ex = mr.add_mutually_exclusive_group()
     ex.add_argument("--workers", type=int, default=1, metavar="K",
-                    help="local worker processes (1: serial, in this process)")
+                    help="local worker processes, 1 to 256 (1: serial, in this process)")
     ex.add_argument("--scheduler", metavar="ADDR", default=None,
                     help="Dask scheduler address, e.g. tcp://host:8786 (launchctl importable on its workers)")
     mr.add_argument("--store", metavar="FILE", required=True, help="campaign store (SQLite) to write")
