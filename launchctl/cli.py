@@ -796,6 +796,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     except LaunchctlError as exc:
         sys.stderr.write("lvctl: " + str(exc).replace("\n", "\\n") + "\n")
         return 2
+    except KeyboardInterrupt:
+        # every output is written atomically and a campaign commits each finished run: what
+        # was finished is kept, nothing is half-written
+        kept = ("the runs finished so far are in the store: `lvctl montecarlo run ... --resume` goes on"
+                if a.command == "montecarlo" else "files already written are complete; none is half-written")
+        sys.stderr.write(f"lvctl: interrupted (Ctrl-C); {kept}\n")
+        return 130
     finally:
         provenance.COMMAND.clear()  # only the files this command writes record it
 

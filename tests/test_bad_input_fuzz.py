@@ -750,8 +750,8 @@ def fake_path(tmp_path_factory):
     """A linear path file for the built-in vehicle (zeros: only read, never designed on)."""
     from launchctl.linearize import LinearPath, LinearSlice
 
-    sl = LinearSlice(np.zeros((15, 15)), np.zeros((15, 9)), np.zeros((12, 15)), np.zeros((12, 9)),
-                     np.zeros(16), np.zeros(9), {"t_s": 5.0})
+    sl = LinearSlice(np.zeros((15, 15)), np.zeros((15, 9)), np.zeros((10, 15)), np.zeros((10, 9)),
+                     np.zeros(16), np.zeros(9), {"t_s": 5.0, "mach": 0.03, "dynamic_pressure_Pa": 46.0})
     p = tmp_path_factory.mktemp("cli") / "path.npz"
     LinearPath([sl], meta={"config_hash": load_vehicle().config_hash()}).save(p)
     return p

@@ -153,3 +153,30 @@ def test_rrd_files_get_the_usual_mode(tmp_path):
     finally:
         os.umask(old)
     assert (os.stat(tmp_path / "r.rrd").st_mode & 0o777) == 0o644
+
+
+def test_ctrl_c_exits_130_with_one_line_and_the_store_resumes(tmp_path):
+    """Ctrl-C during a campaign printed a KeyboardInterrupt traceback. Now: exit 130, one
+    line saying what was kept, and the store resumes to the full campaign."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    store = tmp_path / "mc.sqlite"
+    cmd = [sys.executable, "-m", "launchctl", "montecarlo", "run", "--runs", "12", "--store", str(store),
+           "--workers", "1"]
+    p = subprocess.Popen(cmd, stderr=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+    t0 = time.time()
+    while not store.exists() and time.time() - t0 < 60:
+        time.sleep(0.2)
+    time.sleep(2.0)
+    assert p.poll() is None, "the campaign ended before the interrupt"
+    p.send_signal(signal.SIGINT)
+    out, err = p.communicate(timeout=120)
+    assert p.returncode == 130, err
+    lines = [ln for ln in err.strip().splitlines() if ln.startswith("lvctl:") or "Traceback" in ln]
+    assert lines == [lines[-1]] and "interrupted (Ctrl-C)" in lines[-1] and "--resume" in lines[-1], err
+    assert "Traceback" not in err
+    res = subprocess.run([*cmd, "--resume", "--json"], capture_output=True, text=True, timeout=600)
+    assert res.returncode in (0, 1), res.stderr

@@ -65,8 +65,10 @@ def linear_path(version: int) -> Any:
     for i in range(N_SLICES):
         base = version * 1000.0 + i
         sl.append(LinearSlice(np.full((15, 15), base), np.full((15, 9), base + 0.5),
-                              np.full((12, 15), base + 0.25), np.zeros((12, 9)),
-                              np.full(16, base), np.zeros(9), {"t_s": float(i), "version": version}))
+                              np.full((10, 15), base + 0.25), np.zeros((10, 9)),
+                              np.full(16, base), np.zeros(9),
+                              {"t_s": float(i), "mach": 0.1 * i, "dynamic_pressure_Pa": 100.0 * i,
+                               "version": version}))
     return LinearPath(sl, meta={"config_hash": f"kill-test-{version}"})
 
 
