@@ -382,6 +382,7 @@ def _cmd_margins(a: argparse.Namespace) -> int:
     from .design import flown as fl
     from .design.synthesis import analyse, margin_rows, worst_margins
     from .errors import ConfigError
+    from .io import json_safe
 
     sched = load_gains(a.gains)
     veh, path, req, cfg = _design_inputs(a)
@@ -449,7 +450,7 @@ def _cmd_margins(a: argparse.Namespace) -> int:
         if fa is not None:
             out["confirmation_vs_prediction"] = fl.prediction_table(fa, conf)
     if a.json:
-        print(json.dumps(_json_clean(out), allow_nan=False))
+        print(json.dumps(json_safe(out), allow_nan=False))
         return 0 if verdict_ok else 1
     law = sched.law.upper()
     if fa is not None:
@@ -476,17 +477,6 @@ def _cmd_margins(a: argparse.Namespace) -> int:
         print(f"report: {report['html']}")
     return 0 if verdict_ok else 1
 
-
-def _json_clean(obj: Any) -> Any:
-    if isinstance(obj, float):
-        return obj if math.isfinite(obj) else None
-    if isinstance(obj, dict):
-        return {str(k): _json_clean(v) for k, v in obj.items()}
-    if isinstance(obj, list | tuple):
-        return [_json_clean(v) for v in obj]
-    if hasattr(obj, "tolist"):
-        return _json_clean(obj.tolist())
-    return obj
 
 
 def _cmd_verify(a: argparse.Namespace) -> int:

@@ -8,12 +8,30 @@ reader (or a crash) sees the old version or the new one, never half of one.
 from __future__ import annotations
 
 import json
+import math
 import os
 import tempfile
 from pathlib import Path
 from typing import Any
 
 from .errors import ConfigError
+
+
+def json_safe(obj: Any) -> Any:
+    """Plain JSON data: numpy arrays to lists, numpy scalars unwrapped, non-finite floats to None."""
+    import numpy as np
+
+    if isinstance(obj, dict):
+        return {str(k): json_safe(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [json_safe(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return json_safe(obj.tolist())
+    if isinstance(obj, np.generic):
+        return json_safe(obj.item())
+    if isinstance(obj, float):
+        return obj if math.isfinite(obj) else None
+    return obj
 
 
 def atomic_write_bytes(path: str | Path, data: bytes) -> None:

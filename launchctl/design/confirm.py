@@ -145,6 +145,7 @@ import numpy as np
 
 from ..config import Vehicle, load_vehicle
 from ..errors import ConfigError
+from ..io import json_safe
 
 __all__ = [
     "CHANNELS",
@@ -940,19 +941,6 @@ def _db(k: float | None, sign: float) -> float | None:
     return None if k is None else sign * 20.0 * math.log10(k)
 
 
-def _clean(v: Any) -> Any:
-    if isinstance(v, float | np.floating):
-        return float(v) if math.isfinite(v) else None
-    if isinstance(v, dict):
-        return {str(k): _clean(x) for k, x in v.items()}
-    if isinstance(v, list | tuple):
-        return [_clean(x) for x in v]
-    if isinstance(v, np.ndarray):
-        return _clean(v.tolist())
-    if isinstance(v, np.integer):
-        return int(v)
-    return v
-
 
 @dataclass(frozen=True)
 class ConfirmationRow:
@@ -1031,7 +1019,7 @@ class ConfirmationRow:
             cd = asdict(c)
             cd["trials"] = [{"gain": g, "delay_s": dl, "value": v, "status": s} for g, dl, v, s in c.trials]
             d[f"{nm}_search"] = cd
-        return _clean(d)
+        return json_safe(d)
 
 
 @dataclass
@@ -1050,7 +1038,7 @@ class ConfirmationResult:
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready (no NaN: None)."""
-        return _clean({"kind": "launchctl.margin_confirmation", "version": 1, "meta": self.meta,
+        return json_safe({"kind": "launchctl.margin_confirmation", "version": 1, "meta": self.meta,
                        "rows": [r.to_dict() for r in self.rows]})
 
     def table(self) -> str:

@@ -34,6 +34,7 @@ import numpy as np
 
 from ..control import LOOPS, PID_PARAMS, PID_UNITS, UIR_PARAMS, UIR_UNITS
 from ..errors import ConfigError
+from ..io import json_safe
 from .loops import open_loop
 from .synthesis import DesignResult, margin_rows, worst_margins
 
@@ -259,19 +260,7 @@ def _coverage_notes(path: Any, law: str, res: DesignResult) -> list[str]:
     return notes
 
 
-def _json_safe(obj: Any) -> Any:
-    """Plain JSON data: numpy to lists, non-finite floats to None."""
-    if isinstance(obj, dict):
-        return {str(k): _json_safe(v) for k, v in obj.items()}
-    if isinstance(obj, list | tuple):
-        return [_json_safe(v) for v in obj]
-    if isinstance(obj, np.ndarray):
-        return _json_safe(obj.tolist())
-    if isinstance(obj, np.generic):
-        return _json_safe(obj.item())
-    if isinstance(obj, float):
-        return obj if math.isfinite(obj) else None
-    return obj
+_json_safe = json_safe  # one sanitizer for every JSON output (launchctl.io)
 
 
 # ----------------------------------------------------------------------------- figures
