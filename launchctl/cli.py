@@ -115,12 +115,19 @@ def build_parser() -> argparse.ArgumentParser:
     lp.add_argument("--out", metavar="FILE", default=None, help="write the path of linear models (.npz)")
     lp.add_argument("--force", action="store_true", help="overwrite --out if it exists")
     lp.add_argument("--json", action="store_true", help="print one JSON object")
-    dp = sub.add_parser("design", help="design a PID or UIR gain schedule on the linear models",
-                        formatter_class=_Help)
-    dp.add_argument("--controller", choices=("pid", "uir"), required=True, help="control law")
-    dp.add_argument("--out", metavar="GAINS", required=True, help="gains JSON to write")
+    dp = sub.add_parser("design", help="design the PID and UIR schedules and the guidance gains on the linear "
+                                       "models (the loop that flies)", formatter_class=_Help)
+    dp.add_argument("--controller", choices=("both", "pid", "uir"), default="both",
+                    help="both: the two attitude schedules and the guidance gains together, written into the "
+                         "folder --out (gains_pid.json, gains_uir.json, program.json, design.json); pid or uir: "
+                         "that schedule alone, for the guidance of --program, written to the file --out")
+    dp.add_argument("--out", metavar="OUT", required=True,
+                    help="folder (--controller both) or gains JSON (pid, uir) to write")
     dp.add_argument("--path", metavar="FILE", default=None,
                     help="linear path .npz from `lvctl linearize` (default: linearize now)")
+    dp.add_argument("--program", metavar="FILE", default=None,
+                    help="targeted pitch program JSON from `lvctl target` (default: the built-in one); the "
+                         "design keeps its kick, bias and nominal path and sets its guidance gains")
     dp.add_argument("--vehicle", metavar="FILE", default=None, help="vehicle TOML file")
     dp.add_argument("--requirements", metavar="FILE", default=None,
                     help="margin requirements JSON (keys gain_margin_min_dB, phase_margin_min_deg, "
@@ -317,22 +324,59 @@ def _design_inputs(a: argparse.Namespace) -> tuple[Any, Any, Any, Any]:
     from .linearize import LinearPath, linearize_path
 
     veh = load_vehicle(a.vehicle)
-    path = LinearPath.load(a.path) if a.path else linearize_path(veh)
+    prog = _design_program(a, veh)
+    path = LinearPath.load(a.path) if a.path else linearize_path(veh, program=prog)
     ph = path.meta.get("config_hash")
     if ph is not None and ph != veh.config_hash():
         raise ConfigError(f"--path {a.path} was linearized for vehicle configuration {ph}, not this vehicle's "
                           f"{veh.config_hash()}: re-run `lvctl linearize`")
+    if a.path and prog is not None:
+        _check_path_program(path, prog, a.path)
     req = MarginRequirements.load(a.requirements) if a.requirements else MarginRequirements()
     if not (math.isfinite(a.delay_ms) and 0 <= a.delay_ms <= 500):
         raise ConfigError(f"--delay-ms must be in [0, 500] ms, got {a.delay_ms}")
     return veh, path, req, LoopConfig(delay_s=a.delay_ms / 1000.0)
 
 
+def _design_program(a: argparse.Namespace, veh: Any) -> Any:
+    """The pitch program the design starts from (``--program``, else the built-in one)."""
+    from .errors import ConfigError
+    from .guidance import GravityTurn, default_program
+
+    prog = GravityTurn.load(a.program) if getattr(a, "program", None) else default_program()
+    if prog.config_hash and prog.config_hash != veh.config_hash():
+        src = a.program if getattr(a, "program", None) else "the built-in pitch program"
+        raise ConfigError(f"{src} was targeted on vehicle configuration {prog.config_hash}, not this vehicle's "
+                          f"{veh.config_hash()}: run `lvctl target` for this vehicle and pass --program")
+    return prog
+
+
+#: The program fields that set the nominal flight (the linear path's operating points).
+_TRAJECTORY_FIELDS = ("t_kick_s", "kick_rad", "pitchover_s", "blend_s", "q_exo_Pa", "bias_rad", "bias_ramp_s")
+
+
+def _check_path_program(path: Any, prog: Any, where: str) -> None:
+    from .errors import ConfigError
+
+    pm = path.meta.get("program")
+    if not isinstance(pm, dict):
+        return
+    for k in _TRAJECTORY_FIELDS:
+        v = pm.get(k)
+        if isinstance(v, int | float) and not math.isclose(float(v), float(getattr(prog, k)), rel_tol=1e-9,
+                                                           abs_tol=1e-12):
+            raise ConfigError(f"--path {where} was linearized on a program with {k} = {v}, the program has "
+                              f"{getattr(prog, k)}: re-run `lvctl linearize --program ...`")
+
+
 def _cmd_design(a: argparse.Namespace) -> int:
+    if a.controller == "both":
+        return _cmd_design_both(a)
     import warnings
 
     from .control import save_gains
     from .design.synthesis import design_pid, design_uir, worst_margins
+    from .linearize import relinearize_guidance
 
     _check_out(a.out, a.force)
     veh, path, req, cfg = _design_inputs(a)
@@ -345,6 +389,9 @@ def _cmd_design(a: argparse.Namespace) -> int:
     # itself works on the attitude loop alone
     from .design.flown import FlownLoopConfig, analyse_flown
 
+    prog = _design_program(a, veh)
+    if a.program:
+        path = relinearize_guidance(path, veh, prog)  # the guidance gains of --program
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         fa = analyse_flown(path, res.schedule, req, FlownLoopConfig.from_vehicle(veh), mimo=False)
@@ -361,6 +408,46 @@ def _cmd_design(a: argparse.Namespace) -> int:
            "alone_all_pass": res.all_pass,
            **{f"alone_worst_{k}": v["value"] for k, v in worst.items()}}, a.json)
     return 0 if fa.all_pass else 1
+
+
+#: Files ``lvctl design --controller both`` writes into its folder.
+DESIGN_FILES = ("gains_pid.json", "gains_uir.json", "program.json", "design.json")
+
+
+def _cmd_design_both(a: argparse.Namespace) -> int:
+    import warnings
+    from pathlib import Path
+
+    from .errors import ConfigError
+
+    out = Path(a.out)
+    if out.exists() and not out.is_dir():
+        raise ConfigError(f"--out {a.out} is a file; --controller both writes a folder (gains_pid.json, "
+                          "gains_uir.json, program.json, design.json)")
+    if out.is_dir() and any((out / f).exists() for f in DESIGN_FILES) and not a.force:
+        raise ConfigError(f"{a.out} already holds a design; pass --force to overwrite it")
+    if not out.parent.exists():
+        raise ConfigError(f"output folder {str(out.parent)!r} does not exist")
+    veh, path, req, cfg = _design_inputs(a)
+    prog = _design_program(a, veh)
+    from .design.system import design_flight_control, save_design
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        d = design_flight_control(veh, path, prog, req=req, loop_config=cfg)
+    save_design(d, out, vehicle=veh, command="lvctl " + " ".join(sys.argv[1:]) if sys.argv[1:] else "lvctl design")
+    s = d.summary()
+    row: dict[str, Any] = {"out": str(out), "slices": len(path.slices), "all_pass": d.all_pass,
+                           "verdict_from": "flown (guidance and every loop closed), both laws",
+                           "separation_ok": d.separation_ok(), **d.guidance_gains()}
+    for law, v in s["laws"].items():
+        row[f"{law}_flown_failures"] = v["flown_failures"]
+        for p in ("xi_cmd", "zeta_cmd"):
+            row[f"{law}_flown_worst_gain_margin_lower_dB_{p}"] = v["worst"][p]["gain_margin_lower_dB"]
+        row[f"{law}_separation_worst_ratio_y"] = v["separation_worst_ratio"].get("y")
+    row["design_time_s"] = round(d.timings_s["total"], 2)
+    _emit(row, a.json)
+    return 0 if d.all_pass else 1
 
 
 def _float_list(text: str, name: str) -> list[float]:

@@ -112,3 +112,37 @@ def read_json(path: str | Path, what: str = "file") -> dict[str, Any]:
     if not isinstance(doc, dict):
         raise ConfigError(f"{what} {str(p)!r} must hold a JSON object")
     return doc
+
+
+def publish_folder(build: Any, final: str | Path) -> None:
+    """Write a folder of outputs all at once: ``build(tmp)`` fills a temporary sibling
+    folder, which then replaces ``final`` (the old folder, if any, is moved aside and
+    removed only after the new one is in place). A crash or a kill leaves either the old
+    folder or the new one, never a mix; a leftover ``.name.*.tmp`` sibling is harmless.
+    """
+    import shutil
+
+    p = Path(final)
+    parent = p.parent if str(p.parent) else Path(".")
+    if not parent.is_dir():
+        raise ConfigError(f"output folder {str(parent)!r} does not exist")
+    try:
+        tmp = Path(tempfile.mkdtemp(prefix=f".{p.name}.", suffix=".tmp", dir=parent))
+    except OSError as exc:
+        raise ConfigError(f"cannot write {str(p)!r}: {exc.strerror}") from None
+    try:
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o777 & ~umask)
+        build(tmp)
+        old = None
+        if p.exists():
+            old = Path(tempfile.mkdtemp(prefix=f".{p.name}.", suffix=".old", dir=parent))
+            os.rmdir(old)
+            os.replace(p, old)
+        os.replace(tmp, p)
+        if old is not None:
+            shutil.rmtree(old, ignore_errors=True)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise

@@ -28,7 +28,7 @@ from __future__ import annotations
 import json
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -626,3 +626,49 @@ def linearize_path(vehicle: Vehicle | None = None, times: Sequence[float] | None
         slices.append(sl)
     return LinearPath(slices, meta={"config_hash": veh.config_hash(), "program": prog.to_dict(),
                                     "controller": controller, "vehicle": veh.name})
+
+
+def relinearize_guidance(path: LinearPath, vehicle: Vehicle | None = None, program: Any = None, *,
+                         controller: str = "pid", gains: Any = None,
+                         rel_step: float = DEFAULT_REL_STEP) -> LinearPath:
+    """The same plant slices with the flight computer re-differenced for another program.
+
+    The guidance's feedback gains (path feedback, cross-range steering, load relief) do
+    not move the nominal flight (on the nominal flight their errors are zero), so the
+    plant linearization stays valid and only :func:`linearize_flight_computer` is
+    repeated, at each slice's operating point with the guidance state of the new
+    program's nominal flight. Used by the guidance design to try outer-loop gains
+    without re-trimming (a few hundredths of a second per slice instead of the whole
+    linearization).
+
+    Raises
+    ------
+    ConfigError
+        When the new program's nominal flight leaves any slice's operating point
+        (its kick, bias or pitch-over differ: then linearize again).
+    """
+    from .guidance import default_program, fly_nominal
+
+    veh = vehicle if vehicle is not None else load_vehicle()
+    prog = program if program is not None else default_program()
+    if not path.slices:
+        raise ConfigError("the linear path has no slices")
+    r = fly_nominal(prog, veh, controller, gains)
+    if not r.success:
+        raise ConfigError(f"the nominal flight failed: {r.message}")
+    times = [float(s.data["t_s"]) for s in path.slices]
+    gstates = guidance_states(prog, r, times)
+    gcode = prog.kernel().guid_code
+    out = []
+    for sl, gs in zip(path.slices, gstates, strict=True):
+        i = int(np.argmin(np.abs(r.t - sl.data["t_s"])))
+        dx = np.abs(r.x[i, :6] - sl.x0[:6])
+        if not np.all(dx <= 1e-4 * (1.0 + np.abs(sl.x0[:6])) + 1e-2):
+            raise ConfigError(f"the program's nominal flight leaves the slice at t = {sl.data['t_s']:g} s "
+                              f"(position/velocity differ by up to {float(dx.max()):.3g}): linearize again")
+        new = replace(sl, fc=linearize_flight_computer(veh, sl.data["t_s"], sl.x0, sl.u0, gcode, gs,
+                                                       rel_step=rel_step))
+        out.append(new)
+    meta = dict(path.meta or {})
+    meta["program"] = prog.to_dict()
+    return LinearPath(out, meta=meta)

@@ -114,15 +114,41 @@ MARGIN_NAMES = ("gain_margin_lower_dB", "gain_margin_upper_dB", "phase_margin_de
                 "disk_margin_alpha")
 
 
-def _margins_of(vehicle: Vehicle, law: str, times: list[float], schedule: Any, program: Any) -> dict[str, Any]:
+#: Views of the frequency-domain studies: ``flown`` (the loop that flies, every break point,
+#: guidance and every channel closed: :func:`launchctl.design.flown.analyse_flown`) or
+#: ``alone`` (each channel at its nozzle command with the reference held).
+MARGIN_VIEWS = ("flown", "alone")
+
+
+def _margins_of(vehicle: Vehicle, law: str, times: list[float], schedule: Any, program: Any,
+                view: str = "flown") -> dict[str, Any]:
     from .design.synthesis import analyse
     from .linearize import linearize_path
 
+    if view not in MARGIN_VIEWS:
+        raise ConfigError(f"view must be one of {', '.join(MARGIN_VIEWS)}, got {view!r}")
     path = linearize_path(vehicle, times, program=program)
+    worst: dict[str, Any] = {}
+    if view == "flown":
+        from .design.flown import FlownLoopConfig, analyse_flown
+
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            fa = analyse_flown(path, schedule, None, FlownLoopConfig.from_vehicle(vehicle), mimo=False)
+        for k in MARGIN_NAMES:
+            fvals: list[tuple[float, float, str]] = []
+            for s in fa.slices:
+                for pnt, mm in s.siso.items():
+                    fv = float(getattr(mm, k))
+                    fvals.append((fv if math.isfinite(fv) else (-math.inf if not mm.closed_loop_stable else math.inf),
+                                  s.t_s, pnt))
+            fw, ft, fp = min(fvals)
+            worst[k] = {"value": fw, "t_s": ft, "loop": fp}
+        return {"worst": worst, "all_pass": fa.all_pass, "view": view,
+                "failures": sorted({(f["t_s"], f["point"]) for f in fa.failures()})}
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         res = analyse(path, schedule)
-    worst: dict[str, Any] = {}
     for k in MARGIN_NAMES:
         vals = []
         for (i, lp), mm in res.margins.items():
@@ -130,7 +156,7 @@ def _margins_of(vehicle: Vehicle, law: str, times: list[float], schedule: Any, p
             vals.append((v if math.isfinite(v) else (-math.inf if not mm.closed_loop_stable else math.inf), i, lp))
         v, i, lp = min(vals)
         worst[k] = {"value": v, "t_s": path.slices[i].data["t_s"], "loop": lp}
-    return {"worst": worst, "all_pass": res.all_pass,
+    return {"worst": worst, "all_pass": res.all_pass, "view": view,
             "failures": sorted({(path.slices[i].data["t_s"], lp) for (i, lp), p in res.passes.items()
                                 if not all(p.values())})}
 
@@ -149,8 +175,14 @@ def default_margin_times(vehicle: Vehicle | None = None, program: Any = None) ->
 
 
 def frequency_mc(law: str, n: int, seed: int, *, vehicle: Vehicle | None = None, times: list[float] | None = None,
-                 schedule: Any = None, program: Any = None) -> dict[str, Any]:
-    """Worst margins of ``n`` dispersed linear models (nominal schedule), per margin."""
+                 schedule: Any = None, program: Any = None, view: str = "flown") -> dict[str, Any]:
+    """Worst margins of ``n`` dispersed linear models (nominal schedule), per margin.
+
+    ``view="flown"`` (default): the loop that flies, every break point (the nozzle commands
+    and the sensed angles and rates), guidance and every channel closed; ``"alone"``: each
+    attitude channel at its nozzle command with the reference held. ``loop`` in the worst
+    rows names the break point (flown) or the channel (alone).
+    """
     from .guidance import default_program
     from .verify import default_schedule
 
@@ -163,7 +195,7 @@ def frequency_mc(law: str, n: int, seed: int, *, vehicle: Vehicle | None = None,
     for k, ss in enumerate(kids):
         d = draw(veh, np.random.default_rng(_children(ss)[0]))
         vd, _ = apply(veh, d)
-        out = _margins_of(vd, law, ts, sched, prog)
+        out = _margins_of(vd, law, ts, sched, prog, view)
         rows.append({"index": k, "worst": out["worst"], "all_pass": out["all_pass"],
                      "draws": {name: v.tolist() for name, v in d.items()}})
     worst = {}
@@ -172,7 +204,7 @@ def frequency_mc(law: str, n: int, seed: int, *, vehicle: Vehicle | None = None,
         v, i = min(vals)
         worst[mname] = {"value": v, "run": i, "t_s": rows[i]["worst"][mname]["t_s"],
                         "loop": rows[i]["worst"][mname]["loop"]}
-    return {"law": law, "n": n, "seed": seed, "times_s": ts, "runs": rows, "worst": worst,
+    return {"law": law, "n": n, "seed": seed, "view": view, "times_s": ts, "runs": rows, "worst": worst,
             "pass_fraction": float(np.mean([r["all_pass"] for r in rows]))}
 
 

@@ -1,49 +1,64 @@
 """Regenerate the shipped design data, in dependency order (no cycle):
 
 1. the pitch program: targeting flown with the hand-tuned default gains
-   (``launchctl.guidance.default_gains``) -> ``launchctl/data/pitch_program_default.json``;
+   (``launchctl.guidance.default_gains``), then the closed-loop terminal guidance switched on
+   with the flight computer's nominal constants (``GravityTurn.with_terminal_guidance``);
 2. the linear path of that program's nominal flight (flown with the same hand gains);
-3. the PID and UIR schedules designed on it -> ``launchctl/data/gains_{pid,uir}_default.json``.
+3. the PID and UIR schedules and the guidance gains designed together on it
+   (:func:`launchctl.design.system.design_flight_control`, the same call as
+   ``lvctl design --controller both``) -> ``launchctl/data/gains_{pid,uir}_default.json`` and
+   ``launchctl/data/pitch_program_default.json`` (the targeted program with the designed
+   cross-range steering, path gain and pitch load relief).
 
-The tests re-run steps 1 and 3 and check the shipped files against them.
+The guidance gains do not move the nominal flight (their errors are zero on it), so the
+targeted burnout still holds with the designed gains; the tests fly it and re-run the
+design to check the shipped files against it.
 Run: ``python scripts/regenerate_defaults.py``
 """
 
 from __future__ import annotations
 
+import json
+import tempfile
 import warnings
 from pathlib import Path
 
 from launchctl.config import load_vehicle
-from launchctl.control import save_gains
-from launchctl.design.synthesis import design_pid, design_uir, worst_margins
-from launchctl.guidance import target_gravity_turn
+from launchctl.design.system import design_flight_control, save_design
+from launchctl.guidance import BurnoutTarget, burnout_state, fly_nominal, target_gravity_turn
+from launchctl.io import atomic_write_text
 from launchctl.linearize import linearize_path
 
 DATA = Path(__file__).resolve().parents[1] / "launchctl" / "data"
+COMMAND = "python scripts/regenerate_defaults.py"
 
 
 def main() -> None:
     veh = load_vehicle()
-    res = target_gravity_turn()
-    d = res.to_dict()
-    res.program.save(DATA / "pitch_program_default.json",
-                     extra={"target": d["target"], "achieved": res.achieved, "controller": "pid",
-                            "gains": "hand-tuned defaults (launchctl.guidance.default_gains)",
-                            "config_hash": veh.config_hash(), "flights": len(res.iterations),
-                            "command": "python scripts/regenerate_defaults.py"})
-    print("program:", res.achieved)
-    path = linearize_path(veh, program=res.program)
+    tgt = BurnoutTarget()
+    res = target_gravity_turn(tgt, veh)
+    prog = res.program.with_terminal_guidance(veh, tgt)
+    print("targeted:", res.achieved)
+    path = linearize_path(veh, program=prog)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        for law, fn in (("pid", design_pid), ("uir", design_uir)):
-            r = fn(path, servo_bandwidth_rad_s=veh.nozzle.servo_bandwidth_radps)
-            save_gains(r.schedule, DATA / f"gains_{law}_default.json",
-                       extra={"config_hash": veh.config_hash(), "requirements": r.requirements.to_dict(),
-                              "delay_s": r.loop_config.delay_s, "all_pass": r.all_pass,
-                              "worst_margins": worst_margins(path, r),
-                              "command": "python scripts/regenerate_defaults.py"})
-            print(law, "all requirements met:", r.all_pass)
+        d = design_flight_control(veh, path, prog)
+    print("design: all requirements met (flown, both laws, separation):", d.all_pass, d.guidance_gains(),
+          {k: round(v, 2) for k, v in d.timings_s.items()})
+    achieved = burnout_state(fly_nominal(d.program, veh))
+    print("designed program, nominal burnout:", achieved)
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp) / "design"
+        save_design(d, out, vehicle=veh, command=COMMAND)
+        for law in ("pid", "uir"):
+            atomic_write_text(DATA / f"gains_{law}_default.json", (out / f"gains_{law}.json").read_text())
+        doc = json.loads((out / "program.json").read_text())
+        doc.update({"target": {"altitude_m": tgt.altitude_m, "flight_path_angle_deg": tgt.flight_path_angle_deg,
+                               "altitude_tol_m": tgt.altitude_tol_m, "fpa_tol_deg": tgt.fpa_tol_deg},
+                    "achieved": achieved, "controller": "pid",
+                    "gains": "hand-tuned defaults (launchctl.guidance.default_gains)",
+                    "flights": len(res.iterations)})
+        atomic_write_text(DATA / "pitch_program_default.json", json.dumps(doc, indent=2, allow_nan=False) + "\n")
 
 
 if __name__ == "__main__":

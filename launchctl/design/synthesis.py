@@ -3,11 +3,21 @@
 Design rule (PID), per slice and channel:
 
 * crossover ``w_c = clip(f * p_a, w_min, w_max)`` with ``p_a`` the unstable
-  aerodynamic pole of the slice (0 above the atmosphere), ``f = 3`` (a crossover well
+  aerodynamic pole of the slice (0 above the atmosphere), ``f = 4`` (a crossover well
   above the instability keeps the lower, "aero", gain margin large), ``w_min = 2 rad/s``
   (attitude bandwidth floor for guidance tracking and disturbance rejection) and
   ``w_max = w_servo / 8`` (below the servo bandwidth, where its lag stays < 8 deg);
-* integral corner ``w_i = w_c / 6`` (ki = kp w_i), derivative (rate) filter ``tf``;
+* integral corner ``w_i = 0.07 w_c`` (ki = kp w_i), derivative (rate) filter ``tf``.
+  The factor 4 and the corner 0.07 are set for the loop that flies
+  (:mod:`launchctl.design.system`): with every loop and the guidance closed, the
+  margins at the sensed-angle break points are the tightest (the integral's phase lag
+  at the angle loop's crossover, about half the nozzle-command crossover, costs phase
+  there). The earlier rule (``f = 3``, ``w_c / 6``) met every requirement on the
+  attitude loop alone but left 23-30 deg of phase margin at ``theta_meas`` and
+  ``phi_meas`` in the flown loop. A sweep on the shipped path (cross-range steering
+  0.1 rad/s) of (f, corner, PM target) over (3, 4) x (0.1, 0.07) x (40, 45, 50 deg), plus
+  (3, 1/8, 50), (3, 1/8, 55), (3, 1/10, 60), (3, 1/6, 60) and (2.5, 1/10, 55), chose this one:
+  every flown requirement met with the largest worst-case disk margin (0.66);
 * kp and kd solve ``L(j w_c) = exp(j(PM_t - 180 deg))`` exactly (|L| = 1 and phase
   margin PM_t at the chosen crossover), a 2 x 2 real linear system since L is linear
   in (kp, kd) for fixed w_i and tf;
@@ -46,11 +56,11 @@ OMEGA_GRID = np.logspace(-3, 3, 600)
 class PIDDesignRule:
     """Parameters of the PID loop-shaping rule (see module docstring)."""
 
-    crossover_factor: float = 3.0
+    crossover_factor: float = 4.0
     omega_min_rad_s: float = 2.0
     servo_fraction: float = 1.0 / 8.0
     phase_margin_target_deg: float = 50.0
-    integral_ratio: float = 1.0 / 6.0
+    integral_ratio: float = 0.07
     rate_filter_s: float = 0.02
 
 
@@ -213,7 +223,9 @@ def design_uir(path, req: MarginRequirements | None = None, cfg: LoopConfig | No
 
     req = req or MarginRequirements()
     cfg = cfg or LoopConfig()
-    rule = rule or PIDDesignRule(rate_filter_s=0.0, integral_ratio=1.0 / 8.0)
+    # the PID rule without the rate filter (the corner 0.07 also suits the UIR surface in the
+    # flown loop: worst lower gain margin 8.3 dB against 6.1 dB with the earlier 1/8 and f = 3)
+    rule = rule or PIDDesignRule(rate_filter_s=0.0)
     if rule.rate_filter_s != 0.0:
         raise ValueError("the UIR boundary-layer law has no rate filter: use rate_filter_s = 0")
     t = np.array([s.data["t_s"] for s in path.slices])

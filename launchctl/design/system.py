@@ -1,0 +1,411 @@
+"""Guidance and attitude designed as one system, on the loop that flies.
+
+:func:`design_flight_control` designs the PID and UIR schedules and the guidance gains
+together, from the vehicle and the linear path, in this order:
+
+1. **Attitude laws** on the frozen-time models (:func:`launchctl.design.synthesis.design_pid`,
+   :func:`~launchctl.design.synthesis.design_uir`): loop shaping at the nozzle command.
+2. **Bandwidth separation of the guidance loops** (the rule, :class:`GuidanceDesignRule`):
+   each guidance loop that closes through an attitude loop gets the largest gain of its
+   ladder for which, at every slice and for both laws,
+
+   * the guidance loop's crossover (the flown loop broken at the guidance's angle output,
+     every other loop closed) is at most ``1/separation_ratio`` of the attitude crossover
+     of the same channel (the loop broken at its nozzle command), and
+   * every flown-loop margin requirement holds at that channel's break points (nozzle
+     command, sensed angle, sensed rate, guidance output).
+
+   The cross-range steering (``crossrange_omega_rad_s``) closes through the out-of-plane
+   channel y, the path feedback (``path_gain``) through the pitch channel x. Gains are
+   tried from the largest down, and the slices in order of decreasing dynamic pressure,
+   so a candidate that fails is usually rejected at its first slice.
+3. **Pitch-plane load relief** (``pitch_load_relief``, the fraction of the air-relative
+   velocity direction the pitch reference follows): chosen on the models, as the ladder
+   value that minimizes the largest RMS of ``q alpha`` under Dryden lateral turbulence
+   (MIL-F-8785C, :func:`launchctl.core.wind.dryden_shaping_filter`) over the slices of high
+   dynamic pressure, both laws, computed from the closed flown loop's steady-state
+   covariance (a Lyapunov equation). In the linear models the load relief enters only
+   through the wind (on the nominal, air-relative and inertial directions move together
+   with the velocity), so it leaves every margin unchanged: the final analysis checks it.
+4. **The final check**: the flown-loop margins of both laws at every slice and at every
+   break point (:data:`launchctl.design.flown.ALL_POINTS`), and the separation per slice.
+
+The result (:class:`FlightControlDesign`) holds both schedules, the program with the
+designed guidance gains, the flown analyses, and every candidate tried (the search table).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import asdict, dataclass, field, replace
+from typing import Any
+
+import control as ct
+import numpy as np
+
+from ..errors import ConfigError
+from ..linearize import LIN_STATES
+from .flown import (
+    ALL_POINTS,
+    BANDWIDTH_SEPARATION,
+    CHANNEL_BREAK,
+    CHANNEL_GUIDANCE,
+    FROZEN_STATES,
+    FlownAnalysis,
+    FlownLoopConfig,
+    analyse_flown,
+    flown_interconnect,
+    flown_slice_margins,
+    prepare_loop,
+)
+from .loops import LoopConfig
+from .requirements import MarginRequirements
+from .synthesis import DesignResult, PIDDesignRule, design_pid, design_uir
+
+#: The break points of each tilt channel checked during the guidance search.
+CHANNEL_POINTS: dict[str, tuple[str, ...]] = {
+    "x": ("xi_cmd", "phi_meas", "p_meas", "phi_ref"),
+    "y": ("zeta_cmd", "theta_meas", "q_meas", "theta_ref"),
+}
+#: The guidance gain (a :class:`launchctl.guidance.GravityTurn` field) of each tilt channel.
+CHANNEL_GAIN = {"x": "path_gain", "y": "crossrange_omega_rad_s"}
+
+
+@dataclass(frozen=True)
+class GuidanceDesignRule:
+    """The rule that sets the guidance gains (see the module docstring).
+
+    Attributes
+    ----------
+    separation_ratio : float
+        Attitude crossover / guidance crossover, at least (default 5).
+    crossrange_ladder_rad_s : tuple of float
+        Candidate cross-range steering frequencies, rad/s, tried from the largest down.
+    path_gain_ladder : tuple of float
+        Candidate path-feedback gains (rad of reference per rad of path-angle error),
+        tried from the largest down. Below about 1 the path mode is unstable (the gravity
+        turn's own instability is not held), which the eigenvalue check catches.
+    load_relief_ladder : tuple of float
+        Candidate pitch-plane load-relief fractions in [0, 1].
+    load_relief_qbar_fraction : float
+        The load relief is scored on the slices whose dynamic pressure is at least this
+        fraction of the flight's maximum.
+    turbulence_sigma_mps, turbulence_length_m : float
+        Dryden lateral turbulence of the load-relief score (intensity, m/s; scale length,
+        m: MIL-F-8785C's 1750 ft above 2000 ft).
+    """
+
+    separation_ratio: float = BANDWIDTH_SEPARATION
+    crossrange_ladder_rad_s: tuple[float, ...] = (0.2, 0.14, 0.1, 0.07, 0.05, 0.035)
+    path_gain_ladder: tuple[float, ...] = (3.0, 2.0, 1.5, 1.0)
+    load_relief_ladder: tuple[float, ...] = (0.0, 0.25, 0.5, 0.75, 1.0)
+    load_relief_qbar_fraction: float = 0.5
+    turbulence_sigma_mps: float = 2.0
+    turbulence_length_m: float = 533.4
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.separation_ratio) and self.separation_ratio >= 1.0):
+            raise ConfigError(f"guidance_rule.separation_ratio must be >= 1, got {self.separation_ratio!r}")
+        for name in ("crossrange_ladder_rad_s", "path_gain_ladder", "load_relief_ladder"):
+            lad = getattr(self, name)
+            if not lad or not all(isinstance(v, int | float) and math.isfinite(v) and v >= 0 for v in lad):
+                raise ConfigError(f"guidance_rule.{name} must be a non-empty list of finite numbers >= 0, got {lad!r}")
+        if any(v > 1.0 for v in self.load_relief_ladder):
+            raise ConfigError(f"guidance_rule.load_relief_ladder values must be in [0, 1], got {self.load_relief_ladder}")
+        if not 0.0 < self.load_relief_qbar_fraction <= 1.0:
+            raise ConfigError("guidance_rule.load_relief_qbar_fraction must be in (0, 1], got "
+                              f"{self.load_relief_qbar_fraction!r}")
+        for name in ("turbulence_sigma_mps", "turbulence_length_m"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v > 0):
+                raise ConfigError(f"guidance_rule.{name} must be > 0, got {v!r}")
+
+
+@dataclass
+class FlightControlDesign:
+    """Both attitude schedules and the guidance gains, designed together.
+
+    ``flown[law]`` is the final flown-loop analysis (every slice, every break point);
+    ``search`` the candidates the guidance rule tried (channel, gain, law, whether it
+    passed, the first failing slice and check); ``load_relief`` the turbulence score of
+    each load-relief candidate; ``timings_s`` where the time went.
+    """
+
+    pid: DesignResult
+    uir: DesignResult
+    program: Any
+    path: Any
+    flown: dict[str, FlownAnalysis]
+    rule: GuidanceDesignRule
+    search: list[dict[str, Any]] = field(default_factory=list)
+    load_relief: list[dict[str, Any]] = field(default_factory=list)
+    timings_s: dict[str, float] = field(default_factory=dict)
+
+    @property
+    def schedules(self) -> dict[str, Any]:
+        return {"pid": self.pid.schedule, "uir": self.uir.schedule}
+
+    def separation_ok(self) -> bool:
+        """The bandwidth-separation rule at every slice, both tilt channels, both laws."""
+        for fa in self.flown.values():
+            for ch in fa.separation()["channels"].values():
+                if not all(r["ratio"] is None or r["ratio"] >= self.rule.separation_ratio for r in ch["rows"]):
+                    return False
+        return True
+
+    @property
+    def all_pass(self) -> bool:
+        """Every flown-loop requirement of both laws, and the separation rule."""
+        return all(fa.all_pass for fa in self.flown.values()) and self.separation_ok()
+
+    def guidance_gains(self) -> dict[str, float]:
+        p = self.program
+        return {"crossrange_omega_rad_s": p.crossrange_omega_rad_s, "path_gain": p.path_gain,
+                "pitch_load_relief": p.pitch_load_relief, "crossrange_load_relief": p.crossrange_load_relief}
+
+    def summary(self) -> dict[str, Any]:
+        """Plain data: the guidance gains, the verdicts, the worst margins, the search."""
+        out: dict[str, Any] = {"all_pass": self.all_pass, "separation_ok": self.separation_ok(),
+                               "guidance_gains": self.guidance_gains(), "rule": asdict(self.rule),
+                               "search": self.search, "load_relief": self.load_relief,
+                               "timings_s": self.timings_s, "laws": {}}
+        for law, fa in self.flown.items():
+            sep = fa.separation()["channels"]
+            out["laws"][law] = {
+                "flown_all_pass": fa.all_pass, "flown_failures": len(fa.failures()),
+                "alone_all_pass": (self.pid if law == "pid" else self.uir).all_pass,
+                "worst": {p: {k: v["value"] for k, v in fa.worst()[p].items()} for p in fa.points},
+                "separation_worst_ratio": {c: v["worst"]["ratio"] for c, v in sep.items()}}
+        return out
+
+
+def _slice_order(path: Any) -> list[int]:
+    q = np.array([s.data["dynamic_pressure_Pa"] for s in path.slices], dtype=float)
+    return [int(i) for i in np.argsort(-q, kind="stable")]
+
+
+def _check_slice(sm: Any, req: MarginRequirements, points: tuple[str, ...], ch: str,
+                 ratio_min: float) -> list[str]:
+    """The failed checks of one slice's margins at ``points`` (empty: it passes)."""
+    bad = []
+    for p in points:
+        c = req.check(sm.siso[p])
+        c.pop("nyquist_consistent", None)
+        c["margins_verified"] = bool(all(sm.verified[p].values()))
+        bad += [f"{p}:{k}" for k, v in c.items() if not v]
+    wg = float(sm.siso[CHANNEL_GUIDANCE[ch]].crossover_rad_s)
+    wa = float(sm.siso[CHANNEL_BREAK[ch]].crossover_rad_s)
+    if math.isfinite(wg) and wg > 0 and wa / wg < ratio_min:
+        bad.append(f"separation {wa / wg:.2f} < {ratio_min:g}")
+    return bad
+
+
+def _try_gain(path: Any, vehicle: Any, program: Any, ch: str, value: float, schedules: dict[str, Any],
+              req: MarginRequirements, cfg: FlownLoopConfig, rule: GuidanceDesignRule) -> tuple[Any, list[dict[str, Any]]]:
+    from ..linearize import relinearize_guidance
+
+    prog = replace(program, **{CHANNEL_GAIN[ch]: float(value)})
+    p2 = relinearize_guidance(path, vehicle, prog)
+    rows = []
+    ok_all = True
+    for law, sched in schedules.items():
+        row: dict[str, Any] = {"channel": ch, "gain": CHANNEL_GAIN[ch], "value": float(value), "law": law,
+                               "pass": True, "slices_checked": 0, "first_failure": None}
+        for i in _slice_order(p2):
+            sl = p2.slices[i]
+            sm = flown_slice_margins(sl, law, sched.at(sl.data["t_s"]), cfg, points=CHANNEL_POINTS[ch],
+                                     mimo=False, mode_study=False)
+            row["slices_checked"] += 1
+            bad = _check_slice(sm, req, CHANNEL_POINTS[ch], ch, rule.separation_ratio)
+            if bad:
+                row["pass"] = False
+                row["first_failure"] = {"t_s": float(sl.data["t_s"]), "failed": bad}
+                break
+        rows.append(row)
+        ok_all = ok_all and row["pass"]
+        if not ok_all:
+            break
+    return (prog if ok_all else None), rows
+
+
+def _frozen_altitude(sl: Any) -> Any:
+    """A copy of the slice with the atmosphere and gravity frozen at its altitude (as the
+    margins are computed: :func:`launchctl.design.flown.build_flown_loop`)."""
+    A = np.array(sl.A, dtype=float)
+    fc = dict(sl.fc)
+    gx = np.array(fc["guid_x"], dtype=float)
+    for name in FROZEN_STATES:
+        j = LIN_STATES.index(name)
+        A[:, j] = 0.0
+        gx[:, j] = 0.0
+    fc["guid_x"] = gx
+    return replace(sl, A=A, fc=fc)
+
+
+#: Frequency grid of the turbulence response (rad/s).
+TURBULENCE_OMEGA = np.logspace(-3, 2.5, 400)
+
+
+def wind_alpha_response(sl: Any, law: str, g: np.ndarray, cfg: FlownLoopConfig) -> np.ndarray | None:
+    """Frequency response alpha / wind_y_E (rad per m/s) of the flown loop on
+    :data:`TURBULENCE_OMEGA`, altitude frozen; None when that transfer is unstable."""
+    sys = flown_interconnect(_frozen_altitude(sl), law, g, cfg)
+    # minimal realization with the neutral modes the wind cannot move deflated (as the margins)
+    G = prepare_loop(ct.ss(sys[["alpha"], ["wind_y_E"]]))
+    # unstable: a pole in the right half-plane (a neutral mode left by the deflation, e.g.
+    # at 1e-10 rad/s, is not excited by the wind: its residue vanishes)
+    if G.nstates and np.max(np.linalg.eigvals(G.A).real) > 1e-8:
+        return None
+    return np.asarray(G(1j * TURBULENCE_OMEGA)).reshape(-1)
+
+
+def turbulence_qalpha_rms(resp: np.ndarray | None, sl: Any, *, sigma_mps: float, length_m: float) -> float:
+    """RMS of ``q alpha`` (Pa rad) in Dryden lateral turbulence from the response ``resp``.
+
+    ``RMS^2 = q^2 integral |H(j w)|^2 Phi(w) dw`` with ``Phi`` the MIL-F-8785C lateral
+    spectrum at the slice's airspeed (:func:`launchctl.core.wind.dryden_psd`), trapezoid
+    rule on :data:`TURBULENCE_OMEGA`; an unstable response scores infinity.
+    """
+    from ..core.wind import dryden_psd
+
+    if resp is None:
+        return math.inf
+    phi = dryden_psd(TURBULENCE_OMEGA, sigma_mps, length_m, float(sl.data["airspeed_mps"]), "lateral")
+    var = float(np.trapezoid(np.abs(resp) ** 2 * phi, TURBULENCE_OMEGA))
+    return float(sl.data["dynamic_pressure_Pa"]) * math.sqrt(max(var, 0.0))
+
+
+def design_flight_control(vehicle: Any, path: Any, program: Any, *, req: MarginRequirements | None = None,
+                          loop_config: LoopConfig | None = None, pid_rule: PIDDesignRule | None = None,
+                          uir_rule: PIDDesignRule | None = None, rule: GuidanceDesignRule | None = None,
+                          flown_config: FlownLoopConfig | None = None) -> FlightControlDesign:
+    """Design the PID and UIR schedules and the guidance gains together (module docstring).
+
+    Parameters
+    ----------
+    vehicle : launchctl.config.Vehicle
+    path : launchctl.linearize.LinearPath
+        The linear path of ``program``'s nominal flight (``lvctl linearize``).
+    program : launchctl.guidance.GravityTurn
+        The targeted pitch program; its guidance gains are replaced by the designed ones
+        (its kick, bias and nominal path are kept: the gains do not move the nominal).
+    req : MarginRequirements, optional
+        The flown-loop requirements (default: 6 dB, 30 deg, 100 ms, disk 0.5).
+    """
+    from ..linearize import relinearize_guidance
+
+    req = req or MarginRequirements()
+    rule = rule or GuidanceDesignRule()
+    cfg = flown_config or FlownLoopConfig.from_vehicle(vehicle)
+    lcfg = loop_config or LoopConfig()
+    if not path.slices:
+        raise ConfigError("the linear path has no slices")
+    if program.path_gain <= 0 or len(program.nominal_path_t_s) < 2:
+        raise ConfigError("the program has no nominal path table (path feedback): target it first (`lvctl target`)")
+    timings: dict[str, float] = {}
+    t0 = time.perf_counter()
+    bw = vehicle.nozzle.servo_bandwidth_radps
+    pid = design_pid(path, req, lcfg, pid_rule, servo_bandwidth_rad_s=bw)
+    uir = design_uir(path, req, lcfg, uir_rule, servo_bandwidth_rad_s=bw,
+                     k_max=vehicle.nozzle.max_deflection_rad)
+    timings["attitude_laws"] = time.perf_counter() - t0
+    schedules = {"pid": pid.schedule, "uir": uir.schedule}
+
+    t1 = time.perf_counter()
+    search: list[dict[str, Any]] = []
+    prog = program
+    for ch, ladder in (("y", rule.crossrange_ladder_rad_s), ("x", rule.path_gain_ladder)):
+        chosen = None
+        for v in sorted(set(float(x) for x in ladder), reverse=True):
+            cand, rows = _try_gain(path, vehicle, prog, ch, v, schedules, req, cfg, rule)
+            search += rows
+            if cand is not None:
+                chosen = cand
+                break
+        if chosen is None:
+            # nothing on the ladder passes: keep the smallest gain (the final check fails)
+            chosen = replace(prog, **{CHANNEL_GAIN[ch]: float(min(ladder))})
+        prog = chosen
+    timings["guidance_gains"] = time.perf_counter() - t1
+
+    t2 = time.perf_counter()
+    q = np.array([s.data["dynamic_pressure_Pa"] for s in path.slices], dtype=float)
+    high_q = [i for i in range(len(q)) if q[i] >= rule.load_relief_qbar_fraction * q.max()]
+    relief = []
+    best = None
+    # the load relief enters the linear loop only through the wind input, affinely in the
+    # fraction k: the response is (1 - k) H(0) + k H(1), two interconnects per slice
+    p0 = relinearize_guidance(path, vehicle, replace(prog, pitch_load_relief=0.0))
+    p1 = relinearize_guidance(path, vehicle, replace(prog, pitch_load_relief=1.0))
+    resp: dict[tuple[str, int], tuple[Any, Any]] = {}
+    for law, sched in schedules.items():
+        for i in high_q:
+            g = sched.at(p0.slices[i].data["t_s"])
+            resp[law, i] = (wind_alpha_response(p0.slices[i], law, g, cfg),
+                            wind_alpha_response(p1.slices[i], law, g, cfg))
+    for k in sorted(set(float(x) for x in rule.load_relief_ladder)):
+        worst = 0.0
+        row: dict[str, Any] = {"pitch_load_relief": k, "qalpha_rms_Pa_deg": {}}
+        for law in schedules:
+            vals = []
+            for i in high_q:
+                h0, h1 = resp[law, i]
+                h = None if h0 is None or h1 is None else (1.0 - k) * h0 + k * h1
+                vals.append(turbulence_qalpha_rms(h, p0.slices[i], sigma_mps=rule.turbulence_sigma_mps,
+                                                  length_m=rule.turbulence_length_m))
+            j = int(np.argmax(vals))
+            row["qalpha_rms_Pa_deg"][law] = {"max": math.degrees(vals[j]),
+                                             "t_s": float(p0.slices[high_q[j]].data["t_s"])}
+            worst = max(worst, vals[j])
+        row["score_Pa_deg"] = math.degrees(worst)
+        relief.append(row)
+        if best is None or worst < best[0] - 1e-12:
+            best = (worst, k)
+    assert best is not None
+    prog = replace(prog, pitch_load_relief=best[1])
+    timings["load_relief"] = time.perf_counter() - t2
+
+    t3 = time.perf_counter()
+    final_path = relinearize_guidance(path, vehicle, prog)
+    flown = {law: analyse_flown(final_path, sched, req, cfg, mimo=False, points=tuple(ALL_POINTS))
+             for law, sched in schedules.items()}
+    timings["final_check"] = time.perf_counter() - t3
+    timings["total"] = time.perf_counter() - t0
+    return FlightControlDesign(pid, uir, prog, final_path, flown, rule, search, relief, timings)
+
+
+def save_design(design: FlightControlDesign, out: Any, *, vehicle: Any, command: str = "") -> None:
+    """Write the design into the folder ``out`` all at once (:func:`launchctl.io.publish_folder`):
+    ``gains_pid.json``, ``gains_uir.json`` (gain schedules, with the flown verdict and worst
+    margins), ``program.json`` (the pitch program with the designed guidance gains) and
+    ``design.json`` (:meth:`FlightControlDesign.summary`)."""
+    import json
+    from pathlib import Path
+
+    from ..control import save_gains
+    from ..io import atomic_write_text, json_safe, publish_folder
+    from .synthesis import worst_margins
+
+    ch = vehicle.config_hash()
+    summ = design.summary()
+
+    def build(tmp: Path) -> None:
+        for law, res in (("pid", design.pid), ("uir", design.uir)):
+            fa = design.flown[law]
+            save_gains(res.schedule, tmp / f"gains_{law}.json",
+                       extra={"config_hash": ch, "requirements": res.requirements.to_dict(),
+                              "delay_s": res.loop_config.delay_s, "all_pass": fa.all_pass,
+                              "verdict_from": "flown", "alone_all_pass": res.all_pass,
+                              "worst_margins": worst_margins(design.path, res),
+                              "flown_worst": summ["laws"][law]["worst"],
+                              "guidance_gains": design.guidance_gains(), "command": command})
+        design.program.save(tmp / "program.json",
+                            extra={"config_hash": ch, "designed_by": "launchctl.design.system.design_flight_control",
+                                   "guidance_gains": design.guidance_gains(),
+                                   "separation_ratio": design.rule.separation_ratio, "command": command})
+        atomic_write_text(tmp / "design.json",
+                          json.dumps(json_safe({"kind": "launchctl.design", "version": 1, "config_hash": ch,
+                                                "command": command, **summ}), indent=2, allow_nan=False) + "\n")
+
+    publish_folder(build, out)
