@@ -39,6 +39,21 @@ class GravityTurn:
     wind's q*alpha while the cross-range feedback (``crossrange_omega_rad_s``, tilt
     limited to ``crossrange_tilt_limit_rad``) keeps the out-of-plane drift bounded.
     Without wind both directions coincide.
+
+    Closed-loop terminal guidance (``terminal_*``; off unless ``terminal_gain`` > 0, turned
+    on with :meth:`with_terminal_guidance`): from the dynamic pressure falling below
+    ``terminal_q_Pa`` after max q, a predictor-corrector nulls the predicted burnout
+    altitude and flight-path-angle errors (docs/guidance_and_control.md, Sec. 2b). Its
+    fields: ``terminal_gain`` (blend weight, [0, 1]), ``terminal_altitude_m`` and
+    ``terminal_fpa_rad`` (the target, above the horizontal), the flight computer's
+    constants ``terminal_structure_mass_kg`` (nominal burnout mass), ``terminal_propellant_kg``
+    (loaded at liftoff) and ``terminal_earth_radius_m``, the phase and shaping parameters
+    ``terminal_q_Pa``, ``terminal_ramp_s``, ``terminal_freeze_s`` (open loop in the last
+    seconds), ``terminal_max_correction_rad`` and ``terminal_q_limit_Pa`` (the correction's
+    limit, reduced in denser air), ``terminal_predictor_steps``, ``terminal_filter_s`` (the
+    thrust estimate's fading memory), ``terminal_bias_start_s`` (the nominal flight's bias
+    start) and the calibration table ``terminal_calibration_*`` (the predictor's own
+    errors along the targeted nominal flight).
     """
 
     t_kick_s: float = 30.0
@@ -55,6 +70,25 @@ class GravityTurn:
     path_gain: float = 0.0
     nominal_path_t_s: tuple[float, ...] = ()
     nominal_path_angle_rad: tuple[float, ...] = ()
+    # closed-loop terminal guidance (off by default; see with_terminal_guidance and
+    # docs/guidance_and_control.md, Sec. 2b)
+    terminal_gain: float = 0.0
+    terminal_altitude_m: float = 120_000.0
+    terminal_fpa_rad: float = math.radians(20.0)
+    terminal_structure_mass_kg: float = 0.0
+    terminal_propellant_kg: float = 0.0
+    terminal_earth_radius_m: float = 6_378_137.0
+    terminal_q_Pa: float = 8000.0
+    terminal_bias_start_s: float = 0.0
+    terminal_ramp_s: float = 20.0
+    terminal_freeze_s: float = 8.0
+    terminal_max_correction_rad: float = 0.35
+    terminal_predictor_steps: float = 16.0
+    terminal_filter_s: float = 5.0
+    terminal_q_limit_Pa: float = 2000.0
+    terminal_calibration_t_s: tuple[float, ...] = ()
+    terminal_calibration_alt_m: tuple[float, ...] = ()
+    terminal_calibration_fpa_rad: tuple[float, ...] = ()
     config_hash: str = field(default="", compare=False)  # the vehicle it was targeted on (provenance)
 
     def __post_init__(self) -> None:
@@ -77,6 +111,57 @@ class GravityTurn:
                 raise ConfigError(f"guidance.{k} must be in [0, 1], got {getattr(self, k)}")
         if not -0.8 < self.bias_rad < 0.8:
             raise ConfigError(f"guidance.bias_rad must be inside (-0.8, 0.8) rad, got {self.bias_rad}")
+        self._check_terminal()
+
+    def _check_terminal(self) -> None:
+        """Validate the terminal-guidance fields (ConfigError naming the field and the rule)."""
+        g = check_number("guidance.terminal_gain", self.terminal_gain, "nonneg")
+        if g > 1.0:
+            raise ConfigError(f"guidance.terminal_gain must be in [0, 1] (0: off, 1: full terminal law), got {g}")
+        for k, rule in (("terminal_altitude_m", "pos"), ("terminal_fpa_rad", "any"),
+                        ("terminal_structure_mass_kg", "nonneg"), ("terminal_propellant_kg", "nonneg"),
+                        ("terminal_earth_radius_m", "pos"), ("terminal_ramp_s", "pos"),
+                        ("terminal_q_Pa", "pos"), ("terminal_bias_start_s", "nonneg"),
+                        ("terminal_freeze_s", "nonneg"), ("terminal_max_correction_rad", "pos"),
+                        ("terminal_predictor_steps", "pos"), ("terminal_filter_s", "pos"),
+                        ("terminal_q_limit_Pa", "nonneg")):
+            check_number(f"guidance.{k}", getattr(self, k), rule)
+        if not self.terminal_altitude_m < 1.0e7:
+            raise ConfigError(f"guidance.terminal_altitude_m must be < 1e7 m, got {self.terminal_altitude_m}")
+        if not 0.0 < self.terminal_fpa_rad < 0.5 * math.pi:
+            raise ConfigError(f"guidance.terminal_fpa_rad must be inside (0, pi/2) rad (above the horizontal), "
+                              f"got {self.terminal_fpa_rad}")
+        if not 1.0e5 <= self.terminal_earth_radius_m <= 1.0e8:
+            raise ConfigError(f"guidance.terminal_earth_radius_m must be in [1e5, 1e8] m, got {self.terminal_earth_radius_m}")
+        if not self.terminal_max_correction_rad <= 0.5:
+            raise ConfigError(f"guidance.terminal_max_correction_rad must be in (0, 0.5] rad, "
+                              f"got {self.terminal_max_correction_rad}")
+        for k, hi in (("terminal_ramp_s", 300.0), ("terminal_freeze_s", 120.0), ("terminal_filter_s", 120.0)):
+            if not getattr(self, k) <= hi:
+                raise ConfigError(f"guidance.{k} must be <= {hi:g} s, got {getattr(self, k)}")
+        cal = (self.terminal_calibration_t_s, self.terminal_calibration_alt_m, self.terminal_calibration_fpa_rad)
+        if not len(cal[0]) == len(cal[1]) == len(cal[2]):
+            raise ConfigError("guidance.terminal_calibration_t_s, terminal_calibration_alt_m and "
+                              "terminal_calibration_fpa_rad must have the same length")
+        if len(cal[0]) == 1:
+            raise ConfigError("guidance.terminal_calibration_t_s needs 0 or >= 2 rows")
+        if len(cal[0]) > 1 and not np.all(np.diff(cal[0]) > 0):
+            raise ConfigError("guidance.terminal_calibration_t_s must be strictly increasing in time")
+        for k, col in zip(("terminal_calibration_t_s", "terminal_calibration_alt_m", "terminal_calibration_fpa_rad"),
+                          cal, strict=True):
+            for i, v in enumerate(col):
+                check_number(f"guidance.{k}[{i}]", v, "any")
+        n = self.terminal_predictor_steps
+        if not (float(n).is_integer() and 2 <= n <= 400):
+            raise ConfigError(f"guidance.terminal_predictor_steps must be an integer in [2, 400], got {n}")
+        if g > 0.0:
+            for k in ("terminal_structure_mass_kg", "terminal_propellant_kg"):
+                if not getattr(self, k) > 0.0:
+                    raise ConfigError(f"guidance.terminal_gain > 0 needs guidance.{k} > 0 (the flight computer's "
+                                      f"nominal value; see GravityTurn.with_terminal_guidance), got {getattr(self, k)}")
+            if len(self.nominal_path_t_s) < 2:
+                raise ConfigError("guidance.terminal_gain > 0 needs the nominal path table "
+                                  "(guidance.nominal_path_t_s, >= 2 rows: the targeted flight's pitch program)")
 
     @property
     def transient_end_s(self) -> float:
@@ -88,10 +173,77 @@ class GravityTurn:
                       self.q_exo_Pa, self.bias_rad, self.bias_ramp_s, math.nan, 0.0,
                       self.crossrange_omega_rad_s, self.crossrange_tilt_limit_rad,
                       math.inf, 0.0, 0.0, 0.0, self.crossrange_load_relief, self.pitch_load_relief])
-        if self.path_gain > 0 and len(self.nominal_path_t_s) >= 2:
+        if (self.path_gain > 0 or self.terminal_gain > 0) and len(self.nominal_path_t_s) >= 2:
             g = np.concatenate((g, [self.path_gain, float(len(self.nominal_path_t_s))],
                                 self.nominal_path_t_s, self.nominal_path_angle_rad))
+        if self.terminal_gain > 0:
+            # the terminal block after the path table (fcs.TERM_LEN values; the last seven
+            # are the loop's state: start and freeze times, frozen a and b, thrust filter)
+            g = np.concatenate((g, [self.terminal_gain, self.terminal_altitude_m, self.terminal_fpa_rad,
+                                    self.terminal_structure_mass_kg, self.terminal_propellant_kg,
+                                    self.terminal_earth_radius_m, self.terminal_ramp_s, self.terminal_freeze_s,
+                                    self.terminal_max_correction_rad, self.terminal_predictor_steps,
+                                    self.terminal_q_Pa, self.terminal_bias_start_s, self.terminal_filter_s,
+                                    self.terminal_q_limit_Pa, math.nan, math.nan, 0.0, 0.0, 0.0, 0.0, 0.0,
+                                    0.0, 0.0, float(len(self.terminal_calibration_t_s))],
+                                self.terminal_calibration_t_s, self.terminal_calibration_alt_m,
+                                self.terminal_calibration_fpa_rad))
         return GuidanceKernel(fcs.GUID_GRAVITY_TURN, g)
+
+    @property
+    def terminal_guidance(self) -> bool:
+        """True when the closed-loop terminal guidance is on (``terminal_gain > 0``)."""
+        return self.terminal_gain > 0.0
+
+    def with_terminal_guidance(self, vehicle: Vehicle | None = None, target: BurnoutTarget | None = None,
+                               gain: float = 1.0, controller: str = "pid", gains: Any = None,
+                               calibrate: bool = True, **fields: Any) -> GravityTurn:
+        """This program with the closed-loop terminal guidance on.
+
+        The flight computer's constants come from the *nominal* vehicle (the one the
+        program was targeted on), never from a dispersed one: the loaded propellant
+        (fuel + oxidizer at liftoff, measured on the pad), the structural (burnout) mass
+        of the mass budget and the planet radius (gravity model). ``target`` (default
+        :class:`BurnoutTarget`) gives the burnout altitude and flight-path angle to null.
+        ``gain`` is the blend weight of the terminal law (1: full; 0: off); other
+        ``terminal_*`` fields may be given by keyword (without the prefix or with it).
+        The program must carry the nominal path table (as :func:`target_gravity_turn`
+        writes it). Unless given, ``terminal_bias_start_s`` (the time the nominal flight
+        starts its exo-atmospheric bias, which the term's nominal pitch program uses) is
+        measured by flying this program, term off, on ``vehicle`` with ``controller``.
+        With ``calibrate`` (default) the predictor's own errors along that nominal flight
+        become the calibration table (``terminal_calibration_*``, every 2 s): the term then
+        nulls the burnout errors *relative to the targeted nominal*, and on the nominal
+        vehicle it has nothing to correct.
+        """
+        veh = vehicle if vehicle is not None else load_vehicle()
+        tgt = target if target is not None else BurnoutTarget()
+        kw: dict[str, Any] = {
+            "terminal_gain": float(gain), "terminal_altitude_m": float(tgt.altitude_m),
+            "terminal_fpa_rad": math.radians(tgt.flight_path_angle_deg),
+            "terminal_structure_mass_kg": float(veh.mass.structure_mass_kg),
+            "terminal_propellant_kg": float(veh.mass.fuel_mass_kg + veh.mass.oxidizer_mass_kg),
+            "terminal_earth_radius_m": float(veh.environment.earth_radius_m)}
+        for k, v in fields.items():
+            name = k if k.startswith("terminal_") else f"terminal_{k}"
+            if name not in self.__dataclass_fields__:
+                raise ConfigError(f"guidance.{name} is not a terminal-guidance field")
+            kw[name] = v
+        r_nom = None
+        if "terminal_bias_start_s" not in kw or calibrate:
+            r_nom = fly_nominal(replace(self, terminal_gain=0.0), veh, controller, gains)
+        if "terminal_bias_start_s" not in kw and r_nom is not None:
+            tb = float(r_nom.meta["gparams_end"][7])
+            kw["terminal_bias_start_s"] = tb if math.isfinite(tb) else 1.0e4  # no bias: never
+        if calibrate:
+            kw.update(terminal_calibration_t_s=(), terminal_calibration_alt_m=(), terminal_calibration_fpa_rad=())
+        out = replace(self, **kw)
+        if calibrate and out.terminal_gain > 0 and r_nom is not None:
+            cal = _terminal_calibration(out, r_nom)
+            out = replace(out, terminal_calibration_t_s=cal["terminal_calibration_t_s"],
+                          terminal_calibration_alt_m=cal["terminal_calibration_alt_m"],
+                          terminal_calibration_fpa_rad=cal["terminal_calibration_fpa_rad"])
+        return out
 
     def with_nominal_path(self, r: SimResult, gain: float = 1.5, every_s: float = 1.0) -> GravityTurn:
         """This program with path feedback on the inertial path angle of the flight ``r``."""
@@ -115,6 +267,8 @@ class GravityTurn:
         d.pop("config_hash")
         d["nominal_path_t_s"] = list(self.nominal_path_t_s)
         d["nominal_path_angle_rad"] = list(self.nominal_path_angle_rad)
+        for k in ("terminal_calibration_t_s", "terminal_calibration_alt_m", "terminal_calibration_fpa_rad"):
+            d[k] = list(getattr(self, k))
         return d
 
     def save(self, path: str | Path, extra: dict[str, Any] | None = None) -> None:
@@ -144,12 +298,15 @@ class GravityTurn:
             if k not in known:
                 raise ConfigError(f"guidance.{k} is not a known key (known: {', '.join(sorted(known))})")
         for k in known:
-            if k not in g:
+            # the terminal-guidance keys are newer than version-1 files: optional (default: off)
+            if k not in g and not k.startswith("terminal_"):
                 raise ConfigError(f"guidance.{k} is missing")
         vals: dict[str, Any] = {}
         for k in known:
+            if k not in g:
+                continue
             v = g[k]
-            if k.startswith("nominal_path"):
+            if k.startswith("nominal_path") or k.startswith("terminal_calibration"):
                 if not isinstance(v, list):
                     raise ConfigError(f"guidance.{k} must be a list of numbers")
                 vals[k] = tuple(check_number(f"guidance.{k}[{i}]", x, "any") for i, x in enumerate(v))
@@ -157,6 +314,40 @@ class GravityTurn:
                 vals[k] = check_number(f"guidance.{k}", v, "any")
         ch = doc.get("config_hash")
         return cls(**vals, config_hash=ch if isinstance(ch, str) else "")
+
+
+def _terminal_calibration(program: GravityTurn, r: SimResult, every_s: float = 2.0) -> dict[str, tuple[float, ...]]:
+    """The terminal predictor's uncorrected burnout errors along the nominal flight ``r``.
+
+    Replays the compiled guidance (with the term on) over the flight's records, which are
+    the flight-computer ticks, and samples its telemetry (the predicted altitude and
+    flight-path-angle errors) every ``every_s`` between the terminal start and the freeze.
+    """
+    gk = program.kernel()
+    g = np.array(gk.gparams, dtype=float)
+    t0 = fcs.terminal_offset(g)
+    ref = np.zeros(6)
+    u = np.zeros(9)
+    ts: list[float] = []
+    eh: list[float] = []
+    eg: list[float] = []
+    next_t = -math.inf
+    for i in range(r.t.shape[0]):
+        fcs.guidance_ref(gk.guid_code, g, float(r.t[i]), r.x[i], r.aux[i], u, ref)
+        if math.isnan(g[t0 + fcs.T_TS]) or r.t[i] < next_t:
+            continue
+        if ts and r.t[i] <= ts[-1] + 1e-9:
+            continue
+        ts.append(float(r.t[i]))
+        eh.append(float(g[t0 + fcs.T_EH]))
+        eg.append(float(g[t0 + fcs.T_EG]))
+        next_t = float(r.t[i]) + every_s
+        if not math.isnan(g[t0 + fcs.T_TF]):
+            break  # frozen: no more predictions
+    if len(ts) < 2:
+        return {"terminal_calibration_t_s": (), "terminal_calibration_alt_m": (), "terminal_calibration_fpa_rad": ()}
+    return {"terminal_calibration_t_s": tuple(ts), "terminal_calibration_alt_m": tuple(eh),
+            "terminal_calibration_fpa_rad": tuple(eg)}
 
 
 class TableGuidance:
@@ -287,7 +478,8 @@ def fly_nominal(program: GravityTurn, vehicle: Vehicle | None = None, controller
 
 def target_gravity_turn(target: BurnoutTarget | None = None, vehicle: Vehicle | None = None,
                         controller: str = "pid", gains=None, start: GravityTurn | None = None,
-                        max_iter: int = 40, path_gain: float = 1.5) -> TargetingResult:
+                        max_iter: int = 40, path_gain: float = 1.5,
+                        terminal_gain: float | None = None) -> TargetingResult:
     """Tune the kick angle and the exo-atmospheric bias so the nominal flight meets ``target``.
 
     A bounded trust-region least-squares solve (``scipy.optimize.least_squares``) on
@@ -295,6 +487,12 @@ def target_gravity_turn(target: BurnoutTarget | None = None, vehicle: Vehicle | 
     scaled by its tolerance; every evaluation is a full nominal closed-loop nonlinear
     flight and is recorded in ``iterations``. Success means both errors within their
     tolerances.
+
+    Closed-loop terminal guidance (``terminal_gain`` > 0, or a ``start`` program with it
+    on): the iterations fly with the terminal term off (they define the nominal program
+    and its path table, which the term's predictor flies around); the returned program
+    has the term on (``start``'s terminal fields, or :meth:`GravityTurn.with_terminal_guidance`
+    on ``vehicle`` and ``target`` with this gain), and ``achieved`` is its flight.
 
     Raises
     ------
@@ -306,11 +504,12 @@ def target_gravity_turn(target: BurnoutTarget | None = None, vehicle: Vehicle | 
     tgt = target if target is not None else BurnoutTarget()
     veh = vehicle if vehicle is not None else load_vehicle()
     prog = start if start is not None else GravityTurn()
+    term = prog.terminal_gain if terminal_gain is None else check_number("terminal_gain", terminal_gain, "nonneg")
     tried: list[dict[str, Any]] = []
 
     def evaluate(kick: float, bias: float) -> np.ndarray:
         pr = replace(prog, kick_rad=float(kick), bias_rad=float(bias), path_gain=0.0,
-                     nominal_path_t_s=(), nominal_path_angle_rad=())
+                     nominal_path_t_s=(), nominal_path_angle_rad=(), terminal_gain=0.0)
         r = fly_nominal(pr, veh, controller, gains)
         if not r.success:
             tried.append({"kick_deg": math.degrees(kick), "bias_deg": math.degrees(bias),
@@ -338,10 +537,13 @@ def target_gravity_turn(target: BurnoutTarget | None = None, vehicle: Vehicle | 
                         max_nfev=max_iter * 3)
     if np.all(np.abs(sol.fun) <= 1.0):
         pr = replace(prog, kick_rad=float(sol.x[0]), bias_rad=float(sol.x[1]), path_gain=0.0,
-                     nominal_path_t_s=(), nominal_path_angle_rad=())
+                     nominal_path_t_s=(), nominal_path_angle_rad=(), terminal_gain=0.0)
         r = fly_nominal(pr, veh, controller, gains)
         # the targeted flight's path becomes the reference of the path feedback
         pr = replace(pr.with_nominal_path(r, gain=path_gain), config_hash=veh.config_hash())
+        if term > 0:
+            pr = (replace(pr, terminal_gain=term) if prog.terminal_gain > 0
+                  else pr.with_terminal_guidance(veh, tgt, gain=term))
         return TargetingResult(pr, tgt, burnout_state(fly_nominal(pr, veh, controller, gains)), True, tried)
     best = min((t for t in tried if "altitude_m" in t),
                key=lambda t: abs(t["altitude_m"] - goal[0]) / scale[0] + abs(t["flight_path_angle_deg"] - goal[1]) / scale[1],

@@ -47,13 +47,13 @@ class VerificationRequirements:
     * lift <= 5 kN while q > 1 kPa (paper);
     * no nozzle at its limit, and the largest nozzle angle <= 80 % of the limit;
     * out-of-plane drift |X| <= 0.3 m over the flight (paper: under 30 cm);
-    * burnout within 10 km of the target altitude and 3 deg of its flight-path angle.
-      The nominal flight meets the target to 1 km / 0.2 deg. Without the path feedback
-      a constant attitude error (e.g. the attitude sensor's 0.01 deg misalignment) is
-      integrated by the turn into ~3 km and ~1 deg per sigma at burnout; the shipped
-      program's path feedback (gain 1.5) takes most of it out, and the allowance keeps
-      the 3-sigma of the open-loop case for thrust-level dispersions, which change the
-      energy and so the burnout altitude (the upper stage's guidance absorbs them).
+    * burnout within 1 km of the target altitude and 0.2 deg of its flight-path angle
+      (the targeting tolerance). The shipped program closes the loop on the burnout
+      state (the terminal guidance of :mod:`launchctl.core.fcs`, from the dynamic
+      pressure falling below 8 kPa after max q): thrust, flow, mass and drag dispersions
+      and a constant attitude error no longer move the burnout by kilometres (without it
+      a 1 % thrust error gave 4.2 km and 0.31 deg). A program without the terminal
+      guidance can miss this by 10 km under the dispersions.
     """
 
     max_angle_error_deg: float = 0.5
@@ -63,8 +63,8 @@ class VerificationRequirements:
     max_lift_N: float = 5_000.0
     max_nozzle_fraction: float = 0.8
     max_abs_x_m: float = 0.3
-    burnout_altitude_tol_m: float = 10_000.0
-    burnout_fpa_tol_deg: float = 3.0
+    burnout_altitude_tol_m: float = 1_000.0
+    burnout_fpa_tol_deg: float = 0.2
 
     @classmethod
     def from_dict(cls, d: Any) -> VerificationRequirements:
@@ -93,11 +93,12 @@ class VerificationRequirements:
         * lift (normal force) <= 150 kN while q > 1 kPa;
         * nozzles never at their limit and <= 80 % of it;
         * out-of-plane drift |X| <= 1 km (the upper stage's guidance takes it out);
-        * burnout within 10 km / 3 deg of the target (as the default set).
+        * burnout within 1 km / 0.2 deg of the target (as the default set: the terminal
+          guidance closes the loop on it; the design issue's floor for 99 % of runs).
         """
         return cls(max_angle_error_deg=2.0, rms_angle_error_deg=0.5, max_alpha_deg=10.0,
                    max_qalpha_Pa_deg=150_000.0, max_lift_N=150_000.0, max_nozzle_fraction=0.8,
-                   max_abs_x_m=1000.0, burnout_altitude_tol_m=10_000.0, burnout_fpa_tol_deg=3.0)
+                   max_abs_x_m=1000.0, burnout_altitude_tol_m=1_000.0, burnout_fpa_tol_deg=0.2)
 
     def __post_init__(self) -> None:
         for f in self.__dataclass_fields__:

@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import json
 import math
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -24,6 +26,13 @@ from launchctl.design.confirm import (
     prepare_slice,
 )
 from launchctl.errors import ConfigError
+
+# the design the margins issue diagnosed (tests/data/margins_issue): what the measured
+# table pins
+sys.path.insert(0, str(Path(__file__).parent / "_helpers"))
+import margins_issue as MI  # noqa: E402
+
+ISSUE = {"program": MI.program(), "gains": {law: MI.gains(law) for law in ("pid", "uir")}}
 
 T = np.arange(0.0, 12.0, 0.02)
 
@@ -123,11 +132,11 @@ def test_search_on_a_linear_pid_loop_finds_the_routh_boundary() -> None:
 # ------------------------------------------------------------------- nonlinear flights
 @pytest.fixture(scope="module")
 def setup60():
-    return prepare_slice(60.0, "pid", window_s=12.0)
+    return prepare_slice(60.0, "pid", window_s=12.0, program=ISSUE["program"], gains=ISSUE["gains"]["pid"])
 
 
 def test_nonlinear_k_lo_bracket_is_consistent(setup60) -> None:
-    res = confirm_margins([60.0], laws=["pid"], channels=["y"], kinds=["k_lo"], workers=1)
+    res = confirm_margins([60.0], laws=["pid"], channels=["y"], kinds=["k_lo"], workers=1, **ISSUE)
     row = res.row(60.0, "pid", "y")
     # measured table of the module docstring: 0.744 (linear flown-loop margin 0.741)
     assert row.k_lo == pytest.approx(0.744, abs=0.01)
@@ -144,7 +153,7 @@ def test_nonlinear_k_lo_bracket_is_consistent(setup60) -> None:
 
 
 def test_results_do_not_depend_on_the_worker_count() -> None:
-    kw = dict(times=[115.0], laws=["uir"], channels=["x"], kinds=["k_lo", "delay"])
+    kw = dict(times=[115.0], laws=["uir"], channels=["x"], kinds=["k_lo", "delay"], **ISSUE)
     r1 = confirm_margins(**kw, workers=1)  # type: ignore[arg-type]
     r2 = confirm_margins(**kw, workers=2)  # type: ignore[arg-type]
     assert [r.to_dict() for r in r1.rows] == [r.to_dict() for r in r2.rows]
@@ -157,7 +166,7 @@ def test_results_do_not_depend_on_the_worker_count() -> None:
 def test_to_dict_is_json_ready_with_none_for_not_found() -> None:
     # a one-point grid (1 dB) cannot reach the upper margin: k_hi is not found
     res = confirm_margins([60.0], laws=["pid"], channels=["y"], kinds=["k_hi"], gain_grid_dB=(1.0,),
-                          workers=1)
+                          workers=1, **ISSUE)
     d = res.to_dict()
     text = json.dumps(d, allow_nan=False)
     row = json.loads(text)["rows"][0]
@@ -169,10 +178,10 @@ def test_to_dict_is_json_ready_with_none_for_not_found() -> None:
 
 # ---------------------------------------------------------------------------- slice times
 def test_default_confirmation_times_from_nominal_and_path() -> None:
-    from launchctl.guidance import default_program, fly_nominal
+    from launchctl.guidance import fly_nominal
     from launchctl.linearize import LinearPath, LinearSlice
 
-    r = fly_nominal(default_program())
+    r = fly_nominal(MI.program())
     # Ma 1 at 82.82 s and max q at 86.31 s on the nominal flight (the task's figures)
     assert default_confirmation_times(r) == pytest.approx([60.0, 82.82, 86.31, 115.0], abs=1e-9)
     z = np.zeros((1, 1))

@@ -86,10 +86,14 @@ def test_design_meets_every_requirement_at_every_slice(path, designs, law):
         assert m.closed_loop_stable and m.nyquist_consistent
         # Nyquist: Z = N + P = 0 (an aerodynamically unstable slice needs N = -P)
         assert m.nyquist_encirclements + m.open_loop_unstable_poles == 0
-    # the worst lower (aero) margin is found around max q in a tilt channel, never in roll
+    # the worst lower (aero) margin is found in the high-dynamic-pressure window (where the
+    # aerodynamic instability is; with the crossover at 4x the aero pole, clipped by the
+    # servo, it is flat within 0.2 dB from 60 to 95 s) in a tilt channel, never in roll
     w = worst_margins(path, res)
     assert w["gain_margin_lower_dB"]["loop"] in ("x", "y")
-    assert abs(w["gain_margin_lower_dB"]["t_s"] - path.slices[_slice_index(path, "max_q")].data["t_s"]) < 10.0
+    q = np.array([sl.data["dynamic_pressure_Pa"] for sl in path.slices])
+    i_w = int(np.argmin(np.abs(path.times - w["gain_margin_lower_dB"]["t_s"])))
+    assert q[i_w] >= 0.7 * q.max()
     for k, v in w.items():
         assert v["value"] is not None and math.isfinite(v["value"]), k
 
@@ -140,18 +144,20 @@ def test_report_figures_exist_and_are_embedded(report):
 
 # ----------------------------------------------------------------------------- (b) bad gains
 def test_uniform_gain_reduction_fails_lower_margin_exactly_around_max_q(path, designs, tmp_path):
-    """kp, ki, kd all scaled by r = -2 dB: the loop is exactly r L.
+    """kp, ki, kd all scaled by r = -6.5 dB: the loop is exactly r L.
 
     The controller is linear in (kp, ki, kd) (tf unchanged), so every gain margin shifts
-    by exactly 2 dB: lower GM' = lower GM - 2 dB, upper GM' = upper GM + 2 dB. The lower
-    (aerodynamic) margin is smallest where the destabilising moment M_alpha is largest,
-    i.e. around max q, and only in the tilt channels x and y: roll (z) has no
-    aerodynamic moment and keeps its ~14 dB (set by the integrator on the rigid body).
-    So the lower margin must fail exactly at the slices where the nominal one is below
-    6 + 2 dB, a contiguous window around max q in x and y, and nowhere else.
+    by exactly 6.5 dB: lower GM' = lower GM - 6.5 dB, upper GM' = upper GM + 6.5 dB. The
+    lower (aerodynamic) margin is smallest where the destabilising moment M_alpha is
+    largest, i.e. around max q (12.2-12.4 dB from 60 to 95 s with the flown-loop rule),
+    and only in the tilt channels x and y: roll (z) has no aerodynamic moment and keeps
+    its ~21 dB (set by the integrator on the rigid body). So the lower margin must fail
+    exactly at the slices where the nominal one is below 6 + 6.5 dB, a contiguous window
+    around max q in x and y, and nowhere else. (A cut that large also moves the crossover
+    down, which costs phase and disk margin there; the upper margin only grows.)
     """
     nom = designs["pid"]
-    r_db = 2.0
+    r_db = 6.5
     bad = _analyse(path, _scaled(nom.schedule, (0, 1, 2), 10 ** (-r_db / 20)))
     n = len(path.slices)
     for i in range(n):
@@ -170,9 +176,9 @@ def test_uniform_gain_reduction_fails_lower_margin_exactly_around_max_q(path, de
     assert fail_slices == list(range(fail_slices[0], fail_slices[-1] + 1))  # contiguous
     assert _slice_index(path, "max_q") in fail_slices and _slice_index(path, "mach1") in fail_slices
     assert 0 not in fail_slices and n - 1 not in fail_slices
-    # every other requirement still holds everywhere (it is only the lower margin)
+    # the upper margin and the delay margin still hold everywhere, the loop stays stable
     for ps in bad.passes.values():
-        assert ps["gain_margin_upper"] and ps["phase_margin"] and ps["delay_margin"]
+        assert ps["gain_margin_upper"] and ps["delay_margin"]
         assert ps["closed_loop_stable"] and ps["nyquist_consistent"]
     assert not bad.all_pass
 
@@ -186,7 +192,7 @@ def test_uniform_gain_reduction_fails_lower_margin_exactly_around_max_q(path, de
     assert doc["all_pass"]["pid"] is False
     fl = doc["laws"]["pid"]["failures"]
     assert fl["gain_margin_lower"] == {"x": fail_slices, "y": fail_slices}
-    assert set(fl) <= {"gain_margin_lower", "disk_margin"}
+    assert set(fl) <= {"gain_margin_lower", "disk_margin", "phase_margin"}
     v = doc["verdict"]["pid"]
     t0, t1 = (path.slices[k].data["t_s"] for k in (fail_slices[0], fail_slices[-1]))
     assert v.startswith("PID: requirements NOT met at ")
@@ -198,23 +204,23 @@ def test_uniform_gain_reduction_fails_lower_margin_exactly_around_max_q(path, de
     assert req["gain_margin_lower"]["pass"] is False
     assert req["gain_margin_lower"]["n_fail"] == len(got)
     assert req["gain_margin_lower"]["worst"] < GM_REQ_DB
-    assert req["phase_margin"]["pass"] is True
+    assert req["gain_margin_upper"]["pass"] is True
 
 
 def test_reduced_kp_fails_lower_margin_around_max_q_only(path, designs):
-    """kp x 0.7 (ki, kd unchanged).
+    """kp x 0.4 (ki, kd unchanged).
 
-    The lower margin is read at the low phase crossover (0.6-0.75 rad/s), where the
-    controller's gain is dominated by kp (ki/w is about half of kp there and 90 deg out of
-    phase; kd w is small next to kp at that frequency): |L| drops there by a little less
-    than 20 log10(1/0.7) = 3.1 dB. So the lower margin fails where the nominal one is
-    below about 9 dB, i.e. around max q in x and y; roll (~14 dB nominal) and the thin-air
+    The lower margin is read at the low phase crossover, where the controller's gain is
+    dominated by kp (ki/w is small next to kp there and 90 deg out of phase; kd w is small
+    next to kp at that frequency): |L| drops there by a little less than
+    20 log10(1/0.4) = 8.0 dB. So the lower margin fails where the nominal one is below
+    about 12-14 dB, i.e. around max q in x and y; roll (~21 dB nominal) and the thin-air
     slices keep passing.
     """
     nom = designs["pid"]
-    bad = _analyse(path, _scaled(nom.schedule, (0,), 0.7))
+    bad = _analyse(path, _scaled(nom.schedule, (0,), 0.4))
     n = len(path.slices)
-    full = 20 * math.log10(1 / 0.7)
+    full = 20 * math.log10(1 / 0.4)
     for i in range(n):
         for lp in LOOPS:
             drop = nom.margins[i, lp].gain_margin_lower_dB - bad.margins[i, lp].gain_margin_lower_dB
@@ -235,15 +241,16 @@ def test_reduced_kp_fails_lower_margin_around_max_q_only(path, designs):
 
 
 def test_reduced_rate_gain_fails_phase_margin_everywhere(path, designs):
-    """kd x 0.6: the rate (derivative) gain provides the phase lead at crossover.
+    """kd x 0.5: the rate (derivative) gain provides the phase lead at crossover.
 
-    Every slice is designed to a 50 deg phase margin at its crossover (~2 rad/s), where the
-    plant is nearly a double integrator (-180 deg) and the lead comes from the kd omega
-    term. Cutting kd by 40 % removes about 15 deg of lead and lowers the crossover, where
-    the integrator's lag is larger: the phase margin falls below 30 deg at every slice and
-    in every channel.
+    Every slice is designed to a 50 deg phase margin at its crossover (2-3 rad/s), where
+    the plant is nearly a double integrator (-180 deg) and the lead comes from the kd omega
+    term. Halving kd removes about 20 deg of lead and lowers the crossover, where the
+    integrator's lag is larger: the phase margin falls below 30 deg at every slice and in
+    every channel. (A 40 % cut is not enough with the flown-loop rule, whose integral
+    corner 0.07 w_c costs less phase: it fails 40 of the 150 slice-channels.)
     """
-    bad = _analyse(path, _scaled(designs["pid"].schedule, (2,), 0.6))
+    bad = _analyse(path, _scaled(designs["pid"].schedule, (2,), 0.5))
     assert all(not ps["phase_margin"] for ps in bad.passes.values())
     assert all(ps["closed_loop_stable"] for ps in bad.passes.values())
     v = verdict_text(path, bad, "pid")

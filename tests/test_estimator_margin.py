@@ -23,6 +23,8 @@ Reference numbers:
 from __future__ import annotations
 
 import math
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -38,6 +40,13 @@ from launchctl.design.confirm import (
 from launchctl.errors import ConfigError
 from launchctl.sim import LoopInsertion
 
+# the design the margins issue diagnosed (tests/data/margins_issue): what the table pins
+sys.path.insert(0, str(Path(__file__).parent / "_helpers"))
+import margins_issue as MI  # noqa: E402
+
+PROGRAM = MI.program()
+GAINS = {law: MI.gains(law) for law in ("pid", "uir")}
+
 T_MAX_Q = 86.31
 #: The issue's criterion: the estimator may be left out of the linear analysis if it
 #: moves the margins by less than this.
@@ -50,7 +59,8 @@ CASES = {("pid", "y"): (0.957, 0.9525), ("uir", "y"): (0.729, 0.7260), ("pid", "
 @pytest.fixture(scope="module")
 def truth() -> dict[tuple[str, str], float]:
     """Truth-feedback k_lo at max q by the confirmation's own search (default settings)."""
-    res = confirm_margins([T_MAX_Q], laws=("pid", "uir"), channels=("x", "y"), kinds=("k_lo",), workers=1)
+    res = confirm_margins([T_MAX_Q], laws=("pid", "uir"), channels=("x", "y"), kinds=("k_lo",), workers=1,
+                          program=PROGRAM, gains=GAINS)
     out = {}
     for law, ch in CASES:
         k = res.row(T_MAX_Q, law, ch).k_lo
@@ -61,7 +71,7 @@ def truth() -> dict[tuple[str, str], float]:
 
 @pytest.fixture(scope="module")
 def setup_pid() -> EstimatedSliceSetup:
-    return prepare_slice_estimated(T_MAX_Q, "pid", seed=1)
+    return prepare_slice_estimated(T_MAX_Q, "pid", seed=1, program=PROGRAM, gains=GAINS["pid"])
 
 
 def test_continuations_repeat_bit_identical_and_leave_the_prefix_alone(setup_pid) -> None:
@@ -89,7 +99,7 @@ def test_estimator_moves_k_lo_by_less_than_half_a_dB(truth, law: str, channel: s
     k_truth_table, k_est_measured = CASES[(law, channel)]
     k_truth = truth[(law, channel)]
     assert k_truth == pytest.approx(k_truth_table, abs=0.0015)  # the table's 3 digits
-    c = critical_gain_estimated(T_MAX_Q, law, channel, "k_lo", seed=1)
+    c = critical_gain_estimated(T_MAX_Q, law, channel, "k_lo", seed=1, program=PROGRAM, gains=GAINS[law])
     assert c.value is not None and c.note == ""
     assert c.stable_end is not None and c.unstable_end is not None
     assert c.unstable_end < c.value < c.stable_end < 1.0
@@ -103,7 +113,7 @@ def test_other_seeds_pid_y(truth, seed: int) -> None:
     # PID y, the out-of-plane channel with the smallest margin, with other sensor draws:
     # measured -0.249 dB (seed 2; mostly the growth-rate fit merging a 0.6 rad/s pole
     # into the 1.1 rad/s cluster, see critical_gain_estimated) and -0.131 dB (seed 3)
-    c = critical_gain_estimated(T_MAX_Q, "pid", "y", seed=seed)
+    c = critical_gain_estimated(T_MAX_Q, "pid", "y", seed=seed, program=PROGRAM, gains=GAINS["pid"])
     assert c.value is not None
     assert abs(20.0 * math.log10(c.value / truth[("pid", "y")])) < MAX_EFFECT_DB
 

@@ -19,7 +19,9 @@ from __future__ import annotations
 
 import json
 import math
+import sys
 import warnings
+from pathlib import Path
 
 import control as ct
 import numpy as np
@@ -27,25 +29,27 @@ import pytest
 
 from launchctl.cli import main
 from launchctl.config import load_vehicle
-from launchctl.control import load_gains, make_controller
+from launchctl.control import make_controller
 from launchctl.design import flown as F
 from launchctl.design.synthesis import analyse, worst_margins
 from launchctl.errors import ConfigError
-from launchctl.guidance import default_program
 from launchctl.linearize import CMD_SIGN, LIN_STATES, linearize_path
 from launchctl.sim import LoopInsertion, simulate
 
 DATA = "launchctl/data"
+# the design the margins issue diagnosed (tests/data/margins_issue): what these tests pin
+sys.path.insert(0, str(Path(__file__).parent / "_helpers"))
+import margins_issue as MI  # noqa: E402
 
 
 @pytest.fixture(scope="module")
 def path():
-    return linearize_path(load_vehicle(), program=default_program())
+    return linearize_path(load_vehicle(), program=MI.program())
 
 
 @pytest.fixture(scope="module")
 def gains():
-    return {law: load_gains(f"{DATA}/gains_{law}_default.json") for law in ("pid", "uir")}
+    return {law: MI.gains(law) for law in ("pid", "uir")}
 
 
 def _i(path, t):
@@ -264,8 +268,8 @@ def test_out_of_plane_gain_cut_loses_control_and_says_so():
     """The issue: UIR with the y-channel gain cut to 0.5 (inside the 6 dB the old report
     promised) loses out-of-plane control, yet the run ended 'done'. Now it stops."""
     veh = load_vehicle()
-    ctrl = make_controller("uir", load_gains(f"{DATA}/gains_uir_default.json"), veh.nozzle.max_deflection_rad)
-    r = simulate(veh, controller=ctrl, guidance=default_program(), disturbances="all", seed=1,
+    ctrl = make_controller("uir", MI.gains("uir"), veh.nozzle.max_deflection_rad)
+    r = simulate(veh, controller=ctrl, guidance=MI.program(), disturbances="all", seed=1,
                  insertion=LoopInsertion(0.0, gain=(1.0, 0.5, 1.0)))
     assert r.status == "lost_control" and not r.success
     assert "lost control at t = " in r.message and "30 deg" in r.message
@@ -276,8 +280,8 @@ def test_insertion_gain_and_delay_act_on_one_channel_only():
     """Gain 1 and no delay leave the flight bit-identical; a delay in y changes the zeta
     nozzles (the out-of-plane channel, driven by the disturbances) and not xi."""
     veh = load_vehicle()
-    ctrl = make_controller("pid", load_gains(f"{DATA}/gains_pid_default.json"), veh.nozzle.max_deflection_rad)
-    kw = dict(controller=ctrl, guidance=default_program(), until=100.0, disturbances="thrust,nozzle", seed=3)
+    ctrl = make_controller("pid", MI.gains("pid"), veh.nozzle.max_deflection_rad)
+    kw = dict(controller=ctrl, guidance=MI.program(), until=100.0, disturbances="thrust,nozzle", seed=3)
     r0 = simulate(veh, **kw)
     r1 = simulate(veh, insertion=LoopInsertion(50.0), **kw)
     assert np.array_equal(r0.x, r1.x)
@@ -314,7 +318,7 @@ def test_bad_break_points_slices_and_insertions(path, gains):
 def test_cli_flown_margins_verdict_and_errors(path, gains, tmp_path, capsys):
     pf = tmp_path / "path.npz"
     path.save(pf)
-    rc = main(["margins", "--gains", f"{DATA}/gains_pid_default.json", "--path", str(pf), "--points",
+    rc = main(["margins", "--gains", MI.gains_path("pid"), "--path", str(pf), "--points",
                "zeta_cmd,xi_cmd", "--json"])
     out = json.loads(capsys.readouterr().out)
     assert rc == 1 and out["all_pass"] is False and out["verdict_from"] == "flown"
@@ -323,7 +327,7 @@ def test_cli_flown_margins_verdict_and_errors(path, gains, tmp_path, capsys):
     for args, msg in ((["--points", "zeta_cmd,bogus"], "unknown break point 'bogus'"),
                       (["--confirm", "--confirm-times", "500"], "outside the flight"),
                       (["--confirm", "--confirm-channels", "w"], "unknown channel 'w'")):
-        rc = main(["margins", "--gains", f"{DATA}/gains_pid_default.json", "--path", str(pf), *args])
+        rc = main(["margins", "--gains", MI.gains_path("pid"), "--path", str(pf), *args])
         err = capsys.readouterr().err
         assert rc == 2 and msg in err and len(err.strip().splitlines()) == 1 and "Traceback" not in err
 
@@ -340,7 +344,7 @@ def predicted_vs_flown(path, gains):
     from launchctl.linearize import LinearPath
 
     assert tuple(default_confirmation_times(path)) == CONFIRM_TIMES
-    conf = confirm_margins(list(CONFIRM_TIMES), laws=["pid", "uir"], channels=["x", "y"], gains=gains, workers=2)
+    conf = confirm_margins(list(CONFIRM_TIMES), laws=["pid", "uir"], channels=["x", "y"], gains=gains, program=MI.program(), workers=2)
     sub = LinearPath([path.slices[_i(path, t)] for t in CONFIRM_TIMES], meta=path.meta)
     rows = []
     with warnings.catch_warnings():
@@ -398,7 +402,7 @@ def test_margin_report_shows_the_flown_loop_first(path, gains, tmp_path):
         warnings.simplefilter("ignore")
         res = analyse(sub, gains["uir"])
         fa = F.analyse_flown(sub, gains["uir"])
-    conf = confirm_margins([86.31], laws=["uir"], channels=["y"], kinds=["k_lo"], gains=gains, workers=1)
+    conf = confirm_margins([86.31], laws=["uir"], channels=["y"], kinds=["k_lo"], gains=gains, program=MI.program(), workers=1)
     files = write_margin_report(tmp_path / "rep", sub, {"uir": res}, flown={"uir": fa}, confirmation=conf)
     html = (tmp_path / "rep" / "margin_report.html").read_text(encoding="utf-8")
     i_flown = html.index("UIR, the loop that flies: requirements NOT met")
@@ -444,7 +448,7 @@ def test_bandwidth_separation_shows_the_out_of_plane_cause(path, gains):
         sep = fa.separation()["channels"]
         assert sep["y"]["worst"]["ratio"] == pytest.approx(1.19, abs=0.1) and not sep["y"]["all_ok"]
         assert sep["x"]["all_ok"] and sep["x"]["worst"]["ratio"] > 30.0
-        slow = linearize_path(load_vehicle(), program=replace(default_program(), crossrange_omega_rad_s=0.05))
+        slow = linearize_path(load_vehicle(), program=replace(MI.program(), crossrange_omega_rad_s=0.05))
         fb = F.analyse_flown(slow, gains["pid"], points=pts, mimo=False)
     sb = fb.separation()["channels"]
     assert sb["y"]["all_ok"] and sb["y"]["worst"]["ratio"] == pytest.approx(16.3, abs=1.0)

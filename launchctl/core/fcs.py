@@ -204,6 +204,246 @@ def _table_lookup(g: np.ndarray, at: int, t: float) -> float:
     return g[y0 + j] * (1.0 - f) + g[y0 + j + 1] * f
 
 
+# ------------------------------------------------------------------ terminal guidance
+#: Length of the terminal-guidance block appended after the path table (code 1).
+TERM_LEN = 23
+#: Offsets inside the terminal block (``T0 = 19 + 2 n`` after the path table of n rows).
+T_GAIN, T_ALT, T_FPA, T_MS, T_MP0, T_RE, T_RAMP, T_FREEZE, T_MAXC, T_NSTEP, T_QS, T_TB, T_FILT, T_QL = range(14)
+#: State kept by the loop: start time, freeze time (nan until), frozen a, b, the filtered
+#: thrust estimate (N), its sample count and the time of its last update; then telemetry:
+#: the last uncorrected predicted burnout errors (m, rad, after the calibration).
+T_TS, T_TF, T_AF, T_BF, T_FF, T_FN, T_FT, T_EH, T_EG = range(14, 23)
+#: After the fixed block: the calibration table ``[m, t[m], e_alt[m], e_fpa[m]]`` (the
+#: nominal flight's own predicted errors; m = 0: none).
+
+
+@njit(cache=True)
+def terminal_offset(gparams: np.ndarray) -> int:
+    """Index of the terminal-guidance block in a code-1 ``gparams``, or -1 if absent/off."""
+    if gparams.shape[0] < 19:
+        return -1
+    n = int(gparams[18])
+    t0 = 19 + 2 * n
+    if gparams.shape[0] < t0 + TERM_LEN or not gparams[t0 + T_GAIN] > 0.0:
+        return -1
+    return t0
+
+
+@njit(cache=True)
+def nominal_pitch(gparams: np.ndarray, t0: int, tt: float) -> tuple[float, float]:
+    """Pitch of the targeted nominal flight at time ``tt`` and its slope (rad, rad/s).
+
+    On the nominal flight the body follows the recorded inertial path angle plus the
+    exo-atmospheric bias, ``P(t) = gamma_nom(t) + bias c((t - t_bias0)/t_bias)`` with
+    ``t_bias0`` the *nominal* flight's bias start (terminal block), so that ``P`` is a
+    function of time alone. The slope is the table's (piecewise constant) plus the bias
+    ramp's.
+    """
+    n = int(gparams[18])
+    p = _table_lookup(gparams, 18, tt)
+    j, f = interval(gparams, 19, n, tt)
+    dp = 0.0
+    if n >= 2 and tt > gparams[19] and tt < gparams[19 + n - 1]:
+        dp = (gparams[19 + n + j + 1] - gparams[19 + n + j]) / (gparams[19 + j + 1] - gparams[19 + j])
+    c, dc = _smooth((tt - gparams[t0 + T_TB]) / gparams[6])
+    p += gparams[5] * c
+    dp += gparams[5] * dc / gparams[6]
+    return p, dp
+
+
+@njit(cache=True)
+def terminal_time_to_go(gparams: np.ndarray, t0: int, t: float, aux: np.ndarray) -> tuple[float, float, float]:
+    """Time to go to propellant depletion (s), the mass time constant ``m / mdot`` (s)
+    and the estimated mass (kg).
+
+    From the propellant gauge only (``aux`` fuel + oxidizer mass) and the loaded
+    propellant ``m_p0`` known on the pad: the flow is ``(m_p0 - m_p)/t`` (constant-flow
+    engine), so ``t_go = m_p / mdot``; the mass is ``m = m_s + m_p`` with the nominal
+    structural (burnout) mass ``m_s`` and ``tau = m / mdot``. nan when the flow cannot be
+    estimated.
+    """
+    mp = aux[38] + aux[39]
+    burned = gparams[t0 + T_MP0] - mp
+    if t <= 0.0 or burned <= 0.0:
+        return math.nan, math.nan, math.nan
+    mdot = burned / t
+    m = gparams[t0 + T_MS] + mp
+    return mp / mdot, m / mdot, m
+
+
+@njit(cache=True)
+def terminal_predict(gparams: np.ndarray, t0: int, t: float, x: np.ndarray, aux: np.ndarray,
+                     tgo: float, tau: float, a0: float, a: float, b: float, out: np.ndarray) -> None:
+    """Predicted burnout state of the corrected nominal pitch program and its sensitivities.
+
+    Point mass in the vertical Y-Z plane (flat earth, as the simulator), gravity
+    ``g(z) = g_now ((R + z_now)/(R + z))^2`` (``g_now`` = ``aux`` gravity), no aerodynamic
+    force (thin air), thrust acceleration ``a_T(s) = a0 tau / (tau - s)`` from the present
+    thrust acceleration ``a0`` (the filtered accelerometer estimate) and the mass time
+    constant ``tau``, thrust along the pitch ``chi(s) = P(t + s) + a + b s`` (s the time
+    from now), up to ``t_go``. Fixed-step RK4 with ``n`` steps (smooth in the state).
+    ``out = [z, v_y, v_z, dz/da, dv_y/da, dv_z/da, dz/db, dv_y/db, dv_z/db]`` at burnout.
+    """
+    n = int(gparams[t0 + T_NSTEP])
+    re = gparams[t0 + T_RE]
+    g0 = aux[6] * (re + x[2]) ** 2
+    h = tgo / n
+    s = np.empty(9)
+    k = np.empty((4, 9))
+    s[0] = x[2]
+    s[1] = x[4]
+    s[2] = x[5]
+    for i in range(3, 9):
+        s[i] = 0.0
+    y = np.empty(9)
+    for i in range(n):
+        si = i * h
+        for st in range(4):
+            if st == 0:
+                ss = si
+                for m in range(9):
+                    y[m] = s[m]
+            else:
+                ss = si + (h if st == 3 else 0.5 * h)
+                f = h if st == 3 else 0.5 * h
+                for m in range(9):
+                    y[m] = s[m] + f * k[st - 1, m]
+            p, _ = nominal_pitch(gparams, t0, t + ss)
+            chi = p + a + b * ss
+            at = a0 * tau / (tau - ss)
+            sc = math.sin(chi)
+            cc = math.cos(chi)
+            rz = re + y[0]
+            g = g0 / (rz * rz)
+            dg = -2.0 * g / rz
+            k[st, 0] = y[2]
+            k[st, 1] = at * sc
+            k[st, 2] = at * cc - g
+            k[st, 3] = y[5]
+            k[st, 4] = at * cc
+            k[st, 5] = -at * sc - dg * y[3]
+            k[st, 6] = y[8]
+            k[st, 7] = at * cc * ss
+            k[st, 8] = -at * sc * ss - dg * y[6]
+        for m in range(9):
+            s[m] += h / 6.0 * (k[0, m] + 2.0 * k[1, m] + 2.0 * k[2, m] + k[3, m])
+    for m in range(9):
+        out[m] = s[m]
+
+
+@njit(cache=True)
+def terminal_solve(gparams: np.ndarray, t0: int, t: float, x: np.ndarray, aux: np.ndarray,
+                   tgo: float, tau: float, a0: float, diag: np.ndarray) -> tuple[float, float]:
+    """The correction (a, b) of the nominal pitch program that zeroes the predicted
+    burnout altitude and flight-path angle errors: two Newton steps from (0, 0) (a fixed
+    iteration count, so the result is a smooth, memoryless function of the state).
+    ``diag = [e_alt_m, e_fpa_rad]`` of the uncorrected (a = b = 0) prediction.
+
+    The errors are taken relative to the calibration table (the same predictor's errors
+    along the targeted nominal flight, a function of time): on the nominal vehicle the
+    predictor's model errors (drag, lift, the thrust's pressure term) cancel and the
+    term has nothing to correct."""
+    cal_h = 0.0
+    cal_g = 0.0
+    c0 = t0 + TERM_LEN
+    if gparams.shape[0] > c0 and gparams[c0] >= 2.0:
+        mc = int(gparams[c0])
+        j, f = interval(gparams, c0 + 1, mc, t)
+        cal_h = gparams[c0 + 1 + mc + j] * (1.0 - f) + gparams[c0 + 1 + mc + j + 1] * f
+        cal_g = gparams[c0 + 1 + 2 * mc + j] * (1.0 - f) + gparams[c0 + 1 + 2 * mc + j + 1] * f
+    out = np.empty(9)
+    a = 0.0
+    b = 0.0
+    for it in range(2):
+        terminal_predict(gparams, t0, t, x, aux, tgo, tau, a0, a, b, out)
+        z, vy, vz = out[0], out[1], out[2]
+        v2 = vy * vy + vz * vz
+        e0 = z - gparams[t0 + T_ALT] - cal_h
+        e1 = math.atan2(vz, vy) - gparams[t0 + T_FPA] - cal_g
+        if it == 0:
+            diag[0] = e0
+            diag[1] = e1
+        j00 = out[3]
+        j01 = out[6]
+        j10 = (vy * out[5] - vz * out[4]) / v2
+        j11 = (vy * out[8] - vz * out[7]) / v2
+        det = j00 * j11 - j01 * j10
+        if det == 0.0 or not math.isfinite(det):
+            return 0.0, 0.0
+        a -= (j11 * e0 - j01 * e1) / det
+        b -= (-j10 * e0 + j00 * e1) / det
+    return a, b
+
+
+@njit(cache=True)
+def terminal_term(gparams: np.ndarray, t0: int, t: float, x: np.ndarray, aux: np.ndarray,
+                  pitch: float, rate: float) -> tuple[float, float]:
+    """Blend the closed-loop terminal law into the exo-atmospheric pitch (rad, rad/s).
+
+    ``pitch_T = P(t) + A``, ``rate_T = dP/dt + B`` with ``(A, B)`` the smoothly limited
+    correction (``A = L tanh(a / L)``, ``L = max_correction / sqrt(1 + (q / q_L)^2)``: less
+    authority in denser air, none of that reduction when ``q_L = 0``; B its derivative times b),
+    blended in from the terminal start ``t_s`` (stored) with ``w = gain c((t - t_s)/ramp)``.
+    Once ``t_go <= freeze`` the last solution is frozen (stored in ``gparams``) and flown
+    open loop: ``a + b (t - t_freeze)``.
+
+    The thrust is estimated as ``F = f_axial m`` (accelerometer axial specific force times
+    the gauge mass) through a fading-memory average from the terminal start (gain
+    ``max(1/k, dt/t_filter)``, stored in ``gparams``): the engine's thrust fluctuation
+    (0.5 % per sample) would otherwise move the predicted burnout by hundreds of metres
+    from one tick to the next.
+    """
+    tgo, tau, m = terminal_time_to_go(gparams, t0, t, aux)
+    if not math.isfinite(tgo):
+        return pitch, rate
+    f_meas = aux[37] * m
+    k = gparams[t0 + T_FN]
+    if k <= 0.0:
+        gparams[t0 + T_FF] = f_meas
+    else:
+        gk = (t - gparams[t0 + T_FT]) / gparams[t0 + T_FILT]
+        if gk < 1.0 / (k + 1.0):
+            gk = 1.0 / (k + 1.0)
+        if gk > 1.0:
+            gk = 1.0
+        gparams[t0 + T_FF] += gk * (f_meas - gparams[t0 + T_FF])
+    gparams[t0 + T_FN] = k + 1.0
+    gparams[t0 + T_FT] = t
+    a0 = gparams[t0 + T_FF] / m
+    tf = gparams[t0 + T_TF]
+    if math.isnan(tf):
+        if tgo > 0.0:
+            diag = np.empty(2)
+            a, b = terminal_solve(gparams, t0, t, x, aux, tgo, tau, a0, diag)
+            gparams[t0 + T_EH] = diag[0]
+            gparams[t0 + T_EG] = diag[1]
+        else:
+            a, b = 0.0, 0.0
+        if tgo <= gparams[t0 + T_FREEZE]:
+            gparams[t0 + T_TF] = t
+            gparams[t0 + T_AF] = a
+            gparams[t0 + T_BF] = b
+    else:
+        a = gparams[t0 + T_AF] + gparams[t0 + T_BF] * (t - tf)
+        b = gparams[t0 + T_BF]
+    lim = gparams[t0 + T_MAXC]
+    if gparams[t0 + T_QL] > 0.0:
+        # less authority in denser air: L / sqrt(1 + (q / q_L)^2)
+        r_q = aux[2] / gparams[t0 + T_QL]
+        lim = lim / math.sqrt(1.0 + r_q * r_q)
+    th = math.tanh(a / lim)
+    ca = lim * th
+    cb = (1.0 - th * th) * b
+    p, dp = nominal_pitch(gparams, t0, t)
+    p_t = p + ca
+    r_t = dp + cb
+    w, dw = _smooth((t - gparams[t0 + T_TS]) / gparams[t0 + T_RAMP])
+    kg = gparams[t0 + T_GAIN]
+    w *= kg
+    dw *= kg / gparams[t0 + T_RAMP]
+    return (1.0 - w) * pitch + w * p_t, (1.0 - w) * rate + w * r_t + dw * (p_t - pitch)
+
+
 @njit(cache=True)
 def guidance_ref(code: int, gparams: np.ndarray, t: float, x: np.ndarray, aux: np.ndarray,
                  u: np.ndarray, ref: np.ndarray) -> None:
@@ -228,6 +468,14 @@ def guidance_ref(code: int, gparams: np.ndarray, t: float, x: np.ndarray, aux: n
     ``[n, t_0..t_{n-1}, psi[n], theta[n], phi[n] (, t_step, step_psi, step_theta, step_phi)]``,
     linear in time, rates by the slope, with an optional reference step.
     ``gparams[7]`` (code 1) carries the bias start time, set by the loop (nan until then).
+
+    Optional closed-loop terminal guidance (code 1): a block of :data:`TERM_LEN` values
+    after the path table (the table is then always present, ``k_path`` possibly 0), then
+    its calibration table; see :func:`terminal_term` and docs/guidance_and_control.md,
+    Sec. 2b. From the dynamic pressure falling below its start value after max q, the
+    pitch is blended toward the targeted nominal pitch plus a predictor-corrector
+    correction that nulls the predicted burnout altitude and flight-path-angle errors.
+    Programs without the block fly exactly as before.
     """
     for i in range(6):
         ref[i] = 0.0
@@ -278,6 +526,15 @@ def guidance_ref(code: int, gparams: np.ndarray, t: float, x: np.ndarray, aux: n
                     c, dc = _smooth((t - gparams[7]) / t_bias)
                     pitch += bias * c
                     rate += bias * dc / t_bias
+                # closed-loop terminal guidance (optional block after the path table), from
+                # the dynamic pressure falling below its start value after max q on
+                t0 = terminal_offset(gparams)
+                if t0 >= 0:
+                    if (math.isnan(gparams[t0 + T_TS]) and aux[2] < gparams[t0 + T_QS] and t > t_end + t_bl
+                            and vz > 0.0 and gparams[8] > gparams[t0 + T_QS]):
+                        gparams[t0 + T_TS] = t
+                    if not math.isnan(gparams[t0 + T_TS]):
+                        pitch, rate = terminal_term(gparams, t0, t, x, aux, pitch, rate)
         ref[2] = -pitch
         ref[5] = -rate
         # out of the Y-Z plane: after the pitch-over, follow the air-relative velocity's

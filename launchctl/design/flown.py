@@ -309,8 +309,16 @@ def build_flown_loop(sl: Any, law: str, g: np.ndarray, cfg: FlownLoopConfig | No
     Cm_p = np.asarray(sl.C)[0:6, :]  # psi, theta, phi, p, q, r
     Em, Er, Gw = fc["err_meas"], fc["err_ref"], fc["guid_w"]
     # drop the plant states nothing reads (downrange position, frozen altitude): pure
-    # integrators on the imaginary axis that no break point can excite or see
-    keep = [j for j in range(n) if np.any(A[:, j] != 0) or np.any(Gx[:, j] != 0) or np.any(Cm_p[:, j] != 0)]
+    # integrators on the imaginary axis that no break point can excite or see; repeated
+    # until every kept state is read by a kept state, the guidance or the sensors (a
+    # velocity whose only reader was a dropped position is dropped too, e.g. in vacuum
+    # once the terminal guidance has frozen its correction)
+    keep = list(range(n))
+    while True:
+        new_keep = [j for j in keep if np.any(A[keep, j] != 0) or np.any(Gx[:, j] != 0) or np.any(Cm_p[:, j] != 0)]
+        if len(new_keep) == len(keep):
+            break
+        keep = new_keep
     A = A[np.ix_(keep, keep)]
     Bu, Bw, Bt = Bu[keep], Bw[keep], Bt[keep]
     Cm_p, Gx = Cm_p[:, keep], Gx[:, keep]

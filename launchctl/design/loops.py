@@ -15,6 +15,8 @@ period, 5 ms), one period of computation and actuator-command latency (10 ms) an
 
 from __future__ import annotations
 
+import functools
+
 from dataclasses import dataclass
 
 import control as ct
@@ -32,9 +34,15 @@ class LoopConfig:
 
 
 def delay_block(cfg: LoopConfig) -> ct.StateSpace:
-    if cfg.delay_s <= 0:
+    """Pade model of the loop delay (a shared, cached system: do not modify it)."""
+    return _delay_block(float(cfg.delay_s), int(cfg.pade_order))
+
+
+@functools.lru_cache(maxsize=64)
+def _delay_block(delay_s: float, order: int) -> ct.StateSpace:
+    if delay_s <= 0:
         return ct.ss([], [], [], [[1.0]])
-    num, den = ct.pade(cfg.delay_s, cfg.pade_order)
+    num, den = ct.pade(delay_s, order)
     return ct.ss(ct.tf(num, den))
 
 
@@ -53,10 +61,38 @@ def law_blocks(law: str, g: np.ndarray) -> tuple[ct.TransferFunction, ct.Transfe
 
 
 def law_row(law: str, g: np.ndarray) -> ct.StateSpace:
-    """The law as one 1 x 2 state space acting on (attitude error, rate error)."""
-    c_th, c_om = law_blocks(law, g)
-    K = ct.tf([[c_th.num[0][0], c_om.num[0][0]]], [[c_th.den[0][0], c_om.den[0][0]]])
-    return ct.ss(K)
+    """The law as one 1 x 2 state space acting on (attitude error, rate error).
+
+    Built from its matrices (the transfer functions of :func:`law_blocks`, one state per
+    integrator or filter): PID ``kp e + ki int(e) + kd x_f`` with
+    ``tf dx_f/dt = de - x_f``; UIR ``(k/mu)((k0 + k1) e + k0 k1 int(e) + de)``.
+    """
+    if law == "pid":
+        kp, ki, kd, tf = (float(v) for v in g)
+        a, b, c = [], [], []
+        d = [kp, 0.0]
+        if ki > 0:
+            a.append([0.0])
+            b.append([1.0, 0.0])
+            c.append(ki)
+        if tf > 0:
+            b.append([0.0, 1.0 / tf])
+            c.append(kd)
+        else:
+            d[1] = kd
+        n = len(b)
+        A = np.zeros((n, n))
+        if tf > 0:
+            A[n - 1, n - 1] = -1.0 / tf
+        B = np.array(b, dtype=float).reshape(n, 2)
+        C = np.array(c, dtype=float).reshape(1, n)
+        return ct.ss(A, B, C, np.array([d]))
+    if law == "uir":
+        k0, k1, k, mu = (float(v) for v in g)
+        kk = k / mu
+        return ct.ss(np.zeros((1, 1)), np.array([[1.0, 0.0]]), np.array([[kk * k0 * k1]]),
+                     np.array([[kk * (k0 + k1), kk]]))
+    raise ValueError(f"law must be pid or uir, got {law!r}")
 
 
 def open_loop(sl, loop: str, law: str, g: np.ndarray, cfg: LoopConfig | None = None,

@@ -383,10 +383,40 @@ def _eval(L: System, s: complex | np.ndarray) -> np.ndarray:
             val = d + np.sum(res[:, None] / (sa.reshape(-1)[None, :] - lam[:, None]), axis=0)
         val = np.where(np.isfinite(val), val, np.inf)
         return val.reshape(sa.shape) if sa.ndim else np.asarray(val[0])
+    if isinstance(L, ct.StateSpace) and L.nstates > 0 and L.ninputs == 1 and L.noutputs == 1:
+        return _resolvent(L, s)
     with np.errstate(all="ignore"), warnings.catch_warnings():
         warnings.simplefilter("ignore")
         val = L(s, warn_infinite=False)
     return np.asarray(val, dtype=np.complex128)
+
+
+def _resolvent(L: ct.StateSpace, s: complex | np.ndarray) -> np.ndarray:
+    """``D + C (s I - A)^-1 B`` by one batched LU solve per frequency (vectorised), inf at
+    a pole; the same value python-control's Horner evaluation (slycot ``tb05ad``, a
+    Hessenberg solve per point) returns, without its per-point Python overhead."""
+    A = np.asarray(L.A, dtype=float)
+    B = np.asarray(L.B, dtype=float)[:, 0]
+    C = np.asarray(L.C, dtype=float)[0]
+    d = complex(np.asarray(L.D)[0, 0])
+    sa = np.asarray(s, dtype=np.complex128)
+    flat = sa.reshape(-1)
+    n = A.shape[0]
+    M = flat[:, None, None] * np.eye(n)[None, :, :] - A[None, :, :]
+    out = np.empty(flat.shape, dtype=np.complex128)
+    with np.errstate(all="ignore"):
+        try:
+            x = np.linalg.solve(M, np.broadcast_to(B.astype(np.complex128), (flat.size, n))[..., None])[..., 0]
+            out[:] = d + x @ C
+        except np.linalg.LinAlgError:
+            # a frequency on a pole: point by point, inf there
+            for j in range(flat.size):
+                try:
+                    out[j] = d + C @ np.linalg.solve(M[j], B.astype(np.complex128))
+                except np.linalg.LinAlgError:
+                    out[j] = np.inf
+    out = np.where(np.isfinite(out), out, np.inf)
+    return out.reshape(sa.shape) if sa.ndim else np.asarray(out[0])
 
 
 def _eval_at_zero(L: System) -> complex:

@@ -16,9 +16,11 @@ together, from the vehicle and the linear path, in this order:
      command, sensed angle, sensed rate, guidance output).
 
    The cross-range steering (``crossrange_omega_rad_s``) closes through the out-of-plane
-   channel y, the path feedback (``path_gain``) through the pitch channel x. Gains are
-   tried from the largest down, and the slices in order of decreasing dynamic pressure,
-   so a candidate that fails is usually rejected at its first slice.
+   channel y, the path feedback (``path_gain``) and the terminal guidance through the
+   pitch channel x. Gains are tried from the largest down (the terminal guidance's freeze
+   time-to-go from the shortest up), and the slices in order of decreasing dynamic
+   pressure (the terminal search: from burnout back), so a candidate that fails is
+   usually rejected at its first slice.
 3. **Pitch-plane load relief** (``pitch_load_relief``, the fraction of the air-relative
    velocity direction the pitch reference follows): chosen on the models, as the ladder
    value that minimizes the largest RMS of ``q alpha`` under Dryden lateral turbulence
@@ -68,8 +70,12 @@ CHANNEL_POINTS: dict[str, tuple[str, ...]] = {
     "x": ("xi_cmd", "phi_meas", "p_meas", "phi_ref"),
     "y": ("zeta_cmd", "theta_meas", "q_meas", "theta_ref"),
 }
-#: The guidance gain (a :class:`launchctl.guidance.GravityTurn` field) of each tilt channel.
-CHANNEL_GAIN = {"x": "path_gain", "y": "crossrange_omega_rad_s"}
+#: The guidance gain (a :class:`launchctl.guidance.GravityTurn` field) each search sets, and
+#: the channel whose break points it is checked at: the cross-range steering (y), the
+#: terminal guidance's freeze time-to-go (x: its gains grow as the time-to-go falls, so it
+#: flies its last correction open loop from the freeze on) and the path feedback (x).
+CHANNEL_GAIN = {"y": "crossrange_omega_rad_s", "terminal": "terminal_freeze_s", "x": "path_gain"}
+SEARCH_CHANNEL = {"y": "y", "terminal": "x", "x": "x"}
 
 
 @dataclass(frozen=True)
@@ -86,6 +92,11 @@ class GuidanceDesignRule:
         Candidate path-feedback gains (rad of reference per rad of path-angle error),
         tried from the largest down. Below about 1 the path mode is unstable (the gravity
         turn's own instability is not held), which the eigenvalue check catches.
+    terminal_freeze_ladder_s : tuple of float
+        Candidate freeze times-to-go of the terminal guidance (s), tried from the
+        shortest up (only when the program has it on): the terminal law's gains grow as
+        the time-to-go falls, so from the freeze on it flies its last correction open
+        loop; the shortest freeze whose loop keeps the separation and the margins wins.
     load_relief_ladder : tuple of float
         Candidate pitch-plane load-relief fractions in [0, 1].
     load_relief_qbar_fraction : float
@@ -99,6 +110,7 @@ class GuidanceDesignRule:
     separation_ratio: float = BANDWIDTH_SEPARATION
     crossrange_ladder_rad_s: tuple[float, ...] = (0.2, 0.14, 0.1, 0.07, 0.05, 0.035)
     path_gain_ladder: tuple[float, ...] = (3.0, 2.0, 1.5, 1.0)
+    terminal_freeze_ladder_s: tuple[float, ...] = (8.0, 10.0, 12.0, 15.0, 20.0, 25.0, 30.0)
     load_relief_ladder: tuple[float, ...] = (0.0, 0.25, 0.5, 0.75, 1.0)
     load_relief_qbar_fraction: float = 0.5
     turbulence_sigma_mps: float = 2.0
@@ -107,7 +119,7 @@ class GuidanceDesignRule:
     def __post_init__(self) -> None:
         if not (math.isfinite(self.separation_ratio) and self.separation_ratio >= 1.0):
             raise ConfigError(f"guidance_rule.separation_ratio must be >= 1, got {self.separation_ratio!r}")
-        for name in ("crossrange_ladder_rad_s", "path_gain_ladder", "load_relief_ladder"):
+        for name in ("crossrange_ladder_rad_s", "path_gain_ladder", "load_relief_ladder", "terminal_freeze_ladder_s"):
             lad = getattr(self, name)
             if not lad or not all(isinstance(v, int | float) and math.isfinite(v) and v >= 0 for v in lad):
                 raise ConfigError(f"guidance_rule.{name} must be a non-empty list of finite numbers >= 0, got {lad!r}")
@@ -161,8 +173,11 @@ class FlightControlDesign:
 
     def guidance_gains(self) -> dict[str, float]:
         p = self.program
-        return {"crossrange_omega_rad_s": p.crossrange_omega_rad_s, "path_gain": p.path_gain,
-                "pitch_load_relief": p.pitch_load_relief, "crossrange_load_relief": p.crossrange_load_relief}
+        out = {"crossrange_omega_rad_s": p.crossrange_omega_rad_s, "path_gain": p.path_gain,
+               "pitch_load_relief": p.pitch_load_relief, "crossrange_load_relief": p.crossrange_load_relief}
+        if getattr(p, "terminal_gain", 0.0) > 0:
+            out["terminal_freeze_s"] = p.terminal_freeze_s
+        return out
 
     def summary(self) -> dict[str, Any]:
         """Plain data: the guidance gains, the verdicts, the worst margins, the search."""
@@ -209,15 +224,19 @@ def _try_gain(path: Any, vehicle: Any, program: Any, ch: str, value: float, sche
     p2 = relinearize_guidance(path, vehicle, prog)
     rows = []
     ok_all = True
+    lc = SEARCH_CHANNEL[ch]
+    # high dynamic pressure first (the attitude loops' tightest slices); the terminal
+    # guidance's gains grow toward burnout: last slices first
+    order = _slice_order(p2) if ch != "terminal" else list(range(len(p2.slices)))[::-1]
     for law, sched in schedules.items():
         row: dict[str, Any] = {"channel": ch, "gain": CHANNEL_GAIN[ch], "value": float(value), "law": law,
                                "pass": True, "slices_checked": 0, "first_failure": None}
-        for i in _slice_order(p2):
+        for i in order:
             sl = p2.slices[i]
-            sm = flown_slice_margins(sl, law, sched.at(sl.data["t_s"]), cfg, points=CHANNEL_POINTS[ch],
+            sm = flown_slice_margins(sl, law, sched.at(sl.data["t_s"]), cfg, points=CHANNEL_POINTS[lc],
                                      mimo=False, mode_study=False)
             row["slices_checked"] += 1
-            bad = _check_slice(sm, req, CHANNEL_POINTS[ch], ch, rule.separation_ratio)
+            bad = _check_slice(sm, req, CHANNEL_POINTS[lc], lc, rule.separation_ratio)
             if bad:
                 row["pass"] = False
                 row["first_failure"] = {"t_s": float(sl.data["t_s"]), "failed": bad}
@@ -315,17 +334,22 @@ def design_flight_control(vehicle: Any, path: Any, program: Any, *, req: MarginR
     t1 = time.perf_counter()
     search: list[dict[str, Any]] = []
     prog = program
-    for ch, ladder in (("y", rule.crossrange_ladder_rad_s), ("x", rule.path_gain_ladder)):
+    searches: list[tuple[str, tuple[float, ...], bool]] = [("y", rule.crossrange_ladder_rad_s, True)]
+    if getattr(program, "terminal_gain", 0.0) > 0:
+        searches.append(("terminal", rule.terminal_freeze_ladder_s, False))
+    searches.append(("x", rule.path_gain_ladder, True))
+    for ch, ladder, largest_first in searches:
         chosen = None
-        for v in sorted(set(float(x) for x in ladder), reverse=True):
+        for v in sorted(set(float(x) for x in ladder), reverse=largest_first):
             cand, rows = _try_gain(path, vehicle, prog, ch, v, schedules, req, cfg, rule)
             search += rows
             if cand is not None:
                 chosen = cand
                 break
         if chosen is None:
-            # nothing on the ladder passes: keep the smallest gain (the final check fails)
-            chosen = replace(prog, **{CHANNEL_GAIN[ch]: float(min(ladder))})
+            # nothing on the ladder passes: keep the most conservative value (the final
+            # check fails and says where)
+            chosen = replace(prog, **{CHANNEL_GAIN[ch]: float(min(ladder) if largest_first else max(ladder))})
         prog = chosen
     timings["guidance_gains"] = time.perf_counter() - t1
 

@@ -1,0 +1,222 @@
+"""Guidance and attitude designed as one system (:mod:`launchctl.design.system`).
+
+Where the numbers come from:
+
+* the requirements are the issue's floors (:class:`MarginRequirements`: 6 dB, 30 deg,
+  100 ms, disk 0.5) and the bandwidth-separation rule (guidance crossover at most 1/5 of
+  the attitude crossover), checked here on the flown analyses the design returns and on
+  an independent re-analysis of the written files;
+* the rejected cross-range candidates: the margins issue measured the shipped 0.2 rad/s
+  out-of-plane guidance loop at a separation of 1.19 (PID, old schedule) and a y-channel
+  lower gain margin below 1 dB at max q; the redesigned schedules still cannot hold it;
+* the turbulence score: checked against a second implementation (the steady-state
+  covariance of the closed loop with the Dryden shaping filter in series, a Lyapunov
+  equation) to 2 %;
+* the shipped defaults: ``scripts/regenerate_defaults.py`` wrote them with this design,
+  so a re-run must give the same gains (to 1e-9) and the same guidance gains.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import warnings
+from dataclasses import replace
+
+import control as ct
+import numpy as np
+import pytest
+import scipy.linalg as sla
+
+from launchctl.cli import main
+from launchctl.config import load_vehicle
+from launchctl.control import load_gains
+from launchctl.core.wind import dryden_shaping_filter
+from launchctl.design import system as S
+from launchctl.design.flown import BANDWIDTH_SEPARATION, FlownLoopConfig, analyse_flown, flown_interconnect
+from launchctl.design.requirements import MarginRequirements
+from launchctl.errors import ConfigError
+from launchctl.guidance import GravityTurn, default_program
+from launchctl.linearize import LinearPath, linearize_path, relinearize_guidance
+
+DATA = "launchctl/data"
+
+
+@pytest.fixture(scope="module")
+def veh():
+    return load_vehicle()
+
+
+@pytest.fixture(scope="module")
+def path(veh):
+    return linearize_path(veh, program=default_program())
+
+
+@pytest.fixture(scope="module")
+def design(veh, path):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return S.design_flight_control(veh, path, default_program())
+
+
+def test_design_meets_every_flown_requirement_and_the_separation(design):
+    req = MarginRequirements()
+    assert design.all_pass and design.separation_ok()
+    for law, fa in design.flown.items():
+        assert fa.all_pass, (law, fa.failures()[:5])
+        w = fa.worst()
+        for p in ("xi_cmd", "zeta_cmd", "zeta_diff", "psi_meas", "theta_meas", "phi_meas", "p_meas", "q_meas",
+                  "r_meas"):
+            assert w[p]["gain_margin_lower_dB"]["value"] >= req.gain_margin_min_dB, (law, p)
+            assert w[p]["phase_margin_deg"]["value"] >= req.phase_margin_min_deg, (law, p)
+            assert w[p]["delay_margin_s"]["value"] >= req.delay_margin_min_s, (law, p)
+            assert w[p]["disk_margin_alpha"]["value"] >= req.disk_alpha_min, (law, p)
+        sep = fa.separation()["channels"]
+        for ch in ("x", "y"):
+            assert sep[ch]["all_ok"], (law, ch, sep[ch]["worst"])
+            assert all(r["ratio"] is None or r["ratio"] >= BANDWIDTH_SEPARATION for r in sep[ch]["rows"])
+
+
+def test_the_rule_picks_the_largest_passing_ladder_gain(design):
+    rule = design.rule
+    for ch, gain, ladder in (("y", "crossrange_omega_rad_s", rule.crossrange_ladder_rad_s),
+                             ("x", "path_gain", rule.path_gain_ladder)):
+        chosen = getattr(design.program, gain)
+        assert chosen in ladder
+        rows = [r for r in design.search if r["channel"] == ch]
+        # every larger candidate was tried and failed; the chosen one passed for both laws
+        larger = sorted({r["value"] for r in rows if r["value"] > chosen})
+        assert larger == sorted(v for v in ladder if v > chosen)
+        for v in larger:
+            assert any(not r["pass"] for r in rows if r["value"] == v)
+        assert {r["law"] for r in rows if r["value"] == chosen and r["pass"]} == {"pid", "uir"}
+    # the shipped 0.2 rad/s cross-range steering is rejected at max q on the margins
+    r02 = next(r for r in design.search if r["channel"] == "y" and r["value"] == 0.2)
+    assert r02["first_failure"]["t_s"] == pytest.approx(86.31, abs=0.01)
+    assert any(f.startswith("separation") for f in r02["first_failure"]["failed"])
+    assert design.program.crossrange_omega_rad_s < 0.2
+
+
+def test_load_relief_lowers_turbulent_qalpha(design):
+    rows = {r["pitch_load_relief"]: r["score_Pa_deg"] for r in design.load_relief}
+    best = design.program.pitch_load_relief
+    assert rows[best] == min(rows.values())
+    # the design's own scores: the chosen relief cuts the worst turbulent q*alpha RMS by at
+    # least 15 % against no relief (measured: 8795 -> 7010 Pa deg, -20 %)
+    assert rows[best] <= 0.85 * rows[0.0]
+    assert 0.0 < best < 1.0
+
+
+def test_turbulence_rms_against_a_lyapunov_covariance(design, veh):
+    """Second implementation: the closed loop and the Dryden filter in series, covariance
+    from ``A P + P A' + B B' = 0`` (on the frozen-altitude loop, minimal realization)."""
+    cfg = FlownLoopConfig.from_vehicle(veh)
+    path = design.path
+    i = int(np.argmax([s.data["dynamic_pressure_Pa"] for s in path.slices]))
+    sl = path.slices[i]
+    g = design.pid.schedule.at(sl.data["t_s"])
+    resp = S.wind_alpha_response(sl, "pid", g, cfg)
+    rms = S.turbulence_qalpha_rms(resp, sl, sigma_mps=2.0, length_m=533.4)
+    sys = flown_interconnect(S._frozen_altitude(sl), "pid", g, cfg)
+    G = ct.minreal(ct.ss(sys[["alpha"], ["wind_y_E"]]), tol=1e-7, verbose=False)
+    # drop a residual neutral mode (not excited by the wind) by a modal truncation
+    Af, Bf, Cf = dryden_shaping_filter(2.0, 533.4, float(sl.data["airspeed_mps"]), "lateral")
+    H = ct.series(ct.ss(Af, Bf, Cf, np.zeros((Cf.shape[0], Bf.shape[1]))), G)
+    ev, V = np.linalg.eig(H.A)
+    keep = ev.real < -1e-6
+    Vi = np.linalg.inv(V)
+    A = np.diag(ev[keep])
+    B = (Vi @ H.B)[keep]
+    C = (H.C @ V)[:, keep]
+    P = sla.solve_continuous_lyapunov(A, -B @ B.conj().T)
+    var = float(np.real(C @ P @ C.conj().T)[0, 0])
+    ref = float(sl.data["dynamic_pressure_Pa"]) * math.sqrt(var)
+    assert rms == pytest.approx(ref, rel=0.02)
+
+
+def test_shipped_defaults_are_this_design(design):
+    for law in ("pid", "uir"):
+        shipped = load_gains(f"{DATA}/gains_{law}_default.json")
+        mine = design.schedules[law]
+        assert np.allclose(shipped.t_s, mine.t_s, atol=1e-9)
+        assert np.allclose(shipped.gains, mine.gains, rtol=1e-9, atol=1e-12), law
+    prog = default_program()
+    for k, v in design.guidance_gains().items():
+        assert getattr(prog, k) == pytest.approx(v, abs=1e-12), k
+
+
+def test_written_design_reanalysed_independently(design, veh, path, tmp_path):
+    out = tmp_path / "design"
+    S.save_design(design, out, vehicle=veh, command="test")
+    assert sorted(p.name for p in out.iterdir()) == sorted(("gains_pid.json", "gains_uir.json", "program.json",
+                                                            "design.json"))
+    prog = GravityTurn.load(out / "program.json")
+    p2 = relinearize_guidance(path, veh, prog)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        for law in ("pid", "uir"):
+            fa = analyse_flown(p2, load_gains(out / f"gains_{law}.json"), None, FlownLoopConfig.from_vehicle(veh),
+                               mimo=False)
+            assert fa.all_pass, law
+    doc = json.loads((out / "design.json").read_text())
+    assert doc["all_pass"] is True and doc["guidance_gains"]["crossrange_omega_rad_s"] == prog.crossrange_omega_rad_s
+    # a second save over the folder replaces it whole (no mix of old and new files)
+    (out / "stray.txt").write_text("old")
+    S.save_design(design, out, vehicle=veh, command="test")
+    assert not (out / "stray.txt").exists()
+
+
+def test_relinearize_guidance_equals_a_full_linearization(veh, path):
+    prog = replace(default_program(), crossrange_omega_rad_s=0.07, path_gain=2.0)
+    p2 = relinearize_guidance(path, veh, prog)
+    times = [60.0, 86.31]
+    full = linearize_path(veh, times, program=prog)
+    for sl_full in full.slices:
+        i = int(np.argmin(np.abs(p2.times - sl_full.data["t_s"])))
+        for k in ("guid_x", "guid_w", "err_meas", "err_ref"):
+            assert np.allclose(p2.slices[i].fc[k], sl_full.fc[k], rtol=1e-6, atol=1e-9), k
+    with pytest.raises(ConfigError, match="leaves the slice"):
+        relinearize_guidance(path, veh, replace(default_program(), kick_rad=default_program().kick_rad * 1.5))
+
+
+def test_rule_bad_input():
+    with pytest.raises(ConfigError, match="guidance_rule.separation_ratio must be >= 1"):
+        S.GuidanceDesignRule(separation_ratio=0.5)
+    with pytest.raises(ConfigError, match="guidance_rule.crossrange_ladder_rad_s must be a non-empty list"):
+        S.GuidanceDesignRule(crossrange_ladder_rad_s=())
+    with pytest.raises(ConfigError, match="guidance_rule.load_relief_ladder values must be in"):
+        S.GuidanceDesignRule(load_relief_ladder=(0.0, 1.5))
+    with pytest.raises(ConfigError, match="guidance_rule.turbulence_sigma_mps must be > 0"):
+        S.GuidanceDesignRule(turbulence_sigma_mps=-1.0)
+
+
+def test_design_needs_a_targeted_program(veh, path):
+    with pytest.raises(ConfigError, match="no nominal path table"):
+        S.design_flight_control(veh, path, replace(default_program(), path_gain=0.0, nominal_path_t_s=(),
+                                                   nominal_path_angle_rad=()))
+    with pytest.raises(ConfigError, match="no slices"):
+        S.design_flight_control(veh, LinearPath([], {}), default_program())
+
+
+def test_cli_design_both_writes_the_folder_and_checks_inputs(path, tmp_path, capsys):
+    pf = tmp_path / "path.npz"
+    path.save(pf)
+    out = tmp_path / "d"
+    rc = main(["design", "--path", str(pf), "--out", str(out), "--json"])
+    doc = json.loads(capsys.readouterr().out)
+    assert rc == 0 and doc["all_pass"] is True and doc["separation_ok"] is True
+    assert (out / "gains_pid.json").is_file() and (out / "program.json").is_file()
+    # refuses to overwrite without --force, and a file where a folder is wanted
+    rc = main(["design", "--path", str(pf), "--out", str(out)])
+    assert rc == 2 and "pass --force" in capsys.readouterr().err
+    f = tmp_path / "file.json"
+    f.write_text("{}")
+    rc = main(["design", "--path", str(pf), "--out", str(f)])
+    assert rc == 2 and "writes a folder" in capsys.readouterr().err
+    # a path linearized on another program is refused
+    other = replace(default_program(), kick_rad=0.05)
+    other.save(tmp_path / "other.json")
+    rc = main(["design", "--path", str(pf), "--program", str(tmp_path / "other.json"), "--out",
+               str(tmp_path / "d2")])
+    err = capsys.readouterr().err
+    assert rc == 2 and "kick_rad" in err and "Traceback" not in err
