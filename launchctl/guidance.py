@@ -38,7 +38,13 @@ class GravityTurn:
     gravity turn itself), k_lr = 0 takes the wind entirely as alpha; 0.5 halves the
     wind's q*alpha while the cross-range feedback (``crossrange_omega_rad_s``, tilt
     limited to ``crossrange_tilt_limit_rad``) keeps the out-of-plane drift bounded.
-    Without wind both directions coincide.
+    Without wind both directions coincide. ``crossrange_integral_rad_per_m_s`` (``k_i``,
+    default 0: off) adds a tilt proportional to the time integral of the cross-range
+    position, ``tilt = -(2 w v_x + w^2 x)/a_T - k_i int(x)``: a type-2 loop whose steady drift
+    under a constant tilt error (the attitude sensor's misalignment, which the estimator
+    cannot observe) is zero instead of ``a_T eps / w^2``, and stays zero as the thrust
+    acceleration a_T grows (the integral holds a tilt); its equivalent integral frequency
+    is ``k_i a_T / w^2``.
 
     Closed-loop terminal guidance (``terminal_*``; off unless ``terminal_gain`` > 0, turned
     on with :meth:`with_terminal_guidance`): from the dynamic pressure falling below
@@ -67,6 +73,7 @@ class GravityTurn:
     crossrange_tilt_limit_rad: float = math.radians(2.0)
     crossrange_load_relief: float = 0.5
     pitch_load_relief: float = 0.0
+    crossrange_integral_rad_per_m_s: float = 0.0
     path_gain: float = 0.0
     nominal_path_t_s: tuple[float, ...] = ()
     nominal_path_angle_rad: tuple[float, ...] = ()
@@ -101,6 +108,11 @@ class GravityTurn:
         if not -0.5 < self.kick_rad < 0.5:
             raise ConfigError(f"guidance.kick_rad must be inside (-0.5, 0.5) rad, got {self.kick_rad}")
         check_number("guidance.path_gain", self.path_gain, "nonneg")
+        check_number("guidance.crossrange_integral_rad_per_m_s", self.crossrange_integral_rad_per_m_s, "nonneg")
+        if not self.crossrange_integral_rad_per_m_s < 1e-2:
+            raise ConfigError("guidance.crossrange_integral_rad_per_m_s must be < 0.01 rad per m s (the cross-range "
+                              "loop s^3 + 2 w s^2 + w^2 s + k_i a_T is stable only for k_i a_T < 2 w^3), got "
+                              f"{self.crossrange_integral_rad_per_m_s}")
         if len(self.nominal_path_t_s) != len(self.nominal_path_angle_rad):
             raise ConfigError("guidance.nominal_path_t_s and nominal_path_angle_rad must have the same length")
         if len(self.nominal_path_t_s) > 1 and not np.all(np.diff(self.nominal_path_t_s) > 0):
@@ -172,7 +184,8 @@ class GravityTurn:
         g = np.array([self.t_kick_s, self.kick_rad, self.pitchover_s, self.blend_s,
                       self.q_exo_Pa, self.bias_rad, self.bias_ramp_s, math.nan, 0.0,
                       self.crossrange_omega_rad_s, self.crossrange_tilt_limit_rad,
-                      math.inf, 0.0, 0.0, 0.0, self.crossrange_load_relief, self.pitch_load_relief])
+                      math.inf, 0.0, 0.0, 0.0, self.crossrange_load_relief, self.pitch_load_relief,
+                      self.crossrange_integral_rad_per_m_s, 0.0, math.nan])
         if (self.path_gain > 0 or self.terminal_gain > 0) and len(self.nominal_path_t_s) >= 2:
             g = np.concatenate((g, [self.path_gain, float(len(self.nominal_path_t_s))],
                                 self.nominal_path_t_s, self.nominal_path_angle_rad))
@@ -299,7 +312,7 @@ class GravityTurn:
                 raise ConfigError(f"guidance.{k} is not a known key (known: {', '.join(sorted(known))})")
         for k in known:
             # the terminal-guidance keys are newer than version-1 files: optional (default: off)
-            if k not in g and not k.startswith("terminal_"):
+            if k not in g and not (k.startswith("terminal_") or k == "crossrange_integral_rad_per_m_s"):
                 raise ConfigError(f"guidance.{k} is missing")
         vals: dict[str, Any] = {}
         for k in known:

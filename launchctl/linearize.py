@@ -75,6 +75,11 @@ ERR_UNITS = ("rad", "rad", "rad", "rad/s", "rad/s", "rad/s")
 #: :func:`linearize_flight_computer`): guidance from the 15 states and the wind, attitude
 #: error from the measurement and the reference.
 FC_KEYS = ("guid_x", "guid_w", "err_meas", "err_ref")
+#: The guidance's internal states seen by the linear model (:func:`linearize_flight_computer`,
+#: ``guid_s``): the time integral of the cross-range position (m s), whose derivative is
+#: ``dx_E``. Zero columns when the program has no such term.
+GUIDANCE_STATES = ("guidance.xr_integral",)
+GUIDANCE_STATE_UNITS = ("m s",)
 
 
 def _vehicle_ops(vehicle: Vehicle, t: float):
@@ -312,7 +317,8 @@ def linearize_flight_computer(vehicle: Vehicle, t_s: float, x0: np.ndarray, u0: 
         ``err_meas`` (6 x 6) and ``err_ref`` (6 x 6): d(errors :data:`ERR_NAMES`)/d(
         measurement :data:`MEAS_NAMES`) and /d(reference), taken where the attitude equals
         its reference (the integrators of the laws trim the steady tracking error to 0);
-        ``ref0`` (6): the reference at the operating point.
+        ``ref0`` (6): the reference at the operating point; ``guid_s`` (6 x 1):
+        d(reference)/d(the guidance's states :data:`GUIDANCE_STATES`).
     """
     p, br, co = _vehicle_ops(vehicle, t_s)
     noise = np.zeros(M.N_NOISE)
@@ -320,12 +326,15 @@ def linearize_flight_computer(vehicle: Vehicle, t_s: float, x0: np.ndarray, u0: 
     aux = np.empty(M.N_AUX)
     ref = np.zeros(6)
 
-    def guid(dz: np.ndarray, dw: np.ndarray) -> np.ndarray:
+    def guid(dz: np.ndarray, dw: np.ndarray, dxi: float = 0.0) -> np.ndarray:
         xx = _full_state(x0, dz)
         uu = u0.copy()
         uu[3:6] += dw
         M.eom(t_s, xx, uu, p, br, co, noise, xd, aux)
-        fcs.guidance_ref(guid_code, gparams.copy(), t_s, xx, aux, uu, ref)
+        g = gparams.copy()
+        if dxi != 0.0:
+            g[fcs.GT_XI] += dxi
+        fcs.guidance_ref(guid_code, g, t_s, xx, aux, uu, ref)
         return ref.copy()
 
     n = len(LIN_STATES)
@@ -346,6 +355,15 @@ def linearize_flight_computer(vehicle: Vehicle, t_s: float, x0: np.ndarray, u0: 
         d = guid(z0, e) - guid(z0, -e)
         d[0:3] = (d[0:3] + np.pi) % (2 * np.pi) - np.pi
         gw[:, j] = d / (2 * e[j])
+    # the guidance's own state: the cross-range position integral (code 1 with w_i > 0),
+    # d(reference)/d(integral), per m s; its derivative is the cross-range position dx_E
+    gs = np.zeros((6, len(GUIDANCE_STATES)))
+    if (guid_code == fcs.GUID_GRAVITY_TURN and gparams.shape[0] >= fcs.GT_PREFIX
+            and gparams[fcs.GT_XI_GAIN] > 0.0):
+        e_xi = 1.0
+        d = guid(z0, w0, e_xi) - guid(z0, w0, -e_xi)
+        d[0:3] = (d[0:3] + np.pi) % (2 * np.pi) - np.pi
+        gs[:, 0] = d / (2 * e_xi)
     psi, theta, phi = euler_from_quat(x0[6:10])
     meas0 = np.array([psi, theta, phi, x0[10], x0[11], x0[12]])
     r0 = np.concatenate((meas0[:3], ref0[3:6]))
@@ -363,7 +381,7 @@ def linearize_flight_computer(vehicle: Vehicle, t_s: float, x0: np.ndarray, u0: 
         e[j] = h
         em[:, j] = (error(meas0 + e, r0) - error(meas0 - e, r0)) / (2 * h)
         er[:, j] = (error(meas0, r0 + e) - error(meas0, r0 - e)) / (2 * h)
-    return {"guid_x": gx, "guid_w": gw, "err_meas": em, "err_ref": er, "ref0": ref0}
+    return {"guid_x": gx, "guid_w": gw, "err_meas": em, "err_ref": er, "ref0": ref0, "guid_s": gs}
 
 
 def linearize_at(vehicle: Vehicle, t_s: float, x: np.ndarray, *, rel_step: float = DEFAULT_REL_STEP,
@@ -471,6 +489,7 @@ class LinearPath:
             if s.fc is not None:
                 for k in (*FC_KEYS, "ref0"):
                     arrays[f"s{i}_fc_{k}"] = s.fc[k]
+                arrays[f"s{i}_fc_guid_s"] = s.fc.get("guid_s", np.zeros((6, len(GUIDANCE_STATES))))
         from .provenance import record
 
         meta = dict(self.meta)
@@ -502,7 +521,8 @@ class LinearPath:
             raise ConfigError(f"linear path file {str(path)!r} is larger than {MAX_PATH_FILE_BYTES >> 20} MiB")
         shapes = {"A": (15, 15), "B": (15, 9), "C": (len(LIN_OUTPUTS), 15), "D": (len(LIN_OUTPUTS), 9),
                   "x0": (M.N_STATE,), "u0": (M.N_INPUT,), "fc_guid_x": (6, 15), "fc_guid_w": (6, 3),
-                  "fc_err_meas": (6, 6), "fc_err_ref": (6, 6), "fc_ref0": (6,)}
+                  "fc_err_meas": (6, 6), "fc_err_ref": (6, 6), "fc_ref0": (6,),
+                  "fc_guid_s": (6, len(GUIDANCE_STATES))}
         try:
             with np.load(p, allow_pickle=False) as z:
                 if "meta_json" not in z.files:
@@ -530,6 +550,9 @@ class LinearPath:
                     if f"s{i}_fc_guid_x" in z.files:
                         try:
                             fc = {k: _member(z, f"s{i}_fc_{k}", shapes[f"fc_{k}"]) for k in (*FC_KEYS, "ref0")}
+                            # paths written before the guidance had states: none
+                            fc["guid_s"] = (_member(z, f"s{i}_fc_guid_s", shapes["fc_guid_s"])
+                                            if f"s{i}_fc_guid_s" in z.files else np.zeros((6, len(GUIDANCE_STATES))))
                         except (KeyError, _BadShape) as exc:
                             raise ConfigError(f"{path}: slice {i}: flight-computer linearization damaged "
                                               f"({exc})") from None

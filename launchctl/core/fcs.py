@@ -49,6 +49,17 @@ FCS_UIR = 2
 GUID_ZERO = 0
 GUID_GRAVITY_TURN = 1
 GUID_TABLE = 2
+#: Code-1 layout: the fixed prefix ``[0:17]`` (see :func:`guidance_ref`), then the cross-range
+#: integral ``[17]`` gain ``k_i`` (rad of tilt per m s; 0: off), ``[18]`` its state (the time
+#: integral of the cross-range position, m s) and ``[19]`` the time of its last update (s,
+#: nan at first),
+#: then the path table from :data:`GT_PATH` on: ``[k_path, n, t[n], gamma[n]]``.
+GT_XI_GAIN = 17
+GT_XI = 18
+GT_XI_T = 19
+GT_PATH = 20
+GT_PATH_N = 21
+GT_PREFIX = 20
 
 CMD_SIGN = (1.0, -1.0, -1.0)  # loop output -> (xi_cmd, zeta_cmd, zeta_diff)
 
@@ -207,7 +218,7 @@ def _table_lookup(g: np.ndarray, at: int, t: float) -> float:
 # ------------------------------------------------------------------ terminal guidance
 #: Length of the terminal-guidance block appended after the path table (code 1).
 TERM_LEN = 23
-#: Offsets inside the terminal block (``T0 = 19 + 2 n`` after the path table of n rows).
+#: Offsets inside the terminal block (``T0 = GT_PATH_N + 1 + 2 n`` after the path table of n rows).
 T_GAIN, T_ALT, T_FPA, T_MS, T_MP0, T_RE, T_RAMP, T_FREEZE, T_MAXC, T_NSTEP, T_QS, T_TB, T_FILT, T_QL = range(14)
 #: State kept by the loop: start time, freeze time (nan until), frozen a, b, the filtered
 #: thrust estimate (N), its sample count and the time of its last update; then telemetry:
@@ -220,10 +231,10 @@ T_TS, T_TF, T_AF, T_BF, T_FF, T_FN, T_FT, T_EH, T_EG = range(14, 23)
 @njit(cache=True)
 def terminal_offset(gparams: np.ndarray) -> int:
     """Index of the terminal-guidance block in a code-1 ``gparams``, or -1 if absent/off."""
-    if gparams.shape[0] < 19:
+    if gparams.shape[0] < GT_PATH_N + 1:
         return -1
-    n = int(gparams[18])
-    t0 = 19 + 2 * n
+    n = int(gparams[GT_PATH_N])
+    t0 = GT_PATH_N + 1 + 2 * n
     if gparams.shape[0] < t0 + TERM_LEN or not gparams[t0 + T_GAIN] > 0.0:
         return -1
     return t0
@@ -239,12 +250,13 @@ def nominal_pitch(gparams: np.ndarray, t0: int, tt: float) -> tuple[float, float
     function of time alone. The slope is the table's (piecewise constant) plus the bias
     ramp's.
     """
-    n = int(gparams[18])
-    p = _table_lookup(gparams, 18, tt)
-    j, f = interval(gparams, 19, n, tt)
+    n = int(gparams[GT_PATH_N])
+    p = _table_lookup(gparams, GT_PATH_N, tt)
+    t1 = GT_PATH_N + 1
+    j, f = interval(gparams, t1, n, tt)
     dp = 0.0
-    if n >= 2 and tt > gparams[19] and tt < gparams[19 + n - 1]:
-        dp = (gparams[19 + n + j + 1] - gparams[19 + n + j]) / (gparams[19 + j + 1] - gparams[19 + j])
+    if n >= 2 and tt > gparams[t1] and tt < gparams[t1 + n - 1]:
+        dp = (gparams[t1 + n + j + 1] - gparams[t1 + n + j]) / (gparams[t1 + j + 1] - gparams[t1 + j])
     c, dc = _smooth((tt - gparams[t0 + T_TB]) / gparams[6])
     p += gparams[5] * c
     dp += gparams[5] * dc / gparams[6]
@@ -451,8 +463,9 @@ def guidance_ref(code: int, gparams: np.ndarray, t: float, x: np.ndarray, aux: n
 
     Code 0: vertical, no roll. Code 1: gravity turn in the Y-Z plane with parameters
     ``gparams = [t_kick, kick, t_pitchover, t_blend, q_exo, bias, t_bias, (state), (state),
-    w_xr, lim_xr, t_step, step_psi, step_theta, step_phi, k_lr_out, k_lr_pitch]`` (s, rad, s,
-    s, Pa, rad, s, -, -, rad/s, rad, s, rad, rad, rad, -, -) then ``[k_path, n, t[n], gamma[n]]``
+    w_xr, lim_xr, t_step, step_psi, step_theta, step_phi, k_lr_out, k_lr_pitch, k_i, (state),
+    (state)]`` (s, rad, s, s, Pa, rad, s, -, -, rad/s, rad, s, rad, rad, rad, -, -, rad/(m s), m s, s;
+    :data:`GT_PREFIX` values) then ``[k_path, n, t[n], gamma[n]]``
     (the nominal inertial path angle from the vertical versus time, rad): vertical rise until ``t_kick``; cosine pitch-over to ``kick`` in
     ``t_pitchover``; then a cosine blend over ``t_blend`` onto the air-relative velocity
     direction (alpha -> 0, a gravity turn), corrected by ``k_path`` times the error of the
@@ -510,10 +523,10 @@ def guidance_ref(code: int, gparams: np.ndarray, t: float, x: np.ndarray, aux: n
                       + (q0 * q0 - q1 * q1 - q2 * q2 + q3 * q3) * fbz) - aux[6]
                 dgam = (vz * ay - vy * az) / v2
                 # path feedback: steer the inertial path angle onto the nominal one
-                if gparams.shape[0] >= 19 and gparams[17] > 0.0:
-                    g_nom = _table_lookup(gparams, 18, t)
+                if gparams.shape[0] >= GT_PATH_N + 1 and gparams[GT_PATH] > 0.0:
+                    g_nom = _table_lookup(gparams, GT_PATH_N, t)
                     g_in = math.atan2(vy, vz)
-                    gam = gam + gparams[17] * (g_nom - g_in)
+                    gam = gam + gparams[GT_PATH] * (g_nom - g_in)
                 b, db = _smooth((t - t_end) / t_bl)
                 pitch = (1.0 - b) * kick + b * gam
                 rate = b * dgam + db / t_bl * (gam - kick)
@@ -550,12 +563,27 @@ def guidance_ref(code: int, gparams: np.ndarray, t: float, x: np.ndarray, aux: n
                        + gparams[15] * (math.atan2(vx, vyz) - math.atan2(x[3], vyz_in)))
         w_xr, lim = gparams[9], gparams[10]
         if w_xr > 0.0 and aux[37] > 1.0:
+            # PD on the cross-range position and velocity, plus (k_i > 0) a tilt proportional
+            # to the integral of the position: a type-2 loop that holds X at zero against a
+            # constant tilt error (the attitude sensor's misalignment) whatever the thrust
+            # acceleration (the integral holds the tilt, not an acceleration); the integral
+            # stops while the tilt is limited
+            k_i = gparams[GT_XI_GAIN] if gparams.shape[0] >= GT_PREFIX else 0.0
+            xi = gparams[GT_XI] if k_i > 0.0 else 0.0
             acc = -(2.0 * w_xr * x[3] + w_xr * w_xr * x[0])
-            d = acc / aux[37]
+            d = acc / aux[37] - k_i * xi
+            limited = False
             if d > lim:
                 d = lim
+                limited = True
             elif d < -lim:
                 d = -lim
+                limited = True
+            if k_i > 0.0:
+                t_last = gparams[GT_XI_T]
+                if not limited and not math.isnan(t_last) and t > t_last:
+                    gparams[GT_XI] = xi + x[0] * (t - t_last)
+                gparams[GT_XI_T] = t
             out += d
         s_th = math.sin(out) / math.cos(pitch)
         if s_th > 1.0:

@@ -62,6 +62,7 @@ from ..errors import ConfigError
 from ..linearize import (
     CMD_SIGN,
     ERR_NAMES,
+    GUIDANCE_STATES,
     LIN_INPUTS,
     LIN_OUTPUTS,
     LIN_STATES,
@@ -298,6 +299,20 @@ def build_flown_loop(sl: Any, law: str, g: np.ndarray, cfg: FlownLoopConfig | No
     A, B = np.array(sl.A, dtype=float), np.asarray(sl.B)
     n = A.shape[0]
     Gx = np.array(sl.fc["guid_x"], dtype=float)
+    Cm_full = np.asarray(sl.C)[0:6, :]  # psi, theta, phi, p, q, r
+    pnames = list(LIN_STATES)
+    gs = np.asarray(sl.fc.get("guid_s", np.zeros((6, 0))), dtype=float)
+    if gs.size and np.any(gs != 0):
+        # the guidance's own states join the plant's: the cross-range integral, d/dt = dx_E
+        k = gs.shape[1]
+        A2 = np.zeros((n + k, n + k))
+        A2[:n, :n] = A
+        A2[n, LIN_STATES.index("dx_E")] = 1.0
+        A, B = A2, np.vstack([B, np.zeros((k, B.shape[1]))])
+        Gx = np.hstack([Gx, gs])
+        Cm_full = np.hstack([Cm_full, np.zeros((6, k))])
+        pnames += list(GUIDANCE_STATES)
+        n += k
     if not guidance_feedback:
         Gx[:] = 0.0
     if freeze_altitude:
@@ -306,7 +321,7 @@ def build_flown_loop(sl: Any, law: str, g: np.ndarray, cfg: FlownLoopConfig | No
             A[:, j] = 0.0
             Gx[:, j] = 0.0
     Bu, Bw, Bt = B[:, 0:3], B[:, 3:6], B[:, 6:9]
-    Cm_p = np.asarray(sl.C)[0:6, :]  # psi, theta, phi, p, q, r
+    Cm_p = Cm_full
     Em, Er, Gw = fc["err_meas"], fc["err_ref"], fc["guid_w"]
     # drop the plant states nothing reads (downrange position, frozen altitude): pure
     # integrators on the imaginary axis that no break point can excite or see; repeated
@@ -391,7 +406,7 @@ def build_flown_loop(sl: Any, law: str, g: np.ndarray, cfg: FlownLoopConfig | No
     C_ref = np.zeros((3, A0.shape[0]))
     C_ref[:, :n] = Gx[0:3]
     m1, m2 = n1 // 3, n2 // 3
-    state_names = (*(LIN_STATES[j] for j in keep), *lnames,
+    state_names = (*(pnames[j] for j in keep), *lnames,
                    *(f"hold_{LOOPS[k]}.direct_x{j}" for k in range(3) for j in range(m1)),
                    *(f"hold_{LOOPS[k]}.state_x{j}" for k in range(3) for j in range(m2)))
     return FlownLoop(float(sl.data["t_s"]), law, A0, Bm, Bv, Cm, Cv, Dvm, Bext,
@@ -436,8 +451,16 @@ def flown_interconnect(sl: Any, law: str, g: np.ndarray, cfg: FlownLoopConfig | 
                   name="plant")
     guid_in = [*(f"nav_{s}" for s in LIN_STATES), *WIND_INPUTS, *REF_OFFSETS]
     Dg = np.hstack([fc["guid_x"], fc["guid_w"], np.vstack([np.eye(3), np.zeros((3, 3))])])
-    guidance = ct.ss(np.zeros((0, 0)), np.zeros((0, len(guid_in))), np.zeros((6, 0)), Dg,
-                     inputs=guid_in, outputs=list(REF_NAMES), name="guidance")
+    gs = np.asarray(fc.get("guid_s", np.zeros((6, 0))), dtype=float)
+    if gs.size and np.any(gs != 0):
+        # the guidance's own state: the cross-range integral, d/dt = nav_dx_E
+        Bg = np.zeros((gs.shape[1], len(guid_in)))
+        Bg[0, 0] = 1.0
+        guidance = ct.ss(np.zeros((gs.shape[1], gs.shape[1])), Bg, gs, Dg, inputs=guid_in,
+                         outputs=list(REF_NAMES), states=list(GUIDANCE_STATES), name="guidance")
+    else:
+        guidance = ct.ss(np.zeros((0, 0)), np.zeros((0, len(guid_in))), np.zeros((6, 0)), Dg,
+                         inputs=guid_in, outputs=list(REF_NAMES), name="guidance")
     sensors = ct.ss(np.zeros((0, 0)), np.zeros((0, 6)), np.zeros((6, 0)), np.eye(6),
                     inputs=list(LIN_OUTPUTS[0:6]), outputs=list(MEAS_NAMES), name="sensors")
     error = ct.ss(np.zeros((0, 0)), np.zeros((0, 12)), np.zeros((6, 0)), np.hstack([fc["err_meas"], fc["err_ref"]]),

@@ -74,8 +74,9 @@ CHANNEL_POINTS: dict[str, tuple[str, ...]] = {
 #: the channel whose break points it is checked at: the cross-range steering (y), the
 #: terminal guidance's freeze time-to-go (x: its gains grow as the time-to-go falls, so it
 #: flies its last correction open loop from the freeze on) and the path feedback (x).
-CHANNEL_GAIN = {"y": "crossrange_omega_rad_s", "terminal": "terminal_freeze_s", "x": "path_gain"}
-SEARCH_CHANNEL = {"y": "y", "terminal": "x", "x": "x"}
+CHANNEL_GAIN = {"y": "crossrange_omega_rad_s", "y_integral": "crossrange_integral_rad_per_m_s",
+                "terminal": "terminal_freeze_s", "x": "path_gain"}
+SEARCH_CHANNEL = {"y": "y", "y_integral": "y", "terminal": "x", "x": "x"}
 
 
 @dataclass(frozen=True)
@@ -92,6 +93,13 @@ class GuidanceDesignRule:
         Candidate path-feedback gains (rad of reference per rad of path-angle error),
         tried from the largest down. Below about 1 the path mode is unstable (the gravity
         turn's own instability is not held), which the eigenvalue check catches.
+    crossrange_integral_ladder : tuple of float
+        Candidate gains of the cross-range integral (rad of tilt per m s of integrated
+        cross-range position), tried from the largest down after the steering frequency:
+        the integral holds the out-of-plane drift at zero against a constant tilt error
+        (the attitude sensor's misalignment); its equivalent integral frequency
+        ``k_i a_T / w^2`` grows with the thrust acceleration, so the late, thin-air slices
+        limit it through the guidance loop's own margins at ``theta_ref``.
     terminal_freeze_ladder_s : tuple of float
         Candidate freeze times-to-go of the terminal guidance (s), tried from the
         shortest up (only when the program has it on): the terminal law's gains grow as
@@ -111,6 +119,7 @@ class GuidanceDesignRule:
     crossrange_ladder_rad_s: tuple[float, ...] = (0.2, 0.14, 0.1, 0.07, 0.05, 0.035)
     path_gain_ladder: tuple[float, ...] = (3.0, 2.0, 1.5, 1.0)
     terminal_freeze_ladder_s: tuple[float, ...] = (8.0, 10.0, 12.0, 15.0, 20.0, 25.0, 30.0)
+    crossrange_integral_ladder: tuple[float, ...] = (6e-5, 4e-5, 3e-5, 2e-5, 1.5e-5, 1e-5, 5e-6, 0.0)
     load_relief_ladder: tuple[float, ...] = (0.0, 0.25, 0.5, 0.75, 1.0)
     load_relief_qbar_fraction: float = 0.5
     turbulence_sigma_mps: float = 2.0
@@ -119,7 +128,8 @@ class GuidanceDesignRule:
     def __post_init__(self) -> None:
         if not (math.isfinite(self.separation_ratio) and self.separation_ratio >= 1.0):
             raise ConfigError(f"guidance_rule.separation_ratio must be >= 1, got {self.separation_ratio!r}")
-        for name in ("crossrange_ladder_rad_s", "path_gain_ladder", "load_relief_ladder", "terminal_freeze_ladder_s"):
+        for name in ("crossrange_ladder_rad_s", "path_gain_ladder", "load_relief_ladder", "terminal_freeze_ladder_s",
+                     "crossrange_integral_ladder"):
             lad = getattr(self, name)
             if not lad or not all(isinstance(v, int | float) and math.isfinite(v) and v >= 0 for v in lad):
                 raise ConfigError(f"guidance_rule.{name} must be a non-empty list of finite numbers >= 0, got {lad!r}")
@@ -173,7 +183,8 @@ class FlightControlDesign:
 
     def guidance_gains(self) -> dict[str, float]:
         p = self.program
-        out = {"crossrange_omega_rad_s": p.crossrange_omega_rad_s, "path_gain": p.path_gain,
+        out = {"crossrange_omega_rad_s": p.crossrange_omega_rad_s,
+               "crossrange_integral_rad_per_m_s": p.crossrange_integral_rad_per_m_s, "path_gain": p.path_gain,
                "pitch_load_relief": p.pitch_load_relief, "crossrange_load_relief": p.crossrange_load_relief}
         if getattr(p, "terminal_gain", 0.0) > 0:
             out["terminal_freeze_s"] = p.terminal_freeze_s
@@ -227,7 +238,7 @@ def _try_gain(path: Any, vehicle: Any, program: Any, ch: str, value: float, sche
     lc = SEARCH_CHANNEL[ch]
     # high dynamic pressure first (the attitude loops' tightest slices); the terminal
     # guidance's gains grow toward burnout: last slices first
-    order = _slice_order(p2) if ch != "terminal" else list(range(len(p2.slices)))[::-1]
+    order = _slice_order(p2) if ch not in ("terminal", "y_integral") else list(range(len(p2.slices)))[::-1]
     for law, sched in schedules.items():
         row: dict[str, Any] = {"channel": ch, "gain": CHANNEL_GAIN[ch], "value": float(value), "law": law,
                                "pass": True, "slices_checked": 0, "first_failure": None}
@@ -334,7 +345,8 @@ def design_flight_control(vehicle: Any, path: Any, program: Any, *, req: MarginR
     t1 = time.perf_counter()
     search: list[dict[str, Any]] = []
     prog = program
-    searches: list[tuple[str, tuple[float, ...], bool]] = [("y", rule.crossrange_ladder_rad_s, True)]
+    searches: list[tuple[str, tuple[float, ...], bool]] = [("y", rule.crossrange_ladder_rad_s, True),
+                                                           ("y_integral", rule.crossrange_integral_ladder, True)]
     if getattr(program, "terminal_gain", 0.0) > 0:
         searches.append(("terminal", rule.terminal_freeze_ladder_s, False))
     searches.append(("x", rule.path_gain_ladder, True))
