@@ -16,7 +16,10 @@ delay three ways:
   (matrix exponentials over 5 ms), from a 1e-3 rad/s body-rate pulse, and the growth rate
   of the response (``confirm.growth_rate``, as the nonlinear confirmation uses) crosses zero.
 
-Measured on the built-in vehicle (``python analyses/flown_ltv_delay.py``): frozen 0.197 s,
+The case is the design the margins issue diagnosed (``tests/data/margins_issue``, the
+default here: its y-channel loop was lightly damped, where the delay is most sensitive);
+``gains_file`` and ``program_file`` choose another. Measured on the built-in vehicle
+(``python analyses/flown_ltv_delay.py``): frozen 0.197 s,
 worst frozen model in the window 0.187 s (at 87.3 s), linear time-varying 0.179 s, against
 0.157 s flown: about half of the gap is the time variation of the frozen models, the rest
 remains (nonlinear effects of the transonic passage, not identified).
@@ -40,10 +43,10 @@ from launchctl.config import load_vehicle  # noqa: E402
 from launchctl.control import load_gains  # noqa: E402
 from launchctl.design import flown as F  # noqa: E402
 from launchctl.design.confirm import growth_rate  # noqa: E402
-from launchctl.guidance import default_program  # noqa: E402
 from launchctl.linearize import linearize_path  # noqa: E402
 
-DATA = Path(__file__).resolve().parents[1] / "launchctl" / "data"
+#: The design the margins issue diagnosed (its schedules and pitch program).
+ISSUE = Path(__file__).resolve().parents[1] / "tests" / "data" / "margins_issue"
 
 
 def _closed(loop: tuple[np.ndarray, np.ndarray, np.ndarray], tau: float) -> np.ndarray:
@@ -65,7 +68,8 @@ def _bisect(f: Any, lo: float, hi: float, tol: float) -> float:
 
 
 def run(out_dir: str | Path, *, small: bool = False, seed: int = 0, t_s: float = 86.31, law: str = "pid",
-        channel: str = "y", window_s: float = 12.0) -> dict[str, Any]:
+        channel: str = "y", window_s: float = 12.0, gains_file: str | Path | None = None,
+        program_file: str | Path | None = None) -> dict[str, Any]:
     """Critical extra delay at one slice: frozen, worst frozen in the window, time-varying.
 
     ``small`` linearizes every 1 s instead of every 0.5 s. ``seed`` is unused (the
@@ -75,12 +79,15 @@ def run(out_dir: str | Path, *, small: bool = False, seed: int = 0, t_s: float =
     out.mkdir(parents=True, exist_ok=True)
     step_s = 1.0 if small else 0.5
     veh = load_vehicle()
-    sched = load_gains(DATA / f"gains_{law}_default.json")
+    from launchctl.guidance import GravityTurn
+
+    sched = load_gains(gains_file if gains_file is not None else ISSUE / f"gains_{law}.json")
+    prog = GravityTurn.load(program_file if program_file is not None else ISSUE / "pitch_program.json")
     t0 = t_s - window_s / 2
     ts = np.round(np.arange(t0, t0 + window_s + 1e-6, step_s), 2)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        path = linearize_path(veh, times=list(ts), program=default_program())
+        path = linearize_path(veh, times=list(ts), program=prog)
     point = F.CHANNEL_BREAK[channel]
     i = F.BREAK_POINTS[point][1]
     loops = []

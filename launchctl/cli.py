@@ -119,7 +119,8 @@ def build_parser() -> argparse.ArgumentParser:
                                        "models (the loop that flies)", formatter_class=_Help)
     dp.add_argument("--controller", choices=("both", "pid", "uir"), default="both",
                     help="both: the two attitude schedules and the guidance gains together, written into the "
-                         "folder --out (gains_pid.json, gains_uir.json, program.json, design.json); pid or uir: "
+                         "folder --out (gains_pid.json, gains_uir.json, program.json, linear_path.npz, "
+                         "design.json); pid or uir: "
                          "that schedule alone, for the guidance of --program, written to the file --out")
     dp.add_argument("--out", metavar="OUT", required=True,
                     help="folder (--controller both) or gains JSON (pid, uir) to write")
@@ -411,7 +412,7 @@ def _cmd_design(a: argparse.Namespace) -> int:
 
 
 #: Files ``lvctl design --controller both`` writes into its folder.
-DESIGN_FILES = ("gains_pid.json", "gains_uir.json", "program.json", "design.json")
+DESIGN_FILES = ("gains_pid.json", "gains_uir.json", "program.json", "linear_path.npz", "design.json")
 
 
 def _cmd_design_both(a: argparse.Namespace) -> int:
@@ -430,11 +431,11 @@ def _cmd_design_both(a: argparse.Namespace) -> int:
         raise ConfigError(f"output folder {str(out.parent)!r} does not exist")
     veh, path, req, cfg = _design_inputs(a)
     prog = _design_program(a, veh)
-    from .design.system import design_flight_control, save_design
+    from .design.system import design_to_fixed_point, save_design
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        d = design_flight_control(veh, path, prog, req=req, loop_config=cfg)
+        d = design_to_fixed_point(veh, prog, path=path, req=req, loop_config=cfg)
     save_design(d, out, vehicle=veh, command="lvctl " + " ".join(sys.argv[1:]) if sys.argv[1:] else "lvctl design")
     s = d.summary()
     row: dict[str, Any] = {"out": str(out), "slices": len(path.slices), "all_pass": d.all_pass,

@@ -2,9 +2,12 @@
 
 Steps, each writing into the study folder:
 
-1. target the gravity turn to the burnout target -> ``pitch_program.json``;
+1. target the gravity turn to the burnout target, with the closed-loop terminal guidance
+   on (the study's ``pitch_program.json`` is rewritten by step 3 with the designed gains);
 2. trim and linearize along it -> ``linear_path.npz``;
-3. design the PID and UIR schedules -> ``gains_pid.json``, ``gains_uir.json``;
+3. design the PID and UIR schedules and the guidance gains together, on the loop that
+   flies (:func:`launchctl.design.system.design_to_fixed_point`, as ``lvctl design``) ->
+   ``gains_pid.json``, ``gains_uir.json``, ``pitch_program.json``, ``design/``;
 4. the margins of the loop that flies (guidance and every channel closed, every break
    point), their nonlinear confirmation by 6DoF flights, and the margin report of both
    laws -> ``margins/margin_report.html`` (+ .md, .json, PNGs);
@@ -50,7 +53,7 @@ def run_study(out_dir: str | Path, *, vehicle_path: str | None = None, force: bo
     """Run the whole study into ``out_dir`` (see module docstring); returns the summary."""
     from .control import save_gains
     from .design.report import write_margin_report
-    from .design.synthesis import design_pid, design_uir, worst_margins
+    from .design.synthesis import worst_margins
     from .guidance import target_gravity_turn
     from .linearize import linearize_path
     from .verify import VerificationReport, step_comparison, step_times, verify_run
@@ -68,8 +71,9 @@ def run_study(out_dir: str | Path, *, vehicle_path: str | None = None, force: bo
 
     t = time.perf_counter()
     pr.step("1/6 targeting the gravity turn to the burnout target")
-    tres = target_gravity_turn(vehicle=veh)
-    tres.program.save(out / "pitch_program.json", extra={"target": tres.to_dict()["target"],
+    tres = target_gravity_turn(vehicle=veh, terminal_gain=1.0)
+    program = tres.program
+    program.save(out / "pitch_program.json", extra={"target": tres.to_dict()["target"],
                                                           "achieved": tres.achieved})
     summary["target"] = {"target": tres.to_dict()["target"], "achieved": tres.achieved,
                          "flights": len(tres.iterations)}
@@ -77,23 +81,36 @@ def run_study(out_dir: str | Path, *, vehicle_path: str | None = None, force: bo
 
     t = time.perf_counter()
     pr.step("2/6 trimming and linearizing along the path")
-    path = linearize_path(veh, program=tres.program)
+    path = linearize_path(veh, program=program)
     path.save(out / "linear_path.npz")
     summary["slices"] = len(path.slices)
     pr.done("linearization", t)
 
     t = time.perf_counter()
-    pr.step("3/6 designing PID (loop shaping) and UIR (sliding surfaces) schedules")
-    designs = {}
+    pr.step("3/6 designing the PID and UIR schedules and the guidance gains together (the loop that flies)")
+    from .design.system import design_to_fixed_point, save_design
+
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        for law, fn in (("pid", design_pid), ("uir", design_uir)):
-            res = fn(path, servo_bandwidth_rad_s=veh.nozzle.servo_bandwidth_radps)
-            designs[law] = res
-            save_gains(res.schedule, out / f"gains_{law}.json",
-                       extra={"config_hash": veh.config_hash(), "all_pass": res.all_pass,
-                              "worst_margins": worst_margins(path, res)})
+        jd = design_to_fixed_point(veh, program, path=path)
+    save_design(jd, out / "design", vehicle=veh, command="lvctl study")
+    designs = {"pid": jd.pid, "uir": jd.uir}
+    for law, res in designs.items():
+        save_gains(res.schedule, out / f"gains_{law}.json",
+                   extra={"config_hash": veh.config_hash(), "all_pass": jd.flown[law].all_pass,
+                          "verdict_from": "flown", "alone_all_pass": res.all_pass,
+                          "worst_margins": worst_margins(jd.path, res), "guidance_gains": jd.guidance_gains()})
+    # the designed program (the guidance gains set) and its linear path replace step 1's and 2's
+    program = jd.program
+    program.save(out / "pitch_program.json", extra={"target": tres.to_dict()["target"], "achieved": tres.achieved,
+                                                     "guidance_gains": jd.guidance_gains()})
+    path = jd.path
+    path.save(out / "linear_path.npz")
+    # per law: the attitude loop alone (the design rule's own view); the flown verdict is step 4's
     summary["design"] = {law: {"all_pass": r.all_pass, "worst": worst_margins(path, r)} for law, r in designs.items()}
+    summary["joint_design"] = {"all_pass": jd.all_pass, "separation_ok": jd.separation_ok(),
+                               "guidance_gains": jd.guidance_gains(), "time_s": jd.timings_s["total"],
+                               "folder": "design"}
     pr.done("design", t)
 
     t = time.perf_counter()
@@ -103,12 +120,13 @@ def run_study(out_dir: str | Path, *, vehicle_path: str | None = None, force: bo
     fcfg = FlownLoopConfig.from_vehicle(veh)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
+        # the final check of the design without the MIMO disk margins; here with them
         flown = {law: analyse_flown(path, designs[law].schedule, designs[law].requirements, fcfg) for law in designs}
     pr.step("   nonlinear confirmation of the flown-loop margins (6DoF flights with a gain or delay inserted)")
     from .design.confirm import confirm_margins
     from .design.flown import prediction_table
 
-    conf = confirm_margins(laws=tuple(designs), channels=("x", "y"), vehicle=veh, program=tres.program,
+    conf = confirm_margins(laws=tuple(designs), channels=("x", "y"), vehicle=veh, program=program,
                            gains={law: d.schedule for law, d in designs.items()}, workers=max(1, workers), path=path)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
@@ -127,10 +145,10 @@ def run_study(out_dir: str | Path, *, vehicle_path: str | None = None, force: bo
     for law in ("pid", "uir"):
         for fb in ("estimated", "truth"):
             rrd = vdir / f"verify_{law}_{fb}.rrd"
-            vrep.runs.append(verify_run(law, vehicle=veh, schedule=designs[law].schedule, program=tres.program,
+            vrep.runs.append(verify_run(law, vehicle=veh, schedule=designs[law].schedule, program=program,
                                         seed=seed, feedback=fb, rrd=rrd))
-        for name, ts in step_times(veh, tres.program).items():
-            c = step_comparison(law, ts, vehicle=veh, schedule=designs[law].schedule, program=tres.program)
+        for name, ts in step_times(veh, program).items():
+            c = step_comparison(law, ts, vehicle=veh, schedule=designs[law].schedule, program=program)
             c["point"] = name
             vrep.steps.append(c)
     vdoc = vrep.to_dict()
@@ -143,7 +161,7 @@ def run_study(out_dir: str | Path, *, vehicle_path: str | None = None, force: bo
 
     t = time.perf_counter()
     pr.step(f"6/6 Monte Carlo: {mc_runs} dispersed flights per law on {workers} worker(s)")
-    summary["montecarlo"] = _montecarlo(out, veh, vehicle_path, designs, tres, mc_runs, workers, seed, quiet)
+    summary["montecarlo"] = _montecarlo(out, veh, vehicle_path, designs, program, mc_runs, workers, seed, quiet)
     pr.done("Monte Carlo", t)
 
     summary["timing_s"] = dict(pr.steps)
@@ -184,7 +202,7 @@ def _verification_plots(vdir: Path, vrep: Any, tres: Any) -> None:
     save_figure(fig, vdir / "steps.png")
 
 
-def _montecarlo(out: Path, veh: Any, vehicle_path: str | None, designs: dict[str, Any], tres: Any,
+def _montecarlo(out: Path, veh: Any, vehicle_path: str | None, designs: dict[str, Any], program: Any,
                 n: int, workers: int, seed: int, quiet: bool) -> dict[str, Any]:
     from .campaign.runner import run_campaign
     from .control import save_gains
@@ -198,7 +216,7 @@ def _montecarlo(out: Path, veh: Any, vehicle_path: str | None, designs: dict[str
         gp = mdir / f"gains_{law}.json"
         save_gains(designs[law].schedule, gp)
         pp = mdir / "pitch_program.json"
-        tres.program.save(pp)
+        program.save(pp)
         cfg = campaign_config(law, vehicle_path=vehicle_path, gains_path=str(gp), program_path=str(pp))
         store = mdir / f"campaign_{law}.sqlite"
         s = run_campaign(run_one, cfg, n_runs=n, campaign_seed=seed, store_path=store, workers=workers,
@@ -300,6 +318,13 @@ def print_summary(s: dict[str, Any]) -> None:
         ok = [r for r in conf if r["k_lo_ok"] and r["k_hi_ok"] is not False and r["d_crit_ok"]]
         print(f"  nonlinear confirmation: {len(ok)}/{len(conf)} slice/law/channel cases within 1 dB (gains) and "
               f"15 % (delay) of the flown-loop prediction")
+    jd = s.get("joint_design")
+    if jd:
+        gg = jd["guidance_gains"]
+        print(f"  joint design (guidance and attitude, the loop that flies): {'ALL MET' if jd['all_pass'] else 'NOT MET'}"
+              f", bandwidth separation {'met' if jd['separation_ok'] else 'NOT met'}; cross-range steering "
+              f"{gg['crossrange_omega_rad_s']:g} rad/s, path gain {gg['path_gain']:g}, pitch load relief "
+              f"{gg['pitch_load_relief']:g}")
     for law, d in s["design"].items():
         w = d["worst"]
         print(f"  {law.upper()} attitude loop alone over {s['slices']} slices: {'ALL MET' if d['all_pass'] else 'NOT MET'}; worst "

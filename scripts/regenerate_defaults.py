@@ -20,14 +20,12 @@ from __future__ import annotations
 
 import json
 import tempfile
-import warnings
 from pathlib import Path
 
 from launchctl.config import load_vehicle
-from launchctl.design.system import design_flight_control, save_design
+from launchctl.design.system import design_to_fixed_point, save_design
 from launchctl.guidance import BurnoutTarget, burnout_state, fly_nominal, target_gravity_turn
 from launchctl.io import atomic_write_text
-from launchctl.linearize import linearize_path
 
 DATA = Path(__file__).resolve().parents[1] / "launchctl" / "data"
 COMMAND = "python scripts/regenerate_defaults.py"
@@ -39,10 +37,9 @@ def main() -> None:
     res = target_gravity_turn(tgt, veh)
     prog = res.program.with_terminal_guidance(veh, tgt)
     print("targeted:", res.achieved)
-    path = linearize_path(veh, program=prog)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        d = design_flight_control(veh, path, prog)
+    # linearize on the designed program and design again until the gains stop changing, so
+    # that the shipped schedules are exactly what `lvctl design` gives on the shipped program
+    d = design_to_fixed_point(veh, prog)
     print("design: all requirements met (flown, both laws, separation):", d.all_pass, d.guidance_gains(),
           {k: round(v, 2) for k, v in d.timings_s.items()})
     achieved = burnout_state(fly_nominal(d.program, veh))

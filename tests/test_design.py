@@ -376,11 +376,12 @@ def test_cli_design_then_margins_report(path, designs, tmp_path, capsys):
     npz = tmp_path / "path.npz"
     path.save(npz)
     g = tmp_path / "gains_pid.json"
-    # the design meets the requirements on the attitude loop alone, not on the loop that flies:
-    # exit 1, the gains written all the same
-    assert main(["design", "--controller", "pid", "--out", str(g), "--path", str(npz)]) == 1
+    # the flown-loop rule (f = 4, corner 0.07) on the shipped guidance meets the requirements
+    # on the loop that flies and on the attitude loop alone: exit 0 (the margins issue's
+    # design, which met them alone only, is the exit-1 case in tests/test_flown.py)
+    assert main(["design", "--controller", "pid", "--out", str(g), "--path", str(npz)]) == 0
     saved = json.loads(g.read_text())
-    assert saved["all_pass"] is False and saved["alone_all_pass"] is True and saved["verdict_from"] == "flown"
+    assert saved["all_pass"] is True and saved["alone_all_pass"] is True and saved["verdict_from"] == "flown"
     sched = load_gains(g)
     assert sched.law == "pid"
     np.testing.assert_allclose(sched.gains, designs["pid"].schedule.gains, rtol=1e-12)
@@ -405,13 +406,13 @@ def test_cli_design_then_margins_report(path, designs, tmp_path, capsys):
     md = (rep / "margin_report.md").read_text(encoding="utf-8")
     for png in re.findall(r"\]\(([^)]+\.png)\)", md):
         assert (rep / png).exists()
-    # ... the loop that flies (the default view, guidance closed) does not: exit 1, a complete report
+    # ... and the loop that flies (the default view, guidance closed) too: exit 0, a complete report
     rep2 = tmp_path / "report_flown"
-    assert main(["margins", "--gains", str(g), "--path", str(npz), "--report", str(rep2), "--json"]) == 1
+    assert main(["margins", "--gains", str(g), "--path", str(npz), "--report", str(rep2), "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
-    assert out["all_pass"] is False and out["verdict_from"] == "flown"
+    assert out["all_pass"] is True and out["verdict_from"] == "flown"
     html2 = (rep2 / "margin_report.html").read_text(encoding="utf-8")
-    assert "PID, the loop that flies: requirements NOT met" in html2
+    assert "PID, the loop that flies: every requirement met at every slice and break point" in html2
     assert "Attitude loop alone (each channel broken alone, reference held): PID: all requirements met" in html2
     # a second report into the same folder needs --force (tested with force=True above)
     _one_line_exit_2(capsys, ["margins", "--gains", str(g), "--path", str(npz), "--report", str(rep)],

@@ -149,7 +149,7 @@ def test_linear_flown_loop_reproduces_the_nonlinear_closed_loop(path, gains, t_s
     attitude response within 10 % of the 6DoF's peak over 10 s."""
     i = _i(path, t_s)
     for inp, out in (("torque_y_B", "theta_meas"), ("torque_x_B", "phi_meas")):
-        c = F.step_comparison(path, i, gains["pid"], input=inp, amplitude=2e4, outputs=(out,))
+        c = F.step_comparison(path, i, gains["pid"], input=inp, amplitude=2e4, outputs=(out,), program=MI.program())
         assert c.status == "done"
         assert np.max(np.abs(c.nonlinear[out])) > 3e-4  # a real response, not noise
         assert c.error_of_peak[out] < 0.10, (t_s, inp, c.error_of_peak)
@@ -157,7 +157,7 @@ def test_linear_flown_loop_reproduces_the_nonlinear_closed_loop(path, gains, t_s
 
 def test_reference_step_linear_against_nonlinear_uir(path, gains, maxq):
     """A 0.002 rad out-of-plane reference step, UIR (moving-reference form of the law)."""
-    c = F.step_comparison(path, maxq, gains["uir"], input="theta_ref_offset", amplitude=0.002,
+    c = F.step_comparison(path, maxq, gains["uir"], input="theta_ref_offset", amplitude=0.002, program=MI.program(),
                           outputs=("theta_meas", "q_meas"))
     assert c.error_of_peak["theta_meas"] < 0.10
     assert c.error_of_peak["q_meas"] < 0.10

@@ -31,7 +31,7 @@ import scipy.linalg as sla
 from launchctl.cli import main
 from launchctl.config import load_vehicle
 from launchctl.control import load_gains
-from launchctl.core.wind import dryden_shaping_filter
+from launchctl.core.wind import WHITE_NOISE_INTENSITY, dryden_shaping_filter
 from launchctl.design import system as S
 from launchctl.design.flown import BANDWIDTH_SEPARATION, FlownLoopConfig, analyse_flown, flown_interconnect
 from launchctl.design.requirements import MarginRequirements
@@ -109,7 +109,8 @@ def test_load_relief_lowers_turbulent_qalpha(design):
 
 def test_turbulence_rms_against_a_lyapunov_covariance(design, veh):
     """Second implementation: the closed loop and the Dryden filter in series, covariance
-    from ``A P + P A' + B B' = 0`` (on the frozen-altitude loop, minimal realization)."""
+    from ``A P + P A' + W B B' = 0`` (W the filter's white-noise intensity; on the
+    frozen-altitude loop, minimal realization)."""
     cfg = FlownLoopConfig.from_vehicle(veh)
     path = design.path
     i = int(np.argmax([s.data["dynamic_pressure_Pa"] for s in path.slices]))
@@ -128,7 +129,9 @@ def test_turbulence_rms_against_a_lyapunov_covariance(design, veh):
     A = np.diag(ev[keep])
     B = (Vi @ H.B)[keep]
     C = (H.C @ V)[:, keep]
-    P = sla.solve_continuous_lyapunov(A, -B @ B.conj().T)
+    # the shaping filter is driven by white noise of intensity WHITE_NOISE_INTENSITY (pi:
+    # its output then has the one-sided PSD dryden_psd)
+    P = sla.solve_continuous_lyapunov(A, -WHITE_NOISE_INTENSITY * B @ B.conj().T)
     var = float(np.real(C @ P @ C.conj().T)[0, 0])
     ref = float(sl.data["dynamic_pressure_Pa"]) * math.sqrt(var)
     assert rms == pytest.approx(ref, rel=0.02)
@@ -167,7 +170,9 @@ def test_written_design_reanalysed_independently(design, veh, path, tmp_path):
 
 
 def test_relinearize_guidance_equals_a_full_linearization(veh, path):
-    prog = replace(default_program(), crossrange_omega_rad_s=0.07, path_gain=2.0)
+    # out-of-plane gains only: they leave the nominal flight exactly as it was (X = 0 on it),
+    # so a full linearization sees the same operating points
+    prog = replace(default_program(), crossrange_omega_rad_s=0.07, crossrange_integral_rad_per_m_s=5e-6)
     p2 = relinearize_guidance(path, veh, prog)
     times = [60.0, 86.31]
     full = linearize_path(veh, times, program=prog)
@@ -192,8 +197,8 @@ def test_rule_bad_input():
 
 def test_design_needs_a_targeted_program(veh, path):
     with pytest.raises(ConfigError, match="no nominal path table"):
-        S.design_flight_control(veh, path, replace(default_program(), path_gain=0.0, nominal_path_t_s=(),
-                                                   nominal_path_angle_rad=()))
+        S.design_flight_control(veh, path, replace(default_program(), terminal_gain=0.0, path_gain=0.0,
+                                                   nominal_path_t_s=(), nominal_path_angle_rad=()))
     with pytest.raises(ConfigError, match="no slices"):
         S.design_flight_control(veh, LinearPath([], {}), default_program())
 

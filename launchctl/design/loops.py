@@ -16,7 +16,6 @@ period, 5 ms), one period of computation and actuator-command latency (10 ms) an
 from __future__ import annotations
 
 import functools
-
 from dataclasses import dataclass
 
 import control as ct

@@ -414,8 +414,9 @@ def design_flight_control(vehicle: Any, path: Any, program: Any, *, req: MarginR
 def save_design(design: FlightControlDesign, out: Any, *, vehicle: Any, command: str = "") -> None:
     """Write the design into the folder ``out`` all at once (:func:`launchctl.io.publish_folder`):
     ``gains_pid.json``, ``gains_uir.json`` (gain schedules, with the flown verdict and worst
-    margins), ``program.json`` (the pitch program with the designed guidance gains) and
-    ``design.json`` (:meth:`FlightControlDesign.summary`)."""
+    margins), ``program.json`` (the pitch program with the designed guidance gains),
+    ``linear_path.npz`` (the path the final check used: the program's slices with its
+    guidance linearized) and ``design.json`` (:meth:`FlightControlDesign.summary`)."""
     import json
     from pathlib import Path
 
@@ -440,8 +441,44 @@ def save_design(design: FlightControlDesign, out: Any, *, vehicle: Any, command:
                             extra={"config_hash": ch, "designed_by": "launchctl.design.system.design_flight_control",
                                    "guidance_gains": design.guidance_gains(),
                                    "separation_ratio": design.rule.separation_ratio, "command": command})
+        design.path.save(tmp / "linear_path.npz", extra={"config_hash": ch})
         atomic_write_text(tmp / "design.json",
                           json.dumps(json_safe({"kind": "launchctl.design", "version": 1, "config_hash": ch,
                                                 "command": command, **summ}), indent=2, allow_nan=False) + "\n")
 
     publish_folder(build, out)
+
+
+def design_to_fixed_point(vehicle: Any, program: Any, *, path: Any = None, rounds: int = 4,
+                          **kw: Any) -> FlightControlDesign:
+    """:func:`design_flight_control` repeated on the designed program's own linear path.
+
+    The designed guidance gains move the nominal flight slightly when the terminal
+    guidance is on (its small corrections on the nominal pass through them), so the path
+    is linearized again on the designed program and the design repeated until the program
+    no longer changes (the ladders are discrete: usually the second round). The result's
+    schedules are then exactly what the design gives on its own program's path.
+    ``path``: the linear path of ``program`` if already computed.
+
+    Raises
+    ------
+    ConfigError
+        When no fixed point is reached in ``rounds`` rounds.
+    """
+    import warnings
+
+    from ..linearize import linearize_path
+
+    prog = program
+    p = path
+    for _ in range(rounds):
+        if p is None:
+            p = linearize_path(vehicle, program=prog)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            d = design_flight_control(vehicle, p, prog, **kw)
+        if d.program == prog:
+            return d
+        prog, p = d.program, None
+    raise ConfigError(f"the joint design did not reach a fixed point in {rounds} rounds (the guidance gains keep "
+                      "changing the nominal flight)")
