@@ -163,7 +163,8 @@ def build_parser() -> argparse.ArgumentParser:
     mp.add_argument("--confirm-channels", metavar="LIST", default="x,y",
                     help="channels of the confirmation (x: pitch plane, y: out of plane, z: roll)")
     mp.add_argument("--program", metavar="FILE", default=None,
-                    help="pitch program JSON flown by the confirmation (default: the built-in program)")
+                    help="pitch program JSON: its guidance is the one analysed (with --path: re-differenced on the "
+                         "path's operating points) and flown by the confirmation (default: the built-in program)")
     mp.add_argument("--workers", type=int, default=2, help="processes of the confirmation flights")
     mp.add_argument("--force", action="store_true", help="overwrite files in --report")
     mp.add_argument("--json", action="store_true", help="print one JSON object")
@@ -495,9 +496,12 @@ def _cmd_margins(a: argparse.Namespace) -> int:
         raise ConfigError(f"--workers must be in [1, 256], got {a.workers}")
     program = None
     if a.program:
-        from .guidance import GravityTurn
+        program = _design_program(a, veh)
+        if a.path:
+            # the flown loop with --program's guidance gains on the path's operating points
+            from .linearize import relinearize_guidance
 
-        program = GravityTurn.load(a.program)
+            path = relinearize_guidance(path, veh, program)
     if a.report and not a.force:
         from .design.report import REPORT_FILES
 

@@ -152,7 +152,7 @@ def test_written_design_reanalysed_independently(design, veh, path, tmp_path):
     out = tmp_path / "design"
     S.save_design(design, out, vehicle=veh, command="test")
     assert sorted(p.name for p in out.iterdir()) == sorted(("gains_pid.json", "gains_uir.json", "program.json",
-                                                            "design.json"))
+                                                            "linear_path.npz", "design.json"))
     prog = GravityTurn.load(out / "program.json")
     p2 = relinearize_guidance(path, veh, prog)
     with warnings.catch_warnings():
