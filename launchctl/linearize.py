@@ -82,9 +82,20 @@ GUIDANCE_STATES = ("guidance.xr_integral",)
 GUIDANCE_STATE_UNITS = ("m s",)
 
 
+#: The aerodynamic spline of the last vehicles linearized (the same vehicle object: no rebuild
+#: per slice); bounded.
+_SPLINE_CACHE: dict[int, tuple[Vehicle, np.ndarray, np.ndarray]] = {}
+
+
 def _vehicle_ops(vehicle: Vehicle, t: float):
     p = M.pack_params(vehicle, aero=False, thrust=False, nozzle=False, frozen_mass_time_s=t)
+    hit = _SPLINE_CACHE.get(id(vehicle))
+    if hit is not None and hit[0] is vehicle:
+        return p, hit[1], hit[2]
     breaks, coefs = M.aero_spline(vehicle)
+    if len(_SPLINE_CACHE) > 8:
+        _SPLINE_CACHE.clear()
+    _SPLINE_CACHE[id(vehicle)] = (vehicle, breaks, coefs)
     return p, breaks, coefs
 
 
@@ -332,6 +343,10 @@ def linearize_flight_computer(vehicle: Vehicle, t_s: float, x0: np.ndarray, u0: 
         uu[3:6] += dw
         M.eom(t_s, xx, uu, p, br, co, noise, xd, aux)
         g = gparams.copy()
+        if guid_code == fcs.GUID_GRAVITY_TURN and g.shape[0] >= fcs.GT_PREFIX:
+            # no Euler step of the cross-range integral inside the Jacobian: the linear model
+            # carries the integral as its own state (d/dt = dx_E, GUIDANCE_STATES)
+            g[fcs.GT_XI_T] = np.nan
         if dxi != 0.0:
             g[fcs.GT_XI] += dxi
         fcs.guidance_ref(guid_code, g, t_s, xx, aux, uu, ref)
@@ -651,6 +666,27 @@ def linearize_path(vehicle: Vehicle | None = None, times: Sequence[float] | None
                                     "controller": controller, "vehicle": veh.name})
 
 
+#: Kernel slots of the gravity turn that act only out of plane or through the wind
+#: (cross-range steering frequency, cross-range and pitch load relief, cross-range integral
+#: gain): on the nominal flight (no wind, X = 0) they change nothing.
+_OUT_OF_PLANE_SLOTS = (9, 15, 16, fcs.GT_XI_GAIN)
+_NOMINAL_FIELDS = ("crossrange_omega_rad_s", "crossrange_load_relief", "pitch_load_relief",
+                   "crossrange_integral_rad_per_m_s")
+_NOMINAL_CACHE: dict[tuple[Any, ...], tuple[Any, Any, list[np.ndarray]]] = {}
+
+
+def _nominal_key(prog: Any) -> Any:
+    """The program with its out-of-plane and wind-only gains zeroed (hashable), or None."""
+    if not all(hasattr(prog, f) for f in _NOMINAL_FIELDS):
+        return None
+    try:
+        key = replace(prog, **{f: 0.0 for f in _NOMINAL_FIELDS})
+        hash(key)
+    except (TypeError, ConfigError):
+        return None
+    return key
+
+
 def relinearize_guidance(path: LinearPath, vehicle: Vehicle | None = None, program: Any = None, *,
                          controller: str = "pid", gains: Any = None,
                          rel_step: float = DEFAULT_REL_STEP) -> LinearPath:
@@ -676,12 +712,32 @@ def relinearize_guidance(path: LinearPath, vehicle: Vehicle | None = None, progr
     prog = program if program is not None else default_program()
     if not path.slices:
         raise ConfigError("the linear path has no slices")
-    r = fly_nominal(prog, veh, controller, gains)
-    if not r.success:
-        raise ConfigError(f"the nominal flight failed: {r.message}")
     times = [float(s.data["t_s"]) for s in path.slices]
-    gstates = guidance_states(prog, r, times)
-    gcode = prog.kernel().guid_code
+    # the out-of-plane gains and the load reliefs act only on cross-range states and the wind,
+    # both exactly zero on the nominal flight: programs that differ only in them fly the same
+    # nominal, bit for bit, and keep the same guidance state; it is flown and replayed once
+    key = _nominal_key(prog)
+    ck = (id(veh), key, controller, id(gains), tuple(times))
+    hit = _NOMINAL_CACHE.get(ck) if key is not None else None
+    if hit is not None and hit[0] is veh:
+        r, gkey = hit[1], hit[2]
+    else:
+        r = fly_nominal(key if key is not None else prog, veh, controller, gains)
+        if not r.success:
+            raise ConfigError(f"the nominal flight failed: {r.message}")
+        gkey = guidance_states(key if key is not None else prog, r, times)
+        if key is not None:
+            if len(_NOMINAL_CACHE) > 16:
+                _NOMINAL_CACHE.clear()
+            _NOMINAL_CACHE[ck] = (veh, r, gkey)
+    kern = prog.kernel()
+    gstates = []
+    for g in gkey:
+        g2 = g.copy()
+        for slot in _OUT_OF_PLANE_SLOTS:
+            g2[slot] = kern.gparams[slot]
+        gstates.append(g2)
+    gcode = kern.guid_code
     out = []
     for sl, gs in zip(path.slices, gstates, strict=True):
         i = int(np.argmin(np.abs(r.t - sl.data["t_s"])))

@@ -585,7 +585,51 @@ def plot_margins_vs_time(series: Mapping[str, tuple[np.ndarray, np.ndarray]], *,
     labels to times drawn as dotted vertical lines (e.g. Ma = 1, max q).
     """
     fig, axes = new_figure(1, 1, title=title or None, figsize=figsize)
-    ax = axes[0, 0]
+    _margin_axis(axes[0, 0], series, quantity=quantity, unit=unit, requirement=requirement, styles=styles,
+                 marks=marks, ylim=ylim)
+    axes[0, 0].legend(fontsize=7, loc="center left", bbox_to_anchor=(1.01, 0.5))
+    return fig
+
+
+@dataclasses.dataclass(frozen=True)
+class MarginPanel:
+    """One panel of :func:`plot_margin_grid`: a margin against time, one line per series."""
+
+    quantity: str
+    unit: str
+    series: Mapping[str, tuple[np.ndarray, np.ndarray]]
+    requirement: float | None = None
+    ylim: tuple[float | None, float | None] | None = None
+
+
+def plot_margin_grid(panels: Sequence[MarginPanel], *, title: str = "", ncols: int = 2,
+                     styles: Mapping[str, Mapping[str, Any]] | None = None,
+                     marks: Mapping[str, float | None] | None = None) -> Figure:
+    """Several margins against flight time (one panel each, as :func:`plot_margins_vs_time`),
+    one shared legend (the series labels are the same in every panel)."""
+    n = len(panels)
+    nrows = (n + ncols - 1) // ncols
+    fig, axes = new_figure(nrows, ncols, title=title or None, figsize=(6.2 * ncols, 3.4 * nrows))
+    for k in range(nrows * ncols):
+        ax = axes[k // ncols, k % ncols]
+        if k >= n:
+            ax.axis("off")
+            continue
+        pn = panels[k]
+        _margin_axis(ax, pn.series, quantity=pn.quantity, unit=pn.unit, requirement=pn.requirement,
+                     styles=styles, marks=marks, ylim=pn.ylim)
+    handles, labels = axes[0, 0].get_legend_handles_labels()
+    if n < nrows * ncols:
+        axes[nrows - 1, ncols - 1].legend(handles, labels, fontsize=7, loc="center")
+    else:
+        fig.legend(handles, labels, fontsize=7, loc="lower center", ncol=4)
+    return fig
+
+
+def _margin_axis(ax: Any, series: Mapping[str, tuple[np.ndarray, np.ndarray]], *, quantity: str, unit: str,
+                 requirement: float | None, styles: Mapping[str, Mapping[str, Any]] | None,
+                 marks: Mapping[str, float | None] | None,
+                 ylim: tuple[float | None, float | None] | None) -> None:
     finite_all: list[np.ndarray] = []
     for j, (lab, (t, v)) in enumerate(series.items()):
         fin, pinf, unst = _finite_or_marks(v)
@@ -632,8 +676,6 @@ def plot_margins_vs_time(series: Mapping[str, tuple[np.ndarray, np.ndarray]], *,
     ax.set_xlabel(axis_label("flight time t", "s"))
     ax.set_ylabel(axis_label(quantity, unit))
     ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=7, loc="center left", bbox_to_anchor=(1.01, 0.5))
-    return fig
 
 
 def _unwrapped_phase_deg(L: np.ndarray, w: np.ndarray, w_ref: float | None) -> np.ndarray:

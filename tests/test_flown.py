@@ -410,8 +410,9 @@ def test_margin_report_shows_the_flown_loop_first(path, gains, tmp_path):
     assert i_flown < i_alone
     for heading in ("The loop that flies", "Closed-loop eigenvalues of the whole system", "Nonlinear confirmation"):
         assert f">{heading}</h2>" in html
-    for fig in ("flown_gain_margin_lower_dB", "flown_disk_margin_alpha", "flown_delay_margin_s", "confirmation"):
-        assert f"png:{fig}" in files and (tmp_path / "rep" / f"{fig}.png").stat().st_size > 10_000
+    for fig in ("flown_gain_margin_lower_dB", "flown_disk_margin_alpha", "flown_delay_margin_s", "confirmation",
+                "flown_requirements_uir", "flown_separation"):
+        assert f"png:{fig}" in files and (tmp_path / "rep" / f"{fig}.png").stat().st_size > 10_000, fig
     doc = json.loads((tmp_path / "rep" / "margin_report.json").read_text())
     assert doc["verdict_from"] == "flown"
     fl = doc["flown"]["uir"]

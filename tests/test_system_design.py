@@ -225,3 +225,31 @@ def test_cli_design_both_writes_the_folder_and_checks_inputs(path, tmp_path, cap
                str(tmp_path / "d2")])
     err = capsys.readouterr().err
     assert rc == 2 and "kick_rad" in err and "Traceback" not in err
+
+
+def test_margin_report_shows_the_design_against_every_requirement(design, veh, tmp_path):
+    """The design's figures: every requirement at every break point per law, and the
+    separation per slice (on three slices, to keep it short)."""
+    from launchctl.design.report import write_margin_report
+    from launchctl.design.synthesis import analyse
+
+    path = design.path
+    idx = [int(np.argmin(np.abs(path.times - t))) for t in (60.0, 86.31, 230.0)]
+    sub = LinearPath([path.slices[i] for i in idx], meta=path.meta)
+    cfg = FlownLoopConfig.from_vehicle(veh)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        res = {law: analyse(sub, design.schedules[law]) for law in ("pid", "uir")}
+        fl = {law: analyse_flown(sub, design.schedules[law], None, cfg, mimo=False, points=tuple(S.ALL_POINTS))
+              for law in ("pid", "uir")}
+    files = write_margin_report(tmp_path / "rep", sub, res, veh, flown=fl)
+    for fig in ("flown_requirements_pid", "flown_requirements_uir", "flown_separation"):
+        assert (tmp_path / "rep" / f"{fig}.png").stat().st_size > 30_000, fig
+        assert f"png:{fig}" in files
+    doc = json.loads((tmp_path / "rep" / "margin_report.json").read_text())
+    for law in ("pid", "uir"):
+        assert doc["flown"][law]["all_pass"] is True
+        sep = doc["flown"][law]["bandwidth_separation"]["channels"]
+        assert sep["x"]["all_ok"] and sep["y"]["all_ok"]
+    html = (tmp_path / "rep" / "margin_report.html").read_text(encoding="utf-8")
+    assert "PID, the loop that flies: every requirement met at every slice and break point" in html

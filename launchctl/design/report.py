@@ -616,6 +616,10 @@ _FLOWN_CAPTIONS = {
                                "attitude loop alone.",
     "flown_delay_margin_s": "Delay margin at each nozzle command of the loop that flies; dotted: the attitude loop "
                             "alone (which carries its 20 ms design delay).",
+    "flown_separation": "Bandwidth separation per slice: the attitude crossover (loop broken at the nozzle "
+                        "command) over the guidance crossover (loop broken at the guidance's angle output), every "
+                        "other loop closed, per tilt channel and law; the design rule asks for at least 5 "
+                        "(triangles: the guidance loop has no crossover there).",
     "confirmation": "Nonlinear confirmation: the critical loop-gain factors (left, dB; filled below 1, open above 1) "
                     "and the critical extra delay (right, ms) found by 6DoF flights, against the flown-loop "
                     "prediction at the same slice and nozzle command. Grey: +-1 dB and +-15 %.",
@@ -627,6 +631,13 @@ def _caption(name: str) -> str:
         return _CAPTIONS[name]
     if name in _FLOWN_CAPTIONS:
         return _FLOWN_CAPTIONS[name]
+    if name.startswith("flown_requirements_"):
+        ln = LAW_NAMES.get(name.rsplit("_", 1)[1], name)
+        return (f"{ln}, the loop that flies: each requirement (lower and upper gain margin >= 6 dB, phase "
+                "margin >= 30 deg, delay margin >= 100 ms, disk alpha >= 0.5; red dashed) at every slice and "
+                "break point, every other loop closed. Colour: channel (x blue, y orange, z green); solid: "
+                "nozzle command, dashed: sensed angle, dotted: sensed rate, dash-dot: guidance output. Red "
+                "circles: failures; triangles: infinite margins.")
     if "_" not in name:
         return name
     kind, law = name.split("_", 1)
@@ -654,11 +665,90 @@ FLOWN_FIGS = (("gain_margin_lower_dB", "lower gain margin", "dB", "gain_margin_m
               ("delay_margin_s", "delay margin", "ms", "delay_margin_min_s", 1000.0))
 
 
+#: The requirement panels of the flown-loop grid: (margin attribute, label, unit,
+#: requirement attribute, scale).
+FLOWN_REQ_PANELS = (("gain_margin_lower_dB", "lower gain margin", "dB", "gain_margin_min_dB", 1.0),
+                    ("gain_margin_upper_dB", "upper gain margin", "dB", "gain_margin_min_dB", 1.0),
+                    ("phase_margin_deg", "phase margin", "deg", "phase_margin_min_deg", 1.0),
+                    ("delay_margin_s", "delay margin", "ms", "delay_margin_min_s", 1000.0),
+                    ("disk_margin_alpha", "disk margin alpha", "-", "disk_alpha_min", 1.0))
+#: Upper edge of each panel (the guidance loops' margins run far above; lines leave the top).
+_FLOWN_REQ_YMAX = {"gain_margin_lower_dB": 40.0, "gain_margin_upper_dB": 50.0, "phase_margin_deg": 120.0,
+                   "delay_margin_s": 1000.0, "disk_margin_alpha": 2.0}
+#: Line style of each break-point family in the requirement grid.
+_POINT_STYLE = {"input": "-", "angle": "--", "rate": ":", "guidance": "-."}
+
+
 def flown_figure_names(laws: Sequence[str], flown: bool, confirmation: bool) -> list[str]:
     names = [f"flown_{k}" for k, *_ in FLOWN_FIGS] if flown else []
+    if flown:
+        names += [f"flown_requirements_{law}" for law in laws] + ["flown_separation"]
     if confirmation:
         names.append("confirmation")
     return names
+
+
+def _point_family(point: str) -> tuple[str, str]:
+    """(family, channel) of a break point, for the grid's styles."""
+    from .flown import ALL_POINTS, BREAK_POINTS
+
+    side, i = ALL_POINTS[point]
+    if side == "input":
+        return "input", "xyz"[i]
+    if side == "guidance":
+        return "guidance", {"psi_ref": "z", "theta_ref": "y", "phi_ref": "x"}[point]
+    # outputs: psi, theta, phi, p, q, r -> channels z, y, x, x, y, z
+    ch = {"psi_meas": "z", "theta_meas": "y", "phi_meas": "x", "p_meas": "x", "q_meas": "y", "r_meas": "z"}[point]
+    assert point in BREAK_POINTS
+    return ("angle" if point.endswith(("psi_meas", "theta_meas", "phi_meas")) else "rate"), ch
+
+
+def _flown_requirement_figures(path: Any, flown: Mapping[str, Any]) -> dict[str, Any]:
+    """Per law: every requirement against time at every break point analysed (one panel each),
+    and the bandwidth separation of the guidance loops per channel and law."""
+    from .. import plots
+    from .flown import BANDWIDTH_SEPARATION
+
+    figs: dict[str, Any] = {}
+    for law, fa in flown.items():
+        t = fa.t_s
+        styles: dict[str, dict[str, Any]] = {}
+        panels = []
+        for key, label, unit, req_attr, scale in FLOWN_REQ_PANELS:
+            series: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+            for pt in fa.points:
+                fam, ch = _point_family(pt)
+                v = np.array([float(getattr(sm.siso[pt], key)) for sm in fa.slices]) * scale
+                if not np.any(np.isfinite(v)) and key != "delay_margin_s" and pt.startswith("psi_ref"):
+                    continue  # no roll guidance feedback: every margin infinite
+                series[pt] = (t, v)
+                styles[pt] = {"color": plots.CHANNEL_COLORS[ch], "ls": _POINT_STYLE[fam], "lw": 1.3, "marker": ""}
+            ylab = label + (" (clipped at 1 s)" if key == "delay_margin_s" else "")
+            panels.append(plots.MarginPanel(ylab, unit, series, getattr(fa.requirements, req_attr) * scale,
+                                            ylim=(0.0, _FLOWN_REQ_YMAX[key])))
+        verdict = "every requirement met" if fa.all_pass else f"{len(fa.failures())} slice/break-point failures"
+        figs[f"flown_requirements_{law}"] = plots.plot_margin_grid(
+            panels, styles=styles, marks=_marks(path), ncols=2,
+            title=f"{LAW_NAMES[law]}, the loop that flies: every margin at every break point and slice ({verdict})")
+    series = {}
+    styles = {}
+    for law, fa in flown.items():
+        sep = fa.separation()["channels"]
+        for ch, d in sep.items():
+            lab = f"{LAW_NAMES[law]}, {CHANNEL_NAMES[ch]}: {d['attitude_point']} / {d['guidance_point']}"
+            series[lab] = (np.array([r["t_s"] for r in d["rows"]]),
+                           np.array([math.inf if r["ratio"] is None else r["ratio"] for r in d["rows"]]))
+            styles[lab] = {"color": plots.CHANNEL_COLORS[ch], "ls": "-" if law == "pid" else "--", "lw": 1.6}
+    if series:
+        figs["flown_separation"] = plots.plot_margins_vs_time(
+            series, quantity="attitude crossover / guidance crossover", unit="-",
+            requirement=BANDWIDTH_SEPARATION, styles=styles, marks=_marks(path),
+            title="Bandwidth separation of the guidance loops from the attitude loops (rule: at least "
+                  f"{BANDWIDTH_SEPARATION:g} at every slice)")
+    else:
+        fig = plots.new_figure(1, 1, title="Bandwidth separation: the guidance break points were not analysed")[0]
+        figs["flown_separation"] = fig
+    return figs
 
 
 def _flown_figures(path: Any, results: Mapping[str, DesignResult], flown: Mapping[str, Any]) -> dict[str, Any]:
@@ -827,7 +917,8 @@ def _build_documents(path: Any, results: Mapping[str, DesignResult], vehicle: An
                   "navigation state). The altitude is frozen at the slice, like the mass; margins are checked "
                   "against closed-loop eigenvalues (2 % inside stable, 2 % outside unstable). The last row per "
                   "law is the attitude loop alone, the old single-channel view, for comparison."),
-            ("table", hdr_f, rows_f, 2)] + [("fig", f"flown_{k}") for k, *_ in FLOWN_FIGS]))
+            ("table", hdr_f, rows_f, 2)] + [("fig", f"flown_{k}") for k, *_ in FLOWN_FIGS]
+            + [("fig", f"flown_requirements_{law}") for law in flown] + [("fig", "flown_separation")]))
         hdr_p, rows_p = _flown_pole_rows(flown, path)
         sections.append(("Closed-loop eigenvalues of the whole system", [
             ("p", "At the operating points: the least-damped oscillatory mode of the whole closed loop, the "
@@ -974,7 +1065,7 @@ def write_margin_report(out_dir: str | Path, path: Any, results: Mapping[str, De
 
         for fa in flown.values():
             pred += prediction_table(fa, confirmation)
-    fig_names = flown_figure_names(laws, bool(flown), bool(pred)) + figure_names(laws)
+    fig_names = flown_figure_names(list(flown) if flown else laws, bool(flown), bool(pred)) + figure_names(laws)
     pngs = {name: out / f"{name}.png" for name in fig_names}
     if not force:
         for p in (*files.values(), *pngs.values()):
@@ -985,6 +1076,7 @@ def write_margin_report(out_dir: str | Path, path: Any, results: Mapping[str, De
     figures: dict[str, Any] = {}
     if flown:
         figures.update(_flown_figures(path, results, flown))
+        figures.update(_flown_requirement_figures(path, flown))
     if pred:
         figures["confirmation"] = _confirmation_figure(pred)
     figures.update(_margin_figures(path, results))
