@@ -227,36 +227,83 @@ def _check_slice(sm: Any, req: MarginRequirements, points: tuple[str, ...], ch: 
     return bad
 
 
+def _check_law(p2: Any, law: str, sched: Any, req: MarginRequirements, cfg: FlownLoopConfig, ch: str,
+               value: float, order: list[int], ratio_min: float) -> dict[str, Any]:
+    """One law's check of one guidance candidate: the channel's break points slice by slice
+    in ``order``, stopping at the first failing slice (a worker process's job)."""
+    lc = SEARCH_CHANNEL[ch]
+    row: dict[str, Any] = {"channel": ch, "gain": CHANNEL_GAIN[ch], "value": float(value), "law": law,
+                           "pass": True, "slices_checked": 0, "first_failure": None}
+    for i in order:
+        sl = p2.slices[i]
+        sm = flown_slice_margins(sl, law, sched.at(sl.data["t_s"]), cfg, points=CHANNEL_POINTS[lc],
+                                 mimo=False, mode_study=False)
+        row["slices_checked"] += 1
+        bad = _check_slice(sm, req, CHANNEL_POINTS[lc], lc, ratio_min)
+        if bad:
+            row["pass"] = False
+            row["first_failure"] = {"t_s": float(sl.data["t_s"]), "failed": bad}
+            break
+    return row
+
+
 def _try_gain(path: Any, vehicle: Any, program: Any, ch: str, value: float, schedules: dict[str, Any],
-              req: MarginRequirements, cfg: FlownLoopConfig, rule: GuidanceDesignRule) -> tuple[Any, list[dict[str, Any]]]:
+              req: MarginRequirements, cfg: FlownLoopConfig, rule: GuidanceDesignRule,
+              pool: Any = None) -> tuple[Any, list[dict[str, Any]]]:
     from ..linearize import relinearize_guidance
 
     prog = replace(program, **{CHANNEL_GAIN[ch]: float(value)})
     p2 = relinearize_guidance(path, vehicle, prog)
-    rows = []
-    ok_all = True
-    lc = SEARCH_CHANNEL[ch]
     # high dynamic pressure first (the attitude loops' tightest slices); the terminal
-    # guidance's gains grow toward burnout: last slices first
+    # guidance's gains and the cross-range integral's grow toward burnout: last slices first
     order = _slice_order(p2) if ch not in ("terminal", "y_integral") else list(range(len(p2.slices)))[::-1]
-    for law, sched in schedules.items():
-        row: dict[str, Any] = {"channel": ch, "gain": CHANNEL_GAIN[ch], "value": float(value), "law": law,
-                               "pass": True, "slices_checked": 0, "first_failure": None}
-        for i in order:
-            sl = p2.slices[i]
-            sm = flown_slice_margins(sl, law, sched.at(sl.data["t_s"]), cfg, points=CHANNEL_POINTS[lc],
-                                     mimo=False, mode_study=False)
-            row["slices_checked"] += 1
-            bad = _check_slice(sm, req, CHANNEL_POINTS[lc], lc, rule.separation_ratio)
-            if bad:
-                row["pass"] = False
-                row["first_failure"] = {"t_s": float(sl.data["t_s"]), "failed": bad}
+    args = [(p2, law, sched, req, cfg, ch, value, order, rule.separation_ratio) for law, sched in schedules.items()]
+    if pool is not None:
+        rows = list(pool.map(_check_law_star, args))
+    else:
+        rows = []
+        for a in args:  # serial: stop at the first law that fails
+            rows.append(_check_law(*a))
+            if not rows[-1]["pass"]:
                 break
-        rows.append(row)
-        ok_all = ok_all and row["pass"]
-        if not ok_all:
-            break
+    ok_all = all(r["pass"] for r in rows) and len(rows) == len(schedules)
     return (prog if ok_all else None), rows
+
+
+def _check_law_star(a: tuple[Any, ...]) -> dict[str, Any]:
+    return _check_law(*a)
+
+
+def _design_law(law: str, path: Any, req: MarginRequirements, lcfg: LoopConfig, rule: PIDDesignRule | None,
+                bw: float, k_max: float) -> DesignResult:
+    if law == "pid":
+        return design_pid(path, req, lcfg, rule, servo_bandwidth_rad_s=bw)
+    return design_uir(path, req, lcfg, rule, servo_bandwidth_rad_s=bw, k_max=k_max)
+
+
+def _relief_responses(p0: Any, p1: Any, law: str, sched: Any, cfg: FlownLoopConfig,
+                      idx: list[int]) -> list[tuple[Any, Any]]:
+    out = []
+    for i in idx:
+        g = sched.at(p0.slices[i].data["t_s"])
+        out.append((wind_alpha_response(p0.slices[i], law, g, cfg), wind_alpha_response(p1.slices[i], law, g, cfg)))
+    return out
+
+
+def _final_check(path: Any, sched: Any, req: MarginRequirements, cfg: FlownLoopConfig) -> FlownAnalysis:
+    return analyse_flown(path, sched, req, cfg, mimo=False, points=tuple(ALL_POINTS))
+
+
+def _law_pool(workers: int) -> Any:
+    """A process pool for the per-law work (fork: the workers inherit the compiled code and
+    the imports, so they start in milliseconds), or None to run serially."""
+    import multiprocessing
+
+    if workers <= 1 or "fork" not in multiprocessing.get_all_start_methods():
+        return None
+    from concurrent.futures import ProcessPoolExecutor
+
+    return ProcessPoolExecutor(min(int(workers), 2), mp_context=multiprocessing.get_context("fork"))
 
 
 def _frozen_altitude(sl: Any) -> Any:
@@ -309,7 +356,7 @@ def turbulence_qalpha_rms(resp: np.ndarray | None, sl: Any, *, sigma_mps: float,
 def design_flight_control(vehicle: Any, path: Any, program: Any, *, req: MarginRequirements | None = None,
                           loop_config: LoopConfig | None = None, pid_rule: PIDDesignRule | None = None,
                           uir_rule: PIDDesignRule | None = None, rule: GuidanceDesignRule | None = None,
-                          flown_config: FlownLoopConfig | None = None) -> FlightControlDesign:
+                          flown_config: FlownLoopConfig | None = None, workers: int = 2) -> FlightControlDesign:
     """Design the PID and UIR schedules and the guidance gains together (module docstring).
 
     Parameters
@@ -322,6 +369,11 @@ def design_flight_control(vehicle: Any, path: Any, program: Any, *, req: MarginR
         (its kick, bias and nominal path are kept: the gains do not move the nominal).
     req : MarginRequirements, optional
         The flown-loop requirements (default: 6 dB, 30 deg, 100 ms, disk 0.5).
+    workers : int
+        Processes for the per-law work (the two laws side by side; 1: serial, in this
+        process). The schedules, the guidance gains and the final check do not depend on it;
+        the search table does a little (in parallel the second law's check of a candidate the
+        first law already rejected is recorded too).
     """
     from ..linearize import relinearize_guidance
 
@@ -336,77 +388,91 @@ def design_flight_control(vehicle: Any, path: Any, program: Any, *, req: MarginR
     timings: dict[str, float] = {}
     t0 = time.perf_counter()
     bw = vehicle.nozzle.servo_bandwidth_radps
-    pid = design_pid(path, req, lcfg, pid_rule, servo_bandwidth_rad_s=bw)
-    uir = design_uir(path, req, lcfg, uir_rule, servo_bandwidth_rad_s=bw,
-                     k_max=vehicle.nozzle.max_deflection_rad)
-    timings["attitude_laws"] = time.perf_counter() - t0
-    schedules = {"pid": pid.schedule, "uir": uir.schedule}
+    kmax = vehicle.nozzle.max_deflection_rad
+    pool = _law_pool(workers)
+    try:
+        if pool is not None:
+            fp = pool.submit(_design_law, "pid", path, req, lcfg, pid_rule, bw, kmax)
+            fu = pool.submit(_design_law, "uir", path, req, lcfg, uir_rule, bw, kmax)
+            pid, uir = fp.result(), fu.result()
+        else:
+            pid = _design_law("pid", path, req, lcfg, pid_rule, bw, kmax)
+            uir = _design_law("uir", path, req, lcfg, uir_rule, bw, kmax)
+        timings["attitude_laws"] = time.perf_counter() - t0
+        schedules = {"pid": pid.schedule, "uir": uir.schedule}
 
-    t1 = time.perf_counter()
-    search: list[dict[str, Any]] = []
-    prog = program
-    searches: list[tuple[str, tuple[float, ...], bool]] = [("y", rule.crossrange_ladder_rad_s, True),
-                                                           ("y_integral", rule.crossrange_integral_ladder, True)]
-    if getattr(program, "terminal_gain", 0.0) > 0:
-        searches.append(("terminal", rule.terminal_freeze_ladder_s, False))
-    searches.append(("x", rule.path_gain_ladder, True))
-    for ch, ladder, largest_first in searches:
-        chosen = None
-        for v in sorted(set(float(x) for x in ladder), reverse=largest_first):
-            cand, rows = _try_gain(path, vehicle, prog, ch, v, schedules, req, cfg, rule)
-            search += rows
-            if cand is not None:
-                chosen = cand
-                break
-        if chosen is None:
-            # nothing on the ladder passes: keep the most conservative value (the final
-            # check fails and says where)
-            chosen = replace(prog, **{CHANNEL_GAIN[ch]: float(min(ladder) if largest_first else max(ladder))})
-        prog = chosen
-    timings["guidance_gains"] = time.perf_counter() - t1
+        t1 = time.perf_counter()
+        search: list[dict[str, Any]] = []
+        prog = program
+        searches: list[tuple[str, tuple[float, ...], bool]] = [("y", rule.crossrange_ladder_rad_s, True),
+                                                               ("y_integral", rule.crossrange_integral_ladder, True)]
+        if getattr(program, "terminal_gain", 0.0) > 0:
+            searches.append(("terminal", rule.terminal_freeze_ladder_s, False))
+        searches.append(("x", rule.path_gain_ladder, True))
+        for ch, ladder, largest_first in searches:
+            chosen = None
+            for v in sorted(set(float(x) for x in ladder), reverse=largest_first):
+                cand, rows = _try_gain(path, vehicle, prog, ch, v, schedules, req, cfg, rule, pool)
+                search += rows
+                if cand is not None:
+                    chosen = cand
+                    break
+            if chosen is None:
+                # nothing on the ladder passes: keep the most conservative value (the final
+                # check fails and says where)
+                chosen = replace(prog, **{CHANNEL_GAIN[ch]: float(min(ladder) if largest_first else max(ladder))})
+            prog = chosen
+        timings["guidance_gains"] = time.perf_counter() - t1
 
-    t2 = time.perf_counter()
-    q = np.array([s.data["dynamic_pressure_Pa"] for s in path.slices], dtype=float)
-    high_q = [i for i in range(len(q)) if q[i] >= rule.load_relief_qbar_fraction * q.max()]
-    relief = []
-    best = None
-    # the load relief enters the linear loop only through the wind input, affinely in the
-    # fraction k: the response is (1 - k) H(0) + k H(1), two interconnects per slice
-    p0 = relinearize_guidance(path, vehicle, replace(prog, pitch_load_relief=0.0))
-    p1 = relinearize_guidance(path, vehicle, replace(prog, pitch_load_relief=1.0))
-    resp: dict[tuple[str, int], tuple[Any, Any]] = {}
-    for law, sched in schedules.items():
-        for i in high_q:
-            g = sched.at(p0.slices[i].data["t_s"])
-            resp[law, i] = (wind_alpha_response(p0.slices[i], law, g, cfg),
-                            wind_alpha_response(p1.slices[i], law, g, cfg))
-    for k in sorted(set(float(x) for x in rule.load_relief_ladder)):
-        worst = 0.0
-        row: dict[str, Any] = {"pitch_load_relief": k, "qalpha_rms_Pa_deg": {}}
-        for law in schedules:
-            vals = []
-            for i in high_q:
-                h0, h1 = resp[law, i]
-                h = None if h0 is None or h1 is None else (1.0 - k) * h0 + k * h1
-                vals.append(turbulence_qalpha_rms(h, p0.slices[i], sigma_mps=rule.turbulence_sigma_mps,
-                                                  length_m=rule.turbulence_length_m))
-            j = int(np.argmax(vals))
-            row["qalpha_rms_Pa_deg"][law] = {"max": math.degrees(vals[j]),
-                                             "t_s": float(p0.slices[high_q[j]].data["t_s"])}
-            worst = max(worst, vals[j])
-        row["score_Pa_deg"] = math.degrees(worst)
-        relief.append(row)
-        if best is None or worst < best[0] - 1e-12:
-            best = (worst, k)
-    assert best is not None
-    prog = replace(prog, pitch_load_relief=best[1])
-    timings["load_relief"] = time.perf_counter() - t2
+        t2 = time.perf_counter()
+        q = np.array([s.data["dynamic_pressure_Pa"] for s in path.slices], dtype=float)
+        high_q = [i for i in range(len(q)) if q[i] >= rule.load_relief_qbar_fraction * q.max()]
+        relief = []
+        best = None
+        # the load relief enters the linear loop only through the wind input, affinely in the
+        # fraction k: the response is (1 - k) H(0) + k H(1), two interconnects per slice
+        p0 = relinearize_guidance(path, vehicle, replace(prog, pitch_load_relief=0.0))
+        p1 = relinearize_guidance(path, vehicle, replace(prog, pitch_load_relief=1.0))
+        if pool is not None:
+            futs = {law: pool.submit(_relief_responses, p0, p1, law, sched, cfg, high_q)
+                    for law, sched in schedules.items()}
+            by_law = {law: f.result() for law, f in futs.items()}
+        else:
+            by_law = {law: _relief_responses(p0, p1, law, sched, cfg, high_q) for law, sched in schedules.items()}
+        resp = {(law, i): by_law[law][j] for law in schedules for j, i in enumerate(high_q)}
+        for k in sorted(set(float(x) for x in rule.load_relief_ladder)):
+            worst = 0.0
+            row: dict[str, Any] = {"pitch_load_relief": k, "qalpha_rms_Pa_deg": {}}
+            for law in schedules:
+                vals = []
+                for i in high_q:
+                    h0, h1 = resp[law, i]
+                    h = None if h0 is None or h1 is None else (1.0 - k) * h0 + k * h1
+                    vals.append(turbulence_qalpha_rms(h, p0.slices[i], sigma_mps=rule.turbulence_sigma_mps,
+                                                      length_m=rule.turbulence_length_m))
+                j = int(np.argmax(vals))
+                row["qalpha_rms_Pa_deg"][law] = {"max": math.degrees(vals[j]),
+                                                 "t_s": float(p0.slices[high_q[j]].data["t_s"])}
+                worst = max(worst, vals[j])
+            row["score_Pa_deg"] = math.degrees(worst)
+            relief.append(row)
+            if best is None or worst < best[0] - 1e-12:
+                best = (worst, k)
+        assert best is not None
+        prog = replace(prog, pitch_load_relief=best[1])
+        timings["load_relief"] = time.perf_counter() - t2
 
-    t3 = time.perf_counter()
-    final_path = relinearize_guidance(path, vehicle, prog)
-    flown = {law: analyse_flown(final_path, sched, req, cfg, mimo=False, points=tuple(ALL_POINTS))
-             for law, sched in schedules.items()}
-    timings["final_check"] = time.perf_counter() - t3
+        t3 = time.perf_counter()
+        final_path = relinearize_guidance(path, vehicle, prog)
+        if pool is not None:
+            ff = {law: pool.submit(_final_check, final_path, sched, req, cfg) for law, sched in schedules.items()}
+            flown = {law: f.result() for law, f in ff.items()}
+        else:
+            flown = {law: _final_check(final_path, sched, req, cfg) for law, sched in schedules.items()}
+        timings["final_check"] = time.perf_counter() - t3
+    finally:
+        if pool is not None:
+            pool.shutdown(wait=True, cancel_futures=True)
     timings["total"] = time.perf_counter() - t0
     return FlightControlDesign(pid, uir, prog, final_path, flown, rule, search, relief, timings)
 
