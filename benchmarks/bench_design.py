@@ -14,6 +14,12 @@ bench_design_margins
 bench_report
     ``write_margin_report`` for both laws (every figure drawn and encoded, JSON, Markdown
     and the self-contained HTML written). Target <= 30 s.
+bench_joint_design
+    ``design_flight_control`` (what ``lvctl design`` runs): both attitude schedules, the
+    guidance gains by the bandwidth-separation rule (every candidate's flown-loop check),
+    the load relief, and the final flown-loop check of both laws at every slice and break
+    point; on 2 cores (the laws side by side, ``workers=2``) and on one. Target <= 10 s
+    (the design issue).
 
 Run: ``python benchmarks/bench_design.py`` (or through ``benchmarks/run_all.py``).
 """
@@ -45,7 +51,7 @@ from launchctl.design.report import write_margin_report  # noqa: E402
 from launchctl.design.synthesis import analyse, design_pid, design_uir, worst_margins  # noqa: E402
 from launchctl.linearize import linearize_path  # noqa: E402
 
-TARGETS = {"design_margins_s_max": 10.0, "report_s_max": 30.0}
+TARGETS = {"design_margins_s_max": 10.0, "report_s_max": 30.0, "joint_design_s_max": 10.0}
 
 _CACHE: dict[str, Any] = {}
 
@@ -136,7 +142,39 @@ def bench_report(repeats: int = 3) -> dict[str, Any]:
     }
 
 
-BENCHMARKS: list[Callable[[], dict[str, Any]]] = [bench_design_margins, bench_report]
+def bench_joint_design(repeats: int = 2) -> dict[str, Any]:
+    """``design_flight_control`` on the shipped program's path, 2 workers and 1."""
+    from launchctl.design.system import design_flight_control
+    from launchctl.guidance import default_program
+
+    veh = load_vehicle()
+    prog = default_program()
+    path = linearize_path(veh, program=prog)
+    out: dict[str, Any] = {"benchmark": "joint_design", "repeats": repeats, "slices": len(path.slices)}
+    for workers in (2, 1):
+        def run(w: int = workers) -> Any:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                return design_flight_control(veh, path, prog, workers=w)
+
+        if workers == 1:
+            with one_core() as cpu:
+                best, walls, d = best_of(run, repeats)
+            out["cpu_1_worker"] = cpu
+        else:
+            best, walls, d = best_of(run, repeats)
+        out[f"wall_s_{workers}_workers"] = best
+        out[f"wall_s_all_{workers}_workers"] = walls
+        out[f"timings_s_{workers}_workers"] = dict(d.timings_s)
+    out.update({"all_pass": d.all_pass, "guidance_gains": d.guidance_gains(),
+                "candidates_tried": len({(r["channel"], r["value"]) for r in d.search}),
+                "target_max_s": TARGETS["joint_design_s_max"],
+                "meets_target": out["wall_s_2_workers"] <= TARGETS["joint_design_s_max"]})
+    out["wall_s"] = out["wall_s_2_workers"]
+    return out
+
+
+BENCHMARKS: list[Callable[[], dict[str, Any]]] = [bench_design_margins, bench_report, bench_joint_design]
 
 
 if __name__ == "__main__":

@@ -334,3 +334,25 @@ def test_thousand_run_campaign(law, tmp_path):
             assert f"top driver {top['parameter']}" in doc["verdict"]
             section = html[html.index(f"<h3>{k}: "):]
             assert top["feature"] in section[:5000] and "Where to act" in section[:20000]
+
+
+def test_frequency_mc_on_the_loop_that_flies():
+    """The frequency-domain Monte Carlo analyses the flown loop by default (the design issue:
+    worst flown-loop margins over dispersed linear models): the worst rows name break
+    points, and a dispersed model of the shipped design keeps every requirement at these
+    slices (its nominal worst lower gain margin is 6.6 dB, phi_meas)."""
+    from launchctl.design.flown import BREAK_POINTS
+    from launchctl.montecarlo import frequency_mc
+
+    times = [60.0, 86.31, 120.0]
+    res = frequency_mc("pid", 2, 7, times=times)
+    assert res["view"] == "flown" and res["n"] == 2 and len(res["runs"]) == 2
+    for k, w in res["worst"].items():
+        assert w["loop"] in BREAK_POINTS, (k, w)
+        assert w["t_s"] in [pytest.approx(t, abs=0.02) for t in times]
+    assert res["worst"]["gain_margin_lower_dB"]["value"] > 3.0
+    assert 0.0 <= res["pass_fraction"] <= 1.0
+    alone = frequency_mc("pid", 1, 7, times=times, view="alone")
+    assert alone["view"] == "alone" and alone["worst"]["gain_margin_lower_dB"]["loop"] in ("x", "y", "z")
+    with pytest.raises(ConfigError, match="view must be one of flown, alone"):
+        frequency_mc("pid", 1, 7, times=times, view="both")

@@ -113,6 +113,12 @@ class GuidanceDesignRule:
     turbulence_sigma_mps, turbulence_length_m : float
         Dryden lateral turbulence of the load-relief score (intensity, m/s; scale length,
         m: MIL-F-8785C's 1750 ft above 2000 ft).
+    allowance_gain_dB, allowance_phase_deg, allowance_disk_alpha : float
+        What the search asks above the requirements (gain margins, phase margin, disk
+        alpha), so that the dispersed vehicles keep them too: without it the largest path
+        gain that passed (3) left the nominal PID loop 30.1 deg of phase margin at
+        ``phi_meas`` and 15 of 100 dispersed linear models below 30 deg. The final check
+        uses the requirements themselves.
     """
 
     separation_ratio: float = BANDWIDTH_SEPARATION
@@ -124,6 +130,9 @@ class GuidanceDesignRule:
     load_relief_qbar_fraction: float = 0.5
     turbulence_sigma_mps: float = 2.0
     turbulence_length_m: float = 533.4
+    allowance_gain_dB: float = 1.0
+    allowance_phase_deg: float = 3.0
+    allowance_disk_alpha: float = 0.05
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.separation_ratio) and self.separation_ratio >= 1.0):
@@ -135,6 +144,10 @@ class GuidanceDesignRule:
                 raise ConfigError(f"guidance_rule.{name} must be a non-empty list of finite numbers >= 0, got {lad!r}")
         if any(v > 1.0 for v in self.load_relief_ladder):
             raise ConfigError(f"guidance_rule.load_relief_ladder values must be in [0, 1], got {self.load_relief_ladder}")
+        for name in ("allowance_gain_dB", "allowance_phase_deg", "allowance_disk_alpha"):
+            v = getattr(self, name)
+            if not (isinstance(v, int | float) and math.isfinite(v) and v >= 0):
+                raise ConfigError(f"guidance_rule.{name} must be a finite number >= 0, got {v!r}")
         if not 0.0 < self.load_relief_qbar_fraction <= 1.0:
             raise ConfigError("guidance_rule.load_relief_qbar_fraction must be in (0, 1], got "
                               f"{self.load_relief_qbar_fraction!r}")
@@ -254,6 +267,9 @@ def _try_gain(path: Any, vehicle: Any, program: Any, ch: str, value: float, sche
 
     prog = replace(program, **{CHANNEL_GAIN[ch]: float(value)})
     p2 = relinearize_guidance(path, vehicle, prog)
+    req = replace(req, gain_margin_min_dB=req.gain_margin_min_dB + rule.allowance_gain_dB,
+                  phase_margin_min_deg=req.phase_margin_min_deg + rule.allowance_phase_deg,
+                  disk_alpha_min=req.disk_alpha_min + rule.allowance_disk_alpha)
     # high dynamic pressure first (the attitude loops' tightest slices); the terminal
     # guidance's gains and the cross-range integral's grow toward burnout: last slices first
     order = _slice_order(p2) if ch not in ("terminal", "y_integral") else list(range(len(p2.slices)))[::-1]
