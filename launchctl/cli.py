@@ -426,8 +426,15 @@ def _cmd_design_both(a: argparse.Namespace) -> int:
     if out.exists() and not out.is_dir():
         raise ConfigError(f"--out {a.out} is a file; --controller both writes a folder (gains_pid.json, "
                           "gains_uir.json, program.json, design.json)")
-    if out.is_dir() and any((out / f).exists() for f in DESIGN_FILES) and not a.force:
-        raise ConfigError(f"{a.out} already holds a design; pass --force to overwrite it")
+    if out.is_dir():
+        # the folder is replaced whole: refuse one that holds anything but a design
+        others = sorted(p.name for p in out.iterdir() if p.name not in DESIGN_FILES)
+        if others:
+            raise ConfigError(f"--out {a.out} holds other files ({', '.join(others[:3])}"
+                              f"{', ...' if len(others) > 3 else ''}); the design replaces the folder whole: give a "
+                              "new folder or one written by `lvctl design`")
+        if any((out / f).exists() for f in DESIGN_FILES) and not a.force:
+            raise ConfigError(f"{a.out} already holds a design; pass --force to overwrite it")
     if not out.parent.exists():
         raise ConfigError(f"output folder {str(out.parent)!r} does not exist")
     veh, path, req, cfg = _design_inputs(a)

@@ -33,7 +33,12 @@ from launchctl.config import load_vehicle
 from launchctl.control import load_gains
 from launchctl.core.wind import WHITE_NOISE_INTENSITY, dryden_shaping_filter
 from launchctl.design import system as S
-from launchctl.design.flown import BANDWIDTH_SEPARATION, FlownLoopConfig, analyse_flown, flown_interconnect
+from launchctl.design.flown import (
+    BANDWIDTH_SEPARATION,
+    FlownLoopConfig,
+    analyse_flown,
+    flown_interconnect,
+)
 from launchctl.design.requirements import MarginRequirements
 from launchctl.errors import ConfigError
 from launchctl.guidance import GravityTurn, default_program
@@ -218,6 +223,13 @@ def test_cli_design_both_writes_the_folder_and_checks_inputs(path, tmp_path, cap
     f.write_text("{}")
     rc = main(["design", "--path", str(pf), "--out", str(f)])
     assert rc == 2 and "writes a folder" in capsys.readouterr().err
+    # a folder with anything else in it is refused (the design replaces the folder whole)
+    mine = tmp_path / "mine"
+    mine.mkdir()
+    (mine / "notes.txt").write_text("keep me")
+    rc = main(["design", "--path", str(pf), "--out", str(mine), "--force"])
+    assert rc == 2 and "holds other files (notes.txt)" in capsys.readouterr().err
+    assert (mine / "notes.txt").read_text() == "keep me"
     # a path linearized on another program is refused
     other = replace(default_program(), kick_rad=0.05)
     other.save(tmp_path / "other.json")
