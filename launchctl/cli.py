@@ -318,7 +318,8 @@ def _cmd_linearize(a: argparse.Namespace) -> int:
     return 0
 
 
-def _design_inputs(a: argparse.Namespace) -> tuple[Any, Any, Any, Any]:
+def _design_inputs(a: argparse.Namespace) -> tuple[Any, Any, Any, Any, Any]:
+    """The vehicle, the linear path, the requirements, the loop config and the program."""
     from .config import load_vehicle
     from .design.loops import LoopConfig
     from .design.requirements import MarginRequirements
@@ -337,7 +338,7 @@ def _design_inputs(a: argparse.Namespace) -> tuple[Any, Any, Any, Any]:
     req = MarginRequirements.load(a.requirements) if a.requirements else MarginRequirements()
     if not (math.isfinite(a.delay_ms) and 0 <= a.delay_ms <= 500):
         raise ConfigError(f"--delay-ms must be in [0, 500] ms, got {a.delay_ms}")
-    return veh, path, req, LoopConfig(delay_s=a.delay_ms / 1000.0)
+    return veh, path, req, LoopConfig(delay_s=a.delay_ms / 1000.0), prog
 
 
 def _design_program(a: argparse.Namespace, veh: Any) -> Any:
@@ -381,7 +382,7 @@ def _cmd_design(a: argparse.Namespace) -> int:
     from .linearize import relinearize_guidance
 
     _check_out(a.out, a.force)
-    veh, path, req, cfg = _design_inputs(a)
+    veh, path, req, cfg, prog = _design_inputs(a)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         fn = design_pid if a.controller == "pid" else design_uir
@@ -391,7 +392,6 @@ def _cmd_design(a: argparse.Namespace) -> int:
     # itself works on the attitude loop alone
     from .design.flown import FlownLoopConfig, analyse_flown
 
-    prog = _design_program(a, veh)
     if a.program:
         path = relinearize_guidance(path, veh, prog)  # the guidance gains of --program
     with warnings.catch_warnings():
@@ -437,8 +437,7 @@ def _cmd_design_both(a: argparse.Namespace) -> int:
             raise ConfigError(f"{a.out} already holds a design; pass --force to overwrite it")
     if not out.parent.exists():
         raise ConfigError(f"output folder {str(out.parent)!r} does not exist")
-    veh, path, req, cfg = _design_inputs(a)
-    prog = _design_program(a, veh)
+    veh, path, req, cfg, prog = _design_inputs(a)
     from .design.system import design_to_fixed_point, save_design
 
     with warnings.catch_warnings():
@@ -481,7 +480,7 @@ def _cmd_margins(a: argparse.Namespace) -> int:
     from .io import json_safe
 
     sched = load_gains(a.gains)
-    veh, path, req, cfg = _design_inputs(a)
+    veh, path, req, cfg, prog = _design_inputs(a)
     points = None
     if a.points:
         points = tuple(p.strip() for p in a.points.split(",") if p.strip())
@@ -503,7 +502,7 @@ def _cmd_margins(a: argparse.Namespace) -> int:
         raise ConfigError(f"--workers must be in [1, 256], got {a.workers}")
     program = None
     if a.program:
-        program = _design_program(a, veh)
+        program = prog
         if a.path:
             # the flown loop with --program's guidance gains on the path's operating points
             from .linearize import relinearize_guidance
