@@ -44,7 +44,12 @@ class GravityTurn:
     under a constant tilt error (the attitude sensor's misalignment, which the estimator
     cannot observe) is zero instead of ``a_T eps / w^2``, and stays zero as the thrust
     acceleration a_T grows (the integral holds a tilt); its equivalent integral frequency
-    is ``k_i a_T / w^2``.
+    is ``k_i a_T / w^2``. ``crossrange_schedule_t_s`` and ``crossrange_schedule_omega_rad_s``
+    (default empty: the constant ``crossrange_omega_rad_s``) schedule the steering frequency
+    along the flight, linear in time between at most 8 rows, end values held; the first
+    row's frequency must be ``crossrange_omega_rad_s`` (the value the flight starts with).
+    The joint design raises it late in the flight, where the attitude loop is fast enough
+    to keep the bandwidth separation (:mod:`launchctl.design.system`).
 
     Closed-loop terminal guidance (``terminal_*``; off unless ``terminal_gain`` > 0, turned
     on with :meth:`with_terminal_guidance`): from the dynamic pressure falling below
@@ -74,6 +79,8 @@ class GravityTurn:
     crossrange_load_relief: float = 0.5
     pitch_load_relief: float = 0.0
     crossrange_integral_rad_per_m_s: float = 0.0
+    crossrange_schedule_t_s: tuple[float, ...] = ()
+    crossrange_schedule_omega_rad_s: tuple[float, ...] = ()
     path_gain: float = 0.0
     nominal_path_t_s: tuple[float, ...] = ()
     nominal_path_angle_rad: tuple[float, ...] = ()
@@ -113,6 +120,7 @@ class GravityTurn:
             raise ConfigError("guidance.crossrange_integral_rad_per_m_s must be < 0.01 rad per m s (the cross-range "
                               "loop s^3 + 2 w s^2 + w^2 s + k_i a_T is stable only for k_i a_T < 2 w^3), got "
                               f"{self.crossrange_integral_rad_per_m_s}")
+        self._check_crossrange_schedule()
         if len(self.nominal_path_t_s) != len(self.nominal_path_angle_rad):
             raise ConfigError("guidance.nominal_path_t_s and nominal_path_angle_rad must have the same length")
         if len(self.nominal_path_t_s) > 1 and not np.all(np.diff(self.nominal_path_t_s) > 0):
@@ -124,6 +132,28 @@ class GravityTurn:
         if not -0.8 < self.bias_rad < 0.8:
             raise ConfigError(f"guidance.bias_rad must be inside (-0.8, 0.8) rad, got {self.bias_rad}")
         self._check_terminal()
+
+    def _check_crossrange_schedule(self) -> None:
+        """Validate the cross-range steering schedule (ConfigError naming the field and the rule)."""
+        ts, ws = self.crossrange_schedule_t_s, self.crossrange_schedule_omega_rad_s
+        if len(ts) != len(ws):
+            raise ConfigError("guidance.crossrange_schedule_t_s and crossrange_schedule_omega_rad_s must have the "
+                              f"same length, got {len(ts)} and {len(ws)}")
+        if len(ts) > fcs.GT_XR_MAX:
+            raise ConfigError(f"guidance.crossrange_schedule_t_s must have at most {fcs.GT_XR_MAX} rows, got {len(ts)}")
+        for i, v in enumerate(ts):
+            check_number(f"guidance.crossrange_schedule_t_s[{i}]", v, "nonneg")
+        for i, v in enumerate(ws):
+            check_number(f"guidance.crossrange_schedule_omega_rad_s[{i}]", v, "nonneg")
+        if len(ts) > 1 and not np.all(np.diff(ts) > 0):
+            raise ConfigError("guidance.crossrange_schedule_t_s must be strictly increasing in time")
+        if ws and ws[0] != self.crossrange_omega_rad_s:
+            raise ConfigError("guidance.crossrange_schedule_omega_rad_s[0] must equal guidance.crossrange_omega_rad_s "
+                              f"(the frequency the flight starts with), got {ws[0]} and {self.crossrange_omega_rad_s}")
+
+    def crossrange_omega_at(self, t_s: float) -> float:
+        """The cross-range steering frequency at ``t_s`` (rad/s; the schedule, or the constant)."""
+        return float(fcs.crossrange_omega(self.kernel().gparams, float(t_s)))
 
     def _check_terminal(self) -> None:
         """Validate the terminal-guidance fields (ConfigError naming the field and the rule)."""
@@ -186,6 +216,13 @@ class GravityTurn:
                       self.crossrange_omega_rad_s, self.crossrange_tilt_limit_rad,
                       math.inf, 0.0, 0.0, 0.0, self.crossrange_load_relief, self.pitch_load_relief,
                       self.crossrange_integral_rad_per_m_s, 0.0, math.nan])
+        xr = np.zeros(1 + 2 * fcs.GT_XR_MAX)
+        n = len(self.crossrange_schedule_t_s)
+        xr[0] = n
+        xr[1:1 + n] = self.crossrange_schedule_t_s
+        xr[1 + fcs.GT_XR_MAX:1 + fcs.GT_XR_MAX + n] = self.crossrange_schedule_omega_rad_s
+        g = np.concatenate((g, xr))
+        assert g.shape[0] == fcs.GT_PREFIX
         if (self.path_gain > 0 or self.terminal_gain > 0) and len(self.nominal_path_t_s) >= 2:
             g = np.concatenate((g, [self.path_gain, float(len(self.nominal_path_t_s))],
                                 self.nominal_path_t_s, self.nominal_path_angle_rad))
@@ -280,7 +317,8 @@ class GravityTurn:
         d.pop("config_hash")
         d["nominal_path_t_s"] = list(self.nominal_path_t_s)
         d["nominal_path_angle_rad"] = list(self.nominal_path_angle_rad)
-        for k in ("terminal_calibration_t_s", "terminal_calibration_alt_m", "terminal_calibration_fpa_rad"):
+        for k in ("terminal_calibration_t_s", "terminal_calibration_alt_m", "terminal_calibration_fpa_rad",
+                  "crossrange_schedule_t_s", "crossrange_schedule_omega_rad_s"):
             d[k] = list(getattr(self, k))
         return d
 
@@ -312,14 +350,15 @@ class GravityTurn:
                 raise ConfigError(f"guidance.{k} is not a known key (known: {', '.join(sorted(known))})")
         for k in known:
             # the terminal-guidance keys are newer than version-1 files: optional (default: off)
-            if k not in g and not (k.startswith("terminal_") or k == "crossrange_integral_rad_per_m_s"):
+            if k not in g and not (k.startswith("terminal_") or k.startswith("crossrange_schedule_")
+                                   or k == "crossrange_integral_rad_per_m_s"):
                 raise ConfigError(f"guidance.{k} is missing")
         vals: dict[str, Any] = {}
         for k in known:
             if k not in g:
                 continue
             v = g[k]
-            if k.startswith("nominal_path") or k.startswith("terminal_calibration"):
+            if k.startswith(("nominal_path", "terminal_calibration", "crossrange_schedule_")):
                 if not isinstance(v, list):
                     raise ConfigError(f"guidance.{k} must be a list of numbers")
                 vals[k] = tuple(check_number(f"guidance.{k}[{i}]", x, "any") for i, x in enumerate(v))

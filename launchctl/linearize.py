@@ -667,11 +667,13 @@ def linearize_path(vehicle: Vehicle | None = None, times: Sequence[float] | None
 
 
 #: Kernel slots of the gravity turn that act only out of plane or through the wind
-#: (cross-range steering frequency, cross-range and pitch load relief, cross-range integral
-#: gain): on the nominal flight (no wind, X = 0) they change nothing.
-_OUT_OF_PLANE_SLOTS = (9, 15, 16, fcs.GT_XI_GAIN)
+#: (cross-range steering frequency and its schedule, cross-range and pitch load relief,
+#: cross-range integral gain): on the nominal flight (no wind, X = 0) they change nothing.
+_OUT_OF_PLANE_SLOTS = (9, 15, 16, fcs.GT_XI_GAIN, *range(fcs.GT_XR_N, fcs.GT_PATH))
 _NOMINAL_FIELDS = ("crossrange_omega_rad_s", "crossrange_load_relief", "pitch_load_relief",
                    "crossrange_integral_rad_per_m_s")
+#: The cross-range steering schedule (tables): out of plane too, emptied in the key.
+_NOMINAL_TABLES = ("crossrange_schedule_t_s", "crossrange_schedule_omega_rad_s")
 _NOMINAL_CACHE: dict[tuple[Any, ...], tuple[Any, Any, list[np.ndarray]]] = {}
 
 
@@ -680,7 +682,8 @@ def _nominal_key(prog: Any) -> Any:
     if not all(hasattr(prog, f) for f in _NOMINAL_FIELDS):
         return None
     try:
-        key = replace(prog, **{f: 0.0 for f in _NOMINAL_FIELDS})
+        key = replace(prog, **{f: 0.0 for f in _NOMINAL_FIELDS},
+                      **{f: () for f in _NOMINAL_TABLES if hasattr(prog, f)})
         hash(key)
     except (TypeError, ConfigError):
         return None

@@ -149,8 +149,67 @@ def test_shipped_defaults_are_this_design(design):
         assert np.allclose(shipped.t_s, mine.t_s, atol=1e-9)
         assert np.allclose(shipped.gains, mine.gains, rtol=1e-9, atol=1e-12), law
     prog = default_program()
-    for k, v in design.guidance_gains().items():
+    gg = design.guidance_gains()
+    sched = gg.pop("crossrange_schedule")
+    for k, v in gg.items():
         assert getattr(prog, k) == pytest.approx(v, abs=1e-12), k
+    assert [list(r) for r in zip(prog.crossrange_schedule_t_s, prog.crossrange_schedule_omega_rad_s,
+                                 strict=True)] == sched
+
+
+def test_crossrange_schedule_follows_the_rule(design, veh):
+    """The scheduled cross-range steering: it starts at the constant frequency w0, rises
+    only to ladder rungs, each from the first slice after the last slice where the rung
+    failed (searched from burnout back, both laws), ramped over the rule's blend time; the
+    final flown analysis (every slice at its own scheduled frequency) passes."""
+    rule, prog = design.rule, design.program
+    ts, ws = prog.crossrange_schedule_t_s, prog.crossrange_schedule_omega_rad_s
+    assert len(ts) >= 2 and ws[0] == prog.crossrange_omega_rad_s
+    assert all(b >= a for a, b in zip(ws, ws[1:], strict=False))
+    assert set(ws) <= set(rule.crossrange_ladder_rad_s)
+    times = [float(sl.data["t_s"]) for sl in design.path.slices]
+    rows = [r for r in design.search if r["channel"] == "y_schedule"]
+    for w in sorted(set(ws[1:])):
+        rr = [r for r in rows if r["value"] == w]
+        assert {r["law"] for r in rr} == {"pid", "uir"}
+        t_on = rr[0]["from_t_s"]
+        t_fail = max(r["first_failure"]["t_s"] for r in rr if r["first_failure"] is not None)
+        assert t_on == min(t for t in times if t > t_fail)  # the next slice after the failure
+        i = ws.index(w)
+        assert ts[i] == pytest.approx(t_on + rule.crossrange_schedule_blend_s)
+        assert ws[i - 1] < w and ts[i - 1] == pytest.approx(t_on)
+        # the scheduled frequency, as the flight computer computes it
+        assert prog.crossrange_omega_at(t_on - 1.0) < w
+        assert prog.crossrange_omega_at(t_on + rule.crossrange_schedule_blend_s + 1.0) == pytest.approx(w)
+    # rungs above the last one fail at burnout itself
+    top = max(ws)
+    for r in rows:
+        if r["value"] > top:
+            assert r["from_t_s"] is None
+    assert design.all_pass
+    # turned off: the constant frequency alone
+    off = replace(rule, crossrange_schedule=False)
+    assert not off.crossrange_schedule and S.GuidanceDesignRule().crossrange_schedule
+
+
+def test_scheduled_program_relinearizes_like_a_full_linearization(veh, path):
+    """The schedule acts out of plane only: relinearizing the plant slices for it equals a
+    full linearization; at each slice the guidance's cross-range feedback is that of the
+    frozen frequency w(t) (a constant-w program differenced at the same slice)."""
+    prog = replace(default_program(), crossrange_schedule_t_s=(100.0, 120.0),
+                   crossrange_schedule_omega_rad_s=(default_program().crossrange_omega_rad_s, 0.2))
+    p2 = relinearize_guidance(path, veh, prog)
+    full = linearize_path(veh, [90.0, 110.0, 130.0], program=prog)
+    for sl_full in full.slices:
+        t = float(sl_full.data["t_s"])
+        i = int(np.argmin(np.abs(p2.times - t)))
+        for k in ("guid_x", "guid_w", "guid_s"):
+            assert np.allclose(p2.slices[i].fc[k], sl_full.fc[k], rtol=1e-6, atol=1e-9), k
+        const = replace(prog, crossrange_schedule_t_s=(), crossrange_schedule_omega_rad_s=(),
+                        crossrange_omega_rad_s=prog.crossrange_omega_at(t))
+        pc = linearize_path(veh, [t], program=const)
+        assert np.allclose(pc.slices[0].fc["guid_x"], sl_full.fc["guid_x"], rtol=1e-6, atol=1e-9)
+    assert prog.crossrange_omega_at(110.0) == pytest.approx(0.5 * (prog.crossrange_omega_rad_s + 0.2))
 
 
 def test_written_design_reanalysed_independently(design, veh, path, tmp_path):
@@ -177,7 +236,8 @@ def test_written_design_reanalysed_independently(design, veh, path, tmp_path):
 def test_relinearize_guidance_equals_a_full_linearization(veh, path):
     # out-of-plane gains only: they leave the nominal flight exactly as it was (X = 0 on it),
     # so a full linearization sees the same operating points
-    prog = replace(default_program(), crossrange_omega_rad_s=0.07, crossrange_integral_rad_per_m_s=5e-6)
+    prog = replace(default_program(), crossrange_omega_rad_s=0.07, crossrange_integral_rad_per_m_s=5e-6,
+                   crossrange_schedule_t_s=(), crossrange_schedule_omega_rad_s=())
     p2 = relinearize_guidance(path, veh, prog)
     times = [60.0, 86.31]
     full = linearize_path(veh, times, program=prog)
@@ -198,6 +258,10 @@ def test_rule_bad_input():
         S.GuidanceDesignRule(load_relief_ladder=(0.0, 1.5))
     with pytest.raises(ConfigError, match="guidance_rule.turbulence_sigma_mps must be > 0"):
         S.GuidanceDesignRule(turbulence_sigma_mps=-1.0)
+    with pytest.raises(ConfigError, match="guidance_rule.crossrange_schedule_blend_s must be > 0"):
+        S.GuidanceDesignRule(crossrange_schedule_blend_s=0.0)
+    with pytest.raises(ConfigError, match="guidance_rule.crossrange_schedule must be true or false"):
+        S.GuidanceDesignRule(crossrange_schedule="yes")  # type: ignore[arg-type]
 
 
 def test_design_needs_a_targeted_program(veh, path):

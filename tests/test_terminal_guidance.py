@@ -185,10 +185,8 @@ def test_verification_with_every_disturbance_passes(law, prog_on):
     from launchctl.verify import verify_run
 
     run = verify_run(law, program=prog_on)
-    # every requirement but the out-of-plane drift, which the joint design misses by 13 %
-    # (0.34 m against 0.3 m; docs Sec. 7; a strict xfail in tests/test_verify.py)
-    assert all(v for k, v in run.passes.items() if k != "out_of_plane"), \
-        {k: v for k, v in run.passes.items() if not v}
+    # every requirement, the out-of-plane drift included (the scheduled cross-range steering)
+    assert run.all_pass, {k: v for k, v in run.passes.items() if not v}
     m = run.metrics
     assert m["max_angle_error_deg"] < 0.5 and m["rms_angle_error_deg"] < 0.1
     assert m["max_lift_N"] < 5000.0
@@ -260,11 +258,13 @@ def test_term_on_round_trips(prog_on, tmp_path):
 # ------------------------------------------------------------------ backward compatibility
 def _v1_kernel(doc: dict) -> np.ndarray:
     """A version-1 file's fields in the code-1 layout: the 17 values of the fixed prefix,
-    the cross-range integral slots (gain 0: off), then the path table (fcs.GT_PATH on)."""
+    the cross-range integral slots (gain 0: off), the cross-range schedule slots (no rows:
+    the constant frequency), then the path table (fcs.GT_PATH on)."""
     g = doc["gravity_turn"]
     base = [g["t_kick_s"], g["kick_rad"], g["pitchover_s"], g["blend_s"], g["q_exo_Pa"], g["bias_rad"],
             g["bias_ramp_s"], math.nan, 0.0, g["crossrange_omega_rad_s"], g["crossrange_tilt_limit_rad"],
             math.inf, 0.0, 0.0, 0.0, g["crossrange_load_relief"], g["pitch_load_relief"], 0.0, 0.0, math.nan]
+    base += [0.0] * (1 + 2 * fcs.GT_XR_MAX)
     assert len(base) == fcs.GT_PATH
     t, a = g["nominal_path_t_s"], g["nominal_path_angle_rad"]
     return np.array(base + [g["path_gain"], float(len(t))] + t + a)
@@ -274,8 +274,10 @@ def test_version1_program_file_loads_with_the_terms_off(veh):
     doc = json.loads(V1_PROGRAM.read_text())
     assert not any(k.startswith("terminal_") for k in doc["gravity_turn"])  # a version-1 file
     assert "crossrange_integral_rad_per_m_s" not in doc["gravity_turn"]
+    assert not any(k.startswith("crossrange_schedule_") for k in doc["gravity_turn"])
     g = GravityTurn.load(V1_PROGRAM)
     assert not g.terminal_guidance and g.crossrange_integral_rad_per_m_s == 0.0
+    assert g.crossrange_schedule_t_s == ()
     assert g.kernel().gparams.tobytes() == _v1_kernel(doc).tobytes()
     # off means off, whatever the other terminal fields hold
     g2 = replace(g, terminal_structure_mass_kg=1.0, terminal_propellant_kg=2.0, terminal_q_Pa=123.0)
@@ -316,3 +318,50 @@ def test_sample_script_runs_small():
         assert abs(row["on"]["d_altitude_m"]) <= ALT_TOL and abs(row["on"]["d_fpa_deg"]) <= FPA_TOL
     assert res["on"]["fraction_within"] == 1.0
     assert res["on"]["fraction_within"] >= res["off"]["fraction_within"]
+
+
+# ------------------------------------------------------------------ cross-range schedule
+def test_crossrange_schedule_in_the_flight_computer():
+    """fcs.crossrange_omega: the schedule, linear in time, end values held (hand values),
+    the constant when it has no rows; a one-row schedule is that row's constant."""
+    base = replace(default_program(), crossrange_omega_rad_s=0.1)
+    assert base.crossrange_omega_at(50.0) == 0.1
+    p = replace(base, crossrange_schedule_t_s=(100.0, 110.0, 150.0),
+                crossrange_schedule_omega_rad_s=(0.1, 0.14, 0.2))
+    for t, w in ((0.0, 0.1), (100.0, 0.1), (105.0, 0.12), (110.0, 0.14), (130.0, 0.17), (150.0, 0.2), (999.0, 0.2)):
+        assert p.crossrange_omega_at(t) == pytest.approx(w, abs=1e-15), t
+    one = replace(base, crossrange_schedule_t_s=(100.0,), crossrange_schedule_omega_rad_s=(0.1,))
+    assert one.crossrange_omega_at(200.0) == 0.1
+    # and it round-trips through the program file
+    doc = p.to_dict()
+    assert doc["crossrange_schedule_t_s"] == [100.0, 110.0, 150.0]
+
+
+def test_crossrange_schedule_equal_rows_fly_like_the_constant(veh):
+    """A schedule whose rows all hold the constant frequency flies bit for bit like none."""
+    base = replace(default_program(), crossrange_schedule_t_s=(), crossrange_schedule_omega_rad_s=())
+    w = base.crossrange_omega_rad_s
+    flat = replace(base, crossrange_schedule_t_s=(50.0, 150.0), crossrange_schedule_omega_rad_s=(w, w))
+    wind = replace(veh, wind=replace(veh.wind, peak_speed_mps=20.0, azimuth_rad=math.pi / 2))  # toward +X
+    a = fly_nominal(base, wind, disturbances="wind")
+    b = fly_nominal(flat, wind, disturbances="wind")
+    assert a.x[-1].tobytes() == b.x[-1].tobytes()
+    # and a rising one changes the out-of-plane flight in the wind, not the pitch plane's
+    up = replace(base, crossrange_schedule_t_s=(50.0, 60.0), crossrange_schedule_omega_rad_s=(w, 0.2))
+    c = fly_nominal(up, wind, disturbances="wind")
+    assert abs(a.x[-1, 0]) > 0.1 and abs(c.x[-1, 0] - a.x[-1, 0]) > 1e-3
+
+
+@pytest.mark.parametrize("fields, msg", [
+    ({"crossrange_schedule_t_s": (1.0, 2.0), "crossrange_schedule_omega_rad_s": (0.1,)}, "must have the same length"),
+    ({"crossrange_schedule_t_s": (2.0, 1.0), "crossrange_schedule_omega_rad_s": (0.1, 0.2)}, "strictly increasing"),
+    ({"crossrange_schedule_t_s": (1.0, 2.0), "crossrange_schedule_omega_rad_s": (0.3, 0.2)},
+     r"omega_rad_s\[0\] must equal guidance.crossrange_omega_rad_s"),
+    ({"crossrange_schedule_t_s": (1.0, 2.0), "crossrange_schedule_omega_rad_s": (0.1, -0.2)},
+     r"crossrange_schedule_omega_rad_s\[1\] must be >= 0"),
+    ({"crossrange_schedule_t_s": tuple(float(i) for i in range(9)), "crossrange_schedule_omega_rad_s": (0.1,) * 9},
+     "at most 8 rows"),
+])
+def test_crossrange_schedule_bad_input(fields, msg):
+    with pytest.raises(ConfigError, match=msg):
+        replace(default_program(), crossrange_omega_rad_s=0.1, **fields)

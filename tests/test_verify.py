@@ -73,9 +73,7 @@ def test_estimator_is_consistent_over_50_seeded_runs(vehicle, truth_flight):
 @pytest.mark.parametrize("seed", [1, 2])
 def test_verification_passes_on_estimated_feedback(law, seed):
     run = verify_run(law, seed=seed, feedback="estimated")
-    # every requirement but the out-of-plane drift (the known miss below)
-    assert all(v for k, v in run.passes.items() if k != "out_of_plane"), \
-        {k: v for k, v in run.passes.items() if not v}
+    assert run.all_pass, {k: v for k, v in run.passes.items() if not v}
     truth = verify_run(law, seed=seed, feedback="truth")
     assert truth.all_pass
     s = run.summary()
@@ -83,12 +81,14 @@ def test_verification_passes_on_estimated_feedback(law, seed):
     json.dumps(s, allow_nan=False)  # the JSON summary is valid
 
 
-@pytest.mark.xfail(strict=True, reason="known miss of the joint design (docs/guidance_and_control.md, Sec. 7): "
-                   "the bandwidth-separation rule limits the cross-range steering to 0.1 rad/s, and the "
-                   "unobservable 0.01 deg attitude-sensor misalignment then drifts the vehicle 0.34 m out of "
-                   "plane on the sensed flight computer (0.14 m on truth) against the 0.3 m requirement")
 @pytest.mark.parametrize("law", ["pid", "uir"])
 def test_out_of_plane_drift_on_estimated_feedback(law):
+    """The out-of-plane drift |X| <= 0.3 m on the sensed flight computer (seed 1).
+
+    Before the scheduled cross-range steering the constant 0.1 rad/s that the separation
+    rule allows left 0.34 m (the attitude sensor's unobservable 0.01 deg misalignment and
+    the late nozzle noise); with the schedule (0.1 -> 0.14 rad/s from 140 s) and the
+    integral the rule then allows (3e-5), measured 0.185 m (PID) and 0.184 m (UIR)."""
     run = verify_run(law, seed=1, feedback="estimated")
     assert run.metrics["max_abs_x_m"] <= VerificationRequirements().max_abs_x_m, run.metrics["max_abs_x_m"]
 

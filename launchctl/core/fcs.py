@@ -52,14 +52,20 @@ GUID_TABLE = 2
 #: Code-1 layout: the fixed prefix ``[0:17]`` (see :func:`guidance_ref`), then the cross-range
 #: integral ``[17]`` gain ``k_i`` (rad of tilt per m s; 0: off), ``[18]`` its state (the time
 #: integral of the cross-range position, m s) and ``[19]`` the time of its last update (s,
-#: nan at first),
+#: nan at first), then the cross-range steering schedule: ``[20]`` its row count ``n``
+#: (0: the constant frequency of ``[9]``; at most :data:`GT_XR_MAX`), ``[21:29]`` its times
+#: (s) and ``[29:37]`` its frequencies (rad/s), linear in time, end values held,
 #: then the path table from :data:`GT_PATH` on: ``[k_path, n, t[n], gamma[n]]``.
 GT_XI_GAIN = 17
 GT_XI = 18
 GT_XI_T = 19
-GT_PATH = 20
-GT_PATH_N = 21
-GT_PREFIX = 20
+GT_XR_N = 20
+GT_XR_MAX = 8
+GT_XR_T = 21
+GT_XR_W = GT_XR_T + GT_XR_MAX
+GT_PATH = GT_XR_W + GT_XR_MAX
+GT_PATH_N = GT_PATH + 1
+GT_PREFIX = GT_PATH
 
 CMD_SIGN = (1.0, -1.0, -1.0)  # loop output -> (xi_cmd, zeta_cmd, zeta_diff)
 
@@ -204,6 +210,24 @@ def _smooth(tau: float) -> tuple[float, float]:
     if tau >= 1.0:
         return 1.0, 0.0
     return 0.5 * (1.0 - math.cos(math.pi * tau)), 0.5 * math.pi * math.sin(math.pi * tau)
+
+
+@njit(cache=True)
+def crossrange_omega(gparams: np.ndarray, t: float) -> float:
+    """Cross-range steering frequency (rad/s) of a code-1 ``gparams`` at time ``t``.
+
+    The schedule ``[GT_XR_N:GT_PATH]`` when it has rows (linear in time, end values held),
+    otherwise the constant ``gparams[9]``.
+    """
+    if gparams.shape[0] >= GT_PREFIX:
+        n = int(gparams[GT_XR_N])
+        if n == 1:
+            return gparams[GT_XR_W]
+        if n >= 2:
+            j, f = interval(gparams, GT_XR_T, n, t)
+            w0 = gparams[GT_XR_W + j]
+            return w0 + f * (gparams[GT_XR_W + j + 1] - w0)  # exact where the rows are equal
+    return gparams[9]
 
 
 @njit(cache=True)
@@ -464,8 +488,9 @@ def guidance_ref(code: int, gparams: np.ndarray, t: float, x: np.ndarray, aux: n
     Code 0: vertical, no roll. Code 1: gravity turn in the Y-Z plane with parameters
     ``gparams = [t_kick, kick, t_pitchover, t_blend, q_exo, bias, t_bias, (state), (state),
     w_xr, lim_xr, t_step, step_psi, step_theta, step_phi, k_lr_out, k_lr_pitch, k_i, (state),
-    (state)]`` (s, rad, s, s, Pa, rad, s, -, -, rad/s, rad, s, rad, rad, rad, -, -, rad/(m s), m s, s;
-    :data:`GT_PREFIX` values) then ``[k_path, n, t[n], gamma[n]]``
+    (state), n_xr, t_xr[8], w_xr[8]]`` (s, rad, s, s, Pa, rad, s, -, -, rad/s, rad, s, rad, rad, rad, -, -,
+    rad/(m s), m s, s, -, s, rad/s; :data:`GT_PREFIX` values: with ``n_xr`` > 0 the cross-range
+    frequency follows the schedule instead of ``w_xr``, :func:`crossrange_omega`) then ``[k_path, n, t[n], gamma[n]]``
     (the nominal inertial path angle from the vertical versus time, rad): vertical rise until ``t_kick``; cosine pitch-over to ``kick`` in
     ``t_pitchover``; then a cosine blend over ``t_blend`` onto the air-relative velocity
     direction (alpha -> 0, a gravity turn), corrected by ``k_path`` times the error of the
@@ -561,7 +586,7 @@ def guidance_ref(code: int, gparams: np.ndarray, t: float, x: np.ndarray, aux: n
             vyz_in = math.sqrt(x[4] ** 2 + x[5] ** 2)
             out = b * (math.atan2(x[3], vyz_in)
                        + gparams[15] * (math.atan2(vx, vyz) - math.atan2(x[3], vyz_in)))
-        w_xr, lim = gparams[9], gparams[10]
+        w_xr, lim = crossrange_omega(gparams, t), gparams[10]
         if w_xr > 0.0 and aux[37] > 1.0:
             # PD on the cross-range position and velocity, plus (k_i > 0) a tilt proportional
             # to the integral of the position: a type-2 loop that holds X at zero against a

@@ -119,6 +119,15 @@ class GuidanceDesignRule:
         gain that passed (3) left the nominal PID loop 30.1 deg of phase margin at
         ``phi_meas`` and 15 of 100 dispersed linear models below 30 deg. The final check
         uses the requirements themselves.
+    crossrange_schedule : bool
+        Schedule the cross-range steering along the flight (default True): after the
+        constant frequency ``w0`` (the largest rung passing at every slice), each larger
+        rung of ``crossrange_ladder_rad_s`` is flown from the earliest slice after which it
+        passes the same checks at every later slice, ramped in linearly over
+        ``crossrange_schedule_blend_s`` (s) from there. The attitude loops get faster
+        relative to the guidance toward burnout, so the late flight affords a stiffer
+        cross-range loop: it holds the out-of-plane drift that the attitude sensor's
+        unobservable misalignment and the late nozzle noise cause.
     """
 
     separation_ratio: float = BANDWIDTH_SEPARATION
@@ -133,6 +142,8 @@ class GuidanceDesignRule:
     allowance_gain_dB: float = 1.0
     allowance_phase_deg: float = 3.0
     allowance_disk_alpha: float = 0.05
+    crossrange_schedule: bool = True
+    crossrange_schedule_blend_s: float = 10.0
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.separation_ratio) and self.separation_ratio >= 1.0):
@@ -151,7 +162,9 @@ class GuidanceDesignRule:
         if not 0.0 < self.load_relief_qbar_fraction <= 1.0:
             raise ConfigError("guidance_rule.load_relief_qbar_fraction must be in (0, 1], got "
                               f"{self.load_relief_qbar_fraction!r}")
-        for name in ("turbulence_sigma_mps", "turbulence_length_m"):
+        if not isinstance(self.crossrange_schedule, bool):
+            raise ConfigError(f"guidance_rule.crossrange_schedule must be true or false, got {self.crossrange_schedule!r}")
+        for name in ("turbulence_sigma_mps", "turbulence_length_m", "crossrange_schedule_blend_s"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0):
                 raise ConfigError(f"guidance_rule.{name} must be > 0, got {v!r}")
@@ -194,13 +207,17 @@ class FlightControlDesign:
         """Every flown-loop requirement of both laws, and the separation rule."""
         return all(fa.all_pass for fa in self.flown.values()) and self.separation_ok()
 
-    def guidance_gains(self) -> dict[str, float]:
+    def guidance_gains(self) -> dict[str, Any]:
         p = self.program
-        out = {"crossrange_omega_rad_s": p.crossrange_omega_rad_s,
+        out: dict[str, Any] = {"crossrange_omega_rad_s": p.crossrange_omega_rad_s,
                "crossrange_integral_rad_per_m_s": p.crossrange_integral_rad_per_m_s, "path_gain": p.path_gain,
                "pitch_load_relief": p.pitch_load_relief, "crossrange_load_relief": p.crossrange_load_relief}
         if getattr(p, "terminal_gain", 0.0) > 0:
             out["terminal_freeze_s"] = p.terminal_freeze_s
+        if getattr(p, "crossrange_schedule_t_s", ()):
+            out["crossrange_schedule"] = [[float(t), float(w)] for t, w in
+                                          zip(p.crossrange_schedule_t_s, p.crossrange_schedule_omega_rad_s,
+                                              strict=True)]
         return out
 
     def summary(self) -> dict[str, Any]:
@@ -284,6 +301,64 @@ def _try_gain(path: Any, vehicle: Any, program: Any, ch: str, value: float, sche
                 break
     ok_all = all(r["pass"] for r in rows) and len(rows) == len(schedules)
     return (prog if ok_all else None), rows
+
+
+def _schedule_crossrange(path: Any, vehicle: Any, program: Any, schedules: dict[str, Any],
+                         req: MarginRequirements, cfg: FlownLoopConfig, rule: GuidanceDesignRule,
+                         pool: Any = None) -> tuple[Any, list[dict[str, Any]]]:
+    """The cross-range steering scheduled along the flight (``rule.crossrange_schedule``).
+
+    Each rung of the ladder above the program's constant frequency ``w0`` is checked with
+    the channel-y break points from burnout back (every law, the allowance of the search),
+    stopping at the first failing slice: the rung may fly from the next slice on. The
+    schedule holds ``w0`` up to the first such time, then ramps to each rung over
+    ``rule.crossrange_schedule_blend_s`` from its time (never earlier than the end of the
+    previous ramp), in at most :data:`launchctl.core.fcs.GT_XR_MAX` rows.
+    """
+    from ..core import fcs
+    from ..linearize import relinearize_guidance
+
+    w0 = float(program.crossrange_omega_rad_s)
+    times = [float(s.data["t_s"]) for s in path.slices]
+    order = list(range(len(times)))[::-1]
+    reqa = replace(req, gain_margin_min_dB=req.gain_margin_min_dB + rule.allowance_gain_dB,
+                   phase_margin_min_deg=req.phase_margin_min_deg + rule.allowance_phase_deg,
+                   disk_alpha_min=req.disk_alpha_min + rule.allowance_disk_alpha)
+    rows_t: list[float] = []
+    rows_w: list[float] = []
+    search: list[dict[str, Any]] = []
+    t_ready = -math.inf
+    for w in sorted(set(float(v) for v in rule.crossrange_ladder_rad_s if v > w0)):
+        p2 = relinearize_guidance(path, vehicle, replace(program, crossrange_omega_rad_s=w))
+        args = [(p2, law, sched, reqa, cfg, "y", w, order, rule.separation_ratio) for law, sched in schedules.items()]
+        rows = list(pool.map(_check_law_star, args)) if pool is not None else [_check_law(*a) for a in args]
+        t_fail = -math.inf
+        for r in rows:
+            r["channel"] = "y_schedule"
+            if r["first_failure"] is not None:
+                t_fail = max(t_fail, float(r["first_failure"]["t_s"]))
+        later = [t for t in times if t > t_fail]
+        if not later:
+            for r in rows:
+                r["from_t_s"] = None
+            search += rows
+            break  # fails at the last slice: the larger rungs too
+        t_on = max(later[0], t_ready)
+        for r in rows:
+            r["from_t_s"] = t_on
+        search += rows
+        if len(rows_t) + 2 > fcs.GT_XR_MAX or t_on >= times[-1]:
+            break
+        if not rows_t:
+            rows_t, rows_w = [t_on], [w0]
+        elif t_on > rows_t[-1]:
+            rows_t.append(t_on)
+            rows_w.append(rows_w[-1])
+        t_ready = t_on + rule.crossrange_schedule_blend_s
+        rows_t.append(t_ready)
+        rows_w.append(w)
+    prog = replace(program, crossrange_schedule_t_s=tuple(rows_t), crossrange_schedule_omega_rad_s=tuple(rows_w))
+    return prog, search
 
 
 def _check_law_star(a: tuple[Any, ...]) -> dict[str, Any]:
@@ -419,7 +494,11 @@ def design_flight_control(vehicle: Any, path: Any, program: Any, *, req: MarginR
 
         t1 = time.perf_counter()
         search: list[dict[str, Any]] = []
-        prog = program
+        # the cross-range loop is the design's own: the steering frequency is searched with
+        # the integral off and no schedule (whatever the given program holds), then the
+        # schedule, then the integral on the scheduled loop
+        prog = replace(program, crossrange_schedule_t_s=(), crossrange_schedule_omega_rad_s=(),
+                       crossrange_integral_rad_per_m_s=0.0)
         searches: list[tuple[str, tuple[float, ...], bool]] = [("y", rule.crossrange_ladder_rad_s, True),
                                                                ("y_integral", rule.crossrange_integral_ladder, True)]
         if getattr(program, "terminal_gain", 0.0) > 0:
@@ -438,6 +517,9 @@ def design_flight_control(vehicle: Any, path: Any, program: Any, *, req: MarginR
                 # check fails and says where)
                 chosen = replace(prog, **{CHANNEL_GAIN[ch]: float(min(ladder) if largest_first else max(ladder))})
             prog = chosen
+            if ch == "y" and rule.crossrange_schedule:
+                prog, rows = _schedule_crossrange(path, vehicle, prog, schedules, req, cfg, rule, pool)
+                search += rows
         timings["guidance_gains"] = time.perf_counter() - t1
 
         t2 = time.perf_counter()
