@@ -220,3 +220,30 @@ def test_bad_input(setup60) -> None:
         fly_trial(setup60, "y", delay_s=-0.01)
     with pytest.raises(ConfigError, match="channel must be one of"):
         fly_trial(setup60, "q")
+
+
+def test_amplification_flags_a_bounded_instability() -> None:
+    """The pulse response's late RMS over the pulse: a decaying response is far below 1;
+    one that grew to a bounded oscillation (limit cycle) is far above GROWTH_LIMIT."""
+    from launchctl.design.confirm import GROWTH_LIMIT, _amplification
+
+    t = np.arange(0.0, 12.0, 0.02)
+    p = 1e-3
+    decay = p * np.exp(-0.7 * t) * np.cos(3 * t)
+    cycle = 0.05 * np.tanh(5 * t) * np.cos(32 * t)  # grows fast, then bounded
+    assert _amplification(t, decay[:, None], 0.0, 12.0, p) < 1e-3
+    assert _amplification(t, cycle[:, None], 0.0, 12.0, p) > 3 * GROWTH_LIMIT  # 35
+    assert _amplification(t, cycle[:, None], 0.0, 12.0, 0.0) == 0.0
+
+
+def test_high_gain_instability_bounded_by_the_servo_is_unstable() -> None:
+    """Shipped design, PID, out of plane, max q: the flown loop predicts the upper critical
+    gain at 22.2 (32 rad/s). At 40 times the gain the 32 rad/s mode grows within the first
+    second to the servo's rate limit and stays there: the fitted growth rate is about 0
+    (0.018 1/s measured), but the response ends about 1000 times above the pulse. The trial
+    is unstable ("grown"); just below the prediction it is stable."""
+    st = prepare_slice(86.31, "pid")
+    hi = fly_trial(st, "y", gain=39.81, pulse_radps=1e-3 / 39.81)
+    assert not hi.stable and hi.status == "grown" and hi.search_value > 0
+    lo = fly_trial(st, "y", gain=21.0, pulse_radps=1e-3 / 21.0)
+    assert lo.stable and lo.status == "done"

@@ -505,10 +505,12 @@ def find_crossing(fn: Callable[[float], float], grid: Sequence[float], tol: floa
         brentq(f, a, b, xtol=tol, rtol=4 * np.finfo(float).eps, maxiter=60, full_output=True, disp=False)
 
     def bracket() -> tuple[float, float, float, float]:
-        # the tightest stable/unstable pair among the evaluated points in [a, b]
-        st = [(u, v) for u, v in seen.items() if v < 0 and a <= u <= b]
-        us, vs = max(st, key=lambda p: p[0])
-        uu, vu = min(((u, v) for u, v in seen.items() if v >= 0 and us < u <= b), key=lambda p: p[0])
+        # the crossing nearest the nominal among the evaluated points in [a, b]: the
+        # smallest unstable point, and the largest stable point below it (a growth rate
+        # that is not monotone, e.g. an instability that saturates the servo rate at
+        # high gain and looks bounded, must not move the result to a farther crossing)
+        uu, vu = min(((u, v) for u, v in seen.items() if v >= 0 and a < u <= b), key=lambda p: p[0])
+        us, vs = max(((u, v) for u, v in seen.items() if v < 0 and a <= u < uu), key=lambda p: p[0])
         return us, vs, uu, vu
 
     us, vs, uu, vu = bracket()
@@ -671,7 +673,9 @@ class Trial:
     frequency_rad_s : float or None
         Frequency of that mode, rad/s.
     status : str
-        ``done`` or the stop status of the first flight that stopped.
+        ``done``, the stop status of the first flight that stopped, or ``grown`` (both
+        flights reached the end but the pulse response grew by more than
+        :data:`GROWTH_LIMIT`: unstable, bounded by the servo's rate limit).
     t_stop_s : float
         End time of the shorter flight, s.
     search_value : float
@@ -759,7 +763,7 @@ def fly_trial(setup: SliceSetup, channel: str, *, gain: float = 1.0, delay_s: fl
                              output_rate_hz=1.0 / TRIAL_OUTPUT_S,
                              frozen_mass_time_s=setup.t_s if freeze_mass else -1.0,
                              insertion=ins))
-    return _trial_from_runs(runs, g, d, setup.t_on_s, setup.window_s, setup.t_s, min_energy)
+    return _trial_from_runs(runs, g, d, setup.t_on_s, setup.window_s, setup.t_s, min_energy, pulse_radps)
 
 
 def _trial_insertion(t_on_s: float, channel: str, gain: Any, delay_s: Any,
@@ -779,7 +783,7 @@ def _trial_insertion(t_on_s: float, channel: str, gain: Any, delay_s: Any,
 
 
 def _trial_from_runs(runs: Sequence[Any], g: float, d: float, t_on_s: float, window_s: float, t_s: float,
-                     min_energy: float) -> Trial:
+                     min_energy: float, pulse: float) -> Trial:
     """The :class:`Trial` of an unpulsed and a pulsed continuation."""
     ra, rb = runs
     n = min(len(ra.t), len(rb.t))
@@ -799,12 +803,41 @@ def _trial_from_runs(runs: Sequence[Any], g: float, d: float, t_on_s: float, win
     if status == "done":
         if rate is None:
             raise ConfigError(f"window {window_s:g} s is too short for a growth-rate estimate")
+        grown = _amplification(tt[sel], np.hstack([dq, dw])[sel], t_on_s, window_s, pulse)
+        if grown > GROWTH_LIMIT:
+            # the response grew by more than GROWTH_LIMIT over the window and then stopped
+            # growing: an instability that reached the servo's rate limit (a bounded limit
+            # cycle the growth-rate fit sees as neutral), not a stable loop
+            value = max(rate, math.log(grown) / window_s)
+            return Trial(g, d, False, rate, freq, "grown", t_stop, value)
         return Trial(g, d, rate < 0, rate, freq, status, t_stop, rate)
     if status not in UNSTABLE_STATUS:
         raise ConfigError(f"trial flight stopped with status {status!r} at {t_stop:.3f} s "
                           f"(slice {t_s:g} s): {next(r.message for r in runs if r.status != 'done')}")
     value = max(rate if rate is not None else 0.0, 0.0) + 1.0 / max(t_stop - t_on_s, 1e-3)
     return Trial(g, d, False, rate, freq, status, t_stop, value)
+
+
+#: A pulse response whose RMS over the last part of the window is this many times the
+#: pulse is unstable whatever its fitted growth rate (see :func:`_amplification`).
+GROWTH_LIMIT = 10.0
+#: Fraction of the window (its end) over which :func:`_amplification` takes the RMS.
+_AMP_SPAN = 1.0 / 6.0
+
+
+def _amplification(t: np.ndarray, y: np.ndarray, t_on_s: float, window_s: float, pulse: float) -> float:
+    """RMS of the pulse response over the last sixth of the window, over the pulse.
+
+    ``y``: the attitude (rad) and body-rate (rad/s) differences. A loop that is unstable
+    at small signal grows from the pulse until the servo's rate limit bounds it, often
+    within the first second at a high loop gain; the fitted growth rate of the bounded
+    oscillation is then about 0, but the response is orders of magnitude above the pulse
+    that started it. A stable loop's pulse response decays below the pulse.
+    """
+    late = t >= t_on_s + (1.0 - _AMP_SPAN) * window_s
+    if not late.any() or pulse == 0:
+        return 0.0
+    return float(np.sqrt(np.mean(y[late] ** 2))) / abs(pulse)
 
 
 # --------------------------------------------------------------------------------------
@@ -1430,7 +1463,7 @@ def fly_trial_estimated(setup: EstimatedSliceSetup, channel: str, *, gain: float
         x0 = setup.x0.copy()
         x0[10 + loop] += kick
         runs.append(_continue_estimated(setup, x0, ins, freeze_mass=freeze_mass))
-    return _trial_from_runs(runs, g, d, setup.t_on_s, setup.window_s, setup.t_s, min_energy)
+    return _trial_from_runs(runs, g, d, setup.t_on_s, setup.window_s, setup.t_s, min_energy, pulse_radps)
 
 
 def _search_trials(fly: Callable[[float, float, float], Trial], kind: str, *, pulse_radps: float,

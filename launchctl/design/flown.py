@@ -53,6 +53,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from functools import lru_cache
 from typing import Any
 
 import control as ct
@@ -182,7 +183,14 @@ def delay_matrices(cfg: FlownLoopConfig, delay_s: float | None = None) -> tuple[
     tau = cfg.delay_s if delay_s is None else float(delay_s)
     if tau <= 0:
         return np.zeros((0, 0)), np.zeros((0, 1)), np.zeros((1, 0)), np.ones((1, 1))
-    num, den = ct.pade(tau, cfg.pade_order)
+    return tuple(m.copy() for m in _pade_block(tau, int(cfg.pade_order)))  # type: ignore[return-value]
+
+
+@lru_cache(maxsize=64)
+def _pade_block(tau: float, order: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The state-space Pade block of :func:`delay_matrices` (a pure function of the delay
+    and the order: cached, since every slice and break point rebuilds the same holds)."""
+    num, den = ct.pade(tau, order)
     d = ct.ss(ct.tf(num, den))
     return np.asarray(d.A), np.asarray(d.B), np.asarray(d.C), np.asarray(d.D)
 
