@@ -48,8 +48,16 @@ built-in gravity turn ``x`` is the pitch-plane channel and ``y`` the out-of-plan
    artefacts and the fast modes that have died out); poles with ``|lambda| < 0.2`` 1/s
    (the slow path/trajectory modes, which a 12 s window cannot resolve and which no
    attitude margin is about) do not count. The growth rate is the largest among the
-   counted clusters. A trial is **unstable** when it is > 0, or when a flight stops
-   early (``lost_control``: attitude error above 30 deg, ``tumbling``, ``diverged``).
+   counted clusters. A trial is **unstable** when it is > 0, when a flight stops
+   early (``lost_control``: attitude error above 30 deg, ``tumbling``, ``diverged``), or
+   when the pulse response over the last sixth of the window has an RMS above
+   :data:`GROWTH_LIMIT` (10) times the pulse (status ``grown``): at a high loop gain a
+   fast mode can grow from the pulse to the servo's rate limit within the first second
+   and then oscillate at a bounded amplitude, which the fit sees as neutral (measured:
+   PID, out of plane, max q, 40 times the gain: growth rate 0.018 1/s, the response 1000
+   times the pulse; without the rule the search put ``k_hi`` at 39.9 against 22.2
+   predicted and 22.0 flown once the rule is on). Stable trials end far below the pulse
+   (0.001-0.06 times it), neutral ones near the boundary at 0.4-0.9 times it.
 4. **Search** (:func:`find_crossing`): from the nominal loop (``k = 1``, ``d = 0``; it
    must be stable) outward on a coarse grid (:data:`GAIN_GRID_DB`: 1, 2, 4, 8, 16, 24,
    32, 40 dB of gain reduction or increase; :data:`DELAY_GRID_S`: 0.02, 0.04, ..., 0.64,

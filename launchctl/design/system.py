@@ -124,10 +124,13 @@ class GuidanceDesignRule:
         constant frequency ``w0`` (the largest rung passing at every slice), each larger
         rung of ``crossrange_ladder_rad_s`` is flown from the earliest slice after which it
         passes the same checks at every later slice, ramped in linearly over
-        ``crossrange_schedule_blend_s`` (s) from there. The attitude loops get faster
-        relative to the guidance toward burnout, so the late flight affords a stiffer
-        cross-range loop: it holds the out-of-plane drift that the attitude sensor's
-        unobservable misalignment and the late nozzle noise cause.
+        ``crossrange_schedule_blend_s`` (s, default 30: three time constants ``1/w0`` of
+        the cross-range loop; a 10 s ramp made the nonlinear pulse response inside the
+        ramp grow, +0.045 1/s at 0.27 rad/s for PID at 145 s, where the frozen models are
+        stable) from there. The attitude loops get faster relative to the guidance toward
+        burnout, so the late flight affords a stiffer cross-range loop: it holds the
+        out-of-plane drift that the attitude sensor's unobservable misalignment and the
+        late nozzle noise cause.
     """
 
     separation_ratio: float = BANDWIDTH_SEPARATION
@@ -143,7 +146,7 @@ class GuidanceDesignRule:
     allowance_phase_deg: float = 3.0
     allowance_disk_alpha: float = 0.05
     crossrange_schedule: bool = True
-    crossrange_schedule_blend_s: float = 10.0
+    crossrange_schedule_blend_s: float = 30.0
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.separation_ratio) and self.separation_ratio >= 1.0):
