@@ -247,3 +247,13 @@ def test_high_gain_instability_bounded_by_the_servo_is_unstable() -> None:
     assert not hi.stable and hi.status == "grown" and hi.search_value > 0
     lo = fly_trial(st, "y", gain=21.0, pulse_radps=1e-3 / 21.0)
     assert lo.stable and lo.status == "done"
+
+
+def test_nominal_loop_inside_the_crossrange_ramp_decays() -> None:
+    """The shipped cross-range schedule ramps 0.1 -> 0.14 rad/s over 140-170 s. Inside the
+    ramp (window 139-151 s) the nominal out-of-plane pulse response of the 6DoF decays
+    (measured -0.21 1/s PID, -0.62 1/s UIR); with a 10 s ramp it grew (+0.045 1/s at
+    0.27 rad/s, PID), which is why the rule ramps over three loop time constants."""
+    for law, worst in (("pid", -0.1), ("uir", -0.1)):
+        tr = fly_trial(prepare_slice(145.0, law), "y", gain=1.0)
+        assert tr.stable and tr.rate_per_s is not None and tr.rate_per_s < worst, (law, tr)

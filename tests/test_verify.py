@@ -88,7 +88,7 @@ def test_out_of_plane_drift_on_estimated_feedback(law):
     Before the scheduled cross-range steering the constant 0.1 rad/s that the separation
     rule allows left 0.34 m (the attitude sensor's unobservable 0.01 deg misalignment and
     the late nozzle noise); with the schedule (0.1 -> 0.14 rad/s from 140 s) and the
-    integral the rule then allows (3e-5), measured 0.185 m (PID) and 0.184 m (UIR)."""
+    integral the rule then allows (3e-5), measured 0.185 m (PID) and 0.183 m (UIR)."""
     run = verify_run(law, seed=1, feedback="estimated")
     assert run.metrics["max_abs_x_m"] <= VerificationRequirements().max_abs_x_m, run.metrics["max_abs_x_m"]
 

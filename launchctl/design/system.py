@@ -20,7 +20,10 @@ together, from the vehicle and the linear path, in this order:
    pitch channel x. Gains are tried from the largest down (the terminal guidance's freeze
    time-to-go from the shortest up), and the slices in order of decreasing dynamic
    pressure (the terminal search: from burnout back), so a candidate that fails is
-   usually rejected at its first slice.
+   usually rejected at its first slice. The cross-range steering is then scheduled
+   (:func:`_schedule_crossrange`): each larger rung flies from the first slice after which
+   it passes the same checks to burnout, ramped in over the rule's blend time; the
+   cross-range integral is searched on the scheduled loop.
 3. **Pitch-plane load relief** (``pitch_load_relief``, the fraction of the air-relative
    velocity direction the pitch reference follows): chosen on the models, as the ladder
    value that minimizes the largest RMS of ``q alpha`` under Dryden lateral turbulence
@@ -280,6 +283,13 @@ def _check_law(p2: Any, law: str, sched: Any, req: MarginRequirements, cfg: Flow
     return row
 
 
+def _with_allowance(req: MarginRequirements, rule: GuidanceDesignRule) -> MarginRequirements:
+    """The requirements the guidance search checks: the rule's allowance above them."""
+    return replace(req, gain_margin_min_dB=req.gain_margin_min_dB + rule.allowance_gain_dB,
+                   phase_margin_min_deg=req.phase_margin_min_deg + rule.allowance_phase_deg,
+                   disk_alpha_min=req.disk_alpha_min + rule.allowance_disk_alpha)
+
+
 def _try_gain(path: Any, vehicle: Any, program: Any, ch: str, value: float, schedules: dict[str, Any],
               req: MarginRequirements, cfg: FlownLoopConfig, rule: GuidanceDesignRule,
               pool: Any = None) -> tuple[Any, list[dict[str, Any]]]:
@@ -287,9 +297,7 @@ def _try_gain(path: Any, vehicle: Any, program: Any, ch: str, value: float, sche
 
     prog = replace(program, **{CHANNEL_GAIN[ch]: float(value)})
     p2 = relinearize_guidance(path, vehicle, prog)
-    req = replace(req, gain_margin_min_dB=req.gain_margin_min_dB + rule.allowance_gain_dB,
-                  phase_margin_min_deg=req.phase_margin_min_deg + rule.allowance_phase_deg,
-                  disk_alpha_min=req.disk_alpha_min + rule.allowance_disk_alpha)
+    req = _with_allowance(req, rule)
     # high dynamic pressure first (the attitude loops' tightest slices); the terminal
     # guidance's gains and the cross-range integral's grow toward burnout: last slices first
     order = _slice_order(p2) if ch not in ("terminal", "y_integral") else list(range(len(p2.slices)))[::-1]
@@ -324,9 +332,7 @@ def _schedule_crossrange(path: Any, vehicle: Any, program: Any, schedules: dict[
     w0 = float(program.crossrange_omega_rad_s)
     times = [float(s.data["t_s"]) for s in path.slices]
     order = list(range(len(times)))[::-1]
-    reqa = replace(req, gain_margin_min_dB=req.gain_margin_min_dB + rule.allowance_gain_dB,
-                   phase_margin_min_deg=req.phase_margin_min_deg + rule.allowance_phase_deg,
-                   disk_alpha_min=req.disk_alpha_min + rule.allowance_disk_alpha)
+    reqa = _with_allowance(req, rule)
     rows_t: list[float] = []
     rows_w: list[float] = []
     search: list[dict[str, Any]] = []
