@@ -301,6 +301,15 @@ flown on its sensors, checked against the dispersed-flight requirements (attitud
 """
 
 
+def crossrange_text(gg: dict[str, Any]) -> str:
+    """The cross-range steering of designed guidance gains, its schedule's ramps included:
+    ``0.1 rad/s, 0.14 from 140-170 s``."""
+    sched = gg.get("crossrange_schedule") or []
+    steps = "".join(f", {w1:g} from {t0:g}-{t1:g} s"
+                    for (t0, w0), (t1, w1) in zip(sched, sched[1:], strict=False) if w1 != w0)
+    return f"{gg['crossrange_omega_rad_s']:g} rad/s{steps}"
+
+
 def print_summary(s: dict[str, Any]) -> None:
     """The one-screen summary at the end of the study."""
     print(f"launchctl study: {s['vehicle']} (config {s['config_hash']}), {s['total_s']:.0f} s")
@@ -323,8 +332,7 @@ def print_summary(s: dict[str, Any]) -> None:
         gg = jd["guidance_gains"]
         print(f"  joint design (guidance and attitude, the loop that flies): {'ALL MET' if jd['all_pass'] else 'NOT MET'}"
               f", bandwidth separation {'met' if jd['separation_ok'] else 'NOT met'}; cross-range steering "
-              f"{gg['crossrange_omega_rad_s']:g} rad/s, path gain {gg['path_gain']:g}, pitch load relief "
-              f"{gg['pitch_load_relief']:g}")
+              f"{crossrange_text(gg)}, path gain {gg['path_gain']:g}, pitch load relief {gg['pitch_load_relief']:g}")
     for law, d in s["design"].items():
         w = d["worst"]
         print(f"  {law.upper()} attitude loop alone over {s['slices']} slices: {'ALL MET' if d['all_pass'] else 'NOT MET'}; worst "

@@ -329,3 +329,12 @@ def test_margin_report_shows_the_design_against_every_requirement(design, veh, t
         assert sep["x"]["all_ok"] and sep["y"]["all_ok"]
     html = (tmp_path / "rep" / "margin_report.html").read_text(encoding="utf-8")
     assert "PID, the loop that flies: every requirement met at every slice and break point" in html
+
+
+def test_study_names_the_crossrange_schedule():
+    from launchctl.study import crossrange_text
+
+    assert crossrange_text({"crossrange_omega_rad_s": 0.1}) == "0.1 rad/s"
+    gg = {"crossrange_omega_rad_s": 0.1, "crossrange_schedule": [[140.0, 0.1], [170.0, 0.14], [180.0, 0.14],
+                                                                  [190.0, 0.2]]}
+    assert crossrange_text(gg) == "0.1 rad/s, 0.14 from 140-170 s, 0.2 from 180-190 s"
