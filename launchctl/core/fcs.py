@@ -221,9 +221,8 @@ def crossrange_omega(gparams: np.ndarray, t: float) -> float:
     """
     if gparams.shape[0] >= GT_PREFIX:
         n = int(gparams[GT_XR_N])
-        if n == 1:
-            return gparams[GT_XR_W]
-        if n >= 2:
+        if n >= 1:
+            # one row: interval gives (0, 0), so that row's value
             j, f = interval(gparams, GT_XR_T, n, t)
             w0 = gparams[GT_XR_W + j]
             return w0 + f * (gparams[GT_XR_W + j + 1] - w0)  # exact where the rows are equal
