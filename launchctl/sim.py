@@ -283,8 +283,11 @@ def draw_noise(vehicle: Vehicle, n: int, seed: int | None) -> np.ndarray:
     """The (n, N_NOISE) standard-normal noise samples of a run, from one seeded PCG64.
 
     The ten fluctuation columns are drawn as white N(0, 1) in one call (so a longer
-    run extends a shorter one: the first rows are the same); the three turbulence
-    columns (m/s) come from the vehicle's Dryden model on the stream ``[seed, 2]``. The aerodynamic columns (C_L, C_D, CoP,
+    run extends a shorter one: the first rows are the same). When the vehicle's turbulence
+    is on, the five inputs of the Dryden filter (columns 13-17) are white N(0, 1) on the
+    stream ``[seed, 2]``; the flight loop filters them at the airspeed actually flown
+    (:func:`launchctl.core.model.turbulence_update`), so the three turbulence-velocity
+    columns (10-12) stay zero here. The aerodynamic columns (C_L, C_D, CoP,
     buffet) are then made first-order Gauss-Markov with the vehicle's
     ``disturbances.aero_correlation_time_s`` (still unit variance):
     ``n_k = a n_{k-1} + sqrt(1 - a^2) w_k``, ``a = exp(-T_s / tau)``.
@@ -293,17 +296,12 @@ def draw_noise(vehicle: Vehicle, n: int, seed: int | None) -> np.ndarray:
 
     w = np.zeros((n, M.N_NOISE))
     w[:, :10] = np.random.default_rng(seed).standard_normal((n, 10))
-    wc = vehicle.wind
-    if wc.turbulence_sigma_mps > 0:
-        from .core.wind import DrydenTurbulence
-
-        # frozen turbulence seen at a representative airspeed (300 m/s, transonic max-q);
-        # its own stream of the seed: default_rng([seed, 2]). Axes: u (along the mostly
-        # vertical path) -> Z, v -> X, w -> Y.
-        turb = DrydenTurbulence(V_mps=300.0, dt_s=1.0 / vehicle.disturbances.sample_rate_hz,
-                                sigma_mps=wc.turbulence_sigma_mps, L_m=wc.turbulence_length_m)
-        uvw = turb.generate(n, np.random.default_rng([0 if seed is None else int(seed), 2]))
-        w[:, 10], w[:, 11], w[:, 12] = uvw[:, 1], uvw[:, 2], uvw[:, 0]
+    if vehicle.wind.turbulence_sigma_mps > 0:
+        # the Dryden filter's inputs, on their own stream of the seed: default_rng([seed, 2]).
+        # The flight loop filters them at the vehicle's own airspeed
+        # (launchctl.core.model.turbulence_update); the velocity columns stay zero here.
+        k = M.NZ_TURB_WHITE
+        w[:, k:k + 5] = np.random.default_rng([0 if seed is None else int(seed), 2]).standard_normal((n, 5))
     tau = vehicle.disturbances.aero_correlation_time_s
     if tau > 0:
         a = math.exp(-1.0 / (vehicle.disturbances.sample_rate_hz * tau))
@@ -414,6 +412,8 @@ def simulate(vehicle: Vehicle | None = None, *, euler0_rad: Sequence[float] = (0
         nz = draw_noise(veh, n_noise, seed)
     else:
         nz = np.zeros((1, M.N_NOISE))
+    turb = np.zeros(M.N_TURB)
+    turb[0] = -1.0  # no noise row filtered yet
     if wind_E_mps is not None:
         wind = np.ascontiguousarray(wind_E_mps, dtype=float)
         if wind.ndim != 2 or wind.shape[1] != 3 or not np.all(np.isfinite(wind)):
@@ -471,13 +471,13 @@ def simulate(vehicle: Vehicle | None = None, *, euler0_rad: Sequence[float] = (0
             t0, xs, step0, n_steps, dt, p, breaks, coefs, nz, noise_every, wind, wind_every,
             torque, ctrl_every, k.fcs_code, k.cparams, cstate, gk.guid_code, gparams, cmd,
             out_every, 0, out_t, out_x, out_aux, out_cmd, out_ref, code, t_until, t_max,
-            sim.max_body_rate_radps, events, x_end, np.empty(6), np.empty(6), brk, hist, att_lim)
+            sim.max_body_rate_radps, events, x_end, np.empty(6), np.empty(6), brk, hist, att_lim, turb)
     elif hasattr(controller, "update"):
         n_out, status, t_end = _run_python_hook(
             controller, t0, xs, step0, n_steps, dt, p, breaks, coefs, nz, noise_every, wind,
             wind_every, torque, ctrl_every, cmd, out_every, out_t, out_x, out_aux, out_cmd,
             out_ref, code, t_until, t_max, sim.max_body_rate_radps, events, x_end,
-            gk.guid_code, gparams, brk, hist, att_lim)
+            gk.guid_code, gparams, brk, hist, att_lim, turb)
     else:
         raise ConfigError(f"controller must be None, a Kernel or an object with update(t, meas, ref), got {type(controller).__name__}")
 
@@ -490,7 +490,7 @@ def simulate(vehicle: Vehicle | None = None, *, euler0_rad: Sequence[float] = (0
         u = np.zeros(9)
         u[:3] = cmd
         j = min((step0 + n_steps) // noise_every, nz.shape[0] - 1)
-        M.eom(t_end, x_end, u, p, breaks, coefs, nz[j] if dist.any or noise is not None else nz[0], xd, aux)
+        M.eom(t_end, x_end, u, p, breaks, coefs, _noise_row(nz, j, turb), xd, aux)
         out_t[n_out], out_x[n_out], out_aux[n_out], out_cmd[n_out] = t_end, x_end, aux, cmd
         out_ref[n_out] = out_ref[n_out - 1] if n_out > 0 else 0.0
         n_out += 1
@@ -516,6 +516,15 @@ def simulate(vehicle: Vehicle | None = None, *, euler0_rad: Sequence[float] = (0
                            "transient_end_s": float(getattr(guidance, "transient_end_s", 0.0)),
                            "controller": (controller.law or "kernel") if isinstance(controller, Kernel)
                            else ("none" if controller is None else type(controller).__name__)})
+
+
+def _noise_row(nz: np.ndarray, j: int, turb: np.ndarray) -> np.ndarray:
+    """Noise row ``j`` as :func:`~launchctl.core.model.eom` sees it in the flight loop: the
+    Dryden filter's last velocities (``turb``) added to the turbulence columns."""
+    row = nz[j].copy()
+    if turb[0] >= 0:
+        row[M.NZ_TURB_VEL:M.NZ_TURB_VEL + 3] += turb[6:9]
+    return row
 
 
 def _message(status: int, t: float, until: str, x: np.ndarray, max_rate: float,
@@ -547,7 +556,7 @@ def _run_python_hook(ctrl: Any, t0: float, xs: np.ndarray, step0: int, n_steps: 
                      out_ref: np.ndarray, code: int, t_until: float, t_max: float,
                      max_rate: float, events: np.ndarray, x_end: np.ndarray,
                      guid_code: int, gparams: np.ndarray, brk: np.ndarray, hist: np.ndarray,
-                     att_lim: float) -> tuple[int, int, float]:
+                     att_lim: float, turb: np.ndarray) -> tuple[int, int, float]:
     """Drive :func:`run_loop` one flight-computer period at a time around a Python law."""
     x = xs.copy()
     t = t0
@@ -565,7 +574,9 @@ def _run_python_hook(ctrl: Any, t0: float, xs: np.ndarray, step0: int, n_steps: 
     u[:3] = cmd
     if wind.shape[0]:
         u[3:6] = wind[min(step // wind_every, wind.shape[0] - 1)]
-    M.eom(t, x, u, p, breaks, coefs, nz[min(step // noise_every, nz.shape[0] - 1)], xd, aux)
+    j = min(step // noise_every, nz.shape[0] - 1)
+    M.turbulence_update(turb, j, nz, x, u, p, noise_every * dt)
+    M.eom(t, x, u, p, breaks, coefs, _noise_row(nz, j, turb), xd, aux)
     fcs.guidance_ref(guid_code, gparams, t, x, aux, u, ref)
     itg._measure(x, meas)
     while done < n_steps:
@@ -578,7 +589,7 @@ def _run_python_hook(ctrl: Any, t0: float, xs: np.ndarray, step0: int, n_steps: 
             t, x, step, n, dt, p, breaks, coefs, nz, noise_every, wind, wind_every, torque,
             ctrl_every, 0, dummy_p, dummy_p, guid_code, gparams, cmd, out_every, n_out, out_t, out_x,
             out_aux, out_cmd, out_ref, code, t_until, t_max, max_rate, events, x_end, meas, ref,
-            brk, hist, att_lim)
+            brk, hist, att_lim, turb)
         x[:] = x_end
         step += k
         done += k

@@ -31,7 +31,7 @@ from numba import njit
 
 from .fcs import attitude_error_body, fcs_step, guidance_ref
 from .frames import euler_from_quat
-from .model import N_AUX, N_STATE, P_TBURN, eom
+from .model import N_AUX, N_STATE, N_TURB, NZ_TURB_VEL, P_TBURN, P_TURB_SIGMA, eom, turbulence_update
 
 # status codes
 RUNNING = 0
@@ -99,7 +99,7 @@ def run_loop(t0: float, x0: np.ndarray, step0: int, n_steps_max: int, dt: float,
              until_code: int, t_until: float, t_max: float, max_rate: float,
              events: np.ndarray, x_end: np.ndarray, meas_out: np.ndarray,
              ref_out: np.ndarray, brk: np.ndarray, hist: np.ndarray,
-             max_att_err: float) -> tuple[int, int, float, int]:
+             max_att_err: float, turb: np.ndarray) -> tuple[int, int, float, int]:
     """Integrate from ``(t0, x0)`` for at most ``n_steps_max`` steps.
 
     ``step0`` is the global step index of ``t0`` (it selects the held noise sample and
@@ -112,7 +112,11 @@ def run_loop(t0: float, x0: np.ndarray, step0: int, n_steps_max: int, dt: float,
     (n, 4) is its command history (rows ``t, cmd_x, cmd_y, cmd_z``, a ring buffer
     filled at the flight-computer ticks; ``hist[0, 0]`` counts the rows written, and
     ``n - 1`` ticks must cover the largest delay). ``max_att_err`` (rad) is the
-    loss-of-control limit (``inf``: none).
+    loss-of-control limit (``inf``: none). ``turb`` (:data:`~launchctl.core.model.N_TURB`,
+    or empty when the turbulence is off) is the Dryden filter state, carried in and out
+    so that a run split into segments filters each noise row once; at every step its
+    velocities are added to the held turbulence columns
+    (:func:`~launchctl.core.model.turbulence_update`).
 
     Returns
     -------
@@ -129,6 +133,7 @@ def run_loop(t0: float, x0: np.ndarray, step0: int, n_steps_max: int, dt: float,
     work_aux = np.empty(N_AUX)
     errv = np.empty(6)
     use_brk = brk.shape[0] >= 7
+    use_turb = turb.shape[0] >= N_TURB and p[P_TURB_SIGMA] > 0.0
     n_hist = hist.shape[0] - 1
     n_out = out_start
     n_out_max = out_t.shape[0]
@@ -156,6 +161,13 @@ def run_loop(t0: float, x0: np.ndarray, step0: int, n_steps_max: int, dt: float,
         u[6] = torque_b[0]
         u[7] = torque_b[1]
         u[8] = torque_b[2]
+        # Dryden turbulence at this step's airspeed, on top of the held velocity columns
+        if use_turb and noise.shape[0] > 0:
+            turbulence_update(turb, min(step // noise_every, noise.shape[0] - 1), noise, x, u, p,
+                              noise_every * dt)
+            nz[NZ_TURB_VEL] += turb[6]
+            nz[NZ_TURB_VEL + 1] += turb[7]
+            nz[NZ_TURB_VEL + 2] += turb[8]
         # flight computer
         if step % ctrl_every == 0:
             eom(t, x, u, p, breaks, coefs, nz, xn, aux)

@@ -23,11 +23,15 @@ Input vector ``u`` (9, :data:`INPUT_NAMES`)::
 
     xi_cmd, zeta_cmd, zeta_diff (rad), wind_E (3, m/s), torque_B (3, N m)
 
-Noise vector ``noise`` (13) holds standard normal samples, held between draws::
+Noise vector ``noise`` (18) holds standard normal samples, held between draws::
 
     C_L, C_D, CoP arm, thrust L, thrust R, xi, zeta_L, zeta_R, buffet x, buffet y,
 
-and three columns of Dryden turbulence velocity (m/s, earth frame x, y, z).
+then three columns of turbulence velocity (m/s, earth frame x, y, z) that :func:`eom`
+adds to the wind, then five standard normals (``u``, ``v_a``, ``v_b``, ``w_a``, ``w_b``)
+that drive the Dryden filter of the flight loop (:func:`turbulence_update`). The flight
+loop writes the filter's output into columns 10-12 (added to whatever they held), so
+``eom`` itself never filters: it reads velocities.
 
 Parameters are a flat float64 array built by :func:`pack_params` from a
 :class:`launchctl.config.Vehicle`; indices are the ``P_*`` constants.
@@ -56,7 +60,16 @@ INPUT_NAMES = ("xi_cmd", "zeta_cmd", "zeta_diff", "wind_x_E", "wind_y_E", "wind_
 INPUT_UNITS = ("rad", "rad", "rad", "m/s", "m/s", "m/s", "N m", "N m", "N m")
 N_STATE = 16
 N_INPUT = 9
-N_NOISE = 13
+N_NOISE = 18
+NZ_TURB_VEL = 10
+"""First of the three turbulence-velocity columns of the noise vector (m/s, x, y, z earth)."""
+NZ_TURB_WHITE = 13
+"""First of the five standard normals driving the Dryden filter (u, v_a, v_b, w_a, w_b)."""
+N_TURB = 9
+"""Length of the Dryden filter state kept by the flight loop: the last noise tick
+filtered (-1: none yet), the unit-variance longitudinal state, the two lateral states of
+each of the v and w axes (normalized time, stationary covariance :data:`DRYDEN_P_LAT`),
+and the three earth-frame velocities (m/s) last produced."""
 
 # Derived quantities written by eom into ``aux`` (name, unit).
 AUX_SIGNALS = (
@@ -88,8 +101,9 @@ N_AUX = len(AUX_SIGNALS)
  P_K1, P_K2, P_SPREAD, P_FR_L, P_FR_D, P_FR_COP, P_FR_T, P_VIB,
  P_GSL, P_RE, P_TBURN, P_SW_AERO, P_SW_THRUST, P_SW_NOZZLE, P_T_MASS, P_BUFFET,
  P_SW_WIND, P_W_PEAK, P_W_AZ, P_W_PEAK_ALT, P_SH_BASE, P_SH_DEPTH, P_SH_DV, P_G_START, P_G_LEN, P_G_AMP,
- P_TURB_TOP, P_J_SCALE, P_CLA_SCALE, P_CD0_SCALE, P_COP_SHIFT, P_MIS_XI, P_MIS_ZL, P_MIS_ZR) = range(53)
-N_PARAMS = 53
+ P_TURB_TOP, P_J_SCALE, P_CLA_SCALE, P_CD0_SCALE, P_COP_SHIFT, P_MIS_XI, P_MIS_ZL, P_MIS_ZR,
+ P_TURB_SIGMA, P_TURB_L) = range(55)
+N_PARAMS = 55
 
 
 def pack_params(vehicle, aero: bool = True, thrust: bool = True, nozzle: bool = True,
@@ -133,6 +147,7 @@ def pack_params(vehicle, aero: bool = True, thrust: bool = True, nozzle: bool = 
     p[P_SH_BASE], p[P_SH_DEPTH], p[P_SH_DV] = w.shear_base_altitude_m, w.shear_depth_m, w.shear_delta_mps
     p[P_G_START], p[P_G_LEN], p[P_G_AMP] = w.gust_start_altitude_m, w.gust_length_m, w.gust_amplitude_mps
     p[P_TURB_TOP] = w.turbulence_top_altitude_m
+    p[P_TURB_SIGMA], p[P_TURB_L] = w.turbulence_sigma_mps, w.turbulence_length_m
     j = vehicle.adjust
     p[P_J_SCALE], p[P_CLA_SCALE], p[P_CD0_SCALE], p[P_COP_SHIFT] = (j.inertia_scale, j.cl_alpha_scale,
                                                                     j.cd0_scale, j.cop_shift_m)
@@ -267,6 +282,102 @@ def wind_model_E(alt: float, p: np.ndarray) -> tuple[float, float, float]:
     return speed * math.sin(p[P_W_AZ]), speed * math.cos(p[P_W_AZ]), 0.0
 
 
+DRYDEN_P_LAT = ((0.5, 0.25), (0.25, 0.25))
+"""Stationary covariance of the lateral Dryden states ``(z1, z2)`` in normalized time
+(``dz1/dt' = -z1 + nu``, ``dz2/dt' = z1 - z2``, ``t' = t V / L``, unit-intensity ``nu``)."""
+SQRT3 = math.sqrt(3.0)
+
+
+@njit(cache=True)
+def dryden_lateral_qd(h: float) -> tuple[float, float, float]:
+    """Process-noise covariance ``(Q11, Q12, Q22)`` of one exact step of the lateral filter.
+
+    ``h = V T / L`` is the step in normalized time. With ``F = e^{-h} [[1, 0], [h, 1]]``
+    (the transition of ``A = [[-1, 0], [1, -1]]``) and the stationary covariance ``P``
+    (:data:`DRYDEN_P_LAT`), ``Q = P - F P F^T`` (so the covariance stays ``P`` exactly
+    however ``h`` varies from step to step)::
+
+        Q11 = (1 - e^{-2h}) / 2
+        Q12 = 1/4 - e^{-2h} (h/2 + 1/4)
+        Q22 = 1/4 - e^{-2h} (h^2/2 + h/2 + 1/4)     (= h^3/3 - h^4/2 + ... for small h)
+    """
+    em = math.expm1(-2.0 * h)  # e^{-2h} - 1, exact for small h
+    q11 = -0.5 * em
+    q12 = -0.5 * h - em * (0.5 * h + 0.25)
+    q22 = -(0.5 * h * h + 0.5 * h) - em * (0.5 * h * h + 0.5 * h + 0.25)
+    return q11, q12, q22
+
+
+@njit(cache=True)
+def dryden_tick(turb: np.ndarray, h: float, sigma: float, nrow: np.ndarray, init: bool) -> None:
+    """One sample of the Dryden turbulence (MIL-F-8785C forms, see ``core/wind.py``).
+
+    Exact discretization of the shaping filters over a step ``h = V T / L`` of
+    normalized time (airspeed ``V``, sample period ``T``, scale length ``L``), driven by
+    the five standard normals ``nrow[NZ_TURB_WHITE:NZ_TURB_WHITE + 5]``. The longitudinal
+    state has unit variance (``z <- a z + sqrt(1 - a^2) n``, ``a = e^{-h}``, output
+    ``sigma z``); each lateral axis has the two states of :data:`DRYDEN_P_LAT`, updated by
+    ``z <- F z + chol(Q) n`` (:func:`dryden_lateral_qd`), output
+    ``sigma (sqrt(3) z1 + (1 - sqrt(3)) z2)``, whose spectrum is ``H_v`` of ``core/wind.py``.
+    Because the step keeps the stationary covariance for any ``h``, the intensity is
+    ``sigma`` at every airspeed, and the correlation time ``L / V`` follows the airspeed
+    (at ``V = 0`` the field is frozen). ``init`` draws the state from the stationary
+    distribution instead of stepping. Axes as in the earth frame: ``u`` (along the mostly
+    vertical path) to z, ``v`` to x, ``w`` to y. Writes ``turb[1:9]`` (see :data:`N_TURB`).
+    """
+    k = NZ_TURB_WHITE
+    nu, nva, nvb, nwa, nwb = nrow[k], nrow[k + 1], nrow[k + 2], nrow[k + 3], nrow[k + 4]
+    if init:
+        turb[1] = nu
+        s2 = math.sqrt(0.5)
+        s8 = math.sqrt(0.125)
+        turb[2] = s2 * nva
+        turb[3] = 0.5 * s2 * nva + s8 * nvb
+        turb[4] = s2 * nwa
+        turb[5] = 0.5 * s2 * nwa + s8 * nwb
+    else:
+        a = math.exp(-h)
+        turb[1] = a * turb[1] + math.sqrt(max(0.0, -math.expm1(-2.0 * h))) * nu
+        q11, q12, q22 = dryden_lateral_qd(h)
+        l11 = math.sqrt(max(q11, 0.0))
+        l21 = q12 / l11 if l11 > 0.0 else 0.0
+        l22 = math.sqrt(max(q22 - l21 * l21, 0.0))
+        for i0, na, nb in ((2, nva, nvb), (4, nwa, nwb)):
+            z1, z2 = turb[i0], turb[i0 + 1]
+            turb[i0] = a * z1 + l11 * na
+            turb[i0 + 1] = a * (h * z1 + z2) + l21 * na + l22 * nb
+    turb[6] = sigma * (SQRT3 * turb[2] + (1.0 - SQRT3) * turb[3])
+    turb[7] = sigma * (SQRT3 * turb[4] + (1.0 - SQRT3) * turb[5])
+    turb[8] = sigma * turb[1]
+
+
+@njit(cache=True)
+def turbulence_update(turb: np.ndarray, j: int, noise: np.ndarray, x: np.ndarray, u: np.ndarray,
+                      p: np.ndarray, period_s: float) -> None:
+    """Bring the Dryden state ``turb`` (:data:`N_TURB`) to noise row ``j`` at state ``x``.
+
+    Called by the flight loop at every step with the held noise row ``j``; it filters each
+    row once, in order, with the airspeed relative to the mean wind (the vehicle file's
+    profile and ``u[3:6]``) at ``x``. The first row seen starts the state in the stationary
+    distribution. Nothing is done when the intensity ``p[P_TURB_SIGMA]`` is zero.
+    """
+    sigma = p[P_TURB_SIGMA]
+    if sigma <= 0.0 or turb.shape[0] < N_TURB:
+        return
+    last = int(turb[0])
+    if last >= j:
+        return
+    wx, wy, wz = wind_model_E(x[2], p)
+    vx, vy, vz = x[3] - wx - u[3], x[4] - wy - u[4], x[5] - wz - u[5]
+    h = math.sqrt(vx * vx + vy * vy + vz * vz) * period_s / p[P_TURB_L]
+    if last < 0:
+        dryden_tick(turb, h, sigma, noise[j], True)
+    else:
+        for r in range(last + 1, j + 1):
+            dryden_tick(turb, h, sigma, noise[r], False)
+    turb[0] = j
+
+
 @njit(cache=True)
 def eom(t: float, x: np.ndarray, u: np.ndarray, p: np.ndarray, breaks: np.ndarray,
         coefs: np.ndarray, noise: np.ndarray, xdot: np.ndarray, aux: np.ndarray) -> None:
@@ -284,9 +395,10 @@ def eom(t: float, x: np.ndarray, u: np.ndarray, p: np.ndarray, breaks: np.ndarra
         Parameters from :func:`pack_params`.
     breaks, coefs : numpy.ndarray
         Aerodynamic splines from :func:`aero_spline`.
-    noise : numpy.ndarray (13)
+    noise : numpy.ndarray (18)
         Held samples: ten standard normals scaled here by the disturbance magnitudes
-        and the switches in ``p``, then three turbulence velocities (m/s).
+        and the switches in ``p``, then three turbulence velocities (m/s); the last five
+        columns (the Dryden filter's inputs, :func:`turbulence_update`) are not read here.
     xdot, aux : numpy.ndarray
         Outputs.
     """
