@@ -663,7 +663,9 @@ def linearize_path(vehicle: Vehicle | None = None, times: Sequence[float] | None
         sl.fc = linearize_flight_computer(veh, sl.data["t_s"], sl.x0, sl.u0, gcode, gs, rel_step=rel_step)
         slices.append(sl)
     return LinearPath(slices, meta={"config_hash": veh.config_hash(), "program": prog.to_dict(),
-                                    "controller": controller, "vehicle": veh.name})
+                                    "controller": controller, "vehicle": veh.name,
+                                    "nozzle": {"servo_bandwidth_rad_s": veh.nozzle.servo_bandwidth_radps,
+                                               "max_deflection_rad": veh.nozzle.max_deflection_rad}})
 
 
 #: Kernel slots of the gravity turn that act only out of plane or through the wind

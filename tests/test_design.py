@@ -417,3 +417,34 @@ def test_cli_design_then_margins_report(path, designs, tmp_path, capsys):
     # a second report into the same folder needs --force (tested with force=True above)
     _one_line_exit_2(capsys, ["margins", "--gains", str(g), "--path", str(npz), "--report", str(rep)],
                      "margin_report.json' exists")
+
+
+def test_design_takes_the_nozzle_from_the_path_not_from_angara_defaults(path):
+    """The servo bandwidth and the UIR gain cap come from the vehicle recorded in the path
+    (issue 15: they were Angara's 25 rad/s and 0.14 rad as default arguments)."""
+    from launchctl.linearize import LinearPath
+
+    from launchctl.config import load_vehicle
+
+    short = path.slices[10:13]
+    rec = path.meta["nozzle"]
+    veh = load_vehicle()
+    assert rec == {"servo_bandwidth_rad_s": veh.nozzle.servo_bandwidth_radps,
+                   "max_deflection_rad": veh.nozzle.max_deflection_rad}
+    other = LinearPath(short, meta={**path.meta, "nozzle": {"servo_bandwidth_rad_s": 6.0,
+                                                            "max_deflection_rad": 0.05}})
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        got = design_pid(other).schedule.gains
+        want = design_pid(LinearPath(short, meta=path.meta), servo_bandwidth_rad_s=6.0).schedule.gains
+        np.testing.assert_array_equal(got, want)
+        assert not np.allclose(got, design_pid(LinearPath(short, meta=path.meta)).schedule.gains)
+        k = design_uir(other).schedule.gains[:, 2, :]
+        assert k.max() <= 0.05 + 1e-15  # the switching gain capped at the recorded limit
+    bare = LinearPath(short, meta={k: v for k, v in path.meta.items() if k != "nozzle"})
+    with pytest.raises(ConfigError, match="servo_bandwidth_rad_s: not given"):
+        design_pid(bare)
+    with pytest.raises(ConfigError, match="max_deflection_rad: not given"):
+        design_uir(bare, servo_bandwidth_rad_s=25.0)
+    with pytest.raises(ConfigError, match="servo_bandwidth_rad_s must be a finite number > 0"):
+        design_pid(bare, servo_bandwidth_rad_s=-1.0)

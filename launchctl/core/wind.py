@@ -84,6 +84,12 @@ In discrete time such noise held over a step ``dt`` has variance ``q / dt = pi /
 
 Each realisation starts in the stationary distribution (no start-up transient).
 
+The 6DoF does not use :class:`DrydenTurbulence`: it filters the turbulence inside the
+flight loop at the airspeed actually flown (:func:`launchctl.core.model.turbulence_update`,
+the exact discretisation with a time-varying step ``V T / L``), so that the correlation
+time follows the flight. :class:`DrydenTurbulence` (a fixed airspeed) remains the tool for
+studies at one flight condition and the reference of the spectral tests.
+
 Parameters: constant sigma and L per realisation. Defaults (medium/high altitude,
 above 2000 ft, MIL-F-8785C form): ``L_u = L_v = L_w = 1750 ft = 533.4 m`` and
 ``sigma = 2 m/s`` on every axis (a "moderate" level; for design cases take sigma from

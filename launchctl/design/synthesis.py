@@ -43,6 +43,7 @@ from typing import Any
 import numpy as np
 
 from ..control import GainSchedule
+from ..errors import ConfigError
 from ..pcontrol import channel_plant
 from .loops import LoopConfig, delay_block, open_loop
 from .margins import loop_margins
@@ -166,9 +167,29 @@ def analyse(path, schedule: GainSchedule, req: MarginRequirements | None = None,
     return DesignResult(schedule, margins, passes, req, cfg)
 
 
+def _nozzle_value(path: Any, key: str, given: float | None) -> float:
+    """``given``, else the vehicle's value recorded in the linear path (``meta["nozzle"]``)."""
+    if given is None:
+        rec = (getattr(path, "meta", None) or {}).get("nozzle") or {}
+        given = rec.get(key)
+        if given is None:
+            raise ConfigError(f"{key}: not given, and the linear path does not record the vehicle's nozzle "
+                              f"(a path from an older launchctl): pass {key}=vehicle.nozzle.<value>, "
+                              f"or linearize again")
+    v = float(given)
+    if not (math.isfinite(v) and v > 0):
+        raise ConfigError(f"{key} must be a finite number > 0, got {given!r}")
+    return v
+
+
 def design_pid(path, req: MarginRequirements | None = None, cfg: LoopConfig | None = None,
-               rule: PIDDesignRule | None = None, servo_bandwidth_rad_s: float = 25.0) -> DesignResult:
-    """Loop-shaped PID schedule over the path, smoothed, then analysed."""
+               rule: PIDDesignRule | None = None, servo_bandwidth_rad_s: float | None = None) -> DesignResult:
+    """Loop-shaped PID schedule over the path, smoothed, then analysed.
+
+    ``servo_bandwidth_rad_s`` (rad/s) defaults to the vehicle's, as recorded in the path by
+    :func:`launchctl.linearize.linearize_path`.
+    """
+    servo_bandwidth_rad_s = _nozzle_value(path, "servo_bandwidth_rad_s", servo_bandwidth_rad_s)
     req = req or MarginRequirements()
     cfg = cfg or LoopConfig()
     rule = rule or PIDDesignRule()
@@ -187,8 +208,7 @@ def design_pid(path, req: MarginRequirements | None = None, cfg: LoopConfig | No
 
 def uir_gain_bound(sl, loop: str, k0: float, k1: float, kd: float, *, alpha_max_rad: float = math.radians(1.0),
                    rate_err_max_radps: float = math.radians(0.5), m_alpha_dispersion: float = 0.3,
-                   m_delta_dispersion: float = 0.05, disturbance_accel_radps2: float | None = None,
-                   k_max: float = 0.14) -> float:
+                   m_delta_dispersion: float = 0.05, disturbance_accel_radps2: float | None = None) -> float:
     """Smallest UIR gain k whose reaching condition dominates the model mismatch.
 
     Outside the boundary layer ``s ds/dt < 0`` needs
@@ -216,10 +236,18 @@ def uir_gain_bound(sl, loop: str, k0: float, k1: float, kd: float, *, alpha_max_
 
 
 def design_uir(path, req: MarginRequirements | None = None, cfg: LoopConfig | None = None,
-               rule: PIDDesignRule | None = None, servo_bandwidth_rad_s: float = 25.0,
-               k_max: float = 0.14) -> DesignResult:
-    """UIR schedule: sliding surface from loop shaping, k from the mismatch bound."""
+               rule: PIDDesignRule | None = None, servo_bandwidth_rad_s: float | None = None,
+               k_max: float | None = None) -> DesignResult:
+    """UIR schedule: sliding surface from loop shaping, k from the mismatch bound.
+
+    ``servo_bandwidth_rad_s`` (rad/s) and the switching-gain cap ``k_max`` (rad, the
+    nozzle limit) default to the vehicle's, as recorded in the path by
+    :func:`launchctl.linearize.linearize_path`.
+    """
     from ..control import uir_from_pid
+
+    servo_bandwidth_rad_s = _nozzle_value(path, "servo_bandwidth_rad_s", servo_bandwidth_rad_s)
+    k_max = _nozzle_value(path, "max_deflection_rad", k_max)
 
     req = req or MarginRequirements()
     cfg = cfg or LoopConfig()
@@ -240,7 +268,7 @@ def design_uir(path, req: MarginRequirements | None = None, cfg: LoopConfig | No
                 if kp * kp >= 4.0 * ki * kd:  # real sliding-surface roots
                     break
             k0, k1, _, _ = uir_from_pid(kp, ki, kd, 1.0)
-            kb = uir_gain_bound(sl, lp, k0, k1, kd, k_max=k_max)
+            kb = uir_gain_bound(sl, lp, k0, k1, kd)
             bounds[lp_i, i] = kb
             k = min(k_max, 1.5 * kb)
             g[lp_i, :, i] = (k0, k1, k, k / kd)
