@@ -230,7 +230,7 @@ def _open_loop_poles(L: System) -> np.ndarray:
     hit = _POLE_CACHE.get(id(L))
     if hit is not None and hit[0] is L:
         return hit[1].copy()
-    poles = np.asarray(L.poles(), dtype=np.complex128).ravel()
+    poles = _raw_poles(L)
     n = poles.size
     label = list(range(n))
 
@@ -239,10 +239,10 @@ def _open_loop_poles(L: System) -> np.ndarray:
             i = label[i]
         return i
 
-    for i in range(n):
-        for j in range(i + 1, n):
-            if abs(poles[i] - poles[j]) <= 1e-4 * max(1.0, abs(poles[i])):
-                label[find(j)] = find(i)
+    # the close pairs (i < j), found at once; merged in the same (i, j) order as a double loop
+    close = np.abs(poles[:, None] - poles[None, :]) <= 1e-4 * np.maximum(1.0, np.abs(poles))[:, None]
+    for i, j in zip(*np.nonzero(np.triu(close, 1)), strict=True):
+        label[find(int(j))] = find(int(i))
     roots = np.array([find(i) for i in range(n)])
     out = poles.copy()
     for r in set(roots.tolist()):
@@ -255,6 +255,33 @@ def _open_loop_poles(L: System) -> np.ndarray:
 
 
 _POLE_CACHE: dict[int, tuple[object, np.ndarray]] = {}
+_RAW_POLE_CACHE: dict[int, tuple[object, np.ndarray]] = {}
+
+
+def _raw_poles(L: System) -> np.ndarray:
+    """``L.poles()`` as a flat complex array, computed once per system object."""
+    hit = _RAW_POLE_CACHE.get(id(L))
+    if hit is not None and hit[0] is L:
+        return hit[1]
+    poles = np.asarray(L.poles(), dtype=np.complex128).ravel()
+    if len(_RAW_POLE_CACHE) > 256:
+        _RAW_POLE_CACHE.clear()
+    _RAW_POLE_CACHE[id(L)] = (L, poles)
+    return poles
+
+
+def _unity_feedback_poles(L: System) -> np.ndarray:
+    """Poles of ``feedback(L, 1)``: for a SISO state space the eigenvalues of
+    ``A - B C / (1 + D)`` (python-control's ``feedback`` builds that matrix through
+    system objects); other systems go through python-control."""
+    if isinstance(L, ct.StateSpace) and L.ninputs == 1 and L.noutputs == 1:
+        A, B, C = (np.asarray(M, dtype=float) for M in (L.A, L.B, L.C))
+        den = 1.0 + float(np.asarray(L.D)[0, 0])
+        if A.size == 0:
+            return np.zeros(0, dtype=np.complex128)
+        if den != 0.0:
+            return np.asarray(np.linalg.eigvals(A - (B @ C) / den), dtype=np.complex128)
+    return np.asarray(ct.feedback(ct.ss(L), 1).poles(), dtype=np.complex128)
 
 
 def _on_axis(poles: np.ndarray) -> np.ndarray:
@@ -296,7 +323,7 @@ def _frequency_grid(
     analytically). Both are augmented, inside their range, with points resolving lightly
     damped poles and zeros of ``L`` and ``extra_features`` (e.g. closed-loop poles).
     """
-    feats = [np.asarray(L.poles(), dtype=np.complex128)]
+    feats = [_raw_poles(L)]
     try:
         feats.append(np.asarray(L.zeros(), dtype=np.complex128))
     except Exception:  # MIMO zeros need slycot; poles are enough for the range
@@ -907,8 +934,8 @@ def loop_margins(L: System, omega: np.ndarray | None = None, *, nyquist: bool = 
       :class:`LoopMargins` for the phase and delay margin definitions.
     """
     _check_system(L, siso=True)
-    Lss = ct.ss(L)
-    cl_poles = np.asarray(ct.feedback(Lss, 1).poles(), dtype=np.complex128)
+    Lss = L if isinstance(L, ct.StateSpace) else ct.ss(L)
+    cl_poles = _unity_feedback_poles(Lss)
     w = _frequency_grid(L, omega, cl_poles)
     Lw = _eval(L, 1j * w)
 
