@@ -338,3 +338,24 @@ def test_study_names_the_crossrange_schedule():
     gg = {"crossrange_omega_rad_s": 0.1, "crossrange_schedule": [[140.0, 0.1], [170.0, 0.14], [180.0, 0.14],
                                                                   [190.0, 0.2]]}
     assert crossrange_text(gg) == "0.1 rad/s, 0.14 from 140-170 s, 0.2 from 180-190 s"
+
+
+@pytest.mark.parametrize("law", ["pid", "uir"])
+def test_wind_alpha_matrices_equal_the_named_interconnect(path, veh, law):
+    """The load-relief score's wind -> alpha transfer, assembled from the flown loop's
+    matrices (the design's fast path), against python-control's named interconnect of the
+    same loop (a second implementation, linearized numerically by python-control): the
+    frequency responses agree to 1e-7 relative at four slices around max q (measured
+    2e-10 to 2e-8, the interconnect's numerical linearization)."""
+    from launchctl.verify import default_schedule
+
+    cfg = FlownLoopConfig.from_vehicle(veh)
+    sched = default_schedule(law)
+    w = 1j * S.TURBULENCE_OMEGA
+    for i in (10, 15, 20, 25):
+        sl = path.slices[i]
+        g = sched.at(sl.data["t_s"])
+        fast = np.asarray(S.wind_alpha_system(sl, law, g, cfg)(w)).ravel()
+        ref = np.asarray(S.wind_alpha_interconnect(sl, law, g, cfg)(w)).ravel()
+        err = np.abs(fast - ref) / np.maximum(np.abs(ref), 1e-12)
+        assert float(err.max()) < 1e-7, (law, i, float(err.max()))

@@ -50,7 +50,7 @@ import control as ct
 import numpy as np
 
 from ..errors import ConfigError
-from ..linearize import LIN_STATES
+from ..linearize import LIN_INPUTS, LIN_OUTPUTS, LIN_STATES
 from .flown import (
     ALL_POINTS,
     BANDWIDTH_SEPARATION,
@@ -60,6 +60,7 @@ from .flown import (
     FlownAnalysis,
     FlownLoopConfig,
     analyse_flown,
+    build_flown_loop,
     flown_interconnect,
     flown_slice_margins,
     prepare_loop,
@@ -424,12 +425,45 @@ def _frozen_altitude(sl: Any) -> Any:
 TURBULENCE_OMEGA = np.logspace(-3, 2.5, 400)
 
 
+def wind_alpha_system(sl: Any, law: str, g: np.ndarray, cfg: FlownLoopConfig) -> ct.StateSpace:
+    """alpha / wind_y_E (rad per m/s) of the flown loop, every loop closed, altitude frozen,
+    from the matrices of :func:`launchctl.design.flown.build_flown_loop` (numpy only).
+
+    ``dX/dt = A_cl X + b_w w``, ``alpha = c_a X + d_aw w``: ``A_cl`` the closed flown loop,
+    ``b_w`` its wind input (the plant's and the guidance's, through the law and the holds),
+    ``c_a``, ``d_aw`` the slice's alpha output row. :func:`wind_alpha_interconnect` builds the
+    same transfer from python-control's named interconnect (the tests compare the two).
+    """
+    fl = build_flown_loop(sl, law, g, cfg)
+    i_a = LIN_OUTPUTS.index("alpha")
+    i_w = LIN_INPUTS.index("wind_y_E")
+    row = np.asarray(sl.C, dtype=float)[i_a]
+    kept = [LIN_STATES.index(nm) for nm in fl.state_names[:fl.n_plant] if nm in LIN_STATES]
+    dropped = [j for j in range(len(LIN_STATES)) if j not in kept]
+    if np.any(row[dropped] != 0):
+        raise ConfigError(f"slice t = {sl.data['t_s']:g} s: alpha reads a state the flown loop drops")
+    c = np.zeros((1, fl.A0.shape[0]))
+    for k, nm in enumerate(fl.state_names[:fl.n_plant]):
+        if nm in LIN_STATES:
+            c[0, k] = row[LIN_STATES.index(nm)]
+    d = np.array([[float(np.asarray(sl.D, dtype=float)[i_a, i_w])]])
+    b = fl.Bext[:, [fl.ext_names.index("wind_y_E")]]
+    return ct.ss(fl.a_closed, b, c, d)
+
+
+def wind_alpha_interconnect(sl: Any, law: str, g: np.ndarray, cfg: FlownLoopConfig) -> ct.StateSpace:
+    """alpha / wind_y_E from the named python-control interconnect of the flown loop
+    (:func:`launchctl.design.flown.flown_interconnect`), altitude frozen: the second
+    implementation of :func:`wind_alpha_system`."""
+    sys = flown_interconnect(_frozen_altitude(sl), law, g, cfg)
+    return ct.ss(sys[["alpha"], ["wind_y_E"]])
+
+
 def wind_alpha_response(sl: Any, law: str, g: np.ndarray, cfg: FlownLoopConfig) -> np.ndarray | None:
     """Frequency response alpha / wind_y_E (rad per m/s) of the flown loop on
     :data:`TURBULENCE_OMEGA`, altitude frozen; None when that transfer is unstable."""
-    sys = flown_interconnect(_frozen_altitude(sl), law, g, cfg)
     # minimal realization with the neutral modes the wind cannot move deflated (as the margins)
-    G = prepare_loop(ct.ss(sys[["alpha"], ["wind_y_E"]]))
+    G = prepare_loop(wind_alpha_system(sl, law, g, cfg))
     # unstable: a pole in the right half-plane (a neutral mode left by the deflation, e.g.
     # at 1e-10 rad/s, is not excited by the wind: its residue vanishes)
     if G.nstates and np.max(np.linalg.eigvals(G.A).real) > 1e-8:
