@@ -288,23 +288,16 @@ def guidance_states(program: Any, r: Any, times: Sequence[float]) -> list[np.nda
     g = np.array(gk.gparams, dtype=float)
     if r.meta.get("output_every_steps") != r.meta.get("controller_every_steps"):
         raise ConfigError("guidance_states needs a nominal flight recorded at the flight-computer rate")
-    ref = np.zeros(6)
-    u = np.zeros(9)
-    out: list[np.ndarray] = []
-    want = sorted((float(t), k) for k, t in enumerate(times))
-    res: dict[int, np.ndarray] = {}
-    j = 0
-    for i in range(r.t.shape[0]):
-        while j < len(want) and want[j][0] < r.t[i] - 1e-9:
-            res[want[j][1]] = g.copy()
-            j += 1
-        if j >= len(want):
-            break
-        fcs.guidance_ref(gk.guid_code, g, float(r.t[i]), r.x[i], r.aux[i], u, ref)
-    while j < len(want):
-        res[want[j][1]] = g.copy()
-        j += 1
-    out = [res[k] for k in range(len(times))]
+    order = sorted(range(len(times)), key=lambda k: float(times[k]))  # stable: ties keep their order
+    want_t = np.array([float(times[k]) for k in order], dtype=float)
+    snap = np.empty((len(order), g.shape[0]))
+    # one compiled call (fcs.replay_guidance) instead of a Python loop over 24,000 ticks
+    fcs.replay_guidance(gk.guid_code, g, np.ascontiguousarray(r.t, dtype=float),
+                        np.ascontiguousarray(r.x, dtype=float), np.ascontiguousarray(r.aux, dtype=float),
+                        want_t, snap)
+    out: list[np.ndarray] = [np.empty(0)] * len(times)
+    for j, k in enumerate(order):
+        out[k] = snap[j].copy()
     return out
 
 

@@ -635,3 +635,30 @@ def guidance_ref(code: int, gparams: np.ndarray, t: float, x: np.ndarray, aux: n
             ref[0] += gparams[m0 + 1]
             ref[1] += gparams[m0 + 2]
             ref[2] += gparams[m0 + 3]
+
+
+@njit(cache=True)
+def replay_guidance(code: int, gparams: np.ndarray, t: np.ndarray, x: np.ndarray, aux: np.ndarray,
+                    want_t: np.ndarray, out: np.ndarray) -> None:
+    """Replay :func:`guidance_ref` over recorded ticks; ``out[k]`` = ``gparams`` before the
+    first tick at or after ``want_t[k]`` (``want_t`` sorted ascending).
+
+    ``gparams`` (the guidance's parameters and internal state) is advanced in place, as the
+    flight loop advances it; ``t``, ``x``, ``aux`` are the records of a flight made at the
+    flight-computer rate. Ticks after the last wanted time are not replayed; wanted times
+    after the last record get the final state.
+    """
+    ref = np.zeros(6)
+    u = np.zeros(9)
+    j = 0
+    nw = want_t.shape[0]
+    for i in range(t.shape[0]):
+        while j < nw and want_t[j] < t[i] - 1e-9:
+            out[j, :] = gparams
+            j += 1
+        if j >= nw:
+            return
+        guidance_ref(code, gparams, t[i], x[i], aux[i], u, ref)
+    while j < nw:
+        out[j, :] = gparams
+        j += 1
