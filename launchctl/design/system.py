@@ -284,6 +284,77 @@ def _check_law(p2: Any, law: str, sched: Any, req: MarginRequirements, cfg: Flow
     return row
 
 
+#: Slices per job of a candidate's parallel check (:func:`_check_candidate`).
+CHECK_CHUNK = 5
+
+
+def _check_candidate(p2: Any, schedules: dict[str, Any], req: MarginRequirements, cfg: FlownLoopConfig,
+                     ch: str, value: float, order: list[int], ratio_min: float,
+                     pool: Any = None, serial_all_laws: bool = False) -> list[dict[str, Any]]:
+    """Every law's check of one guidance candidate, slice by slice in ``order``; one row per law.
+
+    Serial (``pool`` None): law after law, each stopping at its first failing slice, and
+    no further law once one has failed (unless ``serial_all_laws``). In parallel: the slices are cut into chunks of
+    :data:`CHECK_CHUNK` (in ``order``), and the (chunk, law) jobs go to the pool in that
+    order, two ahead of the free workers; once a chunk fails for any law, no later chunk is
+    started, and every law's chunks up to it are completed. So a failure is found about as
+    soon as in the serial order while both workers keep busy, and the outcome does not
+    depend on the scheduling: the candidate passes when every chunk passes for every law.
+    A law whose slices were not all checked (the candidate failed on the other law first)
+    gets ``"pass": None`` and ``"complete": False``.
+    """
+    laws = list(schedules)
+    if pool is None:
+        rows = []
+        for law in laws:
+            rows.append(_check_law(p2, law, schedules[law], req, cfg, ch, value, order, ratio_min))
+            rows[-1]["complete"] = True
+            if not rows[-1]["pass"] and not serial_all_laws:
+                break
+        return rows
+    from concurrent.futures import FIRST_COMPLETED, wait
+
+    chunks = [order[i:i + CHECK_CHUNK] for i in range(0, len(order), CHECK_CHUNK)]
+    jobs = [(ci, law) for ci in range(len(chunks)) for law in laws]
+    depth = int(getattr(pool, "_max_workers", 2)) + 2
+    done: dict[tuple[int, str], dict[str, Any]] = {}
+    running: dict[Any, tuple[int, str]] = {}
+    stop = len(chunks)  # index of the first failing chunk (all chunks until one fails)
+    nxt = 0
+    while True:
+        while nxt < len(jobs) and len(running) < depth and jobs[nxt][0] <= stop:
+            ci, law = jobs[nxt]
+            fut = pool.submit(_check_law, p2, law, schedules[law], req, cfg, ch, value, chunks[ci], ratio_min)
+            running[fut] = (ci, law)
+            nxt += 1
+        if not running:
+            break
+        fin, _ = wait(list(running), return_when=FIRST_COMPLETED)
+        for fut in fin:
+            ci, law = running.pop(fut)
+            done[ci, law] = fut.result()
+            if not done[ci, law]["pass"]:
+                stop = min(stop, ci)
+        for fut in [f for f, (ci, _) in running.items() if ci > stop]:
+            if fut.cancel():
+                running.pop(fut)
+    rows = []
+    for law in laws:
+        row: dict[str, Any] = {"channel": ch, "gain": CHANNEL_GAIN.get(ch), "value": float(value), "law": law,
+                               "pass": True, "slices_checked": 0, "first_failure": None, "complete": True}
+        for ci in range(len(chunks)):
+            r = done.get((ci, law))
+            if r is None:
+                row["pass"], row["complete"] = None, False
+                break
+            row["slices_checked"] += r["slices_checked"]
+            if not r["pass"]:
+                row["pass"], row["first_failure"] = False, r["first_failure"]
+                break
+        rows.append(row)
+    return rows
+
+
 def _with_allowance(req: MarginRequirements, rule: GuidanceDesignRule) -> MarginRequirements:
     """The requirements the guidance search checks: the rule's allowance above them."""
     return replace(req, gain_margin_min_dB=req.gain_margin_min_dB + rule.allowance_gain_dB,
@@ -302,16 +373,8 @@ def _try_gain(path: Any, vehicle: Any, program: Any, ch: str, value: float, sche
     # high dynamic pressure first (the attitude loops' tightest slices); the terminal
     # guidance's gains and the cross-range integral's grow toward burnout: last slices first
     order = _slice_order(p2) if ch not in ("terminal", "y_integral") else list(range(len(p2.slices)))[::-1]
-    args = [(p2, law, sched, req, cfg, ch, value, order, rule.separation_ratio) for law, sched in schedules.items()]
-    if pool is not None:
-        rows = list(pool.map(_check_law_star, args))
-    else:
-        rows = []
-        for a in args:  # serial: stop at the first law that fails
-            rows.append(_check_law(*a))
-            if not rows[-1]["pass"]:
-                break
-    ok_all = all(r["pass"] for r in rows) and len(rows) == len(schedules)
+    rows = _check_candidate(p2, schedules, req, cfg, ch, value, order, rule.separation_ratio, pool)
+    ok_all = all(r["pass"] is True for r in rows) and len(rows) == len(schedules)
     return (prog if ok_all else None), rows
 
 
@@ -340,8 +403,9 @@ def _schedule_crossrange(path: Any, vehicle: Any, program: Any, schedules: dict[
     t_ready = -math.inf
     for w in sorted(set(float(v) for v in rule.crossrange_ladder_rad_s if v > w0)):
         p2 = relinearize_guidance(path, vehicle, replace(program, crossrange_omega_rad_s=w))
-        args = [(p2, law, sched, reqa, cfg, "y", w, order, rule.separation_ratio) for law, sched in schedules.items()]
-        rows = list(pool.map(_check_law_star, args)) if pool is not None else [_check_law(*a) for a in args]
+        # the latest failing slice over the laws: in parallel it lies in the first failing chunk
+        rows = _check_candidate(p2, schedules, reqa, cfg, "y", w, order, rule.separation_ratio, pool,
+                                serial_all_laws=True)
         t_fail = -math.inf
         for r in rows:
             r["channel"] = "y_schedule"
@@ -369,10 +433,6 @@ def _schedule_crossrange(path: Any, vehicle: Any, program: Any, schedules: dict[
         rows_w.append(w)
     prog = replace(program, crossrange_schedule_t_s=tuple(rows_t), crossrange_schedule_omega_rad_s=tuple(rows_w))
     return prog, search
-
-
-def _check_law_star(a: tuple[Any, ...]) -> dict[str, Any]:
-    return _check_law(*a)
 
 
 def _design_law(law: str, path: Any, req: MarginRequirements, lcfg: LoopConfig, rule: PIDDesignRule | None,
