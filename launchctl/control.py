@@ -225,12 +225,26 @@ def save_gains(schedule: GainSchedule, path, extra: dict | None = None) -> None:
     atomic_write_text(path, json.dumps(doc, indent=1, allow_nan=False) + "\n")
 
 
-def load_gains(path) -> GainSchedule:
-    """Read a gains file written by :func:`save_gains`; every problem is a ConfigError."""
-    from .io import read_json
+#: Most times a gain schedule may hold (a designed schedule has ~50; the bound keeps a
+#: hostile file from allocating more than ~10 MB of gains).
+MAX_GAIN_TIMES = 100_000
 
-    doc = read_json(path, "gains file")
-    return gains_from_dict(doc, str(path))
+
+def load_gains(path) -> GainSchedule:
+    """Read a gains file written by :func:`save_gains`; every problem is a ConfigError.
+
+    The file must be a regular file of at most :data:`launchctl.io.MAX_JSON_ARTIFACT_BYTES`
+    (16 MiB) holding one JSON object; the message of every error names the file.
+    """
+    from .io import MAX_JSON_ARTIFACT_BYTES, read_json
+
+    doc = read_json(path, "gains file", MAX_JSON_ARTIFACT_BYTES)
+    try:
+        return gains_from_dict(doc, str(path))
+    except ConfigError as exc:
+        if str(path) in exc.message:
+            raise
+        raise ConfigError(f"gains file {str(path)!r}: {exc.message}") from None
 
 
 def gains_from_dict(doc: dict, where: str = "gains") -> GainSchedule:
@@ -245,6 +259,8 @@ def gains_from_dict(doc: dict, where: str = "gains") -> GainSchedule:
     t = doc.get("t_s")
     if not isinstance(t, list) or not t:
         raise ConfigError("gains.t_s must be a non-empty list of times in s")
+    if len(t) > MAX_GAIN_TIMES:
+        raise ConfigError(f"gains.t_s must hold at most {MAX_GAIN_TIMES} times, got {len(t)}")
     from .config import check_number
 
     for i, v in enumerate(t):

@@ -335,12 +335,30 @@ class GravityTurn:
             doc.update(extra)
         atomic_write_text(path, json.dumps(doc, indent=2, allow_nan=False) + "\n")
 
+    #: Most rows a table of a pitch program file may hold (a targeted program's nominal path
+    #: has one row a second, ~200): bounds what a hostile file can make the flight load.
+    MAX_TABLE_ROWS = 100_000
+
     @classmethod
     def load(cls, path: str | Path) -> GravityTurn:
-        """Read a pitch program written by :meth:`save`."""
-        from .io import read_json
+        """Read a pitch program written by :meth:`save`.
 
-        doc = read_json(path, "pitch program")
+        The file must be a regular file of at most :data:`launchctl.io.MAX_JSON_ARTIFACT_BYTES`
+        (16 MiB) holding one JSON object with every required key, finite numbers and tables
+        of at most :attr:`MAX_TABLE_ROWS` rows; any problem is a ConfigError naming the file.
+        """
+        from .io import MAX_JSON_ARTIFACT_BYTES, read_json
+
+        doc = read_json(path, "pitch program", MAX_JSON_ARTIFACT_BYTES)
+        try:
+            return cls._from_doc(doc, path)
+        except ConfigError as exc:
+            if str(path) in exc.message:
+                raise
+            raise ConfigError(f"pitch program {str(path)!r}: {exc.message}") from None
+
+    @classmethod
+    def _from_doc(cls, doc: dict[str, Any], path: str | Path) -> GravityTurn:
         if doc.get("kind") != "launchctl.pitch_program" or not isinstance(doc.get("gravity_turn"), dict):
             raise ConfigError(f"{path}: not a launchctl pitch program (kind must be launchctl.pitch_program)")
         g = doc["gravity_turn"]
@@ -361,6 +379,8 @@ class GravityTurn:
             if k.startswith(("nominal_path", "terminal_calibration", "crossrange_schedule_")):
                 if not isinstance(v, list):
                     raise ConfigError(f"guidance.{k} must be a list of numbers")
+                if len(v) > cls.MAX_TABLE_ROWS:
+                    raise ConfigError(f"guidance.{k} must have at most {cls.MAX_TABLE_ROWS} rows, got {len(v)}")
                 vals[k] = tuple(check_number(f"guidance.{k}[{i}]", x, "any") for i, x in enumerate(v))
             else:
                 vals[k] = check_number(f"guidance.{k}", v, "any")

@@ -69,6 +69,11 @@ def atomic_write_text(path: str | Path, text: str) -> None:
 #: Size limit of every input file the project reads (vehicle, aero table, gains, program,
 #: requirements): far above any real one, far below what would exhaust the memory.
 MAX_INPUT_BYTES = 64 << 20
+#: Size limit of the small JSON artifacts (gains files, pitch programs): a designed gain
+#: schedule is ~20 kB and a targeted pitch program ~10 kB, so 16 MiB leaves a margin of
+#: several hundred times while keeping the parsed JSON (Python objects, ~8 x the text)
+#: well below a gigabyte.
+MAX_JSON_ARTIFACT_BYTES = 16 << 20
 
 
 def read_input_bytes(path: str | Path, what: str = "file", max_bytes: int = MAX_INPUT_BYTES) -> bytes:
@@ -76,8 +81,12 @@ def read_input_bytes(path: str | Path, what: str = "file", max_bytes: int = MAX_
     or oversized file, or any OS error, is a :class:`ConfigError` naming it.
 
     At most ``max_bytes + 1`` bytes are read, so a file that grows while it is read cannot
-    exhaust the memory either.
+    exhaust the memory either. The file is opened without blocking and checked again on
+    the open descriptor, so one swapped for a FIFO or a device between the check and the
+    read is refused too (never a hang).
     """
+    import stat as _stat
+
     p = Path(path)
     try:
         st = p.stat()
@@ -85,26 +94,43 @@ def read_input_bytes(path: str | Path, what: str = "file", max_bytes: int = MAX_
         raise ConfigError(f"{what} {str(p)!r} does not exist") from None
     except (OSError, ValueError) as exc:
         raise ConfigError(f"{what} {str(p)!r} cannot be read ({getattr(exc, 'strerror', None) or exc})") from None
-    import stat as _stat
-
     if not _stat.S_ISREG(st.st_mode):
         raise ConfigError(f"{what} {str(p)!r} is not a regular file")
     if st.st_size > max_bytes:
         raise ConfigError(f"{what} {str(p)!r} is larger than the {max_bytes >> 20} MiB limit")
+    flags = os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_NOCTTY", 0) | getattr(os, "O_BINARY", 0)
     try:
-        with p.open("rb") as f:
-            raw = f.read(max_bytes + 1)
+        fd = os.open(p, flags)
+    except FileNotFoundError:
+        raise ConfigError(f"{what} {str(p)!r} does not exist") from None
+    except (OSError, ValueError) as exc:
+        raise ConfigError(f"{what} {str(p)!r} cannot be read ({getattr(exc, 'strerror', None) or exc})") from None
+    try:
+        st = os.fstat(fd)
+        if not _stat.S_ISREG(st.st_mode):
+            raise ConfigError(f"{what} {str(p)!r} is not a regular file")
+        if st.st_size > max_bytes:
+            raise ConfigError(f"{what} {str(p)!r} is larger than the {max_bytes >> 20} MiB limit")
+        with os.fdopen(fd, "rb") as f:
+            fd = -1  # closed by the file object
+            want = min(st.st_size, max_bytes) + 1  # (a read allocates its whole size first)
+            raw = f.read(want)
+            if len(raw) == want and want <= max_bytes:  # it grew since fstat: read on, to the bound
+                raw += f.read(max_bytes + 1 - want)
     except OSError as exc:
         raise ConfigError(f"{what} {str(p)!r} cannot be read ({exc.strerror})") from None
+    finally:
+        if fd >= 0:
+            os.close(fd)
     if len(raw) > max_bytes:
         raise ConfigError(f"{what} {str(p)!r} is larger than the {max_bytes >> 20} MiB limit")
     return raw
 
 
-def read_json(path: str | Path, what: str = "file") -> dict[str, Any]:
-    """Read a JSON object; any problem is a :class:`ConfigError` naming the file."""
+def read_json(path: str | Path, what: str = "file", max_bytes: int = MAX_INPUT_BYTES) -> dict[str, Any]:
+    """Read a JSON object (at most ``max_bytes``); any problem is a :class:`ConfigError` naming the file."""
     p = Path(path)
-    raw = read_input_bytes(p, what)
+    raw = read_input_bytes(p, what, max_bytes)
     try:
         doc = json.loads(raw.decode("utf-8"))
     except (UnicodeDecodeError, ValueError, RecursionError) as exc:

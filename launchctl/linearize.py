@@ -485,110 +485,197 @@ class LinearPath:
         return self.slices[int(np.argmin(np.abs(self.times - t)))]
 
     def save(self, path: str | Path, extra: dict[str, Any] | None = None) -> None:
-        """Write an ``.npz`` (no pickle: arrays plus a JSON string of the metadata)."""
+        """Write an ``.npz`` (no pickle: arrays plus a JSON string of the metadata).
+
+        The path is checked first with the rules of :meth:`load` (every array's shape
+        against the named signals, finite values, the operating-point data and the
+        metadata): a path :meth:`load` would refuse is a ConfigError, and nothing is written.
+        """
         import io as _io
 
         from .io import atomic_write_bytes
 
+        where = f"linear path file {str(path)!r}"
+        if not 1 <= len(self.slices) <= MAX_SLICES:
+            raise ConfigError(f"{where}: a linear path holds 1 to {MAX_SLICES} slices, got {len(self.slices)}")
         arrays: dict[str, np.ndarray] = {}
+        prev_t = None
         for i, s in enumerate(self.slices):
             for k in ("A", "B", "C", "D", "x0", "u0"):
-                arrays[f"s{i}_{k}"] = getattr(s, k)
+                arrays[f"s{i}_{k}"] = _check_array(where, i, k, getattr(s, k))
             if s.fc is not None:
-                for k in (*FC_KEYS, "ref0"):
-                    arrays[f"s{i}_fc_{k}"] = s.fc[k]
-                arrays[f"s{i}_fc_guid_s"] = s.fc.get("guid_s", np.zeros((6, len(GUIDANCE_STATES))))
+                if not isinstance(s.fc, dict):
+                    raise ConfigError(f"{where}: slice {i}: fc must be a dict of arrays")
+                for k in (*FC_KEYS, "ref0", "guid_s"):
+                    fv = s.fc.get(k)
+                    if fv is None and k == "guid_s":
+                        fv = np.zeros(PATH_SHAPES["fc_guid_s"])
+                    if fv is None:
+                        raise ConfigError(f"{where}: slice {i}: flight-computer linearization lacks {k}")
+                    arrays[f"s{i}_fc_{k}"] = _check_array(where, i, f"fc_{k}", fv)
+            prev_t = _check_data(where, i, s.data, prev_t)
         from .provenance import record
 
+        if not isinstance(self.meta, dict):
+            raise ConfigError(f"{where}: meta must be a dict, got {type(self.meta).__name__}")
         meta = dict(self.meta)
         for k, v in record().items():
             meta.setdefault(k, v)
         if extra:
             meta.update(extra)
+        _check_meta(where, meta)
         doc = {"kind": "launchctl.linear_path", "version": 1, "n": len(self.slices),
                "states": LIN_STATES, "inputs": LIN_INPUTS, "outputs": LIN_OUTPUTS,
                "state_units": LIN_STATE_UNITS, "input_units": LIN_INPUT_UNITS,
                "output_units": LIN_OUTPUT_UNITS,
                "data": [s.data for s in self.slices], "meta": meta}
-        arrays["meta_json"] = np.frombuffer(json.dumps(doc, allow_nan=True).encode(), dtype=np.uint8)
+        try:
+            text = json.dumps(doc, allow_nan=True)
+        except (TypeError, ValueError, RecursionError) as exc:
+            raise ConfigError(f"{where}: the slice data and meta must be plain JSON data ({exc})") from None
+        arrays["meta_json"] = np.frombuffer(text.encode(), dtype=np.uint8)
         buf = _io.BytesIO()
         np.savez(buf, **arrays)  # type: ignore[arg-type]
+        if buf.tell() > MAX_PATH_FILE_BYTES:
+            raise ConfigError(f"{where}: the path would be larger than the {MAX_PATH_FILE_BYTES >> 20} MiB "
+                              "limit of LinearPath.load")
         atomic_write_bytes(path, buf.getvalue())
 
     @classmethod
     def load(cls, path: str | Path) -> LinearPath:
-        """Read a path written by :meth:`save` (``allow_pickle=False``); any damage is a ConfigError."""
+        """Read a path written by :meth:`save` (``allow_pickle=False``); any damage is a ConfigError.
+
+        Rules (each violation is a ConfigError naming the file, and the slice, matrix or key):
+        a regular file of at most :data:`MAX_PATH_FILE_BYTES` (64 MiB); every array member's
+        ``.npy`` header is read first and its shape checked against the named signals
+        (:data:`PATH_SHAPES`: :data:`LIN_STATES`, :data:`LIN_INPUTS`, :data:`LIN_OUTPUTS`,
+        the flight-computer keys :data:`FC_KEYS`) and its dtype (real numbers) before
+        anything is allocated; every value finite; 1 to :data:`MAX_SLICES` slices; each
+        slice's data record holds :data:`REQUIRED_DATA` (finite numbers, ``t_s``
+        increasing) and the other documented keys, when present, are valid too.
+        """
+        import io as _io
         import zipfile
 
-        p = Path(path)
-        if not p.exists():
-            raise ConfigError(f"linear path file {str(path)!r} does not exist")
-        if not p.is_file():
-            raise ConfigError(f"linear path file {str(path)!r} is not a regular file")
-        if p.stat().st_size > MAX_PATH_FILE_BYTES:
-            raise ConfigError(f"linear path file {str(path)!r} is larger than {MAX_PATH_FILE_BYTES >> 20} MiB")
-        shapes = {"A": (15, 15), "B": (15, 9), "C": (len(LIN_OUTPUTS), 15), "D": (len(LIN_OUTPUTS), 9),
-                  "x0": (M.N_STATE,), "u0": (M.N_INPUT,), "fc_guid_x": (6, 15), "fc_guid_w": (6, 3),
-                  "fc_err_meas": (6, 6), "fc_err_ref": (6, 6), "fc_ref0": (6,),
-                  "fc_guid_s": (6, len(GUIDANCE_STATES))}
+        from .io import read_input_bytes
+
+        where = f"linear path file {str(path)!r}"
+        raw = read_input_bytes(path, "linear path file", MAX_PATH_FILE_BYTES)
         try:
-            with np.load(p, allow_pickle=False) as z:
+            with np.load(_io.BytesIO(raw), allow_pickle=False) as z:
                 if "meta_json" not in z.files:
-                    raise ConfigError(f"{path}: not a launchctl linear path (meta_json missing)")
-                doc = json.loads(bytes(_member(z, "meta_json", None)).decode())
+                    raise ConfigError(f"{where}: not a launchctl linear path (meta_json missing)")
+                try:
+                    text = bytes(_member(z, "meta_json", None)).decode()
+                except _BadShape as exc:
+                    raise ConfigError(f"{where}: meta_json damaged ({exc})") from None
+                try:
+                    doc = json.loads(text)
+                except RecursionError:
+                    raise ConfigError(f"{where}: meta_json is nested too deeply") from None
                 if not isinstance(doc, dict) or doc.get("kind") != "launchctl.linear_path":
-                    raise ConfigError(f"{path}: kind must be launchctl.linear_path")
+                    raise ConfigError(f"{where}: kind must be launchctl.linear_path")
                 n = doc.get("n")
-                if not isinstance(n, int) or not 1 <= n <= 10_000 or not isinstance(doc.get("data"), list) \
-                        or len(doc["data"]) != n:
-                    raise ConfigError(f"{path}: n must be the number of slices (1 to 10000) with one data "
-                                      "record each")
+                if isinstance(n, bool) or not isinstance(n, int) or not 1 <= n <= MAX_SLICES \
+                        or not isinstance(doc.get("data"), list) or len(doc["data"]) != n:
+                    raise ConfigError(f"{where}: n must be the number of slices (1 to {MAX_SLICES}) with one "
+                                      "data record each")
+                for key, want in (("states", LIN_STATES), ("inputs", LIN_INPUTS), ("outputs", LIN_OUTPUTS)):
+                    got = doc.get(key)
+                    if got is not None and got != list(want):
+                        raise ConfigError(f"{where}: {key} must be {', '.join(want)} (the signals of this "
+                                          f"launchctl), got {str(got)[:200]}")
+                meta = doc.get("meta", {})
+                _check_meta(where, meta)
                 sl: list[LinearSlice] = []
+                prev_t = None
                 for i in range(n):
                     try:
-                        arrs = [_member(z, f"s{i}_{k}", shapes[k]) for k in ("A", "B", "C", "D", "x0", "u0")]
-                    except KeyError:
-                        raise ConfigError(f"{path}: slice {i} is incomplete") from None
+                        arrs = [_member(z, f"s{i}_{k}", PATH_SHAPES[k]) for k in ("A", "B", "C", "D", "x0", "u0")]
+                    except KeyError as exc:
+                        raise ConfigError(f"{where}: slice {i} is incomplete ({exc.args[0]} missing)") from None
                     except _BadShape as exc:
-                        raise ConfigError(f"{path}: slice {i}: {exc}") from None
+                        raise ConfigError(f"{where}: slice {i}: {exc}") from None
                     for k, a in zip(("A", "B", "C", "D", "x0", "u0"), arrs, strict=True):
-                        if not np.all(np.isfinite(a)):
-                            raise ConfigError(f"{path}: slice {i}: matrix {k} must be finite (holds NaN or inf)")
+                        _check_array(where, i, k, a)
                     fc = None
-                    if f"s{i}_fc_guid_x" in z.files:
+                    if any(f"s{i}_fc_{k}" in z.files for k in (*FC_KEYS, "ref0", "guid_s")):
                         try:
-                            fc = {k: _member(z, f"s{i}_fc_{k}", shapes[f"fc_{k}"]) for k in (*FC_KEYS, "ref0")}
+                            fc = {k: _member(z, f"s{i}_fc_{k}", PATH_SHAPES[f"fc_{k}"]) for k in (*FC_KEYS, "ref0")}
                             # paths written before the guidance had states: none
-                            fc["guid_s"] = (_member(z, f"s{i}_fc_guid_s", shapes["fc_guid_s"])
-                                            if f"s{i}_fc_guid_s" in z.files else np.zeros((6, len(GUIDANCE_STATES))))
-                        except (KeyError, _BadShape) as exc:
-                            raise ConfigError(f"{path}: slice {i}: flight-computer linearization damaged "
+                            fc["guid_s"] = (_member(z, f"s{i}_fc_guid_s", PATH_SHAPES["fc_guid_s"])
+                                            if f"s{i}_fc_guid_s" in z.files else np.zeros(PATH_SHAPES["fc_guid_s"]))
+                        except KeyError as exc:
+                            raise ConfigError(f"{where}: slice {i}: flight-computer linearization damaged "
+                                              f"({exc.args[0]} missing)") from None
+                        except _BadShape as exc:
+                            raise ConfigError(f"{where}: slice {i}: flight-computer linearization damaged "
                                               f"({exc})") from None
                         for k, a in fc.items():
                             if not np.all(np.isfinite(a)):
-                                raise ConfigError(f"{path}: slice {i}: flight-computer matrix {k} must be finite")
+                                raise ConfigError(f"{where}: slice {i}: flight-computer matrix {k} must be finite "
+                                                  "(holds NaN or inf)")
                     data = doc["data"][i]
-                    if not isinstance(data, dict):
-                        raise ConfigError(f"{path}: slice {i}: its data record must be a table")
-                    for key in ("t_s", "mach", "dynamic_pressure_Pa"):
-                        v = data.get(key)
-                        if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
-                            raise ConfigError(f"{path}: slice {i}: data.{key} must be a finite number, got {v!r}")
-                    if sl and not data["t_s"] > sl[-1].data["t_s"]:
-                        raise ConfigError(f"{path}: slice {i}: t_s must increase from slice to slice")
+                    prev_t = _check_data(where, i, data, prev_t)
                     sl.append(LinearSlice(arrs[0], arrs[1], arrs[2], arrs[3], arrs[4], arrs[5],
                                           data=dict(data), fc=fc))
         except ConfigError:
             raise
-        except (OSError, ValueError, EOFError, KeyError, TypeError, AttributeError, IndexError,
+        except (OSError, ValueError, EOFError, KeyError, TypeError, AttributeError, IndexError, RecursionError,
                 zipfile.BadZipFile, UnicodeDecodeError, _BadShape) as exc:
-            raise ConfigError(f"linear path file {str(path)!r} is damaged or not a launchctl .npz "
+            raise ConfigError(f"{where} is damaged or not a launchctl .npz "
                               f"({exc.__class__.__name__})") from None
-        return cls(sl, meta=doc.get("meta", {}))
+        return cls(sl, meta=meta)
 
 
-#: Size limit of a linear path file read by :meth:`LinearPath.load` (a 50-slice path is ~0.4 MB).
+#: Size limit of a linear path file read by :meth:`LinearPath.load` (a 50-slice path is
+#: ~0.4 MB); also the limit of its ``meta_json`` member and of any array it holds.
 MAX_PATH_FILE_BYTES = 64 << 20
+#: Most slices a linear path file may hold.
+MAX_SLICES = 10_000
+#: The shape of every array of a slice in a linear path file, from the named signals.
+PATH_SHAPES: dict[str, tuple[int, ...]] = {
+    "A": (len(LIN_STATES), len(LIN_STATES)), "B": (len(LIN_STATES), len(LIN_INPUTS)),
+    "C": (len(LIN_OUTPUTS), len(LIN_STATES)), "D": (len(LIN_OUTPUTS), len(LIN_INPUTS)),
+    "x0": (M.N_STATE,), "u0": (len(LIN_INPUTS),),
+    "fc_guid_x": (len(REF_NAMES), len(LIN_STATES)), "fc_guid_w": (len(REF_NAMES), 3),
+    "fc_err_meas": (len(ERR_NAMES), len(MEAS_NAMES)), "fc_err_ref": (len(ERR_NAMES), len(REF_NAMES)),
+    "fc_ref0": (len(REF_NAMES),), "fc_guid_s": (len(REF_NAMES), len(GUIDANCE_STATES)),
+}
+
+
+def _signals(label: str, names: Sequence[str]) -> str:
+    return f"{len(names)} {label} {names[0]}..{names[-1]}"
+
+
+_SHAPE_TEXT = {
+    "A": f"{_signals('states', LIN_STATES)} x the same", "B": f"{_signals('states', LIN_STATES)} x "
+    f"{_signals('inputs', LIN_INPUTS)}", "C": f"{_signals('outputs', LIN_OUTPUTS)} x {_signals('states', LIN_STATES)}",
+    "D": f"{_signals('outputs', LIN_OUTPUTS)} x {_signals('inputs', LIN_INPUTS)}",
+    "x0": f"the {M.N_STATE} full nominal states", "u0": _signals("inputs", LIN_INPUTS),
+    "fc_guid_x": f"{_signals('references', REF_NAMES)} x {_signals('states', LIN_STATES)}",
+    "fc_guid_w": f"{_signals('references', REF_NAMES)} x 3 wind components",
+    "fc_err_meas": f"{_signals('errors', ERR_NAMES)} x {_signals('measurements', MEAS_NAMES)}",
+    "fc_err_ref": f"{_signals('errors', ERR_NAMES)} x {_signals('references', REF_NAMES)}",
+    "fc_ref0": _signals("references", REF_NAMES),
+    "fc_guid_s": f"{_signals('references', REF_NAMES)} x {_signals('guidance states', GUIDANCE_STATES)}",
+}
+#: The operating-point data every slice must carry: what the tools read from a loaded path
+#: (the schedules, the margins and the reports: time, Mach, dynamic pressure; the system
+#: design's turbulence: airspeed; the UIR gain bound: M_alpha, thrust, J_s), with its
+#: rule: ``any`` finite, ``nonneg`` finite >= 0, ``pos`` finite > 0.
+REQUIRED_DATA: dict[str, str] = {"t_s": "nonneg", "mach": "nonneg", "dynamic_pressure_Pa": "nonneg",
+                                 "airspeed_mps": "nonneg", "M_alpha_per_s2": "any", "thrust_N": "nonneg",
+                                 "J_s_kgm2": "pos"}
+#: The other operating-point data :func:`linearize_at` writes; checked when present (a
+#: number: its rule; ``nan_ok``: >= 0 or NaN, the residual of an untrimmed slice; an
+#: integer: a list of that many finite numbers).
+OPTIONAL_DATA: dict[str, str | int] = {
+    "altitude_m": "any", "mass_kg": "pos", "cg_m": "any", "J_zz_kgm2": "pos", "cop_arm_m": "any",
+    "alpha_rad": "any", "M_delta_per_s2": "any", "unstable_aero_pole_rad_s": "nonneg",
+    "sqrt_M_alpha_rad_s": "nonneg", "trim_residual": "nan_ok", "rel_step": "pos",
+    "trim_u_rad": 3, "poles_real": len(LIN_STATES), "poles_imag": len(LIN_STATES),
+}
 
 
 class _BadShape(Exception):
@@ -598,8 +685,9 @@ class _BadShape(Exception):
 def _member(z: Any, name: str, shape: tuple[int, ...] | None) -> np.ndarray:
     """One array of an open ``.npz``, its header checked before anything is allocated.
 
-    ``shape`` None: any 1-D uint8 array of at most :data:`MAX_PATH_FILE_BYTES` elements.
-    Raises KeyError (missing) or :class:`_BadShape` (a shape other than ``shape``).
+    ``shape`` None: a 1-D uint8 array of at most :data:`MAX_PATH_FILE_BYTES` bytes (the
+    metadata JSON); else an array of real numbers of exactly ``shape``, returned as float.
+    Raises KeyError (missing) or :class:`_BadShape` (another shape or dtype).
     """
     if name not in z.files:
         raise KeyError(name)
@@ -607,15 +695,101 @@ def _member(z: Any, name: str, shape: tuple[int, ...] | None) -> np.ndarray:
         version = np.lib.format.read_magic(f)
         read = np.lib.format.read_array_header_1_0 if version == (1, 0) else np.lib.format.read_array_header_2_0
         hdr_shape, _, dtype = read(f)
-    if shape is None:
-        if len(hdr_shape) != 1 or hdr_shape[0] > MAX_PATH_FILE_BYTES:
-            raise _BadShape(f"{name} has shape {hdr_shape}")
-    elif tuple(hdr_shape) != shape:
-        raise _BadShape(f"{name} must have shape {shape}, has {tuple(hdr_shape)}")
+    hdr_shape = tuple(int(d) for d in hdr_shape)
     if dtype.hasobject:
         raise _BadShape(f"{name} holds Python objects")
+    if shape is None:
+        if len(hdr_shape) != 1 or dtype != np.uint8 or hdr_shape[0] > MAX_PATH_FILE_BYTES:
+            raise _BadShape(f"{name} must be at most {MAX_PATH_FILE_BYTES >> 20} MiB of uint8 text, has shape "
+                            f"{hdr_shape} of {dtype.str}")
+    elif hdr_shape != shape:
+        key = name.split("_", 1)[1]
+        raise _BadShape(f"{name} must have shape {shape}, has {hdr_shape} ({key}: {_SHAPE_TEXT.get(key, '')})")
+    elif dtype.kind not in "fiu" or dtype.itemsize > 16:
+        raise _BadShape(f"{name} must hold real numbers, has dtype {dtype.str}")
     a = z[name]
     return a if shape is None else np.array(a, dtype=float)
+
+
+def _check_array(where: str, i: int, key: str, value: Any) -> np.ndarray:
+    """A slice's array checked against :data:`PATH_SHAPES` and for finite values (as given)."""
+    try:
+        a = np.asarray(value)
+    except (TypeError, ValueError) as exc:
+        raise ConfigError(f"{where}: slice {i}: matrix {key} must be an array of numbers ({exc})") from None
+    shape = PATH_SHAPES[key]
+    if a.shape != shape:
+        raise ConfigError(f"{where}: slice {i}: matrix {key} must have shape {shape}, has {a.shape} "
+                          f"({_SHAPE_TEXT[key]})")
+    if a.dtype.kind not in "fiu":
+        raise ConfigError(f"{where}: slice {i}: matrix {key} must hold real numbers, has dtype {a.dtype.str}")
+    if not np.all(np.isfinite(a)):
+        what = "flight-computer matrix " + key[3:] if key.startswith("fc_") else "matrix " + key
+        raise ConfigError(f"{where}: slice {i}: {what} must be finite (holds NaN or inf)")
+    return a
+
+
+def _finite(where: str, key: str, v: Any, rule: str) -> float:
+    if isinstance(v, bool) or not isinstance(v, int | float):
+        text = repr(v)
+        raise ConfigError(f"{where}: {key} must be a finite number, got "
+                          f"{text if len(text) <= 60 else text[:57] + '...'}")
+    try:
+        x = float(v)
+    except OverflowError:
+        raise ConfigError(f"{where}: {key} must be a finite number, got an integer of {len(str(v))} digits") from None
+    if math.isnan(x) and rule == "nan_ok":
+        return x
+    if not math.isfinite(x):
+        raise ConfigError(f"{where}: {key} must be a finite number, got {v!r}")
+    if rule in ("nonneg", "nan_ok") and not x >= 0:
+        raise ConfigError(f"{where}: {key} must be >= 0, got {v!r}")
+    if rule == "pos" and not x > 0:
+        raise ConfigError(f"{where}: {key} must be > 0, got {v!r}")
+    return x
+
+
+def _check_data(where: str, i: int, data: Any, prev_t: float | None) -> float:
+    """Validate one slice's data record; return its time (``t_s`` must increase)."""
+    w = f"{where}: slice {i}"
+    if not isinstance(data, dict):
+        raise ConfigError(f"{w}: its data record must be a table")
+    for key, rule in REQUIRED_DATA.items():
+        _finite(w, f"data.{key}", data.get(key), rule)
+    for key, opt in OPTIONAL_DATA.items():
+        if key not in data:
+            continue
+        v = data[key]
+        if isinstance(opt, int):
+            if not isinstance(v, list) or len(v) != opt:
+                raise ConfigError(f"{w}: data.{key} must be a list of {opt} numbers")
+            for j, x in enumerate(v):
+                _finite(w, f"data.{key}[{j}]", x, "any")
+        else:
+            _finite(w, f"data.{key}", v, opt)
+    t = float(data["t_s"])
+    if prev_t is not None and not t > prev_t:
+        raise ConfigError(f"{w}: t_s must increase from slice to slice")
+    return t
+
+
+def _check_meta(where: str, meta: Any) -> None:
+    """The path's metadata: a table; the keys the tools read, when present, of the right type."""
+    if not isinstance(meta, dict):
+        raise ConfigError(f"{where}: meta must be a table, got {type(meta).__name__}")
+    for key in ("config_hash", "controller", "vehicle"):
+        v = meta.get(key)
+        if v is not None and not isinstance(v, str):
+            raise ConfigError(f"{where}: meta.{key} must be a string, got {type(v).__name__}")
+    if meta.get("program") is not None and not isinstance(meta["program"], dict):
+        raise ConfigError(f"{where}: meta.program must be a table, got {type(meta['program']).__name__}")
+    noz = meta.get("nozzle")
+    if noz is not None:
+        if not isinstance(noz, dict):
+            raise ConfigError(f"{where}: meta.nozzle must be a table, got {type(noz).__name__}")
+        for key in ("servo_bandwidth_rad_s", "max_deflection_rad"):
+            if noz.get(key) is not None:
+                _finite(where, f"meta.nozzle.{key}", noz[key], "pos")
 
 
 def default_times(r_nominal, step_s: float = 5.0, start_s: float = 5.0) -> list[float]:

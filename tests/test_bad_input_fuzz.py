@@ -751,7 +751,9 @@ def fake_path(tmp_path_factory):
     from launchctl.linearize import LinearPath, LinearSlice
 
     sl = LinearSlice(np.zeros((15, 15)), np.zeros((15, 9)), np.zeros((10, 15)), np.zeros((10, 9)),
-                     np.zeros(16), np.zeros(9), {"t_s": 5.0, "mach": 0.03, "dynamic_pressure_Pa": 46.0})
+                     np.zeros(16), np.zeros(9), {"t_s": 5.0, "mach": 0.03, "dynamic_pressure_Pa": 46.0,
+                                                 "airspeed_mps": 10.0, "M_alpha_per_s2": 0.0,
+                                                 "thrust_N": 2.0e6, "J_s_kgm2": 1.0e7})
     p = tmp_path_factory.mktemp("cli") / "path.npz"
     LinearPath([sl], meta={"config_hash": load_vehicle().config_hash()}).save(p)
     return p

@@ -70,6 +70,7 @@ from .stats import clopper_pearson_lower
 from .store import (
     CampaignStore,
     RunRecord,
+    StoreLock,
     _seed_from_info,
     _seed_info,
     canonical_json,
@@ -585,9 +586,10 @@ def run_campaign(run_fn: RunFn, config: Mapping[str, Any], *, n_runs: int, campa
         A Dask scheduler address (``tcp://host:port``, ...) or a ``distributed.Client``;
         excludes ``workers > 1``.
     resume
-        Open an existing store (a missing one is created), check that it belongs to this
-        configuration, seed and number of runs (else ConfigError, store untouched) and run
-        only the missing runs.
+        Open an existing store (a missing one is created), check it whole (a damaged store
+        is a ConfigError naming the first damaged record, see
+        :meth:`CampaignStore.verify`) and that it belongs to this configuration, seed and
+        number of runs (else ConfigError, store untouched) and run only the missing runs.
     force
         Overwrite an existing store (without it, and without ``resume``, an existing store
         is a ConfigError).
@@ -616,7 +618,9 @@ def run_campaign(run_fn: RunFn, config: Mapping[str, Any], *, n_runs: int, campa
     Raises
     ------
     ConfigError
-        Any bad argument, a store of another campaign, an invalid run_fn result.
+        Any bad argument, a store of another campaign, a damaged store, a store another
+        campaign is writing (the writer holds :class:`~launchctl.campaign.store.StoreLock`
+        for the whole campaign), an invalid run_fn result.
     RunFailedError
         ``run_fn`` raised (the runs finished before are stored).
     """
@@ -679,9 +683,15 @@ def run_campaign(run_fn: RunFn, config: Mapping[str, Any], *, n_runs: int, campa
         client = _connect(address, connect_timeout_s)
         own_client = True
     store: CampaignStore | None = None
+    lock = StoreLock(path)
     try:
-        # ---- the store
+        # ---- the store: one writer at a time (the lock is held until the store is closed)
+        if path.exists() and not resume and not force:
+            raise ConfigError(f"campaign store {str(path)!r} already exists "
+                              "(pass resume=True to continue it or force=True to overwrite it)")
+        lock.acquire()
         if path.exists() and resume:
+            # the whole store is checked (CampaignStore.verify): a damaged one is never resumed
             store = CampaignStore.open(path)
             try:
                 store.check_campaign(cfg, seed, n)
@@ -740,6 +750,7 @@ def run_campaign(run_fn: RunFn, config: Mapping[str, Any], *, n_runs: int, campa
     finally:
         if store is not None:
             store.close()
+        lock.release()
         if own_client and client is not None:
             client.close()
     summary.n_new = n_new

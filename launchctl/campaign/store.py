@@ -11,6 +11,9 @@ Layout (stdlib :mod:`sqlite3`, WAL journal)::
                (JSON object of booleans), wall_s REAL (run_fn time), finished_utc TEXT
     histories  (run_index, name) PRIMARY KEY, dtype ('<f4'), n (samples), y_shape (JSON),
                t BLOB, y BLOB: raw little-endian float32 bytes of the time and the values
+    history_digests  run_index INTEGER PRIMARY KEY, sha256 TEXT: SHA-256 of the run's
+               histories as stored (written with them; stores made before this table existed
+               have none and are checked without it)
 
 Durability
 ----------
@@ -22,8 +25,23 @@ loss the last few commits may be rolled back (never half-written), and a resume 
 them with the same seeds. A store is created complete or not at all (built in a temporary
 file, then linked into place).
 
-Only one process should write a store at a time; a second writer's duplicate run index is
-refused (the primary key), never stored twice.
+Integrity
+---------
+:meth:`CampaignStore.open` checks the whole store before anything reads it (see
+:meth:`CampaignStore.verify`): SQLite's ``PRAGMA quick_check``, the schema, the campaign
+row, every run row (its JSON fields and its seed), every history (its size against its
+header) and the digest of each run's histories. A damaged store is a :class:`ConfigError` naming the file
+and the first damaged record (run index and field); nothing is read from it, and a resume
+never counts a damaged store as complete.
+
+Single writer
+-------------
+A campaign writes its store under an exclusive lock (:class:`StoreLock`: ``<store>.lock``
+beside it, ``flock``-ed and holding the writer's pid; the kernel drops the lock when the
+writer dies, so a SIGKILL leaves no stale lock). A second writer (a resume, a force
+overwrite or a new campaign on the same file) is refused with a ConfigError naming the
+pid. A second writer's duplicate run index is refused (the primary key) anyway, never
+stored twice.
 """
 
 from __future__ import annotations
@@ -31,11 +49,14 @@ from __future__ import annotations
 import datetime as _dt
 import hashlib
 import json
+import math
 import numbers
 import operator
 import os
 import platform
+import re
 import sqlite3
+import stat
 import sys
 import tempfile
 from collections.abc import Iterable, Iterator, Mapping
@@ -50,10 +71,12 @@ from .stats import Envelopes, percentile_envelopes
 
 __all__ = [
     "HISTORY_DTYPE",
+    "MAX_STORE_RUNS",
     "SEEDING",
     "STORE_FORMAT",
     "CampaignStore",
     "RunRecord",
+    "StoreLock",
     "canonical_json",
     "config_hash",
     "run_seed",
@@ -96,7 +119,25 @@ CREATE TABLE histories (
     y BLOB NOT NULL,
     PRIMARY KEY (run_index, name)
 );
+CREATE TABLE history_digests (
+    run_index INTEGER PRIMARY KEY REFERENCES runs (run_index),
+    sha256 TEXT NOT NULL
+);
 """
+#: The columns of every table, in order (``history_digests`` is optional: older stores lack it).
+_COLUMNS = {
+    "campaign": ("id", "store_format", "name", "config", "config_hash", "campaign_seed", "n_runs",
+                 "created", "software_versions", "seeding"),
+    "runs": ("run_index", "seed_entropy", "status", "metrics", "passes", "wall_s", "finished_utc"),
+    "histories": ("run_index", "name", "dtype", "n", "y_shape", "t", "y"),
+    "history_digests": ("run_index", "sha256"),
+}
+#: Most runs a store may hold (the per-run bookkeeping is 1 byte a run: 100 MB at the bound).
+MAX_STORE_RUNS = 100_000_000
+#: Largest JSON text field (seed, metrics, passes, configuration, versions) read from a store.
+MAX_FIELD_BYTES = 16 << 20
+#: Largest history blob read from a store (t or y of one history of one run).
+MAX_HISTORY_BYTES = 256 << 20
 
 
 # ----------------------------------------------------------------------- JSON helpers
@@ -361,6 +402,39 @@ class RunRecord:
 
 
 # ----------------------------------------------------------------------- the store
+def _history_digest(histories: Iterable[Iterable[Any]]) -> str:
+    """SHA-256 of a run's histories as stored: each one's (name, dtype, n, y_shape, t, y), in
+    name order, every value length-prefixed. (The histories are the part of a run nothing
+    else can check: the metrics, passes and status are checked by a replay, the seed
+    against the campaign's.)"""
+    h = hashlib.sha256()
+
+    def put(v: Any) -> None:
+        b = v if isinstance(v, bytes) else str(v).encode("utf-8")
+        h.update(len(b).to_bytes(8, "little"))
+        h.update(b)
+
+    for row in histories:
+        h.update(b"H")
+        for v in row:
+            put(v)
+    return h.hexdigest()
+
+
+def _busy(exc: sqlite3.Error) -> bool:
+    """SQLite could not get a lock in time (another connection holds the file): not damage."""
+    return isinstance(exc, sqlite3.OperationalError) and ("locked" in str(exc) or "busy" in str(exc))
+
+
+def _open_error(path: Path, exc: sqlite3.Error) -> ConfigError:
+    """The error of a file SQLite cannot open: damaged (a malformed store) or not a store at all."""
+    if _busy(exc):
+        return ConfigError(f"campaign store {str(path)!r} cannot be read now (SQLite: {exc}); try again")
+    if "malformed" in str(exc) or "corrupt" in str(exc):
+        return ConfigError(f"campaign store {str(path)!r} is damaged: SQLite: {exc}")
+    return ConfigError(f"{str(path)!r} is not a campaign store ({exc})")
+
+
 def _uri(path: Path, mode: str) -> str:
     return f"{path.absolute().as_uri()}?mode={mode}"
 
@@ -370,6 +444,102 @@ def _remove(p: Path) -> None:
         p.unlink()
     except FileNotFoundError:
         pass
+
+
+class StoreLock:
+    """The exclusive writer lock of a store: ``<store>.lock`` beside it, holding the writer's pid.
+
+    ``with StoreLock(path): ...`` (or :meth:`acquire` / :meth:`release`). The lock is an
+    ``flock`` on the lock file, so the kernel drops it when the writer dies (a SIGKILL
+    leaves at most a stale file, which the next writer takes over); a second writer, in
+    this process or another, gets a ConfigError naming the holder's pid. The file is
+    removed on release (after checking, on acquiring, that it is still the file at
+    that path, so a writer that takes a lock file being removed tries again).
+    """
+
+    def __init__(self, store_path: str | Path) -> None:
+        self.store_path = Path(store_path)
+        self.path = self.store_path.with_name(self.store_path.name + ".lock")
+        self._fd: int | None = None
+
+    @property
+    def held(self) -> bool:
+        return self._fd is not None
+
+    def _holder(self, fd: int) -> str:
+        try:
+            text = os.pread(fd, 64, 0).decode("ascii", "replace").strip()
+        except OSError:
+            text = ""
+        return f"pid {text}" if text.isdigit() else "a process of unknown pid"
+
+    def acquire(self) -> StoreLock:
+        """Take the lock (ConfigError if another writer holds it); returns self."""
+        if self._fd is not None:
+            return self
+        try:
+            import fcntl
+        except ImportError:  # pragma: no cover - not POSIX: no lock (the primary key still refuses doubles)
+            return self
+        d = self.path.parent if str(self.path.parent) else Path(".")
+        if not d.is_dir():
+            raise ConfigError(f"store folder {str(d)!r} does not exist")
+        flags = os.O_RDWR | os.O_CREAT | getattr(os, "O_NOFOLLOW", 0) | getattr(os, "O_CLOEXEC", 0) \
+            | getattr(os, "O_NONBLOCK", 0)
+        for _ in range(20):
+            try:
+                fd = os.open(self.path, flags, 0o644)
+            except OSError as exc:
+                raise ConfigError(f"cannot lock campaign store {str(self.store_path)!r}: lock file "
+                                  f"{str(self.path)!r}: {exc.strerror}") from None
+            try:
+                st = os.fstat(fd)
+                if not stat.S_ISREG(st.st_mode):
+                    raise ConfigError(f"cannot lock campaign store {str(self.store_path)!r}: lock file "
+                                      f"{str(self.path)!r} is not a regular file")
+                try:
+                    fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+                except OSError:
+                    raise ConfigError(
+                        f"campaign store {str(self.store_path)!r} is being written by another campaign "
+                        f"({self._holder(fd)}, lock file {str(self.path)!r}): wait for it to finish or stop "
+                        "it; only one campaign may write a store") from None
+                try:
+                    now = os.stat(self.path, follow_symlinks=False)
+                except FileNotFoundError:
+                    now = None
+                if now is None or (now.st_dev, now.st_ino) != (st.st_dev, st.st_ino):
+                    os.close(fd)  # removed by the writer that held it: take the new file
+                    continue
+                os.ftruncate(fd, 0)
+                os.pwrite(fd, f"{os.getpid()}\n".encode("ascii"), 0)
+            except BaseException:
+                try:
+                    os.close(fd)
+                except OSError:
+                    pass
+                raise
+            self._fd = fd
+            return self
+        raise ConfigError(f"cannot lock campaign store {str(self.store_path)!r}: lock file "
+                          f"{str(self.path)!r} keeps being replaced")
+
+    def release(self) -> None:
+        """Drop the lock and remove the lock file (idempotent)."""
+        fd, self._fd = self._fd, None
+        if fd is None:
+            return
+        try:
+            _remove(self.path)
+        except OSError:
+            pass
+        os.close(fd)
+
+    def __enter__(self) -> StoreLock:
+        return self.acquire()
+
+    def __exit__(self, *exc: object) -> None:
+        self.release()
 
 
 class CampaignStore:
@@ -384,30 +554,157 @@ class CampaignStore:
         self.path = path
         self._conn: sqlite3.Connection | None = conn
         try:
-            row = conn.execute(
-                "SELECT store_format, name, config, config_hash, campaign_seed, n_runs, created, "
-                "software_versions, seeding FROM campaign WHERE id = 1").fetchone()
+            self._read_campaign()
+        except BaseException:
+            conn.close()
+            self._conn = None
+            raise
+
+    # ------------------------------------------------------------------ damage
+    def _damaged(self, what: str) -> ConfigError:
+        return ConfigError(f"campaign store {str(self.path)!r} is damaged: {what}")
+
+    def _read_campaign(self) -> None:
+        """The schema and the campaign row (every field checked; ConfigError on any damage)."""
+        conn = self._conn
+        assert conn is not None
+        try:
             tables = {r[0] for r in conn.execute("SELECT name FROM sqlite_master WHERE type = 'table'")}
         except sqlite3.DatabaseError as exc:
-            conn.close()
-            self._conn = None
-            raise ConfigError(f"{str(path)!r} is not a campaign store ({exc})") from None
-        if row is None or not {"runs", "histories"} <= tables:
-            conn.close()
-            self._conn = None
-            raise ConfigError(f"{str(path)!r} is not a campaign store (no campaign row)")
+            raise _open_error(self.path, exc) from None
+        if "campaign" not in tables:
+            raise ConfigError(f"{str(self.path)!r} is not a campaign store (no campaign row)")
+        try:
+            for table, cols in _COLUMNS.items():
+                if table == "history_digests" and table not in tables:
+                    continue
+                if table not in tables:
+                    raise self._damaged(f"schema: table {table} is missing")
+                have = tuple(r[1] for r in conn.execute(f"PRAGMA table_info({table})"))
+                if have != cols:
+                    raise self._damaged(f"schema: table {table} must have the columns {', '.join(cols)}, "
+                                        f"has {', '.join(have)}")
+            self._digests = "history_digests" in tables
+            rows = conn.execute(
+                "SELECT store_format, name, config, config_hash, campaign_seed, n_runs, created, "
+                "software_versions, seeding FROM campaign WHERE id = 1").fetchall()
+            n_rows = conn.execute("SELECT COUNT(*) FROM campaign").fetchone()[0]
+        except sqlite3.DatabaseError as exc:
+            if _busy(exc):
+                raise _open_error(self.path, exc) from None
+            raise self._damaged(f"SQLite cannot read the schema or the campaign row ({exc})") from None
+        if not rows:
+            raise ConfigError(f"{str(self.path)!r} is not a campaign store (no campaign row)")
+        if n_rows != 1:
+            raise self._damaged(f"campaign: the table must hold one row, holds {n_rows}")
+        row = rows[0]
         if row[0] != STORE_FORMAT:
-            conn.close()
-            self._conn = None
-            raise ConfigError(f"{str(path)!r} has store format {row[0]}, this version reads {STORE_FORMAT}")
-        self.name: str = row[1]
-        self.config: dict[str, Any] = json.loads(row[2])
-        self.config_hash: str = row[3]
-        self.campaign_seed: int = int(row[4])
-        self.n_runs: int = int(row[5])
-        self.created: str = row[6]
-        self.software_versions: dict[str, Any] = json.loads(row[7])
-        self.seeding: str = row[8]
+            raise ConfigError(f"{str(self.path)!r} has store format {row[0]!r}, this version reads {STORE_FORMAT}")
+        _fmt, name, config, chash, seed, n_runs, created, versions, seeding = row
+        for key, v in (("name", name), ("config", config), ("config_hash", chash), ("campaign_seed", seed),
+                       ("created", created), ("software_versions", versions), ("seeding", seeding)):
+            if not isinstance(v, str):
+                raise self._damaged(f"campaign: {key} must be text, got {type(v).__name__}")
+        cfg = self._json("campaign: config", config, dict)
+        if not re.fullmatch(r"[0-9a-f]{64}", chash):
+            raise self._damaged("campaign: config_hash must be 64 hex digits (SHA-256)")
+        if hashlib.sha256(config.encode("utf-8")).hexdigest() != chash:
+            raise self._damaged("campaign: config does not hash to config_hash (the configuration was altered)")
+        if not re.fullmatch(r"[0-9]{1,4000}", seed):
+            raise self._damaged(f"campaign: campaign_seed must be a decimal integer >= 0, got {seed[:40]!r}")
+        if isinstance(n_runs, bool) or not isinstance(n_runs, int) or not 1 <= n_runs <= MAX_STORE_RUNS:
+            raise self._damaged(f"campaign: n_runs must be an integer in [1, {MAX_STORE_RUNS}], got {n_runs!r}")
+        sv = self._json("campaign: software_versions", versions, dict)
+        self.name: str = name
+        self.config: dict[str, Any] = cfg
+        self.config_hash: str = chash
+        self.campaign_seed: int = int(seed)
+        self.n_runs: int = n_runs
+        self.created: str = created
+        self.software_versions: dict[str, Any] = sv
+        self.seeding: str = seeding
+
+    def _json(self, where: str, text: Any, kind: type) -> Any:
+        """``text`` parsed as JSON of type ``kind``, or the damage named."""
+        if not isinstance(text, str):
+            raise self._damaged(f"{where} must be JSON text, got {type(text).__name__}")
+        if len(text) > MAX_FIELD_BYTES:
+            raise self._damaged(f"{where} is longer than {MAX_FIELD_BYTES >> 20} MiB")
+        try:
+            v = json.loads(text)
+        except (ValueError, RecursionError):
+            raise self._damaged(f"{where} is not valid JSON") from None
+        if not isinstance(v, kind):
+            raise self._damaged(f"{where} must be a JSON {'object' if kind is dict else kind.__name__}, "
+                                f"got {type(v).__name__}")
+        return v
+
+    def _run_fields(self, row: tuple[Any, ...]) -> RunRecord:
+        """A ``runs`` row (``_COLS`` order) checked field by field, as a record without histories."""
+        i, seed_text, status, metrics_text, passes_text, wall_s, finished = row
+        if isinstance(i, bool) or not isinstance(i, int) or not 0 <= i < self.n_runs:
+            raise self._damaged(f"a run row has run_index {i!r} (must be an integer in [0, {self.n_runs}))")
+        w = f"run {i}"
+        seed = self._json(f"{w}: seed_entropy", seed_text, dict)
+        self._check_seed(w, i, seed)
+        if not isinstance(status, str):
+            raise self._damaged(f"{w}: status must be text, got {type(status).__name__}")
+        metrics = self._json(f"{w}: metrics", metrics_text, dict)
+        passes = self._json(f"{w}: passes", passes_text, dict)
+        for k, v in passes.items():
+            if not isinstance(v, bool):
+                raise self._damaged(f"{w}: passes[{k!r}] must be true or false, got {str(v)[:40]!r}")
+        if isinstance(wall_s, bool) or not isinstance(wall_s, int | float) or not (math.isfinite(wall_s)
+                                                                                   and wall_s >= 0):
+            raise self._damaged(f"{w}: wall_s must be a finite number >= 0, got {wall_s!r}")
+        if not isinstance(finished, str):
+            raise self._damaged(f"{w}: finished_utc must be text, got {type(finished).__name__}")
+        return RunRecord(index=i, seed=seed, status=status, metrics=metrics, passes=passes,
+                         wall_s=float(wall_s), finished_utc=finished, histories=None)
+
+    def _check_seed(self, w: str, i: int, seed: dict[str, Any]) -> None:
+        if set(seed) != {"entropy", "spawn_key", "pool_size"}:
+            raise self._damaged(f"{w}: seed_entropy must hold entropy, spawn_key and pool_size, has "
+                                f"{', '.join(sorted(seed)) or 'nothing'}")
+        if self.seeding == SEEDING:
+            want = _seed_info(run_seed(self.campaign_seed, i))
+            if seed != want:
+                raise self._damaged(f"{w}: seed_entropy must be the campaign's seed of run {i} "
+                                    f"({json.dumps(want)}), got {json.dumps(seed)[:200]}")
+            return
+        ent, key, pool = seed["entropy"], seed["spawn_key"], seed["pool_size"]
+
+        def nonneg_int(v: Any) -> bool:
+            return isinstance(v, int) and not isinstance(v, bool) and v >= 0
+
+        if not (nonneg_int(ent) or (isinstance(ent, list) and 0 < len(ent) <= 64 and all(map(nonneg_int, ent)))):
+            raise self._damaged(f"{w}: seed_entropy.entropy must be an integer >= 0, got {str(ent)[:60]!r}")
+        if not (isinstance(key, list) and len(key) <= 64 and all(map(nonneg_int, key))):
+            raise self._damaged(f"{w}: seed_entropy.spawn_key must be a list of integers >= 0, got {str(key)[:60]!r}")
+        if not (nonneg_int(pool) and 4 <= pool <= 1024):
+            raise self._damaged(f"{w}: seed_entropy.pool_size must be an integer in [4, 1024], got {pool!r}")
+
+    def _history(self, i: int, name: Any, dtype: Any, n: Any, shape_text: Any, t_len: Any,
+                 y_len: Any) -> tuple[int, list[int]]:
+        """A ``histories`` row's header checked against its blob sizes: ``(n, y_shape)``."""
+        w = f"run {i}: history {str(name)[:60]!r}"
+        if not isinstance(name, str) or not name:
+            raise self._damaged(f"run {i}: a history has the name {name!r} (must be non-empty text)")
+        if dtype != HISTORY_DTYPE:
+            raise self._damaged(f"{w}: dtype must be {HISTORY_DTYPE!r}, got {str(dtype)[:20]!r}")
+        if isinstance(n, bool) or not isinstance(n, int) or not 1 <= n <= MAX_HISTORY_BYTES // 4:
+            raise self._damaged(f"{w}: n must be an integer in [1, {MAX_HISTORY_BYTES // 4}], got {n!r}")
+        shape = self._json(f"{w}: y_shape", shape_text, list)
+        if not (1 <= len(shape) <= 2 and shape[0] == n
+                and all(isinstance(d, int) and not isinstance(d, bool) and 0 <= d <= MAX_HISTORY_BYTES
+                        for d in shape)):
+            raise self._damaged(f"{w}: y_shape must be [{n}] or [{n}, K], got {str(shape)[:60]}")
+        size = 4 * math.prod(shape)
+        if t_len != 4 * n:
+            raise self._damaged(f"{w}: t holds {t_len!r} bytes, its header says {4 * n} ({n} float32)")
+        if size > MAX_HISTORY_BYTES or y_len != size:
+            raise self._damaged(f"{w}: y holds {y_len!r} bytes, its header says {size} (shape {shape} float32)")
+        return n, shape
 
     # ------------------------------------------------------------------ make / open
     @classmethod
@@ -424,6 +721,8 @@ class CampaignStore:
         p = Path(path)
         seed = _int("campaign_seed", campaign_seed, 0)
         n = _int("n_runs", n_runs, 1)
+        if n > MAX_STORE_RUNS:
+            raise ConfigError(f"n_runs must be <= {MAX_STORE_RUNS}, got {n}")
         if not isinstance(config, Mapping):
             raise ConfigError(f"config must be a dict, got {type(config).__name__}")
         text = canonical_json(config)
@@ -491,17 +790,22 @@ class CampaignStore:
         finally:
             for side in ("", "-wal", "-shm", "-journal"):
                 _remove(tmp.with_name(tmp.name + side))
-        return cls.open(p)
+        return cls.open(p, verify=False)  # just made: schema and campaign row are still checked
 
     @classmethod
-    def open(cls, path: str | Path) -> CampaignStore:
+    def open(cls, path: str | Path, *, verify: bool = True) -> CampaignStore:
         """Open an existing store (ConfigError if it does not exist or is not a store).
 
-        Opening writes nothing: a store of another configuration is left as it was.
+        The schema and the campaign row are always checked; with ``verify`` (the default)
+        the whole store is too (:meth:`verify`), so a damaged store is a ConfigError naming
+        the first damaged record before anything reads it. Opening writes nothing: a store
+        of another configuration is left as it was.
         """
         p = Path(path)
-        if not p.is_file():
+        if not p.exists():
             raise ConfigError(f"campaign store {str(p)!r} does not exist")
+        if not p.is_file():
+            raise ConfigError(f"campaign store {str(p)!r} is not a regular file")
         try:
             conn = sqlite3.connect(_uri(p, "rw"), uri=True, isolation_level=None, timeout=30.0)
         except sqlite3.Error as exc:
@@ -513,11 +817,144 @@ class CampaignStore:
             mode = conn.execute("PRAGMA journal_mode").fetchone()[0]
         except sqlite3.DatabaseError as exc:
             conn.close()
-            raise ConfigError(f"{str(p)!r} is not a campaign store ({exc})") from None
+            raise _open_error(p, exc) from None
         if str(mode).lower() != "wal":
             conn.close()
             raise ConfigError(f"{str(p)!r} is not a campaign store (journal mode {mode}, not wal)")
-        return cls(p, conn)
+        st = cls(p, conn)
+        if verify:
+            try:
+                st.verify()
+            except BaseException:
+                st.close()
+                raise
+        return st
+
+    # ------------------------------------------------------------------ integrity
+    def verify(self) -> int:
+        """Check the whole store; return the number of runs in it.
+
+        In one read transaction (a consistent snapshot, even while a campaign writes):
+        SQLite's ``PRAGMA quick_check``; every run row (run index in range; ``seed_entropy``
+        a JSON object equal to the campaign's seed of that run; ``status`` text;
+        ``metrics`` a JSON object; ``passes`` a JSON object of booleans; ``wall_s`` finite
+        >= 0; ``finished_utc`` text); every history (float32, its ``n`` and ``y_shape``
+        matching the sizes of its blobs, its run in the store); and, in stores that keep
+        them, the SHA-256 digest of every run's histories (a changed byte in a history is
+        caught; a changed metric is left to :func:`~launchctl.campaign.replay_run`, which
+        names it). The schema and the campaign row (its fields, and the configuration
+        against its hash) were checked on open.
+
+        Raises
+        ------
+        ConfigError
+            ``campaign store '<path>' is damaged: run <i>: <field> ...`` for the first
+            damaged record (or the SQLite message for a damaged file).
+        """
+        conn = self.conn
+        own = not conn.in_transaction
+        self._verify_at: int | None = None
+        try:
+            if own:
+                conn.execute("BEGIN")
+            try:
+                res = [str(r[0]) for r in conn.execute("PRAGMA quick_check(4)").fetchall()]
+            except sqlite3.DatabaseError as exc:
+                res = [str(exc)]
+            qc = None
+            if res != ["ok"]:
+                lines = [r for r in res if not r.startswith("***")] or res or ["no answer"]
+                qc = "; ".join(x[:200] for x in lines[:3])
+            try:
+                # the records first: a damaged record is named even when SQLite's check fails too
+                n = self._verify_records()
+            except sqlite3.DatabaseError as exc:
+                if _busy(exc):
+                    raise
+                at = ("the first run cannot be read" if self._verify_at is None
+                      else f"the runs after run {self._verify_at} cannot be read")
+                raise self._damaged(f"SQLite: {exc} ({at}"
+                                    + (f"; quick_check: {qc})" if qc and qc != str(exc) else ")")) from None
+            if qc is not None:
+                raise self._damaged(f"SQLite quick_check: {qc}")
+        except sqlite3.DatabaseError as exc:
+            if _busy(exc):
+                raise _open_error(self.path, exc) from None
+            raise self._damaged(f"SQLite: {exc}") from None
+        finally:
+            if own and conn.in_transaction:
+                try:
+                    conn.execute("ROLLBACK")
+                except sqlite3.Error:
+                    pass
+        return n
+
+    def _verify_records(self) -> int:
+        conn = self.conn
+        lim = MAX_FIELD_BYTES
+        text_cols = ("seed_entropy", "status", "metrics", "passes")
+        runs = conn.execute(
+            "SELECT run_index, "
+            + ", ".join(f"CASE WHEN length(CAST({c} AS BLOB)) <= {lim} THEN {c} END" for c in text_cols)
+            + ", wall_s, finished_utc, "
+            + ", ".join(f"length(CAST({c} AS BLOB))" for c in text_cols)
+            + " FROM runs ORDER BY run_index")
+        blobs = ", t, y" if self._digests else ""
+        hist = conn.execute(
+            "SELECT run_index, name, dtype, n, y_shape, length(CAST(t AS BLOB)), length(CAST(y AS BLOB)), "
+            f"typeof(t), typeof(y){blobs} FROM histories ORDER BY run_index, name")
+        digs = (conn.execute("SELECT run_index, sha256 FROM history_digests ORDER BY run_index")
+                if self._digests else None)
+        h = hist.fetchone()
+        d = digs.fetchone() if digs is not None else None
+        count = 0
+        try:
+            while True:
+                rows = runs.fetchmany(256)
+                if not rows:
+                    break
+                for full in rows:
+                    row = full[:7]
+                    for c, size in zip(text_cols, full[7:], strict=True):
+                        if size is not None and size > lim:
+                            raise self._damaged(f"run {row[0]!r}: {c} is longer than {lim >> 20} MiB")
+                    rec = self._run_fields(row)
+                    i = rec.index
+                    count += 1
+                    self._verify_at = i
+                    hrows = []
+                    while h is not None and (not isinstance(h[0], int) or h[0] <= i):
+                        if h[0] != i:
+                            raise self._damaged(f"a history {str(h[1])[:60]!r} belongs to run {h[0]!r}, "
+                                                "which is not in the store")
+                        if h[7] != "blob" or h[8] != "blob":
+                            raise self._damaged(f"run {i}: history {str(h[1])[:60]!r}: t and y must be blobs, "
+                                                f"are {h[7]} and {h[8]}")
+                        self._history(i, h[1], h[2], h[3], h[4], h[5], h[6])
+                        hrows.append(h)
+                        h = hist.fetchone()
+                    if digs is not None:
+                        if d is not None and isinstance(d[0], int) and d[0] < i:
+                            raise self._damaged(f"history_digests holds a digest of run {d[0]}, which is not in "
+                                                "the store")
+                        if d is None or d[0] != i:
+                            raise self._damaged(f"run {i}: the digest of its histories is missing from "
+                                                "history_digests")
+                        if d[1] != _history_digest([r[1:5] + r[9:11] for r in hrows]):
+                            names = ", ".join(repr(r[1]) for r in hrows) or "none"
+                            raise self._damaged(f"run {i}: its histories ({names}) differ from what was written "
+                                                "(SHA-256 digest mismatch)")
+                        d = digs.fetchone()
+            if h is not None:
+                raise self._damaged(f"a history {str(h[1])[:60]!r} belongs to run {h[0]!r}, which is not in the store")
+            if d is not None:
+                raise self._damaged(f"history_digests holds a digest of run {d[0]!r}, which is not in the store")
+        finally:
+            runs.close()
+            hist.close()
+            if digs is not None:
+                digs.close()
+        return count
 
     # ------------------------------------------------------------------ checks
     def check_config(self, config: Mapping[str, Any]) -> None:
@@ -598,10 +1035,11 @@ class CampaignStore:
                json.dumps(record.passes, sort_keys=True, separators=(",", ":")),
                float(record.wall_s), record.finished_utc or _utc_now())
         hist_rows = []
-        for name, (t, y) in (record.histories or {}).items():
+        for name, (t, y) in sorted((record.histories or {}).items()):
             tt, yy = _as_history((t, y), f"run {i}: histories[{name!r}]")
             hist_rows.append((i, name, HISTORY_DTYPE, int(tt.size), json.dumps(list(yy.shape)),
                               tt.tobytes(), yy.tobytes()))
+        digest = _history_digest([h[1:] for h in hist_rows]) if self._digests else None
         conn = self.conn
         conn.execute("BEGIN IMMEDIATE")
         try:
@@ -610,6 +1048,8 @@ class CampaignStore:
             if hist_rows:
                 conn.executemany("INSERT INTO histories (run_index, name, dtype, n, y_shape, t, y) "
                                  "VALUES (?, ?, ?, ?, ?, ?, ?)", hist_rows)
+            if digest is not None:
+                conn.execute("INSERT INTO history_digests (run_index, sha256) VALUES (?, ?)", (i, digest))
         except sqlite3.IntegrityError:
             conn.execute("ROLLBACK")
             raise ConfigError(f"run {i} is already in the store {str(self.path)!r}") from None
@@ -619,27 +1059,39 @@ class CampaignStore:
         conn.execute("COMMIT")
 
     def _record(self, row: tuple[Any, ...], histories: bool) -> RunRecord:
-        i = int(row[0])
-        return RunRecord(index=i, seed=json.loads(row[1]), status=row[2], metrics=json.loads(row[3]),
-                         passes=json.loads(row[4]), wall_s=float(row[5]), finished_utc=row[6],
-                         histories=self.run_histories(i) if histories else None)
+        rec = self._run_fields(row)
+        if histories:
+            rec.histories = self.run_histories(rec.index)
+        return rec
+
+    def _read_error(self, exc: sqlite3.Error) -> ConfigError:
+        return ConfigError(f"campaign store {str(self.path)!r} cannot be read (SQLite: {exc})")
 
     _COLS = "run_index, seed_entropy, status, metrics, passes, wall_s, finished_utc"
 
     def get(self, index: int, *, histories: bool = True) -> RunRecord:
-        """The record of run ``index`` (ConfigError if it is not in the store)."""
-        row = self.conn.execute(f"SELECT {self._COLS} FROM runs WHERE run_index = ?",
-                                (int(index),)).fetchone()
-        if row is None:
-            raise ConfigError(f"run {index} is not in the store {str(self.path)!r}")
-        return self._record(row, histories)
+        """The record of run ``index`` (ConfigError if it is not in the store, or damaged)."""
+        try:
+            row = self.conn.execute(f"SELECT {self._COLS} FROM runs WHERE run_index = ?",
+                                    (int(index),)).fetchone()
+            if row is None:
+                raise ConfigError(f"run {index} is not in the store {str(self.path)!r}")
+            return self._record(row, histories)
+        except sqlite3.Error as exc:
+            raise self._read_error(exc) from None
 
     def runs(self, *, histories: bool = False) -> Iterator[RunRecord]:
         """The records in index order, streamed (histories loaded only if asked)."""
-        cur = self.conn.execute(f"SELECT {self._COLS} FROM runs ORDER BY run_index")
+        try:
+            cur = self.conn.execute(f"SELECT {self._COLS} FROM runs ORDER BY run_index")
+        except sqlite3.Error as exc:
+            raise self._read_error(exc) from None
         try:
             while True:
-                rows = cur.fetchmany(256)
+                try:
+                    rows = cur.fetchmany(256)
+                except sqlite3.Error as exc:
+                    raise self._read_error(exc) from None
                 if not rows:
                     return
                 for row in rows:
@@ -647,14 +1099,24 @@ class CampaignStore:
         finally:
             cur.close()
 
+    def _arrays(self, i: int, name: Any, dtype: Any, n: Any, shape: Any, tb: Any,
+                yb: Any) -> History:
+        """One stored history's arrays, its header checked against its blobs first."""
+        n, shp = self._history(i, name, dtype, n, shape, len(tb) if isinstance(tb, bytes) else None,
+                               len(yb) if isinstance(yb, bytes) else None)
+        return (np.frombuffer(tb, dtype=HISTORY_DTYPE, count=n).copy(),
+                np.frombuffer(yb, dtype=HISTORY_DTYPE).reshape(shp).copy())
+
     def run_histories(self, index: int) -> dict[str, History]:
         """The histories stored for run ``index`` (float32 arrays; ``{}`` if none)."""
         out: dict[str, History] = {}
-        for name, dtype, n, shape, tb, yb in self.conn.execute(
-                "SELECT name, dtype, n, y_shape, t, y FROM histories WHERE run_index = ? ORDER BY name",
-                (int(index),)):
-            out[name] = (np.frombuffer(tb, dtype=dtype, count=n).copy(),
-                         np.frombuffer(yb, dtype=dtype).reshape(json.loads(shape)).copy())
+        try:
+            for name, dtype, n, shape, tb, yb in self.conn.execute(
+                    "SELECT name, dtype, n, y_shape, t, y FROM histories WHERE run_index = ? ORDER BY name",
+                    (int(index),)):
+                out[name] = self._arrays(int(index), name, dtype, n, shape, tb, yb)
+        except sqlite3.Error as exc:
+            raise self._read_error(exc) from None
         return out
 
     def history_names(self) -> list[str]:
@@ -664,14 +1126,25 @@ class CampaignStore:
     def histories(self, name: str, indices: Iterable[int] | None = None) -> Iterator[tuple[int, np.ndarray, np.ndarray]]:
         """``(run_index, t, y)`` of one history over the runs, in index order, streamed."""
         wanted = None if indices is None else {int(i) for i in indices}
-        cur = self.conn.execute("SELECT run_index, dtype, n, y_shape, t, y FROM histories "
-                                "WHERE name = ? ORDER BY run_index", (name,))
         try:
-            for i, dtype, n, shape, tb, yb in cur:
+            cur = self.conn.execute("SELECT run_index, dtype, n, y_shape, t, y FROM histories "
+                                    "WHERE name = ? ORDER BY run_index", (name,))
+        except sqlite3.Error as exc:
+            raise self._read_error(exc) from None
+        try:
+            while True:
+                try:
+                    row = cur.fetchone()
+                except sqlite3.Error as exc:
+                    raise self._read_error(exc) from None
+                if row is None:
+                    return
+                i, dtype, n, shape, tb, yb = row
                 if wanted is not None and i not in wanted:
                     continue
-                yield (int(i), np.frombuffer(tb, dtype=dtype, count=n).copy(),
-                       np.frombuffer(yb, dtype=dtype).reshape(json.loads(shape)).copy())
+                if isinstance(i, bool) or not isinstance(i, int):
+                    raise self._damaged(f"history {name!r} has run_index {i!r}")
+                yield (i, *self._arrays(i, name, dtype, n, shape, tb, yb))
         finally:
             cur.close()
 

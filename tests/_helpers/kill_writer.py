@@ -68,7 +68,8 @@ def linear_path(version: int) -> Any:
                               np.full((10, 15), base + 0.25), np.zeros((10, 9)),
                               np.full(16, base), np.zeros(9),
                               {"t_s": float(i), "mach": 0.1 * i, "dynamic_pressure_Pa": 100.0 * i,
-                               "version": version}))
+                               "airspeed_mps": 30.0 * i, "M_alpha_per_s2": 0.01 * i, "thrust_N": 1.0e6,
+                               "J_s_kgm2": 1.0e7, "version": version}))
     return LinearPath(sl, meta={"config_hash": f"kill-test-{version}"})
 
 
