@@ -1,6 +1,14 @@
 """``lvctl``: the command-line interface.
 
-Usage and configuration errors print one line on stderr and exit with status 2.
+Exit status, the same for every command (the table per command is in docs/cli.md):
+
+* 0: every requirement the command checks is met (or the command has no verdict and
+  did what was asked);
+* 1: a requirement failed, the output is complete and valid; the terminal has one
+  ``FAIL <requirement>: <value> > <limit> (<requirement set>)`` line per failure;
+* 2: bad input (usage, configuration, files) or a run that could not be done; one
+  line on stderr (an unexpected internal error prints its traceback too);
+* 130: interrupted (Ctrl-C); whatever was finished is kept.
 """
 
 from __future__ import annotations
@@ -21,6 +29,23 @@ class _Parser(argparse.ArgumentParser):
         one_line = message.replace("\r", "\\r").replace("\n", "\\n")
         sys.stderr.write(f"lvctl: error: {one_line}\n")
         raise SystemExit(2)
+
+
+#: Exit status of every command (module docstring; docs/cli.md has the table per command).
+EXIT_OK = 0
+EXIT_FAILED = 1
+EXIT_BAD_INPUT = 2
+EXIT_INTERRUPTED = 130
+
+
+def _exit(ok: bool) -> int:
+    """0 when every requirement is met, 1 when one failed (the output is complete)."""
+    return EXIT_OK if ok else EXIT_FAILED
+
+
+def _print_lines(lines: Sequence[str], indent: str = "") -> None:
+    for ln in lines:
+        print(indent + ln)
 
 
 #: Upper limits of the campaign sizes (documented in docs/cli.md): a million runs is days of
@@ -404,12 +429,22 @@ def _cmd_design(a: argparse.Namespace) -> int:
                                            "verdict_from": "flown", "alone_all_pass": res.all_pass,
                                            "worst_margins": worst,
                                            "flown_worst_gain_margin_lower_dB": flown_worst})
-    _emit({"out": a.out, "controller": a.controller, "slices": len(path.slices), "all_pass": fa.all_pass,
+    from .verify import flown_margin_rows, format_row, margin_set_label
+
+    label = margin_set_label(req, a.requirements)
+    bad = [format_row(r, label) for r in flown_margin_rows(fa)] if not fa.all_pass else []
+    row = {"out": a.out, "controller": a.controller, "slices": len(path.slices), "all_pass": fa.all_pass,
            "verdict_from": "flown (guidance and every loop closed)", "flown_failures": len(fa.failures()),
            **{f"flown_worst_gain_margin_lower_dB_{p}": v for p, v in flown_worst.items()},
            "alone_all_pass": res.all_pass,
-           **{f"alone_worst_{k}": v["value"] for k, v in worst.items()}}, a.json)
-    return 0 if fa.all_pass else 1
+           **{f"alone_worst_{k}": v["value"] for k, v in worst.items()}}
+    if a.json:
+        row["requirements"] = label
+        row["failed_requirements"] = bad
+    _emit(row, a.json)
+    if not a.json:
+        _verdict(bad, f"every flown-loop requirement met at every slice and break point ({label})")
+    return _exit(fa.all_pass)
 
 
 #: Files ``lvctl design --controller both`` writes into its folder.
@@ -454,8 +489,27 @@ def _cmd_design_both(a: argparse.Namespace) -> int:
             row[f"{law}_flown_worst_gain_margin_lower_dB_{p}"] = v["worst"][p]["gain_margin_lower_dB"]
         row[f"{law}_separation_worst_ratio_y"] = v["separation_worst_ratio"].get("y")
     row["design_time_s"] = round(d.timings_s["total"], 2)
+    from .verify import joint_design_failures
+
+    bad = joint_design_failures(d, _margin_label(req, a.requirements))
+    if a.json:
+        row["failed_requirements"] = bad
     _emit(row, a.json)
-    return 0 if d.all_pass else 1
+    if not a.json:
+        _verdict(bad, "every flown-loop requirement of both laws and the bandwidth separation met "
+                      f"({_margin_label(req, a.requirements)})")
+    return _exit(d.all_pass)
+
+
+def _margin_label(req: Any, path: str | None) -> str:
+    from .verify import margin_set_label
+
+    return margin_set_label(req, path)
+
+
+def _verdict(bad: Sequence[str], passed: str) -> None:
+    """The FAIL lines, or one PASS line."""
+    _print_lines(bad or [f"PASS: {passed}"])
 
 
 def _float_list(text: str, name: str) -> list[float]:
@@ -534,10 +588,28 @@ def _cmd_margins(a: argparse.Namespace) -> int:
         report = write_margin_report(a.report, path, {sched.law: res}, veh, force=True,
                                      flown={sched.law: fa} if fa is not None else None,
                                      confirmation=conf)
-    verdict_ok = fa.all_pass if fa is not None else res.all_pass
+    from .verify import alone_margin_rows, flown_margin_rows, format_row
+
+    label = _margin_label(req, a.requirements)
+    if fa is not None:
+        # the verdict: every flown-loop requirement, and the bandwidth separation of the
+        # guidance loops when their break points (psi_ref, theta_ref, phi_ref) were analysed
+        sep_ok = all(c["all_ok"] for c in fa.separation()["channels"].values())
+        verdict_ok = fa.all_pass and sep_ok
+        bad_rows = flown_margin_rows(fa) if not verdict_ok else []
+    else:
+        verdict_ok = res.all_pass
+        bad_rows = [r for r in alone_margin_rows(worst, req) if not r.passed] if not verdict_ok else []
+        if not verdict_ok and not bad_rows:  # a failure that is not one of the five margins
+            from .verify import RequirementRow
+
+            bad_rows = [RequirementRow("closed_loop_stable", "a slice unstable or not confirmed", "every slice stable",
+                                       "", False, "==")]
+    bad = [format_row(r, label) for r in bad_rows]
     out: dict[str, Any] = {"gains": a.gains, "law": sched.law, "all_pass": verdict_ok,
                            "verdict_from": "flown" if fa is not None else "alone",
-                           "requirements": req.to_dict(), "report": report}
+                           "requirements": req.to_dict(), "requirement_set": label,
+                           "failed_requirements": bad, "report": report}
     if fa is not None:
         out["flown"] = fa.to_dict()
     if a.view != "flown":
@@ -549,11 +621,11 @@ def _cmd_margins(a: argparse.Namespace) -> int:
             out["confirmation_vs_prediction"] = fl.prediction_table(fa, conf)
     if a.json:
         print(json.dumps(json_safe(out), allow_nan=False))
-        return 0 if verdict_ok else 1
+        return _exit(verdict_ok)
     law = sched.law.upper()
     if fa is not None:
         print(f"{law} schedule {a.gains}, the loop that flies (guidance and all channels closed, "
-              f"{fcfg.delay_s * 1e3:.0f} ms hold): {'ALL REQUIREMENTS MET' if fa.all_pass else 'REQUIREMENTS NOT MET'}")
+              f"{fcfg.delay_s * 1e3:.0f} ms hold): {'ALL REQUIREMENTS MET' if verdict_ok else 'REQUIREMENTS NOT MET'}")
         print(fl.worst_table(fa))
         for ch, d in fa.separation()["channels"].items():
             wr = d["worst"]
@@ -573,7 +645,9 @@ def _cmd_margins(a: argparse.Namespace) -> int:
         print(fl.prediction_text(fa, conf) if fa is not None else conf.table())
     if report:
         print(f"report: {report['html']}")
-    return 0 if verdict_ok else 1
+    view = "the loop that flies" if fa is not None else "the attitude loop alone"
+    _verdict(bad, f"every requirement of {view} met at every slice and break point ({label})")
+    return _exit(verdict_ok)
 
 
 
@@ -614,12 +688,28 @@ def _cmd_verify(a: argparse.Namespace) -> int:
                 c = step_comparison(law, t, vehicle=veh, schedule=sched, program=prog)
                 c["point"] = name
                 rep.steps.append(c)
+    from .verify import describe_requirements, failed_rows, format_row, requirement_set_name
+
     doc = rep.to_dict()
+    req = rep.requirements
+    set_name = requirement_set_name(req)
+    label = f"{set_name} set"
+    bad: list[str] = []
+    for r in rep.runs:
+        bad += [format_row(x, label) + f" [{r.law}/{r.feedback}]"
+                for x in failed_rows(r.rows(req, veh.nozzle.max_deflection_rad))]
+    n_fail = sum(not r.all_pass for r in rep.runs)
+    # the verdict: every run, estimated and truth feedback (doc["all_pass"]: the estimated runs)
+    ok = n_fail == 0
+    doc["requirement_set"] = set_name
+    doc["all_runs_pass"] = ok
+    doc["failed_requirements"] = bad
     if a.out:
         atomic_write_text(a.out, json.dumps(doc, indent=1, allow_nan=False, default=str) + "\n")
     if a.json:
         print(json.dumps(doc, allow_nan=False, default=str))
     else:
+        print(describe_requirements(req, veh.nozzle.max_deflection_rad))
         keys = ("max_angle_error_deg", "rms_angle_error_deg", "max_alpha_deg", "max_qalpha_Pa_deg", "max_lift_N",
                 "max_nozzle_angle_deg", "max_abs_x_m", "burnout_altitude_m", "burnout_flight_path_angle_deg",
                 "error_index", "wall_s")
@@ -636,8 +726,17 @@ def _cmd_verify(a: argparse.Namespace) -> int:
             print(f"step {c['law']} at {c['point']} (t = {c['t_step_s']:.1f} s): overshoot {c['nonlinear']['overshoot_pct']:.1f} % "
                   f"(linear {c['linear']['overshoot_pct']:.1f} %), settling {c['nonlinear']['settling_time_s']:.2f} s "
                   f"(linear {c['linear']['settling_time_s']:.2f} s)")
-        print("VERIFICATION " + ("PASSED" if doc["all_pass"] else "FAILED") + " (estimated feedback)")
-    return 0 if doc["all_pass"] else 1
+        _print_lines(bad)
+        if ok:
+            print(f"VERIFICATION PASSED: every requirement of the {label} met in all {len(rep.runs)} runs")
+        else:
+            print(f"VERIFICATION FAILED: {n_fail} of {len(rep.runs)} runs fail a requirement of the {label}")
+            if set_name == "nominal":
+                dsp = type(req).dispersed()
+                print(f"note: the nominal set is the still-air one (alpha <= {req.max_alpha_deg:g} deg, lift <= "
+                      f"{req.max_lift_N / 1e3:g} kN); a Monte Carlo campaign in the dispersed winds checks the "
+                      f"dispersed set (alpha <= {dsp.max_alpha_deg:g} deg, lift <= {dsp.max_lift_N / 1e3:g} kN)")
+    return _exit(ok)
 
 
 def _cmd_study(a: argparse.Namespace) -> int:
@@ -653,7 +752,9 @@ def _cmd_study(a: argparse.Namespace) -> int:
         print(json.dumps(s, allow_nan=False, default=str))
     else:
         print_summary(s)
-    return 0
+    # the verdicts: study.study_verdicts (target, joint design, flown margins, each verification
+    # flight, each Monte Carlo campaign)
+    return _exit(bool(s.get("all_pass", all(v["passed"] for v in s.get("verdicts", [])))))
 
 
 def _cmd_simulate(a: argparse.Namespace) -> int:
@@ -680,7 +781,12 @@ def _cmd_simulate(a: argparse.Namespace) -> int:
     m["controller"] = ctrl_name
     m["software_versions"] = versions()
     _emit(m, a.json)
-    return 0
+    # no requirement beyond the flight itself: reaching the requested stop (--until) is the
+    # verdict; a flight that ended otherwise (impact, tumbling, lost_control, ...) exits 1
+    if not r.success and not a.json:
+        print(f"FAIL completed: status {r.status} ({r.message}), required: reach {r.until} "
+              f"(--until {a.until})")
+    return _exit(r.success)
 
 
 def _cmd_target(a: argparse.Namespace) -> int:
@@ -697,12 +803,21 @@ def _cmd_target(a: argparse.Namespace) -> int:
     res.program.save(a.out, extra={"target": d["target"], "achieved": res.achieved,
                                    "controller": a.controller, "config_hash": veh.config_hash(),
                                    "flights": len(res.iterations)})
+    from .verify import failed_rows, format_row, target_rows
+
+    bad = [format_row(r, "the target's tolerance") for r in failed_rows(target_rows(tgt, res.achieved))]
     summary = {"out": a.out, "converged": res.converged, "flights": len(res.iterations),
                "kick_deg": math.degrees(res.program.kick_rad),
                "bias_deg": math.degrees(res.program.bias_rad),
                **{f"achieved_{k}": v for k, v in res.achieved.items()}}
+    if a.json:
+        summary["failed_requirements"] = bad
     _emit(summary, a.json)
-    return 0
+    if not a.json:
+        _print_lines(bad or [f"PASS: burnout within {tgt.altitude_tol_m / 1e3:g} km and {tgt.fpa_tol_deg:g} deg of "
+                             f"the target ({tgt.altitude_m / 1e3:g} km, {tgt.flight_path_angle_deg:g} deg)"])
+    # a target out of reach raises TargetingError (exit 2, no program written)
+    return _exit(res.converged and not bad)
 
 
 def _cmd_montecarlo(a: argparse.Namespace) -> int:
@@ -724,7 +839,7 @@ def _cmd_montecarlo(a: argparse.Namespace) -> int:
             raise ConfigError(f"--rrd must name a .rrd file, got {a.rrd!r}")
         if p.exists() and not a.force:
             raise ConfigError(f"{a.rrd} exists; pass --force to overwrite it")
-    from .montecarlo_report import replay
+    from .montecarlo_report import failure_lines, replay
 
     if a.run < 0:
         raise ConfigError(f"--run must be >= 0, got {a.run}")
@@ -740,6 +855,7 @@ def _cmd_montecarlo(a: argparse.Namespace) -> int:
             v = m.get(k)
             print(f"  {k:<32}{v:.6g}" if isinstance(v, float) else f"  {k:<32}{v}")
         print("  failed: " + (", ".join(res["failed"]) or "none"))
+        _print_lines(failure_lines(res["failures"]), "  ")
         if res["identical"]:
             print("IDENTICAL to the stored run (status, metrics, passes, seed and histories bit for bit)")
         else:
@@ -747,7 +863,9 @@ def _cmd_montecarlo(a: argparse.Namespace) -> int:
         if res["rrd"]:
             print(f"recording: {res['rrd']}" + ("" if res.get("rrd_flight_identical") else
                                                 " (WARNING: the recorded flight differs from the stored run)"))
-    return 0 if res["identical"] else 1
+    # 0: the run replays bit for bit and meets every requirement; 1: it differs, or it fails a
+    # requirement (as stored: a failing run replayed faithfully is still a failing flight)
+    return _exit(res["identical"] and res["failures"]["n_failed"] == 0)
 
 
 def _mc_run(a: argparse.Namespace) -> int:
@@ -756,7 +874,7 @@ def _mc_run(a: argparse.Namespace) -> int:
     from .campaign import RunFailedError, run_campaign
     from .errors import ConfigError, SimulationError
     from .montecarlo import campaign_config, run_one
-    from .montecarlo_report import GOAL, campaign_digest
+    from .montecarlo_report import GOAL, campaign_digest, failure_lines
 
     if not 1 <= a.runs <= MAX_RUNS:
         raise ConfigError(f"--runs must be in [1, {MAX_RUNS}], got {a.runs}")
@@ -777,26 +895,32 @@ def _mc_run(a: argparse.Namespace) -> int:
     except RunFailedError as exc:  # one line; the finished runs are in the store
         raise SimulationError(Exception.__str__(exc) + f" [seed {json.dumps(exc.seed)}]") from None
     dig = campaign_digest(a.store)
+    fails = dig["failures"]
+    ok = fails["n_failed"] == 0  # the verdict: every run meets every requirement of the campaign's set
     rate = s.n_new / s.wall_s if s.wall_s > 0 else math.nan
     if a.json:
-        print(json.dumps({"summary": s.to_dict(), "runs_per_s": rate, **dig}, allow_nan=True, default=str))
-        return 0
+        print(json.dumps({"summary": s.to_dict(), "runs_per_s": rate, **dig,
+                          "failed_requirements": failure_lines(fails) if not ok else []},
+                         allow_nan=True, default=str))
+        return _exit(ok)
     where = f"{s.workers} process(es)" if s.mode != "dask" else f"Dask at {a.scheduler}"
     print(f"campaign {s.name!r}: {s.n_done}/{s.n_runs} runs, controller {a.controller.upper()}, seed "
           f"{s.campaign_seed}, config {s.config_hash[:12]}, store {a.store}")
     print(f"ran {s.n_new} new run(s) (skipped {s.n_skipped} already stored) in {s.wall_s:.1f} s on {where}: "
           f"{rate:.2f} runs/s")
     print("status: " + ", ".join(f"{k} {v}" for k, v in s.status_counts.items()))
+    print(_requirements_line(fails))
     print(f"{'requirement':<22}{'pass':>7}{'runs':>7}{'fraction':>10}{'lower 95%':>11}  goal {100 * GOAL:g} %")
     for name, r in dig["requirements"].items():
         print(f"{name:<22}{r['passes']:>7}{r['n']:>7}{r['fraction']:>10.4f}{r['lower_bound']:>11.4f}  {r['standing']}")
     failing = [k for k, r in dig["requirements"].items() if r["failures"] and k != "(all requirements)"]
     alls = dig["requirements"]["(all requirements)"]
-    if not failing:
+    if ok and not failing:
         print(f"VERDICT: every requirement met in all {s.n_done} runs (pass probability >= "
-              f"{100 * alls['lower_bound']:.2f} % at 95 % confidence)")
+              f"{100 * alls['lower_bound']:.2f} % at 95 % confidence; {fails['label']})")
     else:
-        print(f"VERDICT: {alls['passes']} of {s.n_done} runs meet every requirement; failing: "
+        _print_lines(failure_lines(fails))
+        print(f"VERDICT: {alls['passes']} of {s.n_done} runs meet every requirement of the {fails['label']}; failing: "
               + ", ".join(f"{k} ({dig['requirements'][k]['failures']})" for k in failing))
         for k, d in dig["drivers"].items():
             print(f"  top driver of {k}: {d['feature']} ({d['shift_sigma']:+.2f} sigma in the failing runs, "
@@ -809,7 +933,14 @@ def _mc_run(a: argparse.Namespace) -> int:
     for n in [*s.notes, *dig["notes"]]:
         print(f"note: {n}")
     print(f"report: lvctl montecarlo report {a.store} --out DIR")
-    return 0
+    return _exit(ok)
+
+
+def _requirements_line(fails: dict[str, Any]) -> str:
+    """``requirement set: dispersed (...)``: the set the campaign's runs were checked against."""
+    from .verify import VerificationRequirements, describe_requirements
+
+    return describe_requirements(VerificationRequirements.from_dict(fails["requirements"]))
 
 
 def _mc_report(a: argparse.Namespace) -> int:
@@ -839,19 +970,42 @@ def _mc_report(a: argparse.Namespace) -> int:
                 torn = tornado(cfg["law"], vehicle=veh, schedule=sched, program=prog)
     paths = write_mc_report(a.store_file, a.out, force=a.force, frequency=freq, tornado=torn)
     doc = json.loads(open(paths["json"], encoding="utf-8").read())
+    from .montecarlo_report import failure_lines
+
+    fails = doc["failures"]
+    bad = failure_lines(fails) if fails["n_failed"] else []
+    fr = doc["frequency"]
+    if fr:
+        for k, w in fr["worst"].items():
+            if not w["pass"]:
+                from .verify import RequirementRow, format_row
+
+                bad.append(format_row(RequirementRow(
+                    k, w["value"], float(w["requirement"]), "" if w["unit"] == "-" else w["unit"], False, ">=",
+                    f"in dispersed linear model {w['run']} (t = {float(w['t_s']):.1f} s, loop {w['loop']}; worst of "
+                    f"{fr['n']})"), "default margin requirements"))
+        n_bad = sum(not r["all_pass"] for r in fr["runs"])
+        if n_bad and not any(not w["pass"] for w in fr["worst"].values()):
+            bad.append(f"FAIL frequency-domain checks: {n_bad} of {fr['n']} dispersed linear models fail the "
+                       "closed-loop stability or the Nyquist consistency check (default margin requirements)")
+    # the verdict: every run meets every requirement, and every dispersed linear model (if any) its margins
+    ok = not bad
     if a.json:
         print(json.dumps({"paths": paths, "verdict": doc["verdict"], "requirements": doc["requirements"],
-                          "frequency_worst": (doc["frequency"] or {}).get("worst")}, allow_nan=False))
-        return 0
+                          "frequency_worst": (doc["frequency"] or {}).get("worst"), "requirement_set": fails["set"],
+                          "failed_requirements": bad}, allow_nan=False))
+        return _exit(ok)
     print(doc["verdict"])
+    print(_requirements_line(fails))
     for r in doc["requirements"].values():
         print(f"  {r['sentence']}; {r['standing_text']}")
     if doc["frequency"]:
         for k, w in doc["frequency"]["worst"].items():
             print(f"  worst {k} over {doc['frequency']['n']} dispersed linear models: {w['value']} (model "
                   f"{w['run']}, t = {w['t_s']} s, loop {w['loop']}): {'pass' if w['pass'] else 'FAIL'}")
+    _print_lines(bad or failure_lines(fails))
     print(f"report: {paths['html']}")
-    return 0
+    return _exit(ok)
 
 
 def _emit(obj: dict[str, Any], as_json: bool) -> None:
@@ -875,7 +1029,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     provenance.COMMAND[:] = list(argv if argv is not None else _sys.argv[1:])
     if a.command is None:
         ap.print_help()
-        return 2
+        return EXIT_BAD_INPUT
     try:
         handler = {"simulate": _cmd_simulate, "target": _cmd_target,
                    "linearize": _cmd_linearize, "design": _cmd_design, "margins": _cmd_margins,
@@ -883,14 +1037,32 @@ def main(argv: Sequence[str] | None = None) -> int:
         return handler(a)
     except LaunchctlError as exc:
         sys.stderr.write("lvctl: " + str(exc).replace("\n", "\\n") + "\n")
-        return 2
+        return EXIT_BAD_INPUT
+    except BrokenPipeError:  # stdout closed by its reader (`lvctl ... | head`): the output is not complete
+        import os
+
+        try:
+            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # no second error at exit
+        except (OSError, ValueError):
+            pass
+        sys.stderr.write("lvctl: the output was closed before it was complete (broken pipe)\n")
+        return EXIT_BAD_INPUT
+    except OSError as exc:  # a file that cannot be read or written (permissions, full disk, ...)
+        sys.stderr.write("lvctl: " + str(exc).replace("\n", "\\n") + "\n")
+        return EXIT_BAD_INPUT
     except KeyboardInterrupt:
         # every output is written atomically and a campaign commits each finished run: what
         # was finished is kept, nothing is half-written
         kept = ("the runs finished so far are in the store: `lvctl montecarlo run ... --resume` goes on"
                 if a.command == "montecarlo" else "files already written are complete; none is half-written")
         sys.stderr.write(f"lvctl: interrupted (Ctrl-C); {kept}\n")
-        return 130
+        return EXIT_INTERRUPTED
+    except Exception as exc:  # a bug: the run could not be done; not 1, which means "a requirement failed"
+        import traceback
+
+        traceback.print_exc()
+        sys.stderr.write(f"lvctl: internal error ({type(exc).__name__}); the run could not be done\n")
+        return EXIT_BAD_INPUT
     finally:
         provenance.COMMAND.clear()  # only the files this command writes record it
 

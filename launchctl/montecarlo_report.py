@@ -41,7 +41,7 @@ import json
 import math
 import shlex
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 from pathlib import Path
 from types import SimpleNamespace
 from typing import Any
@@ -65,11 +65,14 @@ __all__ = [
     "GOAL",
     "REPORT_FILES",
     "campaign_digest",
+    "campaign_failures",
     "campaign_inputs",
     "failure_drivers",
+    "failure_lines",
     "load_runs",
     "replay",
     "report_paths",
+    "requirement_failures",
     "requirement_limits",
     "write_mc_report",
 ]
@@ -714,6 +717,76 @@ def _timing(runs: _Runs) -> dict[str, Any]:
     return out
 
 
+def requirement_failures(config: Mapping[str, Any], runs: _Runs, max_deflection_rad: float) -> dict[str, Any]:
+    """The failed requirements of a campaign, as the terminal names them.
+
+    Returns ``{"set": "dispersed" | "nominal" | "custom", "label": "dispersed set",
+    "n": runs, "n_failed": runs failing some requirement, "failed": [...]}`` with one entry
+    per failed row of :func:`launchctl.verify.requirement_rows` (name, value, limit, unit,
+    relation): the worst run's value (largest value / limit; a missing value or a stopped
+    flight is the worst), the run's index and the number of runs failing that row.
+    """
+    from .verify import VerificationRequirements, requirement_rows, requirement_set_name
+
+    req = VerificationRequirements.from_dict(dict(config["requirements"]))
+    name = requirement_set_name(req)
+    worst: dict[str, list[Any]] = {}  # row name -> [ratio, row, run index, count]
+    n_failed = 0
+    for j in range(len(runs)):
+        rows = requirement_rows(runs.metrics[j], req, max_deflection_rad, passes=runs.passes[j])
+        bad = [r for r in rows if not r.passed]
+        if bad or not all(runs.passes[j].values()):
+            n_failed += 1
+        for r in bad:
+            if isinstance(r.value, int | float) and isinstance(r.limit, int | float) and r.limit > 0:
+                ratio = float(r.value) / float(r.limit)
+            else:
+                ratio = math.inf
+            w = worst.get(r.name)
+            if w is None:
+                worst[r.name] = [ratio, r, int(runs.index[j]), 1]
+            else:
+                w[3] += 1
+                if ratio > w[0]:
+                    w[0], w[1], w[2] = ratio, r, int(runs.index[j])
+    failed = [{"name": r.name, "value": r.value, "limit": r.limit, "unit": r.unit, "relation": r.relation,
+               "run": i, "failures": k, "n": len(runs)} for _, r, i, k in worst.values()]
+    return {"set": name, "label": f"{name} set", "requirements": asdict(req), "n": len(runs), "n_failed": n_failed,
+            "failed": failed}
+
+
+def failure_lines(fails: Mapping[str, Any]) -> list[str]:
+    """``FAIL alpha: 12.3 deg > 10 deg in run 7 (worst of 3 of 16 runs failing) (dispersed set)``
+    per failed requirement of :func:`requirement_failures`, or one ``PASS`` line."""
+    from .verify import RequirementRow, format_row
+
+    if not fails["failed"]:
+        if fails["n"] == 1:
+            return [f"PASS: every requirement met ({fails['label']})"]
+        return [f"PASS: every requirement met in all {fails['n']:,} runs ({fails['label']})"]
+    out = []
+    for f in fails["failed"]:
+        k, n = f["failures"], f["n"]
+        if n == 1:
+            where = f"in run {f['run']}"
+        elif k > 1:
+            where = f"in run {f['run']} (worst of {k:,} of {n:,} runs failing)"
+        else:
+            where = f"in run {f['run']} (1 of {n:,} runs failing)"
+        out.append(format_row(RequirementRow(f["name"], f["value"], f["limit"], f["unit"], False, f["relation"],
+                                             where), fails["label"]))
+    return out
+
+
+def campaign_failures(store_path: str | Path) -> dict[str, Any]:
+    """:func:`requirement_failures` of a campaign store."""
+    with _open(store_path) as st:
+        cfg = st.config
+        runs = load_runs(st)
+    veh, _, _, _ = _inputs_or_builtin(cfg)
+    return requirement_failures(cfg, runs, veh.nozzle.max_deflection_rad)
+
+
 def campaign_digest(store_path: str | Path, *, n_worst: int = 5) -> dict[str, Any]:
     """What ``lvctl montecarlo run`` prints after the engine's summary: the worst runs by
     requirement ratio (with seeds and replay commands) and the top driver of each
@@ -732,7 +805,8 @@ def campaign_digest(store_path: str | Path, *, n_worst: int = 5) -> dict[str, An
             if d["top"]:
                 drivers[k] = d["top"][0]
     return {"requirements": stats, "worst": _worst_runs(runs, lims, nums, str(store_path), n_worst),
-            "drivers": drivers, "timing": _timing(runs), "notes": notes}
+            "drivers": drivers, "timing": _timing(runs), "notes": notes,
+            "failures": requirement_failures(cfg, runs, veh.nozzle.max_deflection_rad)}
 
 
 def _inputs_or_builtin(cfg: Mapping[str, Any]) -> tuple[Any, Any, Any, list[str]]:
@@ -891,6 +965,7 @@ def write_mc_report(store_path: str | Path, out_dir: str | Path, *, force: bool 
                                                            "burnout_altitude_m", "burnout_flight_path_angle_deg",
                                                            "burnout_speed_mps", "error_index")},
         "envelopes": env_data, "frequency": None, "tornado": None, "notes": notes,
+        "failures": requirement_failures(cfg, runs, veh.nozzle.max_deflection_rad),
         "figures": [f"{k}.png" for k in png],
     }
     freq_rows: list[list[tuple[str, bool | None]]] = []
@@ -1112,9 +1187,12 @@ def replay(store_path: str | Path, index: int, *, rrd: str | Path | None = None)
     if not stored.histories:
         rec.histories = None
     diffs = _differences(stored, rec)
+    one = _Runs(np.array([index]), [rec.seed], [rec.status], [rec.metrics], [rec.passes], np.array([rec.wall_s]), [""])
+    veh = _inputs_or_builtin(cfg)[0]
     out: dict[str, Any] = {"index": index, "identical": rec == stored and not diffs, "differences": diffs,
                            "status": rec.status, "passes": rec.passes, "failed": rec.failed,
-                           "metrics": rec.metrics, "seed": rec.seed, "wall_s": rec.wall_s, "rrd": None}
+                           "metrics": rec.metrics, "seed": rec.seed, "wall_s": rec.wall_s, "rrd": None,
+                           "failures": requirement_failures(cfg, one, veh.nozzle.max_deflection_rad)}
     if rrd is not None:
         m = _fly_with_rrd(cfg, stored.seed_sequence(), index, rrd)
         keys = ("max_angle_error_deg", "max_alpha_deg", "max_lift_N", "max_abs_x_m", "burnout_altitude_m")

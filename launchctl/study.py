@@ -76,7 +76,8 @@ def run_study(out_dir: str | Path, *, vehicle_path: str | None = None, force: bo
     program.save(out / "pitch_program.json", extra={"target": tres.to_dict()["target"],
                                                           "achieved": tres.achieved})
     summary["target"] = {"target": tres.to_dict()["target"], "achieved": tres.achieved,
-                         "flights": len(tres.iterations)}
+                         "flights": len(tres.iterations),
+                         "failed_requirements": target_failures(tres.target, tres.achieved)}
     pr.done("targeting", t)
 
     t = time.perf_counter()
@@ -108,9 +109,12 @@ def run_study(out_dir: str | Path, *, vehicle_path: str | None = None, force: bo
     path.save(out / "linear_path.npz")
     # per law: the attitude loop alone (the design rule's own view); the flown verdict is step 4's
     summary["design"] = {law: {"all_pass": r.all_pass, "worst": worst_margins(path, r)} for law, r in designs.items()}
+    from .verify import joint_design_failures, margin_set_label
+
     summary["joint_design"] = {"all_pass": jd.all_pass, "separation_ok": jd.separation_ok(),
                                "guidance_gains": jd.guidance_gains(), "time_s": jd.timings_s["total"],
-                               "folder": "design"}
+                               "folder": "design", "failed_requirements": joint_design_failures(
+                                   jd, margin_set_label(jd.pid.requirements))}
     pr.done("design", t)
 
     t = time.perf_counter()
@@ -131,7 +135,8 @@ def run_study(out_dir: str | Path, *, vehicle_path: str | None = None, force: bo
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         rep = write_margin_report(out / "margins", path, designs, veh, force=True, flown=flown, confirmation=conf)
-    summary["flown"] = {law: {"all_pass": fa.all_pass, "worst": fa.worst(), "n_fail": len(fa.failures())}
+    summary["flown"] = {law: {"all_pass": fa.all_pass, "worst": fa.worst(), "n_fail": len(fa.failures()),
+                              "failed_requirements": flown_failures(fa)}
                         for law, fa in flown.items()}
     summary["confirmation"] = [r for fa in flown.values() for r in prediction_table(fa, conf)]
     summary["margin_report"] = str(Path(rep["html"]).relative_to(out))
@@ -154,7 +159,8 @@ def run_study(out_dir: str | Path, *, vehicle_path: str | None = None, force: bo
     vdoc = vrep.to_dict()
     atomic_write_text(vdir / "verification.json", json.dumps(vdoc, indent=1, allow_nan=False, default=str) + "\n")
     _verification_plots(vdir, vrep, tres)
-    summary["verification"] = {f"{r.law}/{r.feedback}": r.summary() for r in vrep.runs}
+    summary["verification"] = verification_entries(vrep, veh)
+    summary["verification_requirements"] = verification_set(vrep.requirements, veh)
     summary["verification_pass"] = vdoc["all_pass"]
     summary["steps"] = vdoc["steps"]
     pr.done("verification", t)
@@ -166,6 +172,8 @@ def run_study(out_dir: str | Path, *, vehicle_path: str | None = None, force: bo
 
     summary["timing_s"] = dict(pr.steps)
     summary["total_s"] = time.perf_counter() - pr.t0
+    summary["verdicts"] = study_verdicts(summary)
+    summary["all_pass"] = all(v["passed"] for v in summary["verdicts"])
     atomic_write_text(out / "summary.json", json.dumps(summary, indent=1, allow_nan=False, default=str) + "\n")
     atomic_write_text(out / "index.html", _index_html(summary, out))
     return summary
@@ -207,7 +215,7 @@ def _montecarlo(out: Path, veh: Any, vehicle_path: str | None, designs: dict[str
     from .campaign.runner import run_campaign
     from .control import save_gains
     from .montecarlo import campaign_config, run_one
-    from .montecarlo_report import write_mc_report
+    from .montecarlo_report import campaign_failures, write_mc_report
 
     mdir = out / "montecarlo"
     mdir.mkdir(exist_ok=True)
@@ -223,8 +231,85 @@ def _montecarlo(out: Path, veh: Any, vehicle_path: str | None, designs: dict[str
                          force=True, quiet=quiet, progress=None)
         rep = write_mc_report(store, mdir / f"report_{law}", force=True)
         res[law] = {"summary": s.to_dict(), "report": str(Path(rep["html"]).relative_to(out)),
-                    "store": str(store.relative_to(out))}
+                    "store": str(store.relative_to(out)), "failures": campaign_failures(store)}
     return res
+
+
+# ----------------------------------------------------------------------------- verdicts
+def target_failures(target: Any, achieved: dict[str, float]) -> list[str]:
+    """FAIL lines of the burnout state reached against the target's tolerances."""
+    from .verify import failed_rows, format_row, target_rows
+
+    return [format_row(r, "the target's tolerance") for r in failed_rows(target_rows(target, achieved))]
+
+
+def flown_failures(fa: Any) -> list[str]:
+    """FAIL lines of a flown-loop analysis (empty when every requirement is met)."""
+    from .verify import flown_margin_rows, format_row, margin_set_label
+
+    return [format_row(r, margin_set_label(fa.requirements)) for r in flown_margin_rows(fa)] if not fa.all_pass else []
+
+
+def verification_set(req: Any, veh: Any) -> dict[str, Any]:
+    """The requirement set of the study's verification flights: name, one-line text, values."""
+    from dataclasses import asdict
+
+    from .verify import describe_requirements, requirement_set_name
+
+    return {"set": requirement_set_name(req), "text": describe_requirements(req, veh.nozzle.max_deflection_rad),
+            "requirements": asdict(req)}
+
+
+def verification_entries(vrep: Any, veh: Any) -> dict[str, dict[str, Any]]:
+    """``{"pid/estimated": run summary + "requirement_set" + "failed_requirements" (FAIL lines)}``
+    of a :class:`launchctl.verify.VerificationReport`."""
+    from .verify import failed_rows, format_row, requirement_set_name
+
+    req = vrep.requirements
+    name = requirement_set_name(req)
+    out = {}
+    for r in vrep.runs:
+        d = r.summary()
+        d["requirement_set"] = name
+        d["failed_requirements"] = [format_row(x, f"{name} set")
+                                    for x in failed_rows(r.rows(req, veh.nozzle.max_deflection_rad))]
+        out[f"{r.law}/{r.feedback}"] = d
+    return out
+
+
+def study_verdicts(s: dict[str, Any]) -> list[dict[str, Any]]:
+    """Every verdict of a study summary: ``{"name", "passed", "failed_requirements"}``.
+
+    The verdicts: the burnout target reached; the joint design (both laws' flown-loop
+    requirements and the bandwidth separation); each law's flown-loop margins (step 4);
+    each verification flight (the nominal set); each law's Monte Carlo campaign (every run
+    meets the dispersed set). Informational, not verdicts: the attitude loop alone (the
+    design rule's own view) and the nonlinear confirmation of the margins (a check of the
+    linear prediction).
+    """
+    from .montecarlo_report import failure_lines
+
+    out: list[dict[str, Any]] = []
+    if "target" in s:
+        bad = s["target"].get("failed_requirements", [])
+        out.append({"name": "burnout target", "passed": not bad, "failed_requirements": bad})
+    if "joint_design" in s:
+        jd = s["joint_design"]
+        out.append({"name": "joint design (the loop that flies, both laws)", "passed": bool(jd["all_pass"]),
+                    "failed_requirements": jd.get("failed_requirements", [])})
+    for law, d in s.get("flown", {}).items():
+        out.append({"name": f"{law.upper()} margins of the loop that flies", "passed": bool(d["all_pass"]),
+                    "failed_requirements": d.get("failed_requirements", [])})
+    for name, r in s.get("verification", {}).items():
+        out.append({"name": f"verify {name}", "passed": bool(r["all_pass"]),
+                    "failed_requirements": r.get("failed_requirements", [])})
+    for law, m in s.get("montecarlo", {}).items():
+        f = m.get("failures")
+        al = m["summary"]["all_requirements"]
+        passed = f["n_failed"] == 0 if f else al["passes"] == al["n"]
+        out.append({"name": f"Monte Carlo {law.upper()}", "passed": passed,
+                    "failed_requirements": failure_lines(f) if f and not passed else []})
+    return out
 
 
 def _index_html(s: dict[str, Any], out: Path) -> str:
@@ -233,7 +318,9 @@ def _index_html(s: dict[str, Any], out: Path) -> str:
 
     rows = []
     for name, r in s["verification"].items():
-        verdict = "PASS" if r["all_pass"] else "FAIL: " + ", ".join(k for k, v in r["passes"].items() if not v)
+        verdict = (f"PASS ({r.get('requirement_set', 'nominal')} set)" if r["all_pass"] else
+                   "; ".join(r.get("failed_requirements") or
+                             ["FAIL: " + ", ".join(k for k, v in r["passes"].items() if not v)]))
         rows.append(f"<tr><td>{esc(name)}</td><td>{r['max_angle_error_deg']:.3f}</td><td>{r['rms_angle_error_deg']:.3f}</td>"
                     f"<td>{r['max_alpha_deg']:.2f}</td><td>{r['max_lift_N'] / 1000:.2f}</td><td>{r['max_abs_x_m']:.3f}</td>"
                     f"<td>{r['burnout_altitude_m'] / 1000:.2f}</td><td>{r['burnout_flight_path_angle_deg']:.2f}</td>"
@@ -293,12 +380,17 @@ and the closed-loop eigenvalues.</p>
 <h2>4. Monte Carlo (dispersions and winds of the vehicle file)</h2>
 <p>Each run: a dispersed vehicle (the 3-sigma table of the vehicle file: thrust, flow, masses, CG, inertia,
 aerodynamics, CoP, nozzle misalignment, servos, sensors, initial state, steady wind, shear, gust, turbulence)
-flown on its sensors, checked against the dispersed-flight requirements (attitude error &le; 2 deg max,
-&le; 0.5 deg RMS; alpha &le; 10 deg and q*alpha &le; 150 kPa deg; lift &le; 150 kN; no nozzle saturation;
-|X| &le; 1 km; burnout within 10 km / 3 deg). The report names the parameters that drive each failure.</p>
+flown on its sensors, checked against the dispersed-flight requirements {esc(_dispersed_text())}.
+The report names the parameters that drive each failure.</p>
 <table><tr><th>law</th><th>runs</th><th>met every requirement</th><th>fraction</th><th>95 % lower bound</th><th></th></tr>{''.join(mc)}</table>
 </body></html>
 """
+
+
+def _dispersed_text() -> str:
+    from .verify import VerificationRequirements, describe_requirements
+
+    return describe_requirements(VerificationRequirements.dispersed()).removeprefix("requirement set: dispersed ")
 
 
 def crossrange_text(gg: dict[str, Any]) -> str:
@@ -311,39 +403,65 @@ def crossrange_text(gg: dict[str, Any]) -> str:
 
 
 def print_summary(s: dict[str, Any]) -> None:
-    """The one-screen summary at the end of the study."""
-    print(f"launchctl study: {s['vehicle']} (config {s['config_hash']}), {s['total_s']:.0f} s")
-    a = s["target"]["achieved"]
-    print(f"  burnout target: {a['altitude_m'] / 1000:.2f} km, {a['flight_path_angle_deg']:.2f} deg "
-          f"(target {s['target']['target']['altitude_m'] / 1000:.0f} km, {s['target']['target']['flight_path_angle_deg']:.0f} deg)")
+    """The one-screen summary at the end of the study: each verdict, a ``FAIL`` line per
+    failed requirement under it (with its value, its limit and the set that applied), and
+    the study's verdict last."""
+    fails = {v["name"]: v["failed_requirements"] for v in s.get("verdicts") or study_verdicts(s)}
+
+    def under(name: str) -> None:
+        for ln in fails.get(name, []):
+            print(f"    {ln}")
+
+    print(f"launchctl study: {s['vehicle']} (config {s['config_hash']}), {s.get('total_s', 0.0):.0f} s")
+    if "target" in s:
+        a = s["target"]["achieved"]
+        print(f"  burnout target: {a['altitude_m'] / 1000:.2f} km, {a['flight_path_angle_deg']:.2f} deg "
+              f"(target {s['target']['target']['altitude_m'] / 1000:.0f} km, "
+              f"{s['target']['target']['flight_path_angle_deg']:.0f} deg)")
+        under("burnout target")
     for law, d in s.get("flown", {}).items():
         w = d["worst"]
         print(f"  {law.upper()} margins of the loop that flies: {'ALL MET' if d['all_pass'] else 'NOT MET'} "
               f"({d['n_fail']} slice/break-point pairs fail); worst lower GM "
               + ", ".join(f"{pt} {w[pt]['gain_margin_lower_dB']['value']:.2f} dB" for pt in ("xi_cmd", "zeta_cmd")
                           if pt in w and w[pt]['gain_margin_lower_dB']['value'] is not None))
+        under(f"{law.upper()} margins of the loop that flies")
     conf = s.get("confirmation") or []
     if conf:
         ok = [r for r in conf if r["k_lo_ok"] and r["k_hi_ok"] is not False and r["d_crit_ok"]]
         print(f"  nonlinear confirmation: {len(ok)}/{len(conf)} slice/law/channel cases within 1 dB (gains) and "
-              f"15 % (delay) of the flown-loop prediction")
+              f"15 % (delay) of the flown-loop prediction (a check of the prediction, not a verdict)")
     jd = s.get("joint_design")
     if jd:
         gg = jd["guidance_gains"]
         print(f"  joint design (guidance and attitude, the loop that flies): {'ALL MET' if jd['all_pass'] else 'NOT MET'}"
               f", bandwidth separation {'met' if jd['separation_ok'] else 'NOT met'}; cross-range steering "
               f"{crossrange_text(gg)}, path gain {gg['path_gain']:g}, pitch load relief {gg['pitch_load_relief']:g}")
-    for law, d in s["design"].items():
+        under("joint design (the loop that flies, both laws)")
+    for law, d in s.get("design", {}).items():
         w = d["worst"]
         print(f"  {law.upper()} attitude loop alone over {s['slices']} slices: {'ALL MET' if d['all_pass'] else 'NOT MET'}; worst "
               f"GM {w['gain_margin_lower_dB']['value']:.1f}/{w['gain_margin_upper_dB']['value']:.1f} dB, "
               f"PM {w['phase_margin_deg']['value']:.1f} deg, DM {w['delay_margin_s']['value'] * 1000:.0f} ms, "
-              f"disk {w['disk_margin_alpha']['value']:.2f}")
-    for name, r in s["verification"].items():
+              f"disk {w['disk_margin_alpha']['value']:.2f} (the design rule's view, not a verdict)")
+    vset = s.get("verification_requirements")
+    if s.get("verification"):
+        print(f"  verification, {vset['text'] if vset else 'requirement set: nominal'}")
+    for name, r in s.get("verification", {}).items():
         print(f"  verify {name:<14} {'PASS' if r['all_pass'] else 'FAIL'}  max err {r['max_angle_error_deg']:.3f} deg, "
-              f"lift {r['max_lift_N'] / 1000:.1f} kN, |X| {r['max_abs_x_m']:.2f} m")
-    for law, m in s["montecarlo"].items():
+              f"alpha {r['max_alpha_deg']:.2f} deg, lift {r['max_lift_N'] / 1000:.1f} kN, |X| {r['max_abs_x_m']:.2f} m "
+              f"({r.get('requirement_set', 'nominal')} set)")
+        under(f"verify {name}")
+    for law, m in s.get("montecarlo", {}).items():
         al = m["summary"]["all_requirements"]
+        f = m.get("failures")
         print(f"  Monte Carlo {law.upper()}: {al['passes']}/{al['n']} met every requirement "
-              f"(95 % lower bound {al['lower_bound']:.3f})")
+              f"(95 % lower bound {al['lower_bound']:.3f}; {f['label'] if f else 'dispersed set'})")
+        under(f"Monte Carlo {law.upper()}")
+    verdicts = s.get("verdicts") or study_verdicts(s)
+    failed = [v["name"] for v in verdicts if not v["passed"]]
+    if failed:
+        print(f"STUDY FAILED: {len(failed)} of {len(verdicts)} verdicts fail: {', '.join(failed)}")
+    else:
+        print(f"STUDY PASSED: all {len(verdicts)} verdicts pass")
     print("  open: index.html, margins/margin_report.html, verification/*.rrd (rerun FILE)")

@@ -9,7 +9,7 @@ import math
 import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -123,6 +123,278 @@ class VerificationRequirements:
         }
 
 
+# ------------------------------------------------------------------ verdict rows
+class RequirementRow(NamedTuple):
+    """One requirement of a verdict, as the terminal prints it.
+
+    ``value`` and ``limit`` are in ``unit`` (display units: lift in kN, q*alpha in
+    kPa deg); the requirement is ``value <relation> limit``. ``value`` is None when the
+    metric is missing (a run that stopped before it could be measured), a string for a
+    status. ``where`` says where the value was found (a time, a break point, a run).
+    """
+
+    name: str
+    value: float | str | None
+    limit: float | str
+    unit: str
+    passed: bool
+    relation: str = "<="
+    where: str = ""
+
+
+_NEGATION = {"<=": ">", ">=": "<", "==": "!=", "<": ">=", ">": "<="}
+
+
+def _fmt_value(v: Any, digits: str = ".4g") -> str:
+    if v is None:
+        return "n/a"
+    if isinstance(v, str):
+        return v
+    v = float(v)
+    if not math.isfinite(v):
+        return "nan" if math.isnan(v) else ("inf" if v > 0 else "-inf")
+    if 1e4 <= abs(v) < 1e9:  # 33277 m, not 3.328e+04 m
+        return f"{v:.0f}"
+    return format(v, digits)
+
+
+def format_row(row: RequirementRow, applied: str) -> str:
+    """``FAIL alpha: 12.03 deg > 10 deg (dispersed set)`` (``applied``: the set's label in the
+    parenthesis); a passing row reads ``ok alpha: 1.083 deg <= 2 deg (nominal set)``."""
+    unit = f" {row.unit}" if row.unit else ""
+    rel = row.relation if row.passed else _NEGATION.get(row.relation, "vs")
+    where = f" {row.where}" if row.where else ""
+    head = "ok" if row.passed else "FAIL"
+    if isinstance(row.value, str) or isinstance(row.limit, str):
+        return f"{head} {row.name}: {_fmt_value(row.value)}, required {_fmt_value(row.limit)}{where} ({applied})"
+    return (f"{head} {row.name}: {_fmt_value(row.value)}{unit} {rel} {_fmt_value(row.limit, 'g')}{unit}{where} "
+            f"({applied})")
+
+
+def requirement_set_name(req: VerificationRequirements) -> str:
+    """``nominal`` (the default, still-air set), ``dispersed`` (:meth:`VerificationRequirements.dispersed`,
+    the Monte Carlo's) or ``custom`` (any other values)."""
+    if req == VerificationRequirements():
+        return "nominal"
+    if req == VerificationRequirements.dispersed():
+        return "dispersed"
+    return "custom"
+
+
+def describe_requirements(req: VerificationRequirements, max_deflection_rad: float | None = None,
+                          target: BurnoutTarget | None = None) -> str:
+    """One line: the set's name and its limits."""
+    tgt = target or BurnoutTarget()
+    noz = (f"{100 * req.max_nozzle_fraction:g} % of the limit"
+           + (f" ({req.max_nozzle_fraction * math.degrees(max_deflection_rad):.3g} deg)"
+              if max_deflection_rad is not None else ""))
+    return (f"requirement set: {requirement_set_name(req)} (attitude error <= {req.max_angle_error_deg:g} deg max, "
+            f"<= {req.rms_angle_error_deg:g} deg RMS; alpha <= {req.max_alpha_deg:g} deg; q*alpha <= "
+            f"{req.max_qalpha_Pa_deg / 1e3:g} kPa deg; lift <= {req.max_lift_N / 1e3:g} kN; nozzle <= {noz}; "
+            f"|X| <= {req.max_abs_x_m:g} m; burnout {tgt.altitude_m / 1e3:g} +- {req.burnout_altitude_tol_m / 1e3:g} km, "
+            f"{tgt.flight_path_angle_deg:g} +- {req.burnout_fpa_tol_deg:g} deg)")
+
+
+def _metric(m: Any, k: str) -> float | None:
+    v = m.get(k)
+    if v is None or isinstance(v, bool):
+        return None
+    try:
+        v = float(v)
+    except (TypeError, ValueError):
+        return None
+    return v if math.isfinite(v) else None
+
+
+def requirement_rows(metrics: Any, requirements: VerificationRequirements, max_deflection_rad: float, *,
+                     passes: Any = None, target: BurnoutTarget | None = None) -> list[RequirementRow]:
+    """The rows (name, value, limit, unit, passed, ...) of a verification verdict.
+
+    ``metrics``: a :func:`launchctl.metrics.flight_metrics` dict or a campaign run's stored
+    metrics (the aggregate keys ``max_angle_error_deg`` etc.). One row per key of
+    :meth:`VerificationRequirements.check`, in its order, compared as the check compares
+    (in SI; the row shows lift in kN and q*alpha in kPa deg); ``burnout_target`` gives two
+    rows (altitude and flight-path angle error) and ``nozzle_saturation`` a second one when
+    a nozzle sat at its limit. A missing metric fails its row. ``passes`` (the check's own
+    dict), when given, overrides ``passed`` of a requirement it fails whose rows all pass
+    (the check is authoritative), so that the rows never say less than the verdict.
+    """
+    req = requirements
+    tgt = target or BurnoutTarget()
+
+    def le(name: str, key: str, lim: float, unit: str, scale: float = 1.0) -> RequirementRow:
+        v = _metric(metrics, key)
+        return RequirementRow(name, None if v is None else v * scale, lim * scale, unit, v is not None and v <= lim)
+
+    rows = [le("attitude_error_max", "max_angle_error_deg", req.max_angle_error_deg, "deg"),
+            le("attitude_error_rms", "rms_angle_error_deg", req.rms_angle_error_deg, "deg"),
+            le("alpha", "max_alpha_deg", req.max_alpha_deg, "deg"),
+            le("qalpha", "max_qalpha_Pa_deg", req.max_qalpha_Pa_deg, "kPa deg", 1e-3),
+            le("lift", "max_lift_N", req.max_lift_N, "kN", 1e-3),
+            le("nozzle_saturation", "max_nozzle_angle_deg", req.max_nozzle_fraction * math.degrees(max_deflection_rad),
+               "deg")]
+    sat = _metric(metrics, "saturation_fraction")
+    if sat is None or sat > 0:
+        rows.append(RequirementRow("nozzle_saturation (time at the limit)", None if sat is None else 100 * sat, 0.0,
+                                   "% of the flight", False))
+    rows.append(le("out_of_plane", "max_abs_x_m", req.max_abs_x_m, "m"))
+    alt = _metric(metrics, "burnout_altitude_m")
+    fpa = _metric(metrics, "burnout_flight_path_angle_deg")
+    da = None if alt is None else abs(alt - tgt.altitude_m)
+    dg = None if fpa is None else abs(fpa - tgt.flight_path_angle_deg)
+    rows.append(RequirementRow("burnout_target (altitude error)", None if da is None else da / 1e3,
+                               req.burnout_altitude_tol_m / 1e3, "km", da is not None and da <= req.burnout_altitude_tol_m,
+                               where="" if alt is None else f"(burnout at {alt / 1e3:.3f} km, target "
+                                                            f"{tgt.altitude_m / 1e3:g} km)"))
+    rows.append(RequirementRow("burnout_target (flight-path angle error)", dg, req.burnout_fpa_tol_deg, "deg",
+                               dg is not None and dg <= req.burnout_fpa_tol_deg,
+                               where="" if fpa is None else f"(burnout at {fpa:.3f} deg, target "
+                                                            f"{tgt.flight_path_angle_deg:g} deg)"))
+    status = metrics.get("status")
+    done = bool(metrics["success"]) if "success" in metrics else status == "done"
+    rows.append(RequirementRow("completed", "done" if done else f"status {status}", "done (burnout reached)", "",
+                               done, "=="))
+    if passes is not None:
+        for key, ok in dict(passes).items():
+            mine = [i for i, r in enumerate(rows) if r.name.split(" (")[0] == key]
+            if not ok and mine and all(rows[i].passed for i in mine):
+                rows[mine[0]] = rows[mine[0]]._replace(passed=False)
+    return rows
+
+
+def target_rows(target: BurnoutTarget, achieved: dict[str, float]) -> list[RequirementRow]:
+    """The burnout state reached by a targeted program against its target and tolerances."""
+    alt = _metric(achieved, "altitude_m")
+    fpa = _metric(achieved, "flight_path_angle_deg")
+    rows = []
+    if alt is None:
+        rows.append(RequirementRow("burnout altitude error", None, target.altitude_tol_m / 1e3, "km", False))
+    else:
+        da = abs(alt - target.altitude_m)
+        rows.append(RequirementRow("burnout altitude error", da / 1e3, target.altitude_tol_m / 1e3, "km",
+                                   da <= target.altitude_tol_m,
+                                   where=f"(reached {alt / 1e3:.3f} km, target {target.altitude_m / 1e3:g} km)"))
+    if fpa is None:
+        rows.append(RequirementRow("burnout flight-path angle error", None, target.fpa_tol_deg, "deg", False))
+    else:
+        dg = abs(fpa - target.flight_path_angle_deg)
+        rows.append(RequirementRow("burnout flight-path angle error", dg, target.fpa_tol_deg, "deg",
+                                   dg <= target.fpa_tol_deg,
+                                   where=f"(reached {fpa:.3f} deg, target {target.flight_path_angle_deg:g} deg)"))
+    return rows
+
+
+def failed_rows(rows: list[RequirementRow]) -> list[RequirementRow]:
+    return [r for r in rows if not r.passed]
+
+
+# margins: requirement key of MarginRequirements.check -> (LoopMargins attribute, unit, limit attribute)
+MARGIN_CHECKS = {"gain_margin_lower": ("gain_margin_lower_dB", "dB", "gain_margin_min_dB"),
+                 "gain_margin_upper": ("gain_margin_upper_dB", "dB", "gain_margin_min_dB"),
+                 "phase_margin": ("phase_margin_deg", "deg", "phase_margin_min_deg"),
+                 "delay_margin": ("delay_margin_s", "s", "delay_margin_min_s"),
+                 "disk_margin": ("disk_margin_alpha", "", "disk_alpha_min")}
+
+
+def margin_set_label(requirements: Any, path: str | Path | None = None) -> str:
+    """The label of a margin requirement set: ``requirements file F``, ``default margin
+    requirements`` or ``custom margin requirements``."""
+    from .design.requirements import MarginRequirements
+
+    if path is not None:
+        return f"requirements file {path}"
+    return "default margin requirements" if requirements == MarginRequirements() else "custom margin requirements"
+
+
+def flown_margin_rows(fa: Any) -> list[RequirementRow]:
+    """The FAILED rows of a flown-loop analysis (:class:`launchctl.design.flown.FlownAnalysis`):
+    per break point and requirement, the worst value over the failing slices (with where and
+    how many), and per tilt channel analysed with its guidance point, the bandwidth
+    separation when it is not met. Empty when every requirement is met."""
+    req = fa.requirements
+    rows: list[RequirementRow] = []
+    for p in fa.points:
+        worst: dict[str, list[Any]] = {}  # key -> [value, t_s, n_failing_slices]
+        for i, sl in enumerate(fa.slices):
+            for k, ok in fa.check(i, p).items():
+                if ok:
+                    continue
+                v = None
+                if k in MARGIN_CHECKS:
+                    x = float(getattr(sl.siso[p], MARGIN_CHECKS[k][0]))
+                    v = x if math.isfinite(x) else None
+                w = worst.get(k)
+                if w is None:
+                    worst[k] = [v, sl.t_s, 1]
+                else:
+                    w[2] += 1
+                    if w[0] is not None and (v is None or v < w[0]):  # None (unstable) is the worst
+                        w[0], w[1] = v, sl.t_s
+        for k, (v, t, n) in worst.items():
+            where = f"at t = {t:.1f} s" + (f" (worst of {n} failing slices)" if n > 1 else "")
+            if k in MARGIN_CHECKS:
+                _, unit, lattr = MARGIN_CHECKS[k]
+                lim = float(getattr(req, lattr))
+                if v is None:
+                    rows.append(RequirementRow(f"{k} at {p}", "closed loop unstable", f">= {lim:g} {unit}".rstrip(),
+                                               "", False, ">=", where))
+                else:
+                    rows.append(RequirementRow(f"{k} at {p}", v, lim, unit, False, ">=", where))
+            elif k == "closed_loop_stable":
+                rows.append(RequirementRow(f"{k} at {p}", "unstable", "stable", "", False, "==", where))
+            else:
+                rows.append(RequirementRow(f"{k} at {p}", "not confirmed", "confirmed", "", False, "==", where))
+    sep = fa.separation()
+    for ch, d in sep["channels"].items():
+        if not d["all_ok"]:
+            w = d["worst"]
+            rows.append(RequirementRow(f"bandwidth_separation channel {ch}", w["ratio"], float(sep["required_ratio"]),
+                                       "", False, ">=", f"(attitude / guidance crossover) at t = {w['t_s']:.1f} s"))
+    return rows
+
+
+def joint_design_failures(d: Any, label: str) -> list[str]:
+    """FAIL lines of a joint design (:class:`launchctl.design.system.JointDesign`): the flown-loop
+    requirements of each law (``label``: the margin set) and the design rule's bandwidth
+    separation."""
+    out: list[str] = []
+    for law, fa in d.flown.items():
+        rows = flown_margin_rows(fa) if not fa.all_pass else []
+        out += [format_row(r, label) + f" [{law.upper()}]" for r in rows if not r.name.startswith("bandwidth")]
+    if not d.separation_ok():
+        ratio = d.rule.separation_ratio
+        for law, fa in d.flown.items():
+            for ch, c in fa.separation()["channels"].items():
+                bad = [r for r in c["rows"] if r["ratio"] is not None and r["ratio"] < ratio]
+                if bad:
+                    w = min(bad, key=lambda r: r["ratio"])
+                    out.append(format_row(RequirementRow(
+                        f"bandwidth_separation channel {ch}", w["ratio"], ratio, "", False, ">=",
+                        f"(attitude / guidance crossover) at t = {w['t_s']:.1f} s, {len(bad)} slices failing"),
+                        "the design rule's separation ratio") + f" [{law.upper()}]")
+    return out
+
+
+def alone_margin_rows(worst: dict[str, dict[str, Any]], requirements: Any) -> list[RequirementRow]:
+    """The rows of the attitude-loop-alone view from :func:`launchctl.design.synthesis.worst_margins`."""
+    lim = {"gain_margin_lower_dB": requirements.gain_margin_min_dB, "gain_margin_upper_dB": requirements.gain_margin_min_dB,
+           "phase_margin_deg": requirements.phase_margin_min_deg, "delay_margin_s": requirements.delay_margin_min_s,
+           "disk_margin_alpha": requirements.disk_alpha_min}
+    rows = []
+    for k, w in worst.items():
+        if k not in lim:
+            continue
+        where = f"at t = {w['t_s']:.1f} s, loop {w['loop']}"
+        unit = "" if w.get("unit") in (None, "-") else w["unit"]
+        if w["value"] is None:
+            rows.append(RequirementRow(k, "closed loop unstable", f">= {lim[k]:g} {unit}".rstrip(), "", False, ">=",
+                                       where))
+        else:
+            rows.append(RequirementRow(k, float(w["value"]), float(lim[k]), unit, float(w["value"]) >= lim[k], ">=",
+                                       where))
+    return rows
+
+
 @dataclass
 class VerificationRun:
     """One verification flight: result, metrics, pass/fail, estimator statistics."""
@@ -139,6 +411,10 @@ class VerificationRun:
     @property
     def all_pass(self) -> bool:
         return all(self.passes.values())
+
+    def rows(self, requirements: VerificationRequirements, max_deflection_rad: float) -> list[RequirementRow]:
+        """The verdict rows of this run against ``requirements`` (:func:`requirement_rows`)."""
+        return requirement_rows(self.metrics, requirements, max_deflection_rad, passes=self.passes)
 
     def summary(self) -> dict[str, Any]:
         keep = ("status", "message", "burnout_altitude_m", "burnout_speed_mps", "burnout_flight_path_angle_deg",

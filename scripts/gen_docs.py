@@ -65,6 +65,59 @@ def vehicle_doc() -> str:
     return "\n".join(out) + "\n"
 
 
+#: The exit-status section of docs/cli.md (the convention of launchctl/cli.py; tests/test_exit_codes.py).
+EXIT_STATUS = """## Exit status
+
+Every command follows one convention:
+
+* **0**: every requirement the command checks is met, or the command has no verdict and did
+  what was asked;
+* **1**: a requirement failed; the output (files, stdout, `--json`) is complete and valid;
+* **2**: bad input or a run that could not be done: a usage error, a `ConfigError` (a bad
+  vehicle, gains, program, requirements or store file, a bad option value), an output that
+  exists without `--force`, a file that cannot be read or written, a simulation or trim that
+  cannot be set up, a campaign run that raised, an internal error (its traceback is printed);
+  one line on stderr, nothing half-written;
+* **130**: interrupted (Ctrl-C); every finished output is kept (a campaign resumes with
+  `--resume`).
+
+A failed requirement is named on stdout, one line each, with the measured value, the limit
+and the requirement set that applied:
+
+```
+FAIL alpha: 11.95 deg > 10 deg in run 0 (dispersed set)
+FAIL lift: 56.74 kN > 5 kN (nominal set) [pid/estimated]
+FAIL phase_margin at theta_meas: 39.17 deg < 60 deg at t = 83.0 s (requirements file req.json)
+```
+
+and a passing verdict says which set applied (`PASS: ... (nominal set)`). The verification
+sets are `VerificationRequirements` in `launchctl/verify.py`: **nominal** (the still-air set
+of `lvctl verify` and the study's verification flights: alpha <= 2 deg, lift <= 5 kN, ...)
+and **dispersed** (`VerificationRequirements.dispersed()`, the set a Monte Carlo campaign
+stores and checks: alpha <= 10 deg, lift <= 150 kN, ...); each command prints the set's
+limits in one `requirement set: ...` line. The margin sets are the default
+`MarginRequirements` or the `--requirements` file given.
+
+| command | 0 | 1 | 2 | 130 |
+|---|---|---|---|---|
+| `simulate` | the flight reached the requested stop (`--until`; status `done`) | the flight ended otherwise (`impact` before the stop, `tumbling`, `lost_control`, `diverged`, `t_max`): `FAIL completed: status ...`; the metrics are printed in full | bad option or vehicle, gains or program file | Ctrl-C |
+| `target` | the program is written and its flight is within the target's tolerance (1 km, 0.2 deg by default) | the written program's flight is outside the tolerance (`FAIL burnout altitude error: ...`) | the target is out of reach (`TargetingError`; no program written), `--out` exists, bad input | Ctrl-C |
+| `linearize` | the path is computed (and written with `--out`); no verdict | - | a slice cannot be trimmed (`TrimError`), bad `--times`, `--out` exists | Ctrl-C |
+| `design` | every flown-loop requirement is met at every slice and break point (`--controller both`: of both laws, and the bandwidth separation) | a flown-loop requirement fails (the gains are written, with `all_pass: false`) | bad input, `--out` exists | Ctrl-C |
+| `margins` | the verdict view (the loop that flies; `--view alone`: the attitude loop alone) meets every requirement, and the bandwidth separation when the guidance break points (`--points ..._ref`) are analysed | a requirement fails (the report, if asked, is complete) | bad input, `--report` files exist | Ctrl-C |
+| `verify` | every run (each law, estimated and truth feedback) meets the nominal set | a run fails a requirement | bad input, `--out` or a recording exists | Ctrl-C |
+| `study` | every verdict passes: the burnout target, the joint design, each law's flown-loop margins, the four verification flights (nominal set), each law's Monte Carlo campaign (every run meets the dispersed set) | a verdict fails (the study folder is complete; `STUDY FAILED: ...` names the verdicts) | bad input, a non-empty folder without `--force`, an out-of-reach target | Ctrl-C |
+| `montecarlo run` | every run of the store meets every requirement of the campaign's set (dispersed by default) | a run fails a requirement (the store is complete) | bad input, a store of another configuration, a run that raised (the finished runs are kept) | Ctrl-C (resume with `--resume`) |
+| `montecarlo report` | every run meets every requirement, and (with `--frequency-runs`) every dispersed linear model its margins | the report is written and a run or a model fails | not a campaign store, an empty store, the report exists | Ctrl-C |
+| `montecarlo replay` | the run replays bit for bit and meets every requirement | the replay differs from the stored run, or the run (faithfully replayed) fails a requirement | not a store, no such run, `--rrd` exists | Ctrl-C |
+
+Not part of the exit status: the Monte Carlo's 95 % lower bound against the 99 % goal (the
+standing `shown` / `not shown` / `not met` is reported; a small campaign cannot show the goal),
+the attitude loop alone when the flown loop is the verdict, the nonlinear confirmation of the
+margins (a check of the linear prediction) and the tornado charts.
+"""
+
+
 def cli_doc() -> str:
     from launchctl.cli import build_parser
 
@@ -72,6 +125,7 @@ def cli_doc() -> str:
     out = ["# CLI reference", "", "Generated by `python scripts/gen_docs.py` from the argument parser.",
            "Usage and configuration errors print one line on stderr and exit with status 2;",
            "`--json` prints one JSON object; outputs are never overwritten without `--force`.", "",
+           EXIT_STATUS,
            "```", ap.format_help().rstrip(), "```", ""]
     sub = next(a for a in ap._actions if a.__class__.__name__ == "_SubParsersAction")
     for name, p in sub.choices.items():  # type: ignore[attr-defined]

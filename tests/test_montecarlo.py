@@ -23,6 +23,7 @@ from launchctl.montecarlo import MARGIN_NAMES
 from launchctl.montecarlo_report import (
     _Runs,
     campaign_digest,
+    campaign_failures,
     failure_drivers,
     replay,
     write_mc_report,
@@ -309,12 +310,16 @@ def test_failure_drivers_find_the_planted_cause():
 @pytest.mark.parametrize("law", ["pid", "uir"])
 def test_thousand_run_campaign(law, tmp_path):
     store = tmp_path / f"{law}.db"
-    assert main(["montecarlo", "run", "--runs", "1000", "--controller", law, "--workers", "2", "--store", str(store),
-                 "--seed", "2024", "--quiet"]) == 0
+    rc = main(["montecarlo", "run", "--runs", "1000", "--controller", law, "--workers", "2", "--store", str(store),
+               "--seed", "2024", "--quiet"])
+    # exit 0 when every run meets every requirement, 1 when a run fails one (docs/cli.md, "Exit status")
+    assert rc == (1 if campaign_failures(store)["n_failed"] else 0)
     rep = tmp_path / "report"
-    assert main(["montecarlo", "report", str(store), "--out", str(rep), "--frequency-runs", "20", "--tornado"]) == 0
+    rc = main(["montecarlo", "report", str(store), "--out", str(rep), "--frequency-runs", "20", "--tornado"])
     html = (rep / "mc_report.html").read_text(encoding="utf-8")
     doc = json.loads((rep / "mc_report.json").read_text(encoding="utf-8"))
+    # the report: 1 also when a dispersed linear model fails its margins
+    assert rc == (1 if doc["failures"]["n_failed"] or not all(r["all_pass"] for r in doc["frequency"]["runs"]) else 0)
     assert doc["campaign"]["n_done"] == 1000
     # the report states the bound reached, for every requirement and for all together
     for k, r in doc["requirements"].items():
