@@ -492,7 +492,9 @@ def wind_alpha_system(sl: Any, law: str, g: np.ndarray, cfg: FlownLoopConfig) ->
     ``dX/dt = A_cl X + b_w w``, ``alpha = c_a X + d_aw w``: ``A_cl`` the closed flown loop,
     ``b_w`` its wind input (the plant's and the guidance's, through the law and the holds),
     ``c_a``, ``d_aw`` the slice's alpha output row. :func:`wind_alpha_interconnect` builds the
-    same transfer from python-control's named interconnect (the tests compare the two).
+    same transfer from python-control's named interconnect (the tests compare the two); it
+    is used instead when alpha reads a state the flown loop drops (the altitude, when the
+    vehicle file's steady wind varies with it at the operating point).
     """
     fl = build_flown_loop(sl, law, g, cfg)
     i_a = LIN_OUTPUTS.index("alpha")
@@ -501,7 +503,9 @@ def wind_alpha_system(sl: Any, law: str, g: np.ndarray, cfg: FlownLoopConfig) ->
     kept = [LIN_STATES.index(nm) for nm in fl.state_names[:fl.n_plant] if nm in LIN_STATES]
     dropped = [j for j in range(len(LIN_STATES)) if j not in kept]
     if np.any(row[dropped] != 0):
-        raise ConfigError(f"slice t = {sl.data['t_s']:g} s: alpha reads a state the flown loop drops")
+        # alpha reads a state no loop reads (the altitude, through a wind that varies with
+        # it): the flown loop's matrices have dropped it, the named interconnect keeps it
+        return wind_alpha_interconnect(sl, law, g, cfg)
     c = np.zeros((1, fl.A0.shape[0]))
     for k, nm in enumerate(fl.state_names[:fl.n_plant]):
         if nm in LIN_STATES:
