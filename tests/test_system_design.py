@@ -359,3 +359,27 @@ def test_wind_alpha_matrices_equal_the_named_interconnect(path, veh, law):
         ref = np.asarray(S.wind_alpha_interconnect(sl, law, g, cfg)(w)).ravel()
         err = np.abs(fast - ref) / np.maximum(np.abs(ref), 1e-12)
         assert float(err.max()) < 1e-7, (law, i, float(err.max()))
+
+
+def test_wind_alpha_with_a_steady_wind_that_varies_with_altitude(veh):
+    """With the vehicle file's steady wind on, alpha at the operating point depends on the
+    altitude (the wind profile's gradient), a state the flown loop's matrices drop: the
+    transfer then comes from the named interconnect, which keeps it (found by ``lvctl study``
+    on a windy vehicle, which stopped with an error before)."""
+    from launchctl.verify import default_schedule
+
+    windy = replace(veh, wind=replace(veh.wind, peak_speed_mps=30.0))
+    p = linearize_path(windy, [55.0, 80.0], program=default_program())
+    from launchctl.linearize import LIN_OUTPUTS, LIN_STATES
+
+    # the case: alpha reads the altitude (measured 2.0e-5 and 7.2e-6 rad/m)
+    assert all(abs(np.asarray(sl.C)[LIN_OUTPUTS.index("alpha"), LIN_STATES.index("dz_E")]) > 1e-6 for sl in p.slices)
+    cfg = FlownLoopConfig.from_vehicle(windy)
+    sched = default_schedule("pid")
+    w = 1j * S.TURBULENCE_OMEGA
+    for sl in p.slices:
+        g = sched.at(sl.data["t_s"])
+        got = np.asarray(S.wind_alpha_system(sl, "pid", g, cfg)(w)).ravel()
+        ref = np.asarray(S.wind_alpha_interconnect(sl, "pid", g, cfg)(w)).ravel()
+        np.testing.assert_allclose(got, ref, rtol=1e-7, atol=0)
+        assert S.wind_alpha_response(sl, "pid", g, cfg) is not None
