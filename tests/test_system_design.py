@@ -383,3 +383,25 @@ def test_wind_alpha_with_a_steady_wind_that_varies_with_altitude(veh):
         ref = np.asarray(S.wind_alpha_interconnect(sl, "pid", g, cfg)(w)).ravel()
         np.testing.assert_allclose(got, ref, rtol=1e-7, atol=0)
         assert S.wind_alpha_response(sl, "pid", g, cfg) is not None
+
+
+def test_final_check_reusing_the_search_equals_a_fresh_analysis(design, veh):
+    """The final check takes the pitch-plane break points from the path-gain search's
+    passing candidate (the same loops: the load relief chosen after it enters only through
+    the wind input). Every margin of every slice and break point must be what a fresh
+    analysis of the final path gives, bit for bit (compared by repr, NaN included)."""
+    from launchctl.design.flown import ALL_POINTS
+
+    n_slices = len(design.path.slices)
+    # 2 laws x every slice x the 4 pitch-plane points of the search (xi_cmd, phi_meas, p_meas, phi_ref)
+    assert design.reused_margins == 2 * n_slices * len(S.CHANNEL_POINTS["x"])
+    cfg = FlownLoopConfig.from_vehicle(veh)
+    for law, fa in design.flown.items():
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            fresh = analyse_flown(design.path, design.schedules[law], MarginRequirements(), cfg,
+                                  mimo=False, points=tuple(ALL_POINTS))
+        for a, b in zip(fa.slices, fresh.slices, strict=True):
+            for p in ALL_POINTS:
+                assert repr(a.siso[p]) == repr(b.siso[p]), (law, a.t_s, p)
+                assert a.verified[p] == b.verified[p], (law, a.t_s, p)

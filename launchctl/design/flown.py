@@ -560,7 +560,8 @@ def classify_poles(fl: FlownLoop, *, slow_rad_s: float = 0.1) -> dict[str, Any]:
 def flown_slice_margins(sl: Any, law: str, g: np.ndarray, cfg: FlownLoopConfig | None = None, *,
                         points: tuple[str, ...] | None = None, mimo: bool = True,
                         omega: np.ndarray | None = None, nyquist: bool = False,
-                        mode_study: bool = True) -> FlownSliceMargins:
+                        mode_study: bool = True,
+                        precomputed: dict[str, tuple[LoopMargins, dict[str, bool]]] | None = None) -> FlownSliceMargins:
     """Every margin of the flown loop of one slice (see :class:`FlownSliceMargins`).
 
     The margins are checked against closed-loop eigenvalues (:func:`verify_margins`);
@@ -568,8 +569,13 @@ def flown_slice_margins(sl: Any, law: str, g: np.ndarray, cfg: FlownLoopConfig |
     integrators in vacuum and out of plane make the count fragile, and it costs about
     half of the time). ``mode_study`` adds the eigenvalues with the altitude free and with
     the guidance's feedback removed (``pole_info["unfrozen"]``, ``"unstable_without_guidance"``,
-    ``"neutral_without_guidance"``, ``"n_held_by_guidance"``).
+    ``"neutral_without_guidance"``, ``"n_held_by_guidance"``). ``precomputed`` maps break
+    points to their ``(LoopMargins, verified)`` already computed on this very loop (the
+    guidance search's, see :func:`launchctl.design.system.design_flight_control`): those
+    points are taken as given (only with the default grid and ``nyquist=False``).
     """
+    if precomputed and (omega is not None or nyquist):
+        raise ConfigError("precomputed margins hold only for the default grid without the Nyquist count")
     fl = build_flown_loop(sl, law, g, cfg)
     pts = tuple(BREAK_POINTS) if points is None else points
     for p in pts:
@@ -579,6 +585,9 @@ def flown_slice_margins(sl: Any, law: str, g: np.ndarray, cfg: FlownLoopConfig |
     siso: dict[str, LoopMargins] = {}
     verified: dict[str, dict[str, bool]] = {}
     for p in pts:
+        if precomputed and p in precomputed:
+            siso[p], verified[p] = precomputed[p]
+            continue
         L = prepare_loop(fl.loop(p))
         siso[p] = loop_margins(L, w, nyquist=nyquist)
         verified[p] = verify_margins(L, siso[p])
@@ -996,7 +1005,8 @@ def least_damped(poles: np.ndarray) -> dict[str, float] | None:
 
 
 def analyse_flown(path: Any, schedule: Any, req: Any = None, cfg: FlownLoopConfig | None = None, *,
-                  mimo: bool = True, points: tuple[str, ...] | None = None) -> FlownAnalysis:
+                  mimo: bool = True, points: tuple[str, ...] | None = None,
+                  precomputed: dict[int, dict[str, tuple[LoopMargins, dict[str, bool]]]] | None = None) -> FlownAnalysis:
     """Flown-loop margins of ``schedule`` at every slice of ``path`` (see the module docstring).
 
     Parameters
@@ -1012,6 +1022,9 @@ def analyse_flown(path: Any, schedule: Any, req: Any = None, cfg: FlownLoopConfi
         Also the simultaneous disk margins at the plant input and output.
     points : tuple of str, optional
         Break points (default all of :data:`BREAK_POINTS`).
+    precomputed : dict, optional
+        Per slice index, margins already computed on the same loops
+        (:func:`flown_slice_margins`' ``precomputed``).
     """
     from .requirements import MarginRequirements
 
@@ -1027,7 +1040,7 @@ def analyse_flown(path: Any, schedule: Any, req: Any = None, cfg: FlownLoopConfi
     study = {0, len(path.slices) - 1, int(np.argmin(np.abs(mach - 1.0))), int(np.argmax(q))}
     for i, sl in enumerate(path.slices):
         out.append(flown_slice_margins(sl, schedule.law, schedule.at(sl.data["t_s"]), cfg, points=points, mimo=mimo,
-                                       mode_study=i in study))
+                                       mode_study=i in study, precomputed=(precomputed or {}).get(i)))
     return FlownAnalysis(schedule.law, out, req, cfg, dict(path.meta or {}))
 
 

@@ -184,7 +184,9 @@ class FlightControlDesign:
     ``flown[law]`` is the final flown-loop analysis (every slice, every break point);
     ``search`` the candidates the guidance rule tried (channel, gain, law, whether it
     passed, the first failing slice and check); ``load_relief`` the turbulence score of
-    each load-relief candidate; ``timings_s`` where the time went.
+    each load-relief candidate; ``timings_s`` where the time went; ``reused_margins`` the
+    number of (law, slice, break point) margins of the final check taken from the last
+    guidance search instead of computed again (the same loops, see :func:`_reusable`).
     """
 
     pid: DesignResult
@@ -196,6 +198,7 @@ class FlightControlDesign:
     search: list[dict[str, Any]] = field(default_factory=list)
     load_relief: list[dict[str, Any]] = field(default_factory=list)
     timings_s: dict[str, float] = field(default_factory=dict)
+    reused_margins: int = 0
 
     @property
     def schedules(self) -> dict[str, Any]:
@@ -265,16 +268,21 @@ def _check_slice(sm: Any, req: MarginRequirements, points: tuple[str, ...], ch: 
 
 
 def _check_law(p2: Any, law: str, sched: Any, req: MarginRequirements, cfg: FlownLoopConfig, ch: str,
-               value: float, order: list[int], ratio_min: float) -> dict[str, Any]:
+               value: float, order: list[int], ratio_min: float, keep: bool = False) -> dict[str, Any]:
     """One law's check of one guidance candidate: the channel's break points slice by slice
-    in ``order``, stopping at the first failing slice (a worker process's job)."""
+    in ``order``, stopping at the first failing slice (a worker process's job). ``keep``
+    returns the margins too (``row["margins"][i][point] = (LoopMargins, verified)``)."""
     lc = SEARCH_CHANNEL[ch]
     row: dict[str, Any] = {"channel": ch, "gain": CHANNEL_GAIN[ch], "value": float(value), "law": law,
                            "pass": True, "slices_checked": 0, "first_failure": None}
+    if keep:
+        row["margins"] = {}
     for i in order:
         sl = p2.slices[i]
         sm = flown_slice_margins(sl, law, sched.at(sl.data["t_s"]), cfg, points=CHANNEL_POINTS[lc],
                                  mimo=False, mode_study=False)
+        if keep:
+            row["margins"][i] = {p: (sm.siso[p], sm.verified[p]) for p in CHANNEL_POINTS[lc]}
         row["slices_checked"] += 1
         bad = _check_slice(sm, req, CHANNEL_POINTS[lc], lc, ratio_min)
         if bad:
@@ -290,7 +298,7 @@ CHECK_CHUNK = 5
 
 def _check_candidate(p2: Any, schedules: dict[str, Any], req: MarginRequirements, cfg: FlownLoopConfig,
                      ch: str, value: float, order: list[int], ratio_min: float,
-                     pool: Any = None, serial_all_laws: bool = False) -> list[dict[str, Any]]:
+                     pool: Any = None, serial_all_laws: bool = False, keep: bool = False) -> list[dict[str, Any]]:
     """Every law's check of one guidance candidate, slice by slice in ``order``; one row per law.
 
     Serial (``pool`` None): law after law, each stopping at its first failing slice, and
@@ -307,7 +315,7 @@ def _check_candidate(p2: Any, schedules: dict[str, Any], req: MarginRequirements
     if pool is None:
         rows = []
         for law in laws:
-            rows.append(_check_law(p2, law, schedules[law], req, cfg, ch, value, order, ratio_min))
+            rows.append(_check_law(p2, law, schedules[law], req, cfg, ch, value, order, ratio_min, keep))
             rows[-1]["complete"] = True
             if not rows[-1]["pass"] and not serial_all_laws:
                 break
@@ -324,7 +332,7 @@ def _check_candidate(p2: Any, schedules: dict[str, Any], req: MarginRequirements
     while True:
         while nxt < len(jobs) and len(running) < depth and jobs[nxt][0] <= stop:
             ci, law = jobs[nxt]
-            fut = pool.submit(_check_law, p2, law, schedules[law], req, cfg, ch, value, chunks[ci], ratio_min)
+            fut = pool.submit(_check_law, p2, law, schedules[law], req, cfg, ch, value, chunks[ci], ratio_min, keep)
             running[fut] = (ci, law)
             nxt += 1
         if not running:
@@ -342,17 +350,39 @@ def _check_candidate(p2: Any, schedules: dict[str, Any], req: MarginRequirements
     for law in laws:
         row: dict[str, Any] = {"channel": ch, "gain": CHANNEL_GAIN.get(ch), "value": float(value), "law": law,
                                "pass": True, "slices_checked": 0, "first_failure": None, "complete": True}
+        if keep:
+            row["margins"] = {}
         for ci in range(len(chunks)):
             r = done.get((ci, law))
             if r is None:
                 row["pass"], row["complete"] = None, False
                 break
             row["slices_checked"] += r["slices_checked"]
+            if keep:
+                row["margins"].update(r["margins"])
             if not r["pass"]:
                 row["pass"], row["first_failure"] = False, r["first_failure"]
                 break
         rows.append(row)
     return rows
+
+
+def _reusable(final_path: Any, p2: Any) -> bool:
+    """True when every flown loop of ``final_path`` is the one of ``p2``: the same plant
+    matrices and the same flight-computer linearization except the wind feedback
+    (``guid_w``: the load relief enters the loop only through the wind input)."""
+    if len(final_path.slices) != len(p2.slices):
+        return False
+    for a, b in zip(final_path.slices, p2.slices, strict=True):
+        for k in ("A", "B", "C", "D"):
+            if not np.array_equal(np.asarray(getattr(a, k)), np.asarray(getattr(b, k))):
+                return False
+        if a.fc is None or b.fc is None or set(a.fc) != set(b.fc):
+            return False
+        for k in a.fc:
+            if k != "guid_w" and not np.array_equal(np.asarray(a.fc[k]), np.asarray(b.fc[k])):
+                return False
+    return True
 
 
 def _with_allowance(req: MarginRequirements, rule: GuidanceDesignRule) -> MarginRequirements:
@@ -364,7 +394,10 @@ def _with_allowance(req: MarginRequirements, rule: GuidanceDesignRule) -> Margin
 
 def _try_gain(path: Any, vehicle: Any, program: Any, ch: str, value: float, schedules: dict[str, Any],
               req: MarginRequirements, cfg: FlownLoopConfig, rule: GuidanceDesignRule,
-              pool: Any = None) -> tuple[Any, list[dict[str, Any]]]:
+              pool: Any = None, keep: bool = False) -> tuple[Any, list[dict[str, Any]], Any]:
+    """Check one candidate value of a guidance gain: ``(program or None, search rows, kept)``;
+    ``kept`` (with ``keep``, for a passing candidate) is ``(path, {law: margins})``, the
+    relinearized path and the margins computed on it (:func:`_check_law`)."""
     from ..linearize import relinearize_guidance
 
     prog = replace(program, **{CHANNEL_GAIN[ch]: float(value)})
@@ -373,9 +406,14 @@ def _try_gain(path: Any, vehicle: Any, program: Any, ch: str, value: float, sche
     # high dynamic pressure first (the attitude loops' tightest slices); the terminal
     # guidance's gains and the cross-range integral's grow toward burnout: last slices first
     order = _slice_order(p2) if ch not in ("terminal", "y_integral") else list(range(len(p2.slices)))[::-1]
-    rows = _check_candidate(p2, schedules, req, cfg, ch, value, order, rule.separation_ratio, pool)
+    rows = _check_candidate(p2, schedules, req, cfg, ch, value, order, rule.separation_ratio, pool, keep=keep)
     ok_all = all(r["pass"] is True for r in rows) and len(rows) == len(schedules)
-    return (prog if ok_all else None), rows
+    kept = None
+    if keep:  # the margins leave the rows (the search table); a passing candidate keeps them
+        margins = {r["law"]: r.pop("margins") for r in rows}
+        if ok_all:
+            kept = (p2, margins)
+    return (prog if ok_all else None), rows, kept
 
 
 def _schedule_crossrange(path: Any, vehicle: Any, program: Any, schedules: dict[str, Any],
@@ -451,8 +489,9 @@ def _relief_responses(p0: Any, p1: Any, law: str, sched: Any, cfg: FlownLoopConf
     return out
 
 
-def _final_check(path: Any, sched: Any, req: MarginRequirements, cfg: FlownLoopConfig) -> FlownAnalysis:
-    return analyse_flown(path, sched, req, cfg, mimo=False, points=tuple(ALL_POINTS))
+def _final_check(path: Any, sched: Any, req: MarginRequirements, cfg: FlownLoopConfig,
+                 precomputed: dict[int, dict[str, Any]] | None = None) -> FlownAnalysis:
+    return analyse_flown(path, sched, req, cfg, mimo=False, points=tuple(ALL_POINTS), precomputed=precomputed)
 
 
 def _law_pool(workers: int) -> Any:
@@ -611,10 +650,14 @@ def design_flight_control(vehicle: Any, path: Any, program: Any, *, req: MarginR
         if getattr(program, "terminal_gain", 0.0) > 0:
             searches.append(("terminal", rule.terminal_freeze_ladder_s, False))
         searches.append(("x", rule.path_gain_ladder, True))
-        for ch, ladder, largest_first in searches:
+        reuse = None  # the last search's passing candidate: (its path, margins per law)
+        for k_s, (ch, ladder, largest_first) in enumerate(searches):
             chosen = None
+            last = k_s == len(searches) - 1  # its passing candidate's margins serve the final check
             for v in sorted(set(float(x) for x in ladder), reverse=largest_first):
-                cand, rows = _try_gain(path, vehicle, prog, ch, v, schedules, req, cfg, rule, pool)
+                cand, rows, kept = _try_gain(path, vehicle, prog, ch, v, schedules, req, cfg, rule, pool, keep=last)
+                if kept is not None:
+                    reuse = kept
                 search += rows
                 if cand is not None:
                     chosen = cand
@@ -669,17 +712,24 @@ def design_flight_control(vehicle: Any, path: Any, program: Any, *, req: MarginR
 
         t3 = time.perf_counter()
         final_path = relinearize_guidance(path, vehicle, prog)
+        # the last search's passing candidate flies the same loops (the load relief chosen
+        # since enters only through the wind): its break points are not computed again
+        pre: dict[str, Any] = {law: None for law in schedules}
+        if reuse is not None and _reusable(final_path, reuse[0]):
+            pre = {law: reuse[1].get(law) for law in schedules}
+        n_reused = sum(len(m) for v in pre.values() if v for m in v.values())
         if pool is not None:
-            ff = {law: pool.submit(_final_check, final_path, sched, req, cfg) for law, sched in schedules.items()}
+            ff = {law: pool.submit(_final_check, final_path, sched, req, cfg, pre[law])
+                  for law, sched in schedules.items()}
             flown = {law: f.result() for law, f in ff.items()}
         else:
-            flown = {law: _final_check(final_path, sched, req, cfg) for law, sched in schedules.items()}
+            flown = {law: _final_check(final_path, sched, req, cfg, pre[law]) for law, sched in schedules.items()}
         timings["final_check"] = time.perf_counter() - t3
     finally:
         if pool is not None:
             pool.shutdown(wait=True, cancel_futures=True)
     timings["total"] = time.perf_counter() - t0
-    return FlightControlDesign(pid, uir, prog, final_path, flown, rule, search, relief, timings)
+    return FlightControlDesign(pid, uir, prog, final_path, flown, rule, search, relief, timings, n_reused)
 
 
 def save_design(design: FlightControlDesign, out: Any, *, vehicle: Any, command: str = "") -> None:
