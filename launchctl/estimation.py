@@ -42,6 +42,27 @@ def _exp_quat(w: np.ndarray, dt: float) -> np.ndarray:
     return np.array([math.cos(0.5 * th), a[0] * s, a[1] * s, a[2] * s])
 
 
+def mekf_matrices(si: SensorSI) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The filter's initial covariance ``P0`` (9, 9), measurement matrix ``H`` (3, 9),
+    measurement noise ``R`` (3, 3), process noise ``Q`` (9, 9) and the constant part of
+    the transition matrix ``F`` (9, 9): shared by :class:`AttitudeEstimator` and the
+    compiled flight computer (:mod:`launchctl.core.sensed`), so both start from the same bits."""
+    P0 = np.diag([si.init_sigma**2] * 3 + [max(si.bias_sigma, 1e-12) ** 2] * 3
+                 + [max(si.mis_sigma, 1e-12) ** 2] * 3)
+    H = np.hstack([np.eye(3), np.zeros((3, 3)), np.eye(3)])
+    R = np.eye(3) * max(si.att_sigma, 1e-9) ** 2
+    dt = si.gyro_period
+    Q = np.diag([si.arw**2 * dt] * 3 + [si.brw**2 * dt] * 3 + [0.0] * 3)
+    F = np.eye(9)
+    F[0:3, 3:6] = -np.eye(3) * dt
+    return P0, H, R, Q, F
+
+
+def history_length(si: SensorSI) -> int:
+    """Length of the gyro-increment history that compensates the attitude latency."""
+    return max(1, int(round(si.att_latency / si.gyro_period)) + 1)
+
+
 class AttitudeEstimator:
     """MEKF estimating attitude, body rates and gyro biases (see module docstring)."""
 
@@ -53,16 +74,9 @@ class AttitudeEstimator:
         self.omega = np.zeros(3)
         kf = KalmanFilter(dim_x=9, dim_z=3)
         kf.x = np.zeros((9, 1))
-        kf.P = np.diag([si.init_sigma**2] * 3 + [max(si.bias_sigma, 1e-12) ** 2] * 3
-                       + [max(si.mis_sigma, 1e-12) ** 2] * 3)
-        kf.H = np.hstack([np.eye(3), np.zeros((3, 3)), np.eye(3)])
-        kf.R = np.eye(3) * max(si.att_sigma, 1e-9) ** 2
+        kf.P, kf.H, kf.R, self._Q, self._F = mekf_matrices(si)
         self.kf = kf
-        dt = si.gyro_period
-        self._Q = np.diag([si.arw**2 * dt] * 3 + [si.brw**2 * dt] * 3 + [0.0] * 3)
-        self._F = np.eye(9)
-        self._F[0:3, 3:6] = -np.eye(3) * dt
-        self._hist: deque[np.ndarray] = deque(maxlen=max(1, int(round(si.att_latency / dt)) + 1))
+        self._hist: deque[np.ndarray] = deque(maxlen=history_length(si))
 
     def predict(self, omega_gyro: np.ndarray) -> None:
         """Propagate one gyro period with a gyro sample (rad/s)."""
@@ -108,4 +122,4 @@ class AttitudeEstimator:
         return euler_from_quat(self.q)
 
 
-__all__ = ["AttitudeEstimator", "qconj"]
+__all__ = ["AttitudeEstimator", "history_length", "mekf_matrices", "qconj"]

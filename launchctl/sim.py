@@ -14,7 +14,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from .config import Vehicle, load_vehicle
-from .core import fcs
+from .core import fcs, sensed
 from .core import integrator as itg
 from .core import model as M
 from .core.frames import euler_from_quat_array, quat_from_euler
@@ -347,7 +347,11 @@ def simulate(vehicle: Vehicle | None = None, *, euler0_rad: Sequence[float] = (0
         ``burnout``, ``apogee``, ``impact``, or a time in s.
     controller : Kernel, PythonController or None
         None holds the nozzles at ``cmd0_rad`` (open loop). Objects with a ``kernel()``
-        method (:class:`launchctl.control.PIDController`, ...) are compiled laws.
+        method (:class:`launchctl.control.PIDController`, ...) are compiled laws. A hook
+        that offers a compiled twin (``compiled_flight_computer``/``absorb_compiled``:
+        :class:`launchctl.flight_computer.EstimatingFlightComputer`) flies it in one
+        compiled call (:func:`launchctl.core.sensed.run_sensed`), other hooks through
+        ``update`` once per flight-computer period.
     guidance : object with ``kernel() -> GuidanceKernel``, GuidanceKernel or None
         Attitude reference; None: vertical, zero roll.
     wind_E_mps : numpy.ndarray (n, 3), optional
@@ -472,6 +476,19 @@ def simulate(vehicle: Vehicle | None = None, *, euler0_rad: Sequence[float] = (0
             torque, ctrl_every, k.fcs_code, k.cparams, cstate, gk.guid_code, gparams, cmd,
             out_every, 0, out_t, out_x, out_aux, out_cmd, out_ref, code, t_until, t_max,
             sim.max_body_rate_radps, events, x_end, np.empty(6), np.empty(6), brk, hist, att_lim, turb)
+    elif (cfc := _compiled_hook(controller, n_steps, ctrl_every)) is not None:
+        # a flight computer that offers its compiled twin (EstimatingFlightComputer):
+        # the whole flight in one compiled call, then the end state back to the object
+        try:
+            n_out, status, t_end = sensed.run_sensed(
+                t0, xs, step0, n_steps, dt, p, breaks, coefs, nz, noise_every, wind, wind_every,
+                torque, ctrl_every, cmd, out_every, out_t, out_x, out_aux, out_cmd, out_ref, code,
+                t_until, t_max, sim.max_body_rate_radps, events, x_end, gk.guid_code, gparams, brk,
+                hist, att_lim, turb, *cfc.arrays())
+        finally:
+            controller.absorb_compiled(cfc)
+        if cfc.fi[sensed.FI_BAD]:
+            raise ConfigError(f"controller.update must return 3 finite commands, got {cmd.copy()!r}")
     elif hasattr(controller, "update"):
         n_out, status, t_end = _run_python_hook(
             controller, t0, xs, step0, n_steps, dt, p, breaks, coefs, nz, noise_every, wind,
@@ -516,6 +533,20 @@ def simulate(vehicle: Vehicle | None = None, *, euler0_rad: Sequence[float] = (0
                            "transient_end_s": float(getattr(guidance, "transient_end_s", 0.0)),
                            "controller": (controller.law or "kernel") if isinstance(controller, Kernel)
                            else ("none" if controller is None else type(controller).__name__)})
+
+
+def _compiled_hook(controller: Any, n_steps: int, ctrl_every: int) -> Any:
+    """The compiled twin of a Python flight-computer hook, or None.
+
+    A hook may offer one with ``compiled_flight_computer(max_ticks)`` (returning the
+    arrays of :func:`launchctl.core.sensed.run_sensed`, or None to fly in Python) and
+    ``absorb_compiled(arrays)`` (taking the end state back);
+    :class:`launchctl.flight_computer.EstimatingFlightComputer` does.
+    """
+    make = getattr(controller, "compiled_flight_computer", None)
+    if make is None or not hasattr(controller, "absorb_compiled"):
+        return None
+    return make(-(-n_steps // ctrl_every) + 1)
 
 
 def _noise_row(nz: np.ndarray, j: int, turb: np.ndarray) -> np.ndarray:
