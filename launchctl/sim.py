@@ -608,7 +608,8 @@ def _run_python_hook(ctrl: Any, t0: float, xs: np.ndarray, step0: int, n_steps: 
     j = min(step // noise_every, nz.shape[0] - 1)
     M.turbulence_update(turb, j, nz, x, u, p, noise_every * dt)
     M.eom(t, x, u, p, breaks, coefs, _noise_row(nz, j, turb), xd, aux)
-    fcs.guidance_ref(guid_code, gparams, t, x, aux, u, ref)
+    # a scratch copy: the first segment's first tick advances the guidance state (once)
+    fcs.guidance_ref(guid_code, gparams.copy(), t, x, aux, u, ref)
     itg._measure(x, meas)
     while done < n_steps:
         c = np.asarray(ctrl.update(t, meas.copy(), ref.copy()), dtype=float)

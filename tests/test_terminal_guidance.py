@@ -365,3 +365,36 @@ def test_crossrange_schedule_equal_rows_fly_like_the_constant(veh):
 def test_crossrange_schedule_bad_input(fields, msg):
     with pytest.raises(ConfigError, match=msg):
         replace(default_program(), crossrange_omega_rad_s=0.1, **fields)
+
+
+@pytest.mark.parametrize("law", ["pid", "uir"])
+def test_a_python_flight_computer_advances_the_guidance_once_per_tick(law):
+    """The same compiled law flown in one compiled run and through a Python flight-computer
+    hook (one 10 ms segment per tick, as the sensed flight computer is flown) must fly the
+    same flight: the terminal guidance keeps state (its thrust average), and the hook path
+    used to advance it twice per tick (once for the hook's reference at the end of a
+    segment, once at the next tick), which moved the burnout by 5.4 m downrange and
+    0.040 m/s (measured, seed 3, PID). What remains (measured with every disturbance on:
+    PID 1.1e-3 m and 1.0e-5 m/s, UIR 2.5e-3 m and 1.2e-4 m/s) comes from the hook's reference being computed at the end of
+    a segment, with that step's held noise in the accelerometer reading, where the
+    compiled tick uses the next step's."""
+    from launchctl.control import make_controller
+    from launchctl.guidance import default_gains
+    from launchctl.sim import simulate
+
+    prog = default_program()
+
+    class Hook:
+        def __init__(self, c):
+            self.c = c
+
+        def update(self, t, meas, ref):
+            return self.c.step(t, meas, ref, 0.01)
+
+    kw = dict(guidance=prog, disturbances="all", seed=3)
+    a = simulate(controller=make_controller(law, default_gains(law=law), 0.14), **kw)
+    b = simulate(controller=Hook(make_controller(law, default_gains(law=law), 0.14)), **kw)
+    assert a.success and b.success
+    d = a.x[-1] - b.x[-1]
+    assert np.max(np.abs(d[0:3])) < 0.01  # m (5.4 m before)
+    assert np.max(np.abs(d[3:6])) < 1e-3  # m/s (0.040 m/s before)

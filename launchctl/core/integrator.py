@@ -277,9 +277,12 @@ def run_loop(t0: float, x0: np.ndarray, step0: int, n_steps_max: int, dt: float,
             break
     for i in range(N_STATE):
         x_end[i] = x[i]
-    # what a flight-computer hook needs at the end of the segment: measurement and reference
+    # what a flight-computer hook needs at the end of the segment: measurement and reference.
+    # The reference comes from a scratch copy of the guidance state: the next segment's first
+    # tick calls the guidance again at this same time and state, and a stateful guidance
+    # (the terminal guidance's thrust average) must advance once per tick, as in one run
     if status != NONFINITE:
         eom(t, x, u, p, breaks, coefs, nz, xn, aux)
-        guidance_ref(guid_code, gparams, t, x, aux, u, ref_out)
+        guidance_ref(guid_code, gparams.copy(), t, x, aux, u, ref_out)
         _measure(x, meas_out)
     return n_out, status, t, k + 1

@@ -495,7 +495,8 @@ def run_sensed(t0: float, xs: np.ndarray, step0: int, n_steps: int, dt: float, p
         row[NZ_TURB_VEL + 1] += turb[7]
         row[NZ_TURB_VEL + 2] += turb[8]
     eom(t, x, u, p, breaks, coefs, row, xd, aux)
-    guidance_ref(guid_code, gparams, t, x, aux, u, ref)
+    # a scratch copy: the first segment's first tick advances the guidance state (once)
+    guidance_ref(guid_code, gparams.copy(), t, x, aux, u, ref)
     _measure(x, meas)
     wk = workspace()
     while done < n_steps:
