@@ -154,6 +154,9 @@ import numpy as np
 from ..config import Vehicle, load_vehicle
 from ..errors import ConfigError
 from ..io import json_safe
+from .blas import blas_threads as _blas_threads
+from .blas import single_thread_blas as _single_thread_blas
+from .blas import worker_init as _worker_init
 
 __all__ = [
     "CHANNELS",
@@ -903,69 +906,6 @@ def _search(setup: SliceSetup, channel: str, kind: str, *, pulse_radps: float, g
                           gain_grid_dB=gain_grid_dB, delay_grid_s=delay_grid_s)
 
 
-_BLAS_SYMBOLS = (("scipy_openblas_get_num_threads64_", "scipy_openblas_set_num_threads64_"),
-                 ("scipy_openblas_get_num_threads", "scipy_openblas_set_num_threads"),
-                 ("openblas_get_num_threads64_", "openblas_set_num_threads64_"),
-                 ("openblas_get_num_threads", "openblas_set_num_threads"))
-_BLAS_FUNCS: list[tuple[Any, Any]] | None = None
-
-
-def _blas_funcs() -> list[tuple[Any, Any]]:
-    """(get, set) thread-count functions of the OpenBLAS libraries loaded in this process."""
-    global _BLAS_FUNCS
-    if _BLAS_FUNCS is None:
-        import ctypes
-
-        funcs: list[tuple[Any, Any]] = []
-        try:
-            with open("/proc/self/maps") as fh:
-                libs = sorted({ln.split()[-1] for ln in fh if "openblas" in ln.lower() and "/" in ln})
-        except OSError:
-            libs = []
-        for path in libs:
-            try:
-                lib = ctypes.CDLL(path)
-            except OSError:
-                continue
-            for get, set_ in _BLAS_SYMBOLS:
-                fg, fs = getattr(lib, get, None), getattr(lib, set_, None)
-                if fg is not None and fs is not None:
-                    funcs.append((fg, fs))
-                    break
-        _BLAS_FUNCS = funcs
-    return _BLAS_FUNCS
-
-
-def _blas_threads(n: int | None) -> int | None:
-    """Set the thread count of the OpenBLAS that NumPy loaded; returns the previous one.
-
-    The growth-rate fit is a few small dense factorizations per trial; multithreaded
-    OpenBLAS on a loaded machine (worker processes side by side) spends most of its time
-    in spinning threads (measured: 25 ms single-threaded, 1.2 s with two threads beside
-    a busy process, per SVD). ``n = None`` only reads the count. Without an OpenBLAS
-    (another BLAS, or no ``/proc``) nothing is changed and None is returned.
-    """
-    prev = None
-    for fg, fs in _blas_funcs():
-        if prev is None:
-            prev = int(fg())
-        if n is not None:
-            fs(int(n))
-    return prev
-
-
-@contextmanager
-def _single_thread_blas() -> Iterator[None]:
-    prev = _blas_threads(1)
-    try:
-        yield
-    finally:
-        if prev is not None and prev != 1:
-            _blas_threads(prev)
-
-
-def _worker_init() -> None:
-    _blas_threads(1)
 
 
 def _job(args: tuple[Any, ...]) -> tuple[tuple[float, str, str, str], Crossing, float]:

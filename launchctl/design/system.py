@@ -304,7 +304,7 @@ def _check_candidate(p2: Any, schedules: dict[str, Any], req: MarginRequirements
     Serial (``pool`` None): law after law, each stopping at its first failing slice, and
     no further law once one has failed (unless ``serial_all_laws``). In parallel: the slices are cut into chunks of
     :data:`CHECK_CHUNK` (in ``order``), and the (chunk, law) jobs go to the pool in that
-    order, two ahead of the free workers; once a chunk fails for any law, no later chunk is
+    order, one per worker; once a chunk fails for any law, no later chunk is
     started, and every law's chunks up to it are completed. So a failure is found about as
     soon as in the serial order while both workers keep busy, and the outcome does not
     depend on the scheduling: the candidate passes when every chunk passes for every law.
@@ -324,7 +324,9 @@ def _check_candidate(p2: Any, schedules: dict[str, Any], req: MarginRequirements
 
     chunks = [order[i:i + CHECK_CHUNK] for i in range(0, len(order), CHECK_CHUNK)]
     jobs = [(ci, law) for ci in range(len(chunks)) for law in laws]
-    depth = int(getattr(pool, "_max_workers", 2)) + 2
+    # one job per worker: a job already handed to a worker cannot be cancelled, and a
+    # deeper queue makes a failing candidate wait for chunks it no longer needs
+    depth = int(getattr(pool, "_max_workers", 2))
     done: dict[tuple[int, str], dict[str, Any]] = {}
     running: dict[Any, tuple[int, str]] = {}
     stop = len(chunks)  # index of the first failing chunk (all chunks until one fails)
@@ -503,7 +505,11 @@ def _law_pool(workers: int) -> Any:
         return None
     from concurrent.futures import ProcessPoolExecutor
 
-    return ProcessPoolExecutor(min(int(workers), 2), mp_context=multiprocessing.get_context("fork"))
+    from .blas import worker_init
+
+    # one OpenBLAS thread per worker (launchctl.design.blas: 18.5 s against 15.1 s measured)
+    return ProcessPoolExecutor(min(int(workers), 2), mp_context=multiprocessing.get_context("fork"),
+                               initializer=worker_init)
 
 
 def _frozen_altitude(sl: Any) -> Any:
