@@ -422,9 +422,8 @@ def test_cli_design_then_margins_report(path, designs, tmp_path, capsys):
 def test_design_takes_the_nozzle_from_the_path_not_from_angara_defaults(path):
     """The servo bandwidth and the UIR gain cap come from the vehicle recorded in the path
     (issue 15: they were Angara's 25 rad/s and 0.14 rad as default arguments)."""
-    from launchctl.linearize import LinearPath
-
     from launchctl.config import load_vehicle
+    from launchctl.linearize import LinearPath
 
     short = path.slices[10:13]
     rec = path.meta["nozzle"]

@@ -31,7 +31,16 @@ from numba import njit
 
 from .fcs import attitude_error_body, fcs_step, guidance_ref
 from .frames import euler_from_quat
-from .model import N_AUX, N_STATE, N_TURB, NZ_TURB_VEL, P_TBURN, P_TURB_SIGMA, eom, turbulence_update
+from .model import (
+    N_AUX,
+    N_STATE,
+    N_TURB,
+    NZ_TURB_VEL,
+    P_TBURN,
+    P_TURB_SIGMA,
+    eom,
+    turbulence_update,
+)
 
 # status codes
 RUNNING = 0

@@ -144,8 +144,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable, Iterator, Sequence
-from contextlib import contextmanager
+from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
@@ -154,7 +153,6 @@ import numpy as np
 from ..config import Vehicle, load_vehicle
 from ..errors import ConfigError
 from ..io import json_safe
-from .blas import blas_threads as _blas_threads
 from .blas import single_thread_blas as _single_thread_blas
 from .blas import worker_init as _worker_init
 
