@@ -356,6 +356,7 @@ def predicted_vs_flown(path, gains):
     return rows
 
 
+@pytest.mark.slow  # the previous design's confirmation: 938 flights, 126 s (`make test-slow`)
 def test_predicted_critical_gains_within_1_dB(predicted_vs_flown):
     """Critical gain below 1 everywhere within 1 dB; above 1 within 1 dB where the flights
     found it (the search ends at k = 100, 40 dB: beyond it the prediction must be too)."""
@@ -371,6 +372,7 @@ def test_predicted_critical_gains_within_1_dB(predicted_vs_flown):
 KNOWN_DELAY_MISS = {(86.31, "pid", "y")}
 
 
+@pytest.mark.slow  # the previous design's confirmation: 938 flights, 126 s (`make test-slow`)
 def test_predicted_critical_delay_within_15_percent(predicted_vs_flown):
     for r in predicted_vs_flown:
         if (r["t_s"], r["law"], r["channel"]) in KNOWN_DELAY_MISS:
@@ -379,6 +381,7 @@ def test_predicted_critical_delay_within_15_percent(predicted_vs_flown):
         assert abs(r["d_crit_error_rel"]) <= 0.15, r
 
 
+@pytest.mark.slow
 @pytest.mark.xfail(strict=True, reason=(
     "PID out of plane at max q: the 6DoF's critical extra delay in the 12 s window around "
     "86.31 s is about 20 % below the frozen-time prediction (0.157 s flown, 0.197 s predicted). "

@@ -61,6 +61,8 @@ def _consistency(vehicle, r, duration_s, n_runs=50, workers=2):
     return inside, avg, rms
 
 
+@pytest.mark.slow  # the filterpy reference path, 65 s; the compiled filter that flies is
+# checked the same way in the default run (test_sensed_compiled.py), equal to it within 1e-14
 def test_estimator_is_consistent_over_50_seeded_runs(vehicle, truth_flight):
     # 50 runs of the whole 240 s flight (the misalignment and biases persist over a run,
     # so a short window would test only the 50 draws of those constants)
