@@ -257,3 +257,24 @@ def test_nominal_loop_inside_the_crossrange_ramp_decays() -> None:
     for law, worst in (("pid", -0.1), ("uir", -0.1)):
         tr = fly_trial(prepare_slice(145.0, law), "y", gain=1.0)
         assert tr.stable and tr.rate_per_s is not None and tr.rate_per_s < worst, (law, tr)
+
+
+def _blas_threads_in_worker():
+    from launchctl.design.blas import blas_threads
+
+    return blas_threads(None)
+
+
+def test_a_fresh_spawned_worker_is_held_to_one_blas_thread() -> None:
+    """The confirmation's workers are spawned: the initializer must load NumPy's OpenBLAS
+    before it looks for it (a blas module that did not found nothing, left the threads at the
+    machine's count, and the default confirmation took 140 s instead of 38 s)."""
+    import multiprocessing as mp
+    from concurrent.futures import ProcessPoolExecutor
+
+    from launchctl.design.blas import blas_threads, worker_init
+
+    if blas_threads(None) is None:
+        pytest.skip("NumPy is not linked to an OpenBLAS here")
+    with ProcessPoolExecutor(1, mp_context=mp.get_context("spawn"), initializer=worker_init) as ex:
+        assert ex.submit(_blas_threads_in_worker).result() == 1

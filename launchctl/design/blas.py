@@ -27,6 +27,8 @@ def _blas_funcs() -> list[tuple[Any, Any]]:
     if _BLAS_FUNCS is None:
         import ctypes
 
+        import numpy  # noqa: F401  (loads NumPy's OpenBLAS: a fresh spawned worker has not yet)
+
         funcs: list[tuple[Any, Any]] = []
         try:
             with open("/proc/self/maps") as fh:
