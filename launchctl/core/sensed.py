@@ -152,27 +152,15 @@ def attitude_sample(q_true: np.ndarray, mis: np.ndarray, rn: np.ndarray, ir: int
 
 
 @njit(cache=True)
-def _matmul(a: np.ndarray, b: np.ndarray, out: np.ndarray) -> None:
+def _matmul(a: np.ndarray, b: np.ndarray, out: np.ndarray, bt: bool = False) -> None:
+    """``out = a @ b`` (``bt``: ``a @ b.T``), summed in index order."""
     n, m = a.shape
-    p = b.shape[1]
+    p = b.shape[0] if bt else b.shape[1]
     for i in range(n):
         for j in range(p):
             s = 0.0
             for k in range(m):
-                s += a[i, k] * b[k, j]
-            out[i, j] = s
-
-
-@njit(cache=True)
-def _matmul_bt(a: np.ndarray, b: np.ndarray, out: np.ndarray) -> None:
-    """``out = a @ b.T``."""
-    n, m = a.shape
-    p = b.shape[0]
-    for i in range(n):
-        for j in range(p):
-            s = 0.0
-            for k in range(m):
-                s += a[i, k] * b[j, k]
+                s += a[i, k] * (b[j, k] if bt else b[k, j])
             out[i, j] = s
 
 
@@ -237,7 +225,7 @@ def kf_predict(x: np.ndarray, P: np.ndarray, F: np.ndarray, Q: np.ndarray, wk: n
         x[i] = xn[i]
     fp = wk[1]
     _matmul(F, P, fp)
-    _matmul_bt(fp, F, P)
+    _matmul(fp, F, P, True)
     for i in range(n):
         for j in range(n):
             P[i, j] = P[i, j] + Q[i, j]
@@ -258,7 +246,7 @@ def kf_update(x: np.ndarray, P: np.ndarray, H: np.ndarray, R: np.ndarray, z: np.
             s += H[i, k] * x[k]
         y[i] = z[i] - s
     pht = wk[1, :, :m]
-    _matmul_bt(P, H, pht)
+    _matmul(P, H, pht, True)
     S = wk[0, 1:1 + m, :m]
     _matmul(H, pht, S)
     for i in range(m):
@@ -280,11 +268,11 @@ def kf_update(x: np.ndarray, P: np.ndarray, H: np.ndarray, R: np.ndarray, z: np.
             ikh[i, j] = (1.0 if i == j else 0.0) - ikh[i, j]
     a = wk[4]
     _matmul(ikh, P, a)
-    _matmul_bt(a, ikh, P)
+    _matmul(a, ikh, P, True)
     kr = wk[1, :, :m]
     _matmul(K, R, kr)
     krk = wk[4]
-    _matmul_bt(kr, K, krk)
+    _matmul(kr, K, krk, True)
     for i in range(n):
         for j in range(n):
             P[i, j] = P[i, j] + krk[i, j]
