@@ -18,10 +18,10 @@ demo: $(STAMP)
 test: $(STAMP)
 	$(BIN)/ruff check launchctl
 	$(BIN)/mypy launchctl
-	$(BIN)/pytest -q
+	$(BIN)/pytest -q -n 2 --dist loadfile
 
 test-slow: $(STAMP)
-	$(BIN)/pytest -q -m slow
+	$(BIN)/pytest -q -m slow -n 2 --dist loadfile
 
 bench: $(STAMP)
 	$(BIN)/python benchmarks/run_all.py
