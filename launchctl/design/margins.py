@@ -32,7 +32,7 @@ import cmath
 import math
 import warnings
 from dataclasses import dataclass
-from typing import TypeAlias
+from typing import Any, TypeAlias
 
 import control as ct
 import numpy as np
@@ -426,28 +426,54 @@ def _eval(L: System, s: complex | np.ndarray) -> np.ndarray:
     return np.asarray(val, dtype=np.complex128)
 
 
+_RESOLVENT_CACHE: dict[int, tuple[object, tuple[Any, ...]]] = {}
+
+
+def _resolvent_data(L: ct.StateSpace) -> tuple[Any, ...]:
+    """``(A, B, C, d, I, B as complex)`` of a SISO state space, built once per system object."""
+    hit = _RESOLVENT_CACHE.get(id(L))
+    if hit is not None and hit[0] is L:
+        return hit[1]
+    A = np.asarray(L.A, dtype=float)
+    B = np.asarray(L.B, dtype=float)[:, 0]
+    data = (A, B, np.asarray(L.C, dtype=float)[0], complex(np.asarray(L.D)[0, 0]), np.eye(A.shape[0]),
+            B.astype(np.complex128))
+    if len(_RESOLVENT_CACHE) > 256:
+        _RESOLVENT_CACHE.clear()
+    _RESOLVENT_CACHE[id(L)] = (L, data)
+    return data
+
+
 def _resolvent(L: ct.StateSpace, s: complex | np.ndarray) -> np.ndarray:
     """``D + C (s I - A)^-1 B`` by one batched LU solve per frequency (vectorised), inf at
     a pole; the same value python-control's Horner evaluation (slycot ``tb05ad``, a
     Hessenberg solve per point) returns, without its per-point Python overhead."""
-    A = np.asarray(L.A, dtype=float)
-    B = np.asarray(L.B, dtype=float)[:, 0]
-    C = np.asarray(L.C, dtype=float)[0]
-    d = complex(np.asarray(L.D)[0, 0])
+    A, B, C, d, eye, Bc = _resolvent_data(L)
     sa = np.asarray(s, dtype=np.complex128)
-    flat = sa.reshape(-1)
     n = A.shape[0]
-    M = flat[:, None, None] * np.eye(n)[None, :, :] - A[None, :, :]
+    if sa.ndim == 0:
+        # one frequency (the root and peak refinements): the batched expression below for a
+        # batch of one, without its broadcasting (the same products, the same LAPACK gesv
+        # on the same matrix, the same (1, n) @ C product: bit for bit the same value)
+        with np.errstate(all="ignore"):
+            try:
+                x1 = np.linalg.solve(sa * eye - A, Bc[:, None])[:, 0]
+                v = (d + x1[None, :] @ C)[0]
+            except np.linalg.LinAlgError:
+                return np.asarray(complex(np.inf))
+        return np.asarray(v if cmath.isfinite(v) else complex(np.inf))
+    flat = sa.reshape(-1)
+    M = flat[:, None, None] * eye[None, :, :] - A[None, :, :]
     out = np.empty(flat.shape, dtype=np.complex128)
     with np.errstate(all="ignore"):
         try:
-            x = np.linalg.solve(M, np.broadcast_to(B.astype(np.complex128), (flat.size, n))[..., None])[..., 0]
+            x = np.linalg.solve(M, np.broadcast_to(Bc, (flat.size, n))[..., None])[..., 0]
             out[:] = d + x @ C
         except np.linalg.LinAlgError:
             # a frequency on a pole: point by point, inf there
             for j in range(flat.size):
                 try:
-                    out[j] = d + C @ np.linalg.solve(M[j], B.astype(np.complex128))
+                    out[j] = d + C @ np.linalg.solve(M[j], Bc)
                 except np.linalg.LinAlgError:
                     out[j] = np.inf
     out = np.where(np.isfinite(out), out, np.inf)
