@@ -22,6 +22,7 @@ from pathlib import Path
 from typing import Any, NoReturn
 
 from .errors import LaunchctlError
+from .laws import get_law, law_names
 
 
 class _Parser(argparse.ArgumentParser):
@@ -52,6 +53,9 @@ def _print_lines(lines: Sequence[str], indent: str = "") -> None:
 #: computing on a large cluster; beyond it an argument is a typo, not a plan.
 MAX_RUNS = 1_000_000
 MAX_WORKERS = 256
+#: The largest run index ``montecarlo replay --run`` takes: a store holds at most
+#: ``launchctl.campaign.store.MAX_STORE_RUNS`` (10^8) runs (not imported: lvctl starts fast).
+MAX_RUN_INDEX = 99_999_999
 
 
 class _Help(argparse.ArgumentDefaultsHelpFormatter):
@@ -89,6 +93,21 @@ def _seed(text: str) -> int:
     return v
 
 
+def _int_in(lo: int, hi: int) -> Any:
+    """An argparse type: an integer from ``lo`` to ``hi`` (its error names the range)."""
+
+    def parse(text: str) -> int:
+        try:
+            v: int | None = int(text)
+        except ValueError:
+            v = None
+        if v is None or not lo <= v <= hi:
+            raise argparse.ArgumentTypeError(f"must be an integer from {lo} to {hi}, got {text!r}")
+        return v
+
+    return parse
+
+
 def build_parser() -> argparse.ArgumentParser:
     ap = _Parser(prog="lvctl", description="launchctl: design and verify the attitude control of a "
                  "thrust-vector-controlled launcher first stage (6DoF).")
@@ -111,7 +130,7 @@ def build_parser() -> argparse.ArgumentParser:
                     help="rate of the recorded histories, Hz (default: the vehicle file's)")
     sp.add_argument("--scenario", choices=("vertical", "gravity-turn"), default="vertical",
                     help="vertical: no guidance (attitude reference zero); gravity-turn: the pitch program")
-    sp.add_argument("--controller", choices=("none", "pid", "uir"), default=None,
+    sp.add_argument("--controller", choices=("none", *law_names()), default=None,
                     help="attitude controller (default: none for vertical, pid for gravity-turn)")
     sp.add_argument("--gains", metavar="FILE", default=None,
                     help="gain schedule JSON from `lvctl design` (default: the built-in hand-tuned schedule)")
@@ -125,7 +144,7 @@ def build_parser() -> argparse.ArgumentParser:
     tp.add_argument("--altitude-km", type=float, default=120.0, help="burnout altitude target, km")
     tp.add_argument("--fpa-deg", type=float, default=20.0,
                     help="burnout flight-path angle target, deg above the horizontal")
-    tp.add_argument("--controller", choices=("pid", "uir"), default="pid", help="controller flown")
+    tp.add_argument("--controller", choices=law_names(), default="pid", help="controller flown")
     tp.add_argument("--gains", metavar="FILE", default=None, help="gain schedule JSON")
     tp.add_argument("--out", metavar="FILE", required=True, help="pitch program JSON to write")
     tp.add_argument("--force", action="store_true", help="overwrite --out if it exists")
@@ -138,17 +157,23 @@ def build_parser() -> argparse.ArgumentParser:
                     help="flight times of the slices, s (default: every 5 s from 5 s to burnout, "
                          "plus Ma = 1, max q and burnout)")
     lp.add_argument("--out", metavar="FILE", default=None, help="write the path of linear models (.npz)")
-    lp.add_argument("--force", action="store_true", help="overwrite --out if it exists")
+    lp.add_argument("--mat", metavar="FILE", default=None,
+                    help="also write the path as a MATLAB .mat file: A, B, C, D per slice with the signal "
+                         "names and units, t_s, Mach, dynamic pressure (docs/api.md)")
+    lp.add_argument("--force", action="store_true", help="overwrite --out and --mat if they exist")
     lp.add_argument("--json", action="store_true", help="print one JSON object")
     dp = sub.add_parser("design", help="design the PID and UIR schedules and the guidance gains on the linear "
                                        "models (the loop that flies)", formatter_class=_Help)
-    dp.add_argument("--controller", choices=("both", "pid", "uir"), default="both",
+    dp.add_argument("--controller", choices=("both", *law_names()), default="both",
                     help="both: the two attitude schedules and the guidance gains together, written into the "
                          "folder --out (gains_pid.json, gains_uir.json, program.json, linear_path.npz, "
                          "design.json); pid or uir: "
                          "that schedule alone, for the guidance of --program, written to the file --out")
     dp.add_argument("--out", metavar="OUT", required=True,
                     help="folder (--controller both) or gains JSON (pid, uir) to write")
+    dp.add_argument("--mat", metavar="FILE", default=None,
+                    help="also write the design as a MATLAB .mat file: the linear path (A, B, C, D per "
+                         "slice, signal names and units) and the gain schedules (docs/api.md)")
     dp.add_argument("--path", metavar="FILE", default=None,
                     help="linear path .npz from `lvctl linearize` (default: linearize now)")
     dp.add_argument("--program", metavar="FILE", default=None,
@@ -159,7 +184,7 @@ def build_parser() -> argparse.ArgumentParser:
                     help="margin requirements JSON (keys gain_margin_min_dB, phase_margin_min_deg, "
                          "delay_margin_min_s, disk_alpha_min)")
     dp.add_argument("--delay-ms", type=float, default=20.0, help="flight-computer delay in the loop, ms")
-    dp.add_argument("--force", action="store_true", help="overwrite --out if it exists")
+    dp.add_argument("--force", action="store_true", help="overwrite --out and --mat if they exist")
     dp.add_argument("--json", action="store_true", help="print one JSON object")
 
     mp = sub.add_parser("margins", help="margins of a gain schedule along the flight, and the report",
@@ -190,12 +215,13 @@ def build_parser() -> argparse.ArgumentParser:
     mp.add_argument("--program", metavar="FILE", default=None,
                     help="pitch program JSON: its guidance is the one analysed (with --path: re-differenced on the "
                          "path's operating points) and flown by the confirmation (default: the built-in program)")
-    mp.add_argument("--workers", type=int, default=2, help="processes of the confirmation flights")
+    mp.add_argument("--workers", type=_int_in(1, MAX_WORKERS), default=2,
+                    help=f"processes of the confirmation flights, 1 to {MAX_WORKERS}")
     mp.add_argument("--force", action="store_true", help="overwrite files in --report")
     mp.add_argument("--json", action="store_true", help="print one JSON object")
     vp = sub.add_parser("verify", help="nonlinear verification on noisy sensing (and truth) with Rerun logs",
                         formatter_class=_Help)
-    vp.add_argument("--controller", choices=("pid", "uir", "both"), default="both", help="law(s) to verify")
+    vp.add_argument("--controller", choices=(*law_names(), "both"), default="both", help="law(s) to verify")
     vp.add_argument("--vehicle", metavar="FILE", default=None, help="vehicle TOML file")
     vp.add_argument("--gains-pid", metavar="FILE", default=None, help="PID gains JSON (default: the shipped design)")
     vp.add_argument("--gains-uir", metavar="FILE", default=None, help="UIR gains JSON (default: the shipped design)")
@@ -211,8 +237,10 @@ def build_parser() -> argparse.ArgumentParser:
                         formatter_class=_Help)
     st.add_argument("--out", metavar="DIR", required=True, help="study folder (index.html is written there)")
     st.add_argument("--vehicle", metavar="FILE", default=None, help="vehicle TOML file (default: built-in)")
-    st.add_argument("--mc-runs", type=int, default=16, help="Monte Carlo runs per law")
-    st.add_argument("--workers", type=int, default=2, help="worker processes of the Monte Carlo")
+    st.add_argument("--mc-runs", type=_int_in(1, MAX_RUNS), default=16,
+                    help=f"Monte Carlo runs per law, 1 to {MAX_RUNS:,}")
+    st.add_argument("--workers", type=_int_in(1, MAX_WORKERS), default=2,
+                    help=f"worker processes of the Monte Carlo, 1 to {MAX_WORKERS}")
     st.add_argument("--seed", type=_seed, default=1, help="seed of the verification and the campaign")
     st.add_argument("--force", action="store_true", help="overwrite a non-empty study folder")
     st.add_argument("--quiet", action="store_true", help="no progress lines")
@@ -225,11 +253,12 @@ def build_parser() -> argparse.ArgumentParser:
     mcs = mcp.add_subparsers(dest="mc_command", metavar="ACTION", parser_class=_Parser)
     mr = mcs.add_parser("run", help="run (or resume) a campaign into a store",
                         formatter_class=_Help)
-    mr.add_argument("--runs", type=int, required=True, metavar="N", help="number of runs (1 to 1,000,000)")
-    mr.add_argument("--controller", choices=("pid", "uir"), default="pid", help="control law flown")
+    mr.add_argument("--runs", type=_int_in(1, MAX_RUNS), required=True, metavar="N",
+                    help=f"number of runs, 1 to {MAX_RUNS:,}")
+    mr.add_argument("--controller", choices=law_names(), default="pid", help="control law flown")
     ex = mr.add_mutually_exclusive_group()
-    ex.add_argument("--workers", type=int, default=1, metavar="K",
-                    help="local worker processes, 1 to 256 (1: serial, in this process)")
+    ex.add_argument("--workers", type=_int_in(1, MAX_WORKERS), default=1, metavar="K",
+                    help=f"local worker processes, 1 to {MAX_WORKERS} (1: serial, in this process)")
     ex.add_argument("--scheduler", metavar="ADDR", default=None,
                     help="Dask scheduler address, e.g. tcp://host:8786 (launchctl importable on its workers)")
     mr.add_argument("--store", metavar="FILE", required=True, help="campaign store (SQLite) to write")
@@ -263,11 +292,48 @@ def build_parser() -> argparse.ArgumentParser:
     mrp = mcs.add_parser("replay", help="re-run one run of a store alone and check that it is identical",
                          formatter_class=_Help)
     mrp.add_argument("store_file", metavar="FILE", help="campaign store")
-    mrp.add_argument("--run", type=int, required=True, metavar="I", help="run index (0 .. N-1)")
+    mrp.add_argument("--run", type=_int_in(0, MAX_RUN_INDEX), required=True, metavar="I",
+                     help=f"run index, 0 to N-1 of the store (at most {MAX_RUN_INDEX:,})")
     mrp.add_argument("--rrd", metavar="F", default=None, help="also write a Rerun recording (.rrd) of the flight")
     mrp.add_argument("--force", action="store_true", help="overwrite --rrd if it exists")
     mrp.add_argument("--json", action="store_true", help="print one JSON object")
+    _add_vehicle_set(ap)
     return ap
+
+
+#: Help of ``--set`` (every command that takes ``--vehicle``; docs/vehicle-file.md, "Variants").
+SET_HELP = ("override one key of the vehicle, the value in TOML syntax (engine.thrust_sl_N=2.0e6, "
+            "'vehicle.name=\"test\"'); repeatable, applied in order over the file and its base; validated "
+            "like the file")
+
+
+def _add_vehicle_set(parser: argparse.ArgumentParser) -> None:
+    """Give every (sub)command that takes ``--vehicle`` the ``--set`` option, listed after it."""
+    for action in list(parser._actions):
+        if isinstance(action, argparse._SubParsersAction):
+            for p in action.choices.values():
+                _add_vehicle_set(p)
+    veh = parser._option_string_actions.get("--vehicle")
+    if veh is None or "--set" in parser._option_string_actions:
+        return
+    new = parser.add_argument("--set", dest="vehicle_set", action="append", default=None,
+                              metavar="SECTION.KEY=VALUE", help=SET_HELP)
+    for group in (parser._actions, parser._optionals._group_actions):
+        if veh in group:
+            group.remove(new)
+            group.insert(group.index(veh) + 1, new)
+
+
+def _load_vehicle(a: argparse.Namespace) -> Any:
+    """The vehicle of ``--vehicle`` with the ``--set`` overrides: how every command loads it."""
+    from .config import load_vehicle
+
+    return load_vehicle(a.vehicle, overrides=_vehicle_sets(a))
+
+
+def _vehicle_sets(a: argparse.Namespace) -> tuple[str, ...]:
+    """The ``--set`` items of a command (none for a command without ``--vehicle``)."""
+    return tuple(getattr(a, "vehicle_set", None) or ())
 
 
 def _check_out(path: str, force: bool) -> None:
@@ -309,17 +375,21 @@ def _parse_times(text: str | None) -> list[float] | None:
 def _cmd_linearize(a: argparse.Namespace) -> int:
     import numpy as np
 
-    from .config import load_vehicle
     from .guidance import GravityTurn
     from .linearize import linearize_path
 
     if a.out:
         _check_out(a.out, a.force)
-    veh = load_vehicle(a.vehicle)
+    _check_mat(a)
+    veh = _load_vehicle(a)
     prog = GravityTurn.load(a.program) if a.program else None
     path = linearize_path(veh, _parse_times(a.times), program=prog)
     if a.out:
         path.save(a.out)
+    if a.mat:
+        from .matlab import write_mat
+
+        write_mat(a.mat, path)
     rows = []
     for s in path.slices:
         d = s.data
@@ -331,27 +401,48 @@ def _cmd_linearize(a: argparse.Namespace) -> int:
                      "trim_residual": d["trim_residual"],
                      "poles": [[float(p.real), float(p.imag)] for p in sorted(big, key=lambda z: -z.real)]})
     if a.json:
-        print(json.dumps({"out": a.out, "config_hash": veh.config_hash(), "slices": rows}, allow_nan=False))
+        print(json.dumps({"out": a.out, "mat": a.mat, "config_hash": veh.config_hash(), "slices": rows},
+                         allow_nan=False))
     else:
         print(f"{'t_s':>7} {'Mach':>6} {'qbar_Pa':>9} {'p_aero':>8} {'M_alpha':>9} {'M_delta':>8} {'trim_res':>9}  open-loop poles (rad/s, |p| > 1e-6)")
         for r in rows:
             ps = " ".join(f"{p[0]:+.3f}{p[1]:+.3f}j" if abs(p[1]) > 1e-9 else f"{p[0]:+.3f}" for p in r["poles"])
             print(f"{r['t_s']:7.2f} {r['mach']:6.2f} {r['dynamic_pressure_Pa']:9.0f} {r['unstable_aero_pole_rad_s']:8.4f} "
                   f"{r['M_alpha_per_s2']:9.4f} {r['M_delta_per_s2']:8.3f} {r['trim_residual']:9.1e}  {ps}")
-        if a.out:
-            print(f"wrote {a.out}")
+        for f in (a.out, a.mat):
+            if f:
+                print(f"wrote {f}")
     return 0
+
+
+def _check_mat(a: argparse.Namespace) -> None:
+    """Refuse a bad ``--mat`` before anything is computed: a ``.mat`` name in an existing
+    folder, not an existing file without ``--force``, not ``--out`` itself nor inside a
+    ``--out`` folder (``design --controller both`` replaces that folder whole)."""
+    if not a.mat:
+        return
+    from .errors import ConfigError
+    from .matlab import check_mat_file
+
+    if a.out:
+        mat, out = Path(a.mat).resolve(), Path(a.out).resolve()
+        if mat == out:
+            raise ConfigError(f"--mat {a.mat} is the --out file: give the .mat file another name")
+        if getattr(a, "controller", None) == "both" and out in mat.parents:
+            raise ConfigError(f"--mat {a.mat} is inside the --out folder {a.out}, which the design replaces whole: "
+                              "write it elsewhere")
+    check_mat_file(a.mat)
+    _check_out(a.mat, a.force)
 
 
 def _design_inputs(a: argparse.Namespace) -> tuple[Any, Any, Any, Any, Any]:
     """The vehicle, the linear path, the requirements, the loop config and the program."""
-    from .config import load_vehicle
     from .design.loops import LoopConfig
     from .design.requirements import MarginRequirements
     from .errors import ConfigError
     from .linearize import LinearPath, linearize_path
 
-    veh = load_vehicle(a.vehicle)
+    veh = _load_vehicle(a)
     prog = _design_program(a, veh)
     path = LinearPath.load(a.path) if a.path else linearize_path(veh, program=prog)
     ph = path.meta.get("config_hash")
@@ -403,15 +494,16 @@ def _cmd_design(a: argparse.Namespace) -> int:
     import warnings
 
     from .control import save_gains
-    from .design.synthesis import design_pid, design_uir, worst_margins
+    from .design.synthesis import worst_margins
     from .linearize import relinearize_guidance
 
     _check_out(a.out, a.force)
+    _check_mat(a)
     veh, path, req, cfg, prog = _design_inputs(a)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        fn = design_pid if a.controller == "pid" else design_uir
-        res = fn(path, req, cfg, servo_bandwidth_rad_s=veh.nozzle.servo_bandwidth_radps)
+        res = get_law(a.controller).design(path, req, cfg, servo_bandwidth_rad_s=veh.nozzle.servo_bandwidth_radps,
+                                           max_deflection_rad=veh.nozzle.max_deflection_rad)
     worst = worst_margins(path, res)
     # the verdict is the loop that flies (guidance and every channel closed); the design rule
     # itself works on the attitude loop alone
@@ -429,6 +521,10 @@ def _cmd_design(a: argparse.Namespace) -> int:
                                            "verdict_from": "flown", "alone_all_pass": res.all_pass,
                                            "worst_margins": worst,
                                            "flown_worst_gain_margin_lower_dB": flown_worst})
+    if a.mat:
+        from .matlab import write_mat
+
+        write_mat(a.mat, path, {a.controller: res.schedule})
     from .verify import flown_margin_rows, format_row, margin_set_label
 
     label = margin_set_label(req, a.requirements)
@@ -472,6 +568,7 @@ def _cmd_design_both(a: argparse.Namespace) -> int:
             raise ConfigError(f"{a.out} already holds a design; pass --force to overwrite it")
     if not out.parent.exists():
         raise ConfigError(f"output folder {str(out.parent)!r} does not exist")
+    _check_mat(a)
     veh, path, req, cfg, prog = _design_inputs(a)
     from .design.system import design_to_fixed_point, save_design
 
@@ -479,6 +576,10 @@ def _cmd_design_both(a: argparse.Namespace) -> int:
         warnings.simplefilter("ignore")
         d = design_to_fixed_point(veh, prog, path=path, req=req, loop_config=cfg)
     save_design(d, out, vehicle=veh, command="lvctl " + " ".join(sys.argv[1:]) if sys.argv[1:] else "lvctl design")
+    if a.mat:
+        from .matlab import write_mat
+
+        write_mat(a.mat, d.path, d.schedules)
     s = d.summary()
     row: dict[str, Any] = {"out": str(out), "slices": len(path.slices), "all_pass": d.all_pass,
                            "verdict_from": "flown (guidance and every loop closed), both laws",
@@ -654,14 +755,13 @@ def _cmd_margins(a: argparse.Namespace) -> int:
 def _cmd_verify(a: argparse.Namespace) -> int:
     from pathlib import Path
 
-    from .config import load_vehicle
     from .control import load_gains
     from .errors import ConfigError
     from .guidance import GravityTurn
     from .io import atomic_write_text
     from .verify import VerificationReport, step_comparison, step_times, verify_run
 
-    veh = load_vehicle(a.vehicle)
+    veh = _load_vehicle(a)
     prog = GravityTurn.load(a.program) if a.program else None
     laws = ("pid", "uir") if a.controller == "both" else (a.controller,)
     gains = {"pid": a.gains_pid, "uir": a.gains_uir}
@@ -716,7 +816,8 @@ def _cmd_verify(a: argparse.Namespace) -> int:
         print(f"{'run':<16}" + "".join(f"{k[:14]:>15}" for k in keys) + "  verdict")
         for r in rep.runs:
             s = r.summary()
-            print(f"{r.law + '/' + r.feedback:<16}" + "".join(f"{s[k]:>15.4g}" for k in keys) + "  "
+            print(f"{r.law + '/' + r.feedback:<16}" + "".join(f"{s[k]:>15.4g}" if isinstance(s.get(k), int | float) else f"{'n/a':>15}"
+                                                      for k in keys) + "  "
                   + ("PASS" if r.all_pass else "FAIL: " + ",".join(k for k, v in r.passes.items() if not v)))
             if "estimator" in s:
                 e = s["estimator"]
@@ -746,8 +847,8 @@ def _cmd_study(a: argparse.Namespace) -> int:
     if not (1 <= a.mc_runs <= MAX_RUNS and 1 <= a.workers <= MAX_WORKERS):
         raise ConfigError(f"--mc-runs must be in [1, {MAX_RUNS}] and --workers in [1, {MAX_WORKERS}], "
                           f"got {a.mc_runs} and {a.workers}")
-    s = run_study(a.out, vehicle_path=a.vehicle, force=a.force, mc_runs=a.mc_runs, workers=a.workers,
-                  seed=a.seed, quiet=a.quiet)
+    s = run_study(a.out, vehicle_path=a.vehicle, vehicle_set=_vehicle_sets(a), force=a.force, mc_runs=a.mc_runs,
+                  workers=a.workers, seed=a.seed, quiet=a.quiet)
     if a.json:
         print(json.dumps(s, allow_nan=False, default=str))
     else:
@@ -758,12 +859,11 @@ def _cmd_study(a: argparse.Namespace) -> int:
 
 
 def _cmd_simulate(a: argparse.Namespace) -> int:
-    from .config import load_vehicle
     from .guidance import GravityTurn, default_program
     from .metrics import flight_metrics
     from .sim import simulate
 
-    veh = load_vehicle(a.vehicle)
+    veh = _load_vehicle(a)
     e = [math.radians(v) for v in a.euler0_deg]
     ctrl_name = a.controller or ("pid" if a.scenario == "gravity-turn" else "none")
     guidance = None
@@ -790,12 +890,11 @@ def _cmd_simulate(a: argparse.Namespace) -> int:
 
 
 def _cmd_target(a: argparse.Namespace) -> int:
-    from .config import load_vehicle
     from .control import load_gains
     from .guidance import BurnoutTarget, target_gravity_turn
 
     _check_out(a.out, a.force)
-    veh = load_vehicle(a.vehicle)
+    veh = _load_vehicle(a)
     tgt = BurnoutTarget(altitude_m=a.altitude_km * 1000.0, flight_path_angle_deg=a.fpa_deg)
     gains = load_gains(a.gains) if a.gains else None
     res = target_gravity_turn(tgt, veh, a.controller, gains)
@@ -841,8 +940,8 @@ def _cmd_montecarlo(a: argparse.Namespace) -> int:
             raise ConfigError(f"{a.rrd} exists; pass --force to overwrite it")
     from .montecarlo_report import failure_lines, replay
 
-    if a.run < 0:
-        raise ConfigError(f"--run must be >= 0, got {a.run}")
+    if not 0 <= a.run <= MAX_RUN_INDEX:
+        raise ConfigError(f"--run must be in [0, {MAX_RUN_INDEX}], got {a.run}")
     res = replay(a.store_file, a.run, rrd=a.rrd)
     if a.json:
         print(json.dumps(res, allow_nan=True, default=str))
@@ -886,7 +985,8 @@ def _mc_run(a: argparse.Namespace) -> int:
     def absolute(p: str | None) -> str | None:
         return None if p is None else str(Path(p).resolve())
 
-    cfg = campaign_config(a.controller, vehicle_path=absolute(a.vehicle), gains_path=absolute(a.gains),
+    cfg = campaign_config(a.controller, vehicle_path=absolute(a.vehicle), vehicle_set=_vehicle_sets(a),
+                          gains_path=absolute(a.gains),
                           program_path=absolute(a.program), history_rate_hz=a.history_rate_hz)
     try:
         s = run_campaign(run_one, cfg, n_runs=a.runs, campaign_seed=a.seed, store_path=a.store,
@@ -1031,6 +1131,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         ap.print_help()
         return EXIT_BAD_INPUT
     try:
+        if _vehicle_sets(a):
+            _load_vehicle(a)  # a bad --set (or vehicle) is refused before anything is computed or written
         handler = {"simulate": _cmd_simulate, "target": _cmd_target,
                    "linearize": _cmd_linearize, "design": _cmd_design, "margins": _cmd_margins,
                    "verify": _cmd_verify, "study": _cmd_study, "montecarlo": _cmd_montecarlo}[a.command]

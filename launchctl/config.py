@@ -5,6 +5,12 @@ has the same sections and keys; every key is required, unknown keys are rejected
 each value is checked against the rule in its field's metadata. Variants for sweeps are
 made with :func:`dataclasses.replace`, never by mutation.
 
+A file may instead name a base (``base = "builtin:angara12"`` or a path, relative to the
+file that names it) and hold only the keys it changes; ``--set SECTION.KEY=VALUE`` on the
+command line (:func:`parse_set`) does the same. Tables merge key by key (:func:`merge_tables`),
+bases chain, and the merged result is validated exactly like a full file, so its
+:meth:`Vehicle.config_hash` is that of the vehicle it describes.
+
 Rules (``metadata["rule"]``):
 
 ``pos``
@@ -25,7 +31,10 @@ import hashlib
 import io
 import json
 import math
+import os
+import re
 import tomllib
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
@@ -178,8 +187,8 @@ class AdjustConfig:
     """Model adjustments, nominal 1.0 / 0.0: what the dispersions act on."""
 
     inertia_scale: float = _f("-", "pos", "factor on J_s and J_zz")
-    cl_alpha_scale: float = _f("-", "pos", "factor on C_L_alpha(Ma)")
-    cd0_scale: float = _f("-", "pos", "factor on C_D0(Ma)")
+    cl_alpha_scale: float = _f("-", "nonneg", "factor on C_L_alpha(Ma) (0: no lift)")
+    cd0_scale: float = _f("-", "nonneg", "factor on C_D0(Ma) (0: no zero-alpha drag)")
     cop_shift_m: float = _f("m", "any", "shift of the CoP station toward the nose")
     nozzle_misalignment_xi_rad: float = _f("rad", "any", "constant offset of xi")
     nozzle_misalignment_zeta_L_rad: float = _f("rad", "any", "constant offset of zeta_L")
@@ -334,9 +343,12 @@ def load_aero_table(path: Path, key: str = "aero.table") -> AeroTable:
     if not np.all(np.diff(mach) > 0):
         i = int(np.argmin(np.diff(mach)))
         raise ConfigError(f"{key}: column mach must be strictly increasing, row {i + 2} ({mach[i + 1]}) <= row {i + 1} ({mach[i]})")
-    for j, col in ((1, "CL_alpha_per_rad"), (2, "CD0"), (3, "cop_station_m")):
-        if not np.all(arr[:, j] > 0):
-            raise ConfigError(f"{key}: column {col} must be > 0 in every row")
+    # zero lift and drag are allowed (a vacuum or upper-stage study); the CoP station is an arm
+    for j, col in ((1, "CL_alpha_per_rad"), (2, "CD0")):
+        if not np.all(arr[:, j] >= 0):
+            raise ConfigError(f"{key}: column {col} must be >= 0 in every row (0: no aerodynamics)")
+    if not np.all(arr[:, 3] > 0):
+        raise ConfigError(f"{key}: column cop_station_m must be > 0 in every row")
     cols = [arr[:, j].copy() for j in range(5)]
     for a in cols:
         a.flags.writeable = False  # frozen vehicle: its tables cannot be edited in place
@@ -392,6 +404,14 @@ def vehicle_from_dict(raw: dict[str, Any], base_dir: Path, source: str = "<dict>
     veh = Vehicle(name=name, source=source, dispersions=disp, **secs)
     validate_vehicle(veh)
     return veh
+
+
+#: Upper limit of ``simulation.t_max_s``, s (docs/vehicle-file.md): the built-in 3000 s covers
+#: the fall back to the ground; an hour is far beyond any first-stage flight.
+MAX_T_MAX_S = 3600.0
+#: Upper limit of ``simulation.t_max_s / simulation.step_s``: the number of RK4 steps a run
+#: may take (its recorded histories are sized by it: at most about 5 GB at one record a step).
+MAX_SIM_STEPS = 10_000_000
 
 
 def validate_vehicle(v: Vehicle) -> None:
@@ -456,28 +476,281 @@ def validate_vehicle(v: Vehicle) -> None:
             raise ConfigError(f"{key} must be <= 1 s, got {lat:g} (milliseconds? 10 ms = 0.01)")
     if s.t_max_s < s.step_s:
         raise ConfigError("simulation.t_max_s must be >= simulation.step_s")
+    if s.t_max_s > MAX_T_MAX_S:
+        raise ConfigError(f"simulation.t_max_s must be <= {MAX_T_MAX_S:g} s (a first stage is back on the "
+                          f"ground within minutes), got {s.t_max_s:g}")
+    if s.t_max_s / s.step_s > MAX_SIM_STEPS:
+        raise ConfigError(f"simulation.t_max_s / simulation.step_s must be <= {MAX_SIM_STEPS:.0e} steps (the "
+                          f"arrays of a run are sized by it), got {s.t_max_s:g} s / {s.step_s:g} s = "
+                          f"{s.t_max_s / s.step_s:.3g}")
 
 
-def load_vehicle(path: str | Path | None = None) -> Vehicle:
-    """Load a vehicle file (default: the built-in Angara-1.2-like vehicle).
+#: How a vehicle file names a built-in vehicle as its base: ``base = "builtin:angara12"``.
+BUILTIN_PREFIX = "builtin:"
+
+#: The longest chain of bases followed (a cycle is reported as a cycle before this).
+MAX_BASE_DEPTH = 32
+
+_BARE_KEY = re.compile(r"[A-Za-z0-9_-]+")
+
+
+def builtin_vehicles() -> dict[str, Path]:
+    """The built-in vehicle files by the name a base gives them (``builtin:NAME``).
+
+    Returns
+    -------
+    dict of str to Path
+        ``{"angara12": .../launchctl/data/angara12.toml, ...}``.
+    """
+    return {q.stem: q for q in sorted(DATA_DIR.glob("*.toml"))}
+
+
+def resolve_base(ref: Any, named_by: Path) -> Path:
+    """The file a ``base`` key names.
+
+    Parameters
+    ----------
+    ref : Any
+        The value of the key: ``"builtin:NAME"`` or a path (``~`` expanded), relative
+        to the file that names it.
+    named_by : Path
+        The vehicle file holding the key.
+
+    Returns
+    -------
+    Path
+        The base vehicle file (not yet read).
 
     Raises
     ------
     ConfigError
-        For any unreadable file, unknown or missing key, or value breaking its rule.
+        For a value that is not a non-empty string, or an unknown built-in name.
     """
-    p = Path(path) if path is not None else DEFAULT_VEHICLE
+    if not isinstance(ref, str) or not ref.strip():
+        raise ConfigError(f"base in {str(named_by)!r} must be \"{BUILTIN_PREFIX}NAME\" or a vehicle file path, "
+                          f"got {ref!r}")
+    if ref.startswith(BUILTIN_PREFIX):
+        known = builtin_vehicles()
+        name = ref[len(BUILTIN_PREFIX):]
+        if name not in known:
+            raise ConfigError(f"base = {ref!r} in {str(named_by)!r} is not a built-in vehicle (known: "
+                              f"{', '.join(BUILTIN_PREFIX + k for k in known)})")
+        return known[name]
+    q = Path(ref).expanduser()
+    return q if q.is_absolute() else named_by.parent / q
+
+
+def merge_tables(base: Mapping[str, Any], over: Mapping[str, Any]) -> dict[str, Any]:
+    """Merge parsed TOML key by key: tables merge recursively, any other value replaces.
+
+    Parameters
+    ----------
+    base, over : Mapping
+        The base's data and the data that overrides it (neither is modified).
+
+    Returns
+    -------
+    dict
+        A new dict: every key of ``base``, with the keys of ``over`` in their place.
+
+    Notes
+    -----
+    A ``[dispersions]`` row whose ``distribution`` changes replaces the base's row whole
+    (a uniform row has ``half_width`` where a normal one has ``sigma3``); otherwise a row
+    merges key by key like any table (``dispersions.cd0.sigma3`` alone changes only the
+    sigma). A key cannot be removed.
+    """
+    out = dict(base)
+    for k, v in over.items():
+        b = out.get(k)
+        if isinstance(b, dict) and isinstance(v, dict):
+            out[k] = merge_tables(b, v)
+        else:
+            out[k] = v
+    bd, od, md = base.get("dispersions"), over.get("dispersions"), out.get("dispersions")
+    if isinstance(bd, dict) and isinstance(od, dict) and isinstance(md, dict):
+        for name, row in od.items():
+            b = bd.get(name)
+            if isinstance(row, dict) and isinstance(b, dict) and "distribution" in row \
+                    and row["distribution"] != b.get("distribution"):
+                md[name] = dict(row)
+    return out
+
+
+def _read_toml(p: Path, what: str) -> dict[str, Any]:
+    """The parsed TOML of one vehicle file (any error a :class:`ConfigError` naming it)."""
     from .io import read_input_bytes
 
-    raw_bytes = read_input_bytes(p, "vehicle file")
+    raw_bytes = read_input_bytes(p, what)
     try:
-        raw = tomllib.loads(raw_bytes.decode("utf-8"))
+        return tomllib.loads(raw_bytes.decode("utf-8"))
     except UnicodeDecodeError:
         raise ConfigError(f"vehicle file {str(p)!r} is not UTF-8 text") from None
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"vehicle file {str(p)!r} is not valid TOML: {exc}") from None
     except (RecursionError, ValueError) as exc:
         raise ConfigError(f"vehicle file {str(p)!r} cannot be parsed ({exc.__class__.__name__})") from None
+
+
+def _absolute_table(raw: dict[str, Any], folder: Path) -> None:
+    """Make ``aero.table`` of one layer absolute, relative to ``folder`` (in place)."""
+    aero = raw.get("aero")
+    if isinstance(aero, dict) and isinstance(aero.get("table"), str) and aero["table"] \
+            and "\x00" not in aero["table"]:
+        aero["table"] = os.path.abspath(folder / aero["table"])
+
+
+def _merged_file(p: Path) -> dict[str, Any]:
+    """The parsed data of ``p`` merged over its chain of bases (``base`` removed).
+
+    The ``aero.table`` of every base is made absolute (relative to the base that names
+    it); the top file's is kept as written (relative to ``p``).
+    """
+    layers: list[dict[str, Any]] = []
+    chain: list[str] = []
+    seen: set[str] = set()
+    q, what = p, "vehicle file"
+    while True:
+        raw = _read_toml(q, what)
+        try:
+            real = os.path.realpath(q)
+        except (OSError, ValueError):
+            real = str(q)
+        chain.append(str(q))
+        if real in seen:
+            raise ConfigError(f"vehicle file {str(p)!r}: its bases form a cycle ({' -> '.join(chain)})")
+        seen.add(real)
+        if layers:
+            _absolute_table(raw, q.parent)
+        ref = raw.pop("base", None)
+        layers.append(raw)
+        if ref is None:
+            break
+        if len(layers) > MAX_BASE_DEPTH:
+            raise ConfigError(f"vehicle file {str(p)!r}: more than {MAX_BASE_DEPTH} bases in a chain")
+        base = resolve_base(ref, q)
+        what = f"base = {ref!r} in {str(q)!r}: vehicle file"
+        q = base
+    merged = layers[-1]
+    try:
+        for raw in reversed(layers[:-1]):
+            merged = merge_tables(merged, raw)
+    except RecursionError:
+        raise ConfigError(f"vehicle file {str(p)!r} cannot be merged with its base (tables nested too deep)") from None
+    return merged
+
+
+def parse_set(item: str) -> tuple[tuple[str, ...], Any]:
+    """Parse one ``--set SECTION.KEY=VALUE`` override (the value in TOML syntax).
+
+    Parameters
+    ----------
+    item : str
+        E.g. ``"engine.thrust_sl_N=2.0e6"``, ``'vehicle.name="test"'``,
+        ``"dispersions.cd0.sigma3=0.2"``.
+
+    Returns
+    -------
+    tuple
+        ``(key path, value)``, e.g. ``(("engine", "thrust_sl_N"), 2000000.0)``.
+
+    Raises
+    ------
+    ConfigError
+        One line naming the key: not ``SECTION.KEY=VALUE``, an unknown section or key,
+        a value that is not TOML, or a number breaking the key's rule (the cross-field
+        rules are checked on the merged vehicle).
+    """
+    text = str(item)
+    shown = text if len(text) <= 80 else text[:77] + "..."
+    if "=" not in text:
+        raise ConfigError(f"--set {shown!r} must be SECTION.KEY=VALUE (e.g. engine.thrust_sl_N=2.0e6)")
+    key, _, value_text = text.partition("=")
+    parts = tuple(k.strip() for k in key.split("."))
+    key = ".".join(parts)
+    if len(parts) < 2 or not all(_BARE_KEY.fullmatch(k) for k in parts):
+        raise ConfigError(f"--set {shown!r} must be SECTION.KEY=VALUE with a dotted key of letters, digits, _ and - "
+                          f"(e.g. engine.thrust_sl_N=2.0e6)")
+    sec = parts[0]
+    allowed = ("vehicle", *_SECTIONS, "dispersions")
+    if sec not in allowed:
+        raise ConfigError(f"--set {key}: [{sec}] is not a known section (known: {', '.join(allowed)})")
+    if sec != "dispersions":
+        known = ["name"] if sec == "vehicle" else [f.name for f in fields(_SECTIONS[sec])]
+        if parts[1] not in known:
+            raise ConfigError(f"--set {key}: {sec}.{parts[1]} is not a known key (known: {', '.join(known)})")
+        if len(parts) > 2:
+            raise ConfigError(f"--set {key}: {sec}.{parts[1]} is a value, not a table: "
+                              f"--set {sec}.{parts[1]}=VALUE")
+    elif len(parts) > 3:
+        raise ConfigError(f"--set {key}: a dispersion is set as dispersions.NAME={{...}} or dispersions.NAME.FIELD=VALUE")
+    if key in ("vehicle.name", "aero.table"):
+        hint = f"a quoted string: --set '{key}=\"...\"'"
+    elif sec == "dispersions":
+        hint = "a number, a quoted string or an inline table {distribution = ..., sigma3 = ..., unit = ...}"
+    else:
+        hint = "a number, e.g. 2.0e6"
+    if "\n" in value_text or "\r" in value_text:
+        raise ConfigError(f"--set {key}: the value must be one line, got {value_text[:40]!r}")
+    try:
+        doc = tomllib.loads("v = " + value_text)
+    except (tomllib.TOMLDecodeError, RecursionError, ValueError):
+        raise ConfigError(f"--set {key}: {value_text[:40]!r} is not a TOML value ({hint})") from None
+    if list(doc) != ["v"]:
+        raise ConfigError(f"--set {key}: {value_text[:40]!r} is not a TOML value ({hint})")
+    value = doc["v"]
+    if sec in _SECTIONS:
+        rule = next(f for f in fields(_SECTIONS[sec]) if f.name == parts[1]).metadata["rule"]
+        if rule != "table":
+            check_number(key, value, rule)  # the same message as in a file
+    return parts, value
+
+
+def _apply_sets(raw: dict[str, Any], overrides: Sequence[str]) -> dict[str, Any]:
+    """``raw`` with each ``--set`` override merged in order (the last one wins)."""
+    for item in overrides:
+        parts, value = parse_set(item)
+        layer: dict[str, Any] = {parts[-1]: value}
+        for k in reversed(parts[:-1]):
+            layer = {k: layer}
+        if parts == ("aero", "table") and isinstance(value, str) and value and "\x00" not in value:
+            layer = {"aero": {"table": os.path.abspath(value)}}  # relative to the current folder
+        raw = merge_tables(raw, layer)
+    return raw
+
+
+def load_vehicle(path: str | Path | None = None, overrides: Sequence[str] = ()) -> Vehicle:
+    """Load a vehicle file (default: the built-in Angara-1.2-like vehicle).
+
+    Parameters
+    ----------
+    path : str or Path, optional
+        The vehicle TOML. A file with a ``base`` key is merged over its chain of bases
+        (:func:`merge_tables`); ``base`` is ``"builtin:NAME"`` or a path relative to the
+        file that names it.
+    overrides : sequence of str
+        ``SECTION.KEY=VALUE`` items (the CLI's ``--set``, :func:`parse_set`), merged in
+        order over the file; a relative ``aero.table`` given here is relative to the
+        current folder.
+
+    Returns
+    -------
+    Vehicle
+        The merged vehicle, validated exactly like a full file: its
+        :meth:`Vehicle.config_hash` is that of the vehicle it describes (a variant equal
+        to its base has the base's hash).
+
+    Raises
+    ------
+    ConfigError
+        For any unreadable file, unknown or missing key, value breaking its rule, bad
+        ``base`` (unknown built-in, missing file, a cycle) or bad override.
+    """
+    p = Path(path) if path is not None else DEFAULT_VEHICLE
+    items = list(overrides)
+    for item in items:  # syntax and single-key rules before any file is read
+        parse_set(item)
+    raw = _apply_sets(_merged_file(p), items)
     return vehicle_from_dict(raw, p.parent, source=str(p))
 
 

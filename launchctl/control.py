@@ -1,8 +1,11 @@
-"""Attitude control laws: PID and UIR, with gains fixed or scheduled in time.
+"""Gain schedules of the attitude control laws, their files, and the laws' flight objects.
 
-Each law is a small object with explicit state (``state``), a ``step`` method for use
-and testing from Python, and a ``kernel()`` that packs it for the compiled simulator
-loop (:mod:`launchctl.core.fcs`, which holds the arithmetic: one implementation).
+The laws themselves are plug-ins (:mod:`launchctl.laws`: PID, UIR, and any law a user
+registers); this module holds what every law shares: the :class:`GainSchedule` (gains per
+loop versus flight time, checked against the law's parameter rules), its JSON file
+(:func:`save_gains`, :func:`load_gains`), and :func:`make_controller`, which asks the
+law for its flight object (compiled laws pack themselves for the simulator loop,
+:mod:`launchctl.core.fcs`, which holds their arithmetic: one implementation).
 
 Loops (the paper's wiring, on body-axis errors, see :mod:`launchctl.core.fcs`):
 loop 0 (x, Phi) -> xi, loop 1 (y, Theta) -> zeta, loop 2 (z, Psi) -> zeta_diff.
@@ -13,18 +16,26 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
-from .core import fcs
 from .errors import ConfigError
-from .sim import Kernel
+from .laws import PID, UIR, get_law
+from .laws import law_names as _law_names
+from .laws.base import LOOPS as LOOPS  # x: Phi -> xi, y: Theta -> zeta, z: Psi -> zeta_diff
+from .laws.base import CompiledLawController, LawController
+from .laws.pid import PIDController
+from .laws.uir import UIRController
 
-LOOPS = ("x", "y", "z")  # x: Phi -> xi, y: Theta -> zeta, z: Psi -> zeta_diff
-PID_PARAMS = ("kp", "ki", "kd", "tf")
-PID_UNITS = ("rad/rad", "rad/(rad s)", "rad/(rad/s)", "s")
-UIR_PARAMS = ("k0", "k1", "k", "mu")
-UIR_UNITS = ("1/s", "1/s", "rad", "rad/s")
+#: The built-in laws' parameter names and units (the laws' own declarations).
+PID_PARAMS = PID.param_names
+PID_UNITS = PID.param_units
+UIR_PARAMS = UIR.param_names
+UIR_UNITS = UIR.param_units
+
+__all__ = ["GainSchedule", "LawController", "CompiledLawController", "PIDController", "UIRController",
+           "make_controller", "compiled_kernel", "save_gains", "load_gains", "gains_from_dict", "uir_from_pid", "LOOPS"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -35,11 +46,11 @@ class GainSchedule:
     ----------
     t_s : numpy.ndarray (n,)
         Strictly increasing times, s.
-    gains : numpy.ndarray (3, 4, n)
-        ``gains[loop, param, i]``, the law's four parameters per loop (PID: kp, ki, kd,
-        tf; UIR: k0, k1, k, mu).
+    gains : numpy.ndarray (3, P, n)
+        ``gains[loop, param, i]``, the law's ``P`` parameters per loop (PID: kp, ki, kd,
+        tf; UIR: k0, k1, k, mu; a plug-in law: its ``param_names``).
     law : str
-        ``pid`` or ``uir``.
+        The law's registered name (:func:`launchctl.laws.law_names`).
     """
 
     t_s: np.ndarray
@@ -48,8 +59,13 @@ class GainSchedule:
     meta: dict = field(default_factory=dict)
 
     def __post_init__(self) -> None:
-        if self.law not in ("pid", "uir"):
-            raise ConfigError(f"gains.law must be 'pid' or 'uir', got {self.law!r}")
+        if not isinstance(self.law, str):
+            raise ConfigError(f"gains.law must be a control law's name, got {self.law!r}")
+        try:
+            law = get_law(self.law)
+        except ConfigError:
+            raise ConfigError(f"gains.law must be one of {', '.join(repr(n) for n in _law_names())}, "
+                              f"got {self.law!r}") from None
         t = np.asarray(self.t_s, dtype=float).reshape(-1)
         g = np.asarray(self.gains, dtype=float)
         if t.size < 1 or not np.all(np.isfinite(t)):
@@ -57,35 +73,27 @@ class GainSchedule:
         if t.size > 1 and not np.all(np.diff(t) > 0):
             i = int(np.argmin(np.diff(t)))
             raise ConfigError(f"gains.t_s must be strictly increasing in time, t[{i + 1}] = {t[i + 1]} <= t[{i}] = {t[i]}")
-        if g.shape != (3, 4, t.size):
-            raise ConfigError(f"gains.gains must have shape (3 loops, 4 params, {t.size} times), got {g.shape}")
-        names = PID_PARAMS if self.law == "pid" else UIR_PARAMS
-        for lp in range(3):
-            for k in range(4):
-                v = g[lp, k]
-                key = f"gains.{LOOPS[lp]}.{names[k]}"
-                if not np.all(np.isfinite(v)):
-                    raise ConfigError(f"{key} must be finite")
-                if self.law == "pid" and np.any(v < 0):
-                    raise ConfigError(f"{key} must be >= 0, got {v.min():g}")
-                if self.law == "uir" and np.any(v <= 0):
-                    raise ConfigError(f"{key} must be > 0, got {v.min():g}")
+        if g.shape != (3, law.n_params, t.size):
+            raise ConfigError(f"gains.gains must have shape (3 loops, {law.n_params} params, {t.size} times), "
+                              f"got {g.shape}")
+        law.check_gains(g)
         object.__setattr__(self, "t_s", t)
         object.__setattr__(self, "gains", g)
 
     @classmethod
     def constant(cls, per_loop: Sequence[Sequence[float]], law: str = "pid") -> GainSchedule:
-        """Fixed gains: ``per_loop[loop] = (p0, p1, p2, p3)``."""
+        """Fixed gains: ``per_loop[loop] = (p0, p1, ...)``, the law's parameters."""
         g = np.asarray(per_loop, dtype=float)
-        if g.shape != (3, 4):
-            raise ConfigError(f"gains must be 3 loops x 4 params, got shape {g.shape}")
+        n = get_law(law).n_params
+        if g.shape != (3, n):
+            raise ConfigError(f"gains must be 3 loops x {n} params, got shape {g.shape}")
         return cls(np.array([0.0]), g[:, :, None].copy(), law)
 
     def at(self, t: float) -> np.ndarray:
-        """Gains (3, 4) at time t."""
-        out = np.empty((3, 4))
+        """Gains (3, P) at time t."""
+        out = np.empty(self.gains.shape[:2])
         for lp in range(3):
-            for k in range(4):
+            for k in range(self.gains.shape[1]):
                 out[lp, k] = np.interp(t, self.t_s, self.gains[lp, k])
         return out
 
@@ -93,75 +101,6 @@ class GainSchedule:
         """The ``cparams`` array of :mod:`launchctl.core.fcs`."""
         n = self.t_s.size
         return np.concatenate(([float(n), float(u_max)], self.t_s, self.gains.reshape(-1)))
-
-
-class _Law:
-    code = fcs.FCS_HOLD
-    law = ""
-    n_state = 1
-
-    def __init__(self, schedule: GainSchedule, u_max_rad: float) -> None:
-        if schedule.law != self.law:
-            raise ConfigError(f"a {type(self).__name__} needs a '{self.law}' gain schedule, got '{schedule.law}'")
-        if not (isinstance(u_max_rad, int | float) and math.isfinite(u_max_rad) and u_max_rad > 0):
-            raise ConfigError(f"u_max_rad must be > 0, got {u_max_rad!r}")
-        self.schedule = schedule
-        self.u_max_rad = float(u_max_rad)
-        self._cparams = schedule.pack(self.u_max_rad)
-        self.state = np.zeros(self.n_state)
-
-    def reset(self) -> None:
-        """Zero the internal state."""
-        self.state[:] = 0.0
-
-    def step(self, t: float, meas: Sequence[float], ref: Sequence[float], dt: float) -> np.ndarray:
-        """One update from Python: nozzle commands (xi_cmd, zeta_cmd, zeta_diff), rad.
-
-        Parameters
-        ----------
-        t : float
-            Time, s.
-        meas, ref : 6 floats
-            (psi, theta, phi, p, q, r) measured and (psi, theta, phi, dpsi, dtheta, dphi)
-            reference, rad and rad/s.
-        dt : float
-            Flight-computer period, s.
-        """
-        cmd = np.zeros(3)
-        fcs.fcs_step(self.code, self._cparams, self.state, float(t), float(dt),
-                     np.asarray(meas, dtype=float), np.asarray(ref, dtype=float), cmd)
-        return cmd
-
-    def kernel(self) -> Kernel:
-        """Pack for the simulator (its state starts from a copy of ``state``)."""
-        return Kernel(self.code, self._cparams.copy(), self.state.copy(), self.law)
-
-
-class PIDController(_Law):
-    """PID on body-axis attitude errors with filtered rate feedback and anti-windup.
-
-    ``u = kp e + ki int(e) + kd LPF_tf(omega_ref - omega)``, limited to ``u_max_rad``;
-    the integrator is clamped (not updated) while the output is saturated in the
-    direction of the error. Parameters per loop: kp (rad/rad), ki (rad/(rad s)),
-    kd (rad/(rad/s)), tf (s).
-    """
-
-    code = fcs.FCS_PID
-    law = "pid"
-    n_state = 7
-
-
-class UIRController(_Law):
-    """UIR: the conditional-integrator sliding-mode regulator (Seshagiri & Khalil 2005).
-
-    ``s = k0 sigma + k1 e + de``, ``u = k sat(s/mu)``,
-    ``dsigma/dt = -k0 sigma + mu sat(s/mu)``. Parameters per loop: k0 (1/s), k1 (1/s),
-    k (rad), mu (rad/s).
-    """
-
-    code = fcs.FCS_UIR
-    law = "uir"
-    n_state = 3
 
 
 def uir_from_pid(kp: float, ki: float, kd: float, k: float) -> tuple[float, float, float, float]:
@@ -188,13 +127,21 @@ def uir_from_pid(kp: float, ki: float, kd: float, k: float) -> tuple[float, floa
     return k0, k1, k, k / kd
 
 
-def make_controller(name: str, schedule: GainSchedule, u_max_rad: float) -> _Law:
-    """``pid`` or ``uir`` controller from a schedule."""
-    if name == "pid":
-        return PIDController(schedule, u_max_rad)
-    if name == "uir":
-        return UIRController(schedule, u_max_rad)
-    raise ConfigError(f"controller must be 'pid' or 'uir', got {name!r}")
+def make_controller(name: str, schedule: GainSchedule, u_max_rad: float) -> LawController:
+    """The flight object of the registered law ``name`` for ``schedule`` (nozzle limit
+    ``u_max_rad``, rad): compiled for PID and UIR, Python for a law without compiled code."""
+    return get_law(name).controller(schedule, u_max_rad)
+
+
+def compiled_kernel(name: str, schedule: GainSchedule, u_max_rad: float) -> Any:
+    """The compiled simulator kernel (:class:`launchctl.sim.Kernel`) of law ``name``; a
+    :class:`ConfigError` for a law without compiled code (the studies that continue a
+    compiled flight from its saved state, or insert a loop change in the compiled loop)."""
+    ctrl = make_controller(name, schedule, u_max_rad)
+    if not isinstance(ctrl, CompiledLawController):
+        raise ConfigError(f"this study flies compiled laws only; the {name} law has no compiled code "
+                          "(fly it with simulate(controller=make_controller(...)) instead)")
+    return ctrl.kernel()
 
 
 GAINS_KIND = "launchctl.gains"
@@ -206,8 +153,8 @@ def save_gains(schedule: GainSchedule, path, extra: dict | None = None) -> None:
 
     from .io import atomic_write_text
 
-    names = PID_PARAMS if schedule.law == "pid" else UIR_PARAMS
-    units = PID_UNITS if schedule.law == "pid" else UIR_UNITS
+    law = get_law(schedule.law)
+    names, units = law.param_names, law.param_units
     from .provenance import record
 
     doc = {"kind": GAINS_KIND, "version": 1, "law": schedule.law, **record(),
@@ -254,8 +201,9 @@ def gains_from_dict(doc: dict, where: str = "gains") -> GainSchedule:
     if doc.get("kind") != GAINS_KIND:
         raise ConfigError(f"{where}: kind must be {GAINS_KIND!r}, got {doc.get('kind')!r}")
     law = doc.get("law")
-    if law not in ("pid", "uir"):
-        raise ConfigError(f"gains.law must be 'pid' or 'uir', got {law!r}")
+    if not isinstance(law, str) or law not in _law_names():
+        raise ConfigError(f"gains.law must be one of {', '.join(repr(n) for n in _law_names())}, got {law!r}")
+    plugin = get_law(law)
     t = doc.get("t_s")
     if not isinstance(t, list) or not t:
         raise ConfigError("gains.t_s must be a non-empty list of times in s")
@@ -268,16 +216,16 @@ def gains_from_dict(doc: dict, where: str = "gains") -> GainSchedule:
     loops = doc.get("loops")
     if not isinstance(loops, dict):
         raise ConfigError("gains.loops is missing (it must map x, y, z to their gains)")
-    names = PID_PARAMS if law == "pid" else UIR_PARAMS
+    names = plugin.param_names
     units = doc.get("units")
     if units is not None:
-        want = dict(zip(names, PID_UNITS if law == "pid" else UIR_UNITS, strict=True))
+        want = plugin.units
         if not isinstance(units, dict) or units != want:
             raise ConfigError(f"gains.units must be {want} (SI), got {units!r}")
     for k in loops:
         if k not in LOOPS:
             raise ConfigError(f"gains.loops.{k} is not a known loop (known: x, y, z)")
-    g = np.empty((3, 4, len(t)))
+    g = np.empty((3, len(names), len(t)))
     for lp, ln in enumerate(LOOPS):
         if ln not in loops:
             raise ConfigError(f"gains.loops.{ln} is missing")

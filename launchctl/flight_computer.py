@@ -81,9 +81,9 @@ _LOG_KEYS = ("t", "euler", "rates", "bias", "nees", "errors", "sigmas")
 
 def _compilable_law(law: Any) -> bool:
     """A compiled law whose Python ``step`` is the plain :func:`~launchctl.core.fcs.fcs_step` call."""
-    from .control import _Law
+    from .laws.base import CompiledLawController
 
-    return isinstance(law, _Law) and type(law).step is _Law.step
+    return isinstance(law, CompiledLawController) and type(law).step is CompiledLawController.step
 
 
 class EstimatingFlightComputer:

@@ -17,6 +17,7 @@ from __future__ import annotations
 import functools
 import math
 import warnings
+from collections.abc import Mapping, Sequence
 from dataclasses import asdict
 from typing import Any
 
@@ -25,6 +26,7 @@ import numpy as np
 from .config import Vehicle, load_vehicle
 from .dispersions import PARAMETERS, apply, draw
 from .errors import ConfigError
+from .laws import get_law
 
 HISTORY_SIGNALS = ("attitude_error_deg", "alpha_deg", "qalpha_kPa_deg", "nozzle_angle_deg")
 SUMMARY_KEYS = ("burnout_altitude_m", "burnout_speed_mps", "burnout_flight_path_angle_deg",
@@ -35,28 +37,57 @@ SUMMARY_KEYS = ("burnout_altitude_m", "burnout_speed_mps", "burnout_flight_path_
 
 def campaign_config(law: str, *, vehicle_path: str | None = None, gains_path: str | None = None,
                     program_path: str | None = None, history_rate_hz: float = 1.0,
-                    requirements: Any = None) -> dict[str, Any]:
+                    requirements: Any = None, vehicle_set: Sequence[str] = ()) -> dict[str, Any]:
     """The JSON-able configuration of a campaign (its hash identifies the store).
 
     The default requirements are :meth:`VerificationRequirements.dispersed`, the set
-    of a flight in the dispersion table's wind environment.
+    of a flight in the dispersion table's wind environment. ``vehicle_set`` holds the
+    ``--set SECTION.KEY=VALUE`` overrides of the vehicle file; they are stored (only when
+    given, so that the configuration of a campaign without them is unchanged) and every
+    run applies them.
     """
     from .verify import VerificationRequirements
 
-    if law not in ("pid", "uir"):
-        raise ConfigError(f"controller must be 'pid' or 'uir', got {law!r}")
-    veh = load_vehicle(vehicle_path)
+    get_law(law)  # a ConfigError naming the registered laws
+    veh = load_vehicle(vehicle_path, overrides=vehicle_set)
     req = requirements or VerificationRequirements.dispersed()
-    return {"kind": "launchctl.montecarlo", "version": 1, "law": law,
-            "vehicle_path": vehicle_path, "vehicle_hash": veh.config_hash(),
-            "gains_path": gains_path, "program_path": program_path,
-            "history_rate_hz": float(history_rate_hz), "requirements": asdict(req),
-            "dispersions": {d.name: d.to_dict() for d in veh.dispersions}}
+    cfg: dict[str, Any] = {"kind": "launchctl.montecarlo", "version": 1, "law": law,
+                           "vehicle_path": vehicle_path, "vehicle_hash": veh.config_hash(),
+                           "gains_path": gains_path, "program_path": program_path,
+                           "history_rate_hz": float(history_rate_hz), "requirements": asdict(req),
+                           "dispersions": {d.name: d.to_dict() for d in veh.dispersions}}
+    if vehicle_set:
+        cfg["vehicle_set"] = list(vehicle_set)
+    check_campaign_inputs(cfg)
+    return cfg
+
+
+def check_campaign_inputs(config: Mapping[str, Any]) -> None:
+    """Load every input of a campaign as each run loads it: the vehicle (with its ``--set``
+    overrides), the gain schedule (its law against the campaign's), the pitch program and
+    the requirements. A bad one is a ConfigError here, before a store is created or an old
+    one replaced (``montecarlo run --force``), not in the first run."""
+    from .control import load_gains, make_controller
+    from .guidance import GravityTurn
+    from .verify import VerificationRequirements, default_schedule
+
+    veh = load_vehicle(config.get("vehicle_path"), overrides=tuple(config.get("vehicle_set") or ()))
+    law = config["law"]
+    sched = load_gains(config["gains_path"]) if config.get("gains_path") else default_schedule(law)
+    make_controller(law, sched, veh.nozzle.max_deflection_rad)  # the law of the schedule, its shape
+    if config.get("program_path"):
+        GravityTurn.load(config["program_path"])
+    VerificationRequirements.from_dict(config["requirements"])
 
 
 @functools.lru_cache(maxsize=4)
-def _vehicle(path: str | None) -> Vehicle:
-    return load_vehicle(path)
+def _vehicle(path: str | None, sets: tuple[str, ...] = ()) -> Vehicle:
+    return load_vehicle(path, overrides=sets)
+
+
+def campaign_vehicle(config: Mapping[str, Any]) -> Vehicle:
+    """The vehicle of a campaign configuration: its file with its ``--set`` overrides."""
+    return _vehicle(config.get("vehicle_path"), tuple(config.get("vehicle_set") or ()))
 
 
 def _children(seed_seq: np.random.SeedSequence) -> tuple[np.random.SeedSequence, np.random.SeedSequence]:
@@ -65,13 +96,53 @@ def _children(seed_seq: np.random.SeedSequence) -> tuple[np.random.SeedSequence,
             np.random.SeedSequence(seed_seq.entropy, spawn_key=base + (1,)))
 
 
+#: Status of a run whose dispersion draw leaves the valid range of the vehicle (a CG beyond
+#: the vehicle, an initial attitude at or beyond 90 deg, ...): it is stored as a failed run
+#: (every requirement failed, metrics null, ``metrics["message"]`` names the drawn
+#: parameter and the rule it broke), so the campaign goes on and a resume skips it.
+INVALID_DRAW = "invalid_draw"
+
+
+def _apply_checked(veh: Vehicle, d: Mapping[str, np.ndarray]) -> tuple[Vehicle, dict[str, Any]]:
+    """:func:`launchctl.dispersions.apply`, and the drawn initial state checked as a flight checks it."""
+    from .sim import initial_state
+
+    vd, init = apply(veh, dict(d))
+    initial_state(init["euler0_rad"], init["omega0_B_radps"])  # e.g. |theta| < 90 deg
+    return vd, init
+
+
+def _invalid_draw(veh: Vehicle, d: Mapping[str, np.ndarray], exc: ConfigError, req: Any,
+                  seed: int) -> dict[str, Any]:
+    """The result of a run whose draw is invalid (:data:`INVALID_DRAW`)."""
+    from .guidance import BurnoutTarget
+
+    culprit = ""
+    for name, v in d.items():  # the parameter that breaks the rule alone, if one does
+        try:
+            _apply_checked(veh, {name: v})
+        except ConfigError:
+            vals = ", ".join(f"{float(x):.6g}" for x in v)
+            culprit = f"draw.{name} = {vals if len(v) == 1 else '[' + vals + ']'} {PARAMETERS[name][0]} gives "
+            break
+    metrics: dict[str, Any] = {k: None for k in SUMMARY_KEYS}
+    metrics["status"] = INVALID_DRAW
+    metrics["noise_seed"] = seed
+    metrics["message"] = f"invalid draw: {culprit}{exc.message}"
+    for k, v in d.items():
+        for i, x in enumerate(v):
+            metrics[f"draw.{k}[{i}]" if len(v) > 1 else f"draw.{k}"] = float(x)
+    passes = {k: False for k in req.check({}, BurnoutTarget(), veh.nozzle.max_deflection_rad)}
+    return {"status": INVALID_DRAW, "metrics": metrics, "passes": passes, "histories": {}}
+
+
 def run_one(index: int, seed_seq: np.random.SeedSequence, config: dict[str, Any]) -> dict[str, Any]:
     """One dispersed verification flight of a campaign (see module docstring)."""
     from .control import load_gains
     from .guidance import GravityTurn
     from .verify import VerificationRequirements, default_schedule, verify_run
 
-    veh = _vehicle(config.get("vehicle_path"))
+    veh = campaign_vehicle(config)
     if config.get("vehicle_hash") and veh.config_hash() != config["vehicle_hash"]:
         raise ConfigError(f"the vehicle file {config.get('vehicle_path') or '(built-in)'} has changed since the "
                           f"campaign was configured (hash {veh.config_hash()}, campaign {config['vehicle_hash']})")
@@ -81,8 +152,11 @@ def run_one(index: int, seed_seq: np.random.SeedSequence, config: dict[str, Any]
     req = VerificationRequirements.from_dict(config["requirements"])
     s_disp, s_noise = _children(seed_seq)
     d = draw(veh, np.random.default_rng(s_disp))
-    vd, init = apply(veh, d)
     seed = int(s_noise.generate_state(1)[0] & 0x7FFFFFFF)
+    try:
+        vd, init = _apply_checked(veh, d)
+    except ConfigError as exc:  # the draw left the valid range: a failed run, the campaign goes on
+        return _invalid_draw(veh, d, exc, req, seed)
     run = verify_run(law, vehicle=vd, schedule=sched, program=prog, seed=seed, requirements=req,
                      euler0_rad=init["euler0_rad"], omega0_B_radps=init["omega0_B_radps"])
     r = run.result

@@ -192,7 +192,8 @@ def _open(store_path: str | Path) -> CampaignStore:
 def campaign_inputs(config: Mapping[str, Any]) -> tuple[Any, Any, Any, list[str]]:
     """``(vehicle, schedule, program, notes)`` of a campaign configuration.
 
-    The vehicle is loaded from ``config["vehicle_path"]``; a file that no longer hashes
+    The vehicle is loaded from ``config["vehicle_path"]`` (with the campaign's ``--set``
+    overrides, ``config["vehicle_set"]``); a file that no longer hashes
     to ``config["vehicle_hash"]`` (edited since the campaign) gives a note.
     """
     from .config import load_vehicle
@@ -201,7 +202,7 @@ def campaign_inputs(config: Mapping[str, Any]) -> tuple[Any, Any, Any, list[str]
     from .verify import default_schedule
 
     notes: list[str] = []
-    veh = load_vehicle(config.get("vehicle_path"))
+    veh = load_vehicle(config.get("vehicle_path"), overrides=config.get("vehicle_set") or ())
     if config.get("vehicle_hash") and veh.config_hash() != config["vehicle_hash"]:
         notes.append(f"the vehicle file {config.get('vehicle_path') or '(built-in)'} hashes to {veh.config_hash()} "
                      f"now; the campaign was run with {config['vehicle_hash']}: replays and the frequency-domain "
@@ -1181,6 +1182,9 @@ def replay(store_path: str | Path, index: int, *, rrd: str | Path | None = None)
 
         check_rrd_target(rrd)
     with _open(store_path) as st:
+        if index >= st.n_runs:
+            raise ConfigError(f"run {index} is not in the store {str(store_path)!r}: the run index must be in "
+                              f"[0, {st.n_runs - 1}] (its {st.n_runs} runs)")
         stored = st.get(index, histories=True)
         cfg = st.config
         rec = replay_run(run_one, st, index, histories=bool(stored.histories))
@@ -1231,10 +1235,10 @@ def _fly_with_rrd(config: Mapping[str, Any], seed_seq: np.random.SeedSequence, i
     from .control import load_gains
     from .dispersions import apply, draw
     from .guidance import GravityTurn
-    from .montecarlo import SUMMARY_KEYS, _children, _vehicle
+    from .montecarlo import SUMMARY_KEYS, _children, campaign_vehicle
     from .verify import VerificationRequirements, default_schedule, verify_run
 
-    veh = _vehicle(config.get("vehicle_path"))
+    veh = campaign_vehicle(config)
     law = config["law"]
     sched = load_gains(config["gains_path"]) if config.get("gains_path") else default_schedule(law)
     prog = GravityTurn.load(config["program_path"]) if config.get("program_path") else None

@@ -230,3 +230,303 @@ def siso(sl: Any, output: str, input: str) -> ct.StateSpace:
     """One input-output pair of the full slice model, e.g. ``siso(sl, "phi", "xi_cmd")``."""
     full = slice_statespace(sl)
     return full[output, input]
+
+
+# ------------------------------------------------------------------ named public API
+def _signal_units() -> dict[str, str]:
+    """Unit of every signal name used by the named systems of this module."""
+    from .design import flown as F
+    from .linearize import (
+        ERR_NAMES,
+        ERR_UNITS,
+        GUIDANCE_STATE_UNITS,
+        GUIDANCE_STATES,
+        LIN_INPUT_UNITS,
+        LIN_INPUTS,
+        LIN_OUTPUT_UNITS,
+        LIN_OUTPUTS,
+        LIN_STATE_UNITS,
+        LIN_STATES,
+        MEAS_NAMES,
+        MEAS_UNITS,
+        REF_NAMES,
+        REF_UNITS,
+    )
+
+    units: dict[str, str] = dict(zip(OUTPUT_NAMES, OUTPUT_UNITS, strict=True))
+    units.update(zip(M.INPUT_NAMES, M.INPUT_UNITS, strict=True))
+    for names, us in ((LIN_STATES, LIN_STATE_UNITS), (LIN_INPUTS, LIN_INPUT_UNITS), (LIN_OUTPUTS, LIN_OUTPUT_UNITS),
+                      (MEAS_NAMES, MEAS_UNITS), (ERR_NAMES, ERR_UNITS), (REF_NAMES, REF_UNITS),
+                      (GUIDANCE_STATES, GUIDANCE_STATE_UNITS)):
+        units.update(zip(names, us, strict=True))
+    units.update({f"nav_{s}": u for s, u in zip(LIN_STATES, LIN_STATE_UNITS, strict=True)})
+    rad = [*F.REF_OFFSETS, *F.FC_CMDS, *F.U_NAMES, *(f"{s}_ref" for s in LIN_STATES[6:9])]
+    rad += [f"{u}_{part}" for u in (*F.U_NAMES, *F.FC_CMDS) for part in ("direct", "state")]
+    rad += [f"{c}_{part}_held" for c in F.NOZZLE_CMDS for part in ("direct", "state")]
+    units.update({n: "rad" for n in rad})
+    for p, (side, i) in F.ALL_POINTS.items():
+        u = {"input": "rad", "output": MEAS_UNITS[i], "guidance": REF_UNITS[i]}[side]
+        units[f"{p}_injected"] = units[f"{p}_returned"] = u
+    return units
+
+
+#: Unit of every input and output name of the named systems built here (and of the
+#: state names of the linear plant): ``SIGNAL_UNITS["theta_meas"] == "rad"``.
+SIGNAL_UNITS: dict[str, str] = {}
+
+
+def signal_units(sys: ct.InputOutputSystem) -> dict[str, dict[str, str]]:
+    """Units of the inputs and outputs of a named system of this module.
+
+    Parameters
+    ----------
+    sys : control.InputOutputSystem
+        A system built by this module (or by :func:`launchctl.design.flown.flown_interconnect`
+        or :func:`launchctl.design.loops.closed_loop_attitude`), or any system whose
+        signal names are launchctl's.
+
+    Returns
+    -------
+    dict
+        ``{"inputs": {name: unit}, "outputs": {name: unit}}``, units as in
+        :data:`SIGNAL_UNITS` (SI; ``rad``, ``rad/s``, ``m/s``, ``N m``, ``-``...).
+
+    Raises
+    ------
+    launchctl.errors.ConfigError
+        A signal whose name is not one of launchctl's (it has no known unit).
+    """
+    from .errors import ConfigError
+
+    if not SIGNAL_UNITS:
+        SIGNAL_UNITS.update(_signal_units())
+    out: dict[str, dict[str, str]] = {}
+    for kind, names in (("inputs", sys.input_labels), ("outputs", sys.output_labels)):
+        unknown = [n for n in names if n not in SIGNAL_UNITS]
+        if unknown:
+            raise ConfigError(f"signal {unknown[0]!r} of system {sys.name!r} is not a launchctl signal: it has no "
+                              "known unit")
+        out[kind] = {n: SIGNAL_UNITS[n] for n in names}
+    return out
+
+
+def slice_at(path: Any, *, t_s: float | None = None, mach: float | None = None) -> Any:
+    """The slice of a linear path nearest a flight time or a Mach number.
+
+    Parameters
+    ----------
+    path : launchctl.linearize.LinearPath
+        The path (:meth:`launchctl.linearize.LinearPath.load`).
+    t_s : float, optional
+        Flight time since liftoff, s (within 1 s of the path's first and last slices).
+    mach : float, optional
+        Mach number (-), within the path's range. Give exactly one of ``t_s`` and ``mach``.
+
+    Returns
+    -------
+    launchctl.linearize.LinearSlice
+        The nearest slice (its operating point in ``.data``: ``t_s``, ``mach``,
+        ``dynamic_pressure_Pa``...).
+
+    Raises
+    ------
+    launchctl.errors.ConfigError
+        Neither or both given, or a value outside the path.
+    """
+    from .design.flown import slice_index
+
+    return path.slices[slice_index(path, t_s=t_s, mach=mach)]
+
+
+def _check_schedule(schedule: Any, t_s: Any) -> float:
+    from .errors import ConfigError
+
+    if not (hasattr(schedule, "law") and hasattr(schedule, "at")):
+        raise ConfigError(f"schedule must be a launchctl.control.GainSchedule, got {type(schedule).__name__}")
+    if isinstance(t_s, bool) or not isinstance(t_s, int | float | np.floating) or not np.isfinite(t_s):
+        raise ConfigError(f"t_s must be a finite flight time in s, got {t_s!r}")
+    return float(t_s)
+
+
+def law_statespace(law: str, g: Any, loop: str, *, name: str | None = None) -> ct.StateSpace:
+    """One channel's attitude law, as the flight computer runs it, as a named state space.
+
+    Parameters
+    ----------
+    law : str
+        A registered law (:func:`launchctl.laws.law_names`: ``pid``, ``uir``, ...).
+    g : array_like (P,)
+        The loop's gains, the law's ``param_names``: PID ``kp`` (rad/rad), ``ki``
+        (rad/(rad s)), ``kd`` (rad/(rad/s)), ``tf`` (s); UIR ``k0`` (1/s), ``k1`` (1/s),
+        ``k`` (rad), ``mu`` (rad/s).
+    loop : str
+        ``x`` (Phi, drives ``xi_cmd``), ``y`` (Theta, ``zeta_cmd``) or ``z`` (Psi, ``zeta_diff``).
+    name : str, optional
+        System name; default ``law_<loop>``.
+
+    Returns
+    -------
+    control.StateSpace
+        Inputs ``e_<loop>`` (rad, body-axis attitude error) and ``de_<loop>`` (rad/s, rate
+        error); output ``u_<loop>`` (rad, loop output; the nozzle command is
+        ``launchctl.linearize.CMD_SIGN[loop] * u``). States ``law_<loop>_integral`` (rad s)
+        and ``law_<loop>_rate_filter`` (rad/s; absent when ``tf = 0``) for PID,
+        ``law_<loop>_sigma`` (rad) for UIR inside its boundary layer; a plug-in law's own
+        (:func:`launchctl.design.flown.law_matrices`).
+
+    Raises
+    ------
+    launchctl.errors.ConfigError
+        An unknown law or loop, or gains that are not 4 finite numbers.
+    """
+    from .design.flown import law_matrices
+    from .errors import ConfigError
+    from .laws import get_law
+
+    if loop not in ("x", "y", "z"):
+        raise ConfigError(f"loop must be x, y or z, got {loop!r}")
+    n = get_law(law).n_params
+    try:
+        gv = np.asarray(g, dtype=float)
+    except (TypeError, ValueError):
+        gv = np.full(0, np.nan)
+    if gv.shape != (n,) or not np.all(np.isfinite(gv)):
+        raise ConfigError(f"gains of loop {loop} must be {n} finite numbers (the {law} law's parameters), got {g!r}")
+    a, b, c, d, states = law_matrices(law, gv)
+    return ct.ss(a, b, c, d, states=[f"law_{loop}_{s}" for s in states], inputs=[f"e_{loop}", f"de_{loop}"],
+                 outputs=[f"u_{loop}"], name=name or f"law_{loop}")
+
+
+def controller_statespace(schedule: Any, t_s: float, *, name: str | None = None) -> ct.StateSpace:
+    """The three attitude laws of a gain schedule at one flight time, as one named system.
+
+    Parameters
+    ----------
+    schedule : launchctl.control.GainSchedule
+        The schedule (:func:`launchctl.control.load_gains`, or
+        :func:`launchctl.verify.default_schedule` for the shipped design).
+    t_s : float
+        Flight time, s: the gains are interpolated there (``schedule.at(t_s)``; the end
+        values are held outside the schedule).
+    name : str, optional
+        System name; default ``controller_<law>_t<t_s>``.
+
+    Returns
+    -------
+    control.StateSpace
+        Inputs ``e_x, e_y, e_z`` (rad) and ``de_x, de_y, de_z`` (rad/s), the body-axis
+        errors; outputs ``u_x, u_y, u_z`` (rad); the states of :func:`law_statespace` per
+        channel. Block diagonal: each channel acts only on its own errors.
+
+    Raises
+    ------
+    launchctl.errors.ConfigError
+        Not a gain schedule, or a non-finite time.
+    """
+    from scipy.linalg import block_diag
+
+    from .design.flown import ERR_NAMES, U_NAMES
+
+    t = _check_schedule(schedule, t_s)
+    g = schedule.at(t)
+    blocks = [law_statespace(schedule.law, g[k], lp) for k, lp in enumerate(("x", "y", "z"))]
+    n = [b.nstates for b in blocks]
+    B = np.zeros((sum(n), 6))
+    D = np.zeros((3, 6))
+    for k, b in enumerate(blocks):  # channel k reads e_k and de_k
+        o = sum(n[:k])
+        B[o:o + n[k], [k, 3 + k]] = b.B
+        D[k, [k, 3 + k]] = b.D[0]
+    nm = name or f"controller_{schedule.law}_t{t:.2f}".replace(".", "_")
+    return ct.ss(block_diag(*(b.A for b in blocks)), B, block_diag(*(b.C for b in blocks)), D,
+                 states=[s for b in blocks for s in b.state_labels], inputs=list(ERR_NAMES),
+                 outputs=list(U_NAMES), name=nm)
+
+
+def flown_statespace(sl: Any, schedule: Any, cfg: Any = None, *, name: str | None = None) -> ct.StateSpace:
+    """The loop that flies at one slice, every loop closed, as a named system.
+
+    A thin wrapper of :func:`launchctl.design.flown.flown_interconnect` with the gains of
+    ``schedule`` at the slice time.
+
+    Parameters
+    ----------
+    sl : launchctl.linearize.LinearSlice
+        The slice (with its flight-computer linearization: any path written by
+        ``lvctl linearize``).
+    schedule : launchctl.control.GainSchedule
+        The gain schedule flown.
+    cfg : launchctl.design.flown.FlownLoopConfig, optional
+        Hold and latency of the flight computer; default 5 ms hold, no latency
+        (``FlownLoopConfig.from_vehicle(vehicle)`` is the vehicle's own).
+    name : str, optional
+        System name.
+
+    Returns
+    -------
+    control.StateSpace
+        Inputs ``wind_x_E, wind_y_E, wind_z_E`` (m/s), ``torque_x_B .. torque_z_B`` (N m),
+        ``psi_ref_offset, theta_ref_offset, phi_ref_offset`` (rad); outputs the sensed
+        attitude and rates (``psi_meas`` .. ``r_meas``, rad and rad/s), the errors
+        (``e_x`` .. ``de_z``), the flight computer's commands (``xi_fc``, ``zeta_fc``,
+        ``zeta_diff_fc``, rad), the nozzle commands (``xi_cmd``, ``zeta_cmd``,
+        ``zeta_diff``, rad), the guidance reference (``psi_ref`` .. ``phi_ref_rate``) and
+        ``alpha`` (rad), ``a_x_B``, ``a_y_B`` (m/s^2), ``airspeed`` (m/s).
+    """
+    t = _check_schedule(schedule, sl.data["t_s"])
+    from .design.flown import flown_interconnect
+
+    return flown_interconnect(sl, schedule.law, schedule.at(t), cfg, name=name)
+
+
+def loop_statespace(sl: Any, schedule: Any, point: str, cfg: Any = None, *,
+                    name: str | None = None) -> ct.StateSpace:
+    """The flown loop broken at one named point, every other loop closed, as a named system.
+
+    Parameters
+    ----------
+    sl : launchctl.linearize.LinearSlice
+        The slice (with its flight-computer linearization).
+    schedule : launchctl.control.GainSchedule
+        The gain schedule flown (gains at the slice time).
+    point : str
+        A break point of :data:`launchctl.design.flown.ALL_POINTS`: a nozzle command
+        (``xi_cmd``, ``zeta_cmd``, ``zeta_diff``; rad), a sensed angle or rate
+        (``psi_meas`` .. ``r_meas``; rad, rad/s) or a guidance angle (``psi_ref``,
+        ``theta_ref``, ``phi_ref``; rad).
+    cfg : launchctl.design.flown.FlownLoopConfig, optional
+        Hold and latency; default 5 ms hold, no latency.
+    name : str, optional
+        System name; default ``loop_<point>_t<t_s>``.
+
+    Returns
+    -------
+    control.StateSpace
+        SISO loop transfer function ``L = -H`` (negative unity feedback, the convention of
+        :mod:`launchctl.design.margins` and of ``ct.stability_margins``): input
+        ``<point>_injected`` (the signal injected downstream of the cut), output
+        ``<point>_returned`` (minus the same signal computed upstream), both in the unit of
+        the point. ``ct.feedback(L, 1)`` closes the loop again: its poles are those of the
+        flown loop. States named as :attr:`launchctl.design.flown.FlownLoop.state_names`
+        with ``_`` for ``.`` (python-control refuses ``.`` in names): plant states,
+        ``guidance_xr_integral``, ``law_<loop>_<state>``, ``hold_<loop>_<path>_x<i>``. Not reduced:
+        :func:`launchctl.design.flown.prepare_loop` gives the minimal loop
+        :func:`launchctl.design.margins.loop_margins` works on.
+
+    Raises
+    ------
+    launchctl.errors.ConfigError
+        An unknown break point, or a slice without its flight-computer linearization.
+    """
+    from .design.flown import ALL_POINTS, build_flown_loop
+    from .errors import ConfigError
+
+    if point not in ALL_POINTS:
+        raise ConfigError(f"point must be a break point ({', '.join(ALL_POINTS)}), got {point!r}")
+    t = _check_schedule(schedule, sl.data["t_s"])
+    fl = build_flown_loop(sl, schedule.law, schedule.at(t), cfg)
+    L = fl.loop(point)
+    nm = name or f"loop_{point}_t{t:.2f}".replace(".", "_")
+    return ct.ss(L.A, L.B, L.C, L.D, states=[n.replace(".", "_") for n in fl.state_names],
+                 inputs=[f"{point}_injected"],
+                 outputs=[f"{point}_returned"], name=nm)

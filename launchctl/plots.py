@@ -1292,7 +1292,7 @@ def plot_predicted_vs_flown(rows: Sequence[Mapping[str, Any]], *, gain_tol_dB: f
     fig, axes = new_figure(1, 2, figsize=(11.0, 4.8),
                            title=title or "Critical loop gain and delay: flown-loop prediction vs nonlinear 6DoF")
     ax, bx = axes[0, 0], axes[0, 1]
-    markers = {"pid": "o", "uir": "s"}
+    markers = {"pid": "o", "uir": "s"}  # other laws: "^"
     g_all: list[float] = []
     d_all: list[float] = []
     seen: set[str] = set()

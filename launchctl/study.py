@@ -25,6 +25,7 @@ import shutil
 import sys
 import time
 import warnings
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -49,8 +50,13 @@ class _Progress:
 
 
 def run_study(out_dir: str | Path, *, vehicle_path: str | None = None, force: bool = False,
-              mc_runs: int = 16, workers: int = 2, seed: int = 1, quiet: bool = False) -> dict[str, Any]:
-    """Run the whole study into ``out_dir`` (see module docstring); returns the summary."""
+              mc_runs: int = 16, workers: int = 2, seed: int = 1, quiet: bool = False,
+              vehicle_set: Sequence[str] = ()) -> dict[str, Any]:
+    """Run the whole study into ``out_dir`` (see module docstring); returns the summary.
+
+    ``vehicle_set`` holds ``SECTION.KEY=VALUE`` overrides of the vehicle file (``--set``),
+    applied to every step, the Monte Carlo campaigns included.
+    """
     from .control import save_gains
     from .design.report import write_margin_report
     from .design.synthesis import worst_margins
@@ -59,14 +65,20 @@ def run_study(out_dir: str | Path, *, vehicle_path: str | None = None, force: bo
     from .verify import VerificationReport, step_comparison, step_times, verify_run
 
     out = Path(out_dir)
+    # every input is checked before anything in the folder is touched (--force deletes)
+    for name, v in (("mc_runs", mc_runs), ("workers", workers), ("seed", seed)):
+        if isinstance(v, bool) or not isinstance(v, int) or v < (0 if name == "seed" else 1):
+            raise ConfigError(f"{name} must be an integer >= {0 if name == 'seed' else 1}, got {v!r}")
+    if out.exists() and not out.is_dir():
+        raise ConfigError(f"study folder {str(out)!r} exists and is not a folder")
     if out.exists() and any(out.iterdir()) and not force:
         raise ConfigError(f"study folder {out} is not empty; pass --force to overwrite it")
+    veh = load_vehicle(vehicle_path, overrides=vehicle_set)
     if out.exists() and force:
         for sub in ("margins", "verification", "montecarlo"):
             shutil.rmtree(out / sub, ignore_errors=True)
     out.mkdir(parents=True, exist_ok=True)
     pr = _Progress(quiet)
-    veh = load_vehicle(vehicle_path)
     summary: dict[str, Any] = {"vehicle": veh.name, "config_hash": veh.config_hash(), "seed": seed}
 
     t = time.perf_counter()
@@ -95,7 +107,7 @@ def run_study(out_dir: str | Path, *, vehicle_path: str | None = None, force: bo
         warnings.simplefilter("ignore")
         jd = design_to_fixed_point(veh, program, path=path)
     save_design(jd, out / "design", vehicle=veh, command="lvctl study")
-    designs = {"pid": jd.pid, "uir": jd.uir}
+    designs = dict(jd.attitude)  # {law: DesignResult}, the study's laws in design order
     for law, res in designs.items():
         save_gains(res.schedule, out / f"gains_{law}.json",
                    extra={"config_hash": veh.config_hash(), "all_pass": jd.flown[law].all_pass,
@@ -147,7 +159,7 @@ def run_study(out_dir: str | Path, *, vehicle_path: str | None = None, force: bo
     vdir = out / "verification"
     vdir.mkdir(exist_ok=True)
     vrep = VerificationReport()
-    for law in ("pid", "uir"):
+    for law in designs:
         for fb in ("estimated", "truth"):
             rrd = vdir / f"verify_{law}_{fb}.rrd"
             vrep.runs.append(verify_run(law, vehicle=veh, schedule=designs[law].schedule, program=program,
@@ -167,7 +179,8 @@ def run_study(out_dir: str | Path, *, vehicle_path: str | None = None, force: bo
 
     t = time.perf_counter()
     pr.step(f"6/6 Monte Carlo: {mc_runs} dispersed flights per law on {workers} worker(s)")
-    summary["montecarlo"] = _montecarlo(out, veh, vehicle_path, designs, program, mc_runs, workers, seed, quiet)
+    summary["montecarlo"] = _montecarlo(out, veh, vehicle_path, designs, program, mc_runs, workers, seed, quiet,
+                                        vehicle_set)
     pr.done("Monte Carlo", t)
 
     summary["timing_s"] = dict(pr.steps)
@@ -211,7 +224,7 @@ def _verification_plots(vdir: Path, vrep: Any, tres: Any) -> None:
 
 
 def _montecarlo(out: Path, veh: Any, vehicle_path: str | None, designs: dict[str, Any], program: Any,
-                n: int, workers: int, seed: int, quiet: bool) -> dict[str, Any]:
+                n: int, workers: int, seed: int, quiet: bool, vehicle_set: Sequence[str] = ()) -> dict[str, Any]:
     from .campaign.runner import run_campaign
     from .control import save_gains
     from .montecarlo import campaign_config, run_one
@@ -220,12 +233,13 @@ def _montecarlo(out: Path, veh: Any, vehicle_path: str | None, designs: dict[str
     mdir = out / "montecarlo"
     mdir.mkdir(exist_ok=True)
     res: dict[str, Any] = {}
-    for law in ("pid", "uir"):
+    for law in designs:
         gp = mdir / f"gains_{law}.json"
         save_gains(designs[law].schedule, gp)
         pp = mdir / "pitch_program.json"
         program.save(pp)
-        cfg = campaign_config(law, vehicle_path=vehicle_path, gains_path=str(gp), program_path=str(pp))
+        cfg = campaign_config(law, vehicle_path=vehicle_path, gains_path=str(gp), program_path=str(pp),
+                              vehicle_set=vehicle_set)
         store = mdir / f"campaign_{law}.sqlite"
         s = run_campaign(run_one, cfg, n_runs=n, campaign_seed=seed, store_path=store, workers=workers,
                          force=True, quiet=quiet, progress=None)

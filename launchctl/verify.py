@@ -18,6 +18,7 @@ from .control import GainSchedule, load_gains, make_controller
 from .errors import ConfigError
 from .flight_computer import EstimatingFlightComputer
 from .guidance import BurnoutTarget, GravityTurn, default_program
+from .laws import get_law
 from .metrics import flight_metrics
 from .sim import SimResult, simulate
 
@@ -27,9 +28,11 @@ DATA = Path(__file__).parent / "data"
 def default_schedule(law: str) -> GainSchedule:
     """The shipped designed schedule of ``law`` (``lvctl design`` output on the built-in
     vehicle; the tests re-run the design and check the shipped file against it)."""
-    if law not in ("pid", "uir"):
-        raise ConfigError(f"controller must be 'pid' or 'uir', got {law!r}")
-    return load_gains(DATA / f"gains_{law}_default.json")
+    get_law(law)  # a ConfigError naming the registered laws
+    f = DATA / f"gains_{law}_default.json"
+    if not f.is_file():
+        raise ConfigError(f"the {law} law has no shipped gain schedule: give it one (--gains, schedule=...)")
+    return load_gains(f)
 
 
 @dataclass(frozen=True)
@@ -107,19 +110,33 @@ class VerificationRequirements:
             raise ConfigError(f"verification.max_nozzle_fraction must be <= 1, got {self.max_nozzle_fraction}")
 
     def check(self, m: dict[str, Any], target: BurnoutTarget, max_deflection_rad: float) -> dict[str, bool]:
+        """Pass (True) or fail of each requirement for the metrics ``m`` of a flight.
+
+        A metric that is missing, None (a diverged run's non-finite value), NaN or not a
+        number fails its requirement; it never raises.
+        """
         ang = ("psi", "theta", "phi")
+
+        def le(key: str, limit: float) -> bool:
+            v = _metric(m, key)
+            return v is not None and v <= limit
+
+        def near(key: str, target_value: float, tol: float) -> bool:
+            v = _metric(m, key)
+            return v is not None and abs(v - target_value) <= tol
+
         return {
-            "attitude_error_max": all(m[f"max_angle_error_{a}_deg"] <= self.max_angle_error_deg for a in ang),
-            "attitude_error_rms": all(m[f"rms_angle_error_{a}_deg"] <= self.rms_angle_error_deg for a in ang),
-            "alpha": m["max_alpha_deg"] <= self.max_alpha_deg,
-            "qalpha": m["max_qalpha_Pa_deg"] <= self.max_qalpha_Pa_deg,
-            "lift": m["max_lift_N"] <= self.max_lift_N,
-            "nozzle_saturation": m["saturation_fraction"] == 0.0
-            and m["max_nozzle_angle_deg"] <= self.max_nozzle_fraction * math.degrees(max_deflection_rad),
-            "out_of_plane": m["max_abs_x_m"] <= self.max_abs_x_m,
-            "burnout_target": abs(m["burnout_altitude_m"] - target.altitude_m) <= self.burnout_altitude_tol_m
-            and abs(m["burnout_flight_path_angle_deg"] - target.flight_path_angle_deg) <= self.burnout_fpa_tol_deg,
-            "completed": bool(m["success"]),
+            "attitude_error_max": all(le(f"max_angle_error_{a}_deg", self.max_angle_error_deg) for a in ang),
+            "attitude_error_rms": all(le(f"rms_angle_error_{a}_deg", self.rms_angle_error_deg) for a in ang),
+            "alpha": le("max_alpha_deg", self.max_alpha_deg),
+            "qalpha": le("max_qalpha_Pa_deg", self.max_qalpha_Pa_deg),
+            "lift": le("max_lift_N", self.max_lift_N),
+            "nozzle_saturation": _metric(m, "saturation_fraction") == 0.0
+            and le("max_nozzle_angle_deg", self.max_nozzle_fraction * math.degrees(max_deflection_rad)),
+            "out_of_plane": le("max_abs_x_m", self.max_abs_x_m),
+            "burnout_target": near("burnout_altitude_m", target.altitude_m, self.burnout_altitude_tol_m)
+            and near("burnout_flight_path_angle_deg", target.flight_path_angle_deg, self.burnout_fpa_tol_deg),
+            "completed": isinstance(m.get("success"), bool | np.bool_) and bool(m.get("success")),
         }
 
 

@@ -23,6 +23,56 @@ RULES = {"pos": "> 0, finite", "nonneg": ">= 0, finite", "frac": ">= 0 and < 1",
          "table": "a CSV file (see below)"}
 
 
+#: The variants section of docs/vehicle-file.md (launchctl/config.py: load_vehicle, parse_set).
+VARIANTS = """## Variants: `base` and `--set`
+
+A vehicle file may name a **base** and hold only the keys it changes: `base =
+"builtin:angara12"` (a built-in vehicle) or `base = "path/to/other.toml"`, a path relative
+to the file that names it. The file is merged over its base key by key: a table merges
+with the base's table (a `[engine]` holding `thrust_sl_N` alone keeps the base's
+`thrust_vac_N`), any other value replaces the base's, and a key cannot be removed. A base
+may itself name a base (a chain); a cycle is an error naming the chain. A `[dispersions]`
+row merges the same way (`cd0 = { sigma3 = 0.2 }` changes only the sigma), unless its
+`distribution` changes: then it replaces the base's row whole. An `aero.table` is relative
+to the file that names it. The merged vehicle is validated exactly like a full file
+(every rule above, unknown keys rejected), and its configuration hash, the one that
+`design`, `margins`, the pitch programs and the Monte Carlo stores check, is the merged
+vehicle's: a variant equal to its base has the base's hash, a changed key changes it.
+
+```toml
+# examples/thrust_plus5.toml: the built-in vehicle with 5 % more thrust
+base = "builtin:angara12"
+
+[vehicle]
+name = "Angara-1.2-like first stage, thrust +5 %"
+
+[engine]
+thrust_sl_N = 2018100.0
+thrust_vac_N = 2189250.0
+```
+
+`examples/vacuum.toml` is a vacuum variant (zero aerodynamics: `examples/aero_vacuum.csv`
+has `CL_alpha_per_rad = CD0 = 0`; `aero.drag_alpha_k1 = 0`, `disturbances.buffet_cn = 0`).
+
+On the command line, every command that takes `--vehicle` takes `--set SECTION.KEY=VALUE`
+(repeatable, applied in order over the file and its base), the value in TOML syntax:
+
+```sh
+lvctl simulate --set engine.thrust_sl_N=2.0e6 --set engine.thrust_vac_N=2.2e6
+lvctl simulate --vehicle examples/thrust_plus5.toml --set 'vehicle.name="thrust +5 %, dry"' \\
+               --set dispersions.thrust_level.sigma3=0.05
+```
+
+A bad `--set` (not `SECTION.KEY=VALUE`, an unknown section or key, a value that is not
+TOML, a value breaking a rule) is one `ConfigError` line naming the key, exit status 2,
+before anything is computed: `lvctl: ConfigError: engine.thrust_sl_N must be > 0, got -1`.
+A Monte Carlo store records the `--set` items with the vehicle path, so its runs,
+replays and reports use the same vehicle. From Python, a variant for a sweep is
+`launchctl.config.replace` (`dataclasses.replace` re-validated) on the frozen vehicle;
+nothing is mutated.
+"""
+
+
 def vehicle_doc() -> str:
     veh = C.load_vehicle()
     out = ["# Vehicle file reference", "",
@@ -30,13 +80,16 @@ def vehicle_doc() -> str:
            "(`launchctl/config.py`) and the built-in vehicle `launchctl/data/angara12.toml`.",
            "Every key is required; unknown keys and sections are errors; every number is SI",
            "(the unit is in the key's name). A bad value gets a `ConfigError` naming the key",
-           "and the rule, e.g. `ConfigError: engine.thrust_sl_N must be > 0, got -1`.", "",
+           "and the rule, e.g. `ConfigError: engine.thrust_sl_N must be > 0, got -1`. A variant",
+           "file names a base and holds only the keys it changes (see \"Variants\" below).", "",
            "Cross-field rules: `mass.mixture_ratio` = oxidizer/fuel masses within 1 %; CG stations",
            "<= `geometry.length_m`; tank CGs move toward the outlet (final <= initial);",
            "`engine.thrust_vac_N` >= `thrust_sl_N`; `nozzle.max_deflection_rad` < pi/4;",
            "`geometry.nozzle_separation_m` <= diameter; the output, controller, noise and sensor",
            "periods are whole numbers of `simulation.step_s`, no rate above the simulation rate;",
-           "`sensors.gyro_rate_hz` = `simulation.controller_rate_hz`; latencies whole steps.", "",
+           "`sensors.gyro_rate_hz` = `simulation.controller_rate_hz`; latencies whole steps;",
+           f"`simulation.t_max_s` <= {C.MAX_T_MAX_S:g} s and <= {C.MAX_SIM_STEPS:,} steps of `simulation.step_s`",
+           "(the arrays of a run are sized by it).", "",
            "| key | unit | built-in value | rule | meaning |", "|---|---|---|---|---|",
            f"| vehicle.name | - | {veh.name} | non-empty string | name |"]
     for sec, cls in C._SECTIONS.items():
@@ -48,13 +101,20 @@ def vehicle_doc() -> str:
                        f"{f.metadata['doc']} |")
     out += ["", "## Aerodynamic table (CSV)", "",
             "Header `mach,CL_alpha_per_rad,CD0,cop_station_m,cop_shape_b`; lines starting with `#`",
-            "are comments; at least 4 rows; Mach strictly increasing from >= 0; C_L_alpha, C_D0 and",
-            "the CoP station > 0 (station <= length); all finite. Interpolated by a modified Akima",
-            "spline, end values held. Provenance of the built-in table: `launchctl/data/AERO_PROVENANCE.md`.",
+            "are comments; at least 4 rows; Mach strictly increasing from >= 0; C_L_alpha and C_D0",
+            ">= 0 (zero: no lift, no zero-alpha drag, e.g. a vacuum study), the CoP station > 0",
+            "(station <= length); all finite. Interpolated by a modified Akima spline, end values",
+            "held. Provenance of the built-in table: `launchctl/data/AERO_PROVENANCE.md`.",
+            "", VARIANTS.rstrip("\n"),
             "", "## Dispersions", "",
             "`[dispersions]` rows: `name = { distribution = \"normal\" | \"halfnormal\", sigma3 = ..., unit = ... }`",
             "or `{ distribution = \"uniform\", half_width = ..., unit = ... }`. Sigma >= 0, fractions < 1,",
-            "the unit must be the parameter's.", "",
+            "the unit must be the parameter's. A draw that takes the vehicle out of its valid range (a CG",
+            "beyond the vehicle, an initial pitch at or beyond 90 deg, any rule above) is not flown: the",
+            "campaign stores the run with status `invalid_draw`, every requirement failed, null metrics",
+            "and `message` naming the drawn parameter and the rule (`invalid draw: draw.cg_station =",
+            "127.163 m gives mass.structure_cg_m must be <= geometry.length_m (41.0), got 151.9`); the",
+            "campaign goes on, and a resume does not run it again.", "",
             "| parameter | unit | built-in | acts on |", "|---|---|---|---|"]
     built = {d.name: d for d in veh.dispersions}
     for name, (unit, acts, _) in PARAMETERS.items():
@@ -118,6 +178,31 @@ margins (a check of the linear prediction) and the tornado charts.
 """
 
 
+def size_limits() -> str:
+    """The size-limits section of docs/cli.md, from the limits in the code."""
+    from launchctl import cli
+
+    return f"""## Size limits
+
+Every size that an option or the vehicle file sets has an upper limit. Beyond it the
+command stops before anything is allocated or written, with one line on stderr naming the
+option and its range and exit status 2 (`lvctl: error: argument --runs: must be an integer
+from 1 to {cli.MAX_RUNS}, got '1e20'`).
+
+| size | range | why |
+|---|---|---|
+| `montecarlo run --runs`, `study --mc-runs` | 1 to {cli.MAX_RUNS:,} | a million runs is days of computing on a large cluster; beyond it a number is a typo, not a plan |
+| `montecarlo run --workers`, `study --workers`, `margins --workers` | 1 to {cli.MAX_WORKERS} | local processes of one machine |
+| `montecarlo replay --run` | 0 to N - 1 of the store's N runs (at most {cli.MAX_RUN_INDEX:,}) | a store holds at most 10^8 runs |
+| `montecarlo run --history-rate-hz` | above 0, at most 100 Hz | the simulation records at 100 Hz |
+| `simulation.t_max_s` (vehicle file, `--set`) | at most {C.MAX_T_MAX_S:g} s and {C.MAX_SIM_STEPS:,} steps of `simulation.step_s` | a run's arrays are sized by it; a first stage is back on the ground within minutes |
+
+Inputs are checked before anything is replaced: `montecarlo run --force` and
+`study --force` reject a bad vehicle, gains, program or requirements file, or a bad option,
+before the old store or folder is touched.
+"""
+
+
 def cli_doc() -> str:
     from launchctl.cli import build_parser
 
@@ -125,7 +210,7 @@ def cli_doc() -> str:
     out = ["# CLI reference", "", "Generated by `python scripts/gen_docs.py` from the argument parser.",
            "Usage and configuration errors print one line on stderr and exit with status 2;",
            "`--json` prints one JSON object; outputs are never overwritten without `--force`.", "",
-           EXIT_STATUS,
+           EXIT_STATUS, size_limits(),
            "```", ap.format_help().rstrip(), "```", ""]
     sub = next(a for a in ap._actions if a.__class__.__name__ == "_SubParsersAction")
     for name, p in sub.choices.items():  # type: ignore[attr-defined]

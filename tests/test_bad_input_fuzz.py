@@ -18,7 +18,8 @@ or ``dispersions.cd0.sigma3``, or the section, e.g. ``[mass]``):
     duplicated Mach, a cell set to nan/inf/empty/text/1e400/random text, wrong header
     (permuted, renamed, dropped column), empty or comments-only file, random binary
     bytes, too few rows (0-3), a row with a missing or an extra cell, a non-positive
-    CL_alpha/CD0/CoP, a negative first Mach (message must name ``aero.table``).
+    CL_alpha/CD0/CoP (zero CL_alpha and CD0 load: a vacuum study), a negative first Mach
+    (message must name ``aero.table``).
 Whole vehicle file (``load_vehicle`` on the bytes): empty, random binary, random text,
   truncated TOML, a line deleted, a line duplicated, a byte replaced (message must name
   the file, or a section or key of it).
@@ -279,6 +280,8 @@ def csv_mutation(draw) -> tuple[bytes, bool]:
     elif kind == "nonpositive":
         i, c = draw(st.integers(0, n - 1)), draw(st.integers(1, 3))
         rows[i][c] = draw(st.sampled_from(["0", "0.0", "-1", "-1e-9"]))
+        # zero lift and drag are allowed (a vacuum study); a zero CoP station is not
+        must_fail = rows[i][c].startswith("-") or c == 3
     else:
         rows[0][0] = "-0.1"
     text = "\n".join(comments + [header] + [",".join(r) for r in rows]) + "\n"

@@ -144,7 +144,7 @@ def test_gains_roundtrip(tmp_path):
 
 
 @pytest.mark.parametrize("mutate, match", [
-    (lambda d: d.update(law="lqr"), "gains.law must be 'pid' or 'uir'"),
+    (lambda d: d.update(law="lqr"), "gains.law must be one of 'pid', 'uir', got 'lqr'"),
     (lambda d: d["loops"]["x"].update(kp=[-1.0] * len(d["t_s"])), "gains.x.kp must be >= 0"),
     (lambda d: d.update(t_s=d["t_s"][::-1]), "strictly increasing in time"),
     (lambda d: d["loops"].pop("y"), "gains.loops.y is missing"),
@@ -169,7 +169,7 @@ def test_bad_gains_files(tmp_path, mutate, match):
 
 
 def test_bad_controller_inputs():
-    with pytest.raises(ConfigError, match="controller must be 'pid' or 'uir'"):
+    with pytest.raises(ConfigError, match="controller must be one of 'pid', 'uir', got 'lqr'"):
         make_controller("lqr", GainSchedule.constant([(1, 1, 1, 0)] * 3), 0.14)
     with pytest.raises(ConfigError, match="must be > 0"):
         GainSchedule.constant([(1, 1, 0, 1)] * 3, "uir")

@@ -300,7 +300,7 @@ def test_bad_break_points_slices_and_insertions(path, gains):
     g = gains["pid"].at(sl.data["t_s"])
     with pytest.raises(ConfigError, match="unknown break point 'nozzle_q'"):
         F.flown_slice_margins(sl, "pid", g, points=("nozzle_q",))
-    with pytest.raises(ConfigError, match="law must be pid or uir"):
+    with pytest.raises(ConfigError, match="controller must be one of 'pid', 'uir', got 'pd'"):
         F.build_flown_loop(sl, "pd", g)
     with pytest.raises(ConfigError, match="outside the linear path"):
         F.slice_index(path, t_s=500.0)

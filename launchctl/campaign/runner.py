@@ -138,6 +138,9 @@ def _execute(run_fn: RunFn, index: int, seed: dict[str, Any], config: dict[str, 
 
 
 def _worker_init(run_fn: RunFn, config: dict[str, Any]) -> None:
+    from ..lifeline import die_with_parent
+
+    die_with_parent()  # a worker never outlives the campaign's process (SIGKILL of lvctl)
     _WORKER["run_fn"] = run_fn
     _WORKER["config"] = config
 
@@ -444,7 +447,9 @@ def _pool(run_fn: RunFn, config: dict[str, Any], jobs: Iterator[tuple[int, dict[
     from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
     from concurrent.futures.process import BrokenProcessPool
 
-    ctx = multiprocessing.get_context(mp_context)
+    from ..lifeline import pool_context
+
+    ctx = pool_context(mp_context)  # the fork server, too, dies with this process
     ex = ProcessPoolExecutor(workers, mp_context=ctx, initializer=_worker_init,
                              initargs=(run_fn, config))
     window = 4 * workers

@@ -40,11 +40,8 @@ import math
 import numpy as np
 from numba import njit
 
+from .codes import FCS_HOLD, FCS_PID, FCS_UIR  # the law codes, shared with launchctl.laws
 from .frames import body_rates_from_euler_rates, quat_from_euler
-
-FCS_HOLD = 0
-FCS_PID = 1
-FCS_UIR = 2
 
 GUID_ZERO = 0
 GUID_GRAVITY_TURN = 1
@@ -194,8 +191,10 @@ def fcs_step(code: int, cparams: np.ndarray, cstate: np.ndarray, t: float, dt: f
         g3 = schedule_value(cparams, loop, 3, t)
         if code == FCS_PID:
             u = pid_update(g0, g1, g2, g3, u_max, dt, err[loop], err[3 + loop], cstate, loop)
-        else:
+        elif code == FCS_UIR:
             u = uir_update(g0, g1, g2, g3, dt, err[loop], err[3 + loop], cstate, loop)
+        else:  # no compiled law of that code: hold (a Python law flies through the hook path)
+            return
         sgn = 1.0 if loop == 0 else -1.0
         cmd[loop] = sgn * u
     if code == FCS_PID:

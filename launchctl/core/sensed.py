@@ -394,7 +394,7 @@ def fc_update(t: float, meas: np.ndarray, ref: np.ndarray, cparams: np.ndarray, 
               log_sig: np.ndarray, cmd: np.ndarray, wk: np.ndarray) -> bool:
     """The flight-computer hook (:meth:`~launchctl.flight_computer.EstimatingFlightComputer.update`):
     estimate, then the law (:func:`~launchctl.core.fcs.fcs_step`, from zero commands like
-    ``_Law.step``) on the estimate. Writes ``cmd``; returns False when the law's commands
+    ``CompiledLawController.step``) on the estimate. Writes ``cmd``; returns False when the law's commands
     are not finite."""
     m = wk[0, 8, 0:6]
     q_true = quat_from_euler(meas[0], meas[1], meas[2])

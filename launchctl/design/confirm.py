@@ -153,6 +153,7 @@ import numpy as np
 from ..config import Vehicle, load_vehicle
 from ..errors import ConfigError
 from ..io import json_safe
+from ..laws import get_law
 from .blas import single_thread_blas as _single_thread_blas
 from .blas import worker_init as _worker_init
 
@@ -577,8 +578,10 @@ class SliceSetup:
 
 
 def _check_law(law: str) -> None:
-    if law not in LAWS:
-        raise ConfigError(f"law must be one of {', '.join(LAWS)}, got {law!r}")
+    """A registered law with compiled code (the loop insertion of the confirmation is compiled)."""
+    if get_law(law).fcs_code is None:
+        raise ConfigError(f"the nonlinear confirmation flies compiled laws (its loop insertion is in the compiled "
+                          f"loop); the {law} law has no compiled code")
 
 
 def _check_channel(channel: str) -> int:
@@ -639,7 +642,7 @@ def prepare_slice(t_s: float, law: str = "pid", *, vehicle: Vehicle | None = Non
     -------
     SliceSetup
     """
-    from ..control import make_controller
+    from ..control import compiled_kernel
     from ..guidance import default_program
     from ..sim import simulate
 
@@ -650,7 +653,7 @@ def prepare_slice(t_s: float, law: str = "pid", *, vehicle: Vehicle | None = Non
     sched = gains if gains is not None else _default_gains(law)
     if getattr(sched, "law", law) != law:
         raise ConfigError(f"the gain schedule is for law {sched.law!r}, not {law!r}")
-    kern = make_controller(law, sched, veh.nozzle.max_deflection_rad).kernel()
+    kern = compiled_kernel(law, sched, veh.nozzle.max_deflection_rad)
     period = 1.0 / veh.simulation.controller_rate_hz
     t_on = round(round((ts - w / 2) / period) * period, 9)
     r0 = simulate(veh, controller=kern, guidance=prog, until=t_on)
@@ -1180,10 +1183,10 @@ def confirm_margins(times: Sequence[float] | None = None, *, laws: Sequence[str]
     scheds = {lw: gains[lw] if gains is not None and gains.get(lw) is not None else _default_gains(lw)
               for lw in laws}
     nominals = {}
-    from ..control import make_controller
+    from ..control import compiled_kernel
 
     for lw in laws:
-        kern = make_controller(lw, scheds[lw], veh.nozzle.max_deflection_rad).kernel()
+        kern = compiled_kernel(lw, scheds[lw], veh.nozzle.max_deflection_rad)
         nominals[lw] = simulate(veh, controller=kern, guidance=prog, until="burnout")
         if not nominals[lw].success:
             raise ConfigError(f"the nominal {lw} flight failed: {nominals[lw].message}")
@@ -1215,7 +1218,9 @@ def confirm_margins(times: Sequence[float] | None = None, *, laws: Sequence[str]
         from concurrent.futures import ProcessPoolExecutor
 
         methods = multiprocessing.get_all_start_methods()
-        ctx = multiprocessing.get_context("forkserver" if "forkserver" in methods else "spawn")
+        from ..lifeline import pool_context
+
+        ctx = pool_context("forkserver" if "forkserver" in methods else "spawn")  # dies with this process
         with ProcessPoolExecutor(int(workers), mp_context=ctx, initializer=_worker_init) as ex:
             for key, cr, el in ex.map(_job, jobs):
                 out[key] = cr

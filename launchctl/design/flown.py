@@ -60,6 +60,7 @@ import control as ct
 import numpy as np
 
 from ..errors import ConfigError
+from ..laws import get_law
 from ..linearize import (
     CMD_SIGN,
     ERR_NAMES,
@@ -145,8 +146,7 @@ class FlownLoopConfig:
         (UIR: forward Euler, ``1/(z - 1)``, a half-period lag). Added to the hold: 0 for
         PID, a whole period for UIR (plus the latency).
         """
-        shift = -self.hold_s if law == "pid" else self.hold_s
-        return float(max(0.0, self.hold_s + shift) + self.latency_s)
+        return get_law(law).state_path_delay_s(self.hold_s, self.latency_s)
 
     @classmethod
     def from_vehicle(cls, vehicle: Any) -> FlownLoopConfig:
@@ -157,24 +157,13 @@ class FlownLoopConfig:
 
 # ----------------------------------------------------------------------------- blocks
 def law_matrices(law: str, g: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, list[str]]:
-    """State space of one channel's law as flown, inputs (e, de), output u.
+    """State space of one channel's law as flown, inputs (e, de), output u
+    (:meth:`launchctl.laws.ControlLaw.flown_matrices`).
 
     Returns ``(A, B, C, D, state_names)``; PID states ``integral`` (rad s) and ``rate_filter``
     (rad/s; absent when ``tf = 0``), UIR state ``sigma`` (rad).
     """
-    g = np.asarray(g, dtype=float)
-    if law == "pid":
-        kp, ki, kd, tf = (float(v) for v in g)
-        if tf > 0:
-            return (np.array([[0.0, 0.0], [0.0, -1.0 / tf]]), np.array([[1.0, 0.0], [0.0, 1.0 / tf]]),
-                    np.array([[ki, kd]]), np.array([[kp, 0.0]]), ["integral", "rate_filter"])
-        return (np.zeros((1, 1)), np.array([[1.0, 0.0]]), np.array([[ki]]), np.array([[kp, kd]]), ["integral"])
-    if law == "uir":
-        k0, k1, k, mu = (float(v) for v in g)
-        kk = k / mu
-        return (np.zeros((1, 1)), np.array([[k1, 1.0]]), np.array([[kk * k0]]), np.array([[kk * k1, kk]]),
-                ["sigma"])
-    raise ConfigError(f"law must be pid or uir, got {law!r}")
+    return get_law(law).flown_matrices(np.asarray(g, dtype=float))
 
 
 def delay_matrices(cfg: FlownLoopConfig, delay_s: float | None = None) -> tuple[np.ndarray, np.ndarray,
@@ -1195,7 +1184,7 @@ def step_comparison(path: Any, i: int, schedule: Any, *, vehicle: Any = None, pr
     with the step response of :func:`flown_interconnect` of the same slice.
     """
     from ..config import load_vehicle
-    from ..control import make_controller
+    from ..control import compiled_kernel
     from ..guidance import default_program
     from ..sim import GuidanceKernel, Kernel, simulate
 
@@ -1213,7 +1202,7 @@ def step_comparison(path: Any, i: int, schedule: Any, *, vehicle: Any = None, pr
     prog = program if program is not None else default_program()
     sl = path.slices[i]
     t_s = float(sl.data["t_s"])
-    k = make_controller(schedule.law, schedule, veh.nozzle.max_deflection_rad).kernel()
+    k = compiled_kernel(schedule.law, schedule, veh.nozzle.max_deflection_rad)
     gk = prog.kernel()
     r0 = simulate(veh, controller=k, guidance=gk, until=t_s)
     if not r0.success:

@@ -5,7 +5,8 @@ outputs attitude and body rate). ``C``: the flight-computer law acting on those 
 outputs, as the simulator flies it (:mod:`launchctl.core.fcs`):
 
 * PID: ``u = (kp + ki/s) e + kd/(tf s + 1) (omega_ref - omega)``;
-* UIR inside its boundary layer: ``u = (k/mu)[(k0 + k1) e + k0 k1 e/s + (omega_ref - omega)]``.
+* UIR inside its boundary layer: ``u = (k/mu)[(k0 + k1) e + k0 k1 e/s + (omega_ref - omega)]``;
+* any registered law: its own blocks (:mod:`launchctl.laws`).
 
 ``D``: the flight-computer delay, a Pade approximation of order ``pade_order`` of
 ``delay_s``. Default 20 ms: the zero-order hold of the 100 Hz flight computer (half a
@@ -21,6 +22,7 @@ from dataclasses import dataclass
 import control as ct
 import numpy as np
 
+from ..laws import get_law
 from ..pcontrol import channel_plant
 
 
@@ -46,52 +48,23 @@ def _delay_block(delay_s: float, order: int) -> ct.StateSpace:
 
 
 def law_blocks(law: str, g: np.ndarray) -> tuple[ct.TransferFunction, ct.TransferFunction]:
-    """(C_theta, C_omega): the law's transfer functions from attitude error and rate error."""
-    if law == "pid":
-        kp, ki, kd, tf = (float(v) for v in g)
-        c_th = ct.tf([kp, ki], [1.0, 0.0]) if ki > 0 else ct.tf([kp], [1.0])
-        c_om = ct.tf([kd], [tf, 1.0]) if tf > 0 else ct.tf([kd], [1.0])
-        return c_th, c_om
-    if law == "uir":
-        k0, k1, k, mu = (float(v) for v in g)
-        kk = k / mu
-        return ct.tf([kk * (k0 + k1), kk * k0 * k1], [1.0, 0.0]), ct.tf([kk], [1.0])
-    raise ValueError(f"law must be pid or uir, got {law!r}")
+    """(C_theta, C_omega): the law's transfer functions from attitude error and rate error
+    (:meth:`launchctl.laws.ControlLaw.transfer_functions`; from its matrices when the law
+    gives none)."""
+    tfs = get_law(law).transfer_functions(g)
+    if tfs is None:
+        row = law_row(law, g)
+        return ct.tf(row[0, 0]), ct.tf(row[0, 1])
+    (n_th, d_th), (n_om, d_om) = tfs
+    return ct.tf(n_th, d_th), ct.tf(n_om, d_om)
 
 
 def law_row(law: str, g: np.ndarray) -> ct.StateSpace:
-    """The law as one 1 x 2 state space acting on (attitude error, rate error).
-
-    Built from its matrices (the transfer functions of :func:`law_blocks`, one state per
-    integrator or filter): PID ``kp e + ki int(e) + kd x_f`` with
-    ``tf dx_f/dt = de - x_f``; UIR ``(k/mu)((k0 + k1) e + k0 k1 int(e) + de)``.
-    """
-    if law == "pid":
-        kp, ki, kd, tf = (float(v) for v in g)
-        a, b, c = [], [], []
-        d = [kp, 0.0]
-        if ki > 0:
-            a.append([0.0])
-            b.append([1.0, 0.0])
-            c.append(ki)
-        if tf > 0:
-            b.append([0.0, 1.0 / tf])
-            c.append(kd)
-        else:
-            d[1] = kd
-        n = len(b)
-        A = np.zeros((n, n))
-        if tf > 0:
-            A[n - 1, n - 1] = -1.0 / tf
-        B = np.array(b, dtype=float).reshape(n, 2)
-        C = np.array(c, dtype=float).reshape(1, n)
-        return ct.ss(A, B, C, np.array([d]))
-    if law == "uir":
-        k0, k1, k, mu = (float(v) for v in g)
-        kk = k / mu
-        return ct.ss(np.zeros((1, 1)), np.array([[1.0, 0.0]]), np.array([[kk * k0 * k1]]),
-                     np.array([[kk * (k0 + k1), kk]]))
-    raise ValueError(f"law must be pid or uir, got {law!r}")
+    """The law as one 1 x 2 state space acting on (attitude error, rate error), from the
+    law's matrices (:meth:`launchctl.laws.ControlLaw.attitude_matrices`; PID
+    ``kp e + ki int(e) + kd x_f`` with ``tf dx_f/dt = de - x_f``, UIR
+    ``(k/mu)((k0 + k1) e + k0 k1 int(e) + de)``)."""
+    return ct.ss(*get_law(law).attitude_matrices(g))
 
 
 def open_loop(sl, loop: str, law: str, g: np.ndarray, cfg: LoopConfig | None = None,
@@ -107,25 +80,65 @@ def open_loop(sl, loop: str, law: str, g: np.ndarray, cfg: LoopConfig | None = N
 def reference_block(law: str, g: np.ndarray) -> ct.TransferFunction:
     """How the attitude reference enters the law (the rate reference is zero for a step).
 
-    PID: through ``kp + ki/s``, as the error. UIR: the conditional integrator
+    As the error by default (PID: through ``kp + ki/s``); a law may weight it
+    (:meth:`launchctl.laws.ControlLaw.reference_tf`). UIR: the conditional integrator
     integrates ``k1 e + (omega_ref - omega)``, so in its boundary layer the reference
     enters through ``(k/mu)(k1 + k0 k1/s)`` only, while the feedback sees the full
     ``(k/mu)(k0 + k1 + k0 k1/s + s)``: a setpoint-weighted PID (same loop, same margins,
     less overshoot to a reference step).
     """
-    if law == "uir":
-        k0, k1, k, mu = (float(v) for v in g)
-        kk = k / mu
-        return ct.tf([kk * k1, kk * k0 * k1], [1.0, 0.0])
+    ref = get_law(law).reference_tf(g)
+    if ref is not None:
+        return ct.tf(*ref)
     return law_blocks(law, g)[0]
 
 
 def closed_loop_attitude(sl, loop: str, law: str, g: np.ndarray, cfg: LoopConfig | None = None) -> ct.StateSpace:
-    """Closed loop from the attitude reference (rad) to the attitude (rad) of one channel."""
+    """Closed loop from the attitude reference (rad) to the attitude (rad) of one channel.
+
+    One realization, every state inside the loop: the law in the form the flight computer
+    runs it (:func:`launchctl.design.flown.law_matrices`, inputs the attitude error
+    ``e = r - theta`` and the rate error ``de = -omega``, the rate reference being zero for
+    an attitude step), the delay :func:`delay_block` on its output and the channel plant
+    :func:`launchctl.pcontrol.channel_plant`. The reference therefore passes through the
+    law's own integrator (PID: ``kp + ki/s``; UIR: the setpoint weighting
+    ``(k/mu)(k1 + k0 k1/s)`` of :func:`reference_block`) and no mode of the plant or of the
+    law appears twice: the closed loop has no pole of the open loop (an earlier series
+    realization kept the plant's unstable poles and the integrator as cancelling pole-zero
+    pairs, one of them at +1e-14 rad/s, which broke ``ct.dcgain`` and ``ct.step_info``).
+
+    Parameters
+    ----------
+    sl : launchctl.linearize.LinearSlice
+        The slice.
+    loop : str
+        ``x`` (Phi), ``y`` (Theta) or ``z`` (Psi).
+    law : str
+        ``pid`` or ``uir``.
+    g : numpy.ndarray (4,)
+        The law's gains of this loop at the slice time (PID ``kp, ki, kd, tf``; UIR
+        ``k0, k1, k, mu``; units in :data:`launchctl.control.PID_UNITS` / ``UIR_UNITS``).
+    cfg : LoopConfig, optional
+        The loop delay (default 20 ms, second-order Pade).
+
+    Returns
+    -------
+    control.StateSpace
+        SISO, input ``<angle>_ref`` (rad, e.g. ``dth_y_ref``), output the body-axis angle
+        ``<angle>`` (rad, e.g. ``dth_y``), minimal (:func:`control.minreal`, tolerance 1e-9).
+        With integral action it tracks a constant reference: ``ct.dcgain`` is 1 whenever
+        the loop is stable.
+    """
+    from .flown import law_matrices
+
     cfg = cfg or LoopConfig()
     G = channel_plant(sl, loop)
     D = delay_block(cfg)
-    L = D * law_row(law, g) * G
-    # u = D [C_r r - K y]  ->  u = (1 + L)^-1 D C_r r,  theta = G_theta u
-    T = G[0, :] * ct.feedback(ct.ss([], [], [], [[1.0]]), L) * D * ct.ss(reference_block(law, g))
-    return ct.minreal(T, verbose=False, tol=1e-9)
+    a, b, c, d, _ = law_matrices(law, g)
+    K = ct.ss(a, b, c, d)
+    # y = (theta, omega);  u = D K ([r, 0] - y):  y = (I + G D K)^-1 G D K [r, 0]
+    T = ct.feedback(G * D * K, np.eye(2))[0, 0]
+    T = ct.minreal(T, verbose=False, tol=1e-9)
+    ang = G.output_labels[0]
+    return ct.ss(T.A, T.B, T.C, T.D, inputs=[f"{ang}_ref"], outputs=[ang],
+                 name=f"attitude_{loop}_{law}_t{sl.data['t_s']:.2f}".replace(".", "_"))

@@ -32,17 +32,40 @@ from typing import Any
 
 import numpy as np
 
-from ..control import LOOPS, PID_PARAMS, PID_UNITS, UIR_PARAMS, UIR_UNITS
+from ..control import LOOPS
 from ..errors import ConfigError
 from ..io import json_safe
+from ..laws import get_law, law_names
 from .loops import open_loop
 from .synthesis import DesignResult, margin_rows, worst_margins
 
 __all__ = ["REPORT_FILES", "write_margin_report", "verdict_text", "failures"]
 
 REPORT_FILES = ("margin_report.json", "margin_report.md", "margin_report.html")
-LAW_NAMES = {"pid": "PID", "uir": "UIR"}
-LAW_STYLES = {"pid": {"ls": "-", "marker": "."}, "uir": {"ls": "--", "marker": ""}}
+
+
+class _LawTable(Mapping[str, Any]):
+    """A read-only view of one attribute of every registered control law, by law name."""
+
+    def __init__(self, attr: str) -> None:
+        self._attr = attr
+
+    def __getitem__(self, law: str) -> Any:
+        if law not in law_names():
+            raise KeyError(law)
+        v = getattr(get_law(law), self._attr)
+        return dict(v) if isinstance(v, dict) else v
+
+    def __iter__(self) -> Any:
+        return iter(law_names())
+
+    def __len__(self) -> int:
+        return len(law_names())
+
+
+#: The registered laws' report titles ("PID", "UIR", ...) and plot styles (matplotlib keywords).
+LAW_NAMES: Mapping[str, str] = _LawTable("title")
+LAW_STYLES: Mapping[str, dict[str, Any]] = _LawTable("plot_style")
 CHANNEL_NAMES = {"x": "x (Phi)", "y": "y (Theta)", "z": "z (Psi, roll)"}
 CHANNEL_STYLES = {"x": {"color": "tab:blue", "lw": 2.2}, "y": {"color": "tab:orange", "lw": 1.2, "ls": "--"},
                   "z": {"color": "tab:green", "lw": 1.3}}
@@ -115,13 +138,13 @@ def _versions() -> dict[str, str | None]:
 
 def _check_results(path: Any, results: Mapping[str, DesignResult]) -> None:
     if not isinstance(results, Mapping) or not results:
-        raise ConfigError("results must map 'pid' and/or 'uir' to a DesignResult")
+        raise ConfigError(f"results must map control laws ({', '.join(law_names())}) to a DesignResult")
     n = len(path.slices)
     if n == 0:
         raise ConfigError("the linear path has no slices")
     for law, res in results.items():
         if law not in LAW_NAMES:
-            raise ConfigError(f"results: unknown law {law!r} (known: pid, uir)")
+            raise ConfigError(f"results: unknown law {law!r} (known: {', '.join(law_names())})")
         if not isinstance(res, DesignResult):
             raise ConfigError(f"results[{law!r}] must be a DesignResult, got {type(res).__name__}")
         if res.schedule.law != law:
@@ -285,7 +308,7 @@ def _margin_figures(path: Any, results: Mapping[str, DesignResult]) -> dict[str,
                 st = {"color": plots.CHANNEL_COLORS[lp], "lw": 1.6 if lp == "x" else 1.1}
                 st.update(LAW_STYLES[law])
                 if lp == "y":
-                    st["ls"] = ":" if law == "pid" else "-."
+                    st["ls"] = get_law(law).plot_ls_alt
                 styles[lab] = st
         req = getattr(first.requirements, r.req_attr) * r.scale
         laws = " and ".join(LAW_NAMES[k] for k in results)
@@ -401,17 +424,17 @@ def _gain_figures(path: Any, results: Mapping[str, DesignResult]) -> dict[str, A
     figs = {}
     for law, res in results.items():
         s = res.schedule
-        names, units = (PID_PARAMS, PID_UNITS) if law == "pid" else (UIR_PARAMS, UIR_UNITS)
+        names, units = get_law(law).param_names, get_law(law).param_units
         raw = res.info.get("raw_gains")
         raw = np.asarray(raw) if raw is not None and np.shape(raw) == s.gains.shape else None
         extras: dict[int, list[tuple[str, np.ndarray, np.ndarray, dict[str, Any]]]] = {}
         kb = res.info.get("k_bound")
-        if law == "uir" and kb is not None and np.shape(kb) == (3, s.t_s.size):
-            extras[2] = [(f"channel {lp}: k bound (reaching condition)", s.t_s, np.asarray(kb)[j],
+        if kb is not None and "k" in names and np.shape(kb) == (3, s.t_s.size):  # UIR's switching-gain bound
+            extras[names.index("k")] = [(f"channel {lp}: k bound (reaching condition)", s.t_s, np.asarray(kb)[j],
                           {"color": plots.CHANNEL_COLORS[lp], "ls": "--", "lw": 0.9}) for j, lp in enumerate(LOOPS)]
             k_max = s.meta.get("k_max")
             if k_max is not None:
-                extras[2].append((f"k_max = {k_max:g} rad (nozzle authority)", s.t_s, np.full(s.t_s.size, k_max),
+                extras[names.index("k")].append((f"k_max = {k_max:g} rad (nozzle authority)", s.t_s, np.full(s.t_s.size, k_max),
                                   {"color": plots.REQUIREMENT_COLOR, "ls": "-", "lw": 1.4}))
         figs[f"gains_{law}"] = plots.plot_gain_schedule(
             s.t_s, s.gains, names, units, raw=raw, extras=extras, marks=_marks(path),
@@ -738,7 +761,7 @@ def _flown_requirement_figures(path: Any, flown: Mapping[str, Any]) -> dict[str,
             lab = f"{LAW_NAMES[law]}, {CHANNEL_NAMES[ch]}: {d['attitude_point']} / {d['guidance_point']}"
             series[lab] = (np.array([r["t_s"] for r in d["rows"]]),
                            np.array([math.inf if r["ratio"] is None else r["ratio"] for r in d["rows"]]))
-            styles[lab] = {"color": plots.CHANNEL_COLORS[ch], "ls": "-" if law == "pid" else "--", "lw": 1.6}
+            styles[lab] = {"color": plots.CHANNEL_COLORS[ch], "ls": LAW_STYLES[law]["ls"], "lw": 1.6}
     if series:
         figs["flown_separation"] = plots.plot_margins_vs_time(
             series, quantity="attitude crossover / guidance crossover", unit="-",
@@ -768,7 +791,7 @@ def _flown_figures(path: Any, results: Mapping[str, DesignResult], flown: Mappin
                 lab = f"{LAW_NAMES[law]} flown, {pt} ({CHANNEL_NAMES[lp]})"
                 series[lab] = (t, v)
                 st = {"color": plots.CHANNEL_COLORS[lp], "lw": 2.0, "marker": "."}
-                st["ls"] = "-" if law == "pid" else "--"
+                st["ls"] = LAW_STYLES[law]["ls"]
                 styles[lab] = st
             res = results.get(law)
             if res is not None:
@@ -1052,7 +1075,7 @@ def write_margin_report(out_dir: str | Path, path: Any, results: Mapping[str, De
     out = Path(out_dir)
     if out.exists() and not out.is_dir():
         raise ConfigError(f"report folder {str(out)!r} exists and is not a folder")
-    laws = [k for k in ("pid", "uir") if k in results]
+    laws = [k for k in law_names() if k in results]
     results = {k: results[k] for k in laws}
     title = title or f"Attitude-control stability margins: {' vs '.join(LAW_NAMES[k] for k in laws)}"
 
@@ -1113,7 +1136,7 @@ def write_margin_report(out_dir: str | Path, path: Any, results: Mapping[str, De
         doc["verdict"][law] = v
         doc["all_pass"][law] = res.all_pass
         s = res.schedule
-        names, units = (PID_PARAMS, PID_UNITS) if law == "pid" else (UIR_PARAMS, UIR_UNITS)
+        names, units = get_law(law).param_names, get_law(law).param_units
         doc["laws"][law] = {
             "verdict": v, "all_pass": res.all_pass,
             "n_fail": sum(1 for ps in res.passes.values() if not all(ps.values())),

@@ -118,15 +118,16 @@ def design_pid_slice(sl, loop: str, rule: PIDDesignRule, req: MarginRequirements
     return best[1], best[2]
 
 
-def smooth_schedule(t: np.ndarray, g: np.ndarray, law: str) -> np.ndarray:
-    """3-slice moving average in time of the log-gains (per loop and parameter)."""
+def smooth_schedule(t: np.ndarray, g: np.ndarray, keep: tuple[int, ...] = ()) -> np.ndarray:
+    """3-slice moving average in time of the log-gains (per loop and parameter); the
+    parameters ``keep`` (indices) and any with a non-positive value are left as they are."""
     out = g.copy()
     if len(t) < 3:
         return out
     for lp in range(g.shape[0]):
         for k in range(g.shape[1]):
             v = g[lp, k]
-            if np.all(v > 0) and not (law == "pid" and k == 3):
+            if np.all(v > 0) and k not in keep:
                 lv = np.log(v)
                 sm = lv.copy()
                 sm[1:-1] = (lv[:-2] + lv[1:-1] + lv[2:]) / 3.0
@@ -198,7 +199,7 @@ def design_pid(path, req: MarginRequirements | None = None, cfg: LoopConfig | No
     for i, sl in enumerate(path.slices):
         for lp_i, lp in enumerate(LOOPS):
             g[lp_i, :, i], _ = design_pid_slice(sl, lp, rule, req, cfg, servo_bandwidth_rad_s)
-    gs = smooth_schedule(t, g, "pid")
+    gs = smooth_schedule(t, g, keep=(3,))  # the rate filter's time constant is not smoothed
     sched = GainSchedule(t, gs, "pid", meta={"rule": rule.__dict__, "loop": cfg.__dict__,
                                              "config_hash": path.meta.get("config_hash")})
     res = analyse(path, sched, req, cfg)
@@ -274,8 +275,8 @@ def design_uir(path, req: MarginRequirements | None = None, cfg: LoopConfig | No
             g[lp_i, :, i] = (k0, k1, k, k / kd)
     # smooth the surface and kd = k/mu; keep k from the bound
     gs = g.copy()
-    kd_s = smooth_schedule(t, (g[:, 2, :] / g[:, 3, :])[:, None, :], "uir")[:, 0, :]
-    gs[:, 0:2, :] = smooth_schedule(t, g[:, 0:2, :], "uir")
+    kd_s = smooth_schedule(t, (g[:, 2, :] / g[:, 3, :])[:, None, :])[:, 0, :]
+    gs[:, 0:2, :] = smooth_schedule(t, g[:, 0:2, :])
     gs[:, 3, :] = gs[:, 2, :] / kd_s
     sched = GainSchedule(t, gs, "uir", meta={"rule": rule.__dict__, "loop": cfg.__dict__,
                                               "k_bound": bounds.tolist(), "k_max": k_max,

@@ -43,6 +43,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field, replace
 from typing import Any
 
@@ -50,6 +51,7 @@ import control as ct
 import numpy as np
 
 from ..errors import ConfigError
+from ..laws import get_law
 from ..linearize import LIN_INPUTS, LIN_OUTPUTS, LIN_STATES
 from .flown import (
     ALL_POINTS,
@@ -67,7 +69,7 @@ from .flown import (
 )
 from .loops import LoopConfig
 from .requirements import MarginRequirements
-from .synthesis import DesignResult, PIDDesignRule, design_pid, design_uir
+from .synthesis import DesignResult, PIDDesignRule
 
 #: The break points of each tilt channel checked during the guidance search.
 CHANNEL_POINTS: dict[str, tuple[str, ...]] = {
@@ -189,8 +191,7 @@ class FlightControlDesign:
     guidance search instead of computed again (the same loops, see :func:`_reusable`).
     """
 
-    pid: DesignResult
-    uir: DesignResult
+    attitude: dict[str, DesignResult]
     program: Any
     path: Any
     flown: dict[str, FlownAnalysis]
@@ -201,8 +202,23 @@ class FlightControlDesign:
     reused_margins: int = 0
 
     @property
+    def laws(self) -> tuple[str, ...]:
+        """The designed laws' names (:mod:`launchctl.laws`), in design order."""
+        return tuple(self.attitude)
+
+    @property
+    def pid(self) -> DesignResult:
+        """The PID design (``attitude["pid"]``)."""
+        return self.attitude["pid"]
+
+    @property
+    def uir(self) -> DesignResult:
+        """The UIR design (``attitude["uir"]``)."""
+        return self.attitude["uir"]
+
+    @property
     def schedules(self) -> dict[str, Any]:
-        return {"pid": self.pid.schedule, "uir": self.uir.schedule}
+        return {law: res.schedule for law, res in self.attitude.items()}
 
     def separation_ok(self) -> bool:
         """The bandwidth-separation rule at every slice, both tilt channels, both laws."""
@@ -240,7 +256,7 @@ class FlightControlDesign:
             sep = fa.separation()["channels"]
             out["laws"][law] = {
                 "flown_all_pass": fa.all_pass, "flown_failures": len(fa.failures()),
-                "alone_all_pass": (self.pid if law == "pid" else self.uir).all_pass,
+                "alone_all_pass": self.attitude[law].all_pass,
                 "worst": {p: {k: v["value"] for k, v in fa.worst()[p].items()} for p in fa.points},
                 "separation_worst_ratio": {c: v["worst"]["ratio"] for c, v in sep.items()}}
         return out
@@ -475,11 +491,10 @@ def _schedule_crossrange(path: Any, vehicle: Any, program: Any, schedules: dict[
     return prog, search
 
 
-def _design_law(law: str, path: Any, req: MarginRequirements, lcfg: LoopConfig, rule: PIDDesignRule | None,
+def _design_law(law: str, path: Any, req: MarginRequirements, lcfg: LoopConfig, rule: Any,
                 bw: float, k_max: float) -> DesignResult:
-    if law == "pid":
-        return design_pid(path, req, lcfg, rule, servo_bandwidth_rad_s=bw)
-    return design_uir(path, req, lcfg, rule, servo_bandwidth_rad_s=bw, k_max=k_max)
+    """The registered law's own design rule (:meth:`launchctl.laws.ControlLaw.design`)."""
+    return get_law(law).design(path, req, lcfg, rule, servo_bandwidth_rad_s=bw, max_deflection_rad=k_max)
 
 
 def _relief_responses(p0: Any, p1: Any, law: str, sched: Any, cfg: FlownLoopConfig,
@@ -599,8 +614,11 @@ def turbulence_qalpha_rms(resp: np.ndarray | None, sl: Any, *, sigma_mps: float,
 def design_flight_control(vehicle: Any, path: Any, program: Any, *, req: MarginRequirements | None = None,
                           loop_config: LoopConfig | None = None, pid_rule: PIDDesignRule | None = None,
                           uir_rule: PIDDesignRule | None = None, rule: GuidanceDesignRule | None = None,
-                          flown_config: FlownLoopConfig | None = None, workers: int = 2) -> FlightControlDesign:
-    """Design the PID and UIR schedules and the guidance gains together (module docstring).
+                          flown_config: FlownLoopConfig | None = None, workers: int = 2,
+                          laws: Sequence[str] = ("pid", "uir"),
+                          law_rules: dict[str, Any] | None = None) -> FlightControlDesign:
+    """Design the attitude schedules of ``laws`` and the guidance gains together (module
+    docstring).
 
     Parameters
     ----------
@@ -612,8 +630,14 @@ def design_flight_control(vehicle: Any, path: Any, program: Any, *, req: MarginR
         (its kick, bias and nominal path are kept: the gains do not move the nominal).
     req : MarginRequirements, optional
         The flown-loop requirements (default: 6 dB, 30 deg, 100 ms, disk 0.5).
+    laws : sequence of str
+        The registered control laws to design (:mod:`launchctl.laws`; default PID and
+        UIR); the guidance gains must hold for every one of them.
+    law_rules : dict, optional
+        ``{law: design rule}`` for any law (``pid_rule`` and ``uir_rule`` are the built-in
+        laws' shorthands); a law without one uses its own default rule.
     workers : int
-        Processes for the per-law work (the two laws side by side; 1: serial, in this
+        Processes for the per-law work (the laws side by side; 1: serial, in this
         process). The schedules, the guidance gains and the final check do not depend on it;
         the search table does a little (in parallel the second law's check of a candidate the
         first law already rejected is recorded too).
@@ -632,17 +656,21 @@ def design_flight_control(vehicle: Any, path: Any, program: Any, *, req: MarginR
     t0 = time.perf_counter()
     bw = vehicle.nozzle.servo_bandwidth_radps
     kmax = vehicle.nozzle.max_deflection_rad
+    names = tuple(laws)
+    if not names:
+        raise ConfigError("laws must name at least one control law")
+    for name in names:
+        get_law(name)  # an unknown law is a ConfigError naming the registered ones
+    rules: dict[str, Any] = {"pid": pid_rule, "uir": uir_rule, **(law_rules or {})}
     pool = _law_pool(workers)
     try:
         if pool is not None:
-            fp = pool.submit(_design_law, "pid", path, req, lcfg, pid_rule, bw, kmax)
-            fu = pool.submit(_design_law, "uir", path, req, lcfg, uir_rule, bw, kmax)
-            pid, uir = fp.result(), fu.result()
+            futs = {law: pool.submit(_design_law, law, path, req, lcfg, rules.get(law), bw, kmax) for law in names}
+            attitude = {law: f.result() for law, f in futs.items()}
         else:
-            pid = _design_law("pid", path, req, lcfg, pid_rule, bw, kmax)
-            uir = _design_law("uir", path, req, lcfg, uir_rule, bw, kmax)
+            attitude = {law: _design_law(law, path, req, lcfg, rules.get(law), bw, kmax) for law in names}
         timings["attitude_laws"] = time.perf_counter() - t0
-        schedules = {"pid": pid.schedule, "uir": uir.schedule}
+        schedules = {law: res.schedule for law, res in attitude.items()}
 
         t1 = time.perf_counter()
         search: list[dict[str, Any]] = []
@@ -735,7 +763,7 @@ def design_flight_control(vehicle: Any, path: Any, program: Any, *, req: MarginR
         if pool is not None:
             pool.shutdown(wait=True, cancel_futures=True)
     timings["total"] = time.perf_counter() - t0
-    return FlightControlDesign(pid, uir, prog, final_path, flown, rule, search, relief, timings, n_reused)
+    return FlightControlDesign(attitude, prog, final_path, flown, rule, search, relief, timings, n_reused)
 
 
 def save_design(design: FlightControlDesign, out: Any, *, vehicle: Any, command: str = "") -> None:
@@ -755,7 +783,7 @@ def save_design(design: FlightControlDesign, out: Any, *, vehicle: Any, command:
     summ = design.summary()
 
     def build(tmp: Path) -> None:
-        for law, res in (("pid", design.pid), ("uir", design.uir)):
+        for law, res in design.attitude.items():
             fa = design.flown[law]
             save_gains(res.schedule, tmp / f"gains_{law}.json",
                        extra={"config_hash": ch, "requirements": res.requirements.to_dict(),

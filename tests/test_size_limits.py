@@ -1,0 +1,129 @@
+"""Bounded sizes (issue 18, "Bounded sizes"): ``--runs``, ``--mc-runs``, ``--workers``,
+``montecarlo replay --run`` and ``simulation.t_max_s`` have documented upper limits
+(docs/cli.md, "Size limits"; docs/vehicle-file.md). Beyond them: exit 2, one stderr line
+naming the option and its range, no traceback, nothing allocated or written. Before, a
+``--run`` of 10^20 ended in an OverflowError traceback from sqlite3 and a ``t_max_s`` of
+10^7 s sized a run's arrays at 119 GiB."""
+
+from __future__ import annotations
+
+import pytest
+
+from launchctl import cli
+from launchctl.campaign import CampaignStore
+from launchctl.campaign.store import MAX_STORE_RUNS
+from launchctl.cli import main
+from launchctl.config import MAX_SIM_STEPS, MAX_T_MAX_S, load_vehicle, replace
+from launchctl.errors import ConfigError
+
+HUGE = "100000000000000000000"  # 10^20 as an integer
+
+
+def _cli(capsys, argv: list[str]) -> tuple[int, str, str]:
+    capsys.readouterr()
+    try:
+        rc = main(argv)
+    except SystemExit as e:
+        rc = int(e.code) if e.code is not None else 0
+    out, err = capsys.readouterr()
+    return rc, out, err
+
+
+def _one_line(rc: int, err: str, *contains: str) -> None:
+    assert rc == 2, (rc, err)
+    assert err.strip().count("\n") == 0 and "Traceback" not in err, err
+    for c in contains:
+        assert c in err, err
+
+
+@pytest.mark.parametrize("value", ["1e20", HUGE, "0", "-3", "1000001", "2.5", "ten"])
+def test_runs_limit(value, tmp_path, capsys):
+    store = tmp_path / "s.db"
+    rc, _, err = _cli(capsys, ["montecarlo", "run", "--runs", value, "--store", str(store), "--quiet"])
+    _one_line(rc, err, "--runs", "from 1 to 1000000", repr(value))
+    assert not any(tmp_path.iterdir()), "a store was left behind"
+
+
+@pytest.mark.parametrize("value", ["1e10", "10000000000", "0", "257"])
+def test_workers_limit(value, tmp_path, capsys):
+    rc, _, err = _cli(capsys, ["montecarlo", "run", "--runs", "2", "--workers", value,
+                               "--store", str(tmp_path / "s.db"), "--quiet"])
+    _one_line(rc, err, "--workers", "from 1 to 256")
+    assert not any(tmp_path.iterdir())
+
+
+@pytest.mark.parametrize("argv, option, rng", [
+    (["study", "--out", "S", "--mc-runs", "1e20"], "--mc-runs", "from 1 to 1000000"),
+    (["study", "--out", "S", "--mc-runs", HUGE], "--mc-runs", "from 1 to 1000000"),
+    (["study", "--out", "S", "--workers", "1e10"], "--workers", "from 1 to 256"),
+    (["margins", "--gains", "G", "--workers", "1e10"], "--workers", "from 1 to 256"),
+    (["margins", "--gains", "G", "--workers", "0"], "--workers", "from 1 to 256"),
+])
+def test_other_size_options(argv, option, rng, tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    rc, _, err = _cli(capsys, argv)
+    _one_line(rc, err, option, rng)
+    assert not any(tmp_path.iterdir())
+
+
+@pytest.fixture(scope="module")
+def empty_store(tmp_path_factory):
+    """A montecarlo store of 3 runs, none flown (the index checks come before any flight)."""
+    from launchctl.montecarlo import campaign_config
+
+    path = tmp_path_factory.mktemp("limits") / "s.db"
+    CampaignStore.create(path, campaign_config("pid"), 1, 3).close()
+    return path
+
+
+@pytest.mark.parametrize("value, contains", [
+    ("1e20", "from 0 to 99999999"), (HUGE, "from 0 to 99999999"), ("-1", "from 0 to 99999999"),
+    ("100000000", "from 0 to 99999999"), ("3", "run 3 is not in the store"),
+    ("3", "the run index must be in [0, 2] (its 3 runs)"), ("99999999", "the run index must be in [0, 2]"),
+])
+def test_replay_run_limit(value, contains, empty_store, capsys):
+    rc, _, err = _cli(capsys, ["montecarlo", "replay", str(empty_store), "--run", value])
+    _one_line(rc, err, contains)
+
+
+def test_replay_index_bound_matches_the_store_format():
+    assert cli.MAX_RUN_INDEX == MAX_STORE_RUNS - 1
+    assert cli.MAX_RUNS <= MAX_STORE_RUNS
+
+
+def test_t_max_limit():
+    veh = load_vehicle()
+    assert MAX_T_MAX_S == 3600.0 and MAX_SIM_STEPS == 10_000_000
+    assert veh.simulation.t_max_s <= MAX_T_MAX_S
+    ok = load_vehicle(overrides=["simulation.t_max_s=3600"])
+    assert ok.simulation.t_max_s == 3600.0
+    with pytest.raises(ConfigError, match=r"simulation.t_max_s must be <= 3600 s .*got 1e\+07"):
+        load_vehicle(overrides=["simulation.t_max_s=1e7"])
+    with pytest.raises(ConfigError, match=r"simulation.t_max_s must be <= 3600 s .*got 3600.5"):
+        replace(veh, simulation=replace(veh.simulation, t_max_s=3600.5))
+    # the number of steps: 3000 s at 10 us is 3e8 steps
+    with pytest.raises(ConfigError, match=r"t_max_s / simulation.step_s must be <= 1e\+07 steps.* = 3e\+08"):
+        load_vehicle(overrides=["simulation.step_s=1e-5"])
+    assert load_vehicle(overrides=["simulation.step_s=1e-4", "simulation.t_max_s=1000"]).simulation.step_s == 1e-4
+
+
+@pytest.mark.parametrize("argv", [
+    ["simulate", "--set", "simulation.t_max_s=1e7", "--until", "impact"],
+    ["montecarlo", "run", "--runs", "2", "--store", "s.db", "--set", "simulation.t_max_s=1e7"],
+])
+def test_t_max_limit_on_the_command_line(argv, tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    rc, out, err = _cli(capsys, argv)
+    _one_line(rc, err, "simulation.t_max_s must be <= 3600 s")
+    assert not any(tmp_path.iterdir())
+
+
+def test_limits_are_documented():
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    text = (root / "docs" / "cli.md").read_text(encoding="utf-8")
+    assert "## Size limits" in text
+    for s in ("1 to 1,000,000", "1 to 256", "at most 99,999,999", "at most 3600 s and 10,000,000 steps"):
+        assert s in text, s
+    assert "`simulation.t_max_s` <= 3600 s" in (root / "docs" / "vehicle-file.md").read_text(encoding="utf-8")
