@@ -93,21 +93,6 @@ def _seed(text: str) -> int:
     return v
 
 
-def _int_in(lo: int, hi: int) -> Any:
-    """An argparse type: an integer from ``lo`` to ``hi`` (its error names the range)."""
-
-    def parse(text: str) -> int:
-        try:
-            v: int | None = int(text)
-        except ValueError:
-            v = None
-        if v is None or not lo <= v <= hi:
-            raise argparse.ArgumentTypeError(f"must be an integer from {lo} to {hi}, got {text!r}")
-        return v
-
-    return parse
-
-
 def build_parser() -> argparse.ArgumentParser:
     ap = _Parser(prog="lvctl", description="launchctl: design and verify the attitude control of a "
                  "thrust-vector-controlled launcher first stage (6DoF).")
@@ -215,7 +200,7 @@ def build_parser() -> argparse.ArgumentParser:
     mp.add_argument("--program", metavar="FILE", default=None,
                     help="pitch program JSON: its guidance is the one analysed (with --path: re-differenced on the "
                          "path's operating points) and flown by the confirmation (default: the built-in program)")
-    mp.add_argument("--workers", type=_int_in(1, MAX_WORKERS), default=2,
+    mp.add_argument("--workers", type=int, default=2,
                     help=f"processes of the confirmation flights, 1 to {MAX_WORKERS}")
     mp.add_argument("--force", action="store_true", help="overwrite files in --report")
     mp.add_argument("--json", action="store_true", help="print one JSON object")
@@ -237,9 +222,9 @@ def build_parser() -> argparse.ArgumentParser:
                         formatter_class=_Help)
     st.add_argument("--out", metavar="DIR", required=True, help="study folder (index.html is written there)")
     st.add_argument("--vehicle", metavar="FILE", default=None, help="vehicle TOML file (default: built-in)")
-    st.add_argument("--mc-runs", type=_int_in(1, MAX_RUNS), default=16,
+    st.add_argument("--mc-runs", type=int, default=16,
                     help=f"Monte Carlo runs per law, 1 to {MAX_RUNS:,}")
-    st.add_argument("--workers", type=_int_in(1, MAX_WORKERS), default=2,
+    st.add_argument("--workers", type=int, default=2,
                     help=f"worker processes of the Monte Carlo, 1 to {MAX_WORKERS}")
     st.add_argument("--seed", type=_seed, default=1, help="seed of the verification and the campaign")
     st.add_argument("--force", action="store_true", help="overwrite a non-empty study folder")
@@ -253,11 +238,11 @@ def build_parser() -> argparse.ArgumentParser:
     mcs = mcp.add_subparsers(dest="mc_command", metavar="ACTION", parser_class=_Parser)
     mr = mcs.add_parser("run", help="run (or resume) a campaign into a store",
                         formatter_class=_Help)
-    mr.add_argument("--runs", type=_int_in(1, MAX_RUNS), required=True, metavar="N",
+    mr.add_argument("--runs", type=int, required=True, metavar="N",
                     help=f"number of runs, 1 to {MAX_RUNS:,}")
     mr.add_argument("--controller", choices=law_names(), default="pid", help="control law flown")
     ex = mr.add_mutually_exclusive_group()
-    ex.add_argument("--workers", type=_int_in(1, MAX_WORKERS), default=1, metavar="K",
+    ex.add_argument("--workers", type=int, default=1, metavar="K",
                     help=f"local worker processes, 1 to {MAX_WORKERS} (1: serial, in this process)")
     ex.add_argument("--scheduler", metavar="ADDR", default=None,
                     help="Dask scheduler address, e.g. tcp://host:8786 (launchctl importable on its workers)")
@@ -272,7 +257,7 @@ def build_parser() -> argparse.ArgumentParser:
     mr.add_argument("--gains", metavar="FILE", default=None, help="gain schedule JSON (default: the shipped design)")
     mr.add_argument("--program", metavar="FILE", default=None, help="pitch program JSON (default: built-in)")
     mr.add_argument("--history-rate-hz", type=float, default=1.0, metavar="HZ",
-                    help="rate of the stored time histories (envelopes), Hz")
+                    help="rate of the stored time histories (envelopes), 0.01 to 100 Hz")
     mr.add_argument("--quiet", action="store_true", help="no progress bar (the summary is still printed)")
     mr.add_argument("--json", action="store_true", help="print one JSON object")
     mrep = mcs.add_parser("report", help="write the HTML/JSON report of a campaign store",
@@ -292,7 +277,7 @@ def build_parser() -> argparse.ArgumentParser:
     mrp = mcs.add_parser("replay", help="re-run one run of a store alone and check that it is identical",
                          formatter_class=_Help)
     mrp.add_argument("store_file", metavar="FILE", help="campaign store")
-    mrp.add_argument("--run", type=_int_in(0, MAX_RUN_INDEX), required=True, metavar="I",
+    mrp.add_argument("--run", type=int, required=True, metavar="I",
                      help=f"run index, 0 to N-1 of the store (at most {MAX_RUN_INDEX:,})")
     mrp.add_argument("--rrd", metavar="F", default=None, help="also write a Rerun recording (.rrd) of the flight")
     mrp.add_argument("--force", action="store_true", help="overwrite --rrd if it exists")
@@ -953,6 +938,8 @@ def _cmd_montecarlo(a: argparse.Namespace) -> int:
                   "max_nozzle_angle_deg", "max_abs_x_m", "burnout_altitude_m", "burnout_flight_path_angle_deg"):
             v = m.get(k)
             print(f"  {k:<32}{v:.6g}" if isinstance(v, float) else f"  {k:<32}{v}")
+        if isinstance(m.get("message"), str):  # e.g. an invalid draw: the parameter and the rule it broke
+            print(f"  message: {m['message']}")
         print("  failed: " + (", ".join(res["failed"]) or "none"))
         _print_lines(failure_lines(res["failures"]), "  ")
         if res["identical"]:
@@ -979,8 +966,8 @@ def _mc_run(a: argparse.Namespace) -> int:
         raise ConfigError(f"--runs must be in [1, {MAX_RUNS}], got {a.runs}")
     if not 1 <= a.workers <= MAX_WORKERS:
         raise ConfigError(f"--workers must be in [1, {MAX_WORKERS}], got {a.workers}")
-    if not (math.isfinite(a.history_rate_hz) and 0 < a.history_rate_hz <= 100):
-        raise ConfigError(f"--history-rate-hz must be in (0, 100] Hz, got {a.history_rate_hz}")
+    if not (math.isfinite(a.history_rate_hz) and 0.01 <= a.history_rate_hz <= 100):
+        raise ConfigError(f"--history-rate-hz must be in [0.01, 100] Hz, got {a.history_rate_hz}")
 
     def absolute(p: str | None) -> str | None:
         return None if p is None else str(Path(p).resolve())

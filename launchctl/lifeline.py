@@ -22,8 +22,10 @@ confirmation's) is made with :func:`pool_context` and its initializer calls
   most).
 
 Measured (tests/test_worker_lifeline.py): after a SIGKILL of ``lvctl montecarlo run
---workers 2``, the fork server, both workers and the resource tracker are gone in about
-0.1 s.
+--workers 2`` with both workers flying, the fork server, both workers and the resource
+tracker are gone 0.02 to 0.2 s after it; before, all four were still running 15 s later.
+With the watchdog thread alone (no ``prctl``), pool workers busy in Python code are gone
+0.04 s after their owner's SIGKILL (fork, forkserver and spawn).
 """
 
 from __future__ import annotations

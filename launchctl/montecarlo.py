@@ -49,6 +49,9 @@ def campaign_config(law: str, *, vehicle_path: str | None = None, gains_path: st
     from .verify import VerificationRequirements
 
     get_law(law)  # a ConfigError naming the registered laws
+    hr = history_rate_hz
+    if isinstance(hr, bool) or not isinstance(hr, int | float) or not (math.isfinite(hr) and 0.01 <= hr <= 100):
+        raise ConfigError(f"history_rate_hz must be in [0.01, 100] Hz (at least one sample per 100 s), got {hr!r}")
     veh = load_vehicle(vehicle_path, overrides=vehicle_set)
     req = requirements or VerificationRequirements.dispersed()
     cfg: dict[str, Any] = {"kind": "launchctl.montecarlo", "version": 1, "law": law,
@@ -171,7 +174,7 @@ def run_one(index: int, seed_seq: np.random.SeedSequence, config: dict[str, Any]
             metrics[f"draw.{k}[{i}]" if len(v) > 1 else f"draw.{k}"] = float(x)
     # time histories at history_rate_hz for the envelopes
     rate = float(config.get("history_rate_hz", 1.0))
-    every = max(1, int(round(1.0 / (rate * (r.t[1] - r.t[0]))))) if len(r.t) > 1 else 1
+    every = max(1, min(len(r.t), int(round(1.0 / (rate * (r.t[1] - r.t[0])))))) if len(r.t) > 1 else 1
     idx = np.arange(0, len(r.t), every)
     from .metrics import angle_errors_rad
 

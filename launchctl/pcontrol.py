@@ -6,11 +6,18 @@ the edge and wraps the single equations-of-motion function
 :class:`control.NonlinearIOSystem`, so that the python-control toolbox
 (``ct.linearize``, ``ct.find_operating_point``, ``ct.input_output_response``,
 ``ct.interconnect``) can be used on the nonlinear 6DoF plant.
+
+The linear side, every system with named signals (units in :data:`SIGNAL_UNITS`; the
+guide with one example per task is ``docs/api.md``): :func:`slice_at` picks a slice of a
+linear path by time or Mach; :func:`slice_statespace` and :func:`channel_plant` are the
+plant; :func:`law_statespace` and :func:`controller_statespace` the attitude laws of a
+gain schedule; :func:`flown_statespace` the loop that flies, every loop closed, and
+:func:`loop_statespace` the same loop broken at a named point.
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Iterator, Mapping, Sequence
 from typing import Any
 
 import control as ct
@@ -270,9 +277,30 @@ def _signal_units() -> dict[str, str]:
     return units
 
 
+class _SignalUnits(Mapping[str, str]):
+    """A read-only mapping filled on first use (its names come from modules that import this one)."""
+
+    def __init__(self) -> None:
+        self._units: dict[str, str] = {}
+
+    def _get(self) -> dict[str, str]:
+        if not self._units:
+            self._units = _signal_units()
+        return self._units
+
+    def __getitem__(self, name: str) -> str:
+        return self._get()[name]
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._get())
+
+    def __len__(self) -> int:
+        return len(self._get())
+
+
 #: Unit of every input and output name of the named systems built here (and of the
 #: state names of the linear plant): ``SIGNAL_UNITS["theta_meas"] == "rad"``.
-SIGNAL_UNITS: dict[str, str] = {}
+SIGNAL_UNITS: Mapping[str, str] = _SignalUnits()
 
 
 def signal_units(sys: ct.InputOutputSystem) -> dict[str, dict[str, str]]:
@@ -298,8 +326,6 @@ def signal_units(sys: ct.InputOutputSystem) -> dict[str, dict[str, str]]:
     """
     from .errors import ConfigError
 
-    if not SIGNAL_UNITS:
-        SIGNAL_UNITS.update(_signal_units())
     out: dict[str, dict[str, str]] = {}
     for kind, names in (("inputs", sys.input_labels), ("outputs", sys.output_labels)):
         unknown = [n for n in names if n not in SIGNAL_UNITS]

@@ -186,15 +186,16 @@ def size_limits() -> str:
 
 Every size that an option or the vehicle file sets has an upper limit. Beyond it the
 command stops before anything is allocated or written, with one line on stderr naming the
-option and its range and exit status 2 (`lvctl: error: argument --runs: must be an integer
-from 1 to {cli.MAX_RUNS}, got '1e20'`).
+option and its range and exit status 2 (`lvctl: ConfigError: --runs must be in [1,
+{cli.MAX_RUNS}], got 1000000000000`; a value that is not an integer, such as `1e20`, is a
+usage error: `lvctl: error: argument --runs: invalid int value: '1e20'`).
 
 | size | range | why |
 |---|---|---|
 | `montecarlo run --runs`, `study --mc-runs` | 1 to {cli.MAX_RUNS:,} | a million runs is days of computing on a large cluster; beyond it a number is a typo, not a plan |
 | `montecarlo run --workers`, `study --workers`, `margins --workers` | 1 to {cli.MAX_WORKERS} | local processes of one machine |
 | `montecarlo replay --run` | 0 to N - 1 of the store's N runs (at most {cli.MAX_RUN_INDEX:,}) | a store holds at most 10^8 runs |
-| `montecarlo run --history-rate-hz` | above 0, at most 100 Hz | the simulation records at 100 Hz |
+| `montecarlo run --history-rate-hz` | 0.01 to 100 Hz | the simulation records at 100 Hz; at least one stored sample per 100 s |
 | `simulation.t_max_s` (vehicle file, `--set`) | at most {C.MAX_T_MAX_S:g} s and {C.MAX_SIM_STEPS:,} steps of `simulation.step_s` | a run's arrays are sized by it; a first stage is back on the ground within minutes |
 
 Inputs are checked before anything is replaced: `montecarlo run --force` and

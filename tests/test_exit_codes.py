@@ -353,8 +353,7 @@ def test_study_failing_a_verdict_is_1(capsys, monkeypatch, tmp_path, windy):
 
 
 def test_study_bad_input_is_2(capsys, tmp_path):
-    _bad_input(*_cli(capsys, ["study", "--out", str(tmp_path / "s"), "--mc-runs", "0"]),
-               "--mc-runs: must be an integer from 1 to 1000000, got '0'")
+    _bad_input(*_cli(capsys, ["study", "--out", str(tmp_path / "s"), "--mc-runs", "0"]), "--mc-runs must be in")
     (tmp_path / "full").mkdir()
     (tmp_path / "full" / "notes.txt").write_text("x")
     _bad_input(*_cli(capsys, ["study", "--out", str(tmp_path / "full")]), "is not empty")
@@ -379,7 +378,7 @@ def test_montecarlo_run_failing_is_1(gale_campaign):
 
 def test_montecarlo_run_bad_input_is_2(capsys, tmp_path):
     _bad_input(*_cli(capsys, ["montecarlo", "run", "--runs", "0", "--store", str(tmp_path / "s.db")]),
-               "--runs: must be an integer from 1 to 1000000, got '0'")
+               "--runs must be in [1, 1000000], got 0")
 
 
 # ------------------------------------------------------------------------------ montecarlo report

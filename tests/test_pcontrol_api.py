@@ -21,7 +21,13 @@ import pytest
 from launchctl import pcontrol as pc
 from launchctl.config import load_vehicle
 from launchctl.design.flown import FlownLoopConfig, build_flown_loop, law_matrices
-from launchctl.design.loops import LoopConfig, closed_loop_attitude, delay_block, law_row, reference_block
+from launchctl.design.loops import (
+    LoopConfig,
+    closed_loop_attitude,
+    delay_block,
+    law_row,
+    reference_block,
+)
 from launchctl.errors import ConfigError
 from launchctl.guidance import default_program
 from launchctl.linearize import CMD_SIGN, linearize_path
@@ -69,9 +75,10 @@ def test_the_reported_case_dc_gain_is_one_and_step_info_works(path, schedules):
 def test_every_slice_and_channel_tracks_with_dc_gain_one(path, schedules, law):
     """Over the whole path, both laws, three channels, the loop's own 20 ms and the 5 ms hold.
 
-    The slowest closed-loop mode is the speed along the path, damped by drag only: down to
-    -7.5e-5 rad/s near burnout (x loop, 185 s), a real mode of the frozen-time model (its
-    DC gain is still 1), not a cancelling pair (those were 1e-14 from the origin).
+    The slowest closed-loop modes are the speeds, damped by drag only: down to -1.4e-6 rad/s
+    near burnout, real modes of the frozen-time model (kept: removing them with a tolerance
+    moved the DC gain by 7e-5), not cancelling pairs (those were 1e-14 from the origin). In
+    vacuum the velocities no longer act on the attitude and drop out exactly.
     """
     for cfg in (LoopConfig(), LoopConfig(delay_s=0.005)):
         for sl in path.slices:
@@ -81,10 +88,11 @@ def test_every_slice_and_channel_tracks_with_dc_gain_one(path, schedules, law):
                 p = T.poles()
                 where = (law, sl.data["t_s"], loop, cfg.delay_s)
                 assert p.real.max() < 0, where                 # stable: no hidden unstable mode
-                assert np.min(np.abs(p)) > 1e-6, where         # no cancelling neutral mode
-                # 1 to the solve's accuracy: cond(A) reaches 2e6 (the speed mode against the
-                # 150 rad/s delay poles); 1e-6 is 50 times the largest error seen (1.7e-8)
-                assert ct.dcgain(T) == pytest.approx(1.0, abs=1e-6), where
+                assert np.min(np.abs(p)) > 1e-7, where         # no cancelling neutral mode
+                # 1 to the solve's accuracy: cond(A) reaches 1e8 (the slowest speed mode,
+                # 1.4e-6 rad/s, against the 150 rad/s delay poles); 1e-8 is 20 times the
+                # largest error seen (4.3e-10)
+                assert ct.dcgain(T) == pytest.approx(1.0, abs=1e-8), where
 
 
 @pytest.mark.parametrize("law", ["pid", "uir"])
@@ -127,7 +135,7 @@ def test_controller_block_is_block_diagonal(schedules):
     g = sched.at(t)
     for k, loop in enumerate("xyz"):
         single = pc.law_statespace("pid", g[k], loop)
-        for j, inp in enumerate(K.input_labels):
+        for inp in K.input_labels:
             resp = K[f"u_{loop}", inp](w)
             if inp in (f"e_{loop}", f"de_{loop}"):
                 np.testing.assert_allclose(resp, single[f"u_{loop}", inp](w), rtol=1e-12)
@@ -197,3 +205,36 @@ def test_an_unknown_signal_has_no_unit():
     sys = ct.ss([[-1.0]], [[1.0]], [[1.0]], [[0.0]], inputs=["volts"], outputs=["dth_y"], name="motor")
     with pytest.raises(ConfigError, match="signal 'volts' of system 'motor' is not a launchctl signal"):
         pc.signal_units(sys)
+
+
+def test_closed_loop_states_are_named_and_vacuum_velocities_drop_out(path, schedules):
+    g = schedules["pid"]
+    sl = pc.slice_at(path, t_s=55.0)                     # in the atmosphere: the path couples in
+    T = closed_loop_attitude(sl, "y", "pid", g.at(sl.data["t_s"])[1])
+    assert T.state_labels == ["law_y_integral", "law_y_rate_filter", "delay_x0", "delay_x1",
+                              *pc.channel_plant(sl, "y").state_labels]
+    sl = pc.slice_at(path, t_s=230.0)                    # vacuum: the velocities no longer act on the attitude
+    assert not np.any(sl.A[6:12, 3:6])
+    T = closed_loop_attitude(sl, "y", "pid", g.at(sl.data["t_s"])[1])
+    assert not any(s.startswith("dv") for s in T.state_labels)
+    assert {"law_y_integral", "dth_y", "dq_B", "dzeta_L", "dzeta_R"} <= set(T.state_labels)
+    assert ct.dcgain(T) == pytest.approx(1.0, abs=1e-9)
+
+
+def test_signal_units_table_is_the_linear_models_own():
+    from launchctl.linearize import (
+        LIN_INPUT_UNITS,
+        LIN_INPUTS,
+        LIN_OUTPUT_UNITS,
+        LIN_OUTPUTS,
+        LIN_STATE_UNITS,
+        LIN_STATES,
+        MEAS_NAMES,
+        MEAS_UNITS,
+    )
+
+    for names, units in ((LIN_STATES, LIN_STATE_UNITS), (LIN_INPUTS, LIN_INPUT_UNITS),
+                         (LIN_OUTPUTS, LIN_OUTPUT_UNITS), (MEAS_NAMES, MEAS_UNITS)):
+        assert [pc.SIGNAL_UNITS[n] for n in names] == list(units)
+    assert len(pc.SIGNAL_UNITS) == len(set(pc.SIGNAL_UNITS)) > 100
+    assert pc.SIGNAL_UNITS["r_meas_returned"] == "rad/s" and pc.SIGNAL_UNITS["dth_z_ref"] == "rad"

@@ -36,33 +36,41 @@ def _one_line(rc: int, err: str, *contains: str) -> None:
         assert c in err, err
 
 
-@pytest.mark.parametrize("value", ["1e20", HUGE, "0", "-3", "1000001", "2.5", "ten"])
-def test_runs_limit(value, tmp_path, capsys):
+#: not an integer: a usage error naming the option and the text
+NOT_INT = "invalid int value"
+
+
+@pytest.mark.parametrize("value, contains", [
+    ("1e20", NOT_INT), ("2.5", NOT_INT), ("ten", NOT_INT), (HUGE, f"--runs must be in [1, 1000000], got {HUGE}"),
+    ("0", "--runs must be in [1, 1000000], got 0"), ("-3", "got -3"), ("1000001", "got 1000001")])
+def test_runs_limit(value, contains, tmp_path, capsys):
     store = tmp_path / "s.db"
     rc, _, err = _cli(capsys, ["montecarlo", "run", "--runs", value, "--store", str(store), "--quiet"])
-    _one_line(rc, err, "--runs", "from 1 to 1000000", repr(value))
+    _one_line(rc, err, "--runs", contains)
     assert not any(tmp_path.iterdir()), "a store was left behind"
 
 
-@pytest.mark.parametrize("value", ["1e10", "10000000000", "0", "257"])
-def test_workers_limit(value, tmp_path, capsys):
+@pytest.mark.parametrize("value, contains", [
+    ("1e10", NOT_INT), ("10000000000", "--workers must be in [1, 256], got 10000000000"),
+    ("0", "--workers must be in [1, 256], got 0"), ("257", "got 257")])
+def test_workers_limit(value, contains, tmp_path, capsys):
     rc, _, err = _cli(capsys, ["montecarlo", "run", "--runs", "2", "--workers", value,
                                "--store", str(tmp_path / "s.db"), "--quiet"])
-    _one_line(rc, err, "--workers", "from 1 to 256")
+    _one_line(rc, err, "--workers", contains)
     assert not any(tmp_path.iterdir())
 
 
-@pytest.mark.parametrize("argv, option, rng", [
-    (["study", "--out", "S", "--mc-runs", "1e20"], "--mc-runs", "from 1 to 1000000"),
-    (["study", "--out", "S", "--mc-runs", HUGE], "--mc-runs", "from 1 to 1000000"),
-    (["study", "--out", "S", "--workers", "1e10"], "--workers", "from 1 to 256"),
-    (["margins", "--gains", "G", "--workers", "1e10"], "--workers", "from 1 to 256"),
-    (["margins", "--gains", "G", "--workers", "0"], "--workers", "from 1 to 256"),
+@pytest.mark.parametrize("argv, contains", [
+    (["study", "--out", "S", "--mc-runs", "1e20"], "--mc-runs: " + NOT_INT),
+    (["study", "--out", "S", "--mc-runs", HUGE], "--mc-runs must be in [1, 1000000]"),
+    (["study", "--out", "S", "--workers", "1e10"], "--workers: " + NOT_INT),
+    (["study", "--out", "S", "--workers", "10000000000"], "--workers in [1, 256]"),
+    (["margins", "--gains", "G", "--workers", "1e10"], "--workers: " + NOT_INT),
 ])
-def test_other_size_options(argv, option, rng, tmp_path, monkeypatch, capsys):
+def test_other_size_options(argv, contains, tmp_path, monkeypatch, capsys):
     monkeypatch.chdir(tmp_path)
     rc, _, err = _cli(capsys, argv)
-    _one_line(rc, err, option, rng)
+    _one_line(rc, err, contains)
     assert not any(tmp_path.iterdir())
 
 
@@ -77,8 +85,9 @@ def empty_store(tmp_path_factory):
 
 
 @pytest.mark.parametrize("value, contains", [
-    ("1e20", "from 0 to 99999999"), (HUGE, "from 0 to 99999999"), ("-1", "from 0 to 99999999"),
-    ("100000000", "from 0 to 99999999"), ("3", "run 3 is not in the store"),
+    ("1e20", "--run: " + NOT_INT), (HUGE, f"--run must be in [0, 99999999], got {HUGE}"),
+    ("-1", "--run must be in [0, 99999999], got -1"), ("100000000", "--run must be in [0, 99999999]"),
+    ("3", "run 3 is not in the store"),
     ("3", "the run index must be in [0, 2] (its 3 runs)"), ("99999999", "the run index must be in [0, 2]"),
 ])
 def test_replay_run_limit(value, contains, empty_store, capsys):
@@ -127,3 +136,16 @@ def test_limits_are_documented():
     for s in ("1 to 1,000,000", "1 to 256", "at most 99,999,999", "at most 3600 s and 10,000,000 steps"):
         assert s in text, s
     assert "`simulation.t_max_s` <= 3600 s" in (root / "docs" / "vehicle-file.md").read_text(encoding="utf-8")
+
+
+@pytest.mark.parametrize("value", ["1e-300", "0", "0.001", "101", "nan", "inf"])
+def test_history_rate_limit(value, tmp_path, capsys):
+    """--history-rate-hz 1e-300 used to end the first run in an IndexError (a step of 10^302 samples)."""
+    rc, _, err = _cli(capsys, ["montecarlo", "run", "--runs", "1", "--store", str(tmp_path / "s.db"), "--quiet",
+                               "--history-rate-hz", value])
+    _one_line(rc, err, "--history-rate-hz must be in [0.01, 100] Hz")
+    assert not any(tmp_path.iterdir())
+    from launchctl.montecarlo import campaign_config
+
+    with pytest.raises(ConfigError, match=r"history_rate_hz must be in \[0.01, 100\] Hz"):
+        campaign_config("pid", history_rate_hz=float(value))

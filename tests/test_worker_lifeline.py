@@ -163,6 +163,8 @@ def test_pool_workers_die_with_their_owner(method, prctl):
         assert not left, f"{method}: still running {waited:.1f} s after the owner's SIGKILL: {left}"
         # the watchdog thread wakes on the owner's sentinel at once; the kernel signal is immediate
         assert waited < 3.0, waited
+        print(f"{method}/{'pdeathsig' if prctl else 'watchdog only'}: {len(procs)} processes gone {waited:.2f} s "
+              "after the owner's SIGKILL")
     finally:
         if proc.poll() is None:
             proc.kill()

@@ -103,9 +103,17 @@ def closed_loop_attitude(sl, loop: str, law: str, g: np.ndarray, cfg: LoopConfig
     :func:`launchctl.pcontrol.channel_plant`. The reference therefore passes through the
     law's own integrator (PID: ``kp + ki/s``; UIR: the setpoint weighting
     ``(k/mu)(k1 + k0 k1/s)`` of :func:`reference_block`) and no mode of the plant or of the
-    law appears twice: the closed loop has no pole of the open loop (an earlier series
-    realization kept the plant's unstable poles and the integrator as cancelling pole-zero
-    pairs, one of them at +1e-14 rad/s, which broke ``ct.dcgain`` and ``ct.step_info``).
+    law appears twice, so the closed loop has no pole of the open loop. (An earlier series
+    realization ``G_theta (1 + L)^-1 D C_r`` kept the plant's unstable poles and the
+    integrator as cancelling pole-zero pairs, one of them at +1e-14 rad/s, which broke
+    ``ct.dcgain`` and ``ct.step_info``.)
+
+    The states the attitude cannot see or the reference cannot reach are then removed
+    *exactly*, by the structure of the matrices (no tolerance): in vacuum the velocity
+    states, which the attitude drives through the thrust direction but which no longer act
+    on it, are pure integrators of that kind. No :func:`control.minreal`: near burnout the
+    speed modes are real but slow (1e-6 to 1e-4 rad/s) and weakly coupled, and a tolerance
+    that removes them changes the DC gain (by 7e-5 at 200 s).
 
     Parameters
     ----------
@@ -114,8 +122,8 @@ def closed_loop_attitude(sl, loop: str, law: str, g: np.ndarray, cfg: LoopConfig
     loop : str
         ``x`` (Phi), ``y`` (Theta) or ``z`` (Psi).
     law : str
-        ``pid`` or ``uir``.
-    g : numpy.ndarray (4,)
+        A registered law (``pid``, ``uir``, ...; :func:`launchctl.laws.law_names`).
+    g : numpy.ndarray (P,)
         The law's gains of this loop at the slice time (PID ``kp, ki, kd, tf``; UIR
         ``k0, k1, k, mu``; units in :data:`launchctl.control.PID_UNITS` / ``UIR_UNITS``).
     cfg : LoopConfig, optional
@@ -125,20 +133,52 @@ def closed_loop_attitude(sl, loop: str, law: str, g: np.ndarray, cfg: LoopConfig
     -------
     control.StateSpace
         SISO, input ``<angle>_ref`` (rad, e.g. ``dth_y_ref``), output the body-axis angle
-        ``<angle>`` (rad, e.g. ``dth_y``), minimal (:func:`control.minreal`, tolerance 1e-9).
-        With integral action it tracks a constant reference: ``ct.dcgain`` is 1 whenever
-        the loop is stable.
+        ``<angle>`` (rad, e.g. ``dth_y``); states ``law_<loop>_<state>``, ``delay_x<i>`` and
+        the plant's (:func:`launchctl.pcontrol.channel_plant`). With integral action it
+        tracks a constant reference: ``ct.dcgain`` is 1 whenever the loop is stable.
     """
     from .flown import law_matrices
 
     cfg = cfg or LoopConfig()
     G = channel_plant(sl, loop)
-    D = delay_block(cfg)
-    a, b, c, d, _ = law_matrices(law, g)
-    K = ct.ss(a, b, c, d)
-    # y = (theta, omega);  u = D K ([r, 0] - y):  y = (I + G D K)^-1 G D K [r, 0]
-    T = ct.feedback(G * D * K, np.eye(2))[0, 0]
-    T = ct.minreal(T, verbose=False, tol=1e-9)
+    Dl = delay_block(cfg)
+    *k_mats, k_names = law_matrices(law, g)
+    Ak, Bk, Ck, Dk = (np.asarray(m, dtype=float) for m in k_mats)
+    Ad, Bd, Cd, Dd = (np.asarray(m, dtype=float).reshape(shape) for m, shape in
+                      ((Dl.A, (Dl.nstates, Dl.nstates)), (Dl.B, (Dl.nstates, 1)), (Dl.C, (1, Dl.nstates)),
+                       (Dl.D, (1, 1))))
+    Ag, Bg, Cg = (np.asarray(m, dtype=float) for m in (G.A, G.B, G.C))
+    assert not np.any(np.asarray(G.D)), "the channel plant has no feedthrough"
+    # law (e, de) -> u_k; delay u_k -> u; plant u -> y = (theta, omega); (e, de) = E r - y
+    E = np.array([[1.0], [0.0]])
+    A = np.block([[Ak, np.zeros((Ak.shape[0], Ad.shape[0])), -Bk @ Cg],
+                  [Bd @ Ck, Ad, -Bd @ Dk @ Cg],
+                  [Bg @ Dd @ Ck, Bg @ Cd, Ag - Bg @ Dd @ Dk @ Cg]])
+    B = np.vstack([Bk @ E, Bd @ Dk @ E, Bg @ Dd @ Dk @ E])
+    C = np.hstack([np.zeros((1, Ak.shape[0] + Ad.shape[0])), Cg[[0], :]])
+    names = [*(f"law_{loop}_{n}" for n in k_names), *(f"delay_x{i}" for i in range(Ad.shape[0])),
+             *G.state_labels]
+    keep = _structural_keep(A, B, C)
     ang = G.output_labels[0]
-    return ct.ss(T.A, T.B, T.C, T.D, inputs=[f"{ang}_ref"], outputs=[ang],
+    return ct.ss(A[np.ix_(keep, keep)], B[keep], C[:, keep], np.zeros((1, 1)), states=[names[i] for i in keep],
+                 inputs=[f"{ang}_ref"], outputs=[ang],
                  name=f"attitude_{loop}_{law}_t{sl.data['t_s']:.2f}".replace(".", "_"))
+
+
+def _structural_keep(A: np.ndarray, B: np.ndarray, C: np.ndarray) -> list[int]:
+    """The states both reached (from the input, through other kept states) and seen (by the
+    output, through other kept states), by the zero pattern of the matrices: exact, no
+    tolerance. A state that acts only on itself is unobservable; one that only itself
+    drives is uncontrollable; removing it leaves the transfer function unchanged."""
+    keep = list(range(A.shape[0]))
+    while True:
+        new = []
+        for j in keep:
+            others = [i for i in keep if i != j]
+            seen = bool(np.any(C[:, j] != 0) or np.any(A[others, j] != 0))
+            reached = bool(np.any(B[j] != 0) or np.any(A[j, others] != 0))
+            if seen and reached:
+                new.append(j)
+        if len(new) == len(keep):
+            return keep
+        keep = new

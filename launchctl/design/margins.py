@@ -36,6 +36,8 @@ from typing import Any, TypeAlias
 
 import control as ct
 import numpy as np
+from numba import njit
+from scipy.linalg import hessenberg
 from scipy.optimize import brentq, minimize_scalar
 
 __all__ = [
@@ -430,31 +432,84 @@ _RESOLVENT_CACHE: dict[int, tuple[object, tuple[Any, ...]]] = {}
 
 
 def _resolvent_data(L: ct.StateSpace) -> tuple[Any, ...]:
-    """``(A, B, C, d, I, B as complex)`` of a SISO state space, built once per system object."""
+    """``(A, B, C, d, I, B as complex, (H, b_h, c_h))`` of a SISO state space, built once per
+    system object; ``H = Q^T A Q`` is the upper Hessenberg form of ``A`` (``b_h = Q^T B``,
+    ``c_h = C Q``), for the grid evaluation of :func:`_resolvent`."""
     hit = _RESOLVENT_CACHE.get(id(L))
     if hit is not None and hit[0] is L:
         return hit[1]
     A = np.asarray(L.A, dtype=float)
     B = np.asarray(L.B, dtype=float)[:, 0]
-    data = (A, B, np.asarray(L.C, dtype=float)[0], complex(np.asarray(L.D)[0, 0]), np.eye(A.shape[0]),
-            B.astype(np.complex128))
+    C = np.asarray(L.C, dtype=float)[0]
+    H, Q = hessenberg(A, calc_q=True)
+    data = (A, B, C, complex(np.asarray(L.D)[0, 0]), np.eye(A.shape[0]), B.astype(np.complex128),
+            (np.triu(H, -1), Q.T @ B, C @ Q))
     if len(_RESOLVENT_CACHE) > 256:
         _RESOLVENT_CACHE.clear()
     _RESOLVENT_CACHE[id(L)] = (L, data)
     return data
 
 
+@njit(cache=True)
+def _hessenberg_solve(H: np.ndarray, b: np.ndarray, c: np.ndarray, s: np.ndarray) -> np.ndarray:
+    """``c (s I - H)^-1 b`` at every ``s`` for an upper Hessenberg ``H``: Gaussian
+    elimination with partial pivoting between adjacent rows (the Hessenberg solve of
+    slycot's ``tb05ad``, behind python-control's evaluation), O(n^2) per frequency
+    instead of an O(n^3) LU; compiled. Inf or nan at a pole."""
+    n = H.shape[0]
+    out = np.empty(s.size, dtype=np.complex128)
+    M = np.empty((n, n), dtype=np.complex128)
+    r = np.empty(n, dtype=np.complex128)
+    for f in range(s.size):
+        for i in range(n):
+            for j in range(n):
+                M[i, j] = -H[i, j]
+            M[i, i] += s[f]
+            r[i] = b[i]
+        singular = False
+        for k in range(n - 1):
+            if abs(M[k + 1, k]) > abs(M[k, k]):
+                for j in range(k, n):
+                    t = M[k, j]
+                    M[k, j] = M[k + 1, j]
+                    M[k + 1, j] = t
+                t = r[k]
+                r[k] = r[k + 1]
+                r[k + 1] = t
+            if M[k, k] == 0:  # the whole column is zero: singular (a pole)
+                singular = True
+                break
+            m = M[k + 1, k] / M[k, k]
+            for j in range(k, n):
+                M[k + 1, j] -= m * M[k, j]
+            r[k + 1] -= m * r[k]
+        if not singular:
+            for i in range(n):
+                if M[i, i] == 0:
+                    singular = True
+        if singular:
+            out[f] = complex(np.inf, 0.0)
+            continue
+        acc = 0j
+        for i in range(n - 1, -1, -1):
+            v = r[i]
+            for j in range(i + 1, n):
+                v -= M[i, j] * r[j]
+            r[i] = v / M[i, i]
+            acc += c[i] * r[i]
+        out[f] = acc
+    return out
+
+
 def _resolvent(L: ct.StateSpace, s: complex | np.ndarray) -> np.ndarray:
-    """``D + C (s I - A)^-1 B`` by one batched LU solve per frequency (vectorised), inf at
-    a pole; the same value python-control's Horner evaluation (slycot ``tb05ad``, a
-    Hessenberg solve per point) returns, without its per-point Python overhead."""
-    A, B, C, d, eye, Bc = _resolvent_data(L)
+    """``D + C (s I - A)^-1 B``, inf at a pole, for systems whose modal form is
+    ill-conditioned: at one frequency (the root and peak refinements) by an LU solve, on a
+    grid by the Hessenberg solve of :func:`_hessenberg_solve` (the algorithm of
+    python-control's Horner evaluation, slycot ``tb05ad``, without its per-point Python
+    overhead). The two agree to round-off (``tests/test_margins.py``)."""
+    A, B, C, d, eye, Bc, (H, bh, ch) = _resolvent_data(L)
     sa = np.asarray(s, dtype=np.complex128)
-    n = A.shape[0]
     if sa.ndim == 0:
-        # one frequency (the root and peak refinements): the batched expression below for a
-        # batch of one, without its broadcasting (the same products, the same LAPACK gesv
-        # on the same matrix, the same (1, n) @ C product: bit for bit the same value)
         with np.errstate(all="ignore"):
             try:
                 x1 = np.linalg.solve(sa * eye - A, Bc[:, None])[:, 0]
@@ -463,21 +518,10 @@ def _resolvent(L: ct.StateSpace, s: complex | np.ndarray) -> np.ndarray:
                 return np.asarray(complex(np.inf))
         return np.asarray(v if cmath.isfinite(v) else complex(np.inf))
     flat = sa.reshape(-1)
-    M = flat[:, None, None] * eye[None, :, :] - A[None, :, :]
-    out = np.empty(flat.shape, dtype=np.complex128)
     with np.errstate(all="ignore"):
-        try:
-            x = np.linalg.solve(M, np.broadcast_to(Bc, (flat.size, n))[..., None])[..., 0]
-            out[:] = d + x @ C
-        except np.linalg.LinAlgError:
-            # a frequency on a pole: point by point, inf there
-            for j in range(flat.size):
-                try:
-                    out[j] = d + C @ np.linalg.solve(M[j], Bc)
-                except np.linalg.LinAlgError:
-                    out[j] = np.inf
+        out = d + _hessenberg_solve(H, bh, ch, np.ascontiguousarray(flat))
     out = np.where(np.isfinite(out), out, np.inf)
-    return out.reshape(sa.shape) if sa.ndim else np.asarray(out[0])
+    return out.reshape(sa.shape)
 
 
 def _eval_at_zero(L: System) -> complex:
