@@ -38,6 +38,7 @@ from .config import Vehicle, load_vehicle
 from .core import fcs
 from .core import model as M
 from .core.frames import euler_from_quat, quat_multiply
+from .core.jacobians import guidance_jacobians
 from .errors import ConfigError, TrimError
 
 LIN_STATES = ("dx_E", "dy_E", "dz_E", "dvx_E", "dvy_E", "dvz_E", "dth_x", "dth_y", "dth_z",
@@ -325,53 +326,17 @@ def linearize_flight_computer(vehicle: Vehicle, t_s: float, x0: np.ndarray, u0: 
         d(reference)/d(the guidance's states :data:`GUIDANCE_STATES`).
     """
     p, br, co = _vehicle_ops(vehicle, t_s)
-    noise = np.zeros(M.N_NOISE)
-    xd = np.empty(M.N_STATE)
-    aux = np.empty(M.N_AUX)
-    ref = np.zeros(6)
-
-    def guid(dz: np.ndarray, dw: np.ndarray, dxi: float = 0.0) -> np.ndarray:
-        xx = _full_state(x0, dz)
-        uu = u0.copy()
-        uu[3:6] += dw
-        M.eom(t_s, xx, uu, p, br, co, noise, xd, aux)
-        g = gparams.copy()
-        if guid_code == fcs.GUID_GRAVITY_TURN and g.shape[0] >= fcs.GT_PREFIX:
-            # no Euler step of the cross-range integral inside the Jacobian: the linear model
-            # carries the integral as its own state (d/dt = dx_E, GUIDANCE_STATES)
-            g[fcs.GT_XI_T] = np.nan
-        if dxi != 0.0:
-            g[fcs.GT_XI] += dxi
-        fcs.guidance_ref(guid_code, g, t_s, xx, aux, uu, ref)
-        return ref.copy()
-
     n = len(LIN_STATES)
-    gx = np.empty((6, n))
-    gw = np.empty((6, 3))
-    z0 = np.zeros(n)
-    w0 = np.zeros(3)
-    ref0 = guid(z0, w0)
-    for j in range(n):
-        e = np.zeros(n)
-        e[j] = rel_step * STEP_SCALE[j]
-        d = guid(e, w0) - guid(-e, w0)
-        d[0:3] = (d[0:3] + np.pi) % (2 * np.pi) - np.pi
-        gx[:, j] = d / (2 * e[j])
-    for j in range(3):
-        e = np.zeros(3)
-        e[j] = rel_step * INPUT_SCALE[3 + j]
-        d = guid(z0, e) - guid(z0, -e)
-        d[0:3] = (d[0:3] + np.pi) % (2 * np.pi) - np.pi
-        gw[:, j] = d / (2 * e[j])
-    # the guidance's own state: the cross-range position integral (code 1 with w_i > 0),
+    # the cross-range position integral (code 1 with w_i > 0) is the guidance's own state:
     # d(reference)/d(integral), per m s; its derivative is the cross-range position dx_E
-    gs = np.zeros((6, len(GUIDANCE_STATES)))
-    if (guid_code == fcs.GUID_GRAVITY_TURN and gparams.shape[0] >= fcs.GT_PREFIX
-            and gparams[fcs.GT_XI_GAIN] > 0.0):
-        e_xi = 1.0
-        d = guid(z0, w0, e_xi) - guid(z0, w0, -e_xi)
-        d[0:3] = (d[0:3] + np.pi) % (2 * np.pi) - np.pi
-        gs[:, 0] = d / (2 * e_xi)
+    with_xi = bool(guid_code == fcs.GUID_GRAVITY_TURN and gparams.shape[0] >= fcs.GT_PREFIX
+                   and gparams[fcs.GT_XI_GAIN] > 0.0)
+    # one compiled call: the reference and its central differences by the linear states,
+    # the wind and the integral (launchctl.core.jacobians)
+    ref0, gx, gw, gs = guidance_jacobians(float(t_s), np.asarray(x0, dtype=float), np.asarray(u0, dtype=float),
+                                          p, br, co, int(guid_code), np.asarray(gparams, dtype=float),
+                                          rel_step * STEP_SCALE[:n], rel_step * INPUT_SCALE[3:6], with_xi)
+    gs = gs[:, :len(GUIDANCE_STATES)]
     psi, theta, phi = euler_from_quat(x0[6:10])
     meas0 = np.array([psi, theta, phi, x0[10], x0[11], x0[12]])
     r0 = np.concatenate((meas0[:3], ref0[3:6]))

@@ -924,3 +924,74 @@ _POLE_NAME_BUG = ("data['unstable_aero_pole_rad_s'] (printed by `lvctl linearize
 def test_reported_unstable_pole_is_the_models_pole(maxq):
     g = ct.minreal(channel_plant(maxq, "x")[0, 0], verbose=False)
     assert maxq.data["unstable_aero_pole_rad_s"] == pytest.approx(_unstable_real_poles(g)[0], rel=0.02)
+
+
+def test_compiled_guidance_jacobians_equal_the_python_differencing():
+    """launchctl.core.jacobians (one compiled call per operating point) against the Python
+    differencing it replaced (written out here: the same model and guidance calls, step by
+    step): bit for bit, at slices across the flight, with the cross-range integral on."""
+    from dataclasses import replace as dc_replace
+
+    from launchctl.core import fcs
+    from launchctl.core import model as M
+    from launchctl.guidance import default_program, fly_nominal
+    from launchctl.linearize import (
+        DEFAULT_REL_STEP,
+        INPUT_SCALE,
+        LIN_STATES,
+        STEP_SCALE,
+        _full_state,
+        _vehicle_ops,
+        guidance_states,
+        linearize_flight_computer,
+    )
+
+    veh = load_vehicle()
+    prog = dc_replace(default_program(), crossrange_integral_rad_per_m_s=3e-5)
+    times = [20.0, 86.31, 150.0]
+    r = fly_nominal(prog, veh)
+    gk = prog.kernel()
+    for t_s, gs_state in zip(times, guidance_states(prog, r, times), strict=True):
+        i = int(np.argmin(np.abs(r.t - t_s)))
+        x0 = r.x[i].copy()
+        u0 = np.zeros(9)
+        p, br, co = _vehicle_ops(veh, t_s)
+        noise = np.zeros(M.N_NOISE)
+        xd = np.empty(M.N_STATE)
+        aux = np.empty(M.N_AUX)
+        ref = np.zeros(6)
+
+        def guid(dz, dw, dxi=0.0):
+            xx = _full_state(x0, dz)
+            uu = u0.copy()
+            uu[3:6] += dw
+            M.eom(t_s, xx, uu, p, br, co, noise, xd, aux)
+            g = gs_state.copy()
+            g[fcs.GT_XI_T] = np.nan
+            if dxi != 0.0:
+                g[fcs.GT_XI] += dxi
+            fcs.guidance_ref(gk.guid_code, g, t_s, xx, aux, uu, ref)
+            return ref.copy()
+
+        def wrap(d):
+            d[0:3] = (d[0:3] + np.pi) % (2 * np.pi) - np.pi
+            return d
+
+        n = len(LIN_STATES)
+        gx = np.empty((6, n))
+        for j in range(n):
+            e = np.zeros(n)
+            e[j] = DEFAULT_REL_STEP * STEP_SCALE[j]
+            gx[:, j] = wrap(guid(e, np.zeros(3)) - guid(-e, np.zeros(3))) / (2 * e[j])
+        gw = np.empty((6, 3))
+        for j in range(3):
+            e = np.zeros(3)
+            e[j] = DEFAULT_REL_STEP * INPUT_SCALE[3 + j]
+            gw[:, j] = wrap(guid(np.zeros(n), e) - guid(np.zeros(n), -e)) / (2 * e[j])
+        gsd = wrap(guid(np.zeros(n), np.zeros(3), 1.0) - guid(np.zeros(n), np.zeros(3), -1.0)) / 2.0
+        got = linearize_flight_computer(veh, t_s, x0, u0, gk.guid_code, gs_state)
+        assert np.array_equal(got["ref0"], guid(np.zeros(n), np.zeros(3)))
+        assert np.array_equal(got["guid_x"], gx), t_s
+        assert np.array_equal(got["guid_w"], gw), t_s
+        assert np.array_equal(got["guid_s"][:, 0], gsd), t_s
+        assert np.any(gsd != 0) and np.any(gx != 0)

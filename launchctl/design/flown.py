@@ -52,6 +52,7 @@ navigation, as in the simulator), so an output break cuts only the attitude sens
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from functools import lru_cache
 from typing import Any
@@ -1021,16 +1022,33 @@ def analyse_flown(path: Any, schedule: Any, req: Any = None, cfg: FlownLoopConfi
     cfg = cfg or FlownLoopConfig()
     if not path.slices:
         raise ConfigError("the linear path has no slices")
-    out = []
-    # the mode study (altitude free, guidance feedback removed) at the operating points the
-    # report shows: liftoff, Ma 1, max q, burnout
+    out = flown_slices(path, schedule, cfg, range(len(path.slices)), mimo=mimo, points=points,
+                       precomputed=precomputed)
+    return FlownAnalysis(schedule.law, out, req, cfg, dict(path.meta or {}))
+
+
+def mode_study_slices(path: Any) -> set[int]:
+    """The slices of :func:`analyse_flown`'s mode study (altitude free, guidance feedback
+    removed): the operating points the report shows, liftoff, Ma 1, max q and burnout."""
     mach = np.array([s.data["mach"] for s in path.slices])
     q = np.array([s.data["dynamic_pressure_Pa"] for s in path.slices])
-    study = {0, len(path.slices) - 1, int(np.argmin(np.abs(mach - 1.0))), int(np.argmax(q))}
-    for i, sl in enumerate(path.slices):
+    return {0, len(path.slices) - 1, int(np.argmin(np.abs(mach - 1.0))), int(np.argmax(q))}
+
+
+def flown_slices(path: Any, schedule: Any, cfg: FlownLoopConfig, indices: Sequence[int], *, mimo: bool = True,
+                 points: tuple[str, ...] | None = None,
+                 precomputed: dict[int, dict[str, tuple[LoopMargins, dict[str, bool]]]] | None = None
+                 ) -> list[FlownSliceMargins]:
+    """:func:`flown_slice_margins` of the slices ``indices`` of ``path`` as
+    :func:`analyse_flown` computes them (its mode study included): a part of the analysis,
+    for a pool of workers to share (:func:`launchctl.design.system.design_flight_control`)."""
+    study = mode_study_slices(path)
+    out = []
+    for i in indices:
+        sl = path.slices[i]
         out.append(flown_slice_margins(sl, schedule.law, schedule.at(sl.data["t_s"]), cfg, points=points, mimo=mimo,
                                        mode_study=i in study, precomputed=(precomputed or {}).get(i)))
-    return FlownAnalysis(schedule.law, out, req, cfg, dict(path.meta or {}))
+    return out
 
 
 def slice_index(path: Any, *, t_s: float | None = None, mach: float | None = None) -> int:

@@ -65,6 +65,7 @@ from .flown import (
     build_flown_loop,
     flown_interconnect,
     flown_slice_margins,
+    flown_slices,
     prepare_loop,
 )
 from .loops import LoopConfig
@@ -412,14 +413,19 @@ def _with_allowance(req: MarginRequirements, rule: GuidanceDesignRule) -> Margin
 
 def _try_gain(path: Any, vehicle: Any, program: Any, ch: str, value: float, schedules: dict[str, Any],
               req: MarginRequirements, cfg: FlownLoopConfig, rule: GuidanceDesignRule,
-              pool: Any = None, keep: bool = False) -> tuple[Any, list[dict[str, Any]], Any]:
+              pool: Any = None, keep: bool = False,
+              relinearized: dict[Any, Any] | None = None) -> tuple[Any, list[dict[str, Any]], Any]:
     """Check one candidate value of a guidance gain: ``(program or None, search rows, kept)``;
     ``kept`` (with ``keep``, for a passing candidate) is ``(path, {law: margins})``, the
-    relinearized path and the margins computed on it (:func:`_check_law`)."""
+    relinearized path and the margins computed on it (:func:`_check_law`). ``relinearized``
+    maps programs to their relinearized paths already computed (a pure function of the
+    program: :func:`launchctl.linearize.relinearize_guidance`)."""
     from ..linearize import relinearize_guidance
 
     prog = replace(program, **{CHANNEL_GAIN[ch]: float(value)})
-    p2 = relinearize_guidance(path, vehicle, prog)
+    p2 = (relinearized or {}).pop(prog, None)
+    if p2 is None:
+        p2 = relinearize_guidance(path, vehicle, prog)
     req = _with_allowance(req, rule)
     # high dynamic pressure first (the attitude loops' tightest slices); the terminal
     # guidance's gains and the cross-range integral's grow toward burnout: last slices first
@@ -509,6 +515,33 @@ def _relief_responses(p0: Any, p1: Any, law: str, sched: Any, cfg: FlownLoopConf
 def _final_check(path: Any, sched: Any, req: MarginRequirements, cfg: FlownLoopConfig,
                  precomputed: dict[int, dict[str, Any]] | None = None) -> FlownAnalysis:
     return analyse_flown(path, sched, req, cfg, mimo=False, points=tuple(ALL_POINTS), precomputed=precomputed)
+
+
+def _final_chunk(path: Any, sched: Any, cfg: FlownLoopConfig, idx: list[int],
+                 precomputed: dict[int, dict[str, Any]] | None) -> list[Any]:
+    """A part of :func:`_final_check` (the slices ``idx``): a worker's job."""
+    pre = {i: precomputed[i] for i in idx if i in precomputed} if precomputed else None
+    return flown_slices(path, sched, cfg, idx, mimo=False, points=tuple(ALL_POINTS), precomputed=pre)
+
+
+#: Slices per job of the final check in parallel (the laws' checks share the workers).
+FINAL_CHUNK = 10
+
+
+def _final_check_parallel(pool: Any, path: Any, schedules: dict[str, Any], req: MarginRequirements,
+                          cfg: FlownLoopConfig, pre: dict[str, Any]) -> dict[str, FlownAnalysis]:
+    """:func:`_final_check` of every law, cut into chunks of :data:`FINAL_CHUNK` slices that
+    the workers share (the laws take unequal times: one job per law left a worker idle);
+    the same per-slice results, assembled in slice order."""
+    n = len(path.slices)
+    chunks = [list(range(i, min(n, i + FINAL_CHUNK))) for i in range(0, n, FINAL_CHUNK)]
+    futs = {(law, k): pool.submit(_final_chunk, path, sched, cfg, c, pre[law])
+            for law, sched in schedules.items() for k, c in enumerate(chunks)}
+    out = {}
+    for law, sched in schedules.items():
+        rows = [sm for k in range(len(chunks)) for sm in futs[law, k].result()]
+        out[law] = FlownAnalysis(sched.law, rows, req, cfg, dict(path.meta or {}))
+    return out
 
 
 def _law_pool(workers: int) -> Any:
@@ -663,9 +696,19 @@ def design_flight_control(vehicle: Any, path: Any, program: Any, *, req: MarginR
         get_law(name)  # an unknown law is a ConfigError naming the registered ones
     rules: dict[str, Any] = {"pid": pid_rule, "uir": uir_rule, **(law_rules or {})}
     pool = _law_pool(workers)
+    # the cross-range loop is the design's own: the steering frequency is searched with
+    # the integral off and no schedule (whatever the given program holds), then the
+    # schedule, then the integral on the scheduled loop
+    prog = replace(program, crossrange_schedule_t_s=(), crossrange_schedule_omega_rad_s=(),
+                   crossrange_integral_rad_per_m_s=0.0)
+    relinearized: dict[Any, Any] = {}
     try:
         if pool is not None:
             futs = {law: pool.submit(_design_law, law, path, req, lcfg, rules.get(law), bw, kmax) for law in names}
+            # while the workers design the attitude laws: the guidance search's first
+            # candidate (it does not depend on them), flown and relinearized here
+            first = replace(prog, **{CHANNEL_GAIN["y"]: max(float(x) for x in rule.crossrange_ladder_rad_s)})
+            relinearized[first] = relinearize_guidance(path, vehicle, first)
             attitude = {law: f.result() for law, f in futs.items()}
         else:
             attitude = {law: _design_law(law, path, req, lcfg, rules.get(law), bw, kmax) for law in names}
@@ -674,11 +717,6 @@ def design_flight_control(vehicle: Any, path: Any, program: Any, *, req: MarginR
 
         t1 = time.perf_counter()
         search: list[dict[str, Any]] = []
-        # the cross-range loop is the design's own: the steering frequency is searched with
-        # the integral off and no schedule (whatever the given program holds), then the
-        # schedule, then the integral on the scheduled loop
-        prog = replace(program, crossrange_schedule_t_s=(), crossrange_schedule_omega_rad_s=(),
-                       crossrange_integral_rad_per_m_s=0.0)
         searches: list[tuple[str, tuple[float, ...], bool]] = [("y", rule.crossrange_ladder_rad_s, True),
                                                                ("y_integral", rule.crossrange_integral_ladder, True)]
         if getattr(program, "terminal_gain", 0.0) > 0:
@@ -689,7 +727,8 @@ def design_flight_control(vehicle: Any, path: Any, program: Any, *, req: MarginR
             chosen = None
             last = k_s == len(searches) - 1  # its passing candidate's margins serve the final check
             for v in sorted(set(float(x) for x in ladder), reverse=largest_first):
-                cand, rows, kept = _try_gain(path, vehicle, prog, ch, v, schedules, req, cfg, rule, pool, keep=last)
+                cand, rows, kept = _try_gain(path, vehicle, prog, ch, v, schedules, req, cfg, rule, pool, keep=last,
+                                             relinearized=relinearized)
                 if kept is not None:
                     reuse = kept
                 search += rows
@@ -753,9 +792,7 @@ def design_flight_control(vehicle: Any, path: Any, program: Any, *, req: MarginR
             pre = {law: reuse[1].get(law) for law in schedules}
         n_reused = sum(len(m) for v in pre.values() if v for m in v.values())
         if pool is not None:
-            ff = {law: pool.submit(_final_check, final_path, sched, req, cfg, pre[law])
-                  for law, sched in schedules.items()}
-            flown = {law: f.result() for law, f in ff.items()}
+            flown = _final_check_parallel(pool, final_path, schedules, req, cfg, pre)
         else:
             flown = {law: _final_check(final_path, sched, req, cfg, pre[law]) for law, sched in schedules.items()}
         timings["final_check"] = time.perf_counter() - t3
