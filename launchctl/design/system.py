@@ -43,7 +43,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field, replace
 from typing import Any
 
@@ -315,7 +315,8 @@ CHECK_CHUNK = 5
 
 def _check_candidate(p2: Any, schedules: dict[str, Any], req: MarginRequirements, cfg: FlownLoopConfig,
                      ch: str, value: float, order: list[int], ratio_min: float,
-                     pool: Any = None, serial_all_laws: bool = False, keep: bool = False) -> list[dict[str, Any]]:
+                     pool: Any = None, serial_all_laws: bool = False, keep: bool = False,
+                     tail: Callable[[], None] | None = None) -> list[dict[str, Any]]:
     """Every law's check of one guidance candidate, slice by slice in ``order``; one row per law.
 
     Serial (``pool`` None): law after law, each stopping at its first failing slice, and
@@ -326,7 +327,10 @@ def _check_candidate(p2: Any, schedules: dict[str, Any], req: MarginRequirements
     soon as in the serial order while both workers keep busy, and the outcome does not
     depend on the scheduling: the candidate passes when every chunk passes for every law.
     A law whose slices were not all checked (the candidate failed on the other law first)
-    gets ``"pass": None`` and ``"complete": False``.
+    gets ``"pass": None`` and ``"complete": False``. ``tail`` (parallel only) is called once,
+    when a worker is free, every check job has been handed out and none has failed: it may
+    give the pool a speculative job (the next search's first candidate, which is needed
+    when this candidate passes: :func:`design_flight_control`).
     """
     laws = list(schedules)
     if pool is None:
@@ -354,6 +358,9 @@ def _check_candidate(p2: Any, schedules: dict[str, Any], req: MarginRequirements
             fut = pool.submit(_check_law, p2, law, schedules[law], req, cfg, ch, value, chunks[ci], ratio_min, keep)
             running[fut] = (ci, law)
             nxt += 1
+        if tail is not None and nxt == len(jobs) and len(running) < depth and stop == len(chunks):
+            tail()
+            tail = None
         if not running:
             break
         fin, _ = wait(list(running), return_when=FIRST_COMPLETED)
@@ -404,6 +411,18 @@ def _reusable(final_path: Any, p2: Any) -> bool:
     return True
 
 
+#: The searches whose gains move the nominal flight (in plane: the relinearization flies it
+#: again); the other searches' candidates share one nominal flight.
+NEW_NOMINAL_SEARCHES = ("terminal", "x")
+
+
+def _relinearize_job(path: Any, vehicle: Any, program: Any) -> Any:
+    """:func:`launchctl.linearize.relinearize_guidance` in a worker (a speculative job)."""
+    from ..linearize import relinearize_guidance
+
+    return relinearize_guidance(path, vehicle, program)
+
+
 def _with_allowance(req: MarginRequirements, rule: GuidanceDesignRule) -> MarginRequirements:
     """The requirements the guidance search checks: the rule's allowance above them."""
     return replace(req, gain_margin_min_dB=req.gain_margin_min_dB + rule.allowance_gain_dB,
@@ -414,23 +433,29 @@ def _with_allowance(req: MarginRequirements, rule: GuidanceDesignRule) -> Margin
 def _try_gain(path: Any, vehicle: Any, program: Any, ch: str, value: float, schedules: dict[str, Any],
               req: MarginRequirements, cfg: FlownLoopConfig, rule: GuidanceDesignRule,
               pool: Any = None, keep: bool = False,
-              relinearized: dict[Any, Any] | None = None) -> tuple[Any, list[dict[str, Any]], Any]:
+              relinearized: dict[Any, Any] | None = None,
+              tail: Callable[[], None] | None = None) -> tuple[Any, list[dict[str, Any]], Any]:
     """Check one candidate value of a guidance gain: ``(program or None, search rows, kept)``;
     ``kept`` (with ``keep``, for a passing candidate) is ``(path, {law: margins})``, the
     relinearized path and the margins computed on it (:func:`_check_law`). ``relinearized``
     maps programs to their relinearized paths already computed (a pure function of the
-    program: :func:`launchctl.linearize.relinearize_guidance`)."""
+    program: :func:`launchctl.linearize.relinearize_guidance`); a value may also be a
+    future of it (a worker's speculative relinearization). ``tail``: see
+    :func:`_check_candidate`."""
     from ..linearize import relinearize_guidance
 
     prog = replace(program, **{CHANNEL_GAIN[ch]: float(value)})
     p2 = (relinearized or {}).pop(prog, None)
+    if p2 is not None and hasattr(p2, "result"):
+        p2 = p2.result()
     if p2 is None:
         p2 = relinearize_guidance(path, vehicle, prog)
     req = _with_allowance(req, rule)
     # high dynamic pressure first (the attitude loops' tightest slices); the terminal
     # guidance's gains and the cross-range integral's grow toward burnout: last slices first
     order = _slice_order(p2) if ch not in ("terminal", "y_integral") else list(range(len(p2.slices)))[::-1]
-    rows = _check_candidate(p2, schedules, req, cfg, ch, value, order, rule.separation_ratio, pool, keep=keep)
+    rows = _check_candidate(p2, schedules, req, cfg, ch, value, order, rule.separation_ratio, pool, keep=keep,
+                            tail=tail)
     ok_all = all(r["pass"] is True for r in rows) and len(rows) == len(schedules)
     kept = None
     if keep:  # the margins leave the rows (the search table); a passing candidate keeps them
@@ -727,8 +752,19 @@ def design_flight_control(vehicle: Any, path: Any, program: Any, *, req: MarginR
             chosen = None
             last = k_s == len(searches) - 1  # its passing candidate's margins serve the final check
             for v in sorted(set(float(x) for x in ladder), reverse=largest_first):
+                tail = None
+                nxt_search = searches[k_s + 1] if k_s + 1 < len(searches) else None
+                if pool is not None and nxt_search is not None and nxt_search[0] in NEW_NOMINAL_SEARCHES:
+                    # should this candidate pass, the next search starts from it with a gain
+                    # that moves the nominal flight (flown again, 0.3 s): a free worker flies it
+                    n_ch, n_lad, n_first = nxt_search
+                    spec = replace(replace(prog, **{CHANNEL_GAIN[ch]: v}),
+                                   **{CHANNEL_GAIN[n_ch]: (max if n_first else min)(float(x) for x in n_lad)})
+
+                    def tail(spec: Any = spec) -> None:
+                        relinearized[spec] = pool.submit(_relinearize_job, path, vehicle, spec)
                 cand, rows, kept = _try_gain(path, vehicle, prog, ch, v, schedules, req, cfg, rule, pool, keep=last,
-                                             relinearized=relinearized)
+                                             relinearized=relinearized, tail=tail)
                 if kept is not None:
                     reuse = kept
                 search += rows
