@@ -385,3 +385,50 @@ def test_aero_force_continuous_through_alpha_180(vehicle):
     am, wm, _ = _aero_accel(vehicle, np.array([0.0, -eps * 100.0, -100.0]))
     assert auxp[M.A_ALPHA] == pytest.approx(math.pi, abs=1e-6)
     assert np.max(np.abs(ap - am)) < 1e-3
+
+
+def test_eom_is_its_small_models_in_the_documented_order():
+    """``eom`` (issue 16: small compiled models, one implementation of each) against the
+    same derivative assembled here from the models it calls, in the order of
+    ``launchctl.core.model``'s docstring: bit for bit, at random states, inputs and noise."""
+    from launchctl.core import model as M
+    from launchctl.core.atmosphere import gravity, us76
+    from launchctl.core.frames import dcm_eb_elements, dcm_eb_from_quat
+
+    veh = load_vehicle()
+    p = M.pack_params(veh)
+    br, co = M.aero_spline(veh)
+    rng = np.random.default_rng(7)
+    for _ in range(50):
+        x = np.zeros(16)
+        x[0:3] = (rng.normal() * 100, rng.normal() * 100, abs(rng.normal()) * 30000)
+        x[3:6] = rng.normal(size=3) * 400
+        q = rng.normal(size=4)
+        x[6:10] = q / np.linalg.norm(q)
+        x[10:13] = rng.normal(size=3) * 0.1
+        x[13:16] = rng.normal(size=3) * 0.05
+        u = rng.normal(size=9) * [0.05, 0.05, 0.01, 10, 10, 10, 1e4, 1e4, 1e4]
+        noise = rng.normal(size=M.N_NOISE)
+        t = float(rng.uniform(0, 150))
+        xd = np.empty(16)
+        aux = np.empty(M.N_AUX)
+        M.eom(t, x, u, p, br, co, noise, xd, aux)
+        # 1. atmosphere, 2. mass, attitude, 3. propulsion, 4. wind and aerodynamics, 5. accelerations
+        _, _, rho, a = us76(x[2])
+        g = gravity(x[2], p[M.P_GSL], p[M.P_RE])
+        m, zcg, js, jzz, _, _ = M.mass_properties(t, p)
+        qq = M.unit_quaternion(x)
+        c = dcm_eb_elements(*qq)
+        assert np.array_equal(np.array(c).reshape(3, 3), dcm_eb_from_quat(np.array(qq)))
+        prop = M.propulsion(t, rho, zcg, x, noise, p)
+        w = M.wind_E(x[2], u, noise, p)
+        vb = M.air_velocity_B(x, *w, c)
+        vair = math.sqrt(vb[0] ** 2 + vb[1] ** 2 + vb[2] ** 2)
+        aero = M.aerodynamics(*vb, vair, vair / a, 0.5 * rho * vair * vair, zcg, noise, p, br, co)
+        f = (prop[5] + aero[10], prop[6] + aero[11], prop[7] + aero[12])
+        want = np.concatenate((x[3:6], M.translational_accel_E(c, *f, m, g), M.quaternion_rates(*qq, *x[10:13]),
+                               M.body_rate_rates(*x[10:13], prop[8] + aero[13] + u[6], prop[9] + aero[14] + u[7],
+                                                 prop[10] + aero[15] + u[8], js, jzz),
+                               M.servo_rates(x, u, p)))
+        assert np.array_equal(xd, want)
+        assert aux[M.A_ALPHA] == aero[0] and aux[M.A_MACH] == vair / a and aux[M.A_TL] == prop[0]

@@ -69,18 +69,22 @@ def dcm_eb_from_quat(q: np.ndarray) -> np.ndarray:
     numpy.ndarray
         ``dcm_EB`` (3, 3) with ``v_E = dcm_EB @ v_B``; ``dcm_BE = dcm_EB.T``.
     """
-    q0, q1, q2, q3 = q[0], q[1], q[2], q[3]
+    e = dcm_eb_elements(q[0], q[1], q[2], q[3])
     c = np.empty((3, 3))
-    c[0, 0] = q0 * q0 + q1 * q1 - q2 * q2 - q3 * q3
-    c[0, 1] = 2.0 * (q1 * q2 - q0 * q3)
-    c[0, 2] = 2.0 * (q1 * q3 + q0 * q2)
-    c[1, 0] = 2.0 * (q1 * q2 + q0 * q3)
-    c[1, 1] = q0 * q0 - q1 * q1 + q2 * q2 - q3 * q3
-    c[1, 2] = 2.0 * (q2 * q3 - q0 * q1)
-    c[2, 0] = 2.0 * (q1 * q3 - q0 * q2)
-    c[2, 1] = 2.0 * (q2 * q3 + q0 * q1)
-    c[2, 2] = q0 * q0 - q1 * q1 - q2 * q2 + q3 * q3
+    for k in range(9):
+        c[k // 3, k % 3] = e[k]
     return c
+
+
+@njit(cache=True)
+def dcm_eb_elements(q0: float, q1: float, q2: float, q3: float) -> tuple[float, float, float, float, float,
+                                                                      float, float, float, float]:
+    """The nine elements of ``dcm_EB`` (row by row) of the unit quaternion ``q_EB``
+    (scalar first): the one implementation of the body-to-earth matrix, for scalar code
+    (:func:`launchctl.core.model.eom`) and for :func:`dcm_eb_from_quat`."""
+    return (q0 * q0 + q1 * q1 - q2 * q2 - q3 * q3, 2.0 * (q1 * q2 - q0 * q3), 2.0 * (q1 * q3 + q0 * q2),
+            2.0 * (q1 * q2 + q0 * q3), q0 * q0 - q1 * q1 + q2 * q2 - q3 * q3, 2.0 * (q2 * q3 - q0 * q1),
+            2.0 * (q1 * q3 - q0 * q2), 2.0 * (q2 * q3 + q0 * q1), q0 * q0 - q1 * q1 - q2 * q2 + q3 * q3)
 
 
 @njit(cache=True)

@@ -1,18 +1,25 @@
 """The equations of motion of the first stage (paper Eqs. 1-40, as read in model-notes).
 
 One function, :func:`eom`, computes the state derivative. It calls small stateless
-models in a fixed, documented order (the JSBSim FGFDMExec pattern):
+compiled models, each with named inputs and outputs, in a fixed, documented order (the
+JSBSim FGFDMExec pattern; :func:`eom`'s test rebuilds it from them):
 
-1. **atmosphere**  - US 1976 density and speed of sound, gravity (Eq. 29);
-2. **mass balance** - mass, CG station, inertia at time t (Eqs. 21-28);
+1. **atmosphere**  - US 1976 density and speed of sound, gravity (Eq. 29):
+   :func:`~launchctl.core.atmosphere.us76`, :func:`~launchctl.core.atmosphere.gravity`;
+2. **mass balance** - mass, CG station, inertia at time t (Eqs. 21-28):
+   :func:`mass_properties`; then the attitude, :func:`unit_quaternion` and
+   :func:`~launchctl.core.frames.dcm_eb_elements` (the one body-to-earth matrix);
 3. **propulsion**  - thrust magnitude (Eq. 18) per nozzle with fluctuation (Eqs. 19-20),
    nozzle angles with vibration (Eq. 32), thrust force and moment (Eqs. 15-17 as
-   ``sum(r_nozzle x F_nozzle)``);
-4. **aerodynamics** - air-relative velocity, alpha (Eq. 14), Mach, lift and drag
-   (Eqs. 7-8, 10-11, 13 with the Mach-shaped fluctuation of Eq. 12), CoP arm and
-   moment ``r_cp_B x F_aero_B``;
-5. **accelerations** - translational (Eq. 3 with gravity along -Z), rotational (Eq. 6),
-   quaternion kinematics (Eq. 35), rate-limited nozzle servos (Eq. 31 as a servo).
+   ``sum(r_nozzle x F_nozzle)``): :func:`propulsion`;
+4. **wind and aerodynamics** - the wind profile, input and turbulence (:func:`wind_E`),
+   the air-relative velocity in body axes (:func:`air_velocity_B`), alpha (Eq. 14),
+   Mach, lift and drag (Eqs. 7-8, 10-11, 13 with the Mach-shaped fluctuation of Eq. 12),
+   CoP arm and moment ``r_cp_B x F_aero_B`` (:func:`aerodynamics`);
+5. **accelerations** - translational (Eq. 3 with gravity along -Z,
+   :func:`translational_accel_E`), quaternion kinematics (Eq. 35,
+   :func:`quaternion_rates`), rotational (Eq. 6, :func:`body_rate_rates`), rate-limited
+   nozzle servos (Eq. 31 as a servo, :func:`servo_rates`).
 
 State vector ``x`` (16, SI, :data:`STATE_NAMES`)::
 
@@ -46,6 +53,7 @@ from numba import njit
 from scipy.interpolate import Akima1DInterpolator
 
 from .atmosphere import RHO_SL, gravity, us76
+from .frames import dcm_eb_elements
 
 # ---------------------------------------------------------------- signal names
 STATE_NAMES = (
@@ -97,7 +105,7 @@ N_AUX = len(AUX_SIGNALS)
 
 # ---------------------------------------------------------------- parameter layout
 (P_MS, P_MO0, P_MF0, P_MDOT, P_RATIO, P_ZS, P_ZF0, P_ZF1, P_ZO0, P_ZO1,
- P_SREF, P_LREF, P_DREF, P_DT, P_TSL, P_TVAC, P_DMAX, P_RATE, P_WA,
+ P_SREF, P_LREF, P_DREF, P_NOZZLE_SEP, P_TSL, P_TVAC, P_DMAX, P_RATE, P_WA,
  P_K1, P_K2, P_SPREAD, P_FR_L, P_FR_D, P_FR_COP, P_FR_T, P_VIB,
  P_GSL, P_RE, P_TBURN, P_SW_AERO, P_SW_THRUST, P_SW_NOZZLE, P_T_MASS, P_BUFFET,
  P_SW_WIND, P_W_PEAK, P_W_AZ, P_W_PEAK_ALT, P_SH_BASE, P_SH_DEPTH, P_SH_DV, P_G_START, P_G_LEN, P_G_AMP,
@@ -128,7 +136,7 @@ def pack_params(vehicle, aero: bool = True, thrust: bool = True, nozzle: bool = 
     p[P_MDOT], p[P_RATIO], p[P_ZS] = m.propellant_flow_kgps, m.mixture_ratio, m.structure_cg_m
     p[P_ZF0], p[P_ZF1] = m.fuel_cg_initial_m, m.fuel_cg_final_m
     p[P_ZO0], p[P_ZO1] = m.oxidizer_cg_initial_m, m.oxidizer_cg_final_m
-    p[P_SREF], p[P_LREF], p[P_DREF], p[P_DT] = (g.reference_area_m2, g.length_m, g.diameter_m,
+    p[P_SREF], p[P_LREF], p[P_DREF], p[P_NOZZLE_SEP] = (g.reference_area_m2, g.length_m, g.diameter_m,
                                                 g.nozzle_separation_m)
     p[P_TSL], p[P_TVAC] = e.thrust_sl_N, e.thrust_vac_N
     p[P_DMAX], p[P_RATE], p[P_WA] = n.max_deflection_rad, n.max_rate_radps, n.servo_bandwidth_radps
@@ -379,52 +387,22 @@ def turbulence_update(turb: np.ndarray, j: int, noise: np.ndarray, x: np.ndarray
 
 
 @njit(cache=True)
-def eom(t: float, x: np.ndarray, u: np.ndarray, p: np.ndarray, breaks: np.ndarray,
-        coefs: np.ndarray, noise: np.ndarray, xdot: np.ndarray, aux: np.ndarray) -> None:
-    """State derivative of the first stage; fills ``xdot`` (16) and ``aux`` (N_AUX).
-
-    Parameters
-    ----------
-    t : float
-        Time since liftoff, s.
-    x : numpy.ndarray (16)
-        State, see module docstring.
-    u : numpy.ndarray (9)
-        Nozzle commands (rad), wind in the earth frame (m/s), body torque (N m).
-    p : numpy.ndarray
-        Parameters from :func:`pack_params`.
-    breaks, coefs : numpy.ndarray
-        Aerodynamic splines from :func:`aero_spline`.
-    noise : numpy.ndarray (18)
-        Held samples: ten standard normals scaled here by the disturbance magnitudes
-        and the switches in ``p``, then three turbulence velocities (m/s); the last five
-        columns (the Dryden filter's inputs, :func:`turbulence_update`) are not read here.
-    xdot, aux : numpy.ndarray
-        Outputs.
-    """
-    # --- 1. atmosphere and gravity --------------------------------------------------
-    alt = x[2]
-    _, _, rho, a_sound = us76(alt)
-    g = gravity(alt, p[P_GSL], p[P_RE])
-
-    # --- 2. mass balance --------------------------------------------------------------
-    m, zcg, js, jzz, mf, mo = mass_properties(t, p)
-
-    # --- attitude (scalar code: no allocation in the hot path) ---------------------------
+def unit_quaternion(x: np.ndarray) -> tuple[float, float, float, float]:
+    """``q_EB`` of the state, normalized (the integrator lets its norm drift)."""
     qn = math.sqrt(x[6] * x[6] + x[7] * x[7] + x[8] * x[8] + x[9] * x[9])
-    q0, q1, q2, q3 = x[6] / qn, x[7] / qn, x[8] / qn, x[9] / qn
-    # body -> earth matrix C(q_EB), same as frames.dcm_eb_from_quat
-    c00 = q0 * q0 + q1 * q1 - q2 * q2 - q3 * q3
-    c01 = 2.0 * (q1 * q2 - q0 * q3)
-    c02 = 2.0 * (q1 * q3 + q0 * q2)
-    c10 = 2.0 * (q1 * q2 + q0 * q3)
-    c11 = q0 * q0 - q1 * q1 + q2 * q2 - q3 * q3
-    c12 = 2.0 * (q2 * q3 - q0 * q1)
-    c20 = 2.0 * (q1 * q3 - q0 * q2)
-    c21 = 2.0 * (q2 * q3 + q0 * q1)
-    c22 = q0 * q0 - q1 * q1 - q2 * q2 + q3 * q3
+    return x[6] / qn, x[7] / qn, x[8] / qn, x[9] / qn
 
-    # --- 3. propulsion (Eqs. 15-20, 32) -----------------------------------------------
+
+@njit(cache=True)
+def propulsion(t: float, rho: float, zcg: float, x: np.ndarray, noise: np.ndarray,
+               p: np.ndarray) -> tuple[float, float, float, float, float, float, float, float, float, float, float]:
+    """Model 3, the two nozzles (Eqs. 15-20, 32).
+
+    Returns ``(T_L, T_R, xi, zeta_L, zeta_R, F_x, F_y, F_z, M_x, M_y, M_z)``: the thrusts
+    (N) with their fluctuation, the nozzle angles (rad) with vibration and misalignment,
+    and the thrust force ``F_B`` (N) and moment ``sum(r_nozzle_B x F_nozzle_B)`` (N m),
+    ``r_L = (0, +d/2, -zcg)``, ``r_R = (0, -d/2, -zcg)``.
+    """
     tnom = thrust_total(t, rho, p)
     sw_t = p[P_SW_THRUST] * p[P_FR_T]
     t_l = 0.5 * tnom * (1.0 + sw_t * noise[3])
@@ -436,30 +414,47 @@ def eom(t: float, x: np.ndarray, u: np.ndarray, p: np.ndarray, breaks: np.ndarra
     sxi, cxi = math.sin(xi), math.cos(xi)
     fl0, fl1, fl2 = t_l * math.sin(zl), t_l * sxi, t_l * math.cos(zl) * cxi
     fr0, fr1, fr2 = t_r * math.sin(zr), t_r * sxi, t_r * math.cos(zr) * cxi
-    hy = 0.5 * p[P_DT]
-    # r_L = (0, +d/2, -zcg), r_R = (0, -d/2, -zcg);  M = r x F
+    hy = 0.5 * p[P_NOZZLE_SEP]
     mtx = (hy * fl2 + zcg * fl1) + (-hy * fr2 + zcg * fr1)
     mty = (-zcg * fl0) + (-zcg * fr0)
     mtz = (-hy * fl0) + (hy * fr0)
-    ftx, fty, ftz = fl0 + fr0, fl1 + fr1, fl2 + fr2
+    return t_l, t_r, xi, zl, zr, fl0 + fr0, fl1 + fr1, fl2 + fr2, mtx, mty, mtz
 
-    # --- 4. aerodynamics (Eqs. 7-14) on the air-relative velocity -------------------------
+
+@njit(cache=True)
+def wind_E(alt: float, u: np.ndarray, noise: np.ndarray, p: np.ndarray) -> tuple[float, float, float]:
+    """The wind (m/s, earth frame): the vehicle file's profile (:func:`wind_model_E`), the
+    wind input ``u[3:6]`` and the turbulence velocities (noise columns 10-12), the latter
+    faded out linearly above ``turb_top``."""
     wx_e, wy_e, wz_e = wind_model_E(alt, p)
-    # turbulence (noise columns 10-12, m/s), faded out linearly above turb_top
     ft = p[P_SW_WIND] * min(1.0, max(0.0, 2.0 - alt / p[P_TURB_TOP])) if p[P_TURB_TOP] > 0.0 else 0.0
-    wx_e += u[3] + ft * noise[10]
-    wy_e += u[4] + ft * noise[11]
-    wz_e += u[5] + ft * noise[12]
+    return wx_e + (u[3] + ft * noise[10]), wy_e + (u[4] + ft * noise[11]), wz_e + (u[5] + ft * noise[12])
+
+
+@njit(cache=True)
+def air_velocity_B(x: np.ndarray, wx_e: float, wy_e: float, wz_e: float,
+                   c: tuple[float, float, float, float, float, float, float, float, float]
+                   ) -> tuple[float, float, float]:
+    """The air-relative velocity in body axes, ``v_air_B = dcm_EB^T (v_E - wind_E)`` (m/s)."""
     vax = x[3] - wx_e
     vay = x[4] - wy_e
     vaz = x[5] - wz_e
-    # air-relative velocity in body axes: v_B = C_EB^T v_E
-    vbx = c00 * vax + c10 * vay + c20 * vaz
-    vby = c01 * vax + c11 * vay + c21 * vaz
-    vbz = c02 * vax + c12 * vay + c22 * vaz
-    vair = math.sqrt(vbx * vbx + vby * vby + vbz * vbz)
-    mach = vair / a_sound
-    qbar = 0.5 * rho * vair * vair
+    return (c[0] * vax + c[3] * vay + c[6] * vaz, c[1] * vax + c[4] * vay + c[7] * vaz,
+            c[2] * vax + c[5] * vay + c[8] * vaz)
+
+
+@njit(cache=True)
+def aerodynamics(vbx: float, vby: float, vbz: float, vair: float, mach: float, qbar: float, zcg: float,
+                 noise: np.ndarray, p: np.ndarray, breaks: np.ndarray, coefs: np.ndarray) -> tuple[
+                     float, float, float, float, float, float, float, float, float, float, float, float, float,
+                     float, float, float]:
+    """Model 4, the aerodynamic forces and moment (Eqs. 7-14) and the transonic buffet.
+
+    Returns ``(alpha, C_L, C_D, lift, drag, x_cp, arm, L_x, L_y, L_z, F_x, F_y, F_z, M_x,
+    M_y, M_z)``: the angle of attack (rad), coefficients, lift and drag (N), the CoP
+    station and arm (m), the lift ``L_B`` and the aerodynamic force ``F_B`` (N, body
+    axes) and the moment ``r_cp_B x F_B`` (N m) with ``r_cp_B = (0, 0, arm)``.
+    """
     fax = 0.0
     fay = 0.0
     faz = 0.0
@@ -520,48 +515,102 @@ def eom(t: float, x: np.ndarray, u: np.ndarray, p: np.ndarray, breaks: np.ndarra
     fax += bfx
     fay += bfy
     lift = math.sqrt(lbx * lbx + lby * lby + lbz * lbz)
-    # r_cp_B = (0, 0, arm): M = r x F
-    max_ = -arm * fay
-    may = arm * fax
-    maz = 0.0
+    return alpha, cl, cd, lift, drag, xcp, arm, lbx, lby, lbz, fax, fay, faz, -arm * fay, arm * fax, 0.0
 
-    # --- 5. accelerations -------------------------------------------------------------
-    fbx = ftx + fax
-    fby = fty + fay
-    fbz = ftz + faz
-    # Eq. 3 in the earth frame, gravity along -Z
-    ax = (c00 * fbx + c01 * fby + c02 * fbz) / m
-    ay = (c10 * fbx + c11 * fby + c12 * fbz) / m
-    az = (c20 * fbx + c21 * fby + c22 * fbz) / m - g
-    xdot[0] = x[3]
-    xdot[1] = x[4]
-    xdot[2] = x[5]
-    xdot[3] = ax
-    xdot[4] = ay
-    xdot[5] = az
-    # Eq. 35: dq/dt = 1/2 q (x) [0, omega_B] (same as frames.quat_derivative)
-    wx, wy, wz = x[10], x[11], x[12]
-    xdot[6] = 0.5 * (-q1 * wx - q2 * wy - q3 * wz)
-    xdot[7] = 0.5 * (q0 * wx + q2 * wz - q3 * wy)
-    xdot[8] = 0.5 * (q0 * wy - q1 * wz + q3 * wx)
-    xdot[9] = 0.5 * (q0 * wz + q1 * wy - q2 * wx)
-    # Eq. 6 (J = diag(J_s, J_s, J_zz)), plus the external body torque input
-    mx = mtx + max_ + u[6]
-    my = mty + may + u[7]
-    mz = mtz + maz + u[8]
-    xdot[10] = (mx - wy * wz * (jzz - js)) / js
-    xdot[11] = (my - wx * wz * (js - jzz)) / js
-    xdot[12] = mz / jzz
-    # Eqs. 30-31 as a rate-limited, saturated servo
+
+@njit(cache=True)
+def translational_accel_E(c: tuple[float, float, float, float, float, float, float, float, float],
+                          fbx: float, fby: float, fbz: float, m: float, g: float) -> tuple[float, float, float]:
+    """Eq. 3 in the earth frame: ``dcm_EB F_B / m`` with gravity along -Z (m/s^2)."""
+    return ((c[0] * fbx + c[1] * fby + c[2] * fbz) / m, (c[3] * fbx + c[4] * fby + c[5] * fbz) / m,
+            (c[6] * fbx + c[7] * fby + c[8] * fbz) / m - g)
+
+
+@njit(cache=True)
+def quaternion_rates(q0: float, q1: float, q2: float, q3: float, wx: float, wy: float,
+                     wz: float) -> tuple[float, float, float, float]:
+    """Eq. 35: ``dq_EB/dt = 1/2 q_EB (x) [0, omega_B]`` (same as frames.quat_derivative)."""
+    return (0.5 * (-q1 * wx - q2 * wy - q3 * wz), 0.5 * (q0 * wx + q2 * wz - q3 * wy),
+            0.5 * (q0 * wy - q1 * wz + q3 * wx), 0.5 * (q0 * wz + q1 * wy - q2 * wx))
+
+
+@njit(cache=True)
+def body_rate_rates(wx: float, wy: float, wz: float, mx: float, my: float, mz: float, js: float,
+                    jzz: float) -> tuple[float, float, float]:
+    """Eq. 6 with ``J = diag(J_s, J_s, J_zz)`` (kg m^2): ``d omega_B/dt`` (rad/s^2) from the
+    body moments (N m)."""
+    return (mx - wy * wz * (jzz - js)) / js, (my - wx * wz * (js - jzz)) / js, mz / jzz
+
+
+@njit(cache=True)
+def servo_rates(x: np.ndarray, u: np.ndarray, p: np.ndarray) -> tuple[float, float, float]:
+    """Eqs. 30-31 as a rate-limited, saturated first-order servo per nozzle angle (rad/s):
+    xi from ``xi_cmd``, zeta_L and zeta_R from ``zeta_cmd +- zeta_diff / 2``."""
     dmax = p[P_DMAX]
     rate = p[P_RATE]
     wa = p[P_WA]
     dsr0 = min(max(u[0], -dmax), dmax)
     dsr1 = min(max(u[1] + 0.5 * u[2], -dmax), dmax)
     dsr2 = min(max(u[1] - 0.5 * u[2], -dmax), dmax)
-    xdot[13] = min(max(wa * (dsr0 - x[13]), -rate), rate)
-    xdot[14] = min(max(wa * (dsr1 - x[14]), -rate), rate)
-    xdot[15] = min(max(wa * (dsr2 - x[15]), -rate), rate)
+    return (min(max(wa * (dsr0 - x[13]), -rate), rate), min(max(wa * (dsr1 - x[14]), -rate), rate),
+            min(max(wa * (dsr2 - x[15]), -rate), rate))
+
+
+@njit(cache=True)
+def eom(t: float, x: np.ndarray, u: np.ndarray, p: np.ndarray, breaks: np.ndarray,
+        coefs: np.ndarray, noise: np.ndarray, xdot: np.ndarray, aux: np.ndarray) -> None:
+    """State derivative of the first stage; fills ``xdot`` (16) and ``aux`` (N_AUX).
+
+    Parameters
+    ----------
+    t : float
+        Time since liftoff, s.
+    x : numpy.ndarray (16)
+        State, see module docstring.
+    u : numpy.ndarray (9)
+        Nozzle commands (rad), wind in the earth frame (m/s), body torque (N m).
+    p : numpy.ndarray
+        Parameters from :func:`pack_params`.
+    breaks, coefs : numpy.ndarray
+        Aerodynamic splines from :func:`aero_spline`.
+    noise : numpy.ndarray (18)
+        Held samples: ten standard normals scaled here by the disturbance magnitudes
+        and the switches in ``p``, then three turbulence velocities (m/s); the last five
+        columns (the Dryden filter's inputs, :func:`turbulence_update`) are not read here.
+    xdot, aux : numpy.ndarray
+        Outputs.
+    """
+    # --- 1. atmosphere and gravity --------------------------------------------------
+    alt = x[2]
+    _, _, rho, a_sound = us76(alt)
+    g = gravity(alt, p[P_GSL], p[P_RE])
+    # --- 2. mass balance --------------------------------------------------------------
+    m, zcg, js, jzz, mf, mo = mass_properties(t, p)
+    # --- attitude: the unit quaternion and dcm_EB (scalar code: no allocation) -----------
+    q0, q1, q2, q3 = unit_quaternion(x)
+    c = dcm_eb_elements(q0, q1, q2, q3)
+    # --- 3. propulsion (Eqs. 15-20, 32) -----------------------------------------------
+    t_l, t_r, xi, zl, zr, ftx, fty, ftz, mtx, mty, mtz = propulsion(t, rho, zcg, x, noise, p)
+    # --- 4. wind and aerodynamics (Eqs. 7-14) on the air-relative velocity ---------------
+    wx_e, wy_e, wz_e = wind_E(alt, u, noise, p)
+    vbx, vby, vbz = air_velocity_B(x, wx_e, wy_e, wz_e, c)
+    vair = math.sqrt(vbx * vbx + vby * vby + vbz * vbz)
+    mach = vair / a_sound
+    qbar = 0.5 * rho * vair * vair
+    (alpha, cl, cd, lift, drag, xcp, arm, lbx, lby, lbz, fax, fay, faz, max_, may,
+     maz) = aerodynamics(vbx, vby, vbz, vair, mach, qbar, zcg, noise, p, breaks, coefs)
+    # --- 5. accelerations -------------------------------------------------------------
+    fbx = ftx + fax
+    fby = fty + fay
+    fbz = ftz + faz
+    xdot[0] = x[3]
+    xdot[1] = x[4]
+    xdot[2] = x[5]
+    xdot[3], xdot[4], xdot[5] = translational_accel_E(c, fbx, fby, fbz, m, g)
+    xdot[6], xdot[7], xdot[8], xdot[9] = quaternion_rates(q0, q1, q2, q3, x[10], x[11], x[12])
+    xdot[10], xdot[11], xdot[12] = body_rate_rates(x[10], x[11], x[12], mtx + max_ + u[6], mty + may + u[7],
+                                                   mtz + maz + u[8], js, jzz)
+    xdot[13], xdot[14], xdot[15] = servo_rates(x, u, p)
 
     # --- derived quantities ---------------------------------------------------------------
     aux[A_ALPHA] = alpha
@@ -593,13 +642,13 @@ def eom(t: float, x: np.ndarray, u: np.ndarray, p: np.ndarray, breaks: np.ndarra
     aux[A_XI] = xi
     aux[A_ZL] = zl
     aux[A_ZR] = zr
-    aux[A_LX] = c00 * lbx + c01 * lby + c02 * lbz
-    aux[A_LY] = c10 * lbx + c11 * lby + c12 * lbz
-    aux[A_LZ] = c20 * lbx + c21 * lby + c22 * lbz
+    aux[A_LX] = c[0] * lbx + c[1] * lby + c[2] * lbz
+    aux[A_LY] = c[3] * lbx + c[4] * lby + c[5] * lbz
+    aux[A_LZ] = c[6] * lbx + c[7] * lby + c[8] * lbz
     dbx, dby, dbz = fax - lbx, fay - lby, faz - lbz
-    aux[A_DX] = c00 * dbx + c01 * dby + c02 * dbz
-    aux[A_DY] = c10 * dbx + c11 * dby + c12 * dbz
-    aux[A_DZ] = c20 * dbx + c21 * dby + c22 * dbz
+    aux[A_DX] = c[0] * dbx + c[1] * dby + c[2] * dbz
+    aux[A_DY] = c[3] * dbx + c[4] * dby + c[5] * dbz
+    aux[A_DZ] = c[6] * dbx + c[7] * dby + c[8] * dbz
     aux[A_AX] = fbx / m
     aux[A_AY] = fby / m
     aux[A_AZ] = fbz / m
