@@ -961,7 +961,8 @@ def test_compiled_guidance_jacobians_equal_the_python_differencing():
         aux = np.empty(M.N_AUX)
         ref = np.zeros(6)
 
-        def guid(dz, dw, dxi=0.0):
+        def guid(dz, dw, dxi=0.0, x0=x0, u0=u0, p=p, br=br, co=co, gs_state=gs_state, t_s=t_s, noise=noise,
+                 xd=xd, aux=aux, ref=ref):
             xx = _full_state(x0, dz)
             uu = u0.copy()
             uu[3:6] += dw
