@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import json
 import math
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
@@ -300,7 +301,7 @@ class GravityTurn:
         keep = np.concatenate(([True], np.diff(r.t) > 1e-9))
         t = r.t[keep]
         tt = np.arange(0.0, t[-1], every_s)
-        gam = np.interp(tt, t, np.arctan2(r.x[keep, 4], r.x[keep, 5]))
+        gam = np.interp(tt, t, np.arctan2(r.v_E[keep, 1], r.v_E[keep, 2]))
         return replace(self, path_gain=float(gain), nominal_path_t_s=tuple(float(v) for v in tt),
                        nominal_path_angle_rad=tuple(float(v) for v in gam))
 
@@ -479,12 +480,12 @@ class BurnoutTarget:
 
 def burnout_state(r: SimResult) -> dict[str, float]:
     """Altitude, speeds and flight-path angle (above the horizontal) at the end of a run."""
-    v = r.x[-1, 3:6]
+    v = r.v_E[-1]
     vh = math.hypot(v[0], v[1])
-    return {"altitude_m": float(r.x[-1, 2]), "speed_mps": float(np.linalg.norm(v)),
+    return {"altitude_m": float(r.r_E[-1, 2]), "speed_mps": float(np.linalg.norm(v)),
             "horizontal_speed_mps": vh, "vertical_speed_mps": float(v[2]),
             "flight_path_angle_deg": math.degrees(math.atan2(v[2], vh)),
-            "downrange_m": float(r.x[-1, 1])}
+            "downrange_m": float(r.r_E[-1, 1])}
 
 
 def default_gains(vehicle: Vehicle | None = None, law: str = "pid", n: int = 25,
@@ -551,7 +552,8 @@ def fly_nominal(program: GravityTurn, vehicle: Vehicle | None = None, controller
 def target_gravity_turn(target: BurnoutTarget | None = None, vehicle: Vehicle | None = None,
                         controller: str = "pid", gains=None, start: GravityTurn | None = None,
                         max_iter: int = 40, path_gain: float = 1.5,
-                        terminal_gain: float | None = None) -> TargetingResult:
+                        terminal_gain: float | None = None,
+                        progress: Callable[[], Any] | None = None) -> TargetingResult:
     """Tune the kick angle and the exo-atmospheric bias so the nominal flight meets ``target``.
 
     A bounded trust-region least-squares solve (``scipy.optimize.least_squares``) on
@@ -565,6 +567,9 @@ def target_gravity_turn(target: BurnoutTarget | None = None, vehicle: Vehicle | 
     and its path table, which the term's predictor flies around); the returned program
     has the term on (``start``'s terminal fields, or :meth:`GravityTurn.with_terminal_guidance`
     on ``vehicle`` and ``target`` with this gain), and ``achieved`` is its flight.
+
+    ``progress``: called with no argument after each flight of the solve (``lvctl target``
+    passes a progress bar's ``update``).
 
     Raises
     ------
@@ -583,6 +588,8 @@ def target_gravity_turn(target: BurnoutTarget | None = None, vehicle: Vehicle | 
         pr = replace(prog, kick_rad=float(kick), bias_rad=float(bias), path_gain=0.0,
                      nominal_path_t_s=(), nominal_path_angle_rad=(), terminal_gain=0.0)
         r = fly_nominal(pr, veh, controller, gains)
+        if progress is not None:
+            progress()
         if not r.success:
             tried.append({"kick_deg": math.degrees(kick), "bias_deg": math.degrees(bias),
                           "status": r.status})

@@ -48,6 +48,13 @@ def flight_metrics(r: SimResult) -> dict[str, Any]:
         out["mach1_time_s"] = float(t[k] + f * (t[k + 1] - t[k]))
     else:
         out["mach1_time_s"] = None
+    fin = mach[np.isfinite(mach)]
+    out["min_mach"] = float(fin.min()) if fin.size else None
+    out["max_mach"] = float(fin.max()) if fin.size else None
+    tab = r.meta.get("aero_table_mach_range")
+    out["aero_table_mach_min"] = float(tab[0]) if tab is not None else None
+    out["aero_table_mach_max"] = float(tab[1]) if tab is not None else None
+    out["aero_extrapolated"] = "aero_extrapolated" in r.events
     air = qbar > QBAR_AERO_PA
     out["max_alpha_deg"] = float(np.degrees(alpha[air].max())) if air.any() else 0.0
     moving = r["airspeed_mps"] > 1.0
@@ -56,7 +63,7 @@ def flight_metrics(r: SimResult) -> dict[str, Any]:
     out["max_abs_y_m"] = float(np.abs(r["y_E"]).max())
     out["max_altitude_m"] = float(r["z_E"].max())
     out["final_altitude_m"] = float(r["z_E"][-1])
-    v = r.x[-1, 3:6]
+    v = r.v_E[-1]
     out["final_speed_mps"] = float(np.linalg.norm(v))
     if r.meta.get("closed_loop"):
         out.update(closed_loop_metrics(r))
@@ -118,7 +125,7 @@ def closed_loop_metrics(r: SimResult, settle_s: float | None = None,
     out["max_lift_N"] = float(r["lift_N"][air].max()) if air.any() else 0.0
     qa = qbar * np.degrees(r["alpha_rad"])
     out["max_qalpha_Pa_deg"] = float(qa.max())
-    noz = np.abs(r.x[:, 13:16])
+    noz = np.abs(r.nozzle_rad)
     out["max_nozzle_angle_deg"] = float(np.degrees(noz.max()))
     out["saturation_fraction"] = float(np.mean(np.any(noz >= 0.999 * dmax, axis=1))) if np.isfinite(dmax) else 0.0
     # transonic window (Ma 0.8-1.2) against the subsonic one after the transient

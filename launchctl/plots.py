@@ -312,7 +312,7 @@ def plot_phase_portraits(results: Mapping[str, SimResult], *, angles: Sequence[s
 # --------------------------------------------------------------- trajectory
 def body_axis_E(r: SimResult) -> np.ndarray:
     """Unit body vector (the long axis, body z) in earth components, (n, 3)."""
-    q0, q1, q2, q3 = (r.x[:, k] for k in range(6, 10))
+    q0, q1, q2, q3 = r.q_EB.T
     return np.column_stack([2.0 * (q1 * q3 + q0 * q2), 2.0 * (q2 * q3 - q0 * q1),
                             q0 * q0 - q1 * q1 - q2 * q2 + q3 * q3])
 
@@ -325,7 +325,7 @@ def _unit(v: np.ndarray) -> np.ndarray:
 
 def velocity_dir_E(r: SimResult) -> np.ndarray:
     """Unit inertial velocity in earth components (zero when at rest), (n, 3)."""
-    return _unit(r.x[:, 3:6])
+    return _unit(r.v_E)
 
 
 def lift_dir_E(r: SimResult) -> np.ndarray:
@@ -357,7 +357,7 @@ def plot_trajectory_vectors(result: SimResult, every_s: float, *, plane: str = "
     lift is zero. Positions are multiplied by ``scale`` and labelled in ``unit``.
     """
     r = result
-    pos = r.x[:, 0:3] * scale
+    pos = r.r_E * scale
     idx = sample_indices(r.t, every_s)
     # body first and widest, so the velocity arrow stays visible on top of it
     vecs = (("body vector v_c", body_axis_E(r), "tab:green", 0.0045),
@@ -497,12 +497,12 @@ def plot_burnout_vs_target(results: Mapping[str, SimResult], target: Any, *,
     fmt = ("{:.3f} km", "{:.1f} m/s", "{:.3f} deg")
     for j, (case, r) in enumerate(results.items()):
         c = COLORS[j % len(COLORS)]
-        v = r.x[:, 3:6]
+        v = r.v_E
         vh = np.hypot(v[:, 0], v[:, 1])
         fpa = np.degrees(np.arctan2(v[:, 2], vh))
         fpa[np.linalg.norm(v, axis=1) < 1.0] = np.nan
         ls = "-" if j == 0 else "--"
-        for i, y in enumerate((r.x[:, 2] / 1e3, vh, fpa)):
+        for i, y in enumerate((r.r_E[:, 2] / 1e3, vh, fpa)):
             axes[i, 0].plot(r.t, y, color=c, lw=1.2, ls=ls, label=case)
             z = r.t >= r.t[-1] - zoom_s
             axes[i, 1].plot(r.t[z], y[z], color=c, lw=1.2, ls=ls,

@@ -175,7 +175,9 @@ class SimResult:
     ref : numpy.ndarray (n, 6)
         Guidance reference (psi, theta, phi, rates), rad and rad/s.
     events : dict
-        ``burnout_time_s``, ``apogee_time_s``, ``apogee_m``, ``impact_time_s`` (nan if none).
+        ``burnout_time_s``, ``apogee_time_s``, ``apogee_m``, ``impact_time_s`` (nan if none);
+        ``aero_extrapolated`` (only when the flight left the aerodynamic table's Mach range,
+        where the table's end values are held): :func:`aero_extrapolation`'s dict.
     """
 
     status: str
@@ -186,7 +188,7 @@ class SimResult:
     aux: np.ndarray
     cmd: np.ndarray
     ref: np.ndarray
-    events: dict[str, float]
+    events: dict[str, Any]
     seed: int | None
     disturbances: str
     config_hash: str
@@ -195,9 +197,34 @@ class SimResult:
     meta: dict[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
-        self.euler = euler_from_quat_array(self.x[:, 6:10])
+        self.euler = euler_from_quat_array(self.x[:, M.STATE_SLICES["q_EB"]])
 
     # ------------------------------------------------------------------ signals
+    @property
+    def r_E(self) -> np.ndarray:
+        """Position in the earth frame (n, 3), m."""
+        return self.x[:, M.STATE_SLICES["r_E"]]
+
+    @property
+    def v_E(self) -> np.ndarray:
+        """Velocity in the earth frame (n, 3), m/s."""
+        return self.x[:, M.STATE_SLICES["v_E"]]
+
+    @property
+    def q_EB(self) -> np.ndarray:
+        """Body-to-earth attitude quaternion, scalar first (n, 4)."""
+        return self.x[:, M.STATE_SLICES["q_EB"]]
+
+    @property
+    def omega_B(self) -> np.ndarray:
+        """Body rates (n, 3), rad/s."""
+        return self.x[:, M.STATE_SLICES["omega_B"]]
+
+    @property
+    def nozzle_rad(self) -> np.ndarray:
+        """Nozzle servo angles xi, zeta_L, zeta_R (n, 3), rad."""
+        return self.x[:, M.STATE_SLICES["nozzle"]]
+
     def signal(self, name: str) -> np.ndarray:
         """Time history of a named signal (see :meth:`signals`)."""
         if name in M.STATE_NAMES:
@@ -231,6 +258,43 @@ REF_NAMES = ("psi_ref_rad", "theta_ref_rad", "phi_ref_rad",
              "psi_ref_rate_radps", "theta_ref_rate_radps", "phi_ref_rate_radps")
 
 _UNTIL = {"burnout": itg.UNTIL_BURNOUT, "apogee": itg.UNTIL_APOGEE, "impact": itg.UNTIL_IMPACT}
+
+
+def aero_extrapolation(t: np.ndarray, mach: np.ndarray, table_mach: np.ndarray) -> dict[str, Any] | None:
+    """Where a flight left the Mach range of its aerodynamic table (None: it did not).
+
+    The compiled model holds the table's end values outside its range (constant
+    coefficients); this finds it afterwards, from the recorded Mach history.
+
+    Parameters
+    ----------
+    t, mach : numpy.ndarray (n,)
+        The recorded times (s) and Mach numbers of the flight.
+    table_mach : numpy.ndarray
+        The table's Mach column (increasing).
+
+    Returns
+    -------
+    dict or None
+        ``mach_min``, ``mach_max`` (the flight's), ``table_mach_min``, ``table_mach_max``,
+        ``outside_mach_ranges`` (``[[a, b], ...]``: the Mach ranges flown outside the table),
+        ``first_time_s`` (the first recorded time outside) and ``time_outside_s``.
+    """
+    lo, hi = float(table_mach[0]), float(table_mach[-1])
+    m = np.asarray(mach, dtype=float)
+    ok = np.isfinite(m)
+    if not ok.any():
+        return None
+    tol = 1e-9 * max(1.0, hi)
+    outside = ok & ((m < lo - tol) | (m > hi + tol))
+    if not outside.any():
+        return None
+    fmin, fmax = float(m[ok].min()), float(m[ok].max())
+    ranges = ([[fmin, lo]] if fmin < lo - tol else []) + ([[hi, fmax]] if fmax > hi + tol else [])
+    dt = np.diff(np.asarray(t, dtype=float))
+    return {"mach_min": fmin, "mach_max": fmax, "table_mach_min": lo, "table_mach_max": hi,
+            "outside_mach_ranges": ranges, "first_time_s": float(t[int(np.argmax(outside))]),
+            "time_outside_s": float(dt[outside[:-1]].sum()) if dt.size else 0.0}
 
 
 def parse_until(until: str | float) -> tuple[int, float, str]:
@@ -515,8 +579,12 @@ def simulate(vehicle: Vehicle | None = None, *, euler0_rad: Sequence[float] = (0
     st = STATUS_TEXT[status]
     success = status == itg.DONE
     msg = _message(status, t_end, until_s, x_end, sim.max_body_rate_radps, att_lim)
-    ev = {"burnout_time_s": float(events[0]), "apogee_time_s": float(events[1]),
-          "apogee_m": float(events[2]), "impact_time_s": float(events[3])}
+    ev: dict[str, Any] = {"burnout_time_s": float(events[0]), "apogee_time_s": float(events[1]),
+                          "apogee_m": float(events[2]), "impact_time_s": float(events[3])}
+    tab_mach = veh.aero.table.mach
+    ex = aero_extrapolation(out_t[:n_out], out_aux[:n_out, M.A_MACH], tab_mach)
+    if ex is not None:
+        ev["aero_extrapolated"] = ex
     return SimResult(status=st, success=success, message=msg, t=out_t[:n_out].copy(),
                      x=out_x[:n_out].copy(), aux=out_aux[:n_out].copy(), cmd=out_cmd[:n_out].copy(),
                      ref=out_ref[:n_out].copy(), events=ev, seed=seed, disturbances=str(dist),
@@ -530,6 +598,7 @@ def simulate(vehicle: Vehicle | None = None, *, euler0_rad: Sequence[float] = (0
                            else None,
                            "gparams_end": gparams.copy(), "cmd_end": cmd.copy(),
                            "max_deflection_rad": veh.nozzle.max_deflection_rad,
+                           "aero_table_mach_range": (float(tab_mach[0]), float(tab_mach[-1])),
                            "transient_end_s": float(getattr(guidance, "transient_end_s", 0.0)),
                            "controller": (controller.law or "kernel") if isinstance(controller, Kernel)
                            else ("none" if controller is None else type(controller).__name__)})

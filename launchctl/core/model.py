@@ -61,6 +61,11 @@ STATE_NAMES = (
     "q0", "q1", "q2", "q3", "p_B", "q_B", "r_B",
     "xi", "zeta_L", "zeta_R",
 )
+#: The state's named groups (Basilisk-style names: vector, frame): position and velocity
+#: in the earth frame, the body-to-earth attitude quaternion, the body rates, the three
+#: nozzle servo angles (xi, zeta_L, zeta_R).
+STATE_SLICES = {"r_E": slice(0, 3), "v_E": slice(3, 6), "q_EB": slice(6, 10), "omega_B": slice(10, 13),
+                "nozzle": slice(13, 16)}
 STATE_UNITS = ("m", "m", "m", "m/s", "m/s", "m/s", "-", "-", "-", "-",
                "rad/s", "rad/s", "rad/s", "rad", "rad", "rad")
 INPUT_NAMES = ("xi_cmd", "zeta_cmd", "zeta_diff", "wind_x_E", "wind_y_E", "wind_z_E",
