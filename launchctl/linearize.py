@@ -43,6 +43,8 @@ from .errors import ConfigError, TrimError
 
 LIN_STATES = ("dx_E", "dy_E", "dz_E", "dvx_E", "dvy_E", "dvz_E", "dth_x", "dth_y", "dth_z",
               "dp_B", "dq_B", "dr_B", "dxi", "dzeta_L", "dzeta_R")
+#: Index of each linear state by name (no magic index in the package).
+LIN_STATE_INDEX = {n: i for i, n in enumerate(LIN_STATES)}
 LIN_STATE_UNITS = ("m", "m", "m", "m/s", "m/s", "m/s", "rad", "rad", "rad",
                    "rad/s", "rad/s", "rad/s", "rad", "rad", "rad")
 LIN_INPUTS = M.INPUT_NAMES
@@ -403,10 +405,11 @@ def linearize_at(vehicle: Vehicle, t_s: float, x: np.ndarray, *, rel_step: float
         D[:, j] = _angle_diff(yp, ym) / (2 * h)
     m_, zcg, js, jzz, _, _ = M.mass_properties(t_s, p)
     poles = np.linalg.eigvals(A)
-    mal = float(A[9, 6])
+    ix = LIN_STATE_INDEX
+    mal = float(A[ix["dp_B"], ix["dth_x"]])
     # the aerodynamic (short-period-like) pole of the pitch plane: the largest real part of
     # the velocity / attitude / rate block (it includes the normal-force Z_alpha/V term)
-    sub = [3, 4, 5, 6, 9]
+    sub = [ix[n] for n in ("dvx_E", "dvy_E", "dvz_E", "dth_x", "dp_B")]
     p_aero = float(max(0.0, np.linalg.eigvals(A[np.ix_(sub, sub)]).real.max()))
     data = {
         "t_s": float(t_s), "altitude_m": float(x0[2]), "airspeed_mps": float(aux0[M.A_VAIR]),
@@ -414,7 +417,7 @@ def linearize_at(vehicle: Vehicle, t_s: float, x: np.ndarray, *, rel_step: float
         "mass_kg": float(m_), "cg_m": float(zcg), "J_s_kgm2": float(js), "J_zz_kgm2": float(jzz),
         "cop_arm_m": float(aux0[M.A_ARM]), "thrust_N": float(aux0[M.A_T]),
         "alpha_rad": float(aux0[M.A_ALPHA]),
-        "M_alpha_per_s2": mal, "M_delta_per_s2": float(A[9, 12]),
+        "M_alpha_per_s2": mal, "M_delta_per_s2": float(A[ix["dp_B"], ix["dxi"]]),
         "unstable_aero_pole_rad_s": p_aero,
         "sqrt_M_alpha_rad_s": math.sqrt(mal) if mal > 0 else 0.0,
         "trim_u_rad": u0[0:3].tolist(), "trim_residual": float(resid),

@@ -206,7 +206,7 @@ def channel_plant(sl: Any, loop: str, *, rigid_only: bool = False) -> ct.StateSp
     roll, see the tests). ``rigid_only=True`` keeps only the channel's angle, rate and servo
     states (no normal-force path term). Outputs: attitude (rad) and body rate (rad/s).
     """
-    from .linearize import CHANNELS, CMD_SIGN, LIN_STATES
+    from .linearize import CHANNELS, CMD_SIGN, LIN_STATE_INDEX, LIN_STATES
 
     if loop not in CHANNELS:
         raise ValueError(f"loop must be x, y or z, got {loop!r}")
@@ -218,17 +218,20 @@ def channel_plant(sl: Any, loop: str, *, rigid_only: bool = False) -> ct.StateSp
         return ct.ss(a, b, c, d, states=[ang, rate, *servo_names], inputs=[f"u_{loop}"],
                      outputs=[ang, rate], name=f"plant_{loop}_t{sl.data['t_s']:.2f}".replace(".", "_"))
     _, cmd, _, th = CHANNELS[loop]
-    k = "xyz".index(loop)
-    servo: list[int] = [12] if loop == "x" else [13, 14]
+    ix = LIN_STATE_INDEX
+    i_ang = ix[{"x": "dth_x", "y": "dth_y", "z": "dth_z"}[loop]]
+    i_rate = ix[{"x": "dp_B", "y": "dq_B", "z": "dr_B"}[loop]]
+    servo: list[int] = [ix["dxi"]] if loop == "x" else [ix["dzeta_L"], ix["dzeta_R"]]
     # roll has no aerodynamic coupling: no velocity states in the z loop
-    keep: list[int] = ([3, 4, 5] if loop != "z" else []) + [6 + k, 9 + k, *servo]
+    vel = [ix["dvx_E"], ix["dvy_E"], ix["dvz_E"]]
+    keep: list[int] = (vel if loop != "z" else []) + [i_ang, i_rate, *servo]
     a = sl.A[np.ix_(keep, keep)]
     b = sl.B[keep, sl.index("input", cmd)][:, None] * CMD_SIGN[loop]
     c = np.zeros((2, len(keep)))
-    c[0, keep.index(6 + k)] = 1.0
-    c[1, keep.index(9 + k)] = 1.0
+    c[0, keep.index(i_ang)] = 1.0
+    c[1, keep.index(i_rate)] = 1.0
     sys = ct.ss(a, b, c, np.zeros((2, 1)), states=[LIN_STATES[i] for i in keep], inputs=[f"u_{loop}"],
-                outputs=[th, LIN_STATES[9 + k]],
+                outputs=[th, LIN_STATES[i_rate]],
                 name=f"plant_{loop}_t{sl.data['t_s']:.2f}".replace(".", "_"))
     return sys
 

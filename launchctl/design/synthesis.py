@@ -44,6 +44,7 @@ import numpy as np
 
 from ..control import GainSchedule
 from ..errors import ConfigError
+from ..linearize import LIN_STATE_INDEX
 from ..pcontrol import channel_plant
 from .loops import LoopConfig, delay_block, open_loop
 from .margins import loop_margins
@@ -222,8 +223,10 @@ def uir_gain_bound(sl, loop: str, k0: float, k1: float, kd: float, *, alpha_max_
     margin eta = 10 % of the sum. Solved for k (it appears on both sides through mu).
     """
     d = sl.data
-    idx = "xyz".index(loop)
-    m_delta = abs(float(sl.A[9 + idx, 12 if loop == "x" else 13])) * (2.0 if loop != "x" else 1.0)
+    ix = LIN_STATE_INDEX
+    rate = ix[{"x": "dp_B", "y": "dq_B", "z": "dr_B"}[loop]]
+    servo = ix["dxi" if loop == "x" else "dzeta_L"]  # zeta: each of the two nozzles gives half
+    m_delta = abs(float(sl.A[rate, servo])) * (2.0 if loop != "x" else 1.0)
     m_alpha = max(0.0, d["M_alpha_per_s2"]) if loop != "z" else 0.0
     if disturbance_accel_radps2 is None:
         disturbance_accel_radps2 = 3.0 * (0.001 * m_delta + 0.005 * d["thrust_N"] * 1.0 / d["J_s_kgm2"])
