@@ -7,8 +7,10 @@ Exit status, the same for every command (the table per command is in docs/cli.md
 * 1: a requirement failed, the output is complete and valid; the terminal has one
   ``FAIL <requirement>: <value> > <limit> (<requirement set>)`` line per failure;
 * 2: bad input (usage, configuration, files) or a run that could not be done; one
-  line on stderr (an unexpected internal error prints its traceback too);
-* 130: interrupted (Ctrl-C); whatever was finished is kept.
+  line on stderr naming the file or option and the cause, whatever failed (:func:`main`
+  is the one boundary; an unexpected internal error says so, and ``--debug`` prints its
+  traceback);
+* 130: interrupted (Ctrl-C); whatever was finished is kept, and the line says how to go on.
 """
 
 from __future__ import annotations
@@ -133,6 +135,9 @@ def build_parser() -> argparse.ArgumentParser:
     tp.add_argument("--gains", metavar="FILE", default=None, help="gain schedule JSON")
     tp.add_argument("--out", metavar="FILE", required=True, help="pitch program JSON to write")
     tp.add_argument("--force", action="store_true", help="overwrite --out if it exists")
+    tp.add_argument("--quiet", action="store_true",
+                    help="no progress on stderr (flights flown and their rate: a bar on a terminal, otherwise "
+                         "a line every few seconds)")
     tp.add_argument("--json", action="store_true", help="print one JSON object")
     lp = sub.add_parser("linearize", help="trim and linearize along the nominal gravity turn",
                         formatter_class=_Help)
@@ -212,7 +217,10 @@ def build_parser() -> argparse.ArgumentParser:
     vp.add_argument("--gains-uir", metavar="FILE", default=None, help="UIR gains JSON (default: the shipped design)")
     vp.add_argument("--program", metavar="FILE", default=None, help="pitch program JSON (default: built-in)")
     vp.add_argument("--seed", type=_seed, default=1, help="seed of the plant noise and (stream 1) the sensors")
-    vp.add_argument("--rrd", metavar="DIR", default=None, help="write one .rrd Rerun recording per run into DIR")
+    vp.add_argument("--rrd", metavar="DIR", default=None,
+                    help="write one Rerun recording per run into DIR, verify_<law>_<feedback>_seed<seed>.rrd "
+                         "(as `lvctl study` names them; estimated feedback: with the raw sensor samples and "
+                         "the filter's 3-sigma bounds)")
     vp.add_argument("--steps", action="store_true",
                     help="also compare 0.5 deg reference steps, nonlinear vs linear, at liftoff, Ma 1, max q, burnout")
     vp.add_argument("--out", metavar="FILE", default=None, help="write the JSON summary to FILE")
@@ -258,7 +266,9 @@ def build_parser() -> argparse.ArgumentParser:
     mr.add_argument("--program", metavar="FILE", default=None, help="pitch program JSON (default: built-in)")
     mr.add_argument("--history-rate-hz", type=float, default=1.0, metavar="HZ",
                     help="rate of the stored time histories (envelopes), 0.01 to 100 Hz")
-    mr.add_argument("--quiet", action="store_true", help="no progress bar (the summary is still printed)")
+    mr.add_argument("--quiet", action="store_true",
+                    help="no progress on stderr (runs done, rate and time left: a bar on a terminal, otherwise a "
+                         "line every few seconds); the summary is still printed")
     mr.add_argument("--json", action="store_true", help="print one JSON object")
     mrep = mcs.add_parser("report", help="write the HTML/JSON report of a campaign store",
                           formatter_class=_Help)
@@ -283,6 +293,7 @@ def build_parser() -> argparse.ArgumentParser:
     mrp.add_argument("--force", action="store_true", help="overwrite --rrd if it exists")
     mrp.add_argument("--json", action="store_true", help="print one JSON object")
     _add_vehicle_set(ap)
+    _add_global_options(ap)
     return ap
 
 
@@ -327,10 +338,13 @@ def _check_out(path: str, force: bool) -> None:
     from .errors import ConfigError
 
     p = Path(path)
+    if p.is_dir():
+        raise ConfigError(f"{path} is a folder; give a file name")
     if p.exists() and not force:
         raise ConfigError(f"{path} exists; pass --force to overwrite it")
-    if not p.parent.exists() and str(p.parent) not in ("", "."):
-        raise ConfigError(f"output folder {str(p.parent)!r} does not exist")
+    if not p.parent.is_dir() and str(p.parent) not in ("", "."):
+        what = "is not a folder" if p.parent.exists() else "does not exist"
+        raise ConfigError(f"output folder {str(p.parent)!r} {what}")
 
 
 def _controller(name: str, gains_path: str | None, veh: Any) -> Any:
@@ -744,7 +758,7 @@ def _cmd_verify(a: argparse.Namespace) -> int:
     from .errors import ConfigError
     from .guidance import GravityTurn
     from .io import atomic_write_text
-    from .verify import VerificationReport, step_comparison, step_times, verify_run
+    from .verify import VerificationReport, rrd_name, step_comparison, step_times, verify_run
 
     veh = _load_vehicle(a)
     prog = GravityTurn.load(a.program) if a.program else None
@@ -756,16 +770,16 @@ def _cmd_verify(a: argparse.Namespace) -> int:
         d = Path(a.rrd)
         if d.exists() and not d.is_dir():
             raise ConfigError(f"--rrd {a.rrd} exists and is not a folder")
+        for law in laws:  # every recording checked before the first flight
+            for fb in ("estimated", "truth"):
+                if (d / rrd_name(law, fb, a.seed)).exists() and not a.force:
+                    raise ConfigError(f"{d / rrd_name(law, fb, a.seed)} exists; pass --force to overwrite it")
         d.mkdir(parents=True, exist_ok=True)
     rep = VerificationReport()
     for law in laws:
         sched = load_gains(gains[law]) if gains[law] else None
         for fb in ("estimated", "truth"):
-            rrd = None
-            if a.rrd:
-                rrd = Path(a.rrd) / f"verify_{law}_{fb}_seed{a.seed}.rrd"
-                if rrd.exists() and not a.force:
-                    raise ConfigError(f"{rrd} exists; pass --force to overwrite it")
+            rrd = Path(a.rrd) / rrd_name(law, fb, a.seed) if a.rrd else None
             rep.runs.append(verify_run(law, vehicle=veh, schedule=sched, program=prog, seed=a.seed,
                                        feedback=fb, rrd=rrd))
         if a.steps:
@@ -882,7 +896,14 @@ def _cmd_target(a: argparse.Namespace) -> int:
     veh = _load_vehicle(a)
     tgt = BurnoutTarget(altitude_m=a.altitude_km * 1000.0, flight_path_angle_deg=a.fpa_deg)
     gains = load_gains(a.gains) if a.gains else None
-    res = target_gravity_turn(tgt, veh, a.controller, gains)
+    from .progress import progress_bar
+
+    # the solve's flights are not known in advance: the count and the rate, no time left
+    bar = progress_bar(None, "target", "flights", enabled=not (a.quiet or a.json))
+    try:
+        res = target_gravity_turn(tgt, veh, a.controller, gains, progress=bar.update)
+    finally:
+        bar.close()
     d = res.to_dict()
     res.program.save(a.out, extra={"target": d["target"], "achieved": res.achieved,
                                    "controller": a.controller, "config_hash": veh.config_hash(),
@@ -1106,17 +1127,157 @@ def _emit(obj: dict[str, Any], as_json: bool) -> None:
         print(f"{k:<{w}}  {v}")
 
 
+#: Help of the global options (docs/cli.md; accepted before or after the command).
+DEBUG_HELP = ("on a failure, also print the Python traceback (an internal error's line asks for it); the exit "
+              "status is the same")
+ALLOW_OUTSIDE_HELP = ("let a path named inside a vehicle file (aero.table) leave that file's folder (by default "
+                      "it must resolve inside it, symbolic links followed)")
+
+
+def _add_global_options(parser: argparse.ArgumentParser, top: bool = True) -> None:
+    """``--debug`` and ``--allow-outside-paths``: documented on ``lvctl`` itself, accepted
+    after any (sub)command too (``lvctl simulate ... --debug``; hidden there)."""
+    for action in list(parser._actions):
+        if isinstance(action, argparse._SubParsersAction):
+            for p in action.choices.values():
+                _add_global_options(p, top=False)
+    if "--debug" in parser._option_string_actions:
+        return
+    kw: dict[str, Any] = {} if top else {"default": argparse.SUPPRESS}
+    parser.add_argument("--debug", action="store_true", help=DEBUG_HELP if top else argparse.SUPPRESS, **kw)
+    parser.add_argument("--allow-outside-paths", action="store_true",
+                        help=ALLOW_OUTSIDE_HELP if top else argparse.SUPPRESS, **kw)
+
+
+#: The options of a command that name files, in the order a failure line lists them.
+_FILE_OPTIONS = ("store_file", "store", "vehicle", "gains", "gains_pid", "gains_uir", "program", "path",
+                 "requirements", "out", "mat", "report", "rrd")
+
+
+def _command_name(a: argparse.Namespace) -> str:
+    sub = getattr(a, "mc_command", None) if a.command == "montecarlo" else None
+    return f"lvctl {a.command}" + (f" {sub}" if sub else "")
+
+
+def _files_of(a: argparse.Namespace) -> str:
+    """``--store s.db, --vehicle v.toml``: the files of a command, for a failure whose
+    exception names none (a full disk while writing, a corrupt input)."""
+    out = []
+    for k in _FILE_OPTIONS:
+        v = getattr(a, k, None)
+        if isinstance(v, str) and v:
+            out.append(f"{'store' if k == 'store_file' else '--' + k.replace('_', '-')} {v}")
+    return ", ".join(out) if out else "no file options"
+
+
+def _through(exc: BaseException, package: str) -> bool:
+    """True when the exception was raised inside ``package`` (one of its traceback frames)."""
+    tb = exc.__traceback__
+    while tb is not None:
+        if f"/{package}/" in tb.tb_frame.f_code.co_filename.replace("\\", "/"):
+            return True
+        tb = tb.tb_next
+    return type(exc).__module__.split(".")[0] == package
+
+
+def _one_line(text: str, limit: int = 2000) -> str:
+    t = str(text).replace("\r", "\\r").replace("\n", "\\n")
+    return t if len(t) <= limit else t[:limit - 3] + "..."
+
+
+def failure_line(exc: BaseException, a: argparse.Namespace) -> str:
+    """The one stderr line of a failed command (without ``lvctl: ``): what failed, naming
+    the file or the option, and why. Every exception maps to one (exit status 2)."""
+    import errno as _errno
+    import json as _json
+    import sqlite3
+    import zipfile
+    import zlib
+
+    cmd, files = _command_name(a), _files_of(a)
+    name = type(exc).__name__
+    if isinstance(exc, LaunchctlError):
+        return str(exc)
+    if isinstance(exc, BrokenPipeError):
+        return "the output was closed before it was complete (broken pipe)"
+    if isinstance(exc, MemoryError):
+        return (f"out of memory (MemoryError) in {cmd}: an input or option asks for more memory than this "
+                f"machine has ({files})")
+    scheduler = getattr(a, "scheduler", None)
+    if scheduler and _through(exc, "distributed") and not getattr(exc, "filename", None):
+        store = getattr(a, "store", None)
+        kept = f"; the runs finished before are kept in {store}" if store and Path(store).exists() else ""
+        return f"Dask scheduler {scheduler!r} (--scheduler): {name}: {exc}{kept}"
+    if isinstance(exc, sqlite3.Error):
+        store = getattr(a, "store", None) or getattr(a, "store_file", None)
+        where = f"campaign store {store!r}" if store else f"a database of {cmd}"
+        return f"{where}: {exc} (sqlite3.{name})"
+    if isinstance(exc, OSError):
+        what = exc.strerror or str(exc) or name
+        code = _errno.errorcode.get(exc.errno) if isinstance(exc.errno, int) else None
+        tag = name + (f" {code}" if code else "")
+        if exc.filename is not None:
+            f = str(exc.filename) + (f" -> {exc.filename2}" if getattr(exc, "filename2", None) else "")
+            return f"{f!r}: {what} ({tag})"
+        return f"{what} ({tag}) in {cmd} ({files})"
+    if isinstance(exc, _json.JSONDecodeError | UnicodeDecodeError):
+        return f"an input of {cmd} is not valid JSON or UTF-8 text ({name}: {exc}) ({files})"
+    if isinstance(exc, zipfile.BadZipFile | zlib.error | EOFError):
+        return f"an input of {cmd} is a corrupt or truncated .npz/zip file ({name}: {exc}) ({files})"
+    return (f"internal error ({name}: {exc}) in {cmd}; the run could not be done; run it again with --debug for "
+            "the traceback (and report it)")
+
+
+def interrupt_line(a: argparse.Namespace, argv: Sequence[str]) -> str:
+    """The one stderr line of Ctrl-C (without ``lvctl: ``): what was kept and how to go on.
+
+    Every output is written atomically and a campaign commits each finished run, so what
+    was finished is kept and nothing is half-written."""
+    import shlex
+
+    if a.command == "montecarlo" and getattr(a, "mc_command", None) == "run":
+        store = Path(a.store)
+        if not store.exists():
+            return "interrupted (Ctrl-C) before the campaign store was created; nothing was written"
+        n = "the"
+        try:
+            import sqlite3
+
+            con = sqlite3.connect(f"file:{store.resolve()}?mode=ro", uri=True, timeout=1.0)
+            try:
+                n = f"{int(con.execute('SELECT COUNT(*) FROM runs').fetchone()[0])} of the {a.runs}"
+            finally:
+                con.close()
+        except Exception:  # noqa: BLE001 - only the count of the hint
+            pass
+        args = [x for x in argv if x != "--force"]
+        if "--resume" not in args:
+            args.append("--resume")
+        return (f"interrupted (Ctrl-C); the store {str(store)!r} keeps {n} runs finished so far (each run is "
+                f"committed whole); resume with: lvctl {shlex.join(args)}")
+    if a.command == "montecarlo":
+        return "interrupted (Ctrl-C); no file was changed (outputs are replaced whole, never half-written)"
+    return ("interrupted (Ctrl-C); the files already written are complete and none is half-written; run the "
+            "command again to finish")
+
+
 def main(argv: Sequence[str] | None = None) -> int:
+    import os
     import sys as _sys
 
     from . import provenance
+    from .config import ALLOW_OUTSIDE_PATHS_ENV
 
     ap = build_parser()
-    a = ap.parse_args(argv)
-    provenance.COMMAND[:] = list(argv if argv is not None else _sys.argv[1:])
+    args = list(argv if argv is not None else _sys.argv[1:])
+    a = ap.parse_args(args)
+    provenance.COMMAND[:] = args
     if a.command is None:
         ap.print_help()
         return EXIT_BAD_INPUT
+    env_before = os.environ.get(ALLOW_OUTSIDE_PATHS_ENV)
+    if getattr(a, "allow_outside_paths", False):
+        os.environ[ALLOW_OUTSIDE_PATHS_ENV] = "1"  # inherited by the campaign's worker processes
     try:
         if _vehicle_sets(a):
             _load_vehicle(a)  # a bad --set (or vehicle) is refused before anything is computed or written
@@ -1124,36 +1285,31 @@ def main(argv: Sequence[str] | None = None) -> int:
                    "linearize": _cmd_linearize, "design": _cmd_design, "margins": _cmd_margins,
                    "verify": _cmd_verify, "study": _cmd_study, "montecarlo": _cmd_montecarlo}[a.command]
         return handler(a)
-    except LaunchctlError as exc:
-        sys.stderr.write("lvctl: " + str(exc).replace("\n", "\\n") + "\n")
-        return EXIT_BAD_INPUT
-    except BrokenPipeError:  # stdout closed by its reader (`lvctl ... | head`): the output is not complete
-        import os
-
-        try:
-            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # no second error at exit
-        except (OSError, ValueError):
-            pass
-        sys.stderr.write("lvctl: the output was closed before it was complete (broken pipe)\n")
-        return EXIT_BAD_INPUT
-    except OSError as exc:  # a file that cannot be read or written (permissions, full disk, ...)
-        sys.stderr.write("lvctl: " + str(exc).replace("\n", "\\n") + "\n")
-        return EXIT_BAD_INPUT
     except KeyboardInterrupt:
-        # every output is written atomically and a campaign commits each finished run: what
-        # was finished is kept, nothing is half-written
-        kept = ("the runs finished so far are in the store: `lvctl montecarlo run ... --resume` goes on"
-                if a.command == "montecarlo" else "files already written are complete; none is half-written")
-        sys.stderr.write(f"lvctl: interrupted (Ctrl-C); {kept}\n")
+        sys.stderr.write(f"lvctl: {_one_line(interrupt_line(a, args), 2000)}\n")
         return EXIT_INTERRUPTED
-    except Exception as exc:  # a bug: the run could not be done; not 1, which means "a requirement failed"
-        import traceback
+    except Exception as exc:  # the one error boundary: exit 2, one line (not 1: "a requirement failed")
+        if isinstance(exc, BrokenPipeError):  # stdout closed by its reader (`lvctl ... | head`)
+            try:
+                os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # no second error at exit
+            except (OSError, ValueError):
+                pass
+        if getattr(a, "debug", False):
+            import traceback
 
-        traceback.print_exc()
-        sys.stderr.write(f"lvctl: internal error ({type(exc).__name__}); the run could not be done\n")
+            traceback.print_exception(exc, file=sys.stderr)
+        try:
+            line = failure_line(exc, a)
+        except Exception as exc2:  # noqa: BLE001 - never a traceback from the boundary itself
+            line = f"internal error ({type(exc).__name__}; {type(exc2).__name__} describing it)"
+        sys.stderr.write(f"lvctl: {_one_line(line)}\n")
         return EXIT_BAD_INPUT
     finally:
         provenance.COMMAND.clear()  # only the files this command writes record it
+        if env_before is None:
+            os.environ.pop(ALLOW_OUTSIDE_PATHS_ENV, None)
+        else:
+            os.environ[ALLOW_OUTSIDE_PATHS_ENV] = env_before
 
 
 if __name__ == "__main__":

@@ -273,8 +273,90 @@ _SECTIONS: dict[str, type] = {
 }
 
 
-def check_number(key: str, value: Any, rule: str) -> float:
-    """Validate one numeric value against a rule; return it as float.
+#: Physical ranges of the vehicle keys (on top of their rule, checked with it wherever a
+#: value is given: the file, ``--set``, :func:`replace` and so a dispersion's draw):
+#: ``key: (lower bound or None, upper bound or None, why)``, both bounds inclusive. Each
+#: is far outside any real launcher first stage and well inside what the model can
+#: integrate: a value beyond one is a typo or a unit mistake (1e300, degrees for radians),
+#: not a design. The keys not listed have a cross-field rule instead
+#: (:func:`validate_vehicle`: CG stations within the length, rates and latencies against
+#: the step, ``nozzle.max_deflection_rad`` < pi/4, ...).
+RANGES: dict[str, tuple[float | None, float | None, str]] = {
+    "mass.structure_mass_kg": (None, 1e7, "10,000 t, beyond any launcher stage"),
+    "mass.oxidizer_mass_kg": (None, 1e7, "10,000 t, beyond any launcher stage"),
+    "mass.fuel_mass_kg": (None, 1e7, "10,000 t, beyond any launcher stage"),
+    "mass.propellant_flow_kgps": (None, 1e5, "100 t/s, five times the largest stage flown"),
+    "mass.mixture_ratio": (None, 20.0, "oxidizer-to-fuel ratios of real propellants are 1 to 8"),
+    "geometry.reference_area_m2": (None, 1000.0, "a 35 m diameter"),
+    "geometry.length_m": (None, 200.0, "the largest launchers are about 120 m long"),
+    "geometry.diameter_m": (None, 30.0, "the largest launchers are about 10 m wide"),
+    "engine.thrust_sl_N": (None, 1e9, "1 GN, ten times the largest stage flown"),
+    "engine.thrust_vac_N": (None, 1e9, "1 GN, ten times the largest stage flown"),
+    "nozzle.max_rate_radps": (None, 10.0, "about 570 deg/s; servos slew at 0.3 to 1 rad/s"),
+    "nozzle.servo_bandwidth_radps": (None, 1000.0, "servos have 10 to 100 rad/s"),
+    "aero.drag_alpha_k1": (None, 100.0, "C_D = C_D0 + k1 alpha^k2 with C_D of order 1"),
+    "aero.drag_alpha_k2": (None, 10.0, "an exponent of the drag polar, 1 to 3"),
+    "disturbances.mach_spread": (None, 10.0, "the width of the transonic peak, in Mach"),
+    "disturbances.nozzle_vibration_rad": (None, 0.05, "about 3 deg: a vibration is a fraction of a degree"),
+    "disturbances.buffet_cn": (None, 1.0, "a normal-force coefficient"),
+    "disturbances.aero_correlation_time_s": (None, 100.0, "aerodynamic fluctuations decorrelate within seconds"),
+    "sensors.gyro_arw_deg_per_rt_h": (None, 100.0, "consumer MEMS gyros have about 1 deg/sqrt(h)"),
+    "sensors.gyro_bias_deg_per_h": (None, 3600.0, "1 deg/s"),
+    "sensors.gyro_bias_rw_deg_per_h_per_rt_h": (None, 1000.0, "consumer MEMS gyros have about 10"),
+    "sensors.attitude_noise_deg": (None, 10.0, "a navigation attitude is good to a fraction of a degree"),
+    "sensors.attitude_misalignment_deg": (None, 10.0, "a mounting misalignment is a fraction of a degree"),
+    "sensors.initial_attitude_error_deg": (None, 30.0, "an alignment error is a fraction of a degree"),
+    "wind.peak_speed_mps": (None, 200.0, "jet-stream peaks reach about 110 m/s"),
+    "wind.azimuth_rad": (-2 * math.pi, 2 * math.pi, "an angle: one turn either way"),
+    "wind.peak_altitude_m": (None, 1e5, "the atmosphere that carries wind ends below 100 km"),
+    "wind.shear_base_altitude_m": (None, 1e5, "the atmosphere that carries wind ends below 100 km"),
+    "wind.shear_depth_m": (None, 1e5, "the atmosphere that carries wind ends below 100 km"),
+    "wind.shear_delta_mps": (-200.0, 200.0, "design shears are tens of m/s"),
+    "wind.gust_start_altitude_m": (None, 1e5, "the atmosphere that carries wind ends below 100 km"),
+    "wind.gust_length_m": (None, 1e4, "MIL-F-8785C discrete gusts are 100 to 1000 m long"),
+    "wind.gust_amplitude_mps": (-100.0, 100.0, "design gusts are 10 to 30 m/s"),
+    "wind.turbulence_sigma_mps": (None, 50.0, "severe turbulence is about 7 m/s"),
+    "wind.turbulence_length_m": (None, 1e4, "Dryden scale lengths are 100 to 1000 m"),
+    "wind.turbulence_top_altitude_m": (None, 1e5, "the atmosphere that carries wind ends below 100 km"),
+    "adjust.inertia_scale": (None, 10.0, "a factor on the computed inertia"),
+    "adjust.cl_alpha_scale": (None, 10.0, "a factor on the table's C_L_alpha"),
+    "adjust.cd0_scale": (None, 10.0, "a factor on the table's C_D0"),
+    "adjust.cop_shift_m": (-100.0, 100.0, "a shift of the CoP along a vehicle of at most 200 m"),
+    "adjust.nozzle_misalignment_xi_rad": (-0.05, 0.05, "about 3 deg: a misalignment is a fraction of a degree"),
+    "adjust.nozzle_misalignment_zeta_L_rad": (-0.05, 0.05, "about 3 deg: a misalignment is a fraction of a degree"),
+    "adjust.nozzle_misalignment_zeta_R_rad": (-0.05, 0.05, "about 3 deg: a misalignment is a fraction of a degree"),
+    "environment.g_sl_mps2": (None, 100.0, "Jupiter has 25 m/s^2"),
+    "environment.earth_radius_m": (1e5, 1e8, "from a small moon to beyond Jupiter"),
+    "simulation.max_body_rate_radps": (None, 1000.0, "a tumbling limit; the vehicle cannot spin faster"),
+}
+
+#: Ranges of the aerodynamic table's columns (besides Mach strictly increasing from >= 0,
+#: C_L_alpha and C_D0 >= 0, the CoP station > 0 and <= the length): ``column: (lo, hi, why)``.
+AERO_RANGES: dict[str, tuple[float | None, float | None, str]] = {
+    "mach": (None, 100.0, "a first stage flies below Mach 20"),
+    "CL_alpha_per_rad": (None, 50.0, "slender bodies have about 2/rad, wings about 6/rad"),
+    "CD0": (None, 10.0, "a drag coefficient of order 1"),
+    "cop_shape_b": (-2.0, 2.0, "x_cp = cop_station_m (1 + alpha)^b: beyond b = +-2 the CoP leaves a slender "
+                               "body at a few degrees of alpha"),
+}
+
+
+def range_text(lo: float | None, hi: float | None) -> str:
+    """``<= 1e+07``, ``in [-0.05, 0.05]``, ``>= 100000`` or ``""``: a range as the docs and
+    the messages write it."""
+    if lo is not None and hi is not None:
+        return f"in [{lo:g}, {hi:g}]"
+    if hi is not None:
+        return f"<= {hi:g}"
+    if lo is not None:
+        return f">= {lo:g}"
+    return ""
+
+
+def check_number(key: str, value: Any, rule: str,
+                 bounds: tuple[float | None, float | None, str] | None = None) -> float:
+    """Validate one numeric value against a rule (and a range, ``bounds``: ``(lo, hi, why)``
+    as in :data:`RANGES`); return it as float.
 
     Raises
     ------
@@ -295,7 +377,17 @@ def check_number(key: str, value: Any, rule: str) -> float:
         raise ConfigError(f"{key} must be >= 0, got {value!r}")
     if rule == "frac" and not 0 <= v < 1:
         raise ConfigError(f"{key} must be >= 0 and < 1, got {value!r}")
+    if bounds is not None:
+        lo, hi, why = bounds
+        if (lo is not None and v < lo) or (hi is not None and v > hi):
+            raise ConfigError(f"{key} must be {range_text(lo, hi)} ({why}), got {value!r}")
     return v
+
+
+def vehicle_number(key: str, value: Any, rule: str) -> float:
+    """:func:`check_number` of a vehicle key ``section.name``: its rule and its range
+    (:data:`RANGES`)."""
+    return check_number(key, value, rule, RANGES.get(key))
 
 
 _AERO_COLUMNS = ["mach", "CL_alpha_per_rad", "CD0", "cop_station_m", "cop_shape_b"]
@@ -319,7 +411,15 @@ def load_aero_table(path: Path, key: str = "aero.table") -> AeroTable:
         raise ConfigError(f"{key}: {str(path)!r} is not a readable CSV table ({exc})") from None
     header = [h.strip() for h in rows[0]]
     if header != _AERO_COLUMNS:
-        raise ConfigError(f"{key}: header must be {','.join(_AERO_COLUMNS)}, got {','.join(header)}")
+        # the file's own text is never echoed (aero.table = /etc/passwd would print its first line):
+        # only where it differs from the expected header
+        if len(header) != len(_AERO_COLUMNS):
+            differs = f"it has {len(header)} columns, not {len(_AERO_COLUMNS)}"
+        else:
+            j = next(j for j, (h, c) in enumerate(zip(header, _AERO_COLUMNS, strict=True)) if h != c)
+            differs = f"its column {j + 1} is not {_AERO_COLUMNS[j]}"
+        raise ConfigError(f"{key}: header must be {','.join(_AERO_COLUMNS)} (the first line of {str(path)!r} that is "
+                          f"not a comment; {differs})")
     data = []
     for i, row in enumerate(rows[1:], start=2):
         if len(row) != len(_AERO_COLUMNS):
@@ -329,9 +429,13 @@ def load_aero_table(path: Path, key: str = "aero.table") -> AeroTable:
             try:
                 v = float(cell)
             except ValueError:
-                raise ConfigError(f"{key}: column {col} row {i - 1} must be a number, got {cell.strip()!r}") from None
+                raise ConfigError(f"{key}: column {col} row {i - 1} must be a number") from None
             if not math.isfinite(v):
-                raise ConfigError(f"{key}: column {col} row {i - 1} must be finite, got {cell.strip()!r}")
+                raise ConfigError(f"{key}: column {col} row {i - 1} must be finite, got {v!r}")
+            lo, hi, why = AERO_RANGES.get(col, (None, None, ""))
+            if (lo is not None and v < lo) or (hi is not None and v > hi):
+                raise ConfigError(f"{key}: column {col} must be {range_text(lo, hi)} ({why}), got {v!r} "
+                                  f"in row {i - 1}")
             vals.append(v)
         data.append(vals)
     if len(data) < 4:
@@ -374,8 +478,12 @@ def _build_section(name: str, cls: type, raw: Any, base_dir: Path) -> Any:
                 raise ConfigError(f"{key} must be a file name string, got {val!r}")
             kwargs[fname] = load_aero_table((base_dir / val), key)
         else:
-            kwargs[fname] = check_number(key, raw[fname], rule)
+            kwargs[fname] = vehicle_number(key, raw[fname], rule)
     return cls(**kwargs)
+
+
+#: Longest ``vehicle.name``: it titles reports and plots.
+MAX_NAME_CHARS = 200
 
 
 def vehicle_from_dict(raw: dict[str, Any], base_dir: Path, source: str = "<dict>") -> Vehicle:
@@ -393,6 +501,11 @@ def vehicle_from_dict(raw: dict[str, Any], base_dir: Path, source: str = "<dict>
     name = vsec.get("name")
     if not isinstance(name, str) or not name.strip():
         raise ConfigError(f"vehicle.name must be a non-empty string, got {name!r}")
+    if len(name) > MAX_NAME_CHARS:
+        raise ConfigError(f"vehicle.name must be at most {MAX_NAME_CHARS} characters, got {len(name)}")
+    if any(not ch.isprintable() for ch in name):
+        raise ConfigError("vehicle.name must be one line of printable characters (no newline, tab or control "
+                          "character)")
     secs = {}
     for sname, cls in _SECTIONS.items():
         if sname not in raw:
@@ -440,6 +553,10 @@ def validate_vehicle(v: Vehicle) -> None:
         raise ConfigError("geometry.nozzle_separation_m must be <= geometry.diameter_m")
     if np.any(v.aero.table.cop_station_m > L):
         raise ConfigError(f"aero.table: column cop_station_m must be <= geometry.length_m ({L})")
+    xcp = v.aero.table.cop_station_m + v.adjust.cop_shift_m
+    if np.any(xcp <= 0) or np.any(xcp > L):
+        raise ConfigError(f"adjust.cop_shift_m must keep the CoP on the vehicle (aero.table cop_station_m + "
+                          f"adjust.cop_shift_m in (0, geometry.length_m = {L}]), got {v.adjust.cop_shift_m}")
     s = v.simulation
     if not 1e-5 <= s.step_s <= 1.0:
         raise ConfigError(f"simulation.step_s must be between 1e-5 and 1 s, got {s.step_s:g}")
@@ -600,11 +717,44 @@ def _absolute_table(raw: dict[str, Any], folder: Path) -> None:
         aero["table"] = os.path.abspath(folder / aero["table"])
 
 
+#: The environment variable that lets a path named in a vehicle file leave that file's folder
+#: (set by ``lvctl --allow-outside-paths``; inherited by the local worker processes of a
+#: campaign; a Dask worker needs it in its own environment).
+ALLOW_OUTSIDE_PATHS_ENV = "LAUNCHCTL_ALLOW_OUTSIDE_PATHS"
+
+
+def outside_paths_allowed() -> bool:
+    """True when ``lvctl --allow-outside-paths`` (:data:`ALLOW_OUTSIDE_PATHS_ENV` = 1) is in force."""
+    return os.environ.get(ALLOW_OUTSIDE_PATHS_ENV, "") == "1"
+
+
+def _check_inside(raw: dict[str, Any], named_by: Path) -> None:
+    """Refuse an ``aero.table`` of one layer that resolves (symbolic links followed) outside
+    the folder of the file naming it: a vehicle file from elsewhere cannot make lvctl open
+    ``/etc/passwd`` or ``../../secret``. Off with :func:`outside_paths_allowed`."""
+    aero = raw.get("aero")
+    table = aero.get("table") if isinstance(aero, dict) else None
+    if not isinstance(table, str) or not table or "\x00" in table or outside_paths_allowed():
+        return  # a bad value gets its own message from the loader
+    try:
+        folder = os.path.realpath(named_by.parent)
+        target = os.path.realpath(os.path.join(folder, table))
+        inside = os.path.commonpath([folder, target]) == folder
+    except (OSError, ValueError):
+        inside = False
+    if not inside:
+        shown = table if len(table) <= 120 else table[:117] + "..."
+        raise ConfigError(f"aero.table = {shown!r} in {str(named_by)!r} is outside the folder of that file "
+                          f"({folder}): a path named in a vehicle file must stay inside its folder (pass "
+                          "--allow-outside-paths to allow it)")
+
+
 def _merged_file(p: Path) -> dict[str, Any]:
     """The parsed data of ``p`` merged over its chain of bases (``base`` removed).
 
     The ``aero.table`` of every base is made absolute (relative to the base that names
-    it); the top file's is kept as written (relative to ``p``).
+    it); the top file's is kept as written (relative to ``p``). Each must stay inside the
+    folder of the file naming it (:func:`_check_inside`).
     """
     layers: list[dict[str, Any]] = []
     chain: list[str] = []
@@ -612,6 +762,7 @@ def _merged_file(p: Path) -> dict[str, Any]:
     q, what = p, "vehicle file"
     while True:
         raw = _read_toml(q, what)
+        _check_inside(raw, q)
         try:
             real = os.path.realpath(q)
         except (OSError, ValueError):
@@ -702,7 +853,7 @@ def parse_set(item: str) -> tuple[tuple[str, ...], Any]:
     if sec in _SECTIONS:
         rule = next(f for f in fields(_SECTIONS[sec]) if f.name == parts[1]).metadata["rule"]
         if rule != "table":
-            check_number(key, value, rule)  # the same message as in a file
+            vehicle_number(key, value, rule)  # the same message as in a file
     return parts, value
 
 
@@ -763,7 +914,7 @@ def replace(obj: Any, **changes: Any) -> Any:
     section = {cls: name for name, cls in _SECTIONS.items()}.get(type(obj), type(obj).__name__)
     for f in fields(obj):
         if f.name in changes and "rule" in f.metadata and f.metadata["rule"] != "table":
-            changes[f.name] = check_number(f"{section}.{f.name}", changes[f.name], f.metadata["rule"])
+            changes[f.name] = vehicle_number(f"{section}.{f.name}", changes[f.name], f.metadata["rule"])
     new = dataclasses.replace(obj, **changes)
     if isinstance(new, Vehicle):
         validate_vehicle(new)

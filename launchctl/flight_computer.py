@@ -4,7 +4,8 @@
 (:class:`launchctl.sim.PythonController`): at each tick it samples the seeded sensors
 from the (delayed) true state, runs the estimator and calls the compiled control
 law (:class:`launchctl.control.PIDController` or ``UIRController``) on the
-*estimated* attitude and rates. It records the estimates and the filter statistics.
+*estimated* attitude and rates. It records the estimates and, with ``diagnostics``, the
+filter statistics and the raw sensor samples (:meth:`estimate_history`).
 
 Random streams: the plant's noise comes from ``default_rng(seed)``; the sensors' from
 ``default_rng([seed, 1])`` (a different stream of the same seed, see numpy's
@@ -67,16 +68,19 @@ class CompiledFlightComputer:
     log_nees: np.ndarray
     log_err: np.ndarray
     log_sig: np.ndarray
+    log_gyro: np.ndarray
+    log_att: np.ndarray
     rng_state: dict
 
     def arrays(self) -> tuple[np.ndarray, ...]:
         """The flight-computer arguments of :func:`~launchctl.core.sensed.run_sensed`, in order."""
         return (self.cparams, self.cstate, self.fi, self.fp, self.fs, self.P, self.F, self.Q, self.H,
                 self.R, self.truth_q, self.truth_w, self.dq_buf, self.rn, self.log_t, self.log_euler,
-                self.log_rates, self.log_bias, self.log_nees, self.log_err, self.log_sig)
+                self.log_rates, self.log_bias, self.log_nees, self.log_err, self.log_sig, self.log_gyro,
+                self.log_att)
 
 
-_LOG_KEYS = ("t", "euler", "rates", "bias", "nees", "errors", "sigmas")
+_LOG_KEYS = ("t", "euler", "rates", "bias", "nees", "errors", "sigmas", "gyro", "att_meas")
 
 
 def _compilable_law(law: Any) -> bool:
@@ -118,7 +122,7 @@ class EstimatingFlightComputer:
             rows = self._rows
             rows["t"].extend(b["t"].tolist())
             rows["euler"].extend(map(tuple, b["euler"].tolist()))
-            for k in ("rates", "bias", "errors", "sigmas"):
+            for k in ("rates", "bias", "errors", "sigmas", "gyro", "att_meas"):
                 rows[k].extend(b[k].copy())
             rows["nees"].extend(b["nees"].tolist())
         self._blocks = []
@@ -163,6 +167,17 @@ class EstimatingFlightComputer:
         """Filter standard deviations (9) per tick (with ``diagnostics``)."""
         return self._log("sigmas")
 
+    @property
+    def log_gyro(self) -> list[np.ndarray]:
+        """Raw gyro samples (rad/s, body axes, before the bias correction) per tick (with ``diagnostics``)."""
+        return self._log("gyro")
+
+    @property
+    def log_att_meas(self) -> list[np.ndarray]:
+        """Raw attitude measurements ``q_EB`` (scalar first) per tick, NaN on the ticks
+        without one (with ``diagnostics``)."""
+        return self._log("att_meas")
+
     def estimate(self, t: float, q_true: np.ndarray, w_true: np.ndarray) -> np.ndarray:
         """One tick of sensors and estimator on the truth; returns (psi, theta, phi, p, q, r)."""
         self._truth.append((q_true, w_true.copy()))
@@ -175,9 +190,11 @@ class EstimatingFlightComputer:
         else:
             self.est.predict(gyro)
         est = self.est
+        q_meas = None
         if self.k % self.att_every == 0:
             q_a, _ = self._truth[max(0, n - 1 - self.att_lag)]
-            est.update(self.sensors.attitude(q_a), min(self.att_lag, self.k))
+            q_meas = self.sensors.attitude(q_a)
+            est.update(q_meas, min(self.att_lag, self.k))
         rates = gyro - est.bias
         psi, theta, phi = euler_from_quat(est.q)
         if self.record:
@@ -193,6 +210,8 @@ class EstimatingFlightComputer:
                 rows["errors"].append(e)
                 rows["nees"].append(float(e @ np.linalg.solve(est.kf.P, e)))
                 rows["sigmas"].append(np.sqrt(np.diag(est.kf.P)))
+                rows["gyro"].append(np.array(gyro, dtype=float))  # the raw samples, as the filter saw them
+                rows["att_meas"].append(np.full(4, np.nan) if q_meas is None else np.array(q_meas, dtype=float))
         self.k += 1
         return np.array([psi, theta, phi, rates[0], rates[1], rates[2]])
 
@@ -275,7 +294,8 @@ class EstimatingFlightComputer:
             truth_q=truth_q, truth_w=truth_w, dq_buf=dq_buf, rn=rn,
             log_t=np.empty(n_log), log_euler=np.empty((n_log, 3)), log_rates=np.empty((n_log, 3)),
             log_bias=np.empty((n_log, 3)), log_nees=np.empty(n_diag), log_err=np.empty((n_diag, 9)),
-            log_sig=np.empty((n_diag, 9)), rng_state=rng_state)
+            log_sig=np.empty((n_diag, 9)), log_gyro=np.empty((n_diag, 3)), log_att=np.empty((n_diag, 4)),
+            rng_state=rng_state)
 
     def absorb_compiled(self, c: CompiledFlightComputer) -> None:
         """Take back the end state and the records of a compiled flight of
@@ -314,15 +334,26 @@ class EstimatingFlightComputer:
             nd = n if self.diagnostics else 0
             self._blocks.append({"t": c.log_t[:n], "euler": c.log_euler[:n], "rates": c.log_rates[:n],
                                  "bias": c.log_bias[:n], "nees": c.log_nees[:nd], "errors": c.log_err[:nd],
-                                 "sigmas": c.log_sig[:nd]})
+                                 "sigmas": c.log_sig[:nd], "gyro": c.log_gyro[:nd], "att_meas": c.log_att[:nd]})
 
     def estimate_history(self) -> dict[str, np.ndarray]:
-        """Recorded estimates: t (s), euler (rad), rates (rad/s), bias (rad/s), NEES, errors, sigmas."""
+        """Recorded estimates and, with ``diagnostics``, the filter statistics and the raw sensor samples.
+
+        ``t`` (m,) s; ``euler`` (m, 3) rad (psi, theta, phi); ``rates`` (m, 3) rad/s (gyro
+        minus the estimated bias); ``bias`` (m, 3) rad/s, the estimated gyro bias. With
+        ``diagnostics`` (else empty): ``nees`` (m,); ``errors`` (m, 9), true minus estimated
+        (attitude rotation error rad, gyro bias rad/s, misalignment rad, body axes x, y, z);
+        ``sigmas`` (m, 9), the filter's standard deviations of the same nine states;
+        ``gyro`` (m, 3) rad/s, the raw gyro samples (body x, y, z, the bias not removed);
+        ``att_meas`` (m, 4), the raw attitude measurement ``q_EB`` (scalar first), NaN on
+        the ticks without one.
+        """
         rows = self._rows
         out = {"t": np.array(rows["t"]), "euler": np.array(rows["euler"]).reshape(-1, 3),
                "rates": np.array(rows["rates"]).reshape(-1, 3), "bias": np.array(rows["bias"]).reshape(-1, 3),
                "nees": np.array(rows["nees"]), "errors": np.array(rows["errors"]).reshape(-1, 9),
-               "sigmas": np.array(rows["sigmas"]).reshape(-1, 9)}
+               "sigmas": np.array(rows["sigmas"]).reshape(-1, 9), "gyro": np.array(rows["gyro"]).reshape(-1, 3),
+               "att_meas": np.array(rows["att_meas"]).reshape(-1, 4)}
         if self._blocks:  # the compiled flights' records come after the rows
             for k in _LOG_KEYS:
                 out[k] = np.concatenate([out[k]] + [np.asarray(b[k], dtype=float) for b in self._blocks])

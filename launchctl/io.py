@@ -39,7 +39,7 @@ def atomic_write_bytes(path: str | Path, data: bytes) -> None:
     p = Path(path)
     d = p.parent if str(p.parent) else Path(".")
     if not d.is_dir():
-        raise ConfigError(f"output folder {str(d)!r} does not exist")
+        raise ConfigError(f"output folder {str(d)!r} {'is not a folder' if d.exists() else 'does not exist'}")
     try:
         fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".tmp", dir=d)
     except OSError as exc:
@@ -53,11 +53,14 @@ def atomic_write_bytes(path: str | Path, data: bytes) -> None:
         os.umask(umask)
         os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes 0600; give the file the usual mode
         os.replace(tmp, p)
-    except BaseException:
+    except BaseException as exc:
         try:
             os.unlink(tmp)
         except OSError:
             pass
+        if isinstance(exc, OSError) and exc.filename is None and isinstance(exc.errno, int):
+            # a full or read-only file system on the write itself: name the file it was for
+            raise OSError(exc.errno, exc.strerror or str(exc), str(p)) from None
         raise
 
 

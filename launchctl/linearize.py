@@ -67,7 +67,7 @@ CMD_SIGN = {"x": 1.0, "y": -1.0, "z": -1.0}  # loop output -> nozzle command (co
 #: The guidance reference (outputs of :func:`launchctl.core.fcs.guidance_ref`), rad and rad/s.
 REF_NAMES = ("psi_ref", "theta_ref", "phi_ref", "psi_ref_rate", "theta_ref_rate", "phi_ref_rate")
 REF_UNITS = ("rad", "rad", "rad", "rad/s", "rad/s", "rad/s")
-#: What the flight computer senses (:func:`launchctl.core.integrator._measure`), rad and rad/s.
+#: What the flight computer senses (:func:`launchctl.core.integrator.measurement_from_state`), rad and rad/s.
 MEAS_NAMES = ("psi_meas", "theta_meas", "phi_meas", "p_meas", "q_meas", "r_meas")
 MEAS_UNITS = ("rad", "rad", "rad", "rad/s", "rad/s", "rad/s")
 #: The errors the laws act on (:func:`launchctl.core.fcs.attitude_error_body`): body-axis

@@ -32,7 +32,7 @@ HISTORY_SIGNALS = ("attitude_error_deg", "alpha_deg", "qalpha_kPa_deg", "nozzle_
 SUMMARY_KEYS = ("burnout_altitude_m", "burnout_speed_mps", "burnout_flight_path_angle_deg",
                 "burnout_downrange_m", "max_angle_error_deg", "rms_angle_error_deg", "max_alpha_deg",
                 "max_qalpha_Pa_deg", "max_lift_N", "max_nozzle_angle_deg", "saturation_fraction",
-                "max_abs_x_m", "error_index")
+                "max_abs_x_m", "error_index", "min_mach", "max_mach", "aero_table_mach_min", "aero_table_mach_max")
 
 
 def campaign_config(law: str, *, vehicle_path: str | None = None, gains_path: str | None = None,
@@ -93,7 +93,9 @@ def campaign_vehicle(config: Mapping[str, Any]) -> Vehicle:
     return _vehicle(config.get("vehicle_path"), tuple(config.get("vehicle_set") or ()))
 
 
-def _children(seed_seq: np.random.SeedSequence) -> tuple[np.random.SeedSequence, np.random.SeedSequence]:
+def run_seed_children(seed_seq: np.random.SeedSequence) -> tuple[np.random.SeedSequence, np.random.SeedSequence]:
+    """A run's two independent seeds: the dispersion draw's and the noise's (its spawn key
+    extended by 0 and 1), so a replay redraws both from the run's stored seed."""
     base = tuple(seed_seq.spawn_key)
     return (np.random.SeedSequence(seed_seq.entropy, spawn_key=base + (0,)),
             np.random.SeedSequence(seed_seq.entropy, spawn_key=base + (1,)))
@@ -153,7 +155,7 @@ def run_one(index: int, seed_seq: np.random.SeedSequence, config: dict[str, Any]
     sched = load_gains(config["gains_path"]) if config.get("gains_path") else default_schedule(law)
     prog = GravityTurn.load(config["program_path"]) if config.get("program_path") else None
     req = VerificationRequirements.from_dict(config["requirements"])
-    s_disp, s_noise = _children(seed_seq)
+    s_disp, s_noise = run_seed_children(seed_seq)
     d = draw(veh, np.random.default_rng(s_disp))
     seed = int(s_noise.generate_state(1)[0] & 0x7FFFFFFF)
     try:
@@ -182,7 +184,7 @@ def run_one(index: int, seed_seq: np.random.SeedSequence, config: dict[str, Any]
     alpha = np.degrees(r["alpha_rad"])
     hist = {"attitude_error_deg": (r.t[idx], err[idx]), "alpha_deg": (r.t[idx], alpha[idx]),
             "qalpha_kPa_deg": (r.t[idx], (r["dynamic_pressure_Pa"] * alpha / 1000.0)[idx]),
-            "nozzle_angle_deg": (r.t[idx], np.degrees(np.abs(r.x[idx, 13:16]).max(axis=1)))}
+            "nozzle_angle_deg": (r.t[idx], np.degrees(np.abs(r.nozzle_rad[idx]).max(axis=1)))}
     return {"status": r.status, "metrics": metrics, "passes": run.passes, "histories": hist}
 
 
@@ -270,7 +272,7 @@ def frequency_mc(law: str, n: int, seed: int, *, vehicle: Vehicle | None = None,
     kids = np.random.SeedSequence(seed).spawn(n)
     rows = []
     for k, ss in enumerate(kids):
-        d = draw(veh, np.random.default_rng(_children(ss)[0]))
+        d = draw(veh, np.random.default_rng(run_seed_children(ss)[0]))
         vd, _ = apply(veh, d)
         out = _margins_of(vd, law, ts, sched, prog, view)
         rows.append({"index": k, "worst": out["worst"], "all_pass": out["all_pass"],

@@ -93,7 +93,7 @@ FIG_BURNOUT = "mc_burnout"
 FIG_DRIVERS = "mc_drivers"
 FIG_FREQUENCY = "mc_frequency_margins"
 REQUIREMENT_ORDER = ("attitude_error_max", "attitude_error_rms", "alpha", "qalpha", "lift",
-                     "nozzle_saturation", "out_of_plane", "burnout_target", "completed")
+                     "nozzle_saturation", "out_of_plane", "burnout_target", "completed", "aero_table_covers_flight")
 
 # margin name -> (label, unit, MarginRequirements attribute)
 MARGINS = {
@@ -134,6 +134,9 @@ ADVICE = {
                       "turn.",
     "completed": "The flight did not complete: replay the run alone (command in the worst-run table, "
                  "`--rrd F` for a recording) to see why it stopped.",
+    "aero_table_covers_flight": "Model data: the flight left the Mach range of the vehicle's aerodynamic table "
+                                "(`aero.table`), where its end values are held; extend the table to Mach 0 and "
+                                "beyond the largest Mach flown.",
 }
 
 
@@ -223,8 +226,8 @@ class _Limit:
     def ratio(self, m: Mapping[str, Any], passes: Mapping[str, bool], lim: Mapping[str, float]) -> float:
         """metric / limit (> 1: fails), inf for a missing value."""
         n = self.name
-        if n == "completed":
-            return 0.0 if passes.get("completed", False) else math.inf
+        if n in ("completed", "aero_table_covers_flight"):  # a yes/no requirement (no store before it has it)
+            return 0.0 if passes.get(n, n != "completed") else math.inf
         if n == "burnout_target":
             a = _num(m.get("burnout_altitude_m"))
             g = _num(m.get("burnout_flight_path_angle_deg"))
@@ -273,6 +276,8 @@ def requirement_limits(config: Mapping[str, Any], max_deflection_rad: float,
                                  f"and flight-path angle {tgt.flight_path_angle_deg:g} +- "
                                  f"{r['burnout_fpa_tol_deg']:g} deg"),
         "completed": _Limit("completed", "flight completed", "the flight reaches burnout"),
+        "aero_table_covers_flight": _Limit("aero_table_covers_flight", "aero table coverage",
+                                           "the flight's Mach range within the aerodynamic table's"),
     }
     return lims, nums
 
@@ -614,7 +619,7 @@ def _tornado_figures(tornado: Mapping[str, Any], mreq: Any) -> dict[str, Any]:
 # ----------------------------------------------------------------------------- HTML
 def _table(hdr: Sequence[str], rows: Sequence[Sequence[tuple[str, bool | None]]], n_left: int = 1,
            table_id: str | None = None) -> str:
-    from .design.report import _html_table
+    from .html import html_table as _html_table
 
     h = _html_table(hdr, rows, n_left)
     if table_id:
@@ -625,7 +630,8 @@ def _table(hdr: Sequence[str], rows: Sequence[Sequence[tuple[str, bool | None]]]
 def _html(doc: Mapping[str, Any], sections: Sequence[tuple[str, list[Any]]], figs: Mapping[str, bytes]) -> str:
     import base64
 
-    from .design.report import _CSS, _h
+    from .html import REPORT_CSS as _CSS
+    from .html import escape as _h
 
     hp = ["<!DOCTYPE html>", '<html lang="en"><head><meta charset="utf-8">',
           f"<title>{_h(doc['title'])}</title>", f"<style>{_CSS}\ncode{{background:#f3f3f3;padding:0 .2em}}</style>",
@@ -1235,7 +1241,7 @@ def _fly_with_rrd(config: Mapping[str, Any], seed_seq: np.random.SeedSequence, i
     from .control import load_gains
     from .dispersions import apply, draw
     from .guidance import GravityTurn
-    from .montecarlo import SUMMARY_KEYS, _children, campaign_vehicle
+    from .montecarlo import SUMMARY_KEYS, campaign_vehicle, run_seed_children
     from .verify import VerificationRequirements, default_schedule, verify_run
 
     veh = campaign_vehicle(config)
@@ -1243,7 +1249,7 @@ def _fly_with_rrd(config: Mapping[str, Any], seed_seq: np.random.SeedSequence, i
     sched = load_gains(config["gains_path"]) if config.get("gains_path") else default_schedule(law)
     prog = GravityTurn.load(config["program_path"]) if config.get("program_path") else None
     req = VerificationRequirements(**config["requirements"])
-    s_disp, s_noise = _children(seed_seq)
+    s_disp, s_noise = run_seed_children(seed_seq)
     d = draw(veh, np.random.default_rng(s_disp))
     vd, init = apply(veh, d)
     seed = int(s_noise.generate_state(1)[0] & 0x7FFFFFFF)

@@ -679,7 +679,7 @@ def _run_python_hook(ctrl: Any, t0: float, xs: np.ndarray, step0: int, n_steps: 
     M.eom(t, x, u, p, breaks, coefs, _noise_row(nz, j, turb), xd, aux)
     # a scratch copy: the first segment's first tick advances the guidance state (once)
     fcs.guidance_ref(guid_code, gparams.copy(), t, x, aux, u, ref)
-    itg._measure(x, meas)
+    itg.measurement_from_state(x, meas)
     while done < n_steps:
         c = np.asarray(ctrl.update(t, meas.copy(), ref.copy()), dtype=float)
         if c.shape != (3,) or not np.all(np.isfinite(c)):

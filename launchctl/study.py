@@ -62,7 +62,7 @@ def run_study(out_dir: str | Path, *, vehicle_path: str | None = None, force: bo
     from .design.synthesis import worst_margins
     from .guidance import target_gravity_turn
     from .linearize import linearize_path
-    from .verify import VerificationReport, step_comparison, step_times, verify_run
+    from .verify import VerificationReport, rrd_name, step_comparison, step_times, verify_run
 
     out = Path(out_dir)
     # every input is checked before anything in the folder is touched (--force deletes)
@@ -161,7 +161,7 @@ def run_study(out_dir: str | Path, *, vehicle_path: str | None = None, force: bo
     vrep = VerificationReport()
     for law in designs:
         for fb in ("estimated", "truth"):
-            rrd = vdir / f"verify_{law}_{fb}.rrd"
+            rrd = vdir / rrd_name(law, fb, seed)
             vrep.runs.append(verify_run(law, vehicle=veh, schedule=designs[law].schedule, program=program,
                                         seed=seed, feedback=fb, rrd=rrd))
         for name, ts in step_times(veh, program).items():
@@ -331,6 +331,7 @@ def _index_html(s: dict[str, Any], out: Path) -> str:
         return html.escape(str(x))
 
     rows = []
+    rrds = [Path(r["rrd"]).name for r in s["verification"].values() if r.get("rrd")]
     for name, r in s["verification"].items():
         verdict = (f"PASS ({r.get('requirement_set', 'nominal')} set)" if r["all_pass"] else
                    "; ".join(r.get("failed_requirements") or
@@ -389,7 +390,8 @@ and the closed-loop eigenvalues.</p>
 <h2>3. Nonlinear verification (every disturbance on, sensors + Kalman filter)</h2>
 <table><tr><th>run</th><th>max angle error [deg]</th><th>RMS [deg]</th><th>max alpha [deg]</th><th>max lift [kN]</th><th>max |X| [m]</th>
 <th>burnout alt [km]</th><th>burnout FPA [deg]</th><th>verdict</th><th>Rerun</th></tr>{''.join(rows)}</table>
-<p>Open a recording with <code>rerun verification/verify_pid_estimated.rrd</code>.</p>
+<p>Open a recording with <code>rerun verification/{esc(rrds[0] if rrds else "FILE.rrd")}</code>
+(the estimated-feedback ones also carry the raw sensor samples and the filter's 3-sigma bounds).</p>
 <img src="verification/attitude_and_nozzles.png"><img src="verification/steps.png"><img src="verification/trajectory_3d.png">
 <h2>4. Monte Carlo (dispersions and winds of the vehicle file)</h2>
 <p>Each run: a dispersed vehicle (the 3-sigma table of the vehicle file: thrust, flow, masses, CG, inertia,

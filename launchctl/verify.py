@@ -137,7 +137,24 @@ class VerificationRequirements:
             "burnout_target": near("burnout_altitude_m", target.altitude_m, self.burnout_altitude_tol_m)
             and near("burnout_flight_path_angle_deg", target.flight_path_angle_deg, self.burnout_fpa_tol_deg),
             "completed": isinstance(m.get("success"), bool | np.bool_) and bool(m.get("success")),
+            "aero_table_covers_flight": aero_table_covers(m),
         }
+
+
+#: Tolerance of :func:`aero_table_covers` on Mach (a flight starting at rest is at Mach 0 exactly).
+AERO_MACH_TOL = 1e-9
+
+
+def aero_table_covers(m: Any) -> bool:
+    """The requirement ``aero_table_covers_flight``: the flight's Mach range (metrics
+    ``min_mach``, ``max_mach``) lies within the aerodynamic table's (``aero_table_mach_min``,
+    ``aero_table_mach_max``). Outside it the model holds the table's end values, so the
+    flight's aerodynamics there are not data (the result carries an ``aero_extrapolated``
+    event, :func:`launchctl.sim.aero_extrapolation`). A missing metric fails."""
+    lo, hi, tlo, thi = (_metric(m, k) for k in ("min_mach", "max_mach", "aero_table_mach_min", "aero_table_mach_max"))
+    if lo is None or hi is None or tlo is None or thi is None:
+        return False
+    return lo >= tlo - AERO_MACH_TOL and hi <= thi + AERO_MACH_TOL
 
 
 # ------------------------------------------------------------------ verdict rows
@@ -271,11 +288,28 @@ def requirement_rows(metrics: Any, requirements: VerificationRequirements, max_d
     done = bool(metrics["success"]) if "success" in metrics else status == "done"
     rows.append(RequirementRow("completed", "done" if done else f"status {status}", "done (burnout reached)", "",
                                done, "=="))
+    if passes is None or "aero_table_covers_flight" in passes:  # (not in the stores made before it)
+        rows += aero_rows(metrics)
     if passes is not None:
         for key, ok in dict(passes).items():
             mine = [i for i, r in enumerate(rows) if r.name.split(" (")[0] == key]
             if not ok and mine and all(rows[i].passed for i in mine):
                 rows[mine[0]] = rows[mine[0]]._replace(passed=False)
+    return rows
+
+
+def aero_rows(metrics: Any) -> list[RequirementRow]:
+    """The rows of ``aero_table_covers_flight``: the flight's largest Mach against the
+    table's last one, and (only when it fails) its smallest against the table's first."""
+    lo, hi, tlo, thi = (_metric(metrics, k) for k in ("min_mach", "max_mach", "aero_table_mach_min",
+                                                      "aero_table_mach_max"))
+    span = "" if tlo is None or thi is None else f"(the aero table spans Mach {tlo:g} to {thi:g}; its end values are " \
+                                                  "held outside)"
+    rows = [RequirementRow("aero_table_covers_flight (largest Mach)", hi, "n/a" if thi is None else thi, "",
+                           hi is not None and thi is not None and hi <= thi + AERO_MACH_TOL, "<=", span)]
+    if not (lo is not None and tlo is not None and lo >= tlo - AERO_MACH_TOL):
+        rows.append(RequirementRow("aero_table_covers_flight (smallest Mach)", lo, "n/a" if tlo is None else tlo, "",
+                                   False, ">=", span))
     return rows
 
 
@@ -452,7 +486,7 @@ def estimator_stats(r: SimResult, est: dict[str, np.ndarray]) -> dict[str, Any]:
     idx = np.clip(np.round(te).astype(int), 0, len(r.t) - 1)
     e = est["euler"] - r.euler[idx]
     e = (e + np.pi) % (2 * np.pi) - np.pi
-    w = est["rates"] - r.x[idx, 10:13]
+    w = est["rates"] - r.omega_B[idx]
     out = {f"rms_error_{a}_deg": float(np.degrees(np.sqrt(np.mean(e[:, i] ** 2))))
            for i, a in enumerate(("psi", "theta", "phi"))}
     out.update({f"rms_error_{a}_degps": float(np.degrees(np.sqrt(np.mean(w[:, i] ** 2))))
@@ -462,12 +496,24 @@ def estimator_stats(r: SimResult, est: dict[str, np.ndarray]) -> dict[str, Any]:
     return out
 
 
+def rrd_name(law: str, feedback: str, seed: int) -> str:
+    """The file name of a verification run's Rerun recording, the one scheme of
+    ``lvctl verify --rrd DIR`` and ``lvctl study`` (``verification/``):
+    ``verify_<law>_<feedback>_seed<seed>.rrd``, e.g. ``verify_pid_estimated_seed1.rrd``."""
+    return f"verify_{law}_{feedback}_seed{int(seed)}.rrd"
+
+
 def verify_run(law: str, *, vehicle: Vehicle | None = None, schedule: GainSchedule | None = None,
                program: GravityTurn | None = None, seed: int = 1, feedback: str = "estimated",
                disturbances: str = "all", target: BurnoutTarget | None = None,
                requirements: VerificationRequirements | None = None, rrd: str | Path | None = None,
                diagnostics: bool = False, **sim_kwargs: Any) -> VerificationRun:
-    """Fly one verification run (the targeted gravity turn, every disturbance on)."""
+    """Fly one verification run (the targeted gravity turn, every disturbance on).
+
+    ``rrd``: also write the run as a Rerun recording (:func:`launchctl.rerun_log.write_rrd`);
+    with estimated feedback it carries the flight computer's raw sensor samples and the
+    filter's errors with their 3-sigma bounds, so the recording turns ``diagnostics`` on
+    (records only: the flight is the same)."""
     veh = vehicle if vehicle is not None else load_vehicle()
     sched = schedule if schedule is not None else default_schedule(law)
     prog = program if program is not None else default_program()
@@ -480,7 +526,8 @@ def verify_run(law: str, *, vehicle: Vehicle | None = None, schedule: GainSchedu
 
         check_rrd_target(rrd)
     ctrl = make_controller(law, sched, veh.nozzle.max_deflection_rad)
-    fc = EstimatingFlightComputer(veh, ctrl, seed, diagnostics=diagnostics) if feedback == "estimated" else ctrl
+    diag = diagnostics or rrd is not None
+    fc = EstimatingFlightComputer(veh, ctrl, seed, diagnostics=diag) if feedback == "estimated" else ctrl
     t0 = time.perf_counter()
     r = simulate(veh, controller=fc, guidance=prog, disturbances=disturbances, seed=seed, **sim_kwargs)
     est = fc.estimate_history() if isinstance(fc, EstimatingFlightComputer) else None

@@ -88,23 +88,51 @@ def vehicle_doc() -> str:
            "`geometry.nozzle_separation_m` <= diameter; the output, controller, noise and sensor",
            "periods are whole numbers of `simulation.step_s`, no rate above the simulation rate;",
            "`sensors.gyro_rate_hz` = `simulation.controller_rate_hz`; latencies whole steps;",
+           "`aero.table` `cop_station_m` + `adjust.cop_shift_m` within (0, `geometry.length_m`];",
            f"`simulation.t_max_s` <= {C.MAX_T_MAX_S:g} s and <= {C.MAX_SIM_STEPS:,} steps of `simulation.step_s`",
            "(the arrays of a run are sized by it).", "",
            "| key | unit | built-in value | rule | meaning |", "|---|---|---|---|---|",
-           f"| vehicle.name | - | {veh.name} | non-empty string | name |"]
+           f"| vehicle.name | - | {veh.name} | one line of printable characters, 1 to {C.MAX_NAME_CHARS} | name |"]
     for sec, cls in C._SECTIONS.items():
         obj = getattr(veh, sec)
         for f in fields(cls):
             v = getattr(obj, f.name)
             val = Path(v.source).name if isinstance(v, C.AeroTable) else f"{v:g}"
-            out.append(f"| {sec}.{f.name} | {f.metadata['unit']} | {val} | {RULES[f.metadata['rule']]} | "
+            rule = RULES[f.metadata["rule"]]
+            if f"{sec}.{f.name}" in C.RANGES:
+                lo, hi, why = C.RANGES[f"{sec}.{f.name}"]
+                rule += f", {C.range_text(lo, hi)} ({why})"
+            out.append(f"| {sec}.{f.name} | {f.metadata['unit']} | {val} | {rule} | "
                        f"{f.metadata['doc']} |")
     out += ["", "## Aerodynamic table (CSV)", "",
             "Header `mach,CL_alpha_per_rad,CD0,cop_station_m,cop_shape_b`; lines starting with `#`",
             "are comments; at least 4 rows; Mach strictly increasing from >= 0; C_L_alpha and C_D0",
             ">= 0 (zero: no lift, no zero-alpha drag, e.g. a vacuum study), the CoP station > 0",
-            "(station <= length); all finite. Interpolated by a modified Akima spline, end values",
-            "held. Provenance of the built-in table: `launchctl/data/AERO_PROVENANCE.md`.",
+            "(station <= length); all finite; and the column ranges below. Interpolated by a modified",
+            "Akima spline, end values held. Provenance of the built-in table:",
+            "`launchctl/data/AERO_PROVENANCE.md`.", "",
+            "| column | range | why |", "|---|---|---|",
+            *[f"| {col} | {C.range_text(lo, hi)} | {why} |" for col, (lo, hi, why) in C.AERO_RANGES.items()],
+            "",
+            "**The table must cover the flight.** Outside its Mach range the model holds the end",
+            "values, so a flight there flies no data: a flight whose recorded Mach leaves the table's",
+            "range carries an `aero_extrapolated` event (`SimResult.events`: the flight's and the",
+            "table's Mach ranges, the ranges flown outside, the first time outside) and fails the",
+            "verification requirement `aero_table_covers_flight` (`lvctl verify`, the study, every",
+            "Monte Carlo run), reported with the largest Mach flown against the table's last Mach:",
+            "`FAIL aero_table_covers_flight (largest Mach): 13.8 > 0.3 (the aero table spans Mach 0",
+            "to 0.3; its end values are held outside) (nominal set)`. Give rows from Mach 0 to beyond",
+            "the largest Mach flown (the built-in table reaches Mach 30; the flight about Mach 14).", "",
+            "**Paths named in a vehicle file stay in its folder.** `aero.table` is resolved relative",
+            "to the file that names it (a base's table relative to the base), and must resolve,",
+            "symbolic links followed, inside that file's folder or a subfolder: `table =",
+            "\"/etc/passwd\"` or `\"../../x.csv\"` is a `ConfigError` unless the command is given",
+            "`--allow-outside-paths` (`lvctl --allow-outside-paths simulate --vehicle F`; it sets",
+            f"`{C.ALLOW_OUTSIDE_PATHS_ENV}=1`, which the local worker processes inherit; a Dask worker",
+            "needs it in its own environment). A `--set aero.table=...` on the command line is",
+            "relative to the current folder and not restricted. A file that is not a table is",
+            "refused without showing its content: the message names the header it expected and",
+            "where the file differs (`its column 3 is not CD0`), never the file's text.",
             "", VARIANTS.rstrip("\n"),
             "", "## Dispersions", "",
             "`[dispersions]` rows: `name = { distribution = \"normal\" | \"halfnormal\", sigma3 = ..., unit = ... }`",
@@ -136,8 +164,8 @@ Every command follows one convention:
 * **2**: bad input or a run that could not be done: a usage error, a `ConfigError` (a bad
   vehicle, gains, program, requirements or store file, a bad option value), an output that
   exists without `--force`, a file that cannot be read or written, a simulation or trim that
-  cannot be set up, a campaign run that raised, an internal error (its traceback is printed);
-  one line on stderr, nothing half-written;
+  cannot be set up, a campaign run that raised, an internal error (`--debug` prints its
+  traceback); one line on stderr, nothing half-written (see "Errors" below);
 * **130**: interrupted (Ctrl-C); every finished output is kept (a campaign resumes with
   `--resume`).
 
@@ -178,6 +206,56 @@ margins (a check of the linear prediction) and the tornado charts.
 """
 
 
+#: The errors, Ctrl-C and trust sections of docs/cli.md (launchctl/cli.py: main, failure_line,
+#: interrupt_line; launchctl/campaign/probe.py; tests/test_error_boundary.py).
+ERRORS = """## Errors, Ctrl-C and `--debug`
+
+Every failure of every command goes through one boundary (`launchctl.cli.main`): exit
+status 2 and **one line** on stderr that names the file or the option and the cause, never
+a traceback:
+
+| failure | the line |
+|---|---|
+| bad input (`ConfigError`, `TargetingError`, `TrimError`, ...) | the error, naming the key or option and the rule: `lvctl: ConfigError: engine.thrust_sl_N must be > 0, got -1` |
+| a file that cannot be read or written (read-only or full file system, permission, a folder where a file is expected, a path through a regular file) | the file and the cause: `lvctl: 'out/sub/p.npz': Not a directory (NotADirectoryError ENOTDIR)`; a write error without a file name (`ENOSPC` on a write) names the command's file options |
+| SQLite (a store locked, read-only, full or damaged) | `lvctl: campaign store 'mc.sqlite': database or disk is full (sqlite3.OperationalError)` |
+| corrupt JSON or `.npz` that got past the loaders | `lvctl: an input of lvctl design is a corrupt or truncated .npz/zip file (...) (--path p.npz)` |
+| out of memory | `lvctl: out of memory (MemoryError) in lvctl ...: ... (the file options)` |
+| a Dask scheduler that does not answer (closed port, an HTTP port such as the dashboard's, `tls://` without a TLS configuration, `ucx://` without UCX, an `inproc://` address of no scheduler) | refused at once, before a store is created: `lvctl: ConfigError: the Dask scheduler at 'tcp://host:8787' (--scheduler): something answers at this port but sent no Dask handshake within 5 s: not a Dask scheduler ...` |
+| anything else (a bug) | `lvctl: internal error (ZeroDivisionError: ...) in lvctl simulate; the run could not be done; run it again with --debug for the traceback (and report it)` |
+
+`--debug` (a global option, before or after the command: `lvctl --debug simulate ...` or
+`lvctl simulate ... --debug`) prints the Python traceback before that line; the exit status
+is the same.
+
+**Ctrl-C** exits with status 130 and one line saying what was kept and how to go on.
+Outputs are written atomically and a campaign commits each finished run whole, so nothing is
+half-written. For `montecarlo run` the line names the store, the number of runs it keeps
+and the command that resumes it:
+
+```
+lvctl: interrupted (Ctrl-C); the store 'mc.sqlite' keeps 4 of the 12 runs finished so far (each run is committed whole); resume with: lvctl montecarlo run --runs 12 --store mc.sqlite --workers 2 --resume
+```
+
+## Trust
+
+* **A Dask scheduler is trusted.** `montecarlo run --scheduler ADDR` sends the campaign to
+  the cluster and *deserializes what it sends back*: results come as pickles, and
+  unpickling can run any code. A scheduler (or anything that answers at its address) can
+  therefore make `lvctl` run code as you. Point `--scheduler` only at a cluster you run or
+  trust, on a network you trust (or `tls://` with the Dask TLS configuration). Before
+  connecting, `lvctl` checks that something speaking the Dask protocol answers there
+  (`launchctl/campaign/probe.py`); that is a check against mistakes, not a defence.
+* **Vehicle files** name other files (`aero.table`); such a path must resolve inside the
+  folder of the file that names it unless `--allow-outside-paths` is given, and a file
+  that is not what was expected is refused without echoing its content
+  (docs/vehicle-file.md).
+* **Reports escape names.** The vehicle name is user text: the HTML reports escape it, and
+  `margin_report.md` escapes it for Markdown and HTML (`<script>` is written
+  `&lt;script&gt;`), so a viewer that renders inline HTML shows it as text.
+"""
+
+
 def size_limits() -> str:
     """The size-limits section of docs/cli.md, from the limits in the code."""
     from launchctl import cli
@@ -211,7 +289,7 @@ def cli_doc() -> str:
     out = ["# CLI reference", "", "Generated by `python scripts/gen_docs.py` from the argument parser.",
            "Usage and configuration errors print one line on stderr and exit with status 2;",
            "`--json` prints one JSON object; outputs are never overwritten without `--force`.", "",
-           EXIT_STATUS, size_limits(),
+           EXIT_STATUS, ERRORS, size_limits(),
            "```", ap.format_help().rstrip(), "```", ""]
     sub = next(a for a in ap._actions if a.__class__.__name__ == "_SubParsersAction")
     for name, p in sub.choices.items():  # type: ignore[attr-defined]

@@ -357,13 +357,18 @@ def test_unpicklable_run_fn_for_pool(tmp_path):
                      store_path=tmp_path / "l.db", workers=2, quiet=True)
 
 
-def test_progress_bar_only_when_asked(tmp_path, capsys):
+def test_progress_lines_unless_switched_off(tmp_path, capsys):
+    """stderr is not a terminal under pytest: the progress comes as lines (issue 15: a
+    redirected campaign printed nothing), with the count, the rate and the time left."""
     run_campaign(dummy_run, CONFIG, n_runs=5, campaign_seed=1, store_path=tmp_path / "p.db",
                  progress=True)
     err = capsys.readouterr().err
-    assert "ETA" in err and "5/5" in err
+    assert "5/5 runs (100%)" in err and " runs/s" in err and " left" in err and "\r" not in err
     run_campaign(dummy_run, CONFIG, n_runs=5, campaign_seed=1, store_path=tmp_path / "q.db")
-    assert capsys.readouterr().err == ""  # stderr is not a terminal under pytest
+    assert "5/5 runs" in capsys.readouterr().err  # the default: shown
+    run_campaign(dummy_run, CONFIG, n_runs=5, campaign_seed=1, store_path=tmp_path / "s.db",
+                 progress=False)
+    assert capsys.readouterr().err == ""
     run_campaign(dummy_run, CONFIG, n_runs=5, campaign_seed=1, store_path=tmp_path / "r.db",
                  progress=True, quiet=True)
     assert capsys.readouterr().err == ""

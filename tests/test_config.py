@@ -181,9 +181,17 @@ def test_copied_vehicle_loads_with_same_hash(tmp_path, vehicle):
     assert v2.to_dict() == vehicle.to_dict()
 
 
-def test_absolute_aero_path(tmp_path, vehicle):
+def test_absolute_aero_path(tmp_path, vehicle, monkeypatch):
+    """A table outside the vehicle file's folder is refused unless --allow-outside-paths
+    (its environment variable) is in force."""
+    from launchctl.config import ALLOW_OUTSIDE_PATHS_ENV
+
     text = set_key(TOML_TEXT, "aero", "table", f'"{PACKAGED_CSV.as_posix()}"')
-    v2 = load_vehicle(write_vehicle(tmp_path, text, csv_text=None))
+    path = write_vehicle(tmp_path, text, csv_text=None)
+    monkeypatch.delenv(ALLOW_OUTSIDE_PATHS_ENV, raising=False)
+    expect_error(path, "aero.table", "outside the folder", "--allow-outside-paths")
+    monkeypatch.setenv(ALLOW_OUTSIDE_PATHS_ENV, "1")
+    v2 = load_vehicle(path)
     assert np.array_equal(v2.aero.table.cd0, vehicle.aero.table.cd0)
 
 
@@ -315,8 +323,13 @@ BAD_TABLES = [
     ("negative-cl-alpha", make_csv(rows=_set_cell(_ROWS, 4, 1, "-1e-9")), ("aero.table", "CL_alpha_per_rad", ">= 0")),
     ("zero-cop", make_csv(rows=_set_cell(_ROWS, 4, 3, "0")), ("aero.table", "cop_station_m", "> 0")),
     ("negative-mach", make_csv(rows=_set_cell(_ROWS, 0, 0, "-0.1")), ("aero.table", "mach", ">= 0")),
-    ("wrong-header", make_csv(header=_HEADER.replace("CD0", "Cd_0")), ("aero.table", "header must be", "Cd_0")),
-    ("missing-column", make_csv(header=_HEADER.rsplit(",", 1)[0]), ("aero.table", "header must be")),
+    ("wrong-header", make_csv(header=_HEADER.replace("CD0", "Cd_0")), ("aero.table", "header must be", "its column 3 is not CD0")),
+    ("missing-column", make_csv(header=_HEADER.rsplit(",", 1)[0]), ("aero.table", "header must be", "4 columns, not 5")),
+    ("cop-shape-huge", make_csv(rows=_set_cell(_ROWS, 2, 4, "1e300")), ("aero.table", "cop_shape_b", "in [-2, 2]")),
+    ("cop-shape-negative", make_csv(rows=_set_cell(_ROWS, 2, 4, "-3")), ("aero.table", "cop_shape_b", "in [-2, 2]")),
+    ("mach-huge", make_csv(rows=_ROWS[:-1] + ["1e300,2.00,0.250,29.00,-0.30"]), ("aero.table", "mach", "<= 100")),
+    ("cl-alpha-huge", make_csv(rows=_set_cell(_ROWS, 4, 1, "1e300")), ("aero.table", "CL_alpha_per_rad", "<= 50")),
+    ("cd0-huge", make_csv(rows=_set_cell(_ROWS, 4, 2, "1e300")), ("aero.table", "CD0", "<= 10")),
     ("short-row", make_csv(rows=[_ROWS[0].rsplit(",", 1)[0]] + _ROWS[1:]), ("aero.table", "row 1", "columns")),
     ("too-few-rows", make_csv(rows=_ROWS[:3]), ("aero.table", "at least 4 rows", "got 3")),
     ("header-only", make_csv(rows=[]), ("aero.table", "at least 4 rows", "got 0")),

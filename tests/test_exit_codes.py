@@ -139,7 +139,8 @@ def test_no_command_and_no_action_are_usage_errors(capsys):
 
 def test_ctrl_c_is_130_and_an_internal_error_is_2(capsys, monkeypatch):
     """A KeyboardInterrupt in any command exits 130 with one line; an unexpected exception (a
-    bug) exits 2 with its traceback, not 1 (which means "a requirement failed")."""
+    bug) exits 2, not 1 (which means "a requirement failed"), with one line saying "internal
+    error"; ``--debug`` adds its traceback."""
     import launchctl.cli
 
     def interrupted(a):
@@ -154,7 +155,10 @@ def test_ctrl_c_is_130_and_an_internal_error_is_2(capsys, monkeypatch):
 
     monkeypatch.setattr(launchctl.cli, "_cmd_simulate", broken)
     rc, _, err = _cli(capsys, ["simulate", "--until", "1"])
-    assert rc == 2 and "Traceback" in err and "internal error (ZeroDivisionError)" in err.strip().splitlines()[-1]
+    assert rc == 2 and "Traceback" not in err and err.count("\n") == 1
+    assert "internal error (ZeroDivisionError: boom)" in err and "--debug" in err
+    rc, _, err = _cli(capsys, ["--debug", "simulate", "--until", "1"])
+    assert rc == 2 and "Traceback" in err and "internal error (ZeroDivisionError: boom)" in err.strip().splitlines()[-1]
 
 
 # ------------------------------------------------------------------------------ simulate

@@ -43,7 +43,8 @@ def _good_metrics() -> dict:
     m = {f"{k}_angle_error_{a}_deg": 0.1 for k in ("max", "rms") for a in ("psi", "theta", "phi")}
     m.update(max_alpha_deg=1.0, max_qalpha_Pa_deg=1.0e4, max_lift_N=1.0e3, saturation_fraction=0.0,
              max_nozzle_angle_deg=1.0, max_abs_x_m=10.0, burnout_altitude_m=120_000.0,
-             burnout_flight_path_angle_deg=20.0, success=True)
+             burnout_flight_path_angle_deg=20.0, success=True, min_mach=0.0, max_mach=13.8,
+             aero_table_mach_min=0.0, aero_table_mach_max=30.0)
     return m
 
 
@@ -52,7 +53,8 @@ _DECIDES = {"max_angle_error_theta_deg": "attitude_error_max", "rms_angle_error_
             "max_alpha_deg": "alpha", "max_qalpha_Pa_deg": "qalpha", "max_lift_N": "lift",
             "saturation_fraction": "nozzle_saturation", "max_nozzle_angle_deg": "nozzle_saturation",
             "max_abs_x_m": "out_of_plane", "burnout_altitude_m": "burnout_target",
-            "burnout_flight_path_angle_deg": "burnout_target", "success": "completed"}
+            "burnout_flight_path_angle_deg": "burnout_target", "success": "completed",
+            "max_mach": "aero_table_covers_flight", "aero_table_mach_max": "aero_table_covers_flight"}
 
 
 @pytest.mark.parametrize("bad", [None, math.nan, math.inf, "n/a", "missing"])
@@ -76,10 +78,14 @@ def test_check_fails_a_null_metric_instead_of_raising(key, bad):
 
 def test_check_of_no_metrics_fails_everything():
     got = VerificationRequirements().check({}, BurnoutTarget(), 0.1)
-    assert len(got) == 9 and not any(got.values())
+    assert len(got) == 10 and not any(got.values())
 
 
-def test_verify_of_a_diverging_flight_exits_1_with_fail_lines(capsys):
+def test_verify_of_a_diverging_flight_exits_1_with_fail_lines(capsys, monkeypatch):
+    import launchctl.config
+
+    # the range rule refuses a 1e300 m/s wind at load (exit 2); lifted here, it diverges the flight
+    monkeypatch.delitem(launchctl.config.RANGES, "wind.peak_speed_mps")
     rc, out, err = _cli(capsys, ["verify", "--controller", "pid", "--set", "wind.peak_speed_mps=1e300"])
     assert rc == 1, (rc, err[-2000:])
     assert "Traceback" not in err and "internal error" not in err, err
@@ -88,7 +94,12 @@ def test_verify_of_a_diverging_flight_exits_1_with_fail_lines(capsys):
     assert "VERIFICATION FAILED: 2 of 2 runs" in out
 
 
-def test_campaign_of_diverging_runs_records_them(tmp_path, capsys):
+def test_campaign_of_diverging_runs_records_them(tmp_path, capsys, monkeypatch):
+    import launchctl.config
+
+    # without the range rule of wind.peak_speed_mps the 1e300 m/s draws are flown (and diverge);
+    # with it they are invalid draws (tests below)
+    monkeypatch.delitem(launchctl.config.RANGES, "wind.peak_speed_mps")
     store = tmp_path / "div.db"
     rc, out, err = _cli(capsys, ["montecarlo", "run", "--runs", "2", "--store", str(store), "--quiet", "--json",
                                  "--set", "dispersions.wind_peak.sigma3=1e300"])
@@ -126,7 +137,7 @@ def test_cg_beyond_the_vehicle_is_an_invalid_draw_and_the_campaign_goes_on(tmp_p
             assert msg.startswith(f"invalid draw: draw.cg_station = {r.metrics['draw.cg_station']:.6g} m gives "
                                   "mass.structure_cg_m must be "), msg
             assert ("<= geometry.length_m" in msg) if cg > L else ("> 0" in msg), msg
-            assert not any(r.passes.values()) and len(r.passes) == 9
+            assert not any(r.passes.values()) and len(r.passes) == 10
             assert all(r.metrics[k] is None for k in ("max_alpha_deg", "max_lift_N", "burnout_altitude_m"))
             assert not r.histories
         else:

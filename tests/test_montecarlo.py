@@ -32,7 +32,7 @@ from launchctl.montecarlo_report import (
 SEED = 11
 N_RUNS = 6
 REQUIREMENTS = ("attitude_error_max", "attitude_error_rms", "alpha", "qalpha", "lift", "nozzle_saturation",
-                "out_of_plane", "burnout_target", "completed")
+                "out_of_plane", "burnout_target", "completed", "aero_table_covers_flight")
 
 
 def _run(store: Path, *extra: str, runs: int = N_RUNS) -> int:

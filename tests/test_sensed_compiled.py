@@ -92,6 +92,15 @@ def test_compiled_filter_equals_filterpy(flights):
     print(f"{law}: sigmas max rel diff {ds:.3g}")
     assert ds <= TOL_SIGMA_REL
     assert np.allclose(hc["nees"], hp["nees"], rtol=1e-8, atol=0.0)
+    # the raw sensor samples (diagnostics): the same gyro rates and attitude measurements,
+    # the latter on the same ticks (NaN between)
+    assert hc["gyro"].shape == hp["gyro"].shape == (n, 3) and hc["att_meas"].shape == hp["att_meas"].shape == (n, 4)
+    assert np.array_equal(np.isnan(hc["att_meas"]), np.isnan(hp["att_meas"]))
+    assert 0 < int(np.isfinite(hp["att_meas"][:, 0]).sum()) < n
+    for k in ("gyro", "att_meas"):
+        d = float(np.nanmax(np.abs(hc[k] - hp[k])))
+        print(f"{law}: {k} max |diff| {d:.3g}")
+        assert d <= TOL_STATE, k
     # the end state of the objects: estimator, covariance, sensors, generator, law, delay line
     ec, ep = fcc.est, fcp.est
     assert np.max(np.abs(ec.q - ep.q)) <= TOL_STATE
@@ -127,7 +136,7 @@ def test_verify_run_flies_the_compiled_path(flights):
     run = verify_run(law, seed=seed, feedback="estimated", diagnostics=True)
     assert np.array_equal(run.result.x, rc.x)
     for k, v in fcc.estimate_history().items():
-        assert np.array_equal(run.estimate[k], v), k
+        assert np.array_equal(run.estimate[k], v, equal_nan=True), k  # att_meas: NaN between measurements
 
 
 def test_nees_consistency_of_the_compiled_filter(vehicle, program):

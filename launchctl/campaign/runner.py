@@ -51,8 +51,6 @@ import multiprocessing
 import numbers
 import pickle
 import re
-import shutil
-import sys
 import time
 import traceback
 import uuid
@@ -66,15 +64,16 @@ from typing import Any
 import numpy as np
 
 from ..errors import ConfigError, SimulationError
+from ..progress import progress_bar
 from .stats import clopper_pearson_lower
 from .store import (
     CampaignStore,
     RunRecord,
     StoreLock,
-    _seed_from_info,
-    _seed_info,
     canonical_json,
     run_seed,
+    seed_from_info,
+    seed_info,
 )
 
 __all__ = [
@@ -125,7 +124,7 @@ def _execute(run_fn: RunFn, index: int, seed: dict[str, Any], config: dict[str, 
              keep: bool) -> _Outcome:
     """Run one run and turn its result into a record; exceptions come back as text."""
     try:
-        ss = _seed_from_info(seed)
+        ss = seed_from_info(seed)
         t0 = time.perf_counter()
         result = run_fn(index, ss, config)
         wall = time.perf_counter() - t0
@@ -198,60 +197,6 @@ def _check_address(address: str) -> str:
     return a
 
 
-# ----------------------------------------------------------------------- progress bar
-class _Progress:
-    """A one-line progress bar with rate and ETA on stderr (only when enabled)."""
-
-    def __init__(self, label: str, total: int, already: int, enabled: bool) -> None:
-        self.label, self.total, self.already, self.enabled = label, total, already, enabled
-        self.done = 0
-        self.t0 = time.perf_counter()
-        self._last = 0.0
-        if enabled:
-            self._draw(force=True)
-
-    def update(self) -> None:
-        self.done += 1
-        if self.enabled:
-            self._draw(force=self.already + self.done >= self.total)
-
-    def _draw(self, force: bool = False) -> None:
-        now = time.perf_counter()
-        if not force and now - self._last < 0.1:
-            return
-        self._last = now
-        n = self.already + self.done
-        el = now - self.t0
-        rate = self.done / el if el > 0 and self.done else 0.0
-        left = self.total - n
-        eta = _hms(left / rate) if rate > 0 else "?"
-        frac = n / self.total if self.total else 1.0
-        tail = f" {n}/{self.total} {100 * frac:5.1f}% {rate:6.1f} run/s ETA {eta} "
-        cols = shutil.get_terminal_size((80, 20)).columns
-        width = max(10, min(40, cols - len(self.label) - len(tail) - 4))
-        fill = int(round(frac * width))
-        line = f"\r{self.label} [{'#' * fill}{'.' * (width - fill)}]{tail}"
-        sys.stderr.write(line[: cols + 1] if cols > 20 else line)
-        sys.stderr.flush()
-
-    def close(self) -> None:
-        if self.enabled:
-            if self.already + self.done < self.total:
-                self._draw(force=True)
-            el = time.perf_counter() - self.t0
-            sys.stderr.write(f"\n{self.label}: {self.done} runs in {_hms(el)}\n")
-            sys.stderr.flush()
-
-
-def _hms(s: float) -> str:
-    if not math.isfinite(s):
-        return "?"
-    s = int(round(s))
-    h, rem = divmod(s, 3600)
-    m, sec = divmod(rem, 60)
-    return f"{h}:{m:02d}:{sec:02d}" if h else f"{m}:{sec:02d}"
-
-
 # ----------------------------------------------------------------------- summary
 @dataclass(frozen=True)
 class RequirementStats:
@@ -284,7 +229,7 @@ class WorstRun:
     failed: list[str]
 
     def seed_sequence(self) -> np.random.SeedSequence:
-        return _seed_from_info(self.seed)
+        return seed_from_info(self.seed)
 
     def to_dict(self) -> dict[str, Any]:
         return {"index": self.index, "seed": self.seed, "status": self.status,
@@ -543,10 +488,13 @@ def _connect(address: str, timeout_s: float) -> Any:
         from distributed import Client
     except ImportError:  # pragma: no cover - distributed is a test dependency
         raise ConfigError("scheduler_address needs the 'distributed' package (pip install distributed)") from None
+    from .probe import probe_scheduler
+
+    probe_scheduler(address, min(timeout_s, 5.0))  # no scheduler there: refused now, not after the timeout
     try:
         return Client(address, timeout=timeout_s, set_as_default=False)
-    except (OSError, TimeoutError) as exc:
-        raise ConfigError(f"cannot connect to the Dask scheduler at {address!r} ({exc})") from None
+    except Exception as exc:  # noqa: BLE001 - OSError, TimeoutError, and distributed's TypeError, ValueError
+        raise ConfigError(f"cannot connect to the Dask scheduler at {address!r} ({type(exc).__name__}: {exc})") from None
 
 
 def _fn_name(fn: Any) -> str:
@@ -599,8 +547,10 @@ def run_campaign(run_fn: RunFn, config: Mapping[str, Any], *, n_runs: int, campa
         Overwrite an existing store (without it, and without ``resume``, an existing store
         is a ConfigError).
     progress, quiet
-        ``progress=None``: a progress bar with ETA on stderr if stderr is a terminal;
-        True/False force it on/off. ``quiet=True``: no output at all.
+        Progress on stderr (:func:`launchctl.progress.progress_bar`, tqdm): the runs
+        done, the rate and the time left, as a bar on a terminal and otherwise as a line
+        every few seconds. ``progress=None`` or True: shown; False: not shown.
+        ``quiet=True``: no output at all.
     keep_histories
         True: store every history the run function returns; False: none; a collection
         of run indices: only those runs' histories.
@@ -682,7 +632,7 @@ def run_campaign(run_fn: RunFn, config: Mapping[str, Any], *, n_runs: int, campa
         if ctx_name not in methods:
             raise ConfigError(f"mp_context must be one of {methods}, got {ctx_name!r}")
     path = Path(store_path)
-    show = (not quiet) and (progress if progress is not None else sys.stderr.isatty())
+    show = (not quiet) and progress is not False
 
     if mode == "dask" and client is None:
         client = _connect(address, connect_timeout_s)
@@ -724,11 +674,11 @@ def run_campaign(run_fn: RunFn, config: Mapping[str, Any], *, n_runs: int, campa
             for start in range(0, n, 65536):
                 for j in np.flatnonzero(todo[start:start + 65536]):
                     i = start + int(j)
-                    s = _seed_info(run_seed(seed, i))
+                    s = seed_info(run_seed(seed, i))
                     seeds[i] = s
                     yield i, s, keep_all or i in keep_set
 
-        bar = _Progress(store.name, n, n_skipped, bool(show) and n_missing > 0)
+        bar = progress_bar(n, f"campaign {store.name}", "runs", initial=n_skipped, enabled=show and n_missing > 0)
         if mode == "serial":
             outcomes = _serial(run_fn, cfg, jobs())
         elif mode == "processes":

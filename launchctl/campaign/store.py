@@ -223,7 +223,9 @@ def run_seed(campaign_seed: int, index: int) -> np.random.SeedSequence:
     return np.random.SeedSequence(campaign_seed, spawn_key=(index,))
 
 
-def _seed_info(ss: np.random.SeedSequence) -> dict[str, Any]:
+def seed_info(ss: np.random.SeedSequence) -> dict[str, Any]:
+    """A seed sequence as plain JSON data (entropy, spawn key, pool size): what the store
+    keeps per run, so that the run can be flown again bit for bit."""
     ent = ss.entropy
     if not isinstance(ent, int):  # a sequence of ints (not made by this engine, but valid)
         ent = [int(e) for e in np.atleast_1d(np.asarray(ent, dtype=object))]
@@ -231,7 +233,8 @@ def _seed_info(ss: np.random.SeedSequence) -> dict[str, Any]:
             "pool_size": int(ss.pool_size)}
 
 
-def _seed_from_info(info: Mapping[str, Any]) -> np.random.SeedSequence:
+def seed_from_info(info: Mapping[str, Any]) -> np.random.SeedSequence:
+    """The seed sequence of :func:`seed_info`'s data."""
     return np.random.SeedSequence(info["entropy"], spawn_key=tuple(info["spawn_key"]),
                                   pool_size=info["pool_size"])
 
@@ -309,7 +312,7 @@ class RunRecord:
 
     def seed_sequence(self) -> np.random.SeedSequence:
         """The run's :class:`numpy.random.SeedSequence` (replays the run alone)."""
-        return _seed_from_info(self.seed)
+        return seed_from_info(self.seed)
 
     def result_key(self) -> str:
         """Canonical JSON of the deterministic part (index, seed, status, metrics, passes)."""
@@ -394,7 +397,7 @@ class RunRecord:
                 h = _as_history(value, f"{where}: histories[{name!r}]")
                 if keep_histories:
                     hist[name] = h
-        info = dict(seed) if isinstance(seed, Mapping) else _seed_info(seed)
+        info = dict(seed) if isinstance(seed, Mapping) else seed_info(seed)
         return cls(index=int(index), seed=info, status=status, metrics=metrics,
                    passes=passes, wall_s=float(wall_s),
                    finished_utc=finished_utc or _utc_now(),
@@ -667,7 +670,7 @@ class CampaignStore:
             raise self._damaged(f"{w}: seed_entropy must hold entropy, spawn_key and pool_size, has "
                                 f"{', '.join(sorted(seed)) or 'nothing'}")
         if self.seeding == SEEDING:
-            want = _seed_info(run_seed(self.campaign_seed, i))
+            want = seed_info(run_seed(self.campaign_seed, i))
             if seed != want:
                 raise self._damaged(f"{w}: seed_entropy must be the campaign's seed of run {i} "
                                     f"({json.dumps(want)}), got {json.dumps(seed)[:200]}")

@@ -87,7 +87,9 @@ def rk4_step(t: float, x: np.ndarray, u: np.ndarray, h: float, p: np.ndarray, br
 
 
 @njit(cache=True)
-def _measure(x: np.ndarray, meas: np.ndarray) -> None:
+def measurement_from_state(x: np.ndarray, meas: np.ndarray) -> None:
+    """What the flight computer senses of the true state ``x``: ``meas`` = (psi, theta,
+    phi, p, q, r), the Euler angles of ``q_EB`` (rad) and the body rates (rad/s)."""
     psi, theta, phi = euler_from_quat(x[6:10])
     meas[0] = psi
     meas[1] = theta
@@ -181,7 +183,7 @@ def run_loop(t0: float, x0: np.ndarray, step0: int, n_steps_max: int, dt: float,
         if step % ctrl_every == 0:
             eom(t, x, u, p, breaks, coefs, nz, xn, aux)
             guidance_ref(guid_code, gparams, t, x, aux, u, ref)
-            _measure(x, meas)
+            measurement_from_state(x, meas)
             fcs_step(fcs_code, cparams, cstate, t, ctrl_every * dt, meas, ref, cmd)
             if max_att_err < math.inf:
                 attitude_error_body(meas, ref, errv)
@@ -293,5 +295,5 @@ def run_loop(t0: float, x0: np.ndarray, step0: int, n_steps_max: int, dt: float,
     if status != NONFINITE:
         eom(t, x, u, p, breaks, coefs, nz, xn, aux)
         guidance_ref(guid_code, gparams.copy(), t, x, aux, u, ref_out)
-        _measure(x, meas_out)
+        measurement_from_state(x, meas_out)
     return n_out, status, t, k + 1

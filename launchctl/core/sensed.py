@@ -59,7 +59,7 @@ from .frames import (
     quat_rotation_error,
     quat_small,
 )
-from .integrator import RUNNING, _measure, run_loop
+from .integrator import RUNNING, measurement_from_state, run_loop
 from .model import N_AUX, N_STATE, NZ_TURB_VEL, eom, turbulence_update
 
 # integer state and configuration ``fi``
@@ -321,11 +321,13 @@ def fc_estimate(t: float, q_true: np.ndarray, w_true: np.ndarray, fi: np.ndarray
                 fs: np.ndarray, P: np.ndarray, F: np.ndarray, Q: np.ndarray, H: np.ndarray, R: np.ndarray,
                 truth_q: np.ndarray, truth_w: np.ndarray, dq_buf: np.ndarray, rn: np.ndarray,
                 log_t: np.ndarray, log_euler: np.ndarray, log_rates: np.ndarray, log_bias: np.ndarray,
-                log_nees: np.ndarray, log_err: np.ndarray, log_sig: np.ndarray, m_out: np.ndarray,
-                wk: np.ndarray) -> None:
+                log_nees: np.ndarray, log_err: np.ndarray, log_sig: np.ndarray, log_gyro: np.ndarray,
+                log_att: np.ndarray, m_out: np.ndarray, wk: np.ndarray) -> None:
     """One tick of sensors and estimator on the true attitude ``q_true`` and rates ``w_true``:
     :meth:`launchctl.flight_computer.EstimatingFlightComputer.estimate`. Writes the estimated
-    (psi, theta, phi, p, q, r) into ``m_out`` and records the tick. ``wk``: scratch
+    (psi, theta, phi, p, q, r) into ``m_out`` and records the tick (with diagnostics also
+    the raw samples: the gyro's rates into ``log_gyro`` and the attitude measurement
+    ``q_EB`` into ``log_att``, NaN on the ticks without one). ``wk``: scratch
     (:func:`workspace`)."""
     k = fi[FI_K]
     n = delay_push(truth_q, fi[FI_NTRUTH], q_true)
@@ -349,7 +351,9 @@ def fc_estimate(t: float, q_true: np.ndarray, w_true: np.ndarray, fi: np.ndarray
         fi[FI_NDQ] = 0
     else:
         fi[FI_NDQ] = mekf_predict(fs, P, F, Q, dq_buf, fi[FI_NDQ], gyro, fp[FP_DT], wk)
-    if k % fi[FI_ATT_EVERY] == 0:
+    measured = k % fi[FI_ATT_EVERY] == 0
+    qm = np.full(4, np.nan)
+    if measured:
         ia = max(0, n - 1 - fi[FI_ATT_LAG])
         qm = attitude_sample(truth_q[ia], fs[FS_MIS:FS_MIS + 3], rn, ir, fp[FP_ATT_SIGMA])
         ir += 3
@@ -381,6 +385,10 @@ def fc_estimate(t: float, q_true: np.ndarray, w_true: np.ndarray, fi: np.ndarray
                 log_nees[j] = np.dot(e, np.linalg.solve(P, e))
                 for i in range(9):
                     log_sig[j, i] = math.sqrt(P[i, i])
+                for i in range(3):
+                    log_gyro[j, i] = gyro[i]
+                for i in range(4):
+                    log_att[j, i] = qm[i]
             fi[FI_NLOG] = j + 1
     fi[FI_K] = k + 1
 
@@ -391,7 +399,8 @@ def fc_update(t: float, meas: np.ndarray, ref: np.ndarray, cparams: np.ndarray, 
               Q: np.ndarray, H: np.ndarray, R: np.ndarray, truth_q: np.ndarray, truth_w: np.ndarray,
               dq_buf: np.ndarray, rn: np.ndarray, log_t: np.ndarray, log_euler: np.ndarray,
               log_rates: np.ndarray, log_bias: np.ndarray, log_nees: np.ndarray, log_err: np.ndarray,
-              log_sig: np.ndarray, cmd: np.ndarray, wk: np.ndarray) -> bool:
+              log_sig: np.ndarray, log_gyro: np.ndarray, log_att: np.ndarray, cmd: np.ndarray,
+              wk: np.ndarray) -> bool:
     """The flight-computer hook (:meth:`~launchctl.flight_computer.EstimatingFlightComputer.update`):
     estimate, then the law (:func:`~launchctl.core.fcs.fcs_step`, from zero commands like
     ``CompiledLawController.step``) on the estimate. Writes ``cmd``; returns False when the law's commands
@@ -399,7 +408,7 @@ def fc_update(t: float, meas: np.ndarray, ref: np.ndarray, cparams: np.ndarray, 
     m = wk[0, 8, 0:6]
     q_true = quat_from_euler(meas[0], meas[1], meas[2])
     fc_estimate(t, q_true, meas[3:6], fi, fp, fs, P, F, Q, H, R, truth_q, truth_w, dq_buf, rn,
-                log_t, log_euler, log_rates, log_bias, log_nees, log_err, log_sig, m, wk)
+                log_t, log_euler, log_rates, log_bias, log_nees, log_err, log_sig, log_gyro, log_att, m, wk)
     c = wk[0, 7, 0:3]
     c[:] = 0.0
     code = fi[FI_LAW]
@@ -416,7 +425,7 @@ def estimate_series(t: np.ndarray, q_true: np.ndarray, w_true: np.ndarray, fi: n
                     R: np.ndarray, truth_q: np.ndarray, truth_w: np.ndarray, dq_buf: np.ndarray,
                     rn: np.ndarray, log_t: np.ndarray, log_euler: np.ndarray, log_rates: np.ndarray,
                     log_bias: np.ndarray, log_nees: np.ndarray, log_err: np.ndarray,
-                    log_sig: np.ndarray) -> None:
+                    log_sig: np.ndarray, log_gyro: np.ndarray, log_att: np.ndarray) -> None:
     """:func:`fc_estimate` at every record of a recorded truth (``t`` (n), ``q_true`` (n, 4),
     ``w_true`` (n, 3)): the estimator alone, as :func:`launchctl.flight_computer.nees_campaign`
     runs it. ``cparams`` and ``cstate`` are not needed (no law); the rest as in :func:`run_sensed`."""
@@ -424,7 +433,8 @@ def estimate_series(t: np.ndarray, q_true: np.ndarray, w_true: np.ndarray, fi: n
     wk = workspace()
     for k in range(t.shape[0]):
         fc_estimate(t[k], q_true[k], w_true[k], fi, fp, fs, P, F, Q, H, R, truth_q, truth_w, dq_buf, rn,
-                    log_t, log_euler, log_rates, log_bias, log_nees, log_err, log_sig, m, wk)
+                    log_t, log_euler, log_rates, log_bias, log_nees, log_err, log_sig, log_gyro, log_att,
+                    m, wk)
 
 
 @njit(cache=True)
@@ -441,13 +451,14 @@ def run_sensed(t0: float, xs: np.ndarray, step0: int, n_steps: int, dt: float, p
                R: np.ndarray, truth_q: np.ndarray, truth_w: np.ndarray, dq_buf: np.ndarray,
                rn: np.ndarray, log_t: np.ndarray, log_euler: np.ndarray, log_rates: np.ndarray,
                log_bias: np.ndarray, log_nees: np.ndarray, log_err: np.ndarray,
-               log_sig: np.ndarray) -> tuple[int, int, float]:
+               log_sig: np.ndarray, log_gyro: np.ndarray, log_att: np.ndarray) -> tuple[int, int, float]:
     """A whole flight on the compiled estimating flight computer (one call).
 
     The arguments up to ``turb`` are those of ``launchctl.sim._run_python_hook`` (the
     flight); then the law (``cparams``, ``cstate``, its code in ``fi``) and the flight
     computer's state of the module docstring, updated in place, and the per-tick
-    records (sized to the ticks, or empty when not recording). Like the Python driver,
+    records (sized to the ticks, or empty when not recording; the diagnostics ones,
+    ``log_nees`` to ``log_att``, empty without diagnostics). Like the Python driver,
     :func:`~launchctl.core.integrator.run_loop` is called one flight-computer period
     at a time with the hold law, the flight computer's commands held in ``cmd``; the
     measurement and reference handed to it are the ones ``run_loop`` returns at the end
@@ -485,11 +496,12 @@ def run_sensed(t0: float, xs: np.ndarray, step0: int, n_steps: int, dt: float, p
     eom(t, x, u, p, breaks, coefs, row, xd, aux)
     # a scratch copy: the first segment's first tick advances the guidance state (once)
     guidance_ref(guid_code, gparams.copy(), t, x, aux, u, ref)
-    _measure(x, meas)
+    measurement_from_state(x, meas)
     wk = workspace()
     while done < n_steps:
         ok = fc_update(t, meas, ref, cparams, cstate, fi, fp, fs, P, F, Q, H, R, truth_q, truth_w,
-                       dq_buf, rn, log_t, log_euler, log_rates, log_bias, log_nees, log_err, log_sig, cmd, wk)
+                       dq_buf, rn, log_t, log_euler, log_rates, log_bias, log_nees, log_err, log_sig,
+                       log_gyro, log_att, cmd, wk)
         if not ok:
             fi[FI_BAD] = 1
             for i in range(N_STATE):

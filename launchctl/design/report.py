@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import base64
 import datetime as _dt
-import html
 import json
 import math
 import platform
@@ -34,6 +33,11 @@ import numpy as np
 
 from ..control import LOOPS
 from ..errors import ConfigError
+from ..html import REPORT_CSS as _CSS
+from ..html import escape as _h
+from ..html import html_table as _html_table
+from ..html import md_escape
+from ..html import md_table as _md_table
 from ..io import json_safe
 from ..laws import get_law, law_names
 from .loops import open_loop
@@ -504,38 +508,6 @@ def _loop_text(results: Mapping[str, DesignResult], vehicle: Any) -> list[tuple[
 
 
 # ----------------------------------------------------------------------------- HTML / MD
-_CSS = """
-body{font-family:system-ui,-apple-system,Segoe UI,Helvetica,Arial,sans-serif;margin:1.5em auto;
-max-width:1500px;padding:0 1em;color:#1d1d1d;line-height:1.4}
-h1{font-size:1.6em}h2{border-bottom:2px solid #ccc;padding-bottom:.2em;margin-top:1.8em}
-table{border-collapse:collapse;margin:.6em 0;font-size:.86em}
-th,td{border:1px solid #bbb;padding:.2em .45em;text-align:right}
-th{background:#eee;position:sticky;top:0}
-td.l,th.l{text-align:left}
-td.ok{background:#d8f0dc}td.fail{background:#f6c9cd;font-weight:bold}
-.verdict{padding:.6em 1em;border-radius:6px;margin:.4em 0;font-size:1.08em}
-.verdict.ok{background:#d8f0dc;border:1px solid #3c9a4e}
-.verdict.fail{background:#f6c9cd;border:1px solid #b3261e}
-.small{font-size:.8em;color:#444}
-figure{margin:1em 0}figure img{max-width:100%;border:1px solid #ddd}
-figcaption{font-size:.85em;color:#333}
-.scroll{overflow-x:auto}
-dl dt{font-weight:bold;margin-top:.5em}
-"""
-
-
-def _h(s: Any) -> str:
-    return html.escape(str(s))
-
-
-def _cell(val: str, ok: bool | None, *, left: bool = False) -> str:
-    cls = [] if ok is None else ["ok" if ok else "fail"]
-    if left:
-        cls.append("l")
-    c = f' class="{" ".join(cls)}"' if cls else ""
-    return f"<td{c}>{_h(val)}</td>"
-
-
 def _slice_cells(path: Any, res: DesignResult, i: int) -> list[tuple[str, bool | None]]:
     cells: list[tuple[str, bool | None]] = []
     for lp in LOOPS:
@@ -580,28 +552,6 @@ def _req_rows(path: Any, results: Mapping[str, DesignResult]) -> tuple[list[str]
             cells += [(row["worst_text"] + unit, None), (where, None), (res_txt, bool(row["pass"]))]
         rows.append(cells)
     return hdr, rows
-
-
-def _html_table(hdr: Sequence[str], rows: Sequence[Sequence[tuple[str, bool | None]]], n_left: int = 1) -> str:
-    out = ['<div class="scroll"><table><thead><tr>']
-    left = ' class="l"'
-    out += [f"<th{left if k < n_left else ''}>{_h(h)}</th>" for k, h in enumerate(hdr)]
-    out.append("</tr></thead><tbody>")
-    for row in rows:
-        out.append("<tr>" + "".join(_cell(v, ok, left=k < n_left) for k, (v, ok) in enumerate(row)) + "</tr>")
-    out.append("</tbody></table></div>")
-    return "".join(out)
-
-
-def _md_table(hdr: Sequence[str], rows: Sequence[Sequence[tuple[str, bool | None]]]) -> str:
-    def cell(v: str, ok: bool | None) -> str:
-        v = v.replace("|", "\\|")
-        return f"**{v} FAIL**" if ok is False else v
-
-    lines = ["| " + " | ".join(h.replace("|", "\\|") for h in hdr) + " |",
-             "|" + "|".join("---" for _ in hdr) + "|"]
-    lines += ["| " + " | ".join(cell(v, ok) for v, ok in row) + " |" for row in rows]
-    return "\n".join(lines)
 
 
 def _slice_table(path: Any, res: DesignResult) -> tuple[list[str], list[list[tuple[str, bool | None]]]]:
@@ -919,13 +869,16 @@ def _build_documents(path: Any, results: Mapping[str, DesignResult], vehicle: An
     verdicts += [("verdict", ("Attitude loop alone (each channel broken alone, reference held): "
                               if flown else "") + doc["laws"][law]["verdict"], results[law].all_pass) for law in laws]
     ops = operating_points(path)
-    intro = (f"Vehicle: {getattr(vehicle, 'name', '?')} (config hash {doc['config_hash']}). "
+    vname = str(getattr(vehicle, "name", "?"))
+    intro = (f"Vehicle: {vname} (config hash {doc['config_hash']}). "
              f"Linear path: {n} slices from t = {path.slices[0].data['t_s']:.2f} s to "
              f"{path.slices[-1].data['t_s']:.2f} s; operating points shown in the frequency plots: "
              + ", ".join(f"{lab} t = {path.slices[i].data['t_s']:.2f} s" for lab, i in ops) + ". "
              f"Generated {doc['created_utc']} with launchctl {doc['versions'].get('launchctl')}, "
              f"python-control {doc['versions'].get('control')}.")
-    sections.append(("Verdict", [*verdicts, ("p", intro)] + [("p", "Note: " + s) for s in doc["notes"]]))
+    # the Markdown twin of the intro: the vehicle name (user text) escaped for Markdown and HTML
+    intro_md = intro.replace(f"Vehicle: {vname} (", f"Vehicle: {md_escape(vname)} (", 1)
+    sections.append(("Verdict", [*verdicts, ("p", intro, intro_md)] + [("p", "Note: " + s) for s in doc["notes"]]))
     if flown:
         first = next(iter(flown.values()))
         hdr_f, rows_f = _flown_worst_rows(flown, results, path)
@@ -996,7 +949,7 @@ def _build_documents(path: Any, results: Mapping[str, DesignResult], vehicle: An
                 mp += [f"**{b[1]}**", ""]
             elif kind == "p":
                 hp.append(f"<p>{_h(b[1])}</p>")
-                mp += [b[1], ""]
+                mp += [b[2] if len(b) > 2 else b[1], ""]
             elif kind == "h3":
                 hp.append(f"<h3>{_h(b[1])}</h3>")
                 mp += [f"### {b[1]}", ""]

@@ -1,0 +1,107 @@
+"""Progress of the long steps on stderr, drawn by tqdm.
+
+:func:`progress_bar` gives a :class:`tqdm.tqdm` set up the same way for every long step
+(a Monte Carlo campaign, the flights of ``lvctl target``): on a terminal, tqdm's bar
+(redrawn at most every 0.1 s) with the count, the rate and the time left; on anything
+else (a file, a pipe, a CI log), one plain line every ``line_interval_s`` seconds (and at
+the end), e.g.::
+
+    campaign campaign_pid: 2/20 runs (10%), 0.52 runs/s, 00:04 elapsed, 00:35 left
+    target: 41 flights, 8.13 flights/s, 00:05 elapsed
+
+(a step whose length is not known in advance, such as an iterative solve, has no time left).
+
+Nothing is drawn during the first :data:`DELAY_S` seconds of a step (a short step
+prints nothing). ``enabled=False`` (the commands' ``--quiet``) draws nothing. The bar writes to
+``sys.stderr`` as it is when the bar is made, so that a caller's redirection applies.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+from typing import IO, Any
+
+#: seconds between two progress lines when stderr is not a terminal
+LINE_INTERVAL_S = 5.0
+#: a step shorter than this (s) draws nothing: progress is for the long steps (issue 15:
+#: "every step longer than about 2 s"), and a command that fails at once prints its one
+#: error line alone
+#: (the environment variable ``LAUNCHCTL_PROGRESS_DELAY_S`` sets another, e.g. 0 in tests)
+DELAY_S = 2.0
+
+# the rate always as items per second (tqdm's rate_fmt turns into s/item below 1 item/s)
+_LINE_FORMAT = ("{desc}: {n_fmt}/{total_fmt}{unit} ({percentage:.0f}%), {rate_noinv_fmt}, {elapsed} elapsed, "
+                "{remaining} left")
+#: the same without a known total (an iterative solve): no fraction, no time left
+_LINE_FORMAT_OPEN = "{desc}: {n_fmt}{unit}, {rate_noinv_fmt}, {elapsed} elapsed"
+#: tqdm's bar with the rate as items per second
+_BAR_FORMAT = "{l_bar}{bar}| {n_fmt}/{total_fmt} [{elapsed}<{remaining}, {rate_noinv_fmt}]"
+_BAR_FORMAT_OPEN = "{desc}: {n_fmt}{unit} [{elapsed}, {rate_noinv_fmt}]"
+
+
+class _Lines:
+    """The file tqdm writes to off a terminal: each redraw (``\\r`` + status) becomes one line."""
+
+    def __init__(self, stream: IO[str]) -> None:
+        self.stream = stream
+        self.encoding = getattr(stream, "encoding", None) or "utf-8"
+        self._last = ""
+
+    def write(self, s: str) -> int:
+        line = " ".join(s.split())  # no carriage return, no padding
+        if line and line != self._last:  # the closing redraw repeats the last line
+            self.stream.write(line + "\n")
+            self._last = line
+        return len(s)
+
+    def flush(self) -> None:
+        self.stream.flush()
+
+
+def progress_bar(total: int | None, desc: str, unit: str, *, initial: int = 0, enabled: bool = True,
+                 stream: IO[str] | None = None, line_interval_s: float = LINE_INTERVAL_S,
+                 delay_s: float | None = None) -> Any:
+    """A tqdm progress bar of ``total`` items (``unit``, plural: "runs"), ``initial`` done already.
+
+    Parameters
+    ----------
+    total, initial
+        Items in all, and already done (a resumed campaign): the rate and the time left
+        count only the items done here. ``total=None``: not known in advance (the
+        flights of an iterative solve): the count and the rate, without a time left.
+    desc, unit
+        The label and the unit of the items.
+    enabled
+        False: nothing is drawn (``tqdm(disable=True)``; ``update`` and ``close`` still work).
+    stream
+        Where to draw (default ``sys.stderr``). A terminal gets the bar, anything else
+        a line every ``line_interval_s`` seconds.
+    delay_s
+        Nothing is drawn before this many seconds (default :data:`DELAY_S`, or
+        ``LAUNCHCTL_PROGRESS_DELAY_S``); 0: at once.
+    """
+    from tqdm import tqdm
+
+    if delay_s is None:
+        try:
+            delay_s = float(os.environ.get("LAUNCHCTL_PROGRESS_DELAY_S", DELAY_S))
+        except ValueError:
+            delay_s = DELAY_S
+
+    out = sys.stderr if stream is None else stream
+    isatty = getattr(out, "isatty", None)
+    tty = bool(isatty()) if callable(isatty) else False
+    common: dict[str, Any] = {"total": total, "initial": initial, "desc": desc, "unit": " " + unit,
+                              "disable": not enabled, "leave": True, "delay": float(delay_s)}
+    if tty:
+        try:
+            cols = os.get_terminal_size(out.fileno()).columns
+        except (AttributeError, OSError, ValueError):
+            cols = 0
+        # a terminal that reports no width (a bare pty) gets 80 columns, not an empty bar
+        width: dict[str, Any] = {"dynamic_ncols": True} if cols > 0 else {"ncols": 80, "nrows": 24}
+        return tqdm(file=out, mininterval=0.1, bar_format=_BAR_FORMAT if total is not None else _BAR_FORMAT_OPEN,
+                    **width, **common)
+    fmt = _LINE_FORMAT if total is not None else _LINE_FORMAT_OPEN
+    return tqdm(file=_Lines(out), mininterval=float(line_interval_s), ascii=True, bar_format=fmt, **common)
