@@ -34,7 +34,7 @@ def run(n: int = 100, seed: int = 2026, law: str = "pid", altitude_tol_m: float 
     from launchctl.config import load_vehicle
     from launchctl.dispersions import apply, draw
     from launchctl.guidance import BurnoutTarget, default_program
-    from launchctl.montecarlo import _children
+    from launchctl.montecarlo import run_seed_children
     from launchctl.verify import VerificationRequirements, default_schedule, verify_run
 
     veh = load_vehicle()
@@ -51,7 +51,7 @@ def run(n: int = 100, seed: int = 2026, law: str = "pid", altitude_tol_m: float 
     rows: list[dict[str, Any]] = []
     t_start = time.perf_counter()
     for i, ss in enumerate(np.random.SeedSequence(seed).spawn(n)):
-        s_disp, s_noise = _children(ss)
+        s_disp, s_noise = run_seed_children(ss)
         d = draw(veh, np.random.default_rng(s_disp))
         vd, init = apply(veh, d)
         noise_seed = int(s_noise.generate_state(1)[0] & 0x7FFFFFFF)

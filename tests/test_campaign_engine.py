@@ -357,9 +357,11 @@ def test_unpicklable_run_fn_for_pool(tmp_path):
                      store_path=tmp_path / "l.db", workers=2, quiet=True)
 
 
-def test_progress_lines_unless_switched_off(tmp_path, capsys):
+def test_progress_lines_unless_switched_off(tmp_path, capsys, monkeypatch):
     """stderr is not a terminal under pytest: the progress comes as lines (issue 15: a
-    redirected campaign printed nothing), with the count, the rate and the time left."""
+    redirected campaign printed nothing), with the count, the rate and the time left
+    (drawn from the start: these dummy campaigns last less than the default 2 s delay)."""
+    monkeypatch.setenv("LAUNCHCTL_PROGRESS_DELAY_S", "0")
     run_campaign(dummy_run, CONFIG, n_runs=5, campaign_seed=1, store_path=tmp_path / "p.db",
                  progress=True)
     err = capsys.readouterr().err

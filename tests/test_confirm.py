@@ -198,7 +198,7 @@ def test_default_confirmation_times_from_nominal_and_path() -> None:
 def test_bad_input(setup60) -> None:
     with pytest.raises(ConfigError, match="channel must be one of x, y, z"):
         confirm_margins([60.0], channels=["w"], workers=1)
-    with pytest.raises(ConfigError, match="law must be one of pid, uir"):
+    with pytest.raises(ConfigError, match="controller must be one of 'pid', 'uir'.*got 'lqr'"):
         confirm_margins([60.0], laws=["lqr"], workers=1)
     with pytest.raises(ConfigError, match="kind must be one of"):
         confirm_margins([60.0], kinds=["phase"], workers=1)
@@ -211,7 +211,7 @@ def test_bad_input(setup60) -> None:
         prepare_slice(3.0, "pid", window_s=12.0)
     with pytest.raises(ConfigError, match="window_s must be"):
         prepare_slice(60.0, "pid", window_s=1.0)
-    with pytest.raises(ConfigError, match="law must be one of"):
+    with pytest.raises(ConfigError, match="controller must be one of 'pid', 'uir'.*got 'PID'"):
         prepare_slice(60.0, "PID")
     for g in (0.0, -1.0, math.inf):
         with pytest.raises(ConfigError, match="gain must be a finite loop-gain factor > 0"):

@@ -100,7 +100,7 @@ def test_not_a_regular_file(tmp_path):
 
 
 # ------------------------------------------------------------------ bounded input files
-def test_special_and_oversized_input_files_are_refused(tmp_path):
+def test_special_and_oversized_input_files_are_refused(tmp_path, monkeypatch):
     """/dev/zero as the vehicle, its aero table or a gains file used to be read without bound
     (MemoryError); a folder or an oversized file is refused the same way, by name."""
     from launchctl import io as lio
@@ -115,8 +115,14 @@ def test_special_and_oversized_input_files_are_refused(tmp_path):
     veh = tmp_path / "v.toml"
     veh.write_text(src.replace('table = "aero_angara12.csv"', 'table = "/dev/zero"'))
     assert "/dev/zero" in veh.read_text()
+    # a table outside the vehicle file's folder is refused first; allowed (--allow-outside-paths),
+    # /dev/zero is still refused as a file that is not a regular one
+    with pytest.raises(ConfigError, match=r"outside the folder of that file"):
+        load_vehicle(veh)
+    monkeypatch.setenv("LAUNCHCTL_ALLOW_OUTSIDE_PATHS", "1")
     with pytest.raises(ConfigError, match=r"aero.table: file '/dev/zero' is not a regular file"):
         load_vehicle(veh)
+    monkeypatch.delenv("LAUNCHCTL_ALLOW_OUTSIDE_PATHS")
     with pytest.raises(ConfigError, match="is not a regular file"):
         load_vehicle(tmp_path)
     big = tmp_path / "big.json"
