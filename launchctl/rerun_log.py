@@ -20,49 +20,78 @@ Timeline
 --------
 All time-varying data is on one *duration* timeline, ``flight_time`` (s since lift-off,
 the simulator's ``t``; stored as integer nanoseconds). Time series are sent as whole
-columns (``send_columns``), one chunk per entity; the 3D scene is downsampled to
-``scene_rate_hz`` (default 10 Hz, always including the first and last sample).
+columns (``send_columns``), one chunk per entity, several series per entity (one (n, k)
+batch); the 3D scene is downsampled to ``scene_rate_hz`` (default 10 Hz, always
+including the first and last sample).
 
-Entities (series names in brackets; scalars are stored as float64)
-------------------------------------------------------------------
-======================================  ===========  =========================================
-entity                                  unit         series / content
-======================================  ===========  =========================================
-``attitude/psi_deg``                    deg          [true, ref] (+ est), roll about the long axis
-``attitude/theta_deg``                  deg          [true, ref] (+ est), tilt
-``attitude/phi_deg``                    deg          [true, ref] (+ est), tilt
-``errors/angle_deg``                    deg          [psi, theta, phi]: reference minus true, wrapped
-``errors/error_index_deg_s``            deg s        [error_index] (the paper's cumulative index)
-``rates/body_degps``                    deg/s        [p, q, r] body rates
-``nozzles/commands_deg``                deg          [xi_cmd, zeta_cmd, zeta_diff_cmd] (held commands)
-``nozzles/xi_deg``                      deg          [demand, servo, actual]
-``nozzles/zeta_L_deg``                  deg          [demand, servo, actual]
-``nozzles/zeta_R_deg``                  deg          [demand, servo, actual]
-``aero/alpha_deg``                      deg          [alpha] angle of attack
-``aero/mach``                           --           [mach]
-``aero/dynamic_pressure_kPa``           kPa          [q]
-``forces/aero_kN``                      kN           [lift, drag]
-``forces/thrust_kN``                    kN           [total, left, right]
-``mass/mass_kg``                        kg           [mass]
-``mass/cg_m``                           m            [cg] station from the base
-``mass/inertia_kgm2``                   kg m^2       [J_s, J_zz]
-``trajectory/position_km``              km           [x_E, y_E, z_E] (cross-range, downrange, altitude)
-``estimate/euler_deg``                  deg          [psi, theta, phi] at the filter's times (if given)
-``estimate/rates_degps``                deg/s        [p, q, r] at the filter's times (if given)
-``estimate/bias_degps``                 deg/s        [bx, by, bz] at the filter's times (if given)
-``estimate/error_deg``                  deg          [psi, theta, phi] estimate minus true (if given)
-``estimate/<key>``                      as given     any other estimate key, e.g. ``nees`` (if given)
-``sensors/<key>``                       as given     one entity per sensor key (if given)
-``world``                               --           static view coordinates: right-handed, Z up
-``world/trajectory``                    m            static ``LineStrips3D``: one strip, the path
-``world/vehicle``                       m            ``Transform3D``: translation r_E and rotation q_EB
-``world/vehicle/body``                  m            ``Boxes3D`` in body axes: the vehicle (L x D), centre
-                                                     moving with the CG; static ``TransformAxes3D``
-``world/vectors/velocity``              m            ``Arrows3D``: direction of v_E, ``arrow_length_m`` long
-``world/vectors/body_axis``             m            ``Arrows3D``: body z (the nose), ``arrow_length_m`` long
-``world/vectors/lift``                  m            ``Arrows3D``: lift, ``arrow_length_m`` x |L| / max |L|
-``meta``                                --           static ``TextDocument`` (markdown): run metadata
-======================================  ===========  =========================================
+Precision and rate
+------------------
+Rerun's scalars are float64. The simulator's state and reference (``attitude/<angle>_deg``
+``true`` and ``ref``, ``rates/body_degps``, ``trajectory/position_km``, ``mass/mass_kg``)
+are stored exactly, bit for bit. Every other scalar series is rounded to float32
+precision first (``f32`` below; a relative resolution of 6e-8, e.g. 5e-6 deg at 90 deg,
+6e-12 rad on a 1e-4 rad filter error), which the file's compression stores in about 6
+instead of 8 bytes per value.
+
+Every series has one sample per sample of its time axis, except the slowly varying ones
+(``slow`` below): those have the samples of :func:`slow_indices`, 10 Hz
+(``SLOW_RATE_HZ``: the first sample of every 0.1 s, and the last) and all samples of any
+0.1 s where the straight line between those misses one by more than a tolerance: 1e-4 of
+the series' range (``SLOW_RANGE_TOL``) for the simulator's signals, 1 % of the 3-sigma
+bound (``SLOW_SIGMA_TOL``) for the filter's bounds and the true gyro bias. So the line
+the viewer draws is within that tolerance of every sample.
+
+Entities (series names in brackets)
+-----------------------------------
+============================================  ======  ================================================
+entity                                        unit    series / content
+============================================  ======  ================================================
+``attitude/psi_deg``                          deg     [true, ref] (+ est, f32), roll about the long axis
+``attitude/theta_deg``                        deg     [true, ref] (+ est, f32), tilt
+``attitude/phi_deg``                          deg     [true, ref] (+ est, f32), tilt
+``errors/angle_deg``                          deg     [psi, theta, phi]: reference minus true, wrapped; f32
+``errors/error_index_deg_s``                  deg s   [error_index] (the paper's cumulative index); f32, slow
+``rates/body_degps``                          deg/s   [p, q, r] body rates
+``nozzles/deflection_deg``                    deg     [xi_cmd, zeta_cmd, zeta_diff_cmd] (the held commands),
+                                                      then [<nozzle>_demand, <nozzle>_servo, <nozzle>_actual]
+                                                      for xi, zeta_L, zeta_R (``NOZZLE_SERIES``); f32
+``aero/alpha_deg``                            deg     [alpha] angle of attack; f32
+``aero/mach``                                 --      [mach]; f32, slow
+``aero/dynamic_pressure_kPa``                 kPa     [q]; f32, slow
+``forces/aero_kN``                            kN      [lift, drag]; f32
+``forces/thrust_kN``                          kN      [total, left, right]; f32
+``mass/mass_kg``                              kg      [mass]
+``mass/cg_m``                                 m       [cg] station from the base; f32, slow
+``mass/inertia_kgm2``                         kg m^2  [J_s, J_zz]; f32, slow
+``trajectory/position_km``                    km      [x_E, y_E, z_E] (cross-range, downrange, altitude)
+``estimate/euler_deg``                        deg     [psi, theta, phi] at the filter's times (if given); f32
+``estimate/rates_degps``                      deg/s   [p, q, r] at the filter's times (if given); f32
+``estimate/bias_degps``                       deg/s   [bx, by, bz] at the filter's times (if given); f32
+``estimate/error_deg``                        deg     [psi, theta, phi] estimate minus true (if given); f32
+``estimate/attitude_error/error_B_rad``       rad     [x, y, z] body axes: true minus estimated (1)
+``estimate/attitude_error/bounds_3sigma_B_rad``  rad  [x_plus, x_minus, y_plus, y_minus, z_plus, z_minus]:
+                                                      the filter's +-3 sigma (1), slow
+``estimate/gyro_bias/error_B_radps``          rad/s   [x, y, z] true minus estimated gyro bias (1)
+``estimate/gyro_bias/bounds_3sigma_B_radps``  rad/s   [x_plus, x_minus, ...] +-3 sigma (1), slow
+``estimate/gyro_bias/true_B_radps``           rad/s   [x, y, z] the true bias (estimate + error) (1), slow
+``estimate/misalignment_error/error_B_rad``   rad     [x, y, z] the attitude sensor's misalignment error (1)
+``estimate/misalignment_error/bounds_3sigma_B_rad``  rad  [x_plus, x_minus, ...] +-3 sigma (1), slow
+``estimate/nees``                             --      [nees] (1)
+``estimate/<key>``                            as given  any other estimate key (if given); f32
+``sensors/gyro/omega_B_radps``                rad/s   [x, y, z] the raw gyro samples, every tick (1)
+``sensors/attitude/q_EB``                     --      [q0, q1, q2, q3] the raw attitude measurements (1)
+``sensors/attitude/euler_rad``                rad     [psi, theta, phi] their Euler angles (1)
+``sensors/<key>``                             as given  one entity per sensor key (if given); f32
+``world``                                     --      static view coordinates: right-handed, Z up
+``world/trajectory``                          m       static ``LineStrips3D``: one strip, the path
+``world/vehicle``                             m       ``Transform3D``: translation r_E and rotation q_EB
+``world/vehicle/body``                        m       ``Boxes3D`` in body axes: the vehicle (L x D), centre
+                                                      moving with the CG; static ``TransformAxes3D``
+``world/vectors/velocity``                    m       ``Arrows3D``: direction of v_E, ``arrow_length_m`` long
+``world/vectors/body_axis``                   m       ``Arrows3D``: body z (the nose), ``arrow_length_m`` long
+``world/vectors/lift``                        m       ``Arrows3D``: lift, ``arrow_length_m`` x |L| / max |L|
+``meta``                                      --      static ``TextDocument`` (markdown): run metadata
+============================================  ======  ================================================
 
 The 3D scene is in metres in the local launch frame (earth frame ``E``: origin at the
 pad, X cross-range, Y downrange, Z up), stored as float32 by Rerun (about 1 cm
@@ -70,16 +99,25 @@ resolution at 100 km). The rotation of ``world/vehicle`` is ``q_EB`` (body to ea
 converted to Rerun's scalar-last ``xyzw``; the arrows start at the vehicle position
 and are drawn in earth axes.
 
+(1) from the flight computer's diagnostics in the ``estimate``
+(:meth:`~launchctl.flight_computer.EstimatingFlightComputer.estimate_history` with
+``diagnostics=True``: ``errors``, ``sigmas``, ``nees``, ``gyro``, ``att_meas``), on the
+filter's time axis (the attitude measurements at their own ticks only), in the units
+recorded (rad, rad/s), f32.
+
 With an ``estimate``, the third series ``est`` of ``attitude/<angle>_deg`` is the
 estimate held (zero-order hold, as the flight computer sees it) onto the simulator's
 time axis: exact when both time axes coincide, NaN before the filter's first sample
 and after its last. The raw estimate is in ``estimate/...`` on its own time axis.
 Without an estimate the attitude entities have two series only.
 
-``nozzles/<nozzle>_deg`` ``demand`` is the servo input after the command mixing
-(``zeta_L = zeta_cmd + zeta_diff / 2``, ``zeta_R = zeta_cmd - zeta_diff / 2``) and the
-deflection limit; ``servo`` is the servo state (before vibration) and ``actual`` the
-deflection that acts on the vehicle (with vibration).
+In ``nozzles/deflection_deg``, ``<nozzle>_demand`` is the servo input after the command
+mixing (``zeta_L = zeta_cmd + zeta_diff / 2``, ``zeta_R = zeta_cmd - zeta_diff / 2``) and
+the deflection limit; ``<nozzle>_servo`` is the servo state (before vibration) and
+``<nozzle>_actual`` the deflection that acts on the vehicle (with vibration). The stored
+viewer layout shows each nozzle, and the commands, in a view of its own (the other series
+hidden with ``SeriesLines:visible_series``), and the filter's error and bounds per group
+and body axis likewise.
 """
 
 from __future__ import annotations
@@ -96,7 +134,7 @@ import time
 import uuid
 from collections.abc import Mapping
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
 
@@ -108,14 +146,33 @@ if TYPE_CHECKING:  # pragma: no cover
 
 TIMELINE = "flight_time"
 SCENE_RATE_HZ = 10.0
+#: slowly varying series (the filter's 3-sigma bounds, the true gyro bias, the mass properties, ...)
+#: are logged at this rate, and at every sample where the line between those misses (:func:`slow_indices`)
+SLOW_RATE_HZ = 10.0
+#: ... by more than this share of the bound (3-sigma bounds, true gyro bias: of the 3-sigma bound)
+SLOW_SIGMA_TOL = 0.01
+#: ... by more than this share of the series' range (the simulator's slowly varying aux signals)
+SLOW_RANGE_TOL = 1e-4
 ANGLES = ("psi", "theta", "phi")
 _KEY_RE = re.compile(r"^[A-Za-z0-9_]+$")
 _ESTIMATE_KEYS = ("t", "euler", "rates", "bias")
+#: the flight computer's diagnostics (:meth:`EstimatingFlightComputer.estimate_history`) and
+#: their widths: logged under named entities with units (:func:`_fc_series`), not as given
+_FC_KEYS = {"nees": 1, "errors": 9, "sigmas": 9, "gyro": 3, "att_meas": 4}
+AXES = ("x", "y", "z")
+NOZZLES = ("xi", "zeta_L", "zeta_R")
+_NOZZLE_SERIES = ("demand", "servo", "actual")
+_COMMANDS = ("xi_cmd", "zeta_cmd", "zeta_diff_cmd")
+#: the series of ``nozzles/deflection_deg``: the held commands, then per nozzle demand, servo, actual
+NOZZLE_SERIES = _COMMANDS + tuple(f"{nz}_{k}" for nz in NOZZLES for k in _NOZZLE_SERIES)
+#: the filter's error-state groups: (entity name, unit suffix, first column in errors/sigmas)
+_FILTER_GROUPS = (("attitude_error", "rad", 0), ("gyro_bias", "radps", 3), ("misalignment_error", "rad", 6))
 
 # series colours (RGB): true, reference, estimate; and a palette for other series
 _C_TRUE, _C_REF, _C_EST = (31, 119, 180), (150, 150, 150), (255, 127, 14)
 _PALETTE = ((31, 119, 180), (255, 127, 14), (44, 160, 44), (214, 39, 40), (148, 103, 189),
             (140, 86, 75))
+_AXIS_COLORS = ((214, 39, 40), (44, 160, 44), (31, 119, 180))  # body x, y, z: red, green, blue
 
 
 # ----------------------------------------------------------------------- target checks
@@ -203,10 +260,15 @@ def _check_estimate(estimate: Mapping[str, Any] | None) -> dict[str, np.ndarray]
     for k in _ESTIMATE_KEYS[1:]:
         if estimate.get(k) is not None:
             out[k] = _as_2d(f"estimate[{k!r}]", estimate[k], t.size, 3)
+    # the flight computer's diagnostics: fixed widths (empty: diagnostics off, skipped)
+    for k, width in _FC_KEYS.items():
+        v = estimate.get(k)
+        if v is not None and np.size(v) > 0:
+            out[k] = _as_2d(f"estimate[{k!r}]", v, t.size, width)
     # other keys (e.g. the flight computer's nees, errors, sigmas): logged as given when
     # they have one row per estimate time; empty arrays (diagnostics off) are skipped
     for k, v in estimate.items():
-        if k in _ESTIMATE_KEYS or v is None:
+        if k in _ESTIMATE_KEYS or k in _FC_KEYS or v is None:
             continue
         if not isinstance(k, str) or not _KEY_RE.match(k):
             raise ConfigError(f"estimate: key {k!r} must be letters, digits and '_'")
@@ -360,9 +422,12 @@ class _Writer:
         return self.rr.TimeColumn(TIMELINE, duration=_ns(t))
 
     def series(self, entity: str, tc: Any, values: np.ndarray, names: list[str],
-               colors: list[tuple[int, int, int]] | None = None) -> None:
+               colors: list[tuple[int, int, int]] | None = None, *, f32: bool = False) -> None:
+        """One entity of ``k`` series: a static ``SeriesLines`` and one ``send_columns`` of
+        the (n, k) batch. ``f32``: the values rounded to float32 precision (see the module
+        docstring)."""
         rr = self.rr
-        v = np.ascontiguousarray(values, dtype=np.float64)
+        v = np.ascontiguousarray(values, dtype=np.float32 if f32 else np.float64).astype(np.float64, copy=False)
         if v.ndim == 1:
             v = v[:, None]
         if colors is None:
@@ -382,8 +447,102 @@ class _Writer:
             self.entities.append(entity)
 
 
+class _Series(NamedTuple):
+    """One scalar entity of the flight computer's diagnostics (see :func:`_fc_series`)."""
+
+    entity: str
+    t: np.ndarray
+    values: np.ndarray
+    names: list[str]
+    colors: list[tuple[int, int, int]]
+
+
+def slow_indices(t: np.ndarray, values: np.ndarray, tol: Any, *, rate_hz: float = SLOW_RATE_HZ) -> np.ndarray:
+    """The samples kept of a slowly varying series: ``rate_hz`` and, where needed, all.
+
+    The samples of :func:`scene_indices` at ``rate_hz`` (the first of every ``1 / rate_hz``
+    interval, and the last), plus every sample of an interval between two of them where
+    the straight line between them (what the viewer draws) misses a sample of ``values``
+    (n,) or (n, k) by more than ``tol`` (a scalar, per column (k,), or per sample (n, k);
+    a NaN counts as a miss). So every sample is kept or within ``tol`` of the line drawn.
+    """
+    t = np.asarray(t, dtype=float)
+    n = t.size
+    v = np.asarray(values, dtype=float).reshape(n, -1)
+    base = scene_indices(t, rate_hz)
+    if base.size == n:
+        return base
+    line = np.column_stack([np.interp(t, t[base], v[base, j]) for j in range(v.shape[1])])
+    miss = ~np.all(np.abs(line - v) <= np.broadcast_to(np.asarray(tol, dtype=float), v.shape), axis=1)
+    seg = np.repeat(np.arange(base.size), np.diff(np.r_[base, n]))  # the interval of each sample
+    redo = np.zeros(base.size, dtype=bool)
+    redo[seg[miss]] = True
+    keep = redo[seg]
+    keep[base] = True
+    return np.flatnonzero(keep)
+
+
+def _axis_colors(k: int) -> list[tuple[int, int, int]]:
+    """Colours of ``[x..., y..., z...]`` series, ``k`` per axis: one hue per axis."""
+    return [_AXIS_COLORS[i] for i in range(3) for _ in range(k)]
+
+
+def _fc_series(est: dict[str, np.ndarray] | None) -> list[_Series]:
+    """The flight computer's diagnostics in ``est`` as scalar entities (SI units, as recorded).
+
+    One entity per quantity, the body axes as its series: per filter error-state group
+    (``attitude_error`` rad, ``gyro_bias`` rad/s, ``misalignment_error`` rad):
+    ``estimate/<group>/error_B_<unit>``: [x, y, z], the true error (true minus estimated)
+    at every tick; ``estimate/<group>/bounds_3sigma_B_<unit>``: [x_plus, x_minus, y_plus,
+    y_minus, z_plus, z_minus] = +-3 sigma, at the ticks of :func:`slow_indices` (to
+    ``SLOW_SIGMA_TOL`` of the bound). Also ``estimate/gyro_bias/true_B_radps``: [x, y, z]
+    the true bias (the estimate plus the error; slow, to ``SLOW_SIGMA_TOL`` of its 3-sigma
+    bound), ``estimate/nees``: [nees]. The raw sensor samples:
+    ``sensors/gyro/omega_B_radps``: [x, y, z] at every tick; ``sensors/attitude/q_EB``:
+    [q0, q1, q2, q3] and ``sensors/attitude/euler_rad``: [psi, theta, phi] (its Euler
+    angles) at the measurement ticks. Series missing from ``est`` are left out.
+    """
+    if est is None:
+        return []
+    t = est["t"]
+    err, sig, bias = est.get("errors"), est.get("sigmas"), est.get("bias")
+    out: list[_Series] = []
+    for group, unit, j0 in _FILTER_GROUPS:
+        cols = slice(j0, j0 + 3)
+        if err is not None:
+            out.append(_Series(f"estimate/{group}/error_B_{unit}", t, err[:, cols], list(AXES), _axis_colors(1)))
+        if sig is not None:
+            s3 = 3.0 * sig[:, cols]
+            idx = slow_indices(t, s3, SLOW_SIGMA_TOL * np.abs(s3))
+            s3 = s3[idx]
+            out.append(_Series(f"estimate/{group}/bounds_3sigma_B_{unit}", t[idx],
+                               np.column_stack([s3[:, 0], -s3[:, 0], s3[:, 1], -s3[:, 1], s3[:, 2], -s3[:, 2]]),
+                               [f"{ax}_{b}" for ax in AXES for b in ("plus", "minus")], _axis_colors(2)))
+        if group == "gyro_bias" and err is not None and bias is not None:
+            true = bias + err[:, cols]
+            idx = (slow_indices(t, true, SLOW_SIGMA_TOL * 3.0 * sig[:, cols]) if sig is not None
+                   else np.arange(t.size))
+            out.append(_Series("estimate/gyro_bias/true_B_radps", t[idx], true[idx], list(AXES), _axis_colors(1)))
+    if "nees" in est:
+        out.append(_Series("estimate/nees", t, est["nees"], ["nees"], [_PALETTE[0]]))
+    if "gyro" in est:
+        out.append(_Series("sensors/gyro/omega_B_radps", t, est["gyro"], list(AXES), _axis_colors(1)))
+    if "att_meas" in est:
+        q = est["att_meas"]
+        ok = np.all(np.isfinite(q), axis=1)
+        if np.any(ok):
+            from .core.frames import euler_from_quat_array
+
+            tq, qq = t[ok], np.ascontiguousarray(q[ok])
+            out.append(_Series("sensors/attitude/q_EB", tq, qq, ["q0", "q1", "q2", "q3"], list(_PALETTE[:4])))
+            out.append(_Series("sensors/attitude/euler_rad", tq, euler_from_quat_array(qq), list(ANGLES),
+                               _axis_colors(1)))
+    return out
+
+
 def _log_series(w: _Writer, r: SimResult, est: dict[str, np.ndarray] | None,
-                sensors: list[tuple[str, np.ndarray, np.ndarray, list[str]]]) -> None:
+                sensors: list[tuple[str, np.ndarray, np.ndarray, list[str]]],
+                fc: list[_Series] | None = None) -> None:
     from .metrics import angle_errors_rad, error_index_history
 
     t = np.asarray(r.t, dtype=float)
@@ -392,6 +551,14 @@ def _log_series(w: _Writer, r: SimResult, est: dict[str, np.ndarray] | None,
     ref = np.degrees(np.asarray(r.ref, dtype=float))
     x = np.asarray(r.x, dtype=float)
 
+    def slow(entity: str, values: Any, names: list[str]) -> None:
+        """A slowly varying aux signal: at :func:`slow_indices` (to ``SLOW_RANGE_TOL`` of its range)."""
+        v = np.asarray(values, dtype=float).reshape(t.size, -1)
+        fin = np.isfinite(v)
+        hi, lo = np.where(fin, v, -np.inf).max(axis=0), np.where(fin, v, np.inf).min(axis=0)
+        idx = slow_indices(t, v, SLOW_RANGE_TOL * np.where(hi >= lo, hi - lo, 0.0))
+        w.series(entity, tc if idx.size == t.size else w.time_column(t[idx]), v[idx], names, f32=True)
+
     est_held = None
     if est is not None and "euler" in est:
         est_held = np.degrees(_hold(est["t"], est["euler"], t))
@@ -399,37 +566,34 @@ def _log_series(w: _Writer, r: SimResult, est: dict[str, np.ndarray] | None,
         cols = [euler[:, i], ref[:, i]]
         names, colors = ["true", "ref"], [_C_TRUE, _C_REF]
         if est_held is not None:
-            cols.append(est_held[:, i])
+            cols.append(est_held[:, i].astype(np.float32))  # float32 precision, as every estimate series
             names.append("est")
             colors.append(_C_EST)
         w.series(f"attitude/{a}_deg", tc, np.column_stack(cols), names, colors)
-    w.series("errors/angle_deg", tc, np.degrees(angle_errors_rad(r)), list(ANGLES))
-    w.series("errors/error_index_deg_s", tc, error_index_history(r), ["error_index"])
+    w.series("errors/angle_deg", tc, np.degrees(angle_errors_rad(r)), list(ANGLES), f32=True)
+    slow("errors/error_index_deg_s", error_index_history(r), ["error_index"])
     w.series("rates/body_degps", tc, np.degrees(x[:, 10:13]), ["p", "q", "r"])
 
     cmd = np.asarray(r.cmd, dtype=float)
-    w.series("nozzles/commands_deg", tc, np.degrees(cmd), ["xi_cmd", "zeta_cmd", "zeta_diff_cmd"])
     dmax = float((getattr(r, "meta", None) or {}).get("max_deflection_rad", np.inf))
     demand = np.column_stack([cmd[:, 0], cmd[:, 1] + 0.5 * cmd[:, 2], cmd[:, 1] - 0.5 * cmd[:, 2]])
     demand = np.clip(demand, -dmax, dmax)
-    for j, (nz, act) in enumerate((("xi", "xi_act_rad"), ("zeta_L", "zeta_L_act_rad"),
-                                   ("zeta_R", "zeta_R_act_rad"))):
-        w.series(f"nozzles/{nz}_deg", tc,
-                 np.degrees(np.column_stack([demand[:, j], x[:, 13 + j], r[act]])),
-                 ["demand", "servo", "actual"])
+    defl = np.column_stack([cmd] + [c for j, nz in enumerate(NOZZLES)
+                                    for c in (demand[:, j], x[:, 13 + j], r[f"{nz}_act_rad"])])
+    w.series("nozzles/deflection_deg", tc, np.degrees(defl), list(NOZZLE_SERIES),
+             [_PALETTE[j] for j in range(3)] * 4, f32=True)
 
-    w.series("aero/alpha_deg", tc, np.degrees(r["alpha_rad"]), ["alpha"])
-    w.series("aero/mach", tc, r["mach"], ["mach"])
-    w.series("aero/dynamic_pressure_kPa", tc, r["dynamic_pressure_Pa"] / 1e3, ["q"])
+    w.series("aero/alpha_deg", tc, np.degrees(r["alpha_rad"]), ["alpha"], f32=True)
+    slow("aero/mach", r["mach"], ["mach"])
+    slow("aero/dynamic_pressure_kPa", r["dynamic_pressure_Pa"] / 1e3, ["q"])
     w.series("forces/aero_kN", tc, np.column_stack([r["lift_N"], r["drag_N"]]) / 1e3,
-             ["lift", "drag"])
+             ["lift", "drag"], f32=True)
     w.series("forces/thrust_kN", tc,
              np.column_stack([r["thrust_N"], r["thrust_L_N"], r["thrust_R_N"]]) / 1e3,
-             ["total", "left", "right"])
+             ["total", "left", "right"], f32=True)
     w.series("mass/mass_kg", tc, r["mass_kg"], ["mass"])
-    w.series("mass/cg_m", tc, r["cg_m"], ["cg"])
-    w.series("mass/inertia_kgm2", tc, np.column_stack([r["J_s_kgm2"], r["J_zz_kgm2"]]),
-             ["J_s", "J_zz"])
+    slow("mass/cg_m", r["cg_m"], ["cg"])
+    slow("mass/inertia_kgm2", np.column_stack([r["J_s_kgm2"], r["J_zz_kgm2"]]), ["J_s", "J_zz"])
     w.series("trajectory/position_km", tc, x[:, 0:3] / 1e3, ["x_E", "y_E", "z_E"])
 
     if est is not None:
@@ -437,21 +601,23 @@ def _log_series(w: _Writer, r: SimResult, est: dict[str, np.ndarray] | None,
         tce = w.time_column(te)
         if "euler" in est:
             e_deg = np.degrees(est["euler"])
-            w.series("estimate/euler_deg", tce, e_deg, list(ANGLES))
+            w.series("estimate/euler_deg", tce, e_deg, list(ANGLES), f32=True)
             true_at = np.column_stack([np.interp(te, t, np.unwrap(euler[:, i], period=360.0))
                                        for i in range(3)])
-            w.series("estimate/error_deg", tce, _wrap_deg(e_deg - true_at), list(ANGLES))
+            w.series("estimate/error_deg", tce, _wrap_deg(e_deg - true_at), list(ANGLES), f32=True)
         if "rates" in est:
-            w.series("estimate/rates_degps", tce, np.degrees(est["rates"]), ["p", "q", "r"])
+            w.series("estimate/rates_degps", tce, np.degrees(est["rates"]), ["p", "q", "r"], f32=True)
         if "bias" in est:
-            w.series("estimate/bias_degps", tce, np.degrees(est["bias"]), ["bx", "by", "bz"])
+            w.series("estimate/bias_degps", tce, np.degrees(est["bias"]), ["bx", "by", "bz"], f32=True)
         for key, v in est.items():
-            if key not in _ESTIMATE_KEYS:
+            if key not in _ESTIMATE_KEYS and key not in _FC_KEYS:
                 w.series(f"estimate/{key}", tce, v,
-                         [key] if v.shape[1] == 1 else [str(i) for i in range(v.shape[1])])
+                         [key] if v.shape[1] == 1 else [str(i) for i in range(v.shape[1])], f32=True)
+        for f in fc or []:
+            w.series(f.entity, tce if f.t is te else w.time_column(f.t), f.values, f.names, f.colors, f32=True)
 
     for key, ts, v, names in sensors:
-        w.series(f"sensors/{key}", w.time_column(ts), v, names)
+        w.series(f"sensors/{key}", w.time_column(ts), v, names, f32=True)
 
 
 def _log_scene(w: _Writer, r: SimResult, idx: np.ndarray, body_length_m: float,
@@ -493,24 +659,53 @@ def _log_scene(w: _Writer, r: SimResult, idx: np.ndarray, body_length_m: float,
         w.columns(ent, tc, rr.Arrows3D.columns(origins=pos, vectors=arrow_length_m * vec))
 
 
-def _blueprint(rrb: Any, est: bool, sensors: list[str]) -> Any:
+def _blueprint(rr: Any, rrb: Any, est: bool, sensors: list[str], fc: list[_Series] | None = None) -> Any:
     def ts(origin: str, name: str | None = None) -> Any:
         return rrb.TimeSeriesView(origin=origin, name=name or origin)
 
+    def only(name: str, shown: Mapping[str, list[str]], all_names: Mapping[str, list[str]]) -> Any:
+        """A view of some series of multi-series entities (the others hidden, still in the legend)."""
+        ents = list(shown)
+        return rrb.TimeSeriesView(
+            origin=ents[0] if len(ents) == 1 else "/".join(ents[0].split("/")[:-1]), name=name,
+            contents=ents,
+            overrides={e: rr.SeriesLines.from_fields(visible_series=[n in shown[e] for n in all_names[e]])
+                       for e in ents})
+
     attitude = [ts(f"attitude/{a}_deg") for a in ANGLES] + [
         ts("errors/angle_deg"), ts("errors/error_index_deg_s"), ts("rates/body_degps")]
-    nozzles = [ts("nozzles/xi_deg"), ts("nozzles/zeta_L_deg"), ts("nozzles/zeta_R_deg"),
-               ts("nozzles/commands_deg")]
+    defl = {"nozzles/deflection_deg": list(NOZZLE_SERIES)}
+    nozzles = [only(f"{nz}_deg", {"nozzles/deflection_deg": [f"{nz}_{k}" for k in _NOZZLE_SERIES]}, defl)
+               for nz in NOZZLES] + [only("commands_deg", {"nozzles/deflection_deg": list(_COMMANDS)}, defl)]
     flight = [ts("aero/alpha_deg"), ts("aero/mach"), ts("aero/dynamic_pressure_kPa"),
               ts("forces/aero_kN"), ts("forces/thrust_kN")]
     mass = [ts("mass/mass_kg"), ts("mass/cg_m"), ts("mass/inertia_kgm2"),
             ts("trajectory/position_km")]
     tabs = [rrb.Grid(*attitude, name="Attitude"), rrb.Grid(*nozzles, name="Nozzles"),
             rrb.Grid(*flight, name="Aero and forces"), rrb.Grid(*mass, name="Mass and position")]
-    if est:
-        tabs.append(rrb.Grid(ts("estimate"), name="Estimate"))
-    if sensors:
-        tabs.append(rrb.Grid(*[ts(f"sensors/{k}") for k in sensors], name="Sensors"))
+    fc = fc or []
+    names = {f.entity: f.names for f in fc}
+    fc_est = [f.entity for f in fc if f.entity.startswith("estimate/")]
+    fc_sens = [f.entity for f in fc if f.entity.startswith("sensors/")]
+    if est:  # the estimate itself; the filter's diagnostics have their own tab
+        hide = sorted({"/".join(e.split("/")[:2]) for e in fc_est})
+        tabs.append(rrb.Grid(rrb.TimeSeriesView(origin="estimate", name="estimate",
+                                                contents=["+ $origin/**", *[f"- {e}/**" for e in hide]]),
+                             name="Estimate"))
+    if fc_est:  # the filter's errors and 3-sigma bounds: one view per group and axis
+        views = []
+        for group, unit, _ in _FILTER_GROUPS:
+            e_err, e_b = f"estimate/{group}/error_B_{unit}", f"estimate/{group}/bounds_3sigma_B_{unit}"
+            for ax in AXES:
+                shown = {e: [n for n in names[e] if n == ax or n.startswith(f"{ax}_")]
+                         for e in (e_err, e_b) if e in names}
+                if shown:
+                    views.append(only(f"{group} {ax}_B_{unit}", shown, names))
+        views += [ts(e) for e in fc_est if e.endswith(("/true_B_radps", "/nees"))]
+        tabs.append(rrb.Grid(*views, name="Filter 3-sigma"))
+    if sensors or fc_sens:
+        tabs.append(rrb.Grid(*[ts(e) for e in fc_sens], *[ts(f"sensors/{k}") for k in sensors],
+                             name="Sensors"))
     left = rrb.Vertical(rrb.Spatial3DView(origin="world", name="Flight"),
                         rrb.TextDocumentView(origin="meta", name="Run"), row_shares=[3, 1])
     return rrb.Blueprint(rrb.Horizontal(left, rrb.Tabs(*tabs), column_shares=[2, 3]),
@@ -536,12 +731,17 @@ def write_rrd(path: str | os.PathLike[str], result: SimResult, *,
     estimate : dict, optional
         A filter's estimate: ``t`` (m,) s, and any of ``euler`` (m, 3) rad (psi, theta,
         phi), ``rates`` (m, 3) rad/s, ``bias`` (m, 3) rad/s. Its time axis may differ
-        from the result's. Other keys with m rows (e.g. ``nees``, ``errors``, ``sigmas``
-        of :meth:`EstimatingFlightComputer.estimate_history`) go to ``estimate/<key>``
-        as given; empty ones are skipped.
+        from the result's. The flight computer's diagnostics of
+        :meth:`EstimatingFlightComputer.estimate_history` (``nees`` (m,), ``errors`` and
+        ``sigmas`` (m, 9), ``gyro`` (m, 3), ``att_meas`` (m, 4)) go to the named entities
+        of the module docstring: the filter's errors and 3-sigma bounds (one entity per
+        quantity, the body axes as series) under ``estimate/``, the raw sensor samples
+        under ``sensors/``. Other keys with m rows go to ``estimate/<key>`` as given
+        (float32 precision); empty ones are skipped.
     sensors : dict, optional
         Sensor samples: ``t`` (m,) s and arrays (m,) or (m, k) per key, logged as given
-        at ``sensors/<key>`` (name keys with their units, e.g. ``gyro_radps``); or per
+        (float32 precision) at ``sensors/<key>`` (name keys with their units, e.g.
+        ``gyro_radps``); or per
         key a dict ``{"t": (m,), "values": (m, k), "names": [...]}`` with its own times.
     app_id : str
         Rerun application id.
@@ -570,6 +770,7 @@ def write_rrd(path: str | os.PathLike[str], result: SimResult, *,
     _check_result(result)
     est = _check_estimate(estimate)
     sens = _check_sensors(sensors)
+    fc = _fc_series(est)
     if vehicle is None:
         from .config import load_vehicle
 
@@ -592,12 +793,12 @@ def write_rrd(path: str | os.PathLike[str], result: SimResult, *,
     recording_id = uuid.uuid4().hex
     try:
         rec = rr.RecordingStream(app_id, recording_id=recording_id)
-        bp = _blueprint(rrb, est is not None, [k for k, *_ in sens]) if blueprint else None
+        bp = _blueprint(rr, rrb, est is not None, [k for k, *_ in sens], fc) if blueprint else None
         rec.save(tmp, default_blueprint=bp)
         rec.send_recording_name(recording_name)
         w = _Writer(rr, rec)
         w.static("meta", rr.TextDocument(_meta_markdown(meta), media_type=rr.MediaType.MARKDOWN))
-        _log_series(w, result, est, sens)
+        _log_series(w, result, est, sens, fc)
         _log_scene(w, result, idx, body_l, body_d, arrow)
         rec.flush()
         rec.disconnect()

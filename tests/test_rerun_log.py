@@ -42,6 +42,27 @@ def _f32(a):
     return np.asarray(a, dtype=np.float32)
 
 
+def _r32(a):
+    """float64 values rounded to float32 precision, as the writer stores its f32 series."""
+    return np.asarray(a, dtype=float).astype(np.float32).astype(float)
+
+
+def _check_slow(d, t, full, range_tol=RL.SLOW_RANGE_TOL):
+    """A slow entity: at the samples of slow_indices (10 Hz at least, both ends), its values
+    those of the flight (float32 precision), and the line through them within the tolerance."""
+    full = np.asarray(full, dtype=float).reshape(t.size, -1)
+    idx = np.searchsorted(t, d["t"] - 1e-9)
+    np.testing.assert_allclose(d["t"], t[idx], rtol=0, atol=1e-9)
+    assert idx[0] == 0 and idx[-1] == t.size - 1 and np.max(np.diff(t[idx])) <= 0.1 + 1e-9
+    assert np.array_equal(idx, RL.slow_indices(t, full, range_tol * np.ptp(full, axis=0)))
+    assert idx.size < t.size / 2  # slowly varying: mostly 10 Hz
+    assert np.array_equal(d["values"], _r32(full[idx]))
+    for j in range(full.shape[1]):
+        line = np.interp(t, d["t"], d["values"][:, j])
+        assert np.max(np.abs(line - full[:, j])) <= range_tol * np.ptp(full[:, j]) * (1 + 1e-6) + 1e-6 * np.max(
+            np.abs(full[:, j]))
+
+
 # ----------------------------------------------------------------------- round trip
 def test_scalars_round_trip(open_loop, open_loop_file):
     r = open_loop
@@ -49,7 +70,7 @@ def test_scalars_round_trip(open_loop, open_loop_file):
     assert path.is_file() and info["bytes"] == path.stat().st_size
     s = RL.read_rrd_scalars(path)
     # same time axis (stored as integer ns)
-    for ent in ("attitude/phi_deg", "aero/alpha_deg", "aero/dynamic_pressure_kPa", "nozzles/xi_deg"):
+    for ent in ("attitude/phi_deg", "aero/alpha_deg", "nozzles/deflection_deg", "forces/thrust_kN"):
         assert s[ent]["t"].shape == r.t.shape
         np.testing.assert_allclose(s[ent]["t"], r.t, rtol=0, atol=1e-9)
     # attitude true and reference, per angle
@@ -60,24 +81,34 @@ def test_scalars_round_trip(open_loop, open_loop_file):
         np.testing.assert_allclose(d["values"][:, 1], np.degrees(r.ref[:, i]), rtol=1e-6, atol=1e-12)
     # the uncontrolled vehicle with disturbances does tilt
     assert np.max(np.abs(s["attitude/theta_deg"]["values"][:, 0])) > 0.01
-    np.testing.assert_allclose(s["aero/alpha_deg"]["values"][:, 0], np.degrees(r["alpha_rad"]), rtol=1e-6)
-    np.testing.assert_allclose(s["aero/dynamic_pressure_kPa"]["values"][:, 0],
-                               r["dynamic_pressure_Pa"] / 1e3, rtol=1e-6)
-    np.testing.assert_allclose(s["aero/mach"]["values"][:, 0], r["mach"], rtol=1e-6)
-    for nz in ("xi", "zeta_L", "zeta_R"):
-        d = s[f"nozzles/{nz}_deg"]
-        assert d["names"] == ["demand", "servo", "actual"]
-        np.testing.assert_allclose(d["values"][:, 1], np.degrees(r[nz]), rtol=1e-6, atol=1e-12)
-        np.testing.assert_allclose(d["values"][:, 2], np.degrees(r[f"{nz}_act_rad"]), rtol=1e-6, atol=1e-12)
-    np.testing.assert_allclose(s["nozzles/commands_deg"]["values"], np.degrees(r.cmd), rtol=1e-6)
-    np.testing.assert_allclose(s["errors/angle_deg"]["values"], np.degrees(angle_errors_rad(r)),
-                               rtol=1e-6, atol=1e-12)
-    np.testing.assert_allclose(s["errors/error_index_deg_s"]["values"][:, 0], error_index_history(r),
-                               rtol=1e-6, atol=1e-12)
-    np.testing.assert_allclose(s["rates/body_degps"]["values"], np.degrees(r.x[:, 10:13]),
-                               rtol=1e-6, atol=1e-12)
-    np.testing.assert_allclose(s["forces/thrust_kN"]["values"][:, 0], r["thrust_N"] / 1e3, rtol=1e-6)
-    np.testing.assert_allclose(s["mass/mass_kg"]["values"][:, 0], r["mass_kg"], rtol=1e-6)
+    assert np.array_equal(s["aero/alpha_deg"]["values"][:, 0], _r32(np.degrees(r["alpha_rad"])))
+    # one entity for the nozzles: the held commands, then demand, servo, actual per nozzle
+    d = s["nozzles/deflection_deg"]
+    assert d["names"] == list(RL.NOZZLE_SERIES) == [
+        "xi_cmd", "zeta_cmd", "zeta_diff_cmd", "xi_demand", "xi_servo", "xi_actual", "zeta_L_demand",
+        "zeta_L_servo", "zeta_L_actual", "zeta_R_demand", "zeta_R_servo", "zeta_R_actual"]
+    assert np.array_equal(d["values"][:, 0:3], _r32(np.degrees(r.cmd)))
+    for j, nz in enumerate(("xi", "zeta_L", "zeta_R")):
+        assert np.array_equal(d["values"][:, 4 + 3 * j], _r32(np.degrees(r[nz])))
+        assert np.array_equal(d["values"][:, 5 + 3 * j], _r32(np.degrees(r[f"{nz}_act_rad"])))
+        np.testing.assert_allclose(d["values"][:, 5 + 3 * j], np.degrees(r[f"{nz}_act_rad"]), rtol=1e-7,
+                                   atol=1e-12)
+    zd = r.cmd[:, 2] / 2
+    np.testing.assert_allclose(d["values"][:, [3, 6, 9]],
+                               np.degrees(np.column_stack([r.cmd[:, 0], r.cmd[:, 1] + zd, r.cmd[:, 1] - zd])),
+                               rtol=1e-7, atol=1e-12)  # no deflection limit reached in this flight
+    assert np.array_equal(s["errors/angle_deg"]["values"], _r32(np.degrees(angle_errors_rad(r))))
+    assert np.array_equal(s["forces/thrust_kN"]["values"][:, 0], _r32(r["thrust_N"] / 1e3))
+    # the state, exact (float64, bit for bit)
+    assert s["rates/body_degps"]["values"].tobytes() == np.degrees(r.x[:, 10:13]).tobytes()
+    assert s["mass/mass_kg"]["values"][:, 0].tobytes() == np.asarray(r["mass_kg"], dtype=float).tobytes()
+    assert s["trajectory/position_km"]["values"].tobytes() == (r.x[:, 0:3] / 1e3).tobytes()
+    # the slowly varying signals: 10 Hz, and every sample where the line would miss
+    _check_slow(s["aero/mach"], r.t, r["mach"])
+    _check_slow(s["aero/dynamic_pressure_kPa"], r.t, r["dynamic_pressure_Pa"] / 1e3)
+    _check_slow(s["errors/error_index_deg_s"], r.t, error_index_history(r))
+    _check_slow(s["mass/cg_m"], r.t, r["cg_m"])
+    _check_slow(s["mass/inertia_kgm2"], r.t, np.column_stack([r["J_s_kgm2"], r["J_zz_kgm2"]]))
     # every scalar entity the writer reports is there, and nothing else
     scalar_ents = {e for e in info["entities"] if not e.startswith(("world", "meta"))}
     assert set(s) == scalar_ents
@@ -156,8 +187,9 @@ def test_closed_loop_speed_and_size(closed_loop, tmp_path):
                                np.degrees(np.column_stack([r.euler[:, 2], r.ref[:, 2]])), rtol=1e-6)
     # the pitch program does pitch the vehicle over (in phi)
     assert np.max(np.abs(s["attitude/phi_deg"]["values"][:, 1])) > 10.0
-    np.testing.assert_allclose(s["nozzles/zeta_L_deg"]["values"][:, 2], np.degrees(r["zeta_L_act_rad"]),
+    np.testing.assert_allclose(s["nozzles/deflection_deg"]["values"][:, 8], np.degrees(r["zeta_L_act_rad"]),
                                rtol=1e-6, atol=1e-12)
+    assert s["nozzles/deflection_deg"]["names"][8] == "zeta_L_actual"
     np.testing.assert_allclose(s["forces/aero_kN"]["values"][:, 0], r["lift_N"] / 1e3, rtol=1e-6)
     traj = RL.read_rrd_components(path, "world/trajectory")["LineStrips3D:strips"]["values"][0, 0]
     idx = RL.scene_indices(r.t)
@@ -191,7 +223,7 @@ def test_estimate_and_sensors(open_loop, tmp_path):
     assert np.isnan(held[0])
     k = 101  # t = 1.01 s -> latest estimate at 1.0001 s (index 50)
     assert abs(r.t[k] - 1.01) < 1e-9
-    assert held[k] == pytest.approx(np.degrees(est["euler"][50, 1]), rel=1e-12)
+    assert held[k] == _r32(np.degrees(est["euler"][50, 1]))  # float32 precision, as every estimate series
     assert np.isnan(held[-1])  # estimate stopped before the end of the run
     e = s["estimate/euler_deg"]
     np.testing.assert_allclose(e["t"], te, atol=1e-9)
@@ -224,7 +256,13 @@ def test_flight_computer_estimate(tmp_path):
     for key, k in (("euler_deg", 3), ("rates_degps", 3), ("bias_degps", 3), ("error_deg", 3)):
         assert s[f"estimate/{key}"]["values"].shape == (m, k)
     np.testing.assert_allclose(s["estimate/nees"]["values"][:, 0], est["nees"], rtol=1e-6)
-    np.testing.assert_allclose(s["estimate/sigmas"]["values"], est["sigmas"], rtol=1e-6)
+    # the diagnostics go to named entities, one per quantity (not to unnamed estimate/sigmas columns)
+    assert "estimate/sigmas" not in s and "estimate/errors" not in s and "estimate/gyro" not in s
+    b = s["estimate/attitude_error/bounds_3sigma_B_rad"]
+    idx = np.searchsorted(est["t"], b["t"] - 1e-9)
+    np.testing.assert_allclose(b["values"][:, 2], 3 * est["sigmas"][idx, 1], rtol=1e-7)
+    assert b["names"][2] == "y_plus"
+    np.testing.assert_allclose(s["sensors/gyro/omega_B_radps"]["values"][:, 2], est["gyro"][:, 2], rtol=1e-7)
     phi = s["attitude/phi_deg"]
     assert phi["names"] == ["true", "ref", "est"]
     assert np.nanmax(np.abs(phi["values"][:, 2] - phi["values"][:, 0])) < 1.0
@@ -307,7 +345,7 @@ def test_failure_midway_leaves_nothing(open_loop, tmp_path, monkeypatch, previou
     if previous:
         assert left == ["flight.rrd"]
         assert target.read_bytes() == before  # the previous version is intact
-        assert RL.read_rrd_scalars(target)["aero/mach"]["values"].shape[0] == open_loop.t.size
+        assert RL.read_rrd_scalars(target)["aero/alpha_deg"]["values"].shape[0] == open_loop.t.size
     else:
         assert left == []
 
@@ -316,7 +354,7 @@ def test_replaces_existing_target(open_loop, tmp_path):
     target = tmp_path / "flight.rrd"
     target.write_bytes(b"old junk")
     RL.write_rrd(target, open_loop, recording_name="second")
-    assert RL.read_rrd_scalars(target)["aero/mach"]["t"].size == open_loop.t.size
+    assert RL.read_rrd_scalars(target)["aero/alpha_deg"]["t"].size == open_loop.t.size
     assert sorted(p.name for p in tmp_path.iterdir()) == ["flight.rrd"]
 
 
@@ -333,3 +371,41 @@ def test_scene_indices():
     idx2 = RL.scene_indices(t2, 10.0)
     assert idx2[-1] == t2.size - 1
     assert np.array_equal(RL.scene_indices(t, None), np.arange(t.size))
+
+
+def test_slow_indices():
+    t = np.arange(0, 2401) * 0.01
+    ramp = 3.0 * t + 1.0  # a straight line: 10 Hz is exact
+    assert np.array_equal(RL.slow_indices(t, ramp, 1e-9), RL.scene_indices(t, 10.0))
+    # a step: the two 0.1 s intervals around it at every sample, the rest at 10 Hz
+    step = np.where(t < 10.005, 0.0, 1.0)
+    idx = RL.slow_indices(t, step, 1e-3)
+    assert np.array_equal(np.setdiff1d(idx, RL.scene_indices(t, 10.0)), np.r_[1001:1010])
+    # per column and per sample tolerances; NaN counts as a miss
+    v = np.column_stack([np.sin(t), 1e-3 * np.sin(50 * t)])
+    for tol in ((1e-4, 1e-7), np.full(v.shape, 1e-4)):
+        idx = RL.slow_indices(t, v, tol)
+        for j in range(2):
+            line = np.interp(t, t[idx], v[idx, j])
+            assert np.all(np.abs(line - v[:, j]) <= np.broadcast_to(tol, v.shape)[:, j])
+    nan = ramp.copy()
+    nan[505] = np.nan
+    assert set(range(501, 510)) <= set(RL.slow_indices(t, nan, 1.0))
+
+
+def test_blueprint_shows_each_nozzle(open_loop_file):
+    """The stored layout keeps one plot per nozzle (and one for the commands) of the one
+    ``nozzles/deflection_deg`` entity: a per-view ``SeriesLines:visible_series`` override."""
+    from rerun.chunk import RrdReader
+
+    path, _ = open_loop_file
+    reader = RrdReader(path)
+    masks = []
+    for chunk in reader.stream(store=reader.blueprints()[0]):
+        rb = chunk.to_record_batch()
+        if "/overrides/nozzles/deflection_deg/" in chunk.entity_path and "SeriesLines:visible_series" in rb.schema.names:
+            masks += rb.column("SeriesLines:visible_series").to_pylist()
+    names = list(RL.NOZZLE_SERIES)
+    shown = sorted(tuple(n for n, v in zip(names, m, strict=True) if v) for m in masks)
+    assert shown == sorted([("xi_cmd", "zeta_cmd", "zeta_diff_cmd")] + [
+        (f"{nz}_demand", f"{nz}_servo", f"{nz}_actual") for nz in ("xi", "zeta_L", "zeta_R")])
