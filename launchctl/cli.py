@@ -256,7 +256,9 @@ def build_parser() -> argparse.ArgumentParser:
                     help="Dask scheduler address, e.g. tcp://host:8786 (launchctl importable on its workers)")
     mr.add_argument("--store", metavar="FILE", required=True, help="campaign store (SQLite) to write")
     mr.add_argument("--resume", action="store_true",
-                    help="continue an existing store (same configuration, seed and --runs): run only the missing runs")
+                    help="continue an existing store (same configuration and seed): run only the missing runs; a larger "
+                         "--runs than the store's extends the campaign (the new runs get the seeds of a campaign of "
+                         "--runs runs from the start), a smaller one is refused")
     mr.add_argument("--force", action="store_true", help="overwrite an existing store")
     mr.add_argument("--seed", type=_seed, default=1,
                     help="campaign seed; run i uses SeedSequence(seed, spawn_key=(i,))")

@@ -284,8 +284,8 @@ def test_resume_with_another_configuration_leaves_store_untouched(serial_store, 
     with pytest.raises(ConfigError, match="campaign_seed"):
         run_campaign(dummy_run, CONFIG, n_runs=60, campaign_seed=SEED + 1, store_path=serial_store,
                      resume=True, quiet=True)
-    with pytest.raises(ConfigError, match="n_runs=60"):
-        run_campaign(dummy_run, CONFIG, n_runs=61, campaign_seed=SEED, store_path=serial_store,
+    with pytest.raises(ConfigError, match="n_runs=60"):  # a campaign extends (--runs N --resume) but never shrinks
+        run_campaign(dummy_run, CONFIG, n_runs=59, campaign_seed=SEED, store_path=serial_store,
                      resume=True, quiet=True)
     with pytest.raises(ConfigError, match="already exists"):
         run_campaign(dummy_run, CONFIG, n_runs=60, campaign_seed=SEED, store_path=serial_store,

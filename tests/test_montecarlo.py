@@ -243,7 +243,7 @@ def test_resume_with_another_configuration_leaves_the_store_alone(pool_store, tm
     for extra, runs, msg in ((("--controller", "uir"), N_RUNS, "another configuration"),
                              (("--history-rate-hz", "2"), N_RUNS, "another configuration"),
                              (("--seed", "12"), N_RUNS, "campaign_seed"),
-                             ((), N_RUNS + 1, "n_runs")):
+                             ((), N_RUNS - 1, "n_runs")):  # a campaign extends, never shrinks
         args = ["montecarlo", "run", "--runs", str(runs), "--store", str(store), "--quiet", "--resume"]
         if "--seed" not in extra:
             args += ["--seed", str(SEED)]

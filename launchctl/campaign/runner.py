@@ -21,7 +21,9 @@ Run ``i`` gets ``SeedSequence(campaign_seed, spawn_key=(i,))``, which is the sam
 ``SeedSequence(campaign_seed).spawn(n_runs)[i]``; it depends on neither the number of runs,
 nor the execution mode, nor the order in which runs finish. A run's record is therefore
 bit-identical however the campaign is run, and :func:`replay_run` recomputes any one run
-alone from the seed stored with it.
+alone from the seed stored with it. It is also why a campaign can be extended: resuming a
+store of ``n`` runs with ``n_runs=m > n`` keeps the ``n`` stored runs and flies runs ``n ..
+m-1`` with the seeds of an ``m``-run campaign, whose records it then equals.
 
 Execution
 ---------
@@ -541,8 +543,12 @@ def run_campaign(run_fn: RunFn, config: Mapping[str, Any], *, n_runs: int, campa
     resume
         Open an existing store (a missing one is created), check it whole (a damaged store
         is a ConfigError naming the first damaged record, see
-        :meth:`CampaignStore.verify`) and that it belongs to this configuration, seed and
-        number of runs (else ConfigError, store untouched) and run only the missing runs.
+        :meth:`CampaignStore.verify`) and that it belongs to this configuration and seed
+        (else ConfigError, store untouched) and run only the missing runs. ``n_runs``
+        larger than the store's extends the campaign (:meth:`CampaignStore.extend`): the
+        stored runs are kept and the new ones get the seeds they would have had in an
+        ``n_runs`` campaign from the start, so the result equals that campaign record for
+        record; a smaller ``n_runs`` is a ConfigError naming both numbers (store untouched).
     force
         Overwrite an existing store (without it, and without ``resume``, an existing store
         is a ConfigError).
@@ -649,7 +655,8 @@ def run_campaign(run_fn: RunFn, config: Mapping[str, Any], *, n_runs: int, campa
             # the whole store is checked (CampaignStore.verify): a damaged one is never resumed
             store = CampaignStore.open(path)
             try:
-                store.check_campaign(cfg, seed, n)
+                store.check_campaign(cfg, seed, n, extend=True)
+                store.extend(n)  # a larger n_runs extends the campaign (one transaction); equal: no-op
             except ConfigError:
                 store.close()
                 store = None

@@ -967,16 +967,68 @@ class CampaignStore:
             raise ConfigError(f"store {str(self.path)!r} belongs to another configuration "
                               f"(hash {self.config_hash[:12]}, expected {h[:12]})")
 
-    def check_campaign(self, config: Mapping[str, Any], campaign_seed: int, n_runs: int) -> None:
-        """:meth:`check_config`, and the campaign seed and number of runs must match."""
+    def check_campaign(self, config: Mapping[str, Any], campaign_seed: int, n_runs: int, *,
+                       extend: bool = False) -> None:
+        """:meth:`check_config`, and the campaign seed and number of runs must match.
+
+        ``extend``: a larger ``n_runs`` than the store's is accepted too (the caller then
+        :meth:`extend`-s the store); a smaller one is always a ConfigError naming both numbers.
+        """
         self.check_config(config)
         seed = _int("campaign_seed", campaign_seed, 0)
         n = _int("n_runs", n_runs, 1)
         if seed != self.campaign_seed:
             raise ConfigError(f"store {str(self.path)!r} was made with campaign_seed "
                               f"{self.campaign_seed}, got {seed}")
-        if n != self.n_runs:
+        if n < self.n_runs:
+            raise ConfigError(f"store {str(self.path)!r} holds a campaign of n_runs={self.n_runs}, got n_runs={n}: "
+                              f"a campaign cannot be shrunk (give n_runs >= {self.n_runs})")
+        if n > self.n_runs and not extend:
             raise ConfigError(f"store {str(self.path)!r} was made for n_runs={self.n_runs}, got {n}")
+
+    def extend(self, n_runs: int) -> None:
+        """Raise the campaign's planned number of runs to ``n_runs`` (>= the current one).
+
+        The runs already stored are kept as they are; runs ``n_runs_before .. n_runs - 1``
+        become missing, and get the seeds they would have had in an ``n_runs`` campaign from
+        the start (a run's seed depends only on the campaign seed and its index, see
+        :func:`run_seed`), so an extended campaign equals a campaign of ``n_runs`` record for
+        record. One transaction updates the ``campaign`` row's ``n_runs`` (checked to be
+        still the value this store was opened with); a crash leaves the old or the new
+        count, either a consistent store. The caller should hold the :class:`StoreLock`.
+        ``n_runs`` equal to the current count does nothing; a smaller one is a ConfigError.
+        """
+        n = _int("n_runs", n_runs, 1)
+        if n > MAX_STORE_RUNS:
+            raise ConfigError(f"n_runs must be <= {MAX_STORE_RUNS}, got {n}")
+        if n < self.n_runs:
+            raise ConfigError(f"store {str(self.path)!r} holds a campaign of n_runs={self.n_runs}, got n_runs={n}: "
+                              f"a campaign cannot be shrunk (give n_runs >= {self.n_runs})")
+        if n == self.n_runs:
+            return
+        conn = self.conn
+        try:
+            conn.execute("BEGIN IMMEDIATE")
+        except sqlite3.Error as exc:
+            raise ConfigError(f"cannot extend campaign store {str(self.path)!r} (SQLite: {exc})") from None
+        try:
+            row = conn.execute("SELECT n_runs FROM campaign WHERE id = 1").fetchone()
+            if row is None or row[0] != self.n_runs:
+                raise ConfigError(f"campaign store {str(self.path)!r} changed while open (n_runs "
+                                  f"{self.n_runs} when opened, now {None if row is None else row[0]!r})")
+            cur = conn.execute("UPDATE campaign SET n_runs = ? WHERE id = 1 AND n_runs = ?", (n, self.n_runs))
+            if cur.rowcount != 1:
+                raise ConfigError(f"campaign store {str(self.path)!r}: the campaign row could not be updated")
+        except BaseException:
+            conn.execute("ROLLBACK")
+            raise
+        try:
+            conn.execute("COMMIT")
+        except sqlite3.Error as exc:
+            if conn.in_transaction:
+                conn.execute("ROLLBACK")
+            raise ConfigError(f"cannot extend campaign store {str(self.path)!r} (SQLite: {exc})") from None
+        self.n_runs = n
 
     # ------------------------------------------------------------------ access
     @property
