@@ -76,7 +76,7 @@ def dcm_eb_from_quat(q: np.ndarray) -> np.ndarray:
     return c
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def dcm_eb_elements(q0: float, q1: float, q2: float, q3: float) -> tuple[float, float, float, float, float,
                                                                       float, float, float, float]:
     """The nine elements of ``dcm_EB`` (row by row) of the unit quaternion ``q_EB``

@@ -391,14 +391,14 @@ def turbulence_update(turb: np.ndarray, j: int, noise: np.ndarray, x: np.ndarray
     turb[0] = j
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def unit_quaternion(x: np.ndarray) -> tuple[float, float, float, float]:
     """``q_EB`` of the state, normalized (the integrator lets its norm drift)."""
     qn = math.sqrt(x[6] * x[6] + x[7] * x[7] + x[8] * x[8] + x[9] * x[9])
     return x[6] / qn, x[7] / qn, x[8] / qn, x[9] / qn
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def propulsion(t: float, rho: float, zcg: float, x: np.ndarray, noise: np.ndarray,
                p: np.ndarray) -> tuple[float, float, float, float, float, float, float, float, float, float, float]:
     """Model 3, the two nozzles (Eqs. 15-20, 32).
@@ -426,7 +426,7 @@ def propulsion(t: float, rho: float, zcg: float, x: np.ndarray, noise: np.ndarra
     return t_l, t_r, xi, zl, zr, fl0 + fr0, fl1 + fr1, fl2 + fr2, mtx, mty, mtz
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def wind_E(alt: float, u: np.ndarray, noise: np.ndarray, p: np.ndarray) -> tuple[float, float, float]:
     """The wind (m/s, earth frame): the vehicle file's profile (:func:`wind_model_E`), the
     wind input ``u[3:6]`` and the turbulence velocities (noise columns 10-12), the latter
@@ -436,7 +436,7 @@ def wind_E(alt: float, u: np.ndarray, noise: np.ndarray, p: np.ndarray) -> tuple
     return wx_e + (u[3] + ft * noise[10]), wy_e + (u[4] + ft * noise[11]), wz_e + (u[5] + ft * noise[12])
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def air_velocity_B(x: np.ndarray, wx_e: float, wy_e: float, wz_e: float,
                    c: tuple[float, float, float, float, float, float, float, float, float]
                    ) -> tuple[float, float, float]:
@@ -448,7 +448,7 @@ def air_velocity_B(x: np.ndarray, wx_e: float, wy_e: float, wz_e: float,
             c[2] * vax + c[5] * vay + c[8] * vaz)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def aerodynamics(vbx: float, vby: float, vbz: float, vair: float, mach: float, qbar: float, zcg: float,
                  noise: np.ndarray, p: np.ndarray, breaks: np.ndarray, coefs: np.ndarray) -> tuple[
                      float, float, float, float, float, float, float, float, float, float, float, float, float,
@@ -523,7 +523,7 @@ def aerodynamics(vbx: float, vby: float, vbz: float, vair: float, mach: float, q
     return alpha, cl, cd, lift, drag, xcp, arm, lbx, lby, lbz, fax, fay, faz, -arm * fay, arm * fax, 0.0
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def translational_accel_E(c: tuple[float, float, float, float, float, float, float, float, float],
                           fbx: float, fby: float, fbz: float, m: float, g: float) -> tuple[float, float, float]:
     """Eq. 3 in the earth frame: ``dcm_EB F_B / m`` with gravity along -Z (m/s^2)."""
@@ -531,7 +531,7 @@ def translational_accel_E(c: tuple[float, float, float, float, float, float, flo
             (c[6] * fbx + c[7] * fby + c[8] * fbz) / m - g)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def quaternion_rates(q0: float, q1: float, q2: float, q3: float, wx: float, wy: float,
                      wz: float) -> tuple[float, float, float, float]:
     """Eq. 35: ``dq_EB/dt = 1/2 q_EB (x) [0, omega_B]`` (same as frames.quat_derivative)."""
@@ -539,7 +539,7 @@ def quaternion_rates(q0: float, q1: float, q2: float, q3: float, wx: float, wy: 
             0.5 * (q0 * wy - q1 * wz + q3 * wx), 0.5 * (q0 * wz + q1 * wy - q2 * wx))
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def body_rate_rates(wx: float, wy: float, wz: float, mx: float, my: float, mz: float, js: float,
                     jzz: float) -> tuple[float, float, float]:
     """Eq. 6 with ``J = diag(J_s, J_s, J_zz)`` (kg m^2): ``d omega_B/dt`` (rad/s^2) from the
@@ -547,7 +547,7 @@ def body_rate_rates(wx: float, wy: float, wz: float, mx: float, my: float, mz: f
     return (mx - wy * wz * (jzz - js)) / js, (my - wx * wz * (js - jzz)) / js, mz / jzz
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def servo_rates(x: np.ndarray, u: np.ndarray, p: np.ndarray) -> tuple[float, float, float]:
     """Eqs. 30-31 as a rate-limited, saturated first-order servo per nozzle angle (rad/s):
     xi from ``xi_cmd``, zeta_L and zeta_R from ``zeta_cmd +- zeta_diff / 2``."""
