@@ -21,6 +21,7 @@ import shutil
 from pathlib import Path
 
 import pytest
+from cli_run import run_cli as _cli
 
 from launchctl.cli import main
 from launchctl.config import DEFAULT_VEHICLE
@@ -51,14 +52,6 @@ def _vehicle(folder: Path, name: str, replace: dict[str, str], drop: tuple[str, 
     return str(p)
 
 
-def _cli(capsys, argv: list[str]) -> tuple[int, str, str]:
-    capsys.readouterr()
-    try:
-        rc = main(argv)
-    except SystemExit as e:  # argparse's own usage errors
-        rc = int(e.code) if e.code is not None else 0
-    out, err = capsys.readouterr()
-    return rc, out, err
 
 
 def _bad_input(rc: int, out: str, err: str, contains: str) -> None:

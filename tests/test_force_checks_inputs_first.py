@@ -18,6 +18,7 @@ import sqlite3
 from pathlib import Path
 
 import pytest
+from cli_run import run_cli as _cli
 
 from launchctl.cli import main
 from launchctl.config import DEFAULT_VEHICLE
@@ -26,14 +27,6 @@ from launchctl.errors import ConfigError
 DATA = DEFAULT_VEHICLE.parent
 
 
-def _cli(capsys, argv: list[str]) -> tuple[int, str, str]:
-    capsys.readouterr()
-    try:
-        rc = main(argv)
-    except SystemExit as e:  # argparse's own usage errors
-        rc = int(e.code) if e.code is not None else 0
-    out, err = capsys.readouterr()
-    return rc, out, err
 
 
 def _bad_input(rc: int, err: str, contains: str) -> None:

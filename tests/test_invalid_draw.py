@@ -16,21 +16,11 @@ import math
 
 import numpy as np
 import pytest
+from cli_run import run_cli as _cli
 
 from launchctl.campaign import CampaignStore
-from launchctl.cli import main
 from launchctl.guidance import BurnoutTarget
 from launchctl.verify import VerificationRequirements
-
-
-def _cli(capsys, argv: list[str]) -> tuple[int, str, str]:
-    capsys.readouterr()
-    try:
-        rc = main(argv)
-    except SystemExit as e:
-        rc = int(e.code) if e.code is not None else 0
-    out, err = capsys.readouterr()
-    return rc, out, err
 
 
 def _records(path):

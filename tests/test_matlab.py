@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import scipy.io
+from cli_run import run_cli as _cli
 
 from launchctl.cli import main
 from launchctl.config import load_vehicle
@@ -137,14 +138,6 @@ def test_empty_path_is_refused():
 
 
 # ------------------------------------------------------------------ the command line
-def _cli(capsys, argv: list[str]) -> tuple[int, str, str]:
-    capsys.readouterr()
-    try:
-        rc = main(argv)
-    except SystemExit as e:
-        rc = int(e.code) if e.code is not None else 0
-    out, err = capsys.readouterr()
-    return rc, out, err
 
 
 @pytest.fixture(scope="module")

@@ -8,25 +8,17 @@ naming the option and its range, no traceback, nothing allocated or written. Bef
 from __future__ import annotations
 
 import pytest
+from cli_run import run_cli as _cli
 
 from launchctl import cli
 from launchctl.campaign import CampaignStore
 from launchctl.campaign.store import MAX_STORE_RUNS
-from launchctl.cli import main
 from launchctl.config import MAX_SIM_STEPS, MAX_T_MAX_S, load_vehicle, replace
 from launchctl.errors import ConfigError
 
 HUGE = "100000000000000000000"  # 10^20 as an integer
 
 
-def _cli(capsys, argv: list[str]) -> tuple[int, str, str]:
-    capsys.readouterr()
-    try:
-        rc = main(argv)
-    except SystemExit as e:
-        rc = int(e.code) if e.code is not None else 0
-    out, err = capsys.readouterr()
-    return rc, out, err
 
 
 def _one_line(rc: int, err: str, *contains: str) -> None:

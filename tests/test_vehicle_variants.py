@@ -30,6 +30,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from cli_run import run_cli as _cli
 
 from launchctl.cli import build_parser, main
 from launchctl.config import DEFAULT_VEHICLE, load_vehicle, parse_set, replace
@@ -64,14 +65,6 @@ def _error(fn, *fragments: str) -> str:
     return msg
 
 
-def _cli(capsys, argv: list[str]) -> tuple[int, str, str]:
-    capsys.readouterr()
-    try:
-        rc = main(argv)
-    except SystemExit as e:  # argparse's own usage errors
-        rc = int(e.code) if e.code is not None else 0
-    out, err = capsys.readouterr()
-    return rc, out, err
 
 
 def _sections_equal(a, b, skip: tuple[str, ...] = ()) -> None:

@@ -1,0 +1,6 @@
+"""The tests' helper modules (``tests/_helpers``) are importable by name."""
+
+import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).parent / "_helpers"))
