@@ -37,7 +37,14 @@ def main(method: str, prctl: bool) -> None:
 
     ctx = pool_context(method) if prctl else multiprocessing.get_context(method)
     ex = ProcessPoolExecutor(2, mp_context=ctx, initializer=init, initargs=(prctl,))
-    pids = sorted({f.result() for f in [ex.submit(busy, 0.3) for _ in range(2)]})
+    # until both workers have answered (on a loaded machine one worker may take the first
+    # jobs before the other has started): both then run their initializer (the lifeline)
+    seen: set[int] = set()
+    for _ in range(40):
+        seen |= {f.result() for f in [ex.submit(busy, 0.3) for _ in range(2)]}
+        if len(seen) >= 2:
+            break
+    pids = sorted(seen)
     procs = [p.pid for p in getattr(ex, "_processes", {}).values()]
     print(json.dumps({"owner": os.getpid(), "workers": procs, "answered": pids}), flush=True)
     for _ in range(4):
