@@ -15,8 +15,8 @@ import shutil
 from pathlib import Path
 
 import pytest
+from cli_run import run_cli as _cli
 
-from launchctl.cli import main
 from launchctl.config import (
     ALLOW_OUTSIDE_PATHS_ENV,
     DEFAULT_VEHICLE,
@@ -29,16 +29,6 @@ from launchctl.errors import ConfigError
 
 DATA = DEFAULT_VEHICLE.parent
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
-
-
-def _cli(capsys, argv):
-    capsys.readouterr()
-    try:
-        rc = main(argv)
-    except SystemExit as e:
-        rc = int(e.code) if e.code is not None else 0
-    out, err = capsys.readouterr()
-    return rc, out, err
 
 
 @pytest.fixture(autouse=True)
