@@ -530,17 +530,59 @@ def load_aero_table(path: Path, key: str = "aero.table") -> AeroTable:
         vals = []
         for col, cell in zip(_AERO_COLUMNS, row, strict=True):
             try:
-                v = float(cell)
+                vals.append(float(cell))
             except ValueError:
                 raise ConfigError(f"{key}: column {col} row {i - 1} must be a number") from None
+        data.append(vals)
+    return _checked_aero_table(data, key, str(path))
+
+
+#: Most rows of an aerodynamic table (a CSV of 10^5 rows is far beyond any wind-tunnel set).
+MAX_AERO_ROWS = 100_000
+
+
+def aero_table_from_dict(doc: Any, key: str = "aero.table") -> AeroTable:
+    """An aerodynamic table given inline, as :meth:`AeroTable.as_dict` writes it.
+
+    ``{"mach": [...], "CL_alpha_per_rad": [...], "CD0": [...], "cop_station_m": [...],
+    "cop_shape_b": [...]}``: the columns of the CSV form, every rule of
+    :func:`load_aero_table` applied. This is how a campaign store embeds its vehicle
+    (issue 18: a replay never reads a file named in the store).
+    """
+    if not isinstance(doc, dict):
+        raise ConfigError(f"{key} must be a file name or a table of columns, got {type(doc).__name__}")
+    for k in doc:
+        if k not in _AERO_COLUMNS:
+            raise ConfigError(f"{key}.{k} is not a known column (known: {', '.join(_AERO_COLUMNS)})")
+    cols = []
+    for col in _AERO_COLUMNS:
+        v = doc.get(col)
+        if not isinstance(v, list):
+            raise ConfigError(f"{key}.{col} must be a list of numbers, got {type(v).__name__}")
+        if len(v) > MAX_AERO_ROWS:
+            raise ConfigError(f"{key}.{col} must have at most {MAX_AERO_ROWS} rows, got {len(v)}")
+        if any(isinstance(x, bool) or not isinstance(x, int | float) for x in v):
+            raise ConfigError(f"{key}.{col} must hold numbers only")
+        cols.append(v)
+    n = len(cols[0])
+    for col, v in zip(_AERO_COLUMNS, cols, strict=True):
+        if len(v) != n:
+            raise ConfigError(f"{key}.{col} has {len(v)} rows, {_AERO_COLUMNS[0]} has {n}")
+    return _checked_aero_table([[float(c[i]) for c in cols] for i in range(n)], key, "<embedded>")
+
+
+def _checked_aero_table(data: list[list[float]], key: str, source: str) -> AeroTable:
+    """The rules of an aerodynamic table (rows of the five columns), and the frozen table."""
+    if len(data) > MAX_AERO_ROWS:
+        raise ConfigError(f"{key}: must have at most {MAX_AERO_ROWS} rows, got {len(data)}")
+    for i, vals in enumerate(data, start=1):
+        for col, v in zip(_AERO_COLUMNS, vals, strict=True):
             if not math.isfinite(v):
-                raise ConfigError(f"{key}: column {col} row {i - 1} must be finite, got {v!r}")
+                raise ConfigError(f"{key}: column {col} row {i} must be finite, got {v!r}")
             lo, hi, why = AERO_RANGES.get(col, (None, None, ""))
             if (lo is not None and v < lo) or (hi is not None and v > hi):
                 raise ConfigError(f"{key}: column {col} must be {range_text(lo, hi)} ({why}), got {v!r} "
-                                  f"in row {i - 1}")
-            vals.append(v)
-        data.append(vals)
+                                  f"in row {i}")
     if len(data) < 4:
         raise ConfigError(f"{key}: needs at least 4 rows for the spline, got {len(data)}")
     arr = np.array(data, dtype=float)
@@ -559,7 +601,7 @@ def load_aero_table(path: Path, key: str = "aero.table") -> AeroTable:
     cols = [arr[:, j].copy() for j in range(5)]
     for a in cols:
         a.flags.writeable = False  # frozen vehicle: its tables cannot be edited in place
-    return AeroTable(cols[0], cols[1], cols[2], cols[3], cols[4], source=str(path))
+    return AeroTable(cols[0], cols[1], cols[2], cols[3], cols[4], source=source)
 
 
 def _build_section(name: str, cls: type, raw: Any, base_dir: Path) -> Any:
@@ -577,6 +619,9 @@ def _build_section(name: str, cls: type, raw: Any, base_dir: Path) -> Any:
         rule = f.metadata["rule"]
         if rule == "table":
             val = raw[fname]
+            if isinstance(val, dict):  # inline columns (a campaign store's embedded vehicle)
+                kwargs[fname] = aero_table_from_dict(val, key)
+                continue
             if not isinstance(val, str) or not val:
                 raise ConfigError(f"{key} must be a file name string, got {val!r}")
             kwargs[fname] = load_aero_table((base_dir / val), key)
@@ -781,7 +826,10 @@ def resolve_base(ref: Any, named_by: Path) -> Path:
     Raises
     ------
     ConfigError
-        For a value that is not a non-empty string, or an unknown built-in name.
+        For a value that is not a non-empty string, an unknown built-in name, or a path
+        that resolves (symbolic links followed) outside the folder of ``named_by`` while
+        :func:`outside_paths_allowed` is off (issue 18: a vehicle file from elsewhere
+        cannot make lvctl read ``../../secret.toml``).
     """
     if not isinstance(ref, str) or not ref.strip():
         raise ConfigError(f"base in {str(named_by)!r} must be \"{BUILTIN_PREFIX}NAME\" or a vehicle file path, "
@@ -794,7 +842,19 @@ def resolve_base(ref: Any, named_by: Path) -> Path:
                               f"{', '.join(BUILTIN_PREFIX + k for k in known)})")
         return known[name]
     q = Path(ref).expanduser()
-    return q if q.is_absolute() else named_by.parent / q
+    q = q if q.is_absolute() else named_by.parent / q
+    if not outside_paths_allowed() and "\x00" not in ref:
+        try:
+            folder = os.path.realpath(named_by.parent)
+            inside = os.path.commonpath([folder, os.path.realpath(q)]) == folder
+        except (OSError, ValueError):
+            inside = False
+        if not inside:
+            shown = ref if len(ref) <= 120 else ref[:117] + "..."
+            raise ConfigError(f"base = {shown!r} in {str(named_by)!r} is outside the folder of that file "
+                              f"({folder}): a path named in a vehicle file must stay inside its folder (use "
+                              f"\"{BUILTIN_PREFIX}NAME\", move the base beside it, or pass --allow-outside-paths)")
+    return q
 
 
 def merge_tables(base: Mapping[str, Any], over: Mapping[str, Any]) -> dict[str, Any]:

@@ -14,6 +14,7 @@ import math
 import shutil
 from pathlib import Path
 
+import numpy as np
 import pytest
 from cli_run import run_cli as _cli
 
@@ -202,3 +203,68 @@ def test_a_bad_cell_is_not_echoed(tmp_path):
         load_vehicle(v)
     assert "column CD0 row 2 must be a number" in str(ei.value) and "hunter2" not in str(ei.value)
     assert math.isfinite(load_vehicle().aero.table.cd0[0])
+
+
+# ------------------------------------------------------------------ base = paths (issue 18)
+@pytest.mark.parametrize("ref", ["../outside.toml", "/etc/hostname", "sub/../../outside.toml"])
+def test_base_outside_the_folder_is_refused(tmp_path, capsys, ref):
+    """A ``base =`` path follows the rule of ``aero.table``: it must resolve inside the folder of
+    the file that names it (a file from elsewhere cannot make lvctl read ../../secret.toml)."""
+    (tmp_path / "outside.toml").write_text('base = "builtin:angara12"\n')
+    (tmp_path / "veh" / "sub").mkdir(parents=True)
+    v = tmp_path / "veh" / "v.toml"
+    v.write_text(f'base = "{ref}"\n[vehicle]\nname = "variant"\n')
+    rc, _, err = _cli(capsys, ["simulate", "--until", "1", "--vehicle", str(v)])
+    assert rc == 2 and err.count("\n") == 1 and "Traceback" not in err, err
+    assert f"base = {ref!r} in {str(v)!r} is outside the folder of that file" in err, err
+    assert "--allow-outside-paths" in err
+
+
+def test_base_symlinked_out_is_refused_and_allowed_with_the_flag(tmp_path, capsys):
+    (tmp_path / "real.toml").write_text('base = "builtin:angara12"\n[engine]\nthrust_sl_N = 2.0e6\n')
+    (tmp_path / "veh").mkdir()
+    (tmp_path / "veh" / "link.toml").symlink_to(tmp_path / "real.toml")
+    v = tmp_path / "veh" / "v.toml"
+    v.write_text('base = "link.toml"\n[vehicle]\nname = "variant"\n')
+    with pytest.raises(ConfigError, match=r"base = 'link.toml' .* is outside the folder"):
+        load_vehicle(v)
+    rc, out, err = _cli(capsys, ["--allow-outside-paths", "simulate", "--until", "1", "--vehicle", str(v)])
+    assert rc == 0, err
+
+
+def test_base_inside_the_folder_and_builtin_bases_load(tmp_path):
+    (tmp_path / "veh" / "bases").mkdir(parents=True)
+    (tmp_path / "veh" / "bases" / "b.toml").write_text('base = "builtin:angara12"\n[engine]\nthrust_sl_N = 2.0e6\n')
+    v = tmp_path / "veh" / "v.toml"
+    v.write_text('base = "bases/b.toml"\n[vehicle]\nname = "variant"\n')
+    assert load_vehicle(v).engine.thrust_sl_N == 2.0e6
+    assert load_vehicle(EXAMPLES / "thrust_plus5.toml").name  # "builtin:" bases are never a path
+
+
+# ------------------------------------------------------------------ an inline aero table
+def test_inline_aero_table_equals_the_csv_and_keeps_its_rules():
+    """``aero.table`` may be the columns themselves (as a campaign store embeds its vehicle):
+    the vehicle rebuilt from :meth:`Vehicle.to_dict` has the same configuration hash, and the
+    CSV's rules hold for the inline form."""
+    from launchctl.config import vehicle_from_dict
+
+    veh = load_vehicle()
+    again = vehicle_from_dict(veh.to_dict(), Path("/nonexistent"), source="<embedded>")
+    assert again.config_hash() == veh.config_hash()
+    assert np.array_equal(again.aero.table.cop_station_m, veh.aero.table.cop_station_m)
+    bad = veh.to_dict()
+    bad["aero"]["table"]["cop_shape_b"][2] = 5.0
+    with pytest.raises(ConfigError, match=r"aero.table: column cop_shape_b must be in \[-2, 2\].*got 5.0 in row 3"):
+        vehicle_from_dict(bad, Path("."))
+    bad = veh.to_dict()
+    bad["aero"]["table"]["mach"].pop()
+    with pytest.raises(ConfigError, match=r"aero.table.CL_alpha_per_rad has \d+ rows, mach has \d+"):
+        vehicle_from_dict(bad, Path("."))
+    bad = veh.to_dict()
+    bad["aero"]["table"]["CD0"][0] = "x"
+    with pytest.raises(ConfigError, match="aero.table.CD0 must hold numbers only"):
+        vehicle_from_dict(bad, Path("."))
+    bad = veh.to_dict()
+    bad["aero"]["table"]["extra"] = [1.0]
+    with pytest.raises(ConfigError, match="aero.table.extra is not a known column"):
+        vehicle_from_dict(bad, Path("."))

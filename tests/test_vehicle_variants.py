@@ -33,7 +33,13 @@ import pytest
 from cli_run import run_cli as _cli
 
 from launchctl.cli import build_parser, main
-from launchctl.config import DEFAULT_VEHICLE, load_vehicle, parse_set, replace
+from launchctl.config import (
+    ALLOW_OUTSIDE_PATHS_ENV,
+    DEFAULT_VEHICLE,
+    load_vehicle,
+    parse_set,
+    replace,
+)
 from launchctl.errors import ConfigError
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -121,7 +127,7 @@ wind_azimuth = { distribution = "normal", sigma3 = 0.5, unit = "rad" }   # anoth
     _sections_equal(v, base, skip=("wind", "disturbances", "dispersions"))
 
 
-def test_chain_of_bases_with_relative_paths(tmp_path, base):
+def test_chain_of_bases_with_relative_paths(tmp_path, base, monkeypatch):
     # mid/stage.toml: a full copy of the built-in vehicle with its own (scaled) aero table
     mid = tmp_path / "mid"
     lines = BUILTIN_CSV.splitlines()
@@ -138,6 +144,10 @@ def test_chain_of_bases_with_relative_paths(tmp_path, base):
     _write(mid, "heavier.toml", 'base = "stage.toml"\n[mass]\nstructure_mass_kg = 41000.0\n[engine]\nthrust_sl_N = 2.0e6\n')
     top = _write(tmp_path / "top", "variant.toml",
                  'base = "../mid/heavier.toml"\n[engine]\nthrust_vac_N = 2.2e6\n[vehicle]\nname = "chain"\n')
+    # a base outside the folder of the file naming it is refused (issue 18) ...
+    _error(lambda: load_vehicle(top), "base = '../mid/heavier.toml'", "outside the folder", "--allow-outside-paths")
+    # ... unless --allow-outside-paths (its environment variable) is in force
+    monkeypatch.setenv(ALLOW_OUTSIDE_PATHS_ENV, "1")
     v = load_vehicle(top)
     assert (v.mass.structure_mass_kg, v.engine.thrust_sl_N, v.engine.thrust_vac_N, v.name) == \
         (41000.0, 2.0e6, 2.2e6, "chain")
