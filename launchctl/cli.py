@@ -1088,7 +1088,7 @@ def _mc_run(a: argparse.Namespace) -> int:
 
     from .campaign import RunFailedError, run_campaign
     from .errors import ConfigError, SimulationError
-    from .montecarlo import campaign_config, run_one
+    from .montecarlo import campaign_config, changed_inputs, run_one
     from .montecarlo_report import GOAL, campaign_digest, failure_lines
 
     if not 1 <= a.runs <= MAX_RUNS:
@@ -1108,7 +1108,8 @@ def _mc_run(a: argparse.Namespace) -> int:
     try:
         s = run_campaign(run_one, cfg, n_runs=a.runs, campaign_seed=a.seed, store_path=a.store,
                          workers=a.workers, scheduler_address=a.scheduler, resume=a.resume, force=a.force,
-                         progress=False if (a.quiet or a.json) else None, quiet=a.quiet or a.json)
+                         progress=False if (a.quiet or a.json) else None, quiet=a.quiet or a.json,
+                         explain_mismatch=changed_inputs)
     except RunFailedError as exc:  # one line; the finished runs are in the store
         raise SimulationError(Exception.__str__(exc) + f" [seed {json.dumps(exc.seed)}]") from None
     dig = campaign_digest(a.store)

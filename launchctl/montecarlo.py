@@ -14,19 +14,18 @@ value and records each margin's change.
 
 from __future__ import annotations
 
-import functools
 import hashlib
 import math
 import warnings
 from collections.abc import Mapping, Sequence
-from dataclasses import asdict
+from dataclasses import asdict, dataclass
 from typing import Any
 
 import numpy as np
 
 from .config import Vehicle, load_vehicle
 from .dispersions import PARAMETERS, apply, draw
-from .errors import ConfigError
+from .errors import ConfigError, SimulationError, TrimError
 from .laws import get_law
 
 HISTORY_SIGNALS = ("attitude_error_deg", "alpha_deg", "qalpha_kPa_deg", "nozzle_angle_deg")
@@ -36,20 +35,38 @@ SUMMARY_KEYS = ("burnout_altitude_m", "burnout_speed_mps", "burnout_flight_path_
                 "max_abs_x_m", "error_index", "min_mach", "max_mach", "aero_table_mach_min", "aero_table_mach_max")
 
 
+#: Version of a campaign configuration. Version 2 (issue 18) embeds every input: the
+#: resolved vehicle (its aero table inline), the gain schedule, the pitch program and the
+#: bending filters, each with the SHA-256 of the file it was read from. Runs, resumes,
+#: replays and reports use the embedded copies and never open a path stored in the store.
+CONFIG_VERSION = 2
+
+#: The file inputs of a campaign: configuration key, its ``*_path`` key, and what it is.
+FILE_INPUTS = (("gains", "gains_path", "gains file"), ("program", "program_path", "pitch program"),
+               ("bending_filter", "bending_filter_path", "bending filter file"))
+
+
 def campaign_config(law: str, *, vehicle_path: str | None = None, gains_path: str | None = None,
                     program_path: str | None = None, history_rate_hz: float = 1.0,
                     requirements: Any = None, vehicle_set: Sequence[str] = (),
                     bending_filter_path: str | None = None) -> dict[str, Any]:
     """The JSON-able configuration of a campaign (its hash identifies the store).
 
+    Every input is read once, here, and embedded (:data:`CONFIG_VERSION`): the vehicle as
+    :meth:`Vehicle.to_dict` (its ``--set`` overrides applied, the aero table inline) under
+    ``inputs.vehicle``, and each given file (gains, pitch program, bending filters) as its
+    parsed JSON under ``inputs.<name>`` with the SHA-256 of its bytes under
+    ``input_sha256.<name>``. A file edited in place between a run and its ``--resume``
+    therefore changes the configuration, and the resume is refused naming that file; a
+    replay or a report of a store copied elsewhere flies the embedded copies. The paths
+    are kept for the record only.
+
     The default requirements are :meth:`VerificationRequirements.dispersed`, the set
     of a flight in the dispersion table's wind environment. ``vehicle_set`` holds the
-    ``--set SECTION.KEY=VALUE`` overrides of the vehicle file; they are stored (only when
-    given, so that the configuration of a campaign without them is unchanged) and every
-    run applies them. ``bending_filter_path``: the bending filters every run's law flies
-    (issue 17), stored with the SHA-256 of the file (only when given), which every run
-    checks.
+    ``--set SECTION.KEY=VALUE`` overrides of the vehicle file (stored when given).
+    ``bending_filter_path``: the bending filters every run's law flies (issue 17).
     """
+    from .io import MAX_JSON_ARTIFACT_BYTES, read_input_bytes
     from .verify import VerificationRequirements
 
     get_law(law)  # a ConfigError naming the registered laws
@@ -58,7 +75,8 @@ def campaign_config(law: str, *, vehicle_path: str | None = None, gains_path: st
         raise ConfigError(f"history_rate_hz must be in [0.01, 100] Hz (at least one sample per 100 s), got {hr!r}")
     veh = load_vehicle(vehicle_path, overrides=vehicle_set)
     req = requirements or VerificationRequirements.dispersed()
-    cfg: dict[str, Any] = {"kind": "launchctl.montecarlo", "version": 1, "law": law,
+    paths = {"gains_path": gains_path, "program_path": program_path, "bending_filter_path": bending_filter_path}
+    cfg: dict[str, Any] = {"kind": "launchctl.montecarlo", "version": CONFIG_VERSION, "law": law,
                            "vehicle_path": vehicle_path, "vehicle_hash": veh.config_hash(),
                            "gains_path": gains_path, "program_path": program_path,
                            "history_rate_hz": float(history_rate_hz), "requirements": asdict(req),
@@ -66,57 +84,144 @@ def campaign_config(law: str, *, vehicle_path: str | None = None, gains_path: st
     if vehicle_set:
         cfg["vehicle_set"] = list(vehicle_set)
     if bending_filter_path is not None:
-        from .io import read_input_bytes
-
         cfg["bending_filter_path"] = bending_filter_path
-        cfg["bending_filter_sha256"] = hashlib.sha256(read_input_bytes(bending_filter_path,
-                                                                       "bending filter file")).hexdigest()
-    check_campaign_inputs(cfg)
+    # the stored JSON sorts keys; the draws follow the table's order, so it is kept beside it
+    inputs: dict[str, Any] = {"vehicle": veh.to_dict(), "dispersion_order": [d.name for d in veh.dispersions]}
+    digests: dict[str, str] = {}
+    for key, pkey, what in FILE_INPUTS:
+        path = paths[pkey]
+        if path is None:
+            continue
+        raw = read_input_bytes(path, what, MAX_JSON_ARTIFACT_BYTES)  # one read: the hash is of what is parsed
+        inputs[key] = _json_object(raw, f"{what} {str(path)!r}")
+        digests[key] = hashlib.sha256(raw).hexdigest()
+    cfg["inputs"] = inputs
+    cfg["input_sha256"] = digests
+    campaign_inputs(cfg)  # every input built as each run builds it: a bad one fails here, not in run 0
     return cfg
 
 
-def campaign_bending_filter(config: Mapping[str, Any]) -> Any:
-    """The campaign's bending filters (None: none), the file checked against its stored hash."""
-    path = config.get("bending_filter_path")
-    if not path:
-        return None
+def _json_object(raw: bytes, where: str) -> dict[str, Any]:
+    import json
+
+    try:
+        doc = json.loads(raw.decode("utf-8"))
+    except (UnicodeDecodeError, ValueError, RecursionError) as exc:
+        raise ConfigError(f"{where} is not valid JSON ({exc.__class__.__name__})") from None
+    if not isinstance(doc, dict):
+        raise ConfigError(f"{where} must hold a JSON object")
+    return doc
+
+
+@dataclass(frozen=True)
+class CampaignInputs:
+    """The inputs every run of a campaign flies, built from the copies embedded in its
+    configuration (:func:`campaign_config`)."""
+
+    vehicle: Vehicle
+    schedule: Any  # launchctl.control.GainSchedule
+    program: Any  # launchctl.guidance.GravityTurn, or None: the built-in program
+    requirements: Any  # launchctl.verify.VerificationRequirements
+    bending_filter: Any  # launchctl.bending_filter.BendingFilter or None
+
+
+#: One configuration's built inputs (the configuration object itself is kept, so its
+#: identity cannot be reused): a campaign's worker builds them once, not once a run.
+_INPUTS_CACHE: list[Any] = []
+
+
+def campaign_inputs(config: Mapping[str, Any]) -> CampaignInputs:
+    """Build (and check) the inputs of a campaign from its embedded copies.
+
+    Raises
+    ------
+    ConfigError
+        For a configuration of another version (a store of an older launchctl, which
+        named its inputs by path only), a missing or malformed embedded input, or an
+        embedded vehicle whose hash is not the stored ``vehicle_hash`` (the store's
+        configuration was edited). Each message names the input.
+    """
+    if _INPUTS_CACHE and _INPUTS_CACHE[0] is config:
+        return _INPUTS_CACHE[1]
     from .bending_filter import BendingFilter
-    from .io import read_input_bytes
-
-    digest = hashlib.sha256(read_input_bytes(path, "bending filter file")).hexdigest()
-    if digest != config.get("bending_filter_sha256"):
-        raise ConfigError(f"the bending filter file {path!r} has changed since the campaign was configured "
-                          f"(sha256 {digest[:16]}, campaign {str(config.get('bending_filter_sha256'))[:16]})")
-    return BendingFilter.load(path)
-
-
-def check_campaign_inputs(config: Mapping[str, Any]) -> None:
-    """Load every input of a campaign as each run loads it: the vehicle (with its ``--set``
-    overrides), the gain schedule (its law against the campaign's), the pitch program and
-    the requirements. A bad one is a ConfigError here, before a store is created or an old
-    one replaced (``montecarlo run --force``), not in the first run."""
-    from .control import load_gains, make_controller
+    from .config import vehicle_from_dict
+    from .control import gains_from_dict, make_controller
     from .guidance import GravityTurn
     from .verify import VerificationRequirements, default_schedule
 
-    veh = load_vehicle(config.get("vehicle_path"), overrides=tuple(config.get("vehicle_set") or ()))
+    if config.get("version") != CONFIG_VERSION or not isinstance(config.get("inputs"), dict):
+        raise ConfigError(f"campaign configuration version {config.get('version')!r} does not embed its inputs "
+                          f"(this launchctl reads version {CONFIG_VERSION}): the campaign was made by an older "
+                          "launchctl; run it again")
+    inputs = config["inputs"]
+    if not isinstance(inputs.get("vehicle"), dict):
+        raise ConfigError("campaign configuration: inputs.vehicle is missing")
+    from pathlib import Path
+
+    vraw = dict(inputs["vehicle"])
+    order = inputs.get("dispersion_order")
+    table = vraw.get("dispersions")
+    if not isinstance(order, list) or not isinstance(table, dict) or sorted(order) != sorted(table):
+        raise ConfigError("campaign configuration: inputs.dispersion_order must list the names of "
+                          "inputs.vehicle.dispersions")
+    vraw["dispersions"] = {k: table[k] for k in order}  # the draws follow the table's order
+    veh = vehicle_from_dict(vraw, Path("."), source=f"{config.get('vehicle_path') or '(built-in)'} "
+                            "(embedded in the campaign)")
+    if veh.config_hash() != config.get("vehicle_hash"):
+        raise ConfigError(f"campaign configuration: the embedded vehicle hashes to {veh.config_hash()}, the "
+                          f"campaign's vehicle_hash is {config.get('vehicle_hash')!r}")
     law = config["law"]
-    sched = load_gains(config["gains_path"]) if config.get("gains_path") else default_schedule(law)
+    for key, pkey, _what in FILE_INPUTS:
+        if (config.get(pkey) is not None) != (key in inputs):
+            raise ConfigError(f"campaign configuration: {pkey} and inputs.{key} must be given together")
+    where = {key: f"{what} {str(config.get(pkey))!r} (embedded in the campaign)" for key, pkey, what in FILE_INPUTS}
+    sched = gains_from_dict(inputs["gains"], where["gains"]) if "gains" in inputs else default_schedule(law)
     make_controller(law, sched, veh.nozzle.max_deflection_rad)  # the law of the schedule, its shape
-    if config.get("program_path"):
-        GravityTurn.load(config["program_path"])
-    VerificationRequirements.from_dict(config["requirements"])
-    campaign_bending_filter(config)
+    prog = GravityTurn._from_doc(inputs["program"], where["program"]) if "program" in inputs else None
+    bf = (BendingFilter.from_dict(inputs["bending_filter"], where["bending_filter"])
+          if "bending_filter" in inputs else None)
+    req = VerificationRequirements.from_dict(config["requirements"])
+    built = CampaignInputs(veh, sched, prog, req, bf)
+    _INPUTS_CACHE[:] = [config, built]
+    return built
 
 
-@functools.lru_cache(maxsize=4)
-def _vehicle(path: str | None, sets: tuple[str, ...] = ()) -> Vehicle:
-    return load_vehicle(path, overrides=sets)
+def changed_inputs(stored: Mapping[str, Any], fresh: Mapping[str, Any]) -> list[str]:
+    """What differs between a store's configuration and the one the command line gives now,
+    in words (``gains file 'g.json' changed since the campaign began (sha256 1a2b.. -> 3c4d..)``):
+    the message of a refused ``--resume``. Empty when they are equal."""
+    out: list[str] = []
+    if stored.get("version") != fresh.get("version"):
+        return [f"the store's configuration is version {stored.get('version')!r}, this launchctl writes "
+                f"{fresh.get('version')!r} (the store was made by an older launchctl)"]
+    sd, fd = stored.get("input_sha256") or {}, fresh.get("input_sha256") or {}
+    for key, pkey, what in FILE_INPUTS:
+        if sd.get(key) != fd.get(key):
+            if sd.get(key) and fd.get(key) and stored.get(pkey) == fresh.get(pkey):
+                out.append(f"{what} {str(fresh.get(pkey))!r} changed since the campaign began "
+                           f"(sha256 {sd[key][:12]} -> {fd[key][:12]})")
+            else:
+                out.append(f"{what}: the campaign used {stored.get(pkey) or 'none'}, now {fresh.get(pkey) or 'none'}")
+    if stored.get("vehicle_hash") != fresh.get("vehicle_hash"):
+        out.append(f"the vehicle {fresh.get('vehicle_path') or '(built-in)'} hashes to {fresh.get('vehicle_hash')}, "
+                   f"the campaign's to {stored.get('vehicle_hash')}")
+    for key in sorted(set(stored) | set(fresh)):
+        if key not in ("inputs", "input_sha256", "vehicle_hash", "version", "dispersions") and \
+                key not in {p for _, p, _ in FILE_INPUTS} and stored.get(key) != fresh.get(key):
+            out.append(f"{key}: the campaign's {_short(stored.get(key))}, now {_short(fresh.get(key))}")
+    return out
+
+
+def _short(v: Any) -> str:
+    import json
+
+    t = json.dumps(v, sort_keys=True)
+    return t if len(t) <= 60 else t[:57] + "..."
 
 
 def campaign_vehicle(config: Mapping[str, Any]) -> Vehicle:
-    """The vehicle of a campaign configuration: its file with its ``--set`` overrides."""
-    return _vehicle(config.get("vehicle_path"), tuple(config.get("vehicle_set") or ()))
+    """The vehicle of a campaign configuration: its embedded copy (:func:`campaign_inputs`)."""
+    return campaign_inputs(config).vehicle
 
 
 def run_seed_children(seed_seq: np.random.SeedSequence) -> tuple[np.random.SeedSequence, np.random.SeedSequence]:
@@ -132,6 +237,8 @@ def run_seed_children(seed_seq: np.random.SeedSequence) -> tuple[np.random.SeedS
 #: (every requirement failed, metrics null, ``metrics["message"]`` names the drawn
 #: parameter and the rule it broke), so the campaign goes on and a resume skips it.
 INVALID_DRAW = "invalid_draw"
+#: Status of a frequency-domain model whose drawn vehicle cannot be trimmed or linearized.
+LINEARIZATION_FAILED = "linearization_failed"
 
 
 def _apply_checked(veh: Vehicle, d: Mapping[str, np.ndarray]) -> tuple[Vehicle, dict[str, Any]]:
@@ -167,30 +274,45 @@ def _invalid_draw(veh: Vehicle, d: Mapping[str, np.ndarray], exc: ConfigError, r
     return {"status": INVALID_DRAW, "metrics": metrics, "passes": passes, "histories": {}}
 
 
-def run_one(index: int, seed_seq: np.random.SeedSequence, config: dict[str, Any]) -> dict[str, Any]:
-    """One dispersed verification flight of a campaign (see module docstring)."""
-    from .control import load_gains
-    from .guidance import GravityTurn
-    from .verify import VerificationRequirements, default_schedule, verify_run
+def dispersed_flight(config: Mapping[str, Any], seed_seq: np.random.SeedSequence, *,
+                     rrd: Any = None) -> tuple[Any, dict[str, np.ndarray], int]:
+    """The flight of one run of a campaign: ``(verify run, draws, noise seed)``.
 
-    veh = campaign_vehicle(config)
-    if config.get("vehicle_hash") and veh.config_hash() != config["vehicle_hash"]:
-        raise ConfigError(f"the vehicle file {config.get('vehicle_path') or '(built-in)'} has changed since the "
-                          f"campaign was configured (hash {veh.config_hash()}, campaign {config['vehicle_hash']})")
-    law = config["law"]
-    sched = load_gains(config["gains_path"]) if config.get("gains_path") else default_schedule(law)
-    prog = GravityTurn.load(config["program_path"]) if config.get("program_path") else None
-    req = VerificationRequirements.from_dict(config["requirements"])
+    The dispersions are drawn from the run's first seed child, the plant and sensor noise
+    seeded from the second (:func:`run_seed_children`); the inputs are the copies
+    embedded in ``config`` (:func:`campaign_inputs`). ``rrd``: also write a Rerun
+    recording (a replay). A draw outside the valid range raises the ConfigError of the
+    rule it broke, with the draws on it as ``exc.draws`` and the seed as ``exc.seed``.
+    """
+    from .verify import verify_run
+
+    inp = campaign_inputs(config)
     s_disp, s_noise = run_seed_children(seed_seq)
-    d = draw(veh, np.random.default_rng(s_disp))
+    d = draw(inp.vehicle, np.random.default_rng(s_disp))
     seed = int(s_noise.generate_state(1)[0] & 0x7FFFFFFF)
     try:
-        vd, init = _apply_checked(veh, d)
-    except ConfigError as exc:  # the draw left the valid range: a failed run, the campaign goes on
-        return _invalid_draw(veh, d, exc, req, seed)
-    run = verify_run(law, vehicle=vd, schedule=sched, program=prog, seed=seed, requirements=req,
-                     euler0_rad=init["euler0_rad"], omega0_B_radps=init["omega0_B_radps"],
-                     bending_filter=campaign_bending_filter(config))
+        vd, init = _apply_checked(inp.vehicle, d)
+    except ConfigError as exc:
+        exc.draws, exc.seed = d, seed  # type: ignore[attr-defined]
+        raise
+    run = verify_run(config["law"], vehicle=vd, schedule=inp.schedule, program=inp.program, seed=seed,
+                     requirements=inp.requirements, rrd=rrd, euler0_rad=init["euler0_rad"],
+                     omega0_B_radps=init["omega0_B_radps"], bending_filter=inp.bending_filter)
+    return run, d, seed
+
+
+def run_one(index: int, seed_seq: np.random.SeedSequence, config: dict[str, Any]) -> dict[str, Any]:
+    """One dispersed verification flight of a campaign (:func:`dispersed_flight`) as the
+    campaign engine stores it: status, summary metrics, draws, requirement verdicts and
+    the histories at ``history_rate_hz``. An invalid draw is a failed run
+    (:data:`INVALID_DRAW`), and the campaign goes on."""
+    try:
+        run, d, seed = dispersed_flight(config, seed_seq)
+    except ConfigError as exc:
+        if not hasattr(exc, "draws"):
+            raise
+        inp = campaign_inputs(config)
+        return _invalid_draw(inp.vehicle, exc.draws, exc, inp.requirements, exc.seed)  # type: ignore[attr-defined]
     r = run.result
     m = run.metrics
     metrics: dict[str, Any] = {k: (float(m[k]) if m.get(k) is not None and math.isfinite(float(m[k])) else None)
@@ -284,6 +406,13 @@ def frequency_mc(law: str, n: int, seed: int, *, vehicle: Vehicle | None = None,
                  schedule: Any = None, program: Any = None, view: str = "flown") -> dict[str, Any]:
     """Worst margins of ``n`` dispersed linear models (nominal schedule), per margin.
 
+    Each row of ``runs`` has a ``status``: ``"ok"``, :data:`INVALID_DRAW` (the draw leaves
+    the vehicle's valid range, as in a nonlinear campaign) or :data:`LINEARIZATION_FAILED`
+    (no nominal flight or trim of the drawn vehicle); a failed row has ``worst`` None,
+    ``all_pass`` False and a ``message``, and the study goes on. ``worst`` is over the
+    ``"ok"`` models (value -inf, run None when there is none); ``pass_fraction`` counts the
+    failed ones as failing; ``status_counts`` counts each status.
+
     ``view="flown"`` (default): the loop that flies, every break point (the nozzle commands
     and the sensed angles and rates), guidance and every channel closed; ``"alone"``: each
     attitude channel at its nozzle command with the reference held. ``loop`` in the worst
@@ -297,21 +426,35 @@ def frequency_mc(law: str, n: int, seed: int, *, vehicle: Vehicle | None = None,
     sched = schedule if schedule is not None else default_schedule(law)
     ts = times or default_margin_times(veh, prog)
     kids = np.random.SeedSequence(seed).spawn(n)
-    rows = []
+    rows: list[dict[str, Any]] = []
     for k, ss in enumerate(kids):
         d = draw(veh, np.random.default_rng(run_seed_children(ss)[0]))
-        vd, _ = apply(veh, d)
-        out = _margins_of(vd, law, ts, sched, prog, view)
-        rows.append({"index": k, "worst": out["worst"], "all_pass": out["all_pass"],
-                     "draws": {name: v.tolist() for name, v in d.items()}})
-    worst = {}
+        row: dict[str, Any] = {"index": k, "status": "ok", "draws": {name: v.tolist() for name, v in d.items()}}
+        try:
+            vd, _ = _apply_checked(veh, d)
+        except ConfigError as exc:  # the draw left the valid range: a failed model, the study goes on
+            rows.append({**row, "status": INVALID_DRAW, "message": f"invalid draw: {exc.message}", "worst": None,
+                         "all_pass": False})
+            continue
+        try:
+            out = _margins_of(vd, law, ts, sched, prog, view)
+        except (TrimError, SimulationError) as exc:  # no nominal flight or trim of that vehicle to linearize
+            rows.append({**row, "status": LINEARIZATION_FAILED, "message": str(exc).splitlines()[0][:300],
+                         "worst": None, "all_pass": False})
+            continue
+        rows.append({**row, "worst": out["worst"], "all_pass": out["all_pass"]})
+    ok = [r for r in rows if r["status"] == "ok"]
+    worst: dict[str, Any] = {}
     for mname in MARGIN_NAMES:
-        vals = [(r["worst"][mname]["value"], r["index"]) for r in rows]
-        v, i = min(vals)
+        if not ok:
+            worst[mname] = {"value": -math.inf, "run": None, "t_s": None, "loop": None}
+            continue
+        v, i = min((r["worst"][mname]["value"], r["index"]) for r in ok)
         worst[mname] = {"value": v, "run": i, "t_s": rows[i]["worst"][mname]["t_s"],
                         "loop": rows[i]["worst"][mname]["loop"]}
     return {"law": law, "n": n, "seed": seed, "view": view, "times_s": ts, "runs": rows, "worst": worst,
-            "pass_fraction": float(np.mean([r["all_pass"] for r in rows]))}
+            "pass_fraction": float(np.mean([r["all_pass"] for r in rows])),
+            "status_counts": {st: sum(r["status"] == st for r in rows) for st in sorted({r["status"] for r in rows})}}
 
 
 def tornado(law: str, *, vehicle: Vehicle | None = None, times: list[float] | None = None,

@@ -193,27 +193,14 @@ def _open(store_path: str | Path) -> CampaignStore:
 
 
 def campaign_inputs(config: Mapping[str, Any]) -> tuple[Any, Any, Any, list[str]]:
-    """``(vehicle, schedule, program, notes)`` of a campaign configuration.
+    """``(vehicle, schedule, program, notes)`` of a campaign configuration: the copies
+    embedded in the store (:func:`launchctl.montecarlo.campaign_inputs`), never a file
+    at a stored path; ``program`` is the built-in one when the campaign flew it."""
+    from .guidance import default_program
+    from .montecarlo import campaign_inputs as built
 
-    The vehicle is loaded from ``config["vehicle_path"]`` (with the campaign's ``--set``
-    overrides, ``config["vehicle_set"]``); a file that no longer hashes
-    to ``config["vehicle_hash"]`` (edited since the campaign) gives a note.
-    """
-    from .config import load_vehicle
-    from .control import load_gains
-    from .guidance import GravityTurn, default_program
-    from .verify import default_schedule
-
-    notes: list[str] = []
-    veh = load_vehicle(config.get("vehicle_path"), overrides=config.get("vehicle_set") or ())
-    if config.get("vehicle_hash") and veh.config_hash() != config["vehicle_hash"]:
-        notes.append(f"the vehicle file {config.get('vehicle_path') or '(built-in)'} hashes to {veh.config_hash()} "
-                     f"now; the campaign was run with {config['vehicle_hash']}: replays and the frequency-domain "
-                     "study use the file as it is now")
-    law = config.get("law", "pid")
-    sched = load_gains(config["gains_path"]) if config.get("gains_path") else default_schedule(law)
-    prog = GravityTurn.load(config["program_path"]) if config.get("program_path") else default_program()
-    return veh, sched, prog, notes
+    inp = built(config)
+    return inp.vehicle, inp.schedule, inp.program or default_program(), []
 
 
 # ----------------------------------------------------------------------------- requirements
@@ -588,7 +575,7 @@ def _frequency_figures(frequency: Mapping[str, Any], mreq: Any) -> Any:
 
     panels = []
     for k, (label, unit, attr) in MARGINS.items():
-        vals = np.array([float(r["worst"][k]["value"]) for r in frequency["runs"]], dtype=float)
+        vals = np.array([float(r["worst"][k]["value"]) for r in frequency["runs"] if r.get("worst")], dtype=float)
         req = float(getattr(mreq, attr))
         shown = np.where(np.isfinite(vals), vals, np.nan)
         panels.append(HistogramPanel(f"worst {label} over the flight, per dispersed model", label, unit, shown,
@@ -986,12 +973,19 @@ def write_mc_report(store_path: str | Path, out_dir: str | Path, *, force: bool 
             ok = v >= req
             fw[k] = {**w, "requirement": req, "pass": ok, "label": label, "unit": unit}
             freq_rows.append([(label, None), (f">= {req:g} {unit}".replace(" -", ""), None), (_fmt(v), ok),
-                              (str(w["run"]), None), (f"{float(w['t_s']):.2f}", None), (str(w["loop"]), None),
+                              (str(w["run"]), None), ("-" if w["t_s"] is None else f"{float(w['t_s']):.2f}", None),
+                              (str(w["loop"]), None),
                               ("pass" if ok else "FAIL", ok)])
         # models failing only a check that is not one of the five margins (closed-loop
         # stability by the eigenvalues, or the Nyquist count against them)
-        other = [int(r["index"]) for r in frequency["runs"] if not r["all_pass"]
+        other = [int(r["index"]) for r in frequency["runs"] if not r["all_pass"] and r.get("worst")
                  and all(float(r["worst"][k]["value"]) >= float(getattr(mreq, a)) for k, (_l, _u, a) in MARGINS.items())]
+        failed = [r for r in frequency["runs"] if not r.get("worst")]
+        if failed:
+            notes.append(f"{len(failed)} of {len(frequency['runs'])} dispersed linear models could not be analysed "
+                         f"and count as failing: " + "; ".join(f"model {r['index']}: {r.get('status')} "
+                                                              f"({r.get('message', '')})" for r in failed[:3])
+                         + (" ..." if len(failed) > 3 else ""))
         if other:
             notes.append(f"{len(other)} of {len(frequency['runs'])} dispersed linear models (model(s) "
                          f"{', '.join(map(str, other[:10]))}) meet every margin requirement but fail another check of "
@@ -1000,7 +994,9 @@ def write_mc_report(store_path: str | Path, out_dir: str | Path, *, force: bool 
         doc["frequency"] = {"law": frequency.get("law"), "other_check_failures": other, "n": len(frequency["runs"]), "seed": frequency.get("seed"),
                             "times_s": frequency.get("times_s"), "pass_fraction": frequency.get("pass_fraction"),
                             "worst": fw, "same_draws_as_runs": same,
-                            "runs": [{"index": r["index"], "all_pass": r["all_pass"], "worst": r["worst"]}
+                            "status_counts": frequency.get("status_counts"),
+                            "runs": [{"index": r["index"], "all_pass": r["all_pass"], "worst": r["worst"],
+                                      "status": r.get("status", "ok"), "message": r.get("message")}
                                      for r in frequency["runs"]]}
     if tornado is not None:
         doc["tornado"] = dict(tornado)
@@ -1238,28 +1234,8 @@ def _fly_with_rrd(config: Mapping[str, Any], seed_seq: np.random.SeedSequence, i
     """The flight of :func:`launchctl.montecarlo.run_one` again, with a Rerun recording."""
     import math as _m
 
-    from .control import load_gains
-    from .dispersions import apply, draw
-    from .guidance import GravityTurn
-    from .montecarlo import (
-        SUMMARY_KEYS,
-        campaign_bending_filter,
-        campaign_vehicle,
-        run_seed_children,
-    )
-    from .verify import VerificationRequirements, default_schedule, verify_run
+    from .montecarlo import SUMMARY_KEYS, dispersed_flight
 
-    veh = campaign_vehicle(config)
-    law = config["law"]
-    sched = load_gains(config["gains_path"]) if config.get("gains_path") else default_schedule(law)
-    prog = GravityTurn.load(config["program_path"]) if config.get("program_path") else None
-    req = VerificationRequirements(**config["requirements"])
-    s_disp, s_noise = run_seed_children(seed_seq)
-    d = draw(veh, np.random.default_rng(s_disp))
-    vd, init = apply(veh, d)
-    seed = int(s_noise.generate_state(1)[0] & 0x7FFFFFFF)
-    run = verify_run(law, vehicle=vd, schedule=sched, program=prog, seed=seed, requirements=req, rrd=rrd,
-                     euler0_rad=init["euler0_rad"], omega0_B_radps=init["omega0_B_radps"],
-                     bending_filter=campaign_bending_filter(config))
+    run = dispersed_flight(config, seed_seq, rrd=rrd)[0]
     m = run.metrics
     return {k: (float(m[k]) if m.get(k) is not None and _m.isfinite(float(m[k])) else None) for k in SUMMARY_KEYS}

@@ -68,8 +68,8 @@ lvctl simulate --vehicle examples/thrust_plus5.toml --set 'vehicle.name="thrust 
 A bad `--set` (not `SECTION.KEY=VALUE`, an unknown section or key, a value that is not
 TOML, a value breaking a rule) is one `ConfigError` line naming the key, exit status 2,
 before anything is computed: `lvctl: ConfigError: engine.thrust_sl_N must be > 0, got -1`.
-A Monte Carlo store records the `--set` items with the vehicle path, so its runs,
-replays and reports use the same vehicle. From Python, a variant for a sweep is
+A Monte Carlo store embeds the vehicle it flies, with the `--set` items applied, so its
+runs, replays and reports use the same vehicle, wherever the store is moved. From Python, a variant for a sweep is
 `launchctl.config.replace` (`dataclasses.replace` re-validated) on the frozen vehicle;
 nothing is mutated.
 """
@@ -132,16 +132,22 @@ def vehicle_doc() -> str:
             "`FAIL aero_table_covers_flight (largest Mach): 13.8 > 0.3 (the aero table spans Mach 0",
             "to 0.3; its end values are held outside) (nominal set)`. Give rows from Mach 0 to beyond",
             "the largest Mach flown (the built-in table reaches Mach 30; the flight about Mach 14).", "",
-            "**Paths named in a vehicle file stay in its folder.** `aero.table` is resolved relative",
-            "to the file that names it (a base's table relative to the base), and must resolve,",
-            "symbolic links followed, inside that file's folder or a subfolder: `table =",
-            "\"/etc/passwd\"` or `\"../../x.csv\"` is a `ConfigError` unless the command is given",
+            "**Paths named in a vehicle file stay in its folder.** `aero.table` and a `base` path are",
+            "resolved relative to the file that names them (a base's table relative to the base), and",
+            "must resolve, symbolic links followed, inside that file's folder or a subfolder: `table =",
+            "\"/etc/passwd\"`, `\"../../x.csv\"` or `base = \"../other.toml\"` is a `ConfigError` (a",
+            "`\"builtin:NAME\"` base is never a path) unless the command is given",
             "`--allow-outside-paths` (`lvctl --allow-outside-paths simulate --vehicle F`; it sets",
             f"`{C.ALLOW_OUTSIDE_PATHS_ENV}=1`, which the local worker processes inherit; a Dask worker",
             "needs it in its own environment). A `--set aero.table=...` on the command line is",
             "relative to the current folder and not restricted. A file that is not a table is",
             "refused without showing its content: the message names the header it expected and",
             "where the file differs (`its column 3 is not CD0`), never the file's text.",
+            "",
+            "`aero.table` may also be given inline, as a table of the five columns (`[aero.table]`",
+            "with `mach = [...]`, `CL_alpha_per_rad = [...]`, `CD0 = [...]`, `cop_station_m = [...]`,",
+            "`cop_shape_b = [...]`), under the same rules. This is how a Monte Carlo store embeds the",
+            "vehicle it flew (`Vehicle.to_dict`), so its replays need no file.",
             "", VARIANTS.rstrip("\n"),
             "", "## Dispersions", "",
             "`[dispersions]` rows: `name = { distribution = \"normal\" | \"halfnormal\", sigma3 = ..., unit = ... }`",
@@ -255,7 +261,15 @@ lvctl: interrupted (Ctrl-C); the store 'mc.sqlite' keeps 4 of the 12 runs finish
   trust, on a network you trust (or `tls://` with the Dask TLS configuration). Before
   connecting, `lvctl` checks that something speaking the Dask protocol answers there
   (`launchctl/campaign/probe.py`); that is a check against mistakes, not a defence.
-* **Vehicle files** name other files (`aero.table`); such a path must resolve inside the
+* **Campaign stores embed their inputs.** `montecarlo run` reads the vehicle (resolved,
+  its aero table inline), the gains, the pitch program and the bending filters once and
+  stores them in the store's configuration, each file with the SHA-256 of its bytes.
+  Every run, `replay` and `report` uses those copies and never opens a path written in
+  the store, so a crafted store cannot make `lvctl` read a file, and a store copied to
+  another machine replays bit for bit. `--resume` compares the inputs on the command line
+  with the stored ones and refuses a file edited in place, naming it (`gains file
+  'g.json' changed since the campaign began (sha256 1a2b... -> 3c4d...)`).
+* **Vehicle files** name other files (`aero.table`, `base`); such a path must resolve inside the
   folder of the file that names it unless `--allow-outside-paths` is given, and a file
   that is not what was expected is refused without echoing its content
   (docs/vehicle-file.md).

@@ -337,7 +337,8 @@ def test_dispersed_flexible_campaign_with_filters(design, tmp_path, capsys, monk
         recs = list(st.runs())
     finally:
         st.close()
-    assert cfg["bending_filter_sha256"] and len(recs) == 3
+    assert cfg["input_sha256"]["bending_filter"] and len(recs) == 3
+    assert cfg["inputs"]["bending_filter"] == BendingFilter.load(f).to_dict()  # embedded (issue 18)
     for r in recs:
         assert "draw.bending_frequency" in r.metrics and "draw.imu_station" in r.metrics
         assert r.all_pass, r.failed
@@ -346,10 +347,10 @@ def test_dispersed_flexible_campaign_with_filters(design, tmp_path, capsys, monk
     f.write_text(json.dumps(doc))
     rc, out, err = run_cli(capsys, [*argv[:3], "4", *argv[4:], "--resume"])
     assert rc == 2 and "belongs to another configuration" in err  # the store's filter is another file
-    from launchctl.montecarlo import campaign_bending_filter
-
-    with pytest.raises(ConfigError, match="bending filter file .* has changed since the campaign"):
-        campaign_bending_filter(cfg)  # what a run (or a replay) of the stored campaign checks
+    assert f"bending filter file {str(f)!r} changed since the campaign began" in err, err
+    f.unlink()  # a replay flies the copy embedded in the store, not the file at the stored path
+    rc, out, err = run_cli(capsys, ["montecarlo", "replay", "s.db", "--run", "1"])
+    assert rc == 0 and "IDENTICAL to the stored run" in out, (out, err)
 
 
 def test_cli_designs_the_filters(tmp_path, capsys):

@@ -164,3 +164,28 @@ def test_initial_attitude_beyond_90_deg_is_an_invalid_draw(tmp_path):
         "(-90, 90) deg, got 132.7" in msg, msg
     # the valid run was flown (it has a real status and histories)
     assert recs[0].status != INVALID_DRAW and np.isfinite(recs[0].wall_s)
+
+
+def test_frequency_domain_study_records_an_invalid_draw_and_goes_on():
+    """The frequency-domain Monte Carlo meets the same draws as a campaign: an invalid one
+    (here the CG beyond the vehicle) is a failed model with its message, the others are
+    analysed, and the worst margins are over the analysed models."""
+    from launchctl.config import load_vehicle
+    from launchctl.montecarlo import INVALID_DRAW, frequency_mc
+
+    veh = load_vehicle(overrides=["dispersions.cg_station.sigma3=300"])
+    res = frequency_mc("pid", 3, 1, vehicle=veh, times=[86.31])
+    st = [r["status"] for r in res["runs"]]
+    assert INVALID_DRAW in st and "ok" in st, st  # seed 1: the same draws as the campaign above
+    assert res["status_counts"][INVALID_DRAW] == st.count(INVALID_DRAW)
+    for r in res["runs"]:
+        if r["status"] == INVALID_DRAW:
+            assert r["worst"] is None and r["all_pass"] is False
+            assert r["message"].startswith("invalid draw: mass.structure_cg_m must be "), r["message"]
+        else:
+            assert math.isfinite(r["worst"]["gain_margin_lower_dB"]["value"])
+    ok = [r for r in res["runs"] if r["status"] == "ok"]
+    w = res["worst"]["gain_margin_lower_dB"]
+    assert w["value"] == min(r["worst"]["gain_margin_lower_dB"]["value"] for r in ok)
+    assert w["run"] in [r["index"] for r in ok]
+    assert res["pass_fraction"] <= len(ok) / 3

@@ -147,6 +147,14 @@ def test_report_with_frequency_and_tornado_results(pool_store, tmp_path):
     assert doc["tornado"]["rows"][1]["plus"]["gain_margin_upper_dB"] == "inf"
     with pytest.raises(ConfigError, match="frequency_mc"):
         write_mc_report(pool_store, tmp_path / "r2", frequency={"runs": []})
+    # a model that could not be analysed (an invalid draw) is a note and counts as failing
+    freq["runs"].append({"index": 3, "status": "invalid_draw", "message": "invalid draw: mass.structure_cg_m must "
+                         "be > 0, got -3", "worst": None, "all_pass": False, "draws": {}})
+    paths = write_mc_report(pool_store, tmp_path / "r3", frequency=freq)
+    doc = json.loads(Path(paths["json"]).read_text(encoding="utf-8"))
+    assert any(n.startswith("1 of 4 dispersed linear models could not be analysed") and "model 3: invalid_draw"
+               in n for n in doc["notes"]), doc["notes"]
+    assert doc["frequency"]["runs"][3]["status"] == "invalid_draw"
 
 
 # ----------------------------------------------------------------------- (b) reproducibility

@@ -73,6 +73,7 @@ from .store import (
     RunRecord,
     StoreLock,
     canonical_json,
+    config_hash,
     run_seed,
     seed_from_info,
     seed_info,
@@ -521,7 +522,9 @@ def run_campaign(run_fn: RunFn, config: Mapping[str, Any], *, n_runs: int, campa
                  quiet: bool = False, keep_histories: bool | Collection[int] = True,
                  worst_metric: str | None = None, worst_direction: str | None = None,
                  n_worst: int | None = None, name: str | None = None,
-                 mp_context: str | None = None, connect_timeout_s: float = 10.0) -> CampaignSummary:
+                 mp_context: str | None = None, connect_timeout_s: float = 10.0,
+                 explain_mismatch: Callable[[Mapping[str, Any], Mapping[str, Any]], list[str]] | None = None,
+                 ) -> CampaignSummary:
     """Run (or resume) a campaign of ``n_runs`` runs of ``run_fn`` into an SQLite store.
 
     Parameters
@@ -570,6 +573,10 @@ def run_campaign(run_fn: RunFn, config: Mapping[str, Any], *, n_runs: int, campa
         ``spawn``).
     connect_timeout_s
         Timeout of the connection to a Dask scheduler.
+    explain_mismatch
+        ``explain_mismatch(stored_config, config) -> [reason, ...]``: when a resumed store
+        belongs to another configuration, its reasons (which input changed, and how) end
+        the ConfigError's message. The engine itself knows nothing of what the keys mean.
 
     Returns
     -------
@@ -655,6 +662,11 @@ def run_campaign(run_fn: RunFn, config: Mapping[str, Any], *, n_runs: int, campa
             # the whole store is checked (CampaignStore.verify): a damaged one is never resumed
             store = CampaignStore.open(path)
             try:
+                if explain_mismatch is not None and config_hash(cfg) != store.config_hash:
+                    why = explain_mismatch(store.config, cfg) or ["the configuration differs"]
+                    raise ConfigError(f"store {str(path)!r} belongs to another configuration (hash "
+                                      f"{store.config_hash[:12]}, expected {config_hash(cfg)[:12]}): "
+                                      + "; ".join(why))
                 store.check_campaign(cfg, seed, n, extend=True)
                 store.extend(n)  # a larger n_runs extends the campaign (one transaction); equal: no-op
             except ConfigError:
