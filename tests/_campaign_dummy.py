@@ -64,5 +64,28 @@ def main(store_path: str, n_runs: int, campaign_seed: int, workers: int, config_
                  store_path=store_path, workers=workers, resume=True, quiet=True)
 
 
+def race(mode: str, store_path: str, n_runs: int, campaign_seed: int, config_json: str, out_path: str) -> None:
+    """One writer of the race test (``tests/test_store_race.py``): ``mode`` is ``run`` (a new
+    store), ``force`` (replace it) or ``resume``. Writes what it reports to ``out_path``
+    (``{"mode", "outcome": "ok" | "refused", "n_done", "message", "t_end"}``) atomically."""
+    import os
+
+    from launchctl.campaign import run_campaign
+    from launchctl.errors import ConfigError
+
+    doc: dict[str, Any] = {"mode": mode}
+    try:
+        s = run_campaign(dummy_run, json.loads(config_json), n_runs=n_runs, campaign_seed=campaign_seed,
+                         store_path=store_path, resume=mode == "resume", force=mode == "force", quiet=True)
+        doc.update(outcome="ok", n_done=s.n_done, n_new=s.n_new)
+    except ConfigError as exc:
+        doc.update(outcome="refused", message=exc.message)
+    doc["t_end"] = time.time()
+    tmp = out_path + ".tmp"
+    with open(tmp, "w", encoding="utf-8") as f:
+        json.dump(doc, f)
+    os.replace(tmp, out_path)
+
+
 if __name__ == "__main__":  # pragma: no cover - manual use
     main(sys.argv[1], int(sys.argv[2]), int(sys.argv[3]), int(sys.argv[4]), sys.argv[5])
