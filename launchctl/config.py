@@ -677,7 +677,8 @@ def vehicle_from_dict(raw: dict[str, Any], base_dir: Path, source: str = "<dict>
 #: the fall back to the ground; an hour is far beyond any first-stage flight.
 MAX_T_MAX_S = 3600.0
 #: Upper limit of ``simulation.t_max_s / simulation.step_s``: the number of RK4 steps a run
-#: may take (its recorded histories are sized by it: at most about 5 GB at one record a step).
+#: may take. The recorded histories grow by chunks (``launchctl.sim``), but a sensed compiled
+#: flight is still sized for its horizon: at most about 5 GB at one record a step.
 MAX_SIM_STEPS = 10_000_000
 
 
@@ -751,8 +752,8 @@ def validate_vehicle(v: Vehicle) -> None:
         raise ConfigError(f"simulation.t_max_s must be <= {MAX_T_MAX_S:g} s (a first stage is back on the "
                           f"ground within minutes), got {s.t_max_s:g}")
     if s.t_max_s / s.step_s > MAX_SIM_STEPS:
-        raise ConfigError(f"simulation.t_max_s / simulation.step_s must be <= {MAX_SIM_STEPS:.0e} steps (the "
-                          f"arrays of a run are sized by it), got {s.t_max_s:g} s / {s.step_s:g} s = "
+        raise ConfigError(f"simulation.t_max_s / simulation.step_s must be <= {MAX_SIM_STEPS:.0e} steps (a "
+                          f"run's length), got {s.t_max_s:g} s / {s.step_s:g} s = "
                           f"{s.t_max_s / s.step_s:.3g}")
     _validate_structure(v)
 

@@ -524,12 +524,11 @@ def simulate(vehicle: Vehicle | None = None, *, euler0_rad: Sequence[float] = (0
     if abs(qn - 1.0) > 1e-9:
         raise ConfigError(f"x0 quaternion must be unit, got norm {qn:.12g}")
 
-    n_out_max = n_steps // out_every + 2
-    out_t = np.empty(n_out_max)
-    out_x = np.empty((n_out_max, n_state))
-    out_aux = np.empty((n_out_max, M.N_AUX))
-    out_cmd = np.empty((n_out_max, 3))
-    out_ref = np.empty((n_out_max, 6))
+    # the recorded histories grow by chunks (issue 18): sized for the first chunk (the whole
+    # burn and two minutes after it, or the horizon if shorter), never for t_max up front
+    first = n_steps if code in (itg.UNTIL_BURNOUT, itg.UNTIL_TIME) and n_steps <= FIRST_CHUNK_MAX_STEPS else \
+        min(n_steps, max(1, int(math.ceil((max(veh.burn_time_s - t0, 0.0) + FIRST_CHUNK_AFTER_BURNOUT_S) / dt))))
+    rec = _Records(first // out_every + 2, n_state)
     events = np.full(4, np.nan)
     if t0 > veh.burn_time_s:
         events[0] = veh.burn_time_s
@@ -561,18 +560,30 @@ def simulate(vehicle: Vehicle | None = None, *, euler0_rad: Sequence[float] = (0
     if controller is None or isinstance(controller, Kernel):
         k = controller if controller is not None else Kernel(0, np.zeros(1), np.zeros(1))
         cstate = np.array(k.cstate, dtype=float)
-        n_out, status, t_end, _ = itg.run_loop(
-            t0, xs, step0, n_steps, dt, p, breaks, coefs, nz, noise_every, wind, wind_every,
-            torque, ctrl_every, k.fcs_code, k.cparams, cstate, gk.guid_code, gparams, cmd,
-            out_every, 0, out_t, out_x, out_aux, out_cmd, out_ref, code, t_until, t_max,
-            sim.max_body_rate_radps, events, x_end, np.empty(6), np.empty(6), brk, hist, att_lim, turb)
+        # one compiled call per chunk: the loop carries every state in and out (plant,
+        # law, guidance, held command, turbulence filter, command history, events)
+        n_out, done, t_end, x_seg, seg = 0, 0, t0, xs, first
+        while True:
+            rec.ensure(n_out + seg // out_every + 2)
+            n_out, status, t_end, k_done = itg.run_loop(
+                t_end, x_seg, step0 + done, seg, dt, p, breaks, coefs, nz, noise_every, wind, wind_every,
+                torque, ctrl_every, k.fcs_code, k.cparams, cstate, gk.guid_code, gparams, cmd,
+                out_every, n_out, rec.t, rec.x, rec.aux, rec.cmd, rec.ref, code, t_until, t_max,
+                sim.max_body_rate_radps, events, x_end, np.empty(6), np.empty(6), brk, hist, att_lim, turb)
+            done += k_done
+            if status != itg.RUNNING or done >= n_steps:
+                break
+            x_seg, seg = x_end.copy(), min(n_steps - done, CHUNK_STEPS)
     elif (cfc := _compiled_hook(controller, n_steps, ctrl_every)) is not None:
         # a flight computer that offers its compiled twin (EstimatingFlightComputer):
-        # the whole flight in one compiled call, then the end state back to the object
+        # the whole flight in one compiled call, then the end state back to the object.
+        # Its histories are sized for the horizon (the compiled estimator's per-tick
+        # records are too); the horizon is bounded by MAX_SIM_STEPS.
+        rec.ensure(n_steps // out_every + 2)
         try:
             n_out, status, t_end = sensed.run_sensed(
                 t0, xs, step0, n_steps, dt, p, breaks, coefs, nz, noise_every, wind, wind_every,
-                torque, ctrl_every, cmd, out_every, out_t, out_x, out_aux, out_cmd, out_ref, code,
+                torque, ctrl_every, cmd, out_every, rec.t, rec.x, rec.aux, rec.cmd, rec.ref, code,
                 t_until, t_max, sim.max_body_rate_radps, events, x_end, gk.guid_code, gparams, brk,
                 hist, att_lim, turb, *cfc.arrays())
         finally:
@@ -582,11 +593,13 @@ def simulate(vehicle: Vehicle | None = None, *, euler0_rad: Sequence[float] = (0
     elif hasattr(controller, "update"):
         n_out, status, t_end = _run_python_hook(
             controller, t0, xs, step0, n_steps, dt, p, breaks, coefs, nz, noise_every, wind,
-            wind_every, torque, ctrl_every, cmd, out_every, out_t, out_x, out_aux, out_cmd,
-            out_ref, code, t_until, t_max, sim.max_body_rate_radps, events, x_end,
-            gk.guid_code, gparams, brk, hist, att_lim, turb)
+            wind_every, torque, ctrl_every, cmd, out_every, rec, code, t_until, t_max,
+            sim.max_body_rate_radps, events, x_end, gk.guid_code, gparams, brk, hist, att_lim, turb)
     else:
         raise ConfigError(f"controller must be None, a Kernel or an object with update(t, meas, ref), got {type(controller).__name__}")
+    rec.ensure(n_out + 1)  # room for the final state
+    out_t, out_x, out_aux, out_cmd, out_ref = rec.t, rec.x, rec.aux, rec.cmd, rec.ref
+    n_out_max = out_t.shape[0]
 
     # append the final state unless it is already the last record
     if n_out == 0 or out_t[n_out - 1] < t_end - 1e-9:
@@ -675,12 +688,43 @@ def _message(status: int, t: float, until: str, x: np.ndarray, max_rate: float,
     return f"stopped at t = {t:.3f} s"
 
 
+#: Upper bound of the first chunk of a flight to a time or to burnout, in steps (the
+#: whole flight in one compiled call up to it; beyond, chunks of :data:`CHUNK_STEPS`).
+FIRST_CHUNK_MAX_STEPS = 1 << 20
+#: A flight to an event (apogee, impact) first covers the burn and this long after it, s.
+FIRST_CHUNK_AFTER_BURNOUT_S = 120.0
+#: Steps of each later chunk; the recorded histories grow by at least this much at a time.
+CHUNK_STEPS = 1 << 16
+
+
+class _Records:
+    """The recorded histories of a flight, grown by chunks (copying what is recorded)."""
+
+    def __init__(self, rows: int, n_state: int) -> None:
+        self.t = np.empty(rows)
+        self.x = np.empty((rows, n_state))
+        self.aux = np.empty((rows, M.N_AUX))
+        self.cmd = np.empty((rows, 3))
+        self.ref = np.empty((rows, 6))
+
+    def ensure(self, rows: int) -> None:
+        """At least ``rows`` rows: grown geometrically (x 1.5), the recorded rows kept."""
+        have = self.t.shape[0]
+        if rows <= have:
+            return
+        new = max(rows, int(have * 1.5) + 1)
+        for name in ("t", "x", "aux", "cmd", "ref"):
+            old = getattr(self, name)
+            a = np.empty((new,) + old.shape[1:])
+            a[:have] = old
+            setattr(self, name, a)
+
+
 def _run_python_hook(ctrl: Any, t0: float, xs: np.ndarray, step0: int, n_steps: int, dt: float,
                      p: np.ndarray, breaks: np.ndarray, coefs: np.ndarray, nz: np.ndarray,
                      noise_every: int, wind: np.ndarray, wind_every: int, torque: np.ndarray,
-                     ctrl_every: int, cmd: np.ndarray, out_every: int, out_t: np.ndarray,
-                     out_x: np.ndarray, out_aux: np.ndarray, out_cmd: np.ndarray,
-                     out_ref: np.ndarray, code: int, t_until: float, t_max: float,
+                     ctrl_every: int, cmd: np.ndarray, out_every: int, rec: _Records,
+                     code: int, t_until: float, t_max: float,
                      max_rate: float, events: np.ndarray, x_end: np.ndarray,
                      guid_code: int, gparams: np.ndarray, brk: np.ndarray, hist: np.ndarray,
                      att_lim: float, turb: np.ndarray) -> tuple[int, int, float]:
@@ -713,10 +757,11 @@ def _run_python_hook(ctrl: Any, t0: float, xs: np.ndarray, step0: int, n_steps: 
             raise ConfigError(f"controller.update must return 3 finite commands, got {c!r}")
         cmd[:] = c
         n = min(ctrl_every - (step % ctrl_every), n_steps - done)
+        rec.ensure(n_out + n // out_every + 2)
         n_out, status, t, k = itg.run_loop(
             t, x, step, n, dt, p, breaks, coefs, nz, noise_every, wind, wind_every, torque,
-            ctrl_every, 0, dummy_p, dummy_p, guid_code, gparams, cmd, out_every, n_out, out_t, out_x,
-            out_aux, out_cmd, out_ref, code, t_until, t_max, max_rate, events, x_end, meas, ref,
+            ctrl_every, 0, dummy_p, dummy_p, guid_code, gparams, cmd, out_every, n_out, rec.t, rec.x,
+            rec.aux, rec.cmd, rec.ref, code, t_until, t_max, max_rate, events, x_end, meas, ref,
             brk, hist, att_lim, turb)
         x[:] = x_end
         step += k

@@ -141,3 +141,52 @@ def test_history_rate_limit(value, tmp_path, capsys):
 
     with pytest.raises(ConfigError, match=r"history_rate_hz must be in \[0.01, 100\] Hz"):
         campaign_config("pid", history_rate_hz=float(value))
+
+
+# ------------------------------------------------------------------ histories grow by chunks
+def test_histories_grow_by_chunks_not_for_t_max():
+    """A flight to an event is not recorded into arrays sized for ``t_max`` (issue 18: they
+    grow by chunks). Open loop to apogee (628.7 s) with t_max = 3600 s at 100 Hz: sizing
+    for t_max would allocate 360,002 rows up front; the chunked histories peak well below
+    (first chunk: the burn + 120 s, then 65,536-step chunks)."""
+    import tracemalloc
+
+    import numpy as np
+
+    from launchctl.core import model as M
+    from launchctl.sim import simulate
+
+    veh = load_vehicle()
+    veh = replace(veh, simulation=replace(veh.simulation, t_max_s=3600.0))
+    simulate(veh, until=1.0)  # compiled before measuring
+    row_bytes = 8 * (1 + M.N_STATE + M.N_AUX + 3 + 6)
+    full = (int(3600.0 / veh.simulation.step_s) + 2) * row_bytes
+    tracemalloc.start()
+    try:
+        r = simulate(veh, until="apogee")
+        _, peak = tracemalloc.get_traced_memory()
+    finally:
+        tracemalloc.stop()
+    assert r.status == "done" and r.t[-1] == pytest.approx(628.74, abs=0.02)
+    assert np.all(np.diff(r.t) > 0) and r.x.shape == (len(r.t), M.N_STATE)
+    assert peak < 0.7 * full, (peak / 2**20, full / 2**20)  # MiB
+
+
+def test_chunked_flight_equals_one_call(monkeypatch):
+    """The chunks carry every state: the same open-loop flight to apogee in 1,000-step
+    chunks equals the flight in one chunk to round-off (1e-12 relative), event for event."""
+    import numpy as np
+
+    import launchctl.sim as S
+
+    veh = load_vehicle()
+    a = S.simulate(veh, until="apogee")
+    monkeypatch.setattr(S, "FIRST_CHUNK_AFTER_BURNOUT_S", -200.0)  # a first chunk of 40 s
+    monkeypatch.setattr(S, "CHUNK_STEPS", 1000)
+    b = S.simulate(veh, until="apogee")
+    assert a.t.shape == b.t.shape and a.status == b.status
+    scale = np.abs(a.x).max(axis=0) + 1e-300
+    assert np.max(np.abs(a.x - b.x) / scale) < 1e-12
+    assert np.max(np.abs(a.t - b.t)) < 1e-9
+    for k in ("burnout_time_s", "apogee_time_s", "apogee_m"):
+        assert b.events[k] == pytest.approx(a.events[k], rel=1e-12), k
