@@ -576,16 +576,26 @@ def simulate(vehicle: Vehicle | None = None, *, euler0_rad: Sequence[float] = (0
             x_seg, seg = x_end.copy(), min(n_steps - done, CHUNK_STEPS)
     elif (cfc := _compiled_hook(controller, n_steps, ctrl_every)) is not None:
         # a flight computer that offers its compiled twin (EstimatingFlightComputer):
-        # the whole flight in one compiled call, then the end state back to the object.
-        # Its histories are sized for the horizon (the compiled estimator's per-tick
-        # records are too); the horizon is bounded by MAX_SIM_STEPS.
-        rec.ensure(n_steps // out_every + 2)
+        # one compiled call per chunk, each ending on a flight-computer tick and handing
+        # the next one the measurement and reference that tick sees (bit for bit the flight
+        # in one call), then the end state back to the object. The estimator's own
+        # per-tick records are sized for the horizon (bounded by MAX_SIM_STEPS).
+        n_out, done, t_end, x_seg, meas_ref = 0, 0, t0, xs, np.zeros(12)
+        seg = _on_tick(step0, first, n_steps, ctrl_every)
         try:
-            n_out, status, t_end = sensed.run_sensed(
-                t0, xs, step0, n_steps, dt, p, breaks, coefs, nz, noise_every, wind, wind_every,
-                torque, ctrl_every, cmd, out_every, rec.t, rec.x, rec.aux, rec.cmd, rec.ref, code,
-                t_until, t_max, sim.max_body_rate_radps, events, x_end, gk.guid_code, gparams, brk,
-                hist, att_lim, turb, *cfc.arrays())
+            while True:
+                rec.ensure(n_out + seg // out_every + 2)
+                n_new, status, t_end = sensed.run_sensed(
+                    t_end, x_seg, step0 + done, seg, dt, p, breaks, coefs, nz, noise_every, wind, wind_every,
+                    torque, ctrl_every, cmd, out_every, rec.t[n_out:], rec.x[n_out:], rec.aux[n_out:],
+                    rec.cmd[n_out:], rec.ref[n_out:], code, t_until, t_max, sim.max_body_rate_radps, events,
+                    x_end, gk.guid_code, gparams, brk, hist, att_lim, turb, done > 0, meas_ref, *cfc.arrays())
+                n_out += n_new  # (its records start at row n_out of the histories)
+                done += seg
+                if status != itg.RUNNING or done >= n_steps or cfc.fi[sensed.FI_BAD]:
+                    break
+                x_seg = x_end.copy()
+                seg = _on_tick(step0 + done, CHUNK_STEPS, n_steps - done, ctrl_every)
         finally:
             controller.absorb_compiled(cfc)
         if cfc.fi[sensed.FI_BAD]:
@@ -695,6 +705,15 @@ FIRST_CHUNK_MAX_STEPS = 1 << 20
 FIRST_CHUNK_AFTER_BURNOUT_S = 120.0
 #: Steps of each later chunk; the recorded histories grow by at least this much at a time.
 CHUNK_STEPS = 1 << 16
+
+
+def _on_tick(step: int, want: int, left: int, ctrl_every: int) -> int:
+    """Steps of a chunk from global step ``step``: about ``want``, ending on a
+    flight-computer tick (a multiple of ``ctrl_every``) unless it is the last (``left``)."""
+    if want >= left:
+        return left
+    end = (step + want) - (step + want) % ctrl_every
+    return max(end - step, min(left, ctrl_every - step % ctrl_every))
 
 
 class _Records:

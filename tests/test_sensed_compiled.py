@@ -329,3 +329,26 @@ def test_non_finite_command_is_the_same_error_on_both_paths(vehicle):
         with pytest.raises(ConfigError, match="must return 3 finite commands"):
             simulate(vehicle, controller=fc, until=1.0)
         assert fc.k == 1
+
+
+def test_chunked_sensed_flight_is_bit_identical(vehicle, program, monkeypatch):
+    """The sensed compiled flight records into histories that grow by chunks (issue 18);
+    each chunk ends on a flight-computer tick, so the flight to apogee in 997-step chunks
+    is the flight in one chunk bit for bit: trajectory, commands, estimator records. (Here
+    a 100 s flight: a first chunk of 40 s, then 997-step chunks, each cut back to a tick.)"""
+    import launchctl.sim as sim_mod
+
+    runs = []
+    for first_max, chunk in ((1 << 20, 1 << 16), (0, 997)):
+        monkeypatch.setattr(sim_mod, "FIRST_CHUNK_MAX_STEPS", first_max)
+        monkeypatch.setattr(sim_mod, "FIRST_CHUNK_AFTER_BURNOUT_S", -200.0)
+        monkeypatch.setattr(sim_mod, "CHUNK_STEPS", chunk)
+        fc = _fc(vehicle, "pid", 3, True, diagnostics=True)
+        runs.append((_fly(vehicle, program, fc, 3, until=100.0), fc))
+    (a, fa), (b, fb) = runs
+    assert a.status == b.status == "done" and a.t.shape == b.t.shape
+    for k in ("t", "x", "aux", "cmd", "ref"):
+        assert np.array_equal(getattr(a, k), getattr(b, k)), k
+    for k in ("log_t", "log_euler", "log_rates", "log_bias", "log_nees", "log_err", "log_sig"):
+        assert len(getattr(fa, k)) == len(getattr(fb, k)) >= 10000, k  # 100 Hz for 100 s
+        assert np.array_equal(np.asarray(getattr(fa, k)), np.asarray(getattr(fb, k))), k

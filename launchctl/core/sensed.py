@@ -445,7 +445,7 @@ def run_sensed(t0: float, xs: np.ndarray, step0: int, n_steps: int, dt: float, p
                out_aux: np.ndarray, out_cmd: np.ndarray, out_ref: np.ndarray, code: int,
                t_until: float, t_max: float, max_rate: float, events: np.ndarray,
                x_end: np.ndarray, guid_code: int, gparams: np.ndarray, brk: np.ndarray,
-               hist: np.ndarray, att_lim: float, turb: np.ndarray,
+               hist: np.ndarray, att_lim: float, turb: np.ndarray, resume: bool, meas_ref: np.ndarray,
                cparams: np.ndarray, cstate: np.ndarray, fi: np.ndarray, fp: np.ndarray,
                fs: np.ndarray, P: np.ndarray, F: np.ndarray, Q: np.ndarray, H: np.ndarray,
                R: np.ndarray, truth_q: np.ndarray, truth_w: np.ndarray, dq_buf: np.ndarray,
@@ -455,7 +455,11 @@ def run_sensed(t0: float, xs: np.ndarray, step0: int, n_steps: int, dt: float, p
     """A whole flight on the compiled estimating flight computer (one call).
 
     The arguments up to ``turb`` are those of ``launchctl.sim._run_python_hook`` (the
-    flight); then the law (``cparams``, ``cstate``, its code in ``fi``) and the flight
+    flight). ``meas_ref`` (12) receives the measurement and the guidance reference that
+    the next flight-computer tick would see (those :func:`run_loop` returns at the end);
+    with ``resume`` the flight starts from the ones it holds instead of computing them at
+    ``t0``, so a flight flown in chunks (``launchctl.sim``: its histories grow by chunks)
+    is the flight in one call bit for bit. Then the law (``cparams``, ``cstate``, its code in ``fi``) and the flight
     computer's state of the module docstring, updated in place, and the per-tick
     records (sized to the ticks, or empty when not recording; the diagnostics ones,
     ``log_nees`` to ``log_att``, empty without diagnostics). Like the Python driver,
@@ -478,25 +482,29 @@ def run_sensed(t0: float, xs: np.ndarray, step0: int, n_steps: int, dt: float, p
     dummy_p = np.zeros(1)
     meas = np.empty(6)
     ref = np.zeros(6)
-    # the first measurement and reference; later ones come back from run_loop
-    aux = np.empty(N_AUX)
-    xd = np.empty(x.shape[0])
-    u = np.zeros(9)
-    u[0], u[1], u[2] = cmd[0], cmd[1], cmd[2]
-    if wind.shape[0] > 0:
-        jw = min(step // wind_every, wind.shape[0] - 1)
-        u[3], u[4], u[5] = wind[jw, 0], wind[jw, 1], wind[jw, 2]
-    j = min(step // noise_every, nz.shape[0] - 1)
-    turbulence_update(turb, j, nz, x, u, p, noise_every * dt)
-    row = nz[j].copy()
-    if turb[0] >= 0:
-        row[NZ_TURB_VEL] += turb[6]
-        row[NZ_TURB_VEL + 1] += turb[7]
-        row[NZ_TURB_VEL + 2] += turb[8]
-    eom(t, x, u, p, breaks, coefs, row, xd, aux)
-    # a scratch copy: the first segment's first tick advances the guidance state (once)
-    guidance_ref(guid_code, gparams.copy(), t, x, aux, u, ref)
-    measurement_from_state(t, x, p, meas)
+    if resume:  # a later chunk: the tick sees what the end of the previous one left
+        for i in range(6):
+            meas[i] = meas_ref[i]
+            ref[i] = meas_ref[6 + i]
+    else:  # the first measurement and reference; later ones come back from run_loop
+        aux = np.empty(N_AUX)
+        xd = np.empty(x.shape[0])
+        u = np.zeros(9)
+        u[0], u[1], u[2] = cmd[0], cmd[1], cmd[2]
+        if wind.shape[0] > 0:
+            jw = min(step // wind_every, wind.shape[0] - 1)
+            u[3], u[4], u[5] = wind[jw, 0], wind[jw, 1], wind[jw, 2]
+        j = min(step // noise_every, nz.shape[0] - 1)
+        turbulence_update(turb, j, nz, x, u, p, noise_every * dt)
+        row = nz[j].copy()
+        if turb[0] >= 0:
+            row[NZ_TURB_VEL] += turb[6]
+            row[NZ_TURB_VEL + 1] += turb[7]
+            row[NZ_TURB_VEL + 2] += turb[8]
+        eom(t, x, u, p, breaks, coefs, row, xd, aux)
+        # a scratch copy: the first segment's first tick advances the guidance state (once)
+        guidance_ref(guid_code, gparams.copy(), t, x, aux, u, ref)
+        measurement_from_state(t, x, p, meas)
     wk = workspace()
     while done < n_steps:
         ok = fc_update(t, meas, ref, cparams, cstate, fi, fp, fs, P, F, Q, H, R, truth_q, truth_w,
@@ -519,4 +527,7 @@ def run_sensed(t0: float, xs: np.ndarray, step0: int, n_steps: int, dt: float, p
         done += k
         if status != RUNNING:
             break
+    for i in range(6):
+        meas_ref[i] = meas[i]
+        meas_ref[6 + i] = ref[i]
     return n_out, status, t
