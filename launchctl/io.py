@@ -11,6 +11,7 @@ import json
 import math
 import os
 import tempfile
+from collections.abc import Collection
 from pathlib import Path
 from typing import Any
 
@@ -143,16 +144,32 @@ def read_json(path: str | Path, what: str = "file", max_bytes: int = MAX_INPUT_B
     return doc
 
 
-def publish_folder(build: Any, final: str | Path) -> None:
+def publish_folder(build: Any, final: str | Path, *, owned: Collection[str] | None = None,
+                   parents: bool = False) -> None:
     """Write a folder of outputs all at once: ``build(tmp)`` fills a temporary sibling
-    folder, which then replaces ``final`` (the old folder, if any, is moved aside and
-    removed only after the new one is in place). A crash or a kill leaves either the old
-    folder or the new one, never a mix; a leftover ``.name.*.tmp`` sibling is harmless.
+    folder, which then takes the place of ``final``.
+
+    Where the kernel offers it (Linux ``renameat2(RENAME_EXCHANGE)``) the two folders are
+    exchanged in one atomic step; elsewhere the old folder is moved aside and the new one
+    moved in (two renames). Either way a crash or a kill leaves the old folder or the new
+    one, never a mix of their files; the old one is removed after the swap, and a leftover
+    ``.name.*.tmp`` or ``.old`` sibling is harmless.
+
+    ``owned``: the names of the entries this output writes (a report's files). Every other
+    entry of the old folder (a user's notes, another tool's output) is carried into the
+    new one first (hard-linked where possible, else copied), so nothing the user keeps
+    there is lost. Without it the folder is the output's alone and is replaced whole.
+    ``parents``: create missing parent folders (else a missing parent is a ConfigError).
     """
     import shutil
 
     p = Path(final)
     parent = p.parent if str(p.parent) else Path(".")
+    if not parent.is_dir() and parents and not parent.exists():
+        try:
+            parent.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise ConfigError(f"cannot create the folder {str(parent)!r} ({exc.strerror})") from None
     if not parent.is_dir():
         raise ConfigError(f"output folder {str(parent)!r} does not exist")
     try:
@@ -163,15 +180,64 @@ def publish_folder(build: Any, final: str | Path) -> None:
         umask = os.umask(0)
         os.umask(umask)
         os.chmod(tmp, 0o777 & ~umask)
+        if owned is not None and p.is_dir():
+            keep = set(owned)
+            for entry in os.scandir(p):
+                if entry.name not in keep:
+                    _carry(Path(entry.path), tmp / entry.name)
         build(tmp)
-        old = None
         if p.exists():
+            if _exchange(tmp, p):  # tmp now holds the old folder
+                shutil.rmtree(tmp, ignore_errors=True)
+                return
             old = Path(tempfile.mkdtemp(prefix=f".{p.name}.", suffix=".old", dir=parent))
             os.rmdir(old)
             os.replace(p, old)
-        os.replace(tmp, p)
-        if old is not None:
+            os.replace(tmp, p)
             shutil.rmtree(old, ignore_errors=True)
+        else:
+            os.replace(tmp, p)
+    except OSError as exc:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise ConfigError(f"cannot write {str(p)!r}: {exc.strerror or exc}") from None
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise
+
+
+def _carry(src: Path, dst: Path) -> None:
+    """Copy a foreign entry of a folder being replaced into its replacement (files and
+    folders hard-linked where the file system allows it, else copied; links kept as links)."""
+    import shutil
+
+    def link_or_copy(a: str, b: str) -> None:
+        try:
+            os.link(a, b)
+        except OSError:
+            shutil.copy2(a, b)
+
+    if src.is_symlink():
+        os.symlink(os.readlink(src), dst)
+    elif src.is_dir():
+        shutil.copytree(src, dst, symlinks=True, copy_function=link_or_copy)
+    else:
+        link_or_copy(str(src), str(dst))
+
+
+def _exchange(a: Path, b: Path) -> bool:
+    """Exchange two paths atomically (Linux ``renameat2`` with ``RENAME_EXCHANGE``); False
+    where that is not available (another system, an old kernel, a file system without it)."""
+    import ctypes
+    import ctypes.util
+    import sys
+
+    if not sys.platform.startswith("linux"):
+        return False
+    try:
+        libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6", use_errno=True)
+        fn = libc.renameat2
+    except (OSError, AttributeError):
+        return False
+    at_fdcwd, rename_exchange = -100, 2
+    fn.argtypes = [ctypes.c_int, ctypes.c_char_p, ctypes.c_int, ctypes.c_char_p, ctypes.c_uint]
+    return fn(at_fdcwd, os.fsencode(a), at_fdcwd, os.fsencode(b), rename_exchange) == 0

@@ -1138,18 +1138,19 @@ def write_mc_report(store_path: str | Path, out_dir: str | Path, *, force: bool 
         sections.append(("Tornado charts of the margins", tb))
     text_html = _html(doc, sections, png)
 
-    # ---- write
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise ConfigError(f"cannot create the report folder {str(out)!r} ({exc.strerror})") from None
-    from .io import atomic_write_bytes, atomic_write_text
+    # ---- write: the folder is built beside its target and swapped in whole (a kill leaves
+    # the old report or the new one, never a mix); other files in it are carried over
+    from .io import publish_folder
 
-    for key, p in paths.items():
-        if key.startswith("png:"):
-            atomic_write_bytes(p, png[key[4:]])
-    atomic_write_text(paths["json"], text_json)
-    atomic_write_text(paths["html"], text_html)
+    def build(tmp: Path) -> None:
+        for key, p in paths.items():
+            if key.startswith("png:"):
+                (tmp / p.name).write_bytes(png[key[4:]])
+        (tmp / REPORT_FILES[0]).write_text(text_json, encoding="utf-8")
+        (tmp / REPORT_FILES[1]).write_text(text_html, encoding="utf-8")
+
+    owned = {p.name for p in report_paths(out, frequency=True, tornado=True).values()}
+    publish_folder(build, out, owned=owned, parents=True)
     ret = {k: str(p) for k, p in paths.items()}
     ret["dir"] = str(out)
     return ret

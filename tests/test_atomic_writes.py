@@ -44,6 +44,7 @@ from launchctl.guidance import GravityTurn
 from launchctl.io import atomic_write_bytes
 from launchctl.linearize import LinearPath
 
+REPO = Path(__file__).resolve().parents[1]
 HELPER = Path(__file__).parent / "_helpers" / "kill_writer.py"
 _spec = importlib.util.spec_from_file_location("kill_writer", HELPER)
 kw = importlib.util.module_from_spec(_spec)
@@ -149,10 +150,12 @@ def test_atomic_write_bytes_fsyncs_before_rename(tmp_path, monkeypatch):
     assert events == ["fsync", "replace"]
 
 
-def test_margin_report_every_file_renamed_complete(tmp_path, monkeypatch):
-    """Every file of the margin report (PNGs, JSON, Markdown, HTML) is renamed into place
-    complete, over an old file that stays intact until then; no temporary file remains."""
-    from launchctl.design.report import write_margin_report
+def _snapshot(folder: Path) -> dict[str, bytes]:
+    return {str(q.relative_to(folder)): q.read_bytes() for q in sorted(folder.rglob("*")) if q.is_file()}
+
+
+@pytest.fixture(scope="module")
+def one_slice_result():
     from launchctl.design.synthesis import analyse
     from launchctl.linearize import linearize_path
     from launchctl.verify import default_schedule
@@ -162,32 +165,98 @@ def test_margin_report_every_file_renamed_complete(tmp_path, monkeypatch):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         res = analyse(path, default_schedule("pid"))
+    return veh, path, res
+
+
+def test_margin_report_folder_is_swapped_in_whole(tmp_path, monkeypatch, one_slice_result):
+    """The margin report folder is built beside its target and swapped in (issue 18: a kill
+    during ``margins --report DIR --force`` left new PNGs beside the old JSON and HTML).
+    A failure part way through writing leaves the old folder byte for byte; a finished
+    report replaces every report file (a stale figure of the old report is gone) and keeps
+    the user's own files; no temporary sibling remains either way."""
+    from launchctl.design.report import write_margin_report
+
+    veh, path, res = one_slice_result
     out = tmp_path / "report"
     out.mkdir()
-    old = b"old version\n"
-    for name in ("margin_report.json", "margin_report.md", "margin_report.html"):
-        (out / name).write_bytes(old)
-    seen: dict[str, int] = {}
+    for name in ("margin_report.json", "margin_report.md", "margin_report.html", "bending_modes_pid.png"):
+        (out / name).write_bytes(b"old version\n")
+    (out / "my_notes.txt").write_text("the reviewer's notes\n")
+    (out / "extra").mkdir()
+    (out / "extra" / "data.csv").write_text("1,2\n")
+    before = _snapshot(out)
+    real = Path.write_bytes
+    calls = {"n": 0}
 
-    def check(src: Path, dst: Path) -> None:
-        data = src.read_bytes()
-        if dst.suffix == ".png":
-            assert data.startswith(b"\x89PNG") and data.rstrip().endswith(b"IEND\xaeB`\x82")
-        elif dst.suffix == ".json":
-            json.loads(data)
-        elif dst.suffix == ".html":
-            assert data.rstrip().endswith(b"</html>")
-        if dst.exists():
-            assert dst.read_bytes() == old or dst.suffix == ".png"
-        seen[dst.name] = len(data)
+    def failing(self, data):  # the fourth file of the build fails (as a full disk would)
+        calls["n"] += 1
+        if calls["n"] == 4:
+            raise OSError(28, "No space left on device")
+        return real(self, data)
 
-    _ReplaceSpy(monkeypatch, check)
+    monkeypatch.setattr(Path, "write_bytes", failing)
+    with pytest.raises(Exception, match="No space left on device"):
+        write_margin_report(out, path, {"pid": res}, veh, force=True)
+    monkeypatch.setattr(Path, "write_bytes", real)
+    assert _snapshot(out) == before  # the old folder, untouched
+    assert sorted(q.name for q in tmp_path.iterdir()) == ["report"]  # no leftover sibling
     rep = write_margin_report(out, path, {"pid": res}, veh, force=True)
+    after = _snapshot(out)
+    assert after["my_notes.txt"] == b"the reviewer's notes\n" and after["extra/data.csv"] == b"1,2\n"
+    assert "bending_modes_pid.png" not in after  # the old report's stale figure went with it
     written = {Path(p).name for k, p in rep.items() if k != "dir"}
-    assert written <= set(seen), f"files not written through a rename: {written - set(seen)}"
-    assert not [p for p in out.iterdir() if p.name.startswith(".")]
-    doc = json.loads((out / Path(rep["json"]).name).read_text())
-    assert doc["config_hash"] == veh.config_hash() and doc["versions"]
+    assert written | {"my_notes.txt", "extra/data.csv"} == set(after)
+    assert json.loads(after["margin_report.json"])["config_hash"] == veh.config_hash()
+    assert sorted(q.name for q in tmp_path.iterdir()) == ["report"]
+
+
+PUBLISH_SLOWLY = """
+import sys, time
+from pathlib import Path
+from launchctl.io import publish_folder
+
+def build(tmp):
+    for i in range(400):
+        (tmp / f"fig{i:03d}.png").write_bytes(b"new" * 1000)
+        if i == 5:
+            Path(sys.argv[2]).write_text("writing")
+        time.sleep(0.005)
+    (tmp / "report.json").write_text("{}")
+
+publish_folder(build, sys.argv[1], owned={f"fig{i:03d}.png" for i in range(400)} | {"report.json"})
+"""
+
+
+@pytest.mark.parametrize("when", ["while writing", "after the swap"])
+def test_sigkill_while_a_folder_is_published(tmp_path, when):
+    """SIGKILL of a process publishing a folder: the folder is the old one (killed while
+    writing) or the new one (killed after), never a mix."""
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "report.json").write_text("old")
+    (out / "fig000.png").write_bytes(b"old")
+    flag = tmp_path / "flag"
+    env = dict(os.environ, PYTHONPATH=str(REPO) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    proc = subprocess.Popen([sys.executable, "-c", PUBLISH_SLOWLY, str(out), str(flag)], env=env)
+    try:
+        if when == "while writing":
+            t_end = time.monotonic() + 60
+            while not flag.exists():
+                assert proc.poll() is None and time.monotonic() < t_end
+                time.sleep(0.01)
+            proc.send_signal(signal.SIGKILL)
+        proc.wait(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    snap = _snapshot(out)
+    if when == "while writing":
+        assert proc.returncode == -signal.SIGKILL
+        assert snap == {"report.json": b"old", "fig000.png": b"old"}
+    else:
+        assert proc.returncode == 0
+        assert len(snap) == 401 and snap["report.json"] == b"{}" and snap["fig000.png"] == b"new" * 1000
+        assert sorted(q.name for q in tmp_path.iterdir()) == ["flag", "out"]
 
 
 def test_campaign_store_created_complete_then_linked(tmp_path, monkeypatch):

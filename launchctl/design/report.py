@@ -988,6 +988,17 @@ def _build_documents(path: Any, results: Mapping[str, DesignResult], vehicle: An
 
 
 # ----------------------------------------------------------------------------- entry point
+def report_owned_names() -> set[str]:
+    """Every file name a margin report can write (any laws, flown, confirmation and bending
+    pages): what a new report replaces in its folder; anything else there is kept."""
+    from ..laws import law_names
+
+    laws = list(law_names())
+    names = flown_figure_names(laws, True, True) + figure_names(laws)
+    names += [f"bending_{kind}_{law}" for law in laws for kind in ("modes", "bode")]
+    return {f"{n}.png" for n in names} | set(REPORT_FILES)
+
+
 def figure_names(laws: Sequence[str]) -> list[str]:
     """Stems of the PNG files of a report on ``laws`` (the order they are drawn)."""
     names = [r.fname for r in REQS]
@@ -1148,18 +1159,18 @@ def write_margin_report(out_dir: str | Path, path: Any, results: Mapping[str, De
     text_json = json.dumps(_json_safe(doc), indent=1, allow_nan=False) + "\n"
     text_html, text_md = _build_documents(path, results, vehicle, title, png, doc, flown, pred)
 
-    # ---- write
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise ConfigError(f"cannot create the report folder {str(out)!r} ({exc.strerror})") from None
-    from ..io import atomic_write_bytes, atomic_write_text
+    # ---- write: the folder is built beside its target and swapped in whole (a kill leaves
+    # the old report or the new one, never a mix); other files in it are carried over
+    from ..io import publish_folder
 
-    for name, p in pngs.items():
-        atomic_write_bytes(p, png[name])
-    atomic_write_text(files["json"], text_json)
-    atomic_write_text(files["md"], text_md)
-    atomic_write_text(files["html"], text_html)
+    def build(tmp: Path) -> None:
+        for name in pngs:
+            (tmp / f"{name}.png").write_bytes(png[name])
+        (tmp / REPORT_FILES[0]).write_text(text_json, encoding="utf-8")
+        (tmp / REPORT_FILES[1]).write_text(text_md, encoding="utf-8")
+        (tmp / REPORT_FILES[2]).write_text(text_html, encoding="utf-8")
+
+    publish_folder(build, out, owned=report_owned_names(), parents=True)
     ret = {k: str(p) for k, p in files.items()}
     ret["dir"] = str(out)
     ret.update({f"png:{name}": str(p) for name, p in pngs.items()})
