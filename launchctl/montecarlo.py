@@ -49,7 +49,8 @@ FILE_INPUTS = (("gains", "gains_path", "gains file"), ("program", "program_path"
 def campaign_config(law: str, *, vehicle_path: str | None = None, gains_path: str | None = None,
                     program_path: str | None = None, history_rate_hz: float = 1.0,
                     requirements: Any = None, vehicle_set: Sequence[str] = (),
-                    bending_filter_path: str | None = None) -> dict[str, Any]:
+                    bending_filter_path: str | None = None,
+                    path_labels: Mapping[str, str] | None = None) -> dict[str, Any]:
     """The JSON-able configuration of a campaign (its hash identifies the store).
 
     Every input is read once, here, and embedded (:data:`CONFIG_VERSION`): the vehicle as
@@ -65,6 +66,9 @@ def campaign_config(law: str, *, vehicle_path: str | None = None, gains_path: st
     of a flight in the dispersion table's wind environment. ``vehicle_set`` holds the
     ``--set SECTION.KEY=VALUE`` overrides of the vehicle file (stored when given).
     ``bending_filter_path``: the bending filters every run's law flies (issue 17).
+    ``path_labels``: what to record for a ``*_path`` key instead of the path the file was
+    read from (``lvctl study`` records paths from its folder, which it builds elsewhere
+    and swaps into place); the paths are for the record only.
     """
     from .io import MAX_JSON_ARTIFACT_BYTES, read_input_bytes
     from .verify import VerificationRequirements
@@ -97,6 +101,10 @@ def campaign_config(law: str, *, vehicle_path: str | None = None, gains_path: st
         digests[key] = hashlib.sha256(raw).hexdigest()
     cfg["inputs"] = inputs
     cfg["input_sha256"] = digests
+    for key, label in (path_labels or {}).items():
+        if key not in ("vehicle_path", *paths) or cfg.get(key) is None:
+            raise ConfigError(f"path_labels: {key!r} is not a path of this campaign")
+        cfg[key] = str(label)
     campaign_inputs(cfg)  # every input built as each run builds it: a bad one fails here, not in run 0
     return cfg
 

@@ -817,7 +817,7 @@ def _inputs_or_builtin(cfg: Mapping[str, Any]) -> tuple[Any, Any, Any, list[str]
 
 def write_mc_report(store_path: str | Path, out_dir: str | Path, *, force: bool = False,
                     frequency: Mapping[str, Any] | None = None,
-                    tornado: Mapping[str, Any] | None = None) -> dict[str, str]:
+                    tornado: Mapping[str, Any] | None = None, store_label: str | None = None) -> dict[str, str]:
     """Write the Monte Carlo report of a campaign store into ``out_dir``.
 
     Parameters
@@ -833,6 +833,9 @@ def write_mc_report(store_path: str | Path, out_dir: str | Path, *, force: bool 
         dispersed linear models and their histograms.
     tornado : dict, optional
         :func:`launchctl.montecarlo.tornado` result: one tornado chart per margin.
+    store_label : str, optional
+        How the report names the store, in its metadata and its replay commands (default:
+        ``store_path`` as given; ``lvctl study`` gives the path from the study folder).
 
     Returns
     -------
@@ -863,7 +866,7 @@ def write_mc_report(store_path: str | Path, out_dir: str | Path, *, force: bool 
         veh, _sched, prog, notes = _inputs_or_builtin(cfg)
         lims, nums = requirement_limits(cfg, veh.nozzle.max_deflection_rad, prog.transient_end_s)
         env_panels, env_data = _envelope_panels(st, nums, float(cfg.get("history_rate_hz", 1.0)))
-        meta: dict[str, Any] = {"name": st.name, "store": str(st.path), "config_hash": st.config_hash,
+        meta: dict[str, Any] = {"name": st.name, "store": store_label or str(st.path), "config_hash": st.config_hash,
                 "campaign_seed": st.campaign_seed, "n_runs": st.n_runs, "n_done": len(runs), "created": st.created,
                 "software_versions": st.software_versions, "seeding": st.seeding}
     finally:
@@ -878,7 +881,7 @@ def write_mc_report(store_path: str | Path, out_dir: str | Path, *, force: bool 
     for k in req_names:
         if summary.requirements[k].passes != stats[k]["passes"]:  # pragma: no cover - a bug guard
             raise AssertionError(f"pass count of {k} differs from the engine summary")
-    worst = _worst_runs(runs, lims, nums, str(store_path))
+    worst = _worst_runs(runs, lims, nums, store_label or str(store_path))
     drivers = {k: failure_drivers(runs, k, table) for k in req_names if 0 < stats[k]["failures"] < n}
     rows = table_rows(SimpleNamespace(dispersions=disp))
     for row in rows:

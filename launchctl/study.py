@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import html
 import json
-import shutil
 import sys
 import time
 import warnings
@@ -55,17 +54,14 @@ def run_study(out_dir: str | Path, *, vehicle_path: str | None = None, force: bo
     """Run the whole study into ``out_dir`` (see module docstring); returns the summary.
 
     ``vehicle_set`` holds ``SECTION.KEY=VALUE`` overrides of the vehicle file (``--set``),
-    applied to every step, the Monte Carlo campaigns included.
+    applied to every step, the Monte Carlo campaigns included. The study is built in a
+    sibling folder and swapped in whole when it is done (:func:`launchctl.io.publish_folder`):
+    a kill or a failure leaves the old folder as it was; with ``force`` the study's own
+    entries (:data:`STUDY_ENTRIES`) are replaced and any other file in the folder is kept.
+    Every path the study records is relative to its folder.
     """
-    from .control import save_gains
-    from .design.report import write_margin_report
-    from .design.synthesis import worst_margins
-    from .guidance import target_gravity_turn
-    from .linearize import linearize_path
-    from .verify import VerificationReport, rrd_name, step_comparison, step_times, verify_run
-
     out = Path(out_dir)
-    # every input is checked before anything in the folder is touched (--force deletes)
+    # every input is checked before anything is computed
     for name, v in (("mc_runs", mc_runs), ("workers", workers), ("seed", seed)):
         if isinstance(v, bool) or not isinstance(v, int) or v < (0 if name == "seed" else 1):
             raise ConfigError(f"{name} must be an integer >= {0 if name == 'seed' else 1}, got {v!r}")
@@ -74,10 +70,45 @@ def run_study(out_dir: str | Path, *, vehicle_path: str | None = None, force: bo
     if out.exists() and any(out.iterdir()) and not force:
         raise ConfigError(f"study folder {out} is not empty; pass --force to overwrite it")
     veh = load_vehicle(vehicle_path, overrides=vehicle_set)
-    if out.exists() and force:
-        for sub in ("margins", "verification", "montecarlo"):
-            shutil.rmtree(out / sub, ignore_errors=True)
-    out.mkdir(parents=True, exist_ok=True)
+    # the study is built in a sibling folder and swapped in whole at the end (issue 18): a
+    # kill leaves the old study or the new one; the user's other files in it are kept
+    from .io import publish_folder
+
+    done: dict[str, Any] = {}
+
+    def build(tmp: Path) -> None:
+        done["summary"] = _build_study(tmp, veh, vehicle_path, mc_runs, workers, seed, quiet, vehicle_set)
+
+    publish_folder(build, out, owned=STUDY_ENTRIES, parents=True)
+    return done["summary"]
+
+
+#: The entries of a study folder (what ``--force`` replaces; anything else in it is kept).
+STUDY_ENTRIES = ("pitch_program.json", "linear_path.npz", "gains_pid.json", "gains_uir.json", "design", "margins",
+                 "verification", "montecarlo", "summary.json", "index.html")
+
+
+def _relative(folder: Path, p: Any) -> Any:
+    """``p`` relative to the study folder (the paths a study records stay right when it is
+    swapped into place, moved or copied)."""
+    if not p:
+        return p
+    try:
+        return str(Path(p).resolve().relative_to(folder.resolve()))
+    except ValueError:
+        return str(p)
+
+
+def _build_study(out: Path, veh: Any, vehicle_path: str | None, mc_runs: int, workers: int, seed: int,
+                 quiet: bool, vehicle_set: Sequence[str]) -> dict[str, Any]:
+    """The study's steps, writing into ``out`` (the sibling folder :func:`run_study` swaps in)."""
+    from .control import save_gains
+    from .design.report import write_margin_report
+    from .design.synthesis import worst_margins
+    from .guidance import target_gravity_turn
+    from .linearize import linearize_path
+    from .verify import VerificationReport, rrd_name, step_comparison, step_times, verify_run
+
     pr = _Progress(quiet)
     summary: dict[str, Any] = {"vehicle": veh.name, "config_hash": veh.config_hash(), "seed": seed}
 
@@ -169,9 +200,15 @@ def run_study(out_dir: str | Path, *, vehicle_path: str | None = None, force: bo
             c["point"] = name
             vrep.steps.append(c)
     vdoc = vrep.to_dict()
+    for r in vdoc.get("runs", []):
+        if isinstance(r, dict) and r.get("rrd"):
+            r["rrd"] = _relative(out, r["rrd"])
     atomic_write_text(vdir / "verification.json", json.dumps(vdoc, indent=1, allow_nan=False, default=str) + "\n")
     _verification_plots(vdir, vrep, tres)
     summary["verification"] = verification_entries(vrep, veh)
+    for r in summary["verification"].values():
+        if r.get("rrd"):
+            r["rrd"] = _relative(out, r["rrd"])
     summary["verification_requirements"] = verification_set(vrep.requirements, veh)
     summary["verification_pass"] = vdoc["all_pass"]
     summary["steps"] = vdoc["steps"]
@@ -238,13 +275,17 @@ def _montecarlo(out: Path, veh: Any, vehicle_path: str | None, designs: dict[str
         save_gains(designs[law].schedule, gp)
         pp = mdir / "pitch_program.json"
         program.save(pp)
+        # the recorded paths are the study folder's (the folder is built elsewhere and swapped in)
         cfg = campaign_config(law, vehicle_path=vehicle_path, gains_path=str(gp), program_path=str(pp),
-                              vehicle_set=vehicle_set)
+                              vehicle_set=vehicle_set, path_labels={"gains_path": _relative(out, gp),
+                                                                    "program_path": _relative(out, pp)})
         store = mdir / f"campaign_{law}.sqlite"
         s = run_campaign(run_one, cfg, n_runs=n, campaign_seed=seed, store_path=store, workers=workers,
                          force=True, quiet=quiet, progress=None)
-        rep = write_mc_report(store, mdir / f"report_{law}", force=True)
-        res[law] = {"summary": s.to_dict(), "report": str(Path(rep["html"]).relative_to(out)),
+        rep = write_mc_report(store, mdir / f"report_{law}", force=True, store_label=_relative(out, store))
+        summ = s.to_dict()
+        summ["store_path"] = _relative(out, summ.get("store_path"))
+        res[law] = {"summary": summ, "report": str(Path(rep["html"]).relative_to(out)),
                     "store": str(store.relative_to(out)), "failures": campaign_failures(store)}
     return res
 

@@ -188,3 +188,15 @@ def test_changed_inputs_words():
     assert "older launchctl" in changed_inputs({**a, "version": 1}, a)[0]
     with pytest.raises(ConfigError, match="does not embed its inputs"):
         campaign_inputs({**a, "version": 1})
+
+
+def test_path_labels_are_recorded_and_checked(inputs):
+    """``lvctl study`` records the paths from its folder (it builds the folder elsewhere and
+    swaps it in): the labels replace the paths in the record, the inputs are still read
+    from the real files."""
+    cfg = campaign_config("pid", gains_path=str(inputs / "gains.json"),
+                          path_labels={"gains_path": "montecarlo/gains_pid.json"})
+    assert cfg["gains_path"] == "montecarlo/gains_pid.json"
+    assert cfg["inputs"]["gains"] == json.loads((inputs / "gains.json").read_text())
+    with pytest.raises(ConfigError, match="path_labels: 'program_path' is not a path of this campaign"):
+        campaign_config("pid", gains_path=str(inputs / "gains.json"), path_labels={"program_path": "p.json"})

@@ -1,0 +1,77 @@
+"""The study folder is built beside its target and swapped in whole (issue 18).
+
+``run_study`` runs its steps into a sibling folder and exchanges it with the target when
+every step is done. These tests replace the steps (``_build_study``) by stand-ins that
+write part of a study and then fail, or write a small one, so that the folder logic is
+checked in seconds; the whole study is the README's main job (``make demo``).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+import launchctl.study as S
+from launchctl.errors import ConfigError
+
+
+def _snapshot(folder: Path) -> dict[str, bytes]:
+    return {str(q.relative_to(folder)): q.read_bytes() for q in sorted(folder.rglob("*")) if q.is_file()}
+
+
+@pytest.fixture
+def old_study(tmp_path):
+    out = tmp_path / "study"
+    (out / "margins").mkdir(parents=True)
+    (out / "margins" / "margin_report.html").write_text("old report")
+    (out / "summary.json").write_text('{"old": true}')
+    (out / "montecarlo").mkdir()
+    (out / "montecarlo" / "campaign_pid.sqlite").write_bytes(b"old store")
+    (out / "my_notes.txt").write_text("the reviewer's notes")
+    return out
+
+
+def test_a_study_that_fails_part_way_leaves_the_old_folder(old_study, monkeypatch):
+    def failing(out, *a, **k):
+        (out / "margins").mkdir()
+        (out / "margins" / "margin_report.html").write_text("new report")
+        (out / "summary.json").write_text('{"new": true}')
+        raise ConfigError("step 5 failed")  # e.g. a full disk, or Ctrl-C (KeyboardInterrupt) here
+
+    before = _snapshot(old_study)
+    monkeypatch.setattr(S, "_build_study", failing)
+    with pytest.raises(ConfigError, match="step 5 failed"):
+        S.run_study(old_study, force=True, mc_runs=2, quiet=True)
+    assert _snapshot(old_study) == before
+    assert sorted(q.name for q in old_study.parent.iterdir()) == ["study"]  # no leftover sibling
+    monkeypatch.setattr(S, "_build_study", lambda out, *a, **k: (_ for _ in ()).throw(KeyboardInterrupt()))
+    with pytest.raises(KeyboardInterrupt):
+        S.run_study(old_study, force=True, mc_runs=2, quiet=True)
+    assert _snapshot(old_study) == before
+
+
+def test_a_finished_study_replaces_its_entries_and_keeps_other_files(old_study, monkeypatch):
+    def small(out, *a, **k):
+        (out / "margins").mkdir()
+        (out / "margins" / "margin_report.html").write_text("new report")
+        (out / "summary.json").write_text('{"new": true}')
+        return {"new": True}
+
+    monkeypatch.setattr(S, "_build_study", small)
+    assert S.run_study(old_study, force=True, mc_runs=2, quiet=True) == {"new": True}
+    assert _snapshot(old_study) == {"margins/margin_report.html": b"new report", "summary.json": b'{"new": true}',
+                                    "my_notes.txt": b"the reviewer's notes"}  # the old montecarlo/ is gone
+    assert sorted(q.name for q in old_study.parent.iterdir()) == ["study"]
+
+
+def test_a_new_study_folder_and_its_parents_are_created(tmp_path, monkeypatch):
+    monkeypatch.setattr(S, "_build_study", lambda out, *a, **k: (out / "summary.json").write_text("{}") and {})
+    S.run_study(tmp_path / "a" / "b" / "study", mc_runs=2, quiet=True)
+    assert (tmp_path / "a" / "b" / "study" / "summary.json").read_text() == "{}"
+
+
+def test_relative_paths():
+    assert S._relative(Path("/x/s"), "/x/s/montecarlo/c.sqlite") == "montecarlo/c.sqlite"
+    assert S._relative(Path("/x/s"), "/elsewhere/v.toml") == "/elsewhere/v.toml"
+    assert S._relative(Path("/x/s"), None) is None
