@@ -46,6 +46,23 @@ PARAMETERS: dict[str, tuple[str, str, int]] = {
 }
 DISTRIBUTIONS = ("normal", "halfnormal", "uniform")
 
+#: Largest 3-sigma (or half-width) of each parameter that is not a fraction, with the reason
+#: (a fraction's is below 1). Beyond it a width is not a dispersion of this vehicle but a
+#: typo; inside it, a draw that still leaves the vehicle's valid range is an invalid-draw run.
+MAX_WIDTH: dict[str, tuple[float, str]] = {
+    "cg_station": (100.0, "more than twice a first stage's length: most draws would put the CG off the vehicle"),
+    "cop_station": (100.0, "more than twice a first stage's length"),
+    "imu_station": (100.0, "more than twice a first stage's length"),
+    "nozzle_misalignment": (0.05, "the range of adjust.nozzle_misalignment_*_rad (about 3 deg)"),
+    "initial_attitude": (2 * np.pi, "one turn"),
+    "initial_rate": (10.0, "a launcher leaves the pad at a fraction of a degree per second"),
+    "wind_peak": (200.0, "the range of wind.peak_speed_mps (jet-stream peaks reach about 110 m/s)"),
+    "wind_azimuth": (2 * np.pi, "one turn"),
+    "wind_shear": (200.0, "the range of wind.shear_delta_mps"),
+    "wind_gust": (100.0, "the range of wind.gust_amplitude_mps"),
+    "turbulence": (50.0, "the range of wind.turbulence_sigma_mps"),
+}
+
 
 @dataclass(frozen=True)
 class Dispersion:
@@ -99,6 +116,9 @@ def parse_dispersions(raw: Any) -> tuple[Dispersion, ...]:
             raise ConfigError(f"{key}.unit must be {PARAMETERS[name][0]!r}, got {unit!r}")
         if PARAMETERS[name][0] == "fraction" and v >= 1.0:
             raise ConfigError(f"{key}.{skey} must be < 1 (a fraction), got {v}")
+        if name in MAX_WIDTH and v > MAX_WIDTH[name][0]:
+            hi, why = MAX_WIDTH[name]
+            raise ConfigError(f"{key}.{skey} must be <= {hi:.6g} {unit} ({why}), got {v!r}")
         out.append(Dispersion(name, dist, float(v), unit))
     return tuple(out)
 

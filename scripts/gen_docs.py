@@ -17,7 +17,7 @@ os.environ["COLUMNS"] = "100"  # argparse wraps help to the terminal width: fix 
 sys.path.insert(0, str(ROOT))
 
 from launchctl import config as C  # noqa: E402
-from launchctl.dispersions import PARAMETERS  # noqa: E402
+from launchctl.dispersions import MAX_WIDTH, PARAMETERS  # noqa: E402
 
 RULES = {"pos": "> 0, finite", "nonneg": ">= 0, finite", "frac": ">= 0 and < 1", "any": "finite",
          "table": "a CSV file (see below)", "bool": "true or false", "count": "a whole number >= 1",
@@ -152,19 +152,21 @@ def vehicle_doc() -> str:
             "", "## Dispersions", "",
             "`[dispersions]` rows: `name = { distribution = \"normal\" | \"halfnormal\", sigma3 = ..., unit = ... }`",
             "or `{ distribution = \"uniform\", half_width = ..., unit = ... }`. Sigma >= 0, fractions < 1,",
-            "the unit must be the parameter's. A draw that takes the vehicle out of its valid range (a CG",
+            "the other widths at most the column \"largest width\" below (beyond it a width is a typo, not",
+            "a dispersion), the unit must be the parameter's. A draw that takes the vehicle out of its valid range (a CG",
             "beyond the vehicle, an initial pitch at or beyond 90 deg, any rule above) is not flown: the",
             "campaign stores the run with status `invalid_draw`, every requirement failed, null metrics",
             "and `message` naming the drawn parameter and the rule (`invalid draw: draw.cg_station =",
             "127.163 m gives mass.structure_cg_m must be <= geometry.length_m (41.0), got 151.9`); the",
             "campaign goes on, and a resume does not run it again.", "",
-            "| parameter | unit | built-in | acts on |", "|---|---|---|---|"]
+            "| parameter | unit | built-in | largest width | acts on |", "|---|---|---|---|---|"]
     built = {d.name: d for d in veh.dispersions}
     for name, (unit, acts, _) in PARAMETERS.items():
         d = built.get(name)
         b = (f"{d.distribution}, {'half-width' if d.distribution == 'uniform' else '3-sigma'} {d.scale:g}"
              if d else "not in the table")
-        out.append(f"| {name} | {unit} | {b} | {acts} |")
+        hi = f"{MAX_WIDTH[name][0]:.4g} ({MAX_WIDTH[name][1]})" if name in MAX_WIDTH else "< 1"
+        out.append(f"| {name} | {unit} | {b} | {hi} | {acts} |")
     return "\n".join(out) + "\n"
 
 

@@ -75,7 +75,10 @@ def test_verify_of_a_diverging_flight_exits_1_with_fail_lines(capsys, monkeypatc
     import launchctl.config
 
     # the range rule refuses a 1e300 m/s wind at load (exit 2); lifted here, it diverges the flight
+    import launchctl.dispersions
+
     monkeypatch.delitem(launchctl.config.RANGES, "wind.peak_speed_mps")
+    monkeypatch.delitem(launchctl.dispersions.MAX_WIDTH, "wind_peak")  # and of its width
     rc, out, err = _cli(capsys, ["verify", "--controller", "pid", "--set", "wind.peak_speed_mps=1e300"])
     assert rc == 1, (rc, err[-2000:])
     assert "Traceback" not in err and "internal error" not in err, err
@@ -87,9 +90,13 @@ def test_verify_of_a_diverging_flight_exits_1_with_fail_lines(capsys, monkeypatc
 def test_campaign_of_diverging_runs_records_them(tmp_path, capsys, monkeypatch):
     import launchctl.config
 
-    # without the range rule of wind.peak_speed_mps the 1e300 m/s draws are flown (and diverge);
-    # with it they are invalid draws (tests below)
+    # without the range rules of wind.peak_speed_mps and of the wind_peak width the 1e300 m/s
+    # draws are flown (and diverge); with them the width is refused, and a draw beyond the
+    # range is an invalid draw (tests below)
+    import launchctl.dispersions
+
     monkeypatch.delitem(launchctl.config.RANGES, "wind.peak_speed_mps")
+    monkeypatch.delitem(launchctl.dispersions.MAX_WIDTH, "wind_peak")  # and of its width
     store = tmp_path / "div.db"
     rc, out, err = _cli(capsys, ["montecarlo", "run", "--runs", "2", "--store", str(store), "--quiet", "--json",
                                  "--set", "dispersions.wind_peak.sigma3=1e300"])
@@ -106,7 +113,7 @@ def test_campaign_of_diverging_runs_records_them(tmp_path, capsys, monkeypatch):
 def test_cg_beyond_the_vehicle_is_an_invalid_draw_and_the_campaign_goes_on(tmp_path, capsys):
     store = tmp_path / "cg.db"
     argv = ["montecarlo", "run", "--runs", "3", "--store", str(store), "--quiet", "--json",
-            "--set", "dispersions.cg_station.sigma3=300"]  # sigma 100 m on a 41 m vehicle
+            "--set", "dispersions.cg_station.sigma3=100"]  # 3-sigma 100 m (the largest) on a 41 m vehicle
     rc, out, err = _cli(capsys, argv)
     assert rc == 1, (rc, err[-2000:])  # the invalid runs fail every requirement; no abort (exit 2)
     s = json.loads(out)["summary"]
@@ -173,7 +180,7 @@ def test_frequency_domain_study_records_an_invalid_draw_and_goes_on():
     from launchctl.config import load_vehicle
     from launchctl.montecarlo import INVALID_DRAW, frequency_mc
 
-    veh = load_vehicle(overrides=["dispersions.cg_station.sigma3=300"])
+    veh = load_vehicle(overrides=["dispersions.cg_station.sigma3=100"])
     res = frequency_mc("pid", 3, 1, vehicle=veh, times=[86.31])
     st = [r["status"] for r in res["runs"]]
     assert INVALID_DRAW in st and "ok" in st, st  # seed 1: the same draws as the campaign above

@@ -268,3 +268,30 @@ def test_inline_aero_table_equals_the_csv_and_keeps_its_rules():
     bad["aero"]["table"]["extra"] = [1.0]
     with pytest.raises(ConfigError, match="aero.table.extra is not a known column"):
         vehicle_from_dict(bad, Path("."))
+
+
+# ------------------------------------------------------------------ dispersion widths
+@pytest.mark.parametrize("item, fragment", [
+    ("dispersions.cg_station.sigma3=100.5", "dispersions.cg_station.sigma3 must be <= 100 m"),
+    ("dispersions.wind_peak.sigma3=1e300", "dispersions.wind_peak.sigma3 must be <= 200 m/s"),
+    ("dispersions.nozzle_misalignment.sigma3=0.06", "dispersions.nozzle_misalignment.sigma3 must be <= 0.05 rad"),
+    ("dispersions.initial_attitude.sigma3=7", "dispersions.initial_attitude.sigma3 must be <= 6.28319 rad (one turn)"),
+    ("dispersions.wind_azimuth.half_width=7", "dispersions.wind_azimuth.half_width must be <= 6.28319 rad"),
+    ("dispersions.turbulence.sigma3=51", "dispersions.turbulence.sigma3 must be <= 50 m/s"),
+    ("dispersions.thrust_level.sigma3=1.0", "dispersions.thrust_level.sigma3 must be < 1 (a fraction)"),
+])
+def test_every_dispersion_width_has_an_upper_bound(item, fragment, capsys):
+    """Every width of the dispersion table has a rule (issue 18, "range rules for every key"):
+    fractions below 1, the others at most :data:`launchctl.dispersions.MAX_WIDTH`."""
+    rc, _, err = _cli(capsys, ["simulate", "--until", "1", "--set", item])
+    assert rc == 2 and err.count("\n") == 1 and fragment in err, err
+
+
+def test_every_parameter_has_a_width_rule_and_the_shipped_tables_keep_them():
+    from launchctl.dispersions import MAX_WIDTH, PARAMETERS
+
+    for name, (unit, _, _) in PARAMETERS.items():
+        assert (unit == "fraction") != (name in MAX_WIDTH), name  # one rule or the other, exactly
+    for f in [DEFAULT_VEHICLE, *sorted(EXAMPLES.glob("*.toml"))]:
+        for d in load_vehicle(f).dispersions:  # (loading applies the rules)
+            assert d.scale < 1.0 if d.unit == "fraction" else d.scale <= MAX_WIDTH[d.name][0]
