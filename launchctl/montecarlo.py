@@ -182,9 +182,12 @@ def campaign_inputs(config: Mapping[str, Any]) -> CampaignInputs:
     for key, pkey, _what in FILE_INPUTS:
         if (config.get(pkey) is not None) != (key in inputs):
             raise ConfigError(f"campaign configuration: {pkey} and inputs.{key} must be given together")
-    where = {key: f"{what} {str(config.get(pkey))!r} (embedded in the campaign)" for key, pkey, what in FILE_INPUTS}
+    where = {key: f"{what} {str(config.get(pkey))!r}" for key, pkey, what in FILE_INPUTS}
     sched = gains_from_dict(inputs["gains"], where["gains"]) if "gains" in inputs else default_schedule(law)
-    make_controller(law, sched, veh.nozzle.max_deflection_rad)  # the law of the schedule, its shape
+    try:
+        make_controller(law, sched, veh.nozzle.max_deflection_rad)  # the law of the schedule, its shape
+    except ConfigError as exc:
+        raise ConfigError(f"{where['gains'] if 'gains' in inputs else 'the built-in gains'}: {exc.message}") from None
     prog = GravityTurn._from_doc(inputs["program"], where["program"]) if "program" in inputs else None
     bf = (BendingFilter.from_dict(inputs["bending_filter"], where["bending_filter"])
           if "bending_filter" in inputs else None)

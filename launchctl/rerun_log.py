@@ -6,10 +6,12 @@ opens with ``rerun flight.rrd``; :func:`read_rrd_scalars`, :func:`read_rrd_compo
 and :func:`read_rrd_meta` read such a file back with Rerun's own reader
 (``rerun.chunk.RrdReader``, pyarrow only, no pandas).
 
-The file is written atomically: everything is recorded into a hidden temporary file in
-the target's folder, which is renamed over the target (:func:`os.replace`) only once
-Rerun has flushed and closed it. A run that fails halfway removes the temporary file
-and leaves any previous version of the target untouched. A target whose folder does
+The file is written atomically: the recording is built in memory (Rerun's memory sink),
+then written to a hidden temporary file in the target's folder, which is renamed over
+the target (:func:`os.replace`) once it is complete and synced
+(:func:`launchctl.io.atomic_write_bytes`). A run that fails halfway leaves any previous
+version of the target untouched. (Rerun's own file sink is not used: with rerun-sdk 0.41
+its ``save`` can deadlock when the disk is full.) A target whose folder does
 not exist or cannot be written is a :class:`~launchctl.errors.ConfigError`, raised
 before anything else is done.
 
@@ -132,7 +134,6 @@ import math
 import os
 import platform
 import re
-import tempfile
 import time
 import uuid
 from collections.abc import Mapping
@@ -200,16 +201,6 @@ def check_rrd_target(path: str | os.PathLike[str]) -> Path:
     if not os.access(folder, os.W_OK | os.X_OK):
         raise ConfigError(f"rerun output {p}: folder {folder} is not writable")
     return p
-
-
-def _make_temp(target: Path) -> Path:
-    """Create the temporary file next to ``target`` (this also proves the folder writable)."""
-    try:
-        fd, name = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
-    except OSError as exc:
-        raise ConfigError(f"rerun output {target}: cannot write in {target.parent} ({exc})") from None
-    os.close(fd)
-    return Path(name)
 
 
 # ----------------------------------------------------------------------- input checks
@@ -797,32 +788,34 @@ def write_rrd(path: str | os.PathLike[str], result: SimResult, *,
     import rerun as rr
     import rerun.blueprint as rrb
 
-    tmp = _make_temp(target)
+    # the recording is built in memory and written by launchctl (atomically, as every output):
+    # Rerun's own file sink can deadlock in save() when the disk is full (seen with
+    # rerun-sdk 0.41 on a full tmpfs, issue 18), and a file-system error then comes back as
+    # the usual OSError naming the file
     rec = None
     recording_id = uuid.uuid4().hex
     try:
         rec = rr.RecordingStream(app_id, recording_id=recording_id)
-        bp = _blueprint(rr, rrb, est is not None, [k for k, *_ in sens], fc) if blueprint else None
-        rec.save(tmp, default_blueprint=bp)
+        mem = rec.memory_recording()
+        if blueprint:
+            rec.send_blueprint(_blueprint(rr, rrb, est is not None, [k for k, *_ in sens], fc))
         rec.send_recording_name(recording_name)
         w = _Writer(rr, rec)
         w.static("meta", rr.TextDocument(_meta_markdown(meta), media_type=rr.MediaType.MARKDOWN))
         _log_series(w, result, est, sens, fc)
         _log_scene(w, result, idx, body_l, body_d, arrow)
         rec.flush()
+        data = mem.drain_as_bytes()
         rec.disconnect()
         rec = None
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)  # the temporary file is 0600: give the usual mode, like every output
-        os.replace(tmp, target)
     except BaseException:
         if rec is not None:
             with contextlib.suppress(Exception):
                 rec.disconnect()
-        with contextlib.suppress(OSError):
-            os.unlink(tmp)
         raise
+    from .io import atomic_write_bytes
+
+    atomic_write_bytes(target, data)
     size = target.stat().st_size
     return {
         "path": str(target),

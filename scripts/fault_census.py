@@ -25,7 +25,7 @@ import sys
 import tempfile
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -43,8 +43,8 @@ class Case:
     keep: tuple[str, ...] = ()  # files (relative to the scratch folder) that must not change
     sigint_after_s: float | None = None
     must_contain: str = ""
-    notes: str = ""
-    extra: dict[str, Any] = field(default_factory=dict)
+    usage: bool = False  # an argparse usage error is the expected ending
+    cleanup: Callable[[Path], None] | None = None
 
 
 def _lvctl(argv: list[str], cwd: Path, timeout: float = 300.0, sigint_after_s: float | None = None
@@ -107,15 +107,30 @@ def _sql(statement: str) -> Callable[[Path], None]:
 
 
 def _corrupt_page(d: Path) -> None:
+    """The b-tree page header of the runs table overwritten (as a torn write would)."""
     _campaign(d)
+    c = sqlite3.connect(d / "s.db")
+    root = c.execute("SELECT rootpage FROM sqlite_master WHERE name = 'runs'").fetchone()[0]
+    size = c.execute("PRAGMA page_size").fetchone()[0]
+    c.close()
     raw = bytearray((d / "s.db").read_bytes())
-    raw[4096 + 100:4096 + 400] = b"\xff" * 300
+    off = (root - 1) * size + (100 if root == 1 else 0)
+    raw[off:off + 64] = b"\x55" * 64
     (d / "s.db").write_bytes(bytes(raw))
+
+
+def _gains(d: Path) -> None:
+    from launchctl.control import save_gains
+    from launchctl.verify import default_schedule
+
+    save_gains(default_schedule("pid"), d / "gains.json")
 
 
 def _linear_path(edit: Callable[[dict[str, Any]], None]) -> Callable[[Path], None]:
     def prep(d: Path) -> None:
         import io
+
+        _gains(d)
 
         import numpy as np
 
@@ -174,15 +189,28 @@ def _truncated_table(d: Path) -> None:
     lines = (DATA / "aero_angara12.csv").read_text().splitlines()
     head = [ln for ln in lines if ln.startswith("#") or ln.startswith("mach")]
     rows = [ln for ln in lines if ln and not ln.startswith("#") and not ln.startswith("mach")]
-    keep = [r for r in rows if float(r.split(",")[0]) <= 0.3]
+    first = rows[0].split(",")
+    keep = [",".join([f"{m:.2f}", *first[1:]]) for m in (0.0, 0.1, 0.2, 0.3)]  # four rows, to Mach 0.3
     (d / "t.csv").write_text("\n".join(head + keep) + "\n")
     (d / "v.toml").write_text('base = "builtin:angara12"\n[vehicle]\nname = "table to Mach 0.3"\n'
                               '[aero]\ntable = "t.csv"\n')
 
 
-def _readonly(d: Path) -> None:
-    (d / "ro").mkdir()
-    os.chmod(d / "ro", 0o555)
+def _mount(options: str) -> Callable[[Path], None]:
+    """A small tmpfs at ``d/fs`` (``ro``: read-only; ``size=64k``: full after 64 KiB), where
+    mounting is allowed (root); else a folder without write permission (for ``ro``)."""
+    def prep(d: Path) -> None:
+        (d / "fs").mkdir()
+        r = subprocess.run(["mount", "-t", "tmpfs", "-o", options, "tmpfs", str(d / "fs")], capture_output=True)
+        if r.returncode != 0:
+            if "ro" not in options.split(","):
+                raise RuntimeError(f"cannot mount a tmpfs here ({r.stderr.decode().strip()}): this case needs root")
+            os.chmod(d / "fs", 0o555)
+    return prep
+
+
+def _umount(d: Path) -> None:
+    subprocess.run(["umount", str(d / "fs")], capture_output=True)
 
 
 def _existing_report(d: Path) -> None:
@@ -201,7 +229,7 @@ def cases() -> list[Case]:
              must_contain="changed since the campaign began"),
         Case("1 mixed or lost", "--force over a store with a gains file of the wrong law",
              ["montecarlo", "run", "--runs", "2", "--store", "s.db", "--gains", "gains_uir.json", "--force",
-              "--quiet"], prepare=_campaign, keep=("s.db",), must_contain="gains"),
+              "--quiet"], prepare=_campaign, keep=("s.db",), must_contain="gains_uir.json"),
         Case("1 mixed or lost", "study --out S --force --vehicle BAD",
              ["study", "--out", "S", "--force", "--vehicle", "bad.toml", "--quiet"],
              prepare=lambda d: ((d / "S").mkdir(), (d / "S" / "summary.json").write_text("{}"),
@@ -218,14 +246,15 @@ def cases() -> list[Case]:
              ["montecarlo", "replay", "s.db", "--run", "1"], expect=0,
              prepare=lambda d: (_campaign(d), (d / "gains.json").unlink()), must_contain=""),
         # 2. corrupted artifacts
-        Case("2 corrupted artifacts", "a linear path with NaN in A", ["margins", "--path", "bad.npz"],
+        Case("2 corrupted artifacts", "a linear path with NaN in A", ["margins", "--path", "bad.npz", "--gains", "gains.json"],
              prepare=_linear_path(_nan_A), must_contain="must be finite"),
         Case("2 corrupted artifacts", "a linear path with a C matrix of the wrong shape",
-             ["margins", "--path", "bad.npz"], prepare=_linear_path(_wrong_C)),
-        Case("2 corrupted artifacts", "a linear path without t_s", ["margins", "--path", "bad.npz"],
+             ["margins", "--path", "bad.npz", "--gains", "gains.json"], prepare=_linear_path(_wrong_C),
+             must_contain="bad.npz"),
+        Case("2 corrupted artifacts", "a linear path without t_s", ["margins", "--path", "bad.npz", "--gains", "gains.json"],
              prepare=_linear_path(_no_t), must_contain="t_s"),
-        Case("2 corrupted artifacts", "an npy header claiming 10^12 elements", ["margins", "--path", "bad.npz"],
-             prepare=_huge_header),
+        Case("2 corrupted artifacts", "an npy header claiming 10^12 elements",
+             ["margins", "--path", "bad.npz", "--gains", "gains.json"], prepare=_huge_header, must_contain="bad.npz"),
         Case("2 corrupted artifacts", "a store with bad JSON in a field (report)",
              ["montecarlo", "report", "s.db", "--out", "rep"],
              prepare=_sql("UPDATE runs SET metrics = '{bad' WHERE run_index = 0"), keep=("s.db",)),
@@ -233,8 +262,18 @@ def cases() -> list[Case]:
              ["montecarlo", "replay", "s.db", "--run", "0"],
              prepare=_sql("UPDATE runs SET seed_entropy = 'x' WHERE run_index = 0"), keep=("s.db",)),
         # 3. file-system faults
-        Case("3 file system", "design --out under a read-only folder", ["design", "--out", "ro/d", "--controller",
-                                                                          "pid"], prepare=_readonly),
+        Case("3 file system", "design --out on a read-only file system",
+             ["design", "--out", "fs/d", "--controller", "pid"], prepare=_mount("ro,size=1m"), cleanup=_umount),
+        Case("3 file system", "design --out on a full file system (8 KiB tmpfs)",
+             ["design", "--out", "fs/d", "--controller", "pid"], prepare=_mount("size=8k"), cleanup=_umount),
+        Case("3 file system", "the campaign store on a full file system (64 KiB tmpfs)",
+             ["montecarlo", "run", "--runs", "4", "--store", "fs/s.db", "--workers", "1", "--quiet"],
+             prepare=_mount("size=64k"), cleanup=_umount),
+        Case("3 file system", "verify --rrd on a full file system (64 KiB tmpfs)",
+             ["verify", "--controller", "pid", "--rrd", "fs/v.rrd"], prepare=_mount("size=64k"), cleanup=_umount),
+        Case("3 file system", "montecarlo report on a read-only file system",
+             ["montecarlo", "report", "s.db", "--out", "fs/rep"],
+             prepare=lambda d: (_campaign(d), _mount("ro,size=1m")(d)), cleanup=_umount),
         Case("3 file system", "verify --rrd file/sub", ["verify", "--rrd", "f/sub.rrd"],
              prepare=lambda d: (d / "f").write_text("a file")),
         Case("3 file system", "study --out EXISTING_FILE", ["study", "--out", "f", "--quiet"],
@@ -243,17 +282,19 @@ def cases() -> list[Case]:
         Case("3 file system", "aero.table = /dev/zero", ["--allow-outside-paths", "simulate", "--vehicle", "v.toml",
                                                            "--until", "1"],
              prepare=_vehicle_with('[aero]\ntable = "/dev/zero"\n')),
-        Case("3 file system", "--gains /dev/zero", ["verify", "--gains", "/dev/zero"]),
+        Case("3 file system", "--gains-pid /dev/zero", ["verify", "--controller", "pid", "--gains-pid", "/dev/zero"],
+             must_contain="/dev/zero"),
         Case("3 file system", "montecarlo report --force into a folder with the user's files",
              ["montecarlo", "report", "s.db", "--out", "rep", "--force"], expect=0, prepare=_existing_report,
              keep=("rep/mine.txt",)),
         # 4. sizes
         Case("4 sizes", "--runs 10^12", ["montecarlo", "run", "--runs", big, "--store", "s.db"],
              keep=("s.db",)),
-        Case("4 sizes", "--runs 1e20", ["montecarlo", "run", "--runs", "1e20", "--store", "s.db"], keep=("s.db",)),
+        Case("4 sizes", "--runs 1e20", ["montecarlo", "run", "--runs", "1e20", "--store", "s.db"], keep=("s.db",),
+             usage=True),
         Case("4 sizes", "--workers 1e10", ["montecarlo", "run", "--workers", "1e10", "--store", "s.db"],
-             keep=("s.db",)),
-        Case("4 sizes", "replay --run 1e20", ["montecarlo", "replay", "s.db", "--run", "1e20"]),
+             keep=("s.db",), usage=True),
+        Case("4 sizes", "replay --run 1e20", ["montecarlo", "replay", "s.db", "--run", "1e20"], usage=True),
         Case("4 sizes", "simulation.t_max_s = 1e7", ["simulate", "--until", "impact", "--set",
                                                       "simulation.t_max_s=1e7"]),
         # 5. signals
@@ -263,16 +304,18 @@ def cases() -> list[Case]:
         # 6. campaign semantics
         Case("6 campaign semantics", "a CG draw beyond the vehicle (an invalid draw; the campaign goes on)",
              ["montecarlo", "run", "--runs", "3", "--store", "s.db", "--quiet", "--set",
-              "dispersions.cg_station.sigma3=300"], expect=1),
+              "dispersions.cg_station.sigma3=100"], expect=1),
+        Case("6 campaign semantics", "a CG width beyond any vehicle (3-sigma 300 m)",
+             ["montecarlo", "run", "--runs", "3", "--store", "s.db", "--quiet", "--set",
+              "dispersions.cg_station.sigma3=300"], must_contain="must be <= 100 m"),
         Case("6 campaign semantics", "--history-rate-hz 1e-300", ["montecarlo", "run", "--runs", "1", "--store",
                                                                   "s.db", "--history-rate-hz", "1e-300"]),
         # 7. accepted silently before
         Case("7 accepted silently", "an aero table ending at Mach 0.3 (verify fails on it)",
-             ["verify", "--vehicle", "v.toml", "--feedback", "truth"], expect=1, prepare=_truncated_table,
-             must_contain=""),
+             ["verify", "--vehicle", "v.toml", "--controller", "pid"], expect=1, prepare=_truncated_table),
         Case("7 accepted silently", "cop_shape_b = 1e300", ["simulate", "--until", "1", "--vehicle", "v.toml"],
              prepare=lambda d: (shutil.copy(DATA / "aero_angara12.csv", d / "t.csv"),
-                                (d / "t.csv").write_text((d / "t.csv").read_text().replace(",0.0\n", ",1e300\n", 1)),
+                                (d / "t.csv").write_text((d / "t.csv").read_text().replace(",-0.30\n", ",1e300\n", 1)),
                                 (d / "v.toml").write_text('base = "builtin:angara12"\n[aero]\ntable = "t.csv"\n'))),
         Case("7 accepted silently", "a nozzle misalignment of 1e300 rad",
              ["simulate", "--until", "1", "--set", "adjust.nozzle_misalignment_xi_rad=1e300"]),
@@ -319,7 +362,11 @@ def run(only: str | None = None) -> list[dict[str, Any]]:
             if case.prepare is not None:
                 case.prepare(d)
             before = _snapshot(d, case.keep)
-            rc, out, err, wall = _lvctl(case.argv, d, sigint_after_s=case.sigint_after_s)
+            try:
+                rc, out, err, wall = _lvctl(case.argv, d, sigint_after_s=case.sigint_after_s)
+            finally:
+                if case.cleanup is not None:
+                    case.cleanup(d)
             after = _snapshot(d, case.keep)
             lines = [ln for ln in err.splitlines() if ln.strip()]
             first = lines[0] if lines else (out.splitlines()[-1] if out.strip() else "")
@@ -329,7 +376,8 @@ def run(only: str | None = None) -> list[dict[str, Any]]:
                     os.chmod(q, 0o755)
         ok = (rc == case.expect and "Traceback" not in err and before == after
               and (case.expect not in (2, 130) or len(lines) == 1)
-              and (not case.must_contain or case.must_contain in err))
+              and (not case.must_contain or case.must_contain in err)
+              and (case.usage or "lvctl: error:" not in err))  # a usage error is a census mistake
         rows.append({"group": case.group, "case": case.name, "command": "lvctl " + " ".join(case.argv),
                      "exit": rc, "expected": case.expect, "stderr_lines": len(lines),
                      "traceback": "Traceback" in err, "files_kept": before == after, "wall_s": round(wall, 2),

@@ -331,3 +331,52 @@ def test_ctrl_c_of_the_terminal_with_workers(tmp_path):
             break
         time.sleep(0.1)
     assert left == [], left
+
+
+# ---------------------------------------------------------------- a real small tmpfs
+@pytest.fixture
+def small_tmpfs(tmp_path):
+    """A 64 KiB tmpfs at ``tmp_path/fs`` (mounting needs root: skipped elsewhere, where the
+    stand-ins above cover the same paths)."""
+    import subprocess
+
+    fs = tmp_path / "fs"
+    fs.mkdir()
+    r = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=64k", "tmpfs", str(fs)], capture_output=True)
+    if r.returncode != 0:
+        pytest.skip(f"cannot mount a tmpfs here: {r.stderr.decode().strip()}")
+    try:
+        yield fs
+    finally:
+        subprocess.run(["umount", str(fs)], capture_output=True)
+
+
+def test_a_real_full_file_system(capsys, small_tmpfs):
+    """ENOSPC from a real 64 KiB file system: a linear path (a few hundred kB) and a campaign
+    store end with one line naming the file and the cause, and leave no partial file; an old
+    file that fits stays as it was."""
+    target = small_tmpfs / "p.npz"
+    target.write_bytes(b"old")
+    rc, _, err = _cli(capsys, ["linearize", "--out", str(target), "--force"])  # 50 slices
+    _one_line(rc, err, str(target), "No space left on device")
+    assert target.read_bytes() == b"old" and _leftovers(small_tmpfs) == []
+    store = small_tmpfs / "s.db"
+    rc, _, err = _cli(capsys, ["montecarlo", "run", "--runs", "3", "--store", str(store), "--workers", "1", "--quiet"])
+    _one_line(rc, err, f"campaign store {str(store)!r}", "disk is full")  # (SQLite's words for ENOSPC)
+    if store.exists():  # what was committed before the disk filled is a whole, checkable store
+        from launchctl.campaign import CampaignStore
+
+        with CampaignStore.open(store) as st:
+            assert st.verify() < 3
+
+
+def test_a_recording_on_a_real_full_file_system(capsys, small_tmpfs):
+    """A recording on a full disk: one line naming the recording and the cause, no temporary
+    file left, and none of Rerun's own log lines on stderr. (Rerun's file sink, which
+    launchctl no longer uses, deadlocked here in 2 of 3 tries: the recording is built in
+    memory and written as every output is.)"""
+    target = small_tmpfs / "recordings"  # verify --rrd names a folder
+    rc, _, err = _cli(capsys, ["verify", "--controller", "pid", "--rrd", str(target)])
+    _one_line(rc, err, str(target / "verify_pid_estimated_seed1.rrd"), "No space left on device")
+    assert "internal error" not in err and "ERROR" not in err
+    assert [q for q in small_tmpfs.rglob("*") if q.is_file()] == []  # no partial recording

@@ -318,7 +318,7 @@ def test_path_checked_before_any_work(open_loop, tmp_path, monkeypatch):
     def boom(*a, **k):
         raise AssertionError("work started before the path was checked")
 
-    for name in ("_check_result", "_log_series", "_log_scene", "_make_temp", "run_metadata"):
+    for name in ("_check_result", "_log_series", "_log_scene", "run_metadata"):
         monkeypatch.setattr(RL, name, boom)
     with pytest.raises(ConfigError):
         RL.write_rrd(tmp_path / "missing" / "x.rrd", open_loop)
@@ -333,14 +333,14 @@ def test_failure_midway_leaves_nothing(open_loop, tmp_path, monkeypatch, previou
         assert RL.read_rrd_scalars(target)
     started = {}
 
-    def fail(*a, **k):  # called after every time series was sent to the temporary file
+    def fail(*a, **k):  # called after every time series was sent (to the memory sink)
         started["tmp"] = [p for p in tmp_path.iterdir() if p.name.endswith(".tmp")]
         raise RuntimeError("disk on fire")
 
     monkeypatch.setattr(RL, "_log_scene", fail)
     with pytest.raises(RuntimeError, match="disk on fire"):
         RL.write_rrd(target, open_loop)
-    assert len(started["tmp"]) == 1 and started["tmp"][0].parent == tmp_path
+    assert started["tmp"] == []  # the recording is built in memory: no file until it is complete
     left = sorted(p.name for p in tmp_path.iterdir())
     if previous:
         assert left == ["flight.rrd"]
