@@ -677,8 +677,8 @@ def vehicle_from_dict(raw: dict[str, Any], base_dir: Path, source: str = "<dict>
 #: the fall back to the ground; an hour is far beyond any first-stage flight.
 MAX_T_MAX_S = 3600.0
 #: Upper limit of ``simulation.t_max_s / simulation.step_s``: the number of RK4 steps a run
-#: may take. The recorded histories grow by chunks (``launchctl.sim``); the per-tick records
-#: of the compiled estimator are still sized for the horizon's flight-computer ticks.
+#: may take (the recorded histories, the sensor noise and the flight computer's records
+#: grow by chunks: ``launchctl.sim``, so this bounds the run's time, not its allocation).
 MAX_SIM_STEPS = 10_000_000
 
 

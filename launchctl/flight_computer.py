@@ -71,6 +71,24 @@ class CompiledFlightComputer:
     log_gyro: np.ndarray
     log_att: np.ndarray
     rng_state: dict
+    gen: Any = None  # the generator copy that drew ``rn`` (it draws more when a flight grows)
+
+    def ensure_ticks(self, n_ticks: int) -> None:
+        """Room for ``n_ticks`` more ticks: the sensors' normals drawn on from ``gen`` (so
+        they are the ones a single draw would give) and the records grown, the recorded
+        rows kept. A flight flown in chunks (``launchctl.sim``) calls it before each one."""
+        need = int(self.fi[S.FI_IR]) + S.normals_needed(n_ticks, False) + 3
+        if self.rn.shape[0] < need and self.gen is not None:
+            self.rn = np.concatenate([self.rn, self.gen.standard_normal(need - self.rn.shape[0])])
+        rows = int(self.fi[S.FI_NLOG]) + int(n_ticks)
+        names = (("log_t", "log_euler", "log_rates", "log_bias") if self.fi[S.FI_RECORD] else ()) + \
+                (("log_nees", "log_err", "log_sig", "log_gyro", "log_att") if self.fi[S.FI_DIAG] else ())
+        for name in names:
+            old = getattr(self, name)
+            if old.shape[0] < rows:
+                new = np.empty((max(rows, int(old.shape[0] * 1.5)),) + old.shape[1:])
+                new[:old.shape[0]] = old
+                setattr(self, name, new)
 
     def arrays(self) -> tuple[np.ndarray, ...]:
         """The flight-computer arguments of :func:`~launchctl.core.sensed.run_sensed`, in order."""
@@ -295,7 +313,7 @@ class EstimatingFlightComputer:
             log_t=np.empty(n_log), log_euler=np.empty((n_log, 3)), log_rates=np.empty((n_log, 3)),
             log_bias=np.empty((n_log, 3)), log_nees=np.empty(n_diag), log_err=np.empty((n_diag, 9)),
             log_sig=np.empty((n_diag, 9)), log_gyro=np.empty((n_diag, 3)), log_att=np.empty((n_diag, 4)),
-            rng_state=rng_state)
+            rng_state=rng_state, gen=gen)
 
     def absorb_compiled(self, c: CompiledFlightComputer) -> None:
         """Take back the end state and the records of a compiled flight of

@@ -574,17 +574,18 @@ def simulate(vehicle: Vehicle | None = None, *, euler0_rad: Sequence[float] = (0
             if status != itg.RUNNING or done >= n_steps:
                 break
             x_seg, seg = x_end.copy(), min(n_steps - done, CHUNK_STEPS)
-    elif (cfc := _compiled_hook(controller, n_steps, ctrl_every)) is not None:
+    elif (cfc := _compiled_hook(controller, _on_tick(step0, first, n_steps, ctrl_every), ctrl_every)) is not None:
         # a flight computer that offers its compiled twin (EstimatingFlightComputer):
         # one compiled call per chunk, each ending on a flight-computer tick and handing
         # the next one the measurement and reference that tick sees (bit for bit the flight
-        # in one call), then the end state back to the object. The estimator's own
-        # per-tick records are sized for the horizon (bounded by MAX_SIM_STEPS).
+        # in one call), then the end state back to the object. The flight computer's
+        # sensor normals and per-tick records grow with the chunks too (ensure_ticks).
         n_out, done, t_end, x_seg, meas_ref = 0, 0, t0, xs, np.zeros(12)
         seg = _on_tick(step0, first, n_steps, ctrl_every)
         try:
             while True:
                 rec.ensure(n_out + seg // out_every + 2)
+                cfc.ensure_ticks(-(-seg // ctrl_every) + 1)
                 n_new, status, t_end = sensed.run_sensed(
                     t_end, x_seg, step0 + done, seg, dt, p, breaks, coefs, nz, noise_every, wind, wind_every,
                     torque, ctrl_every, cmd, out_every, rec.t[n_out:], rec.x[n_out:], rec.aux[n_out:],

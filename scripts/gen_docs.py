@@ -299,7 +299,7 @@ usage error: `lvctl: error: argument --runs: invalid int value: '1e20'`).
 | `montecarlo run --workers`, `study --workers`, `margins --workers` | 1 to {cli.MAX_WORKERS} | local processes of one machine |
 | `montecarlo replay --run` | 0 to N - 1 of the store's N runs (at most {cli.MAX_RUN_INDEX:,}) | a store holds at most 10^8 runs |
 | `montecarlo run --history-rate-hz` | 0.01 to 100 Hz | the simulation records at 100 Hz; at least one stored sample per 100 s |
-| `simulation.t_max_s` (vehicle file, `--set`) | at most {C.MAX_T_MAX_S:g} s and {C.MAX_SIM_STEPS:,} steps of `simulation.step_s` | a first stage is back on the ground within minutes; the recorded histories grow by chunks (the burn and 120 s after it, then 65,536 steps at a time), so a flight to an event allocates for the time it flies, not for `t_max_s` (only the per-tick records of the compiled estimator, a few values a tick, are still sized for the horizon) |
+| `simulation.t_max_s` (vehicle file, `--set`) | at most {C.MAX_T_MAX_S:g} s and {C.MAX_SIM_STEPS:,} steps of `simulation.step_s` | a first stage is back on the ground within minutes; the recorded histories grow by chunks (the burn and 120 s after it, then 65,536 steps at a time), so a flight to an event allocates for the time it flies, not for `t_max_s` (the flight computer's sensor noise and per-tick records grow with them) |
 
 Inputs are checked before anything is replaced: `montecarlo run --force` and
 `study --force` reject a bad vehicle, gains, program or requirements file, or a bad option,
