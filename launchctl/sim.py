@@ -362,25 +362,49 @@ def draw_noise(vehicle: Vehicle, n: int, seed: int | None) -> np.ndarray:
     buffet) are then made first-order Gauss-Markov with the vehicle's
     ``disturbances.aero_correlation_time_s`` (still unit variance):
     ``n_k = a n_{k-1} + sqrt(1 - a^2) w_k``, ``a = exp(-T_s / tau)``.
+    A flight draws them as it goes (:class:`NoiseStream`), the same rows bit for bit.
     """
-    from scipy.signal import lfilter
+    return NoiseStream(vehicle, seed, n).rows[:n]
 
-    w = np.zeros((n, M.N_NOISE))
-    w[:, :10] = np.random.default_rng(seed).standard_normal((n, 10))
-    if vehicle.wind.turbulence_sigma_mps > 0:
-        # the Dryden filter's inputs, on their own stream of the seed: default_rng([seed, 2]).
-        # The flight loop filters them at the vehicle's own airspeed
-        # (launchctl.core.model.turbulence_update); the velocity columns stay zero here.
-        k = M.NZ_TURB_WHITE
-        w[:, k:k + 5] = np.random.default_rng([0 if seed is None else int(seed), 2]).standard_normal((n, 5))
-    tau = vehicle.disturbances.aero_correlation_time_s
-    if tau > 0:
-        a = math.exp(-1.0 / (vehicle.disturbances.sample_rate_hz * tau))
-        b = math.sqrt(1.0 - a * a)
-        cols = list(AERO_NOISE_COLUMNS)
-        zi = w[0, cols] * a  # start in the stationary distribution: n_0 = w_0
-        w[:, cols] = lfilter([b], [1.0, -a], w[:, cols], axis=0, zi=zi[None, :])[0]
-    return w
+
+class NoiseStream:
+    """The noise rows of :func:`draw_noise`, drawn as a flight needs them: ``ensure(n)``
+    extends :attr:`rows` (by at least half its length) with the rows a single draw of
+    more rows would give, the generators and the Gauss-Markov filter carried on."""
+
+    def __init__(self, vehicle: Vehicle, seed: int | None, n: int) -> None:
+        self._white = np.random.default_rng(seed)
+        self._turb = (np.random.default_rng([0 if seed is None else int(seed), 2])
+                      if vehicle.wind.turbulence_sigma_mps > 0 else None)
+        tau = vehicle.disturbances.aero_correlation_time_s
+        self._a = math.exp(-1.0 / (vehicle.disturbances.sample_rate_hz * tau)) if tau > 0 else None
+        self._zf: np.ndarray | None = None
+        self.rows = np.zeros((0, M.N_NOISE))
+        self._draw(n)
+
+    def ensure(self, n: int) -> np.ndarray:
+        """At least ``n`` rows; returns :attr:`rows`."""
+        have = self.rows.shape[0]
+        if n > have:
+            self._draw(max(n, int(have * 1.5) + 1) - have)
+        return self.rows
+
+    def _draw(self, n: int) -> None:
+        w = np.zeros((n, M.N_NOISE))
+        w[:, :10] = self._white.standard_normal((n, 10))
+        if self._turb is not None:
+            k = M.NZ_TURB_WHITE
+            w[:, k:k + 5] = self._turb.standard_normal((n, 5))
+        if self._a is not None and n > 0:
+            from scipy.signal import lfilter
+
+            a = self._a
+            cols = list(AERO_NOISE_COLUMNS)
+            zi = w[0, cols] * a if self._zf is None else self._zf  # start stationary: n_0 = w_0
+            y, zf = lfilter([math.sqrt(1.0 - a * a)], [1.0, -a], w[:, cols], axis=0, zi=zi[None, :])
+            w[:, cols] = y
+            self._zf = zf[0]
+        self.rows = np.concatenate([self.rows, w]) if self.rows.shape[0] else w
 
 
 def _steps(period_s: float, dt: float, name: str) -> int:
@@ -494,15 +518,22 @@ def simulate(vehicle: Vehicle | None = None, *, euler0_rad: Sequence[float] = (0
         p = extend_params(p, veh, slosh=use_slosh, flex=use_flex)
         n_state = M.N_STATE_EXT
     breaks, coefs = M.aero_spline(veh)
+    noise_src: NoiseStream | None = None
     if noise is not None:
         nz = np.ascontiguousarray(noise, dtype=float)
         if nz.ndim != 2 or nz.shape[1] != M.N_NOISE:
             raise ConfigError(f"noise must be an (n, {M.N_NOISE}) array")
-    elif dist.any:
-        n_noise = (step0 + n_steps) // noise_every + 2
-        nz = draw_noise(veh, n_noise, seed)
+    elif dist.any:  # drawn as the flight goes (the rows of draw_noise for the whole horizon)
+        noise_src = NoiseStream(veh, seed, 0)
+        nz = noise_src.rows
     else:
         nz = np.zeros((1, M.N_NOISE))
+
+    def noise_to(step_end: int) -> np.ndarray:
+        """The noise rows through global step ``step_end`` (and the next sample)."""
+        if noise_src is None:
+            return nz
+        return noise_src.ensure(min(step_end, step0 + n_steps) // noise_every + 2)
     turb = np.zeros(M.N_TURB)
     turb[0] = -1.0  # no noise row filtered yet
     if wind_E_mps is not None:
@@ -565,6 +596,7 @@ def simulate(vehicle: Vehicle | None = None, *, euler0_rad: Sequence[float] = (0
         n_out, done, t_end, x_seg, seg = 0, 0, t0, xs, first
         while True:
             rec.ensure(n_out + seg // out_every + 2)
+            nz = noise_to(step0 + done + seg)
             n_out, status, t_end, k_done = itg.run_loop(
                 t_end, x_seg, step0 + done, seg, dt, p, breaks, coefs, nz, noise_every, wind, wind_every,
                 torque, ctrl_every, k.fcs_code, k.cparams, cstate, gk.guid_code, gparams, cmd,
@@ -586,6 +618,7 @@ def simulate(vehicle: Vehicle | None = None, *, euler0_rad: Sequence[float] = (0
             while True:
                 rec.ensure(n_out + seg // out_every + 2)
                 cfc.ensure_ticks(-(-seg // ctrl_every) + 1)
+                nz = noise_to(step0 + done + seg)
                 n_new, status, t_end = sensed.run_sensed(
                     t_end, x_seg, step0 + done, seg, dt, p, breaks, coefs, nz, noise_every, wind, wind_every,
                     torque, ctrl_every, cmd, out_every, rec.t[n_out:], rec.x[n_out:], rec.aux[n_out:],
@@ -603,7 +636,7 @@ def simulate(vehicle: Vehicle | None = None, *, euler0_rad: Sequence[float] = (0
             raise ConfigError(f"controller.update must return 3 finite commands, got {cmd.copy()!r}")
     elif hasattr(controller, "update"):
         n_out, status, t_end = _run_python_hook(
-            controller, t0, xs, step0, n_steps, dt, p, breaks, coefs, nz, noise_every, wind,
+            controller, t0, xs, step0, n_steps, dt, p, breaks, coefs, noise_to, noise_every, wind,
             wind_every, torque, ctrl_every, cmd, out_every, rec, code, t_until, t_max,
             sim.max_body_rate_radps, events, x_end, gk.guid_code, gparams, brk, hist, att_lim, turb)
     else:
@@ -620,7 +653,14 @@ def simulate(vehicle: Vehicle | None = None, *, euler0_rad: Sequence[float] = (0
         xd = np.empty(n_state)
         u = np.zeros(9)
         u[:3] = cmd
-        j = min((step0 + n_steps) // noise_every, nz.shape[0] - 1)
+        # the noise row of the final record: the horizon's last (as when the rows were drawn for
+        # the whole horizon) if it has been drawn, else (a flight that ended at an event long
+        # before its horizon) the row held at the final state
+        j = (step0 + n_steps) // noise_every
+        if j >= nz.shape[0]:
+            step_end = int(round(t_end / dt))
+            nz = noise_to(step_end)
+            j = min(step_end // noise_every, nz.shape[0] - 1)
         M.eom(t_end, x_end, u, p, breaks, coefs, _noise_row(nz, j, turb), xd, aux)
         out_t[n_out], out_x[n_out], out_aux[n_out], out_cmd[n_out] = t_end, x_end, aux, cmd
         out_ref[n_out] = out_ref[n_out - 1] if n_out > 0 else 0.0
@@ -741,7 +781,7 @@ class _Records:
 
 
 def _run_python_hook(ctrl: Any, t0: float, xs: np.ndarray, step0: int, n_steps: int, dt: float,
-                     p: np.ndarray, breaks: np.ndarray, coefs: np.ndarray, nz: np.ndarray,
+                     p: np.ndarray, breaks: np.ndarray, coefs: np.ndarray, noise_to: Any,
                      noise_every: int, wind: np.ndarray, wind_every: int, torque: np.ndarray,
                      ctrl_every: int, cmd: np.ndarray, out_every: int, rec: _Records,
                      code: int, t_until: float, t_max: float,
@@ -765,6 +805,7 @@ def _run_python_hook(ctrl: Any, t0: float, xs: np.ndarray, step0: int, n_steps: 
     u[:3] = cmd
     if wind.shape[0]:
         u[3:6] = wind[min(step // wind_every, wind.shape[0] - 1)]
+    nz = noise_to(step)
     j = min(step // noise_every, nz.shape[0] - 1)
     M.turbulence_update(turb, j, nz, x, u, p, noise_every * dt)
     M.eom(t, x, u, p, breaks, coefs, _noise_row(nz, j, turb), xd, aux)
@@ -778,6 +819,7 @@ def _run_python_hook(ctrl: Any, t0: float, xs: np.ndarray, step0: int, n_steps: 
         cmd[:] = c
         n = min(ctrl_every - (step % ctrl_every), n_steps - done)
         rec.ensure(n_out + n // out_every + 2)
+        nz = noise_to(step + n)
         n_out, status, t, k = itg.run_loop(
             t, x, step, n, dt, p, breaks, coefs, nz, noise_every, wind, wind_every, torque,
             ctrl_every, 0, dummy_p, dummy_p, guid_code, gparams, cmd, out_every, n_out, rec.t, rec.x,

@@ -190,3 +190,22 @@ def test_chunked_flight_equals_one_call(monkeypatch):
     assert np.max(np.abs(a.t - b.t)) < 1e-9
     for k in ("burnout_time_s", "apogee_time_s", "apogee_m"):
         assert b.events[k] == pytest.approx(a.events[k], rel=1e-12), k
+
+
+def test_noise_drawn_as_the_flight_goes_equals_one_draw():
+    """The plant noise of a flight is drawn by chunks (issue 18: nothing sized for t_max);
+    the rows are those of one draw for the whole horizon, bit for bit, with the turbulence
+    stream and the Gauss-Markov filter carried across the chunks."""
+    import numpy as np
+
+    from launchctl.sim import NoiseStream, draw_noise
+
+    veh = load_vehicle()
+    veh = replace(veh, wind=replace(veh.wind, turbulence_sigma_mps=2.0))
+    one = draw_noise(veh, 5000, 7)
+    s = NoiseStream(veh, 7, 10)
+    for n in (11, 37, 900, 2000, 5000):
+        rows = s.ensure(n)
+        assert rows.shape[0] >= n
+    assert np.array_equal(s.rows[:5000], one)
+    assert np.any(one[:, 13:18] != 0) and np.all(one[:, 10:13] == 0)
