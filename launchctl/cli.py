@@ -55,6 +55,10 @@ def _print_lines(lines: Sequence[str], indent: str = "") -> None:
 #: computing on a large cluster; beyond it an argument is a typo, not a plan.
 MAX_RUNS = 1_000_000
 MAX_WORKERS = 256
+#: The help of every ``--requirements`` option (one file holds every set: launchctl.requirements).
+REQ_HELP = ("requirements file: TOML with [margins], [verification.nominal], [verification.dispersed] "
+            "(launchctl/data/requirements/requirements.toml holds the built-in sets), or a margin "
+            "requirements JSON")
 #: The largest run index ``montecarlo replay --run`` takes: a store holds at most
 #: ``launchctl.campaign.store.MAX_STORE_RUNS`` (10^8) runs (not imported: lvctl starts fast).
 MAX_RUN_INDEX = 99_999_999
@@ -177,8 +181,7 @@ def build_parser() -> argparse.ArgumentParser:
                          "design keeps its kick, bias and nominal path and sets its guidance gains")
     dp.add_argument("--vehicle", metavar="FILE", default=None, help="vehicle TOML file")
     dp.add_argument("--requirements", metavar="FILE", default=None,
-                    help="margin requirements JSON (keys gain_margin_min_dB, phase_margin_min_deg, "
-                         "delay_margin_min_s, disk_alpha_min)")
+                    help=REQ_HELP + "; the design uses [margins]")
     dp.add_argument("--delay-ms", type=float, default=20.0, help="flight-computer delay in the loop, ms")
     dp.add_argument("--force", action="store_true", help="overwrite --out and --mat if they exist")
     dp.add_argument("--json", action="store_true", help="print one JSON object")
@@ -202,7 +205,8 @@ def build_parser() -> argparse.ArgumentParser:
     mp.add_argument("--report", metavar="DIR", default=None, help="write the margin report into DIR")
     mp.add_argument("--path", metavar="FILE", default=None, help="linear path .npz (default: linearize now)")
     mp.add_argument("--vehicle", metavar="FILE", default=None, help="vehicle TOML file")
-    mp.add_argument("--requirements", metavar="FILE", default=None, help="margin requirements JSON")
+    mp.add_argument("--requirements", metavar="FILE", default=None,
+                    help=REQ_HELP + "; the margins use [margins]")
     mp.add_argument("--delay-ms", type=float, default=20.0,
                     help="design delay of the attitude-loop-alone view, ms (the flown loop models the "
                          "flight computer's own hold and latency)")
@@ -247,6 +251,8 @@ def build_parser() -> argparse.ArgumentParser:
                          "the filter's 3-sigma bounds)")
     vp.add_argument("--steps", action="store_true",
                     help="also compare 0.5 deg reference steps, nonlinear vs linear, at liftoff, Ma 1, max q, burnout")
+    vp.add_argument("--requirements", metavar="FILE", default=None,
+                    help=REQ_HELP + "; verify uses [verification.nominal] (default: the built-in still-air set)")
     vp.add_argument("--out", metavar="FILE", default=None, help="write the JSON summary to FILE")
     vp.add_argument("--force", action="store_true", help="overwrite existing output files")
     vp.add_argument("--json", action="store_true", help="print one JSON object")
@@ -292,6 +298,8 @@ def build_parser() -> argparse.ArgumentParser:
     mr.add_argument("--program", metavar="FILE", default=None, help="pitch program JSON (default: built-in)")
     mr.add_argument("--bending-filter", metavar="FILE", default=None,
                     help="bending filters on the law's commands in every run (with --set flex.enabled=true)")
+    mr.add_argument("--requirements", metavar="FILE", default=None,
+                    help=REQ_HELP + "; a campaign uses [verification.dispersed] (default: the built-in dispersed set)")
     mr.add_argument("--history-rate-hz", type=float, default=1.0, metavar="HZ",
                     help="rate of the stored time histories (envelopes), 0.01 to 100 Hz")
     mr.add_argument("--quiet", action="store_true",
@@ -467,10 +475,11 @@ def _check_mat(a: argparse.Namespace) -> None:
 def _design_inputs(a: argparse.Namespace) -> tuple[Any, Any, Any, Any, Any]:
     """The vehicle, the linear path, the requirements, the loop config and the program."""
     from .design.loops import LoopConfig
-    from .design.requirements import MarginRequirements
     from .errors import ConfigError
     from .linearize import LinearPath, linearize_path
+    from .requirements import load_requirements
 
+    req = load_requirements(a.requirements).margins  # (checked before anything is computed)
     veh = _load_vehicle(a)
     prog = _design_program(a, veh)
     path = LinearPath.load(a.path) if a.path else linearize_path(veh, program=prog)
@@ -480,7 +489,6 @@ def _design_inputs(a: argparse.Namespace) -> tuple[Any, Any, Any, Any, Any]:
                           f"{veh.config_hash()}: re-run `lvctl linearize`")
     if a.path and prog is not None:
         _check_path_program(path, prog, a.path)
-    req = MarginRequirements.load(a.requirements) if a.requirements else MarginRequirements()
     if not (math.isfinite(a.delay_ms) and 0 <= a.delay_ms <= 500):
         raise ConfigError(f"--delay-ms must be in [0, 500] ms, got {a.delay_ms}")
     return veh, path, req, LoopConfig(delay_s=a.delay_ms / 1000.0), prog
@@ -859,8 +867,10 @@ def _cmd_verify(a: argparse.Namespace) -> int:
     from .errors import ConfigError
     from .guidance import GravityTurn
     from .io import atomic_write_text
+    from .requirements import load_requirements
     from .verify import VerificationReport, rrd_name, step_comparison, step_times, verify_run
 
+    req = load_requirements(a.requirements).nominal
     veh = _load_vehicle(a)
     prog = GravityTurn.load(a.program) if a.program else None
     laws = ("pid", "uir") if a.controller == "both" else (a.controller,)
@@ -876,13 +886,13 @@ def _cmd_verify(a: argparse.Namespace) -> int:
                 if (d / rrd_name(law, fb, a.seed)).exists() and not a.force:
                     raise ConfigError(f"{d / rrd_name(law, fb, a.seed)} exists; pass --force to overwrite it")
         d.mkdir(parents=True, exist_ok=True)
-    rep = VerificationReport()
+    rep = VerificationReport(requirements=req)
     for law in laws:
         sched = load_gains(gains[law]) if gains[law] else None
         for fb in ("estimated", "truth"):
             rrd = Path(a.rrd) / rrd_name(law, fb, a.seed) if a.rrd else None
             rep.runs.append(verify_run(law, vehicle=veh, schedule=sched, program=prog, seed=a.seed,
-                                       feedback=fb, rrd=rrd))
+                                       feedback=fb, rrd=rrd, requirements=req))
         if a.steps:
             for name, t in step_times(veh, prog).items():
                 c = step_comparison(law, t, vehicle=veh, schedule=sched, program=prog)
@@ -893,7 +903,7 @@ def _cmd_verify(a: argparse.Namespace) -> int:
     doc = rep.to_dict()
     req = rep.requirements
     set_name = requirement_set_name(req)
-    label = f"{set_name} set"
+    label = f"{set_name} set" + (f" of requirements file {a.requirements}" if a.requirements else "")
     bad: list[str] = []
     for r in rep.runs:
         bad += [format_row(x, label) + f" [{r.law}/{r.feedback}]"
@@ -1101,8 +1111,11 @@ def _mc_run(a: argparse.Namespace) -> int:
     def absolute(p: str | None) -> str | None:
         return None if p is None else str(Path(p).resolve())
 
+    from .requirements import load_requirements
+
+    req = load_requirements(a.requirements).dispersed if a.requirements else None
     cfg = campaign_config(a.controller, vehicle_path=absolute(a.vehicle), vehicle_set=_vehicle_sets(a),
-                          gains_path=absolute(a.gains),
+                          gains_path=absolute(a.gains), requirements=req,
                           program_path=absolute(a.program), history_rate_hz=a.history_rate_hz,
                           bending_filter_path=absolute(a.bending_filter))
     try:

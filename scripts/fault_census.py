@@ -322,6 +322,11 @@ def cases() -> list[Case]:
         # 8. Dask
         Case("8 Dask", "a scheduler address where nothing answers", ["montecarlo", "run", "--runs", "2", "--store",
                                                                       "s.db", "--scheduler", "tcp://127.0.0.1:9"]),
+        Case("8 Dask", "an HTTP port (a dashboard) given as the scheduler",
+             ["montecarlo", "run", "--runs", "2", "--store", "s.db", "--scheduler", "tcp://127.0.0.1:{port}"],
+             prepare=_http_server, cleanup=_stop_http),
+        Case("8 Dask", "tls:// to a closed port", ["montecarlo", "run", "--runs", "2", "--store", "s.db",
+                                                   "--scheduler", "tls://127.0.0.1:9"]),
         Case("8 Dask", "an inproc:// address", ["montecarlo", "run", "--runs", "2", "--store", "s.db",
                                                 "--scheduler", "inproc://x"]),
         Case("8 Dask", "a ucx:// address", ["montecarlo", "run", "--runs", "2", "--store", "s.db",
@@ -336,6 +341,26 @@ def cases() -> list[Case]:
         Case("9 trust", "a crafted store naming /etc/passwd as its gains (replay flies the embedded copy)",
              ["montecarlo", "replay", "s.db", "--run", "0"], expect=0, prepare=_crafted_paths),
     ]
+
+
+_HTTP: dict[str, Any] = {}
+
+
+def _http_server(d: Path) -> None:
+    """An HTTP server on a free port (what a Dask dashboard port answers with)."""
+    import http.server
+    import threading
+
+    srv = http.server.HTTPServer(("127.0.0.1", 0), http.server.SimpleHTTPRequestHandler)
+    threading.Thread(target=srv.serve_forever, daemon=True).start()
+    _HTTP["server"] = srv
+    (d / ".port").write_text(str(srv.server_address[1]))
+
+
+def _stop_http(d: Path) -> None:
+    srv = _HTTP.pop("server", None)
+    if srv is not None:
+        srv.shutdown()
 
 
 def _crafted_paths(d: Path) -> None:
@@ -362,14 +387,18 @@ def run(only: str | None = None) -> list[dict[str, Any]]:
             if case.prepare is not None:
                 case.prepare(d)
             before = _snapshot(d, case.keep)
+            argv = list(case.argv)
+            if (d / ".port").exists():
+                argv = [a.replace("{port}", (d / ".port").read_text()) for a in argv]
             try:
-                rc, out, err, wall = _lvctl(case.argv, d, sigint_after_s=case.sigint_after_s)
+                rc, out, err, wall = _lvctl(argv, d, sigint_after_s=case.sigint_after_s)
             finally:
                 if case.cleanup is not None:
                     case.cleanup(d)
             after = _snapshot(d, case.keep)
             lines = [ln for ln in err.splitlines() if ln.strip()]
-            first = lines[0] if lines else (out.splitlines()[-1] if out.strip() else "")
+            said = [ln for ln in out.splitlines() if "FAIL" in ln or "IDENTICAL" in ln or "PASS" in ln]
+            first = lines[0] if lines else (said[0] if said else (out.splitlines()[-1] if out.strip() else ""))
             os.chmod(d, 0o755)
             for q in d.rglob("*"):
                 if q.is_dir():
