@@ -75,3 +75,29 @@ def test_relative_paths():
     assert S._relative(Path("/x/s"), "/x/s/montecarlo/c.sqlite") == "montecarlo/c.sqlite"
     assert S._relative(Path("/x/s"), "/elsewhere/v.toml") == "/elsewhere/v.toml"
     assert S._relative(Path("/x/s"), None) is None
+
+
+@pytest.mark.slow  # about 3 minutes: a whole study with 2-run campaigns (`make test-slow`)
+def test_a_copied_study_replays_bit_for_bit(tmp_path, monkeypatch, capsys):
+    """Issue 15: a study copied to another folder (the original deleted) replays a Monte
+    Carlo run bit for bit, and every path its summary records is there in the copy."""
+    import json
+    import shutil
+
+    from cli_run import run_cli
+
+    rc, _, err = run_cli(capsys, ["study", "--out", str(tmp_path / "s"), "--mc-runs", "2", "--quiet"])
+    assert rc == 0, err
+    shutil.copytree(tmp_path / "s", tmp_path / "moved")
+    shutil.rmtree(tmp_path / "s")
+    monkeypatch.chdir(tmp_path / "moved")
+    summary = json.loads(Path("summary.json").read_text())
+    for r in summary["verification"].values():
+        assert Path(r["rrd"]).is_file(), r["rrd"]  # relative to the study folder
+    for law, m in summary["montecarlo"].items():
+        assert Path(m["store"]).is_file() and Path(m["report"]).is_file()
+        rc, out, err = run_cli(capsys, ["montecarlo", "replay", m["store"], "--run", "1"])
+        assert rc in (0, 1) and "IDENTICAL to the stored run" in out, (law, out, err)
+    html = Path(summary["montecarlo"]["pid"]["report"]).read_text()
+    assert "lvctl montecarlo replay montecarlo/campaign_pid.sqlite --run" in html
+    assert str(tmp_path / "s") not in html
