@@ -843,19 +843,26 @@ def resolve_base(ref: Any, named_by: Path) -> Path:
                               f"{', '.join(BUILTIN_PREFIX + k for k in known)})")
         return known[name]
     q = Path(ref).expanduser()
-    q = q if q.is_absolute() else named_by.parent / q
     if not outside_paths_allowed() and "\x00" not in ref:
-        try:
-            folder = os.path.realpath(named_by.parent)
-            inside = os.path.commonpath([folder, os.path.realpath(q)]) == folder
-        except (OSError, ValueError):
-            inside = False
-        if not inside:
-            shown = ref if len(ref) <= 120 else ref[:117] + "..."
-            raise ConfigError(f"base = {shown!r} in {str(named_by)!r} is outside the folder of that file "
-                              f"({folder}): a path named in a vehicle file must stay inside its folder (use "
-                              f"\"{BUILTIN_PREFIX}NAME\", move the base beside it, or pass --allow-outside-paths)")
-    return q
+        _require_inside("base", ref, named_by, f"use \"{BUILTIN_PREFIX}NAME\", move the base beside it, or pass "
+                        "--allow-outside-paths", expand_user=True)
+    return q if q.is_absolute() else named_by.parent / q
+
+
+def _require_inside(key: str, ref: str, named_by: Path, remedy: str, *, expand_user: bool = False) -> None:
+    """ConfigError unless ``ref`` (named by ``key`` in the file ``named_by``) resolves,
+    symbolic links followed, inside the folder of that file (``expand_user``: ``~`` is the
+    home folder, as :func:`resolve_base` reads it)."""
+    try:
+        folder = os.path.realpath(named_by.parent)
+        target = os.path.realpath(os.path.join(folder, os.path.expanduser(ref) if expand_user else ref))
+        inside = os.path.commonpath([folder, target]) == folder
+    except (OSError, ValueError):
+        folder, inside = str(named_by.parent), False
+    if not inside:
+        shown = ref if len(ref) <= 120 else ref[:117] + "..."
+        raise ConfigError(f"{key} = {shown!r} in {str(named_by)!r} is outside the folder of that file "
+                          f"({folder}): a path named in a vehicle file must stay inside its folder ({remedy})")
 
 
 def merge_tables(base: Mapping[str, Any], over: Mapping[str, Any]) -> dict[str, Any]:
@@ -937,17 +944,7 @@ def _check_inside(raw: dict[str, Any], named_by: Path) -> None:
     table = aero.get("table") if isinstance(aero, dict) else None
     if not isinstance(table, str) or not table or "\x00" in table or outside_paths_allowed():
         return  # a bad value gets its own message from the loader
-    try:
-        folder = os.path.realpath(named_by.parent)
-        target = os.path.realpath(os.path.join(folder, table))
-        inside = os.path.commonpath([folder, target]) == folder
-    except (OSError, ValueError):
-        inside = False
-    if not inside:
-        shown = table if len(table) <= 120 else table[:117] + "..."
-        raise ConfigError(f"aero.table = {shown!r} in {str(named_by)!r} is outside the folder of that file "
-                          f"({folder}): a path named in a vehicle file must stay inside its folder (pass "
-                          "--allow-outside-paths to allow it)")
+    _require_inside("aero.table", table, named_by, "pass --allow-outside-paths to allow it")
 
 
 def _merged_file(p: Path) -> dict[str, Any]:

@@ -134,13 +134,17 @@ def read_input_bytes(path: str | Path, what: str = "file", max_bytes: int = MAX_
 def read_json(path: str | Path, what: str = "file", max_bytes: int = MAX_INPUT_BYTES) -> dict[str, Any]:
     """Read a JSON object (at most ``max_bytes``); any problem is a :class:`ConfigError` naming the file."""
     p = Path(path)
-    raw = read_input_bytes(p, what, max_bytes)
+    return json_object(read_input_bytes(p, what, max_bytes), f"{what} {str(p)!r}")
+
+
+def json_object(raw: bytes, where: str) -> dict[str, Any]:
+    """The JSON object in ``raw`` (UTF-8); anything else is a :class:`ConfigError` naming ``where``."""
     try:
         doc = json.loads(raw.decode("utf-8"))
     except (UnicodeDecodeError, ValueError, RecursionError) as exc:
-        raise ConfigError(f"{what} {str(p)!r} is not valid JSON ({exc.__class__.__name__})") from None
+        raise ConfigError(f"{where} is not valid JSON ({exc.__class__.__name__})") from None
     if not isinstance(doc, dict):
-        raise ConfigError(f"{what} {str(p)!r} must hold a JSON object")
+        raise ConfigError(f"{where} must hold a JSON object")
     return doc
 
 

@@ -70,7 +70,7 @@ def campaign_config(law: str, *, vehicle_path: str | None = None, gains_path: st
     read from (``lvctl study`` records paths from its folder, which it builds elsewhere
     and swaps into place); the paths are for the record only.
     """
-    from .io import MAX_JSON_ARTIFACT_BYTES, read_input_bytes
+    from .io import MAX_JSON_ARTIFACT_BYTES, json_object, read_input_bytes
     from .verify import VerificationRequirements
 
     get_law(law)  # a ConfigError naming the registered laws
@@ -97,7 +97,7 @@ def campaign_config(law: str, *, vehicle_path: str | None = None, gains_path: st
         if path is None:
             continue
         raw = read_input_bytes(path, what, MAX_JSON_ARTIFACT_BYTES)  # one read: the hash is of what is parsed
-        inputs[key] = _json_object(raw, f"{what} {str(path)!r}")
+        inputs[key] = json_object(raw, f"{what} {str(path)!r}")
         digests[key] = hashlib.sha256(raw).hexdigest()
     cfg["inputs"] = inputs
     cfg["input_sha256"] = digests
@@ -107,18 +107,6 @@ def campaign_config(law: str, *, vehicle_path: str | None = None, gains_path: st
         cfg[key] = str(label)
     campaign_inputs(cfg)  # every input built as each run builds it: a bad one fails here, not in run 0
     return cfg
-
-
-def _json_object(raw: bytes, where: str) -> dict[str, Any]:
-    import json
-
-    try:
-        doc = json.loads(raw.decode("utf-8"))
-    except (UnicodeDecodeError, ValueError, RecursionError) as exc:
-        raise ConfigError(f"{where} is not valid JSON ({exc.__class__.__name__})") from None
-    if not isinstance(doc, dict):
-        raise ConfigError(f"{where} must hold a JSON object")
-    return doc
 
 
 @dataclass(frozen=True)
