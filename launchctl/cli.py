@@ -420,7 +420,10 @@ def _cmd_linearize(a: argparse.Namespace) -> int:
     _check_mat(a)
     veh = _load_vehicle(a)
     prog = GravityTurn.load(a.program) if a.program else None
-    path = linearize_path(veh, _parse_times(a.times), program=prog)
+    from .progress import Steps
+
+    with Steps("linearize", "slices", enabled=not a.json) as steps:
+        path = linearize_path(veh, _parse_times(a.times), program=prog, progress=steps)
     if a.out:
         path.save(a.out)
     if a.mat:
@@ -482,7 +485,13 @@ def _design_inputs(a: argparse.Namespace) -> tuple[Any, Any, Any, Any, Any]:
     req = load_requirements(a.requirements).margins  # (checked before anything is computed)
     veh = _load_vehicle(a)
     prog = _design_program(a, veh)
-    path = LinearPath.load(a.path) if a.path else linearize_path(veh, program=prog)
+    if a.path:
+        path = LinearPath.load(a.path)
+    else:
+        from .progress import Steps
+
+        with Steps(f"{a.command}: linearize", "slices", enabled=not getattr(a, "json", False)) as steps:
+            path = linearize_path(veh, program=prog, progress=steps)
     ph = path.meta.get("config_hash")
     if ph is not None and ph != veh.config_hash():
         raise ConfigError(f"--path {a.path} was linearized for vehicle configuration {ph}, not this vehicle's "
@@ -771,9 +780,11 @@ def _cmd_margins(a: argparse.Namespace) -> int:
     conf = None
     if a.confirm:
         from .design.confirm import confirm_margins
+        from .progress import Steps
 
-        conf = confirm_margins(ctimes, laws=[sched.law], channels=channels, vehicle=veh, program=program,
-                               gains={sched.law: sched}, workers=a.workers, path=path)
+        with Steps("margins: nonlinear confirmation", "searches", enabled=not a.json) as steps:
+            conf = confirm_margins(ctimes, laws=[sched.law], channels=channels, vehicle=veh, program=program,
+                                   gains={sched.law: sched}, workers=a.workers, path=path, progress=steps)
     report = None
     if a.report:
         from .design.report import write_margin_report

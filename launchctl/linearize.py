@@ -874,8 +874,12 @@ def default_times(r_nominal, step_s: float = 5.0, start_s: float = 5.0) -> list[
 
 def linearize_path(vehicle: Vehicle | None = None, times: Sequence[float] | None = None, *,
                    program: Any = None, controller: str = "pid", gains: Any = None,
-                   rel_step: float = DEFAULT_REL_STEP) -> LinearPath:
-    """Trim and linearize at ``times`` on the nominal closed-loop gravity turn."""
+                   rel_step: float = DEFAULT_REL_STEP, progress: Any = None) -> LinearPath:
+    """Trim and linearize at ``times`` on the nominal closed-loop gravity turn.
+
+    ``progress``: called as ``progress(done, total)`` after each slice (the command line's
+    progress bar, :class:`launchctl.progress.Steps`).
+    """
     from .guidance import default_program, fly_nominal
 
     veh = vehicle if vehicle is not None else load_vehicle()
@@ -895,6 +899,8 @@ def linearize_path(vehicle: Vehicle | None = None, times: Sequence[float] | None
         sl = linearize_at(veh, float(r.t[i]), r.x[i], rel_step=rel_step)
         sl.fc = linearize_flight_computer(veh, sl.data["t_s"], sl.x0, sl.u0, gcode, gs, rel_step=rel_step)
         slices.append(sl)
+        if progress is not None:
+            progress(len(slices), len(idx))
     return LinearPath(slices, meta={"config_hash": veh.config_hash(), "program": prog.to_dict(),
                                     "controller": controller, "vehicle": veh.name,
                                     "nozzle": {"servo_bandwidth_rad_s": veh.nozzle.servo_bandwidth_radps,

@@ -105,3 +105,32 @@ def progress_bar(total: int | None, desc: str, unit: str, *, initial: int = 0, e
                     **width, **common)
     fmt = _LINE_FORMAT if total is not None else _LINE_FORMAT_OPEN
     return tqdm(file=_Lines(out), mininterval=float(line_interval_s), ascii=True, bar_format=fmt, **common)
+
+
+class Steps:
+    """Progress of work that knows its own size: ``steps(done, total)`` after each item.
+
+    The bar (:func:`progress_bar`) is made at the first call, when the total is known
+    (the slices of a linearization, the flights of a margin confirmation); use it as a
+    context manager, or call :meth:`close`.
+    """
+
+    def __init__(self, desc: str, unit: str, *, enabled: bool = True) -> None:
+        self.desc, self.unit, self.enabled = desc, unit, enabled
+        self.bar: Any = None
+
+    def __call__(self, done: int, total: int) -> None:
+        if self.bar is None:
+            self.bar = progress_bar(int(total), self.desc, self.unit, enabled=self.enabled)
+        self.bar.update(int(done) - self.bar.n)
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
+            self.bar = None
+
+    def __enter__(self) -> Steps:
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        self.close()

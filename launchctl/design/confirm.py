@@ -1113,7 +1113,7 @@ def confirm_margins(times: Sequence[float] | None = None, *, laws: Sequence[str]
                     pulse_radps: float = 1e-3, gain_tol_dB: float = 0.1, delay_tol_s: float = 0.002,
                     gain_grid_dB: Sequence[float] = GAIN_GRID_DB, delay_grid_s: Sequence[float] = DELAY_GRID_S,
                     min_energy: float = 1e-3, freeze_mass: bool = True, workers: int = 2,
-                    path: Any = None) -> ConfirmationResult:
+                    path: Any = None, progress: Any = None) -> ConfirmationResult:
     """Critical loop gains and extra delay of the nonlinear 6DoF (see the module docstring).
 
     Parameters
@@ -1149,6 +1149,9 @@ def confirm_margins(times: Sequence[float] | None = None, *, laws: Sequence[str]
         Worker processes (1: this process).
     path : LinearPath, optional
         For the default slice times.
+    progress : callable, optional
+        ``progress(done, total)`` after each search (the command line's progress bar,
+        :class:`launchctl.progress.Steps`).
 
     Returns
     -------
@@ -1208,11 +1211,16 @@ def confirm_margins(times: Sequence[float] | None = None, *, laws: Sequence[str]
             for t in ts_list for lw in laws for c in channels]
     out: dict[tuple[float, str, str, str], Crossing] = {}
     busy = 0.0
+    def done_one() -> None:
+        if progress is not None:
+            progress(len(out), len(jobs))
+
     if workers == 1:
         for j in jobs:
             key, cr, el = _job(j)
             out[key] = cr
             busy += el
+            done_one()
     else:
         import multiprocessing
         from concurrent.futures import ProcessPoolExecutor
@@ -1225,6 +1233,7 @@ def confirm_margins(times: Sequence[float] | None = None, *, laws: Sequence[str]
             for key, cr, el in ex.map(_job, jobs):
                 out[key] = cr
                 busy += el
+                done_one()
     rows = []
     for t in ts_list:
         for lw in laws:
