@@ -266,6 +266,9 @@ def build_parser() -> argparse.ArgumentParser:
                     help=f"worker processes of the Monte Carlo, 1 to {MAX_WORKERS}")
     st.add_argument("--seed", type=_seed, default=1, help="seed of the verification and the campaign")
     st.add_argument("--force", action="store_true", help="overwrite a non-empty study folder")
+    st.add_argument("--requirements", metavar="FILE", default=None,
+                    help=REQ_HELP + "; the design and margins use [margins], the verification [verification.nominal], "
+                                    "the campaigns [verification.dispersed]")
     st.add_argument("--quiet", action="store_true", help="no progress lines")
     st.add_argument("--json", action="store_true", help="print the summary as one JSON object")
 
@@ -969,7 +972,7 @@ def _cmd_study(a: argparse.Namespace) -> int:
         raise ConfigError(f"--mc-runs must be in [1, {MAX_RUNS}] and --workers in [1, {MAX_WORKERS}], "
                           f"got {a.mc_runs} and {a.workers}")
     s = run_study(a.out, vehicle_path=a.vehicle, vehicle_set=_vehicle_sets(a), force=a.force, mc_runs=a.mc_runs,
-                  workers=a.workers, seed=a.seed, quiet=a.quiet)
+                  workers=a.workers, seed=a.seed, quiet=a.quiet, requirements=a.requirements)
     if a.json:
         print(json.dumps(s, allow_nan=False, default=str))
     else:

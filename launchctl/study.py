@@ -50,7 +50,7 @@ class _Progress:
 
 def run_study(out_dir: str | Path, *, vehicle_path: str | None = None, force: bool = False,
               mc_runs: int = 16, workers: int = 2, seed: int = 1, quiet: bool = False,
-              vehicle_set: Sequence[str] = ()) -> dict[str, Any]:
+              vehicle_set: Sequence[str] = (), requirements: str | Path | None = None) -> dict[str, Any]:
     """Run the whole study into ``out_dir`` (see module docstring); returns the summary.
 
     ``vehicle_set`` holds ``SECTION.KEY=VALUE`` overrides of the vehicle file (``--set``),
@@ -58,7 +58,10 @@ def run_study(out_dir: str | Path, *, vehicle_path: str | None = None, force: bo
     sibling folder and swapped in whole when it is done (:func:`launchctl.io.publish_folder`):
     a kill or a failure leaves the old folder as it was; with ``force`` the study's own
     entries (:data:`STUDY_ENTRIES`) are replaced and any other file in the folder is kept.
-    Every path the study records is relative to its folder.
+    Every path the study records is relative to its folder. ``requirements``: a
+    requirements file (:mod:`launchctl.requirements`): the design and the flown margins
+    use its ``[margins]``, the verification flights ``[verification.nominal]`` and the
+    campaigns ``[verification.dispersed]`` (default: the built-in sets).
     """
     out = Path(out_dir)
     # every input is checked before anything is computed
@@ -69,6 +72,9 @@ def run_study(out_dir: str | Path, *, vehicle_path: str | None = None, force: bo
         raise ConfigError(f"study folder {str(out)!r} exists and is not a folder")
     if out.exists() and any(out.iterdir()) and not force:
         raise ConfigError(f"study folder {out} is not empty; pass --force to overwrite it")
+    from .requirements import load_requirements
+
+    reqs = load_requirements(requirements)
     veh = load_vehicle(vehicle_path, overrides=vehicle_set)
     # the study is built in a sibling folder and swapped in whole at the end (issue 18): a
     # kill leaves the old study or the new one; the user's other files in it are kept
@@ -77,7 +83,7 @@ def run_study(out_dir: str | Path, *, vehicle_path: str | None = None, force: bo
     done: dict[str, Any] = {}
 
     def build(tmp: Path) -> None:
-        done["summary"] = _build_study(tmp, veh, vehicle_path, mc_runs, workers, seed, quiet, vehicle_set)
+        done["summary"] = _build_study(tmp, veh, vehicle_path, mc_runs, workers, seed, quiet, vehicle_set, reqs)
 
     publish_folder(build, out, owned=STUDY_ENTRIES, parents=True)
     return done["summary"]
@@ -100,17 +106,20 @@ def _relative(folder: Path, p: Any) -> Any:
 
 
 def _build_study(out: Path, veh: Any, vehicle_path: str | None, mc_runs: int, workers: int, seed: int,
-                 quiet: bool, vehicle_set: Sequence[str]) -> dict[str, Any]:
+                 quiet: bool, vehicle_set: Sequence[str], reqs: Any = None) -> dict[str, Any]:
     """The study's steps, writing into ``out`` (the sibling folder :func:`run_study` swaps in)."""
     from .control import save_gains
     from .design.report import write_margin_report
     from .design.synthesis import worst_margins
     from .guidance import target_gravity_turn
     from .linearize import linearize_path
+    from .requirements import load_requirements
     from .verify import VerificationReport, rrd_name, step_comparison, step_times, verify_run
 
+    reqs = reqs if reqs is not None else load_requirements(None)
     pr = _Progress(quiet)
-    summary: dict[str, Any] = {"vehicle": veh.name, "config_hash": veh.config_hash(), "seed": seed}
+    summary: dict[str, Any] = {"vehicle": veh.name, "config_hash": veh.config_hash(), "seed": seed,
+                               "requirements_file": reqs.source}
 
     t = time.perf_counter()
     pr.step("1/6 targeting the gravity turn to the burnout target")
@@ -136,7 +145,7 @@ def _build_study(out: Path, veh: Any, vehicle_path: str | None, mc_runs: int, wo
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        jd = design_to_fixed_point(veh, program, path=path)
+        jd = design_to_fixed_point(veh, program, path=path, req=reqs.margins)
     save_design(jd, out / "design", vehicle=veh, command="lvctl study")
     designs = dict(jd.attitude)  # {law: DesignResult}, the study's laws in design order
     for law, res in designs.items():
@@ -189,12 +198,12 @@ def _build_study(out: Path, veh: Any, vehicle_path: str | None, mc_runs: int, wo
     pr.step("5/6 nonlinear verification (noisy sensing + Kalman filter, and truth), Rerun logs, steps")
     vdir = out / "verification"
     vdir.mkdir(exist_ok=True)
-    vrep = VerificationReport()
+    vrep = VerificationReport(requirements=reqs.nominal)
     for law in designs:
         for fb in ("estimated", "truth"):
             rrd = vdir / rrd_name(law, fb, seed)
             vrep.runs.append(verify_run(law, vehicle=veh, schedule=designs[law].schedule, program=program,
-                                        seed=seed, feedback=fb, rrd=rrd))
+                                        seed=seed, feedback=fb, rrd=rrd, requirements=reqs.nominal))
         for name, ts in step_times(veh, program).items():
             c = step_comparison(law, ts, vehicle=veh, schedule=designs[law].schedule, program=program)
             c["point"] = name
@@ -217,7 +226,7 @@ def _build_study(out: Path, veh: Any, vehicle_path: str | None, mc_runs: int, wo
     t = time.perf_counter()
     pr.step(f"6/6 Monte Carlo: {mc_runs} dispersed flights per law on {workers} worker(s)")
     summary["montecarlo"] = _montecarlo(out, veh, vehicle_path, designs, program, mc_runs, workers, seed, quiet,
-                                        vehicle_set)
+                                        vehicle_set, reqs.dispersed)
     pr.done("Monte Carlo", t)
 
     summary["timing_s"] = dict(pr.steps)
@@ -261,7 +270,8 @@ def _verification_plots(vdir: Path, vrep: Any, tres: Any) -> None:
 
 
 def _montecarlo(out: Path, veh: Any, vehicle_path: str | None, designs: dict[str, Any], program: Any,
-                n: int, workers: int, seed: int, quiet: bool, vehicle_set: Sequence[str] = ()) -> dict[str, Any]:
+                n: int, workers: int, seed: int, quiet: bool, vehicle_set: Sequence[str] = (),
+                requirements: Any = None) -> dict[str, Any]:
     from .campaign.runner import run_campaign
     from .control import save_gains
     from .montecarlo import campaign_config, run_one
@@ -277,7 +287,7 @@ def _montecarlo(out: Path, veh: Any, vehicle_path: str | None, designs: dict[str
         program.save(pp)
         # the recorded paths are the study folder's (the folder is built elsewhere and swapped in)
         cfg = campaign_config(law, vehicle_path=vehicle_path, gains_path=str(gp), program_path=str(pp),
-                              vehicle_set=vehicle_set, path_labels={"gains_path": _relative(out, gp),
+                              vehicle_set=vehicle_set, requirements=requirements, path_labels={"gains_path": _relative(out, gp),
                                                                     "program_path": _relative(out, pp)})
         store = mdir / f"campaign_{law}.sqlite"
         s = run_campaign(run_one, cfg, n_runs=n, campaign_seed=seed, store_path=store, workers=workers,

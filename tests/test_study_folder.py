@@ -101,3 +101,32 @@ def test_a_copied_study_replays_bit_for_bit(tmp_path, monkeypatch, capsys):
     html = Path(summary["montecarlo"]["pid"]["report"]).read_text()
     assert "lvctl montecarlo replay montecarlo/campaign_pid.sqlite --run" in html
     assert str(tmp_path / "s") not in html
+
+
+def test_the_study_takes_a_requirements_file(tmp_path, monkeypatch, capsys):
+    """``lvctl study --requirements FILE`` hands the file's three sets to the study's steps
+    (here a stand-in records them); a bad file is refused before the folder is touched."""
+    from cli_run import run_cli
+
+    seen = {}
+
+    def record(out, veh, vehicle_path, mc_runs, workers, seed, quiet, vehicle_set, reqs=None):
+        seen["reqs"] = reqs
+        (out / "summary.json").write_text("{}")
+        return {"all_pass": True, "verdicts": []}
+
+    monkeypatch.setattr(S, "_build_study", record)
+    monkeypatch.setattr(S, "print_summary", lambda s: None)
+    f = tmp_path / "r.toml"
+    f.write_text("[margins]\ngain_margin_min_dB = 7.0\n[verification.nominal]\nmax_alpha_deg = 1.5\n"
+                 "[verification.dispersed]\nmax_lift_N = 120000.0\n")
+    rc, _, err = run_cli(capsys, ["study", "--out", str(tmp_path / "s"), "--requirements", str(f), "--quiet"])
+    assert rc == 0, err
+    r = seen["reqs"]
+    assert (r.margins.gain_margin_min_dB, r.nominal.max_alpha_deg, r.dispersed.max_lift_N) == (7.0, 1.5, 120000.0)
+    assert r.source == str(f)
+    before = _snapshot(tmp_path / "s")
+    f.write_text("[margins]\ngain_margin_min_dB = 70\n")
+    rc, _, err = run_cli(capsys, ["study", "--out", str(tmp_path / "s"), "--force", "--requirements", str(f)])
+    assert rc == 2 and err.count("\n") == 1 and "gain_margin_min_dB must be in dB" in err, err
+    assert _snapshot(tmp_path / "s") == before
