@@ -359,6 +359,19 @@ class GravityTurn:
             raise ConfigError(f"pitch program {str(path)!r}: {exc.message}") from None
 
     @classmethod
+    def from_dict(cls, doc: Any, where: str = "pitch program") -> GravityTurn:
+        """A pitch program from its JSON form (as :meth:`save` writes it; a campaign store
+        embeds it so); every problem is a ConfigError naming ``where``."""
+        if not isinstance(doc, dict):
+            raise ConfigError(f"{where}: a pitch program must be a JSON object")
+        try:
+            return cls._from_doc(doc, where)
+        except ConfigError as exc:
+            if where in exc.message:
+                raise
+            raise ConfigError(f"{where}: {exc.message}") from None
+
+    @classmethod
     def _from_doc(cls, doc: dict[str, Any], path: str | Path) -> GravityTurn:
         if doc.get("kind") != "launchctl.pitch_program" or not isinstance(doc.get("gravity_turn"), dict):
             raise ConfigError(f"{path}: not a launchctl pitch program (kind must be launchctl.pitch_program)")

@@ -176,7 +176,7 @@ def campaign_inputs(config: Mapping[str, Any]) -> CampaignInputs:
         make_controller(law, sched, veh.nozzle.max_deflection_rad)  # the law of the schedule, its shape
     except ConfigError as exc:
         raise ConfigError(f"{where['gains'] if 'gains' in inputs else 'the built-in gains'}: {exc.message}") from None
-    prog = GravityTurn._from_doc(inputs["program"], where["program"]) if "program" in inputs else None
+    prog = GravityTurn.from_dict(inputs["program"], where["program"]) if "program" in inputs else None
     bf = (BendingFilter.from_dict(inputs["bending_filter"], where["bending_filter"])
           if "bending_filter" in inputs else None)
     req = VerificationRequirements.from_dict(config["requirements"])
