@@ -218,11 +218,6 @@ def _short(v: Any) -> str:
     return t if len(t) <= 60 else t[:57] + "..."
 
 
-def campaign_vehicle(config: Mapping[str, Any]) -> Vehicle:
-    """The vehicle of a campaign configuration: its embedded copy (:func:`campaign_inputs`)."""
-    return campaign_inputs(config).vehicle
-
-
 def run_seed_children(seed_seq: np.random.SeedSequence) -> tuple[np.random.SeedSequence, np.random.SeedSequence]:
     """A run's two independent seeds: the dispersion draw's and the noise's (its spawn key
     extended by 0 and 1), so a replay redraws both from the run's stored seed."""

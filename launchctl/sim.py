@@ -643,12 +643,9 @@ def simulate(vehicle: Vehicle | None = None, *, euler0_rad: Sequence[float] = (0
         raise ConfigError(f"controller must be None, a Kernel or an object with update(t, meas, ref), got {type(controller).__name__}")
     rec.ensure(n_out + 1)  # room for the final state
     out_t, out_x, out_aux, out_cmd, out_ref = rec.t, rec.x, rec.aux, rec.cmd, rec.ref
-    n_out_max = out_t.shape[0]
 
     # append the final state unless it is already the last record
     if n_out == 0 or out_t[n_out - 1] < t_end - 1e-9:
-        if n_out >= n_out_max:
-            n_out = n_out_max - 1
         aux = np.empty(M.N_AUX)
         xd = np.empty(n_state)
         u = np.zeros(9)
