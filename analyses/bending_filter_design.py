@@ -148,8 +148,8 @@ def _figures(out: Path, curves: dict[str, Any], fp: Any, rp: Any, vf: Any, laws:
     axes[0, 0].set_ylabel(plots.axis_label("loop gain", "dB"))
     axes[1, 0].set_ylabel(plots.axis_label("phase", "deg"))
     axes[1, 0].set_xlabel(plots.axis_label("frequency", "rad/s"))
-    axes[0, 0].set_title(f"{law.upper()} flown loop at zeta_cmd, max q (t = {t:.1f} s), slosh and bending on",
-                         fontsize=10)
+    axes[0, 0].set_title(f"{law.upper()} flown loop broken at the nozzle command zeta, max q (t = {t:.1f} s), "
+                         "slosh and bending on", fontsize=10)
     for ax in axes[:, 0]:
         ax.grid(True, which="both", alpha=0.3)
         ax.legend(fontsize=8)

@@ -48,7 +48,7 @@ def run(out_dir: str | Path, *, small: bool = False, seed: int = 0) -> dict[str,
     before = r.t < t_bo - 0.5
     after = r.t > t_bo + 0.5
 
-    ev = {"Ma = 1": m["mach1_time_s"], "burnout": t_bo, "apogee": r.events["apogee_time_s"]}
+    ev = {"Ma = 1": m["mach1_time_s"], "Burnout": t_bo, "Apogee": r.events["apogee_time_s"]}
     fig = plots.plot_time_histories(
         {"vertical, undisturbed, open loop": r},
         [("z_E", 1e-3, "km"), ("drag_N", 1e-3, "kN"),

@@ -119,7 +119,7 @@ def run(out_dir: str | Path, *, small: bool = False, seed: int = 0) -> dict[str,
     rp, ru = rs["PID"], rs["UIR"]
     target = BurnoutTarget()
     fm = flight_metrics(rp)
-    ev = {"Ma = 1": fm["mach1_time_s"], "max q": fm["time_of_max_dynamic_pressure_s"]}
+    ev = {"Ma = 1": fm["mach1_time_s"], "Max q": fm["time_of_max_dynamic_pressure_s"]}
     pngs = []
 
     fig = plots.plot_attitude_and_nozzles(

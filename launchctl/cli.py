@@ -142,8 +142,12 @@ def build_parser() -> argparse.ArgumentParser:
     tp.add_argument("--fpa-deg", type=float, default=20.0,
                     help="burnout flight-path angle target, deg above the horizontal")
     tp.add_argument("--controller", choices=law_names(), default="pid", help="controller flown")
+    tp.add_argument("--terminal-gain", type=float, default=1.0, metavar="G",
+                    help="gain of the closed-loop terminal guidance of the program written (0: the open-loop "
+                         "program alone; 1: as `lvctl study` and the built-in program)")
     tp.add_argument("--gains", metavar="FILE", default=None, help="gain schedule JSON")
-    tp.add_argument("--out", metavar="FILE", required=True, help="pitch program JSON to write")
+    tp.add_argument("--out", metavar="FILE", default=None,
+                    help="pitch program JSON to write (with --study: DIR/pitch_program.json)")
     tp.add_argument("--force", action="store_true", help="overwrite --out if it exists")
     tp.add_argument("--quiet", action="store_true",
                     help="no progress on stderr (flights flown and their rate: a bar on a terminal, otherwise "
@@ -169,8 +173,8 @@ def build_parser() -> argparse.ArgumentParser:
                          "folder --out (gains_pid.json, gains_uir.json, program.json, linear_path.npz, "
                          "design.json); pid or uir: "
                          "that schedule alone, for the guidance of --program, written to the file --out")
-    dp.add_argument("--out", metavar="OUT", required=True,
-                    help="folder (--controller both) or gains JSON (pid, uir) to write")
+    dp.add_argument("--out", metavar="OUT", default=None,
+                    help="folder (--controller both) or gains JSON (pid, uir) to write (with --study: DIR/design and the gains, program and linear path in DIR; DIR/gains_<law>.json)")
     dp.add_argument("--mat", metavar="FILE", default=None,
                     help="also write the design as a MATLAB .mat file: the linear path (A, B, C, D per "
                          "slice, signal names and units) and the gain schedules (docs/api.md)")
@@ -188,8 +192,12 @@ def build_parser() -> argparse.ArgumentParser:
 
     bp = sub.add_parser("bending-filter", help="design the bending filters of a gain schedule on the flexible models",
                         formatter_class=_Help)
-    bp.add_argument("--gains", metavar="GAINS", required=True, help="gains JSON (from `lvctl design`)")
-    bp.add_argument("--out", metavar="FILE", required=True, help="bending-filter JSON to write")
+    bp.add_argument("--gains", metavar="GAINS", default=None,
+                    help="gains JSON (from `lvctl design`; with --study: DIR/gains_<controller>.json)")
+    bp.add_argument("--controller", choices=law_names(), default=None,
+                    help="with --study: the law whose gains are read (default: pid)")
+    bp.add_argument("--out", metavar="FILE", default=None,
+                    help="bending-filter JSON to write (with --study: DIR/bending_filter_<law>.json)")
     bp.add_argument("--vehicle", metavar="FILE", default=None,
                     help="vehicle TOML file (rigid, as the gains were designed; its [slosh] and [flex] are "
                          "switched on for the flexible models)")
@@ -201,8 +209,12 @@ def build_parser() -> argparse.ArgumentParser:
 
     mp = sub.add_parser("margins", help="margins of a gain schedule along the flight, and the report",
                         formatter_class=_Help)
-    mp.add_argument("--gains", metavar="GAINS", required=True, help="gains JSON (from `lvctl design`)")
-    mp.add_argument("--report", metavar="DIR", default=None, help="write the margin report into DIR")
+    mp.add_argument("--gains", metavar="GAINS", default=None,
+                    help="gains JSON (from `lvctl design`; with --study: DIR/gains_<controller>.json)")
+    mp.add_argument("--controller", choices=law_names(), default=None,
+                    help="with --study: the law whose gains are read (default: pid)")
+    mp.add_argument("--report", metavar="DIR", default=None,
+                    help="write the margin report into DIR (with --study: DIR/margins)")
     mp.add_argument("--path", metavar="FILE", default=None, help="linear path .npz (default: linearize now)")
     mp.add_argument("--vehicle", metavar="FILE", default=None, help="vehicle TOML file")
     mp.add_argument("--requirements", metavar="FILE", default=None,
@@ -258,7 +270,8 @@ def build_parser() -> argparse.ArgumentParser:
     vp.add_argument("--json", action="store_true", help="print one JSON object")
     st = sub.add_parser("study", help="the main job: target, linearize, design, margins, verify, Monte Carlo",
                         formatter_class=_Help)
-    st.add_argument("--out", metavar="DIR", required=True, help="study folder (index.html is written there)")
+    st.add_argument("--out", "--study", dest="out", metavar="DIR", required=True,
+                    help="study folder (index.html is written there); its vehicle.toml and requirements.toml, when present, are the study's vehicle and requirements unless --vehicle or --requirements are given")
     st.add_argument("--vehicle", metavar="FILE", default=None, help="vehicle TOML file (default: built-in)")
     st.add_argument("--mc-runs", type=int, default=16,
                     help=f"Monte Carlo runs per law, 1 to {MAX_RUNS:,}")
@@ -287,7 +300,8 @@ def build_parser() -> argparse.ArgumentParser:
                     help=f"local worker processes, 1 to {MAX_WORKERS} (1: serial, in this process)")
     ex.add_argument("--scheduler", metavar="ADDR", default=None,
                     help="Dask scheduler address, e.g. tcp://host:8786 (launchctl importable on its workers)")
-    mr.add_argument("--store", metavar="FILE", required=True, help="campaign store (SQLite) to write")
+    mr.add_argument("--store", metavar="FILE", default=None,
+                    help="campaign store (SQLite) to write (with --study: DIR/montecarlo/campaign_<law>.sqlite)")
     mr.add_argument("--resume", action="store_true",
                     help="continue an existing store (same configuration and seed): run only the missing runs; a larger "
                          "--runs than the store's extends the campaign (the new runs get the seeds of a campaign of "
@@ -311,9 +325,12 @@ def build_parser() -> argparse.ArgumentParser:
     mr.add_argument("--json", action="store_true", help="print one JSON object")
     mrep = mcs.add_parser("report", help="write the HTML/JSON report of a campaign store",
                           formatter_class=_Help)
-    mrep.add_argument("store_file", metavar="FILE", help="campaign store (from `lvctl montecarlo run`)")
-    mrep.add_argument("--out", metavar="DIR", required=True,
-                      help="report folder (mc_report.html, mc_report.json and the PNG figures)")
+    mrep.add_argument("store_file", metavar="FILE", nargs="?", default=None,
+                      help="campaign store (from `lvctl montecarlo run`; with --study: DIR/montecarlo/campaign_<controller>.sqlite)")
+    mrep.add_argument("--controller", choices=law_names(), default=None,
+                      help="with --study: the law whose campaign is reported (default: pid)")
+    mrep.add_argument("--out", metavar="DIR", default=None,
+                      help="report folder (mc_report.html, mc_report.json and the PNG figures; with --study: DIR/montecarlo/report_<law>)")
     mrep.add_argument("--force", action="store_true", help="overwrite an existing report in DIR")
     mrep.add_argument("--frequency-runs", type=int, default=0, metavar="M",
                       help="also the margins of M dispersed linear models (about 1 s each; 0: off)")
@@ -325,13 +342,17 @@ def build_parser() -> argparse.ArgumentParser:
     mrep.add_argument("--json", action="store_true", help="print one JSON object")
     mrp = mcs.add_parser("replay", help="re-run one run of a store alone and check that it is identical",
                          formatter_class=_Help)
-    mrp.add_argument("store_file", metavar="FILE", help="campaign store")
+    mrp.add_argument("store_file", metavar="FILE", nargs="?", default=None,
+                     help="campaign store (with --study: DIR/montecarlo/campaign_<controller>.sqlite)")
+    mrp.add_argument("--controller", choices=law_names(), default=None,
+                     help="with --study: the law whose campaign is replayed (default: pid)")
     mrp.add_argument("--run", type=int, required=True, metavar="I",
                      help=f"run index, 0 to N-1 of the store (at most {MAX_RUN_INDEX:,})")
     mrp.add_argument("--rrd", metavar="F", default=None, help="also write a Rerun recording (.rrd) of the flight")
     mrp.add_argument("--force", action="store_true", help="overwrite --rrd if it exists")
     mrp.add_argument("--json", action="store_true", help="print one JSON object")
     _add_vehicle_set(ap)
+    _add_study_options(ap)
     _add_global_options(ap)
     return ap
 
@@ -415,7 +436,7 @@ def _parse_times(text: str | None) -> list[float] | None:
 def _cmd_linearize(a: argparse.Namespace) -> int:
     import numpy as np
 
-    from .guidance import GravityTurn
+    from .guidance import GravityTurn, default_program
     from .linearize import linearize_path
 
     if a.out:
@@ -423,6 +444,7 @@ def _cmd_linearize(a: argparse.Namespace) -> int:
     _check_mat(a)
     veh = _load_vehicle(a)
     prog = GravityTurn.load(a.program) if a.program else None
+    _check_made_for(a, veh, program=prog if prog is not None else default_program())
     from .progress import Steps
 
     with Steps("linearize", "slices", enabled=not a.json) as steps:
@@ -447,11 +469,16 @@ def _cmd_linearize(a: argparse.Namespace) -> int:
         print(json.dumps({"out": a.out, "mat": a.mat, "config_hash": veh.config_hash(), "slices": rows},
                          allow_nan=False))
     else:
-        print(f"{'t_s':>7} {'Mach':>6} {'qbar_Pa':>9} {'p_aero':>8} {'M_alpha':>9} {'M_delta':>8} {'trim_res':>9}  open-loop poles (rad/s, |p| > 1e-6)")
+        from .tables import Table, complex_text
+
+        tab = Table([("t", "s"), ("Mach", ""), ("qbar", "Pa"), ("unstable aero pole", "rad/s"),
+                     ("M_alpha", "1/s^2"), ("M_delta", "1/s^2"), ("trim residual", ""),
+                     ("open-loop poles, |p| > 1e-6", "rad/s")])
         for r in rows:
-            ps = " ".join(f"{p[0]:+.3f}{p[1]:+.3f}j" if abs(p[1]) > 1e-9 else f"{p[0]:+.3f}" for p in r["poles"])
-            print(f"{r['t_s']:7.2f} {r['mach']:6.2f} {r['dynamic_pressure_Pa']:9.0f} {r['unstable_aero_pole_rad_s']:8.4f} "
-                  f"{r['M_alpha_per_s2']:9.4f} {r['M_delta_per_s2']:8.3f} {r['trim_residual']:9.1e}  {ps}")
+            tab.add_row([r["t_s"], r["mach"], r["dynamic_pressure_Pa"], r["unstable_aero_pole_rad_s"],
+                         r["M_alpha_per_s2"], r["M_delta_per_s2"], r["trim_residual"],
+                         " ".join(complex_text(*p) for p in r["poles"])])
+        print(tab.render())
         for f in (a.out, a.mat):
             if f:
                 print(f"wrote {f}")
@@ -495,10 +522,8 @@ def _design_inputs(a: argparse.Namespace) -> tuple[Any, Any, Any, Any, Any]:
 
         with Steps(f"{a.command}: linearize", "slices", enabled=not getattr(a, "json", False)) as steps:
             path = linearize_path(veh, program=prog, progress=steps)
-    ph = path.meta.get("config_hash")
-    if ph is not None and ph != veh.config_hash():
-        raise ConfigError(f"--path {a.path} was linearized for vehicle configuration {ph}, not this vehicle's "
-                          f"{veh.config_hash()}: re-run `lvctl linearize`")
+    if a.path:
+        _check_made_for(a, veh, path=path)
     if a.path and prog is not None:
         _check_path_program(path, prog, a.path)
     if not (math.isfinite(a.delay_ms) and 0 <= a.delay_ms <= 500):
@@ -508,14 +533,10 @@ def _design_inputs(a: argparse.Namespace) -> tuple[Any, Any, Any, Any, Any]:
 
 def _design_program(a: argparse.Namespace, veh: Any) -> Any:
     """The pitch program the design starts from (``--program``, else the built-in one)."""
-    from .errors import ConfigError
     from .guidance import GravityTurn, default_program
 
     prog = GravityTurn.load(a.program) if getattr(a, "program", None) else default_program()
-    if prog.config_hash and prog.config_hash != veh.config_hash():
-        src = a.program if getattr(a, "program", None) else "the built-in pitch program"
-        raise ConfigError(f"{src} was targeted on vehicle configuration {prog.config_hash}, not this vehicle's "
-                          f"{veh.config_hash()}: run `lvctl target` for this vehicle and pass --program")
+    _check_made_for(a, veh, program=prog)
     return prog
 
 
@@ -549,10 +570,16 @@ def _cmd_design(a: argparse.Namespace) -> int:
     _check_out(a.out, a.force)
     _check_mat(a)
     veh, path, req, cfg, prog = _design_inputs(a)
-    with warnings.catch_warnings():
+    from .design.system import design_law
+    from .progress import Steps
+
+    title = get_law(a.controller).title or a.controller
+    with warnings.catch_warnings(), Steps(f"design: {title}", "slices", enabled=not a.json) as steps:
         warnings.simplefilter("ignore")
-        res = get_law(a.controller).design(path, req, cfg, servo_bandwidth_rad_s=veh.nozzle.servo_bandwidth_radps,
-                                           max_deflection_rad=veh.nozzle.max_deflection_rad)
+        # the law's steps: each slice designed, then analysed (a slice counts whole when analysed)
+        res = design_law(a.controller, path, req, cfg, servo_bandwidth_rad_s=veh.nozzle.servo_bandwidth_radps,
+                         max_deflection_rad=veh.nozzle.max_deflection_rad,
+                         progress=lambda d, n: steps(d // 2, n // 2))
     worst = worst_margins(path, res)
     # the verdict is the loop that flies (guidance and every channel closed); the design rule
     # itself works on the attitude loop alone
@@ -565,7 +592,7 @@ def _cmd_design(a: argparse.Namespace) -> int:
         fa = analyse_flown(path, res.schedule, req, FlownLoopConfig.from_vehicle(veh), mimo=False)
     fw = fa.worst()
     flown_worst = {p: fw[p]["gain_margin_lower_dB"]["value"] for p in ("xi_cmd", "zeta_cmd", "zeta_diff")}
-    save_gains(res.schedule, a.out, extra={"config_hash": veh.config_hash(), "requirements": req.to_dict(),
+    save_gains(res.schedule, a.out, extra={**veh.hashes(), "requirements": req.to_dict(),
                                            "delay_s": cfg.delay_s, "all_pass": fa.all_pass,
                                            "verdict_from": "flown", "alone_all_pass": res.all_pass,
                                            "worst_margins": worst,
@@ -618,13 +645,23 @@ def _cmd_design_both(a: argparse.Namespace) -> int:
     if not out.parent.exists():
         raise ConfigError(f"output folder {str(out.parent)!r} does not exist")
     _check_mat(a)
+    if getattr(a, "study_publish", False) and not a.force:
+        from .workspace import gains_file
+
+        for law in law_names():
+            if (a.study_dir / gains_file(law)).exists():
+                raise ConfigError(f"--study {a.study} already holds {gains_file(law)}; pass --force to replace "
+                                  "the study's design")
     veh, path, req, cfg, prog = _design_inputs(a)
     from .design.system import design_to_fixed_point, save_design
+    from .progress import Phases
 
-    with warnings.catch_warnings():
+    # its rounds' phases on stderr (attitude laws, guidance search, final check); --json: none
+    with warnings.catch_warnings(), Phases("design", enabled=not a.json) as phases:
         warnings.simplefilter("ignore")
-        d = design_to_fixed_point(veh, prog, path=path, req=req, loop_config=cfg)
+        d = design_to_fixed_point(veh, prog, path=path, req=req, loop_config=cfg, progress=phases)
     save_design(d, out, vehicle=veh, command="lvctl " + " ".join(sys.argv[1:]) if sys.argv[1:] else "lvctl design")
+    published = _publish_design(a, out)
     if a.mat:
         from .matlab import write_mat
 
@@ -639,6 +676,8 @@ def _cmd_design_both(a: argparse.Namespace) -> int:
             row[f"{law}_flown_worst_gain_margin_lower_dB_{p}"] = v["worst"][p]["gain_margin_lower_dB"]
         row[f"{law}_separation_worst_ratio_y"] = v["separation_worst_ratio"].get("y")
     row["design_time_s"] = round(d.timings_s["total"], 2)
+    if published:
+        row["study_files"] = published
     from .verify import joint_design_failures
 
     bad = joint_design_failures(d, _margin_label(req, a.requirements))
@@ -649,6 +688,25 @@ def _cmd_design_both(a: argparse.Namespace) -> int:
         _verdict(bad, "every flown-loop requirement of both laws and the bandwidth separation met "
                       f"({_margin_label(req, a.requirements)})")
     return _exit(d.all_pass)
+
+
+def _publish_design(a: argparse.Namespace, out: Path) -> list[str]:
+    """``design --study DIR``: the design's gains, program and linear path also become the
+    study's (``DIR/gains_<law>.json``, ``DIR/pitch_program.json``, ``DIR/linear_path.npz``, as
+    ``lvctl study`` lays them out); the files written."""
+    if not getattr(a, "study_publish", False):
+        return []
+    from .io import atomic_write_bytes
+    from .workspace import PATH_FILE, PROGRAM_FILE
+
+    pairs = [(f, f) for f in sorted(p.name for p in out.glob("gains_*.json"))]
+    pairs += [("program.json", PROGRAM_FILE), ("linear_path.npz", PATH_FILE)]
+    done = []
+    for src, dst in pairs:
+        if (out / src).is_file():
+            atomic_write_bytes(a.study_dir / dst, (out / src).read_bytes())
+            done.append(str(a.study_dir / dst))
+    return done
 
 
 def _margin_label(req: Any, path: str | None) -> str:
@@ -686,13 +744,12 @@ def _cmd_bending_filter(a: argparse.Namespace) -> int:
     veh = _load_vehicle(a)
     prog = _design_program(a, veh)
     sched = load_gains(a.gains)
+    _check_made_for(a, veh, gains={sched.law: sched})
     rp = LinearPath.load(a.path) if a.path else linearize_path(veh, program=prog)
     if len(rp.slices[0].state_names) > 15:
         raise ConfigError("--path must be the rigid vehicle's path (it has slosh or bending states)")
-    ph = rp.meta.get("config_hash")
-    if ph is not None and ph != veh.config_hash():
-        raise ConfigError(f"--path {a.path} was linearized for vehicle configuration {ph}, not this vehicle's "
-                          f"{veh.config_hash()}: re-run `lvctl linearize`")
+    if a.path:
+        _check_made_for(a, veh, path=rp)
     vf = vreplace(veh, slosh=vreplace(veh.slosh, enabled=True), flex=vreplace(veh.flex, enabled=True))
     fp = linearize_path(vf, times=[float(s.data["t_s"]) for s in rp.slices], program=prog)
     bf, rows = design_bending_filters(fp, rp, sched, sched.law, vf)
@@ -724,6 +781,7 @@ def _cmd_margins(a: argparse.Namespace) -> int:
 
     sched = load_gains(a.gains)
     veh, path, req, cfg, prog = _design_inputs(a)
+    _check_made_for(a, veh, gains={sched.law: sched})
     points = None
     if a.points:
         points = tuple(p.strip() for p in a.points.split(",") if p.strip())
@@ -857,8 +915,9 @@ def _cmd_margins(a: argparse.Namespace) -> int:
     if a.view != "flown":
         print(f"attitude loop alone (each channel broken alone, reference held, {cfg.delay_s * 1e3:.0f} ms delay): "
               f"{'all requirements met' if res.all_pass else 'requirements not met'}")
-        for k, v in worst.items():
-            print(f"  worst {k}: {v['value']} {v['unit']} at t = {v['t_s']:.2f} s, loop {v['loop']}")
+        from .verify import alone_worst_table
+
+        print(alone_worst_table(worst, req))
     if conf is not None:
         print("nonlinear confirmation (6DoF, guidance active, gain or delay inserted at the nozzle command):")
         print(fl.prediction_text(fa, conf) if fa is not None else conf.table())
@@ -889,6 +948,12 @@ def _cmd_verify(a: argparse.Namespace) -> int:
     prog = GravityTurn.load(a.program) if a.program else None
     laws = ("pid", "uir") if a.controller == "both" else (a.controller,)
     gains = {"pid": a.gains_pid, "uir": a.gains_uir}
+    from .guidance import default_program
+    from .verify import default_schedule
+
+    scheds = {law: load_gains(gains[law]) if gains[law] else None for law in laws}
+    _check_made_for(a, veh, program=prog if prog is not None else default_program(),
+                    gains={law: scheds[law] or default_schedule(law) for law in laws})
     if a.out:
         _check_out(a.out, a.force)
     if a.rrd:
@@ -902,7 +967,7 @@ def _cmd_verify(a: argparse.Namespace) -> int:
         d.mkdir(parents=True, exist_ok=True)
     rep = VerificationReport(requirements=req)
     for law in laws:
-        sched = load_gains(gains[law]) if gains[law] else None
+        sched = scheds[law]
         for fb in ("estimated", "truth"):
             rrd = Path(a.rrd) / rrd_name(law, fb, a.seed) if a.rrd else None
             rep.runs.append(verify_run(law, vehicle=veh, schedule=sched, program=prog, seed=a.seed,
@@ -934,23 +999,15 @@ def _cmd_verify(a: argparse.Namespace) -> int:
         print(json.dumps(doc, allow_nan=False, default=str))
     else:
         print(describe_requirements(req, veh.nozzle.max_deflection_rad))
-        keys = ("max_angle_error_deg", "rms_angle_error_deg", "max_alpha_deg", "max_qalpha_Pa_deg", "max_lift_N",
-                "max_nozzle_angle_deg", "max_abs_x_m", "burnout_altitude_m", "burnout_flight_path_angle_deg",
-                "error_index", "wall_s")
-        print(f"{'run':<16}" + "".join(f"{k[:14]:>15}" for k in keys) + "  verdict")
-        for r in rep.runs:
-            s = r.summary()
-            print(f"{r.law + '/' + r.feedback:<16}" + "".join(f"{s[k]:>15.4g}" if isinstance(s.get(k), int | float) else f"{'n/a':>15}"
-                                                      for k in keys) + "  "
-                  + ("PASS" if r.all_pass else "FAIL: " + ",".join(k for k, v in r.passes.items() if not v)))
-            if "estimator" in s:
-                e = s["estimator"]
-                print(f"{'':<16}estimation error RMS: psi {e['rms_error_psi_deg']:.4f}, theta {e['rms_error_theta_deg']:.4f}, "
-                      f"phi {e['rms_error_phi_deg']:.4f} deg")
+        from .tables import sig
+        from .verify import run_table
+
+        print(run_table(rep.runs))
         for c in rep.steps:
-            print(f"step {c['law']} at {c['point']} (t = {c['t_step_s']:.1f} s): overshoot {c['nonlinear']['overshoot_pct']:.1f} % "
-                  f"(linear {c['linear']['overshoot_pct']:.1f} %), settling {c['nonlinear']['settling_time_s']:.2f} s "
-                  f"(linear {c['linear']['settling_time_s']:.2f} s)")
+            nl, li = c["nonlinear"], c["linear"]
+            print(f"step {c['law']} at {c['point']} (t = {sig(c['t_step_s'])} s): overshoot {sig(nl['overshoot_pct'])} % "
+                  f"(linear {sig(li['overshoot_pct'])} %), settling {sig(nl['settling_time_s'])} s "
+                  f"(linear {sig(li['settling_time_s'])} s)")
         _print_lines(bad)
         if ok:
             print(f"VERIFICATION PASSED: every requirement of the {label} met in all {len(rep.runs)} runs")
@@ -995,6 +1052,11 @@ def _cmd_simulate(a: argparse.Namespace) -> int:
         guidance = GravityTurn.load(a.program) if a.program else default_program()
     elif a.program:
         guidance = GravityTurn.load(a.program)
+    if guidance is not None or (a.gains and ctrl_name != "none"):
+        from .control import load_gains
+
+        _check_made_for(a, veh, program=guidance,
+                        gains={ctrl_name: load_gains(a.gains)} if a.gains and ctrl_name != "none" else None)
     ctrl = _controller(ctrl_name, a.gains, veh)
     if a.bending_filter:
         from .bending_filter import BendingFilter
@@ -1022,23 +1084,28 @@ def _cmd_simulate(a: argparse.Namespace) -> int:
 
 def _cmd_target(a: argparse.Namespace) -> int:
     from .control import load_gains
+    from .errors import ConfigError
     from .guidance import BurnoutTarget, target_gravity_turn
 
+    if not (math.isfinite(a.terminal_gain) and 0.0 <= a.terminal_gain <= 1.0):
+        raise ConfigError(f"--terminal-gain must be in [0, 1] (0: off, 1: the full terminal law), got {a.terminal_gain}")
     _check_out(a.out, a.force)
     veh = _load_vehicle(a)
     tgt = BurnoutTarget(altitude_m=a.altitude_km * 1000.0, flight_path_angle_deg=a.fpa_deg)
     gains = load_gains(a.gains) if a.gains else None
+    if gains is not None:
+        _check_made_for(a, veh, gains={a.controller: gains})
     from .progress import progress_bar
 
     # the solve's flights are not known in advance: the count and the rate, no time left
     bar = progress_bar(None, "target", "flights", enabled=not (a.quiet or a.json))
     try:
-        res = target_gravity_turn(tgt, veh, a.controller, gains, progress=bar.update)
+        res = target_gravity_turn(tgt, veh, a.controller, gains, terminal_gain=a.terminal_gain, progress=bar.update)
     finally:
         bar.close()
     d = res.to_dict()
     res.program.save(a.out, extra={"target": d["target"], "achieved": res.achieved,
-                                   "controller": a.controller, "config_hash": veh.config_hash(),
+                                   "controller": a.controller, **veh.hashes(),
                                    "flights": len(res.iterations)})
     from .verify import failed_rows, format_row, target_rows
 
@@ -1087,10 +1154,11 @@ def _cmd_montecarlo(a: argparse.Namespace) -> int:
         m = res["metrics"]
         print(f"run {res['index']} of {a.store_file}: status {res['status']}, seed {json.dumps(res['seed'])}, "
               f"noise seed {m.get('noise_seed')}, {res['wall_s']:.2f} s")
+        from .tables import key_value_text
+
         for k in ("max_angle_error_deg", "rms_angle_error_deg", "max_alpha_deg", "max_qalpha_Pa_deg", "max_lift_N",
                   "max_nozzle_angle_deg", "max_abs_x_m", "burnout_altitude_m", "burnout_flight_path_angle_deg"):
-            v = m.get(k)
-            print(f"  {k:<32}{v:.6g}" if isinstance(v, float) else f"  {k:<32}{v}")
+            print(f"  {k:<32}{key_value_text(k, m.get(k))}")
         if isinstance(m.get("message"), str):  # e.g. an invalid draw: the parameter and the rule it broke
             print(f"  message: {m['message']}")
         print("  failed: " + (", ".join(res["failed"]) or "none"))
@@ -1105,6 +1173,21 @@ def _cmd_montecarlo(a: argparse.Namespace) -> int:
     # 0: the run replays bit for bit and meets every requirement; 1: it differs, or it fails a
     # requirement (as stored: a failing run replayed faithfully is still a failing flight)
     return _exit(res["identical"] and res["failures"]["n_failed"] == 0)
+
+
+def _stored_vehicle_hash(store: str) -> str | None:
+    """The vehicle hash a campaign store records (``None``: no store, or not a readable one;
+    the runner then says why)."""
+    from .campaign.store import CampaignStore
+
+    if not Path(store).is_file():
+        return None
+    try:
+        with CampaignStore.open(store, verify=False) as st:
+            h = st.config.get("vehicle_hash")
+    except Exception:  # noqa: BLE001 - the runner's own check names the problem
+        return None
+    return h if isinstance(h, str) else None
 
 
 def _mc_run(a: argparse.Namespace) -> int:
@@ -1128,6 +1211,15 @@ def _mc_run(a: argparse.Namespace) -> int:
     from .requirements import load_requirements
 
     req = load_requirements(a.requirements).dispersed if a.requirements else None
+    from .control import load_gains
+    from .guidance import GravityTurn, default_program
+    from .verify import default_schedule
+
+    veh = _load_vehicle(a)
+    if not (a.resume and _stored_vehicle_hash(a.store) not in (None, veh.config_hash())):
+        # (a --resume with another vehicle is refused by the store, naming what changed)
+        _check_made_for(a, veh, program=GravityTurn.load(a.program) if a.program else default_program(),
+                        gains={a.controller: load_gains(a.gains) if a.gains else default_schedule(a.controller)})
     cfg = campaign_config(a.controller, vehicle_path=absolute(a.vehicle), vehicle_set=_vehicle_sets(a),
                           gains_path=absolute(a.gains), requirements=req,
                           program_path=absolute(a.program), history_rate_hz=a.history_rate_hz,
@@ -1155,26 +1247,35 @@ def _mc_run(a: argparse.Namespace) -> int:
           f"{rate:.2f} runs/s")
     print("status: " + ", ".join(f"{k} {v}" for k, v in s.status_counts.items()))
     print(_requirements_line(fails))
-    print(f"{'requirement':<22}{'pass':>7}{'runs':>7}{'fraction':>10}{'lower 95%':>11}  goal {100 * GOAL:g} %")
+    from .tables import Column, Table, sig, sig_vs, signed
+
+    tab = Table([Column("requirement"), Column("pass"), Column("runs"), Column("fraction", align=">"),
+                 Column("lower 95%", align=">"),
+                 Column(f"goal {sig(100 * GOAL, trim=True)} %")])
     for name, r in dig["requirements"].items():
-        print(f"{name:<22}{r['passes']:>7}{r['n']:>7}{r['fraction']:>10.4f}{r['lower_bound']:>11.4f}  {r['standing']}")
+        tab.add_row([name, r["passes"], r["n"], sig_vs(r["fraction"], GOAL), sig_vs(r["lower_bound"], GOAL),
+                     r["standing"]])
+    print(tab.render())
     failing = [k for k, r in dig["requirements"].items() if r["failures"] and k != "(all requirements)"]
     alls = dig["requirements"]["(all requirements)"]
     if ok and not failing:
         print(f"VERDICT: every requirement met in all {s.n_done} runs (pass probability >= "
-              f"{100 * alls['lower_bound']:.2f} % at 95 % confidence; {fails['label']})")
+              f"{sig_vs(100 * alls['lower_bound'], 100 * GOAL)} % at 95 % confidence; {fails['label']})")
     else:
         _print_lines(failure_lines(fails))
         print(f"VERDICT: {alls['passes']} of {s.n_done} runs meet every requirement of the {fails['label']}; failing: "
               + ", ".join(f"{k} ({dig['requirements'][k]['failures']})" for k in failing))
         for k, d in dig["drivers"].items():
-            print(f"  top driver of {k}: {d['feature']} ({d['shift_sigma']:+.2f} sigma in the failing runs, "
-                  f"r = {d['r']:+.2f}, p = {d['p_value']:.2g})")
+            print(f"  top driver of {k}: {d['feature']} ({signed(d['shift_sigma'])} sigma in the failing runs, "
+                  f"r = {signed(d['r'])}, p = {sig(d['p_value'])})")
     if dig["worst"]:
         print("worst runs (largest requirement ratio metric/limit; > 1 fails):")
+        worst = Table([Column("run"), Column("ratio", align=">"), Column("requirement"), Column("failed"),
+                       Column("seed"), Column("replay")], indent="  ")
         for w in dig["worst"]:
-            print(f"  run {w['index']:>5}  ratio {w['worst_ratio']:8.3g} ({w['worst_requirement']})  failed "
-                  f"{','.join(w['failed']) or '-'}  seed {json.dumps(w['seed'])}  replay: {w['replay']}")
+            worst.add_row([w["index"], sig_vs(w["worst_ratio"], 1.0), w["worst_requirement"],
+                           ",".join(w["failed"]) or "-", json.dumps(w["seed"]), w["replay"]])
+        print(worst.render())
     for n in [*s.notes, *dig["notes"]]:
         print(f"note: {n}")
     print(f"report: lvctl montecarlo report {a.store} --out DIR")
@@ -1246,8 +1347,11 @@ def _mc_report(a: argparse.Namespace) -> int:
         print(f"  {r['sentence']}; {r['standing_text']}")
     if doc["frequency"]:
         for k, w in doc["frequency"]["worst"].items():
-            print(f"  worst {k} over {doc['frequency']['n']} dispersed linear models: {w['value']} (model "
-                  f"{w['run']}, t = {w['t_s']} s, loop {w['loop']}): {'pass' if w['pass'] else 'FAIL'}")
+            from .tables import sig, with_unit
+
+            unit = "" if w.get("unit") in (None, "-") else w["unit"]
+            print(f"  worst {k} over {doc['frequency']['n']} dispersed linear models: {with_unit(w['value'], unit)} "
+                  f"(model {w['run']}, t = {sig(w['t_s'])} s, loop {w['loop']}): {'pass' if w['pass'] else 'FAIL'}")
     _print_lines(bad or failure_lines(fails))
     print(f"report: {paths['html']}")
     return _exit(ok)
@@ -1257,11 +1361,13 @@ def _emit(obj: dict[str, Any], as_json: bool) -> None:
     if as_json:
         print(json.dumps(obj, sort_keys=False, allow_nan=False, default=str))
         return
+    from .tables import key_value_text
+
+    # the text view: numbers to 3 significant figures, with the unit the key's suffix names
+    # (max_alpha_deg  1.08 deg; launchctl.tables.key_value_text); --json keeps every figure
     w = max(len(k) for k in obj)
     for k, v in obj.items():
-        if isinstance(v, float):
-            v = f"{v:.6g}"
-        print(f"{k:<{w}}  {v}")
+        print(f"{k:<{w}}  {key_value_text(k, v)}")
 
 
 #: Help of the global options (docs/cli.md; accepted before or after the command).
@@ -1269,6 +1375,177 @@ DEBUG_HELP = ("on a failure, also print the Python traceback (an internal error'
               "status is the same")
 ALLOW_OUTSIDE_HELP = ("let a path named inside a vehicle file (aero.table) leave that file's folder (by default "
                       "it must resolve inside it, symbolic links followed)")
+
+
+#: Help of ``--study`` (every command; launchctl.workspace has the table of the files).
+STUDY_HELP = ("study folder as a workspace: read its vehicle.toml, requirements.toml, pitch_program.json, "
+              "linear_path.npz and gains_<law>.json for the inputs not given explicitly, and write this "
+              "command's product there (docs/cli.md, \"Study folders\")")
+#: Help of ``--allow-vehicle-mismatch``.
+MISMATCH_HELP = ("use input files made for another vehicle configuration (an off-design check, on purpose); "
+                 "without it such a file is refused")
+#: The commands that read files recording the vehicle they were made for.
+_CHECKED_COMMANDS = ("simulate", "target", "linearize", "design", "bending-filter", "margins", "verify", "run")
+
+
+def _add_study_options(parser: argparse.ArgumentParser, name: str = "") -> None:
+    """``--study DIR`` on every command (``lvctl study`` has it as its ``--out``), and
+    ``--allow-vehicle-mismatch`` on those that check their input files."""
+    subs = [a for a in parser._actions if isinstance(a, argparse._SubParsersAction)]
+    for action in subs:
+        for n, p in action.choices.items():
+            _add_study_options(p, n)
+    if subs or not name or "--study" in parser._option_string_actions:
+        return
+    parser.add_argument("--study", metavar="DIR", default=None, help=STUDY_HELP)
+    if name in _CHECKED_COMMANDS:
+        parser.add_argument("--allow-vehicle-mismatch", action="store_true", help=MISMATCH_HELP)
+
+
+def _study_fill(a: argparse.Namespace, dest: str, rel: str, *, read: bool = False, make: str = "") -> None:
+    """``a.<dest> = DIR/rel`` when the option was not given. ``read``: an input, taken only when
+    the folder holds it; ``make``: an input the command needs, refused when missing, naming the
+    command that writes it."""
+    if getattr(a, dest, None) is not None:
+        return
+    from .errors import ConfigError
+
+    p = a.study_dir / rel
+    if (read or make) and not p.exists():
+        if make:
+            raise ConfigError(f"--study {a.study} has no {rel}: make it with `{make}`")
+        return
+    setattr(a, dest, str(p))
+    a.sources.from_study[dest] = rel
+
+
+def _apply_study(a: argparse.Namespace) -> None:
+    """Fill the inputs and outputs of a command from ``--study DIR`` (launchctl.workspace)."""
+    from . import workspace as ws
+
+    a.sources = ws.Sources()
+    cmd = a.mc_command if a.command == "montecarlo" else a.command
+    if a.command == "study" or not getattr(a, "study", None):
+        _require_outputs(a, cmd)
+        return
+    d = ws.study_folder(a.study, create=cmd in ("target", "linearize", "design"))
+    a.study_dir = d
+    a.sources.study = d
+    s = f"--study {a.study}"
+    if hasattr(a, "vehicle"):
+        _study_fill(a, "vehicle", ws.VEHICLE_FILE, read=True)
+    if hasattr(a, "requirements"):
+        _study_fill(a, "requirements", ws.REQUIREMENTS_FILE, read=True)
+    law: str = getattr(a, "controller", None) or "pid"  # the law of the files read and written
+    target = f"lvctl target {s}"
+    design = f"lvctl design {s}"
+    if cmd == "simulate":
+        if a.scenario == "gravity-turn":
+            _study_fill(a, "program", ws.PROGRAM_FILE, make=target)
+        ctrl = a.controller or ("pid" if a.scenario == "gravity-turn" else "none")
+        if ctrl != "none":
+            _study_fill(a, "gains", ws.gains_file(ctrl), read=True)
+    elif cmd == "target":
+        _study_fill(a, "gains", ws.gains_file(a.controller), read=True)
+        _study_fill(a, "out", ws.PROGRAM_FILE)
+    elif cmd == "linearize":
+        _study_fill(a, "program", ws.PROGRAM_FILE, make=target)
+        _study_fill(a, "out", ws.PATH_FILE)
+    elif cmd == "design":
+        _study_fill(a, "program", ws.PROGRAM_FILE, make=target)
+        _study_fill(a, "path", ws.PATH_FILE, read=True)
+        if a.out is None:
+            a.study_publish = a.controller == "both"  # the products also go to the folder's top
+        _study_fill(a, "out", ws.DESIGN_DIR if a.controller == "both" else ws.gains_file(a.controller))
+    elif cmd in ("bending-filter", "margins"):
+        _study_fill(a, "gains", ws.gains_file(law), make=design)
+        _study_fill(a, "program", ws.PROGRAM_FILE, make=target)
+        _study_fill(a, "path", ws.PATH_FILE, read=True)
+        if cmd == "margins":
+            _study_fill(a, "report", ws.MARGINS_DIR)
+        else:
+            _study_fill(a, "out", ws.bending_filter_file(law))
+    elif cmd == "verify":
+        laws = ("pid", "uir") if a.controller == "both" else (a.controller,)
+        for lw in laws:
+            _study_fill(a, f"gains_{lw}", ws.gains_file(lw), make=design)
+        _study_fill(a, "program", ws.PROGRAM_FILE, make=target)
+        (d / ws.VERIFICATION_DIR).mkdir(exist_ok=True)
+        _study_fill(a, "rrd", ws.VERIFICATION_DIR)
+        _study_fill(a, "out", f"{ws.VERIFICATION_DIR}/verification.json")
+    elif cmd == "run":
+        _study_fill(a, "gains", ws.gains_file(a.controller), make=design)
+        _study_fill(a, "program", ws.PROGRAM_FILE, make=target)
+        (d / ws.MONTECARLO_DIR).mkdir(exist_ok=True)
+        _study_fill(a, "store", ws.store_file(a.controller))
+    elif cmd in ("report", "replay"):
+        _study_fill(a, "store_file", ws.store_file(law),
+                    make=f"lvctl montecarlo run {s} --controller {law} --runs N")
+        if cmd == "report":
+            _study_fill(a, "out", ws.mc_report_dir(law))
+    _require_outputs(a, cmd)
+
+
+def _require_outputs(a: argparse.Namespace, cmd: str | None) -> None:
+    """The outputs (and inputs) a command needs, given explicitly or by ``--study``."""
+    from .errors import ConfigError
+
+    need = {"target": ("out",), "design": ("out",), "bending-filter": ("gains", "out"), "margins": ("gains",),
+            "run": ("store",), "report": ("store_file", "out"), "replay": ("store_file",)}.get(cmd or "", ())
+    for dest in need:
+        if getattr(a, dest, None) is None:
+            flag = "the campaign store FILE" if dest == "store_file" else "--" + dest.replace("_", "-")
+            raise ConfigError(f"lvctl {'montecarlo ' if a.command == 'montecarlo' else ''}{cmd} needs {flag} "
+                              "(or --study DIR)")
+    law = getattr(a, "controller", None)
+    gains = getattr(a, "gains", None)
+    if cmd in ("bending-filter", "margins") and law is not None and gains is not None \
+            and "gains" not in a.sources.from_study:
+        from .control import load_gains
+
+        if load_gains(gains).law != law:
+            raise ConfigError(f"--controller {law} does not match --gains {gains} (a {load_gains(gains).law} "
+                              "schedule): give one of them")
+
+
+def _check_made_for(a: argparse.Namespace, veh: Any, *, program: Any = None, gains: Any = None,
+                    path: Any = None) -> None:
+    """Refuse (or with ``--allow-vehicle-mismatch`` warn about) an input made for another
+    vehicle configuration: the program, the gain schedules ``{law: schedule}`` and the
+    linear path of a command, each named as the user gave it (launchctl.workspace)."""
+    from .workspace import check_inputs
+
+    src = getattr(a, "sources", None)
+    # the command that makes the file again: into the study (replacing it), or a new file
+    s = f" --study {a.study}" if getattr(a, "study", None) else ""
+    v = f" --vehicle {a.vehicle}" if a.vehicle and not (src and "vehicle" in src.from_study) else ""
+    if s:
+        v += " --force"
+    vs = "".join(f" --set {x}" for x in (getattr(a, "vehicle_set", None) or ()))
+
+    def label(dest: str, flag: str, default: str) -> str:
+        value = getattr(a, dest, None)
+        return src.label(dest, flag, value, default) if src is not None else (f"{flag} {value}" if value else default)
+
+    checks: dict[str, tuple[dict[str, object], str, str]] = {}
+    if program is not None:
+        what = label("program", "--program", "the built-in pitch program")
+        regen = f"run `lvctl target{s}{v}{vs}" + ("" if s else " --out program.json") + "`" + \
+            ("" if s else " and pass --program program.json")
+        checks[what] = ({"config_hash": program.config_hash, "design_hash": program.design_hash}, "targeted on", regen)
+    for law, sched in (gains or {}).items():
+        if sched is None:
+            continue
+        dest = "gains" if hasattr(a, "gains") else f"gains_{law}"
+        what = label(dest, "--" + dest.replace("_", "-"), f"the shipped {law.upper()} gains")
+        regen = f"run `lvctl design{s}{v}{vs}" + ("" if s else " --out DIR") + "`"
+        checks[what] = (sched.meta, "designed for", regen)
+    if path is not None:
+        what = label("path", "--path", "the linear path")
+        regen = f"run `lvctl linearize{s}{v}{vs}" + ("" if s else " --out path.npz") + "`"
+        checks[what] = (path.meta, "linearized for", regen)
+    for w in check_inputs(checks, veh.hashes(), bool(getattr(a, "allow_vehicle_mismatch", False))):
+        sys.stderr.write(f"lvctl: {w}\n")
 
 
 def _add_global_options(parser: argparse.ArgumentParser, top: bool = True) -> None:
@@ -1416,6 +1693,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     if getattr(a, "allow_outside_paths", False):
         os.environ[ALLOW_OUTSIDE_PATHS_ENV] = "1"  # inherited by the campaign's worker processes
     try:
+        _apply_study(a)  # --study DIR: the folder's files for the options not given
         if _vehicle_sets(a):
             _load_vehicle(a)  # a bad --set (or vehicle) is refused before anything is computed or written
         handler = {"simulate": _cmd_simulate, "target": _cmd_target,

@@ -316,6 +316,39 @@ class Vehicle:
         blob = json.dumps(self.to_dict(), sort_keys=True, separators=(",", ":")).encode()
         return hashlib.sha256(blob).hexdigest()[:16]
 
+    def design_hash(self) -> str:
+        """SHA-256 (16 hex digits) of what a design, a targeted program and a linear path depend
+        on: :meth:`to_dict` without :data:`OFF_DESIGN_SECTIONS` (the name, the environment a
+        flight meets and the dispersion table). Files record it beside :meth:`config_hash`, so
+        gains flown in a windy or dispersed variant of their vehicle are not refused
+        (:mod:`launchctl.workspace`)."""
+        d = {k: v for k, v in self.to_dict().items() if k not in OFF_DESIGN_SECTIONS}
+        for sec, keys in OFF_DESIGN_KEYS.items():
+            d[sec] = {k: v for k, v in d[sec].items() if k not in keys}
+        blob = json.dumps(d, sort_keys=True, separators=(",", ":")).encode()
+        return hashlib.sha256(blob).hexdigest()[:16]
+
+    def hashes(self) -> dict[str, str]:
+        """``{"config_hash": ..., "design_hash": ...}``: what every output file records of the
+        vehicle it was made for."""
+        return {"config_hash": self.config_hash(), "design_hash": self.design_hash()}
+
+
+#: Vehicle sections a nominal design does not depend on: the name, the winds and the
+#: disturbances a flight meets (a nominal flight, the targeting and the linearization fly
+#: none), the Monte Carlo dispersions, and the slosh and bending models (the attitude design
+#: is made on the rigid vehicle, and its gains are flown and checked on the same vehicle with
+#: them on: docs/flex.md).
+OFF_DESIGN_SECTIONS = ("vehicle", "wind", "disturbances", "dispersions", "slosh", "flex")
+#: ... and keys: the sizes of the sensor errors (the flights of a design and a targeting
+#: fly the truth; the flown loop models the sensors' rates and latencies, which stay in), and
+#: what the simulation records (its output rate, its time limit).
+OFF_DESIGN_KEYS = {
+    "sensors": ("gyro_arw_deg_per_rt_h", "gyro_bias_deg_per_h", "gyro_bias_rw_deg_per_h_per_rt_h",
+                "attitude_noise_deg", "attitude_misalignment_deg", "initial_attitude_error_deg"),
+    "simulation": ("output_rate_hz", "t_max_s"),
+}
+
 
 _SECTIONS: dict[str, type] = {
     "mass": MassConfig,
@@ -1066,6 +1099,45 @@ def _apply_sets(raw: dict[str, Any], overrides: Sequence[str]) -> dict[str, Any]
             layer = {"aero": {"table": os.path.abspath(value)}}  # relative to the current folder
         raw = merge_tables(raw, layer)
     return raw
+
+
+def _toml_value(v: Any, where: str) -> str:
+    """One value of :func:`vehicle_toml` in TOML syntax (floats round-trip: ``repr``)."""
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, int | float):
+        f = float(v)
+        if math.isnan(f):
+            return "nan"
+        if math.isinf(f):
+            return "inf" if f > 0 else "-inf"
+        return repr(v) if isinstance(v, int) else repr(f)
+    if isinstance(v, str):
+        return json.dumps(v)  # a JSON string is a TOML basic string (\uXXXX escapes included)
+    if isinstance(v, list | tuple):
+        return "[" + ", ".join(_toml_value(x, where) for x in v) + "]"
+    if isinstance(v, Mapping):
+        return "{ " + ", ".join(f"{k} = {_toml_value(x, where)}" for k, x in v.items()) + " }"
+    raise ConfigError(f"{where}: cannot write a {type(v).__name__} to TOML")
+
+
+def vehicle_toml(vehicle: Vehicle, header: str = "") -> str:
+    """The vehicle as a self-contained vehicle file (:meth:`Vehicle.to_dict`: every key, the aero
+    table inline, no base): loaded again it is the same vehicle, with the same
+    :meth:`~Vehicle.config_hash` and dispersion order. ``header``: comment lines on top."""
+    lines = [f"# {ln}" for ln in header.splitlines()]
+    for sec, body in vehicle.to_dict().items():
+        lines.append(f"\n[{sec}]")
+        sub = []
+        for k, v in body.items():
+            if isinstance(v, Mapping) and sec == "aero":
+                sub.append((k, v))  # [aero.table]: a table of columns
+            else:
+                lines.append(f"{k} = {_toml_value(v, f'{sec}.{k}')}")
+        for k, v in sub:
+            lines.append(f"\n[{sec}.{k}]")
+            lines += [f"{c} = {_toml_value(x, f'{sec}.{k}.{c}')}" for c, x in v.items()]
+    return "\n".join(lines).lstrip("\n") + "\n"
 
 
 def load_vehicle(path: str | Path | None = None, overrides: Sequence[str] = ()) -> Vehicle:

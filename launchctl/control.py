@@ -164,9 +164,10 @@ def save_gains(schedule: GainSchedule, path, extra: dict | None = None) -> None:
                      for lp in range(3)}}
     if schedule.meta:
         # the configuration hash is written once, at the top level (where load_gains reads it)
-        doc["meta"] = {k: v for k, v in schedule.meta.items() if k != "config_hash"}
-        if schedule.meta.get("config_hash"):
-            doc["config_hash"] = schedule.meta["config_hash"]
+        doc["meta"] = {k: v for k, v in schedule.meta.items() if k not in ("config_hash", "design_hash")}
+        for key in ("config_hash", "design_hash"):
+            if schedule.meta.get(key):
+                doc[key] = schedule.meta[key]
     if extra:
         doc.update(extra)
     atomic_write_text(path, json.dumps(doc, indent=1, allow_nan=False) + "\n")
@@ -246,8 +247,9 @@ def gains_from_dict(doc: dict, where: str = "gains") -> GainSchedule:
                 check_number(f"{key}[{i}]", x, "any")
             g[lp, k] = v
     meta = dict(doc.get("meta") or {}) if isinstance(doc.get("meta") or {}, dict) else {"meta": doc.get("meta")}
-    if isinstance(doc.get("config_hash"), str):
-        meta["config_hash"] = doc["config_hash"]  # the vehicle configuration it was designed for
+    for key in ("config_hash", "design_hash"):  # the vehicle configuration it was designed for
+        if isinstance(doc.get(key), str):
+            meta[key] = doc[key]
     try:
         json.dumps(meta, allow_nan=False)
     except (TypeError, ValueError):

@@ -105,6 +105,7 @@ class GravityTurn:
     terminal_calibration_alt_m: tuple[float, ...] = ()
     terminal_calibration_fpa_rad: tuple[float, ...] = ()
     config_hash: str = field(default="", compare=False)  # the vehicle it was targeted on (provenance)
+    design_hash: str = field(default="", compare=False)  # ... and its design sections (Vehicle.design_hash)
 
     def __post_init__(self) -> None:
         for k, rule in (("t_kick_s", "pos"), ("pitchover_s", "pos"), ("blend_s", "pos"),
@@ -316,6 +317,7 @@ class GravityTurn:
     def to_dict(self) -> dict[str, Any]:
         d = asdict(self)
         d.pop("config_hash")
+        d.pop("design_hash")
         d["nominal_path_t_s"] = list(self.nominal_path_t_s)
         d["nominal_path_angle_rad"] = list(self.nominal_path_angle_rad)
         for k in ("terminal_calibration_t_s", "terminal_calibration_alt_m", "terminal_calibration_fpa_rad",
@@ -332,6 +334,8 @@ class GravityTurn:
                                **record()}
         if self.config_hash:
             doc["config_hash"] = self.config_hash
+        if self.design_hash:
+            doc["design_hash"] = self.design_hash
         if extra:
             doc.update(extra)
         atomic_write_text(path, json.dumps(doc, indent=2, allow_nan=False) + "\n")
@@ -376,7 +380,7 @@ class GravityTurn:
         if doc.get("kind") != "launchctl.pitch_program" or not isinstance(doc.get("gravity_turn"), dict):
             raise ConfigError(f"{path}: not a launchctl pitch program (kind must be launchctl.pitch_program)")
         g = doc["gravity_turn"]
-        known = {f for f in cls.__dataclass_fields__} - {"config_hash"}
+        known = {f for f in cls.__dataclass_fields__} - {"config_hash", "design_hash"}
         for k in g:
             if k not in known:
                 raise ConfigError(f"guidance.{k} is not a known key (known: {', '.join(sorted(known))})")
@@ -398,8 +402,8 @@ class GravityTurn:
                 vals[k] = tuple(check_number(f"guidance.{k}[{i}]", x, "any") for i, x in enumerate(v))
             else:
                 vals[k] = check_number(f"guidance.{k}", v, "any")
-        ch = doc.get("config_hash")
-        return cls(**vals, config_hash=ch if isinstance(ch, str) else "")
+        ch, dh = doc.get("config_hash"), doc.get("design_hash")
+        return cls(**vals, config_hash=ch if isinstance(ch, str) else "", design_hash=dh if isinstance(dh, str) else "")
 
 
 def _terminal_calibration(program: GravityTurn, r: SimResult, every_s: float = 2.0) -> dict[str, tuple[float, ...]]:
@@ -632,7 +636,7 @@ def target_gravity_turn(target: BurnoutTarget | None = None, vehicle: Vehicle | 
                      nominal_path_t_s=(), nominal_path_angle_rad=(), terminal_gain=0.0)
         r = fly_nominal(pr, veh, controller, gains)
         # the targeted flight's path becomes the reference of the path feedback
-        pr = replace(pr.with_nominal_path(r, gain=path_gain), config_hash=veh.config_hash())
+        pr = replace(pr.with_nominal_path(r, gain=path_gain), config_hash=veh.config_hash(), design_hash=veh.design_hash())
         if term > 0:
             pr = (replace(pr, terminal_gain=term) if prog.terminal_gain > 0
                   else pr.with_terminal_guidance(veh, tgt, gain=term))

@@ -843,7 +843,7 @@ def _check_meta(where: str, meta: Any) -> None:
     """The path's metadata: a table; the keys the tools read, when present, of the right type."""
     if not isinstance(meta, dict):
         raise ConfigError(f"{where}: meta must be a table, got {type(meta).__name__}")
-    for key in ("config_hash", "controller", "vehicle"):
+    for key in ("config_hash", "design_hash", "controller", "vehicle"):
         v = meta.get(key)
         if v is not None and not isinstance(v, str):
             raise ConfigError(f"{where}: meta.{key} must be a string, got {type(v).__name__}")
@@ -901,7 +901,7 @@ def linearize_path(vehicle: Vehicle | None = None, times: Sequence[float] | None
         slices.append(sl)
         if progress is not None:
             progress(len(slices), len(idx))
-    return LinearPath(slices, meta={"config_hash": veh.config_hash(), "program": prog.to_dict(),
+    return LinearPath(slices, meta={**veh.hashes(), "program": prog.to_dict(),
                                     "controller": controller, "vehicle": veh.name,
                                     "nozzle": {"servo_bandwidth_rad_s": veh.nozzle.servo_bandwidth_radps,
                                                "max_deflection_rad": veh.nozzle.max_deflection_rad}})

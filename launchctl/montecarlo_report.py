@@ -604,14 +604,71 @@ def _tornado_figures(tornado: Mapping[str, Any], mreq: Any) -> dict[str, Any]:
 
 
 # ----------------------------------------------------------------------------- HTML
-def _table(hdr: Sequence[str], rows: Sequence[Sequence[tuple[str, bool | None]]], n_left: int = 1,
-           table_id: str | None = None) -> str:
-    from .html import html_table as _html_table
+#: Cell status of a value that is not shown / not computed: neutral grey, never a failure.
+NOT_SHOWN = "na"
+#: Texts of cells that hold no value (not computed): shown neutral whatever their status.
+_NO_VALUE_TEXTS = ("n/a", "not shown", "not computed")
+_NA_CSS = "td.na{background:#e6e6e6;color:#444}.verdict.na{background:#ececec;border:1px solid #888}"
 
-    h = _html_table(hdr, rows, n_left)
-    if table_id:
-        h = h.replace("<table>", f'<table id="{table_id}">', 1)
-    return h
+
+def _cell_class(text: str, ok: bool | str | None) -> str | None:
+    """The CSS class of a table cell: ``ok``, ``fail``, ``na`` (not shown / not computed,
+    grey) or None (no colour)."""
+    if ok is None:
+        return None
+    if ok == NOT_SHOWN or str(text).strip().lower() in _NO_VALUE_TEXTS:
+        return "na"
+    return "ok" if ok else "fail"
+
+
+def pass_fraction_rows(stats: Mapping[str, Mapping[str, Any]],
+                       names: Sequence[str]) -> list[list[tuple[str, bool | str | None]]]:
+    """The cells of the pass-fraction table, ``(text, status)`` per requirement and for
+    all of them together. A requirement met in every run whose goal is not shown (too
+    few runs) is no failure: its lower-bound and standing cells are :data:`NOT_SHOWN`
+    (grey), not red."""
+    rows: list[list[tuple[str, bool | str | None]]] = []
+    states: dict[str, bool | str] = {"shown": True, "not shown": NOT_SHOWN}
+    for k in [*names, "(all requirements)"]:
+        s = stats[k]
+        shown = states.get(s["standing"], False)
+        lb: bool | str = True if s["lower_bound"] >= GOAL else (NOT_SHOWN if shown == NOT_SHOWN else False)
+        rows.append([(k, None), (s["limit"], None), (f"{s['passes']:,}", None), (f"{s['failures']:,}", None),
+                     (f"{s['n']:,}", None), (_pct(s["fraction"]), s["failures"] == 0),
+                     (_pct(s["lower_bound"]), lb), (s["standing"], shown)])
+    return rows
+
+
+def verdict_state(stats: Mapping[str, Mapping[str, Any]], names: Sequence[str]) -> bool | str:
+    """The colour of the verdict box, in agreement with the pass-fraction cells it
+    summarises: False (red) when a requirement failed in some run, :data:`NOT_SHOWN`
+    (grey) when none failed but the goal is not shown for every requirement, True
+    (green) when it is shown for every one."""
+    if any(stats[k]["failures"] > 0 for k in names):
+        return False
+    return True if all(stats[k]["standing"] == "shown" for k in names) else NOT_SHOWN
+
+
+def _table(hdr: Sequence[str], rows: Sequence[Sequence[tuple[str, bool | str | None]]], n_left: int = 1,
+           table_id: str | None = None) -> str:
+    """An HTML table of ``(text, status)`` cells: True green, False red, None plain, and
+    :data:`NOT_SHOWN` (or a cell without a value, "n/a") neutral grey."""
+    from .html import escape as _h
+
+    idt = f' id="{_h(table_id)}"' if table_id else ""
+    out = [f'<div class="scroll"><table{idt}><thead><tr>']
+    left = ' class="l"'
+    out += [f"<th{left if k < n_left else ''}>{_h(x)}</th>" for k, x in enumerate(hdr)]
+    out.append("</tr></thead><tbody>")
+    for row in rows:
+        cells = []
+        for k, (v, ok) in enumerate(row):
+            cls = [c for c in (_cell_class(v, ok), "l" if k < n_left else None) if c]
+            attr = f' class="{" ".join(cls)}"' if cls else ""
+            cells.append(f"<td{attr}>{_h(v)}</td>")
+        out.append("<tr>" + "".join(cells) + "</tr>")
+    out.append("</tbody></table></div>")
+    return "".join(out)
 
 
 def _html(doc: Mapping[str, Any], sections: Sequence[tuple[str, list[Any]]], figs: Mapping[str, bytes]) -> str:
@@ -621,7 +678,7 @@ def _html(doc: Mapping[str, Any], sections: Sequence[tuple[str, list[Any]]], fig
     from .html import escape as _h
 
     hp = ["<!DOCTYPE html>", '<html lang="en"><head><meta charset="utf-8">',
-          f"<title>{_h(doc['title'])}</title>", f"<style>{_CSS}\ncode{{background:#f3f3f3;padding:0 .2em}}</style>",
+          f"<title>{_h(doc['title'])}</title>", f"<style>{_CSS}\ncode{{background:#f3f3f3;padding:0 .2em}}{_NA_CSS}</style>",
           "</head><body>", f"<h1>{_h(doc['title'])}</h1>"]
     for heading, blocks in sections:
         anchor = "".join(c if c.isalnum() else "-" for c in heading.lower()).strip("-")
@@ -629,7 +686,8 @@ def _html(doc: Mapping[str, Any], sections: Sequence[tuple[str, list[Any]]], fig
         for b in blocks:
             kind = b[0]
             if kind == "verdict":
-                hp.append(f'<div class="verdict {"ok" if b[2] else "fail"}">{_h(b[1])}</div>')
+                cls = "na" if b[2] == NOT_SHOWN else ("ok" if b[2] else "fail")
+                hp.append(f'<div class="verdict {cls}">{_h(b[1])}</div>')
             elif kind == "p":
                 hp.append(f"<p>{_h(b[1])}</p>")
             elif kind == "code":
@@ -676,7 +734,7 @@ def check_report_target(out_dir: str | Path, *, force: bool = False, frequency: 
     if not force:
         for p in report_paths(out, frequency=frequency, tornado=tornado).values():
             if p.exists():
-                raise ConfigError(f"{str(p)!r} exists; pass force=True (--force) to overwrite the report")
+                raise ConfigError(f"{str(p)!r} exists; pass --force (force=True in Python) to overwrite the report")
 
 
 def _check_frequency(frequency: Any) -> None:
@@ -933,6 +991,9 @@ def write_mc_report(store_path: str | Path, out_dir: str | Path, *, force: bool 
     if not failing:
         verdict = (f"All {len(req_names)} requirements met in all {n:,} runs; every pass probability is at least "
                    f"{_pct(all_stats['lower_bound'])} at {_pct(CONFIDENCE, 0)} confidence.")
+        if not verdict_ok:
+            verdict += (f" The {_pct(GOAL, 0)} goal is not shown for every requirement (0 failures in "
+                        f"{zero_failure_runs(GOAL, CONFIDENCE):,} runs would show it).")
     else:
         parts = []
         for k in failing:
@@ -1007,7 +1068,7 @@ def write_mc_report(store_path: str | Path, out_dir: str | Path, *, force: bool 
 
     # ---- sections of the HTML
     sections: list[tuple[str, list[Any]]] = []
-    sections.append(("Verdict", [("verdict", verdict, not failing),
+    sections.append(("Verdict", [("verdict", verdict, verdict_state(stats, req_names)),
                                  ("p", f"Goal per requirement: pass probability >= {_pct(GOAL)}, shown when the "
                                        f"one-sided Clopper-Pearson lower bound at {_pct(CONFIDENCE, 0)} confidence "
                                        "reaches it.")]
@@ -1045,12 +1106,7 @@ def write_mc_report(store_path: str | Path, out_dir: str | Path, *, force: bool 
                                      ("table", dh, drows, 5, "dispersion-table")]))
     ph = ["requirement", "limit", "passed", "failed", "runs", "pass fraction", "95 % lower bound",
           f"goal {_pct(GOAL, 0)}"]
-    prow = []
-    for k in [*req_names, "(all requirements)"]:
-        s = stats[k]
-        prow.append([(k, None), (s["limit"], None), (f"{s['passes']:,}", None), (f"{s['failures']:,}", None),
-                     (f"{s['n']:,}", None), (_pct(s["fraction"]), s["failures"] == 0),
-                     (_pct(s["lower_bound"]), s["lower_bound"] >= GOAL), (s["standing"], s["standing"] == "shown")])
+    prow = pass_fraction_rows(stats, req_names)
     zf = doc["zero_failure_runs"]
     sections.append(("Pass fractions", [
         ("p", "Per requirement: the runs that met it, the pass fraction and the one-sided Clopper-Pearson lower "

@@ -20,11 +20,13 @@ from __future__ import annotations
 import dataclasses
 import io
 import math
+import re
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+from matplotlib.artist import Artist
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
@@ -102,7 +104,7 @@ def _spec(spec: Sequence[Any]) -> tuple[str | Callable[[SimResult], np.ndarray],
         name, scale, unit = spec
         if callable(name):
             raise ValueError("a callable signal needs a quantity label: (f, scale, unit, label)")
-        label = QUANTITY_LABELS.get(name, name)
+        label = QUANTITY_LABELS.get(name) or readable(name)
     elif len(spec) == 4:
         name, scale, unit, label = spec
     else:
@@ -125,21 +127,149 @@ def axis_label(quantity: str, unit: str) -> str:
     return f"{quantity} [{unit or '-'}]"
 
 
-def mark_time(ax: Any, t_s: float | None, label: str, color: str = "0.4", row: int = 0) -> None:
-    """A labelled dotted vertical line at ``x = t_s`` (nothing if None/nan); ``row``
-    moves the label down by that many text lines (for marks close together)."""
+#: Engineering names of the operating points the step tests and reports use (code keys).
+OPERATING_POINT_LABELS: dict[str, str] = {"liftoff": "Liftoff", "mach1": "Ma = 1", "max_q": "Max q",
+                                          "burnout": "Burnout"}
+
+#: Words for code identifiers (snake_case keys) a figure may show; any other snake_case
+#: word is shown with its underscores as spaces (:func:`readable`).
+READABLE_NAMES: dict[str, str] = {
+    **OPERATING_POINT_LABELS,
+    # requirement keys of the verification and the Monte Carlo campaigns
+    "attitude_error_max": "attitude error, max", "attitude_error_rms": "attitude error, RMS",
+    "qalpha": "q alpha", "nozzle_saturation": "nozzle angle", "out_of_plane": "out-of-plane drift |X|",
+    "burnout_target": "burnout state", "completed": "flight completed",
+    "aero_table_covers_flight": "aero table coverage",
+    # dispersion parameters that read badly with spaces alone
+    "cd0": "drag coefficient C_D0", "cl_alpha": "lift slope C_L_alpha", "cg_station": "CG station",
+    "cop_station": "CoP station", "imu_station": "IMU station",
+    # break points of the flown loop (launchctl.design.flown)
+    "xi_cmd": "nozzle command xi", "zeta_cmd": "nozzle command zeta",
+    "zeta_diff": "differential nozzle command zeta_L - zeta_R",
+    "psi_meas": "sensed Psi", "theta_meas": "sensed Theta", "phi_meas": "sensed Phi",
+    "p_meas": "sensed rate p", "q_meas": "sensed rate q", "r_meas": "sensed rate r",
+    "psi_ref": "guidance Psi reference", "theta_ref": "guidance Theta reference",
+    "phi_ref": "guidance Phi reference",
+}
+
+# a code identifier: lowercase words joined by underscores, the first of two letters or more
+# (symbols with a subscript such as v_c, k_p or zeta_L are not code names)
+# the slosh and bending states (launchctl.core.model.EXT_STATE_NAMES)
+READABLE_NAMES.update({f"slosh_{k}_{a}{r}": f"slosh {'rate' if r else 'angle'}, {tank} tank ({a} plane)"
+                       for k, tank in (("ox", "oxidizer"), ("fu", "fuel")) for a in "xy" for r in ("", "_rate")})
+READABLE_NAMES.update({f"eta_{a}{i}{r}": f"bending mode {i}{' rate' if r else ''} ({a} plane)"
+                       for a in "xy" for i in range(1, 4) for r in ("", "_rate")})
+_CODE_WORDS = re.compile(r"(?<![A-Za-z0-9_])(?:cd0|mach1)(?![A-Za-z0-9_])")
+_SNAKE = re.compile(r"(?<![A-Za-z0-9_])[a-z]{2,}[a-z0-9]*(?:_[a-z0-9]+)+(?![A-Za-z0-9_])")
+
+
+def readable(text: str) -> str:
+    """``text`` with every snake_case code identifier in words (:data:`READABLE_NAMES`,
+    else the underscores as spaces): ``"max_q"`` -> ``"Max q"``,
+    ``"|wind_peak|"`` -> ``"|wind peak|"``. Symbols such as ``zeta_L`` are kept."""
+    text = str(text)
+    if text in READABLE_NAMES:
+        return READABLE_NAMES[text]
+    text = _SNAKE.sub(lambda m: READABLE_NAMES.get(m.group(0), m.group(0).replace("_", " ")), text)
+    return _CODE_WORDS.sub(lambda m: READABLE_NAMES[m.group(0)], text)
+
+
+class _MarkLabelLayout(Artist):
+    """Stacks the labels of the time markers of one axes at draw time.
+
+    The labels' places are only known once the axis limits and the layout are final, so
+    this (invisible, zero-size) artist is drawn first among the axes' children and then
+    places each label: right of its line (left of it where it would leave the axes),
+    in the top row where it overlaps no other label, else in a new row below.
+    """
+
+    _PAD_PT = 2.0  # gap between a line and its label, and between labels in a row
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.labels: list[tuple[Any, int]] = []  # (annotation, lowest row allowed)
+        self.set_in_layout(False)
+        self.set_zorder(-1e9)
+
+    def layout(self, renderer: Any) -> None:
+        ax = self.axes
+        if ax is None:
+            return
+        box = ax.bbox
+        pt = renderer.points_to_pixels(1.0)
+        placed: list[tuple[float, float, Any, int, float, float]] = []
+        for ann, row0 in self.labels:
+            x = float(ax.transData.transform((ann.xy[0], 0.0))[0])
+            inside = box.x0 - 0.5 <= x <= box.x1 + 0.5
+            ann.set_visible(inside)
+            if not inside:
+                continue
+            ann.set_horizontalalignment("left")
+            ann.xyann = (self._PAD_PT, -self._PAD_PT)
+            bb = ann.get_window_extent(renderer)
+            w, h = bb.width, bb.height
+            left = x + self._PAD_PT * pt
+            if left + w > box.x1 and x - self._PAD_PT * pt - w >= box.x0:
+                left = x - self._PAD_PT * pt - w  # flip to the left of its line
+                ann.set_horizontalalignment("right")
+                ann.xyann = (-self._PAD_PT, -self._PAD_PT)
+            placed.append((left, left + w, ann, row0, h, float(ann.xyann[0])))
+        rows: list[float] = []  # right edge of the last label in each row (pixels)
+        for left, right, ann, row0, h, dx in sorted(placed, key=lambda p: p[0]):
+            r = row0
+            while r < len(rows) and rows[r] + self._PAD_PT * pt > left:
+                r += 1
+            while len(rows) <= r:
+                rows.append(-math.inf)
+            rows[r] = right
+            ann.xyann = (dx, -self._PAD_PT - r * (h / pt + 1.0))
+
+    def draw(self, renderer: Any) -> None:
+        self.layout(renderer)
+        self.stale = False
+
+
+def _mark_layout(ax: Any) -> _MarkLabelLayout:
+    lay = getattr(ax, "_launchctl_mark_layout", None)
+    if lay is None:
+        lay = _MarkLabelLayout()
+        ax.add_artist(lay)
+        ax._launchctl_mark_layout = lay
+    return lay
+
+
+def mark_labels(ax: Any) -> list[Any]:
+    """The label annotations of the time markers of ``ax`` (:func:`mark_time`)."""
+    lay = getattr(ax, "_launchctl_mark_layout", None)
+    return [] if lay is None else [a for a, _ in lay.labels]
+
+
+def mark_time(ax: Any, t_s: float | None, label: str, color: str = "0.4", row: int = 0) -> Any:
+    """A labelled dotted vertical line at ``x = t_s`` (nothing if None/nan); returns the
+    label (an ``Annotation``) or None.
+
+    The labels of every marker of ``ax`` are placed when the figure is drawn: in the top
+    row unless that would overlap another marker's label, else in the first row below
+    where it fits (``row`` is the lowest row it may take). Markers close in time (Ma = 1
+    and max q) thus never write over each other, whatever the axis limits.
+    """
     if t_s is None or not math.isfinite(t_s):
-        return
+        return None
     ax.axvline(t_s, color=color, ls=":", lw=1.0)
-    ax.annotate(label, xy=(t_s, 1.0), xycoords=("data", "axes fraction"),
-                xytext=(2, -2 - 9 * row), textcoords="offset points", ha="left", va="top",
-                fontsize=7, color=color)
+    ann = ax.annotate(label, xy=(t_s, 1.0), xycoords=("data", "axes fraction"),
+                      xytext=(2, -2), textcoords="offset points", ha="left", va="top",
+                      fontsize=7, color=color,
+                      bbox={"boxstyle": "square,pad=0.1", "fc": "white", "ec": "none", "alpha": 0.6})
+    ann.set_in_layout(False)  # placed inside the axes at draw time (a marker off the axis is hidden)
+    _mark_layout(ax).labels.append((ann, max(0, int(row))))
+    return ann
 
 
 def mark_times(ax: Any, marks: Mapping[str, float | None] | None) -> None:
-    """:func:`mark_time` for each ``label: time``, labels staggered."""
-    for k, (lab, te) in enumerate((marks or {}).items()):
-        mark_time(ax, te, lab, row=k)
+    """:func:`mark_time` for each ``label: time``; labels that would collide go to
+    different rows (see :func:`mark_time`)."""
+    for lab, te in (marks or {}).items():
+        mark_time(ax, te, lab)
 
 
 # ------------------------------------------------------------- time histories
@@ -342,6 +472,8 @@ def sample_indices(t: np.ndarray, every_s: float) -> np.ndarray:
 
 
 _AX = {"x": 0, "y": 1, "z": 2}
+#: Length of the 3-D velocity arrows relative to the body and lift arrows.
+VELOCITY_LENGTH_3D = 1.4
 _AXNAME = {"x": "cross-range X", "y": "downrange Y", "z": "altitude Z"}
 
 
@@ -359,10 +491,13 @@ def plot_trajectory_vectors(result: SimResult, every_s: float, *, plane: str = "
     r = result
     pos = r.r_E * scale
     idx = sample_indices(r.t, every_s)
-    # body first and widest, so the velocity arrow stays visible on top of it
-    vecs = (("body vector v_c", body_axis_E(r), "tab:green", 0.0045),
-            ("velocity V", velocity_dir_E(r), "tab:blue", 0.0025),
-            ("lift L (direction)", lift_dir_E(r), "tab:red", 0.003))
+    # body first and widest, the velocity last and on top: at a small angle of attack the
+    # two coincide, so the velocity arrow is drawn above the body arrow (and, in 3-D, longer
+    # and thicker, since 3-D arrows have no width of their own)
+    vecs = (("body vector v_c (wide, underneath)", body_axis_E(r), "tab:green", 0.0045),
+            ("lift L (direction)", lift_dir_E(r), "tab:red", 0.003),
+            ("velocity V (narrow, drawn on top)", velocity_dir_E(r), "tab:blue", 0.0022))
+    zorders = {"tab:green": 3.0, "tab:red": 3.5, "tab:blue": 4.0}
     if plane == "3d":
         if ax is None:
             fig, axes = new_figure(1, 1, title=title, figsize=(7.5, 7.0), projection="3d")
@@ -371,21 +506,31 @@ def plot_trajectory_vectors(result: SimResult, every_s: float, *, plane: str = "
             fig = ax.figure
         span = float(np.max(np.ptp(pos, axis=0))) or 1.0
         L = arrow_fraction * span
-        ax.plot(pos[:, 0], pos[:, 1], pos[:, 2], color="k", lw=1.2, label="trajectory")
+        # draw in the order given (zorder), not by depth: the velocity stays above the body axis
+        ax.computed_zorder = False
+        ax.plot(pos[:, 0], pos[:, 1], pos[:, 2], color="k", lw=1.2, label="trajectory", zorder=2.0)
         P = pos[idx]
-        for name, v, c, _ in vecs:
+        # the body axis wide underneath, the velocity thin on top and longer: where they
+        # coincide the velocity runs inside the body arrow and its tip sticks out beyond it
+        style3d = {"tab:green": (1.0, 3.2, "body vector v_c (wide, underneath)"),
+                   "tab:red": (1.0, 1.0, "lift L (direction)"),
+                   "tab:blue": (VELOCITY_LENGTH_3D, 1.1,
+                                f"velocity V (thin, on top, {VELOCITY_LENGTH_3D:g}x longer)")}
+        for _, v, c, _ in vecs:
             V = v[idx]
             keep = np.linalg.norm(V, axis=1) > 0
+            fac, lw, lab = style3d[c]
             ax.quiver(P[keep, 0], P[keep, 1], P[keep, 2], V[keep, 0], V[keep, 1], V[keep, 2],
-                      length=L, color=c, label=name, linewidth=1.0, arrow_length_ratio=0.25)
+                      length=fac * L, color=c, label=lab, linewidth=lw,
+                      arrow_length_ratio=0.25 / fac, zorder=zorders[c], alpha=0.75 if c == "tab:green" else 1.0)
         ax.set_xlabel(axis_label(_AXNAME["x"], unit))
         ax.set_ylabel(axis_label(_AXNAME["y"], unit))
         ax.set_zlabel(axis_label(_AXNAME["z"], unit))
         mid = 0.5 * (pos.max(axis=0) + pos.min(axis=0))
-        half = 0.5 * span + L
+        half = 0.5 * span + VELOCITY_LENGTH_3D * L
         ax.set_xlim(mid[0] - half, mid[0] + half)
         ax.set_ylim(mid[1] - half, mid[1] + half)
-        ax.set_zlim(max(mid[2] - half, pos[:, 2].min() - L), mid[2] + half)
+        ax.set_zlim(max(mid[2] - half, pos[:, 2].min() - VELOCITY_LENGTH_3D * L), mid[2] + half)
         ax.legend(fontsize=8, loc="upper left")
         ax.set_title(f"3-D trajectory, arrows every {every_s:g} s", fontsize=9)
         return fig
@@ -406,7 +551,7 @@ def plot_trajectory_vectors(result: SimResult, every_s: float, *, plane: str = "
         keep = np.linalg.norm(v[idx], axis=1) > 0
         P = pos[idx][keep]
         ax.quiver(P[:, a], P[:, b], L * V[keep, 0], L * V[keep, 1], angles="xy",
-                  scale_units="xy", scale=1.0, color=c, width=w, label=name)
+                  scale_units="xy", scale=1.0, color=c, width=w, label=name, zorder=zorders[c])
     ax.set_aspect("equal", adjustable="datalim")
     ax.set_xlabel(axis_label(_AXNAME[plane[0]], unit))
     ax.set_ylabel(axis_label(_AXNAME[plane[1]], unit))
@@ -894,6 +1039,11 @@ def plot_nyquist(panels: Sequence[LoopPanel], *, title: str = "", ncols: int = 2
     return fig
 
 
+#: Marker areas (pt^2) of the pole map: the first slice's rings, the last slice's.
+POLE_SIZE_MAX = 70.0
+POLE_SIZE_MIN = 9.0
+
+
 def plot_pole_map(groups: Sequence[tuple[str, np.ndarray, np.ndarray]], *, title: str = "",
                   ncols: int = 3, xlim: tuple[float, float] | None = None,
                   ylim: tuple[float, float] | None = None,
@@ -901,7 +1051,10 @@ def plot_pole_map(groups: Sequence[tuple[str, np.ndarray, np.ndarray]], *, title
     """Closed-loop poles in the complex plane, one panel per ``(title, times, poles)`` group.
 
     ``times[i]`` (s) colours pole ``poles[i]`` (rad/s); one colour bar serves every panel.
-    Poles outside ``xlim``/``ylim`` are counted in the panel's note, not drawn.
+    Every pole is an open ring whose size shrinks with its time, drawn earliest first:
+    a pole that barely moves along the flight shows as concentric rings (every slice
+    visible, none covered by a later one). Poles outside ``xlim``/``ylim`` are counted
+    in the panel's note, not drawn.
     """
     from matplotlib import colormaps
     from matplotlib.colors import Normalize
@@ -910,7 +1063,8 @@ def plot_pole_map(groups: Sequence[tuple[str, np.ndarray, np.ndarray]], *, title
     nrows = int(math.ceil(n / ncols))
     fig, axes = new_figure(nrows, ncols, title=title or None, figsize=(4.6 * ncols + 1.2, 3.9 * nrows + 0.8))
     tall = np.concatenate([np.asarray(t, dtype=float) for _, t, _ in groups]) if groups else np.zeros(1)
-    norm = Normalize(vmin=float(np.min(tall)), vmax=float(np.max(tall)))
+    t_lo, t_hi = float(np.min(tall)), float(np.max(tall))
+    norm = Normalize(vmin=t_lo, vmax=t_hi)
     cmap = colormaps["viridis"]
     sc = None
     for k, (lab, t, p) in enumerate(groups):
@@ -926,8 +1080,14 @@ def plot_pole_map(groups: Sequence[tuple[str, np.ndarray, np.ndarray]], *, title
             ax.axvspan(0.0, max(xlim[1], 0.0), color=REQUIREMENT_COLOR, alpha=0.08, lw=0)
         ax.axvline(0.0, color="k", lw=0.8)
         ax.axhline(0.0, color="k", lw=0.5)
-        sc = ax.scatter(p.real[keep], p.imag[keep], c=t[keep], cmap=cmap, norm=norm, s=14, marker="x",
-                        linewidths=1.0)
+        # earliest slices first as the largest open rings, later ones smaller on top: poles
+        # that stay put along the flight nest as concentric rings, so no slice hides another
+        order = np.argsort(t[keep], kind="stable")
+        pk, tk = p[keep][order], t[keep][order]
+        size = POLE_SIZE_MAX - (POLE_SIZE_MAX - POLE_SIZE_MIN) * (tk - t_lo) / ((t_hi - t_lo) or 1.0)
+        sc = ax.scatter(pk.real, pk.imag, s=size, marker="o", facecolors="none",
+                        edgecolors=cmap(norm(tk)), linewidths=0.9, zorder=3)
+        sc.launchctl_times = tk  # type: ignore[attr-defined]
         n_out = int((~keep).sum())
         most_right = float(p.real.max()) if p.size else math.nan
         note = f"rightmost pole: Re = {most_right:.4g} rad/s"
@@ -946,7 +1106,10 @@ def plot_pole_map(groups: Sequence[tuple[str, np.ndarray, np.ndarray]], *, title
     for ax in axes.ravel()[n:]:
         ax.set_visible(False)
     if sc is not None:
-        fig.colorbar(sc, ax=axes.ravel()[:n].tolist(), label=color_label, shrink=0.9)
+        from matplotlib.cm import ScalarMappable
+
+        fig.colorbar(ScalarMappable(norm=norm, cmap=cmap), ax=axes.ravel()[:n].tolist(),
+                     label=f"{color_label} (ring size: earliest largest)", shrink=0.9)
     return fig
 
 
@@ -959,15 +1122,41 @@ def plot_gain_schedule(t_s: np.ndarray, gains: np.ndarray, names: Sequence[str],
 
     ``raw`` (same shape) is drawn dotted (e.g. the per-slice design before smoothing);
     ``extras[param]`` adds ``(label, t, values, style)`` lines to that panel (bounds).
+    A parameter that is constant along the flight in every channel (e.g. a fixed filter
+    time constant) and has no extra lines gets no panel: its value is stated in a note
+    under the title instead (unless every parameter is constant). Panels are titled with
+    the parameter's name in words (:data:`PARAMETER_LABELS`) and its unit.
     """
     g = np.asarray(gains, dtype=float)
     npar = g.shape[1]
-    ncols = 2
-    nrows = int(math.ceil(npar / ncols))
-    fig, axes = new_figure(nrows, ncols, title=title or None, sharex=True, figsize=(11.5, 3.0 * nrows + 1.0))
+    const = [k for k in range(npar) if not (extras or {}).get(k)
+             and _constant_along(g[:, k, :]) and (raw is None or _constant_along(np.asarray(raw)[:, k, :]))]
+    if len(const) == npar:
+        const = []
+    shown = [k for k in range(npar) if k not in const]
+    note = ""
+    if const:
+        parts = []
+        for k in const:
+            vals = g[:, k, 0]
+            unit = "" if units[k] in ("", "-") else f" {units[k]}"
+            if np.allclose(vals, vals[0], rtol=1e-9, atol=0.0):
+                val = f"{vals[0]:.4g}{unit} in every channel"
+            else:
+                val = ", ".join(f"{v:.4g} ({ch})" for v, ch in zip(vals, channels, strict=False)) + unit
+            parts.append(f"{parameter_label(names[k])} = {val}")
+        note = "constant along the flight (no panel): " + "; ".join(parts)
+    ncols = 2 if len(shown) > 1 else 1
+    nrows = int(math.ceil(len(shown) / ncols))
+    full = "\n".join(s for s in (title, note) if s)
+    fig, axes = new_figure(nrows, ncols, sharex=True,
+                           figsize=(11.5 if ncols == 2 else 7.0, 3.0 * nrows + 1.0 + 0.25 * bool(note)))
+    if full:
+        fig.suptitle(full, **({"fontsize": 11} if note else {}))
     flat = axes.ravel()
-    for k in range(npar):
-        ax = flat[k]
+    fig.launchctl_constant_parameters = [names[k] for k in const]  # type: ignore[attr-defined]
+    for j, k in enumerate(shown):
+        ax = flat[j]
         for c, ch in enumerate(channels):
             col = CHANNEL_COLORS.get(ch, COLORS[c % len(COLORS)])
             ax.plot(t_s, g[c, k], color=col, lw=1.3, marker=".", ms=3, label=f"channel {ch} (scheduled)")
@@ -977,16 +1166,50 @@ def plot_gain_schedule(t_s: np.ndarray, gains: np.ndarray, names: Sequence[str],
         for lab, tt, vv, st in (extras or {}).get(k, ()):
             ax.plot(tt, vv, label=lab, **{"lw": 1.2, **dict(st)})
         mark_times(ax, marks)
-        ax.set_ylabel(axis_label(names[k], units[k]))
-        ax.set_title(f"{names[k]} [{units[k]}]", fontsize=9)
+        ax.set_ylabel(axis_label(parameter_symbol(names[k]), units[k]))
+        ax.set_title(axis_label(parameter_label(names[k]), units[k]), fontsize=9)
         ax.grid(True, alpha=0.3)
         ax.legend(fontsize=6.5, loc="best")
-    for ax in flat[npar:]:
+    for ax in flat[len(shown):]:
         ax.set_visible(False)
-    for k in range(max(0, npar - ncols), npar):
-        flat[k].set_xlabel(axis_label("flight time t", "s"))
-        flat[k].xaxis.set_tick_params(labelbottom=True)
+    for j in range(max(0, len(shown) - ncols), len(shown)):
+        flat[j].set_xlabel(axis_label("flight time t", "s"))
+        flat[j].xaxis.set_tick_params(labelbottom=True)
     return fig
+
+
+#: Gain-schedule parameters in words, and their symbols (the laws' ``param_names``).
+PARAMETER_LABELS: dict[str, tuple[str, str]] = {
+    "kp": ("proportional gain k_p", "k_p"),
+    "ki": ("integral gain k_i", "k_i"),
+    "kd": ("rate gain k_d", "k_d"),
+    "tf": ("rate-filter time constant T_f", "T_f"),
+    "k0": ("integrator gain k_0", "k_0"),
+    "k1": ("sliding-surface gain k_1", "k_1"),
+    "k": ("switching gain k", "k"),
+    "mu": ("boundary-layer width mu", "mu"),
+}
+
+
+def parameter_label(name: str) -> str:
+    """A gain-schedule parameter in words (``"kp"`` -> ``"proportional gain k_p"``)."""
+    return PARAMETER_LABELS[name][0] if name in PARAMETER_LABELS else readable(name)
+
+
+def parameter_symbol(name: str) -> str:
+    """A gain-schedule parameter's symbol (``"kp"`` -> ``"k_p"``)."""
+    return PARAMETER_LABELS[name][1] if name in PARAMETER_LABELS else readable(name)
+
+
+def _constant_along(v: np.ndarray, rtol: float = 1e-6) -> bool:
+    """True when every row of ``v`` is constant along its last axis (NaNs ignored)."""
+    v = np.asarray(v, dtype=float)
+    if v.shape[-1] < 2:
+        return False
+    with np.errstate(all="ignore"):
+        span = np.nanmax(v, axis=-1) - np.nanmin(v, axis=-1)
+        size = np.nanmax(np.abs(v), axis=-1)
+    return bool(np.all(np.isfinite(span)) and np.all(span <= rtol * np.maximum(size, 1e-300)))
 
 
 # ------------------------------------------------------- Monte Carlo campaigns
@@ -1100,58 +1323,88 @@ class HistogramPanel:
 def plot_metric_histograms(panels: Sequence[HistogramPanel], *, title: str = "", ncols: int = 3) -> Figure:
     """Histograms of metric samples with their requirement lines (counts of runs).
 
-    A line further than 2.5 data spans from the data is not drawn to scale (it would
-    squeeze the histogram into one bar) but named at the axis edge, with the largest value.
+    Every note of a panel (the run counts, what the red dashed lines are, a requirement
+    off the scale, runs without a value) is written in the panel's title, above the
+    axes, where no bar can cover it; the count axis has integer ticks. A line further
+    than 2.5 data spans from the data is not drawn to scale (it would squeeze the
+    histogram into one bar) but named in the notes, with the largest (smallest) value.
     """
+    import textwrap
+
+    from matplotlib.ticker import MaxNLocator
+
     n = len(panels)
     nrows = int(math.ceil(n / ncols))
-    fig, axes = new_figure(nrows, ncols, title=title or None, figsize=(4.6 * ncols, 3.0 * nrows + 0.8))
+    fig, axes = new_figure(nrows, ncols, title=title or None, figsize=(4.6 * ncols, 3.6 * nrows + 0.8))
     flat = axes.ravel()
+
+    def wrap(lines: Sequence[str]) -> str:
+        return "\n".join(w for ln in lines for w in textwrap.wrap(ln, 62, break_on_hyphens=False))
+
     for k, p in enumerate(panels):
         ax = flat[k]
         v = np.asarray(p.values, dtype=float)
         ok = np.isfinite(v)
         vf = v[ok]
-        ax.set_title(p.title, fontsize=9)
         ax.set_xlabel(axis_label(p.quantity, p.unit))
         ax.set_ylabel(axis_label("runs", "count"))
         ax.grid(True, alpha=0.3)
+        if not p.log:
+            ax.yaxis.set_major_locator(MaxNLocator(integer=True))
         if not vf.size:
-            ax.text(0.5, 0.5, "no finite values", transform=ax.transAxes, ha="center", va="center")
+            ax.set_title(p.title + "\n" + wrap([f"no finite values ({v.size} run(s) without a value)"]),
+                         fontsize=8.5)
             continue
         lo = float(vf.min())
         hi = float(vf.max())
         span = hi - lo if hi > lo else (abs(hi) or 1.0)
         shown: list[tuple[float, str]] = []
         off: list[tuple[float, str]] = []
+        last = ""
         for val, lab in p.lines:
-            # a line far outside the data would squeeze the histogram: name it at the edge
-            (shown if lo - 2.5 * span <= val <= hi + 2.5 * span else off).append((val, lab))
+            # an unnamed line ("" or "_...") belongs to the named one before it (a box edge)
+            name = lab if lab and not lab.startswith("_") else last
+            last = name
+            # a line far outside the data would squeeze the histogram: name it in the notes
+            (shown if lo - 2.5 * span <= val <= hi + 2.5 * span else off).append((val, name))
         for val, _ in shown:
             lo, hi = min(lo, val), max(hi, val)
         if hi <= lo:
             hi = lo + (abs(lo) * 0.01 if lo else 1.0)
         pad = 0.03 * (hi - lo)
         edges = np.linspace(lo - pad, hi + pad, p.bins + 1)
+        notes: list[str] = []
         if p.fail is not None:
             f = np.asarray(p.fail, dtype=bool)[ok]
-            ax.hist([vf[~f], vf[f]], bins=edges, stacked=True, color=["tab:blue", "tab:red"],
-                    label=[f"requirement met ({int((~f).sum())})", f"failed ({int(f.sum())})"], log=p.log)
+            ax.hist([vf[~f], vf[f]], bins=edges, stacked=True, color=["tab:blue", "tab:red"], log=p.log)
+            notes.append(f"blue: requirement met ({int((~f).sum())} runs), red: failed ({int(f.sum())})")
         else:
-            ax.hist(vf, bins=edges, color="tab:blue", label=f"{vf.size} runs", log=p.log)
-        for val, lab in shown:
-            ax.axvline(val, color=REQUIREMENT_COLOR, ls="--", lw=1.5, label=lab)
-        for j, (val, lab) in enumerate(off):
-            right = val > hi
-            name = lab if lab and not lab.startswith("_") else f"line at {val:.4g}"
-            text = (f"{name}: off the scale ->\n(largest value {float(vf.max()):.3g})" if right
-                    else f"<- {name}: off the scale\n(smallest value {float(vf.min()):.3g})")
-            ax.annotate(text, xy=(1.0 if right else 0.0, 0.62 - 0.14 * j), xycoords="axes fraction",
-                        ha="right" if right else "left", va="top", fontsize=7, color=REQUIREMENT_COLOR)
+            ax.hist(vf, bins=edges, color="tab:blue", log=p.log)
+            notes.append(f"{vf.size} runs")
+        for val, _ in shown:
+            ax.axvline(val, color=REQUIREMENT_COLOR, ls="--", lw=1.5)
+        names = list(dict.fromkeys(name for _, name in shown if name))
+        if names:
+            notes.append("red dashed: " + "; ".join(names))
+        groups: dict[str, list[float]] = {}
+        for val, name in off:
+            groups.setdefault(name, []).append(val)
+        vmin, vmax = float(vf.min()), float(vf.max())
+        for name, vals in groups.items():
+            at = ", ".join(f"{x:.4g}" for x in vals)
+            what = (f"{name} (at {at})" if len(vals) > 1 else name) if name else f"line at {at}"
+            right, left = any(x > hi for x in vals), any(x < lo for x in vals)
+            where = ("either side of the values" if right and left else
+                     "right of the largest value" if right else "left of the smallest value")
+            vals_txt = f"{vmin:.6g}-{vmax:.6g}" if right and left else f"{vmax if right else vmin:.4g}"
+            notes.append(f"{what}: off the scale, {where} {vals_txt}")
         if (~ok).any():
-            ax.text(0.99, 0.80, f"{int((~ok).sum())} run(s) without a value", transform=ax.transAxes,
-                    ha="right", fontsize=7, color=REQUIREMENT_COLOR)
-        ax.legend(fontsize=6.5, loc="upper right")
+            notes.append(f"{int((~ok).sum())} run(s) without a value")
+        ax.set_title(p.title + "\n" + wrap(notes), fontsize=8.5)
+        if ax.get_xscale() == "linear":  # the values themselves (no offset), few enough to read
+            ax.ticklabel_format(axis="x", useOffset=False)
+            ax.xaxis.set_major_locator(MaxNLocator(nbins=4))
+            ax.tick_params(axis="x", labelsize=8)
     for ax in flat[n:]:
         ax.set_visible(False)
     return fig
@@ -1222,11 +1475,11 @@ def plot_driver_bars(groups: Mapping[str, Sequence[tuple[str, float]]], *, quant
         vals = np.array([b for _, b in items][::-1], dtype=float)
         cols = ["tab:red" if v > 0 else "tab:blue" for v in vals]
         ax.barh(np.arange(len(vals)), vals, color=cols)
-        ax.set_yticks(np.arange(len(vals)), labs, fontsize=7.5)
+        ax.set_yticks(np.arange(len(vals)), [readable(a) for a in labs], fontsize=7.5)
         ax.axvline(0.0, color="k", lw=0.8)
         lim = max(0.05, float(np.nanmax(np.abs(vals))) * 1.15) if vals.size else 1.0
         ax.set_xlim(-lim, lim)
-        ax.set_title(f"{req}: red = a larger draw goes with failure, blue = a smaller one", fontsize=8.5)
+        ax.set_title(f"{readable(req)}: red = a larger draw goes with failure, blue = a smaller one", fontsize=8.5)
         ax.set_xlabel(axis_label(quantity, unit))
         ax.grid(True, axis="x", alpha=0.3)
     if not groups:
@@ -1268,10 +1521,11 @@ def plot_tornado(nominal: float, rows: Sequence[tuple[str, float, float]], *, qu
                     label=lab2 if k == len(srt) - 1 else None)
             if not math.isfinite(v):
                 ax.plot([vv], [k], ">" if v > 0 else "<", color=c, ms=6)
-    ax.set_yticks(np.arange(len(srt)), [r[0] for r in srt], fontsize=7.5)
+    ax.set_yticks(np.arange(len(srt)), [readable(r[0]) for r in srt], fontsize=7.5)
     ax.axvline(nominal, color="k", lw=1.0, label=f"nominal {nominal:.4g}")
     if requirement is not None:
-        ax.axvline(requirement, color=REQUIREMENT_COLOR, ls="--", lw=1.5, label=f"requirement >= {requirement:g}")
+        ax.axvline(requirement, color=REQUIREMENT_COLOR, ls="--", lw=1.5,
+                   label=f"requirement >= {requirement:g}" + (f" {unit}" if unit not in ("", "-") else ""))
     ax.set_xlim(lo, hi)
     ax.set_xlabel(axis_label(quantity, unit))
     ax.grid(True, axis="x", alpha=0.3)
@@ -1324,7 +1578,7 @@ def plot_predicted_vs_flown(rows: Sequence[Mapping[str, Any]], *, gain_tol_dB: f
         ax.set_ylim(lo, hi)
     ax.set_xlabel(axis_label("predicted critical loop gain 20 log10(k)", "dB"))
     ax.set_ylabel(axis_label("flown critical loop gain 20 log10(k)", "dB"))
-    ax.set_title("filled: below 1 (k_lo), open: above 1 (k_hi)", fontsize=9)
+    ax.set_title("filled: critical gain factor below 1 (lower margin), open: above 1 (upper margin)", fontsize=9)
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=7, loc="upper left")
     if d_all:
@@ -1357,7 +1611,7 @@ def plot_step_study(errors: Mapping[str, Mapping[str, float]], *, title: str = "
     names = list(next(iter(errors.values()))) if errors else []
     for nm in names:
         e = np.array([errors[s][nm] for s in steps])
-        ax.loglog(h, np.where(e > 0, e, np.nan), "o-", label=nm)
+        ax.loglog(h, np.where(e > 0, e, np.nan), "o-", label=QUANTITY_LABELS.get(nm) or readable(nm))
     if len(h) > 1:
         ref = h ** 4 / h[-1] ** 4 * 1e-2
         ax.loglog(h, ref, "k:", label="slope 4 (RK4)")

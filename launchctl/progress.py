@@ -10,6 +10,9 @@ the end), e.g.::
     target: 41 flights, 8.13 flights/s, 00:05 elapsed
 
 (a step whose length is not known in advance, such as an iterative solve, has no time left).
+:class:`Steps` makes the bar of a step that reports ``(done, total)``; :class:`Phases` one bar
+per named phase of a step made of several (the joint design: its rounds' attitude laws,
+guidance search and final check).
 
 Nothing is drawn during the first :data:`DELAY_S` seconds of a step (a short step
 prints nothing). ``enabled=False`` (the commands' ``--quiet``) draws nothing. The bar writes to
@@ -31,13 +34,14 @@ LINE_INTERVAL_S = 5.0
 DELAY_S = 2.0
 
 # the rate always as items per second (tqdm's rate_fmt turns into s/item below 1 item/s)
+# (``{postfix}``: ", " and the bar's note, e.g. the design's candidate; empty without one)
 _LINE_FORMAT = ("{desc}: {n_fmt}/{total_fmt}{unit} ({percentage:.0f}%), {rate_noinv_fmt}, {elapsed} elapsed, "
-                "{remaining} left")
+                "{remaining} left{postfix}")
 #: the same without a known total (an iterative solve): no fraction, no time left
-_LINE_FORMAT_OPEN = "{desc}: {n_fmt}{unit}, {rate_noinv_fmt}, {elapsed} elapsed"
+_LINE_FORMAT_OPEN = "{desc}: {n_fmt}{unit}, {rate_noinv_fmt}, {elapsed} elapsed{postfix}"
 #: tqdm's bar with the rate as items per second
-_BAR_FORMAT = "{l_bar}{bar}| {n_fmt}/{total_fmt} [{elapsed}<{remaining}, {rate_noinv_fmt}]"
-_BAR_FORMAT_OPEN = "{desc}: {n_fmt}{unit} [{elapsed}, {rate_noinv_fmt}]"
+_BAR_FORMAT = "{l_bar}{bar}| {n_fmt}/{total_fmt} [{elapsed}<{remaining}, {rate_noinv_fmt}{postfix}]"
+_BAR_FORMAT_OPEN = "{desc}: {n_fmt}{unit} [{elapsed}, {rate_noinv_fmt}{postfix}]"
 
 
 class _Lines:
@@ -130,6 +134,54 @@ class Steps:
             self.bar = None
 
     def __enter__(self) -> Steps:
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        self.close()
+
+
+class Phases:
+    """Progress of work in named phases, one bar each: ``phases(phase, unit, done, total)``.
+
+    The joint design (:func:`launchctl.design.system.design_to_fixed_point`) reports its
+    phases through one callable: ``phase`` names the phase (``"round 1 guidance search"``;
+    the bar reads ``"<prefix>: <phase>"``), ``unit`` its items (plural), ``done`` the items
+    done so far and ``total`` their number (None: not known in advance, the count and the
+    rate without a time left); ``note`` (optional) is shown after the rate (the candidate
+    under test). A new phase closes the previous one's bar; a phase with a total closes its
+    bar when ``done`` reaches it (later calls of that phase are ignored). Each bar is a
+    :func:`progress_bar`: nothing for a phase shorter than its delay, nothing at all with
+    ``enabled=False``. Use it as a context manager, or call :meth:`close`.
+    """
+
+    def __init__(self, prefix: str = "", *, enabled: bool = True) -> None:
+        self.prefix, self.enabled = prefix, enabled
+        self.bar: Any = None
+        self.phase: str | None = None
+        self._finished: str | None = None
+
+    def __call__(self, phase: str, unit: str, done: int, total: int | None = None, note: str = "") -> None:
+        if phase == self._finished:
+            return
+        if self.bar is None or phase != self.phase:
+            self.close()
+            self.phase, self._finished = phase, None
+            desc = f"{self.prefix}: {phase}" if self.prefix else phase
+            self.bar = progress_bar(None if total is None else int(total), desc, unit, enabled=self.enabled)
+        if note:
+            self.bar.set_postfix_str(note, refresh=False)
+        self.bar.update(int(done) - self.bar.n)
+        if total is not None and int(done) >= int(total):
+            self.close()
+            self._finished = phase
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
+            self.bar = None
+        self.phase = None
+
+    def __enter__(self) -> Phases:
         return self
 
     def __exit__(self, *exc: Any) -> None:

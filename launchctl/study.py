@@ -70,10 +70,21 @@ def run_study(out_dir: str | Path, *, vehicle_path: str | None = None, force: bo
             raise ConfigError(f"{name} must be an integer >= {0 if name == 'seed' else 1}, got {v!r}")
     if out.exists() and not out.is_dir():
         raise ConfigError(f"study folder {str(out)!r} exists and is not a folder")
-    if out.exists() and any(out.iterdir()) and not force:
+    from .workspace import REQUIREMENTS_FILE, VEHICLE_FILE
+
+    inputs = (VEHICLE_FILE, REQUIREMENTS_FILE)  # the folder's own inputs (a workspace: --study DIR)
+    if out.exists() and any(p.name not in inputs for p in out.iterdir()) and not force:
         raise ConfigError(f"study folder {out} is not empty; pass --force to overwrite it")
     from .requirements import load_requirements
 
+    # the folder's vehicle.toml and requirements.toml are the study's unless others are given;
+    # then they are kept as they are, else the study writes the ones it used
+    own = {name: vehicle_path is None if name == VEHICLE_FILE else requirements is None for name in inputs}
+    own = {name: v and (out / name).is_file() for name, v in own.items()}
+    if own[VEHICLE_FILE]:
+        vehicle_path = str(out / VEHICLE_FILE)
+    if own[REQUIREMENTS_FILE]:
+        requirements = str(out / REQUIREMENTS_FILE)
     reqs = load_requirements(requirements)
     veh = load_vehicle(vehicle_path, overrides=vehicle_set)
     # the study is built in a sibling folder and swapped in whole at the end (issue 18): a
@@ -82,13 +93,32 @@ def run_study(out_dir: str | Path, *, vehicle_path: str | None = None, force: bo
 
     done: dict[str, Any] = {}
 
-    def build(tmp: Path) -> None:
-        done["summary"] = _build_study(tmp, veh, vehicle_path, mc_runs, workers, seed, quiet, vehicle_set, reqs)
+    # a vehicle.toml the study wrote itself (its header says so) is rewritten with the --set
+    # items applied; one the user put there is never touched
+    mine = own[VEHICLE_FILE] and (out / VEHICLE_FILE).read_text(errors="replace").startswith(_VEHICLE_HEADER)
+    written = tuple(name for name in inputs if not own[name] or (name == VEHICLE_FILE and vehicle_set and mine))
 
-    publish_folder(build, out, owned=STUDY_ENTRIES, parents=True)
+    def build(tmp: Path) -> None:
+        from .config import vehicle_toml
+        from .requirements import requirements_toml
+
+        if VEHICLE_FILE in written:
+            atomic_write_text(tmp / VEHICLE_FILE, vehicle_toml(
+                veh, f"{_VEHICLE_HEADER[2:]} ({veh.name}; configuration {veh.config_hash()}), every key\n"
+                     f"resolved from {vehicle_path or 'the built-in vehicle'}"
+                     + (f" with --set {' '.join(vehicle_set)}" if vehicle_set else "")
+                     + ". Commands given --study read it."))
+        if REQUIREMENTS_FILE in written:
+            atomic_write_text(tmp / REQUIREMENTS_FILE, requirements_toml(reqs))
+        done["summary"] = _build_study(tmp, veh, vehicle_path, mc_runs, workers, seed, quiet, vehicle_set, reqs,
+                                       vehicle_label=VEHICLE_FILE if own[VEHICLE_FILE] else vehicle_path)
+
+    publish_folder(build, out, owned=STUDY_ENTRIES + written, parents=True)
     return done["summary"]
 
 
+#: The first words of the vehicle.toml a study writes (its own product, not the user's file).
+_VEHICLE_HEADER = "# The vehicle of this study"
 #: The entries of a study folder (what ``--force`` replaces; anything else in it is kept).
 STUDY_ENTRIES = ("pitch_program.json", "linear_path.npz", "gains_pid.json", "gains_uir.json", "design", "margins",
                  "verification", "montecarlo", "summary.json", "index.html")
@@ -106,7 +136,8 @@ def _relative(folder: Path, p: Any) -> Any:
 
 
 def _build_study(out: Path, veh: Any, vehicle_path: str | None, mc_runs: int, workers: int, seed: int,
-                 quiet: bool, vehicle_set: Sequence[str], reqs: Any = None) -> dict[str, Any]:
+                 quiet: bool, vehicle_set: Sequence[str], reqs: Any = None,
+                 vehicle_label: str | None = None) -> dict[str, Any]:
     """The study's steps, writing into ``out`` (the sibling folder :func:`run_study` swaps in)."""
     from .control import save_gains
     from .design.report import write_margin_report
@@ -119,6 +150,7 @@ def _build_study(out: Path, veh: Any, vehicle_path: str | None, mc_runs: int, wo
     reqs = reqs if reqs is not None else load_requirements(None)
     pr = _Progress(quiet)
     summary: dict[str, Any] = {"vehicle": veh.name, "config_hash": veh.config_hash(), "seed": seed,
+                               "vehicle_file": vehicle_label, "vehicle_set": list(vehicle_set),
                                "requirements_file": reqs.source}
 
     t = time.perf_counter()
@@ -150,7 +182,7 @@ def _build_study(out: Path, veh: Any, vehicle_path: str | None, mc_runs: int, wo
     designs = dict(jd.attitude)  # {law: DesignResult}, the study's laws in design order
     for law, res in designs.items():
         save_gains(res.schedule, out / f"gains_{law}.json",
-                   extra={"config_hash": veh.config_hash(), "all_pass": jd.flown[law].all_pass,
+                   extra={**veh.hashes(), "all_pass": jd.flown[law].all_pass,
                           "verdict_from": "flown", "alone_all_pass": res.all_pass,
                           "worst_margins": worst_margins(jd.path, res), "guidance_gains": jd.guidance_gains()})
     # the designed program (the guidance gains set) and its linear path replace step 1's and 2's
@@ -251,21 +283,23 @@ def _verification_plots(vdir: Path, vrep: Any, tres: Any) -> None:
     save_figure(plot_angle_errors(runs), vdir / "angle_errors.png")
     first = next(iter(runs.values()))
     save_figure(plot_trajectory_vectors(first, 20.0, plane="3d"), vdir / "trajectory_3d.png")
-    from .plots import new_figure
+    from .plots import OPERATING_POINT_LABELS, new_figure, readable
 
     fig, axes = new_figure(1, 4, figsize=(16, 3.6))
     for ax, pt in zip(axes.ravel(), ("liftoff", "mach1", "max_q", "burnout"), strict=True):
+        name = OPERATING_POINT_LABELS.get(pt) or readable(pt)
+        ax.set_title(f"{name}: no step test")
         for c in vrep.steps:
             if c["point"] != pt:
                 continue
             ax.plot(c["t"], c["y_nonlinear"], label=f"{c['law'].upper()} nonlinear")
             ax.plot(c["t"], c["y_linear"], "--", label=f"{c['law'].upper()} linear")
-            ax.set_title(f"{pt} (t = {c['t_step_s']:.1f} s)")
+            ax.set_title(f"{name} (step at t = {c['t_step_s']:.1f} s)")
         ax.set_xlabel("time after the step [s]")
-        ax.set_ylabel("phi response / step [-]")
+        ax.set_ylabel("Phi response / step size [-]")
         ax.grid(True, alpha=0.3)
     axes.ravel()[0].legend(fontsize=7)
-    fig.suptitle("0.5 deg reference step in the phi loop: nonlinear 6DoF vs closed-loop linear model")
+    fig.suptitle("0.5 deg reference step in the Phi loop: nonlinear 6DoF vs closed-loop linear model")
     save_figure(fig, vdir / "steps.png")
 
 
@@ -472,25 +506,33 @@ def crossrange_text(gg: dict[str, Any]) -> str:
 def print_summary(s: dict[str, Any]) -> None:
     """The one-screen summary at the end of the study: each verdict, a ``FAIL`` line per
     failed requirement under it (with its value, its limit and the set that applied), and
-    the study's verdict last."""
+    the study's verdict last. Numbers have three significant figures
+    (:func:`launchctl.tables.sig`; the burnout altitude and flight-path angle the figures
+    their tolerance needs), each with its unit."""
+    from .tables import sig
+
+    def _scaled(v: Any, k: float) -> Any:  # a value in other units; a missing one stays missing
+        return v * k if isinstance(v, int | float) and not isinstance(v, bool) else v
+
     fails = {v["name"]: v["failed_requirements"] for v in s.get("verdicts") or study_verdicts(s)}
 
     def under(name: str) -> None:
         for ln in fails.get(name, []):
             print(f"    {ln}")
 
-    print(f"launchctl study: {s['vehicle']} (config {s['config_hash']}), {s.get('total_s', 0.0):.0f} s")
+    print(f"launchctl study: {s['vehicle']} (config {s['config_hash']}), {sig(s.get('total_s', 0.0))} s")
     if "target" in s:
         a = s["target"]["achieved"]
-        print(f"  burnout target: {a['altitude_m'] / 1000:.2f} km, {a['flight_path_angle_deg']:.2f} deg "
-              f"(target {s['target']['target']['altitude_m'] / 1000:.0f} km, "
-              f"{s['target']['target']['flight_path_angle_deg']:.0f} deg)")
+        tg = s["target"]["target"]
+        print(f"  burnout target: {sig(a['altitude_m'] / 1000, 5)} km, {sig(a['flight_path_angle_deg'], 4)} deg "
+              f"(target {sig(tg['altitude_m'] / 1000, 5, trim=True)} km, "
+              f"{sig(tg['flight_path_angle_deg'], 4, trim=True)} deg)")
         under("burnout target")
     for law, d in s.get("flown", {}).items():
         w = d["worst"]
         print(f"  {law.upper()} margins of the loop that flies: {'ALL MET' if d['all_pass'] else 'NOT MET'} "
               f"({d['n_fail']} slice/break-point pairs fail); worst lower GM "
-              + ", ".join(f"{pt} {w[pt]['gain_margin_lower_dB']['value']:.2f} dB" for pt in ("xi_cmd", "zeta_cmd")
+              + ", ".join(f"{pt} {sig(w[pt]['gain_margin_lower_dB']['value'])} dB" for pt in ("xi_cmd", "zeta_cmd")
                           if pt in w and w[pt]['gain_margin_lower_dB']['value'] is not None))
         under(f"{law.upper()} margins of the loop that flies")
     conf = s.get("confirmation") or []
@@ -508,22 +550,24 @@ def print_summary(s: dict[str, Any]) -> None:
     for law, d in s.get("design", {}).items():
         w = d["worst"]
         print(f"  {law.upper()} attitude loop alone over {s['slices']} slices: {'ALL MET' if d['all_pass'] else 'NOT MET'}; worst "
-              f"GM {w['gain_margin_lower_dB']['value']:.1f}/{w['gain_margin_upper_dB']['value']:.1f} dB, "
-              f"PM {w['phase_margin_deg']['value']:.1f} deg, DM {w['delay_margin_s']['value'] * 1000:.0f} ms, "
-              f"disk {w['disk_margin_alpha']['value']:.2f} (the design rule's view, not a verdict)")
+              f"GM {sig(w['gain_margin_lower_dB']['value'])}/{sig(w['gain_margin_upper_dB']['value'])} dB, "
+              f"PM {sig(w['phase_margin_deg']['value'])} deg, DM {sig(_scaled(w['delay_margin_s']['value'], 1000))} ms, "
+              f"disk {sig(w['disk_margin_alpha']['value'])} (the design rule's view, not a verdict)")
     vset = s.get("verification_requirements")
     if s.get("verification"):
         print(f"  verification, {vset['text'] if vset else 'requirement set: nominal'}")
+    width = max((len(n) for n in s.get("verification", {})), default=0)
     for name, r in s.get("verification", {}).items():
-        print(f"  verify {name:<14} {'PASS' if r['all_pass'] else 'FAIL'}  max err {r['max_angle_error_deg']:.3f} deg, "
-              f"alpha {r['max_alpha_deg']:.2f} deg, lift {r['max_lift_N'] / 1000:.1f} kN, |X| {r['max_abs_x_m']:.2f} m "
+        print(f"  verify {name:<{width}}  {'PASS' if r['all_pass'] else 'FAIL'}  max angle error "
+              f"{sig(r['max_angle_error_deg'])} deg, max alpha {sig(r['max_alpha_deg'])} deg, max lift "
+              f"{sig(_scaled(r['max_lift_N'], 1e-3))} kN, max |X| {sig(r['max_abs_x_m'])} m "
               f"({r.get('requirement_set', 'nominal')} set)")
         under(f"verify {name}")
     for law, m in s.get("montecarlo", {}).items():
         al = m["summary"]["all_requirements"]
         f = m.get("failures")
         print(f"  Monte Carlo {law.upper()}: {al['passes']}/{al['n']} met every requirement "
-              f"(95 % lower bound {al['lower_bound']:.3f}; {f['label'] if f else 'dispersed set'})")
+              f"(95 % lower bound {sig(al['lower_bound'])}; {f['label'] if f else 'dispersed set'})")
         under(f"Monte Carlo {law.upper()}")
     verdicts = s.get("verdicts") or study_verdicts(s)
     failed = [v["name"] for v in verdicts if not v["passed"]]

@@ -179,30 +179,73 @@ class RequirementRow(NamedTuple):
 _NEGATION = {"<=": ">", ">=": "<", "==": "!=", "<": ">=", ">": "<="}
 
 
-def _fmt_value(v: Any, digits: str = ".4g") -> str:
-    if v is None:
-        return "n/a"
-    if isinstance(v, str):
-        return v
-    v = float(v)
-    if not math.isfinite(v):
-        return "nan" if math.isnan(v) else ("inf" if v > 0 else "-inf")
-    if 1e4 <= abs(v) < 1e9:  # 33277 m, not 3.328e+04 m
-        return f"{v:.0f}"
-    return format(v, digits)
+def _fmt_value(v: Any, digits: int = 3) -> str:
+    """A value of a verdict line: three significant figures (:func:`launchctl.tables.sig`),
+    ``n/a`` for a missing one, a status string as it is."""
+    from .tables import sig
+
+    return sig(v, digits)
 
 
 def format_row(row: RequirementRow, applied: str) -> str:
-    """``FAIL alpha: 12.03 deg > 10 deg (dispersed set)`` (``applied``: the set's label in the
-    parenthesis); a passing row reads ``ok alpha: 1.083 deg <= 2 deg (nominal set)``."""
+    """``FAIL alpha: 12.0 deg > 10 deg (dispersed set)`` (``applied``: the set's label in the
+    parenthesis); a passing row reads ``ok alpha: 1.08 deg <= 2 deg (nominal set)``.
+
+    The value has three significant figures and the limit is shown as written (``10``,
+    ``0.001``); both get more figures when three would make a value look equal to its
+    limit (``FAIL phase_margin: 59.996 deg < 60 deg``, not ``60.0 deg < 60 deg``:
+    :func:`launchctl.tables.pair`)."""
+    from .tables import pair
+
     unit = f" {row.unit}" if row.unit else ""
     rel = row.relation if row.passed else _NEGATION.get(row.relation, "vs")
     where = f" {row.where}" if row.where else ""
     head = "ok" if row.passed else "FAIL"
     if isinstance(row.value, str) or isinstance(row.limit, str):
         return f"{head} {row.name}: {_fmt_value(row.value)}, required {_fmt_value(row.limit)}{where} ({applied})"
-    return (f"{head} {row.name}: {_fmt_value(row.value)}{unit} {rel} {_fmt_value(row.limit, 'g')}{unit}{where} "
-            f"({applied})")
+    value, limit = pair(row.value, row.limit)
+    return f"{head} {row.name}: {value}{unit} {rel} {limit}{unit}{where} ({applied})"
+
+
+#: The columns of :func:`run_table`: summary key, readable name, unit, scale from the key's
+#: SI unit, significant figures (the burnout columns carry what their tolerance needs:
+#: 10 m of altitude, 0.01 deg of flight-path angle).
+RUN_TABLE_COLUMNS: tuple[tuple[str, str, str, float, int], ...] = (
+    ("max_angle_error_deg", "max angle error", "deg", 1.0, 3),
+    ("rms_angle_error_deg", "rms angle error", "deg", 1.0, 3),
+    ("max_alpha_deg", "max alpha", "deg", 1.0, 3),
+    ("max_qalpha_Pa_deg", "max q*alpha", "kPa deg", 1e-3, 3),
+    ("max_lift_N", "max lift", "kN", 1e-3, 3),
+    ("max_nozzle_angle_deg", "max nozzle", "deg", 1.0, 3),
+    ("max_abs_x_m", "max |X|", "m", 1.0, 3),
+    ("burnout_altitude_m", "burnout altitude", "km", 1e-3, 5),
+    ("burnout_flight_path_angle_deg", "burnout FPA", "deg", 1.0, 4),
+    ("error_index", "error index", "", 1.0, 3),
+    ("wall_s", "wall", "s", 1.0, 3),
+)
+
+
+def run_table(runs: list[VerificationRun]) -> str:
+    """The terminal table of ``lvctl verify``: one row per run (law/feedback), the metrics
+    with their units (lift in kN and q*alpha in kPa deg, as the requirement lines), the
+    verdict last; under an estimated run, the estimation errors."""
+    from .tables import Column, Table, sig
+
+    t = Table([Column("run"), *(Column(name, unit, digits) for _, name, unit, _, digits in RUN_TABLE_COLUMNS),
+               Column("verdict")])
+    for r in runs:
+        s = r.summary()
+        cells: list[Any] = [f"{r.law}/{r.feedback}"]
+        for k, _, _, scale, _ in RUN_TABLE_COLUMNS:
+            v = s.get(k)
+            cells.append(v * scale if isinstance(v, int | float) and not isinstance(v, bool) else None)
+        cells.append("PASS" if r.all_pass else "FAIL: " + ",".join(k for k, v in r.passes.items() if not v))
+        t.add_row(cells)
+        if "estimator" in s:
+            e = s["estimator"]
+            t.add_line(f"estimation error RMS [deg]: psi {sig(e['rms_error_psi_deg'])}, theta "
+                       f"{sig(e['rms_error_theta_deg'])}, phi {sig(e['rms_error_phi_deg'])}")
+    return t.render()
 
 
 def requirement_set_name(req: VerificationRequirements) -> str:
@@ -444,6 +487,36 @@ def alone_margin_rows(worst: dict[str, dict[str, Any]], requirements: Any) -> li
             rows.append(RequirementRow(k, float(w["value"]), float(lim[k]), unit, float(w["value"]) >= lim[k], ">=",
                                        where))
     return rows
+
+
+#: Readable names of the margins of :func:`alone_worst_table`.
+_MARGIN_NAMES = {"gain_margin_lower_dB": "gain margin lower", "gain_margin_upper_dB": "gain margin upper",
+                 "phase_margin_deg": "phase margin", "delay_margin_s": "delay margin",
+                 "disk_margin_alpha": "disk margin alpha"}
+
+
+def alone_worst_table(worst: dict[str, dict[str, Any]], requirements: Any) -> str:
+    """The worst margins of the attitude-loop-alone view (:func:`launchctl.design.synthesis.worst_margins`)
+    as a text table: per margin (its unit in its name) the worst value over the flight against its
+    requirement, the slice time and the loop where it is."""
+    from .tables import Column, Table, pair, sig
+
+    rows = {r.name: r for r in alone_margin_rows(worst, requirements)}
+    t = Table([Column("margin"), Column("worst", align=">"), Column("required", align=">"), Column("at", "s"),
+               Column("loop")], indent="  ")
+    for k, w in worst.items():
+        unit = "" if w.get("unit") in (None, "-") else w["unit"]
+        name = _MARGIN_NAMES.get(k, k) + (f" [{unit}]" if unit else "")
+        row = rows.get(k)
+        if row is None:  # not a requirement
+            value, req = sig(w["value"]) + "  ", ""
+        elif w["value"] is None:  # closed loop unstable: the row's limit is a text
+            value, req = "unstable !", str(row.limit).removesuffix(f" {unit}") if unit else str(row.limit)
+        else:
+            v, lim_text = pair(float(w["value"]), row.limit)
+            value, req = v + ("  " if row.passed else " !"), f">= {lim_text}"
+        t.add_row([name, value, req, w["t_s"], w["loop"]])
+    return t.render() + "\n  (!: below the requirement; at: the slice time of the worst value)"
 
 
 @dataclass

@@ -181,7 +181,8 @@ Every command follows one convention:
 * **2**: bad input or a run that could not be done: a usage error, a `ConfigError` (a bad
   vehicle, gains, program, requirements or store file, a bad option value), an output that
   exists without `--force`, a file that cannot be read or written, a simulation or trim that
-  cannot be set up, a campaign run that raised, an internal error (`--debug` prints its
+  cannot be set up, an input file made for another vehicle (see "Study folders" below),
+  a campaign run that raised, an internal error (`--debug` prints its
   traceback); one line on stderr, nothing half-written (see "Errors" below);
 * **130**: interrupted (Ctrl-C); every finished output is kept (a campaign resumes with
   `--resume`).
@@ -190,9 +191,9 @@ A failed requirement is named on stdout, one line each, with the measured value,
 and the requirement set that applied:
 
 ```
-FAIL alpha: 11.95 deg > 10 deg in run 0 (dispersed set)
-FAIL lift: 56.74 kN > 5 kN (nominal set) [pid/estimated]
-FAIL phase_margin at theta_meas: 39.17 deg < 60 deg at t = 83.0 s (requirements file req.json)
+FAIL alpha: 11.9 deg > 10 deg in run 0 (dispersed set)
+FAIL lift: 56.7 kN > 5 kN (nominal set) [pid/estimated]
+FAIL phase_margin at theta_meas: 39.2 deg < 60 deg at t = 83.0 s (requirements file req.json)
 ```
 
 and a passing verdict says which set applied (`PASS: ... (nominal set)`). The verification
@@ -205,7 +206,7 @@ limits in one `requirement set: ...` line. The margin sets are the default
 
 | command | 0 | 1 | 2 | 130 |
 |---|---|---|---|---|
-| `simulate` | the flight reached the requested stop (`--until`; status `done`) | the flight ended otherwise (`impact` before the stop, `tumbling`, `lost_control`, `diverged`, `t_max`): `FAIL completed: status ...`; the metrics are printed in full | bad option or vehicle, gains or program file | Ctrl-C |
+| `simulate` | the flight reached the requested stop (`--until`; status `done`) | the flight ended otherwise (`impact` before the stop, `tumbling`, `lost_control`, `diverged`, `t_max`): `FAIL completed: status ...`; the metrics are printed in full | bad option or vehicle, gains or program file, a file made for another vehicle | Ctrl-C |
 | `target` | the program is written and its flight is within the target's tolerance (1 km, 0.2 deg by default) | the written program's flight is outside the tolerance (`FAIL burnout altitude error: ...`) | the target is out of reach (`TargetingError`; no program written), `--out` exists, bad input | Ctrl-C |
 | `linearize` | the path is computed (and written with `--out`); no verdict | - | a slice cannot be trimmed (`TrimError`), bad `--times`, `--out` exists | Ctrl-C |
 | `design` | every flown-loop requirement is met at every slice and break point (`--controller both`: of both laws, and the bandwidth separation) | a flown-loop requirement fails (the gains are written, with `all_pass: false`) | bad input, `--out` exists | Ctrl-C |
@@ -220,6 +221,58 @@ Not part of the exit status: the Monte Carlo's 95 % lower bound against the 99 %
 standing `shown` / `not shown` / `not met` is reported; a small campaign cannot show the goal),
 the attitude loop alone when the flown loop is the verdict, the nonlinear confirmation of the
 margins (a check of the linear prediction) and the tornado charts.
+"""
+
+
+#: The study-folder section of docs/cli.md (launchctl/workspace.py; tests/test_workspace.py,
+#: tests/test_readme_tour.py).
+STUDY = """## Study folders (`--study DIR`) and the vehicle check
+
+Every command takes `--study DIR`: it reads the folder's files for the inputs not given
+explicitly and writes its product there, so the steps chain without naming a file (the
+README's tour, run as written by `tests/test_readme_tour.py`). An explicit option always
+wins over the folder.
+
+| file in DIR | read by | written by |
+|---|---|---|
+| `vehicle.toml` | every command with `--vehicle` (when present) | `lvctl study` (the resolved vehicle, every key; a file you put there is never touched) |
+| `requirements.toml` | every command with `--requirements` (when present) | `lvctl study` (the sets it checked, when you gave none) |
+| `pitch_program.json` | `simulate --scenario gravity-turn`, `linearize`, `design`, `margins`, `verify`, `bending-filter`, `montecarlo run` | `target`; `design` writes back the program with its guidance gains |
+| `linear_path.npz` | `design`, `margins`, `bending-filter` (when present; else they linearize) | `linearize`; `design` writes back the re-linearized path |
+| `gains_<law>.json` | `simulate`, `target` (when present), `margins`, `verify`, `bending-filter`, `montecarlo run` | `design` (`--controller both`: both laws; `pid`, `uir`: that one) |
+| `design/` | | `design --controller both` (the whole design record) |
+| `margins/` | | `margins` (the report) |
+| `verification/` | | `verify` (`verify_<law>_<feedback>_seed<seed>.rrd`, `verification.json`) |
+| `montecarlo/campaign_<law>.sqlite` | `montecarlo report`, `montecarlo replay` | `montecarlo run` |
+| `montecarlo/report_<law>/` | | `montecarlo report` |
+| `bending_filter_<law>.json` | | `bending-filter` |
+
+`margins`, `bending-filter`, `montecarlo report` and `replay` pick the law's files with
+`--controller` (default `pid`). An input the command needs and the folder lacks is refused
+naming the command that makes it (`--study work has no gains_pid.json: make it with
+`lvctl design --study work``). An output that exists is replaced only with `--force`,
+except the program and linear path `design` refines in place (as the study does).
+
+**The vehicle check.** Every file a command writes (program, linear path, gains, design,
+bending filters, campaign store) records two hashes of the vehicle it was made for: the
+`config_hash` of the whole configuration and the `design_hash` of what a design depends on
+(the vehicle without its name, winds, disturbances and dispersions, its slosh and bending
+models, since a design is made on the rigid vehicle, the sizes of the sensor errors, and the
+simulation's output rate and time limit: `Vehicle.design_hash`).
+Every command compares the design hash of each input file, the built-in program and the
+shipped gains included, with its vehicle's, and refuses a file made for another vehicle in
+one line that names it and says how to make it again:
+
+```
+$ lvctl simulate --scenario gravity-turn --vehicle examples/thrust_plus5.toml
+lvctl: ConfigError: the built-in pitch program was targeted on vehicle design configuration 52e1238c881188cc, not this vehicle's ce6542459d92a303: run `lvctl target --vehicle examples/thrust_plus5.toml --out program.json` and pass --program program.json, or pass --allow-vehicle-mismatch to use it off-design
+```
+
+So a windy, noisier, flexible or dispersed variant of a vehicle flies its gains, and a vehicle with
+5 % more thrust does not fly the built-in program without a word. `--allow-vehicle-mismatch`
+flies or analyses such a file on purpose (an off-design check) and prints the same line as a
+warning on stderr. A file recording only `config_hash` (an older launchctl) is compared on
+the whole configuration; a hand-written file without either is not checked.
 """
 
 
@@ -339,7 +392,7 @@ def cli_doc() -> str:
     out = ["# CLI reference", "", "Generated by `python scripts/gen_docs.py` from the argument parser.",
            "Usage and configuration errors print one line on stderr and exit with status 2;",
            "`--json` prints one JSON object; outputs are never overwritten without `--force`.", "",
-           EXIT_STATUS, ERRORS, size_limits(), requirements_section(),
+           EXIT_STATUS, STUDY, ERRORS, size_limits(), requirements_section(),
            "```", ap.format_help().rstrip(), "```", ""]
     sub = next(a for a in ap._actions if a.__class__.__name__ == "_SubParsersAction")
     for name, p in sub.choices.items():  # type: ignore[attr-defined]

@@ -93,9 +93,11 @@ def test_verify_fails_on_a_truncated_table(capsys, tmp_path):
     largest Mach flown (about 13.8) against the table's 0.3."""
     v = _truncated(tmp_path)
     capsys.readouterr()
-    rc = main(["verify", "--controller", "pid", "--vehicle", str(v), "--json"])
+    # the shipped gains and program were made for the whole table: flown off-design on purpose
+    rc = main(["verify", "--controller", "pid", "--vehicle", str(v), "--json", "--allow-vehicle-mismatch"])
     out, err = capsys.readouterr()
     assert rc == 1, err
+    assert "warning: the built-in pitch program was targeted on vehicle design configuration" in err
     import json
 
     doc = json.loads(out)

@@ -185,7 +185,7 @@ def test_uniform_gain_reduction_fails_lower_margin_exactly_around_max_q(path, de
     # the report says so, and where (written over a stale report: refused, then forced)
     (tmp_path / "bad").mkdir()
     (tmp_path / "bad" / "margin_report.json").write_text("{}")
-    with pytest.raises(ConfigError, match="margin_report.json' exists; pass force=True"):
+    with pytest.raises(ConfigError, match=r"margin_report.json' exists; pass --force \(force=True in Python\)"):
         write_margin_report(tmp_path / "bad", path, {"pid": bad})
     files = write_margin_report(tmp_path / "bad", path, {"pid": bad}, force=True)
     doc = json.loads(open(files["json"], encoding="utf-8").read())

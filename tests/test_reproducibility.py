@@ -267,6 +267,7 @@ def test_shipped_files_record_the_current_vehicle_hash(veh):
     for name in ("gains_pid_default.json", "gains_uir_default.json", "pitch_program_default.json"):
         doc = json.loads((DATA_DIR / name).read_text())
         assert doc.get("config_hash") == veh.config_hash(), name
+        assert doc.get("design_hash") == veh.design_hash(), name  # what launchctl.workspace checks
 
 
 def test_linear_path_records_config_hash(lin_path, veh, tmp_path):

@@ -60,8 +60,12 @@ def test_a_finished_study_replaces_its_entries_and_keeps_other_files(old_study, 
 
     monkeypatch.setattr(S, "_build_study", small)
     assert S.run_study(old_study, force=True, mc_runs=2, quiet=True) == {"new": True}
-    assert _snapshot(old_study) == {"margins/margin_report.html": b"new report", "summary.json": b'{"new": true}',
-                                    "my_notes.txt": b"the reviewer's notes"}  # the old montecarlo/ is gone
+    snap = _snapshot(old_study)
+    # the study writes the vehicle and requirements it used (a workspace for --study DIR)
+    assert snap.pop("vehicle.toml").startswith(b"# The vehicle of this study")
+    assert snap.pop("requirements.toml").startswith(b"# launchctl requirements file")
+    assert snap == {"margins/margin_report.html": b"new report", "summary.json": b'{"new": true}',
+                    "my_notes.txt": b"the reviewer's notes"}  # the old montecarlo/ is gone
     assert sorted(q.name for q in old_study.parent.iterdir()) == ["study"]
 
 
@@ -110,7 +114,7 @@ def test_the_study_takes_a_requirements_file(tmp_path, monkeypatch, capsys):
 
     seen = {}
 
-    def record(out, veh, vehicle_path, mc_runs, workers, seed, quiet, vehicle_set, reqs=None):
+    def record(out, veh, vehicle_path, mc_runs, workers, seed, quiet, vehicle_set, reqs=None, **kw):
         seen["reqs"] = reqs
         (out / "summary.json").write_text("{}")
         return {"all_pass": True, "verdicts": []}
@@ -130,3 +134,37 @@ def test_the_study_takes_a_requirements_file(tmp_path, monkeypatch, capsys):
     rc, _, err = run_cli(capsys, ["study", "--out", str(tmp_path / "s"), "--force", "--requirements", str(f)])
     assert rc == 2 and err.count("\n") == 1 and "gain_margin_min_dB must be in dB" in err, err
     assert _snapshot(tmp_path / "s") == before
+
+
+def test_the_folders_own_vehicle_and_requirements_are_the_studys(tmp_path, monkeypatch):
+    """A workspace: the folder's vehicle.toml and requirements.toml are used when none is given,
+    and a file the user put there is kept as it is; a study writes the ones it used otherwise."""
+    from launchctl.config import load_vehicle
+
+    seen = {}
+
+    def record(out, veh, vehicle_path, mc_runs, workers, seed, quiet, vehicle_set, reqs=None, **kw):
+        seen.update(veh=veh, reqs=reqs, label=kw.get("vehicle_label"))
+        (out / "summary.json").write_text("{}")
+        return {}
+
+    monkeypatch.setattr(S, "_build_study", record)
+    s = tmp_path / "s"
+    s.mkdir()
+    mine = '# my vehicle\nbase = "builtin:angara12"\n[engine]\nthrust_sl_N = 2.0e6\n'
+    (s / "vehicle.toml").write_text(mine)
+    (s / "requirements.toml").write_text("[verification.nominal]\nmax_alpha_deg = 1.5\n")
+    S.run_study(s, mc_runs=2, quiet=True)  # a folder holding only its inputs needs no --force
+    assert seen["veh"].engine.thrust_sl_N == 2.0e6 and seen["label"] == "vehicle.toml"
+    assert seen["reqs"].nominal.max_alpha_deg == 1.5
+    assert (s / "vehicle.toml").read_text() == mine  # the user's file, untouched
+    # a new folder: the study writes the vehicle it flew (the --set items applied)
+    t = tmp_path / "t"
+    S.run_study(t, mc_runs=2, quiet=True, vehicle_set=("engine.thrust_sl_N=1.95e6",))
+    assert load_vehicle(t / "vehicle.toml").config_hash() == seen["veh"].config_hash()
+    assert load_vehicle(t / "vehicle.toml").engine.thrust_sl_N == 1.95e6
+    # a study's own vehicle.toml is rewritten with new --set items; a user's is not
+    S.run_study(t, mc_runs=2, quiet=True, force=True, vehicle_set=("engine.thrust_sl_N=1.96e6",))
+    assert load_vehicle(t / "vehicle.toml").engine.thrust_sl_N == 1.96e6
+    S.run_study(s, mc_runs=2, quiet=True, force=True, vehicle_set=("engine.thrust_sl_N=1.96e6",))
+    assert seen["veh"].engine.thrust_sl_N == 1.96e6 and (s / "vehicle.toml").read_text() == mine

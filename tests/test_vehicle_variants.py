@@ -357,7 +357,7 @@ def test_hash_changes_with_a_changed_key(tmp_path, base, capsys):
     # and the check of `design` sees it: the built-in program was made for another configuration
     rc, out, err = _cli(capsys, ["design", "--controller", "pid", "--out", str(tmp_path / "g.json"),
                                  "--vehicle", str(p)])
-    assert rc == 2 and "the built-in pitch program was targeted on vehicle configuration" in err, err
+    assert rc == 2 and "the built-in pitch program was targeted on vehicle design configuration" in err, err
     assert h in err and err.count("\n") == 1
     assert not (tmp_path / "g.json").exists()
 

@@ -288,19 +288,25 @@ class CampaignSummary:
                 "mode": self.mode, "workers": self.workers, "notes": self.notes}
 
     def __str__(self) -> str:
+        from ..tables import Column, Table
+
         c = int(round(100 * self.confidence))
         lines = [f"campaign {self.name!r}: {self.n_done}/{self.n_runs} runs "
                  f"(seed {self.campaign_seed}, config {self.config_hash[:12]})",
-                 "status: " + ", ".join(f"{k} {v}" for k, v in sorted(self.status_counts.items())),
-                 f"{'requirement':<28}{'pass':>8}{'n':>8}{'fraction':>10}{f'lower {c}%':>12}"]
+                 "status: " + ", ".join(f"{k} {v}" for k, v in sorted(self.status_counts.items()))]
+        t = Table([Column("requirement"), Column("pass"), Column("n"), Column("fraction"), Column(f"lower {c}%")])
         for r in [*self.requirements.values(), self.all_requirements]:
-            lines.append(f"{r.name:<28}{r.passes:>8}{r.n:>8}{r.fraction:>10.4f}{r.lower_bound:>12.4f}")
+            t.add_row([r.name, r.passes, r.n, r.fraction, r.lower_bound])
+        lines.append(t.render())
         if self.worst:
             by = f"by {self.worst_metric} ({self.worst_direction})" if self.worst_metric else "first failing"
             lines.append(f"worst runs {by}:")
+            wt = Table([Column("run"), Column("value", align=">"), Column("status"), Column("failed"), Column("seed")],
+                       indent="  ")
             for w in self.worst:
-                lines.append(f"  run {w.index:>6}  value {w.value!r:<24} status {w.status:<12} "
-                             f"failed {','.join(w.failed) or '-'}  seed {json.dumps(w.seed)}")
+                value = w.value if isinstance(w.value, int | float | None) else repr(w.value)
+                wt.add_row([w.index, value, w.status, ",".join(w.failed) or "-", json.dumps(w.seed)])
+            lines.append(wt.render())
         lines.extend(f"note: {n}" for n in self.notes)
         return "\n".join(lines)
 
@@ -656,7 +662,7 @@ def run_campaign(run_fn: RunFn, config: Mapping[str, Any], *, n_runs: int, campa
         # ---- the store: one writer at a time (the lock is held until the store is closed)
         if path.exists() and not resume and not force:
             raise ConfigError(f"campaign store {str(path)!r} already exists "
-                              "(pass resume=True to continue it or force=True to overwrite it)")
+                              "(--resume continues it, --force overwrites it; resume=True, force=True in Python)")
         lock.acquire()
         if path.exists() and resume:
             # the whole store is checked (CampaignStore.verify): a damaged one is never resumed
@@ -680,7 +686,7 @@ def run_campaign(run_fn: RunFn, config: Mapping[str, Any], *, n_runs: int, campa
                               stacklevel=2)
         elif path.exists() and not force:
             raise ConfigError(f"campaign store {str(path)!r} already exists "
-                              "(pass resume=True to continue it or force=True to overwrite it)")
+                              "(--resume continues it, --force overwrites it; resume=True, force=True in Python)")
         else:
             store = CampaignStore.create(path, cfg, seed, n, force=force, name=name,
                                          extra_versions={"run_fn": _fn_name(run_fn)})

@@ -737,7 +737,7 @@ class CampaignStore:
             raise ConfigError(f"store path {str(p)!r} is a folder")
         if p.exists() and not force:
             raise ConfigError(f"campaign store {str(p)!r} already exists "
-                              "(resume it, or pass force=True to overwrite it)")
+                              "(--resume continues it, --force overwrites it; resume=True, force=True in Python)")
         store_name = name if name is not None else (
             config["name"] if isinstance(config.get("name"), str) and config["name"] else p.stem)
         versions = _software_versions()
@@ -777,7 +777,7 @@ class CampaignStore:
                     os.link(tmp, p)  # atomic, and never replaces a file made meanwhile
                 except FileExistsError:
                     raise ConfigError(f"campaign store {str(p)!r} already exists "
-                                      "(resume it, or pass force=True to overwrite it)") from None
+                                      "(--resume continues it, --force overwrites it; resume=True, force=True in Python)") from None
                 except OSError:  # a file system without hard links
                     if p.exists():
                         raise ConfigError(f"campaign store {str(p)!r} already exists") from None

@@ -258,7 +258,7 @@ def design_bending_filters(flex_path: Any, rigid_path: Any, schedule: Any, law: 
     order = sorted(chosen)
     meta = {"law": law, "rule": {k: getattr(rule, k) for k in ("notch_zeta_zero", "notch_zeta_pole", "dispersion",
                                                              "band", "gain_margin_dB", "phase_margin_deg")},
-            "config_hash": vehicle.config_hash(), "design_slices_t_s": [chosen[i]["t_s"] for i in order]}
+            **vehicle.hashes(), "design_slices_t_s": [chosen[i]["t_s"] for i in order]}
     rows = [{"t_s": chosen[i]["t_s"], "lowpass_ratio": chosen[i]["params"][0], "lowpass_zeta": chosen[i]["params"][1],
              "check": chosen[i]["check"].to_dict()} for i in order]
     return _filter_from([chosen[i]["t_s"] for i in order], [chosen[i]["params"] for i in order], vehicle, rule,

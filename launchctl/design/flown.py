@@ -1106,31 +1106,44 @@ _WORST_COLS = (("gain_margin_lower_dB", "GM lo dB", ".2f"), ("gain_margin_upper_
 
 
 def worst_table(fa: FlownAnalysis) -> str:
-    """The worst flown-loop margin per break point over the flight, as a text table."""
+    """The worst flown-loop margin per break point over the flight, as a text table: per
+    margin its worst value (3 significant figures, more where a failing value would look
+    equal to its limit; ``!`` below the requirement) and the slice time where it is."""
+    from ..tables import Column, Table, pair, sig
+
     w = fa.worst()
     req = fa.requirements
     lim = {"gain_margin_lower_dB": req.gain_margin_min_dB, "gain_margin_upper_dB": req.gain_margin_min_dB,
            "phase_margin_deg": req.phase_margin_min_deg, "delay_margin_s": req.delay_margin_min_s,
            "disk_margin_alpha": req.disk_alpha_min}
-    head = f"  {'break point':<11}" + "".join(f" {lab:>17}" for _, lab, _ in _WORST_COLS)
-    lines = [head, f"  {'(required)':<11}" + "".join(f" {'>= ' + format(lim[k], f):>17}" for k, _, f in _WORST_COLS)]
+    names = {"gain_margin_lower_dB": ("GM lower", "dB"), "gain_margin_upper_dB": ("GM upper", "dB"),
+             "phase_margin_deg": ("PM", "deg"), "delay_margin_s": ("DM", "s"), "disk_margin_alpha": ("disk alpha", "")}
+    keys = [k for k, _, _ in _WORST_COLS]
+    cols = [Column("break point")]
+    for k in keys:
+        cols += [Column(*names[k], align=">"), Column("at", "s")]
+    t = Table(cols, indent="  ")
+    t.add_row(["(required)", *(c for k in keys for c in (f">= {sig(lim[k], trim=True)}  ", ""))])
     for p in fa.points:
-        cells = []
-        for k, _, f in _WORST_COLS:
+        cells: list[Any] = [p]
+        for k in keys:
             v = w[p][k]
             if v.get("infinite"):
-                val, flag = "inf", ""
+                val = "inf  "
+            elif v["value"] is None:
+                val = "unstable !"
             else:
-                val = "unstable" if v["value"] is None else format(v["value"], f)
-                flag = "" if v["value"] is not None and v["value"] >= lim[k] else "!"
-            cells.append(f" {val + flag + ' @' + format(v['t_s'], '.0f') + 's':>17}")
-        lines.append(f"  {p:<11}" + "".join(cells))
+                val = pair(v["value"], lim[k])[0] + ("  " if v["value"] >= lim[k] else " !")
+            cells += [val, v["t_s"]]
+        t.add_row(cells)
+    lines = [t.render()]
     for side in ("input", "output"):
         key = f"mimo_{side}"
         if key in w:
             v = w[key]["disk_margin_alpha"]
-            lines.append(f"  simultaneous disk margin at the plant {side}: alpha {v['value']:.3f} at t = {v['t_s']:.1f} s")
-    lines.append("  (! : below the requirement; @: where the worst value is)")
+            lines.append(f"  simultaneous disk margin at the plant {side}: alpha {sig(v['value'])} at t = "
+                         f"{sig(v['t_s'])} s")
+    lines.append("  (!: below the requirement; at: the slice time of the worst value)")
     return "\n".join(lines)
 
 
@@ -1179,19 +1192,24 @@ def prediction_table(fa: FlownAnalysis, conf: Any, *, gain_tol_dB: float = 1.0,
 
 
 def prediction_text(fa: FlownAnalysis, conf: Any) -> str:
-    """:func:`prediction_table` as text."""
-    def f(v: Any, fmt: str) -> str:
-        return "-" if v is None else format(v, fmt)
+    """:func:`prediction_table` as text: the critical loop-gain factors (predicted, flown,
+    difference in dB) and the critical extra delay (predicted, flown, difference in %)."""
+    from ..tables import Column, Table, signed
 
-    lines = [f"  {'t s':>7} {'law':>4} {'ch':>2}  {'k_lo pred':>9} {'flown':>7} {'dB':>6}   {'k_hi pred':>9} {'flown':>7} "
-             f"{'dB':>6}   {'delay pred s':>12} {'flown':>7} {'err %':>6}"]
+    def err(v: Any, scale: float = 1.0) -> Any:
+        return None if v is None else signed(scale * v)
+
+    t = Table([Column("t", "s"), Column("law"), Column("ch"),
+               Column("k_lo predicted"), Column("k_lo flown"), Column("k_lo error", "dB", align=">"),
+               Column("k_hi predicted"), Column("k_hi flown"), Column("k_hi error", "dB", align=">"),
+               Column("delay predicted", "s"), Column("delay flown", "s"), Column("delay error", "%", align=">")],
+              indent="  ")
     for r in prediction_table(fa, conf):
-        de = r["d_crit_error_rel"]
-        lines.append(f"  {r['t_s']:7.2f} {r['law']:>4} {r['channel']:>2}  {f(r['k_lo_predicted'], '9.3f')} "
-                     f"{f(r['k_lo_flown'], '7.3f')} {f(r['k_lo_error_dB'], '+6.2f')}   {f(r['k_hi_predicted'], '9.2f')} "
-                     f"{f(r['k_hi_flown'], '7.2f')} {f(r['k_hi_error_dB'], '+6.2f')}   {f(r['d_crit_predicted_s'], '12.3f')} "
-                     f"{f(r['d_crit_flown_s'], '7.3f')} {f(None if de is None else 100 * de, '+6.1f')}")
-    return "\n".join(lines)
+        t.add_row([r["t_s"], r["law"], r["channel"],
+                   r["k_lo_predicted"], r["k_lo_flown"], err(r["k_lo_error_dB"]),
+                   r["k_hi_predicted"], r["k_hi_flown"], err(r["k_hi_error_dB"]),
+                   r["d_crit_predicted_s"], r["d_crit_flown_s"], err(r["d_crit_error_rel"], 100.0)])
+    return t.render()
 
 
 # ------------------------------------------------------------- linear against nonlinear

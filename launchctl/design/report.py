@@ -292,7 +292,12 @@ _json_safe = json_safe  # one sanitizer for every JSON output (launchctl.io)
 
 # ----------------------------------------------------------------------------- figures
 def _marks(path: Any) -> dict[str, float]:
-    return {lab.split(" (")[0]: float(path.slices[i].data["t_s"]) for lab, i in operating_points(path)[1:-1]}
+    """Time markers of the figures: the inner operating points ("Ma = 1", "Max q")."""
+    out: dict[str, float] = {}
+    for lab, i in operating_points(path)[1:-1]:
+        name = lab.split(" (")[0]
+        out[name[:1].upper() + name[1:]] = float(path.slices[i].data["t_s"])
+    return out
 
 
 def _margin_figures(path: Any, results: Mapping[str, DesignResult]) -> dict[str, Any]:
@@ -418,8 +423,9 @@ def _pole_figure(path: Any, results: Mapping[str, DesignResult]) -> Any:
             groups.append((f"{LAW_NAMES[law]}, channel {CHANNEL_NAMES[lp]}", np.concatenate(ts), np.concatenate(ps)))
     return plots.plot_pole_map(
         groups, ncols=3, xlim=(-3.0, 0.5), ylim=(-2.0, 2.0),
-        title="Closed-loop poles of every slice (colour: flight time), dominant region; "
-              "servo, rate-filter and delay (Pade) poles lie left of the window")
+        title="Closed-loop poles of every slice (colour: flight time; one ring per slice, the earliest largest, so "
+              "slices at the same place nest),\ndominant region; servo, rate-filter and delay (Pade) poles lie left "
+              "of the window")
 
 
 def _gain_figures(path: Any, results: Mapping[str, DesignResult]) -> dict[str, Any]:
@@ -438,7 +444,8 @@ def _gain_figures(path: Any, results: Mapping[str, DesignResult]) -> dict[str, A
                           {"color": plots.CHANNEL_COLORS[lp], "ls": "--", "lw": 0.9}) for j, lp in enumerate(LOOPS)]
             k_max = s.meta.get("k_max")
             if k_max is not None:
-                extras[names.index("k")].append((f"k_max = {k_max:g} rad (nozzle authority)", s.t_s, np.full(s.t_s.size, k_max),
+                extras[names.index("k")].append((f"limit of k: {k_max:g} rad (nozzle authority)", s.t_s,
+                                                 np.full(s.t_s.size, k_max),
                                   {"color": plots.REQUIREMENT_COLOR, "ls": "-", "lw": 1.4}))
         figs[f"gains_{law}"] = plots.plot_gain_schedule(
             s.t_s, s.gains, names, units, raw=raw, extras=extras, marks=_marks(path),
@@ -637,7 +644,8 @@ def _caption(name: str) -> str:
                        "(radius log2(1 + |L|)); the map keeps angles, the unit circle and -1, hence the "
                        "encirclement count N. The large arcs closing the contour at infinity (indentation "
                        "around the poles at s = 0) are not drawn.",
-        "gains": f"{ln}: scheduled gains vs flight time (what is flown and analysed).",
+        "gains": f"{ln}: scheduled gains vs flight time (what is flown and analysed); a parameter that is "
+                 "constant along the flight has no panel, its value is stated under the figure's title.",
     }.get(kind, name)
 
 
@@ -705,8 +713,9 @@ def _flown_requirement_figures(path: Any, flown: Mapping[str, Any]) -> dict[str,
                 v = np.array([float(getattr(sm.siso[pt], key)) for sm in fa.slices]) * scale
                 if not np.any(np.isfinite(v)) and key != "delay_margin_s" and pt.startswith("psi_ref"):
                     continue  # no roll guidance feedback: every margin infinite
-                series[pt] = (t, v)
-                styles[pt] = {"color": plots.CHANNEL_COLORS[ch], "ls": _POINT_STYLE[fam], "lw": 1.3, "marker": ""}
+                lab = plots.readable(pt)
+                series[lab] = (t, v)
+                styles[lab] = {"color": plots.CHANNEL_COLORS[ch], "ls": _POINT_STYLE[fam], "lw": 1.3, "marker": ""}
             ylab = label + (" (clipped at 1 s)" if key == "delay_margin_s" else "")
             panels.append(plots.MarginPanel(ylab, unit, series, getattr(fa.requirements, req_attr) * scale,
                                             ylim=(0.0, _FLOWN_REQ_YMAX[key])))
@@ -719,7 +728,8 @@ def _flown_requirement_figures(path: Any, flown: Mapping[str, Any]) -> dict[str,
     for law, fa in flown.items():
         sep = fa.separation()["channels"]
         for ch, d in sep.items():
-            lab = f"{LAW_NAMES[law]}, {CHANNEL_NAMES[ch]}: {d['attitude_point']} / {d['guidance_point']}"
+            lab = (f"{LAW_NAMES[law]}, {CHANNEL_NAMES[ch]}: {plots.readable(d['attitude_point'])} / "
+                   f"{plots.readable(d['guidance_point'])}")
             series[lab] = (np.array([r["t_s"] for r in d["rows"]]),
                            np.array([math.inf if r["ratio"] is None else r["ratio"] for r in d["rows"]]))
             styles[lab] = {"color": plots.CHANNEL_COLORS[ch], "ls": LAW_STYLES[law]["ls"], "lw": 1.6}
@@ -749,7 +759,7 @@ def _flown_figures(path: Any, results: Mapping[str, DesignResult], flown: Mappin
                 lp = POINT_CHANNEL[pt]
                 v = np.array([float(getattr(s.siso[pt], key)) if pt in s.siso else math.nan
                               for s in fa.slices]) * scale
-                lab = f"{LAW_NAMES[law]} flown, {pt} ({CHANNEL_NAMES[lp]})"
+                lab = f"{LAW_NAMES[law]} flown, {plots.readable(pt)} ({CHANNEL_NAMES[lp]})"
                 series[lab] = (t, v)
                 st = {"color": plots.CHANNEL_COLORS[lp], "lw": 2.0, "marker": "."}
                 st["ls"] = LAW_STYLES[law]["ls"]
@@ -1078,7 +1088,7 @@ def write_margin_report(out_dir: str | Path, path: Any, results: Mapping[str, De
     if not force:
         for p in (*files.values(), *pngs.values()):
             if p.exists():
-                raise ConfigError(f"{str(p)!r} exists; pass force=True (--force) to overwrite the report")
+                raise ConfigError(f"{str(p)!r} exists; pass --force (force=True in Python) to overwrite the report")
 
     # ---- figures (drawn first, written last)
     figures: dict[str, Any] = {}
@@ -1222,7 +1232,8 @@ def _bending_figures(bending: Mapping[str, Any]) -> dict[str, Any]:
         axes[0, 0].set_ylabel(plots.axis_label("loop gain", "dB"))
         axes[1, 0].set_ylabel(plots.axis_label("phase", "deg"))
         axes[1, 0].set_xlabel(plots.axis_label("frequency", "rad/s"))
-        axes[0, 0].set_title(f"{LAW_NAMES[law]} flown loop at zeta_cmd, max q (t = {b['t_s']:.1f} s), "
+        axes[0, 0].set_title(f"{LAW_NAMES[law]} flown loop broken at the nozzle command zeta, max q "
+                             f"(t = {b['t_s']:.1f} s), "
                              "slosh and bending on", fontsize=10)
         for a in axes[:, 0]:
             a.grid(True, which="both", alpha=0.3)

@@ -153,8 +153,11 @@ class DesignResult:
 
 
 def analyse(path, schedule: GainSchedule, req: MarginRequirements | None = None,
-            cfg: LoopConfig | None = None) -> DesignResult:
-    """Margins of a schedule at every slice and channel (gains taken at the slice time)."""
+            cfg: LoopConfig | None = None, progress: Any = None) -> DesignResult:
+    """Margins of a schedule at every slice and channel (gains taken at the slice time).
+
+    ``progress``: called as ``progress(done, total)`` after each slice (a progress bar,
+    :class:`launchctl.progress.Steps`)."""
     req = req or MarginRequirements()
     cfg = cfg or LoopConfig()
     margins: dict[tuple[int, str], Any] = {}
@@ -166,6 +169,8 @@ def analyse(path, schedule: GainSchedule, req: MarginRequirements | None = None,
             m = loop_margins(L, OMEGA_GRID)
             margins[i, lp] = m
             passes[i, lp] = req.check(m)
+        if progress is not None:
+            progress(i + 1, len(path.slices))
     return DesignResult(schedule, margins, passes, req, cfg)
 
 
@@ -184,12 +189,23 @@ def _nozzle_value(path: Any, key: str, given: float | None) -> float:
     return v
 
 
+def _offset(progress: Any, n: int) -> Any:
+    """``progress`` of the second half of a design (the analysis after the ``n`` slices
+    designed): ``(done, total)`` of the analysis reported as ``(n + done, n + total)``."""
+    if progress is None:
+        return None
+    return lambda done, total: progress(n + done, n + total)
+
+
 def design_pid(path, req: MarginRequirements | None = None, cfg: LoopConfig | None = None,
-               rule: PIDDesignRule | None = None, servo_bandwidth_rad_s: float | None = None) -> DesignResult:
+               rule: PIDDesignRule | None = None, servo_bandwidth_rad_s: float | None = None,
+               progress: Any = None) -> DesignResult:
     """Loop-shaped PID schedule over the path, smoothed, then analysed.
 
     ``servo_bandwidth_rad_s`` (rad/s) defaults to the vehicle's, as recorded in the path by
-    :func:`launchctl.linearize.linearize_path`.
+    :func:`launchctl.linearize.linearize_path`. ``progress``: called as
+    ``progress(done, total)`` with ``total = 2 n`` for ``n`` slices: after each slice
+    designed (1 to n), then after each slice of the smoothed schedule analysed (n + 1 to 2 n).
     """
     servo_bandwidth_rad_s = _nozzle_value(path, "servo_bandwidth_rad_s", servo_bandwidth_rad_s)
     req = req or MarginRequirements()
@@ -197,13 +213,16 @@ def design_pid(path, req: MarginRequirements | None = None, cfg: LoopConfig | No
     rule = rule or PIDDesignRule()
     t = np.array([s.data["t_s"] for s in path.slices])
     g = np.empty((3, 4, len(t)))
+    n = len(t)
     for i, sl in enumerate(path.slices):
         for lp_i, lp in enumerate(LOOPS):
             g[lp_i, :, i], _ = design_pid_slice(sl, lp, rule, req, cfg, servo_bandwidth_rad_s)
+        if progress is not None:
+            progress(i + 1, 2 * n)
     gs = smooth_schedule(t, g, keep=(3,))  # the rate filter's time constant is not smoothed
     sched = GainSchedule(t, gs, "pid", meta={"rule": rule.__dict__, "loop": cfg.__dict__,
                                              "config_hash": path.meta.get("config_hash")})
-    res = analyse(path, sched, req, cfg)
+    res = analyse(path, sched, req, cfg, progress=_offset(progress, n))
     res.info["raw_gains"] = g
     return res
 
@@ -241,12 +260,13 @@ def uir_gain_bound(sl, loop: str, k0: float, k1: float, kd: float, *, alpha_max_
 
 def design_uir(path, req: MarginRequirements | None = None, cfg: LoopConfig | None = None,
                rule: PIDDesignRule | None = None, servo_bandwidth_rad_s: float | None = None,
-               k_max: float | None = None) -> DesignResult:
+               k_max: float | None = None, progress: Any = None) -> DesignResult:
     """UIR schedule: sliding surface from loop shaping, k from the mismatch bound.
 
     ``servo_bandwidth_rad_s`` (rad/s) and the switching-gain cap ``k_max`` (rad, the
     nozzle limit) default to the vehicle's, as recorded in the path by
-    :func:`launchctl.linearize.linearize_path`.
+    :func:`launchctl.linearize.linearize_path`. ``progress``: as :func:`design_pid`'s
+    (``2 n`` steps: the slices designed, then analysed).
     """
     from ..control import uir_from_pid
 
@@ -276,6 +296,8 @@ def design_uir(path, req: MarginRequirements | None = None, cfg: LoopConfig | No
             bounds[lp_i, i] = kb
             k = min(k_max, 1.5 * kb)
             g[lp_i, :, i] = (k0, k1, k, k / kd)
+        if progress is not None:
+            progress(i + 1, 2 * len(t))
     # smooth the surface and kd = k/mu; keep k from the bound
     gs = g.copy()
     kd_s = smooth_schedule(t, (g[:, 2, :] / g[:, 3, :])[:, None, :])[:, 0, :]
@@ -284,7 +306,7 @@ def design_uir(path, req: MarginRequirements | None = None, cfg: LoopConfig | No
     sched = GainSchedule(t, gs, "uir", meta={"rule": rule.__dict__, "loop": cfg.__dict__,
                                               "k_bound": bounds.tolist(), "k_max": k_max,
                                               "config_hash": path.meta.get("config_hash")})
-    res = analyse(path, sched, req, cfg)
+    res = analyse(path, sched, req, cfg, progress=_offset(progress, len(t)))
     res.info["k_bound"] = bounds
     res.info["k_bound_exceeds_authority"] = bool(np.any(bounds > k_max))
     return res

@@ -316,7 +316,8 @@ CHECK_CHUNK = 5
 def _check_candidate(p2: Any, schedules: dict[str, Any], req: MarginRequirements, cfg: FlownLoopConfig,
                      ch: str, value: float, order: list[int], ratio_min: float,
                      pool: Any = None, serial_all_laws: bool = False, keep: bool = False,
-                     tail: Callable[[], None] | None = None) -> list[dict[str, Any]]:
+                     tail: Callable[[], None] | None = None,
+                     on_checked: Callable[[int], None] | None = None) -> list[dict[str, Any]]:
     """Every law's check of one guidance candidate, slice by slice in ``order``; one row per law.
 
     Serial (``pool`` None): law after law, each stopping at its first failing slice, and
@@ -330,7 +331,9 @@ def _check_candidate(p2: Any, schedules: dict[str, Any], req: MarginRequirements
     gets ``"pass": None`` and ``"complete": False``. ``tail`` (parallel only) is called once,
     when a worker is free, every check job has been handed out and none has failed: it may
     give the pool a speculative job (the next search's first candidate, which is needed
-    when this candidate passes: :func:`design_flight_control`).
+    when this candidate passes: :func:`design_flight_control`). ``on_checked(k)`` (the
+    progress) is called with the number of slices checked by each law's check, or each
+    job, as it ends.
     """
     laws = list(schedules)
     if pool is None:
@@ -338,6 +341,8 @@ def _check_candidate(p2: Any, schedules: dict[str, Any], req: MarginRequirements
         for law in laws:
             rows.append(_check_law(p2, law, schedules[law], req, cfg, ch, value, order, ratio_min, keep))
             rows[-1]["complete"] = True
+            if on_checked is not None:
+                on_checked(rows[-1]["slices_checked"])
             if not rows[-1]["pass"] and not serial_all_laws:
                 break
         return rows
@@ -367,6 +372,8 @@ def _check_candidate(p2: Any, schedules: dict[str, Any], req: MarginRequirements
         for fut in fin:
             ci, law = running.pop(fut)
             done[ci, law] = fut.result()
+            if on_checked is not None:
+                on_checked(done[ci, law]["slices_checked"])
             if not done[ci, law]["pass"]:
                 stop = min(stop, ci)
         for fut in [f for f, (ci, _) in running.items() if ci > stop]:
@@ -434,13 +441,14 @@ def _try_gain(path: Any, vehicle: Any, program: Any, ch: str, value: float, sche
               req: MarginRequirements, cfg: FlownLoopConfig, rule: GuidanceDesignRule,
               pool: Any = None, keep: bool = False,
               relinearized: dict[Any, Any] | None = None,
-              tail: Callable[[], None] | None = None) -> tuple[Any, list[dict[str, Any]], Any]:
+              tail: Callable[[], None] | None = None,
+              on_checked: Callable[[int], None] | None = None) -> tuple[Any, list[dict[str, Any]], Any]:
     """Check one candidate value of a guidance gain: ``(program or None, search rows, kept)``;
     ``kept`` (with ``keep``, for a passing candidate) is ``(path, {law: margins})``, the
     relinearized path and the margins computed on it (:func:`_check_law`). ``relinearized``
     maps programs to their relinearized paths already computed (a pure function of the
     program: :func:`launchctl.linearize.relinearize_guidance`); a value may also be a
-    future of it (a worker's speculative relinearization). ``tail``: see
+    future of it (a worker's speculative relinearization). ``tail``, ``on_checked``: see
     :func:`_check_candidate`."""
     from ..linearize import relinearize_guidance
 
@@ -455,7 +463,7 @@ def _try_gain(path: Any, vehicle: Any, program: Any, ch: str, value: float, sche
     # guidance's gains and the cross-range integral's grow toward burnout: last slices first
     order = _slice_order(p2) if ch not in ("terminal", "y_integral") else list(range(len(p2.slices)))[::-1]
     rows = _check_candidate(p2, schedules, req, cfg, ch, value, order, rule.separation_ratio, pool, keep=keep,
-                            tail=tail)
+                            tail=tail, on_checked=on_checked)
     ok_all = all(r["pass"] is True for r in rows) and len(rows) == len(schedules)
     kept = None
     if keep:  # the margins leave the rows (the search table); a passing candidate keeps them
@@ -467,7 +475,8 @@ def _try_gain(path: Any, vehicle: Any, program: Any, ch: str, value: float, sche
 
 def _schedule_crossrange(path: Any, vehicle: Any, program: Any, schedules: dict[str, Any],
                          req: MarginRequirements, cfg: FlownLoopConfig, rule: GuidanceDesignRule,
-                         pool: Any = None) -> tuple[Any, list[dict[str, Any]]]:
+                         pool: Any = None, on_checked: Callable[[int], None] | None = None,
+                         on_candidate: Callable[[str], None] | None = None) -> tuple[Any, list[dict[str, Any]]]:
     """The cross-range steering scheduled along the flight (``rule.crossrange_schedule``).
 
     Each rung of the ladder above the program's constant frequency ``w0`` is checked with
@@ -475,7 +484,9 @@ def _schedule_crossrange(path: Any, vehicle: Any, program: Any, schedules: dict[
     stopping at the first failing slice: the rung may fly from the next slice on. The
     schedule holds ``w0`` up to the first such time, then ramps to each rung over
     ``rule.crossrange_schedule_blend_s`` from its time (never earlier than the end of the
-    previous ramp), in at most :data:`launchctl.core.fcs.GT_XR_MAX` rows.
+    previous ramp), in at most :data:`launchctl.core.fcs.GT_XR_MAX` rows. ``on_checked``
+    and ``on_candidate`` (the progress): see :func:`_check_candidate`, and called with each
+    rung's name before it is checked.
     """
     from ..core import fcs
     from ..linearize import relinearize_guidance
@@ -489,10 +500,12 @@ def _schedule_crossrange(path: Any, vehicle: Any, program: Any, schedules: dict[
     search: list[dict[str, Any]] = []
     t_ready = -math.inf
     for w in sorted(set(float(v) for v in rule.crossrange_ladder_rad_s if v > w0)):
+        if on_candidate is not None:
+            on_candidate(f"crossrange schedule {w:g} rad/s")
         p2 = relinearize_guidance(path, vehicle, replace(program, crossrange_omega_rad_s=w))
         # the latest failing slice over the laws: in parallel it lies in the first failing chunk
         rows = _check_candidate(p2, schedules, reqa, cfg, "y", w, order, rule.separation_ratio, pool,
-                                serial_all_laws=True)
+                                serial_all_laws=True, on_checked=on_checked)
         t_fail = -math.inf
         for r in rows:
             r["channel"] = "y_schedule"
@@ -522,10 +535,87 @@ def _schedule_crossrange(path: Any, vehicle: Any, program: Any, schedules: dict[
     return prog, search
 
 
+def design_law(law: str, path: Any, req: MarginRequirements | None = None, loop_config: LoopConfig | None = None,
+               rule: Any = None, *, servo_bandwidth_rad_s: float | None = None,
+               max_deflection_rad: float | None = None, progress: Any = None) -> DesignResult:
+    """The registered law ``law``'s own design rule (:meth:`launchctl.laws.ControlLaw.design`),
+    with its progress: ``progress(done, total)`` in steps (the built-in laws: ``2 n`` for
+    ``n`` slices, each slice designed, then analysed). A law whose ``design`` takes no
+    ``progress`` (a plug-in) is designed without it, and its steps (``2 n``) are reported
+    when it is done. The progress changes nothing in the design."""
+    import inspect
+
+    obj = get_law(law)
+    kw: dict[str, Any] = {"servo_bandwidth_rad_s": servo_bandwidth_rad_s, "max_deflection_rad": max_deflection_rad}
+    if progress is None:
+        return obj.design(path, req, loop_config, rule, **kw)
+    try:
+        params = list(inspect.signature(obj.design).parameters.values())
+    except (TypeError, ValueError):
+        params = []
+    takes = any(p.name == "progress" or p.kind is inspect.Parameter.VAR_KEYWORD for p in params)
+    if takes:
+        return obj.design(path, req, loop_config, rule, progress=progress, **kw)
+    res = obj.design(path, req, loop_config, rule, **kw)
+    progress(2 * len(path.slices), 2 * len(path.slices))
+    return res
+
+
+#: In a worker of a pool made with a step counter (:func:`_law_pool`): the shared counter
+#: the attitude-law designs add their steps to (the parent reads it for the progress).
+_WORKER_STEPS: Any = None
+
+
+def _pool_worker_init(counter: Any = None) -> None:
+    """A design worker's initializer: :func:`launchctl.design.blas.worker_init`, and the
+    shared step counter of the progress (None: no progress)."""
+    global _WORKER_STEPS
+    from .blas import worker_init
+
+    worker_init()
+    _WORKER_STEPS = counter
+
+
+def _shared_steps(counter: Any) -> Callable[[int, int], None]:
+    """A law design's ``progress(done, total)`` that adds its new steps to ``counter``."""
+    last = [0]
+
+    def add(done: int, total: int) -> None:
+        with counter.get_lock():
+            counter.value += int(done) - last[0]
+        last[0] = int(done)
+
+    return add
+
+
+def _step_counter() -> Any:
+    """A step counter the forked design workers share (None where there is no fork)."""
+    import multiprocessing
+
+    if "fork" not in multiprocessing.get_all_start_methods():
+        return None
+    return multiprocessing.get_context("fork").Value("q", 0)
+
+
+def _watch_steps(futs: list[Any], counter: Any, report: Callable[[int], None], every_s: float = 0.25) -> None:
+    """Until the futures ``futs`` are done: ``report(counter's value)`` every ``every_s``."""
+    from concurrent.futures import wait
+
+    pending = set(futs)
+    while pending:
+        _, pending = wait(pending, timeout=every_s)
+        if counter is not None:
+            report(int(counter.value))
+
+
 def _design_law(law: str, path: Any, req: MarginRequirements, lcfg: LoopConfig, rule: Any,
-                bw: float, k_max: float) -> DesignResult:
-    """The registered law's own design rule (:meth:`launchctl.laws.ControlLaw.design`)."""
-    return get_law(law).design(path, req, lcfg, rule, servo_bandwidth_rad_s=bw, max_deflection_rad=k_max)
+                bw: float, k_max: float, progress: Any = None) -> DesignResult:
+    """The registered law's own design rule (:func:`design_law`); in a worker of a pool with
+    a step counter, its steps are added to the counter."""
+    if progress is None and _WORKER_STEPS is not None:
+        progress = _shared_steps(_WORKER_STEPS)
+    return design_law(law, path, req, lcfg, rule, servo_bandwidth_rad_s=bw, max_deflection_rad=k_max,
+                      progress=progress)
 
 
 def _relief_responses(p0: Any, p1: Any, law: str, sched: Any, cfg: FlownLoopConfig,
@@ -538,8 +628,18 @@ def _relief_responses(p0: Any, p1: Any, law: str, sched: Any, cfg: FlownLoopConf
 
 
 def _final_check(path: Any, sched: Any, req: MarginRequirements, cfg: FlownLoopConfig,
-                 precomputed: dict[int, dict[str, Any]] | None = None) -> FlownAnalysis:
-    return analyse_flown(path, sched, req, cfg, mimo=False, points=tuple(ALL_POINTS), precomputed=precomputed)
+                 precomputed: dict[int, dict[str, Any]] | None = None,
+                 on_slice: Callable[[], None] | None = None) -> FlownAnalysis:
+    """:func:`launchctl.design.flown.analyse_flown` of every break point (single-loop margins);
+    ``on_slice`` (the progress): called after each slice, the slices then analysed one by one
+    (:func:`launchctl.design.flown.flown_slices`, the same per-slice results)."""
+    if on_slice is None:
+        return analyse_flown(path, sched, req, cfg, mimo=False, points=tuple(ALL_POINTS), precomputed=precomputed)
+    rows = []
+    for i in range(len(path.slices)):
+        rows += _final_chunk(path, sched, cfg, [i], precomputed)
+        on_slice()
+    return FlownAnalysis(sched.law, rows, req, cfg, dict(path.meta or {}))
 
 
 def _final_chunk(path: Any, sched: Any, cfg: FlownLoopConfig, idx: list[int],
@@ -554,14 +654,22 @@ FINAL_CHUNK = 10
 
 
 def _final_check_parallel(pool: Any, path: Any, schedules: dict[str, Any], req: MarginRequirements,
-                          cfg: FlownLoopConfig, pre: dict[str, Any]) -> dict[str, FlownAnalysis]:
+                          cfg: FlownLoopConfig, pre: dict[str, Any],
+                          on_slices: Callable[[int], None] | None = None) -> dict[str, FlownAnalysis]:
     """:func:`_final_check` of every law, cut into chunks of :data:`FINAL_CHUNK` slices that
     the workers share (the laws take unequal times: one job per law left a worker idle);
-    the same per-slice results, assembled in slice order."""
+    the same per-slice results, assembled in slice order. ``on_slices(k)`` (the progress):
+    called with each chunk's number of slices as it ends."""
     n = len(path.slices)
     chunks = [list(range(i, min(n, i + FINAL_CHUNK))) for i in range(0, n, FINAL_CHUNK)]
     futs = {(law, k): pool.submit(_final_chunk, path, sched, cfg, c, pre[law])
             for law, sched in schedules.items() for k, c in enumerate(chunks)}
+    if on_slices is not None:
+        from concurrent.futures import as_completed
+
+        size = {f: len(chunks[k]) for (_, k), f in futs.items()}
+        for f in as_completed(list(futs.values())):
+            on_slices(size[f])
     out = {}
     for law, sched in schedules.items():
         rows = [sm for k in range(len(chunks)) for sm in futs[law, k].result()]
@@ -569,20 +677,19 @@ def _final_check_parallel(pool: Any, path: Any, schedules: dict[str, Any], req: 
     return out
 
 
-def _law_pool(workers: int) -> Any:
+def _law_pool(workers: int, counter: Any = None) -> Any:
     """A process pool for the per-law work (fork: the workers inherit the compiled code and
-    the imports, so they start in milliseconds), or None to run serially."""
+    the imports, so they start in milliseconds), or None to run serially. ``counter`` (a
+    shared integer, the progress): the workers' attitude-law designs add their steps to it."""
     import multiprocessing
 
     if workers <= 1 or "fork" not in multiprocessing.get_all_start_methods():
         return None
     from concurrent.futures import ProcessPoolExecutor
 
-    from .blas import worker_init
-
     # one OpenBLAS thread per worker (launchctl.design.blas: 18.5 s against 15.1 s measured)
     return ProcessPoolExecutor(min(int(workers), 2), mp_context=multiprocessing.get_context("fork"),
-                               initializer=worker_init)
+                               initializer=_pool_worker_init, initargs=(counter,))
 
 
 def _frozen_altitude(sl: Any) -> Any:
@@ -675,7 +782,7 @@ def design_flight_control(vehicle: Any, path: Any, program: Any, *, req: MarginR
                           uir_rule: PIDDesignRule | None = None, rule: GuidanceDesignRule | None = None,
                           flown_config: FlownLoopConfig | None = None, workers: int = 2,
                           laws: Sequence[str] = ("pid", "uir"),
-                          law_rules: dict[str, Any] | None = None) -> FlightControlDesign:
+                          law_rules: dict[str, Any] | None = None, progress: Any = None) -> FlightControlDesign:
     """Design the attitude schedules of ``laws`` and the guidance gains together (module
     docstring).
 
@@ -700,6 +807,14 @@ def design_flight_control(vehicle: Any, path: Any, program: Any, *, req: MarginR
         process). The schedules, the guidance gains and the final check do not depend on it;
         the search table does a little (in parallel the second law's check of a candidate the
         first law already rejected is recorded too).
+    progress : callable, optional
+        ``progress(phase, unit, done, total, note)`` as the design goes
+        (:class:`launchctl.progress.Phases`; ``total`` None: not known in advance), in three
+        phases: ``"attitude laws PID+UIR"`` (the laws' designs, in slices: a slice counts
+        half when designed, whole when analysed on the smoothed schedule), ``"guidance
+        search"`` (the slices checked over the candidates, not known in advance; ``note``
+        names the candidate under test; it ends with a call with ``done == total``) and
+        ``"final check"`` (the slices analysed, every law). The design does not depend on it.
     """
     from ..linearize import relinearize_guidance
 
@@ -721,7 +836,12 @@ def design_flight_control(vehicle: Any, path: Any, program: Any, *, req: MarginR
     for name in names:
         get_law(name)  # an unknown law is a ConfigError naming the registered ones
     rules: dict[str, Any] = {"pid": pid_rule, "uir": uir_rule, **(law_rules or {})}
-    pool = _law_pool(workers)
+    # the progress of the attitude laws designed in the workers: a shared step counter
+    counter = _step_counter() if progress is not None and workers > 1 else None
+    pool = _law_pool(workers, counter)
+    n_sl = len(path.slices)
+    att_phase = "attitude laws " + "+".join(get_law(n).title or n for n in names)
+    att_total = len(names) * n_sl
     # the cross-range loop is the design's own: the steering frequency is searched with
     # the integral off and no schedule (whatever the given program holds), then the
     # schedule, then the integral on the scheduled loop
@@ -729,15 +849,28 @@ def design_flight_control(vehicle: Any, path: Any, program: Any, *, req: MarginR
                    crossrange_integral_rad_per_m_s=0.0)
     relinearized: dict[Any, Any] = {}
     try:
+        if progress is not None:
+            progress(att_phase, "slices", 0, att_total)
         if pool is not None:
             futs = {law: pool.submit(_design_law, law, path, req, lcfg, rules.get(law), bw, kmax) for law in names}
             # while the workers design the attitude laws: the guidance search's first
             # candidate (it does not depend on them), flown and relinearized here
             first = replace(prog, **{CHANNEL_GAIN["y"]: max(float(x) for x in rule.crossrange_ladder_rad_s)})
             relinearized[first] = relinearize_guidance(path, vehicle, first)
+            if progress is not None:
+                _watch_steps(list(futs.values()), counter,
+                             lambda k: progress(att_phase, "slices", min(k // 2, att_total), att_total))
             attitude = {law: f.result() for law, f in futs.items()}
         else:
-            attitude = {law: _design_law(law, path, req, lcfg, rules.get(law), bw, kmax) for law in names}
+            attitude = {}
+            for j, law in enumerate(names):
+                steps = None
+                if progress is not None:
+                    def steps(done: int, total: int, base: int = 2 * j * n_sl) -> None:
+                        progress(att_phase, "slices", min((base + int(done)) // 2, att_total), att_total)
+                attitude[law] = _design_law(law, path, req, lcfg, rules.get(law), bw, kmax, progress=steps)
+        if progress is not None:
+            progress(att_phase, "slices", att_total, att_total)
         timings["attitude_laws"] = time.perf_counter() - t0
         schedules = {law: res.schedule for law, res in attitude.items()}
 
@@ -749,6 +882,16 @@ def design_flight_control(vehicle: Any, path: Any, program: Any, *, req: MarginR
             searches.append(("terminal", rule.terminal_freeze_ladder_s, False))
         searches.append(("x", rule.path_gain_ladder, True))
         reuse = None  # the last search's passing candidate: (its path, margins per law)
+        on_checked = on_candidate = None
+        checks, note = [0], [""]  # slices checked so far, the candidate under test
+        if progress is not None:
+            def on_checked(k: int) -> None:
+                checks[0] += int(k)
+                progress("guidance search", "slice checks", checks[0], None, note[0])
+
+            def on_candidate(text: str) -> None:
+                note[0] = text
+                progress("guidance search", "slice checks", checks[0], None, text)
         for k_s, (ch, ladder, largest_first) in enumerate(searches):
             chosen = None
             last = k_s == len(searches) - 1  # its passing candidate's margins serve the final check
@@ -764,8 +907,10 @@ def design_flight_control(vehicle: Any, path: Any, program: Any, *, req: MarginR
 
                     def tail(spec: Any = spec) -> None:
                         relinearized[spec] = pool.submit(_relinearize_job, path, vehicle, spec)
+                if on_candidate is not None:
+                    on_candidate(f"{CHANNEL_GAIN[ch]} {v:g}")
                 cand, rows, kept = _try_gain(path, vehicle, prog, ch, v, schedules, req, cfg, rule, pool, keep=last,
-                                             relinearized=relinearized, tail=tail)
+                                             relinearized=relinearized, tail=tail, on_checked=on_checked)
                 if kept is not None:
                     reuse = kept
                 search += rows
@@ -778,8 +923,11 @@ def design_flight_control(vehicle: Any, path: Any, program: Any, *, req: MarginR
                 chosen = replace(prog, **{CHANNEL_GAIN[ch]: float(min(ladder) if largest_first else max(ladder))})
             prog = chosen
             if ch == "y" and rule.crossrange_schedule:
-                prog, rows = _schedule_crossrange(path, vehicle, prog, schedules, req, cfg, rule, pool)
+                prog, rows = _schedule_crossrange(path, vehicle, prog, schedules, req, cfg, rule, pool,
+                                                  on_checked=on_checked, on_candidate=on_candidate)
                 search += rows
+        if progress is not None:  # the search's end: its last line, with its own time
+            progress("guidance search", "slice checks", checks[0], checks[0], note[0])
         timings["guidance_gains"] = time.perf_counter() - t1
 
         t2 = time.perf_counter()
@@ -828,10 +976,21 @@ def design_flight_control(vehicle: Any, path: Any, program: Any, *, req: MarginR
         if reuse is not None and _reusable(final_path, reuse[0]):
             pre = {law: reuse[1].get(law) for law in schedules}
         n_reused = sum(len(m) for v in pre.values() if v for m in v.values())
+        on_slices = None
+        if progress is not None:
+            f_total = len(schedules) * len(final_path.slices)
+            f_done = [0]
+
+            def on_slices(k: int) -> None:
+                f_done[0] += int(k)
+                progress("final check", "slices", f_done[0], f_total)
+            progress("final check", "slices", 0, f_total)
         if pool is not None:
-            flown = _final_check_parallel(pool, final_path, schedules, req, cfg, pre)
+            flown = _final_check_parallel(pool, final_path, schedules, req, cfg, pre, on_slices=on_slices)
         else:
-            flown = {law: _final_check(final_path, sched, req, cfg, pre[law]) for law, sched in schedules.items()}
+            flown = {law: _final_check(final_path, sched, req, cfg, pre[law],
+                                       on_slice=None if on_slices is None else (lambda: on_slices(1)))
+                     for law, sched in schedules.items()}
         timings["final_check"] = time.perf_counter() - t3
     finally:
         if pool is not None:
@@ -854,23 +1013,24 @@ def save_design(design: FlightControlDesign, out: Any, *, vehicle: Any, command:
     from .synthesis import worst_margins
 
     ch = vehicle.config_hash()
+    hashes = vehicle.hashes()
     summ = design.summary()
 
     def build(tmp: Path) -> None:
         for law, res in design.attitude.items():
             fa = design.flown[law]
             save_gains(res.schedule, tmp / f"gains_{law}.json",
-                       extra={"config_hash": ch, "requirements": res.requirements.to_dict(),
+                       extra={**hashes, "requirements": res.requirements.to_dict(),
                               "delay_s": res.loop_config.delay_s, "all_pass": fa.all_pass,
                               "verdict_from": "flown", "alone_all_pass": res.all_pass,
                               "worst_margins": worst_margins(design.path, res),
                               "flown_worst": summ["laws"][law]["worst"],
                               "guidance_gains": design.guidance_gains(), "command": command})
         design.program.save(tmp / "program.json",
-                            extra={"config_hash": ch, "designed_by": "launchctl.design.system.design_flight_control",
+                            extra={**hashes, "designed_by": "launchctl.design.system.design_flight_control",
                                    "guidance_gains": design.guidance_gains(),
                                    "separation_ratio": design.rule.separation_ratio, "command": command})
-        design.path.save(tmp / "linear_path.npz", extra={"config_hash": ch})
+        design.path.save(tmp / "linear_path.npz", extra=hashes)
         atomic_write_text(tmp / "design.json",
                           json.dumps(json_safe({"kind": "launchctl.design", "version": 1, "config_hash": ch,
                                                 "command": command, **summ}), indent=2, allow_nan=False) + "\n")
@@ -879,7 +1039,7 @@ def save_design(design: FlightControlDesign, out: Any, *, vehicle: Any, command:
 
 
 def design_to_fixed_point(vehicle: Any, program: Any, *, path: Any = None, rounds: int = 4,
-                          **kw: Any) -> FlightControlDesign:
+                          progress: Any = None, **kw: Any) -> FlightControlDesign:
     """:func:`design_flight_control` repeated on the designed program's own linear path.
 
     The designed guidance gains move the nominal flight slightly when the terminal
@@ -887,7 +1047,10 @@ def design_to_fixed_point(vehicle: Any, program: Any, *, path: Any = None, round
     is linearized again on the designed program and the design repeated until the program
     no longer changes (the ladders are discrete: usually the second round). The result's
     schedules are then exactly what the design gives on its own program's path.
-    ``path``: the linear path of ``program`` if already computed.
+    ``path``: the linear path of ``program`` if already computed. ``progress``: as
+    :func:`design_flight_control`'s, each phase named after its round (``"round 1 guidance
+    search"``), with the rounds' linearizations (``"round 2 linearize"``, in slices); e.g.
+    :class:`launchctl.progress.Phases`. The design does not depend on it.
 
     Raises
     ------
@@ -900,12 +1063,19 @@ def design_to_fixed_point(vehicle: Any, program: Any, *, path: Any = None, round
 
     prog = program
     p = path
-    for _ in range(rounds):
+    for k in range(rounds):
+        tag = f"round {k + 1} "
+        rp = None
+        if progress is not None:
+            def rp(phase: str, unit: str, done: int, total: int | None = None, note: str = "",
+                   tag: str = tag) -> None:
+                progress(tag + phase, unit, done, total, note)
         if p is None:
-            p = linearize_path(vehicle, program=prog)
+            p = linearize_path(vehicle, program=prog,
+                               progress=None if rp is None else (lambda d, n, rp=rp: rp("linearize", "slices", d, n)))
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            d = design_flight_control(vehicle, p, prog, **kw)
+            d = design_flight_control(vehicle, p, prog, progress=rp, **kw)
         if d.program == prog:
             return d
         prog, p = d.program, None

@@ -142,8 +142,14 @@ class ControlLaw:
         return None
 
     def design(self, path: Any, req: Any = None, loop_config: Any = None, rule: Any = None, *,
-               servo_bandwidth_rad_s: float | None = None, max_deflection_rad: float | None = None) -> Any:
-        """Design a schedule on ``path``: a :class:`launchctl.design.synthesis.DesignResult`."""
+               servo_bandwidth_rad_s: float | None = None, max_deflection_rad: float | None = None,
+               progress: Any = None) -> Any:
+        """Design a schedule on ``path``: a :class:`launchctl.design.synthesis.DesignResult`.
+
+        ``progress`` (optional): called as ``progress(done, total)`` as the design goes (the
+        built-in laws: ``2 n`` steps for ``n`` slices, each slice designed then analysed);
+        a law may leave it out of its signature (:func:`launchctl.design.system.design_law`
+        then reports the law's steps when it is done)."""
         raise ConfigError(f"the {self.name} law has no design rule: give it a gain schedule")
 
     def __repr__(self) -> str:

@@ -81,11 +81,12 @@ class PIDLaw(ControlLaw):
         return PIDDesignRule()
 
     def design(self, path: Any, req: Any = None, loop_config: Any = None, rule: Any = None, *,
-               servo_bandwidth_rad_s: float | None = None, max_deflection_rad: float | None = None) -> Any:
+               servo_bandwidth_rad_s: float | None = None, max_deflection_rad: float | None = None,
+               progress: Any = None) -> Any:
         """Loop shaping (:func:`launchctl.design.synthesis.design_pid`)."""
         from ..design.synthesis import design_pid
 
-        return design_pid(path, req, loop_config, rule, servo_bandwidth_rad_s=servo_bandwidth_rad_s)
+        return design_pid(path, req, loop_config, rule, servo_bandwidth_rad_s=servo_bandwidth_rad_s, progress=progress)
 
 
 PID = register(PIDLaw())

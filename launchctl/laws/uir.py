@@ -72,12 +72,13 @@ class UIRLaw(ControlLaw):
         return PIDDesignRule(rate_filter_s=0.0)
 
     def design(self, path: Any, req: Any = None, loop_config: Any = None, rule: Any = None, *,
-               servo_bandwidth_rad_s: float | None = None, max_deflection_rad: float | None = None) -> Any:
+               servo_bandwidth_rad_s: float | None = None, max_deflection_rad: float | None = None,
+               progress: Any = None) -> Any:
         """Sliding surface and switching gain (:func:`launchctl.design.synthesis.design_uir`)."""
         from ..design.synthesis import design_uir
 
         return design_uir(path, req, loop_config, rule, servo_bandwidth_rad_s=servo_bandwidth_rad_s,
-                          k_max=max_deflection_rad)
+                          k_max=max_deflection_rad, progress=progress)
 
 
 UIR = register(UIRLaw())
