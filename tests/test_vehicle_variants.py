@@ -358,7 +358,9 @@ def test_hash_changes_with_a_changed_key(tmp_path, base, capsys):
     rc, out, err = _cli(capsys, ["design", "--controller", "pid", "--out", str(tmp_path / "g.json"),
                                  "--vehicle", str(p)])
     assert rc == 2 and "the built-in pitch program was targeted on vehicle design configuration" in err, err
-    assert h in err and err.count("\n") == 1
+    # (the check compares design hashes: the configuration without the sections that do
+    # not change a design, such as the winds and dispersions)
+    assert load_vehicle(p).design_hash() in err and err.count("\n") == 1
     assert not (tmp_path / "g.json").exists()
 
 
