@@ -626,14 +626,16 @@ def pass_fraction_rows(stats: Mapping[str, Mapping[str, Any]],
     """The cells of the pass-fraction table, ``(text, status)`` per requirement and for
     all of them together. A requirement met in every run whose goal is not shown (too
     few runs) is no failure: its lower-bound and standing cells are :data:`NOT_SHOWN`
-    (grey), not red."""
+    (grey), not red. The first cell is the requirement's label with its key in
+    parentheses (``attitude error, max (attitude_error_max)``)."""
     rows: list[list[tuple[str, bool | str | None]]] = []
     states: dict[str, bool | str] = {"shown": True, "not shown": NOT_SHOWN}
     for k in [*names, "(all requirements)"]:
         s = stats[k]
         shown = states.get(s["standing"], False)
         lb: bool | str = True if s["lower_bound"] >= GOAL else (NOT_SHOWN if shown == NOT_SHOWN else False)
-        rows.append([(k, None), (s["limit"], None), (f"{s['passes']:,}", None), (f"{s['failures']:,}", None),
+        name = k if s.get("label", k) == k else f"{s['label']} ({k})"  # readable, and the key to grep
+        rows.append([(name, None), (s["limit"], None), (f"{s['passes']:,}", None), (f"{s['failures']:,}", None),
                      (f"{s['n']:,}", None), (_pct(s["fraction"]), s["failures"] == 0),
                      (_pct(s["lower_bound"]), lb), (s["standing"], shown)])
     return rows

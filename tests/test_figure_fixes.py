@@ -6,7 +6,9 @@
 4. every slice's poles are plotted in the pole map, early ones not covered by later ones;
 5. the velocity arrows of the trajectory figure are drawn above the body-axis arrows;
 6. Monte Carlo histograms: notes above the axes (no bar covers them), integer count ticks;
-7. Monte Carlo HTML: a "not shown" cell is grey (no failure class), the verdict box agrees.
+7. Monte Carlo HTML: a "not shown" cell is grey (no failure class), the verdict box agrees,
+   and the pass-fraction table names its requirements in words;
+8. the bandwidth-separation figure without guidance break points is a note, not empty axes.
 """
 
 from __future__ import annotations
@@ -297,6 +299,8 @@ def test_not_shown_cells_are_grey_and_the_verdict_agrees():
     # 4 runs without a failure: met, but the 99 % goal not shown
     stats = _stats(4)
     rows = pass_fraction_rows(stats, ["alpha", "lift"])
+    # the first column reads as words, with the key (requirement_limits' labels)
+    assert [r[0][0] for r in rows] == ["angle of attack (alpha)", "lift", "(all requirements)"]
     html = _table(["requirement", "limit", "passed", "failed", "runs", "pass fraction", "lb", "goal"], rows, 2)
     cells = re.findall(r"<td( class=\"([^\"]*)\")?>([^<]*)</td>", html)
     for _, cls, text in cells:
@@ -320,3 +324,27 @@ def test_not_shown_cells_are_grey_and_the_verdict_agrees():
     assert 'class="fail"' in _table(["a"] * 8, [row], 2)
     # a cell without a value ("n/a") is never red
     assert 'class="na"' in _table(["a", "b"], [[("x", None), ("n/a", False)]], 1)
+
+
+def test_separation_figure_without_guidance_points_is_a_note_not_empty_axes():
+    """8. Flown margins computed at the nozzle commands only (no guidance break point): the
+    separation figure says so in words on hidden axes, instead of an empty frame."""
+    import warnings
+
+    from launchctl.config import DEFAULT_VEHICLE, load_vehicle
+    from launchctl.control import load_gains
+    from launchctl.design import flown as F
+    from launchctl.design.report import _flown_requirement_figures
+    from launchctl.guidance import default_program
+    from launchctl.linearize import linearize_path
+
+    path = linearize_path(load_vehicle(), [86.31], program=default_program())
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        fa = F.analyse_flown(path, load_gains(DEFAULT_VEHICLE.parent / "gains_pid_default.json"),
+                             points=("xi_cmd", "zeta_cmd"), mimo=False)
+    assert fa.separation()["channels"] == {}
+    fig = _flown_requirement_figures(path, {"pid": fa})["flown_separation"]
+    (ax,) = fig.axes
+    assert not ax.axison and not ax.lines
+    assert any("not analysed" in t for t in _texts(fig)), _texts(fig)

@@ -740,7 +740,11 @@ def _flown_requirement_figures(path: Any, flown: Mapping[str, Any]) -> dict[str,
             title="Bandwidth separation of the guidance loops from the attitude loops (rule: at least "
                   f"{BANDWIDTH_SEPARATION:g} at every slice)")
     else:
-        fig = plots.new_figure(1, 1, title="Bandwidth separation: the guidance break points were not analysed")[0]
+        fig, axes = plots.new_figure(1, 1, title="Bandwidth separation")
+        ax = np.atleast_1d(axes).ravel()[0]
+        ax.axis("off")  # no empty axes: a note saying why there is no curve
+        ax.text(0.5, 0.5, "The guidance break points were not analysed\n(no guidance loop in these results: "
+                "nothing to separate from)", ha="center", va="center", transform=ax.transAxes)
         figs["flown_separation"] = fig
     return figs
 
