@@ -20,6 +20,7 @@ import json
 import math
 import sys
 from collections.abc import Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, NoReturn
 
@@ -100,12 +101,30 @@ def _seed(text: str) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    """The ``lvctl`` parser: every sub-command (one helper each), then the options they share."""
     ap = _Parser(prog="lvctl", description="launchctl: design and verify the attitude control of a "
                  "thrust-vector-controlled launcher first stage (6DoF).")
     from . import __version__
 
     ap.add_argument("--version", action="version", version=f"lvctl (launchctl) {__version__}")
     sub = ap.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    _add_simulate_parser(sub)
+    _add_target_parser(sub)
+    _add_linearize_parser(sub)
+    _add_design_parser(sub)
+    _add_bending_filter_parser(sub)
+    _add_margins_parser(sub)
+    _add_verify_parser(sub)
+    _add_study_parser(sub)
+    _add_montecarlo_parser(sub)
+    _add_vehicle_set(ap)
+    _add_study_options(ap)
+    _add_global_options(ap)
+    return ap
+
+
+def _add_simulate_parser(sub: argparse._SubParsersAction[_Parser]) -> None:
+    """``lvctl simulate``: its options."""
     sp = sub.add_parser("simulate", help="fly the nonlinear 6DoF first stage once",
                         formatter_class=_Help)
     sp.add_argument("--vehicle", metavar="FILE", default=None,
@@ -133,8 +152,11 @@ def build_parser() -> argparse.ArgumentParser:
                     help="bending modes in the plant (the vehicle file's [flex], switched on; step flex.step_s)")
     sp.add_argument("--bending-filter", metavar="FILE", default=None,
                     help="bending filters on the law's commands (a JSON of analyses/bending_filter_design.py)")
-    sp.add_argument("--json", action="store_true", help="print one JSON object")
+    _add_json_option(sp)
 
+
+def _add_target_parser(sub: argparse._SubParsersAction[_Parser]) -> None:
+    """``lvctl target``: its options."""
     tp = sub.add_parser("target", help="tune the gravity-turn pitch program to a burnout target",
                         formatter_class=_Help)
     tp.add_argument("--vehicle", metavar="FILE", default=None, help="vehicle TOML file")
@@ -152,7 +174,11 @@ def build_parser() -> argparse.ArgumentParser:
     tp.add_argument("--quiet", action="store_true",
                     help="no progress on stderr (flights flown and their rate: a bar on a terminal, otherwise "
                          "a line every few seconds)")
-    tp.add_argument("--json", action="store_true", help="print one JSON object")
+    _add_json_option(tp)
+
+
+def _add_linearize_parser(sub: argparse._SubParsersAction[_Parser]) -> None:
+    """``lvctl linearize``: its options."""
     lp = sub.add_parser("linearize", help="trim and linearize along the nominal gravity turn",
                         formatter_class=_Help)
     lp.add_argument("--vehicle", metavar="FILE", default=None, help="vehicle TOML file")
@@ -164,8 +190,11 @@ def build_parser() -> argparse.ArgumentParser:
     lp.add_argument("--mat", metavar="FILE", default=None,
                     help="also write the path as a MATLAB .mat file: A, B, C, D per slice with the signal "
                          "names and units, t_s, Mach, dynamic pressure (docs/api.md)")
-    lp.add_argument("--force", action="store_true", help="overwrite --out and --mat if they exist")
-    lp.add_argument("--json", action="store_true", help="print one JSON object")
+    _add_force_json(lp, "overwrite --out and --mat if they exist")
+
+
+def _add_design_parser(sub: argparse._SubParsersAction[_Parser]) -> None:
+    """``lvctl design``: its options."""
     dp = sub.add_parser("design", help="design the PID and UIR schedules and the guidance gains on the linear "
                                        "models (the loop that flies)", formatter_class=_Help)
     dp.add_argument("--controller", choices=("both", *law_names()), default="both",
@@ -187,15 +216,14 @@ def build_parser() -> argparse.ArgumentParser:
     dp.add_argument("--requirements", metavar="FILE", default=None,
                     help=REQ_HELP + "; the design uses [margins]")
     dp.add_argument("--delay-ms", type=float, default=20.0, help="flight-computer delay in the loop, ms")
-    dp.add_argument("--force", action="store_true", help="overwrite --out and --mat if they exist")
-    dp.add_argument("--json", action="store_true", help="print one JSON object")
+    _add_force_json(dp, "overwrite --out and --mat if they exist")
 
+
+def _add_bending_filter_parser(sub: argparse._SubParsersAction[_Parser]) -> None:
+    """``lvctl bending-filter``: its options."""
     bp = sub.add_parser("bending-filter", help="design the bending filters of a gain schedule on the flexible models",
                         formatter_class=_Help)
-    bp.add_argument("--gains", metavar="GAINS", default=None,
-                    help="gains JSON (from `lvctl design`; with --study: DIR/gains_<controller>.json)")
-    bp.add_argument("--controller", choices=law_names(), default=None,
-                    help="with --study: the law whose gains are read (default: pid)")
+    _add_gains_options(bp)
     bp.add_argument("--out", metavar="FILE", default=None,
                     help="bending-filter JSON to write (with --study: DIR/bending_filter_<law>.json)")
     bp.add_argument("--vehicle", metavar="FILE", default=None,
@@ -204,15 +232,14 @@ def build_parser() -> argparse.ArgumentParser:
     bp.add_argument("--path", metavar="FILE", default=None,
                     help="rigid linear path .npz (default: linearize now); the flexible one is made at its times")
     bp.add_argument("--program", metavar="FILE", default=None, help="pitch program JSON (default: built-in)")
-    bp.add_argument("--force", action="store_true", help="overwrite --out")
-    bp.add_argument("--json", action="store_true", help="print one JSON object")
+    _add_force_json(bp, "overwrite --out")
 
+
+def _add_margins_parser(sub: argparse._SubParsersAction[_Parser]) -> None:
+    """``lvctl margins``: its options."""
     mp = sub.add_parser("margins", help="margins of a gain schedule along the flight, and the report",
                         formatter_class=_Help)
-    mp.add_argument("--gains", metavar="GAINS", default=None,
-                    help="gains JSON (from `lvctl design`; with --study: DIR/gains_<controller>.json)")
-    mp.add_argument("--controller", choices=law_names(), default=None,
-                    help="with --study: the law whose gains are read (default: pid)")
+    _add_gains_options(mp)
     mp.add_argument("--report", metavar="DIR", default=None,
                     help="write the margin report into DIR (with --study: DIR/margins)")
     mp.add_argument("--path", metavar="FILE", default=None, help="linear path .npz (default: linearize now)")
@@ -247,8 +274,11 @@ def build_parser() -> argparse.ArgumentParser:
                          "the stabilization criterion per slice and mode, in the output and the report")
     mp.add_argument("--bending-filter", metavar="FILE", default=None,
                     help="bending filters in the loop (a JSON of analyses/bending_filter_design.py)")
-    mp.add_argument("--force", action="store_true", help="overwrite files in --report")
-    mp.add_argument("--json", action="store_true", help="print one JSON object")
+    _add_force_json(mp, "overwrite files in --report")
+
+
+def _add_verify_parser(sub: argparse._SubParsersAction[_Parser]) -> None:
+    """``lvctl verify``: its options."""
     vp = sub.add_parser("verify", help="nonlinear verification on noisy sensing (and truth) with Rerun logs",
                         formatter_class=_Help)
     vp.add_argument("--controller", choices=(*law_names(), "both"), default="both", help="law(s) to verify")
@@ -266,8 +296,11 @@ def build_parser() -> argparse.ArgumentParser:
     vp.add_argument("--requirements", metavar="FILE", default=None,
                     help=REQ_HELP + "; verify uses [verification.nominal] (default: the built-in still-air set)")
     vp.add_argument("--out", metavar="FILE", default=None, help="write the JSON summary to FILE")
-    vp.add_argument("--force", action="store_true", help="overwrite existing output files")
-    vp.add_argument("--json", action="store_true", help="print one JSON object")
+    _add_force_json(vp, "overwrite existing output files")
+
+
+def _add_study_parser(sub: argparse._SubParsersAction[_Parser]) -> None:
+    """``lvctl study``: its options."""
     st = sub.add_parser("study", help="the main job: target, linearize, design, margins, verify, Monte Carlo",
                         formatter_class=_Help)
     st.add_argument("--out", "--study", dest="out", metavar="DIR", required=True,
@@ -285,11 +318,21 @@ def build_parser() -> argparse.ArgumentParser:
     st.add_argument("--quiet", action="store_true", help="no progress lines")
     st.add_argument("--json", action="store_true", help="print the summary as one JSON object")
 
+
+def _add_montecarlo_parser(sub: argparse._SubParsersAction[_Parser]) -> None:
+    """``lvctl montecarlo`` and its actions ``run``, ``report`` and ``replay``."""
     mcp = sub.add_parser("montecarlo", help="dispersed nonlinear Monte Carlo campaigns: run, report, replay",
                          description="Dispersed Monte Carlo of the verification flight (sensors and estimator in "
                          "the loop, every disturbance on, the vehicle file's [dispersions] drawn per run), "
                          "streamed into a resumable SQLite store.")
     mcs = mcp.add_subparsers(dest="mc_command", metavar="ACTION", parser_class=_Parser)
+    _add_mc_run_parser(mcs)
+    _add_mc_report_parser(mcs)
+    _add_mc_replay_parser(mcs)
+
+
+def _add_mc_run_parser(mcs: argparse._SubParsersAction[_Parser]) -> None:
+    """``lvctl montecarlo run``: its options."""
     mr = mcs.add_parser("run", help="run (or resume) a campaign into a store",
                         formatter_class=_Help)
     mr.add_argument("--runs", type=int, required=True, metavar="N",
@@ -322,13 +365,15 @@ def build_parser() -> argparse.ArgumentParser:
     mr.add_argument("--quiet", action="store_true",
                     help="no progress on stderr (runs done, rate and time left: a bar on a terminal, otherwise a "
                          "line every few seconds); the summary is still printed")
-    mr.add_argument("--json", action="store_true", help="print one JSON object")
+    _add_json_option(mr)
+
+
+def _add_mc_report_parser(mcs: argparse._SubParsersAction[_Parser]) -> None:
+    """``lvctl montecarlo report``: its options."""
     mrep = mcs.add_parser("report", help="write the HTML/JSON report of a campaign store",
                           formatter_class=_Help)
-    mrep.add_argument("store_file", metavar="FILE", nargs="?", default=None,
-                      help="campaign store (from `lvctl montecarlo run`; with --study: DIR/montecarlo/campaign_<controller>.sqlite)")
-    mrep.add_argument("--controller", choices=law_names(), default=None,
-                      help="with --study: the law whose campaign is reported (default: pid)")
+    _add_store_file(mrep, "campaign store (from `lvctl montecarlo run`; with --study: "
+                          "DIR/montecarlo/campaign_<controller>.sqlite)", "reported")
     mrep.add_argument("--out", metavar="DIR", default=None,
                       help="report folder (mc_report.html, mc_report.json and the PNG figures; with --study: DIR/montecarlo/report_<law>)")
     mrep.add_argument("--force", action="store_true", help="overwrite an existing report in DIR")
@@ -339,22 +384,45 @@ def build_parser() -> argparse.ArgumentParser:
                            "draws of run k)")
     mrep.add_argument("--tornado", action="store_true",
                       help="also the tornado charts of the margins (each parameter alone at -3/+3 sigma; ~30 s)")
-    mrep.add_argument("--json", action="store_true", help="print one JSON object")
+    _add_json_option(mrep)
+
+
+def _add_mc_replay_parser(mcs: argparse._SubParsersAction[_Parser]) -> None:
+    """``lvctl montecarlo replay``: its options."""
     mrp = mcs.add_parser("replay", help="re-run one run of a store alone and check that it is identical",
                          formatter_class=_Help)
-    mrp.add_argument("store_file", metavar="FILE", nargs="?", default=None,
-                     help="campaign store (with --study: DIR/montecarlo/campaign_<controller>.sqlite)")
-    mrp.add_argument("--controller", choices=law_names(), default=None,
-                     help="with --study: the law whose campaign is replayed (default: pid)")
+    _add_store_file(mrp, "campaign store (with --study: DIR/montecarlo/campaign_<controller>.sqlite)", "replayed")
     mrp.add_argument("--run", type=int, required=True, metavar="I",
                      help=f"run index, 0 to N-1 of the store (at most {MAX_RUN_INDEX:,})")
     mrp.add_argument("--rrd", metavar="F", default=None, help="also write a Rerun recording (.rrd) of the flight")
-    mrp.add_argument("--force", action="store_true", help="overwrite --rrd if it exists")
-    mrp.add_argument("--json", action="store_true", help="print one JSON object")
-    _add_vehicle_set(ap)
-    _add_study_options(ap)
-    _add_global_options(ap)
-    return ap
+    _add_force_json(mrp, "overwrite --rrd if it exists")
+
+
+def _add_store_file(parser: argparse.ArgumentParser, store_help: str, verb: str) -> None:
+    """The campaign store ``FILE`` (optional with ``--study``) and ``--controller``, the law
+    whose campaign is ``verb`` with ``--study``."""
+    parser.add_argument("store_file", metavar="FILE", nargs="?", default=None, help=store_help)
+    parser.add_argument("--controller", choices=law_names(), default=None,
+                        help=f"with --study: the law whose campaign is {verb} (default: pid)")
+
+
+def _add_force_json(parser: argparse.ArgumentParser, force_help: str) -> None:
+    """``--force`` (what it overwrites: ``force_help``) and ``--json``, the last options of most commands."""
+    parser.add_argument("--force", action="store_true", help=force_help)
+    _add_json_option(parser)
+
+
+def _add_json_option(parser: argparse.ArgumentParser) -> None:
+    """``--json``: the command's result as one JSON object on stdout."""
+    parser.add_argument("--json", action="store_true", help="print one JSON object")
+
+
+def _add_gains_options(parser: argparse.ArgumentParser) -> None:
+    """``--gains`` and ``--controller`` of the commands that analyse one gain schedule."""
+    parser.add_argument("--gains", metavar="GAINS", default=None,
+                        help="gains JSON (from `lvctl design`; with --study: DIR/gains_<controller>.json)")
+    parser.add_argument("--controller", choices=law_names(), default=None,
+                        help="with --study: the law whose gains are read (default: pid)")
 
 
 #: Help of ``--set`` (every command that takes ``--vehicle``; docs/vehicle-file.md, "Variants").
@@ -770,18 +838,13 @@ def _cmd_bending_filter(a: argparse.Namespace) -> int:
     return _exit(not bad)
 
 
-def _cmd_margins(a: argparse.Namespace) -> int:
-    import warnings
-
-    from .control import load_gains
+def _margins_choices(a: argparse.Namespace, path: Any) -> tuple[tuple[str, ...] | None, list[str],
+                                                                 list[float] | None]:
+    """The break points, confirmation channels and confirmation times of ``lvctl margins``,
+    checked (and ``--workers``)."""
     from .design import flown as fl
-    from .design.synthesis import analyse, margin_rows, worst_margins
     from .errors import ConfigError
-    from .io import json_safe
 
-    sched = load_gains(a.gains)
-    veh, path, req, cfg, prog = _design_inputs(a)
-    _check_made_for(a, veh, gains={sched.law: sched})
     points = None
     if a.points:
         points = tuple(p.strip() for p in a.points.split(",") if p.strip())
@@ -801,6 +864,19 @@ def _cmd_margins(a: argparse.Namespace) -> int:
                 raise ConfigError(f"--confirm-times: {t:g} s is outside the flight (0 to {t_end:.2f} s)")
     if isinstance(a.workers, bool) or a.workers < 1 or a.workers > 256:
         raise ConfigError(f"--workers must be in [1, 256], got {a.workers}")
+    return points, channels, ctimes
+
+
+def _margins_loop(a: argparse.Namespace, veh: Any, path: Any, prog: Any) -> tuple[Any, Any, Any, Any]:
+    """``(path, program, flown-loop config, bending filters)`` of ``lvctl margins``.
+
+    With ``--program`` and ``--path`` the path is re-differenced with the program's
+    guidance; an existing report without ``--force`` and a path with structural states
+    are refused.
+    """
+    from .design import flown as fl
+    from .errors import ConfigError
+
     program = None
     if a.program:
         program = prog
@@ -827,6 +903,135 @@ def _cmd_margins(a: argparse.Namespace) -> int:
 
         bfilt = BendingFilter.load(a.bending_filter)
         fcfg = _dc_replace(fcfg, bending_filter=bfilt)  # the rigid margins with the filters in the loop
+    return path, program, fcfg, bfilt
+
+
+@dataclass
+class _MarginRun:
+    """What ``lvctl margins`` computed: the inputs it analysed and every result."""
+
+    sched: Any
+    req: Any
+    label: str
+    cfg: Any  # the attitude-loop-alone design configuration
+    fcfg: Any  # the flown-loop configuration
+    res: Any  # the attitude loop alone (launchctl.design.synthesis.analyse)
+    fa: Any  # the loop that flies, or None (--view alone)
+    rows: Any
+    worst: Any
+    conf: Any  # the nonlinear confirmation, or None
+    structure: Any  # the slosh and bending check, or None
+    bfilt: Any  # the bending filters, or None
+    report: Any  # the paths of the report, or None
+
+
+def _margins_verdict(m: _MarginRun) -> tuple[bool, list[Any]]:
+    """The margin verdict (the flown loop's when analysed, else the loop alone's) and the
+    requirement rows that fail it."""
+    from .verify import alone_margin_rows, flown_margin_rows
+
+    if m.fa is not None:
+        # the verdict: every flown-loop requirement, and the bandwidth separation of the
+        # guidance loops when their break points (psi_ref, theta_ref, phi_ref) were analysed
+        sep_ok = all(c["all_ok"] for c in m.fa.separation()["channels"].values())
+        verdict_ok = m.fa.all_pass and sep_ok
+        bad_rows = flown_margin_rows(m.fa) if not verdict_ok else []
+    else:
+        verdict_ok = m.res.all_pass
+        bad_rows = [r for r in alone_margin_rows(m.worst, m.req) if not r.passed] if not verdict_ok else []
+        if not verdict_ok and not bad_rows:  # a failure that is not one of the five margins
+            from .verify import RequirementRow
+
+            bad_rows = [RequirementRow("closed_loop_stable", "a slice unstable or not confirmed", "every slice stable",
+                                       "", False, "==")]
+    return verdict_ok, bad_rows
+
+
+def _margins_summary(a: argparse.Namespace, m: _MarginRun) -> tuple[dict[str, Any], bool, list[str]]:
+    """``(JSON summary, verdict, FAIL lines)`` of ``lvctl margins``, the slosh and bending
+    criterion included."""
+    from .design import flown as fl
+    from .verify import format_row
+
+    verdict_ok, bad_rows = _margins_verdict(m)
+    bad = [format_row(r, m.label) for r in bad_rows]
+    out: dict[str, Any] = {"gains": a.gains, "law": m.sched.law, "all_pass": verdict_ok,
+                           "verdict_from": "flown" if m.fa is not None else "alone",
+                           "requirements": m.req.to_dict(), "requirement_set": m.label,
+                           "failed_requirements": bad, "report": m.report}
+    if m.fa is not None:
+        out["flown"] = m.fa.to_dict()
+    if a.view != "flown":
+        out["alone"] = {"all_pass": m.res.all_pass, "worst": m.worst, "rows": m.rows,
+                        "delay_s": m.cfg.delay_s}
+    if m.conf is not None:
+        out["confirmation"] = m.conf.to_dict()
+        if m.fa is not None:
+            out["confirmation_vs_prediction"] = fl.prediction_table(m.fa, m.conf)
+    structure, bfilt = m.structure, m.bfilt
+    if structure is not None:
+        out["structure"] = {k: v for k, v in structure.items() if k != "bode"}
+        n = len(structure["rows"])
+        ok = structure["n_pass"] == n if structure["n_pass"] is not None else structure["n_pass_unfiltered"] == n
+        if not ok:
+            verdict_ok = False
+            bad.append(f"FAIL slosh and bending criterion: {structure['n_pass'] if bfilt is not None else structure['n_pass_unfiltered']}"
+                       f" of {n} slices, required: every slice ({'with' if bfilt is not None else 'without'} "
+                       "bending filters; docs/flex.md)")
+        out["all_pass"] = verdict_ok
+        out["failed_requirements"] = bad
+    return out, verdict_ok, bad
+
+
+def _print_margins(a: argparse.Namespace, m: _MarginRun, verdict_ok: bool) -> None:
+    """The terminal output of ``lvctl margins`` (without ``--json``), up to the FAIL lines."""
+    from .design import flown as fl
+
+    fa, res, conf, structure = m.fa, m.res, m.conf, m.structure
+    law = m.sched.law.upper()
+    if fa is not None:
+        print(f"{law} schedule {a.gains}, the loop that flies (guidance and all channels closed, "
+              f"{m.fcfg.delay_s * 1e3:.0f} ms hold): {'ALL REQUIREMENTS MET' if verdict_ok else 'REQUIREMENTS NOT MET'}")
+        print(fl.worst_table(fa))
+        for ch, d in fa.separation()["channels"].items():
+            wr = d["worst"]
+            print(f"  bandwidth separation, channel {ch}: attitude / guidance crossover at least "
+                  f"{wr['ratio']:.2f} (t = {wr['t_s']:.1f} s; required >= {fl.BANDWIDTH_SEPARATION:g})"
+                  + ("" if d["all_ok"] else "  NOT MET"))
+        nfail = len(fa.failures())
+        if nfail:
+            print(f"{nfail} slice/break-point pairs fail; the JSON (--json) and the report list them")
+    if a.view != "flown":
+        print(f"attitude loop alone (each channel broken alone, reference held, {m.cfg.delay_s * 1e3:.0f} ms delay): "
+              f"{'all requirements met' if res.all_pass else 'requirements not met'}")
+        from .verify import alone_worst_table
+
+        print(alone_worst_table(m.worst, m.req))
+    if conf is not None:
+        print("nonlinear confirmation (6DoF, guidance active, gain or delay inserted at the nozzle command):")
+        print(fl.prediction_text(fa, conf) if fa is not None else conf.table())
+    if structure is not None:
+        n = len(structure["rows"])
+        print(f"slosh and bending: {structure['n_pass_unfiltered']} of {n} slices meet the criterion without bending "
+              "filters" + (f", {structure['n_pass']} of {n} with them" if m.bfilt is not None else ""))
+    if m.report:
+        print(f"report: {m.report['html']}")
+
+
+def _cmd_margins(a: argparse.Namespace) -> int:
+    """``lvctl margins``: the margins of a gain schedule along the flight (and the report)."""
+    import warnings
+
+    from .control import load_gains
+    from .design import flown as fl
+    from .design.synthesis import analyse, margin_rows, worst_margins
+    from .io import json_safe
+
+    sched = load_gains(a.gains)
+    veh, path, req, cfg, prog = _design_inputs(a)
+    _check_made_for(a, veh, gains={sched.law: sched})
+    points, channels, ctimes = _margins_choices(a, path)
+    path, program, fcfg, bfilt = _margins_loop(a, veh, path, prog)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         res = analyse(path, sched, req, cfg)
@@ -854,94 +1059,87 @@ def _cmd_margins(a: argparse.Namespace) -> int:
                                      flown={sched.law: fa} if fa is not None else None,
                                      confirmation=conf,
                                      bending={sched.law: structure} if structure is not None else None)
-    from .verify import alone_margin_rows, flown_margin_rows, format_row
-
-    label = _margin_label(req, a.requirements)
-    if fa is not None:
-        # the verdict: every flown-loop requirement, and the bandwidth separation of the
-        # guidance loops when their break points (psi_ref, theta_ref, phi_ref) were analysed
-        sep_ok = all(c["all_ok"] for c in fa.separation()["channels"].values())
-        verdict_ok = fa.all_pass and sep_ok
-        bad_rows = flown_margin_rows(fa) if not verdict_ok else []
-    else:
-        verdict_ok = res.all_pass
-        bad_rows = [r for r in alone_margin_rows(worst, req) if not r.passed] if not verdict_ok else []
-        if not verdict_ok and not bad_rows:  # a failure that is not one of the five margins
-            from .verify import RequirementRow
-
-            bad_rows = [RequirementRow("closed_loop_stable", "a slice unstable or not confirmed", "every slice stable",
-                                       "", False, "==")]
-    bad = [format_row(r, label) for r in bad_rows]
-    out: dict[str, Any] = {"gains": a.gains, "law": sched.law, "all_pass": verdict_ok,
-                           "verdict_from": "flown" if fa is not None else "alone",
-                           "requirements": req.to_dict(), "requirement_set": label,
-                           "failed_requirements": bad, "report": report}
-    if fa is not None:
-        out["flown"] = fa.to_dict()
-    if a.view != "flown":
-        out["alone"] = {"all_pass": res.all_pass, "worst": worst, "rows": rows,
-                        "delay_s": cfg.delay_s}
-    if conf is not None:
-        out["confirmation"] = conf.to_dict()
-        if fa is not None:
-            out["confirmation_vs_prediction"] = fl.prediction_table(fa, conf)
-    if structure is not None:
-        out["structure"] = {k: v for k, v in structure.items() if k != "bode"}
-        n = len(structure["rows"])
-        ok = structure["n_pass"] == n if structure["n_pass"] is not None else structure["n_pass_unfiltered"] == n
-        if not ok:
-            verdict_ok = False
-            bad.append(f"FAIL slosh and bending criterion: {structure['n_pass'] if bfilt is not None else structure['n_pass_unfiltered']}"
-                       f" of {n} slices, required: every slice ({'with' if bfilt is not None else 'without'} "
-                       "bending filters; docs/flex.md)")
-        out["all_pass"] = verdict_ok
-        out["failed_requirements"] = bad
+    m = _MarginRun(sched, req, _margin_label(req, a.requirements), cfg, fcfg, res, fa, rows, worst, conf, structure,
+                   bfilt, report)
+    out, verdict_ok, bad = _margins_summary(a, m)
     if a.json:
         print(json.dumps(json_safe(out), allow_nan=False))
         return _exit(verdict_ok)
-    law = sched.law.upper()
-    if fa is not None:
-        print(f"{law} schedule {a.gains}, the loop that flies (guidance and all channels closed, "
-              f"{fcfg.delay_s * 1e3:.0f} ms hold): {'ALL REQUIREMENTS MET' if verdict_ok else 'REQUIREMENTS NOT MET'}")
-        print(fl.worst_table(fa))
-        for ch, d in fa.separation()["channels"].items():
-            wr = d["worst"]
-            print(f"  bandwidth separation, channel {ch}: attitude / guidance crossover at least "
-                  f"{wr['ratio']:.2f} (t = {wr['t_s']:.1f} s; required >= {fl.BANDWIDTH_SEPARATION:g})"
-                  + ("" if d["all_ok"] else "  NOT MET"))
-        nfail = len(fa.failures())
-        if nfail:
-            print(f"{nfail} slice/break-point pairs fail; the JSON (--json) and the report list them")
-    if a.view != "flown":
-        print(f"attitude loop alone (each channel broken alone, reference held, {cfg.delay_s * 1e3:.0f} ms delay): "
-              f"{'all requirements met' if res.all_pass else 'requirements not met'}")
-        from .verify import alone_worst_table
-
-        print(alone_worst_table(worst, req))
-    if conf is not None:
-        print("nonlinear confirmation (6DoF, guidance active, gain or delay inserted at the nozzle command):")
-        print(fl.prediction_text(fa, conf) if fa is not None else conf.table())
-    if structure is not None:
-        n = len(structure["rows"])
-        print(f"slosh and bending: {structure['n_pass_unfiltered']} of {n} slices meet the criterion without bending "
-              "filters" + (f", {structure['n_pass']} of {n} with them" if bfilt is not None else ""))
-    if report:
-        print(f"report: {report['html']}")
+    _print_margins(a, m, verdict_ok)
     view = "the loop that flies" if fa is not None else "the attitude loop alone"
-    _verdict(bad, f"every requirement of {view} met at every slice and break point ({label})")
+    _verdict(bad, f"every requirement of {view} met at every slice and break point ({m.label})")
     return _exit(verdict_ok)
 
 
+def _verify_rrd_folder(a: argparse.Namespace, laws: Sequence[str]) -> None:
+    """Check the recordings of ``lvctl verify --rrd DIR`` (every one, before the first
+    flight) and make the folder."""
+    from .errors import ConfigError
+    from .verify import rrd_name
+
+    d = Path(a.rrd)
+    if d.exists() and not d.is_dir():
+        raise ConfigError(f"--rrd {a.rrd} exists and is not a folder")
+    for law in laws:  # every recording checked before the first flight
+        for fb in ("estimated", "truth"):
+            if (d / rrd_name(law, fb, a.seed)).exists() and not a.force:
+                raise ConfigError(f"{d / rrd_name(law, fb, a.seed)} exists; pass --force to overwrite it")
+    d.mkdir(parents=True, exist_ok=True)
+
+
+def _verify_flights(a: argparse.Namespace, laws: Sequence[str], scheds: dict[str, Any], veh: Any, prog: Any,
+                    req: Any) -> Any:
+    """The verification flights of ``lvctl verify`` (estimated and truth feedback per law,
+    and the reference steps with ``--steps``) as a :class:`launchctl.verify.VerificationReport`."""
+    from .verify import VerificationReport, rrd_name, step_comparison, step_times, verify_run
+
+    rep = VerificationReport(requirements=req)
+    for law in laws:
+        sched = scheds[law]
+        for fb in ("estimated", "truth"):
+            rrd = Path(a.rrd) / rrd_name(law, fb, a.seed) if a.rrd else None
+            rep.runs.append(verify_run(law, vehicle=veh, schedule=sched, program=prog, seed=a.seed,
+                                       feedback=fb, rrd=rrd, requirements=req))
+        if a.steps:
+            for name, t in step_times(veh, prog).items():
+                c = step_comparison(law, t, vehicle=veh, schedule=sched, program=prog)
+                c["point"] = name
+                rep.steps.append(c)
+    return rep
+
+
+def _print_verify(rep: Any, veh: Any, label: str, set_name: str, bad: Sequence[str], n_fail: int) -> None:
+    """The terminal output of ``lvctl verify`` (without ``--json``): the requirements, the
+    runs, the steps, the FAIL lines and the verdict."""
+    from .tables import sig
+    from .verify import describe_requirements, run_table
+
+    req = rep.requirements
+    print(describe_requirements(req, veh.nozzle.max_deflection_rad))
+    print(run_table(rep.runs))
+    for c in rep.steps:
+        nl, li = c["nonlinear"], c["linear"]
+        print(f"step {c['law']} at {c['point']} (t = {sig(c['t_step_s'])} s): overshoot {sig(nl['overshoot_pct'])} % "
+              f"(linear {sig(li['overshoot_pct'])} %), settling {sig(nl['settling_time_s'])} s "
+              f"(linear {sig(li['settling_time_s'])} s)")
+    _print_lines(bad)
+    if n_fail == 0:
+        print(f"VERIFICATION PASSED: every requirement of the {label} met in all {len(rep.runs)} runs")
+    else:
+        print(f"VERIFICATION FAILED: {n_fail} of {len(rep.runs)} runs fail a requirement of the {label}")
+        if set_name == "nominal":
+            dsp = type(req).dispersed()
+            print(f"note: the nominal set is the still-air one (alpha <= {req.max_alpha_deg:g} deg, lift <= "
+                  f"{req.max_lift_N / 1e3:g} kN); a Monte Carlo campaign in the dispersed winds checks the "
+                  f"dispersed set (alpha <= {dsp.max_alpha_deg:g} deg, lift <= {dsp.max_lift_N / 1e3:g} kN)")
+
 
 def _cmd_verify(a: argparse.Namespace) -> int:
-    from pathlib import Path
-
+    """``lvctl verify``: the nonlinear verification flights of one law or both."""
     from .control import load_gains
-    from .errors import ConfigError
     from .guidance import GravityTurn
     from .io import atomic_write_text
     from .requirements import load_requirements
-    from .verify import VerificationReport, rrd_name, step_comparison, step_times, verify_run
 
     req = load_requirements(a.requirements).nominal
     veh = _load_vehicle(a)
@@ -957,27 +1155,9 @@ def _cmd_verify(a: argparse.Namespace) -> int:
     if a.out:
         _check_out(a.out, a.force)
     if a.rrd:
-        d = Path(a.rrd)
-        if d.exists() and not d.is_dir():
-            raise ConfigError(f"--rrd {a.rrd} exists and is not a folder")
-        for law in laws:  # every recording checked before the first flight
-            for fb in ("estimated", "truth"):
-                if (d / rrd_name(law, fb, a.seed)).exists() and not a.force:
-                    raise ConfigError(f"{d / rrd_name(law, fb, a.seed)} exists; pass --force to overwrite it")
-        d.mkdir(parents=True, exist_ok=True)
-    rep = VerificationReport(requirements=req)
-    for law in laws:
-        sched = scheds[law]
-        for fb in ("estimated", "truth"):
-            rrd = Path(a.rrd) / rrd_name(law, fb, a.seed) if a.rrd else None
-            rep.runs.append(verify_run(law, vehicle=veh, schedule=sched, program=prog, seed=a.seed,
-                                       feedback=fb, rrd=rrd, requirements=req))
-        if a.steps:
-            for name, t in step_times(veh, prog).items():
-                c = step_comparison(law, t, vehicle=veh, schedule=sched, program=prog)
-                c["point"] = name
-                rep.steps.append(c)
-    from .verify import describe_requirements, failed_rows, format_row, requirement_set_name
+        _verify_rrd_folder(a, laws)
+    rep = _verify_flights(a, laws, scheds, veh, prog, req)
+    from .verify import failed_rows, format_row, requirement_set_name
 
     doc = rep.to_dict()
     req = rep.requirements
@@ -998,26 +1178,7 @@ def _cmd_verify(a: argparse.Namespace) -> int:
     if a.json:
         print(json.dumps(doc, allow_nan=False, default=str))
     else:
-        print(describe_requirements(req, veh.nozzle.max_deflection_rad))
-        from .tables import sig
-        from .verify import run_table
-
-        print(run_table(rep.runs))
-        for c in rep.steps:
-            nl, li = c["nonlinear"], c["linear"]
-            print(f"step {c['law']} at {c['point']} (t = {sig(c['t_step_s'])} s): overshoot {sig(nl['overshoot_pct'])} % "
-                  f"(linear {sig(li['overshoot_pct'])} %), settling {sig(nl['settling_time_s'])} s "
-                  f"(linear {sig(li['settling_time_s'])} s)")
-        _print_lines(bad)
-        if ok:
-            print(f"VERIFICATION PASSED: every requirement of the {label} met in all {len(rep.runs)} runs")
-        else:
-            print(f"VERIFICATION FAILED: {n_fail} of {len(rep.runs)} runs fail a requirement of the {label}")
-            if set_name == "nominal":
-                dsp = type(req).dispersed()
-                print(f"note: the nominal set is the still-air one (alpha <= {req.max_alpha_deg:g} deg, lift <= "
-                      f"{req.max_lift_N / 1e3:g} kN); a Monte Carlo campaign in the dispersed winds checks the "
-                      f"dispersed set (alpha <= {dsp.max_alpha_deg:g} deg, lift <= {dsp.max_lift_N / 1e3:g} kN)")
+        _print_verify(rep, veh, label, set_name, bad, n_fail)
     return _exit(ok)
 
 
@@ -1190,13 +1351,11 @@ def _stored_vehicle_hash(store: str) -> str | None:
     return h if isinstance(h, str) else None
 
 
-def _mc_run(a: argparse.Namespace) -> int:
-    from pathlib import Path
-
-    from .campaign import RunFailedError, run_campaign
-    from .errors import ConfigError, SimulationError
-    from .montecarlo import campaign_config, changed_inputs, run_one
-    from .montecarlo_report import GOAL, campaign_digest, failure_lines
+def _mc_run_config(a: argparse.Namespace) -> dict[str, Any]:
+    """The campaign configuration of ``lvctl montecarlo run`` (its file paths absolute),
+    after the checks of its sizes and input files."""
+    from .errors import ConfigError
+    from .montecarlo import campaign_config
 
     if not 1 <= a.runs <= MAX_RUNS:
         raise ConfigError(f"--runs must be in [1, {MAX_RUNS}], got {a.runs}")
@@ -1220,26 +1379,19 @@ def _mc_run(a: argparse.Namespace) -> int:
         # (a --resume with another vehicle is refused by the store, naming what changed)
         _check_made_for(a, veh, program=GravityTurn.load(a.program) if a.program else default_program(),
                         gains={a.controller: load_gains(a.gains) if a.gains else default_schedule(a.controller)})
-    cfg = campaign_config(a.controller, vehicle_path=absolute(a.vehicle), vehicle_set=_vehicle_sets(a),
-                          gains_path=absolute(a.gains), requirements=req,
-                          program_path=absolute(a.program), history_rate_hz=a.history_rate_hz,
-                          bending_filter_path=absolute(a.bending_filter))
-    try:
-        s = run_campaign(run_one, cfg, n_runs=a.runs, campaign_seed=a.seed, store_path=a.store,
-                         workers=a.workers, scheduler_address=a.scheduler, resume=a.resume, force=a.force,
-                         progress=False if (a.quiet or a.json) else None, quiet=a.quiet or a.json,
-                         explain_mismatch=changed_inputs)
-    except RunFailedError as exc:  # one line; the finished runs are in the store
-        raise SimulationError(Exception.__str__(exc) + f" [seed {json.dumps(exc.seed)}]") from None
-    dig = campaign_digest(a.store)
+    return campaign_config(a.controller, vehicle_path=absolute(a.vehicle), vehicle_set=_vehicle_sets(a),
+                           gains_path=absolute(a.gains), requirements=req,
+                           program_path=absolute(a.program), history_rate_hz=a.history_rate_hz,
+                           bending_filter_path=absolute(a.bending_filter))
+
+
+def _print_mc_run(a: argparse.Namespace, s: Any, dig: dict[str, Any], ok: bool, rate: float) -> None:
+    """The terminal output of ``lvctl montecarlo run`` (without ``--json``): the campaign,
+    the pass fractions, the verdict with its drivers and the worst runs."""
+    from .montecarlo_report import GOAL, failure_lines
+    from .tables import Column, Table, sig, sig_vs, signed
+
     fails = dig["failures"]
-    ok = fails["n_failed"] == 0  # the verdict: every run meets every requirement of the campaign's set
-    rate = s.n_new / s.wall_s if s.wall_s > 0 else math.nan
-    if a.json:
-        print(json.dumps({"summary": s.to_dict(), "runs_per_s": rate, **dig,
-                          "failed_requirements": failure_lines(fails) if not ok else []},
-                         allow_nan=True, default=str))
-        return _exit(ok)
     where = f"{s.workers} process(es)" if s.mode != "dask" else f"Dask at {a.scheduler}"
     print(f"campaign {s.name!r}: {s.n_done}/{s.n_runs} runs, controller {a.controller.upper()}, seed "
           f"{s.campaign_seed}, config {s.config_hash[:12]}, store {a.store}")
@@ -1247,8 +1399,6 @@ def _mc_run(a: argparse.Namespace) -> int:
           f"{rate:.2f} runs/s")
     print("status: " + ", ".join(f"{k} {v}" for k, v in s.status_counts.items()))
     print(_requirements_line(fails))
-    from .tables import Column, Table, sig, sig_vs, signed
-
     tab = Table([Column("requirement"), Column("pass"), Column("runs"), Column("fraction", align=">"),
                  Column("lower 95%", align=">"),
                  Column(f"goal {sig(100 * GOAL, trim=True)} %")])
@@ -1279,6 +1429,33 @@ def _mc_run(a: argparse.Namespace) -> int:
     for n in [*s.notes, *dig["notes"]]:
         print(f"note: {n}")
     print(f"report: lvctl montecarlo report {a.store} --out DIR")
+
+
+def _mc_run(a: argparse.Namespace) -> int:
+    """``lvctl montecarlo run``: run (or resume) a campaign into its store and summarize it."""
+    from .campaign import RunFailedError, run_campaign
+    from .errors import SimulationError
+    from .montecarlo import changed_inputs, run_one
+    from .montecarlo_report import campaign_digest, failure_lines
+
+    cfg = _mc_run_config(a)
+    try:
+        s = run_campaign(run_one, cfg, n_runs=a.runs, campaign_seed=a.seed, store_path=a.store,
+                         workers=a.workers, scheduler_address=a.scheduler, resume=a.resume, force=a.force,
+                         progress=False if (a.quiet or a.json) else None, quiet=a.quiet or a.json,
+                         explain_mismatch=changed_inputs)
+    except RunFailedError as exc:  # one line; the finished runs are in the store
+        raise SimulationError(Exception.__str__(exc) + f" [seed {json.dumps(exc.seed)}]") from None
+    dig = campaign_digest(a.store)
+    fails = dig["failures"]
+    ok = fails["n_failed"] == 0  # the verdict: every run meets every requirement of the campaign's set
+    rate = s.n_new / s.wall_s if s.wall_s > 0 else math.nan
+    if a.json:
+        print(json.dumps({"summary": s.to_dict(), "runs_per_s": rate, **dig,
+                          "failed_requirements": failure_lines(fails) if not ok else []},
+                         allow_nan=True, default=str))
+        return _exit(ok)
+    _print_mc_run(a, s, dig, ok, rate)
     return _exit(ok)
 
 

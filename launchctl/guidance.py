@@ -487,10 +487,9 @@ class BurnoutTarget:
     fpa_tol_deg: float = 0.2
 
     def __post_init__(self) -> None:
-        check_number("target.altitude_m", self.altitude_m, "pos")
-        check_number("target.flight_path_angle_deg", self.flight_path_angle_deg, "any")
-        check_number("target.altitude_tol_m", self.altitude_tol_m, "pos")
-        check_number("target.fpa_tol_deg", self.fpa_tol_deg, "pos")
+        for k, rule in (("altitude_m", "pos"), ("flight_path_angle_deg", "any"),
+                        ("altitude_tol_m", "pos"), ("fpa_tol_deg", "pos")):
+            check_number(f"target.{k}", getattr(self, k), rule)
         if not 0.0 < self.flight_path_angle_deg < 90.0:
             raise ConfigError(f"target.flight_path_angle_deg must be inside (0, 90) deg, got {self.flight_path_angle_deg}")
 
@@ -602,9 +601,7 @@ def target_gravity_turn(target: BurnoutTarget | None = None, vehicle: Vehicle | 
     tried: list[dict[str, Any]] = []
 
     def evaluate(kick: float, bias: float) -> np.ndarray:
-        pr = replace(prog, kick_rad=float(kick), bias_rad=float(bias), path_gain=0.0,
-                     nominal_path_t_s=(), nominal_path_angle_rad=(), terminal_gain=0.0)
-        r = fly_nominal(pr, veh, controller, gains)
+        r = fly_nominal(_open_loop_program(prog, float(kick), float(bias)), veh, controller, gains)
         if progress is not None:
             progress()
         if not r.success:
@@ -631,20 +628,44 @@ def target_gravity_turn(target: BurnoutTarget | None = None, vehicle: Vehicle | 
     sol = least_squares(resid, z0, bounds=(lo, hi), x_scale=np.array([0.01, 0.05]),
                         diff_step=np.array([1e-3, 1e-3]), xtol=1e-10, ftol=1e-10,
                         max_nfev=max_iter * 3)
-    if np.all(np.abs(sol.fun) <= 1.0):
-        pr = replace(prog, kick_rad=float(sol.x[0]), bias_rad=float(sol.x[1]), path_gain=0.0,
-                     nominal_path_t_s=(), nominal_path_angle_rad=(), terminal_gain=0.0)
-        r = fly_nominal(pr, veh, controller, gains)
-        # the targeted flight's path becomes the reference of the path feedback
-        pr = replace(pr.with_nominal_path(r, gain=path_gain), config_hash=veh.config_hash(), design_hash=veh.design_hash())
-        if term > 0:
-            pr = (replace(pr, terminal_gain=term) if prog.terminal_gain > 0
-                  else pr.with_terminal_guidance(veh, tgt, gain=term))
-        return TargetingResult(pr, tgt, burnout_state(fly_nominal(pr, veh, controller, gains)), True, tried)
+    if not np.all(np.abs(sol.fun) <= 1.0):
+        raise _out_of_reach(tgt, tried, goal, scale)
+    pr = _targeted_program(prog, float(sol.x[0]), float(sol.x[1]), veh, controller, gains, path_gain,
+                           term, tgt)
+    return TargetingResult(pr, tgt, burnout_state(fly_nominal(pr, veh, controller, gains)), True, tried)
+
+
+def _open_loop_program(prog: GravityTurn, kick: float, bias: float) -> GravityTurn:
+    """``prog`` with this kick and bias, its path feedback and terminal guidance off (the
+    program the targeting iterations fly)."""
+    return replace(prog, kick_rad=kick, bias_rad=bias, path_gain=0.0,
+                   nominal_path_t_s=(), nominal_path_angle_rad=(), terminal_gain=0.0)
+
+
+def _targeted_program(prog: GravityTurn, kick: float, bias: float, veh: Vehicle, controller: str, gains: Any,
+                      path_gain: float, term: float, tgt: BurnoutTarget) -> GravityTurn:
+    """The program :func:`target_gravity_turn` returns for the solved kick and bias: the
+    targeted flight's path as the path feedback's reference, the vehicle's hashes, and
+    the terminal guidance with gain ``term`` when > 0 (``prog``'s own terminal fields if
+    it has them on, else :meth:`GravityTurn.with_terminal_guidance`)."""
+    pr = _open_loop_program(prog, kick, bias)
+    r = fly_nominal(pr, veh, controller, gains)
+    # the targeted flight's path becomes the reference of the path feedback
+    pr = replace(pr.with_nominal_path(r, gain=path_gain), config_hash=veh.config_hash(), design_hash=veh.design_hash())
+    if term > 0:
+        pr = (replace(pr, terminal_gain=term) if prog.terminal_gain > 0
+              else pr.with_terminal_guidance(veh, tgt, gain=term))
+    return pr
+
+
+def _out_of_reach(tgt: BurnoutTarget, tried: list[dict[str, Any]], goal: np.ndarray,
+                  scale: np.ndarray) -> TargetingError:
+    """The error of a target the solve did not meet, naming the closest flight of ``tried``
+    (the sum of the two errors over their tolerances)."""
     best = min((t for t in tried if "altitude_m" in t),
                key=lambda t: abs(t["altitude_m"] - goal[0]) / scale[0] + abs(t["flight_path_angle_deg"] - goal[1]) / scale[1],
                default=None)
-    raise TargetingError(
+    return TargetingError(
         f"target altitude {tgt.altitude_m / 1000:.1f} km, flight-path angle "
         f"{tgt.flight_path_angle_deg:.2f} deg is out of reach of the pitch program "
         f"(kick in [0.2, 20] deg, bias in [-34, 34] deg) after {len(tried)} flights; closest: {best}",

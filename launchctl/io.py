@@ -11,28 +11,57 @@ import json
 import math
 import os
 import tempfile
-from collections.abc import Collection
+from collections.abc import Callable, Collection, Mapping
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 from .errors import ConfigError
 
 
-def json_safe(obj: Any) -> Any:
-    """Plain JSON data: numpy arrays to lists, numpy scalars unwrapped, non-finite floats to None."""
+def json_walk(obj: Any, leaf: Callable[[Any], Any], *, mappings: type | tuple[type, ...] = dict,
+              arrays: bool = True) -> Any:
+    """``obj`` rebuilt from plain JSON containers, with ``leaf`` applied to every other value.
+
+    Instances of ``mappings`` become dicts with string keys, lists and tuples become lists,
+    numpy arrays become lists (with ``arrays``; without, an array is a leaf) and numpy
+    scalars are unwrapped (``.item()``) before they are walked on.
+    """
     import numpy as np
 
-    if isinstance(obj, dict):
-        return {str(k): json_safe(v) for k, v in obj.items()}
-    if isinstance(obj, list | tuple):
-        return [json_safe(v) for v in obj]
-    if isinstance(obj, np.ndarray):
-        return json_safe(obj.tolist())
-    if isinstance(obj, np.generic):
-        return json_safe(obj.item())
-    if isinstance(obj, float):
-        return obj if math.isfinite(obj) else None
-    return obj
+    def walk(v: Any) -> Any:
+        if isinstance(v, mappings):
+            return {str(k): walk(x) for k, x in cast(Mapping[Any, Any], v).items()}
+        if isinstance(v, list | tuple):
+            return [walk(x) for x in v]
+        if arrays and isinstance(v, np.ndarray):
+            return walk(v.tolist())
+        if isinstance(v, np.generic):
+            return walk(v.item())
+        return leaf(v)
+
+    return walk(obj)
+
+
+def _finite_or_none(v: Any) -> Any:
+    """A non-finite float as None, any other value unchanged."""
+    if isinstance(v, float):
+        return v if math.isfinite(v) else None
+    return v
+
+
+def inf_as_text(v: Any) -> Any:
+    """NaN as None, +-inf as the strings "inf" / "-inf", any other value unchanged."""
+    if isinstance(v, float):
+        if math.isnan(v):
+            return None
+        if math.isinf(v):
+            return "inf" if v > 0 else "-inf"
+    return v
+
+
+def json_safe(obj: Any) -> Any:
+    """Plain JSON data: numpy arrays to lists, numpy scalars unwrapped, non-finite floats to None."""
+    return json_walk(obj, _finite_or_none)
 
 
 def atomic_write_bytes(path: str | Path, data: bytes) -> None:

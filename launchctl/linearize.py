@@ -602,60 +602,15 @@ class LinearPath:
         raw = read_input_bytes(path, "linear path file", MAX_PATH_FILE_BYTES)
         try:
             with np.load(_io.BytesIO(raw), allow_pickle=False) as z:
-                if "meta_json" not in z.files:
-                    raise ConfigError(f"{where}: not a launchctl linear path (meta_json missing)")
-                try:
-                    text = bytes(_member(z, "meta_json", None)).decode()
-                except _BadShape as exc:
-                    raise ConfigError(f"{where}: meta_json damaged ({exc})") from None
-                try:
-                    doc = json.loads(text)
-                except RecursionError:
-                    raise ConfigError(f"{where}: meta_json is nested too deeply") from None
-                if not isinstance(doc, dict) or doc.get("kind") != "launchctl.linear_path":
-                    raise ConfigError(f"{where}: kind must be launchctl.linear_path")
-                n = doc.get("n")
-                if isinstance(n, bool) or not isinstance(n, int) or not 1 <= n <= MAX_SLICES \
-                        or not isinstance(doc.get("data"), list) or len(doc["data"]) != n:
-                    raise ConfigError(f"{where}: n must be the number of slices (1 to {MAX_SLICES}) with one "
-                                      "data record each")
-                names = check_state_names(where, doc.get("states", list(LIN_STATES)))
+                doc, names = _path_header(z, where)
                 shapes = path_shapes(len(names))
-                for key, want in (("inputs", LIN_INPUTS), ("outputs", LIN_OUTPUTS)):
-                    got = doc.get(key)
-                    if got is not None and got != list(want):
-                        raise ConfigError(f"{where}: {key} must be {', '.join(want)} (the signals of this "
-                                          f"launchctl), got {str(got)[:200]}")
                 meta = doc.get("meta", {})
                 _check_meta(where, meta)
                 sl: list[LinearSlice] = []
                 prev_t = None
-                for i in range(n):
-                    try:
-                        arrs = [_member(z, f"s{i}_{k}", shapes[k]) for k in ("A", "B", "C", "D", "x0", "u0")]
-                    except KeyError as exc:
-                        raise ConfigError(f"{where}: slice {i} is incomplete ({exc.args[0]} missing)") from None
-                    except _BadShape as exc:
-                        raise ConfigError(f"{where}: slice {i}: {exc}") from None
-                    for k, a in zip(("A", "B", "C", "D", "x0", "u0"), arrs, strict=True):
-                        _check_array(where, i, k, a, shapes)
-                    fc = None
-                    if any(f"s{i}_fc_{k}" in z.files for k in (*FC_KEYS, "ref0", "guid_s")):
-                        try:
-                            fc = {k: _member(z, f"s{i}_fc_{k}", PATH_SHAPES[f"fc_{k}"]) for k in (*FC_KEYS, "ref0")}
-                            # paths written before the guidance had states: none
-                            fc["guid_s"] = (_member(z, f"s{i}_fc_guid_s", PATH_SHAPES["fc_guid_s"])
-                                            if f"s{i}_fc_guid_s" in z.files else np.zeros(PATH_SHAPES["fc_guid_s"]))
-                        except KeyError as exc:
-                            raise ConfigError(f"{where}: slice {i}: flight-computer linearization damaged "
-                                              f"({exc.args[0]} missing)") from None
-                        except _BadShape as exc:
-                            raise ConfigError(f"{where}: slice {i}: flight-computer linearization damaged "
-                                              f"({exc})") from None
-                        for k, a in fc.items():
-                            if not np.all(np.isfinite(a)):
-                                raise ConfigError(f"{where}: slice {i}: flight-computer matrix {k} must be finite "
-                                                  "(holds NaN or inf)")
+                for i in range(doc["n"]):
+                    arrs = _slice_arrays(z, where, i, shapes)
+                    fc = _slice_fc(z, where, i)
                     data = doc["data"][i]
                     prev_t = _check_data(where, i, data, prev_t, len(names))
                     sl.append(LinearSlice(arrs[0], arrs[1], arrs[2], arrs[3], arrs[4], arrs[5],
@@ -667,6 +622,73 @@ class LinearPath:
             raise ConfigError(f"{where} is damaged or not a launchctl .npz "
                               f"({exc.__class__.__name__})") from None
         return cls(sl, meta=meta)
+
+
+def _path_header(z: Any, where: str) -> tuple[dict[str, Any], tuple[str, ...]]:
+    """The JSON document (``meta_json``) of an open path file and its state names, checked:
+    the kind, one data record per slice, the states and the input and output signals."""
+    if "meta_json" not in z.files:
+        raise ConfigError(f"{where}: not a launchctl linear path (meta_json missing)")
+    try:
+        text = bytes(_member(z, "meta_json", None)).decode()
+    except _BadShape as exc:
+        raise ConfigError(f"{where}: meta_json damaged ({exc})") from None
+    try:
+        doc = json.loads(text)
+    except RecursionError:
+        raise ConfigError(f"{where}: meta_json is nested too deeply") from None
+    if not isinstance(doc, dict) or doc.get("kind") != "launchctl.linear_path":
+        raise ConfigError(f"{where}: kind must be launchctl.linear_path")
+    n = doc.get("n")
+    if isinstance(n, bool) or not isinstance(n, int) or not 1 <= n <= MAX_SLICES \
+            or not isinstance(doc.get("data"), list) or len(doc["data"]) != n:
+        raise ConfigError(f"{where}: n must be the number of slices (1 to {MAX_SLICES}) with one "
+                          "data record each")
+    names = check_state_names(where, doc.get("states", list(LIN_STATES)))
+    for key, want in (("inputs", LIN_INPUTS), ("outputs", LIN_OUTPUTS)):
+        got = doc.get(key)
+        if got is not None and got != list(want):
+            raise ConfigError(f"{where}: {key} must be {', '.join(want)} (the signals of this "
+                              f"launchctl), got {str(got)[:200]}")
+    return doc, names
+
+
+def _slice_arrays(z: Any, where: str, i: int, shapes: dict[str, tuple[int, ...]]) -> list[np.ndarray]:
+    """Slice ``i``'s matrices ``A, B, C, D, x0, u0`` from an open path file, checked
+    (headers against ``shapes`` before reading, then finite values)."""
+    keys = ("A", "B", "C", "D", "x0", "u0")
+    try:
+        arrs = [_member(z, f"s{i}_{k}", shapes[k]) for k in keys]
+    except KeyError as exc:
+        raise ConfigError(f"{where}: slice {i} is incomplete ({exc.args[0]} missing)") from None
+    except _BadShape as exc:
+        raise ConfigError(f"{where}: slice {i}: {exc}") from None
+    for k, a in zip(keys, arrs, strict=True):
+        _check_array(where, i, k, a, shapes)
+    return arrs
+
+
+def _slice_fc(z: Any, where: str, i: int) -> dict[str, np.ndarray] | None:
+    """Slice ``i``'s flight-computer linearization from an open path file (None: the slice
+    has none), checked; a path written before the guidance had states gets zero ``guid_s``."""
+    if not any(f"s{i}_fc_{k}" in z.files for k in (*FC_KEYS, "ref0", "guid_s")):
+        return None
+    try:
+        fc = {k: _member(z, f"s{i}_fc_{k}", PATH_SHAPES[f"fc_{k}"]) for k in (*FC_KEYS, "ref0")}
+        # paths written before the guidance had states: none
+        fc["guid_s"] = (_member(z, f"s{i}_fc_guid_s", PATH_SHAPES["fc_guid_s"])
+                        if f"s{i}_fc_guid_s" in z.files else np.zeros(PATH_SHAPES["fc_guid_s"]))
+    except KeyError as exc:
+        raise ConfigError(f"{where}: slice {i}: flight-computer linearization damaged "
+                          f"({exc.args[0]} missing)") from None
+    except _BadShape as exc:
+        raise ConfigError(f"{where}: slice {i}: flight-computer linearization damaged "
+                          f"({exc})") from None
+    for k, a in fc.items():
+        if not np.all(np.isfinite(a)):
+            raise ConfigError(f"{where}: slice {i}: flight-computer matrix {k} must be finite "
+                              "(holds NaN or inf)")
+    return fc
 
 
 #: Size limit of a linear path file read by :meth:`LinearPath.load` (a 50-slice path is

@@ -59,6 +59,7 @@ from .campaign import (
 from .campaign.stats import clopper_pearson_lower
 from .dispersions import PARAMETERS, parse_dispersions, table_rows
 from .errors import ConfigError
+from .io import inf_as_text, json_walk
 
 __all__ = [
     "CONFIDENCE",
@@ -156,20 +157,7 @@ def _num(v: Any) -> float:
 
 def _safe(obj: Any) -> Any:
     """JSON data: numpy to Python, +-inf to the strings "inf"/"-inf", NaN to None."""
-    if isinstance(obj, Mapping):
-        return {str(k): _safe(v) for k, v in obj.items()}
-    if isinstance(obj, list | tuple):
-        return [_safe(v) for v in obj]
-    if isinstance(obj, np.ndarray):
-        return _safe(obj.tolist())
-    if isinstance(obj, np.generic):
-        return _safe(obj.item())
-    if isinstance(obj, float):
-        if math.isnan(obj):
-            return None
-        if math.isinf(obj):
-            return "inf" if obj > 0 else "-inf"
-    return obj
+    return json_walk(obj, inf_as_text, mappings=Mapping)
 
 
 def _fmt(v: float, fmt: str = ".4g") -> str:
@@ -875,6 +863,387 @@ def _inputs_or_builtin(cfg: Mapping[str, Any]) -> tuple[Any, Any, Any, list[str]
                  "pitch-over time of the built-in vehicle and program are used for the requirement lines"])
 
 
+@dataclass
+class _Campaign:
+    """What the report reads from a campaign store (read once; the store is closed after)."""
+
+    cfg: dict[str, Any]
+    runs: _Runs
+    summary: Any  # launchctl.campaign.CampaignSummary
+    disp: tuple[Any, ...]  # the dispersion table, in the order of PARAMETERS
+    table: dict[str, Any]  # the dispersions by name
+    veh: Any
+    notes: list[str]
+    lims: dict[str, _Limit]
+    nums: dict[str, float]
+    env_panels: list[Any]
+    env_data: dict[str, Any]
+    meta: dict[str, Any]
+
+
+def _read_campaign(store_path: str | Path, store_label: str | None) -> _Campaign:
+    """Read the runs, the configuration and the envelopes of a store for the report."""
+    st = _open(store_path)
+    try:
+        cfg = st.config
+        runs = load_runs(st)
+        if not len(runs):
+            raise ConfigError(f"campaign store {str(store_path)!r} holds no finished run yet")
+        summary = summarize(st)
+        order = list(PARAMETERS)  # the stored JSON sorts the names: back to the table's order
+        disp = tuple(sorted(parse_dispersions(cfg.get("dispersions", {})),
+                            key=lambda d: order.index(d.name) if d.name in order else len(order)))
+        table = {d.name: d for d in disp}
+        veh, _sched, prog, notes = _inputs_or_builtin(cfg)
+        lims, nums = requirement_limits(cfg, veh.nozzle.max_deflection_rad, prog.transient_end_s)
+        env_panels, env_data = _envelope_panels(st, nums, float(cfg.get("history_rate_hz", 1.0)))
+        meta: dict[str, Any] = {"name": st.name, "store": store_label or str(st.path), "config_hash": st.config_hash,
+                "campaign_seed": st.campaign_seed, "n_runs": st.n_runs, "n_done": len(runs), "created": st.created,
+                "software_versions": st.software_versions, "seeding": st.seeding}
+    finally:
+        st.close()
+    if not env_panels:
+        notes.append("the store holds no time histories (campaign run without them): no envelopes")
+    return _Campaign(cfg, runs, summary, disp, table, veh, notes, lims, nums, env_panels, env_data, meta)
+
+
+def _dispersion_rows(runs: _Runs, disp: Sequence[Any]) -> list[dict[str, Any]]:
+    """The rows of the dispersion table, with the mean and standard deviation actually drawn."""
+    rows = table_rows(SimpleNamespace(dispersions=disp))
+    for row in rows:
+        comps = [c for c in runs.draw_names() if c.split("[")[0] == row["name"]]
+        vals = np.concatenate([runs.column(f"draw.{c}") for c in comps]) if comps else np.zeros(0)
+        vals = vals[np.isfinite(vals)]
+        row["drawn_mean"] = float(vals.mean()) if vals.size else None
+        row["drawn_std"] = float(vals.std()) if vals.size else None
+        row["components"] = len(comps)
+    return rows
+
+
+def _report_figures(c: _Campaign, law: str, req_names: Sequence[str], drivers: Mapping[str, Any],
+                    frequency: Mapping[str, Any] | None, tornado: Mapping[str, Any] | None,
+                    mreq: Any) -> dict[str, Any]:
+    """The figures of the report by name (envelopes, histograms, burnout, drivers, margins)."""
+    from . import plots
+
+    runs, nums = c.runs, c.nums
+    n = len(runs)
+    alt_km = runs.column("burnout_altitude_m") / 1e3
+    fpa = runs.column("burnout_flight_path_angle_deg")
+    ok_all = np.array([bool(p) and all(p.values()) for p in runs.passes], dtype=bool)
+    figures: dict[str, Any] = {}
+    if c.env_panels:
+        figures[FIG_ENVELOPES] = plots.plot_percentile_envelopes(
+            c.env_panels, n_runs=n, title=f"Percentile envelopes over {n:,} dispersed flights ({law.upper()})")
+    figures[FIG_HISTOGRAMS] = plots.plot_metric_histograms(
+        _histogram_panels(runs, nums), title=f"Key metrics of {n:,} dispersed flights ({law.upper()}): red = the "
+                                             "runs failing that panel's requirement")
+    figures[FIG_BURNOUT] = plots.plot_burnout_dispersion(
+        alt_km, fpa, ~runs.failed("burnout_target") if "burnout_target" in req_names else ok_all,
+        target_altitude_km=nums["target_altitude_m"] / 1e3, target_fpa_deg=nums["target_fpa_deg"],
+        tol_altitude_km=nums["burnout_altitude_tol_m"] / 1e3, tol_fpa_deg=nums["burnout_fpa_tol_deg"],
+        inner_box=(1.0, 0.2), labels=("burnout requirement met", "burnout requirement failed"),
+        title=f"Burnout dispersion of {n:,} flights ({law.upper()})")
+    figures[FIG_DRIVERS] = plots.plot_driver_bars(
+        {k: [(d["feature"], d["r"]) for d in v["ranked"][:8]] for k, v in drivers.items()},
+        quantity="point-biserial correlation of the draw with failure r", unit="-",
+        title="Failure drivers: the 8 parameters most associated with each failing requirement")
+    if frequency is not None:
+        figures[FIG_FREQUENCY] = _frequency_figures(frequency, mreq)
+    if tornado is not None:
+        figures.update(_tornado_figures(tornado, mreq))
+    return figures
+
+
+def _verdict(stats: Mapping[str, Mapping[str, Any]], req_names: Sequence[str], drivers: Mapping[str, Any],
+             n: int) -> str:
+    """The verdict sentence: every requirement met, or which fail and their top drivers."""
+    all_stats = stats["(all requirements)"]
+    verdict_ok = all(stats[k]["standing"] == "shown" for k in req_names)
+    failing = [k for k in req_names if stats[k]["failures"] > 0]
+    if not failing:
+        verdict = (f"All {len(req_names)} requirements met in all {n:,} runs; every pass probability is at least "
+                   f"{_pct(all_stats['lower_bound'])} at {_pct(CONFIDENCE, 0)} confidence.")
+        if not verdict_ok:
+            verdict += (f" The {_pct(GOAL, 0)} goal is not shown for every requirement (0 failures in "
+                        f"{zero_failure_runs(GOAL, CONFIDENCE):,} runs would show it).")
+    else:
+        parts = []
+        for k in failing:
+            s = stats[k]
+            top = drivers.get(k, {}).get("top") or []
+            drv = f"; top driver {top[0]['parameter']} ({top[0]['feature']}, r = {top[0]['r']:+.2f})" if top else ""
+            if s["failures"] == n:
+                drv = "; it fails in every run, so no parameter can be singled out: the requirement or the nominal " \
+                      "design is off"
+            parts.append(f"{k} fails in {s['failures']:,} of {n:,} runs (pass {_pct(s['fraction'])}, lower bound "
+                         f"{_pct(s['lower_bound'])}){drv}")
+        verdict = (f"{all_stats['passes']:,} of {n:,} runs ({_pct(all_stats['fraction'])}) meet every requirement "
+                   f"(lower bound {_pct(all_stats['lower_bound'])} at {_pct(CONFIDENCE, 0)} confidence). Failing: "
+                   + "; ".join(parts) + ".")
+    return verdict
+
+
+def _report_doc(c: _Campaign, law: str, req_names: Sequence[str], stats: dict[str, dict[str, Any]],
+                drivers: dict[str, Any], worst: list[dict[str, Any]], rows: list[dict[str, Any]],
+                png: Mapping[str, bytes]) -> dict[str, Any]:
+    """The report's data (``mc_report.json``), without the frequency and tornado results."""
+    runs = c.runs
+    n = len(runs)
+    verdict = _verdict(stats, req_names, drivers, n)
+    verdict_ok = all(stats[k]["standing"] == "shown" for k in req_names)
+    title = f"Monte Carlo verification: {law.upper()}, {n:,} dispersed flights"
+    return {
+        "kind": "launchctl.mc_report", "version": 1, "title": title,
+        "created_utc": _dt.datetime.now(_dt.UTC).strftime("%Y-%m-%dT%H:%M:%SZ"),
+        "campaign": c.meta, "law": law, "config": c.cfg, "goal": GOAL, "confidence": CONFIDENCE,
+        "verdict": verdict, "all_shown": verdict_ok, "status_counts": c.summary.status_counts,
+        "requirements": stats, "dispersions": rows, "drivers": drivers, "worst": worst,
+        "limits": c.nums, "timing": _timing(runs),
+        "zero_failure_runs": {f"{r:g}": zero_failure_runs(r, CONFIDENCE) for r in (0.95, 0.99, 0.999)},
+        "metrics": {k: _describe(runs.column(k)) for k in ("max_angle_error_deg", "rms_angle_error_deg",
+                                                           "max_alpha_deg", "max_qalpha_Pa_deg", "max_lift_N",
+                                                           "max_nozzle_angle_deg", "max_abs_x_m",
+                                                           "burnout_altitude_m", "burnout_flight_path_angle_deg",
+                                                           "burnout_speed_mps", "error_index")},
+        "envelopes": c.env_data, "frequency": None, "tornado": None, "notes": c.notes,
+        "failures": requirement_failures(c.cfg, runs, c.veh.nozzle.max_deflection_rad),
+        "figures": [f"{k}.png" for k in png],
+    }
+
+
+def _frequency_summary(frequency: Mapping[str, Any], campaign_seed: Any, mreq: Any,
+                       notes: list[str]) -> tuple[dict[str, Any], list[list[tuple[str, bool | None]]]]:
+    """The frequency-domain results for the report: its JSON entry and the rows of its table.
+
+    The models that could not be analysed, or fail a check other than the five margins,
+    are added to ``notes``.
+    """
+    freq_rows: list[list[tuple[str, bool | None]]] = []
+    same = frequency.get("seed") == campaign_seed
+    fw = {}
+    for k, (label, unit, attr) in MARGINS.items():
+        w = frequency["worst"][k]
+        req = float(getattr(mreq, attr))
+        v = float(w["value"])
+        ok = v >= req
+        fw[k] = {**w, "requirement": req, "pass": ok, "label": label, "unit": unit}
+        freq_rows.append([(label, None), (f">= {req:g} {unit}".replace(" -", ""), None), (_fmt(v), ok),
+                          (str(w["run"]), None), ("-" if w["t_s"] is None else f"{float(w['t_s']):.2f}", None),
+                          (str(w["loop"]), None),
+                          ("pass" if ok else "FAIL", ok)])
+    # models failing only a check that is not one of the five margins (closed-loop
+    # stability by the eigenvalues, or the Nyquist count against them)
+    other = [int(r["index"]) for r in frequency["runs"] if not r["all_pass"] and r.get("worst")
+             and all(float(r["worst"][k]["value"]) >= float(getattr(mreq, a)) for k, (_l, _u, a) in MARGINS.items())]
+    failed = [r for r in frequency["runs"] if not r.get("worst")]
+    if failed:
+        notes.append(f"{len(failed)} of {len(frequency['runs'])} dispersed linear models could not be analysed "
+                     f"and count as failing: " + "; ".join(f"model {r['index']}: {r.get('status')} "
+                                                          f"({r.get('message', '')})" for r in failed[:3])
+                     + (" ..." if len(failed) > 3 else ""))
+    if other:
+        notes.append(f"{len(other)} of {len(frequency['runs'])} dispersed linear models (model(s) "
+                     f"{', '.join(map(str, other[:10]))}) meet every margin requirement but fail another check of "
+                     "the analysis (the nominal closed-loop stability or the consistency of the Nyquist count "
+                     "with the closed-loop poles); the frequency-domain pass fraction counts them as failing")
+    entry = {"law": frequency.get("law"), "other_check_failures": other, "n": len(frequency["runs"]), "seed": frequency.get("seed"),
+             "times_s": frequency.get("times_s"), "pass_fraction": frequency.get("pass_fraction"),
+             "worst": fw, "same_draws_as_runs": same,
+             "status_counts": frequency.get("status_counts"),
+             "runs": [{"index": r["index"], "all_pass": r["all_pass"], "worst": r["worst"],
+                       "status": r.get("status", "ok"), "message": r.get("message")}
+                      for r in frequency["runs"]]}
+    return entry, freq_rows
+
+
+def _sections_campaign(c: _Campaign, doc: Mapping[str, Any], req_names: Sequence[str]) -> list[tuple[str, list[Any]]]:
+    """The sections "Verdict", "The campaign", "Dispersions" and "Pass fractions"."""
+    meta, stats, timing, law, n = c.meta, doc["requirements"], doc["timing"], doc["law"], len(c.runs)
+    sections: list[tuple[str, list[Any]]] = []
+    sections.append(("Verdict", [("verdict", doc["verdict"], verdict_state(stats, req_names)),
+                                 ("p", f"Goal per requirement: pass probability >= {_pct(GOAL)}, shown when the "
+                                       f"one-sided Clopper-Pearson lower bound at {_pct(CONFIDENCE, 0)} confidence "
+                                       "reaches it.")]
+                     + [("p", "Note: " + s) for s in c.notes]))
+    thr = timing.get("throughput_runs_per_s")
+    camp = [f"Store {meta['store']} (campaign {meta['name']!r}, config hash {meta['config_hash'][:16]}), "
+            f"controller {law.upper()}, campaign seed {meta['campaign_seed']}, {n:,} of {meta['n_runs']:,} runs, "
+            f"created {meta['created']}.",
+            f"Each run: the 240 s verification flight of `lvctl verify` (sensors and estimator in the loop, every "
+            f"disturbance on) on a vehicle dispersed by one draw of the table below; run i's seed is "
+            f"SeedSequence({meta['campaign_seed']}, spawn_key=(i,)), its child 0 draws the dispersions and child 1 "
+            "seeds the plant and sensor noise.",
+            f"Status of the runs: {', '.join(f'{k} {v:,}' for k, v in c.summary.status_counts.items())}. Mean run "
+            f"time {_fmt(timing['run_wall_s_mean'], '.2f')} s"
+            + (f"; the runs finished at about {thr:.2f} runs/s (from their finish times)" if thr else "") + ".",
+            f"Software: launchctl {meta['software_versions'].get('launchctl')}, numpy "
+            f"{meta['software_versions'].get('numpy')}, scipy {meta['software_versions'].get('scipy')}, python "
+            f"{meta['software_versions'].get('python')}."]
+    sections.append(("The campaign", [("p", s) for s in camp]))
+    sections.append(_section_dispersions(doc["dispersions"], c.table))
+    ph = ["requirement", "limit", "passed", "failed", "runs", "pass fraction", "95 % lower bound",
+          f"goal {_pct(GOAL, 0)}"]
+    prow = pass_fraction_rows(stats, req_names)
+    zf = doc["zero_failure_runs"]
+    sections.append(("Pass fractions", [
+        ("p", "Per requirement: the runs that met it, the pass fraction and the one-sided Clopper-Pearson lower "
+              f"bound on the pass probability at {_pct(CONFIDENCE, 0)} confidence (a run missing a requirement "
+              "counts as failing it)."),
+        ("table", ph, prow, 2, "pass-fractions"),
+        ("ul", [s["sentence"] + "; " + s["standing_text"] + "." for s in stats.values()]),
+        ("p", f"For scale (success-run theorem): 0 failures in {zf['0.95']:,} runs would show 95 %, in "
+              f"{zf['0.99']:,} runs 99 %, and in {zf['0.999']:,} runs 99.9 % at 95 % confidence; this campaign's "
+              f"{n:,} runs without a failure would show {_pct(clopper_pearson_lower(n, n, CONFIDENCE))}."),
+    ]))
+    return sections
+
+
+def _section_dispersions(rows: Sequence[Mapping[str, Any]], table: Mapping[str, Any]) -> tuple[str, list[Any]]:
+    """The section "Dispersions": the table with the drawn and the expected spread."""
+    dh = ["parameter", "distribution", "3-sigma / half-width", "unit", "acts on", "drawn mean", "drawn std",
+          "expected std"]
+    drows = []
+    for r in rows:
+        dsp = table[r["name"]]
+        exp_sd = dsp.scale / 3.0 if dsp.distribution == "normal" else (
+            dsp.scale / 3.0 * math.sqrt(1 - 2 / math.pi) if dsp.distribution == "halfnormal"
+            else dsp.scale / math.sqrt(3))
+        drows.append([(r["name"], None), (r["distribution"], None), (f"{r['scale']:g} ({r['scale_kind']})", None),
+                      (r["unit"], None), (r["acts_on"], None), (_fmt(r["drawn_mean"], ".3g"), None),
+                      (_fmt(r["drawn_std"], ".3g"), None), (f"{exp_sd:.3g}", None)])
+    return ("Dispersions", [("p", "The dispersion table of the campaign (from its configuration, i.e. the "
+                                  "vehicle file's [dispersions] when it was run). A fraction multiplies "
+                                  "the nominal by (1 + d), a length or angle adds d. 'drawn mean/std': "
+                                  "over the runs (and components); 'expected std': of the distribution."),
+                            ("table", dh, drows, 5, "dispersion-table")])
+
+
+def _section_drivers(stats: Mapping[str, Mapping[str, Any]], req_names: Sequence[str],
+                     drivers: Mapping[str, Mapping[str, Any]], n: int) -> tuple[str, list[Any]]:
+    """The section "What drives the failures": per failing requirement, its drivers and where to act."""
+    blocks: list[Any] = []
+    always = [k for k in req_names if stats[k]["failures"] == n]
+    if not drivers and not always:
+        blocks.append(("p", "No requirement failed in any run: there is nothing to attribute."))
+    for k in always:
+        blocks.append(("h3", f"{k}: fails in every run"))
+        blocks.append(("p", f"{k} fails in all {n:,} runs, the nominal-like ones included: no dispersion drives it, "
+                            "the requirement or the nominal design does. " + ADVICE.get(k, "")))
+    for k, d in drivers.items():
+        blocks.append(("h3", f"{k}: {d['failures']:,} failing runs of {d['n']:,}"))
+        blocks.append(("ul", [_driver_sentence(x) for x in d["top"]]))
+        hdr = ["parameter", "strongest feature", "mean (failing)", "mean (passing)", "shift [sigma]", "r", "p"]
+        trows = [[(x["parameter"], None), (x["feature"], None), (f"{x['mean_fail']:.4g} {x['unit']}", None),
+                  (f"{x['mean_pass']:.4g} {x['unit']}", None), (f"{x['shift_sigma']:+.2f}", None),
+                  (f"{x['r']:+.3f}", None), (f"{x['p_value']:.2g}", x["significant"] or None)]
+                 for x in d["ranked"][:8]]
+        blocks.append(("table", hdr, trows, 2, f"drivers-{k}"))
+        top = d["top"][0]["parameter"] if d["top"] else "?"
+        blocks.append(("p", f"Where to act (top driver {top}): {ADVICE.get(k, 'see the design tools (lvctl design).')}"))
+    if drivers:
+        blocks.append(("fig", FIG_DRIVERS, "Point-biserial correlation of each draw (its strongest feature) with "
+                                           "failing the requirement; |r| ranks the drivers. Red: larger values go "
+                                           "with failure; blue: smaller ones."))
+    return ("What drives the failures", [
+        ("p", "For each failing requirement: the drawn parameters ranked by their association with failure (the "
+              "shift of the draw's mean between failing and passing runs in units of its standard deviation, the "
+              "point-biserial correlation r and its p-value; each parameter's strongest of: the draw, |draw|, the "
+              "norm of 3-component draws, the wind peak's tailwind / crosswind components). Association is not "
+              "causation: the tornado chart and single-parameter runs confirm a driver."), *blocks])
+
+
+def _sections_flights(cfg: Mapping[str, Any], worst: Sequence[Mapping[str, Any]]) -> list[tuple[str, list[Any]]]:
+    """The sections of the flights: envelopes, key metrics, burnout dispersion and the worst runs."""
+    sections: list[tuple[str, list[Any]]] = []
+    sections.append(("Time-history envelopes", [
+        ("fig", FIG_ENVELOPES, "Percentile envelopes across the runs at every second of flight: shaded 1-99 % and "
+                               "5-95 %, line: median, thin: 99 %. Red dashed: the requirements (attitude after the "
+                               "pitch-over transient; alpha counted while q > 1 kPa). The histories are stored at "
+                               f"{float(cfg.get('history_rate_hz', 1.0)):g} Hz: a peak between two samples is in the "
+                               "per-run metrics (taken at the simulation's output rate) but not in the envelopes.")]))
+    sections.append(("Key metrics", [
+        ("fig", FIG_HISTOGRAMS, "Histograms of the per-run metrics; red dashed: the requirement (the burnout "
+                                "panels: the edges of the target box); red bars: runs failing that panel's "
+                                "requirement.")]))
+    sections.append(("Burnout dispersion", [
+        ("fig", FIG_BURNOUT, "Burnout altitude against flight-path angle, one point per run; red dashed box: the "
+                             "requirement; dotted: the guidance's own targeting tolerance (nominal flight).")]))
+    wh = ["run", "worst ratio", "at", "failed", "status", "seed (entropy, spawn_key)", "noise seed", "replay alone"]
+    wrows = [[(str(w["index"]), None), (_fmt(w["worst_ratio"], ".3g"), w["worst_ratio"] <= 1.0),
+              (w["worst_requirement"], None), (", ".join(w["failed"]) or "-", not w["failed"]),
+              (w["status"], None), (f"{w['seed']['entropy']}, {w['seed']['spawn_key']}", None),
+              (str(w["noise_seed"]), None), (w["replay"], None)] for w in worst]
+    sections.append(("Worst runs", [
+        ("p", "Ranked by the worst requirement ratio (metric / limit over all requirements; > 1 fails). Each run "
+              "replays alone from its stored seed; the replay command re-runs it and checks that the result is "
+              "identical to the stored one (add --rrd FILE.rrd for a Rerun recording)."),
+        ("table", wh, wrows, 1, "worst-runs"),
+        ("p", "In Python: launchctl.campaign.replay_run(launchctl.montecarlo.run_one, STORE, index) or "
+              "run_one(index, numpy.random.SeedSequence(entropy, spawn_key=(index,)), store.config).")]))
+    return sections
+
+
+def _section_frequency(fd: Mapping[str, Any], law: str,
+                       freq_rows: list[list[tuple[str, bool | None]]]) -> tuple[str, list[Any]]:
+    """The section "Frequency-domain Monte Carlo" from the report's ``frequency`` entry."""
+    fb: list[Any] = [("p", f"{fd['n']} dispersed linear models (each draw re-trimmed and re-linearized along its "
+                           f"own nominal flight at {len(fd['times_s'] or [])} slices, t = "
+                           f"{', '.join(f'{t:g}' for t in (fd['times_s'] or []))} s), analysed with the nominal "
+                           f"{law.upper()} schedule; {_pct(fd['pass_fraction'])} of the models meet every margin "
+                           "requirement everywhere."
+                           + (" Model k has the dispersion draws of nonlinear run k (same seed)." if fd[
+                               "same_draws_as_runs"] else ""))]
+    fb.append(("table", ["margin", "requirement", "worst", "model", "slice t [s]", "loop", "result"], freq_rows, 1,
+               "frequency-worst"))
+    fb.append(("fig", FIG_FREQUENCY, "Per dispersed model, the worst value of each margin over the slices and "
+                                     "loops; red dashed: the requirement; red bars: models below it."))
+    return ("Frequency-domain Monte Carlo", fb)
+
+
+def _section_tornado() -> tuple[str, list[Any]]:
+    """The section "Tornado charts of the margins"."""
+    tb: list[Any] = [("p", "Each parameter alone at its -3 sigma and +3 sigma value (the wind peak at 3 sigma as "
+                           "a tailwind and a headwind), all others nominal; bars: the worst margin over the "
+                           "flight from the nominal (black) to each value. Parameters without effect on a frozen-"
+                           "time linear model (turbulence, gust, sensors, initial conditions, azimuth) are left "
+                           "out.")]
+    for k, (label, _u, _a) in MARGINS.items():
+        tb.append(("fig", f"tornado_{k}", f"Tornado chart of the worst {label}; red dashed: the requirement."))
+    return ("Tornado charts of the margins", tb)
+
+
+def _report_sections(c: _Campaign, doc: Mapping[str, Any], req_names: Sequence[str],
+                     freq_rows: list[list[tuple[str, bool | None]]]) -> list[tuple[str, list[Any]]]:
+    """Every section of the HTML report, in order; the frequency-domain and tornado
+    sections when the report's data has them."""
+    sections = _sections_campaign(c, doc, req_names)
+    sections.append(_section_drivers(doc["requirements"], req_names, doc["drivers"], len(c.runs)))
+    sections.extend(_sections_flights(c.cfg, doc["worst"]))
+    if doc["frequency"] is not None:
+        sections.append(_section_frequency(doc["frequency"], doc["law"], freq_rows))
+    if doc["tornado"] is not None:
+        sections.append(_section_tornado())
+    return sections
+
+
+def _publish_report(out: Path, paths: Mapping[str, Path], png: Mapping[str, bytes], text_json: str,
+                    text_html: str) -> None:
+    """Write the report folder: built beside its target and swapped in whole (a kill leaves
+    the old report or the new one, never a mix); other files in it are carried over."""
+    from .io import publish_folder
+
+    def build(tmp: Path) -> None:
+        for key, p in paths.items():
+            if key.startswith("png:"):
+                (tmp / p.name).write_bytes(png[key[4:]])
+        (tmp / REPORT_FILES[0]).write_text(text_json, encoding="utf-8")
+        (tmp / REPORT_FILES[1]).write_text(text_html, encoding="utf-8")
+
+    owned = {p.name for p in report_paths(out, frequency=True, tornado=True).values()}
+    publish_folder(build, out, owned=owned, parents=True)
+
+
 def write_mc_report(store_path: str | Path, out_dir: str | Path, *, force: bool = False,
                     frequency: Mapping[str, Any] | None = None,
                     tornado: Mapping[str, Any] | None = None, store_label: str | None = None) -> dict[str, str]:
@@ -912,306 +1281,39 @@ def write_mc_report(store_path: str | Path, out_dir: str | Path, *, force: bool 
         _check_tornado(tornado)
     check_report_target(out_dir, force=force, frequency=frequency is not None, tornado=tornado is not None)
     out = Path(out_dir)
-    st = _open(store_path)
-    try:
-        cfg = st.config
-        runs = load_runs(st)
-        if not len(runs):
-            raise ConfigError(f"campaign store {str(store_path)!r} holds no finished run yet")
-        summary = summarize(st)
-        order = list(PARAMETERS)  # the stored JSON sorts the names: back to the table's order
-        disp = tuple(sorted(parse_dispersions(cfg.get("dispersions", {})),
-                            key=lambda d: order.index(d.name) if d.name in order else len(order)))
-        table = {d.name: d for d in disp}
-        veh, _sched, prog, notes = _inputs_or_builtin(cfg)
-        lims, nums = requirement_limits(cfg, veh.nozzle.max_deflection_rad, prog.transient_end_s)
-        env_panels, env_data = _envelope_panels(st, nums, float(cfg.get("history_rate_hz", 1.0)))
-        meta: dict[str, Any] = {"name": st.name, "store": store_label or str(st.path), "config_hash": st.config_hash,
-                "campaign_seed": st.campaign_seed, "n_runs": st.n_runs, "n_done": len(runs), "created": st.created,
-                "software_versions": st.software_versions, "seeding": st.seeding}
-    finally:
-        st.close()
-    if not env_panels:
-        notes.append("the store holds no time histories (campaign run without them): no envelopes")
+    c = _read_campaign(store_path, store_label)
+    runs = c.runs
     n = len(runs)
-    law = str(cfg.get("law", "?"))
+    law = str(c.cfg.get("law", "?"))
     req_names = _requirement_names(runs)
-    stats = _requirement_stats(runs, req_names, lims)
+    stats = _requirement_stats(runs, req_names, c.lims)
     # cross-check against the engine's own summary (same store)
     for k in req_names:
-        if summary.requirements[k].passes != stats[k]["passes"]:  # pragma: no cover - a bug guard
+        if c.summary.requirements[k].passes != stats[k]["passes"]:  # pragma: no cover - a bug guard
             raise AssertionError(f"pass count of {k} differs from the engine summary")
-    worst = _worst_runs(runs, lims, nums, store_label or str(store_path))
-    drivers = {k: failure_drivers(runs, k, table) for k in req_names if 0 < stats[k]["failures"] < n}
-    rows = table_rows(SimpleNamespace(dispersions=disp))
-    for row in rows:
-        comps = [c for c in runs.draw_names() if c.split("[")[0] == row["name"]]
-        vals = np.concatenate([runs.column(f"draw.{c}") for c in comps]) if comps else np.zeros(0)
-        vals = vals[np.isfinite(vals)]
-        row["drawn_mean"] = float(vals.mean()) if vals.size else None
-        row["drawn_std"] = float(vals.std()) if vals.size else None
-        row["components"] = len(comps)
-    if n != meta["n_runs"]:
-        notes.append(f"the campaign is incomplete: {n} of {meta['n_runs']} runs are in the store (resume it with "
-                     "`lvctl montecarlo run ... --resume`); the statistics are over the finished runs")
-    alt_km = runs.column("burnout_altitude_m") / 1e3
-    fpa = runs.column("burnout_flight_path_angle_deg")
-    ok_all = np.array([bool(p) and all(p.values()) for p in runs.passes], dtype=bool)
+    worst = _worst_runs(runs, c.lims, c.nums, store_label or str(store_path))
+    drivers = {k: failure_drivers(runs, k, c.table) for k in req_names if 0 < stats[k]["failures"] < n}
+    rows = _dispersion_rows(runs, c.disp)
+    if n != c.meta["n_runs"]:
+        c.notes.append(f"the campaign is incomplete: {n} of {c.meta['n_runs']} runs are in the store (resume it with "
+                       "`lvctl montecarlo run ... --resume`); the statistics are over the finished runs")
     mreq = MarginRequirements()
-    timing = _timing(runs)
 
-    # ---- figures
-    figures: dict[str, Any] = {}
-    if env_panels:
-        figures[FIG_ENVELOPES] = plots.plot_percentile_envelopes(
-            env_panels, n_runs=n, title=f"Percentile envelopes over {n:,} dispersed flights ({law.upper()})")
-    figures[FIG_HISTOGRAMS] = plots.plot_metric_histograms(
-        _histogram_panels(runs, nums), title=f"Key metrics of {n:,} dispersed flights ({law.upper()}): red = the "
-                                             "runs failing that panel's requirement")
-    figures[FIG_BURNOUT] = plots.plot_burnout_dispersion(
-        alt_km, fpa, ~runs.failed("burnout_target") if "burnout_target" in req_names else ok_all,
-        target_altitude_km=nums["target_altitude_m"] / 1e3, target_fpa_deg=nums["target_fpa_deg"],
-        tol_altitude_km=nums["burnout_altitude_tol_m"] / 1e3, tol_fpa_deg=nums["burnout_fpa_tol_deg"],
-        inner_box=(1.0, 0.2), labels=("burnout requirement met", "burnout requirement failed"),
-        title=f"Burnout dispersion of {n:,} flights ({law.upper()})")
-    figures[FIG_DRIVERS] = plots.plot_driver_bars(
-        {k: [(d["feature"], d["r"]) for d in v["ranked"][:8]] for k, v in drivers.items()},
-        quantity="point-biserial correlation of the draw with failure r", unit="-",
-        title="Failure drivers: the 8 parameters most associated with each failing requirement")
-    if frequency is not None:
-        figures[FIG_FREQUENCY] = _frequency_figures(frequency, mreq)
-    if tornado is not None:
-        figures.update(_tornado_figures(tornado, mreq))
+    figures = _report_figures(c, law, req_names, drivers, frequency, tornado, mreq)
     png = {name: plots.figure_png_bytes(fig) for name, fig in figures.items()}
     paths = report_paths(out, frequency=frequency is not None, tornado=tornado is not None)
     paths = {k: p for k, p in paths.items() if not k.startswith("png:") or k[4:] in png}
 
-    # ---- the document
-    all_stats = stats["(all requirements)"]
-    verdict_ok = all(stats[k]["standing"] == "shown" for k in req_names)
-    failing = [k for k in req_names if stats[k]["failures"] > 0]
-    if not failing:
-        verdict = (f"All {len(req_names)} requirements met in all {n:,} runs; every pass probability is at least "
-                   f"{_pct(all_stats['lower_bound'])} at {_pct(CONFIDENCE, 0)} confidence.")
-        if not verdict_ok:
-            verdict += (f" The {_pct(GOAL, 0)} goal is not shown for every requirement (0 failures in "
-                        f"{zero_failure_runs(GOAL, CONFIDENCE):,} runs would show it).")
-    else:
-        parts = []
-        for k in failing:
-            s = stats[k]
-            top = drivers.get(k, {}).get("top") or []
-            drv = f"; top driver {top[0]['parameter']} ({top[0]['feature']}, r = {top[0]['r']:+.2f})" if top else ""
-            if s["failures"] == n:
-                drv = "; it fails in every run, so no parameter can be singled out: the requirement or the nominal " \
-                      "design is off"
-            parts.append(f"{k} fails in {s['failures']:,} of {n:,} runs (pass {_pct(s['fraction'])}, lower bound "
-                         f"{_pct(s['lower_bound'])}){drv}")
-        verdict = (f"{all_stats['passes']:,} of {n:,} runs ({_pct(all_stats['fraction'])}) meet every requirement "
-                   f"(lower bound {_pct(all_stats['lower_bound'])} at {_pct(CONFIDENCE, 0)} confidence). Failing: "
-                   + "; ".join(parts) + ".")
-    title = f"Monte Carlo verification: {law.upper()}, {n:,} dispersed flights"
-    doc: dict[str, Any] = {
-        "kind": "launchctl.mc_report", "version": 1, "title": title,
-        "created_utc": _dt.datetime.now(_dt.UTC).strftime("%Y-%m-%dT%H:%M:%SZ"),
-        "campaign": meta, "law": law, "config": cfg, "goal": GOAL, "confidence": CONFIDENCE,
-        "verdict": verdict, "all_shown": verdict_ok, "status_counts": summary.status_counts,
-        "requirements": stats, "dispersions": rows, "drivers": drivers, "worst": worst,
-        "limits": nums, "timing": timing,
-        "zero_failure_runs": {f"{r:g}": zero_failure_runs(r, CONFIDENCE) for r in (0.95, 0.99, 0.999)},
-        "metrics": {k: _describe(runs.column(k)) for k in ("max_angle_error_deg", "rms_angle_error_deg",
-                                                           "max_alpha_deg", "max_qalpha_Pa_deg", "max_lift_N",
-                                                           "max_nozzle_angle_deg", "max_abs_x_m",
-                                                           "burnout_altitude_m", "burnout_flight_path_angle_deg",
-                                                           "burnout_speed_mps", "error_index")},
-        "envelopes": env_data, "frequency": None, "tornado": None, "notes": notes,
-        "failures": requirement_failures(cfg, runs, veh.nozzle.max_deflection_rad),
-        "figures": [f"{k}.png" for k in png],
-    }
+    doc = _report_doc(c, law, req_names, stats, drivers, worst, rows, png)
     freq_rows: list[list[tuple[str, bool | None]]] = []
     if frequency is not None:
-        same = frequency.get("seed") == meta["campaign_seed"]
-        fw = {}
-        for k, (label, unit, attr) in MARGINS.items():
-            w = frequency["worst"][k]
-            req = float(getattr(mreq, attr))
-            v = float(w["value"])
-            ok = v >= req
-            fw[k] = {**w, "requirement": req, "pass": ok, "label": label, "unit": unit}
-            freq_rows.append([(label, None), (f">= {req:g} {unit}".replace(" -", ""), None), (_fmt(v), ok),
-                              (str(w["run"]), None), ("-" if w["t_s"] is None else f"{float(w['t_s']):.2f}", None),
-                              (str(w["loop"]), None),
-                              ("pass" if ok else "FAIL", ok)])
-        # models failing only a check that is not one of the five margins (closed-loop
-        # stability by the eigenvalues, or the Nyquist count against them)
-        other = [int(r["index"]) for r in frequency["runs"] if not r["all_pass"] and r.get("worst")
-                 and all(float(r["worst"][k]["value"]) >= float(getattr(mreq, a)) for k, (_l, _u, a) in MARGINS.items())]
-        failed = [r for r in frequency["runs"] if not r.get("worst")]
-        if failed:
-            notes.append(f"{len(failed)} of {len(frequency['runs'])} dispersed linear models could not be analysed "
-                         f"and count as failing: " + "; ".join(f"model {r['index']}: {r.get('status')} "
-                                                              f"({r.get('message', '')})" for r in failed[:3])
-                         + (" ..." if len(failed) > 3 else ""))
-        if other:
-            notes.append(f"{len(other)} of {len(frequency['runs'])} dispersed linear models (model(s) "
-                         f"{', '.join(map(str, other[:10]))}) meet every margin requirement but fail another check of "
-                         "the analysis (the nominal closed-loop stability or the consistency of the Nyquist count "
-                         "with the closed-loop poles); the frequency-domain pass fraction counts them as failing")
-        doc["frequency"] = {"law": frequency.get("law"), "other_check_failures": other, "n": len(frequency["runs"]), "seed": frequency.get("seed"),
-                            "times_s": frequency.get("times_s"), "pass_fraction": frequency.get("pass_fraction"),
-                            "worst": fw, "same_draws_as_runs": same,
-                            "status_counts": frequency.get("status_counts"),
-                            "runs": [{"index": r["index"], "all_pass": r["all_pass"], "worst": r["worst"],
-                                      "status": r.get("status", "ok"), "message": r.get("message")}
-                                     for r in frequency["runs"]]}
+        doc["frequency"], freq_rows = _frequency_summary(frequency, c.meta["campaign_seed"], mreq, c.notes)
     if tornado is not None:
         doc["tornado"] = dict(tornado)
     text_json = json.dumps(_safe(doc), indent=1, allow_nan=False) + "\n"
 
-    # ---- sections of the HTML
-    sections: list[tuple[str, list[Any]]] = []
-    sections.append(("Verdict", [("verdict", verdict, verdict_state(stats, req_names)),
-                                 ("p", f"Goal per requirement: pass probability >= {_pct(GOAL)}, shown when the "
-                                       f"one-sided Clopper-Pearson lower bound at {_pct(CONFIDENCE, 0)} confidence "
-                                       "reaches it.")]
-                     + [("p", "Note: " + s) for s in notes]))
-    thr = timing.get("throughput_runs_per_s")
-    camp = [f"Store {meta['store']} (campaign {meta['name']!r}, config hash {meta['config_hash'][:16]}), "
-            f"controller {law.upper()}, campaign seed {meta['campaign_seed']}, {n:,} of {meta['n_runs']:,} runs, "
-            f"created {meta['created']}.",
-            f"Each run: the 240 s verification flight of `lvctl verify` (sensors and estimator in the loop, every "
-            f"disturbance on) on a vehicle dispersed by one draw of the table below; run i's seed is "
-            f"SeedSequence({meta['campaign_seed']}, spawn_key=(i,)), its child 0 draws the dispersions and child 1 "
-            "seeds the plant and sensor noise.",
-            f"Status of the runs: {', '.join(f'{k} {v:,}' for k, v in summary.status_counts.items())}. Mean run "
-            f"time {_fmt(timing['run_wall_s_mean'], '.2f')} s"
-            + (f"; the runs finished at about {thr:.2f} runs/s (from their finish times)" if thr else "") + ".",
-            f"Software: launchctl {meta['software_versions'].get('launchctl')}, numpy "
-            f"{meta['software_versions'].get('numpy')}, scipy {meta['software_versions'].get('scipy')}, python "
-            f"{meta['software_versions'].get('python')}."]
-    sections.append(("The campaign", [("p", s) for s in camp]))
-    dh = ["parameter", "distribution", "3-sigma / half-width", "unit", "acts on", "drawn mean", "drawn std",
-          "expected std"]
-    drows = []
-    for r in rows:
-        dsp = table[r["name"]]
-        exp_sd = dsp.scale / 3.0 if dsp.distribution == "normal" else (
-            dsp.scale / 3.0 * math.sqrt(1 - 2 / math.pi) if dsp.distribution == "halfnormal"
-            else dsp.scale / math.sqrt(3))
-        drows.append([(r["name"], None), (r["distribution"], None), (f"{r['scale']:g} ({r['scale_kind']})", None),
-                      (r["unit"], None), (r["acts_on"], None), (_fmt(r["drawn_mean"], ".3g"), None),
-                      (_fmt(r["drawn_std"], ".3g"), None), (f"{exp_sd:.3g}", None)])
-    sections.append(("Dispersions", [("p", "The dispersion table of the campaign (from its configuration, i.e. the "
-                                           "vehicle file's [dispersions] when it was run). A fraction multiplies "
-                                           "the nominal by (1 + d), a length or angle adds d. 'drawn mean/std': "
-                                           "over the runs (and components); 'expected std': of the distribution."),
-                                     ("table", dh, drows, 5, "dispersion-table")]))
-    ph = ["requirement", "limit", "passed", "failed", "runs", "pass fraction", "95 % lower bound",
-          f"goal {_pct(GOAL, 0)}"]
-    prow = pass_fraction_rows(stats, req_names)
-    zf = doc["zero_failure_runs"]
-    sections.append(("Pass fractions", [
-        ("p", "Per requirement: the runs that met it, the pass fraction and the one-sided Clopper-Pearson lower "
-              f"bound on the pass probability at {_pct(CONFIDENCE, 0)} confidence (a run missing a requirement "
-              "counts as failing it)."),
-        ("table", ph, prow, 2, "pass-fractions"),
-        ("ul", [s["sentence"] + "; " + s["standing_text"] + "." for s in stats.values()]),
-        ("p", f"For scale (success-run theorem): 0 failures in {zf['0.95']:,} runs would show 95 %, in "
-              f"{zf['0.99']:,} runs 99 %, and in {zf['0.999']:,} runs 99.9 % at 95 % confidence; this campaign's "
-              f"{n:,} runs without a failure would show {_pct(clopper_pearson_lower(n, n, CONFIDENCE))}."),
-    ]))
-    blocks: list[Any] = []
-    always = [k for k in req_names if stats[k]["failures"] == n]
-    if not drivers and not always:
-        blocks.append(("p", "No requirement failed in any run: there is nothing to attribute."))
-    for k in always:
-        blocks.append(("h3", f"{k}: fails in every run"))
-        blocks.append(("p", f"{k} fails in all {n:,} runs, the nominal-like ones included: no dispersion drives it, "
-                            "the requirement or the nominal design does. " + ADVICE.get(k, "")))
-    for k, d in drivers.items():
-        blocks.append(("h3", f"{k}: {d['failures']:,} failing runs of {d['n']:,}"))
-        blocks.append(("ul", [_driver_sentence(x) for x in d["top"]]))
-        hdr = ["parameter", "strongest feature", "mean (failing)", "mean (passing)", "shift [sigma]", "r", "p"]
-        trows = [[(x["parameter"], None), (x["feature"], None), (f"{x['mean_fail']:.4g} {x['unit']}", None),
-                  (f"{x['mean_pass']:.4g} {x['unit']}", None), (f"{x['shift_sigma']:+.2f}", None),
-                  (f"{x['r']:+.3f}", None), (f"{x['p_value']:.2g}", x["significant"] or None)]
-                 for x in d["ranked"][:8]]
-        blocks.append(("table", hdr, trows, 2, f"drivers-{k}"))
-        top = d["top"][0]["parameter"] if d["top"] else "?"
-        blocks.append(("p", f"Where to act (top driver {top}): {ADVICE.get(k, 'see the design tools (lvctl design).')}"))
-    if drivers:
-        blocks.append(("fig", FIG_DRIVERS, "Point-biserial correlation of each draw (its strongest feature) with "
-                                           "failing the requirement; |r| ranks the drivers. Red: larger values go "
-                                           "with failure; blue: smaller ones."))
-    sections.append(("What drives the failures", [
-        ("p", "For each failing requirement: the drawn parameters ranked by their association with failure (the "
-              "shift of the draw's mean between failing and passing runs in units of its standard deviation, the "
-              "point-biserial correlation r and its p-value; each parameter's strongest of: the draw, |draw|, the "
-              "norm of 3-component draws, the wind peak's tailwind / crosswind components). Association is not "
-              "causation: the tornado chart and single-parameter runs confirm a driver."), *blocks]))
-    sections.append(("Time-history envelopes", [
-        ("fig", FIG_ENVELOPES, "Percentile envelopes across the runs at every second of flight: shaded 1-99 % and "
-                               "5-95 %, line: median, thin: 99 %. Red dashed: the requirements (attitude after the "
-                               "pitch-over transient; alpha counted while q > 1 kPa). The histories are stored at "
-                               f"{float(cfg.get('history_rate_hz', 1.0)):g} Hz: a peak between two samples is in the "
-                               "per-run metrics (taken at the simulation's output rate) but not in the envelopes.")]))
-    sections.append(("Key metrics", [
-        ("fig", FIG_HISTOGRAMS, "Histograms of the per-run metrics; red dashed: the requirement (the burnout "
-                                "panels: the edges of the target box); red bars: runs failing that panel's "
-                                "requirement.")]))
-    sections.append(("Burnout dispersion", [
-        ("fig", FIG_BURNOUT, "Burnout altitude against flight-path angle, one point per run; red dashed box: the "
-                             "requirement; dotted: the guidance's own targeting tolerance (nominal flight).")]))
-    wh = ["run", "worst ratio", "at", "failed", "status", "seed (entropy, spawn_key)", "noise seed", "replay alone"]
-    wrows = [[(str(w["index"]), None), (_fmt(w["worst_ratio"], ".3g"), w["worst_ratio"] <= 1.0),
-              (w["worst_requirement"], None), (", ".join(w["failed"]) or "-", not w["failed"]),
-              (w["status"], None), (f"{w['seed']['entropy']}, {w['seed']['spawn_key']}", None),
-              (str(w["noise_seed"]), None), (w["replay"], None)] for w in worst]
-    sections.append(("Worst runs", [
-        ("p", "Ranked by the worst requirement ratio (metric / limit over all requirements; > 1 fails). Each run "
-              "replays alone from its stored seed; the replay command re-runs it and checks that the result is "
-              "identical to the stored one (add --rrd FILE.rrd for a Rerun recording)."),
-        ("table", wh, wrows, 1, "worst-runs"),
-        ("p", "In Python: launchctl.campaign.replay_run(launchctl.montecarlo.run_one, STORE, index) or "
-              "run_one(index, numpy.random.SeedSequence(entropy, spawn_key=(index,)), store.config).")]))
-    if frequency is not None:
-        fd = doc["frequency"]
-        fb: list[Any] = [("p", f"{fd['n']} dispersed linear models (each draw re-trimmed and re-linearized along its "
-                               f"own nominal flight at {len(fd['times_s'] or [])} slices, t = "
-                               f"{', '.join(f'{t:g}' for t in (fd['times_s'] or []))} s), analysed with the nominal "
-                               f"{law.upper()} schedule; {_pct(fd['pass_fraction'])} of the models meet every margin "
-                               "requirement everywhere."
-                               + (" Model k has the dispersion draws of nonlinear run k (same seed)." if fd[
-                                   "same_draws_as_runs"] else ""))]
-        fb.append(("table", ["margin", "requirement", "worst", "model", "slice t [s]", "loop", "result"], freq_rows, 1,
-                   "frequency-worst"))
-        fb.append(("fig", FIG_FREQUENCY, "Per dispersed model, the worst value of each margin over the slices and "
-                                         "loops; red dashed: the requirement; red bars: models below it."))
-        sections.append(("Frequency-domain Monte Carlo", fb))
-    if tornado is not None:
-        tb: list[Any] = [("p", "Each parameter alone at its -3 sigma and +3 sigma value (the wind peak at 3 sigma as "
-                               "a tailwind and a headwind), all others nominal; bars: the worst margin over the "
-                               "flight from the nominal (black) to each value. Parameters without effect on a frozen-"
-                               "time linear model (turbulence, gust, sensors, initial conditions, azimuth) are left "
-                               "out.")]
-        for k, (label, _u, _a) in MARGINS.items():
-            tb.append(("fig", f"tornado_{k}", f"Tornado chart of the worst {label}; red dashed: the requirement."))
-        sections.append(("Tornado charts of the margins", tb))
-    text_html = _html(doc, sections, png)
-
-    # ---- write: the folder is built beside its target and swapped in whole (a kill leaves
-    # the old report or the new one, never a mix); other files in it are carried over
-    from .io import publish_folder
-
-    def build(tmp: Path) -> None:
-        for key, p in paths.items():
-            if key.startswith("png:"):
-                (tmp / p.name).write_bytes(png[key[4:]])
-        (tmp / REPORT_FILES[0]).write_text(text_json, encoding="utf-8")
-        (tmp / REPORT_FILES[1]).write_text(text_html, encoding="utf-8")
-
-    owned = {p.name for p in report_paths(out, frequency=True, tornado=True).values()}
-    publish_folder(build, out, owned=owned, parents=True)
+    sections = _report_sections(c, doc, req_names, freq_rows)
+    _publish_report(out, paths, png, text_json, _html(doc, sections, png))
     ret = {k: str(p) for k, p in paths.items()}
     ret["dir"] = str(out)
     return ret

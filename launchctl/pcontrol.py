@@ -13,11 +13,42 @@ linear path by time or Mach; :func:`slice_statespace` and :func:`channel_plant` 
 plant; :func:`law_statespace` and :func:`controller_statespace` the attitude laws of a
 gain schedule; :func:`flown_statespace` the loop that flies, every loop closed, and
 :func:`loop_statespace` the same loop broken at a named point.
+
+The nonlinear plant (:func:`plant_nlsys`) takes the usual python-control tools, for
+example (at t = 60 s, 8 km, climbing at 300 m/s into a 20 m/s wind along x_E)::
+
+    import numpy as np
+    import control as ct
+    from launchctl.pcontrol import plant_nlsys
+    from launchctl.sim import initial_state
+
+    plant = plant_nlsys(frozen_mass_time_s=60.0)
+    x0 = initial_state()
+    x0[2], x0[5] = 8000.0, 300.0                         # z_E (m), vz_E (m/s)
+    u0 = np.zeros(9)
+    u0[3] = 20.0                                         # wind_x_E, m/s
+    lin = ct.linearize(plant, x0, u0, t=60.0, copy_names=True)
+    g = lin["theta", "zeta_cmd"]                         # subsystem by signal name
+    # partial trim: the zeta command and nozzle positions that zero the pitch
+    # acceleration and the servo rates, every other state and input held
+    free = [plant.find_state(n) for n in ("zeta_L", "zeta_R")]
+    op = ct.find_operating_point(
+        plant, x0, u0, t=60.0,
+        state_indices=[i for i in range(16) if i not in free],
+        input_indices=[i for i in range(9) if i != plant.find_input("zeta_cmd")],
+        deriv_indices=[plant.find_state(n) for n in ("q_B", "zeta_L", "zeta_R")],
+        return_result=True)
+
+``ct.linearize`` uses forward differences (eps = 1e-6). ``ct.find_operating_point``
+returns ``states=None`` when it finds no solution and can report success with a
+large residual: check ``plant.dynamics(t, op.states, op.inputs)`` yourself. With the
+outputs unconstrained it warns that the number of constraints does not match the
+degrees of freedom; that warning is spurious for a partial trim.
 """
 
 from __future__ import annotations
 
-from collections.abc import Iterator, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from typing import Any
 
 import control as ct
@@ -101,63 +132,45 @@ def plant_nlsys(vehicle: Vehicle | None = None, *, disturbances: bool | str = Fa
     The quaternion is normalised inside the equations but is not renormalised by the
     integrator; its norm drifts only at the integration tolerance.
 
-    The usual python-control tools apply, for example (at t = 60 s, 8 km, climbing at
-    300 m/s into a 20 m/s wind along x_E)::
-
-        import numpy as np
-        import control as ct
-        from launchctl.pcontrol import plant_nlsys
-        from launchctl.sim import initial_state
-
-        plant = plant_nlsys(frozen_mass_time_s=60.0)
-        x0 = initial_state()
-        x0[2], x0[5] = 8000.0, 300.0                         # z_E (m), vz_E (m/s)
-        u0 = np.zeros(9)
-        u0[3] = 20.0                                         # wind_x_E, m/s
-        lin = ct.linearize(plant, x0, u0, t=60.0, copy_names=True)
-        g = lin["theta", "zeta_cmd"]                         # subsystem by signal name
-        # partial trim: the zeta command and nozzle positions that zero the pitch
-        # acceleration and the servo rates, every other state and input held
-        free = [plant.find_state(n) for n in ("zeta_L", "zeta_R")]
-        op = ct.find_operating_point(
-            plant, x0, u0, t=60.0,
-            state_indices=[i for i in range(16) if i not in free],
-            input_indices=[i for i in range(9) if i != plant.find_input("zeta_cmd")],
-            deriv_indices=[plant.find_state(n) for n in ("q_B", "zeta_L", "zeta_R")],
-            return_result=True)
-
-    ``ct.linearize`` uses forward differences (eps = 1e-6). ``ct.find_operating_point``
-    returns ``states=None`` when it finds no solution and can report success with a
-    large residual: check ``plant.dynamics(t, op.states, op.inputs)`` yourself. With the
-    outputs unconstrained it warns that the number of constraints does not match the
-    degrees of freedom; that warning is spurious for a partial trim.
+    An example (a linearization and a partial trim at a flight instant with
+    ``ct.linearize`` and ``ct.find_operating_point``) is in the module docstring.
     """
     veh = vehicle if vehicle is not None else load_vehicle()
     aero, thrust, nozzle = _disturbance_switches(disturbances)
     p = M.pack_params(veh, aero=aero, thrust=thrust, nozzle=nozzle,
                       frozen_mass_time_s=float(frozen_mass_time_s))
+    updfcn, outfcn = _plant_functions(veh, p)
+    return ct.nlsys(updfcn, outfcn, states=list(M.STATE_NAMES), inputs=list(M.INPUT_NAMES),
+                    outputs=list(OUTPUT_NAMES), params={}, name=name)
+
+
+def _vector(v: np.ndarray, n: int) -> np.ndarray:
+    """``v`` as a C-contiguous float64 vector of ``n`` values (ValueError otherwise)."""
+    a = np.asarray(v, dtype=np.float64).reshape(-1)
+    if a.shape[0] != n:
+        raise ValueError(f"expected {n} values, got {a.shape[0]}")
+    return a if a.flags.c_contiguous else np.ascontiguousarray(a)
+
+
+def _plant_functions(veh: Vehicle, p: np.ndarray) -> tuple[Callable[..., np.ndarray], Callable[..., np.ndarray]]:
+    """The update and output functions of :func:`plant_nlsys`: :func:`launchctl.core.model.eom`
+    on the packed parameters ``p`` of ``veh``, the fluctuation samples held at zero."""
     breaks, coefs = M.aero_spline(veh)
     noise = np.zeros(M.N_NOISE)
     aux = np.empty(M.N_AUX)          # scratch for the update function
     eom = M.eom
     n_state, n_input = M.N_STATE, M.N_INPUT
 
-    def _vec(v: np.ndarray, n: int) -> np.ndarray:
-        a = np.asarray(v, dtype=np.float64).reshape(-1)
-        if a.shape[0] != n:
-            raise ValueError(f"expected {n} values, got {a.shape[0]}")
-        return a if a.flags.c_contiguous else np.ascontiguousarray(a)
-
     def updfcn(t: float, x: np.ndarray, u: np.ndarray, params: dict | None = None) -> np.ndarray:
         xdot = np.empty(n_state)  # fresh array: solvers may keep the returned derivative
-        eom(float(t), _vec(x, n_state), _vec(u, n_input), p, breaks, coefs, noise, xdot, aux)
+        eom(float(t), _vector(x, n_state), _vector(u, n_input), p, breaks, coefs, noise, xdot, aux)
         return xdot
 
     def outfcn(t: float, x: np.ndarray, u: np.ndarray, params: dict | None = None) -> np.ndarray:
-        xv = _vec(x, n_state)
+        xv = _vector(x, n_state)
         xd = np.empty(n_state)
         ax = np.empty(M.N_AUX)
-        eom(float(t), xv, _vec(u, n_input), p, breaks, coefs, noise, xd, ax)
+        eom(float(t), xv, _vector(u, n_input), p, breaks, coefs, noise, xd, ax)
         psi, theta, phi = euler_from_quat(xv[6:10])
         y = np.empty(len(OUTPUT_NAMES))
         y[:n_state] = xv
@@ -168,8 +181,7 @@ def plant_nlsys(vehicle: Vehicle | None = None, *, disturbances: bool | str = Fa
             y[n_state + 3 + k] = ax[i]
         return y
 
-    return ct.nlsys(updfcn, outfcn, states=list(M.STATE_NAMES), inputs=list(M.INPUT_NAMES),
-                    outputs=list(OUTPUT_NAMES), params={}, name=name)
+    return updfcn, outfcn
 
 
 # --------------------------------------------------------------------------- linear models

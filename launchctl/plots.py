@@ -497,51 +497,70 @@ def plot_trajectory_vectors(result: SimResult, every_s: float, *, plane: str = "
     vecs = (("body vector v_c (wide, underneath)", body_axis_E(r), "tab:green", 0.0045),
             ("lift L (direction)", lift_dir_E(r), "tab:red", 0.003),
             ("velocity V (narrow, drawn on top)", velocity_dir_E(r), "tab:blue", 0.0022))
-    zorders = {"tab:green": 3.0, "tab:red": 3.5, "tab:blue": 4.0}
     if plane == "3d":
         if ax is None:
             fig, axes = new_figure(1, 1, title=title, figsize=(7.5, 7.0), projection="3d")
             ax = axes[0, 0]
         else:
             fig = ax.figure
-        span = float(np.max(np.ptp(pos, axis=0))) or 1.0
-        L = arrow_fraction * span
-        # draw in the order given (zorder), not by depth: the velocity stays above the body axis
-        ax.computed_zorder = False
-        ax.plot(pos[:, 0], pos[:, 1], pos[:, 2], color="k", lw=1.2, label="trajectory", zorder=2.0)
-        P = pos[idx]
-        # the body axis wide underneath, the velocity thin on top and longer: where they
-        # coincide the velocity runs inside the body arrow and its tip sticks out beyond it
-        style3d = {"tab:green": (1.0, 3.2, "body vector v_c (wide, underneath)"),
-                   "tab:red": (1.0, 1.0, "lift L (direction)"),
-                   "tab:blue": (VELOCITY_LENGTH_3D, 1.1,
-                                f"velocity V (thin, on top, {VELOCITY_LENGTH_3D:g}x longer)")}
-        for _, v, c, _ in vecs:
-            V = v[idx]
-            keep = np.linalg.norm(V, axis=1) > 0
-            fac, lw, lab = style3d[c]
-            ax.quiver(P[keep, 0], P[keep, 1], P[keep, 2], V[keep, 0], V[keep, 1], V[keep, 2],
-                      length=fac * L, color=c, label=lab, linewidth=lw,
-                      arrow_length_ratio=0.25 / fac, zorder=zorders[c], alpha=0.75 if c == "tab:green" else 1.0)
-        ax.set_xlabel(axis_label(_AXNAME["x"], unit))
-        ax.set_ylabel(axis_label(_AXNAME["y"], unit))
-        ax.set_zlabel(axis_label(_AXNAME["z"], unit))
-        mid = 0.5 * (pos.max(axis=0) + pos.min(axis=0))
-        half = 0.5 * span + VELOCITY_LENGTH_3D * L
-        ax.set_xlim(mid[0] - half, mid[0] + half)
-        ax.set_ylim(mid[1] - half, mid[1] + half)
-        ax.set_zlim(max(mid[2] - half, pos[:, 2].min() - VELOCITY_LENGTH_3D * L), mid[2] + half)
-        ax.legend(fontsize=8, loc="upper left")
-        ax.set_title(f"3-D trajectory, arrows every {every_s:g} s", fontsize=9)
+        _trajectory_3d(ax, pos, idx, vecs, every_s, arrow_fraction, unit)
         return fig
     if len(plane) != 2 or any(c not in _AX for c in plane):
         raise ValueError(f"plane must be 'yz', 'xz', 'xy' or '3d', got {plane!r}")
-    a, b = _AX[plane[0]], _AX[plane[1]]
     if ax is None:
         fig, axes = new_figure(1, 1, title=title, figsize=(9.5, 7.0))
         ax = axes[0, 0]
     else:
         fig = ax.figure
+    _trajectory_plane(ax, pos, idx, vecs, plane, every_s, arrow_fraction, unit)
+    return fig
+
+
+#: Drawing order of the arrows of :func:`plot_trajectory_vectors` (by colour): the body
+#: axis underneath, the lift, the velocity on top.
+_TRAJECTORY_ZORDERS = {"tab:green": 3.0, "tab:red": 3.5, "tab:blue": 4.0}
+
+
+def _trajectory_3d(ax: Any, pos: np.ndarray, idx: np.ndarray, vecs: Sequence[tuple[str, np.ndarray, str, float]],
+                   every_s: float, arrow_fraction: float, unit: str) -> None:
+    """The 3-D view of :func:`plot_trajectory_vectors` on the axes ``ax``."""
+    zorders = _TRAJECTORY_ZORDERS
+    span = float(np.max(np.ptp(pos, axis=0))) or 1.0
+    L = arrow_fraction * span
+    # draw in the order given (zorder), not by depth: the velocity stays above the body axis
+    ax.computed_zorder = False
+    ax.plot(pos[:, 0], pos[:, 1], pos[:, 2], color="k", lw=1.2, label="trajectory", zorder=2.0)
+    P = pos[idx]
+    # the body axis wide underneath, the velocity thin on top and longer: where they
+    # coincide the velocity runs inside the body arrow and its tip sticks out beyond it
+    style3d = {"tab:green": (1.0, 3.2, "body vector v_c (wide, underneath)"),
+               "tab:red": (1.0, 1.0, "lift L (direction)"),
+               "tab:blue": (VELOCITY_LENGTH_3D, 1.1,
+                            f"velocity V (thin, on top, {VELOCITY_LENGTH_3D:g}x longer)")}
+    for _, v, c, _ in vecs:
+        V = v[idx]
+        keep = np.linalg.norm(V, axis=1) > 0
+        fac, lw, lab = style3d[c]
+        ax.quiver(P[keep, 0], P[keep, 1], P[keep, 2], V[keep, 0], V[keep, 1], V[keep, 2],
+                  length=fac * L, color=c, label=lab, linewidth=lw,
+                  arrow_length_ratio=0.25 / fac, zorder=zorders[c], alpha=0.75 if c == "tab:green" else 1.0)
+    ax.set_xlabel(axis_label(_AXNAME["x"], unit))
+    ax.set_ylabel(axis_label(_AXNAME["y"], unit))
+    ax.set_zlabel(axis_label(_AXNAME["z"], unit))
+    mid = 0.5 * (pos.max(axis=0) + pos.min(axis=0))
+    half = 0.5 * span + VELOCITY_LENGTH_3D * L
+    ax.set_xlim(mid[0] - half, mid[0] + half)
+    ax.set_ylim(mid[1] - half, mid[1] + half)
+    ax.set_zlim(max(mid[2] - half, pos[:, 2].min() - VELOCITY_LENGTH_3D * L), mid[2] + half)
+    ax.legend(fontsize=8, loc="upper left")
+    ax.set_title(f"3-D trajectory, arrows every {every_s:g} s", fontsize=9)
+
+
+def _trajectory_plane(ax: Any, pos: np.ndarray, idx: np.ndarray, vecs: Sequence[tuple[str, np.ndarray, str, float]],
+                      plane: str, every_s: float, arrow_fraction: float, unit: str) -> None:
+    """The view of :func:`plot_trajectory_vectors` in one coordinate plane (equal axes)."""
+    zorders = _TRAJECTORY_ZORDERS
+    a, b = _AX[plane[0]], _AX[plane[1]]
     span = float(max(np.ptp(pos[:, a]), np.ptp(pos[:, b]))) or 1.0
     L = arrow_fraction * span
     ax.plot(pos[:, a], pos[:, b], color="k", lw=1.2, label="trajectory")
@@ -559,7 +578,6 @@ def plot_trajectory_vectors(result: SimResult, every_s: float, *, plane: str = "
                  f"(projected; length {L:.3g} {unit})", fontsize=9)
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0))
-    return fig
 
 
 # ----------------------------------------------------------- closed loop
@@ -924,6 +942,104 @@ def compress_magnitude(z: np.ndarray | complex) -> np.ndarray:
         return np.where(r > 0, z / np.where(r > 0, r, 1.0) * np.log2(1.0 + r), 0.0)
 
 
+def _nyquist_limits(pan: LoopPanel, win: tuple[tuple[float, float], tuple[float, float]] | None,
+                    compressed: bool,
+                    fmap: Callable[[Any], np.ndarray]) -> tuple[tuple[float, float], tuple[float, float]]:
+    """``(xlim, ylim)`` of a Nyquist panel: the given window, the whole compressed curve,
+    or the zoom around -1."""
+    if win is not None:
+        (xl, yl) = win
+    elif compressed:
+        rmax = max([float(np.abs(fmap(cv.response)).max()) for cv in pan.curves] + [1.5]) * 1.05
+        (xl, yl) = (-rmax, rmax), (-rmax, rmax)
+    else:
+        (xl, yl) = _nyquist_window(pan.curves)
+    return xl, yl
+
+
+def _nyquist_arrows(ax: Any, L: np.ndarray, xl: tuple[float, float], yl: tuple[float, float], arrows: int,
+                    color: Any) -> None:
+    """Direction arrows, spaced by arc length along the w > 0 branch inside the window."""
+    inside = np.flatnonzero((L.real > xl[0]) & (L.real < xl[1]) & (L.imag > yl[0]) & (L.imag < yl[1])
+                            & np.isfinite(L))
+    if inside.size > 4 and arrows > 0:
+        seg = np.abs(np.diff(L[inside]))
+        seg[np.diff(inside) != 1] = 0.0
+        arc = np.concatenate(([0.0], np.cumsum(seg)))
+        for q in np.linspace(0.15, 0.85, arrows):
+            i = int(inside[int(np.searchsorted(arc, q * arc[-1]))]) if arc[-1] > 0 else int(inside[0])
+            if i + 1 < L.size:
+                ax.annotate("", xy=(L[i + 1].real, L[i + 1].imag), xytext=(L[i].real, L[i].imag),
+                            arrowprops={"arrowstyle": "-|>", "color": color, "lw": 1.0,
+                                        "mutation_scale": 12})
+
+
+def _nyquist_curve(ax: Any, cv: LoopCurve, j: int, fmap: Callable[[Any], np.ndarray], xl: tuple[float, float],
+                   yl: tuple[float, float], arrows: int, compressed: bool) -> Any:
+    """One curve of a Nyquist panel (w > 0, its mirror image, the arc at infinity when
+    compressed, the direction arrows and the crossovers); returns its legend handle."""
+    L = fmap(cv.response)
+    kw: dict[str, Any] = {"color": COLORS[j % len(COLORS)], "lw": 1.3}
+    kw.update(cv.style)
+    kw.pop("ls", None)
+    kw.pop("linestyle", None)
+    (h,) = ax.plot(L.real, L.imag, label=cv.label, ls="-", **kw)
+    ax.plot(L.real, -L.imag, ls="--", **{**kw, "lw": 0.9, "alpha": 0.75})
+    if compressed and cv.origin_poles > 0 and L.size and np.isfinite(L[0]):
+        a0, a1 = -float(np.angle(L[0])), float(np.angle(L[0]))
+        sweep = (a0 - a1) % (2.0 * math.pi)
+        sweep += 2.0 * math.pi * round((cv.origin_poles * math.pi - sweep) / (2.0 * math.pi))
+        ang = a0 - np.linspace(0.0, 1.0, 200) * sweep
+        ax.plot(abs(L[0]) * np.cos(ang), abs(L[0]) * np.sin(ang), ls=":",
+                **{**kw, "lw": 1.0, "alpha": 0.8})
+    _nyquist_arrows(ax, L, xl, yl, arrows, kw["color"])
+    c = kw["color"]
+    for pts, mk in ((cv.gain_crossovers, "o"), (cv.phase_crossovers, "x")):
+        for _, Lc0 in pts:
+            Lc = complex(fmap(Lc0))
+            if math.isfinite(Lc.real) and math.isfinite(Lc.imag):
+                ax.plot([Lc.real], [Lc.imag], mk, color=c, ms=7, mew=1.5,
+                        mfc="none" if mk == "o" else c)
+    return h
+
+
+def _nyquist_frame(ax: Any, pan: LoopPanel, xl: tuple[float, float], yl: tuple[float, float],
+                   compressed: bool) -> None:
+    """The -1 point, the axes, limits, labels, title and note of a Nyquist panel."""
+    ax.plot([-1.0], [0.0], "+", color=REQUIREMENT_COLOR, ms=14, mew=2.2)
+    ax.axhline(0.0, color="k", lw=0.6)
+    ax.axvline(0.0, color="k", lw=0.6)
+    ax.set_xlim(*xl)
+    ax.set_ylim(*yl)
+    ax.set_aspect("equal", adjustable="box")
+    if compressed:
+        ax.set_xlabel("Re, radius log2(1 + |L|) [-]")
+        ax.set_ylabel("Im, radius log2(1 + |L|) [-]")
+    else:
+        ax.set_xlabel(axis_label("Re L(jw)", "-"))
+        ax.set_ylabel(axis_label("Im L(jw)", "-"))
+    ax.set_title(pan.title, fontsize=9)
+    ax.grid(True, alpha=0.3)
+    if pan.note:
+        ax.text(0.02, 0.02, pan.note, transform=ax.transAxes, fontsize=6.5, va="bottom",
+                bbox={"boxstyle": "round", "fc": "white", "alpha": 0.85, "lw": 0.5})
+
+
+def _nyquist_legend(compressed: bool) -> list[Any]:
+    """The legend entries of the line styles and markers of :func:`plot_nyquist`."""
+    from matplotlib.lines import Line2D
+
+    handles = [Line2D([], [], color="k", ls="-", label="w > 0"),
+               Line2D([], [], color="k", ls="--", lw=0.9, label="w < 0 (mirror image)"),
+               Line2D([], [], color=REQUIREMENT_COLOR, marker="+", ls="none", ms=12, mew=2, label="critical point -1"),
+               Line2D([], [], color="0.55", ls=":", label="unit circle |L| = 1"),
+               Line2D([], [], color="k", marker="o", mfc="none", ls="none", label="gain crossover |L| = 1"),
+               Line2D([], [], color="k", marker="x", ls="none", label="phase crossover (at -1/k)")]
+    if compressed:
+        handles.append(Line2D([], [], color="k", ls=":", label="arc at |L| = inf (around the poles at s = 0)"))
+    return handles
+
+
 def plot_nyquist(panels: Sequence[LoopPanel], *, title: str = "", ncols: int = 2,
                  windows: Sequence[tuple[tuple[float, float], tuple[float, float]] | None] | None = None,
                  arrows: int = 3, compressed: bool = False) -> Figure:
@@ -944,8 +1060,6 @@ def plot_nyquist(panels: Sequence[LoopPanel], *, title: str = "", ncols: int = 2
     turning clockwise by ``m x 180 deg`` from the ``w < 0`` end to the ``w > 0`` end (the
     image of the indentation around s = 0; its radius stands for infinity).
     """
-    from matplotlib.lines import Line2D
-
     n = len(panels)
     nrows = int(math.ceil(n / ncols))
     fig, axes = new_figure(nrows, ncols, title=title or None, figsize=(5.6 * ncols, 5.0 * nrows + 1.4))
@@ -956,13 +1070,7 @@ def plot_nyquist(panels: Sequence[LoopPanel], *, title: str = "", ncols: int = 2
         ax = flat[k]
         win = windows[k] if windows is not None and k < len(windows) else None
         fmap = compress_magnitude if compressed else (lambda z: np.asarray(z, dtype=complex))
-        if win is not None:
-            (xl, yl) = win
-        elif compressed:
-            rmax = max([float(np.abs(fmap(cv.response)).max()) for cv in pan.curves] + [1.5]) * 1.05
-            (xl, yl) = (-rmax, rmax), (-rmax, rmax)
-        else:
-            (xl, yl) = _nyquist_window(pan.curves)
+        (xl, yl) = _nyquist_limits(pan, win, compressed, fmap)
         ax.plot(np.cos(th), np.sin(th), color="0.55", lw=0.8, ls=":")
         if compressed:
             for mag in (10.0, 100.0, 1e3, 1e4, 1e5, 1e6):
@@ -972,69 +1080,13 @@ def plot_nyquist(panels: Sequence[LoopPanel], *, title: str = "", ncols: int = 2
                     ax.annotate(f"|L| = {mag:g}", xy=(rr * math.cos(0.9), rr * math.sin(0.9)), fontsize=6,
                                 color="0.45")
         for j, cv in enumerate(pan.curves):
-            L = fmap(cv.response)
-            kw: dict[str, Any] = {"color": COLORS[j % len(COLORS)], "lw": 1.3}
-            kw.update(cv.style)
-            kw.pop("ls", None)
-            kw.pop("linestyle", None)
-            (h,) = ax.plot(L.real, L.imag, label=cv.label, ls="-", **kw)
-            ax.plot(L.real, -L.imag, ls="--", **{**kw, "lw": 0.9, "alpha": 0.75})
-            if compressed and cv.origin_poles > 0 and L.size and np.isfinite(L[0]):
-                a0, a1 = -float(np.angle(L[0])), float(np.angle(L[0]))
-                sweep = (a0 - a1) % (2.0 * math.pi)
-                sweep += 2.0 * math.pi * round((cv.origin_poles * math.pi - sweep) / (2.0 * math.pi))
-                ang = a0 - np.linspace(0.0, 1.0, 200) * sweep
-                ax.plot(abs(L[0]) * np.cos(ang), abs(L[0]) * np.sin(ang), ls=":",
-                        **{**kw, "lw": 1.0, "alpha": 0.8})
+            h = _nyquist_curve(ax, cv, j, fmap, xl, yl, arrows, compressed)
             if k == 0:
                 handles.append(h)
-            # direction arrows, spaced by arc length along the w > 0 branch inside the window
-            inside = np.flatnonzero((L.real > xl[0]) & (L.real < xl[1]) & (L.imag > yl[0]) & (L.imag < yl[1])
-                                    & np.isfinite(L))
-            if inside.size > 4 and arrows > 0:
-                seg = np.abs(np.diff(L[inside]))
-                seg[np.diff(inside) != 1] = 0.0
-                arc = np.concatenate(([0.0], np.cumsum(seg)))
-                for q in np.linspace(0.15, 0.85, arrows):
-                    i = int(inside[int(np.searchsorted(arc, q * arc[-1]))]) if arc[-1] > 0 else int(inside[0])
-                    if i + 1 < L.size:
-                        ax.annotate("", xy=(L[i + 1].real, L[i + 1].imag), xytext=(L[i].real, L[i].imag),
-                                    arrowprops={"arrowstyle": "-|>", "color": kw["color"], "lw": 1.0,
-                                                "mutation_scale": 12})
-            c = kw["color"]
-            for pts, mk in ((cv.gain_crossovers, "o"), (cv.phase_crossovers, "x")):
-                for _, Lc0 in pts:
-                    Lc = complex(fmap(Lc0))
-                    if math.isfinite(Lc.real) and math.isfinite(Lc.imag):
-                        ax.plot([Lc.real], [Lc.imag], mk, color=c, ms=7, mew=1.5,
-                                mfc="none" if mk == "o" else c)
-        ax.plot([-1.0], [0.0], "+", color=REQUIREMENT_COLOR, ms=14, mew=2.2)
-        ax.axhline(0.0, color="k", lw=0.6)
-        ax.axvline(0.0, color="k", lw=0.6)
-        ax.set_xlim(*xl)
-        ax.set_ylim(*yl)
-        ax.set_aspect("equal", adjustable="box")
-        if compressed:
-            ax.set_xlabel("Re, radius log2(1 + |L|) [-]")
-            ax.set_ylabel("Im, radius log2(1 + |L|) [-]")
-        else:
-            ax.set_xlabel(axis_label("Re L(jw)", "-"))
-            ax.set_ylabel(axis_label("Im L(jw)", "-"))
-        ax.set_title(pan.title, fontsize=9)
-        ax.grid(True, alpha=0.3)
-        if pan.note:
-            ax.text(0.02, 0.02, pan.note, transform=ax.transAxes, fontsize=6.5, va="bottom",
-                    bbox={"boxstyle": "round", "fc": "white", "alpha": 0.85, "lw": 0.5})
+        _nyquist_frame(ax, pan, xl, yl, compressed)
     for ax in flat[n:]:
         ax.set_visible(False)
-    handles += [Line2D([], [], color="k", ls="-", label="w > 0"),
-                Line2D([], [], color="k", ls="--", lw=0.9, label="w < 0 (mirror image)"),
-                Line2D([], [], color=REQUIREMENT_COLOR, marker="+", ls="none", ms=12, mew=2, label="critical point -1"),
-                Line2D([], [], color="0.55", ls=":", label="unit circle |L| = 1"),
-                Line2D([], [], color="k", marker="o", mfc="none", ls="none", label="gain crossover |L| = 1"),
-                Line2D([], [], color="k", marker="x", ls="none", label="phase crossover (at -1/k)")]
-    if compressed:
-        handles.append(Line2D([], [], color="k", ls=":", label="arc at |L| = inf (around the poles at s = 0)"))
+    handles += _nyquist_legend(compressed)
     fig.legend(handles=handles, loc="outside lower center", ncols=min(len(handles), 5), fontsize=7.5)
     return fig
 
@@ -1320,6 +1372,96 @@ class HistogramPanel:
     log: bool = False
 
 
+def _wrap_notes(lines: Sequence[str]) -> str:
+    """Notes of a histogram panel wrapped at 62 characters, one line each."""
+    import textwrap
+
+    return "\n".join(w for ln in lines for w in textwrap.wrap(ln, 62, break_on_hyphens=False))
+
+
+def _requirement_lines(lines: Sequence[tuple[float, str]], lo: float, hi: float,
+                       span: float) -> tuple[list[tuple[float, str]], list[tuple[float, str]]]:
+    """The requirement lines of a histogram panel, named, split into those drawn to scale
+    and those more than 2.5 data spans off the data."""
+    shown: list[tuple[float, str]] = []
+    off: list[tuple[float, str]] = []
+    last = ""
+    for val, lab in lines:
+        # an unnamed line ("" or "_...") belongs to the named one before it (a box edge)
+        name = lab if lab and not lab.startswith("_") else last
+        last = name
+        # a line far outside the data would squeeze the histogram: name it in the notes
+        (shown if lo - 2.5 * span <= val <= hi + 2.5 * span else off).append((val, name))
+    return shown, off
+
+
+def _off_scale_notes(off: Sequence[tuple[float, str]], vf: np.ndarray, lo: float, hi: float) -> list[str]:
+    """One note per requirement off the scale: where it is and the values it is beyond."""
+    notes: list[str] = []
+    groups: dict[str, list[float]] = {}
+    for val, name in off:
+        groups.setdefault(name, []).append(val)
+    vmin, vmax = float(vf.min()), float(vf.max())
+    for name, vals in groups.items():
+        at = ", ".join(f"{x:.4g}" for x in vals)
+        what = (f"{name} (at {at})" if len(vals) > 1 else name) if name else f"line at {at}"
+        right, left = any(x > hi for x in vals), any(x < lo for x in vals)
+        where = ("either side of the values" if right and left else
+                 "right of the largest value" if right else "left of the smallest value")
+        vals_txt = f"{vmin:.6g}-{vmax:.6g}" if right and left else f"{vmax if right else vmin:.4g}"
+        notes.append(f"{what}: off the scale, {where} {vals_txt}")
+    return notes
+
+
+def _histogram_panel(ax: Any, p: HistogramPanel) -> None:
+    """One panel of :func:`plot_metric_histograms`: the bars, the lines and the notes."""
+    from matplotlib.ticker import MaxNLocator
+
+    v = np.asarray(p.values, dtype=float)
+    ok = np.isfinite(v)
+    vf = v[ok]
+    ax.set_xlabel(axis_label(p.quantity, p.unit))
+    ax.set_ylabel(axis_label("runs", "count"))
+    ax.grid(True, alpha=0.3)
+    if not p.log:
+        ax.yaxis.set_major_locator(MaxNLocator(integer=True))
+    if not vf.size:
+        ax.set_title(p.title + "\n" + _wrap_notes([f"no finite values ({v.size} run(s) without a value)"]),
+                     fontsize=8.5)
+        return
+    lo = float(vf.min())
+    hi = float(vf.max())
+    span = hi - lo if hi > lo else (abs(hi) or 1.0)
+    shown, off = _requirement_lines(p.lines, lo, hi, span)
+    for val, _ in shown:
+        lo, hi = min(lo, val), max(hi, val)
+    if hi <= lo:
+        hi = lo + (abs(lo) * 0.01 if lo else 1.0)
+    pad = 0.03 * (hi - lo)
+    edges = np.linspace(lo - pad, hi + pad, p.bins + 1)
+    notes: list[str] = []
+    if p.fail is not None:
+        f = np.asarray(p.fail, dtype=bool)[ok]
+        ax.hist([vf[~f], vf[f]], bins=edges, stacked=True, color=["tab:blue", "tab:red"], log=p.log)
+        notes.append(f"blue: requirement met ({int((~f).sum())} runs), red: failed ({int(f.sum())})")
+    else:
+        ax.hist(vf, bins=edges, color="tab:blue", log=p.log)
+        notes.append(f"{vf.size} runs")
+    for val, _ in shown:
+        ax.axvline(val, color=REQUIREMENT_COLOR, ls="--", lw=1.5)
+    names = list(dict.fromkeys(name for _, name in shown if name))
+    if names:
+        notes.append("red dashed: " + "; ".join(names))
+    notes += _off_scale_notes(off, vf, lo, hi)
+    if (~ok).any():
+        notes.append(f"{int((~ok).sum())} run(s) without a value")
+    ax.set_title(p.title + "\n" + _wrap_notes(notes), fontsize=8.5)
+    if ax.get_xscale() == "linear":  # the values themselves (no offset), few enough to read
+        ax.ticklabel_format(axis="x", useOffset=False)
+        ax.xaxis.set_major_locator(MaxNLocator(nbins=4))
+        ax.tick_params(axis="x", labelsize=8)
+
+
 def plot_metric_histograms(panels: Sequence[HistogramPanel], *, title: str = "", ncols: int = 3) -> Figure:
     """Histograms of metric samples with their requirement lines (counts of runs).
 
@@ -1329,82 +1471,12 @@ def plot_metric_histograms(panels: Sequence[HistogramPanel], *, title: str = "",
     than 2.5 data spans from the data is not drawn to scale (it would squeeze the
     histogram into one bar) but named in the notes, with the largest (smallest) value.
     """
-    import textwrap
-
-    from matplotlib.ticker import MaxNLocator
-
     n = len(panels)
     nrows = int(math.ceil(n / ncols))
     fig, axes = new_figure(nrows, ncols, title=title or None, figsize=(4.6 * ncols, 3.6 * nrows + 0.8))
     flat = axes.ravel()
-
-    def wrap(lines: Sequence[str]) -> str:
-        return "\n".join(w for ln in lines for w in textwrap.wrap(ln, 62, break_on_hyphens=False))
-
     for k, p in enumerate(panels):
-        ax = flat[k]
-        v = np.asarray(p.values, dtype=float)
-        ok = np.isfinite(v)
-        vf = v[ok]
-        ax.set_xlabel(axis_label(p.quantity, p.unit))
-        ax.set_ylabel(axis_label("runs", "count"))
-        ax.grid(True, alpha=0.3)
-        if not p.log:
-            ax.yaxis.set_major_locator(MaxNLocator(integer=True))
-        if not vf.size:
-            ax.set_title(p.title + "\n" + wrap([f"no finite values ({v.size} run(s) without a value)"]),
-                         fontsize=8.5)
-            continue
-        lo = float(vf.min())
-        hi = float(vf.max())
-        span = hi - lo if hi > lo else (abs(hi) or 1.0)
-        shown: list[tuple[float, str]] = []
-        off: list[tuple[float, str]] = []
-        last = ""
-        for val, lab in p.lines:
-            # an unnamed line ("" or "_...") belongs to the named one before it (a box edge)
-            name = lab if lab and not lab.startswith("_") else last
-            last = name
-            # a line far outside the data would squeeze the histogram: name it in the notes
-            (shown if lo - 2.5 * span <= val <= hi + 2.5 * span else off).append((val, name))
-        for val, _ in shown:
-            lo, hi = min(lo, val), max(hi, val)
-        if hi <= lo:
-            hi = lo + (abs(lo) * 0.01 if lo else 1.0)
-        pad = 0.03 * (hi - lo)
-        edges = np.linspace(lo - pad, hi + pad, p.bins + 1)
-        notes: list[str] = []
-        if p.fail is not None:
-            f = np.asarray(p.fail, dtype=bool)[ok]
-            ax.hist([vf[~f], vf[f]], bins=edges, stacked=True, color=["tab:blue", "tab:red"], log=p.log)
-            notes.append(f"blue: requirement met ({int((~f).sum())} runs), red: failed ({int(f.sum())})")
-        else:
-            ax.hist(vf, bins=edges, color="tab:blue", log=p.log)
-            notes.append(f"{vf.size} runs")
-        for val, _ in shown:
-            ax.axvline(val, color=REQUIREMENT_COLOR, ls="--", lw=1.5)
-        names = list(dict.fromkeys(name for _, name in shown if name))
-        if names:
-            notes.append("red dashed: " + "; ".join(names))
-        groups: dict[str, list[float]] = {}
-        for val, name in off:
-            groups.setdefault(name, []).append(val)
-        vmin, vmax = float(vf.min()), float(vf.max())
-        for name, vals in groups.items():
-            at = ", ".join(f"{x:.4g}" for x in vals)
-            what = (f"{name} (at {at})" if len(vals) > 1 else name) if name else f"line at {at}"
-            right, left = any(x > hi for x in vals), any(x < lo for x in vals)
-            where = ("either side of the values" if right and left else
-                     "right of the largest value" if right else "left of the smallest value")
-            vals_txt = f"{vmin:.6g}-{vmax:.6g}" if right and left else f"{vmax if right else vmin:.4g}"
-            notes.append(f"{what}: off the scale, {where} {vals_txt}")
-        if (~ok).any():
-            notes.append(f"{int((~ok).sum())} run(s) without a value")
-        ax.set_title(p.title + "\n" + wrap(notes), fontsize=8.5)
-        if ax.get_xscale() == "linear":  # the values themselves (no offset), few enough to read
-            ax.ticklabel_format(axis="x", useOffset=False)
-            ax.xaxis.set_major_locator(MaxNLocator(nbins=4))
-            ax.tick_params(axis="x", labelsize=8)
+        _histogram_panel(flat[k], p)
     for ax in flat[n:]:
         ax.set_visible(False)
     return fig

@@ -143,6 +143,7 @@ from typing import TYPE_CHECKING, Any, NamedTuple
 import numpy as np
 
 from .errors import ConfigError
+from .io import atomic_write_bytes, inf_as_text, json_walk
 
 if TYPE_CHECKING:  # pragma: no cover
     from .config import Vehicle
@@ -356,18 +357,16 @@ def _versions() -> dict[str, str]:
     return out
 
 
-def _jsonable(v: Any) -> Any:
-    if isinstance(v, Mapping):
-        return {str(k): _jsonable(x) for k, x in v.items()}
-    if isinstance(v, list | tuple):
-        return [_jsonable(x) for x in v]
-    if isinstance(v, np.generic):
-        v = v.item()
-    if isinstance(v, float) and not math.isfinite(v):
-        return None if math.isnan(v) else ("inf" if v > 0 else "-inf")
+def _meta_leaf(v: Any) -> Any:
+    """A scalar of the metadata: JSON scalars kept (+-inf as text, NaN as None), others as text."""
     if v is None or isinstance(v, bool | int | float | str):
-        return v
+        return inf_as_text(v)
     return str(v)
+
+
+def _jsonable(v: Any) -> Any:
+    """The metadata as JSON data (numpy arrays and other objects as their text)."""
+    return json_walk(v, _meta_leaf, mappings=Mapping, arrays=False)
 
 
 def run_metadata(result: SimResult, extra_meta: Mapping[str, Any] | None = None) -> dict[str, Any]:
@@ -539,6 +538,8 @@ def _fc_series(est: dict[str, np.ndarray] | None) -> list[_Series]:
 def _log_series(w: _Writer, r: SimResult, est: dict[str, np.ndarray] | None,
                 sensors: list[tuple[str, np.ndarray, np.ndarray, list[str]]],
                 fc: list[_Series] | None = None) -> None:
+    """Every time series of a run (attitude, errors, nozzles, aero, forces, mass, position,
+    structure), then the estimate and the sensor samples."""
     from .metrics import angle_errors_rad, error_index_history
 
     t = np.asarray(r.t, dtype=float)
@@ -597,27 +598,35 @@ def _log_series(w: _Writer, r: SimResult, est: dict[str, np.ndarray] | None,
                  f32=True)
 
     if est is not None:
-        te = est["t"]
-        tce = w.time_column(te)
-        if "euler" in est:
-            e_deg = np.degrees(est["euler"])
-            w.series("estimate/euler_deg", tce, e_deg, list(ANGLES), f32=True)
-            true_at = np.column_stack([np.interp(te, t, np.unwrap(euler[:, i], period=360.0))
-                                       for i in range(3)])
-            w.series("estimate/error_deg", tce, _wrap_deg(e_deg - true_at), list(ANGLES), f32=True)
-        if "rates" in est:
-            w.series("estimate/rates_degps", tce, np.degrees(est["rates"]), ["p", "q", "r"], f32=True)
-        if "bias" in est:
-            w.series("estimate/bias_degps", tce, np.degrees(est["bias"]), ["bx", "by", "bz"], f32=True)
-        for key, v in est.items():
-            if key not in _ESTIMATE_KEYS and key not in _FC_KEYS:
-                w.series(f"estimate/{key}", tce, v,
-                         [key] if v.shape[1] == 1 else [str(i) for i in range(v.shape[1])], f32=True)
-        for f in fc or []:
-            w.series(f.entity, tce if f.t is te else w.time_column(f.t), f.values, f.names, f.colors, f32=True)
+        _log_estimate(w, est, t, euler, fc)
 
     for key, ts, v, names in sensors:
         w.series(f"sensors/{key}", w.time_column(ts), v, names, f32=True)
+
+
+def _log_estimate(w: _Writer, est: dict[str, np.ndarray], t: np.ndarray, euler_deg: np.ndarray,
+                  fc: list[_Series] | None) -> None:
+    """The filter's estimate at its own times: the Euler angles and their error against the
+    truth ``euler_deg`` (at the run's times ``t``), the rates, the bias, any other key, and
+    the flight computer's diagnostics ``fc``."""
+    te = est["t"]
+    tce = w.time_column(te)
+    if "euler" in est:
+        e_deg = np.degrees(est["euler"])
+        w.series("estimate/euler_deg", tce, e_deg, list(ANGLES), f32=True)
+        true_at = np.column_stack([np.interp(te, t, np.unwrap(euler_deg[:, i], period=360.0))
+                                   for i in range(3)])
+        w.series("estimate/error_deg", tce, _wrap_deg(e_deg - true_at), list(ANGLES), f32=True)
+    if "rates" in est:
+        w.series("estimate/rates_degps", tce, np.degrees(est["rates"]), ["p", "q", "r"], f32=True)
+    if "bias" in est:
+        w.series("estimate/bias_degps", tce, np.degrees(est["bias"]), ["bx", "by", "bz"], f32=True)
+    for key, v in est.items():
+        if key not in _ESTIMATE_KEYS and key not in _FC_KEYS:
+            w.series(f"estimate/{key}", tce, v,
+                     [key] if v.shape[1] == 1 else [str(i) for i in range(v.shape[1])], f32=True)
+    for f in fc or []:
+        w.series(f.entity, tce if f.t is te else w.time_column(f.t), f.values, f.names, f.colors, f32=True)
 
 
 def _log_scene(w: _Writer, r: SimResult, idx: np.ndarray, body_length_m: float,
@@ -766,6 +775,38 @@ def write_rrd(path: str | os.PathLike[str], result: SimResult, *,
         ``scene_rate_hz``, ``recording_id``, ``app_id``, ``entities``.
     """
     t_start = time.perf_counter()
+    target, est, sens, fc, body = _rrd_inputs(path, result, estimate, sensors, vehicle, arrow_length_m)
+    if recording_name is None:
+        recording_name = (f"launchctl {getattr(result, 'status', '?')} seed={getattr(result, 'seed', None)} "
+                          f"config={str(getattr(result, 'config_hash', ''))[:12]}")
+    meta = run_metadata(result, extra_meta)
+    idx = scene_indices(result.t, scene_rate_hz)
+    recording_id = uuid.uuid4().hex
+    data, entities = _recording_bytes(app_id, recording_id, recording_name, blueprint, meta, result, est, sens, fc,
+                                      idx, body)
+    atomic_write_bytes(target, data)
+    size = target.stat().st_size
+    return {
+        "path": str(target),
+        "bytes": size,
+        "mb": size / 1e6,
+        "wall_s": time.perf_counter() - t_start,
+        "n_samples": int(np.asarray(result.t).size),
+        "n_scene": int(idx.size),
+        "scene_rate_hz": scene_rate_hz,
+        "recording_id": recording_id,
+        "app_id": app_id,
+        "entities": entities,
+    }
+
+
+def _rrd_inputs(path: str | os.PathLike[str], result: SimResult, estimate: dict | None, sensors: dict | None,
+                vehicle: Vehicle | None, arrow_length_m: float | None) -> tuple[Path, dict[str, np.ndarray] | None,
+                                                                          list[Any], list[_Series],
+                                                                          tuple[float, float, float]]:
+    """The checked inputs of :func:`write_rrd`: ``(target, estimate, sensors, flight-computer
+    series, (body length, body diameter, arrow length))``; a bad one raises ConfigError
+    before any work."""
     target = check_rrd_target(path)
     _check_result(result)
     est = _check_estimate(estimate)
@@ -779,12 +820,13 @@ def write_rrd(path: str | os.PathLike[str], result: SimResult, *,
     arrow = float(arrow_length_m) if arrow_length_m is not None else 2.0 * body_l
     if not (math.isfinite(arrow) and arrow > 0):
         raise ConfigError(f"arrow_length_m must be > 0, got {arrow_length_m!r}")
-    if recording_name is None:
-        recording_name = (f"launchctl {getattr(result, 'status', '?')} seed={getattr(result, 'seed', None)} "
-                          f"config={str(getattr(result, 'config_hash', ''))[:12]}")
-    meta = run_metadata(result, extra_meta)
-    idx = scene_indices(result.t, scene_rate_hz)
+    return target, est, sens, fc, (body_l, body_d, arrow)
 
+
+def _recording_bytes(app_id: str, recording_id: str, recording_name: str, blueprint: bool, meta: dict[str, Any],
+                     result: SimResult, est: dict[str, np.ndarray] | None, sens: list[Any], fc: list[_Series],
+                     idx: np.ndarray, body: tuple[float, float, float]) -> tuple[bytes, list[str]]:
+    """The recording of a run, built in memory: ``(the .rrd bytes, the entities logged, sorted)``."""
     import rerun as rr
     import rerun.blueprint as rrb
 
@@ -793,7 +835,6 @@ def write_rrd(path: str | os.PathLike[str], result: SimResult, *,
     # rerun-sdk 0.41 on a full tmpfs, issue 18), and a file-system error then comes back as
     # the usual OSError naming the file
     rec = None
-    recording_id = uuid.uuid4().hex
     try:
         rec = rr.RecordingStream(app_id, recording_id=recording_id)
         mem = rec.memory_recording()
@@ -803,7 +844,7 @@ def write_rrd(path: str | os.PathLike[str], result: SimResult, *,
         w = _Writer(rr, rec)
         w.static("meta", rr.TextDocument(_meta_markdown(meta), media_type=rr.MediaType.MARKDOWN))
         _log_series(w, result, est, sens, fc)
-        _log_scene(w, result, idx, body_l, body_d, arrow)
+        _log_scene(w, result, idx, *body)
         rec.flush()
         data = mem.drain_as_bytes()
         rec.disconnect()
@@ -813,22 +854,7 @@ def write_rrd(path: str | os.PathLike[str], result: SimResult, *,
             with contextlib.suppress(Exception):
                 rec.disconnect()
         raise
-    from .io import atomic_write_bytes
-
-    atomic_write_bytes(target, data)
-    size = target.stat().st_size
-    return {
-        "path": str(target),
-        "bytes": size,
-        "mb": size / 1e6,
-        "wall_s": time.perf_counter() - t_start,
-        "n_samples": int(np.asarray(result.t).size),
-        "n_scene": int(idx.size),
-        "scene_rate_hz": scene_rate_hz,
-        "recording_id": recording_id,
-        "app_id": app_id,
-        "entities": sorted(w.entities),
-    }
+    return data, sorted(w.entities)
 
 
 # ----------------------------------------------------------------------- reading back

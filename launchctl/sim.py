@@ -7,16 +7,16 @@ with units); nothing about a run is stored on the vehicle or on any model object
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import Any, Protocol
+from typing import Any, Protocol, overload
 
 import numpy as np
 
 from .config import Vehicle, load_vehicle
-from .core import fcs, sensed
 from .core import integrator as itg
 from .core import model as M
+from .core import sensed
 from .core.frames import euler_from_quat_array, quat_from_euler
 from .errors import ConfigError
 
@@ -151,6 +151,27 @@ class GuidanceKernel:
     gparams: np.ndarray
 
 
+class _StatePart:
+    """A read-only attribute of :class:`SimResult`: the columns of its state histories ``x``
+    of one part of the state (a key of :data:`launchctl.core.model.STATE_SLICES`)."""
+
+    def __init__(self, part: str, doc: str) -> None:
+        self._slice = M.STATE_SLICES[part]
+        self.__doc__ = doc
+
+    @overload
+    def __get__(self, obj: None, owner: type | None = None) -> _StatePart: ...
+
+    @overload
+    def __get__(self, obj: SimResult, owner: type | None = None) -> np.ndarray: ...
+
+    def __get__(self, obj: SimResult | None, owner: type | None = None) -> np.ndarray | _StatePart:
+        return self if obj is None else obj.x[:, self._slice]
+
+    def __set__(self, obj: SimResult, value: object) -> None:
+        raise AttributeError("a part of the state histories is read-only (set SimResult.x)")
+
+
 @dataclass
 class SimResult:
     """Outcome of one run (like scipy's ``OdeResult``).
@@ -201,30 +222,11 @@ class SimResult:
         self.euler = euler_from_quat_array(self.x[:, M.STATE_SLICES["q_EB"]])
 
     # ------------------------------------------------------------------ signals
-    @property
-    def r_E(self) -> np.ndarray:
-        """Position in the earth frame (n, 3), m."""
-        return self.x[:, M.STATE_SLICES["r_E"]]
-
-    @property
-    def v_E(self) -> np.ndarray:
-        """Velocity in the earth frame (n, 3), m/s."""
-        return self.x[:, M.STATE_SLICES["v_E"]]
-
-    @property
-    def q_EB(self) -> np.ndarray:
-        """Body-to-earth attitude quaternion, scalar first (n, 4)."""
-        return self.x[:, M.STATE_SLICES["q_EB"]]
-
-    @property
-    def omega_B(self) -> np.ndarray:
-        """Body rates (n, 3), rad/s."""
-        return self.x[:, M.STATE_SLICES["omega_B"]]
-
-    @property
-    def nozzle_rad(self) -> np.ndarray:
-        """Nozzle servo angles xi, zeta_L, zeta_R (n, 3), rad."""
-        return self.x[:, M.STATE_SLICES["nozzle"]]
+    r_E = _StatePart("r_E", "Position in the earth frame (n, 3), m.")
+    v_E = _StatePart("v_E", "Velocity in the earth frame (n, 3), m/s.")
+    q_EB = _StatePart("q_EB", "Body-to-earth attitude quaternion, scalar first (n, 4).")
+    omega_B = _StatePart("omega_B", "Body rates (n, 3), rad/s.")
+    nozzle_rad = _StatePart("nozzle", "Nozzle servo angles xi, zeta_L, zeta_R (n, 3), rad.")
 
     def signal(self, name: str) -> np.ndarray:
         """Time history of a named signal (see :meth:`signals`)."""
@@ -477,6 +479,25 @@ def simulate(vehicle: Vehicle | None = None, *, euler0_rad: Sequence[float] = (0
     SimResult
     """
     veh = vehicle if vehicle is not None else load_vehicle()
+    fl = _set_up(veh, euler0_rad=euler0_rad, omega0_B_radps=omega0_B_radps, x0=x0, t0=t0,
+                 disturbances=disturbances, seed=seed, until=until, step_s=step_s,
+                 output_rate_hz=output_rate_hz, controller_rate_hz=controller_rate_hz,
+                 wind_E_mps=wind_E_mps, wind_rate_hz=wind_rate_hz, torque_B_Nm=torque_B_Nm,
+                 frozen_mass_time_s=frozen_mass_time_s, noise=noise, slosh=slosh, flex=flex)
+    _set_up_loop(fl, cmd0_rad, guidance, insertion, max_attitude_error_rad, controller)
+    controller, cstate, (n_out, status, t_end, nz) = _fly(fl, controller)
+    n_out = _append_final_state(fl, n_out, t_end, nz)
+    return _result(fl, n_out, status, t_end, controller=controller, guidance=guidance, cstate=cstate)
+
+
+def _set_up(veh: Vehicle, *, euler0_rad: Sequence[float], omega0_B_radps: Sequence[float],
+            x0: np.ndarray | None, t0: float, disturbances: str | Disturbances | None, seed: int | None,
+            until: str | float, step_s: float | None, output_rate_hz: float | None,
+            controller_rate_hz: float | None, wind_E_mps: np.ndarray | None, wind_rate_hz: float | None,
+            torque_B_Nm: Sequence[float], frozen_mass_time_s: float, noise: np.ndarray | None,
+            slosh: bool | None, flex: bool | None) -> _Flight:
+    """The plant, inputs, steps and initial state of a :func:`simulate` flight, checked
+    (the arguments of :func:`simulate`), with the histories sized for its first chunk."""
     dist = Disturbances.parse(disturbances)
     code, t_until, until_s = parse_until(until)
     sim = veh.simulation
@@ -485,30 +506,10 @@ def simulate(vehicle: Vehicle | None = None, *, euler0_rad: Sequence[float] = (0
     dt = float(step_s) if step_s is not None else (veh.flex.step_s if use_flex else sim.step_s)
     if not (math.isfinite(dt) and dt > 0):
         raise ConfigError(f"step_s must be > 0, got {step_s!r}")
-    for nm, val in (("output_rate_hz", output_rate_hz), ("controller_rate_hz", controller_rate_hz),
-                    ("wind_rate_hz", wind_rate_hz)):
-        if val is not None and not (isinstance(val, int | float) and math.isfinite(val) and val > 0):
-            raise ConfigError(f"{nm} must be a finite number > 0 Hz, got {val!r}")
-    out_every = _steps(1.0 / (output_rate_hz if output_rate_hz is not None else sim.output_rate_hz), dt,
-                       "output_rate_hz")
-    ctrl_every = _steps(1.0 / (controller_rate_hz if controller_rate_hz is not None else sim.controller_rate_hz),
-                        dt, "controller_rate_hz")
-    noise_every = _steps(1.0 / veh.disturbances.sample_rate_hz, dt, "disturbances.sample_rate_hz")
+    out_every, ctrl_every, noise_every = _tick_steps(veh, dt, output_rate_hz, controller_rate_hz, wind_rate_hz)
     if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0):
         raise ConfigError(f"seed must be an integer >= 0, got {seed!r}")
-    t_max = sim.t_max_s
-    if code == itg.UNTIL_BURNOUT:
-        horizon = veh.burn_time_s
-        if t0 >= horizon:
-            raise ConfigError(f"until=burnout but t0 = {t0:g} s is after burnout ({horizon:.3f} s)")
-    elif code == itg.UNTIL_TIME:
-        horizon = t_until
-    else:
-        horizon = t_max
-    horizon = min(horizon, t_max)
-    n_steps = int(math.ceil((horizon - t0) / dt - 1e-9)) + 1
-    step0 = int(round(t0 / dt))
-
+    n_steps, step0 = _horizon(veh, code, t_until, t0, dt)
     p = M.pack_params(veh, aero=dist.aero, thrust=dist.thrust, nozzle=dist.nozzle,
                       frozen_mass_time_s=frozen_mass_time_s, wind=dist.wind)
     n_state = M.N_STATE
@@ -518,6 +519,109 @@ def simulate(vehicle: Vehicle | None = None, *, euler0_rad: Sequence[float] = (0
         p = extend_params(p, veh, slosh=use_slosh, flex=use_flex)
         n_state = M.N_STATE_EXT
     breaks, coefs = M.aero_spline(veh)
+    nz, noise_to = _noise_feed(veh, dist, noise, seed, step0 + n_steps, noise_every)
+    turb = np.zeros(M.N_TURB)
+    turb[0] = -1.0  # no noise row filtered yet
+    wind, wind_every = _wind_samples(wind_E_mps, wind_rate_hz, dt)
+    torque = _vec3("torque_B_Nm", torque_B_Nm)
+    xs = _start_state(x0, euler0_rad, omega0_B_radps, n_state)
+
+    # the recorded histories grow by chunks (issue 18): sized for the first chunk (the whole
+    # burn and two minutes after it, or the horizon if shorter), never for t_max up front
+    first = n_steps if code in (itg.UNTIL_BURNOUT, itg.UNTIL_TIME) and n_steps <= FIRST_CHUNK_MAX_STEPS else \
+        min(n_steps, max(1, int(math.ceil((max(veh.burn_time_s - t0, 0.0) + FIRST_CHUNK_AFTER_BURNOUT_S) / dt))))
+    events = np.full(4, np.nan)
+    if t0 > veh.burn_time_s:
+        events[0] = veh.burn_time_s
+    return _Flight(veh=veh, dist=dist, seed=seed, until_s=until_s, slosh=use_slosh, flex=use_flex, t0=t0, xs=xs,
+                   step0=step0, n_steps=n_steps, dt=dt, p=p, breaks=breaks, coefs=coefs, nz=nz, noise_to=noise_to,
+                   noise_every=noise_every, wind=wind, wind_every=wind_every, torque=torque, ctrl_every=ctrl_every,
+                   out_every=out_every, rec=_Records(first // out_every + 2, n_state), code=code, t_until=t_until,
+                   t_max=sim.t_max_s, max_rate=sim.max_body_rate_radps, events=events, x_end=np.empty(n_state),
+                   turb=turb, first=first)
+
+
+def _set_up_loop(fl: _Flight, cmd0_rad: Sequence[float], guidance: Any, insertion: LoopInsertion | None,
+                 max_attitude_error_rad: float | None, controller: Any) -> None:
+    """The held command, guidance, break-point insertion and loss-of-control limit of a
+    :func:`simulate` flight into ``fl``, checked."""
+    fl.cmd = _vec3("cmd0_rad", cmd0_rad).copy()
+    fl.gk = _guidance_kernel(guidance)
+    fl.gparams = np.array(fl.gk.gparams, dtype=float)  # the loop keeps guidance state in it: copy
+    if insertion is not None and not isinstance(insertion, LoopInsertion):
+        raise ConfigError(f"insertion must be a LoopInsertion, got {type(insertion).__name__}")
+    if insertion is not None:
+        fl.brk, fl.hist = insertion.arrays(fl.ctrl_every * fl.dt)
+    if max_attitude_error_rad is not None and not (isinstance(max_attitude_error_rad, int | float)
+                                                   and max_attitude_error_rad > 0):
+        raise ConfigError(f"max_attitude_error_rad must be > 0 rad or None, got {max_attitude_error_rad!r}")
+    fl.att_lim = (math.inf if controller is None or max_attitude_error_rad is None
+                  else float(max_attitude_error_rad))
+
+
+def _fly(fl: _Flight, controller: Any) -> tuple[Any, np.ndarray | None, tuple[int, int, float, np.ndarray]]:
+    """Fly ``fl`` with the flight computer of :func:`simulate`: a compiled law (or none), a
+    hook with a compiled twin, or a Python hook. Returns the controller (a law's
+    :class:`Kernel`), the law's end state (None for a hook) and ``(n_out, status, t_end,
+    the noise rows last held)``."""
+    if controller is not None and not isinstance(controller, Kernel) and hasattr(controller, "kernel"):
+        controller = controller.kernel()
+    if controller is None or isinstance(controller, Kernel):
+        k = controller if controller is not None else Kernel(0, np.zeros(1), np.zeros(1))
+        cstate = np.array(k.cstate, dtype=float)
+        return controller, cstate, _fly_kernel(fl, k, cstate)
+    cfc = _compiled_hook(controller, _on_tick(fl.step0, fl.first, fl.n_steps, fl.ctrl_every), fl.ctrl_every)
+    if cfc is not None:
+        return controller, None, _fly_compiled_hook(fl, controller, cfc)
+    if hasattr(controller, "update"):
+        n_out, status, t_end = _run_python_hook(
+            controller, fl.t0, fl.xs, fl.step0, fl.n_steps, fl.dt, fl.p, fl.breaks, fl.coefs, fl.noise_to,
+            fl.noise_every, fl.wind, fl.wind_every, fl.torque, fl.ctrl_every, fl.cmd, fl.out_every, fl.rec,
+            fl.code, fl.t_until, fl.t_max, fl.max_rate, fl.events, fl.x_end, fl.gk.guid_code, fl.gparams,
+            fl.brk, fl.hist, fl.att_lim, fl.turb)
+        return controller, None, (n_out, status, t_end, fl.nz)
+    raise ConfigError(f"controller must be None, a Kernel or an object with update(t, meas, ref), got {type(controller).__name__}")
+
+
+def _tick_steps(veh: Vehicle, dt: float, output_rate_hz: float | None, controller_rate_hz: float | None,
+                wind_rate_hz: float | None) -> tuple[int, int, int]:
+    """The rates of :func:`simulate` checked, and the steps of ``dt`` between the records,
+    the flight-computer ticks and the noise samples."""
+    sim = veh.simulation
+    for nm, val in (("output_rate_hz", output_rate_hz), ("controller_rate_hz", controller_rate_hz),
+                    ("wind_rate_hz", wind_rate_hz)):
+        if val is not None and not (isinstance(val, int | float) and math.isfinite(val) and val > 0):
+            raise ConfigError(f"{nm} must be a finite number > 0 Hz, got {val!r}")
+    out_every = _steps(1.0 / (output_rate_hz if output_rate_hz is not None else sim.output_rate_hz), dt,
+                       "output_rate_hz")
+    ctrl_every = _steps(1.0 / (controller_rate_hz if controller_rate_hz is not None else sim.controller_rate_hz),
+                        dt, "controller_rate_hz")
+    noise_every = _steps(1.0 / veh.disturbances.sample_rate_hz, dt, "disturbances.sample_rate_hz")
+    return out_every, ctrl_every, noise_every
+
+
+def _horizon(veh: Vehicle, code: int, t_until: float, t0: float, dt: float) -> tuple[int, int]:
+    """The steps of a flight from ``t0`` to its horizon (the stop asked for, at most
+    ``t_max``) and the global step index of ``t0``."""
+    t_max = veh.simulation.t_max_s
+    if code == itg.UNTIL_BURNOUT:
+        horizon = veh.burn_time_s
+        if t0 >= horizon:
+            raise ConfigError(f"until=burnout but t0 = {t0:g} s is after burnout ({horizon:.3f} s)")
+    elif code == itg.UNTIL_TIME:
+        horizon = t_until
+    else:
+        horizon = t_max
+    horizon = min(horizon, t_max)
+    return int(math.ceil((horizon - t0) / dt - 1e-9)) + 1, int(round(t0 / dt))
+
+
+def _noise_feed(veh: Vehicle, dist: Disturbances, noise: np.ndarray | None, seed: int | None, step_end: int,
+                noise_every: int) -> tuple[np.ndarray, Callable[[int], np.ndarray]]:
+    """The noise rows of a flight: the rows held at first, and ``noise_to(step)``, the rows
+    through global step ``step`` (and the next sample; at most through ``step_end``, the
+    horizon). Given (``noise``), drawn as the flight goes (the rows of :func:`draw_noise`
+    for the whole horizon, when a disturbance is on) or one zero row."""
     noise_src: NoiseStream | None = None
     if noise is not None:
         nz = np.ascontiguousarray(noise, dtype=float)
@@ -529,22 +633,29 @@ def simulate(vehicle: Vehicle | None = None, *, euler0_rad: Sequence[float] = (0
     else:
         nz = np.zeros((1, M.N_NOISE))
 
-    def noise_to(step_end: int) -> np.ndarray:
-        """The noise rows through global step ``step_end`` (and the next sample)."""
+    def noise_to(step: int) -> np.ndarray:
+        """The noise rows through global step ``step`` (and the next sample)."""
         if noise_src is None:
             return nz
-        return noise_src.ensure(min(step_end, step0 + n_steps) // noise_every + 2)
-    turb = np.zeros(M.N_TURB)
-    turb[0] = -1.0  # no noise row filtered yet
-    if wind_E_mps is not None:
-        wind = np.ascontiguousarray(wind_E_mps, dtype=float)
-        if wind.ndim != 2 or wind.shape[1] != 3 or not np.all(np.isfinite(wind)):
-            raise ConfigError("wind_E_mps must be a finite (n, 3) array")
-        wind_every = _steps(1.0 / (wind_rate_hz if wind_rate_hz is not None else 1.0 / dt), dt, "wind_rate_hz")
-    else:
-        wind = np.zeros((0, 3))
-        wind_every = 1
-    torque = _vec3("torque_B_Nm", torque_B_Nm)
+        return noise_src.ensure(min(step, step_end) // noise_every + 2)
+    return nz, noise_to
+
+
+def _wind_samples(wind_E_mps: np.ndarray | None, wind_rate_hz: float | None, dt: float) -> tuple[np.ndarray, int]:
+    """The wind samples of :func:`simulate` checked (none: an empty array) and the steps
+    between them."""
+    if wind_E_mps is None:
+        return np.zeros((0, 3)), 1
+    wind = np.ascontiguousarray(wind_E_mps, dtype=float)
+    if wind.ndim != 2 or wind.shape[1] != 3 or not np.all(np.isfinite(wind)):
+        raise ConfigError("wind_E_mps must be a finite (n, 3) array")
+    return wind, _steps(1.0 / (wind_rate_hz if wind_rate_hz is not None else 1.0 / dt), dt, "wind_rate_hz")
+
+
+def _start_state(x0: np.ndarray | None, euler0_rad: Sequence[float], omega0_B_radps: Sequence[float],
+                 n_state: int) -> np.ndarray:
+    """The initial state of :func:`simulate` (from ``x0`` or the attitude and rates),
+    checked, a rigid ``x0`` padded with zero structural states."""
     xs = initial_state(euler0_rad, omega0_B_radps) if x0 is None else np.array(x0, dtype=float)
     if xs.shape not in ((M.N_STATE,), (n_state,)) or not np.all(np.isfinite(xs)):
         raise ConfigError(f"x0 must be a finite state vector of {n_state} values"
@@ -554,138 +665,172 @@ def simulate(vehicle: Vehicle | None = None, *, euler0_rad: Sequence[float] = (0
     qn = float(np.linalg.norm(xs[6:10]))
     if abs(qn - 1.0) > 1e-9:
         raise ConfigError(f"x0 quaternion must be unit, got norm {qn:.12g}")
+    return xs
 
-    # the recorded histories grow by chunks (issue 18): sized for the first chunk (the whole
-    # burn and two minutes after it, or the horizon if shorter), never for t_max up front
-    first = n_steps if code in (itg.UNTIL_BURNOUT, itg.UNTIL_TIME) and n_steps <= FIRST_CHUNK_MAX_STEPS else \
-        min(n_steps, max(1, int(math.ceil((max(veh.burn_time_s - t0, 0.0) + FIRST_CHUNK_AFTER_BURNOUT_S) / dt))))
-    rec = _Records(first // out_every + 2, n_state)
-    events = np.full(4, np.nan)
-    if t0 > veh.burn_time_s:
-        events[0] = veh.burn_time_s
-    x_end = np.empty(n_state)
-    cmd = _vec3("cmd0_rad", cmd0_rad).copy()
 
+def _guidance_kernel(guidance: Any) -> GuidanceKernel:
+    """The compiled guidance of :func:`simulate`'s ``guidance`` (None: vertical, zero roll)."""
     if guidance is None:
-        gk = GuidanceKernel(0, np.zeros(1))
-    elif isinstance(guidance, GuidanceKernel):
-        gk = guidance
-    elif hasattr(guidance, "kernel"):
-        gk = guidance.kernel()
-    else:
-        raise ConfigError(f"guidance must be None or a guidance object, got {type(guidance).__name__}")
-    gparams = np.array(gk.gparams, dtype=float)  # the loop keeps guidance state in it: copy
-    if insertion is not None and not isinstance(insertion, LoopInsertion):
-        raise ConfigError(f"insertion must be a LoopInsertion, got {type(insertion).__name__}")
-    if insertion is not None:
-        brk, hist = insertion.arrays(ctrl_every * dt)
-    else:
-        brk, hist = np.zeros(0), np.zeros((2, 4))
-    if max_attitude_error_rad is not None and not (isinstance(max_attitude_error_rad, int | float)
-                                                   and max_attitude_error_rad > 0):
-        raise ConfigError(f"max_attitude_error_rad must be > 0 rad or None, got {max_attitude_error_rad!r}")
-    att_lim = (math.inf if controller is None or max_attitude_error_rad is None
-               else float(max_attitude_error_rad))
-    if controller is not None and not isinstance(controller, Kernel) and hasattr(controller, "kernel"):
-        controller = controller.kernel()
-    if controller is None or isinstance(controller, Kernel):
-        k = controller if controller is not None else Kernel(0, np.zeros(1), np.zeros(1))
-        cstate = np.array(k.cstate, dtype=float)
-        # one compiled call per chunk: the loop carries every state in and out (plant,
-        # law, guidance, held command, turbulence filter, command history, events)
-        n_out, done, t_end, x_seg, seg = 0, 0, t0, xs, first
-        while True:
-            rec.ensure(n_out + seg // out_every + 2)
-            nz = noise_to(step0 + done + seg)
-            n_out, status, t_end, k_done = itg.run_loop(
-                t_end, x_seg, step0 + done, seg, dt, p, breaks, coefs, nz, noise_every, wind, wind_every,
-                torque, ctrl_every, k.fcs_code, k.cparams, cstate, gk.guid_code, gparams, cmd,
-                out_every, n_out, rec.t, rec.x, rec.aux, rec.cmd, rec.ref, code, t_until, t_max,
-                sim.max_body_rate_radps, events, x_end, np.empty(6), np.empty(6), brk, hist, att_lim, turb)
-            done += k_done
-            if status != itg.RUNNING or done >= n_steps:
-                break
-            x_seg, seg = x_end.copy(), min(n_steps - done, CHUNK_STEPS)
-    elif (cfc := _compiled_hook(controller, _on_tick(step0, first, n_steps, ctrl_every), ctrl_every)) is not None:
-        # a flight computer that offers its compiled twin (EstimatingFlightComputer):
-        # one compiled call per chunk, each ending on a flight-computer tick and handing
-        # the next one the measurement and reference that tick sees (bit for bit the flight
-        # in one call), then the end state back to the object. The flight computer's
-        # sensor normals and per-tick records grow with the chunks too (ensure_ticks).
-        n_out, done, t_end, x_seg, meas_ref = 0, 0, t0, xs, np.zeros(12)
-        seg = _on_tick(step0, first, n_steps, ctrl_every)
-        try:
-            while True:
-                rec.ensure(n_out + seg // out_every + 2)
-                cfc.ensure_ticks(-(-seg // ctrl_every) + 1)
-                nz = noise_to(step0 + done + seg)
-                n_new, status, t_end = sensed.run_sensed(
-                    t_end, x_seg, step0 + done, seg, dt, p, breaks, coefs, nz, noise_every, wind, wind_every,
-                    torque, ctrl_every, cmd, out_every, rec.t[n_out:], rec.x[n_out:], rec.aux[n_out:],
-                    rec.cmd[n_out:], rec.ref[n_out:], code, t_until, t_max, sim.max_body_rate_radps, events,
-                    x_end, gk.guid_code, gparams, brk, hist, att_lim, turb, done > 0, meas_ref, *cfc.arrays())
-                n_out += n_new  # (its records start at row n_out of the histories)
-                done += seg
-                if status != itg.RUNNING or done >= n_steps or cfc.fi[sensed.FI_BAD]:
-                    break
-                x_seg = x_end.copy()
-                seg = _on_tick(step0 + done, CHUNK_STEPS, n_steps - done, ctrl_every)
-        finally:
-            controller.absorb_compiled(cfc)
-        if cfc.fi[sensed.FI_BAD]:
-            raise ConfigError(f"controller.update must return 3 finite commands, got {cmd.copy()!r}")
-    elif hasattr(controller, "update"):
-        n_out, status, t_end = _run_python_hook(
-            controller, t0, xs, step0, n_steps, dt, p, breaks, coefs, noise_to, noise_every, wind,
-            wind_every, torque, ctrl_every, cmd, out_every, rec, code, t_until, t_max,
-            sim.max_body_rate_radps, events, x_end, gk.guid_code, gparams, brk, hist, att_lim, turb)
-    else:
-        raise ConfigError(f"controller must be None, a Kernel or an object with update(t, meas, ref), got {type(controller).__name__}")
-    rec.ensure(n_out + 1)  # room for the final state
-    out_t, out_x, out_aux, out_cmd, out_ref = rec.t, rec.x, rec.aux, rec.cmd, rec.ref
+        return GuidanceKernel(0, np.zeros(1))
+    if isinstance(guidance, GuidanceKernel):
+        return guidance
+    if hasattr(guidance, "kernel"):
+        return guidance.kernel()
+    raise ConfigError(f"guidance must be None or a guidance object, got {type(guidance).__name__}")
 
-    # append the final state unless it is already the last record
-    if n_out == 0 or out_t[n_out - 1] < t_end - 1e-9:
+
+@dataclass
+class _Flight:
+    """The set-up of one flight of :func:`simulate`, shared by the ways to fly it: the
+    arguments of :func:`launchctl.core.integrator.run_loop` that do not change from
+    chunk to chunk (the arrays among them updated in place), the recorded histories and
+    the steps of the first chunk."""
+
+    veh: Vehicle
+    dist: Disturbances
+    seed: int | None
+    until_s: str
+    slosh: bool
+    flex: bool
+    t0: float
+    xs: np.ndarray
+    step0: int
+    n_steps: int
+    dt: float
+    p: np.ndarray
+    breaks: np.ndarray
+    coefs: np.ndarray
+    nz: np.ndarray
+    noise_to: Callable[[int], np.ndarray]
+    noise_every: int
+    wind: np.ndarray
+    wind_every: int
+    torque: np.ndarray
+    ctrl_every: int
+    out_every: int
+    rec: _Records
+    code: int
+    t_until: float
+    t_max: float
+    max_rate: float
+    events: np.ndarray
+    x_end: np.ndarray
+    turb: np.ndarray
+    first: int
+    # the loop (_set_up_loop): held command, guidance, break-point insertion, loss-of-control limit
+    cmd: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    gk: GuidanceKernel = field(default_factory=lambda: GuidanceKernel(0, np.zeros(1)))
+    gparams: np.ndarray = field(default_factory=lambda: np.zeros(1))
+    brk: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    hist: np.ndarray = field(default_factory=lambda: np.zeros((2, 4)))
+    att_lim: float = math.inf
+
+
+def _fly_kernel(fl: _Flight, k: Kernel, cstate: np.ndarray) -> tuple[int, int, float, np.ndarray]:
+    """Fly a compiled law (or none), one compiled call per chunk: the loop carries every
+    state in and out (plant, law ``cstate``, guidance, held command, turbulence filter,
+    command history, events). Returns ``(n_out, status, t_end, noise rows)``."""
+    rec = fl.rec
+    n_out, done, t_end, x_seg, seg = 0, 0, fl.t0, fl.xs, fl.first
+    while True:
+        rec.ensure(n_out + seg // fl.out_every + 2)
+        nz = fl.noise_to(fl.step0 + done + seg)
+        n_out, status, t_end, k_done = itg.run_loop(
+            t_end, x_seg, fl.step0 + done, seg, fl.dt, fl.p, fl.breaks, fl.coefs, nz, fl.noise_every, fl.wind,
+            fl.wind_every, fl.torque, fl.ctrl_every, k.fcs_code, k.cparams, cstate, fl.gk.guid_code, fl.gparams,
+            fl.cmd, fl.out_every, n_out, rec.t, rec.x, rec.aux, rec.cmd, rec.ref, fl.code, fl.t_until, fl.t_max,
+            fl.max_rate, fl.events, fl.x_end, np.empty(6), np.empty(6), fl.brk, fl.hist, fl.att_lim, fl.turb)
+        done += k_done
+        if status != itg.RUNNING or done >= fl.n_steps:
+            return n_out, status, t_end, nz
+        x_seg, seg = fl.x_end.copy(), min(fl.n_steps - done, CHUNK_STEPS)
+
+
+def _fly_compiled_hook(fl: _Flight, controller: Any, cfc: Any) -> tuple[int, int, float, np.ndarray]:
+    """Fly a flight computer that offers its compiled twin (EstimatingFlightComputer).
+
+    One compiled call per chunk, each ending on a flight-computer tick and handing the
+    next one the measurement and reference that tick sees (bit for bit the flight in one
+    call), then the end state back to the object. The flight computer's sensor normals and
+    per-tick records grow with the chunks too (ensure_ticks). Returns ``(n_out, status,
+    t_end, noise rows)``.
+    """
+    rec = fl.rec
+    n_out, done, t_end, x_seg, meas_ref = 0, 0, fl.t0, fl.xs, np.zeros(12)
+    seg = _on_tick(fl.step0, fl.first, fl.n_steps, fl.ctrl_every)
+    try:
+        while True:
+            rec.ensure(n_out + seg // fl.out_every + 2)
+            cfc.ensure_ticks(-(-seg // fl.ctrl_every) + 1)
+            nz = fl.noise_to(fl.step0 + done + seg)
+            n_new, status, t_end = sensed.run_sensed(
+                t_end, x_seg, fl.step0 + done, seg, fl.dt, fl.p, fl.breaks, fl.coefs, nz, fl.noise_every, fl.wind,
+                fl.wind_every, fl.torque, fl.ctrl_every, fl.cmd, fl.out_every, rec.t[n_out:], rec.x[n_out:],
+                rec.aux[n_out:], rec.cmd[n_out:], rec.ref[n_out:], fl.code, fl.t_until, fl.t_max, fl.max_rate,
+                fl.events, fl.x_end, fl.gk.guid_code, fl.gparams, fl.brk, fl.hist, fl.att_lim, fl.turb, done > 0,
+                meas_ref, *cfc.arrays())
+            n_out += n_new  # (its records start at row n_out of the histories)
+            done += seg
+            if status != itg.RUNNING or done >= fl.n_steps or cfc.fi[sensed.FI_BAD]:
+                break
+            x_seg = fl.x_end.copy()
+            seg = _on_tick(fl.step0 + done, CHUNK_STEPS, fl.n_steps - done, fl.ctrl_every)
+    finally:
+        controller.absorb_compiled(cfc)
+    if cfc.fi[sensed.FI_BAD]:
+        raise ConfigError(f"controller.update must return 3 finite commands, got {fl.cmd.copy()!r}")
+    return n_out, status, t_end, nz
+
+
+def _append_final_state(fl: _Flight, n_out: int, t_end: float, nz: np.ndarray) -> int:
+    """Append the final state to the histories unless it is already the last record;
+    returns the record count. ``nz``: the noise rows the flight last held."""
+    rec = fl.rec
+    rec.ensure(n_out + 1)  # room for the final state
+    if n_out == 0 or rec.t[n_out - 1] < t_end - 1e-9:
         aux = np.empty(M.N_AUX)
-        xd = np.empty(n_state)
+        xd = np.empty(fl.x_end.shape[0])
         u = np.zeros(9)
-        u[:3] = cmd
+        u[:3] = fl.cmd
         # the noise row of the final record: the horizon's last (as when the rows were drawn for
         # the whole horizon) if it has been drawn, else (a flight that ended at an event long
         # before its horizon) the row held at the final state
-        j = (step0 + n_steps) // noise_every
+        j = (fl.step0 + fl.n_steps) // fl.noise_every
         if j >= nz.shape[0]:
-            step_end = int(round(t_end / dt))
-            nz = noise_to(step_end)
-            j = min(step_end // noise_every, nz.shape[0] - 1)
-        M.eom(t_end, x_end, u, p, breaks, coefs, _noise_row(nz, j, turb), xd, aux)
-        out_t[n_out], out_x[n_out], out_aux[n_out], out_cmd[n_out] = t_end, x_end, aux, cmd
-        out_ref[n_out] = out_ref[n_out - 1] if n_out > 0 else 0.0
+            step_end = int(round(t_end / fl.dt))
+            nz = fl.noise_to(step_end)
+            j = min(step_end // fl.noise_every, nz.shape[0] - 1)
+        M.eom(t_end, fl.x_end, u, fl.p, fl.breaks, fl.coefs, _noise_row(nz, j, fl.turb), xd, aux)
+        rec.t[n_out], rec.x[n_out], rec.aux[n_out], rec.cmd[n_out] = t_end, fl.x_end, aux, fl.cmd
+        rec.ref[n_out] = rec.ref[n_out - 1] if n_out > 0 else 0.0
         n_out += 1
+    return n_out
 
-    st = STATUS_TEXT[status]
-    success = status == itg.DONE
-    msg = _message(status, t_end, until_s, x_end, sim.max_body_rate_radps, att_lim)
-    ev: dict[str, Any] = {"burnout_time_s": float(events[0]), "apogee_time_s": float(events[1]),
-                          "apogee_m": float(events[2]), "impact_time_s": float(events[3])}
+
+def _result(fl: _Flight, n_out: int, status: int, t_end: float, *, controller: Any, guidance: Any,
+            cstate: np.ndarray | None) -> SimResult:
+    """The :class:`SimResult` of a flown flight (its first ``n_out`` records)."""
+    rec, veh, until_s = fl.rec, fl.veh, fl.until_s
+    msg = _message(status, t_end, until_s, fl.x_end, fl.max_rate, fl.att_lim)
+    ev: dict[str, Any] = {"burnout_time_s": float(fl.events[0]), "apogee_time_s": float(fl.events[1]),
+                          "apogee_m": float(fl.events[2]), "impact_time_s": float(fl.events[3])}
     tab_mach = veh.aero.table.mach
-    ex = aero_extrapolation(out_t[:n_out], out_aux[:n_out, M.A_MACH], tab_mach)
+    ex = aero_extrapolation(rec.t[:n_out], rec.aux[:n_out, M.A_MACH], tab_mach)
     if ex is not None:
         ev["aero_extrapolated"] = ex
-    return SimResult(status=st, success=success, message=msg, t=out_t[:n_out].copy(),
-                     x=out_x[:n_out].copy(), aux=out_aux[:n_out].copy(), cmd=out_cmd[:n_out].copy(),
-                     ref=out_ref[:n_out].copy(), events=ev, seed=seed, disturbances=str(dist),
+    return SimResult(status=STATUS_TEXT[status], success=status == itg.DONE, message=msg, t=rec.t[:n_out].copy(),
+                     x=rec.x[:n_out].copy(), aux=rec.aux[:n_out].copy(), cmd=rec.cmd[:n_out].copy(),
+                     ref=rec.ref[:n_out].copy(), events=ev, seed=fl.seed, disturbances=str(fl.dist),
                      config_hash=veh.config_hash(), until=until_s, t_final_s=float(t_end),
-                     meta={"step_s": dt, "output_every_steps": out_every,
-                           "controller_every_steps": ctrl_every, "vehicle": veh.name,
+                     meta={"step_s": fl.dt, "output_every_steps": fl.out_every,
+                           "controller_every_steps": fl.ctrl_every, "vehicle": veh.name,
                            "closed_loop": controller is not None,
                            # the end of the run, to continue it (flight-computer state,
                            # guidance state, held command)
-                           "cstate_end": cstate.copy() if controller is None or isinstance(controller, Kernel)
-                           else None,
-                           "gparams_end": gparams.copy(), "cmd_end": cmd.copy(),
+                           "cstate_end": cstate.copy() if cstate is not None else None,
+                           "gparams_end": fl.gparams.copy(), "cmd_end": fl.cmd.copy(),
                            "max_deflection_rad": veh.nozzle.max_deflection_rad,
-                           "slosh": use_slosh, "flex": use_flex,
+                           "slosh": fl.slosh, "flex": fl.flex,
                            "aero_table_mach_range": (float(tab_mach[0]), float(tab_mach[-1])),
                            "transient_end_s": float(getattr(guidance, "transient_end_s", 0.0)),
                            "controller": (controller.law or "kernel") if isinstance(controller, Kernel)
@@ -796,19 +941,8 @@ def _run_python_hook(ctrl: Any, t0: float, xs: np.ndarray, step0: int, n_steps: 
     meas = np.empty(6)
     ref = np.zeros(6)
     # the first measurement and reference; later ones come back from run_loop
-    aux = np.empty(M.N_AUX)
-    xd = np.empty(x.shape[0])
-    u = np.zeros(9)
-    u[:3] = cmd
-    if wind.shape[0]:
-        u[3:6] = wind[min(step // wind_every, wind.shape[0] - 1)]
-    nz = noise_to(step)
-    j = min(step // noise_every, nz.shape[0] - 1)
-    M.turbulence_update(turb, j, nz, x, u, p, noise_every * dt)
-    M.eom(t, x, u, p, breaks, coefs, _noise_row(nz, j, turb), xd, aux)
-    # a scratch copy: the first segment's first tick advances the guidance state (once)
-    fcs.guidance_ref(guid_code, gparams.copy(), t, x, aux, u, ref)
-    itg.measurement_from_state(t, x, p, meas)
+    itg.hook_start(t, x, step, dt, p, breaks, coefs, noise_to(step), noise_every, wind, wind_every, cmd, turb,
+                   guid_code, gparams, meas, ref)
     while done < n_steps:
         c = np.asarray(ctrl.update(t, meas.copy(), ref.copy()), dtype=float)
         if c.shape != (3,) or not np.all(np.isfinite(c)):

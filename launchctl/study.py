@@ -19,12 +19,13 @@ Steps, each writing into the study folder:
 
 from __future__ import annotations
 
+import contextlib
 import html
 import json
 import sys
 import time
 import warnings
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -46,6 +47,14 @@ class _Progress:
 
     def done(self, name: str, t_start: float) -> None:
         self.steps.append((name, time.perf_counter() - t_start))
+
+    @contextlib.contextmanager
+    def stage(self, text: str, name: str) -> Iterator[None]:
+        """A step of the study: ``text`` announced, its time recorded as ``name`` when it is done."""
+        t_start = time.perf_counter()
+        self.step(text)
+        yield
+        self.done(name, t_start)
 
 
 def run_study(out_dir: str | Path, *, vehicle_path: str | None = None, force: bool = False,
@@ -139,22 +148,44 @@ def _build_study(out: Path, veh: Any, vehicle_path: str | None, mc_runs: int, wo
                  quiet: bool, vehicle_set: Sequence[str], reqs: Any = None,
                  vehicle_label: str | None = None) -> dict[str, Any]:
     """The study's steps, writing into ``out`` (the sibling folder :func:`run_study` swaps in)."""
-    from .control import save_gains
-    from .design.report import write_margin_report
-    from .design.synthesis import worst_margins
-    from .guidance import target_gravity_turn
-    from .linearize import linearize_path
     from .requirements import load_requirements
-    from .verify import VerificationReport, rrd_name, step_comparison, step_times, verify_run
 
     reqs = reqs if reqs is not None else load_requirements(None)
     pr = _Progress(quiet)
     summary: dict[str, Any] = {"vehicle": veh.name, "config_hash": veh.config_hash(), "seed": seed,
                                "vehicle_file": vehicle_label, "vehicle_set": list(vehicle_set),
                                "requirements_file": reqs.source}
+    with pr.stage("1/6 targeting the gravity turn to the burnout target", "targeting"):
+        tres = _study_target(out, veh, summary)
+    with pr.stage("2/6 trimming and linearizing along the path", "linearization"):
+        path = _study_linearize(out, veh, tres.program, summary)
+    with pr.stage("3/6 designing the PID and UIR schedules and the guidance gains together (the loop that flies)",
+                  "design"):
+        designs, program, path = _study_design(out, veh, tres, path, reqs, summary)
+    with pr.stage("4/6 margins of the loop that flies (guidance and every channel closed) and the margin report",
+                  "margin report"):
+        _study_margins(out, veh, designs, program, path, workers, pr, summary)
+    with pr.stage("5/6 nonlinear verification (noisy sensing + Kalman filter, and truth), Rerun logs, steps",
+                  "verification"):
+        _study_verification(out, veh, designs, program, tres, seed, reqs, summary)
+    with pr.stage(f"6/6 Monte Carlo: {mc_runs} dispersed flights per law on {workers} worker(s)", "Monte Carlo"):
+        summary["montecarlo"] = _montecarlo(out, veh, vehicle_path, designs, program, mc_runs, workers, seed, quiet,
+                                            vehicle_set, reqs.dispersed)
 
-    t = time.perf_counter()
-    pr.step("1/6 targeting the gravity turn to the burnout target")
+    summary["timing_s"] = dict(pr.steps)
+    summary["total_s"] = time.perf_counter() - pr.t0
+    summary["verdicts"] = study_verdicts(summary)
+    summary["all_pass"] = all(v["passed"] for v in summary["verdicts"])
+    atomic_write_text(out / "summary.json", json.dumps(summary, indent=1, allow_nan=False, default=str) + "\n")
+    atomic_write_text(out / "index.html", _index_html(summary, out))
+    return summary
+
+
+def _study_target(out: Path, veh: Any, summary: dict[str, Any]) -> Any:
+    """Step 1: the gravity turn targeted to the burnout target (terminal guidance on) ->
+    ``pitch_program.json``; returns the targeting result."""
+    from .guidance import target_gravity_turn
+
     tres = target_gravity_turn(vehicle=veh, terminal_gain=1.0)
     program = tres.program
     program.save(out / "pitch_program.json", extra={"target": tres.to_dict()["target"],
@@ -162,22 +193,31 @@ def _build_study(out: Path, veh: Any, vehicle_path: str | None, mc_runs: int, wo
     summary["target"] = {"target": tres.to_dict()["target"], "achieved": tres.achieved,
                          "flights": len(tres.iterations),
                          "failed_requirements": target_failures(tres.target, tres.achieved)}
-    pr.done("targeting", t)
+    return tres
 
-    t = time.perf_counter()
-    pr.step("2/6 trimming and linearizing along the path")
+
+def _study_linearize(out: Path, veh: Any, program: Any, summary: dict[str, Any]) -> Any:
+    """Step 2: the trim and linearization along the targeted path -> ``linear_path.npz``."""
+    from .linearize import linearize_path
+
     path = linearize_path(veh, program=program)
     path.save(out / "linear_path.npz")
     summary["slices"] = len(path.slices)
-    pr.done("linearization", t)
+    return path
 
-    t = time.perf_counter()
-    pr.step("3/6 designing the PID and UIR schedules and the guidance gains together (the loop that flies)")
+
+def _study_design(out: Path, veh: Any, tres: Any, path: Any, reqs: Any,
+                  summary: dict[str, Any]) -> tuple[dict[str, Any], Any, Any]:
+    """Step 3: the joint design of both schedules and the guidance gains -> ``design/``,
+    ``gains_<law>.json`` and the designed program and path (replacing steps 1 and 2's);
+    returns ``(designs by law, program, path)``."""
+    from .control import save_gains
+    from .design.synthesis import worst_margins
     from .design.system import design_to_fixed_point, save_design
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        jd = design_to_fixed_point(veh, program, path=path, req=reqs.margins)
+        jd = design_to_fixed_point(veh, tres.program, path=path, req=reqs.margins)
     save_design(jd, out / "design", vehicle=veh, command="lvctl study")
     designs = dict(jd.attitude)  # {law: DesignResult}, the study's laws in design order
     for law, res in designs.items():
@@ -199,11 +239,16 @@ def _build_study(out: Path, veh: Any, vehicle_path: str | None, mc_runs: int, wo
                                "guidance_gains": jd.guidance_gains(), "time_s": jd.timings_s["total"],
                                "folder": "design", "failed_requirements": joint_design_failures(
                                    jd, margin_set_label(jd.pid.requirements))}
-    pr.done("design", t)
+    return designs, program, path
 
-    t = time.perf_counter()
-    pr.step("4/6 margins of the loop that flies (guidance and every channel closed) and the margin report")
-    from .design.flown import FlownLoopConfig, analyse_flown
+
+def _study_margins(out: Path, veh: Any, designs: dict[str, Any], program: Any, path: Any, workers: int,
+                   pr: _Progress, summary: dict[str, Any]) -> None:
+    """Step 4: the margins of the loop that flies, their nonlinear confirmation and the
+    margin report of both laws -> ``margins/``."""
+    from .design.confirm import confirm_margins
+    from .design.flown import FlownLoopConfig, analyse_flown, prediction_table
+    from .design.report import write_margin_report
 
     fcfg = FlownLoopConfig.from_vehicle(veh)
     with warnings.catch_warnings():
@@ -211,9 +256,6 @@ def _build_study(out: Path, veh: Any, vehicle_path: str | None, mc_runs: int, wo
         # the final check of the design without the MIMO disk margins; here with them
         flown = {law: analyse_flown(path, designs[law].schedule, designs[law].requirements, fcfg) for law in designs}
     pr.step("   nonlinear confirmation of the flown-loop margins (6DoF flights with a gain or delay inserted)")
-    from .design.confirm import confirm_margins
-    from .design.flown import prediction_table
-
     conf = confirm_margins(laws=tuple(designs), channels=("x", "y"), vehicle=veh, program=program,
                            gains={law: d.schedule for law, d in designs.items()}, workers=max(1, workers), path=path)
     with warnings.catch_warnings():
@@ -224,10 +266,14 @@ def _build_study(out: Path, veh: Any, vehicle_path: str | None, mc_runs: int, wo
                         for law, fa in flown.items()}
     summary["confirmation"] = [r for fa in flown.values() for r in prediction_table(fa, conf)]
     summary["margin_report"] = str(Path(rep["html"]).relative_to(out))
-    pr.done("margin report", t)
 
-    t = time.perf_counter()
-    pr.step("5/6 nonlinear verification (noisy sensing + Kalman filter, and truth), Rerun logs, steps")
+
+def _study_verification(out: Path, veh: Any, designs: dict[str, Any], program: Any, tres: Any, seed: int,
+                        reqs: Any, summary: dict[str, Any]) -> None:
+    """Step 5: the verification flights (estimated and truth feedback, with Rerun
+    recordings) and the reference steps of both laws -> ``verification/``."""
+    from .verify import VerificationReport, rrd_name, step_comparison, step_times, verify_run
+
     vdir = out / "verification"
     vdir.mkdir(exist_ok=True)
     vrep = VerificationReport(requirements=reqs.nominal)
@@ -253,21 +299,6 @@ def _build_study(out: Path, veh: Any, vehicle_path: str | None, mc_runs: int, wo
     summary["verification_requirements"] = verification_set(vrep.requirements, veh)
     summary["verification_pass"] = vdoc["all_pass"]
     summary["steps"] = vdoc["steps"]
-    pr.done("verification", t)
-
-    t = time.perf_counter()
-    pr.step(f"6/6 Monte Carlo: {mc_runs} dispersed flights per law on {workers} worker(s)")
-    summary["montecarlo"] = _montecarlo(out, veh, vehicle_path, designs, program, mc_runs, workers, seed, quiet,
-                                        vehicle_set, reqs.dispersed)
-    pr.done("Monte Carlo", t)
-
-    summary["timing_s"] = dict(pr.steps)
-    summary["total_s"] = time.perf_counter() - pr.t0
-    summary["verdicts"] = study_verdicts(summary)
-    summary["all_pass"] = all(v["passed"] for v in summary["verdicts"])
-    atomic_write_text(out / "summary.json", json.dumps(summary, indent=1, allow_nan=False, default=str) + "\n")
-    atomic_write_text(out / "index.html", _index_html(summary, out))
-    return summary
 
 
 def _verification_plots(vdir: Path, vrep: Any, tres: Any) -> None:
@@ -503,6 +534,36 @@ def crossrange_text(gg: dict[str, Any]) -> str:
     return f"{gg['crossrange_omega_rad_s']:g} rad/s{steps}"
 
 
+def _scaled(v: Any, k: float) -> Any:
+    """A value in other units (``v * k``); a missing one stays missing."""
+    return v * k if isinstance(v, int | float) and not isinstance(v, bool) else v
+
+
+def _flown_detail(d: dict[str, Any]) -> str:
+    """The summary's detail of one law's flown-loop margins: failing pairs, worst lower GM."""
+    from .tables import sig
+
+    w = d["worst"]
+    return (f" ({d['n_fail']} slice/break-point pairs fail); worst lower GM "
+            + ", ".join(f"{pt} {sig(w[pt]['gain_margin_lower_dB']['value'])} dB" for pt in ("xi_cmd", "zeta_cmd")
+                        if pt in w and w[pt]['gain_margin_lower_dB']['value'] is not None))
+
+
+def _alone_detail(d: dict[str, Any]) -> str:
+    """The summary's detail of one law's attitude loop alone: its worst five margins."""
+    from .tables import sig
+
+    w = d["worst"]
+    return (f"; worst GM {sig(w['gain_margin_lower_dB']['value'])}/{sig(w['gain_margin_upper_dB']['value'])} dB, "
+            f"PM {sig(w['phase_margin_deg']['value'])} deg, DM {sig(_scaled(w['delay_margin_s']['value'], 1000))} ms, "
+            f"disk {sig(w['disk_margin_alpha']['value'])} (the design rule's view, not a verdict)")
+
+
+def _law_line(law: str, view: str, all_pass: bool, detail: str) -> str:
+    """``  PID <view>: ALL MET|NOT MET<detail>``: one law's margin line of the summary."""
+    return f"  {law.upper()} {view}: {'ALL MET' if all_pass else 'NOT MET'}{detail}"
+
+
 def print_summary(s: dict[str, Any]) -> None:
     """The one-screen summary at the end of the study: each verdict, a ``FAIL`` line per
     failed requirement under it (with its value, its limit and the set that applied), and
@@ -510,9 +571,6 @@ def print_summary(s: dict[str, Any]) -> None:
     (:func:`launchctl.tables.sig`; the burnout altitude and flight-path angle the figures
     their tolerance needs), each with its unit."""
     from .tables import sig
-
-    def _scaled(v: Any, k: float) -> Any:  # a value in other units; a missing one stays missing
-        return v * k if isinstance(v, int | float) and not isinstance(v, bool) else v
 
     fails = {v["name"]: v["failed_requirements"] for v in s.get("verdicts") or study_verdicts(s)}
 
@@ -529,11 +587,7 @@ def print_summary(s: dict[str, Any]) -> None:
               f"{sig(tg['flight_path_angle_deg'], 4, trim=True)} deg)")
         under("burnout target")
     for law, d in s.get("flown", {}).items():
-        w = d["worst"]
-        print(f"  {law.upper()} margins of the loop that flies: {'ALL MET' if d['all_pass'] else 'NOT MET'} "
-              f"({d['n_fail']} slice/break-point pairs fail); worst lower GM "
-              + ", ".join(f"{pt} {sig(w[pt]['gain_margin_lower_dB']['value'])} dB" for pt in ("xi_cmd", "zeta_cmd")
-                          if pt in w and w[pt]['gain_margin_lower_dB']['value'] is not None))
+        print(_law_line(law, "margins of the loop that flies", d["all_pass"], _flown_detail(d)))
         under(f"{law.upper()} margins of the loop that flies")
     conf = s.get("confirmation") or []
     if conf:
@@ -548,11 +602,7 @@ def print_summary(s: dict[str, Any]) -> None:
               f"{crossrange_text(gg)}, path gain {gg['path_gain']:g}, pitch load relief {gg['pitch_load_relief']:g}")
         under("joint design (the loop that flies, both laws)")
     for law, d in s.get("design", {}).items():
-        w = d["worst"]
-        print(f"  {law.upper()} attitude loop alone over {s['slices']} slices: {'ALL MET' if d['all_pass'] else 'NOT MET'}; worst "
-              f"GM {sig(w['gain_margin_lower_dB']['value'])}/{sig(w['gain_margin_upper_dB']['value'])} dB, "
-              f"PM {sig(w['phase_margin_deg']['value'])} deg, DM {sig(_scaled(w['delay_margin_s']['value'], 1000))} ms, "
-              f"disk {sig(w['disk_margin_alpha']['value'])} (the design rule's view, not a verdict)")
+        print(_law_line(law, f"attitude loop alone over {s['slices']} slices", d["all_pass"], _alone_detail(d)))
     vset = s.get("verification_requirements")
     if s.get("verification"):
         print(f"  verification, {vset['text'] if vset else 'requirement set: nominal'}")

@@ -93,8 +93,9 @@ def test_cli_campaign_and_report(pool_store, tmp_path, capsys):
     # the pass-fraction table, one row per requirement, and the bound sentence
     table = html[html.index('<table id="pass-fractions">'):]
     table = table[:table.index("</table>")]
-    for k in (*REQUIREMENTS, "(all requirements)"):
-        assert f">{k}<" in table, k
+    for k in (*REQUIREMENTS, "(all requirements)"):  # the key alone, or "label (key)"
+        assert f">{k}<" in table or f" ({k})<" in table, k
+    assert ">angle of attack (alpha)<" in table  # the readable label leads where it differs
     assert "95 % lower bound" in table
     assert "the pass probability is at least" in html and "2,995 runs" in html
     assert doc["kind"] == "launchctl.mc_report" and doc["campaign"]["n_done"] == N_RUNS

@@ -77,6 +77,7 @@ from .store import (
     run_seed,
     seed_from_info,
     seed_info,
+    store_exists_error,
 )
 
 __all__ = [
@@ -599,7 +600,37 @@ def run_campaign(run_fn: RunFn, config: Mapping[str, Any], *, n_runs: int, campa
         ``run_fn`` raised (the runs finished before are stored).
     """
     t_start = time.perf_counter()
-    # ---- validate everything before touching any file
+    plan = _plan_campaign(run_fn, config, n_runs, campaign_seed, workers, scheduler_address, resume, force,
+                          progress, quiet, keep_histories, worst_metric, worst_direction, n_worst, mp_context)
+    return _campaign_in_store(plan, Path(store_path), name, connect_timeout_s, explain_mismatch, t_start)
+
+
+@dataclass
+class _CampaignPlan:
+    """The checked arguments of :func:`run_campaign` (all validated before any file is touched)."""
+
+    run_fn: RunFn
+    cfg: dict[str, Any]  # the configuration as stored (canonical JSON, parsed back)
+    n: int
+    seed: int
+    workers: int
+    mode: str  # "serial", "processes" (a local pool) or "dask"
+    resume: bool
+    force: bool
+    show: bool  # the progress bar
+    keep_all: bool
+    keep_set: frozenset[int]
+    opts: dict[str, Any]  # campaign_options
+    client: Any = None  # a distributed.Client given by the caller
+    address: str = ""  # a Dask scheduler address to connect to
+    ctx_name: str = ""  # the local pool's start method
+
+
+def _plan_campaign(run_fn: RunFn, config: Mapping[str, Any], n_runs: int, campaign_seed: int, workers: int,
+                   scheduler_address: Any, resume: bool, force: bool, progress: bool | None, quiet: bool,
+                   keep_histories: bool | Collection[int], worst_metric: str | None,
+                   worst_direction: str | None, n_worst: int | None, mp_context: str | None) -> _CampaignPlan:
+    """Validate the arguments of :func:`run_campaign` (same names): ConfigError on the first bad one."""
     if not callable(run_fn):
         raise ConfigError(f"run_fn must be callable, got {type(run_fn).__name__}")
     if not isinstance(config, Mapping):
@@ -611,122 +642,83 @@ def run_campaign(run_fn: RunFn, config: Mapping[str, Any], *, n_runs: int, campa
         raise ConfigError("resume=True and force=True exclude each other")
     if progress is not None and not isinstance(progress, bool):
         raise ConfigError(f"progress must be True, False or None, got {progress!r}")
-    keep_set: frozenset[int] = frozenset()
-    if isinstance(keep_histories, bool):
-        keep_all = keep_histories
-    else:
-        try:
-            keep_set = frozenset(_check_int("keep_histories index", i, 0) for i in keep_histories)
-        except TypeError:
-            raise ConfigError("keep_histories must be True, False or a collection of run indices") from None
-        keep_all = False
+    keep_all, keep_set = _check_keep_histories(keep_histories)
     cfg = json.loads(canonical_json(config))
     opts = campaign_options(cfg, worst_metric=worst_metric, worst_direction=worst_direction,
                             n_worst=n_worst)
-    client = None
-    own_client = False
-    address = ""
-    ctx_name = ""
-    if scheduler_address is not None:
-        if nw != 1:
-            raise ConfigError("give workers > 1 (local pool) or scheduler_address (Dask), not both")
-        if isinstance(scheduler_address, str):
-            address = _check_address(scheduler_address)
-        elif hasattr(scheduler_address, "submit") and hasattr(scheduler_address, "scatter"):
-            client = scheduler_address
-        else:
-            raise ConfigError("scheduler_address must be an address such as 'tcp://host:8786' or a "
-                              f"distributed.Client, got {type(scheduler_address).__name__}")
-        mode = "dask"
-    else:
-        mode = "serial" if nw == 1 else "processes"
-    if mode == "processes":
-        try:
-            pickle.dumps(run_fn)
-        except Exception as exc:  # noqa: BLE001 - PicklingError, AttributeError, TypeError
-            raise ConfigError(f"run_fn must be a top-level (picklable) function for workers > 1 "
-                              f"({type(exc).__name__}: {exc})") from None
-        methods = multiprocessing.get_all_start_methods()
-        ctx_name = mp_context or ("forkserver" if "forkserver" in methods else "spawn")
-        if ctx_name not in methods:
-            raise ConfigError(f"mp_context must be one of {methods}, got {ctx_name!r}")
-    path = Path(store_path)
-    show = (not quiet) and progress is not False
+    mode, client, address = _campaign_mode(scheduler_address, nw)
+    ctx_name = _pool_start_method(run_fn, mp_context) if mode == "processes" else ""
+    return _CampaignPlan(run_fn, cfg, n, seed, nw, mode, resume, force, show=(not quiet) and progress is not False,
+                         keep_all=keep_all, keep_set=keep_set, opts=opts, client=client, address=address,
+                         ctx_name=ctx_name)
 
-    if mode == "dask" and client is None:
-        client = _connect(address, connect_timeout_s)
+
+def _check_keep_histories(keep_histories: bool | Collection[int]) -> tuple[bool, frozenset[int]]:
+    """``keep_histories`` of :func:`run_campaign` as (keep every run's, the run indices to keep)."""
+    if isinstance(keep_histories, bool):
+        return keep_histories, frozenset()
+    try:
+        keep_set = frozenset(_check_int("keep_histories index", i, 0) for i in keep_histories)
+    except TypeError:
+        raise ConfigError("keep_histories must be True, False or a collection of run indices") from None
+    return False, keep_set
+
+
+def _campaign_mode(scheduler_address: Any, nw: int) -> tuple[str, Any, str]:
+    """How the runs are spread, ``(mode, client, address)``: ``"dask"`` with a scheduler
+    address (checked, to connect to) or a ``distributed.Client``; else ``"serial"``
+    (``nw`` 1) or ``"processes"`` (a local pool of ``nw``)."""
+    if scheduler_address is None:
+        return ("serial" if nw == 1 else "processes"), None, ""
+    if nw != 1:
+        raise ConfigError("give workers > 1 (local pool) or scheduler_address (Dask), not both")
+    if isinstance(scheduler_address, str):
+        return "dask", None, _check_address(scheduler_address)
+    if hasattr(scheduler_address, "submit") and hasattr(scheduler_address, "scatter"):
+        return "dask", scheduler_address, ""
+    raise ConfigError("scheduler_address must be an address such as 'tcp://host:8786' or a "
+                      f"distributed.Client, got {type(scheduler_address).__name__}")
+
+
+def _pool_start_method(run_fn: RunFn, mp_context: str | None) -> str:
+    """The local pool's start method (``mp_context``, default ``forkserver`` where available,
+    else ``spawn``), once ``run_fn`` is known to pickle."""
+    try:
+        pickle.dumps(run_fn)
+    except Exception as exc:  # noqa: BLE001 - PicklingError, AttributeError, TypeError
+        raise ConfigError(f"run_fn must be a top-level (picklable) function for workers > 1 "
+                          f"({type(exc).__name__}: {exc})") from None
+    methods = multiprocessing.get_all_start_methods()
+    ctx_name = mp_context or ("forkserver" if "forkserver" in methods else "spawn")
+    if ctx_name not in methods:
+        raise ConfigError(f"mp_context must be one of {methods}, got {ctx_name!r}")
+    return ctx_name
+
+
+def _campaign_in_store(plan: _CampaignPlan, path: Path, name: str | None, connect_timeout_s: float,
+                       explain_mismatch: Callable[[Mapping[str, Any], Mapping[str, Any]], list[str]] | None,
+                       t_start: float) -> CampaignSummary:
+    """Run ``plan`` into the store at ``path`` under its writer lock (the store resumed, made
+    or replaced) and summarize the store; a Dask client connected here is closed after."""
+    client = plan.client
+    own_client = False
+    if plan.mode == "dask" and client is None:
+        client = _connect(plan.address, connect_timeout_s)
         own_client = True
     store: CampaignStore | None = None
     lock = StoreLock(path)
     try:
         # ---- the store: one writer at a time (the lock is held until the store is closed)
-        if path.exists() and not resume and not force:
-            raise ConfigError(f"campaign store {str(path)!r} already exists "
-                              "(--resume continues it, --force overwrites it; resume=True, force=True in Python)")
+        if path.exists() and not plan.resume and not plan.force:
+            raise store_exists_error(path)
         lock.acquire()
-        if path.exists() and resume:
-            # the whole store is checked (CampaignStore.verify): a damaged one is never resumed
-            store = CampaignStore.open(path)
-            try:
-                if explain_mismatch is not None and config_hash(cfg) != store.config_hash:
-                    why = explain_mismatch(store.config, cfg) or ["the configuration differs"]
-                    raise ConfigError(f"store {str(path)!r} belongs to another configuration (hash "
-                                      f"{store.config_hash[:12]}, expected {config_hash(cfg)[:12]}): "
-                                      + "; ".join(why))
-                store.check_campaign(cfg, seed, n, extend=True)
-                store.extend(n)  # a larger n_runs extends the campaign (one transaction); equal: no-op
-            except ConfigError:
-                store.close()
-                store = None
-                raise
-            was = store.software_versions.get("numpy")
-            if was is not None and was != np.__version__:
-                warnings.warn(f"store was started with numpy {was}, resuming with {np.__version__}: "
-                              "runs may not be bit-identical across the two", RuntimeWarning,
-                              stacklevel=2)
-        elif path.exists() and not force:
-            raise ConfigError(f"campaign store {str(path)!r} already exists "
-                              "(--resume continues it, --force overwrites it; resume=True, force=True in Python)")
-        else:
-            store = CampaignStore.create(path, cfg, seed, n, force=force, name=name,
-                                         extra_versions={"run_fn": _fn_name(run_fn)})
-        todo = ~store.done_mask()  # 1 byte per run; the index list is made in chunks
-        n_missing = int(todo.sum())
-        n_skipped = n - n_missing
-        seeds: dict[int, dict[str, Any]] = {}  # only the runs in flight
-
-        def jobs() -> Iterator[tuple[int, dict[str, Any], bool]]:
-            for start in range(0, n, 65536):
-                for j in np.flatnonzero(todo[start:start + 65536]):
-                    i = start + int(j)
-                    s = seed_info(run_seed(seed, i))
-                    seeds[i] = s
-                    yield i, s, keep_all or i in keep_set
-
-        bar = progress_bar(n, f"campaign {store.name}", "runs", initial=n_skipped, enabled=show and n_missing > 0)
-        if mode == "serial":
-            outcomes = _serial(run_fn, cfg, jobs())
-        elif mode == "processes":
-            outcomes = _pool(run_fn, cfg, jobs(), nw, ctx_name)
-        else:
-            outcomes = _dask(run_fn, cfg, jobs(), client)
-        n_new = 0
-        try:
-            for out in outcomes:
-                if out[0] != "ok":
-                    _raise(out, seeds)
-                rec = out[1]
-                store.write_run(rec.index, rec)
-                seeds.pop(rec.index, None)
-                n_new += 1
-                bar.update()
-        finally:
-            close = getattr(outcomes, "close", None)
-            if close is not None:
-                close()
-            bar.close()
-        summary = summarize(store, worst_metric=opts["worst_metric"],
-                            worst_direction=opts["worst_direction"], n_worst=opts["n_worst"])
+        resumed = path.exists() and plan.resume
+        store = _resume_store(plan, path, explain_mismatch) if resumed else _new_store(plan, path, name)
+        if resumed:
+            _warn_if_numpy_changed(store)
+        n_new, n_skipped = _run_missing(plan, store, client)
+        summary = summarize(store, worst_metric=plan.opts["worst_metric"],
+                            worst_direction=plan.opts["worst_direction"], n_worst=plan.opts["n_worst"])
     finally:
         if store is not None:
             store.close()
@@ -736,9 +728,96 @@ def run_campaign(run_fn: RunFn, config: Mapping[str, Any], *, n_runs: int, campa
     summary.n_new = n_new
     summary.n_skipped = n_skipped
     summary.wall_s = time.perf_counter() - t_start
-    summary.mode = mode
-    summary.workers = nw if mode != "dask" else None
+    summary.mode = plan.mode
+    summary.workers = plan.workers if plan.mode != "dask" else None
     return summary
+
+
+def _resume_store(plan: _CampaignPlan, path: Path,
+                  explain_mismatch: Callable[[Mapping[str, Any], Mapping[str, Any]], list[str]] | None,
+                  ) -> CampaignStore:
+    """The existing store at ``path``, checked whole and against ``plan`` (ConfigError, store
+    closed and untouched, if it belongs to another campaign) and extended to ``plan.n`` runs."""
+    # the whole store is checked (CampaignStore.verify): a damaged one is never resumed
+    store = CampaignStore.open(path)
+    try:
+        if explain_mismatch is not None and config_hash(plan.cfg) != store.config_hash:
+            why = explain_mismatch(store.config, plan.cfg) or ["the configuration differs"]
+            raise ConfigError(f"store {str(path)!r} belongs to another configuration (hash "
+                              f"{store.config_hash[:12]}, expected {config_hash(plan.cfg)[:12]}): "
+                              + "; ".join(why))
+        store.check_campaign(plan.cfg, plan.seed, plan.n, extend=True)
+        store.extend(plan.n)  # a larger n_runs extends the campaign (one transaction); equal: no-op
+    except ConfigError:
+        store.close()
+        raise
+    return store
+
+
+def _warn_if_numpy_changed(store: CampaignStore) -> None:
+    """A RuntimeWarning (attributed to the caller of :func:`run_campaign`) when the resumed
+    store was started with another numpy."""
+    was = store.software_versions.get("numpy")
+    if was is not None and was != np.__version__:
+        warnings.warn(f"store was started with numpy {was}, resuming with {np.__version__}: "
+                      "runs may not be bit-identical across the two", RuntimeWarning,
+                      stacklevel=4)  # here, _campaign_in_store, run_campaign, its caller
+
+
+def _new_store(plan: _CampaignPlan, path: Path, name: str | None) -> CampaignStore:
+    """A new store at ``path`` for ``plan`` (an existing file is replaced only with ``force``)."""
+    if path.exists() and not plan.force:
+        raise store_exists_error(path)
+    return CampaignStore.create(path, plan.cfg, plan.seed, plan.n, force=plan.force, name=name,
+                                extra_versions={"run_fn": _fn_name(plan.run_fn)})
+
+
+def _run_missing(plan: _CampaignPlan, store: CampaignStore, client: Any) -> tuple[int, int]:
+    """Run the runs missing from ``store`` (in this process, a local pool or on Dask), each
+    written as it comes, with the progress bar; ``(runs written now, runs already stored)``.
+
+    The first failed run raises (:func:`_raise`) after the runs before it are stored."""
+    n = plan.n
+    todo = ~store.done_mask()  # 1 byte per run; the index list is made in chunks
+    n_missing = int(todo.sum())
+    n_skipped = n - n_missing
+    seeds: dict[int, dict[str, Any]] = {}  # only the runs in flight
+    jobs = _jobs(n, todo, plan.seed, plan.keep_all, plan.keep_set, seeds)
+    bar = progress_bar(n, f"campaign {store.name}", "runs", initial=n_skipped, enabled=plan.show and n_missing > 0)
+    if plan.mode == "serial":
+        outcomes = _serial(plan.run_fn, plan.cfg, jobs)
+    elif plan.mode == "processes":
+        outcomes = _pool(plan.run_fn, plan.cfg, jobs, plan.workers, plan.ctx_name)
+    else:
+        outcomes = _dask(plan.run_fn, plan.cfg, jobs, client)
+    n_new = 0
+    try:
+        for out in outcomes:
+            if out[0] != "ok":
+                _raise(out, seeds)
+            rec = out[1]
+            store.write_run(rec.index, rec)
+            seeds.pop(rec.index, None)
+            n_new += 1
+            bar.update()
+    finally:
+        close = getattr(outcomes, "close", None)
+        if close is not None:
+            close()
+        bar.close()
+    return n_new, n_skipped
+
+
+def _jobs(n: int, todo: np.ndarray, seed: int, keep_all: bool, keep_set: frozenset[int],
+          seeds: dict[int, dict[str, Any]]) -> Iterator[tuple[int, dict[str, Any], bool]]:
+    """The jobs ``(index, seed dict, keep histories)`` of the runs ``i < n`` where ``todo[i]``,
+    in index order; each run's seed dict is put in ``seeds`` as its job is made."""
+    for start in range(0, n, 65536):
+        for j in np.flatnonzero(todo[start:start + 65536]):
+            i = start + int(j)
+            s = seed_info(run_seed(seed, i))
+            seeds[i] = s
+            yield i, s, keep_all or i in keep_set
 
 
 def replay_run(run_fn: RunFn, store: CampaignStore | str | Path, index: int, *,

@@ -43,7 +43,8 @@ __all__ = [
 ]
 
 
-def _count(name: str, value: Any, minimum: int) -> int:
+def check_count(name: str, value: Any, minimum: int) -> int:
+    """``value`` as an int (an integer, not a bool, >= ``minimum``), else a ConfigError naming ``name``."""
     if isinstance(value, bool) or not isinstance(value, numbers.Integral):
         raise ConfigError(f"{name} must be an integer, got {value!r}")
     v = operator.index(value)
@@ -62,8 +63,8 @@ def _open_unit(name: str, value: Any) -> float:
 
 
 def _k_n(successes: Any, n: Any) -> tuple[int, int]:
-    n_ = _count("n", n, 1)
-    k_ = _count("successes", successes, 0)
+    n_ = check_count("n", n, 1)
+    k_ = check_count("successes", successes, 0)
     if k_ > n_:
         raise ConfigError(f"successes must be <= n, got {k_} > {n_}")
     return k_, n_

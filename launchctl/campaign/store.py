@@ -51,7 +51,6 @@ import hashlib
 import json
 import math
 import numbers
-import operator
 import os
 import platform
 import re
@@ -67,7 +66,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import ConfigError
-from .stats import Envelopes, percentile_envelopes
+from .stats import Envelopes, check_count, percentile_envelopes
 
 __all__ = [
     "HISTORY_DTYPE",
@@ -201,15 +200,6 @@ def _software_versions() -> dict[str, Any]:
             "numpy": np.__version__, "scipy": scipy.__version__,
             "sqlite": sqlite3.sqlite_version, "platform": platform.platform(),
             "executable": sys.executable}
-
-
-def _int(name: str, value: Any, minimum: int) -> int:
-    if isinstance(value, bool) or not isinstance(value, numbers.Integral):
-        raise ConfigError(f"{name} must be an integer, got {value!r}")
-    v = operator.index(value)
-    if v < minimum:
-        raise ConfigError(f"{name} must be >= {minimum}, got {v}")
-    return v
 
 
 # ----------------------------------------------------------------------- seeds
@@ -446,6 +436,89 @@ def _remove(p: Path) -> None:
     try:
         p.unlink()
     except FileNotFoundError:
+        pass
+
+
+def store_exists_error(path: Path) -> ConfigError:
+    """The error of a new store whose file is there already (neither resumed nor forced)."""
+    return ConfigError(f"campaign store {str(path)!r} already exists "
+                       "(--resume continues it, --force overwrites it; resume=True, force=True in Python)")
+
+
+def _new_store_folder(p: Path, force: bool) -> Path:
+    """The folder of a store to make at ``p``, checked: it exists, ``p`` is not a folder,
+    and ``p`` is not there yet unless ``force`` (ConfigError otherwise)."""
+    d = p.parent if str(p.parent) else Path(".")
+    if not d.is_dir():
+        raise ConfigError(f"store folder {str(d)!r} does not exist")
+    if p.is_dir():
+        raise ConfigError(f"store path {str(p)!r} is a folder")
+    if p.exists() and not force:
+        raise store_exists_error(p)
+    return d
+
+
+def _temp_store_file(p: Path, d: Path) -> Path:
+    """A new empty temporary file for the store ``p`` in its folder ``d``, with the mode of
+    an ordinary file (``0666`` less the umask)."""
+    try:
+        fd, tmp_name = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".creating", dir=d)
+    except OSError as exc:
+        raise ConfigError(f"cannot write in {str(d)!r}: {exc.strerror}") from None
+    os.close(fd)
+    tmp = Path(tmp_name)
+    umask = os.umask(0o022)
+    os.umask(umask)
+    os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes 0600; a store is an ordinary file
+    return tmp
+
+
+def _write_new_store(tmp: Path, campaign_row: tuple[Any, ...]) -> None:
+    """Write the schema and the campaign row (the values of the ``campaign`` table's
+    columns after ``id``) into the empty file ``tmp``, in one transaction."""
+    conn = sqlite3.connect(str(tmp), isolation_level=None)
+    try:
+        conn.execute("PRAGMA journal_mode=WAL")
+        conn.execute("BEGIN")
+        for stmt in _SCHEMA.split(";"):
+            if stmt.strip():
+                conn.execute(stmt)
+        conn.execute(
+            "INSERT INTO campaign (id, store_format, name, config, config_hash, campaign_seed, "
+            "n_runs, created, software_versions, seeding) VALUES (1, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
+            campaign_row)
+        conn.execute("COMMIT")
+    finally:
+        conn.close()  # checkpoints and removes the temporary WAL; the file stays WAL
+
+
+def _put_store_in_place(tmp: Path, p: Path, force: bool) -> None:
+    """Move the finished store ``tmp`` to ``p``: with ``force`` replacing any file there
+    (and its side files), else atomically without ever replacing a file made meanwhile."""
+    if force:
+        for side in ("-wal", "-shm", "-journal"):
+            _remove(p.with_name(p.name + side))
+        os.replace(tmp, p)
+        return
+    try:
+        os.link(tmp, p)  # atomic, and never replaces a file made meanwhile
+    except FileExistsError:
+        raise store_exists_error(p) from None
+    except OSError:  # a file system without hard links
+        if p.exists():
+            raise ConfigError(f"campaign store {str(p)!r} already exists") from None
+        os.replace(tmp, p)
+
+
+def _fsync_folder(d: Path) -> None:
+    """Make a new entry of the folder ``d`` durable (fsync the folder, where possible)."""
+    try:
+        dfd = os.open(d, os.O_RDONLY)
+        try:
+            os.fsync(dfd)
+        finally:
+            os.close(dfd)
+    except OSError:  # pragma: no cover - platforms without directory fsync
         pass
 
 
@@ -722,74 +795,26 @@ class CampaignStore:
         ``extra_versions`` are added to the software versions (e.g. the run function).
         """
         p = Path(path)
-        seed = _int("campaign_seed", campaign_seed, 0)
-        n = _int("n_runs", n_runs, 1)
+        seed = check_count("campaign_seed", campaign_seed, 0)
+        n = check_count("n_runs", n_runs, 1)
         if n > MAX_STORE_RUNS:
             raise ConfigError(f"n_runs must be <= {MAX_STORE_RUNS}, got {n}")
         if not isinstance(config, Mapping):
             raise ConfigError(f"config must be a dict, got {type(config).__name__}")
         text = canonical_json(config)
         chash = hashlib.sha256(text.encode("utf-8")).hexdigest()
-        d = p.parent if str(p.parent) else Path(".")
-        if not d.is_dir():
-            raise ConfigError(f"store folder {str(d)!r} does not exist")
-        if p.is_dir():
-            raise ConfigError(f"store path {str(p)!r} is a folder")
-        if p.exists() and not force:
-            raise ConfigError(f"campaign store {str(p)!r} already exists "
-                              "(--resume continues it, --force overwrites it; resume=True, force=True in Python)")
+        d = _new_store_folder(p, force)
         store_name = name if name is not None else (
             config["name"] if isinstance(config.get("name"), str) and config["name"] else p.stem)
         versions = _software_versions()
         if extra_versions:
             versions.update(_plain(dict(extra_versions), "extra_versions"))
+        tmp = _temp_store_file(p, d)
         try:
-            fd, tmp_name = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".creating", dir=d)
-        except OSError as exc:
-            raise ConfigError(f"cannot write in {str(d)!r}: {exc.strerror}") from None
-        os.close(fd)
-        tmp = Path(tmp_name)
-        umask = os.umask(0o022)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes 0600; a store is an ordinary file
-        try:
-            conn = sqlite3.connect(str(tmp), isolation_level=None)
-            try:
-                conn.execute("PRAGMA journal_mode=WAL")
-                conn.execute("BEGIN")
-                for stmt in _SCHEMA.split(";"):
-                    if stmt.strip():
-                        conn.execute(stmt)
-                conn.execute(
-                    "INSERT INTO campaign (id, store_format, name, config, config_hash, campaign_seed, "
-                    "n_runs, created, software_versions, seeding) VALUES (1, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
-                    (STORE_FORMAT, store_name, text, chash, str(seed), n,
-                     _utc_now(), json.dumps(versions, sort_keys=True), SEEDING))
-                conn.execute("COMMIT")
-            finally:
-                conn.close()  # checkpoints and removes the temporary WAL; the file stays WAL
-            if force:
-                for side in ("-wal", "-shm", "-journal"):
-                    _remove(p.with_name(p.name + side))
-                os.replace(tmp, p)
-            else:
-                try:
-                    os.link(tmp, p)  # atomic, and never replaces a file made meanwhile
-                except FileExistsError:
-                    raise ConfigError(f"campaign store {str(p)!r} already exists "
-                                      "(--resume continues it, --force overwrites it; resume=True, force=True in Python)") from None
-                except OSError:  # a file system without hard links
-                    if p.exists():
-                        raise ConfigError(f"campaign store {str(p)!r} already exists") from None
-                    os.replace(tmp, p)
-            try:
-                dfd = os.open(d, os.O_RDONLY)
-                try:
-                    os.fsync(dfd)
-                finally:
-                    os.close(dfd)
-            except OSError:  # pragma: no cover - platforms without directory fsync
-                pass
+            _write_new_store(tmp, (STORE_FORMAT, store_name, text, chash, str(seed), n,
+                                   _utc_now(), json.dumps(versions, sort_keys=True), SEEDING))
+            _put_store_in_place(tmp, p, force)
+            _fsync_folder(d)
         finally:
             for side in ("", "-wal", "-shm", "-journal"):
                 _remove(tmp.with_name(tmp.name + side))
@@ -975,8 +1000,8 @@ class CampaignStore:
         :meth:`extend`-s the store); a smaller one is always a ConfigError naming both numbers.
         """
         self.check_config(config)
-        seed = _int("campaign_seed", campaign_seed, 0)
-        n = _int("n_runs", n_runs, 1)
+        seed = check_count("campaign_seed", campaign_seed, 0)
+        n = check_count("n_runs", n_runs, 1)
         if seed != self.campaign_seed:
             raise ConfigError(f"store {str(self.path)!r} was made with campaign_seed "
                               f"{self.campaign_seed}, got {seed}")
@@ -998,7 +1023,7 @@ class CampaignStore:
         count, either a consistent store. The caller should hold the :class:`StoreLock`.
         ``n_runs`` equal to the current count does nothing; a smaller one is a ConfigError.
         """
-        n = _int("n_runs", n_runs, 1)
+        n = check_count("n_runs", n_runs, 1)
         if n > MAX_STORE_RUNS:
             raise ConfigError(f"n_runs must be <= {MAX_STORE_RUNS}, got {n}")
         if n < self.n_runs:
@@ -1078,7 +1103,7 @@ class CampaignStore:
         A run index already in the store, or outside 0..n_runs-1, is a ConfigError (the
         store is unchanged).
         """
-        i = _int("run index", index, 0)
+        i = check_count("run index", index, 0)
         if i >= self.n_runs:
             raise ConfigError(f"run index must be < n_runs = {self.n_runs}, got {i}")
         if not isinstance(record, RunRecord):

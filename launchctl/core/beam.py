@@ -223,22 +223,9 @@ class BeamModes:
     def slope_at(self, station_m: float | np.ndarray) -> np.ndarray:
         """Rotation ``d(shape)/d(station)`` of every mode at any station(s).
 
-        Parameters
-        ----------
-        station_m : float or array_like
-            Station(s), m, within ``[station_m[0], station_m[-1]]``.
-
-        Returns
-        -------
-        np.ndarray
-            ``(n_modes,)`` for a scalar station, ``(*station.shape, n_modes)`` otherwise;
-            rad / sqrt(kg) per unit modal coordinate. The derivative of the Hermite
-            field of :meth:`shape_at` (equal to :attr:`slope` at the nodes).
-
-        Raises
-        ------
-        ValueError
-            A station outside the beam or not finite.
+        The derivative of the Hermite field of :meth:`shape_at` (equal to :attr:`slope`
+        at the nodes), rad / sqrt(kg) per unit modal coordinate; the argument, the
+        shape of the result and the errors are those of :meth:`shape_at`.
         """
         return self._field(station_m, derivative=True)
 
@@ -435,21 +422,27 @@ def beam_modes(
     h = np.diff(x)
     _check_rigid_body(lam, ELEMENT_LAMBDA_MAX * float(np.max(ei / (m * h**4))))
     lam_el = lam[2:2 + n]
-    v = vec[:, 2:2 + n]
-    # Round-off leaves a component along the rigid-body motions in the elastic vectors
-    # (~eps lambda_max / lambda_1: measured 2e-9 of R^T M v for 48 non-uniform
-    # elements): project it out against the exact rigid-body vectors (K R = 0), then
-    # renormalize (eigh's vectors are M-normalized; the projection changes that by as
-    # little). Bending modes then carry no linear or angular momentum to ~1e-15.
-    r = np.zeros((n_dof, 2))
+    v = _without_rigid_body(vec[:, 2:2 + n], mm, x)
+    v = v * _mode_signs(v[0::2])
+    return BeamModes(station_m=x, omega_rad_s=np.sqrt(lam_el), shape=v[0::2], slope=v[1::2])
+
+
+def _without_rigid_body(v: np.ndarray, mm: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """The elastic mode vectors ``v`` (columns, all DOFs) cleared of the rigid-body motions.
+
+    Round-off leaves a component along the rigid-body motions in the elastic vectors
+    (~eps lambda_max / lambda_1: measured 2e-9 of R^T M v for 48 non-uniform
+    elements): project it out against the exact rigid-body vectors (K R = 0), then
+    renormalize (eigh's vectors are M-normalized; the projection changes that by as
+    little). Bending modes then carry no linear or angular momentum to ~1e-15.
+    """
+    r = np.zeros((mm.shape[0], 2))
     r[0::2, 0] = 1.0  # translation: w = 1, theta = 0
     r[0::2, 1] = x - x[0]  # rotation about the base: w = x - x_0, theta = 1
     r[1::2, 1] = 1.0
     mr = mm @ r
     v = v - r @ np.linalg.solve(r.T @ mr, mr.T @ v)
-    v = v / np.sqrt(np.einsum("ij,ij->j", v, mm @ v))
-    v = v * _mode_signs(v[0::2])
-    return BeamModes(station_m=x, omega_rad_s=np.sqrt(lam_el), shape=v[0::2], slope=v[1::2])
+    return v / np.sqrt(np.einsum("ij,ij->j", v, mm @ v))
 
 
 def _mode_signs(shape: np.ndarray) -> np.ndarray:

@@ -573,6 +573,155 @@ def terminal_term(gparams: np.ndarray, t0: int, t: float, x: np.ndarray, aux: np
     return (1.0 - w) * pitch + w * p_t, (1.0 - w) * rate + w * r_t + dw * (p_t - pitch)
 
 
+@njit(cache=True, inline="always")
+def _turn_pitch(gparams: np.ndarray, t: float, x: np.ndarray, aux: np.ndarray, kick: float,
+                t_end: float, t_bl: float, pitch: float, rate: float) -> tuple[float, float]:
+    """Code-1 pitch from the vertical and its rate after the pitch-over (``t > t_end``): the
+    blend onto the (load-relieved, path-corrected) velocity direction, the exo-atmospheric
+    bias and the terminal term of :func:`guidance_ref`; ``(pitch, rate)`` unchanged while
+    the speed in the Y-Z plane is below 1 m/s. Advances the bias and terminal state."""
+    q_exo, bias, t_bias = gparams[4], gparams[5], gparams[6]
+    # air-relative velocity direction in the Y-Z plane, and its rate
+    # inertial velocity direction (the gravity turn), plus the load-relief fraction
+    # k_lr of the air-relative direction's offset from it (k_lr = 1: alpha -> 0)
+    vy = x[4]
+    vz = x[5]
+    v2 = vy * vy + vz * vz
+    k_lr = gparams[16] if gparams.shape[0] >= 17 else 0.0
+    if v2 > 1.0:
+        gam = math.atan2(vy, vz)
+        vay_, vaz_ = x[4] - aux[41], x[5] - aux[42]
+        if vay_ * vay_ + vaz_ * vaz_ > 1.0:
+            d_air = math.atan2(vay_, vaz_) - gam
+            d_air = (d_air + math.pi) % (2.0 * math.pi) - math.pi
+            gam = gam + k_lr * d_air
+        # d(gamma)/dt from the acceleration: a_E = C_EB f_B + g
+        q0, q1, q2, q3 = x[6], x[7], x[8], x[9]
+        fbx, fby, fbz = aux[35], aux[36], aux[37]
+        ay = (2.0 * (q1 * q2 + q0 * q3) * fbx + (q0 * q0 - q1 * q1 + q2 * q2 - q3 * q3) * fby
+              + 2.0 * (q2 * q3 - q0 * q1) * fbz)
+        az = (2.0 * (q1 * q3 - q0 * q2) * fbx + 2.0 * (q2 * q3 + q0 * q1) * fby
+              + (q0 * q0 - q1 * q1 - q2 * q2 + q3 * q3) * fbz) - aux[6]
+        dgam = (vz * ay - vy * az) / v2
+        # path feedback: steer the inertial path angle onto the nominal one
+        if gparams.shape[0] >= GT_PATH_N + 1 and gparams[GT_PATH] > 0.0:
+            g_nom = _table_lookup(gparams, GT_PATH_N, t)
+            g_in = math.atan2(vy, vz)
+            gam = gam + gparams[GT_PATH] * (g_nom - g_in)
+        b, db = _smooth((t - t_end) / t_bl)
+        pitch = (1.0 - b) * kick + b * gam
+        rate = b * dgam + db / t_bl * (gam - kick)
+        # exo-atmospheric pitch bias
+        if math.isnan(gparams[7]) and aux[2] < q_exo and t > t_end + t_bl and vz > 0.0 and gparams[8] > q_exo:
+            gparams[7] = t
+        if aux[2] > gparams[8]:
+            gparams[8] = aux[2]
+        if not math.isnan(gparams[7]):
+            c, dc = _smooth((t - gparams[7]) / t_bias)
+            pitch += bias * c
+            rate += bias * dc / t_bias
+        # closed-loop terminal guidance (optional block after the path table), from
+        # the dynamic pressure falling below its start value after max q on
+        t0 = terminal_offset(gparams)
+        if t0 >= 0:
+            if (math.isnan(gparams[t0 + T_TS]) and aux[2] < gparams[t0 + T_QS] and t > t_end + t_bl
+                    and vz > 0.0 and gparams[8] > gparams[t0 + T_QS]):
+                gparams[t0 + T_TS] = t
+            if not math.isnan(gparams[t0 + T_TS]):
+                pitch, rate = terminal_term(gparams, t0, t, x, aux, pitch, rate)
+    return pitch, rate
+
+
+@njit(cache=True, inline="always")
+def _crossrange_tilt(gparams: np.ndarray, t: float, x: np.ndarray, aux: np.ndarray, w_xr: float) -> float:
+    """Code-1 cross-range steering tilt (rad) of :func:`guidance_ref` at the steering
+    frequency ``w_xr`` (rad/s), limited to ``gparams[10]``; advances the cross-range integral."""
+    lim = gparams[10]
+    # PD on the cross-range position and velocity, plus (k_i > 0) a tilt proportional
+    # to the integral of the position: a type-2 loop that holds X at zero against a
+    # constant tilt error (the attitude sensor's misalignment) whatever the thrust
+    # acceleration (the integral holds the tilt, not an acceleration); the integral
+    # stops while the tilt is limited
+    k_i = gparams[GT_XI_GAIN] if gparams.shape[0] >= GT_PREFIX else 0.0
+    xi = gparams[GT_XI] if k_i > 0.0 else 0.0
+    acc = -(2.0 * w_xr * x[3] + w_xr * w_xr * x[0])
+    d = acc / aux[37] - k_i * xi
+    limited = False
+    if d > lim:
+        d = lim
+        limited = True
+    elif d < -lim:
+        d = -lim
+        limited = True
+    if k_i > 0.0:
+        t_last = gparams[GT_XI_T]
+        if not limited and not math.isnan(t_last) and t > t_last:
+            gparams[GT_XI] = xi + x[0] * (t - t_last)
+        gparams[GT_XI_T] = t
+    return d
+
+
+@njit(cache=True, inline="always")
+def _add_reference_step(gparams: np.ndarray, at: int, t: float, ref: np.ndarray) -> None:
+    """Add the optional reference step ``gparams[at:at + 4]`` = ``[t_step, psi, theta, phi]``
+    (rad) to the reference angles from ``t_step`` on (nothing when ``gparams`` ends before)."""
+    if gparams.shape[0] >= at + 4 and t >= gparams[at]:
+        ref[0] += gparams[at + 1]
+        ref[1] += gparams[at + 2]
+        ref[2] += gparams[at + 3]
+
+
+@njit(cache=True, inline="always")
+def _gravity_turn_ref(gparams: np.ndarray, t: float, x: np.ndarray, aux: np.ndarray, ref: np.ndarray) -> None:
+    """The code-1 reference of :func:`guidance_ref` (the gravity turn) into ``ref``."""
+    t_kick, kick, t_po, t_bl = gparams[0], gparams[1], gparams[2], gparams[3]
+    w, dw = _smooth((t - t_kick) / t_po)
+    pitch = kick * w
+    rate = kick * dw / t_po
+    t_end = t_kick + t_po
+    if t > t_end:
+        pitch, rate = _turn_pitch(gparams, t, x, aux, kick, t_end, t_bl, pitch, rate)
+    ref[2] = -pitch
+    ref[5] = -rate
+    # out of the Y-Z plane: after the pitch-over, follow the air-relative velocity's
+    # out-of-plane angle; from liftoff, steer the cross-range position and velocity
+    # back to zero (navigation is assumed exact for the guidance)
+    vx = x[3] - aux[40]
+    vyz = math.sqrt((x[4] - aux[41]) ** 2 + (x[5] - aux[42]) ** 2)
+    out = 0.0
+    if t > t_end and vyz > 1.0 and gparams.shape[0] >= 16:
+        b, _ = _smooth((t - t_end) / t_bl)
+        vyz_in = math.sqrt(x[4] ** 2 + x[5] ** 2)
+        out = b * (math.atan2(x[3], vyz_in)
+                   + gparams[15] * (math.atan2(vx, vyz) - math.atan2(x[3], vyz_in)))
+    w_xr = crossrange_omega(gparams, t)
+    if w_xr > 0.0 and aux[37] > 1.0:
+        out += _crossrange_tilt(gparams, t, x, aux, w_xr)
+    s_th = math.sin(out) / math.cos(pitch)
+    if s_th > 1.0:
+        s_th = 1.0
+    elif s_th < -1.0:
+        s_th = -1.0
+    ref[1] = math.asin(s_th)
+    # an optional reference step (psi, theta, phi) from gparams[11] on
+    _add_reference_step(gparams, 11, t, ref)
+
+
+@njit(cache=True, inline="always")
+def _table_ref(gparams: np.ndarray, t: float, ref: np.ndarray) -> None:
+    """The code-2 reference of :func:`guidance_ref` (a table linear in time) into ``ref``."""
+    n = int(gparams[0])
+    j, f = interval(gparams, 1, n, t)
+    dtj = gparams[2 + j] - gparams[1 + j]
+    inside = t > gparams[1] and t < gparams[n]
+    for a in range(3):
+        base = 1 + n * (a + 1)
+        ref[a] = gparams[base + j] * (1.0 - f) + gparams[base + j + 1] * f
+        ref[3 + a] = (gparams[base + j + 1] - gparams[base + j]) / dtj if inside else 0.0
+    # an optional reference step (psi, theta, phi) appended after the table
+    _add_reference_step(gparams, 1 + 4 * n, t, ref)
+
+
 @njit(cache=True)
 def guidance_ref(code: int, gparams: np.ndarray, t: float, x: np.ndarray, aux: np.ndarray,
                  u: np.ndarray, ref: np.ndarray) -> None:
@@ -611,124 +760,9 @@ def guidance_ref(code: int, gparams: np.ndarray, t: float, x: np.ndarray, aux: n
     for i in range(6):
         ref[i] = 0.0
     if code == GUID_GRAVITY_TURN:
-        t_kick, kick, t_po, t_bl = gparams[0], gparams[1], gparams[2], gparams[3]
-        q_exo, bias, t_bias = gparams[4], gparams[5], gparams[6]
-        w, dw = _smooth((t - t_kick) / t_po)
-        pitch = kick * w
-        rate = kick * dw / t_po
-        t_end = t_kick + t_po
-        if t > t_end:
-            # air-relative velocity direction in the Y-Z plane, and its rate
-            # inertial velocity direction (the gravity turn), plus the load-relief fraction
-            # k_lr of the air-relative direction's offset from it (k_lr = 1: alpha -> 0)
-            vy = x[4]
-            vz = x[5]
-            v2 = vy * vy + vz * vz
-            k_lr = gparams[16] if gparams.shape[0] >= 17 else 0.0
-            if v2 > 1.0:
-                gam = math.atan2(vy, vz)
-                vay_, vaz_ = x[4] - aux[41], x[5] - aux[42]
-                if vay_ * vay_ + vaz_ * vaz_ > 1.0:
-                    d_air = math.atan2(vay_, vaz_) - gam
-                    d_air = (d_air + math.pi) % (2.0 * math.pi) - math.pi
-                    gam = gam + k_lr * d_air
-                # d(gamma)/dt from the acceleration: a_E = C_EB f_B + g
-                q0, q1, q2, q3 = x[6], x[7], x[8], x[9]
-                fbx, fby, fbz = aux[35], aux[36], aux[37]
-                ay = (2.0 * (q1 * q2 + q0 * q3) * fbx + (q0 * q0 - q1 * q1 + q2 * q2 - q3 * q3) * fby
-                      + 2.0 * (q2 * q3 - q0 * q1) * fbz)
-                az = (2.0 * (q1 * q3 - q0 * q2) * fbx + 2.0 * (q2 * q3 + q0 * q1) * fby
-                      + (q0 * q0 - q1 * q1 - q2 * q2 + q3 * q3) * fbz) - aux[6]
-                dgam = (vz * ay - vy * az) / v2
-                # path feedback: steer the inertial path angle onto the nominal one
-                if gparams.shape[0] >= GT_PATH_N + 1 and gparams[GT_PATH] > 0.0:
-                    g_nom = _table_lookup(gparams, GT_PATH_N, t)
-                    g_in = math.atan2(vy, vz)
-                    gam = gam + gparams[GT_PATH] * (g_nom - g_in)
-                b, db = _smooth((t - t_end) / t_bl)
-                pitch = (1.0 - b) * kick + b * gam
-                rate = b * dgam + db / t_bl * (gam - kick)
-                # exo-atmospheric pitch bias
-                if math.isnan(gparams[7]) and aux[2] < q_exo and t > t_end + t_bl and vz > 0.0 and gparams[8] > q_exo:
-                    gparams[7] = t
-                if aux[2] > gparams[8]:
-                    gparams[8] = aux[2]
-                if not math.isnan(gparams[7]):
-                    c, dc = _smooth((t - gparams[7]) / t_bias)
-                    pitch += bias * c
-                    rate += bias * dc / t_bias
-                # closed-loop terminal guidance (optional block after the path table), from
-                # the dynamic pressure falling below its start value after max q on
-                t0 = terminal_offset(gparams)
-                if t0 >= 0:
-                    if (math.isnan(gparams[t0 + T_TS]) and aux[2] < gparams[t0 + T_QS] and t > t_end + t_bl
-                            and vz > 0.0 and gparams[8] > gparams[t0 + T_QS]):
-                        gparams[t0 + T_TS] = t
-                    if not math.isnan(gparams[t0 + T_TS]):
-                        pitch, rate = terminal_term(gparams, t0, t, x, aux, pitch, rate)
-        ref[2] = -pitch
-        ref[5] = -rate
-        # out of the Y-Z plane: after the pitch-over, follow the air-relative velocity's
-        # out-of-plane angle; from liftoff, steer the cross-range position and velocity
-        # back to zero (navigation is assumed exact for the guidance)
-        vx = x[3] - aux[40]
-        vyz = math.sqrt((x[4] - aux[41]) ** 2 + (x[5] - aux[42]) ** 2)
-        out = 0.0
-        if t > t_end and vyz > 1.0 and gparams.shape[0] >= 16:
-            b, _ = _smooth((t - t_end) / t_bl)
-            vyz_in = math.sqrt(x[4] ** 2 + x[5] ** 2)
-            out = b * (math.atan2(x[3], vyz_in)
-                       + gparams[15] * (math.atan2(vx, vyz) - math.atan2(x[3], vyz_in)))
-        w_xr, lim = crossrange_omega(gparams, t), gparams[10]
-        if w_xr > 0.0 and aux[37] > 1.0:
-            # PD on the cross-range position and velocity, plus (k_i > 0) a tilt proportional
-            # to the integral of the position: a type-2 loop that holds X at zero against a
-            # constant tilt error (the attitude sensor's misalignment) whatever the thrust
-            # acceleration (the integral holds the tilt, not an acceleration); the integral
-            # stops while the tilt is limited
-            k_i = gparams[GT_XI_GAIN] if gparams.shape[0] >= GT_PREFIX else 0.0
-            xi = gparams[GT_XI] if k_i > 0.0 else 0.0
-            acc = -(2.0 * w_xr * x[3] + w_xr * w_xr * x[0])
-            d = acc / aux[37] - k_i * xi
-            limited = False
-            if d > lim:
-                d = lim
-                limited = True
-            elif d < -lim:
-                d = -lim
-                limited = True
-            if k_i > 0.0:
-                t_last = gparams[GT_XI_T]
-                if not limited and not math.isnan(t_last) and t > t_last:
-                    gparams[GT_XI] = xi + x[0] * (t - t_last)
-                gparams[GT_XI_T] = t
-            out += d
-        s_th = math.sin(out) / math.cos(pitch)
-        if s_th > 1.0:
-            s_th = 1.0
-        elif s_th < -1.0:
-            s_th = -1.0
-        ref[1] = math.asin(s_th)
-        # an optional reference step (psi, theta, phi) from gparams[11] on
-        if gparams.shape[0] >= 15 and t >= gparams[11]:
-            ref[0] += gparams[12]
-            ref[1] += gparams[13]
-            ref[2] += gparams[14]
+        _gravity_turn_ref(gparams, t, x, aux, ref)
     elif code == GUID_TABLE:
-        n = int(gparams[0])
-        j, f = interval(gparams, 1, n, t)
-        dtj = gparams[2 + j] - gparams[1 + j]
-        inside = t > gparams[1] and t < gparams[n]
-        for a in range(3):
-            base = 1 + n * (a + 1)
-            ref[a] = gparams[base + j] * (1.0 - f) + gparams[base + j + 1] * f
-            ref[3 + a] = (gparams[base + j + 1] - gparams[base + j]) / dtj if inside else 0.0
-        # an optional reference step (psi, theta, phi) appended after the table
-        m0 = 1 + 4 * n
-        if gparams.shape[0] >= m0 + 4 and t >= gparams[m0]:
-            ref[0] += gparams[m0 + 1]
-            ref[1] += gparams[m0 + 2]
-            ref[2] += gparams[m0 + 3]
+        _table_ref(gparams, t, ref)
 
 
 @njit(cache=True)

@@ -110,6 +110,47 @@ def measurement_from_state(t: float, x: np.ndarray, p: np.ndarray, meas: np.ndar
 
 
 @njit(cache=True)
+def hook_view(t: float, x: np.ndarray, u: np.ndarray, p: np.ndarray, breaks: np.ndarray, coefs: np.ndarray,
+              nz: np.ndarray, xd: np.ndarray, aux: np.ndarray, guid_code: int, gparams: np.ndarray,
+              meas: np.ndarray, ref: np.ndarray) -> None:
+    """What a flight-computer hook sees at ``(t, x)`` with the inputs ``u`` and the noise row
+    ``nz``: the measurement ``meas`` and the guidance reference ``ref`` (``xd``, ``aux``:
+    scratch). The reference comes from a scratch copy of the guidance state: the tick that
+    follows calls the guidance again at this same time and state, and a stateful guidance
+    (the terminal guidance's thrust average) must advance once per tick, as in one run."""
+    eom(t, x, u, p, breaks, coefs, nz, xd, aux)
+    guidance_ref(guid_code, gparams.copy(), t, x, aux, u, ref)
+    measurement_from_state(t, x, p, meas)
+
+
+@njit(cache=True)
+def hook_start(t: float, x: np.ndarray, step: int, dt: float, p: np.ndarray, breaks: np.ndarray,
+               coefs: np.ndarray, nz: np.ndarray, noise_every: int, wind: np.ndarray, wind_every: int,
+               cmd: np.ndarray, turb: np.ndarray, guid_code: int, gparams: np.ndarray,
+               meas: np.ndarray, ref: np.ndarray) -> None:
+    """The measurement ``meas`` and reference ``ref`` the first tick of a flight driven one
+    flight-computer period at a time (a hook) sees at ``(t, x)``, global step ``step``
+    (later ones come back from :func:`run_loop`): the held command ``cmd``, the wind
+    sample and the noise row with the Dryden filter advanced (``turb``) to this step, then
+    :func:`hook_view`."""
+    aux = np.empty(N_AUX)
+    xd = np.empty(x.shape[0])
+    u = np.zeros(9)
+    u[0], u[1], u[2] = cmd[0], cmd[1], cmd[2]
+    if wind.shape[0] > 0:
+        jw = min(step // wind_every, wind.shape[0] - 1)
+        u[3], u[4], u[5] = wind[jw, 0], wind[jw, 1], wind[jw, 2]
+    j = min(step // noise_every, nz.shape[0] - 1)
+    turbulence_update(turb, j, nz, x, u, p, noise_every * dt)
+    row = nz[j].copy()
+    if turb[0] >= 0:
+        row[NZ_TURB_VEL] += turb[6]
+        row[NZ_TURB_VEL + 1] += turb[7]
+        row[NZ_TURB_VEL + 2] += turb[8]
+    hook_view(t, x, u, p, breaks, coefs, row, xd, aux, guid_code, gparams, meas, ref)
+
+
+@njit(cache=True)
 def run_loop(t0: float, x0: np.ndarray, step0: int, n_steps_max: int, dt: float,
              p: np.ndarray, breaks: np.ndarray, coefs: np.ndarray,
              noise: np.ndarray, noise_every: int, wind: np.ndarray, wind_every: int,

@@ -642,6 +642,123 @@ def has_structure(x: np.ndarray, p: np.ndarray) -> bool:
 
 
 @njit(cache=True)
+def _bending_rates(x: np.ndarray, p: np.ndarray, b: int, w: float, ftx: float, fty: float, ftz: float,
+                   xdot: np.ndarray) -> tuple[float, float]:
+    """The bending part of :func:`structure_rates`: writes the modal derivatives
+    ``xdot[X_FLEX:N_STATE_EXT]`` (zero with bending off) and returns the follower force
+    ``(dF_x, dF_y)`` (N, body axes) of the thrust ``ft*`` on the bent nozzle mount."""
+    if p[P_SW_FLEX] <= 0.0:
+        for j in range(X_FLEX, N_STATE_EXT):
+            xdot[j] = 0.0
+        return 0.0, 0.0
+    nm = int(p[P_N_MODES])
+    sx = 0.0
+    sy = 0.0
+    for i in range(nm):
+        sg = ext_at(p, b, w, E_MODE_SIG_G + i)
+        sx += sg * x[X_FLEX + i]
+        sy += sg * x[X_FLEX + MAX_MODES + i]
+    dfx = ftz * sx
+    dfy = ftz * sy
+    gx = ftx + dfx
+    gy = fty + dfy
+    zt = p[P_FLEX_ZETA]
+    for i in range(MAX_MODES):
+        om = ext_at(p, b, w, E_MODE_OMEGA + i) if i < nm else 0.0  # the same mode in both planes
+        phg = ext_at(p, b, w, E_MODE_PHI_G + i) if i < nm else 0.0
+        for a in range(2):
+            j = a * MAX_MODES + i
+            xdot[X_FLEX + j] = x[X_FLEX_RATE + j]
+            if i < nm:
+                xdot[X_FLEX_RATE + j] = (-2.0 * zt * om * x[X_FLEX_RATE + j] - om * om * x[X_FLEX + j]
+                                         + phg * (gx if a == 0 else gy))
+            else:
+                xdot[X_FLEX_RATE + j] = 0.0
+    return dfx, dfy
+
+
+@njit(cache=True)
+def _slosh_loads(x: np.ndarray, p: np.ndarray, b: int, w: float, m: float, zcg: float, js: float,
+                 f_ax: float, fa: float, fbx: float, fby: float, mx: float,
+                 my: float) -> tuple[float, float, float, float, float, float, float, float, float, float, float]:
+    """The slosh loads of :func:`structure_rates` on the rigid part: its mass, CG station
+    and inertia at rest (the vehicle without the four pendulums), the pendulums' forces
+    ``fs*`` on it (N, body axes) and the moments ``m*`` (N m, the external ones ``mx, my``
+    moved to the rigid part's CG, plus the pendulums'), given the external force ``fb*``
+    (the follower force included). Returns ``(m_rig, z_rig, js_rig, fsx, fsy, mx, my,
+    l_0, l_1, hinge_0, hinge_1)``."""
+    zt = p[P_SLOSH_ZETA]
+    mk0 = ext_at(p, b, w, E_SLOSH_M)
+    mk1 = ext_at(p, b, w, 3 + E_SLOSH_M)
+    lk0 = ext_at(p, b, w, E_SLOSH_L)
+    lk1 = ext_at(p, b, w, 3 + E_SLOSH_L)
+    hk0 = ext_at(p, b, w, E_SLOSH_HINGE)
+    hk1 = ext_at(p, b, w, 3 + E_SLOSH_HINGE)
+    m_rig = m - mk0 - mk1
+    z_rig = (m * zcg - mk0 * (hk0 - lk0) - mk1 * (hk1 - lk1)) / m_rig
+    js_rig = (js - m_rig * (z_rig - zcg) ** 2 - mk0 * (hk0 - lk0 - zcg) ** 2
+              - mk1 * (hk1 - lk1 - zcg) ** 2)
+    d = zcg - z_rig  # the external moments about the rigid part's CG
+    mx -= d * fby
+    my += d * fbx
+    fsx = 0.0
+    fsy = 0.0
+    for k in range(2):
+        mk = mk0 if k == 0 else mk1
+        lk = lk0 if k == 0 else lk1
+        r_h = (hk0 if k == 0 else hk1) - z_rig
+        r_m = r_h - lk
+        om = math.sqrt(fa / lk)
+        for a in range(2):
+            j = 2 * k + a
+            f_rod = mk * f_ax * math.sin(x[X_SLOSH + j])
+            f_dash = 2.0 * zt * om * lk * mk * x[X_SLOSH_RATE + j]
+            if a == 0:
+                fsx += f_rod + f_dash
+                my += r_h * f_rod + r_m * f_dash
+            else:
+                fsy += f_rod + f_dash
+                mx -= r_h * f_rod + r_m * f_dash
+    return m_rig, z_rig, js_rig, fsx, fsy, mx, my, lk0, lk1, hk0, hk1
+
+
+@njit(cache=True)
+def _slosh_rates(x: np.ndarray, p: np.ndarray, b: int, w: float, m: float, zcg: float, js: float, jzz: float,
+                 fbx: float, fby: float, fbz: float, mx: float, my: float, mz: float,
+                 xdot: np.ndarray) -> tuple[float, float, float]:
+    """The slosh part of :func:`structure_rates` (slosh on): the rigid part's angular
+    acceleration (returned) under the loads of :func:`_slosh_loads`, and the pendulum
+    derivatives ``xdot[X_SLOSH:X_FLEX]``: each swings in the specific force of its hinge
+    (the rigid part's, with the rotation terms). ``fb*``: the external force, the
+    follower force included (N, body axes); ``m*``: the external moment (N m)."""
+    wx, wy, wz = x[10], x[11], x[12]
+    f_ax = fbz / m
+    fa = max(f_ax, 1e-3)
+    zt = p[P_SLOSH_ZETA]
+    m_rig, z_rig, js_rig, fsx, fsy, mx, my, lk0, lk1, hk0, hk1 = _slosh_loads(
+        x, p, b, w, m, zcg, js, f_ax, fa, fbx, fby, mx, my)
+    w0, w1, w2 = body_rate_rates(wx, wy, wz, mx, my, mz, js_rig, jzz)
+    frx = (fbx + fsx) / m_rig
+    fry = (fby + fsy) / m_rig
+    for k in range(2):
+        lk = lk0 if k == 0 else lk1
+        r_h = (hk0 if k == 0 else hk1) - z_rig
+        om = math.sqrt(fa / lk)
+        fpx = frx + w1 * r_h + wx * wz * r_h
+        fpy = fry - w0 * r_h + wy * wz * r_h
+        fpa = f_ax - r_h * (wx * wx + wy * wy)
+        for a in range(2):
+            j = 2 * k + a
+            xdot[X_SLOSH + j] = x[X_SLOSH_RATE + j]
+            # the angle is measured in the body frame: its angular acceleration (the tilt
+            # toward +x is a rotation about +y, toward +y one about -x) enters as the Euler term
+            xdot[X_SLOSH_RATE + j] = (pendulum_accel(x[X_SLOSH + j], x[X_SLOSH_RATE + j], fpa,
+                                                     fpx if a == 0 else fpy, lk, zt, om)
+                                      + (w1 if a == 0 else -w0))
+    return w0, w1, w2
+
+
+@njit(cache=True)
 def structure_rates(t: float, x: np.ndarray, m: float, zcg: float, js: float, jzz: float, ftx: float,
                     fty: float, ftz: float, fbx: float, fby: float, fbz: float, mx: float, my: float,
                     mz: float, p: np.ndarray, xdot: np.ndarray) -> tuple[float, float, float, float, float]:
@@ -668,100 +785,15 @@ def structure_rates(t: float, x: np.ndarray, m: float, zcg: float, js: float, jz
     the body's angular acceleration enters its equation too). The translational motion (of the vehicle's CG,
     slosh masses included) is Eq. 3 unchanged: the slosh forces are internal.
     """
-    wx, wy, wz = x[10], x[11], x[12]
     b, w = ext_row(t, p)
-    dfx = 0.0
-    dfy = 0.0
+    dfx, dfy = _bending_rates(x, p, b, w, ftx, fty, ftz, xdot)
     if p[P_SW_FLEX] > 0.0:
-        nm = int(p[P_N_MODES])
-        sx = 0.0
-        sy = 0.0
-        for i in range(nm):
-            sg = ext_at(p, b, w, E_MODE_SIG_G + i)
-            sx += sg * x[X_FLEX + i]
-            sy += sg * x[X_FLEX + MAX_MODES + i]
-        dfx = ftz * sx
-        dfy = ftz * sy
-        gx = ftx + dfx
-        gy = fty + dfy
-        zt = p[P_FLEX_ZETA]
-        for i in range(MAX_MODES):
-            om = ext_at(p, b, w, E_MODE_OMEGA + i) if i < nm else 0.0  # the same mode in both planes
-            phg = ext_at(p, b, w, E_MODE_PHI_G + i) if i < nm else 0.0
-            for a in range(2):
-                j = a * MAX_MODES + i
-                xdot[X_FLEX + j] = x[X_FLEX_RATE + j]
-                if i < nm:
-                    xdot[X_FLEX_RATE + j] = (-2.0 * zt * om * x[X_FLEX_RATE + j] - om * om * x[X_FLEX + j]
-                                             + phg * (gx if a == 0 else gy))
-                else:
-                    xdot[X_FLEX_RATE + j] = 0.0
         mx += zcg * dfy  # the follower force at the gimbal, r = (0, 0, -zcg)
         my -= zcg * dfx
+    if p[P_SW_SLOSH] > 0.0:
+        w0, w1, w2 = _slosh_rates(x, p, b, w, m, zcg, js, jzz, fbx + dfx, fby + dfy, fbz, mx, my, mz, xdot)
     else:
-        for j in range(X_FLEX, N_STATE_EXT):
-            xdot[j] = 0.0
-    m_rig = m
-    z_rig = zcg
-    js_rig = js
-    fsx = 0.0
-    fsy = 0.0
-    f_ax = fbz / m
-    fa = max(f_ax, 1e-3)
-    zt = p[P_SLOSH_ZETA]
-    lk0 = lk1 = 1.0
-    hk0 = hk1 = 0.0
-    slosh = p[P_SW_SLOSH] > 0.0
-    if slosh:
-        mk0 = ext_at(p, b, w, E_SLOSH_M)
-        mk1 = ext_at(p, b, w, 3 + E_SLOSH_M)
-        lk0 = ext_at(p, b, w, E_SLOSH_L)
-        lk1 = ext_at(p, b, w, 3 + E_SLOSH_L)
-        hk0 = ext_at(p, b, w, E_SLOSH_HINGE)
-        hk1 = ext_at(p, b, w, 3 + E_SLOSH_HINGE)
-        m_rig = m - mk0 - mk1
-        z_rig = (m * zcg - mk0 * (hk0 - lk0) - mk1 * (hk1 - lk1)) / m_rig
-        js_rig = (js - m_rig * (z_rig - zcg) ** 2 - mk0 * (hk0 - lk0 - zcg) ** 2
-                  - mk1 * (hk1 - lk1 - zcg) ** 2)
-        d = zcg - z_rig  # the external moments about the rigid part's CG
-        mx -= d * (fby + dfy)
-        my += d * (fbx + dfx)
-        for k in range(2):
-            mk = mk0 if k == 0 else mk1
-            lk = lk0 if k == 0 else lk1
-            r_h = (hk0 if k == 0 else hk1) - z_rig
-            r_m = r_h - lk
-            om = math.sqrt(fa / lk)
-            for a in range(2):
-                j = 2 * k + a
-                f_rod = mk * f_ax * math.sin(x[X_SLOSH + j])
-                f_dash = 2.0 * zt * om * lk * mk * x[X_SLOSH_RATE + j]
-                if a == 0:
-                    fsx += f_rod + f_dash
-                    my += r_h * f_rod + r_m * f_dash
-                else:
-                    fsy += f_rod + f_dash
-                    mx -= r_h * f_rod + r_m * f_dash
-    w0, w1, w2 = body_rate_rates(wx, wy, wz, mx, my, mz, js_rig, jzz)
-    if slosh:
-        frx = (fbx + dfx + fsx) / m_rig
-        fry = (fby + dfy + fsy) / m_rig
-        for k in range(2):
-            lk = lk0 if k == 0 else lk1
-            r_h = (hk0 if k == 0 else hk1) - z_rig
-            om = math.sqrt(fa / lk)
-            fpx = frx + w1 * r_h + wx * wz * r_h
-            fpy = fry - w0 * r_h + wy * wz * r_h
-            fpa = f_ax - r_h * (wx * wx + wy * wy)
-            for a in range(2):
-                j = 2 * k + a
-                xdot[X_SLOSH + j] = x[X_SLOSH_RATE + j]
-                # the angle is measured in the body frame: its angular acceleration (the tilt
-                # toward +x is a rotation about +y, toward +y one about -x) enters as the Euler term
-                xdot[X_SLOSH_RATE + j] = (pendulum_accel(x[X_SLOSH + j], x[X_SLOSH_RATE + j], fpa,
-                                                         fpx if a == 0 else fpy, lk, zt, om)
-                                          + (w1 if a == 0 else -w0))
-    else:
+        w0, w1, w2 = body_rate_rates(x[10], x[11], x[12], mx, my, mz, js, jzz)
         for j in range(X_SLOSH, X_FLEX):
             xdot[j] = 0.0
     return dfx, dfy, w0, w1, w2

@@ -49,7 +49,7 @@ import math
 import numpy as np
 from numba import njit
 
-from .fcs import FCS_HOLD, fcs_step, guidance_ref
+from .fcs import FCS_HOLD, fcs_step
 from .frames import (
     euler_from_quat,
     quat_apply_small,
@@ -59,8 +59,7 @@ from .frames import (
     quat_rotation_error,
     quat_small,
 )
-from .integrator import RUNNING, measurement_from_state, run_loop
-from .model import N_AUX, NZ_TURB_VEL, eom, turbulence_update
+from .integrator import RUNNING, hook_start, run_loop
 
 # integer state and configuration ``fi``
 FI_K = 0
@@ -211,6 +210,22 @@ def inv3(s: np.ndarray, out: np.ndarray, scratch: np.ndarray) -> None:
 
 
 @njit(cache=True)
+def _congruence(a: np.ndarray, b: np.ndarray, ab: np.ndarray, out: np.ndarray) -> None:
+    """``out = (a b) a^T``, the product ``a b`` in the scratch ``ab`` (``out`` may be ``b``)."""
+    _matmul(a, b, ab)
+    _matmul(ab, a, out, True)
+
+
+@njit(cache=True)
+def _add_into(a: np.ndarray, b: np.ndarray) -> None:
+    """``a += b`` in place (square matrices of ``a``'s size)."""
+    n = a.shape[0]
+    for i in range(n):
+        for j in range(n):
+            a[i, j] = a[i, j] + b[i, j]
+
+
+@njit(cache=True)
 def kf_predict(x: np.ndarray, P: np.ndarray, F: np.ndarray, Q: np.ndarray, wk: np.ndarray) -> None:
     """filterpy ``KalmanFilter.predict(F=F, Q=Q)``: ``x = F x``, ``P = (F P) F^T + Q``.
     ``wk`` (:data:`N_WK`, n, n): scratch."""
@@ -223,12 +238,8 @@ def kf_predict(x: np.ndarray, P: np.ndarray, F: np.ndarray, Q: np.ndarray, wk: n
         xn[i] = s
     for i in range(n):
         x[i] = xn[i]
-    fp = wk[1]
-    _matmul(F, P, fp)
-    _matmul(fp, F, P, True)
-    for i in range(n):
-        for j in range(n):
-            P[i, j] = P[i, j] + Q[i, j]
+    _congruence(F, P, wk[1], P)
+    _add_into(P, Q)
 
 
 @njit(cache=True)
@@ -249,9 +260,7 @@ def kf_update(x: np.ndarray, P: np.ndarray, H: np.ndarray, R: np.ndarray, z: np.
     _matmul(P, H, pht, True)
     S = wk[0, 1:1 + m, :m]
     _matmul(H, pht, S)
-    for i in range(m):
-        for j in range(m):
-            S[i, j] = S[i, j] + R[i, j]
+    _add_into(S, R)
     si = wk[0, 4:4 + m, :m]
     inv3(S, si, wk[5])
     K = wk[2, :, :m]
@@ -266,16 +275,10 @@ def kf_update(x: np.ndarray, P: np.ndarray, H: np.ndarray, R: np.ndarray, z: np.
     for i in range(n):
         for j in range(n):
             ikh[i, j] = (1.0 if i == j else 0.0) - ikh[i, j]
-    a = wk[4]
-    _matmul(ikh, P, a)
-    _matmul(a, ikh, P, True)
-    kr = wk[1, :, :m]
-    _matmul(K, R, kr)
+    _congruence(ikh, P, wk[4], P)
     krk = wk[4]
-    _matmul(kr, K, krk, True)
-    for i in range(n):
-        for j in range(n):
-            P[i, j] = P[i, j] + krk[i, j]
+    _congruence(K, R, wk[1, :, :m], krk)
+    _add_into(P, krk)
 
 
 @njit(cache=True)
@@ -487,24 +490,8 @@ def run_sensed(t0: float, xs: np.ndarray, step0: int, n_steps: int, dt: float, p
             meas[i] = meas_ref[i]
             ref[i] = meas_ref[6 + i]
     else:  # the first measurement and reference; later ones come back from run_loop
-        aux = np.empty(N_AUX)
-        xd = np.empty(x.shape[0])
-        u = np.zeros(9)
-        u[0], u[1], u[2] = cmd[0], cmd[1], cmd[2]
-        if wind.shape[0] > 0:
-            jw = min(step // wind_every, wind.shape[0] - 1)
-            u[3], u[4], u[5] = wind[jw, 0], wind[jw, 1], wind[jw, 2]
-        j = min(step // noise_every, nz.shape[0] - 1)
-        turbulence_update(turb, j, nz, x, u, p, noise_every * dt)
-        row = nz[j].copy()
-        if turb[0] >= 0:
-            row[NZ_TURB_VEL] += turb[6]
-            row[NZ_TURB_VEL + 1] += turb[7]
-            row[NZ_TURB_VEL + 2] += turb[8]
-        eom(t, x, u, p, breaks, coefs, row, xd, aux)
-        # a scratch copy: the first segment's first tick advances the guidance state (once)
-        guidance_ref(guid_code, gparams.copy(), t, x, aux, u, ref)
-        measurement_from_state(t, x, p, meas)
+        hook_start(t, x, step, dt, p, breaks, coefs, nz, noise_every, wind, wind_every, cmd, turb,
+                   guid_code, gparams, meas, ref)
     wk = workspace()
     while done < n_steps:
         ok = fc_update(t, meas, ref, cparams, cstate, fi, fp, fs, P, F, Q, H, R, truth_q, truth_w,

@@ -148,17 +148,24 @@ def _finite(name: str, value: float) -> float:
     return v
 
 
+def _checked(*specs: tuple[str, float, str, str]) -> list[float]:
+    """Each ``(name, value, rule, why)`` as a finite float, ValueError naming the argument.
+
+    Every value is first checked finite, then each against its ``rule`` (``"> 0"``,
+    ``">= 0"`` or ``""`` for none), in order; ``why`` is added to the message of a broken
+    rule.
+    """
+    values = [_finite(name, value) for name, value, _, _ in specs]
+    for (name, _, rule, why), v in zip(specs, values, strict=True):
+        if (rule == "> 0" and v <= 0.0) or (rule == ">= 0" and v < 0.0):
+            raise ValueError(f"{name} must be {rule}{why}, got {v!r}")
+    return values
+
+
 def _tank(radius_m: float, depth_m: float, liquid_mass_kg: float) -> tuple[float, float, float]:
     """The tank's radius, depth and liquid mass, validated (ValueError naming the argument)."""
-    r = _finite("radius_m", radius_m)
-    h = _finite("depth_m", depth_m)
-    m = _finite("liquid_mass_kg", liquid_mass_kg)
-    if r <= 0.0:
-        raise ValueError(f"radius_m must be > 0, got {r!r}")
-    if h < 0.0:
-        raise ValueError(f"depth_m must be >= 0, got {h!r}")
-    if m < 0.0:
-        raise ValueError(f"liquid_mass_kg must be >= 0, got {m!r}")
+    r, h, m = _checked(("radius_m", radius_m, "> 0", ""), ("depth_m", depth_m, ">= 0", ""),
+                       ("liquid_mass_kg", liquid_mass_kg, ">= 0", ""))
     return r, h, m
 
 
@@ -211,6 +218,27 @@ def cylinder_liquid_pitch_inertia(radius_m: float, depth_m: float, liquid_mass_k
     return m * (h * h / 12.0 + r * r / 4.0 - 8.0 * r * r * series)
 
 
+def _analog_masses(r: float, h: float, m: float) -> tuple[float, float, float, float, float]:
+    """The masses of the analog of :func:`cylinder_slosh` (validated tank): ``(m_1, m_0,
+    z_1, z_0, I_0)``, the slosh and fixed masses (kg), their heights above the bottom (m)
+    and the fixed mass's inertia (kg m^2)."""
+    xi = XI_1
+    # Slosh mass: m_1 / m = (2 / (xi^2 - 1)) tanh(x) / x with x = xi h / R.
+    x = xi * h / r
+    m1 = m * (2.0 / (xi * xi - 1.0)) * _tanh_over(x)
+    m0 = m - m1
+    # Slosh-mass height above the bottom (momentum matching, see the module docstring).
+    z1 = h - (2.0 * r / xi) * math.tanh(0.5 * x)
+    z_cg = 0.5 * h
+    z0 = (m * z_cg - m1 * z1) / m0 if m0 > 0.0 else z_cg
+    if m > 0.0:
+        i_f = cylinder_liquid_pitch_inertia(r, h, m)
+        i0 = i_f - m0 * (z0 - z_cg) ** 2 - m1 * (z1 - z_cg) ** 2
+    else:
+        i0 = 0.0
+    return m1, m0, z1, z0, i0
+
+
 def cylinder_slosh(radius_m: float, depth_m: float, liquid_mass_kg: float, bottom_station_m: float,
                    axial_accel_mps2: float, damping_ratio: float = 0.01) -> SloshAnalog:
     """Pendulum analog of the first slosh mode of a flat-bottom upright cylindrical tank.
@@ -258,13 +286,10 @@ def cylinder_slosh(radius_m: float, depth_m: float, liquid_mass_kg: float, botto
     ``L ~ 3e5 R``), which also applies to any ``0 < h < H_FLOOR_REL * R``.
     """
     r, h, m = _tank(radius_m, depth_m, liquid_mass_kg)
-    z_b = _finite("bottom_station_m", bottom_station_m)
-    a = _finite("axial_accel_mps2", axial_accel_mps2)
-    zeta = _finite("damping_ratio", damping_ratio)
-    if a <= 0.0:
-        raise ValueError(f"axial_accel_mps2 must be > 0 (the liquid must be settled on the bottom), got {a!r}")
-    if zeta < 0.0:
-        raise ValueError(f"damping_ratio must be >= 0, got {zeta!r}")
+    z_b, a, zeta = _checked(
+        ("bottom_station_m", bottom_station_m, "", ""),
+        ("axial_accel_mps2", axial_accel_mps2, "> 0", " (the liquid must be settled on the bottom)"),
+        ("damping_ratio", damping_ratio, ">= 0", ""))
     if h == 0.0 and m > 0.0:
         raise ValueError(f"liquid_mass_kg must be 0 when depth_m is 0 (empty tank), got {m!r}")
 
@@ -273,19 +298,7 @@ def cylinder_slosh(radius_m: float, depth_m: float, liquid_mass_kg: float, botto
     x_f = xi * max(h, H_FLOOR_REL * r) / r
     omega2 = (a * xi / r) * math.tanh(x_f)
     length = r / (xi * math.tanh(x_f))
-    # Slosh mass: m_1 / m = (2 / (xi^2 - 1)) tanh(x) / x with x = xi h / R.
-    x = xi * h / r
-    m1 = m * (2.0 / (xi * xi - 1.0)) * _tanh_over(x)
-    m0 = m - m1
-    # Slosh-mass height above the bottom (momentum matching, see the module docstring).
-    z1 = h - (2.0 * r / xi) * math.tanh(0.5 * x)
-    z_cg = 0.5 * h
-    z0 = (m * z_cg - m1 * z1) / m0 if m0 > 0.0 else z_cg
-    if m > 0.0:
-        i_f = cylinder_liquid_pitch_inertia(r, h, m)
-        i0 = i_f - m0 * (z0 - z_cg) ** 2 - m1 * (z1 - z_cg) ** 2
-    else:
-        i0 = 0.0
+    m1, m0, z1, z0, i0 = _analog_masses(r, h, m)
     return SloshAnalog(
         omega_rad_s=math.sqrt(omega2),
         mass_kg=m1,

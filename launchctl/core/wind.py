@@ -154,14 +154,12 @@ def wind_profile_shape(alt_m, peak_alt_m: float = DEFAULT_PEAK_ALT_M):
     float or numpy.ndarray
         Same shape as ``alt_m``.
     """
-    if peak_alt_m <= 0.0:
-        raise ValueError("peak_alt_m must be positive")
+    _require_positive("peak_alt_m", peak_alt_m)
     h = np.maximum(np.asarray(alt_m, dtype=float), 0.0)
     s0 = PROFILE_GROUND_FRACTION
     below = s0 + (1.0 - s0) * np.sin(0.5 * np.pi * np.minimum(h, peak_alt_m) / peak_alt_m) ** 2
     above = np.exp(-(((h - peak_alt_m) / PROFILE_DECAY_WIDTH_M) ** 2))
-    s = np.where(h <= peak_alt_m, below, above)
-    return float(s) if s.ndim == 0 else s
+    return _float_or_array(np.where(h <= peak_alt_m, below, above))
 
 
 def steady_wind_speed(alt_m, peak_speed_mps: float = DEFAULT_PEAK_WIND_MPS,
@@ -220,12 +218,10 @@ def one_minus_cos_gust(alt_m, start_alt_m: float, length_m: float, amplitude_mps
     float or numpy.ndarray
         Gust speed, m/s, same shape as ``alt_m``.
     """
-    if length_m <= 0.0:
-        raise ValueError("length_m must be positive")
+    _require_positive("length_m", length_m)
     x = np.asarray(alt_m, dtype=float) - start_alt_m
     inside = (x >= 0.0) & (x <= 2.0 * length_m)
-    v = np.where(inside, 0.5 * amplitude_mps * (1.0 - np.cos(np.pi * x / length_m)), 0.0)
-    return float(v) if v.ndim == 0 else v
+    return _float_or_array(np.where(inside, 0.5 * amplitude_mps * (1.0 - np.cos(np.pi * x / length_m)), 0.0))
 
 
 def linear_shear(alt_m, base_alt_m: float, depth_m: float, delta_speed_mps: float):
@@ -239,10 +235,19 @@ def linear_shear(alt_m, base_alt_m: float, depth_m: float, delta_speed_mps: floa
     float or numpy.ndarray
         Speed increment, m/s, same shape as ``alt_m``.
     """
-    if depth_m <= 0.0:
-        raise ValueError("depth_m must be positive")
+    _require_positive("depth_m", depth_m)
     frac = np.clip((np.asarray(alt_m, dtype=float) - base_alt_m) / depth_m, 0.0, 1.0)
-    v = delta_speed_mps * frac
+    return _float_or_array(delta_speed_mps * frac)
+
+
+def _require_positive(name: str, value: float) -> None:
+    """ValueError naming ``name`` unless ``value > 0``."""
+    if value <= 0.0:
+        raise ValueError(f"{name} must be positive")
+
+
+def _float_or_array(v: np.ndarray) -> float | np.ndarray:
+    """A 0-d result as a float, any other unchanged (the profiles' scalar-in, scalar-out rule)."""
     return float(v) if v.ndim == 0 else v
 
 

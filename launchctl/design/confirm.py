@@ -138,6 +138,62 @@ during the window, so a result belongs to ``t_s +- W/2`` rather than to the inst
 +-0.005 1/s with the fit settings, i.e. +-0.1 dB on ``k_lo`` in the transonic ``y``
 channel. Gains above 40 dB are not searched, and modes above the 157 rad/s Nyquist
 frequency of the 0.02 s fit are seen aliased (their growth rate is kept).
+
+Flown on the sensors
+--------------------
+:func:`critical_gain_estimated` runs the same search with the flight computer of the real
+flight, :class:`launchctl.flight_computer.EstimatingFlightComputer`, in place of the
+compiled law on the true state. What differs from the truth-feedback search:
+
+* **Prefix** (:func:`prepare_slice_estimated`): lift-off to ``t_on = t_s - W/2``
+  flown on the sensors (no plant disturbances; sensor noise, gyro biases and the
+  attitude misalignment of ``seed``), so the state at ``t_on`` is that of the
+  estimated-feedback flight (its attitude differs from the truth-feedback one by the
+  estimation error, hundredths of a degree), and the flight computer's state there
+  includes the filter (estimate, covariance, bias estimate), the sensors' random
+  state and the law's state.
+* **Continuations**: each of the two (unpulsed, pulsed) flies a ``copy.deepcopy`` of
+  that flight computer, so both see the same sensor-noise sequence and start from
+  the same filter state; their difference is then the pulse response of the loop
+  *through the sensors and the filter* (the filter's Kalman gain, its 20 ms
+  latency compensation of the 50 Hz attitude, the gyro-bias estimate), with the
+  noise cancelled to first order (what is left: the filter's slight nonlinearity
+  in the body rate and in its resets). A repeated continuation is bit-identical.
+* The insertion acts on the hook's commands exactly as on the compiled law's; the
+  law itself is the same compiled code, stepped from Python.
+* One seed per search: the seed sets the noise, the gyro biases, the misalignment
+  and the alignment error, hence the filter's state; the pulse response changes
+  little with it (PID ``y`` at max q, k = 0.955: 0.17 % between seeds 1 and 2,
+  against 1.8 % between either and truth feedback), but the growth-rate fit can
+  change more (below).
+* Cost: the flight computer runs in Python (a 12 s continuation about 0.08 s at
+  the 1 ms trial step, the prefix to 80 s under 1 s; a ``k_lo`` search 1 to 3 s,
+  about 3 times the truth-feedback one).
+
+Measured (built-in vehicle, shipped schedules, max q ``t_s = 86.31`` s, W = 12 s,
+the default search settings; truth: :func:`confirm_margins` with the same
+settings)::
+
+    law ch  seed  k_lo truth  k_lo estimated  difference
+    pid y   1     0.9574      0.9525          -0.045 dB
+    pid y   2                 0.9303          -0.249 dB
+    pid y   3                 0.9430          -0.131 dB
+    pid y   7                 0.9300          -0.252 dB
+    uir y   1     0.7293      0.7260          -0.040 dB
+    uir y   2, 3, 7           0.7243 .. 0.7276  -0.06 .. -0.02 dB
+    pid x   1     0.4759      0.4801          +0.077 dB
+
+(A negative difference: the loop on the estimate tolerates slightly more gain
+reduction.) The truth-feedback search from the *estimated* prefix state (compiled
+law, the hook's law state) gives 0.9573 to 0.9575 for all four seeds: the change
+comes from the sensors and the filter in the loop, not from the slightly different
+trajectory. The -0.25 dB of seeds 2 and 7 is mostly the growth-rate fit: there a
+0.60 rad/s pole lies within ``2 pi / W`` of the 1.1 rad/s cluster and is merged
+into it, which moves that cluster's growth rate by about -0.013 1/s; with clusters
+half as wide (``resolution`` 0.5 or 0.75 of :func:`growth_rate`, truth search
+unchanged at 0.9574) seeds 2 and 7 give +0.028 and +0.019 dB (seeds 1 and 3 are
+unchanged). All below the 0.5 dB that allows the linear flown-loop analysis to
+leave the estimator out.
 """
 
 from __future__ import annotations
@@ -315,6 +371,42 @@ def growth_rate(t: np.ndarray, y: np.ndarray, *, skip_s: float = 0.2, dt_fit_s: 
 def _growth_rate(t: np.ndarray, y: np.ndarray, *, skip_s: float, dt_fit_s: float, max_order: int,
                  sv_tol: float, min_energy: float, resolution: float, span: tuple[float, float],
                  slow_rad_s: float, weighting: bool) -> GrowthEstimate:
+    """:func:`growth_rate` (its arguments checked by the steps below)."""
+    Ys, h = _fit_samples(t, y, skip_s=skip_s, dt_fit_s=dt_fit_s)
+    n = Ys.shape[0]
+    # exponential weighting e^{-alpha t} (alpha: the mean decay of the signal energy)
+    # evens out the dynamic range over the window, so the late part of a decaying
+    # response constrains the fit as much as the early part; it shifts every pole by
+    # -alpha exactly (alpha is added back below)
+    tt = np.arange(n) * h
+    e_t = np.log(np.sum(Ys ** 2, axis=1) + 1e-300)
+    alpha = float(0.5 * np.polyfit(tt, e_t, 1)[0]) if weighting else 0.0
+    Ys = Ys * np.exp(-alpha * tt)[:, None]
+    Ys = Ys / float(np.max(np.abs(Ys)))
+    order, lam, Zn, R, resid = _matrix_pencil(Ys, h, alpha, max_order=max_order, sv_tol=sv_tol)
+    energy = np.sum(np.abs(R) ** 2, axis=1)
+    energy = energy / max(float(np.sum(energy)), 1e-300)
+    # clusters: oscillatory poles closer in frequency than the window resolves are one
+    # cluster; every non-oscillatory pole is its own; slow poles (|lambda| < slow_rad_s)
+    # are cluster -1 and do not count
+    width = resolution * 2.0 * math.pi / (n * h)
+    cl, c = _pole_clusters(lam, width, slow_rad_s)
+    clusters = _cluster_rates(lam, cl, c, energy, Zn, R, Ys, tt, alpha, span)
+    o = np.argsort(-energy)
+    modes = np.column_stack([lam.real[o], lam.imag[o], energy[o], cl[o].astype(float)])
+    sig = clusters[clusters[:, 2] >= min_energy]
+    if sig.shape[0] == 0:
+        if clusters.shape[0] == 0:
+            raise ConfigError("growth_rate: the signal has only slow modes (|lambda| < slow_rad_s)")
+        sig = clusters[np.argmax(clusters[:, 2])][None, :]
+    j = int(np.argmax(sig[:, 0]))
+    return GrowthEstimate(float(sig[j, 0]), float(sig[j, 1]), modes, clusters, order, resid)
+
+
+def _fit_samples(t: np.ndarray, y: np.ndarray, *, skip_s: float, dt_fit_s: float) -> tuple[np.ndarray, float]:
+    """The samples :func:`growth_rate` fits (after ``skip_s``, every ``dt_fit_s``, scaled to a
+    peak of 1, the channels that are zero left out) and their interval, s; ConfigError for
+    bad data."""
     t = np.asarray(t, dtype=float).reshape(-1)
     Y = np.asarray(y, dtype=float)
     if Y.ndim == 1:
@@ -339,16 +431,14 @@ def _growth_rate(t: np.ndarray, y: np.ndarray, *, skip_s: float, dt_fit_s: float
     if not scale > 0:
         raise ConfigError("growth_rate: the signal is zero everywhere")
     Ys = Ys / scale
-    Ys = Ys[:, np.any(Ys != 0.0, axis=0)]
-    # exponential weighting e^{-alpha t} (alpha: the mean decay of the signal energy)
-    # evens out the dynamic range over the window, so the late part of a decaying
-    # response constrains the fit as much as the early part; it shifts every pole by
-    # -alpha exactly (alpha is added back below)
-    tt = np.arange(n) * h
-    e_t = np.log(np.sum(Ys ** 2, axis=1) + 1e-300)
-    alpha = float(0.5 * np.polyfit(tt, e_t, 1)[0]) if weighting else 0.0
-    Ys = Ys * np.exp(-alpha * tt)[:, None]
-    Ys = Ys / float(np.max(np.abs(Ys)))
+    return Ys[:, np.any(Ys != 0.0, axis=0)], h
+
+
+def _matrix_pencil(Ys: np.ndarray, h: float, alpha: float, *, max_order: int,
+                   sv_tol: float) -> tuple[int, np.ndarray, np.ndarray, np.ndarray, float]:
+    """The multichannel matrix-pencil fit of :func:`growth_rate`: ``(order, poles lambda
+    (1/s, alpha added back), unit-norm pole columns Zn, residues R, relative residual)``."""
+    n = Ys.shape[0]
     L = n // 2
     H = np.vstack([np.lib.stride_tricks.sliding_window_view(Ys[:, j], L + 1) for j in range(Ys.shape[1])])
     _, s, vt = np.linalg.svd(H, full_matrices=False)
@@ -366,15 +456,16 @@ def _growth_rate(t: np.ndarray, y: np.ndarray, *, skip_s: float, dt_fit_s: float
     Zn = Z / norms
     R, *_ = np.linalg.lstsq(Zn, Ys.astype(complex), rcond=None)
     resid = float(np.linalg.norm((Zn @ R).real - Ys) / max(float(np.linalg.norm(Ys)), 1e-300))
-    energy = np.sum(np.abs(R) ** 2, axis=1)
-    energy = energy / max(float(np.sum(energy)), 1e-300)
-    # clusters: oscillatory poles closer in frequency than the window resolves are one
-    # cluster; every non-oscillatory pole is its own; slow poles (|lambda| < slow_rad_s)
-    # are cluster -1 and do not count
-    width = resolution * 2.0 * math.pi / (n * h)
+    return order, lam, Zn, R, resid
+
+
+def _pole_clusters(lam: np.ndarray, width: float, slow_rad_s: float) -> tuple[np.ndarray, int]:
+    """The cluster of each pole of :func:`growth_rate` (-1: slow, not counted) and the
+    number of clusters: oscillatory poles closer than ``width`` in frequency share one, a
+    non-oscillatory pole is its own (with its conjugate partner when there is one)."""
     w_abs = np.abs(lam.imag)
     osc = w_abs >= max(slow_rad_s, 0.5 * width)
-    cl = np.full(order, -1, dtype=int)
+    cl = np.full(lam.shape[0], -1, dtype=int)
     c = 0
     idx = [i for i in np.argsort(w_abs, kind="stable") if osc[i]]
     for a, i in enumerate(idx):
@@ -399,6 +490,15 @@ def _growth_rate(t: np.ndarray, y: np.ndarray, *, skip_s: float, dt_fit_s: float
                     continue
             cl[i] = c
             c += 1
+    return cl, c
+
+
+def _cluster_rates(lam: np.ndarray, cl: np.ndarray, c: int, energy: np.ndarray, Zn: np.ndarray, R: np.ndarray,
+                   Ys: np.ndarray, tt: np.ndarray, alpha: float, span: tuple[float, float]) -> np.ndarray:
+    """``(growth rate, frequency, energy share over the span)`` of each of the ``c``
+    clusters of :func:`growth_rate`, shape (c, 3)."""
+    n = Ys.shape[0]
+    w_abs = np.abs(lam.imag)
     rows = []
     m = (tt >= span[0] * tt[-1]) & (tt <= span[1] * tt[-1])
     if np.count_nonzero(m) < 4:
@@ -422,16 +522,7 @@ def _growth_rate(t: np.ndarray, y: np.ndarray, *, skip_s: float, dt_fit_s: float
             # the envelope's slope over the span (in the weighted signal: plus alpha)
             g = float(np.polyfit(tt[m], np.log(env[m]), 1)[0]) + alpha
         rows.append((g, w_c, share))
-    clusters = np.array(rows, dtype=float).reshape(-1, 3)
-    o = np.argsort(-energy)
-    modes = np.column_stack([lam.real[o], lam.imag[o], energy[o], cl[o].astype(float)])
-    sig = clusters[clusters[:, 2] >= min_energy]
-    if sig.shape[0] == 0:
-        if clusters.shape[0] == 0:
-            raise ConfigError("growth_rate: the signal has only slow modes (|lambda| < slow_rad_s)")
-        sig = clusters[np.argmax(clusters[:, 2])][None, :]
-    j = int(np.argmax(sig[:, 0]))
-    return GrowthEstimate(float(sig[j, 0]), float(sig[j, 1]), modes, clusters, order, resid)
+    return np.array(rows, dtype=float).reshape(-1, 3)
 
 
 # --------------------------------------------------------------------------------------
@@ -616,6 +707,21 @@ def _check_window(t_s: Any, window_s: Any, burnout_s: float) -> tuple[float, flo
     return ts, w
 
 
+def _slice_inputs(t_s: float, law: str, vehicle: Vehicle | None, program: Any, gains: Any,
+                  window_s: float) -> tuple[Vehicle, float, float, Any, Any]:
+    """The vehicle, the checked slice time and window, the program and the law's schedule of a
+    prefix (:func:`prepare_slice`, :func:`prepare_slice_estimated`; the defaults for None)."""
+    from ..guidance import default_program
+
+    veh = vehicle if vehicle is not None else load_vehicle()
+    ts, w = _check_window(t_s, window_s, veh.burn_time_s)
+    prog = program if program is not None else default_program()
+    sched = gains if gains is not None else _default_gains(law)
+    if getattr(sched, "law", law) != law:
+        raise ConfigError(f"the gain schedule is for law {sched.law!r}, not {law!r}")
+    return veh, ts, w, prog, sched
+
+
 def prepare_slice(t_s: float, law: str = "pid", *, vehicle: Vehicle | None = None, program: Any = None,
                   gains: Any = None, window_s: float = 12.0, nominal: Any = None) -> SliceSetup:
     """Fly the nominal closed loop from lift-off to the start of a confirmation window.
@@ -643,16 +749,10 @@ def prepare_slice(t_s: float, law: str = "pid", *, vehicle: Vehicle | None = Non
     SliceSetup
     """
     from ..control import compiled_kernel
-    from ..guidance import default_program
     from ..sim import simulate
 
     _check_law(law)
-    veh = vehicle if vehicle is not None else load_vehicle()
-    ts, w = _check_window(t_s, window_s, veh.burn_time_s)
-    prog = program if program is not None else default_program()
-    sched = gains if gains is not None else _default_gains(law)
-    if getattr(sched, "law", law) != law:
-        raise ConfigError(f"the gain schedule is for law {sched.law!r}, not {law!r}")
+    veh, ts, w, prog, sched = _slice_inputs(t_s, law, vehicle, program, gains, window_s)
     kern = compiled_kernel(law, sched, veh.nozzle.max_deflection_rad)
     period = 1.0 / veh.simulation.controller_rate_hz
     t_on = round(round((ts - w / 2) / period) * period, 9)
@@ -1159,12 +1259,64 @@ def confirm_margins(times: Sequence[float] | None = None, *, laws: Sequence[str]
         One row per slice, law and channel (in that order).
     """
     from ..guidance import default_program
-    from ..sim import simulate
 
     t_start = time.perf_counter()
     laws = list(laws)
     channels = list(channels)
     kinds = list(kinds)
+    _check_confirm_settings(laws, channels, kinds, workers)
+    _check_search_settings(pulse_radps, gain_tol_dB, delay_tol_s, gain_grid_dB, delay_grid_s)
+    veh = vehicle if vehicle is not None else load_vehicle()
+    prog = program if program is not None else default_program()
+    if times is None:
+        times = default_confirmation_times(path) if path is not None else None
+    if gains is not None and not isinstance(gains, dict):
+        raise ConfigError(f"gains must map a law (pid, uir) to its GainSchedule, got {type(gains).__name__}")
+    scheds = {lw: gains[lw] if gains is not None and gains.get(lw) is not None else _default_gains(lw)
+              for lw in laws}
+    ts_list, setups = _slice_setups(times, laws, scheds, veh, prog, window_s)
+    opts = {"pulse_radps": float(pulse_radps), "gain_tol_dB": float(gain_tol_dB), "delay_tol_s": float(delay_tol_s),
+            "gain_grid_dB": tuple(float(v) for v in gain_grid_dB), "delay_grid_s": tuple(float(v) for v in delay_grid_s),
+            "min_energy": float(min_energy), "freeze_mass": bool(freeze_mass)}
+    # the longest searches first (k_hi walks the furthest on its grid)
+    order = {"k_hi": 0, "delay": 1, "k_lo": 2}
+    jobs = [(setups[(t, lw)], c, k, opts) for k in sorted(kinds, key=order.__getitem__)
+            for t in ts_list for lw in laws for c in channels]
+    out, busy = _run_jobs(jobs, workers, progress)
+    return _confirmation_result(setups, out, ts_list, laws, channels, kinds, opts, float(window_s), veh, int(workers),
+                                time.perf_counter() - t_start, busy)
+
+
+def _confirmation_result(setups: dict[tuple[float, str], SliceSetup], out: dict[tuple[float, str, str, str], Crossing],
+                         ts_list: list[float], laws: list[str], channels: list[str], kinds: list[str],
+                         opts: dict[str, Any], window_s: float, veh: Vehicle, workers: int, wall_time_s: float,
+                         busy: float) -> ConfirmationResult:
+    """The rows (per slice, law and channel, in that order) and the settings of
+    :func:`confirm_margins` from its crossings ``out``."""
+    rows = []
+    for t in ts_list:
+        for lw in laws:
+            s = setups[(t, lw)]
+            for c in channels:
+                rows.append(ConfirmationRow(t, s.t_on_s, s.window_s, lw, c, s.mach, s.dynamic_pressure_Pa,
+                                            out.get((t, lw, c, "k_lo")), out.get((t, lw, c, "k_hi")),
+                                            out.get((t, lw, c, "delay"))))
+    meta = {"window_s": window_s, "pulse_radps": opts["pulse_radps"], "gain_tol_dB": opts["gain_tol_dB"],
+            "delay_tol_s": opts["delay_tol_s"], "gain_grid_dB": list(opts["gain_grid_dB"]),
+            "delay_grid_s": list(opts["delay_grid_s"]), "min_energy": opts["min_energy"],
+            "freeze_mass": opts["freeze_mass"],
+            "trial_step_s": TRIAL_STEP_S, "controller_rate_hz": float(veh.simulation.controller_rate_hz),
+            "workers": workers, "wall_time_s": wall_time_s, "job_time_s": busy,
+            "n_flights": sum(r.n_flights for r in rows), "vehicle": veh.name, "config_hash": veh.config_hash(),
+            "laws": laws, "channels": channels, "kinds": kinds, "times_s": ts_list,
+            "method": "difference of a pulsed and an unpulsed continuation; matrix-pencil growth rate; "
+                      "coarse grid then Brent on the growth rate"}
+    return ConfirmationResult(rows, meta)
+
+
+def _check_confirm_settings(laws: list[str], channels: list[str], kinds: list[str], workers: Any) -> None:
+    """ConfigError for an unknown law, channel or kind, an empty list of them, or a bad
+    worker count (:func:`confirm_margins`)."""
     for lw in laws:
         _check_law(lw)
     for c in channels:
@@ -1176,23 +1328,28 @@ def confirm_margins(times: Sequence[float] | None = None, *, laws: Sequence[str]
         raise ConfigError("laws, channels and kinds must not be empty")
     if isinstance(workers, bool) or not isinstance(workers, int | np.integer) or workers < 1:
         raise ConfigError(f"workers must be an integer >= 1, got {workers!r}")
-    _check_search_settings(pulse_radps, gain_tol_dB, delay_tol_s, gain_grid_dB, delay_grid_s)
-    veh = vehicle if vehicle is not None else load_vehicle()
-    prog = program if program is not None else default_program()
-    if times is None:
-        times = default_confirmation_times(path) if path is not None else None
-    if gains is not None and not isinstance(gains, dict):
-        raise ConfigError(f"gains must map a law (pid, uir) to its GainSchedule, got {type(gains).__name__}")
-    scheds = {lw: gains[lw] if gains is not None and gains.get(lw) is not None else _default_gains(lw)
-              for lw in laws}
-    nominals = {}
-    from ..control import compiled_kernel
 
-    for lw in laws:
-        kern = compiled_kernel(lw, scheds[lw], veh.nozzle.max_deflection_rad)
+
+def _nominal_flights(veh: Vehicle, prog: Any, scheds: dict[str, Any]) -> dict[str, Any]:
+    """The nominal flight to burnout of each law's schedule in ``scheds`` (ConfigError when
+    one fails)."""
+    from ..control import compiled_kernel
+    from ..sim import simulate
+
+    nominals = {}
+    for lw, sched in scheds.items():
+        kern = compiled_kernel(lw, sched, veh.nozzle.max_deflection_rad)
         nominals[lw] = simulate(veh, controller=kern, guidance=prog, until="burnout")
         if not nominals[lw].success:
             raise ConfigError(f"the nominal {lw} flight failed: {nominals[lw].message}")
+    return nominals
+
+
+def _slice_setups(times: Sequence[float] | None, laws: list[str], scheds: dict[str, Any], veh: Vehicle, prog: Any,
+                  window_s: float) -> tuple[list[float], dict[tuple[float, str], SliceSetup]]:
+    """The slice times of :func:`confirm_margins` (default: of the first law's nominal flight)
+    and the prefix of every (slice, law), flown from the laws' nominal flights."""
+    nominals = _nominal_flights(veh, prog, scheds)
     if times is None:
         times = default_confirmation_times(nominals[laws[0]])
     ts_list = [float(t) for t in times]
@@ -1200,15 +1357,14 @@ def confirm_margins(times: Sequence[float] | None = None, *, laws: Sequence[str]
         _check_window(t, window_s, veh.burn_time_s)
     setups = {(t, lw): prepare_slice(t, lw, vehicle=veh, program=prog, gains=scheds[lw], window_s=window_s,
                                      nominal=nominals[lw]) for t in ts_list for lw in laws}
-    g_grid = [float(v) for v in gain_grid_dB]
-    d_grid = [float(v) for v in delay_grid_s]
-    opts = {"pulse_radps": float(pulse_radps), "gain_tol_dB": float(gain_tol_dB), "delay_tol_s": float(delay_tol_s),
-            "gain_grid_dB": tuple(g_grid), "delay_grid_s": tuple(d_grid), "min_energy": float(min_energy),
-            "freeze_mass": bool(freeze_mass)}
-    # the longest searches first (k_hi walks the furthest on its grid)
-    order = {"k_hi": 0, "delay": 1, "k_lo": 2}
-    jobs = [(setups[(t, lw)], c, k, opts) for k in sorted(kinds, key=order.__getitem__)
-            for t in ts_list for lw in laws for c in channels]
+    return ts_list, setups
+
+
+def _run_jobs(jobs: list[tuple[Any, ...]], workers: int,
+              progress: Any) -> tuple[dict[tuple[float, str, str, str], Crossing], float]:
+    """Every search job of :func:`confirm_margins` (in this process, or in ``workers``
+    processes): the crossings by (t_s, law, channel, kind) and the summed job time, s;
+    ``progress(done, total)`` after each."""
     out: dict[tuple[float, str, str, str], Crossing] = {}
     busy = 0.0
     def done_one() -> None:
@@ -1234,24 +1390,7 @@ def confirm_margins(times: Sequence[float] | None = None, *, laws: Sequence[str]
                 out[key] = cr
                 busy += el
                 done_one()
-    rows = []
-    for t in ts_list:
-        for lw in laws:
-            s = setups[(t, lw)]
-            for c in channels:
-                rows.append(ConfirmationRow(t, s.t_on_s, s.window_s, lw, c, s.mach, s.dynamic_pressure_Pa,
-                                            out.get((t, lw, c, "k_lo")), out.get((t, lw, c, "k_hi")),
-                                            out.get((t, lw, c, "delay"))))
-    meta = {"window_s": float(window_s), "pulse_radps": float(pulse_radps), "gain_tol_dB": float(gain_tol_dB),
-            "delay_tol_s": float(delay_tol_s), "gain_grid_dB": g_grid, "delay_grid_s": d_grid,
-            "min_energy": float(min_energy), "freeze_mass": bool(freeze_mass),
-            "trial_step_s": TRIAL_STEP_S, "controller_rate_hz": float(veh.simulation.controller_rate_hz),
-            "workers": int(workers), "wall_time_s": time.perf_counter() - t_start, "job_time_s": busy,
-            "n_flights": sum(r.n_flights for r in rows), "vehicle": veh.name, "config_hash": veh.config_hash(),
-            "laws": laws, "channels": channels, "kinds": kinds, "times_s": ts_list,
-            "method": "difference of a pulsed and an unpulsed continuation; matrix-pencil growth rate; "
-                      "coarse grid then Brent on the growth rate"}
-    return ConfirmationResult(rows, meta)
+    return out, busy
 
 
 def main(argv: Sequence[str] | None = None) -> int:  # pragma: no cover - measurement helper
@@ -1355,19 +1494,13 @@ def prepare_slice_estimated(t_s: float, law: str = "pid", *, seed: int = 1, vehi
     """
     from ..control import make_controller
     from ..flight_computer import EstimatingFlightComputer
-    from ..guidance import default_program
     from ..sensors import rotation_error
     from ..sim import simulate
 
     _check_law(law)
     if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
         raise ConfigError(f"seed must be an integer >= 0, got {seed!r}")
-    veh = vehicle if vehicle is not None else load_vehicle()
-    ts, w = _check_window(t_s, window_s, veh.burn_time_s)
-    prog = program if program is not None else default_program()
-    sched = gains if gains is not None else _default_gains(law)
-    if getattr(sched, "law", law) != law:
-        raise ConfigError(f"the gain schedule is for law {sched.law!r}, not {law!r}")
+    veh, ts, w, prog, sched = _slice_inputs(t_s, law, vehicle, program, gains, window_s)
     rate_hz = veh.simulation.controller_rate_hz
     if abs(veh.sensors.gyro_rate_hz - rate_hz) > 1e-9 * rate_hz:
         raise ConfigError(f"the estimating flight computer runs at the gyro rate ({veh.sensors.gyro_rate_hz:g} Hz), "
@@ -1491,72 +1624,18 @@ def critical_gain_estimated(t_s: float, law: str, channel: str, kind: str = "k_l
     the pulse response, same defaults), with the flight computer of the real flight,
     :class:`launchctl.flight_computer.EstimatingFlightComputer` (gyros, attitude sensor,
     MEKF, the law on the estimate), in place of the compiled law on the true state.
-    What differs from the truth-feedback search:
-
-    * **Prefix** (:func:`prepare_slice_estimated`): lift-off to ``t_on = t_s - W/2``
-      flown on the sensors (no plant disturbances; sensor noise, gyro biases and the
-      attitude misalignment of ``seed``), so the state at ``t_on`` is that of the
-      estimated-feedback flight (its attitude differs from the truth-feedback one by the
-      estimation error, hundredths of a degree), and the flight computer's state there
-      includes the filter (estimate, covariance, bias estimate), the sensors' random
-      state and the law's state.
-    * **Continuations**: each of the two (unpulsed, pulsed) flies a ``copy.deepcopy`` of
-      that flight computer, so both see the same sensor-noise sequence and start from
-      the same filter state; their difference is then the pulse response of the loop
-      *through the sensors and the filter* (the filter's Kalman gain, its 20 ms
-      latency compensation of the 50 Hz attitude, the gyro-bias estimate), with the
-      noise cancelled to first order (what is left: the filter's slight nonlinearity
-      in the body rate and in its resets). A repeated continuation is bit-identical.
-    * The insertion acts on the hook's commands exactly as on the compiled law's; the
-      law itself is the same compiled code, stepped from Python.
-    * One seed per search: the seed sets the noise, the gyro biases, the misalignment
-      and the alignment error, hence the filter's state; the pulse response changes
-      little with it (PID ``y`` at max q, k = 0.955: 0.17 % between seeds 1 and 2,
-      against 1.8 % between either and truth feedback), but the growth-rate fit can
-      change more (below).
-    * Cost: the flight computer runs in Python (a 12 s continuation about 0.08 s at
-      the 1 ms trial step, the prefix to 80 s under 1 s; a ``k_lo`` search 1 to 3 s,
-      about 3 times the truth-feedback one).
-
-    Measured (built-in vehicle, shipped schedules, max q ``t_s = 86.31`` s, W = 12 s,
-    the default search settings; truth: :func:`confirm_margins` with the same
-    settings)::
-
-        law ch  seed  k_lo truth  k_lo estimated  difference
-        pid y   1     0.9574      0.9525          -0.045 dB
-        pid y   2                 0.9303          -0.249 dB
-        pid y   3                 0.9430          -0.131 dB
-        pid y   7                 0.9300          -0.252 dB
-        uir y   1     0.7293      0.7260          -0.040 dB
-        uir y   2, 3, 7           0.7243 .. 0.7276  -0.06 .. -0.02 dB
-        pid x   1     0.4759      0.4801          +0.077 dB
-
-    (A negative difference: the loop on the estimate tolerates slightly more gain
-    reduction.) The truth-feedback search from the *estimated* prefix state (compiled
-    law, the hook's law state) gives 0.9573 to 0.9575 for all four seeds: the change
-    comes from the sensors and the filter in the loop, not from the slightly different
-    trajectory. The -0.25 dB of seeds 2 and 7 is mostly the growth-rate fit: there a
-    0.60 rad/s pole lies within ``2 pi / W`` of the 1.1 rad/s cluster and is merged
-    into it, which moves that cluster's growth rate by about -0.013 1/s; with clusters
-    half as wide (``resolution`` 0.5 or 0.75 of :func:`growth_rate`, truth search
-    unchanged at 0.9574) seeds 2 and 7 give +0.028 and +0.019 dB (seeds 1 and 3 are
-    unchanged). All below the 0.5 dB that allows the linear flown-loop analysis to
-    leave the estimator out.
+    What differs from the truth-feedback search, and how much it moves the critical gain
+    (measured at max q for several seeds): the module docstring, section *Flown on the
+    sensors*.
 
     Parameters
     ----------
-    t_s : float
-        Slice time, s.
-    law : str
-        ``pid`` or ``uir``.
+    t_s, law, seed, vehicle, program, gains, window_s
+        As in :func:`prepare_slice_estimated` (``gains``: the law's schedule).
     channel : str
         ``x``, ``y`` or ``z``.
     kind : str
         ``k_lo`` (default), ``k_hi`` or ``delay``.
-    seed : int
-        Sensor seed.
-    vehicle, program, gains, window_s
-        As in :func:`prepare_slice` (``gains``: the law's schedule).
     pulse_radps, gain_tol_dB, delay_tol_s, gain_grid_dB, delay_grid_s, min_energy, freeze_mass
         As in :func:`confirm_margins`.
     setup : EstimatedSliceSetup, optional

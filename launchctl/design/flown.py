@@ -300,6 +300,44 @@ def build_flown_loop(sl: Any, law: str, g: np.ndarray, cfg: FlownLoopConfig | No
     if g.shape != (3, 4):
         raise ConfigError(f"gains at a slice must have shape (3, 4), got {g.shape}")
     fc = sl.fc
+    A, B, Gx, Cm_full, pnames, n = _loop_plant(sl, freeze_altitude, guidance_feedback)
+    Bu, Bw, Bt = B[:, 0:3], B[:, 3:6], B[:, 6:9]
+    Cm_p = Cm_full
+    Em, Er, Gw = fc["err_meas"], fc["err_ref"], fc["guid_w"]
+    keep = _read_states(A, Gx, Cm_p, n)
+    A = A[np.ix_(keep, keep)]
+    Bu, Bw, Bt = Bu[keep], Bw[keep], Bt[keep]
+    Cm_p, Gx = Cm_p[:, keep], Gx[:, keep]
+    n = len(keep)
+    Al, Bl, Cl, Dl, lnames = _law_block_diagonal(law, g)
+    parts = _LoopParts(A, Bu, Bw, Bt, Cm_p, Em, Er, Gw, Al, Bl, Cl, Dl, n, Al.shape[0])
+    t_s = float(sl.data["t_s"])
+    A0, Bm, Bv, Cm, Cv, Dvm, Bext, n1, n2 = _assemble_flown(parts, Gx, cfg, law, t_s)
+    # the same loop without the guidance's angle feedback (the reference angles frozen), and
+    # the guidance's angle outputs: the guidance break points
+    g_noang = Gx.copy()
+    g_noang[0:3] = 0.0
+    A0r, Bmr, Bvr, Cmr, Cvr, Dvmr, _, _, _ = _assemble_flown(parts, g_noang, cfg, law, t_s)
+    A_ref_rest = A0r + Bmr @ Cmr + Bvr @ (Cvr + Dvmr @ Cmr)
+    C_ref = np.zeros((3, A0.shape[0]))
+    C_ref[:, :n] = Gx[0:3]
+    m1, m2 = n1 // 3, n2 // 3
+    state_names = (*(pnames[j] for j in keep), *lnames,
+                   *(f"hold_{LOOPS[k]}.direct_x{j}" for k in range(3) for j in range(m1)),
+                   *(f"hold_{LOOPS[k]}.state_x{j}" for k in range(3) for j in range(m2)))
+    state_names += tuple(f"bending_filter.x{j}" for j in range(A0.shape[0] - len(state_names)))
+    return FlownLoop(float(sl.data["t_s"]), law, A0, Bm, Bv, Cm, Cv, Dvm, Bext,
+                     (*WIND_INPUTS, *TORQUE_INPUTS, *REF_OFFSETS), tuple(state_names), n,
+                     data={"mach": sl.data.get("mach"), "dynamic_pressure_Pa": sl.data.get("dynamic_pressure_Pa"),
+                           "delay_s": cfg.delay_s, "state_path_delay_s": cfg.state_path_delay_s(law)},
+                     A_ref_rest=A_ref_rest, C_ref=C_ref)
+
+
+def _loop_plant(sl: Any, freeze_altitude: bool,
+                guidance_feedback: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, list[str], int]:
+    """The plant of :func:`build_flown_loop`: ``(A, B, Gx, Cm, state names, n)`` with the
+    guidance's own states appended, its feedback removed unless ``guidance_feedback`` and
+    the altitude frozen if ``freeze_altitude``."""
     A, B = np.array(sl.A, dtype=float), np.asarray(sl.B)
     n = A.shape[0]
     Gx = np.array(sl.fc["guid_x"], dtype=float)
@@ -326,9 +364,11 @@ def build_flown_loop(sl: Any, law: str, g: np.ndarray, cfg: FlownLoopConfig | No
             j = LIN_STATES.index(s_name)
             A[:, j] = 0.0
             Gx[:, j] = 0.0
-    Bu, Bw, Bt = B[:, 0:3], B[:, 3:6], B[:, 6:9]
-    Cm_p = Cm_full
-    Em, Er, Gw = fc["err_meas"], fc["err_ref"], fc["guid_w"]
+    return A, B, Gx, Cm_full, pnames, n
+
+
+def _read_states(A: np.ndarray, Gx: np.ndarray, Cm_p: np.ndarray, n: int) -> list[int]:
+    """The plant states of :func:`build_flown_loop` that something reads."""
     # drop the plant states nothing reads (downrange position, frozen altitude): pure
     # integrators on the imaginary axis that no break point can excite or see; repeated
     # until every kept state is read by a kept state, the guidance or the sensors (a
@@ -340,11 +380,12 @@ def build_flown_loop(sl: Any, law: str, g: np.ndarray, cfg: FlownLoopConfig | No
         if len(new_keep) == len(keep):
             break
         keep = new_keep
-    A = A[np.ix_(keep, keep)]
-    Bu, Bw, Bt = Bu[keep], Bw[keep], Bt[keep]
-    Cm_p, Gx = Cm_p[:, keep], Gx[:, keep]
-    n = len(keep)
-    # laws, block diagonal over the channels, inputs the six errors
+    return keep
+
+
+def _law_block_diagonal(law: str, g: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, list[str]]:
+    """The laws of the three channels, block diagonal, inputs the six errors:
+    ``(Al, Bl, Cl, Dl, state names)``."""
     blocks = [law_matrices(law, g[k]) for k in range(3)]
     nl = sum(b[0].shape[0] for b in blocks)
     Al = np.zeros((nl, nl))
@@ -361,81 +402,101 @@ def build_flown_loop(sl: Any, law: str, g: np.ndarray, cfg: FlownLoopConfig | No
         Dl[k, [k, 3 + k]] = d[0]
         lnames += [f"law_{LOOPS[k]}.{nm}" for nm in names]
         o += m
-    def assemble(Gx: np.ndarray) -> tuple[np.ndarray, ...]:
-        S = np.diag([CMD_SIGN[lp] for lp in LOOPS])
-        # two holds per channel: the law's direct (proportional) path and the path through
-        # its states (see FlownLoopConfig.state_path_delay_s)
-        d1 = _kron_delay(cfg, cfg.delay_s)
-        d2 = _kron_delay(cfg, cfg.state_path_delay_s(law))
-        (Ad1, Bd1, Cd1, Dd1), (Ad2, Bd2, Cd2, Dd2) = d1, d2
-        n1, n2 = Ad1.shape[0], Ad2.shape[0]
-        N = n + nl + n1 + n2
-        iL, iD1, iD2 = slice(n, n + nl), slice(n + nl, n + nl + n1), slice(n + nl + n1, N)
-        A0 = np.zeros((N, N))
-        A0[:n, :n] = A
-        A0[iL, :n] = Bl @ Er @ Gx
-        A0[iL, iL] = Al
-        A0[iD1, :n] = Bd1 @ S @ Dl @ Er @ Gx
-        A0[iD1, iD1] = Ad1
-        A0[iD2, iL] = Bd2 @ S @ Cl
-        A0[iD2, iD2] = Ad2
-        Bm = np.zeros((N, 6))
-        Bm[iL] = Bl @ Em
-        Bm[iD1] = Bd1 @ S @ Dl @ Em
-        Bv = np.zeros((N, 3))
-        Bv[:n] = Bu
-        Cm = np.zeros((6, N))
-        Cm[:, :n] = Cm_p
-        Cv = np.zeros((3, N))
-        Cv[:, :n] = Dd1 @ S @ Dl @ Er @ Gx
-        Cv[:, iL] = Dd2 @ S @ Cl
-        Cv[:, iD1] = Cd1
-        Cv[:, iD2] = Cd2
-        Dvm = Dd1 @ S @ Dl @ Em
-        # external inputs: wind (3), body torque (3), reference angle offsets (3)
-        E_ext = np.hstack([Er @ Gw, np.zeros((6, 3)), Er[:, 0:3]])  # their effect on the errors
-        Bext = np.zeros((N, 9))
-        Bext[:n, 0:3] = Bw
-        Bext[:n, 3:6] = Bt
-        Dext = Dd1 @ S @ Dl @ E_ext  # the externals' direct path to the commands
-        Bext[iL] = Bl @ E_ext
-        Bext[iD1] = Bd1 @ S @ Dl @ E_ext
-        if cfg.bending_filter is not None:
-            # the bending filters on the held commands u: X_f' = Af X_f + Bf u, v = Cf X_f + Df u
-            Af, Bf, Cf, Df = cfg.bending_filter.matrices(float(sl.data["t_s"]))
-            nf = Af.shape[0]
-            A1 = np.zeros((N + nf, N + nf))
-            A1[:N, :N] = A0
-            A1[N:, :N] = Bf @ Cv
-            A1[N:, N:] = Af
-            Bm = np.vstack([Bm, Bf @ Dvm])
-            Bv = np.vstack([Bv, np.zeros((nf, 3))])
-            Cm = np.hstack([Cm, np.zeros((6, nf))])
-            Bext = np.vstack([Bext, Bf @ Dext])
-            Cv, Dvm, Dext = np.hstack([Df @ Cv, Cf]), Df @ Dvm, Df @ Dext
-            A0 = A1
-        Bext[:n] += Bu @ Dext
-        return A0, Bm, Bv, Cm, Cv, Dvm, Bext, n1, n2
+    return Al, Bl, Cl, Dl, lnames
 
-    A0, Bm, Bv, Cm, Cv, Dvm, Bext, n1, n2 = assemble(Gx)
-    # the same loop without the guidance's angle feedback (the reference angles frozen), and
-    # the guidance's angle outputs: the guidance break points
-    g_noang = Gx.copy()
-    g_noang[0:3] = 0.0
-    A0r, Bmr, Bvr, Cmr, Cvr, Dvmr, _, _, _ = assemble(g_noang)
-    A_ref_rest = A0r + Bmr @ Cmr + Bvr @ (Cvr + Dvmr @ Cmr)
-    C_ref = np.zeros((3, A0.shape[0]))
-    C_ref[:, :n] = Gx[0:3]
-    m1, m2 = n1 // 3, n2 // 3
-    state_names = (*(pnames[j] for j in keep), *lnames,
-                   *(f"hold_{LOOPS[k]}.direct_x{j}" for k in range(3) for j in range(m1)),
-                   *(f"hold_{LOOPS[k]}.state_x{j}" for k in range(3) for j in range(m2)))
-    state_names += tuple(f"bending_filter.x{j}" for j in range(A0.shape[0] - len(state_names)))
-    return FlownLoop(float(sl.data["t_s"]), law, A0, Bm, Bv, Cm, Cv, Dvm, Bext,
-                     (*WIND_INPUTS, *TORQUE_INPUTS, *REF_OFFSETS), tuple(state_names), n,
-                     data={"mach": sl.data.get("mach"), "dynamic_pressure_Pa": sl.data.get("dynamic_pressure_Pa"),
-                           "delay_s": cfg.delay_s, "state_path_delay_s": cfg.state_path_delay_s(law)},
-                     A_ref_rest=A_ref_rest, C_ref=C_ref)
+
+@dataclass(frozen=True)
+class _LoopParts:
+    """The blocks :func:`build_flown_loop` assembles: the kept plant states (``A``, the
+    nozzle, wind and torque inputs, the sensed outputs), the flight computer's error maps
+    (``Em``, ``Er``, ``Gw``: :attr:`launchctl.linearize.LinearSlice.fc`) and the laws."""
+
+    A: np.ndarray
+    Bu: np.ndarray
+    Bw: np.ndarray
+    Bt: np.ndarray
+    Cm_p: np.ndarray
+    Em: np.ndarray
+    Er: np.ndarray
+    Gw: np.ndarray
+    Al: np.ndarray
+    Bl: np.ndarray
+    Cl: np.ndarray
+    Dl: np.ndarray
+    n: int
+    nl: int
+
+
+def _assemble_flown(p: _LoopParts, Gx: np.ndarray, cfg: FlownLoopConfig, law: str,
+                    t_s: float) -> tuple[Any, ...]:
+    """The flown loop's matrices with the guidance feedback ``Gx``: ``(A0, Bm, Bv, Cm, Cv,
+    Dvm, Bext, n1, n2)`` (``n1``, ``n2``: the two holds' state counts)."""
+    A, Bu, Bw, Bt, Cm_p, Em, Er, Gw = p.A, p.Bu, p.Bw, p.Bt, p.Cm_p, p.Em, p.Er, p.Gw
+    Al, Bl, Cl, Dl, n, nl = p.Al, p.Bl, p.Cl, p.Dl, p.n, p.nl
+    S = np.diag([CMD_SIGN[lp] for lp in LOOPS])
+    # two holds per channel: the law's direct (proportional) path and the path through
+    # its states (see FlownLoopConfig.state_path_delay_s)
+    d1 = _kron_delay(cfg, cfg.delay_s)
+    d2 = _kron_delay(cfg, cfg.state_path_delay_s(law))
+    (Ad1, Bd1, Cd1, Dd1), (Ad2, Bd2, Cd2, Dd2) = d1, d2
+    n1, n2 = Ad1.shape[0], Ad2.shape[0]
+    N = n + nl + n1 + n2
+    iL, iD1, iD2 = slice(n, n + nl), slice(n + nl, n + nl + n1), slice(n + nl + n1, N)
+    A0 = np.zeros((N, N))
+    A0[:n, :n] = A
+    A0[iL, :n] = Bl @ Er @ Gx
+    A0[iL, iL] = Al
+    A0[iD1, :n] = Bd1 @ S @ Dl @ Er @ Gx
+    A0[iD1, iD1] = Ad1
+    A0[iD2, iL] = Bd2 @ S @ Cl
+    A0[iD2, iD2] = Ad2
+    Bm = np.zeros((N, 6))
+    Bm[iL] = Bl @ Em
+    Bm[iD1] = Bd1 @ S @ Dl @ Em
+    Bv = np.zeros((N, 3))
+    Bv[:n] = Bu
+    Cm = np.zeros((6, N))
+    Cm[:, :n] = Cm_p
+    Cv = np.zeros((3, N))
+    Cv[:, :n] = Dd1 @ S @ Dl @ Er @ Gx
+    Cv[:, iL] = Dd2 @ S @ Cl
+    Cv[:, iD1] = Cd1
+    Cv[:, iD2] = Cd2
+    Dvm = Dd1 @ S @ Dl @ Em
+    # external inputs: wind (3), body torque (3), reference angle offsets (3)
+    E_ext = np.hstack([Er @ Gw, np.zeros((6, 3)), Er[:, 0:3]])  # their effect on the errors
+    Bext = np.zeros((N, 9))
+    Bext[:n, 0:3] = Bw
+    Bext[:n, 3:6] = Bt
+    Dext = Dd1 @ S @ Dl @ E_ext  # the externals' direct path to the commands
+    Bext[iL] = Bl @ E_ext
+    Bext[iD1] = Bd1 @ S @ Dl @ E_ext
+    if cfg.bending_filter is not None:
+        A0, Bm, Bv, Cm, Bext, Cv, Dvm, Dext = _with_bending_filter(cfg.bending_filter, t_s, A0, Bm, Bv, Cm, Bext,
+                                                                   Cv, Dvm, Dext)
+    Bext[:n] += Bu @ Dext
+    return A0, Bm, Bv, Cm, Cv, Dvm, Bext, n1, n2
+
+
+def _with_bending_filter(bf: Any, t_s: float, A0: np.ndarray, Bm: np.ndarray, Bv: np.ndarray, Cm: np.ndarray,
+                         Bext: np.ndarray, Cv: np.ndarray, Dvm: np.ndarray,
+                         Dext: np.ndarray) -> tuple[np.ndarray, ...]:
+    """The loop of :func:`_assemble_flown` with the bending filters ``bf`` on the held
+    commands u (``X_f' = Af X_f + Bf u``, ``v = Cf X_f + Df u``): ``(A0, Bm, Bv, Cm, Bext,
+    Cv, Dvm, Dext)``."""
+    Af, Bf, Cf, Df = bf.matrices(t_s)
+    N = A0.shape[0]
+    nf = Af.shape[0]
+    A1 = np.zeros((N + nf, N + nf))
+    A1[:N, :N] = A0
+    A1[N:, :N] = Bf @ Cv
+    A1[N:, N:] = Af
+    Bm = np.vstack([Bm, Bf @ Dvm])
+    Bv = np.vstack([Bv, np.zeros((nf, 3))])
+    Cm = np.hstack([Cm, np.zeros((6, nf))])
+    Bext = np.vstack([Bext, Bf @ Dext])
+    Cv, Dvm, Dext = np.hstack([Df @ Cv, Cf]), Df @ Dvm, Df @ Dext
+    return A1, Bm, Bv, Cm, Bext, Cv, Dvm, Dext
 
 
 def _kron_delay(cfg: FlownLoopConfig, tau: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:

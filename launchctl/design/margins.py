@@ -887,37 +887,28 @@ def _axis_clusters(poles: np.ndarray) -> list[tuple[float, float, np.ndarray]]:
     return out
 
 
-def _nyquist_count(L: System, Lss: ct.StateSpace, w: np.ndarray) -> tuple[int, bool]:
-    """Clockwise encirclement count and whether it is well defined (see the public API)."""
-    poles = _open_loop_poles(L)
-    cl = np.asarray(_closed_loop_poles_gain(Lss, 1.0), dtype=np.complex128)
-    try:
-        zer = np.asarray(L.zeros(), dtype=np.complex128)
-    except Exception:
-        zer = np.zeros(0, dtype=np.complex128)
-    axis = _axis_clusters(poles)
-    others_all = np.concatenate([poles, cl[np.isfinite(cl)], zer])
-    well_defined = True
+def _indent_radius(w0: float, extent: float, members: np.ndarray, poles: np.ndarray, cl: np.ndarray,
+                   zer: np.ndarray) -> tuple[float, bool]:
+    """Radius of the contour's indentation around the axis cluster at ``j w0``, and whether
+    it is clear of every other pole, zero and closed-loop pole (False: the count is not
+    well defined)."""
+    # the indentation must enclose the cluster (a repeated pole is split ~1e-8 by the
+    # eigenvalue solver) and stay clear of every other pole, zero and closed-loop pole
+    own = max(10.0 * extent, 1e-9 * max(1.0, w0))
+    is_member = np.isin(poles, members)
+    others = np.concatenate([poles[~is_member], cl[np.isfinite(cl)], zer])
+    dist = np.abs(others - 1j * w0)
+    d_min = float(dist.min()) if dist.size else math.inf
+    clear = not d_min <= own  # a closed-loop pole/zero sits inside the cluster
+    r = 1e-3 * min(1.0, d_min, max(w0, 1.0))
+    return max(r, 2.0 * own), clear
 
-    def radius(w0: float, extent: float, members: np.ndarray) -> float:
-        # the indentation must enclose the cluster (a repeated pole is split ~1e-8 by the
-        # eigenvalue solver) and stay clear of every other pole, zero and closed-loop pole
-        nonlocal well_defined
-        own = max(10.0 * extent, 1e-9 * max(1.0, w0))
-        is_member = np.isin(poles, members)
-        others = np.concatenate([poles[~is_member], cl[np.isfinite(cl)], zer])
-        dist = np.abs(others - 1j * w0)
-        d_min = float(dist.min()) if dist.size else math.inf
-        if d_min <= own:
-            well_defined = False  # a closed-loop pole/zero sits inside the cluster
-        r = 1e-3 * min(1.0, d_min, max(w0, 1.0))
-        return max(r, 2.0 * own)
 
+def _contour_samples(w: np.ndarray, others_all: np.ndarray) -> tuple[float, np.ndarray]:
+    """The top of the contour's axis run ``w_top`` and the base samples of the axis."""
     feats = np.abs(others_all[np.isfinite(others_all)])
     w_top = max(float(w.max()), 1e4 * max(1.0, float(feats.max()) if feats.size else 1.0))
     w_bot = float(w.min())
-    total = 0.0
-    cursor = 0.0  # current position on the imaginary axis (rad/s)
     base = np.concatenate(
         [
             np.logspace(math.log10(w_bot) - 3.0, math.log10(w_top), 2000),
@@ -925,6 +916,16 @@ def _nyquist_count(L: System, Lss: ct.StateSpace, w: np.ndarray) -> tuple[int, b
             _resonance_points(others_all),
         ]
     )
+    return w_top, base
+
+
+def _upper_contour_angle(L: System, axis: list[tuple[float, float, np.ndarray]], poles: np.ndarray,
+                         cl: np.ndarray, zer: np.ndarray, w_top: float, base: np.ndarray) -> tuple[float, bool]:
+    """Argument change of ``1 + L`` along the upper half of the indented imaginary axis, from
+    ``j 0`` to ``j w_top``, and whether every indentation was clear of the other features."""
+    well_defined = True
+    total = 0.0
+    cursor = 0.0  # current position on the imaginary axis (rad/s)
 
     def axis_samples(a: float, b: float) -> np.ndarray:
         inner = base[(base > a) & (base < b)]
@@ -936,7 +937,10 @@ def _nyquist_count(L: System, Lss: ct.StateSpace, w: np.ndarray) -> tuple[int, b
     arc = np.linspace(0.0, 1.0, 50)
     for item in [*axis, None]:
         w0 = None if item is None else item[0]
-        r = 0.0 if item is None else radius(item[0], item[1], item[2])
+        r = 0.0
+        if item is not None:
+            r, clear = _indent_radius(item[0], item[1], item[2], poles, cl, zer)
+            well_defined = well_defined and clear
         if w0 is not None and w0 == 0.0:
             total += _arg_change(L, lambda t, r=r: r * np.exp(0.5j * np.pi * t), arc)
             cursor = r
@@ -954,6 +958,21 @@ def _nyquist_count(L: System, Lss: ct.StateSpace, w: np.ndarray) -> tuple[int, b
             L, lambda t, w0=w0, r=r: 1j * w0 + r * np.exp(1j * np.pi * (np.asarray(t) - 0.5)), arc
         )
         cursor = w0 + r
+    return total, well_defined
+
+
+def _nyquist_count(L: System, Lss: ct.StateSpace, w: np.ndarray) -> tuple[int, bool]:
+    """Clockwise encirclement count and whether it is well defined (see the public API)."""
+    poles = _open_loop_poles(L)
+    cl = np.asarray(_closed_loop_poles_gain(Lss, 1.0), dtype=np.complex128)
+    try:
+        zer = np.asarray(L.zeros(), dtype=np.complex128)
+    except Exception:
+        zer = np.zeros(0, dtype=np.complex128)
+    axis = _axis_clusters(poles)
+    others_all = np.concatenate([poles, cl[np.isfinite(cl)], zer])
+    w_top, base = _contour_samples(w, others_all)
+    total, well_defined = _upper_contour_angle(L, axis, poles, cl, zer, w_top, base)
     # close from j*w_top to j*inf, where L -> D
     z_top = 1.0 + complex(_eval(L, 1j * w_top))
     z_inf = 1.0 + _feedthrough(Lss)
@@ -973,6 +992,57 @@ def _nyquist_count(L: System, Lss: ct.StateSpace, w: np.ndarray) -> tuple[int, b
             stacklevel=3,
         )
     return count, well_defined
+
+
+def _gain_margins(L: System, Lss: ct.StateSpace, w: np.ndarray, Lw: np.ndarray, cl_stable: bool) -> dict[str, Any]:
+    """The lower and upper gain margins of :func:`loop_margins` (nan when the closed loop is
+    unstable) and the phase crossovers, as :class:`LoopMargins` fields."""
+    pcs = _phase_crossovers(L, Lss, w, Lw)
+    phase_freqs = tuple(sorted(float(wp) for wp, _ in pcs))
+    if cl_stable:
+        k_lo, k_hi, w_lo, w_hi = _gain_interval(Lss, pcs)
+        gm_lo_db = math.inf if k_lo == 0.0 else -20.0 * math.log10(k_lo)
+        gm_hi_db = math.inf if math.isinf(k_hi) else 20.0 * math.log10(k_hi)
+    else:
+        k_lo = k_hi = w_lo = w_hi = gm_lo_db = gm_hi_db = math.nan
+    return {"gain_margin_lower": float(k_lo), "gain_margin_upper": float(k_hi),
+            "gain_margin_lower_dB": float(gm_lo_db), "gain_margin_upper_dB": float(gm_hi_db),
+            "phase_crossovers_rad_s": phase_freqs, "gain_margin_lower_freq_rad_s": float(w_lo),
+            "gain_margin_upper_freq_rad_s": float(w_hi)}
+
+
+def _phase_delay_margins(L: System, w: np.ndarray, Lw: np.ndarray, cl_stable: bool) -> dict[str, Any]:
+    """The phase and delay margins of :func:`loop_margins` (nan when the closed loop is
+    unstable) and the gain crossovers, as :class:`LoopMargins` fields."""
+    gcs = _gain_crossovers(L, w, Lw)
+    gain_freqs = tuple(float(wc) for wc, _ in gcs)
+    if not gcs:
+        pm, w_pm, dm = math.inf, math.nan, math.inf
+    else:
+        dist, lags = [], []
+        for wc, v in gcs:
+            rel = math.degrees(math.atan2(v.imag, v.real)) + 180.0  # phase above -180
+            wrapped = (rel + 180.0) % 360.0 - 180.0  # (-180, 180]
+            dist.append(abs(wrapped))
+            lags.append(math.radians(rel % 360.0) / wc)  # lag needed to reach -180
+        j = int(np.argmin(dist))
+        pm, w_pm, dm = float(dist[j]), float(gcs[j][0]), float(min(lags))
+    if not cl_stable:
+        pm, dm = math.nan, math.nan
+    return {"phase_margin_deg": pm, "crossover_rad_s": w_pm, "delay_margin_s": dm,
+            "gain_crossovers_rad_s": gain_freqs}
+
+
+def _disk_margins(L: System, Lss: ct.StateSpace, w: np.ndarray, Lw: np.ndarray, cl_stable: bool) -> dict[str, Any]:
+    """The disk margin of :func:`loop_margins` (0 when the closed loop is unstable) and the
+    gain and phase margins it guarantees, as :class:`LoopMargins` fields."""
+    if cl_stable:
+        alpha, w_dm = _siso_disk_margin(L, Lss, w, Lw)
+    else:
+        alpha, w_dm = 0.0, math.nan
+    dgm_lo, dgm_hi, dpm = _gain_margin_ratios(alpha)
+    return {"disk_margin_alpha": float(alpha), "disk_gain_margin_lower": dgm_lo, "disk_gain_margin_upper": dgm_hi,
+            "disk_phase_margin_deg": dpm, "disk_margin_freq_rad_s": float(w_dm)}
 
 
 # --------------------------------------------------------------------------------------
@@ -1028,39 +1098,10 @@ def loop_margins(L: System, omega: np.ndarray | None = None, *, nyquist: bool = 
     cl_stable = _is_stable(cl_poles)
     p_rhp = _n_open_loop_rhp(_open_loop_poles(L))
 
-    # ---- gain margins ----
-    pcs = _phase_crossovers(L, Lss, w, Lw)
-    phase_freqs = tuple(sorted(float(wp) for wp, _ in pcs))
-    if cl_stable:
-        k_lo, k_hi, w_lo, w_hi = _gain_interval(Lss, pcs)
-        gm_lo_db = math.inf if k_lo == 0.0 else -20.0 * math.log10(k_lo)
-        gm_hi_db = math.inf if math.isinf(k_hi) else 20.0 * math.log10(k_hi)
-    else:
-        k_lo = k_hi = w_lo = w_hi = gm_lo_db = gm_hi_db = math.nan
-
-    # ---- phase and delay margins ----
-    gcs = _gain_crossovers(L, w, Lw)
-    gain_freqs = tuple(float(wc) for wc, _ in gcs)
-    if not gcs:
-        pm, w_pm, dm = math.inf, math.nan, math.inf
-    else:
-        dist, lags = [], []
-        for wc, v in gcs:
-            rel = math.degrees(math.atan2(v.imag, v.real)) + 180.0  # phase above -180
-            wrapped = (rel + 180.0) % 360.0 - 180.0  # (-180, 180]
-            dist.append(abs(wrapped))
-            lags.append(math.radians(rel % 360.0) / wc)  # lag needed to reach -180
-        j = int(np.argmin(dist))
-        pm, w_pm, dm = float(dist[j]), float(gcs[j][0]), float(min(lags))
-    if not cl_stable:
-        pm, dm = math.nan, math.nan
-
-    # ---- disk margin ----
-    if cl_stable:
-        alpha, w_dm = _siso_disk_margin(L, Lss, w, Lw)
-    else:
-        alpha, w_dm = 0.0, math.nan
-    dgm_lo, dgm_hi, dpm = _gain_margin_ratios(alpha)
+    # ---- gain, phase, delay and disk margins ----
+    gain = _gain_margins(L, Lss, w, Lw, cl_stable)
+    phase = _phase_delay_margins(L, w, Lw, cl_stable)
+    disk = _disk_margins(L, Lss, w, Lw, cl_stable)
 
     # ---- Nyquist ----
     if nyquist:
@@ -1070,29 +1111,9 @@ def loop_margins(L: System, omega: np.ndarray | None = None, *, nyquist: bool = 
     else:
         n_cw, consistent = 0, False
 
-    return LoopMargins(
-        gain_margin_lower=float(k_lo),
-        gain_margin_upper=float(k_hi),
-        gain_margin_lower_dB=float(gm_lo_db),
-        gain_margin_upper_dB=float(gm_hi_db),
-        phase_margin_deg=pm,
-        crossover_rad_s=w_pm,
-        phase_crossovers_rad_s=phase_freqs,
-        delay_margin_s=dm,
-        disk_margin_alpha=float(alpha),
-        disk_gain_margin_lower=dgm_lo,
-        disk_gain_margin_upper=dgm_hi,
-        disk_phase_margin_deg=dpm,
-        nyquist_encirclements=n_cw,
-        open_loop_unstable_poles=p_rhp,
-        closed_loop_stable=cl_stable,
-        nyquist_consistent=bool(consistent),
-        closed_loop_poles=tuple(complex(p) for p in cl_poles),
-        gain_crossovers_rad_s=gain_freqs,
-        gain_margin_lower_freq_rad_s=float(w_lo),
-        gain_margin_upper_freq_rad_s=float(w_hi),
-        disk_margin_freq_rad_s=float(w_dm),
-    )
+    return LoopMargins(**gain, **phase, **disk, nyquist_encirclements=n_cw, open_loop_unstable_poles=p_rhp,
+                       closed_loop_stable=cl_stable, nyquist_consistent=bool(consistent),
+                       closed_loop_poles=tuple(complex(p) for p in cl_poles))
 
 
 def _mimo_response(L: System, w: np.ndarray) -> np.ndarray:

@@ -606,29 +606,31 @@ _FLOWN_CAPTIONS = {
 }
 
 
+#: Captions of the per-law figures by name prefix (:func:`_caption`), after the law's name.
+_LAW_CAPTIONS = {
+    "flown_requirements_": (", the loop that flies: each requirement (lower and upper gain margin >= 6 dB, phase "
+                            "margin >= 30 deg, delay margin >= 100 ms, disk alpha >= 0.5; red dashed) at every slice "
+                            "and break point, every other loop closed. Colour: channel (x blue, y orange, z green); "
+                            "solid: nozzle command, dashed: sensed angle, dotted: sensed rate, dash-dot: guidance "
+                            "output. Red circles: failures; triangles: infinite margins."),
+    "bending_modes_": (": the worst loop gain of each bending mode in its band (+-15 % around its frequency, the "
+                       "frequencies dispersed +-20 %) at the tilt nozzle commands along the flight, without (dashed) "
+                       "and with (solid) the bending filters; the dotted line is the gain-stabilization limit (modes 2 "
+                       "and 3). The first mode is phase-stabilized (its gain stays above 0 dB)."),
+    "bending_bode_": (": Bode diagram of the flexible flown loop at zeta_cmd at max q, every other loop closed: the "
+                      "slosh near 4-5 rad/s, the bending modes near 20, 60 and 110 rad/s, without and with the bending "
+                      "filters."),
+}
+
+
 def _caption(name: str) -> str:
     if name in _CAPTIONS:
         return _CAPTIONS[name]
     if name in _FLOWN_CAPTIONS:
         return _FLOWN_CAPTIONS[name]
-    if name.startswith("flown_requirements_"):
-        ln = LAW_NAMES.get(name.rsplit("_", 1)[1], name)
-        return (f"{ln}, the loop that flies: each requirement (lower and upper gain margin >= 6 dB, phase "
-                "margin >= 30 deg, delay margin >= 100 ms, disk alpha >= 0.5; red dashed) at every slice and "
-                "break point, every other loop closed. Colour: channel (x blue, y orange, z green); solid: "
-                "nozzle command, dashed: sensed angle, dotted: sensed rate, dash-dot: guidance output. Red "
-                "circles: failures; triangles: infinite margins.")
-    if name.startswith("bending_modes_"):
-        ln = LAW_NAMES.get(name.rsplit("_", 1)[1], name)
-        return (f"{ln}: the worst loop gain of each bending mode in its band (+-15 % around its frequency, the "
-                "frequencies dispersed +-20 %) at the tilt nozzle commands along the flight, without (dashed) and "
-                "with (solid) the bending filters; the dotted line is the gain-stabilization limit (modes 2 and 3). "
-                "The first mode is phase-stabilized (its gain stays above 0 dB).")
-    if name.startswith("bending_bode_"):
-        ln = LAW_NAMES.get(name.rsplit("_", 1)[1], name)
-        return (f"{ln}: Bode diagram of the flexible flown loop at zeta_cmd at max q, every other loop closed: "
-                "the slosh near 4-5 rad/s, the bending modes near 20, 60 and 110 rad/s, without and with the "
-                "bending filters.")
+    for prefix, text in _LAW_CAPTIONS.items():
+        if name.startswith(prefix):
+            return LAW_NAMES.get(name.rsplit("_", 1)[1], name) + text
     if "_" not in name:
         return name
     kind, law = name.split("_", 1)
@@ -885,9 +887,32 @@ def _confirmation_figure(pred: Sequence[Mapping[str, Any]]) -> Any:
 def _build_documents(path: Any, results: Mapping[str, DesignResult], vehicle: Any, title: str,
                      figs: Mapping[str, bytes], doc: Mapping[str, Any], flown: Mapping[str, Any] | None = None,
                      pred: Sequence[Mapping[str, Any]] | None = None) -> tuple[str, str]:
+    """The HTML and the Markdown of the margin report (:func:`write_margin_report`): its
+    sections in order, each a heading and its blocks, rendered twice."""
+    # (heading, blocks); block = ("p", text) | ("table", ...) | ("fig", name)
+    sections: list[tuple[str, list[Any]]] = [("Verdict", _verdict_blocks(path, results, vehicle, doc, flown))]
+    if flown:
+        sections += _flown_sections(path, results, flown)
+    if doc.get("bending"):
+        sections.append(("Slosh and bending", _bending_blocks(doc["bending"])))
+    if pred:
+        hdr_c, rows_c = _confirmation_rows(pred)
+        sections.append(("Nonlinear confirmation", [
+            ("p", "The 6DoF flies each slice with the guidance active, a loop-gain factor or an extra delay "
+                  "inserted at the channel's nozzle command, excited by a small body-rate pulse; the growth "
+                  "rate of the response is bisected for the critical gains below and above 1 and the critical "
+                  "extra delay. Predicted: the flown-loop margins at the same break point and slice."),
+            ("table", hdr_c, rows_c, 3), ("fig", "confirmation")]))
+    sections += _attitude_sections(path, results, vehicle, flown)
+    return _render_documents(title, sections, figs)
+
+
+def _verdict_blocks(path: Any, results: Mapping[str, DesignResult], vehicle: Any, doc: Mapping[str, Any],
+                    flown: Mapping[str, Any] | None) -> list[Any]:
+    """The blocks of the report's first section: the verdicts (the flown loop's first), the
+    vehicle, the path and the provenance, and the notes."""
     laws = list(results)
     n = len(path.slices)
-    sections: list[tuple[str, list[Any]]] = []  # (heading, blocks); block = ("p", text) | ("table", ...) | ("fig", name)
     verdicts = []
     if flown:
         verdicts += [("verdict", doc["flown"][law]["verdict"], flown[law].all_pass) for law in flown]
@@ -903,44 +928,47 @@ def _build_documents(path: Any, results: Mapping[str, DesignResult], vehicle: An
              f"python-control {doc['versions'].get('control')}.")
     # the Markdown twin of the intro: the vehicle name (user text) escaped for Markdown and HTML
     intro_md = intro.replace(f"Vehicle: {vname} (", f"Vehicle: {md_escape(vname)} (", 1)
-    sections.append(("Verdict", [*verdicts, ("p", intro, intro_md)] + [("p", "Note: " + s) for s in doc["notes"]]))
-    if flown:
-        first = next(iter(flown.values()))
-        hdr_f, rows_f = _flown_worst_rows(flown, results, path)
-        sections.append(("The loop that flies", [
-            ("p", "The flight control system as flown, one linear model per slice: the full 15-state plant "
-                  "(translational states included), the guidance linearized about the nominal by differencing "
-                  "the compiled guidance step (path feedback, cross-range steering, load relief, the reference "
-                  "rate), the body-axis attitude error, the laws as the flight computer runs them, the servos "
-                  f"and a {first.config.delay_s * 1e3:.0f} ms Pade model of the flight computer's hold and "
-                  "latency. Each break point is opened alone with every other loop closed: the nozzle commands "
-                  "(plant input) and the sensed angles and rates (plant output; the guidance keeps reading the "
-                  "navigation state). The altitude is frozen at the slice, like the mass; margins are checked "
-                  "against closed-loop eigenvalues (2 % inside stable, 2 % outside unstable). The last row per "
-                  "law is the attitude loop alone, the old single-channel view, for comparison."),
-            ("table", hdr_f, rows_f, 2)] + [("fig", f"flown_{k}") for k, *_ in FLOWN_FIGS]
-            + [("fig", f"flown_requirements_{law}") for law in flown] + [("fig", "flown_separation")]))
-        hdr_p, rows_p = _flown_pole_rows(flown, path)
-        sections.append(("Closed-loop eigenvalues of the whole system", [
-            ("p", "At the operating points: the least-damped oscillatory mode of the whole closed loop, the "
-                  "simultaneous (multiloop) disk margins at the plant input and output, and the unstable modes "
-                  "with the altitude frozen (the margin model) and free (the slow altitude-density-thrust path "
-                  "mode, which no loop acts on). The JSON has every eigenvalue of every slice."),
-            ("table", hdr_p, rows_p, 2)]))
-    if doc.get("bending"):
-        sections.append(("Slosh and bending", _bending_blocks(doc["bending"])))
-    if pred:
-        hdr_c, rows_c = _confirmation_rows(pred)
-        sections.append(("Nonlinear confirmation", [
-            ("p", "The 6DoF flies each slice with the guidance active, a loop-gain factor or an extra delay "
-                  "inserted at the channel's nozzle command, excited by a small body-rate pulse; the growth "
-                  "rate of the response is bisected for the critical gains below and above 1 and the critical "
-                  "extra delay. Predicted: the flown-loop margins at the same break point and slice."),
-            ("table", hdr_c, rows_c, 3), ("fig", "confirmation")]))
+    return [*verdicts, ("p", intro, intro_md)] + [("p", "Note: " + s) for s in doc["notes"]]
+
+
+def _flown_sections(path: Any, results: Mapping[str, DesignResult],
+                    flown: Mapping[str, Any]) -> list[tuple[str, list[Any]]]:
+    """The report's sections of the loop that flies: its margins and its eigenvalues."""
+    first = next(iter(flown.values()))
+    hdr_f, rows_f = _flown_worst_rows(flown, results, path)
+    out: list[tuple[str, list[Any]]] = [("The loop that flies", [
+        ("p", "The flight control system as flown, one linear model per slice: the full 15-state plant "
+              "(translational states included), the guidance linearized about the nominal by differencing "
+              "the compiled guidance step (path feedback, cross-range steering, load relief, the reference "
+              "rate), the body-axis attitude error, the laws as the flight computer runs them, the servos "
+              f"and a {first.config.delay_s * 1e3:.0f} ms Pade model of the flight computer's hold and "
+              "latency. Each break point is opened alone with every other loop closed: the nozzle commands "
+              "(plant input) and the sensed angles and rates (plant output; the guidance keeps reading the "
+              "navigation state). The altitude is frozen at the slice, like the mass; margins are checked "
+              "against closed-loop eigenvalues (2 % inside stable, 2 % outside unstable). The last row per "
+              "law is the attitude loop alone, the old single-channel view, for comparison."),
+        ("table", hdr_f, rows_f, 2)] + [("fig", f"flown_{k}") for k, *_ in FLOWN_FIGS]
+        + [("fig", f"flown_requirements_{law}") for law in flown] + [("fig", "flown_separation")])]
+    hdr_p, rows_p = _flown_pole_rows(flown, path)
+    out.append(("Closed-loop eigenvalues of the whole system", [
+        ("p", "At the operating points: the least-damped oscillatory mode of the whole closed loop, the "
+              "simultaneous (multiloop) disk margins at the plant input and output, and the unstable modes "
+              "with the altitude frozen (the margin model) and free (the slow altitude-density-thrust path "
+              "mode, which no loop acts on). The JSON has every eigenvalue of every slice."),
+        ("table", hdr_p, rows_p, 2)]))
+    return out
+
+
+def _attitude_sections(path: Any, results: Mapping[str, DesignResult], vehicle: Any,
+                       flown: Mapping[str, Any] | None) -> list[tuple[str, list[Any]]]:
+    """The report's sections of the attitude loop alone: requirements, definitions, margins
+    along the flight, pass/fail per slice, frequency diagrams, poles and gain schedules."""
+    laws = list(results)
     hdr, rows = _req_rows(path, results)
-    sections.append(("Requirements", [("p", "Every requirement applies at every slice and in every channel; "
-                                            "'worst' is the smallest value over the flight, 'where' its slice "
-                                            "and channel."), ("table", hdr, rows, 2)]))
+    sections: list[tuple[str, list[Any]]] = [
+        ("Requirements", [("p", "Every requirement applies at every slice and in every channel; "
+                                "'worst' is the smallest value over the flight, 'where' its slice "
+                                "and channel."), ("table", hdr, rows, 2)])]
     pre = "Attitude loop alone: " if flown else ""
     sections.append((pre + "the loop and the margin definitions", [("dl", _loop_text(results, vehicle))]))
     sections.append((pre + "margins versus flight time", [("fig", r.fname) for r in REQS]))
@@ -959,8 +987,12 @@ def _build_documents(path: Any, results: Mapping[str, DesignResult], vehicle: An
                                                     for k in ("bode", "nyquist", "nyquistfull")]))
     sections.append(("Closed-loop poles", [("fig", "poles")]))
     sections.append(("Gain schedules", [("fig", f"gains_{law}") for law in laws]))
+    return sections
 
-    # ---- HTML
+
+def _render_documents(title: str, sections: Sequence[tuple[str, list[Any]]],
+                      figs: Mapping[str, bytes]) -> tuple[str, str]:
+    """The report's ``sections`` as one self-contained HTML page and its Markdown twin."""
     hp = ["<!DOCTYPE html>", '<html lang="en"><head><meta charset="utf-8">',
           f"<title>{_h(title)}</title>", f"<style>{_CSS}</style></head><body>", f"<h1>{_h(title)}</h1>"]
     mp = [f"# {title}", ""]
@@ -969,36 +1001,42 @@ def _build_documents(path: Any, results: Mapping[str, DesignResult], vehicle: An
         hp.append(f'<h2 id="{_h(anchor)}">{_h(heading)}</h2>')
         mp += [f"## {heading}", ""]
         for b in blks:
-            kind = b[0]
-            if kind == "verdict":
-                ok = b[2]
-                hp.append(f'<div class="verdict {"ok" if ok else "fail"}">{_h(b[1])}</div>')
-                mp += [f"**{b[1]}**", ""]
-            elif kind == "p":
-                hp.append(f"<p>{_h(b[1])}</p>")
-                mp += [b[2] if len(b) > 2 else b[1], ""]
-            elif kind == "h3":
-                hp.append(f"<h3>{_h(b[1])}</h3>")
-                mp += [f"### {b[1]}", ""]
-            elif kind == "dl":
-                hp.append("<dl>" + "".join(f"<dt>{_h(k)}</dt><dd>{_h(v)}</dd>" for k, v in b[1]) + "</dl>")
-                mp += [f"- **{k}.** {v}" for k, v in b[1]] + [""]
-            elif kind == "table":
-                hp.append(_html_table(b[1], b[2], b[3]))
-                mp += [_md_table(b[1], b[2]), ""]
-            elif kind == "fig":
-                name = b[1]
-                if name not in figs:
-                    continue
-                cap = _caption(name)
-                data = base64.b64encode(figs[name]).decode("ascii")
-                hp.append(f'<figure><img alt="{_h(name)}" src="data:image/png;base64,{data}">'
-                          f"<figcaption>{_h(cap)}</figcaption></figure>")
-                mp += [f"![{name}]({name}.png)", "", f"*{cap}*", ""]
+            _render_block(b, figs, hp, mp)
     hp.append('<p class="small">Machine-readable twin: margin_report.json (same folder).</p>')
     hp.append("</body></html>")
     mp.append("Machine-readable twin: `margin_report.json` (same folder).")
     return "\n".join(hp) + "\n", "\n".join(mp) + "\n"
+
+
+def _render_block(b: Any, figs: Mapping[str, bytes], hp: list[str], mp: list[str]) -> None:
+    """Append one block of a section to the HTML lines ``hp`` and the Markdown lines ``mp``
+    (a figure missing from ``figs`` is left out)."""
+    kind = b[0]
+    if kind == "verdict":
+        ok = b[2]
+        hp.append(f'<div class="verdict {"ok" if ok else "fail"}">{_h(b[1])}</div>')
+        mp += [f"**{b[1]}**", ""]
+    elif kind == "p":
+        hp.append(f"<p>{_h(b[1])}</p>")
+        mp += [b[2] if len(b) > 2 else b[1], ""]
+    elif kind == "h3":
+        hp.append(f"<h3>{_h(b[1])}</h3>")
+        mp += [f"### {b[1]}", ""]
+    elif kind == "dl":
+        hp.append("<dl>" + "".join(f"<dt>{_h(k)}</dt><dd>{_h(v)}</dd>" for k, v in b[1]) + "</dl>")
+        mp += [f"- **{k}.** {v}" for k, v in b[1]] + [""]
+    elif kind == "table":
+        hp.append(_html_table(b[1], b[2], b[3]))
+        mp += [_md_table(b[1], b[2]), ""]
+    elif kind == "fig":
+        name = b[1]
+        if name not in figs:
+            return
+        cap = _caption(name)
+        data = base64.b64encode(figs[name]).decode("ascii")
+        hp.append(f'<figure><img alt="{_h(name)}" src="data:image/png;base64,{data}">'
+                  f"<figcaption>{_h(cap)}</figcaption></figure>")
+        mp += [f"![{name}]({name}.png)", "", f"*{cap}*", ""]
 
 
 # ----------------------------------------------------------------------------- entry point
@@ -1061,8 +1099,6 @@ def write_margin_report(out_dir: str | Path, path: Any, results: Mapping[str, De
         Paths (str) of ``"html"``, ``"md"``, ``"json"``, the folder ``"dir"`` and each
         figure ``"png:<name>"``.
     """
-    from .. import plots
-
     if vehicle is None:
         from ..config import load_vehicle
 
@@ -1077,99 +1113,14 @@ def write_margin_report(out_dir: str | Path, path: Any, results: Mapping[str, De
 
     # ---- refuse to overwrite before drawing or writing anything
     files = {"json": out / REPORT_FILES[0], "md": out / REPORT_FILES[1], "html": out / REPORT_FILES[2]}
-    flown = {k: flown[k] for k in laws if flown and flown.get(k) is not None} or None
-    pred: list[dict[str, Any]] = []
-    if confirmation is not None and flown:
-        from .flown import prediction_table
-
-        for fa in flown.values():
-            pred += prediction_table(fa, confirmation)
-    bending = {k: bending[k] for k in laws if bending and bending.get(k) is not None} or None
-    fig_names = flown_figure_names(list(flown) if flown else laws, bool(flown), bool(pred)) + figure_names(laws)
-    if bending:
-        fig_names += [f"bending_{kind}_{law}" for law in bending for kind in ("modes", "bode")]
+    flown, pred, bending, fig_names = _report_contents(laws, flown, confirmation, bending)
     pngs = {name: out / f"{name}.png" for name in fig_names}
     if not force:
-        for p in (*files.values(), *pngs.values()):
-            if p.exists():
-                raise ConfigError(f"{str(p)!r} exists; pass --force (force=True in Python) to overwrite the report")
+        _refuse_overwrite([*files.values(), *pngs.values()])
 
-    # ---- figures (drawn first, written last)
-    figures: dict[str, Any] = {}
-    if flown:
-        figures.update(_flown_figures(path, results, flown))
-        figures.update(_flown_requirement_figures(path, flown))
-    if pred:
-        figures["confirmation"] = _confirmation_figure(pred)
-    figures.update(_margin_figures(path, results))
-    figures.update(_frequency_figures(path, results))
-    figures["poles"] = _pole_figure(path, results)
-    figures.update(_gain_figures(path, results))
-    if bending:
-        figures.update(_bending_figures(bending))
-    png = {name: plots.figure_png_bytes(fig) for name, fig in figures.items()}
+    png = _draw_figures(path, results, flown, pred, bending)
     assert set(png) == set(pngs), (sorted(png), sorted(pngs))
-
-    # ---- JSON
-    notes: list[str] = []
-    for law, res in results.items():
-        notes += _coverage_notes(path, law, res)
-    path_hash = (path.meta or {}).get("config_hash")
-    cfg_hash = vehicle.config_hash()
-    if path_hash is not None and path_hash != cfg_hash:
-        notes.append(f"the linear path was made for vehicle config {path_hash}, the report's vehicle is {cfg_hash}")
-    first = results[laws[0]]
-    doc: dict[str, Any] = {
-        "kind": "launchctl.margin_report", "version": 1, "title": title,
-        "created_utc": _dt.datetime.now(_dt.UTC).strftime("%Y-%m-%dT%H:%M:%SZ"),
-        "config_hash": cfg_hash, "path_config_hash": path_hash, "vehicle": getattr(vehicle, "name", None),
-        "versions": _versions(),
-        "command": __import__("launchctl.provenance", fromlist=["command"]).command(),
-        "requirements": first.requirements.to_dict(),
-        "loop_config": {"delay_s": first.loop_config.delay_s, "pade_order": first.loop_config.pade_order},
-        "n_slices": len(path.slices), "channels": list(LOOPS),
-        "operating_points": [{"label": lab, **_where(path, i, "-")} for lab, i in operating_points(path)],
-        "verdict": {}, "all_pass": {}, "laws": {}, "notes": notes,
-        "figures": [f"{name}.png" for name in png],
-    }
-    for law, res in results.items():
-        v = verdict_text(path, res, law)
-        doc["verdict"][law] = v
-        doc["all_pass"][law] = res.all_pass
-        s = res.schedule
-        names, units = get_law(law).param_names, get_law(law).param_units
-        doc["laws"][law] = {
-            "verdict": v, "all_pass": res.all_pass,
-            "n_fail": sum(1 for ps in res.passes.values() if not all(ps.values())),
-            "requirements": res.requirements.to_dict(),
-            "loop_config": {"delay_s": res.loop_config.delay_s, "pade_order": res.loop_config.pade_order},
-            "requirement_table": requirement_table(path, res),
-            "worst_margins": worst_margins(path, res),
-            "failures": failures(path, res),
-            "rows": margin_rows(path, res),
-            "schedule": {"t_s": s.t_s, "params": dict(zip(names, units, strict=True)),
-                         "loops": {lp: {names[k]: s.gains[j, k] for k in range(4)} for j, lp in enumerate(LOOPS)}},
-        }
-    if flown:
-        doc["flown"] = {}
-        for law, fa in flown.items():
-            d = fa.to_dict()
-            nf = len(d["failures"])
-            d["verdict"] = (f"{LAW_NAMES[law]}, the loop that flies: "
-                            + ("every requirement met at every slice and break point" if fa.all_pass else
-                               f"requirements NOT met at {nf} slice/break-point pairs; worst lower gain margin "
-                               + ", ".join(f"{p} {d['worst'][p]['gain_margin_lower_dB']['value']:.2f} dB at "
-                                           f"{d['worst'][p]['gain_margin_lower_dB']['t_s']:.1f} s"
-                                           for p in FLOWN_NOZZLE_POINTS if p in d["worst"]
-                                           and d["worst"][p]["gain_margin_lower_dB"]["value"] is not None)))
-            doc["flown"][law] = d
-        doc["verdict_from"] = "flown"
-    if confirmation is not None:
-        doc["confirmation"] = confirmation.to_dict()
-        doc["confirmation_vs_prediction"] = pred
-    if bending:
-        doc["bending"] = {law: {k: v for k, v in pg.items() if k != "bode"} | {"bode_t_s": pg["bode"]["t_s"]}
-                          for law, pg in bending.items()}
+    doc = _report_doc(path, results, vehicle, title, list(png), flown, confirmation, pred, bending)
     text_json = json.dumps(_json_safe(doc), indent=1, allow_nan=False) + "\n"
     text_html, text_md = _build_documents(path, results, vehicle, title, png, doc, flown, pred)
 
@@ -1189,6 +1140,126 @@ def write_margin_report(out_dir: str | Path, path: Any, results: Mapping[str, De
     ret["dir"] = str(out)
     ret.update({f"png:{name}": str(p) for name, p in pngs.items()})
     return ret
+
+
+def _refuse_overwrite(paths: Sequence[Path]) -> None:
+    """ConfigError naming the first of the report's files ``paths`` that exists."""
+    for p in paths:
+        if p.exists():
+            raise ConfigError(f"{str(p)!r} exists; pass --force (force=True in Python) to overwrite the report")
+
+
+def _report_contents(laws: list[str], flown: Mapping[str, Any] | None, confirmation: Any,
+                     bending: Mapping[str, Any] | None) -> tuple[dict[str, Any] | None, list[dict[str, Any]],
+                                                                dict[str, Any] | None, list[str]]:
+    """What the margin report of ``laws`` shows: the flown analyses and bending pages of those
+    laws (None: none), the confirmation-versus-prediction rows and the figure names."""
+    flown = {k: flown[k] for k in laws if flown and flown.get(k) is not None} or None
+    pred: list[dict[str, Any]] = []
+    if confirmation is not None and flown:
+        from .flown import prediction_table
+
+        for fa in flown.values():
+            pred += prediction_table(fa, confirmation)
+    bending = {k: bending[k] for k in laws if bending and bending.get(k) is not None} or None
+    fig_names = flown_figure_names(list(flown) if flown else laws, bool(flown), bool(pred)) + figure_names(laws)
+    if bending:
+        fig_names += [f"bending_{kind}_{law}" for law in bending for kind in ("modes", "bode")]
+    return flown, pred, bending, fig_names
+
+
+def _draw_figures(path: Any, results: Mapping[str, DesignResult], flown: Mapping[str, Any] | None,
+                  pred: Sequence[Mapping[str, Any]], bending: Mapping[str, Any] | None) -> dict[str, bytes]:
+    """Every figure of the margin report, drawn and encoded as PNG, by name (in report order)."""
+    from .. import plots
+
+    figures: dict[str, Any] = {}
+    if flown:
+        figures.update(_flown_figures(path, results, flown))
+        figures.update(_flown_requirement_figures(path, flown))
+    if pred:
+        figures["confirmation"] = _confirmation_figure(pred)
+    figures.update(_margin_figures(path, results))
+    figures.update(_frequency_figures(path, results))
+    figures["poles"] = _pole_figure(path, results)
+    figures.update(_gain_figures(path, results))
+    if bending:
+        figures.update(_bending_figures(bending))
+    return {name: plots.figure_png_bytes(fig) for name, fig in figures.items()}
+
+
+def _report_doc(path: Any, results: Mapping[str, DesignResult], vehicle: Any, title: str, png_names: list[str],
+                flown: Mapping[str, Any] | None, confirmation: Any, pred: list[dict[str, Any]],
+                bending: Mapping[str, Any] | None) -> dict[str, Any]:
+    """The margin report's JSON document (before :func:`_json_safe`)."""
+    laws = list(results)
+    notes: list[str] = []
+    for law, res in results.items():
+        notes += _coverage_notes(path, law, res)
+    path_hash = (path.meta or {}).get("config_hash")
+    cfg_hash = vehicle.config_hash()
+    if path_hash is not None and path_hash != cfg_hash:
+        notes.append(f"the linear path was made for vehicle config {path_hash}, the report's vehicle is {cfg_hash}")
+    first = results[laws[0]]
+    doc: dict[str, Any] = {
+        "kind": "launchctl.margin_report", "version": 1, "title": title,
+        "created_utc": _dt.datetime.now(_dt.UTC).strftime("%Y-%m-%dT%H:%M:%SZ"),
+        "config_hash": cfg_hash, "path_config_hash": path_hash, "vehicle": getattr(vehicle, "name", None),
+        "versions": _versions(),
+        "command": __import__("launchctl.provenance", fromlist=["command"]).command(),
+        "requirements": first.requirements.to_dict(),
+        "loop_config": {"delay_s": first.loop_config.delay_s, "pade_order": first.loop_config.pade_order},
+        "n_slices": len(path.slices), "channels": list(LOOPS),
+        "operating_points": [{"label": lab, **_where(path, i, "-")} for lab, i in operating_points(path)],
+        "verdict": {}, "all_pass": {}, "laws": {}, "notes": notes,
+        "figures": [f"{name}.png" for name in png_names],
+    }
+    for law, res in results.items():
+        doc["laws"][law] = _law_doc(path, law, res)
+        doc["verdict"][law] = doc["laws"][law]["verdict"]
+        doc["all_pass"][law] = res.all_pass
+    if flown:
+        doc["flown"] = {law: _flown_doc(law, fa) for law, fa in flown.items()}
+        doc["verdict_from"] = "flown"
+    if confirmation is not None:
+        doc["confirmation"] = confirmation.to_dict()
+        doc["confirmation_vs_prediction"] = pred
+    if bending:
+        doc["bending"] = {law: {k: v for k, v in pg.items() if k != "bode"} | {"bode_t_s": pg["bode"]["t_s"]}
+                          for law, pg in bending.items()}
+    return doc
+
+
+def _law_doc(path: Any, law: str, res: DesignResult) -> dict[str, Any]:
+    """One law's part of the report's JSON (the attitude loop alone)."""
+    s = res.schedule
+    names, units = get_law(law).param_names, get_law(law).param_units
+    return {
+        "verdict": verdict_text(path, res, law), "all_pass": res.all_pass,
+        "n_fail": sum(1 for ps in res.passes.values() if not all(ps.values())),
+        "requirements": res.requirements.to_dict(),
+        "loop_config": {"delay_s": res.loop_config.delay_s, "pade_order": res.loop_config.pade_order},
+        "requirement_table": requirement_table(path, res),
+        "worst_margins": worst_margins(path, res),
+        "failures": failures(path, res),
+        "rows": margin_rows(path, res),
+        "schedule": {"t_s": s.t_s, "params": dict(zip(names, units, strict=True)),
+                     "loops": {lp: {names[k]: s.gains[j, k] for k in range(4)} for j, lp in enumerate(LOOPS)}},
+    }
+
+
+def _flown_doc(law: str, fa: Any) -> dict[str, Any]:
+    """One law's flown-loop analysis in the report's JSON, with its verdict."""
+    d = fa.to_dict()
+    nf = len(d["failures"])
+    d["verdict"] = (f"{LAW_NAMES[law]}, the loop that flies: "
+                    + ("every requirement met at every slice and break point" if fa.all_pass else
+                       f"requirements NOT met at {nf} slice/break-point pairs; worst lower gain margin "
+                       + ", ".join(f"{p} {d['worst'][p]['gain_margin_lower_dB']['value']:.2f} dB at "
+                                   f"{d['worst'][p]['gain_margin_lower_dB']['t_s']:.1f} s"
+                                   for p in FLOWN_NOZZLE_POINTS if p in d["worst"]
+                                   and d["worst"][p]["gain_margin_lower_dB"]["value"] is not None)))
+    return d
 
 
 # ------------------------------------------------------------------ slosh and bending (issue 17)

@@ -346,9 +346,20 @@ def _check_candidate(p2: Any, schedules: dict[str, Any], req: MarginRequirements
             if not rows[-1]["pass"] and not serial_all_laws:
                 break
         return rows
+    chunks = [order[i:i + CHECK_CHUNK] for i in range(0, len(order), CHECK_CHUNK)]
+    done = _check_chunks_parallel(pool, p2, schedules, req, cfg, ch, value, chunks, ratio_min, keep, tail, on_checked)
+    return [_law_row_from_chunks(done, law, len(chunks), ch, value, keep) for law in laws]
+
+
+def _check_chunks_parallel(pool: Any, p2: Any, schedules: dict[str, Any], req: MarginRequirements,
+                           cfg: FlownLoopConfig, ch: str, value: float, chunks: list[list[int]], ratio_min: float,
+                           keep: bool, tail: Callable[[], None] | None,
+                           on_checked: Callable[[int], None] | None) -> dict[tuple[int, str], dict[str, Any]]:
+    """The (chunk, law) jobs of :func:`_check_candidate` in parallel, up to the first failing
+    chunk: each finished job's row by (chunk index, law)."""
     from concurrent.futures import FIRST_COMPLETED, wait
 
-    chunks = [order[i:i + CHECK_CHUNK] for i in range(0, len(order), CHECK_CHUNK)]
+    laws = list(schedules)
     jobs = [(ci, law) for ci in range(len(chunks)) for law in laws]
     # one job per worker: a job already handed to a worker cannot be cancelled, and a
     # deeper queue makes a failing candidate wait for chunks it no longer needs
@@ -379,25 +390,29 @@ def _check_candidate(p2: Any, schedules: dict[str, Any], req: MarginRequirements
         for fut in [f for f, (ci, _) in running.items() if ci > stop]:
             if fut.cancel():
                 running.pop(fut)
-    rows = []
-    for law in laws:
-        row: dict[str, Any] = {"channel": ch, "gain": CHANNEL_GAIN.get(ch), "value": float(value), "law": law,
-                               "pass": True, "slices_checked": 0, "first_failure": None, "complete": True}
+    return done
+
+
+def _law_row_from_chunks(done: dict[tuple[int, str], dict[str, Any]], law: str, n_chunks: int, ch: str,
+                         value: float, keep: bool) -> dict[str, Any]:
+    """One law's row of :func:`_check_candidate` from its chunks' rows, in order, up to the
+    first failing or missing chunk (missing: ``"pass": None``, ``"complete": False``)."""
+    row: dict[str, Any] = {"channel": ch, "gain": CHANNEL_GAIN.get(ch), "value": float(value), "law": law,
+                           "pass": True, "slices_checked": 0, "first_failure": None, "complete": True}
+    if keep:
+        row["margins"] = {}
+    for ci in range(n_chunks):
+        r = done.get((ci, law))
+        if r is None:
+            row["pass"], row["complete"] = None, False
+            break
+        row["slices_checked"] += r["slices_checked"]
         if keep:
-            row["margins"] = {}
-        for ci in range(len(chunks)):
-            r = done.get((ci, law))
-            if r is None:
-                row["pass"], row["complete"] = None, False
-                break
-            row["slices_checked"] += r["slices_checked"]
-            if keep:
-                row["margins"].update(r["margins"])
-            if not r["pass"]:
-                row["pass"], row["first_failure"] = False, r["first_failure"]
-                break
-        rows.append(row)
-    return rows
+            row["margins"].update(r["margins"])
+        if not r["pass"]:
+            row["pass"], row["first_failure"] = False, r["first_failure"]
+            break
+    return row
 
 
 def _reusable(final_path: Any, p2: Any) -> bool:
@@ -816,187 +831,282 @@ def design_flight_control(vehicle: Any, path: Any, program: Any, *, req: MarginR
         names the candidate under test; it ends with a call with ``done == total``) and
         ``"final check"`` (the slices analysed, every law). The design does not depend on it.
     """
-    from ..linearize import relinearize_guidance
-
     req = req or MarginRequirements()
     rule = rule or GuidanceDesignRule()
     cfg = flown_config or FlownLoopConfig.from_vehicle(vehicle)
     lcfg = loop_config or LoopConfig()
-    if not path.slices:
-        raise ConfigError("the linear path has no slices")
-    if program.path_gain <= 0 or len(program.nominal_path_t_s) < 2:
-        raise ConfigError("the program has no nominal path table (path feedback): target it first (`lvctl target`)")
+    names = tuple(laws)
+    _check_design_inputs(path, program, names)
     timings: dict[str, float] = {}
     t0 = time.perf_counter()
-    bw = vehicle.nozzle.servo_bandwidth_radps
-    kmax = vehicle.nozzle.max_deflection_rad
-    names = tuple(laws)
-    if not names:
-        raise ConfigError("laws must name at least one control law")
-    for name in names:
-        get_law(name)  # an unknown law is a ConfigError naming the registered ones
     rules: dict[str, Any] = {"pid": pid_rule, "uir": uir_rule, **(law_rules or {})}
     # the progress of the attitude laws designed in the workers: a shared step counter
     counter = _step_counter() if progress is not None and workers > 1 else None
-    pool = _law_pool(workers, counter)
-    n_sl = len(path.slices)
-    att_phase = "attitude laws " + "+".join(get_law(n).title or n for n in names)
-    att_total = len(names) * n_sl
+    run = _DesignRun(vehicle, path, req, cfg, rule, _law_pool(workers, counter), progress)
     # the cross-range loop is the design's own: the steering frequency is searched with
     # the integral off and no schedule (whatever the given program holds), then the
     # schedule, then the integral on the scheduled loop
     prog = replace(program, crossrange_schedule_t_s=(), crossrange_schedule_omega_rad_s=(),
                    crossrange_integral_rad_per_m_s=0.0)
-    relinearized: dict[Any, Any] = {}
     try:
-        if progress is not None:
-            progress(att_phase, "slices", 0, att_total)
-        if pool is not None:
-            futs = {law: pool.submit(_design_law, law, path, req, lcfg, rules.get(law), bw, kmax) for law in names}
-            # while the workers design the attitude laws: the guidance search's first
-            # candidate (it does not depend on them), flown and relinearized here
-            first = replace(prog, **{CHANNEL_GAIN["y"]: max(float(x) for x in rule.crossrange_ladder_rad_s)})
-            relinearized[first] = relinearize_guidance(path, vehicle, first)
-            if progress is not None:
-                _watch_steps(list(futs.values()), counter,
-                             lambda k: progress(att_phase, "slices", min(k // 2, att_total), att_total))
-            attitude = {law: f.result() for law, f in futs.items()}
-        else:
-            attitude = {}
-            for j, law in enumerate(names):
-                steps = None
-                if progress is not None:
-                    def steps(done: int, total: int, base: int = 2 * j * n_sl) -> None:
-                        progress(att_phase, "slices", min((base + int(done)) // 2, att_total), att_total)
-                attitude[law] = _design_law(law, path, req, lcfg, rules.get(law), bw, kmax, progress=steps)
-        if progress is not None:
-            progress(att_phase, "slices", att_total, att_total)
+        attitude = _design_attitude(run, names, lcfg, rules, prog, counter)
         timings["attitude_laws"] = time.perf_counter() - t0
         schedules = {law: res.schedule for law, res in attitude.items()}
 
         t1 = time.perf_counter()
-        search: list[dict[str, Any]] = []
-        searches: list[tuple[str, tuple[float, ...], bool]] = [("y", rule.crossrange_ladder_rad_s, True),
-                                                               ("y_integral", rule.crossrange_integral_ladder, True)]
-        if getattr(program, "terminal_gain", 0.0) > 0:
-            searches.append(("terminal", rule.terminal_freeze_ladder_s, False))
-        searches.append(("x", rule.path_gain_ladder, True))
-        reuse = None  # the last search's passing candidate: (its path, margins per law)
-        on_checked = on_candidate = None
-        checks, note = [0], [""]  # slices checked so far, the candidate under test
-        if progress is not None:
-            def on_checked(k: int) -> None:
-                checks[0] += int(k)
-                progress("guidance search", "slice checks", checks[0], None, note[0])
-
-            def on_candidate(text: str) -> None:
-                note[0] = text
-                progress("guidance search", "slice checks", checks[0], None, text)
-        for k_s, (ch, ladder, largest_first) in enumerate(searches):
-            chosen = None
-            last = k_s == len(searches) - 1  # its passing candidate's margins serve the final check
-            for v in sorted(set(float(x) for x in ladder), reverse=largest_first):
-                tail = None
-                nxt_search = searches[k_s + 1] if k_s + 1 < len(searches) else None
-                if pool is not None and nxt_search is not None and nxt_search[0] in NEW_NOMINAL_SEARCHES:
-                    # should this candidate pass, the next search starts from it with a gain
-                    # that moves the nominal flight (flown again, 0.3 s): a free worker flies it
-                    n_ch, n_lad, n_first = nxt_search
-                    spec = replace(replace(prog, **{CHANNEL_GAIN[ch]: v}),
-                                   **{CHANNEL_GAIN[n_ch]: (max if n_first else min)(float(x) for x in n_lad)})
-
-                    def tail(spec: Any = spec) -> None:
-                        relinearized[spec] = pool.submit(_relinearize_job, path, vehicle, spec)
-                if on_candidate is not None:
-                    on_candidate(f"{CHANNEL_GAIN[ch]} {v:g}")
-                cand, rows, kept = _try_gain(path, vehicle, prog, ch, v, schedules, req, cfg, rule, pool, keep=last,
-                                             relinearized=relinearized, tail=tail, on_checked=on_checked)
-                if kept is not None:
-                    reuse = kept
-                search += rows
-                if cand is not None:
-                    chosen = cand
-                    break
-            if chosen is None:
-                # nothing on the ladder passes: keep the most conservative value (the final
-                # check fails and says where)
-                chosen = replace(prog, **{CHANNEL_GAIN[ch]: float(min(ladder) if largest_first else max(ladder))})
-            prog = chosen
-            if ch == "y" and rule.crossrange_schedule:
-                prog, rows = _schedule_crossrange(path, vehicle, prog, schedules, req, cfg, rule, pool,
-                                                  on_checked=on_checked, on_candidate=on_candidate)
-                search += rows
-        if progress is not None:  # the search's end: its last line, with its own time
-            progress("guidance search", "slice checks", checks[0], checks[0], note[0])
+        prog, search, reuse = _search_guidance(run, prog, getattr(program, "terminal_gain", 0.0) > 0, schedules)
         timings["guidance_gains"] = time.perf_counter() - t1
 
         t2 = time.perf_counter()
-        q = np.array([s.data["dynamic_pressure_Pa"] for s in path.slices], dtype=float)
-        high_q = [i for i in range(len(q)) if q[i] >= rule.load_relief_qbar_fraction * q.max()]
-        relief = []
-        best = None
-        # the load relief enters the linear loop only through the wind input, affinely in the
-        # fraction k: the response is (1 - k) H(0) + k H(1), two interconnects per slice
-        p0 = relinearize_guidance(path, vehicle, replace(prog, pitch_load_relief=0.0))
-        p1 = relinearize_guidance(path, vehicle, replace(prog, pitch_load_relief=1.0))
-        if pool is not None:
-            futs = {law: pool.submit(_relief_responses, p0, p1, law, sched, cfg, high_q)
-                    for law, sched in schedules.items()}
-            by_law = {law: f.result() for law, f in futs.items()}
-        else:
-            by_law = {law: _relief_responses(p0, p1, law, sched, cfg, high_q) for law, sched in schedules.items()}
-        resp = {(law, i): by_law[law][j] for law in schedules for j, i in enumerate(high_q)}
-        for k in sorted(set(float(x) for x in rule.load_relief_ladder)):
-            worst = 0.0
-            row: dict[str, Any] = {"pitch_load_relief": k, "qalpha_rms_Pa_deg": {}}
-            for law in schedules:
-                vals = []
-                for i in high_q:
-                    h0, h1 = resp[law, i]
-                    h = None if h0 is None or h1 is None else (1.0 - k) * h0 + k * h1
-                    vals.append(turbulence_qalpha_rms(h, p0.slices[i], sigma_mps=rule.turbulence_sigma_mps,
-                                                      length_m=rule.turbulence_length_m))
-                j = int(np.argmax(vals))
-                row["qalpha_rms_Pa_deg"][law] = {"max": math.degrees(vals[j]),
-                                                 "t_s": float(p0.slices[high_q[j]].data["t_s"])}
-                worst = max(worst, vals[j])
-            row["score_Pa_deg"] = math.degrees(worst)
-            relief.append(row)
-            if best is None or worst < best[0] - 1e-12:
-                best = (worst, k)
-        assert best is not None
-        prog = replace(prog, pitch_load_relief=best[1])
+        prog, relief = _choose_load_relief(run, prog, schedules)
         timings["load_relief"] = time.perf_counter() - t2
 
         t3 = time.perf_counter()
-        final_path = relinearize_guidance(path, vehicle, prog)
-        # the last search's passing candidate flies the same loops (the load relief chosen
-        # since enters only through the wind): its break points are not computed again
-        pre: dict[str, Any] = {law: None for law in schedules}
-        if reuse is not None and _reusable(final_path, reuse[0]):
-            pre = {law: reuse[1].get(law) for law in schedules}
-        n_reused = sum(len(m) for v in pre.values() if v for m in v.values())
-        on_slices = None
-        if progress is not None:
-            f_total = len(schedules) * len(final_path.slices)
-            f_done = [0]
-
-            def on_slices(k: int) -> None:
-                f_done[0] += int(k)
-                progress("final check", "slices", f_done[0], f_total)
-            progress("final check", "slices", 0, f_total)
-        if pool is not None:
-            flown = _final_check_parallel(pool, final_path, schedules, req, cfg, pre, on_slices=on_slices)
-        else:
-            flown = {law: _final_check(final_path, sched, req, cfg, pre[law],
-                                       on_slice=None if on_slices is None else (lambda: on_slices(1)))
-                     for law, sched in schedules.items()}
+        final_path, flown, n_reused = _final_phase(run, prog, schedules, reuse)
         timings["final_check"] = time.perf_counter() - t3
     finally:
-        if pool is not None:
-            pool.shutdown(wait=True, cancel_futures=True)
+        if run.pool is not None:
+            run.pool.shutdown(wait=True, cancel_futures=True)
     timings["total"] = time.perf_counter() - t0
     return FlightControlDesign(attitude, prog, final_path, flown, rule, search, relief, timings, n_reused)
+
+
+def _check_design_inputs(path: Any, program: Any, names: tuple[str, ...]) -> None:
+    """ConfigError for a path without slices, a program without a nominal path table, or no
+    (or an unknown) law in ``names`` (:func:`design_flight_control`)."""
+    if not path.slices:
+        raise ConfigError("the linear path has no slices")
+    if program.path_gain <= 0 or len(program.nominal_path_t_s) < 2:
+        raise ConfigError("the program has no nominal path table (path feedback): target it first (`lvctl target`)")
+    if not names:
+        raise ConfigError("laws must name at least one control law")
+    for name in names:
+        get_law(name)  # an unknown law is a ConfigError naming the registered ones
+
+
+@dataclass
+class _DesignRun:
+    """What the phases of :func:`design_flight_control` share: its inputs, the process pool
+    (None: serial), the progress, and the relinearized paths already computed or under way
+    (programs to paths or futures, :func:`_try_gain`)."""
+
+    vehicle: Any
+    path: Any
+    req: MarginRequirements
+    cfg: FlownLoopConfig
+    rule: GuidanceDesignRule
+    pool: Any
+    progress: Any
+    relinearized: dict[Any, Any] = field(default_factory=dict)
+
+
+def _design_attitude(run: _DesignRun, names: tuple[str, ...], lcfg: LoopConfig, rules: dict[str, Any], prog: Any,
+                     counter: Any) -> dict[str, DesignResult]:
+    """Phase 1 of :func:`design_flight_control`: the attitude laws ``names``, side by side in
+    the pool (which meanwhile relinearizes the guidance search's first candidate ``prog``)
+    or one after the other."""
+    from ..linearize import relinearize_guidance
+
+    path, progress, pool = run.path, run.progress, run.pool
+    bw = run.vehicle.nozzle.servo_bandwidth_radps
+    kmax = run.vehicle.nozzle.max_deflection_rad
+    n_sl = len(path.slices)
+    att_phase = "attitude laws " + "+".join(get_law(n).title or n for n in names)
+    att_total = len(names) * n_sl
+    if progress is not None:
+        progress(att_phase, "slices", 0, att_total)
+    if pool is not None:
+        futs = {law: pool.submit(_design_law, law, path, run.req, lcfg, rules.get(law), bw, kmax) for law in names}
+        # while the workers design the attitude laws: the guidance search's first
+        # candidate (it does not depend on them), flown and relinearized here
+        first = replace(prog, **{CHANNEL_GAIN["y"]: max(float(x) for x in run.rule.crossrange_ladder_rad_s)})
+        run.relinearized[first] = relinearize_guidance(path, run.vehicle, first)
+        if progress is not None:
+            _watch_steps(list(futs.values()), counter,
+                         lambda k: progress(att_phase, "slices", min(k // 2, att_total), att_total))
+        attitude = {law: f.result() for law, f in futs.items()}
+    else:
+        attitude = {}
+        for j, law in enumerate(names):
+            steps = None
+            if progress is not None:
+                def steps(done: int, total: int, base: int = 2 * j * n_sl) -> None:
+                    progress(att_phase, "slices", min((base + int(done)) // 2, att_total), att_total)
+            attitude[law] = _design_law(law, path, run.req, lcfg, rules.get(law), bw, kmax, progress=steps)
+    if progress is not None:
+        progress(att_phase, "slices", att_total, att_total)
+    return attitude
+
+
+def _search_guidance(run: _DesignRun, prog: Any, terminal: bool,
+                     schedules: dict[str, Any]) -> tuple[Any, list[dict[str, Any]], Any]:
+    """Phase 2 of :func:`design_flight_control`: each guidance gain in turn, by the rule's
+    ladders (``terminal``: the terminal guidance's freeze time too), and the cross-range
+    schedule. Returns the program, the search table and the last search's passing candidate
+    ``(its path, margins per law)`` (None: none passed)."""
+    rule, progress = run.rule, run.progress
+    search: list[dict[str, Any]] = []
+    searches: list[tuple[str, tuple[float, ...], bool]] = [("y", rule.crossrange_ladder_rad_s, True),
+                                                           ("y_integral", rule.crossrange_integral_ladder, True)]
+    if terminal:
+        searches.append(("terminal", rule.terminal_freeze_ladder_s, False))
+    searches.append(("x", rule.path_gain_ladder, True))
+    reuse = None  # the last search's passing candidate: (its path, margins per law)
+    on_checked = on_candidate = None
+    checks, note = [0], [""]  # slices checked so far, the candidate under test
+    if progress is not None:
+        def on_checked(k: int) -> None:
+            checks[0] += int(k)
+            progress("guidance search", "slice checks", checks[0], None, note[0])
+
+        def on_candidate(text: str) -> None:
+            note[0] = text
+            progress("guidance search", "slice checks", checks[0], None, text)
+    for k_s, (ch, ladder, largest_first) in enumerate(searches):
+        nxt_search = searches[k_s + 1] if k_s + 1 < len(searches) else None
+        # the last search's passing candidate's margins serve the final check
+        prog, kept = _search_ladder(run, prog, ch, ladder, largest_first, k_s == len(searches) - 1, nxt_search,
+                                    schedules, search, on_checked, on_candidate)
+        if kept is not None:
+            reuse = kept
+        if ch == "y" and rule.crossrange_schedule:
+            prog, rows = _schedule_crossrange(run.path, run.vehicle, prog, schedules, run.req, run.cfg, rule,
+                                              run.pool, on_checked=on_checked, on_candidate=on_candidate)
+            search += rows
+    if progress is not None:  # the search's end: its last line, with its own time
+        progress("guidance search", "slice checks", checks[0], checks[0], note[0])
+    return prog, search, reuse
+
+
+def _search_ladder(run: _DesignRun, prog: Any, ch: str, ladder: tuple[float, ...], largest_first: bool, last: bool,
+                   nxt_search: tuple[str, tuple[float, ...], bool] | None, schedules: dict[str, Any],
+                   search: list[dict[str, Any]], on_checked: Callable[[int], None] | None,
+                   on_candidate: Callable[[str], None] | None) -> tuple[Any, Any]:
+    """One search of :func:`_search_guidance`: the first value of ``ladder`` (in its order)
+    that passes, or the most conservative one (the final check then fails and says where).
+    Its rows are added to ``search``. Returns the program with that gain and, with ``last``,
+    the passing candidate ``(its path, margins per law)`` (or None)."""
+    kept_pass = None
+    for v in sorted(set(float(x) for x in ladder), reverse=largest_first):
+        tail = _speculative_tail(run, prog, ch, v, nxt_search)
+        if on_candidate is not None:
+            on_candidate(f"{CHANNEL_GAIN[ch]} {v:g}")
+        cand, rows, kept = _try_gain(run.path, run.vehicle, prog, ch, v, schedules, run.req, run.cfg, run.rule,
+                                     run.pool, keep=last, relinearized=run.relinearized, tail=tail,
+                                     on_checked=on_checked)
+        if kept is not None:
+            kept_pass = kept
+        search += rows
+        if cand is not None:
+            return cand, kept_pass
+    # nothing on the ladder passes: keep the most conservative value (the final
+    # check fails and says where)
+    return replace(prog, **{CHANNEL_GAIN[ch]: float(min(ladder) if largest_first else max(ladder))}), kept_pass
+
+
+def _speculative_tail(run: _DesignRun, prog: Any, ch: str, v: float,
+                      nxt_search: tuple[str, tuple[float, ...], bool] | None) -> Callable[[], None] | None:
+    """The ``tail`` of a candidate's parallel check (:func:`_check_candidate`): when the next
+    search starts from this candidate with a gain that moves the nominal flight, a free
+    worker relinearizes it (None: serial, or no such next search)."""
+    pool = run.pool
+    if pool is None or nxt_search is None or nxt_search[0] not in NEW_NOMINAL_SEARCHES:
+        return None
+    # should this candidate pass, the next search starts from it with a gain
+    # that moves the nominal flight (flown again, 0.3 s): a free worker flies it
+    n_ch, n_lad, n_first = nxt_search
+    spec = replace(replace(prog, **{CHANNEL_GAIN[ch]: v}),
+                   **{CHANNEL_GAIN[n_ch]: (max if n_first else min)(float(x) for x in n_lad)})
+
+    def tail(spec: Any = spec) -> None:
+        run.relinearized[spec] = pool.submit(_relinearize_job, run.path, run.vehicle, spec)
+
+    return tail
+
+
+def _choose_load_relief(run: _DesignRun, prog: Any, schedules: dict[str, Any]) -> tuple[Any, list[dict[str, Any]]]:
+    """Phase 3 of :func:`design_flight_control`: the pitch load relief of the rule's ladder
+    with the smallest turbulence score over the slices of high dynamic pressure. Returns
+    the program with it and the score of each candidate."""
+    from ..linearize import relinearize_guidance
+
+    path, rule, pool, cfg = run.path, run.rule, run.pool, run.cfg
+    q = np.array([s.data["dynamic_pressure_Pa"] for s in path.slices], dtype=float)
+    high_q = [i for i in range(len(q)) if q[i] >= rule.load_relief_qbar_fraction * q.max()]
+    relief = []
+    best = None
+    # the load relief enters the linear loop only through the wind input, affinely in the
+    # fraction k: the response is (1 - k) H(0) + k H(1), two interconnects per slice
+    p0 = relinearize_guidance(path, run.vehicle, replace(prog, pitch_load_relief=0.0))
+    p1 = relinearize_guidance(path, run.vehicle, replace(prog, pitch_load_relief=1.0))
+    if pool is not None:
+        futs = {law: pool.submit(_relief_responses, p0, p1, law, sched, cfg, high_q)
+                for law, sched in schedules.items()}
+        by_law = {law: f.result() for law, f in futs.items()}
+    else:
+        by_law = {law: _relief_responses(p0, p1, law, sched, cfg, high_q) for law, sched in schedules.items()}
+    resp = {(law, i): by_law[law][j] for law in schedules for j, i in enumerate(high_q)}
+    for k in sorted(set(float(x) for x in rule.load_relief_ladder)):
+        row, worst = _relief_score(k, resp, p0, list(schedules), high_q, rule)
+        relief.append(row)
+        if best is None or worst < best[0] - 1e-12:
+            best = (worst, k)
+    assert best is not None
+    return replace(prog, pitch_load_relief=best[1]), relief
+
+
+def _relief_score(k: float, resp: dict[tuple[str, int], tuple[Any, Any]], p0: Any, laws: list[str],
+                  high_q: list[int], rule: GuidanceDesignRule) -> tuple[dict[str, Any], float]:
+    """The turbulence score of the load relief ``k`` (:func:`_choose_load_relief`): its row of
+    the design's table and the largest RMS of ``q alpha`` over the laws and slices."""
+    worst = 0.0
+    row: dict[str, Any] = {"pitch_load_relief": k, "qalpha_rms_Pa_deg": {}}
+    for law in laws:
+        vals = []
+        for i in high_q:
+            h0, h1 = resp[law, i]
+            h = None if h0 is None or h1 is None else (1.0 - k) * h0 + k * h1
+            vals.append(turbulence_qalpha_rms(h, p0.slices[i], sigma_mps=rule.turbulence_sigma_mps,
+                                              length_m=rule.turbulence_length_m))
+        j = int(np.argmax(vals))
+        row["qalpha_rms_Pa_deg"][law] = {"max": math.degrees(vals[j]),
+                                         "t_s": float(p0.slices[high_q[j]].data["t_s"])}
+        worst = max(worst, vals[j])
+    row["score_Pa_deg"] = math.degrees(worst)
+    return row, worst
+
+
+def _final_phase(run: _DesignRun, prog: Any, schedules: dict[str, Any],
+                 reuse: Any) -> tuple[Any, dict[str, FlownAnalysis], int]:
+    """Phase 4 of :func:`design_flight_control`: the flown-loop check of every law at every
+    slice and break point of the designed program's path. Returns the path, the analyses
+    and the number of margins taken from the guidance search (``reuse``)."""
+    from ..linearize import relinearize_guidance
+
+    progress, pool = run.progress, run.pool
+    final_path = relinearize_guidance(run.path, run.vehicle, prog)
+    # the last search's passing candidate flies the same loops (the load relief chosen
+    # since enters only through the wind): its break points are not computed again
+    pre: dict[str, Any] = {law: None for law in schedules}
+    if reuse is not None and _reusable(final_path, reuse[0]):
+        pre = {law: reuse[1].get(law) for law in schedules}
+    n_reused = sum(len(m) for v in pre.values() if v for m in v.values())
+    on_slices = None
+    if progress is not None:
+        f_total = len(schedules) * len(final_path.slices)
+        f_done = [0]
+
+        def on_slices(k: int) -> None:
+            f_done[0] += int(k)
+            progress("final check", "slices", f_done[0], f_total)
+        progress("final check", "slices", 0, f_total)
+    if pool is not None:
+        flown = _final_check_parallel(pool, final_path, schedules, run.req, run.cfg, pre, on_slices=on_slices)
+    else:
+        flown = {law: _final_check(final_path, sched, run.req, run.cfg, pre[law],
+                                   on_slice=None if on_slices is None else (lambda: on_slices(1)))
+                 for law, sched in schedules.items()}
+    return final_path, flown, n_reused
 
 
 def save_design(design: FlightControlDesign, out: Any, *, vehicle: Any, command: str = "") -> None:
