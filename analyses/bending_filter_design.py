@@ -35,14 +35,14 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))  # the shared helpers beside this script
 import _common  # noqa: E402
 
-from launchctl.config import load_vehicle
-from launchctl.control import make_controller
 from launchctl.design import flown as F
 from launchctl.design.bending import check_bending_filters, design_bending_filters
-from launchctl.guidance import default_program
-from launchctl.linearize import LinearPath, linearize_path
-from launchctl.sim import simulate
-from launchctl.verify import default_schedule
+from launchctl.flight.control import make_controller
+from launchctl.flight.guidance import default_program
+from launchctl.flight.sim import simulate
+from launchctl.linear.linearize import LinearPath, linearize_path
+from launchctl.vehicle.config import load_vehicle
+from launchctl.verify.verification import default_schedule
 
 NAME = "bending_filter_design"
 LAWS = ("pid", "uir")
@@ -111,8 +111,8 @@ def run(out_dir: str | Path, *, small: bool = False, seed: int = 1, laws: tuple[
 
 
 def _figures(out: Path, curves: dict[str, Any], fp: Any, rp: Any, vf: Any, laws: tuple[str, ...]) -> list[Path]:
-    from launchctl import plots
-    from launchctl.bending_filter import BendingFilter
+    from launchctl.flight.bending_filter import BendingFilter
+    from launchctl.outputs import plots
 
     fig, axes = plots.new_figure(1, len(laws), figsize=(6.0 * len(laws), 4.2))
     for j, law in enumerate(laws):

@@ -22,8 +22,8 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))  # the shared helpers beside this script
 import _common  # noqa: E402
 
-from launchctl import plots
-from launchctl.sim import simulate
+from launchctl.flight.sim import simulate
+from launchctl.outputs import plots
 
 NAME = "fig04_mass_properties"
 SIGNALS = (("mass_kg", 1e-3, "t"), ("J_zz_kgm2", 1e-3, "10^3 kg m^2"),

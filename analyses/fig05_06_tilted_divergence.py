@@ -27,8 +27,8 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))  # the shared helpers beside this script
 import _common  # noqa: E402
 
-from launchctl import plots
-from launchctl.sim import SimResult, simulate
+from launchctl.flight.sim import SimResult, simulate
+from launchctl.outputs import plots
 
 NAME = "fig05_06_tilted_divergence"
 MAIN_PHI0_DEG = 1.0

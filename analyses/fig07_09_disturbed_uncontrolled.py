@@ -27,9 +27,9 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))  # the shared helpers beside this script
 import _common  # noqa: E402
 
-from launchctl import plots
-from launchctl.metrics import flight_metrics
-from launchctl.sim import SimResult, simulate
+from launchctl.flight.metrics import flight_metrics
+from launchctl.flight.sim import SimResult, simulate
+from launchctl.outputs import plots
 
 NAME = "fig07_09_disturbed_uncontrolled"
 EXTRA_SEEDS = 3

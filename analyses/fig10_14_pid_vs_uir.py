@@ -12,7 +12,7 @@ ends slightly better than the UIR (Fig. 12); lift stays small (under 5 kN) and t
 angle of attack is only large where the air is too thin to matter (Fig. 14).
 Where we differ from the paper, on purpose: its gravity turn missed its own burnout
 requirement (about 25 km low, 250 m/s slow); our targeted pitch program meets its
-:class:`~launchctl.guidance.BurnoutTarget` (altitude and flight-path angle) even with
+:class:`~launchctl.flight.guidance.BurnoutTarget` (altitude and flight-path angle) even with
 the disturbances on (Fig. 13).
 
 Both flights use the same seed, so they see the same noise draw; the full run (not
@@ -34,12 +34,12 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))  # the shared helpers beside this script
 import _common  # noqa: E402
 
-from launchctl import plots
-from launchctl.config import load_vehicle
-from launchctl.control import make_controller
-from launchctl.guidance import BurnoutTarget, default_gains, default_program
-from launchctl.metrics import error_index_history, flight_metrics
-from launchctl.sim import SimResult, simulate
+from launchctl.flight.control import make_controller
+from launchctl.flight.guidance import BurnoutTarget, default_gains, default_program
+from launchctl.flight.metrics import error_index_history, flight_metrics
+from launchctl.flight.sim import SimResult, simulate
+from launchctl.outputs import plots
+from launchctl.vehicle.config import load_vehicle
 
 NAME = "fig10_14_pid_vs_uir"
 LAWS = ("pid", "uir")

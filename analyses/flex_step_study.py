@@ -27,8 +27,8 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))  # the shared helpers beside this script
 import _common  # noqa: E402
 
-from launchctl.config import load_vehicle
-from launchctl.sim import simulate
+from launchctl.flight.sim import simulate
+from launchctl.vehicle.config import load_vehicle
 
 NAME = "flex_step_study"
 SIGNALS = ("eta_x1", "eta_y1", "eta_x2", "eta_x3", "slosh_ox_x", "slosh_fu_y", "theta_rad", "phi_rad")
@@ -53,7 +53,7 @@ def run(out_dir: str | Path, *, small: bool = False, seed: int = 3) -> dict[str,
         r = runs[h]
         errors[f"{h:g}"] = {nm: float(np.max(np.abs(r[nm] - ref[nm])) / max(float(np.max(np.abs(ref[nm]))), 1e-300))
                             for nm in SIGNALS}
-    from launchctl import plots
+    from launchctl.outputs import plots
 
     fig = plots.plot_step_study(errors, title=f"Step study, slosh and bending on "
                                 f"(against {steps[-1]:g} s, {until:g} s of flight)")

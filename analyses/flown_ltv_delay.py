@@ -39,11 +39,11 @@ from scipy.linalg import expm
 sys.path.insert(0, str(Path(__file__).resolve().parent))  # the shared helpers beside this script
 import _common  # noqa: E402
 
-from launchctl.config import load_vehicle  # noqa: E402
-from launchctl.control import load_gains  # noqa: E402
 from launchctl.design import flown as F  # noqa: E402
 from launchctl.design.confirm import growth_rate  # noqa: E402
-from launchctl.linearize import linearize_path  # noqa: E402
+from launchctl.flight.control import load_gains  # noqa: E402
+from launchctl.linear.linearize import linearize_path  # noqa: E402
+from launchctl.vehicle.config import load_vehicle  # noqa: E402
 
 #: The design the margins issue diagnosed (its schedules and pitch program).
 ISSUE = Path(__file__).resolve().parents[1] / "tests" / "data" / "margins_issue"
@@ -79,7 +79,7 @@ def run(out_dir: str | Path, *, small: bool = False, seed: int = 0, t_s: float =
     out.mkdir(parents=True, exist_ok=True)
     step_s = 1.0 if small else 0.5
     veh = load_vehicle()
-    from launchctl.guidance import GravityTurn
+    from launchctl.flight.guidance import GravityTurn
 
     sched = load_gains(gains_file if gains_file is not None else ISSUE / f"gains_{law}.json")
     prog = GravityTurn.load(program_file if program_file is not None else ISSUE / "pitch_program.json")

@@ -6,11 +6,11 @@ with the loop gain cut by 6 dB, raised by 6 dB, or with 100 ms of extra delay, i
 tilt channel (loops x and y), for both laws (PID and UIR).*
 
 This script flies exactly that. Each flight is a verification flight
-(:func:`launchctl.verify.verify_run`): the targeted gravity turn to burnout, every
+(:func:`launchctl.verify.verification.verify_run`): the targeted gravity turn to burnout, every
 disturbance on (``disturbances="all"``), the sensed flight computer (gyros, attitude
 sensor, Kalman filter: ``feedback="estimated"``), the shipped gain schedules and pitch
 program unless others are given, sensor/disturbance seed ``seed``. On top of it a
-:class:`launchctl.sim.LoopInsertion` changes **one** channel at its nozzle-command break
+:class:`launchctl.flight.sim.LoopInsertion` changes **one** channel at its nozzle-command break
 point (the one :mod:`launchctl.design.confirm` uses; loop x: ``xi_cmd``, loop y:
 ``zeta_cmd``, loop z: ``zeta_diff``):
 
@@ -32,11 +32,11 @@ is available for comparison.
 
 Recorded per flight (one row): the status, the max and RMS attitude error per Euler
 angle (reference minus true, deg) **after the pitch-over transient** -- the window the
-verification requirements use (:func:`launchctl.metrics.closed_loop_metrics`: from the
+verification requirements use (:func:`launchctl.flight.metrics.closed_loop_metrics`: from the
 program's ``transient_end_s`` = kick + pitch-over + blend, 55 s on the built-in
 program) --, the max alpha while q > 1 kPa, the largest nozzle angle as a fraction of
 the nozzle limit, the burnout altitude and flight-path-angle errors against the
-:class:`~launchctl.guidance.BurnoutTarget` (None if the flight stopped early), and
+:class:`~launchctl.flight.guidance.BurnoutTarget` (None if the flight stopped early), and
 ``pass``: status ``done`` (reached burnout; not ``lost_control``, ``tumbling``, ...)
 and every max attitude error < 1 deg. The nominal flight (no insertion) of each law is
 flown too, as a reference row (case ``nominal``, channel None), and checked the same
@@ -61,14 +61,14 @@ from dataclasses import dataclass, field
 from functools import partial
 from typing import Any
 
-from launchctl.config import Vehicle, load_vehicle
-from launchctl.control import GainSchedule
 from launchctl.design.confirm import CHANNELS, LAWS, _check_gain_delay, _worker_init
 from launchctl.errors import ConfigError
-from launchctl.guidance import BurnoutTarget, GravityTurn, default_program
+from launchctl.flight.control import GainSchedule
+from launchctl.flight.guidance import BurnoutTarget, GravityTurn, default_program
+from launchctl.flight.sim import LoopInsertion
 from launchctl.io import atomic_write_text, json_safe
-from launchctl.sim import LoopInsertion
-from launchctl.verify import VerificationRun, default_schedule, verify_run
+from launchctl.vehicle.config import Vehicle, load_vehicle
+from launchctl.verify.verification import VerificationRun, default_schedule, verify_run
 
 NAME = "margin_floor_flights"
 
@@ -137,7 +137,7 @@ def _t_on(insertion_from: str, program: GravityTurn) -> float:
 
 
 def make_insertion(channel: str, gain: float = 1.0, delay_s: float = 0.0, t_on_s: float = 0.0) -> LoopInsertion:
-    """A :class:`~launchctl.sim.LoopInsertion` of one channel (the others untouched).
+    """A :class:`~launchctl.flight.sim.LoopInsertion` of one channel (the others untouched).
 
     Parameters
     ----------

@@ -1,7 +1,7 @@
 """Bending and slosh frequencies along the nominal flight (issue 17).
 
-The built-in vehicle's bending modes (:func:`launchctl.structure.bending_along_flight`) and
-slosh pendulums (:func:`launchctl.structure.structural_table`) along the gravity turn
+The built-in vehicle's bending modes (:func:`launchctl.vehicle.structure.bending_along_flight`) and
+slosh pendulums (:func:`launchctl.vehicle.structure.structural_table`) along the gravity turn
 flown by the shipped PID schedule: the slosh frequency is ``sqrt(f_ax / L)`` with the
 flight's axial specific force ``f_ax`` (``accel_z_B``). Prints the table of
 ``docs/flex.md`` and draws ``structure_along_flight.png`` (frequencies against time, with
@@ -20,12 +20,12 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))  # the shared helpers beside this script
 import _common  # noqa: E402
 
-from launchctl.config import load_vehicle
-from launchctl.control import make_controller
-from launchctl.guidance import default_program
-from launchctl.sim import simulate
-from launchctl.structure import bending_along_flight, structural_table
-from launchctl.verify import default_schedule
+from launchctl.flight.control import make_controller
+from launchctl.flight.guidance import default_program
+from launchctl.flight.sim import simulate
+from launchctl.vehicle.config import load_vehicle
+from launchctl.vehicle.structure import bending_along_flight, structural_table
+from launchctl.verify.verification import default_schedule
 
 NAME = "structure_along_flight"
 TIMES_S = (0.0, 30.0, 60.0, 82.8, 86.3, 120.0, 180.0, 235.0)
@@ -52,7 +52,7 @@ def run(out_dir: str | Path, *, small: bool = False, seed: int = 0) -> dict[str,
                      "slope_imu_mode1": float(bt["slope_imu"][i, 0]), "f_axial_mps2": fa,
                      "slosh_mass_kg": m_k, "slosh_length_m": l_k,
                      "slosh_omega_rad_s": [math.sqrt(fa / v) for v in l_k]})
-    from launchctl import plots
+    from launchctl.outputs import plots
 
     fig, axes = plots.new_figure(1, 1, figsize=(7.5, 4.4))
     ax = axes[0, 0]

@@ -1,17 +1,17 @@
 """Closed-loop terminal guidance on a small dispersed sample: burnout within 1 km / 0.2 deg?
 
 Draws ``n`` dispersed vehicles from the vehicle file's ``[dispersions]`` table exactly as a
-Monte Carlo campaign does (``launchctl.montecarlo.run_one``: per-run ``SeedSequence``
-children for the draw and the noise seed, :func:`launchctl.dispersions.draw` /
-:func:`~launchctl.dispersions.apply`, initial attitude and rate offsets, every disturbance
+Monte Carlo campaign does (``launchctl.verify.montecarlo.run_one``: per-run ``SeedSequence``
+children for the draw and the noise seed, :func:`launchctl.vehicle.dispersions.draw` /
+:func:`~launchctl.vehicle.dispersions.apply`, initial attitude and rate offsets, every disturbance
 on) and flies each twice with the same draw and noise: the shipped pitch program with the
 terminal guidance off, and the same program with it on
-(:meth:`launchctl.guidance.GravityTurn.with_terminal_guidance` on the nominal vehicle).
+(:meth:`launchctl.flight.guidance.GravityTurn.with_terminal_guidance` on the nominal vehicle).
 The attitude loops fly on truth feedback (``feedback="truth"``, for speed; the estimator
 does not enter the guidance). Reports, per setting, the fraction of runs whose burnout is
 within ``altitude_tol_m`` and ``fpa_tol_deg`` of the target, the error statistics, and the
 fraction passing the dispersed verification requirements
-(:meth:`launchctl.verify.VerificationRequirements.dispersed`).
+(:meth:`launchctl.verify.verification.VerificationRequirements.dispersed`).
 
 ``python analyses/terminal_guidance_sample.py --n 100`` (about 1 s per run and setting).
 """
@@ -31,11 +31,11 @@ import numpy as np
 def run(n: int = 100, seed: int = 2026, law: str = "pid", altitude_tol_m: float = 1000.0,
         fpa_tol_deg: float = 0.2, verbose: bool = False) -> dict[str, Any]:
     """Fly ``n`` dispersed runs with the terminal guidance off and on; return the statistics."""
-    from launchctl.config import load_vehicle
-    from launchctl.dispersions import apply, draw
-    from launchctl.guidance import BurnoutTarget, default_program
-    from launchctl.montecarlo import run_seed_children
-    from launchctl.verify import VerificationRequirements, default_schedule, verify_run
+    from launchctl.flight.guidance import BurnoutTarget, default_program
+    from launchctl.vehicle.config import load_vehicle
+    from launchctl.vehicle.dispersions import apply, draw
+    from launchctl.verify.montecarlo import run_seed_children
+    from launchctl.verify.verification import VerificationRequirements, default_schedule, verify_run
 
     veh = load_vehicle()
     tgt = BurnoutTarget()

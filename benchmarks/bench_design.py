@@ -46,10 +46,10 @@ for _p in (str(BENCH_DIR.parent), str(BENCH_DIR)):
 
 from bench_sim import best_of, one_core  # noqa: E402
 
-from launchctl.config import load_vehicle  # noqa: E402
-from launchctl.design.report import write_margin_report  # noqa: E402
 from launchctl.design.synthesis import analyse, design_pid, design_uir, worst_margins  # noqa: E402
-from launchctl.linearize import linearize_path  # noqa: E402
+from launchctl.linear.linearize import linearize_path  # noqa: E402
+from launchctl.outputs.margin_report import write_margin_report  # noqa: E402
+from launchctl.vehicle.config import load_vehicle  # noqa: E402
 
 TARGETS = {"design_margins_s_max": 10.0, "report_s_max": 30.0, "joint_design_s_max": 10.0}
 
@@ -145,7 +145,7 @@ def bench_report(repeats: int = 3) -> dict[str, Any]:
 def bench_joint_design(repeats: int = 2) -> dict[str, Any]:
     """``design_flight_control`` on the shipped program's path, 2 workers and 1."""
     from launchctl.design.system import design_flight_control
-    from launchctl.guidance import default_program
+    from launchctl.flight.guidance import default_program
 
     veh = load_vehicle()
     prog = default_program()

@@ -12,11 +12,12 @@ from typing import Any
 
 from bench_sim import best_of, one_core
 
-from launchctl.config import load_vehicle
-from launchctl.control import make_controller
-from launchctl.guidance import default_program
-from launchctl.sim import simulate
-from launchctl.verify import default_schedule, verify_run
+from launchctl.flight.control import make_controller
+from launchctl.flight.guidance import default_program
+from launchctl.flight.sim import simulate
+from launchctl.outputs.rerun_log import record_verification
+from launchctl.vehicle.config import load_vehicle
+from launchctl.verify.verification import default_schedule
 
 
 def bench_closed_loop(repeats: int = 5) -> dict[str, Any]:
@@ -44,7 +45,7 @@ def bench_verification(repeats: int = 3) -> dict[str, Any]:
             walls = []
             for k in range(repeats + 1):
                 t0 = time.perf_counter()
-                run = verify_run(law, seed=1, rrd=Path(d) / f"v{k}.rrd")
+                run = record_verification(Path(d) / f"v{k}.rrd", law, seed=1)
                 walls.append(time.perf_counter() - t0)
             walls = walls[1:]  # the first is the warm-up
             out[law] = {"wall_s": min(walls), "wall_s_all": walls, "all_pass": run.all_pass,

@@ -42,11 +42,11 @@ for _p in (str(BENCH_DIR.parent), str(BENCH_DIR)):
 
 from bench_sim import best_of, one_core  # noqa: E402
 
-from launchctl.config import load_vehicle  # noqa: E402
-from launchctl.control import load_gains  # noqa: E402
 from launchctl.design.flown import FlownLoopConfig, analyse_flown  # noqa: E402
-from launchctl.guidance import default_program  # noqa: E402
-from launchctl.linearize import linearize_path  # noqa: E402
+from launchctl.flight.control import load_gains  # noqa: E402
+from launchctl.flight.guidance import default_program  # noqa: E402
+from launchctl.linear.linearize import linearize_path  # noqa: E402
+from launchctl.vehicle.config import load_vehicle  # noqa: E402
 
 DATA = BENCH_DIR.parent / "launchctl" / "data"
 TARGETS = {"flown_margins_s_max": 5.0, "confirmation_s_max": 60.0}

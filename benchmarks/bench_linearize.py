@@ -8,9 +8,9 @@ Benchmarks
 ----------
 bench_linearize
     Trim and linearize 50 slices of the nominal gravity turn (the default slice times
-    of :func:`launchctl.linearize.default_times` without the last, 10 ms before the
+    of :func:`launchctl.linear.linearize.default_times` without the last, 10 ms before the
     burnout slice), given the nominal flight; the nominal closed-loop flight itself
-    (:func:`launchctl.guidance.fly_nominal`), which ``linearize_path`` runs first, is
+    (:func:`launchctl.flight.guidance.fly_nominal`), which ``linearize_path`` runs first, is
     timed separately.
 """
 
@@ -37,9 +37,9 @@ for _p in (str(REPO), str(BENCH_DIR)):
 
 from bench_sim import best_of, one_core  # noqa: E402
 
-from launchctl.config import load_vehicle  # noqa: E402
-from launchctl.guidance import default_program, fly_nominal  # noqa: E402
-from launchctl.linearize import default_times, linearize_at  # noqa: E402
+from launchctl.flight.guidance import default_program, fly_nominal  # noqa: E402
+from launchctl.linear.linearize import default_times, linearize_at  # noqa: E402
+from launchctl.vehicle.config import load_vehicle  # noqa: E402
 
 N_SLICES = 50
 TARGET_WALL_S_MAX = 1.0

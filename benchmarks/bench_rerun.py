@@ -3,7 +3,7 @@
 Benchmarks
 ----------
 bench_rerun
-    :func:`launchctl.rerun_log.write_rrd` for the 240 s closed-loop flight (PID, default
+    :func:`launchctl.outputs.rerun_log.write_rrd` for the 240 s closed-loop flight (PID, default
     pitch program, every disturbance on, 100 Hz output: 24,002 samples), best of 3 after
     a warm-up write (which also imports rerun), plus the read-back time and the import
     time of rerun in a fresh process.
@@ -35,9 +35,9 @@ TARGETS = {"write_s_max": 1.0, "file_mb_max": 20.0}
 
 
 def _closed_loop_run() -> Any:
-    from launchctl.control import make_controller
-    from launchctl.guidance import default_gains, default_program
-    from launchctl.sim import simulate
+    from launchctl.flight.control import make_controller
+    from launchctl.flight.guidance import default_gains, default_program
+    from launchctl.flight.sim import simulate
 
     return simulate(controller=make_controller("pid", default_gains(law="pid"), 0.14),
                     guidance=default_program(), disturbances="all", seed=1)
@@ -56,7 +56,7 @@ def _import_time_s(repeats: int = 3) -> float:
 
 def bench_rerun(repeats: int = 3) -> dict[str, Any]:
     """``write_rrd`` of the 240 s closed-loop flight: wall time (best of ``repeats``) and size."""
-    from launchctl import rerun_log
+    from launchctl.outputs import rerun_log
 
     r = _closed_loop_run()
     with tempfile.TemporaryDirectory(prefix="bench-rerun-") as tmp:

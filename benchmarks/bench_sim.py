@@ -12,7 +12,7 @@ bench_open_loop
     The 240 s vertical flight to burnout, undisturbed and with every disturbance on.
 bench_vs_nlsys
     The same equations through python-control (``ct.input_output_response`` on
-    :func:`launchctl.pcontrol.plant_nlsys`) vs :func:`launchctl.sim.simulate`.
+    :func:`launchctl.linear.pcontrol.plant_nlsys`) vs :func:`launchctl.flight.sim.simulate`.
 bench_vs_jsbsim
     JSBSim's J246 launcher (``benchmarks/peer_jsbsim.py``) vs our 240 s flight.
 bench_cli
@@ -46,8 +46,8 @@ REPO = Path(__file__).resolve().parent.parent
 if str(REPO) not in sys.path:
     sys.path.insert(0, str(REPO))
 
-from launchctl.config import load_vehicle  # noqa: E402
-from launchctl.sim import initial_state, simulate  # noqa: E402
+from launchctl.flight.sim import initial_state, simulate  # noqa: E402
+from launchctl.vehicle.config import load_vehicle  # noqa: E402
 
 FLIGHT_S = 240.0  # the comparison horizon (burnout is at 240.0015 s)
 
@@ -147,7 +147,7 @@ def bench_vs_nlsys(repeats: int = 3) -> dict[str, Any]:
     """
     import control as ct
 
-    from launchctl.pcontrol import plant_nlsys
+    from launchctl.linear.pcontrol import plant_nlsys
 
     veh = load_vehicle()
     plant = plant_nlsys(veh, disturbances=False)
@@ -318,7 +318,7 @@ def bench_cli(repeats: int = 3) -> dict[str, Any]:
             shutil.rmtree(cold_dir, ignore_errors=True)
     # the import cost alone (python + launchctl modules, no simulation)
     with one_core():
-        imp = [_run_cli([sys.executable, "-c", "import json, launchctl.sim, launchctl.metrics;"
+        imp = [_run_cli([sys.executable, "-c", "import json, launchctl.flight.sim, launchctl.flight.metrics;"
                          "print('{}')"], env)[0] for _ in range(repeats)]
     warm = min(walls)
     return {

@@ -10,7 +10,7 @@ bench_flex_flight
     vehicle's ``flex.step_s`` (0.0025 s) and at 0.005 s; and the rigid flight beside it.
     Target: 0.15 s.
 bench_bending_model
-    The vehicle's bending modes along the whole flight (:func:`launchctl.structure.
+    The vehicle's bending modes along the whole flight (:func:`launchctl.vehicle.structure.
     bending_along_flight`, 121 times of the table, 40 elements). Target: 1 s.
 """
 
@@ -20,12 +20,12 @@ from typing import Any
 
 from bench_sim import best_of, one_core
 
-from launchctl.config import load_vehicle
-from launchctl.control import make_controller
-from launchctl.guidance import default_program
-from launchctl.sim import simulate
-from launchctl.structure import bending_along_flight
-from launchctl.verify import default_schedule
+from launchctl.flight.control import make_controller
+from launchctl.flight.guidance import default_program
+from launchctl.flight.sim import simulate
+from launchctl.vehicle.config import load_vehicle
+from launchctl.vehicle.structure import bending_along_flight
+from launchctl.verify.verification import default_schedule
 
 
 def bench_flex_flight(repeats: int = 5) -> dict[str, Any]:

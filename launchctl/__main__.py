@@ -1,5 +1,5 @@
 """``python -m launchctl`` runs the ``lvctl`` command line."""
 
-from .cli import main
+from launchctl.apps.cli import main
 
 raise SystemExit(main())

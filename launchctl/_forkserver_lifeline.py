@@ -18,6 +18,6 @@ def _in_fork_server() -> bool:
 
 
 if _in_fork_server():
-    from .lifeline import arm_parent_death_signal
+    from launchctl.lifeline import arm_parent_death_signal
 
     arm_parent_death_signal(signal.SIGTERM)

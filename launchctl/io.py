@@ -15,7 +15,7 @@ from collections.abc import Callable, Collection, Mapping
 from pathlib import Path
 from typing import Any, cast
 
-from .errors import ConfigError
+from launchctl.errors import ConfigError
 
 
 def json_walk(obj: Any, leaf: Callable[[Any], Any], *, mappings: type | tuple[type, ...] = dict,

@@ -16,7 +16,7 @@ def versions() -> dict[str, str]:
     """
     from importlib import metadata
 
-    from . import __version__
+    from launchctl import __version__
 
     out = {"launchctl": __version__, "python": platform.python_version()}
     for name in ("numpy", "scipy", "numba", "control", "filterpy"):
@@ -27,7 +27,7 @@ def versions() -> dict[str, str]:
     return out
 
 
-COMMAND: list[str] = []  # the lvctl command line being run (set by launchctl.cli.main)
+COMMAND: list[str] = []  # the lvctl command line being run (set by launchctl.apps.cli.main)
 
 
 def command() -> str | None:

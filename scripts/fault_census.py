@@ -76,9 +76,9 @@ def _snapshot(root: Path, names: tuple[str, ...]) -> dict[str, bytes | None]:
 # ----------------------------------------------------------------------------- preparations
 def _campaign(d: Path, n: int = 2) -> None:
     """A finished 2-run campaign with its inputs in files (the built-in ones)."""
-    from launchctl.control import save_gains
-    from launchctl.guidance import default_program
-    from launchctl.verify import default_schedule
+    from launchctl.flight.control import save_gains
+    from launchctl.flight.guidance import default_program
+    from launchctl.verify.verification import default_schedule
 
     save_gains(default_schedule("pid"), d / "gains.json")
     save_gains(default_schedule("uir"), d / "gains_uir.json")
@@ -120,8 +120,8 @@ def _corrupt_page(d: Path) -> None:
 
 
 def _gains(d: Path) -> None:
-    from launchctl.control import save_gains
-    from launchctl.verify import default_schedule
+    from launchctl.flight.control import save_gains
+    from launchctl.verify.verification import default_schedule
 
     save_gains(default_schedule("pid"), d / "gains.json")
 
@@ -134,7 +134,7 @@ def _linear_path(edit: Callable[[dict[str, Any]], None]) -> Callable[[Path], Non
 
         import numpy as np
 
-        from launchctl.linearize import linearize_path
+        from launchctl.linear.linearize import linearize_path
 
         linearize_path(times=[60.0]).save(d / "good.npz")
         with np.load(d / "good.npz", allow_pickle=False) as z:

@@ -1,7 +1,7 @@
 """Regenerate the shipped design data, in dependency order (no cycle):
 
 1. the pitch program: targeting flown with the hand-tuned default gains
-   (``launchctl.guidance.default_gains``), then the closed-loop terminal guidance switched on
+   (``launchctl.flight.guidance.default_gains``), then the closed-loop terminal guidance switched on
    with the flight computer's nominal constants (``GravityTurn.with_terminal_guidance``);
 2. the linear path of that program's nominal flight (flown with the same hand gains);
 3. the PID and UIR schedules and the guidance gains designed together on it
@@ -22,10 +22,10 @@ import json
 import tempfile
 from pathlib import Path
 
-from launchctl.config import load_vehicle
 from launchctl.design.system import design_to_fixed_point, save_design
-from launchctl.guidance import BurnoutTarget, burnout_state, fly_nominal, target_gravity_turn
+from launchctl.flight.guidance import BurnoutTarget, burnout_state, fly_nominal, target_gravity_turn
 from launchctl.io import atomic_write_text
+from launchctl.vehicle.config import load_vehicle
 
 DATA = Path(__file__).resolve().parents[1] / "launchctl" / "data"
 COMMAND = "python scripts/regenerate_defaults.py"
@@ -53,7 +53,7 @@ def main() -> None:
         doc.update({"target": {"altitude_m": tgt.altitude_m, "flight_path_angle_deg": tgt.flight_path_angle_deg,
                                "altitude_tol_m": tgt.altitude_tol_m, "fpa_tol_deg": tgt.fpa_tol_deg},
                     "achieved": achieved, "controller": "pid",
-                    "gains": "hand-tuned defaults (launchctl.guidance.default_gains)",
+                    "gains": "hand-tuned defaults (launchctl.flight.guidance.default_gains)",
                     "flights": len(res.iterations)})
         atomic_write_text(DATA / "pitch_program_default.json", json.dumps(doc, indent=2, allow_nan=False) + "\n")
 

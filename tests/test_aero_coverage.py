@@ -12,11 +12,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from launchctl.cli import main
-from launchctl.config import DEFAULT_VEHICLE, load_vehicle, replace
-from launchctl.guidance import BurnoutTarget
-from launchctl.sim import aero_extrapolation, simulate
-from launchctl.verify import (
+from launchctl.apps.cli import main
+from launchctl.flight.guidance import BurnoutTarget
+from launchctl.flight.sim import aero_extrapolation, simulate
+from launchctl.vehicle.config import DEFAULT_VEHICLE, load_vehicle, replace
+from launchctl.verify.verification import (
     VerificationRequirements,
     aero_table_covers,
     failed_rows,
@@ -111,7 +111,7 @@ def test_verify_fails_on_a_truncated_table(capsys, tmp_path):
 
 
 def test_shipped_vehicle_covers_its_flight():
-    from launchctl.verify import verify_run
+    from launchctl.verify.verification import verify_run
 
     run = verify_run("pid", feedback="truth")
     assert run.passes["aero_table_covers_flight"] is True and "aero_extrapolated" not in run.result.events
@@ -125,10 +125,10 @@ def test_shipped_vehicle_covers_its_flight():
 
 # ------------------------------------------------------------------ the margin report's Markdown
 def test_margin_report_markdown_escapes_the_vehicle_name(tmp_path):
-    from launchctl.design.report import md_escape, write_margin_report
     from launchctl.design.synthesis import analyse
-    from launchctl.linearize import linearize_path
-    from launchctl.verify import default_schedule
+    from launchctl.linear.linearize import linearize_path
+    from launchctl.outputs.margin_report import md_escape, write_margin_report
+    from launchctl.verify.verification import default_schedule
 
     name = '<script>alert("x")</script> *bold* [link](http://x) & co'
     veh = replace(load_vehicle(), name=name)

@@ -51,7 +51,7 @@ def doc(tmp_path_factory) -> tuple[Path, dict]:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from launchctl.cli import main
+    from launchctl.apps.cli import main
 
     work = tmp_path_factory.mktemp("api_docs")
     cmds = [ln.strip() for b in _blocks("bash") for ln in b.splitlines() if ln.strip().startswith("lvctl linearize")]
@@ -89,9 +89,9 @@ def test_every_example_runs_and_writes_its_files(doc):
 
 
 def test_python_control_margins_are_launchctls(doc):
-    from launchctl.config import load_vehicle
     from launchctl.design.flown import FlownLoopConfig, flown_slice_margins
-    from launchctl.verify import default_schedule
+    from launchctl.vehicle.config import load_vehicle
+    from launchctl.verify.verification import default_schedule
 
     _, ns = doc
     sl = ns["sl"]
@@ -114,9 +114,9 @@ def test_python_control_margins_are_launchctls(doc):
 
 
 def test_reclosed_loop_is_the_flown_loop(doc):
-    from launchctl.config import load_vehicle
     from launchctl.design.flown import FlownLoopConfig, build_flown_loop
-    from launchctl.verify import default_schedule
+    from launchctl.vehicle.config import load_vehicle
+    from launchctl.verify.verification import default_schedule
 
     _, ns = doc
     sl = ns["sl"]
@@ -145,7 +145,7 @@ def test_minimal_closed_loop_tracks_its_reference(doc):
 
 
 def test_every_documented_system_has_names_and_units(doc):
-    from launchctl.pcontrol import signal_units
+    from launchctl.linear.pcontrol import signal_units
 
     _, ns = doc
     for name in ("G", "G_theta", "Gy", "K", "Ky", "flown", "L", "cl", "T", "T_hand"):
@@ -159,7 +159,7 @@ def test_the_matlab_block_uses_the_files_variables(doc):
     """The MATLAB example cannot run here; every variable it reads must be in the files."""
     import scipy.io
 
-    from launchctl.matlab import mat_variables
+    from launchctl.linear.matlab import mat_variables
 
     work, ns = doc
     (matlab,) = _blocks("matlab")

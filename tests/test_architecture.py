@@ -10,8 +10,11 @@ Read with :mod:`ast`, no import executed:
 * the control laws (``launchctl/laws``) import, at module level, only the core and the
   error types (the layers below them): their design rules and flight objects reach the
   layers above through function-local imports;
-* no package module imports ``launchctl.cli`` or ``launchctl.study`` (the applications on
-  top).
+* no package module imports the applications on top (``launchctl/apps``);
+* the folders are layers (:data:`LAYERS`): at module level a layer imports only the layers
+  below it, and inside a function only through the documented seams (:data:`ALLOWED_UPWARD`);
+* no function in the package is longer than 80 lines but the compiled hot loops named in
+  :data:`LONG_FUNCTIONS`.
 """
 
 from __future__ import annotations
@@ -78,8 +81,8 @@ def _edges(mod: str) -> set[str]:
 
 
 def test_the_scan_sees_the_package():
-    assert {"launchctl.core.model", "launchctl.laws.base", "launchctl.design.flown", "launchctl.cli"} <= MODULES.keys()
-    assert "launchctl.core.model" in _edges("launchctl.sim")
+    assert {"launchctl.core.model", "launchctl.laws.base", "launchctl.design.flown", "launchctl.apps.cli"} <= MODULES.keys()
+    assert "launchctl.core.model" in _edges("launchctl.flight.sim")
 
 
 def test_no_import_cycle_at_module_level():
@@ -128,9 +131,107 @@ def test_the_laws_sit_on_the_core(mod):
 
 
 def test_nothing_imports_the_applications():
+    """The applications (``launchctl/apps``: the command line, the study, the workspace and
+    the requirements file) sit on top: no other module imports them (``__main__`` runs the
+    command line)."""
     for m in MODULES:
-        if m in ("launchctl.cli", "launchctl.study", "launchctl.__main__"):
+        if m.startswith("launchctl.apps") or m == "launchctl.__main__":
             continue
         for tgt, names, _ in _imports(m):
             full = {tgt} | {f"{tgt}.{n}" for n in names}
-            assert not full & {"launchctl.cli", "launchctl.study"}, (m, tgt)
+            assert not any(f == "launchctl.apps" or f.startswith("launchctl.apps.") for f in full), (m, tgt)
+
+
+# --- the layers of the folders (issue 16, item 4): an import-linter "layers" contract ----------
+
+#: The package's layers, lowest first. A module's layer is its folder; the modules at the top of
+#: the package (errors, io, provenance, lifeline, progress, tables) are the base every layer may use.
+LAYERS = ("base", "core", "vehicle", "laws", "flight", "linear", "design", "campaign", "verify",
+          "outputs", "apps")
+#: Upward imports allowed inside a function, each with its reason. Nothing else may reach up.
+ALLOWED_UPWARD = {
+    # a control law's plug-in module sits on the core (its compiled step); its design rule and
+    # its Python flight object are built on request, from the layers that use them
+    ("laws", "flight"): "the law's flight object (ControlLaw.make_controller)",
+    ("laws", "design"): "the law's design rule (ControlLaw.design)",
+    # the python-control adapter wraps the flown loop of the design layer as named systems
+    ("linear", "design"): "pcontrol.flown_loop_system and friends wrap design.flown",
+    # the package's __main__ runs the command line
+    ("base", "apps"): "python -m launchctl runs lvctl",
+}
+
+
+def _layer(mod: str) -> str:
+    parts = mod.split(".")
+    if len(parts) == 1 or (len(parts) == 2 and (ROOT / f"{parts[1]}.py").exists()):
+        return "base"
+    return parts[1]
+
+
+def test_every_module_sits_in_a_known_layer():
+    """Every folder of the package is a layer of :data:`LAYERS` (a new folder must be placed)."""
+    unknown = sorted({_layer(m) for m in MODULES} - set(LAYERS))
+    assert not unknown, f"folders that are not a layer of LAYERS: {unknown}"
+    # the layers really are folders: the flight code is not at the top any more
+    for mod, layer in (("launchctl.flight.sim", "flight"), ("launchctl.vehicle.config", "vehicle"),
+                       ("launchctl.linear.linearize", "linear"),
+                       ("launchctl.verify.verification", "verify"),
+                       ("launchctl.outputs.plots", "outputs"), ("launchctl.apps.cli", "apps")):
+        assert mod in MODULES and _layer(mod) == layer
+
+
+def _upward_imports() -> list[tuple[str, str, str, bool]]:
+    out = []
+    for mod in MODULES:
+        for target, _names, top in _imports(mod):
+            if not target.startswith("launchctl"):
+                continue
+            a, b = _layer(mod), _layer(target)
+            if LAYERS.index(b) > LAYERS.index(a):
+                out.append((mod, target, f"{a} -> {b}", top))
+    return out
+
+
+def test_module_level_imports_only_reach_down():
+    """At module level a layer imports only itself and the layers below it."""
+    bad = [u for u in _upward_imports() if u[3] and (_layer(u[0]), _layer(u[1])) != ("base", "apps")]
+    assert not bad, "module-level imports reaching up a layer:\n" + "\n".join(
+        f"  {m} imports {t} ({arrow})" for m, t, arrow, _ in bad)
+
+
+def test_function_level_imports_reach_up_only_where_documented():
+    """Inside functions too, only the documented plug-in and adapter seams reach up."""
+    bad = [u for u in _upward_imports() if (_layer(u[0]), _layer(u[1])) not in ALLOWED_UPWARD]
+    assert not bad, "imports reaching up a layer outside ALLOWED_UPWARD:\n" + "\n".join(
+        f"  {m} imports {t} ({arrow})" for m, t, arrow, _ in bad)
+
+
+def test_the_contract_can_fail():
+    """The scan sees a real upward import: laws -> design is one (documented) seam."""
+    seams = {(_layer(m), _layer(t)) for m, t, _a, _top in _upward_imports()}
+    assert ("laws", "design") in seams
+
+
+#: The functions allowed over 80 lines, each with the measured reason. Splitting them into
+#: small compiled functions cost speed that the issue's 10 % budget does not cover on the
+#: inner loop (run_loop: +20 % on the open-loop flight, even with inline="always"; eom: +7 %
+#: measured, kept whole while the flight benchmarks miss their targets).
+LONG_FUNCTIONS = {("launchctl/core/integrator.py", "run_loop"), ("launchctl/core/model.py", "eom")}
+
+
+def test_no_function_longer_than_80_lines():
+    """No function of the package is longer than 80 lines (``def`` to its last line,
+    docstring included) but the two compiled hot loops of :data:`LONG_FUNCTIONS`."""
+    long = []
+    for f in ROOT.rglob("*.py"):
+        rel = str(f.relative_to(ROOT.parent))
+        for node in ast.walk(ast.parse(f.read_text(encoding="utf-8"))):
+            if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
+                n = node.end_lineno - node.lineno + 1
+                if n > 80 and (rel, node.name) not in LONG_FUNCTIONS:
+                    long.append(f"{rel}:{node.lineno} {node.name} ({n} lines)")
+    assert not long, "functions over 80 lines:\n  " + "\n  ".join(long)
+    # the exemptions are still real (remove one when its function is split)
+    for rel, name in LONG_FUNCTIONS:
+        tree = ast.parse((ROOT.parent / rel).read_text(encoding="utf-8"))
+        assert any(isinstance(n, ast.FunctionDef) and n.name == name for n in ast.walk(tree)), (rel, name)

@@ -38,11 +38,11 @@ import numpy as np
 import pytest
 
 from launchctl.campaign.store import CampaignStore
-from launchctl.config import load_vehicle
-from launchctl.control import GainSchedule, load_gains, save_gains
-from launchctl.guidance import GravityTurn
+from launchctl.flight.control import GainSchedule, load_gains, save_gains
+from launchctl.flight.guidance import GravityTurn
 from launchctl.io import atomic_write_bytes
-from launchctl.linearize import LinearPath
+from launchctl.linear.linearize import LinearPath
+from launchctl.vehicle.config import load_vehicle
 
 REPO = Path(__file__).resolve().parents[1]
 HELPER = Path(__file__).parent / "_helpers" / "kill_writer.py"
@@ -88,7 +88,7 @@ def sim_result():
 
 def _writers(sim_result):
     """name -> (write(version, path), load(path) -> comparable, expected(version))."""
-    from launchctl.rerun_log import read_rrd_meta, write_rrd
+    from launchctl.outputs.rerun_log import read_rrd_meta, write_rrd
 
     def rrd_write(v, p):
         write_rrd(p, sim_result, extra_meta={"v": v}, scene_rate_hz=1.0, blueprint=False)
@@ -157,8 +157,8 @@ def _snapshot(folder: Path) -> dict[str, bytes]:
 @pytest.fixture(scope="module")
 def one_slice_result():
     from launchctl.design.synthesis import analyse
-    from launchctl.linearize import linearize_path
-    from launchctl.verify import default_schedule
+    from launchctl.linear.linearize import linearize_path
+    from launchctl.verify.verification import default_schedule
 
     veh = load_vehicle()
     path = linearize_path(veh, [60.0])
@@ -174,7 +174,7 @@ def test_margin_report_folder_is_swapped_in_whole(tmp_path, monkeypatch, one_sli
     A failure part way through writing leaves the old folder byte for byte; a finished
     report replaces every report file (a stale figure of the old report is gone) and keeps
     the user's own files; no temporary sibling remains either way."""
-    from launchctl.design.report import write_margin_report
+    from launchctl.outputs.margin_report import write_margin_report
 
     veh, path, res = one_slice_result
     out = tmp_path / "report"
@@ -338,7 +338,7 @@ def _check_linpath(target: Path) -> int:
 
 
 def _check_rrd(target: Path, n: int) -> int:
-    from launchctl.rerun_log import read_rrd_meta, read_rrd_scalars
+    from launchctl.outputs.rerun_log import read_rrd_meta, read_rrd_scalars
 
     meta = read_rrd_meta(target)
     sc = read_rrd_scalars(target)
@@ -375,7 +375,7 @@ def test_sigkill_mid_write_leaves_a_complete_version(mode, tmp_path, sim_result)
         kw.linear_path(0).save(target)
         check = _check_linpath
     else:
-        from launchctl.rerun_log import write_rrd
+        from launchctl.outputs.rerun_log import write_rrd
 
         write_rrd(target, sim_result, extra_meta={"kill_version": 0})
 

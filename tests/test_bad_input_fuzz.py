@@ -40,7 +40,7 @@ Dispersion table (``parse_dispersions``): an entry or a field of the wrong type,
 Pitch program (``GravityTurn.load`` on mutated JSON files): wrong types and bad numbers
   for every field and for elements of the nominal path, deleted fields and elements,
   reversed path lists, unknown fields, a wrong ``kind`` or ``gravity_turn``.
-CLI (``launchctl.cli.main``): random wrong values for ``--euler0-deg`` (text, 2 or 4
+CLI (``launchctl.apps.cli.main``): random wrong values for ``--euler0-deg`` (text, 2 or 4
   numbers, NaN/inf, |theta| >= 90 deg), ``--until`` (text, <= 0, NaN, inf),
   ``--seed`` (text, negative, fractional), ``--disturbances`` (text, unknown kinds,
   ``all`` or ``none`` in a list), ``lvctl linearize --times`` (text, negative, NaN,
@@ -71,15 +71,15 @@ import pytest
 from hypothesis import HealthCheck, assume, event, given, settings
 from hypothesis import strategies as st
 
-from launchctl.cli import build_parser, main
-from launchctl.config import DEFAULT_VEHICLE, load_vehicle, vehicle_from_dict
-from launchctl.control import GainSchedule, gains_from_dict, load_gains, save_gains
+from launchctl.apps.cli import build_parser, main
 from launchctl.design.requirements import MarginRequirements
-from launchctl.dispersions import DISTRIBUTIONS, parse_dispersions
 from launchctl.errors import ConfigError
-from launchctl.guidance import GravityTurn, default_program
-from launchctl.sim import Disturbances, parse_until
-from launchctl.verify import VerificationRequirements
+from launchctl.flight.control import GainSchedule, gains_from_dict, load_gains, save_gains
+from launchctl.flight.guidance import GravityTurn, default_program
+from launchctl.flight.sim import Disturbances, parse_until
+from launchctl.vehicle.config import DEFAULT_VEHICLE, load_vehicle, vehicle_from_dict
+from launchctl.vehicle.dispersions import DISTRIBUTIONS, parse_dispersions
+from launchctl.verify.verification import VerificationRequirements
 
 SETTINGS = dict(deadline=None, derandomize=True,
                 suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow,
@@ -751,7 +751,7 @@ DELAY = st.one_of(CLI_TEXT, FLOAT_TEXT, st.floats(max_value=-1e-9).map(repr), st
 @pytest.fixture(scope="module")
 def fake_path(tmp_path_factory):
     """A linear path file for the built-in vehicle (zeros: only read, never designed on)."""
-    from launchctl.linearize import LinearPath, LinearSlice
+    from launchctl.linear.linearize import LinearPath, LinearSlice
 
     sl = LinearSlice(np.zeros((15, 15)), np.zeros((15, 9)), np.zeros((10, 15)), np.zeros((10, 9)),
                      np.zeros(16), np.zeros(9), {"t_s": 5.0, "mach": 0.03, "dynamic_pressure_Pa": 46.0,

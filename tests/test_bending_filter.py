@@ -18,10 +18,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from launchctl.bending_filter import BendingFilter, section_response
-from launchctl.config import load_vehicle
 from launchctl.core import fcs
 from launchctl.errors import ConfigError
+from launchctl.flight.bending_filter import BendingFilter, section_response
+from launchctl.vehicle.config import load_vehicle
 
 T = 0.01  # the flight computer's period, s
 
@@ -85,10 +85,10 @@ def test_state_space_of_the_filter_is_the_product_of_its_sections():
 
 
 def test_empty_filter_flies_the_unfiltered_flight_bit_for_bit():
-    from launchctl.control import make_controller
-    from launchctl.guidance import default_program
-    from launchctl.sim import simulate
-    from launchctl.verify import default_schedule
+    from launchctl.flight.control import make_controller
+    from launchctl.flight.guidance import default_program
+    from launchctl.flight.sim import simulate
+    from launchctl.verify.verification import default_schedule
 
     veh = load_vehicle()
     a = make_controller("pid", default_schedule("pid"), veh.nozzle.max_deflection_rad)
@@ -103,9 +103,9 @@ def test_empty_filter_flies_the_unfiltered_flight_bit_for_bit():
 
 def test_flown_loop_with_the_filter_fast_path_equals_the_interconnect():
     from launchctl.design import flown as F
-    from launchctl.guidance import default_program
-    from launchctl.linearize import linearize_path
-    from launchctl.verify import default_schedule
+    from launchctl.flight.guidance import default_program
+    from launchctl.linear.linearize import linearize_path
+    from launchctl.verify.verification import default_schedule
 
     veh = load_vehicle(overrides=["flex.enabled=true"])
     sl = linearize_path(veh, times=[60.0], program=default_program()).slices[0]
@@ -223,12 +223,12 @@ def test_sensed_flexible_flight_with_filters_and_its_recording(design, tmp_path)
     flexible vehicle with the designed PID filters: the sensors see the bending at 36 m,
     and the flight still tracks (measured 0.10 deg after 20 s); the Rerun recording carries
     the slosh angles and the modal coordinates."""
-    from launchctl import rerun_log as RL
-    from launchctl.control import make_controller
-    from launchctl.flight_computer import EstimatingFlightComputer
-    from launchctl.guidance import default_program
-    from launchctl.sim import simulate
-    from launchctl.verify import default_schedule
+    from launchctl.flight.control import make_controller
+    from launchctl.flight.flight_computer import EstimatingFlightComputer
+    from launchctl.flight.guidance import default_program
+    from launchctl.flight.sim import simulate
+    from launchctl.outputs import rerun_log as RL
+    from launchctl.verify.verification import default_schedule
 
     veh = load_vehicle(overrides=["flex.enabled=true", "slosh.enabled=true"])
     ctrl = make_controller("pid", default_schedule("pid"), veh.nozzle.max_deflection_rad)
@@ -270,8 +270,8 @@ def test_margin_report_shows_the_modes_and_the_criterion(design, tmp_path, capsy
 
     from cli_run import run_cli
 
-    from launchctl.guidance import default_program
-    from launchctl.linearize import linearize_path
+    from launchctl.flight.guidance import default_program
+    from launchctl.linear.linearize import linearize_path
 
     p3 = tmp_path / "p3.npz"
     linearize_path(load_vehicle(), times=[30.0, 86.3, 150.0], program=default_program()).save(p3)
@@ -360,8 +360,8 @@ def test_cli_designs_the_filters(tmp_path, capsys):
 
     from cli_run import run_cli
 
-    from launchctl.guidance import default_program
-    from launchctl.linearize import linearize_path
+    from launchctl.flight.guidance import default_program
+    from launchctl.linear.linearize import linearize_path
 
     p3 = tmp_path / "p3.npz"
     linearize_path(load_vehicle(), times=[30.0, 86.3, 150.0], program=default_program()).save(p3)

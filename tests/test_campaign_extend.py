@@ -18,9 +18,9 @@ if str(TESTS) not in sys.path:
 
 from _campaign_dummy import CONFIG, dummy_run  # noqa: E402
 
+from launchctl.apps.cli import main  # noqa: E402
 from launchctl.campaign import CampaignStore, run_campaign, run_seed  # noqa: E402
 from launchctl.campaign.store import seed_info  # noqa: E402
-from launchctl.cli import main  # noqa: E402
 from launchctl.errors import ConfigError  # noqa: E402
 
 SEED = 4242

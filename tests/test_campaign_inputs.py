@@ -22,12 +22,17 @@ import pytest
 from cli_run import run_cli
 
 from launchctl.campaign.store import CampaignStore, canonical_json, config_hash
-from launchctl.config import DEFAULT_VEHICLE
-from launchctl.control import save_gains
 from launchctl.errors import ConfigError
-from launchctl.guidance import default_program
-from launchctl.montecarlo import CONFIG_VERSION, campaign_config, campaign_inputs, changed_inputs
-from launchctl.verify import default_schedule
+from launchctl.flight.control import save_gains
+from launchctl.flight.guidance import default_program
+from launchctl.vehicle.config import DEFAULT_VEHICLE
+from launchctl.verify.montecarlo import (
+    CONFIG_VERSION,
+    campaign_config,
+    campaign_inputs,
+    changed_inputs,
+)
+from launchctl.verify.verification import default_schedule
 
 BASE = ["montecarlo", "run", "--store", "s.db", "--workers", "1", "--quiet", "--seed", "3"]
 

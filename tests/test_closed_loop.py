@@ -11,9 +11,9 @@ import math
 import numpy as np
 import pytest
 
-from launchctl.control import make_controller
 from launchctl.errors import ConfigError, TargetingError
-from launchctl.guidance import (
+from launchctl.flight.control import make_controller
+from launchctl.flight.guidance import (
     BurnoutTarget,
     GravityTurn,
     burnout_state,
@@ -22,8 +22,8 @@ from launchctl.guidance import (
     fly_nominal,
     target_gravity_turn,
 )
-from launchctl.metrics import ANGLES, angle_errors_rad, closed_loop_metrics, flight_metrics
-from launchctl.sim import simulate
+from launchctl.flight.metrics import ANGLES, angle_errors_rad, closed_loop_metrics, flight_metrics
+from launchctl.flight.sim import simulate
 
 SEEDS = (1, 2, 3)
 

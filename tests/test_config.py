@@ -1,4 +1,4 @@
-"""Tests of ``launchctl.config``: the built-in vehicle equals paper Table 1, and every kind
+"""Tests of ``launchctl.vehicle.config``: the built-in vehicle equals paper Table 1, and every kind
 of bad vehicle file is rejected with a ``ConfigError`` that names the key and the rule.
 
 References: paper Table 1 ("based on Angara 1.2") as transcribed in
@@ -17,9 +17,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-import launchctl.config as cfg
-from launchctl.config import DEFAULT_VEHICLE, load_vehicle
+import launchctl.vehicle.config as cfg
 from launchctl.errors import ConfigError
+from launchctl.vehicle.config import DEFAULT_VEHICLE, load_vehicle
 
 PACKAGED_CSV = DEFAULT_VEHICLE.parent / "aero_angara12.csv"
 TOML_TEXT = DEFAULT_VEHICLE.read_text(encoding="utf-8")
@@ -184,7 +184,7 @@ def test_copied_vehicle_loads_with_same_hash(tmp_path, vehicle):
 def test_absolute_aero_path(tmp_path, vehicle, monkeypatch):
     """A table outside the vehicle file's folder is refused unless --allow-outside-paths
     (its environment variable) is in force."""
-    from launchctl.config import ALLOW_OUTSIDE_PATHS_ENV
+    from launchctl.vehicle.config import ALLOW_OUTSIDE_PATHS_ENV
 
     text = set_key(TOML_TEXT, "aero", "table", f'"{PACKAGED_CSV.as_posix()}"')
     path = write_vehicle(tmp_path, text, csv_text=None)

@@ -178,8 +178,8 @@ def test_to_dict_is_json_ready_with_none_for_not_found() -> None:
 
 # ---------------------------------------------------------------------------- slice times
 def test_default_confirmation_times_from_nominal_and_path() -> None:
-    from launchctl.guidance import fly_nominal
-    from launchctl.linearize import LinearPath, LinearSlice
+    from launchctl.flight.guidance import fly_nominal
+    from launchctl.linear.linearize import LinearPath, LinearSlice
 
     r = fly_nominal(MI.program())
     # Ma 1 at 82.82 s and max q at 86.31 s on the nominal flight (the task's figures)

@@ -5,7 +5,8 @@ import math
 import numpy as np
 import pytest
 
-from launchctl.control import (
+from launchctl.errors import ConfigError
+from launchctl.flight.control import (
     GainSchedule,
     PIDController,
     UIRController,
@@ -15,7 +16,6 @@ from launchctl.control import (
     save_gains,
     uir_from_pid,
 )
-from launchctl.errors import ConfigError
 
 DT = 0.01
 
@@ -133,7 +133,7 @@ def test_schedule_interpolates_in_time_and_holds_ends():
 
 
 def test_gains_roundtrip(tmp_path):
-    from launchctl.guidance import default_gains
+    from launchctl.flight.guidance import default_gains
 
     for law in ("pid", "uir"):
         s = default_gains(law=law)
@@ -158,7 +158,7 @@ def test_gains_roundtrip(tmp_path):
 def test_bad_gains_files(tmp_path, mutate, match):
     import json
 
-    from launchctl.guidance import default_gains
+    from launchctl.flight.guidance import default_gains
 
     p = tmp_path / "g.json"
     save_gains(default_gains(law="pid", n=3), p)

@@ -41,10 +41,10 @@ from launchctl.campaign import (
     summarize,
 )
 from launchctl.campaign.store import StoreLock
-from launchctl.control import GainSchedule, load_gains, save_gains
 from launchctl.errors import ConfigError
-from launchctl.guidance import GravityTurn
-from launchctl.linearize import PATH_SHAPES, REQUIRED_DATA, LinearPath, linearize_path
+from launchctl.flight.control import GainSchedule, load_gains, save_gains
+from launchctl.flight.guidance import GravityTurn
+from launchctl.linear.linearize import PATH_SHAPES, REQUIRED_DATA, LinearPath, linearize_path
 
 TESTS = Path(__file__).resolve().parent
 REPO = TESTS.parent
@@ -490,7 +490,7 @@ def test_store_corrupted_history_blob_bytes(store):
 
 
 def _cli(capsys, argv: list[str]) -> tuple[int, str]:
-    from launchctl.cli import main
+    from launchctl.apps.cli import main
 
     rc = main(argv)
     err = capsys.readouterr().err
@@ -500,7 +500,7 @@ def _cli(capsys, argv: list[str]) -> tuple[int, str]:
 def test_cli_report_replay_resume_refuse_a_damaged_store(tmp_path, capsys):
     """`lvctl montecarlo report/replay/run --resume` on damaged stores: exit 2, one line naming
     the store and the record (was a traceback, or for resume exit 0 "complete")."""
-    from launchctl.montecarlo import campaign_config
+    from launchctl.verify.montecarlo import campaign_config
 
     cfg = campaign_config("pid")
     p = tmp_path / "mc.db"

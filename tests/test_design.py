@@ -18,16 +18,21 @@ from html import escape as html_escape
 import numpy as np
 import pytest
 
-from launchctl.cli import main
-from launchctl.control import GainSchedule, load_gains, make_controller, save_gains
-from launchctl.design.report import REPORT_FILES, failures, verdict_text, write_margin_report
+from launchctl.apps.cli import main
 from launchctl.design.requirements import MarginRequirements
 from launchctl.design.synthesis import LOOPS, analyse, design_pid, design_uir, worst_margins
 from launchctl.errors import ConfigError
-from launchctl.guidance import default_program
-from launchctl.linearize import linearize_path
-from launchctl.metrics import flight_metrics
-from launchctl.sim import simulate
+from launchctl.flight.control import GainSchedule, load_gains, make_controller, save_gains
+from launchctl.flight.guidance import default_program
+from launchctl.flight.metrics import flight_metrics
+from launchctl.flight.sim import simulate
+from launchctl.linear.linearize import linearize_path
+from launchctl.outputs.margin_report import (
+    REPORT_FILES,
+    failures,
+    verdict_text,
+    write_margin_report,
+)
 
 GM_REQ_DB = MarginRequirements().gain_margin_min_dB
 
@@ -47,7 +52,7 @@ def designs(path):
 
 @pytest.fixture(scope="module")
 def report(path, designs, tmp_path_factory):
-    from launchctl.config import load_vehicle
+    from launchctl.vehicle.config import load_vehicle
 
     out = tmp_path_factory.mktemp("report")
     files = write_margin_report(out, path, designs, load_vehicle())
@@ -117,7 +122,7 @@ def test_report_says_all_requirements_met(path, designs, report):
         req_rows = {r["requirement"]: r for r in doc["laws"][law]["requirement_table"]}
         assert all(r["pass"] for r in req_rows.values())
         assert req_rows["delay_margin"]["unit"] == "ms" and req_rows["delay_margin"]["required_min"] == 100.0
-    from launchctl.config import load_vehicle
+    from launchctl.vehicle.config import load_vehicle
 
     assert doc["config_hash"] == load_vehicle().config_hash()
     assert doc["loop_config"] == {"delay_s": 0.02, "pade_order": 2}
@@ -422,8 +427,8 @@ def test_cli_design_then_margins_report(path, designs, tmp_path, capsys):
 def test_design_takes_the_nozzle_from_the_path_not_from_angara_defaults(path):
     """The servo bandwidth and the UIR gain cap come from the vehicle recorded in the path
     (issue 15: they were Angara's 25 rad/s and 0.14 rad as default arguments)."""
-    from launchctl.config import load_vehicle
-    from launchctl.linearize import LinearPath
+    from launchctl.linear.linearize import LinearPath
+    from launchctl.vehicle.config import load_vehicle
 
     short = path.slices[10:13]
     rec = path.meta["nozzle"]

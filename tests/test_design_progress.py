@@ -19,11 +19,11 @@ import numpy as np
 import pytest
 from cli_run import run_cli
 
-from launchctl.config import load_vehicle
 from launchctl.design import system as S
-from launchctl.guidance import default_program
-from launchctl.linearize import linearize_path
+from launchctl.flight.guidance import default_program
+from launchctl.linear.linearize import linearize_path
 from launchctl.progress import Phases
+from launchctl.vehicle.config import load_vehicle
 
 TIMES = [40.0, 86.31, 115.0]
 

@@ -22,7 +22,7 @@ def test_cli_reference_is_current():
 
 
 def test_every_cli_command_documents_its_options():
-    from launchctl.cli import build_parser
+    from launchctl.apps.cli import build_parser
 
     text = build_parser().format_help()
     for cmd in ("simulate", "target", "linearize", "design", "margins", "verify", "study"):

@@ -6,7 +6,7 @@ exits 130 with one line saying what was kept and how to resume.
 File-system faults are real where the test can make them (a path through a regular file, a
 read-only folder when not running as root) and stand-ins elsewhere (``os.fsync`` raising
 ENOSPC, ``tempfile.mkstemp`` raising EROFS, SQLite raising "database or disk is full").
-Every case is called in-process through :func:`launchctl.cli.main`.
+Every case is called in-process through :func:`launchctl.apps.cli.main`.
 """
 
 from __future__ import annotations
@@ -24,8 +24,8 @@ from pathlib import Path
 
 import pytest
 
-import launchctl.cli
-from launchctl.cli import main
+import launchctl.apps.cli
+from launchctl.apps.cli import main
 
 
 def _cli(capsys, argv):
@@ -120,7 +120,7 @@ def test_out_is_an_existing_folder_or_study_out_a_file(capsys, tmp_path):
 def test_sqlite_error_names_the_store(capsys, tmp_path, monkeypatch):
     """A store write that SQLite refuses (full disk, read-only, locked) names the store."""
     import launchctl.campaign.runner as R
-    import launchctl.montecarlo as MC
+    import launchctl.verify.montecarlo as MC
 
     monkeypatch.setattr(MC, "run_one", _fake_run)
 
@@ -145,7 +145,7 @@ def test_every_error_class_is_one_line(capsys, monkeypatch, tmp_path, exc, fragm
     def raises(a):
         raise exc
 
-    monkeypatch.setattr(launchctl.cli, "_cmd_simulate", raises)
+    monkeypatch.setattr(launchctl.apps.cli, "_cmd_simulate", raises)
     rc, _, err = _cli(capsys, ["simulate", "--until", "1", "--vehicle", str(tmp_path / "v.toml")])
     _one_line(rc, err, *fragments)
 
@@ -154,7 +154,7 @@ def test_internal_error_points_to_debug(capsys, monkeypatch):
     def broken(a):
         return {}["no such key"]
 
-    monkeypatch.setattr(launchctl.cli, "_cmd_simulate", broken)
+    monkeypatch.setattr(launchctl.apps.cli, "_cmd_simulate", broken)
     rc, _, err = _cli(capsys, ["simulate", "--until", "1"])
     _one_line(rc, err, "internal error (KeyError", "in lvctl simulate", "--debug")
     for argv in (["--debug", "simulate", "--until", "1"], ["simulate", "--until", "1", "--debug"]):
@@ -169,13 +169,13 @@ _INTERRUPT_AT: list[int] = []
 
 
 def _fake_run(index, seed_seq, config):
-    """A fast stand-in of launchctl.montecarlo.run_one (a record of the campaign's shape);
+    """A fast stand-in of launchctl.verify.montecarlo.run_one (a record of the campaign's shape);
     raises KeyboardInterrupt at the indices in _INTERRUPT_AT (Ctrl-C during that run)."""
     if index in _INTERRUPT_AT:
         raise KeyboardInterrupt
-    from launchctl.guidance import BurnoutTarget
-    from launchctl.montecarlo import SUMMARY_KEYS
-    from launchctl.verify import VerificationRequirements
+    from launchctl.flight.guidance import BurnoutTarget
+    from launchctl.verify.montecarlo import SUMMARY_KEYS
+    from launchctl.verify.verification import VerificationRequirements
 
     req = VerificationRequirements.from_dict(config["requirements"])
     passes = {k: True for k in req.check({}, BurnoutTarget(), 0.14)}
@@ -187,7 +187,7 @@ def _fake_run(index, seed_seq, config):
 def test_ctrl_c_in_a_campaign_is_130_with_the_resume_command(capsys, tmp_path, monkeypatch):
     import shlex
 
-    import launchctl.montecarlo as MC
+    import launchctl.verify.montecarlo as MC
     from launchctl.campaign import CampaignStore
 
     monkeypatch.setattr(MC, "run_one", _fake_run)
@@ -217,7 +217,7 @@ def test_ctrl_c_in_a_campaign_is_130_with_the_resume_command(capsys, tmp_path, m
 
 
 def test_ctrl_c_before_the_store_exists(capsys, tmp_path, monkeypatch):
-    import launchctl.montecarlo as MC
+    import launchctl.verify.montecarlo as MC
 
     def interrupted(*a, **k):
         raise KeyboardInterrupt

@@ -38,7 +38,7 @@ from launchctl.design.confirm import (
     prepare_slice_estimated,
 )
 from launchctl.errors import ConfigError
-from launchctl.sim import LoopInsertion
+from launchctl.flight.sim import LoopInsertion
 
 # the design the margins issue diagnosed (tests/data/margins_issue): what the table pins
 sys.path.insert(0, str(Path(__file__).parent / "_helpers"))

@@ -5,7 +5,7 @@ complete, 2 bad input or a run that could not be done, 130 Ctrl-C. Each failure 
 that stdout names the failed requirement with its measured value, its limit and the
 requirement set that applied (``FAIL alpha: 8.219 deg > 2 deg (nominal set)``).
 
-Every case is called in-process through :func:`launchctl.cli.main` with the smallest run
+Every case is called in-process through :func:`launchctl.apps.cli.main` with the smallest run
 that exists (one linear slice, ``--controller pid``, one Monte Carlo run on one worker).
 The failures are honest: a vehicle variant written to ``tmp_path`` (a copy of the
 built-in ``angara12.toml`` with a changed value) or a stricter requirements file.
@@ -23,8 +23,8 @@ from pathlib import Path
 import pytest
 from cli_run import run_cli as _cli
 
-from launchctl.cli import main
-from launchctl.config import DEFAULT_VEHICLE
+from launchctl.apps.cli import main
+from launchctl.vehicle.config import DEFAULT_VEHICLE
 
 DATA = DEFAULT_VEHICLE.parent
 GAINS_PID = str(DATA / "gains_pid_default.json")
@@ -134,19 +134,19 @@ def test_ctrl_c_is_130_and_an_internal_error_is_2(capsys, monkeypatch):
     """A KeyboardInterrupt in any command exits 130 with one line; an unexpected exception (a
     bug) exits 2, not 1 (which means "a requirement failed"), with one line saying "internal
     error"; ``--debug`` adds its traceback."""
-    import launchctl.cli
+    import launchctl.apps.cli
 
     def interrupted(a):
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(launchctl.cli, "_cmd_simulate", interrupted)
+    monkeypatch.setattr(launchctl.apps.cli, "_cmd_simulate", interrupted)
     rc, _, err = _cli(capsys, ["simulate", "--until", "1"])
     assert rc == 130 and "interrupted (Ctrl-C)" in err and err.count("\n") == 1
 
     def broken(a):
         raise ZeroDivisionError("boom")
 
-    monkeypatch.setattr(launchctl.cli, "_cmd_simulate", broken)
+    monkeypatch.setattr(launchctl.apps.cli, "_cmd_simulate", broken)
     rc, _, err = _cli(capsys, ["simulate", "--until", "1"])
     assert rc == 2 and "Traceback" not in err and err.count("\n") == 1
     assert "internal error (ZeroDivisionError: boom)" in err and "--debug" in err
@@ -232,17 +232,17 @@ def test_design_bad_input_is_2(capsys, path_npz, tmp_path):
 
 def test_design_both_names_each_laws_failures(path_npz, strict_margins):
     """`lvctl design --controller both` (minutes: not flown here) prints the failures of its
-    joint design through :func:`launchctl.verify.joint_design_failures`: on the flown loop of the
+    joint design through :func:`launchctl.verify.verification.joint_design_failures`: on the flown loop of the
     shipped PID schedule against the 60 deg phase margin file, one line per break point, tagged
     with the law."""
     from types import SimpleNamespace
 
-    from launchctl.config import load_vehicle
-    from launchctl.control import load_gains
     from launchctl.design.flown import FlownLoopConfig, analyse_flown
     from launchctl.design.requirements import MarginRequirements
-    from launchctl.linearize import LinearPath
-    from launchctl.verify import joint_design_failures, margin_set_label
+    from launchctl.flight.control import load_gains
+    from launchctl.linear.linearize import LinearPath
+    from launchctl.vehicle.config import load_vehicle
+    from launchctl.verify.verification import joint_design_failures, margin_set_label
 
     req = MarginRequirements.load(strict_margins)
     fa = analyse_flown(LinearPath.load(path_npz), load_gains(GAINS_PID), req,
@@ -314,9 +314,9 @@ def _cheap_study(monkeypatch):
     two campaigns): ``run_study`` is replaced by one whose summary holds only step 5, its
     verification (one truth-feedback PID flight, built as run_study builds it), and the
     study's verdicts; the CLI's exit status and the printed summary are the real ones."""
-    import launchctl.study as S
-    from launchctl.config import load_vehicle
-    from launchctl.verify import VerificationReport, verify_run
+    import launchctl.apps.study as S
+    from launchctl.vehicle.config import load_vehicle
+    from launchctl.verify.verification import VerificationReport, verify_run
 
     def run_study(out_dir, *, vehicle_path=None, **_kw):
         veh = load_vehicle(vehicle_path)

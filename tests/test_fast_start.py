@@ -15,7 +15,7 @@ FORBIDDEN = ("control", "matplotlib", "scipy.signal", "scipy.stats", "rerun", "d
 
 CODE = """
 import io, contextlib, json, sys
-from launchctl.cli import main
+from launchctl.apps.cli import main
 buf = io.StringIO()
 with contextlib.redirect_stdout(buf):
     rc = main(["simulate", "--json"])

@@ -9,7 +9,7 @@ nozzles saturated for a whole run (a PID with enormous gains and a 0.5 rad refer
 during the unpowered coast after burnout: no authority, the nozzles stay at the limit),
 a trim that cannot be met (TrimError with the residuals), the linearization at liftoff
 (zero airspeed: finite matrices), and a Monte Carlo draw ten sigma out in the tail
-flown through :func:`launchctl.verify.verify_run` (a result with a status, not an
+flown through :func:`launchctl.verify.verification.verify_run` (a result with a status, not an
 exception, even though the requirements fail).
 """
 
@@ -23,14 +23,14 @@ import time
 import numpy as np
 import pytest
 
-from launchctl.config import load_vehicle, replace
-from launchctl.control import GainSchedule, PIDController
-from launchctl.dispersions import PARAMETERS, apply
 from launchctl.errors import TrimError
-from launchctl.guidance import TableGuidance
-from launchctl.linearize import linearize_at, trim
-from launchctl.metrics import flight_metrics
-from launchctl.sim import initial_state, simulate
+from launchctl.flight.control import GainSchedule, PIDController
+from launchctl.flight.guidance import TableGuidance
+from launchctl.flight.metrics import flight_metrics
+from launchctl.flight.sim import initial_state, simulate
+from launchctl.linear.linearize import linearize_at, trim
+from launchctl.vehicle.config import load_vehicle, replace
+from launchctl.vehicle.dispersions import PARAMETERS, apply
 
 STATUSES = {"done", "impact", "diverged", "tumbling", "t_max", "lost_control"}
 
@@ -229,7 +229,7 @@ def _tail_draw(vehicle, sign: float, n_sigma: float = 10.0) -> dict[str, np.ndar
 
 @pytest.mark.parametrize("sign", [1.0, -1.0])
 def test_ten_sigma_draw_flies_and_reports(veh, sign):
-    from launchctl.verify import verify_run
+    from launchctl.verify.verification import verify_run
 
     vd, init = apply(veh, _tail_draw(veh, sign))
     run = _timed(lambda: verify_run("pid", vehicle=vd, seed=5, euler0_rad=init["euler0_rad"],

@@ -19,9 +19,9 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from launchctl import plots
 from launchctl.core import model as M
-from launchctl.sim import SimResult
+from launchctl.flight.sim import SimResult
+from launchctl.outputs import plots
 
 #: A code identifier: lowercase words joined by underscores (the first of >= 2 letters, so
 #: that symbols such as v_c, k_p or zeta_L pass), or one of the step tests' point keys.
@@ -81,7 +81,7 @@ def test_readable_names():
 
 def test_steps_figure_is_titled_with_engineering_names(monkeypatch, tmp_path):
     """The step-comparison panels of `lvctl study` (study._verification_plots)."""
-    from launchctl import study
+    from launchctl.apps import study
 
     figs: dict[str, object] = {}
     monkeypatch.setattr(plots, "save_figure", lambda fig, path, **kw: figs.setdefault(str(path), fig))
@@ -276,19 +276,19 @@ def test_histogram_notes_are_not_covered_by_bars_and_counts_are_integers():
 
 # ----------------------------------------------------------------------- 7. Monte Carlo HTML
 def _stats(n: int, fail_alpha: int = 0):
-    from launchctl.config import load_vehicle
-    from launchctl.montecarlo_report import _requirement_stats, _Runs, requirement_limits
+    from launchctl.outputs.montecarlo_report import _requirement_stats, _Runs, requirement_limits
+    from launchctl.vehicle.config import load_vehicle
 
     passes = [{"alpha": i >= fail_alpha, "lift": True} for i in range(n)]
     runs = _Runs(np.arange(n), [{}] * n, ["done"] * n, [{}] * n, passes, np.zeros(n), [""] * n)
-    from launchctl.montecarlo import campaign_config
+    from launchctl.verify.montecarlo import campaign_config
 
     lims, _ = requirement_limits(campaign_config("pid"), load_vehicle().nozzle.max_deflection_rad, 55.0)
     return _requirement_stats(runs, ["alpha", "lift"], lims)
 
 
 def test_not_shown_cells_are_grey_and_the_verdict_agrees():
-    from launchctl.montecarlo_report import (
+    from launchctl.outputs.montecarlo_report import (
         NOT_SHOWN,
         _html,
         _table,
@@ -331,12 +331,12 @@ def test_separation_figure_without_guidance_points_is_a_note_not_empty_axes():
     separation figure says so in words on hidden axes, instead of an empty frame."""
     import warnings
 
-    from launchctl.config import DEFAULT_VEHICLE, load_vehicle
-    from launchctl.control import load_gains
     from launchctl.design import flown as F
-    from launchctl.design.report import _flown_requirement_figures
-    from launchctl.guidance import default_program
-    from launchctl.linearize import linearize_path
+    from launchctl.flight.control import load_gains
+    from launchctl.flight.guidance import default_program
+    from launchctl.linear.linearize import linearize_path
+    from launchctl.outputs.margin_report import _flown_requirement_figures
+    from launchctl.vehicle.config import DEFAULT_VEHICLE, load_vehicle
 
     path = linearize_path(load_vehicle(), [86.31], program=default_program())
     with warnings.catch_warnings():

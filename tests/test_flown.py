@@ -27,14 +27,14 @@ import control as ct
 import numpy as np
 import pytest
 
-from launchctl.cli import main
-from launchctl.config import load_vehicle
-from launchctl.control import make_controller
+from launchctl.apps.cli import main
 from launchctl.design import flown as F
 from launchctl.design.synthesis import analyse, worst_margins
 from launchctl.errors import ConfigError
-from launchctl.linearize import CMD_SIGN, LIN_STATES, linearize_path
-from launchctl.sim import LoopInsertion, simulate
+from launchctl.flight.control import make_controller
+from launchctl.flight.sim import LoopInsertion, simulate
+from launchctl.linear.linearize import CMD_SIGN, LIN_STATES, linearize_path
+from launchctl.vehicle.config import load_vehicle
 
 DATA = "launchctl/data"
 # the design the margins issue diagnosed (tests/data/margins_issue): what these tests pin
@@ -341,7 +341,7 @@ def predicted_vs_flown(path, gains):
     """The default confirmation (both laws, 4 slices, channels x and y, k_lo, k_hi, delay)
     against the flown-loop prediction at the same slices and nozzle-command break points."""
     from launchctl.design.confirm import confirm_margins, default_confirmation_times
-    from launchctl.linearize import LinearPath
+    from launchctl.linear.linearize import LinearPath
 
     assert tuple(default_confirmation_times(path)) == CONFIRM_TIMES
     conf = confirm_margins(list(CONFIRM_TIMES), laws=["pid", "uir"], channels=["x", "y"], gains=gains, program=MI.program(), workers=2)
@@ -397,8 +397,8 @@ def test_margin_report_shows_the_flown_loop_first(path, gains, tmp_path):
     confirmation table and figure are there; the JSON carries rows, worst values,
     eigenvalues and the prediction table."""
     from launchctl.design.confirm import confirm_margins
-    from launchctl.design.report import write_margin_report
-    from launchctl.linearize import LinearPath
+    from launchctl.linear.linearize import LinearPath
+    from launchctl.outputs.margin_report import write_margin_report
 
     sub = LinearPath([path.slices[_i(path, t)] for t in (60.0, 86.31, 115.0)], meta=path.meta)
     with warnings.catch_warnings():
@@ -466,7 +466,7 @@ def test_cli_version_and_help_defaults(capsys):
     from contextlib import redirect_stdout
 
     from launchctl import __version__
-    from launchctl.cli import build_parser
+    from launchctl.apps.cli import build_parser
 
     with pytest.raises(SystemExit) as e:
         main(["--version"])

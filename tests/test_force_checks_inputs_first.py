@@ -20,9 +20,9 @@ from pathlib import Path
 import pytest
 from cli_run import run_cli as _cli
 
-from launchctl.cli import main
-from launchctl.config import DEFAULT_VEHICLE
+from launchctl.apps.cli import main
 from launchctl.errors import ConfigError
+from launchctl.vehicle.config import DEFAULT_VEHICLE
 
 DATA = DEFAULT_VEHICLE.parent
 
@@ -134,7 +134,7 @@ def test_study_force_with_a_bad_vehicle_deletes_nothing(case, bad_files, tmp_pat
 
 
 def test_run_study_checks_every_input_before_deleting(bad_files, tmp_path):
-    from launchctl.study import run_study
+    from launchctl.apps.study import run_study
 
     out = tmp_path / "S"
     before = _old_study(out)

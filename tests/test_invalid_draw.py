@@ -19,8 +19,8 @@ import pytest
 from cli_run import run_cli as _cli
 
 from launchctl.campaign import CampaignStore
-from launchctl.guidance import BurnoutTarget
-from launchctl.verify import VerificationRequirements
+from launchctl.flight.guidance import BurnoutTarget
+from launchctl.verify.verification import VerificationRequirements
 
 
 def _records(path):
@@ -72,13 +72,13 @@ def test_check_of_no_metrics_fails_everything():
 
 
 def test_verify_of_a_diverging_flight_exits_1_with_fail_lines(capsys, monkeypatch):
-    import launchctl.config
+    import launchctl.vehicle.config
 
     # the range rule refuses a 1e300 m/s wind at load (exit 2); lifted here, it diverges the flight
-    import launchctl.dispersions
+    import launchctl.vehicle.dispersions
 
-    monkeypatch.delitem(launchctl.config.RANGES, "wind.peak_speed_mps")
-    monkeypatch.delitem(launchctl.dispersions.MAX_WIDTH, "wind_peak")  # and of its width
+    monkeypatch.delitem(launchctl.vehicle.config.RANGES, "wind.peak_speed_mps")
+    monkeypatch.delitem(launchctl.vehicle.dispersions.MAX_WIDTH, "wind_peak")  # and of its width
     rc, out, err = _cli(capsys, ["verify", "--controller", "pid", "--set", "wind.peak_speed_mps=1e300"])
     assert rc == 1, (rc, err[-2000:])
     assert "Traceback" not in err and "internal error" not in err, err
@@ -88,15 +88,15 @@ def test_verify_of_a_diverging_flight_exits_1_with_fail_lines(capsys, monkeypatc
 
 
 def test_campaign_of_diverging_runs_records_them(tmp_path, capsys, monkeypatch):
-    import launchctl.config
+    import launchctl.vehicle.config
 
     # without the range rules of wind.peak_speed_mps and of the wind_peak width the 1e300 m/s
     # draws are flown (and diverge); with them the width is refused, and a draw beyond the
     # range is an invalid draw (tests below)
-    import launchctl.dispersions
+    import launchctl.vehicle.dispersions
 
-    monkeypatch.delitem(launchctl.config.RANGES, "wind.peak_speed_mps")
-    monkeypatch.delitem(launchctl.dispersions.MAX_WIDTH, "wind_peak")  # and of its width
+    monkeypatch.delitem(launchctl.vehicle.config.RANGES, "wind.peak_speed_mps")
+    monkeypatch.delitem(launchctl.vehicle.dispersions.MAX_WIDTH, "wind_peak")  # and of its width
     store = tmp_path / "div.db"
     rc, out, err = _cli(capsys, ["montecarlo", "run", "--runs", "2", "--store", str(store), "--quiet", "--json",
                                  "--set", "dispersions.wind_peak.sigma3=1e300"])
@@ -120,7 +120,7 @@ def test_cg_beyond_the_vehicle_is_an_invalid_draw_and_the_campaign_goes_on(tmp_p
     assert s["n_done"] == 3
     recs = _records(store)
     assert [r.index for r in recs] == [0, 1, 2]
-    from launchctl.config import load_vehicle
+    from launchctl.vehicle.config import load_vehicle
 
     veh = load_vehicle()
     L, cg0 = veh.geometry.length_m, veh.mass.structure_cg_m
@@ -154,7 +154,7 @@ def test_cg_beyond_the_vehicle_is_an_invalid_draw_and_the_campaign_goes_on(tmp_p
 
 def test_initial_attitude_beyond_90_deg_is_an_invalid_draw(tmp_path):
     from launchctl.campaign import run_campaign
-    from launchctl.montecarlo import INVALID_DRAW, campaign_config, run_one
+    from launchctl.verify.montecarlo import INVALID_DRAW, campaign_config, run_one
 
     cfg = campaign_config("pid", vehicle_set=["dispersions.initial_attitude.sigma3=6"])  # rad: sigma 115 deg
     store = tmp_path / "att.db"
@@ -177,8 +177,8 @@ def test_frequency_domain_study_records_an_invalid_draw_and_goes_on():
     """The frequency-domain Monte Carlo meets the same draws as a campaign: an invalid one
     (here the CG beyond the vehicle) is a failed model with its message, the others are
     analysed, and the worst margins are over the analysed models."""
-    from launchctl.config import load_vehicle
-    from launchctl.montecarlo import INVALID_DRAW, frequency_mc
+    from launchctl.vehicle.config import load_vehicle
+    from launchctl.verify.montecarlo import INVALID_DRAW, frequency_mc
 
     veh = load_vehicle(overrides=["dispersions.cg_station.sigma3=100"])
     res = frequency_mc("pid", 3, 1, vehicle=veh, times=[86.31])

@@ -28,13 +28,13 @@ import control as ct
 import numpy as np
 import pytest
 
-from launchctl.config import load_vehicle
-from launchctl.control import GainSchedule, load_gains, make_controller, save_gains
 from launchctl.errors import ConfigError
-from launchctl.guidance import default_program
+from launchctl.flight.control import GainSchedule, load_gains, make_controller, save_gains
+from launchctl.flight.guidance import default_program
 from launchctl.laws import ControlLaw, get_law, law_names, register, unregister
 from launchctl.laws.base import PythonLawController
-from launchctl.verify import default_schedule
+from launchctl.vehicle.config import load_vehicle
+from launchctl.verify.verification import default_schedule
 
 LEAD_T_S = 0.4
 LEAD_A = 0.4
@@ -131,7 +131,7 @@ def laws():
 
 @pytest.fixture(scope="module")
 def path():
-    from launchctl.linearize import linearize_path
+    from launchctl.linear.linearize import linearize_path
 
     return linearize_path(load_vehicle(), [40.0, 86.31, 115.0], program=default_program())
 
@@ -182,7 +182,7 @@ def test_single_channel_margins_match_python_control_on_the_hand_written_law(law
     python-control's ``stability_margins`` on a loop built from the written-out transfer
     function (the reference: the law as its docstring defines it)."""
     from launchctl.design.loops import LoopConfig, delay_block
-    from launchctl.pcontrol import channel_plant
+    from launchctl.linear.pcontrol import channel_plant
 
     cfg = LoopConfig()
     checked = 0
@@ -234,7 +234,7 @@ def test_flown_loop_of_the_plugin_equals_the_named_interconnect(laws, path, desi
 def test_python_pid_plugin_flies_the_compiled_pid_flight(laws):
     """The plug-in path (simulator hook, the toolkit's attitude errors and loop signs)
     against the compiled PID: the same law, written twice."""
-    from launchctl.sim import simulate
+    from launchctl.flight.sim import simulate
 
     veh = load_vehicle()
     s = default_schedule("pid")
@@ -256,8 +256,8 @@ def test_python_pid_plugin_flies_the_compiled_pid_flight(laws):
 
 def test_verification_and_campaign_fly_the_plugin(laws, design, tmp_path):
     from launchctl.campaign.runner import run_campaign
-    from launchctl.montecarlo import campaign_config, run_one
-    from launchctl.verify import verify_run
+    from launchctl.verify.montecarlo import campaign_config, run_one
+    from launchctl.verify.verification import verify_run
 
     sched = design.schedule
     run = verify_run("pdlead", schedule=sched, seed=3, feedback="estimated", until=60.0)

@@ -1,7 +1,7 @@
 """Issue 4: the frozen-time linear models along the gravity turn, proven right.
 
 Every asserted number comes from a reference that does not share the code under test
-(``launchctl.linearize``): a hand-derived pitch-plane model built from the vehicle's
+(``launchctl.linear.linearize``): a hand-derived pitch-plane model built from the vehicle's
 tables (with the derivation next to it), python-control's own linearization of the
 16-state nonlinear plant, a central difference of the equations of motion on the
 16-state (quaternion) form, and the nonlinear simulator itself.
@@ -27,12 +27,12 @@ import control as ct
 import numpy as np
 import pytest
 
-from launchctl.config import load_vehicle
 from launchctl.core import model as M
 from launchctl.core.atmosphere import us76
 from launchctl.core.frames import dcm_eb_from_quat, euler_from_quat, quat_multiply
 from launchctl.errors import ConfigError, TrimError
-from launchctl.linearize import (
+from launchctl.flight.sim import initial_state, simulate
+from launchctl.linear.linearize import (
     DEFAULT_REL_STEP,
     LIN_INPUTS,
     LIN_OUTPUTS,
@@ -44,8 +44,8 @@ from launchctl.linearize import (
     linearize_path,
     trim,
 )
-from launchctl.pcontrol import channel_plant, plant_nlsys, siso, slice_statespace
-from launchctl.sim import initial_state, simulate
+from launchctl.linear.pcontrol import channel_plant, plant_nlsys, siso, slice_statespace
+from launchctl.vehicle.config import load_vehicle
 
 S = {n: i for i, n in enumerate(LIN_STATES)}   # linear state index by name
 U = {n: i for i, n in enumerate(LIN_INPUTS)}   # input index by name
@@ -877,7 +877,7 @@ def test_times_outside_the_flight(times):
 
 # --------------------------------------------------------------------------- 9. CLI
 def test_cli_json(capsys, hand, path, vehicle):
-    from launchctl.cli import main
+    from launchctl.apps.cli import main
 
     assert main(["linearize", "--times", "10,83", "--json"]) == 0
     doc = json.loads(capsys.readouterr().out)
@@ -901,7 +901,7 @@ def test_cli_json(capsys, hand, path, vehicle):
 
 
 def test_cli_out_and_force(tmp_path, capsys):
-    from launchctl.cli import main
+    from launchctl.apps.cli import main
 
     out = tmp_path / "lin.npz"
     assert main(["linearize", "--times", "10,83", "--out", str(out)]) == 0
@@ -934,8 +934,8 @@ def test_compiled_guidance_jacobians_equal_the_python_differencing():
 
     from launchctl.core import fcs
     from launchctl.core import model as M
-    from launchctl.guidance import default_program, fly_nominal
-    from launchctl.linearize import (
+    from launchctl.flight.guidance import default_program, fly_nominal
+    from launchctl.linear.linearize import (
         DEFAULT_REL_STEP,
         INPUT_SCALE,
         LIN_STATES,

@@ -1,4 +1,4 @@
-"""MATLAB export (``lvctl linearize --mat``, ``lvctl design --mat``, :mod:`launchctl.matlab`).
+"""MATLAB export (``lvctl linearize --mat``, ``lvctl design --mat``, :mod:`launchctl.linear.matlab`).
 
 Each file is read back with plain :func:`scipy.io.loadmat` (what a MATLAB user's
 ``load`` sees, bar the struct wrapping): the same matrices bit for bit, the same names
@@ -18,12 +18,11 @@ import pytest
 import scipy.io
 from cli_run import run_cli as _cli
 
-from launchctl.cli import main
-from launchctl.config import load_vehicle
-from launchctl.control import load_gains
+from launchctl.apps.cli import main
 from launchctl.errors import ConfigError
+from launchctl.flight.control import load_gains
 from launchctl.laws import get_law
-from launchctl.linearize import (
+from launchctl.linear.linearize import (
     LIN_INPUT_UNITS,
     LIN_INPUTS,
     LIN_OUTPUT_UNITS,
@@ -33,8 +32,9 @@ from launchctl.linearize import (
     LinearPath,
     linearize_path,
 )
-from launchctl.matlab import check_mat_file, mat_variables, write_mat
-from launchctl.verify import default_schedule
+from launchctl.linear.matlab import check_mat_file, mat_variables, write_mat
+from launchctl.vehicle.config import load_vehicle
+from launchctl.verify.verification import default_schedule
 
 
 @pytest.fixture(scope="module")
@@ -186,7 +186,7 @@ def test_linearize_json_names_the_mat(capsys, tmp_path):
 def test_bad_mat_option_is_refused_before_computing(capsys, tmp_path, monkeypatch, argv, match):
     """Exit 2, one line naming --mat and the rule, and nothing computed (the linearization
     and the design are replaced by a failure here)."""
-    import launchctl.linearize as lin
+    import launchctl.linear.linearize as lin
 
     def boom(*a, **k):
         raise AssertionError("computed before checking --mat")

@@ -15,12 +15,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from launchctl.apps.cli import main
 from launchctl.campaign import CampaignStore
-from launchctl.cli import main
-from launchctl.config import DEFAULT_VEHICLE, load_vehicle
 from launchctl.errors import ConfigError
-from launchctl.montecarlo import MARGIN_NAMES
-from launchctl.montecarlo_report import (
+from launchctl.outputs.montecarlo_report import (
     _Runs,
     campaign_digest,
     campaign_failures,
@@ -28,6 +26,8 @@ from launchctl.montecarlo_report import (
     replay,
     write_mc_report,
 )
+from launchctl.vehicle.config import DEFAULT_VEHICLE, load_vehicle
+from launchctl.verify.montecarlo import MARGIN_NAMES
 
 SEED = 11
 N_RUNS = 6
@@ -356,7 +356,7 @@ def test_frequency_mc_on_the_loop_that_flies():
     points, and a dispersed model of the shipped design keeps every requirement at these
     slices (its nominal worst lower gain margin is 6.6 dB, phi_meas)."""
     from launchctl.design.flown import BREAK_POINTS
-    from launchctl.montecarlo import frequency_mc
+    from launchctl.verify.montecarlo import frequency_mc
 
     times = [60.0, 86.31, 120.0]
     res = frequency_mc("pid", 2, 7, times=times)

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from launchctl.errors import ConfigError
-from launchctl.linearize import LinearPath, linearize_path
+from launchctl.linear.linearize import LinearPath, linearize_path
 
 
 @pytest.fixture(scope="module")
@@ -104,8 +104,8 @@ def test_special_and_oversized_input_files_are_refused(tmp_path, monkeypatch):
     """/dev/zero as the vehicle, its aero table or a gains file used to be read without bound
     (MemoryError); a folder or an oversized file is refused the same way, by name."""
     from launchctl import io as lio
-    from launchctl.config import load_vehicle
-    from launchctl.control import load_gains
+    from launchctl.flight.control import load_gains
+    from launchctl.vehicle.config import load_vehicle
 
     with pytest.raises(ConfigError, match=r"vehicle file '/dev/zero' is not a regular file"):
         load_vehicle("/dev/zero")
@@ -134,7 +134,7 @@ def test_special_and_oversized_input_files_are_refused(tmp_path, monkeypatch):
 
 def test_campaign_sizes_are_bounded(tmp_path, capsys):
     """--runs 10^12 used to try to allocate 931 GiB and leave a store behind."""
-    from launchctl.cli import main
+    from launchctl.apps.cli import main
 
     store = tmp_path / "mc.sqlite"
     for args, msg in ((["--runs", "1000000000000"], "--runs must be in [1, 1000000]"),
@@ -149,8 +149,8 @@ def test_rrd_files_get_the_usual_mode(tmp_path):
     """Recordings were written 0600 while every other output is 0644 (umask 022)."""
     import os
 
-    from launchctl.rerun_log import write_rrd
-    from launchctl.sim import simulate
+    from launchctl.flight.sim import simulate
+    from launchctl.outputs.rerun_log import write_rrd
 
     r = simulate(until=2.0)
     old = os.umask(0o022)

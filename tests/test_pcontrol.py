@@ -8,11 +8,11 @@ import control as ct
 import numpy as np
 import pytest
 
-from launchctl.config import load_vehicle
 from launchctl.core import model as M
 from launchctl.core.frames import euler_from_quat
-from launchctl.pcontrol import OUTPUT_NAMES, plant_nlsys
-from launchctl.sim import initial_state, simulate
+from launchctl.flight.sim import initial_state, simulate
+from launchctl.linear.pcontrol import OUTPUT_NAMES, plant_nlsys
+from launchctl.vehicle.config import load_vehicle
 
 
 @pytest.fixture(scope="module")

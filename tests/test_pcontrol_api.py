@@ -1,4 +1,4 @@
-"""The named python-control API of :mod:`launchctl.pcontrol` and the attitude closed loop.
+"""The named python-control API of :mod:`launchctl.linear.pcontrol` and the attitude closed loop.
 
 ``closed_loop_attitude`` used to be a series realization ``G_theta (1 + L)^-1 D C_r`` that
 kept the plant's unstable poles and the law's integrator as cancelling pole-zero pairs
@@ -18,8 +18,6 @@ import control as ct
 import numpy as np
 import pytest
 
-from launchctl import pcontrol as pc
-from launchctl.config import load_vehicle
 from launchctl.design.flown import FlownLoopConfig, build_flown_loop, law_matrices
 from launchctl.design.loops import (
     LoopConfig,
@@ -29,9 +27,11 @@ from launchctl.design.loops import (
     reference_block,
 )
 from launchctl.errors import ConfigError
-from launchctl.guidance import default_program
-from launchctl.linearize import CMD_SIGN, linearize_path
-from launchctl.verify import default_schedule
+from launchctl.flight.guidance import default_program
+from launchctl.linear import pcontrol as pc
+from launchctl.linear.linearize import CMD_SIGN, linearize_path
+from launchctl.vehicle.config import load_vehicle
+from launchctl.verify.verification import default_schedule
 
 
 @pytest.fixture(scope="module")
@@ -192,7 +192,7 @@ def test_plant_blocks_have_units(path):
     (lambda p, s: pc.law_statespace("pid", [1.0, 0.1, 0.1, 0.02], "w"), "loop must be x, y or z"),
     (lambda p, s: pc.law_statespace("lqr", [1.0, 0.1, 0.1, 0.02], "x"), "lqr"),
     (lambda p, s: pc.controller_statespace(s, float("nan")), "t_s must be a finite flight time in s"),
-    (lambda p, s: pc.controller_statespace({"law": "pid"}, 10.0), "schedule must be a launchctl.control"),
+    (lambda p, s: pc.controller_statespace({"law": "pid"}, 10.0), "schedule must be a launchctl.flight.control"),
     (lambda p, s: pc.loop_statespace(p.slices[0], s, "theta"), "point must be a break point"),
 ])
 def test_bad_input_is_a_one_line_config_error(path, schedules, call, match):
@@ -222,7 +222,7 @@ def test_closed_loop_states_are_named_and_vacuum_velocities_drop_out(path, sched
 
 
 def test_signal_units_table_is_the_linear_models_own():
-    from launchctl.linearize import (
+    from launchctl.linear.linearize import (
         LIN_INPUT_UNITS,
         LIN_INPUTS,
         LIN_OUTPUT_UNITS,

@@ -13,13 +13,13 @@ import math
 import numpy as np
 import pytest
 
-from launchctl.config import load_vehicle, replace
 from launchctl.core import model as M
 from launchctl.core.atmosphere import gravity
 from launchctl.core.frames import dcm_eb_from_quat, quat_multiply
 from launchctl.core.model import mass_properties, pack_params
 from launchctl.errors import ConfigError
-from launchctl.sim import initial_state, simulate
+from launchctl.flight.sim import initial_state, simulate
+from launchctl.vehicle.config import load_vehicle, replace
 
 # Paper Table 1 (model-notes "Vehicle data"), the independent inputs of the hand values.
 M_S = 39812.0          # kg, structure

@@ -113,7 +113,7 @@ def test_a_short_step_draws_nothing():
 def test_target_progress_lines(tmp_path, capsys, monkeypatch):
     """``lvctl target`` (8-12 s of flights) counts its flights with their rate on a
     non-terminal stderr; the solve's length is not known in advance, so no time left."""
-    from launchctl import cli
+    from launchctl.apps import cli
 
     monkeypatch.setenv("LAUNCHCTL_PROGRESS_DELAY_S", "0")
     rc = cli.main(["target", "--out", str(tmp_path / "p.json")])

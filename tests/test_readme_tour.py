@@ -1,7 +1,7 @@
 """The README's short tour, run as written, chains (issue 15).
 
 Every line of the tour's shell block is run in a fresh folder: ``lvctl ...`` in this
-process (``launchctl.cli.main``), ``cp`` with its source taken from the checkout as the
+process (``launchctl.apps.cli.main``), ``cp`` with its source taken from the checkout as the
 README is read there. Each step's product must be the next step's input: the linear
 path is linearized on the targeted program, the campaign flies the designed gains and
 program byte for byte, the replay finds the campaign's store, the second verification
@@ -25,9 +25,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from launchctl.cli import main
-from launchctl.config import load_vehicle
-from launchctl.linearize import LinearPath
+from launchctl.apps.cli import main
+from launchctl.linear.linearize import LinearPath
+from launchctl.vehicle.config import load_vehicle
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -49,7 +49,7 @@ def tour_lines() -> list[str]:
 
 
 def run_line(line: str, capsys=None) -> tuple[int, str, str]:
-    """Run one tour line here: ``lvctl ...`` through :func:`launchctl.cli.main`, ``cp`` with
+    """Run one tour line here: ``lvctl ...`` through :func:`launchctl.apps.cli.main`, ``cp`` with
     shutil (its source from the checkout when it is not in the current folder)."""
     argv = shlex.split(line)
     if argv[0] == "cp":

@@ -37,12 +37,12 @@ import numpy as np
 import pytest
 
 import launchctl
-from launchctl.config import DATA_DIR, load_vehicle
-from launchctl.control import load_gains, save_gains
-from launchctl.guidance import GravityTurn, default_program
-from launchctl.linearize import LinearPath, linearize_path
-from launchctl.sim import simulate
-from launchctl.verify import default_schedule
+from launchctl.flight.control import load_gains, save_gains
+from launchctl.flight.guidance import GravityTurn, default_program
+from launchctl.flight.sim import simulate
+from launchctl.linear.linearize import LinearPath, linearize_path
+from launchctl.vehicle.config import DATA_DIR, load_vehicle
+from launchctl.verify.verification import default_schedule
 
 HELPERS = Path(__file__).parent / "_helpers"
 SIM_ARGS = ["simulate", "--json", "--disturbances", "all", "--seed", "3", "--until", "30"]
@@ -82,7 +82,7 @@ def cli_outputs(tmp_path_factory):
 def test_cli_simulate_identical_across_processes(cli_outputs, capsys):
     a, b = cli_outputs
     assert a == b
-    from launchctl.cli import main
+    from launchctl.apps.cli import main
 
     assert main(SIM_ARGS) == 0
     assert capsys.readouterr().out == a  # and the same in this process
@@ -91,7 +91,7 @@ def test_cli_simulate_identical_across_processes(cli_outputs, capsys):
 
 
 def test_cli_simulate_other_seed_differs(cli_outputs, capsys):
-    from launchctl.cli import main
+    from launchctl.apps.cli import main
 
     argv = list(SIM_ARGS)
     argv[argv.index("3")] = "4"
@@ -115,7 +115,7 @@ def test_same_seed_same_bits_in_process():
 
 
 def test_verification_flight_repeats_bit_for_bit():
-    from launchctl.verify import verify_run
+    from launchctl.verify.verification import verify_run
 
     a = verify_run("pid", seed=3, until=20.0)
     b = verify_run("pid", seed=3, until=20.0)
@@ -188,7 +188,7 @@ def test_linear_path_npz_bytes_reproducible(lin_path, tmp_path, monkeypatch):
 
 @pytest.fixture(scope="module")
 def rrd_run(tmp_path_factory):
-    from launchctl.rerun_log import write_rrd
+    from launchctl.outputs.rerun_log import write_rrd
 
     r = simulate(disturbances="all", seed=3, until=10.0)
     p = tmp_path_factory.mktemp("rrd") / "run.rrd"
@@ -197,7 +197,7 @@ def rrd_run(tmp_path_factory):
 
 
 def test_rrd_read_back_exact(rrd_run):
-    from launchctl.rerun_log import read_rrd_components, read_rrd_scalars, scene_indices
+    from launchctl.outputs.rerun_log import read_rrd_components, read_rrd_scalars, scene_indices
 
     r, p = rrd_run
     sc = read_rrd_scalars(p)
@@ -217,7 +217,7 @@ def test_rrd_read_back_exact(rrd_run):
 
 
 def test_rrd_records_seed_config_hash_and_versions(rrd_run, veh):
-    from launchctl.rerun_log import read_rrd_meta
+    from launchctl.outputs.rerun_log import read_rrd_meta
 
     r, p = rrd_run
     m = read_rrd_meta(p)
@@ -267,7 +267,7 @@ def test_shipped_files_record_the_current_vehicle_hash(veh):
     for name in ("gains_pid_default.json", "gains_uir_default.json", "pitch_program_default.json"):
         doc = json.loads((DATA_DIR / name).read_text())
         assert doc.get("config_hash") == veh.config_hash(), name
-        assert doc.get("design_hash") == veh.design_hash(), name  # what launchctl.workspace checks
+        assert doc.get("design_hash") == veh.design_hash(), name  # what launchctl.apps.workspace checks
 
 
 def test_linear_path_records_config_hash(lin_path, veh, tmp_path):

@@ -9,10 +9,10 @@ import tomllib
 import pytest
 from cli_run import run_cli
 
+from launchctl.apps.requirements import DEFAULT_REQUIREMENTS, load_requirements, requirements_toml
 from launchctl.design.requirements import MarginRequirements
 from launchctl.errors import ConfigError
-from launchctl.requirements import DEFAULT_REQUIREMENTS, load_requirements, requirements_toml
-from launchctl.verify import VerificationRequirements
+from launchctl.verify.verification import VerificationRequirements
 
 
 def test_the_shipped_file_is_the_built_in_sets():
@@ -90,7 +90,7 @@ def test_montecarlo_flies_the_files_dispersed_set(tmp_path, capsys):
 
 
 def test_a_bad_requirements_file_is_refused_before_computing(tmp_path, capsys, monkeypatch):
-    import launchctl.linearize as lin
+    import launchctl.linear.linearize as lin
 
     monkeypatch.setattr(lin, "linearize_path", lambda *a, **k: (_ for _ in ()).throw(AssertionError("computed")))
     f = tmp_path / "r.toml"

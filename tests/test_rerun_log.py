@@ -7,10 +7,10 @@ import time
 import numpy as np
 import pytest
 
-from launchctl import rerun_log as RL
 from launchctl.errors import ConfigError
-from launchctl.metrics import angle_errors_rad, error_index_history
-from launchctl.sim import simulate
+from launchctl.flight.metrics import angle_errors_rad, error_index_history
+from launchctl.flight.sim import simulate
+from launchctl.outputs import rerun_log as RL
 
 MB = 1e6
 
@@ -24,8 +24,8 @@ def open_loop():
 @pytest.fixture(scope="module")
 def closed_loop():
     """The full 240 s closed-loop flight (PID, default program), every disturbance on."""
-    from launchctl.control import make_controller
-    from launchctl.guidance import default_gains, default_program
+    from launchctl.flight.control import make_controller
+    from launchctl.flight.guidance import default_gains, default_program
 
     return simulate(controller=make_controller("pid", default_gains(law="pid"), 0.14),
                     guidance=default_program(), disturbances="all", seed=1)
@@ -239,10 +239,10 @@ def test_estimate_and_sensors(open_loop, tmp_path):
 
 def test_flight_computer_estimate(tmp_path):
     """The estimate as the estimating flight computer records it (with its diagnostics)."""
-    from launchctl.config import load_vehicle
-    from launchctl.control import make_controller
-    from launchctl.flight_computer import EstimatingFlightComputer
-    from launchctl.guidance import default_gains, default_program
+    from launchctl.flight.control import make_controller
+    from launchctl.flight.flight_computer import EstimatingFlightComputer
+    from launchctl.flight.guidance import default_gains, default_program
+    from launchctl.vehicle.config import load_vehicle
 
     veh = load_vehicle()
     fc = EstimatingFlightComputer(veh, make_controller("pid", default_gains(law="pid"), 0.14), 1,

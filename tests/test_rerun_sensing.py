@@ -1,14 +1,14 @@
 """Issue 15: the verification recordings carry the sensing, and one naming scheme.
 
-A verification run written with ``verify_run(..., rrd=...)`` is read back with Rerun's own
-reader (``rerun.chunk.RrdReader``, through :func:`launchctl.rerun_log.read_rrd_scalars`):
+A verification run written with ``record_verification(path, ...)`` is read back with Rerun's own
+reader (``rerun.chunk.RrdReader``, through :func:`launchctl.outputs.rerun_log.read_rrd_scalars`):
 the raw sensor samples (gyro rates at every flight-computer tick, the attitude
 measurement at its own ticks) and the Kalman filter's errors with their 3-sigma bounds
 per axis are there, one entity per quantity (the body axes as its series), with one
 sample per recorded tick (the slowly varying 3-sigma bounds and true gyro bias at 10 Hz
 and finer where they move faster), and equal to the flight computer's history rounded to
 float32 precision (exactly). ``lvctl verify --rrd DIR`` names its recordings as
-``lvctl study`` does (:func:`launchctl.verify.rrd_name`) and writes them with the usual
+``lvctl study`` does (:func:`launchctl.verify.verification.rrd_name`) and writes them with the usual
 mode; a 240 s verification recording stays under the 20 MB budget.
 """
 
@@ -19,12 +19,13 @@ import os
 import numpy as np
 import pytest
 
-from launchctl import cli
-from launchctl import rerun_log as RL
-from launchctl.config import load_vehicle
+from launchctl.apps import cli
 from launchctl.core.frames import euler_from_quat_array
-from launchctl.flight_computer import EstimatingFlightComputer
-from launchctl.verify import rrd_name, verify_run
+from launchctl.flight.flight_computer import EstimatingFlightComputer
+from launchctl.outputs import rerun_log as RL
+from launchctl.outputs.rerun_log import record_verification
+from launchctl.vehicle.config import load_vehicle
+from launchctl.verify.verification import rrd_name
 
 UNTIL_S = 20.0  # 2,000 ticks at 100 Hz: enough for the filter to settle, short to fly
 MB = 1e6
@@ -47,8 +48,9 @@ def recorded(tmp_path_factory):
     d = tmp_path_factory.mktemp("rrd")
     old = os.umask(0o022)
     try:
-        run = verify_run("pid", seed=1, rrd=d / rrd_name("pid", "estimated", 1), until=UNTIL_S)
-        truth = verify_run("pid", seed=1, feedback="truth", rrd=d / rrd_name("pid", "truth", 1), until=UNTIL_S)
+        run = record_verification(d / rrd_name("pid", "estimated", 1), "pid", seed=1, until=UNTIL_S)
+        truth = record_verification(d / rrd_name("pid", "truth", 1), "pid", seed=1, feedback="truth",
+                                    until=UNTIL_S)
     finally:
         os.umask(old)
     return run, RL.read_rrd_scalars(run.rrd), truth, RL.read_rrd_scalars(truth.rrd)
@@ -182,7 +184,7 @@ def test_cli_verify_names_its_recordings_as_the_study(tmp_path, capsys):
 def test_verification_recording_within_size_budget(tmp_path):
     """The 240 s estimated-feedback verification recording (README's performance table:
     20 MB), with all of the sensing in it. A budget on the file size, not a timing test."""
-    run = verify_run("pid", seed=1, rrd=tmp_path / rrd_name("pid", "estimated", 1))
+    run = record_verification(tmp_path / rrd_name("pid", "estimated", 1), "pid", seed=1)
     assert run.result.status == "done" and run.result.t[-1] >= 240.0 - 1e-9
     size = os.stat(run.rrd).st_size
     print(f"\n240 s verification recording: {size / MB:.2f} MB")

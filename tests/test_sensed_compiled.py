@@ -3,7 +3,7 @@
 The compiled flight computer (sensors, delay lines, MEKF, law, flown inside the compiled
 loop) against the Python hook on filterpy (``EstimatingFlightComputer(compiled=False)``),
 both flown with the same seed on the verification flight (the targeted gravity turn,
-every disturbance on, as :func:`launchctl.verify.verify_run` flies it).
+every disturbance on, as :func:`launchctl.verify.verification.verify_run` flies it).
 
 Measured agreement over the whole 240 s flight (PID seed 1 and UIR seed 2, on this
 code): estimates (euler, rates, bias, errors) <= 1.4e-14 absolute, sigmas <= 3.4e-14
@@ -26,13 +26,13 @@ import numpy as np
 import pytest
 from scipy.stats import chi2
 
-from launchctl.config import load_vehicle, replace
-from launchctl.control import PIDController, make_controller
 from launchctl.core import sensed as S
-from launchctl.flight_computer import EstimatingFlightComputer, nees_campaign
-from launchctl.guidance import default_program
-from launchctl.sim import LoopInsertion, simulate
-from launchctl.verify import default_schedule, verify_run
+from launchctl.flight.control import PIDController, make_controller
+from launchctl.flight.flight_computer import EstimatingFlightComputer, nees_campaign
+from launchctl.flight.guidance import default_program
+from launchctl.flight.sim import LoopInsertion, simulate
+from launchctl.vehicle.config import load_vehicle, replace
+from launchctl.verify.verification import default_schedule, verify_run
 
 EST_KEYS = ("euler", "rates", "bias", "errors")
 TOL_STATE = 1e-9       # filter state (rad, rad/s), absolute
@@ -242,7 +242,7 @@ def test_continuation_from_a_flown_hook(vehicle, program):
     assert _traj_diff(pre[True].x, pre[False].x) <= TOL_TRAJ
     _hook_state_equal(hooks[True], hooks[False])
     gk = program.kernel()
-    from launchctl.sim import GuidanceKernel
+    from launchctl.flight.sim import GuidanceKernel
 
     def cont(hook, compiled):
         h = copy.deepcopy(hook)
@@ -336,7 +336,7 @@ def test_chunked_sensed_flight_is_bit_identical(vehicle, program, monkeypatch):
     each chunk ends on a flight-computer tick, so the flight to apogee in 997-step chunks
     is the flight in one chunk bit for bit: trajectory, commands, estimator records. (Here
     a 100 s flight: a first chunk of 40 s, then 997-step chunks, each cut back to a tick.)"""
-    import launchctl.sim as sim_mod
+    import launchctl.flight.sim as sim_mod
 
     runs = []
     for first_max, chunk in ((1 << 20, 1 << 16), (0, 997)):

@@ -10,11 +10,11 @@ from __future__ import annotations
 import pytest
 from cli_run import run_cli as _cli
 
-from launchctl import cli
+from launchctl.apps import cli
 from launchctl.campaign import CampaignStore
 from launchctl.campaign.store import MAX_STORE_RUNS
-from launchctl.config import MAX_SIM_STEPS, MAX_T_MAX_S, load_vehicle, replace
 from launchctl.errors import ConfigError
+from launchctl.vehicle.config import MAX_SIM_STEPS, MAX_T_MAX_S, load_vehicle, replace
 
 HUGE = "100000000000000000000"  # 10^20 as an integer
 
@@ -69,7 +69,7 @@ def test_other_size_options(argv, contains, tmp_path, monkeypatch, capsys):
 @pytest.fixture(scope="module")
 def empty_store(tmp_path_factory):
     """A montecarlo store of 3 runs, none flown (the index checks come before any flight)."""
-    from launchctl.montecarlo import campaign_config
+    from launchctl.verify.montecarlo import campaign_config
 
     path = tmp_path_factory.mktemp("limits") / "s.db"
     CampaignStore.create(path, campaign_config("pid"), 1, 3).close()
@@ -137,7 +137,7 @@ def test_history_rate_limit(value, tmp_path, capsys):
                                "--history-rate-hz", value])
     _one_line(rc, err, "--history-rate-hz must be in [0.01, 100] Hz")
     assert not any(tmp_path.iterdir())
-    from launchctl.montecarlo import campaign_config
+    from launchctl.verify.montecarlo import campaign_config
 
     with pytest.raises(ConfigError, match=r"history_rate_hz must be in \[0.01, 100\] Hz"):
         campaign_config("pid", history_rate_hz=float(value))
@@ -154,7 +154,7 @@ def test_histories_grow_by_chunks_not_for_t_max():
     import numpy as np
 
     from launchctl.core import model as M
-    from launchctl.sim import simulate
+    from launchctl.flight.sim import simulate
 
     veh = load_vehicle()
     veh = replace(veh, simulation=replace(veh.simulation, t_max_s=3600.0))
@@ -177,7 +177,7 @@ def test_chunked_flight_equals_one_call(monkeypatch):
     chunks equals the flight in one chunk to round-off (1e-12 relative), event for event."""
     import numpy as np
 
-    import launchctl.sim as S
+    import launchctl.flight.sim as S
 
     veh = load_vehicle()
     a = S.simulate(veh, until="apogee")
@@ -198,7 +198,7 @@ def test_noise_drawn_as_the_flight_goes_equals_one_draw():
     stream and the Gauss-Markov filter carried across the chunks."""
     import numpy as np
 
-    from launchctl.sim import NoiseStream, draw_noise
+    from launchctl.flight.sim import NoiseStream, draw_noise
 
     veh = load_vehicle()
     veh = replace(veh, wind=replace(veh.wind, turbulence_sigma_mps=2.0))

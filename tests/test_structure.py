@@ -30,13 +30,13 @@ import numpy as np
 import pytest
 from scipy.linalg import expm
 
-from launchctl.config import load_vehicle
 from launchctl.core import model as M
 from launchctl.core.beam import uniform_mesh
 from launchctl.core.frames import quat_from_euler, quat_rotation_error
 from launchctl.core.integrator import measurement_from_state
-from launchctl.sim import initial_state, simulate
-from launchctl.structure import (
+from launchctl.flight.sim import initial_state, simulate
+from launchctl.vehicle.config import load_vehicle
+from launchctl.vehicle.structure import (
     bending_along_flight,
     element_mass_per_length,
     extend_params,
@@ -303,16 +303,16 @@ FLEXIBLE = ["flex.enabled=true", "slosh.enabled=true"]
 @pytest.fixture(scope="module")
 def flex_path():
     """The flexible vehicle linearized at 30 s, max q (86.3 s) and 150 s on the nominal flight."""
-    from launchctl.guidance import default_program
-    from launchctl.linearize import linearize_path
+    from launchctl.flight.guidance import default_program
+    from launchctl.linear.linearize import linearize_path
 
     veh = load_vehicle(overrides=FLEXIBLE)
     return veh, linearize_path(veh, times=[30.0, 86.3, 150.0], program=default_program())
 
 
 def test_linear_slices_carry_the_named_structural_states(flex_path):
-    from launchctl.linearize import LIN_STATES
-    from launchctl.pcontrol import slice_statespace
+    from launchctl.linear.linearize import LIN_STATES
+    from launchctl.linear.pcontrol import slice_statespace
 
     veh, path = flex_path
     sl = path.slices[0]
@@ -337,7 +337,7 @@ def test_linear_model_against_the_nonlinear_plant_with_modes_and_slosh(flex_path
     response (matrix exponential) over 1.5 s, within 10 % of the peak for the body rate,
     the first two bending modes and both slosh pendulums along body x (measured: at most
     4.5 %, the oxidizer pendulum at max q)."""
-    from launchctl.linearize import LIN_INPUTS
+    from launchctl.linear.linearize import LIN_INPUTS
 
     veh, path = flex_path
     for sl in path.slices:
@@ -365,7 +365,7 @@ def test_linear_model_against_the_nonlinear_plant_with_modes_and_slosh(flex_path
 
 def test_flexible_path_saves_and_loads(flex_path, tmp_path):
     from launchctl.errors import ConfigError
-    from launchctl.linearize import LinearPath
+    from launchctl.linear.linearize import LinearPath
 
     _, path = flex_path
     f = tmp_path / "flex_path.npz"
@@ -392,12 +392,12 @@ def test_rigid_designed_loops_destabilize_the_first_bending_mode(flex_path):
     growing after the pitch kick at the predicted rate, within 15 % (measured: PID 1.20
     against 1.17 1/s, UIR 1.5 against 1.64 1/s)."""
     from launchctl.design import flown as F
-    from launchctl.guidance import default_program
-    from launchctl.verify import default_schedule
+    from launchctl.flight.guidance import default_program
+    from launchctl.verify.verification import default_schedule
 
     veh, path = flex_path
     sl = path.slices[0]
-    from launchctl.control import make_controller
+    from launchctl.flight.control import make_controller
 
     for law in ("pid", "uir"):
         sched = default_schedule(law)

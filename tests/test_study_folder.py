@@ -12,7 +12,7 @@ from pathlib import Path
 
 import pytest
 
-import launchctl.study as S
+import launchctl.apps.study as S
 from launchctl.errors import ConfigError
 
 
@@ -139,7 +139,7 @@ def test_the_study_takes_a_requirements_file(tmp_path, monkeypatch, capsys):
 def test_the_folders_own_vehicle_and_requirements_are_the_studys(tmp_path, monkeypatch):
     """A workspace: the folder's vehicle.toml and requirements.toml are used when none is given,
     and a file the user put there is kept as it is; a study writes the ones it used otherwise."""
-    from launchctl.config import load_vehicle
+    from launchctl.vehicle.config import load_vehicle
 
     seen = {}
 

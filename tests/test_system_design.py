@@ -28,9 +28,7 @@ import numpy as np
 import pytest
 import scipy.linalg as sla
 
-from launchctl.cli import main
-from launchctl.config import load_vehicle
-from launchctl.control import load_gains
+from launchctl.apps.cli import main
 from launchctl.core.wind import WHITE_NOISE_INTENSITY, dryden_shaping_filter
 from launchctl.design import system as S
 from launchctl.design.flown import (
@@ -41,8 +39,10 @@ from launchctl.design.flown import (
 )
 from launchctl.design.requirements import MarginRequirements
 from launchctl.errors import ConfigError
-from launchctl.guidance import GravityTurn, default_program
-from launchctl.linearize import LinearPath, linearize_path, relinearize_guidance
+from launchctl.flight.control import load_gains
+from launchctl.flight.guidance import GravityTurn, default_program
+from launchctl.linear.linearize import LinearPath, linearize_path, relinearize_guidance
+from launchctl.vehicle.config import load_vehicle
 
 DATA = "launchctl/data"
 
@@ -306,8 +306,8 @@ def test_cli_design_both_writes_the_folder_and_checks_inputs(path, tmp_path, cap
 def test_margin_report_shows_the_design_against_every_requirement(design, veh, tmp_path):
     """The design's figures: every requirement at every break point per law, and the
     separation per slice (on three slices, to keep it short)."""
-    from launchctl.design.report import write_margin_report
     from launchctl.design.synthesis import analyse
+    from launchctl.outputs.margin_report import write_margin_report
 
     path = design.path
     idx = [int(np.argmin(np.abs(path.times - t))) for t in (60.0, 86.31, 230.0)]
@@ -332,7 +332,7 @@ def test_margin_report_shows_the_design_against_every_requirement(design, veh, t
 
 
 def test_study_names_the_crossrange_schedule():
-    from launchctl.study import crossrange_text
+    from launchctl.apps.study import crossrange_text
 
     assert crossrange_text({"crossrange_omega_rad_s": 0.1}) == "0.1 rad/s"
     gg = {"crossrange_omega_rad_s": 0.1, "crossrange_schedule": [[140.0, 0.1], [170.0, 0.14], [180.0, 0.14],
@@ -347,7 +347,7 @@ def test_wind_alpha_matrices_equal_the_named_interconnect(path, veh, law):
     same loop (a second implementation, linearized numerically by python-control): the
     frequency responses agree to 1e-7 relative at four slices around max q (measured
     2e-10 to 2e-8, the interconnect's numerical linearization)."""
-    from launchctl.verify import default_schedule
+    from launchctl.verify.verification import default_schedule
 
     cfg = FlownLoopConfig.from_vehicle(veh)
     sched = default_schedule(law)
@@ -366,11 +366,11 @@ def test_wind_alpha_with_a_steady_wind_that_varies_with_altitude(veh):
     altitude (the wind profile's gradient), a state the flown loop's matrices drop: the
     transfer then comes from the named interconnect, which keeps it (found by ``lvctl study``
     on a windy vehicle, which stopped with an error before)."""
-    from launchctl.verify import default_schedule
+    from launchctl.verify.verification import default_schedule
 
     windy = replace(veh, wind=replace(veh.wind, peak_speed_mps=30.0))
     p = linearize_path(windy, [55.0, 80.0], program=default_program())
-    from launchctl.linearize import LIN_OUTPUTS, LIN_STATES
+    from launchctl.linear.linearize import LIN_OUTPUTS, LIN_STATES
 
     # the case: alpha reads the altitude (measured 2.0e-5 and 7.2e-6 rad/m)
     assert all(abs(np.asarray(sl.C)[LIN_OUTPUTS.index("alpha"), LIN_STATES.index("dz_E")]) > 1e-6 for sl in p.slices)

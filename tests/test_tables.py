@@ -15,7 +15,7 @@ import sys
 
 import pytest
 
-from launchctl.cli import main
+from launchctl.apps.cli import main
 from launchctl.tables import (
     Column,
     Table,
@@ -29,7 +29,7 @@ from launchctl.tables import (
     unit_of_key,
     with_unit,
 )
-from launchctl.verify import RequirementRow, format_row
+from launchctl.verify.verification import RequirementRow, format_row
 
 
 @pytest.mark.parametrize(("value", "text"), [

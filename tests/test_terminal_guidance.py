@@ -6,12 +6,12 @@ Where the reference numbers come from:
   defaults, the requirement of the terminal-guidance issue (99 % of dispersed runs);
 * the dispersion sizes (thrust 3 %, flow 2 %, structure 2 %, cd0 10 %, 3-sigma): the
   ``[dispersions]`` table of ``launchctl/data/angara12.toml``, applied as
-  ``launchctl.dispersions.apply`` does (a fraction multiplies by ``1 + d``);
+  ``launchctl.vehicle.dispersions.apply`` does (a fraction multiplies by ``1 + d``);
 * the open-loop misses the term must remove: the sensitivities measured with the shipped
   program and quoted in the issue (thrust +1 % -> +4.17 km, +0.31 deg; flow +1 % -> -1.2 km,
   +0.26 deg; structure +1 % -> -1.4 km, -0.12 deg), checked here to within 25 % on the
   term-off flights so that the test proves the feedback does the work;
-* the attitude-tracking requirements: ``launchctl.verify.VerificationRequirements``
+* the attitude-tracking requirements: ``launchctl.verify.verification.VerificationRequirements``
   defaults (max 0.5 deg, RMS 0.1 deg, lift 5 kN above 1 kPa, |X| 0.3 m);
 * the combined corners "rss": all three mass/thrust parameters at once on the 3-sigma
   ellipsoid (each 3-sigma / sqrt(3)), in the worst directions; "corner_hi" is every one at
@@ -31,10 +31,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from launchctl.config import load_vehicle
 from launchctl.core import fcs
 from launchctl.errors import ConfigError
-from launchctl.guidance import (
+from launchctl.flight.guidance import (
     BurnoutTarget,
     GravityTurn,
     burnout_state,
@@ -42,6 +41,7 @@ from launchctl.guidance import (
     fly_nominal,
     target_gravity_turn,
 )
+from launchctl.vehicle.config import load_vehicle
 
 TGT = BurnoutTarget()
 ALT_TOL = TGT.altitude_tol_m          # 1 km
@@ -74,7 +74,7 @@ def prog_on(veh, prog_off):
 
 
 def dispersed(v, thrust=0.0, flow=0.0, structure=0.0, cd0=0.0):
-    """The vehicle with the fractions applied as launchctl.dispersions.apply does."""
+    """The vehicle with the fractions applied as launchctl.vehicle.dispersions.apply does."""
     e, m, a = v.engine, v.mass, v.adjust
     v = replace(v, engine=replace(e, thrust_sl_N=e.thrust_sl_N * (1 + thrust), thrust_vac_N=e.thrust_vac_N * (1 + thrust)))
     v = replace(v, mass=replace(m, propellant_flow_kgps=m.propellant_flow_kgps * (1 + flow),
@@ -182,7 +182,7 @@ def test_reference_rates_stay_gentle(veh, prog_on):
 # ------------------------------------------------------------------ attitude tracking
 @pytest.mark.parametrize("law", ["pid", "uir"])
 def test_verification_with_every_disturbance_passes(law, prog_on):
-    from launchctl.verify import verify_run
+    from launchctl.verify.verification import verify_run
 
     run = verify_run(law, program=prog_on)
     # every requirement, the out-of-plane drift included (the scheduled cross-range steering)
@@ -198,7 +198,7 @@ def test_verification_with_every_disturbance_passes(law, prog_on):
 def test_linearization_of_the_term_is_smooth(veh, prog_on):
     """linearize_flight_computer differences guidance_ref with gparams held: in the
     terminal phase the pitch-reference Jacobian does not depend on the difference step."""
-    from launchctl.linearize import guidance_states, linearize_flight_computer
+    from launchctl.linear.linearize import guidance_states, linearize_flight_computer
 
     v = dispersed(veh, thrust=-0.03)
     r = fly_nominal(prog_on, v)
@@ -284,7 +284,7 @@ def test_version1_program_file_loads_with_the_terms_off(veh):
     assert g2.kernel().gparams.tobytes() == g.kernel().gparams.tobytes()
     # and with the integral's gain at 0 its state slot is inert: a flight with garbage in
     # it is bit-identical
-    from launchctl.sim import GuidanceKernel
+    from launchctl.flight.sim import GuidanceKernel
 
     k = g.kernel()
     gp = k.gparams.copy()
@@ -378,9 +378,9 @@ def test_a_python_flight_computer_advances_the_guidance_once_per_tick(law):
     PID 1.1e-3 m and 1.0e-5 m/s, UIR 2.5e-3 m and 1.2e-4 m/s) comes from the hook's reference being computed at the end of
     a segment, with that step's held noise in the accelerometer reading, where the
     compiled tick uses the next step's."""
-    from launchctl.control import make_controller
-    from launchctl.guidance import default_gains
-    from launchctl.sim import simulate
+    from launchctl.flight.control import make_controller
+    from launchctl.flight.guidance import default_gains
+    from launchctl.flight.sim import simulate
 
     prog = default_program()
 

@@ -22,10 +22,10 @@ import pytest
 import scipy.linalg
 
 import launchctl.core.model as M
-from launchctl import sim
-from launchctl.config import load_vehicle
-from launchctl.control import make_controller
-from launchctl.guidance import default_gains, default_program
+from launchctl.flight import sim
+from launchctl.flight.control import make_controller
+from launchctl.flight.guidance import default_gains, default_program
+from launchctl.vehicle.config import load_vehicle
 
 A_LAT = np.array([[-1.0, 0.0], [1.0, -1.0]])
 B_LAT = np.array([[1.0], [0.0]])

@@ -1,6 +1,6 @@
 """Range rules for every vehicle key, and paths named in vehicle files (issue 18).
 
-* Every key of :data:`launchctl.config.RANGES` refuses 1e300 and -1e300 with one
+* Every key of :data:`launchctl.vehicle.config.RANGES` refuses 1e300 and -1e300 with one
   ``ConfigError`` naming the key and the rule; the aerodynamic table's columns have their
   ranges (``cop_shape_b`` in [-2, 2]); ``vehicle.name`` is one printable line.
 * ``aero.table`` must resolve inside the folder of the file naming it (symbolic links
@@ -18,7 +18,8 @@ import numpy as np
 import pytest
 from cli_run import run_cli as _cli
 
-from launchctl.config import (
+from launchctl.errors import ConfigError
+from launchctl.vehicle.config import (
     ALLOW_OUTSIDE_PATHS_ENV,
     DEFAULT_VEHICLE,
     RANGES,
@@ -26,7 +27,6 @@ from launchctl.config import (
     range_text,
     replace,
 )
-from launchctl.errors import ConfigError
 
 DATA = DEFAULT_VEHICLE.parent
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
@@ -81,7 +81,7 @@ def test_a_draw_beyond_a_range_is_an_invalid_draw():
     (the campaign records it as an invalid_draw run, tests/test_invalid_draw.py)."""
     import numpy as np
 
-    from launchctl.dispersions import apply
+    from launchctl.vehicle.dispersions import apply
 
     veh = load_vehicle()
     with pytest.raises(ConfigError, match="adjust.nozzle_misalignment_xi_rad must be in"):
@@ -246,7 +246,7 @@ def test_inline_aero_table_equals_the_csv_and_keeps_its_rules():
     """``aero.table`` may be the columns themselves (as a campaign store embeds its vehicle):
     the vehicle rebuilt from :meth:`Vehicle.to_dict` has the same configuration hash, and the
     CSV's rules hold for the inline form."""
-    from launchctl.config import vehicle_from_dict
+    from launchctl.vehicle.config import vehicle_from_dict
 
     veh = load_vehicle()
     again = vehicle_from_dict(veh.to_dict(), Path("/nonexistent"), source="<embedded>")
@@ -282,13 +282,13 @@ def test_inline_aero_table_equals_the_csv_and_keeps_its_rules():
 ])
 def test_every_dispersion_width_has_an_upper_bound(item, fragment, capsys):
     """Every width of the dispersion table has a rule (issue 18, "range rules for every key"):
-    fractions below 1, the others at most :data:`launchctl.dispersions.MAX_WIDTH`."""
+    fractions below 1, the others at most :data:`launchctl.vehicle.dispersions.MAX_WIDTH`."""
     rc, _, err = _cli(capsys, ["simulate", "--until", "1", "--set", item])
     assert rc == 2 and err.count("\n") == 1 and fragment in err, err
 
 
 def test_every_parameter_has_a_width_rule_and_the_shipped_tables_keep_them():
-    from launchctl.dispersions import MAX_WIDTH, PARAMETERS
+    from launchctl.vehicle.dispersions import MAX_WIDTH, PARAMETERS
 
     for name, (unit, _, _) in PARAMETERS.items():
         assert (unit == "fraction") != (name in MAX_WIDTH), name  # one rule or the other, exactly

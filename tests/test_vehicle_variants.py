@@ -7,7 +7,7 @@ field equal to the base; tables merge key by key (and a dispersion row whose
 distribution changes is replaced whole); a chain of bases with relative paths and a
 base's own aero table; a cycle, an unknown key, a bad base are one-line
 ``ConfigError``s; the merged vehicle is validated like a full file (single-key and
-cross-field rules, same message); ``--set`` through ``launchctl.cli.main`` and the real
+cross-field rules, same message); ``--set`` through ``launchctl.apps.cli.main`` and the real
 ``lvctl`` changes the result, is offered by every command that takes ``--vehicle``, and a
 bad one exits 2 with one line before anything is written; the hash of a variant equal
 to its base is the base's (and the built-in program's), a changed key changes it; a
@@ -32,15 +32,15 @@ import numpy as np
 import pytest
 from cli_run import run_cli as _cli
 
-from launchctl.cli import build_parser, main
-from launchctl.config import (
+from launchctl.apps.cli import build_parser, main
+from launchctl.errors import ConfigError
+from launchctl.vehicle.config import (
     ALLOW_OUTSIDE_PATHS_ENV,
     DEFAULT_VEHICLE,
     load_vehicle,
     parse_set,
     replace,
 )
-from launchctl.errors import ConfigError
 
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLES = ROOT / "examples"
@@ -331,7 +331,7 @@ def test_set_is_listed_after_vehicle_in_the_help():
 
 # ------------------------------------------------------------------ configuration hash
 def test_hash_of_a_variant_equal_to_its_base(tmp_path, base):
-    from launchctl.guidance import default_program
+    from launchctl.flight.guidance import default_program
 
     p = _write(tmp_path, "same.toml", 'base = "builtin:angara12"\n')
     assert load_vehicle(p).config_hash() == base.config_hash()
@@ -427,7 +427,7 @@ def _finite(doc: dict) -> None:
 
 
 def test_zero_aero_vehicle_flies_without_nan(capsys):
-    from launchctl.sim import simulate
+    from launchctl.flight.sim import simulate
 
     veh = EXAMPLES / "vacuum.toml"
     v = load_vehicle(veh)
@@ -449,9 +449,9 @@ def test_zero_aero_vehicle_flies_without_nan(capsys):
 
 
 def test_zero_aero_gravity_turn_with_control_flies_without_nan():
-    from launchctl.control import make_controller
-    from launchctl.guidance import default_gains, default_program
-    from launchctl.sim import simulate
+    from launchctl.flight.control import make_controller
+    from launchctl.flight.guidance import default_gains, default_program
+    from launchctl.flight.sim import simulate
 
     v = load_vehicle(EXAMPLES / "vacuum.toml")
     ctrl = make_controller("pid", default_gains(v, "pid"), v.nozzle.max_deflection_rad)

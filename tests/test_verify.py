@@ -8,13 +8,13 @@ import numpy as np
 import pytest
 from scipy.stats import chi2
 
-from launchctl.config import load_vehicle, replace
-from launchctl.control import make_controller
 from launchctl.errors import ConfigError
-from launchctl.flight_computer import nees_campaign
-from launchctl.guidance import default_program
-from launchctl.sim import simulate
-from launchctl.verify import (
+from launchctl.flight.control import make_controller
+from launchctl.flight.flight_computer import nees_campaign
+from launchctl.flight.guidance import default_program
+from launchctl.flight.sim import simulate
+from launchctl.vehicle.config import load_vehicle, replace
+from launchctl.verify.verification import (
     VerificationRequirements,
     default_schedule,
     step_comparison,
@@ -148,7 +148,7 @@ def test_shipped_schedules_are_the_current_design():
     import warnings
 
     from launchctl.design.synthesis import design_pid, design_uir
-    from launchctl.linearize import linearize_path
+    from launchctl.linear.linearize import linearize_path
 
     path = linearize_path()
     with warnings.catch_warnings():

@@ -1,6 +1,6 @@
 """Study folders as workspaces (``--study DIR``) and the vehicle check of every input file.
 
-The check's rule (launchctl.workspace.check_made_for): a file records the hashes of the
+The check's rule (launchctl.apps.workspace.check_made_for): a file records the hashes of the
 vehicle it was made for; the design hash (the vehicle without its name, winds,
 disturbances and dispersions) must be this vehicle's, else the command stops with one
 line naming the file and the command that makes it again; ``--allow-vehicle-mismatch``
@@ -16,10 +16,10 @@ from pathlib import Path
 
 import pytest
 
-from launchctl.cli import main
-from launchctl.config import load_vehicle, vehicle_toml
+from launchctl.apps.cli import main
+from launchctl.apps.workspace import check_made_for
 from launchctl.errors import ConfigError
-from launchctl.workspace import check_made_for
+from launchctl.vehicle.config import load_vehicle, vehicle_toml
 
 ROOT = Path(__file__).resolve().parents[1]
 DATA = ROOT / "launchctl" / "data"

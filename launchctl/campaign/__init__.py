@@ -10,7 +10,7 @@
 * :mod:`.stats`: Clopper-Pearson bounds, the zero-failure run count, percentile envelopes.
 """
 
-from .runner import (
+from launchctl.campaign.runner import (
     CampaignSummary,
     RequirementStats,
     RunFailedError,
@@ -20,14 +20,14 @@ from .runner import (
     run_campaign,
     summarize,
 )
-from .stats import (
+from launchctl.campaign.stats import (
     Envelopes,
     clopper_pearson_interval,
     clopper_pearson_lower,
     percentile_envelopes,
     zero_failure_runs,
 )
-from .store import CampaignStore, RunRecord, canonical_json, config_hash, run_seed
+from launchctl.campaign.store import CampaignStore, RunRecord, canonical_json, config_hash, run_seed
 
 __all__ = [
     "CampaignStore",

@@ -24,7 +24,7 @@ import re
 import socket
 import struct
 
-from ..errors import ConfigError
+from launchctl.errors import ConfigError
 
 #: A Dask handshake is a few hundred bytes; anything claiming more is not one.
 MAX_HANDSHAKE_BYTES = 16 << 20

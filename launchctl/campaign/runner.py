@@ -65,10 +65,8 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import ConfigError, SimulationError
-from ..progress import progress_bar
-from .stats import clopper_pearson_lower
-from .store import (
+from launchctl.campaign.stats import clopper_pearson_lower
+from launchctl.campaign.store import (
     CampaignStore,
     RunRecord,
     StoreLock,
@@ -79,6 +77,8 @@ from .store import (
     seed_info,
     store_exists_error,
 )
+from launchctl.errors import ConfigError, SimulationError
+from launchctl.progress import progress_bar
 
 __all__ = [
     "CampaignSummary",
@@ -141,7 +141,7 @@ def _execute(run_fn: RunFn, index: int, seed: dict[str, Any], config: dict[str, 
 
 
 def _worker_init(run_fn: RunFn, config: dict[str, Any]) -> None:
-    from ..lifeline import die_with_parent
+    from launchctl.lifeline import die_with_parent
 
     die_with_parent()  # a worker never outlives the campaign's process (SIGKILL of lvctl)
     _WORKER["run_fn"] = run_fn
@@ -289,7 +289,7 @@ class CampaignSummary:
                 "mode": self.mode, "workers": self.workers, "notes": self.notes}
 
     def __str__(self) -> str:
-        from ..tables import Column, Table
+        from launchctl.tables import Column, Table
 
         c = int(round(100 * self.confidence))
         lines = [f"campaign {self.name!r}: {self.n_done}/{self.n_runs} runs "
@@ -402,7 +402,7 @@ def _pool(run_fn: RunFn, config: dict[str, Any], jobs: Iterator[tuple[int, dict[
     from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
     from concurrent.futures.process import BrokenProcessPool
 
-    from ..lifeline import pool_context
+    from launchctl.lifeline import pool_context
 
     ctx = pool_context(mp_context)  # the fork server, too, dies with this process
     ex = ProcessPoolExecutor(workers, mp_context=ctx, initializer=_worker_init,
@@ -498,7 +498,7 @@ def _connect(address: str, timeout_s: float) -> Any:
         from distributed import Client
     except ImportError:  # pragma: no cover - distributed is a test dependency
         raise ConfigError("scheduler_address needs the 'distributed' package (pip install distributed)") from None
-    from .probe import probe_scheduler
+    from launchctl.campaign.probe import probe_scheduler
 
     probe_scheduler(address, min(timeout_s, 5.0))  # no scheduler there: refused now, not after the timeout
     try:

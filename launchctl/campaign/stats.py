@@ -32,7 +32,7 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import ConfigError
+from launchctl.errors import ConfigError
 
 __all__ = [
     "Envelopes",

@@ -65,8 +65,8 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import ConfigError
-from .stats import Envelopes, check_count, percentile_envelopes
+from launchctl.campaign.stats import Envelopes, check_count, percentile_envelopes
+from launchctl.errors import ConfigError
 
 __all__ = [
     "HISTORY_DTYPE",
@@ -194,7 +194,7 @@ def _utc_now() -> str:
 def _software_versions() -> dict[str, Any]:
     import scipy
 
-    from .. import __version__
+    from launchctl import __version__
 
     return {"launchctl": __version__, "python": platform.python_version(),
             "numpy": np.__version__, "scipy": scipy.__version__,

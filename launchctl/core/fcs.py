@@ -2,7 +2,7 @@
 
 The simulator's loop calls :func:`guidance_ref` and then :func:`fcs_step` at the
 flight-computer rate. The Python-facing objects (explicit state, docs, unit tests)
-are in :mod:`launchctl.control` and :mod:`launchctl.guidance`; they pack themselves into
+are in :mod:`launchctl.flight.control` and :mod:`launchctl.flight.guidance`; they pack themselves into
 the arrays used here.
 
 Attitude errors
@@ -40,13 +40,8 @@ import math
 import numpy as np
 from numba import njit
 
-from .codes import (  # the law codes, shared with launchctl.laws
-    FCS_FILTERED,
-    FCS_HOLD,
-    FCS_PID,
-    FCS_UIR,
-)
-from .frames import body_rates_from_euler_rates, quat_from_euler
+from launchctl.core.codes import FCS_FILTERED, FCS_HOLD, FCS_PID, FCS_UIR
+from launchctl.core.frames import body_rates_from_euler_rates, quat_from_euler
 
 GUID_ZERO = 0
 GUID_GRAVITY_TURN = 1

@@ -1,7 +1,7 @@
 """Fixed-step RK4 integration loop with the flight-computer hook and stop events.
 
 The whole run loop is one compiled function, :func:`run_loop`; the Python simulator
-(:mod:`launchctl.sim`) sets it up and wraps its outputs. For a controller written in
+(:mod:`launchctl.flight.sim`) sets it up and wraps its outputs. For a controller written in
 Python the loop is called one flight-computer period at a time (``n_steps_max`` =
 one period), which keeps the noise sequence and the events identical.
 
@@ -29,9 +29,9 @@ import math
 import numpy as np
 from numba import njit
 
-from .fcs import attitude_error_body, fcs_step, guidance_ref
-from .frames import euler_from_quat, quat_multiply, quat_small
-from .model import (
+from launchctl.core.fcs import attitude_error_body, fcs_step, guidance_ref
+from launchctl.core.frames import euler_from_quat, quat_multiply, quat_small
+from launchctl.core.model import (
     N_AUX,
     N_TURB,
     NZ_TURB_VEL,

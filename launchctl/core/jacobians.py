@@ -1,7 +1,7 @@
 """Compiled central-difference Jacobians of the guidance step (for the linearization).
 
 One compiled call per operating point instead of about forty Python calls of the model
-and the guidance (:func:`launchctl.linearize.linearize_flight_computer`, which calls it):
+and the guidance (:func:`launchctl.linear.linearize.linearize_flight_computer`, which calls it):
 the same arithmetic in the same order as the Python reference it replaced, so the
 linear flight computer is bit for bit the same (``tests/test_linearize.py``).
 """
@@ -13,9 +13,9 @@ import math
 import numpy as np
 from numba import njit
 
-from . import fcs
-from .frames import quat_multiply
-from .model import N_AUX, N_NOISE, N_STATE, eom
+from launchctl.core import fcs
+from launchctl.core.frames import quat_multiply
+from launchctl.core.model import N_AUX, N_NOISE, N_STATE, eom
 
 
 @njit(cache=True)

@@ -41,7 +41,7 @@ loop writes the filter's output into columns 10-12 (added to whatever they held)
 ``eom`` itself never filters: it reads velocities.
 
 Parameters are a flat float64 array built by :func:`pack_params` from a
-:class:`launchctl.config.Vehicle`; indices are the ``P_*`` constants.
+:class:`launchctl.vehicle.config.Vehicle`; indices are the ``P_*`` constants.
 """
 
 from __future__ import annotations
@@ -52,9 +52,9 @@ import numpy as np
 from numba import njit
 from scipy.interpolate import Akima1DInterpolator
 
-from .atmosphere import RHO_SL, gravity, us76
-from .frames import dcm_eb_elements
-from .slosh import pendulum_accel
+from launchctl.core.atmosphere import RHO_SL, gravity, us76
+from launchctl.core.frames import dcm_eb_elements
+from launchctl.core.slosh import pendulum_accel
 
 # ---------------------------------------------------------------- signal names
 STATE_NAMES = (
@@ -122,7 +122,7 @@ N_AUX = len(AUX_SIGNALS)
 N_PARAMS = 62
 """Length of the parameter array of a rigid vehicle. With slosh or bending on
 (``P_SW_SLOSH``, ``P_SW_FLEX`` > 0) the structural table follows it
-(:func:`launchctl.structure.extend_params`): ``P_EXT_ROWS`` rows of :data:`EXT_COLS`
+(:func:`launchctl.vehicle.structure.extend_params`): ``P_EXT_ROWS`` rows of :data:`EXT_COLS`
 values at the times ``k * P_EXT_DT`` (s, from lift-off), interpolated linearly in time
 (the end rows held outside)."""
 
@@ -160,11 +160,11 @@ EXT_STATE_UNITS = ("rad",) * 4 + ("rad/s",) * 4 + ("m kg^0.5",) * 6 + ("m kg^0.5
 
 def pack_params(vehicle, aero: bool = True, thrust: bool = True, nozzle: bool = True,
                 frozen_mass_time_s: float = -1.0, wind: bool = True) -> np.ndarray:
-    """Flatten a :class:`~launchctl.config.Vehicle` into the parameter array of :func:`eom`.
+    """Flatten a :class:`~launchctl.vehicle.config.Vehicle` into the parameter array of :func:`eom`.
 
     Parameters
     ----------
-    vehicle : launchctl.config.Vehicle
+    vehicle : launchctl.vehicle.config.Vehicle
     aero, thrust, nozzle : bool
         Switch the aerodynamic, thrust and nozzle-vibration fluctuations on or off.
     wind : bool

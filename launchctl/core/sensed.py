@@ -1,13 +1,13 @@
 """The estimating flight computer compiled: sensors, latency buffers, MEKF and the law.
 
-The compiled twin of :class:`launchctl.flight_computer.EstimatingFlightComputer` (its
-sensor models :mod:`launchctl.sensors`, its filter :mod:`launchctl.estimation` on
+The compiled twin of :class:`launchctl.flight.flight_computer.EstimatingFlightComputer` (its
+sensor models :mod:`launchctl.flight.sensors`, its filter :mod:`launchctl.flight.estimation` on
 filterpy): the same operations in the same order, so that a flight flown here equals
 the Python reference to rounding (the filter's matrix products and the 3x3 inverse
 are written out here; numpy calls BLAS/LAPACK for them). :func:`run_sensed` flies a
 whole flight in one call, driving :func:`launchctl.core.integrator.run_loop` one
 flight-computer period at a time exactly as the Python hook driver
-(``launchctl.sim._run_python_hook``) does: the same integration step, the same
+(``launchctl.flight.sim._run_python_hook``) does: the same integration step, the same
 measurement and guidance reference handed to the flight computer, the same
 break-point insertion, loss-of-control check and events.
 
@@ -49,8 +49,8 @@ import math
 import numpy as np
 from numba import njit
 
-from .fcs import FCS_HOLD, fcs_step
-from .frames import (
+from launchctl.core.fcs import FCS_HOLD, fcs_step
+from launchctl.core.frames import (
     euler_from_quat,
     quat_apply_small,
     quat_from_euler,
@@ -59,7 +59,7 @@ from .frames import (
     quat_rotation_error,
     quat_small,
 )
-from .integrator import RUNNING, hook_start, run_loop
+from launchctl.core.integrator import RUNNING, hook_start, run_loop
 
 # integer state and configuration ``fi``
 FI_K = 0
@@ -131,7 +131,7 @@ def delay_push(buf: np.ndarray, n: int, row: np.ndarray) -> int:
 def gyro_sample(omega_true: np.ndarray, bias: np.ndarray, rn: np.ndarray, ir: int,
                 s_arw: float, s_brw: float, out: np.ndarray) -> int:
     """One gyro sample into ``out`` (rad/s) and one step of the bias random walk
-    (:meth:`launchctl.sensors.SensorSuite.gyro`); uses ``rn[ir:ir + 6]``, returns ``ir + 6``."""
+    (:meth:`launchctl.flight.sensors.SensorSuite.gyro`); uses ``rn[ir:ir + 6]``, returns ``ir + 6``."""
     for i in range(3):
         out[i] = omega_true[i] + bias[i] + rn[ir + i] * s_arw
     for i in range(3):
@@ -142,7 +142,7 @@ def gyro_sample(omega_true: np.ndarray, bias: np.ndarray, rn: np.ndarray, ir: in
 @njit(cache=True)
 def attitude_sample(q_true: np.ndarray, mis: np.ndarray, rn: np.ndarray, ir: int,
                     att_sigma: float) -> np.ndarray:
-    """One attitude sample ``q_true (x) dq(m + v)`` (:meth:`launchctl.sensors.SensorSuite.attitude`);
+    """One attitude sample ``q_true (x) dq(m + v)`` (:meth:`launchctl.flight.sensors.SensorSuite.attitude`);
     uses ``rn[ir:ir + 3]``."""
     e = np.empty(3)
     for i in range(3):
@@ -284,7 +284,7 @@ def kf_update(x: np.ndarray, P: np.ndarray, H: np.ndarray, R: np.ndarray, z: np.
 @njit(cache=True)
 def mekf_predict(fs: np.ndarray, P: np.ndarray, F: np.ndarray, Q: np.ndarray, dq_buf: np.ndarray,
                  n_dq: int, gyro: np.ndarray, dt: float, wk: np.ndarray) -> int:
-    """:meth:`launchctl.estimation.AttitudeEstimator.predict`; returns the new history count."""
+    """:meth:`launchctl.flight.estimation.AttitudeEstimator.predict`; returns the new history count."""
     w = np.empty(3)
     for i in range(3):
         w[i] = gyro[i] - fs[FS_BIAS_E + i]
@@ -302,7 +302,7 @@ def mekf_predict(fs: np.ndarray, P: np.ndarray, F: np.ndarray, Q: np.ndarray, dq
 @njit(cache=True)
 def mekf_update(fs: np.ndarray, P: np.ndarray, H: np.ndarray, R: np.ndarray, dq_buf: np.ndarray,
                 n_dq: int, q_meas: np.ndarray, latency_steps: int, wk: np.ndarray) -> None:
-    """:meth:`launchctl.estimation.AttitudeEstimator.update` (latency compensation, the
+    """:meth:`launchctl.flight.estimation.AttitudeEstimator.update` (latency compensation, the
     filter update, the reset of the error state into the nominal one)."""
     qm = q_meas.copy()
     if latency_steps > 0:
@@ -327,7 +327,7 @@ def fc_estimate(t: float, q_true: np.ndarray, w_true: np.ndarray, fi: np.ndarray
                 log_nees: np.ndarray, log_err: np.ndarray, log_sig: np.ndarray, log_gyro: np.ndarray,
                 log_att: np.ndarray, m_out: np.ndarray, wk: np.ndarray) -> None:
     """One tick of sensors and estimator on the true attitude ``q_true`` and rates ``w_true``:
-    :meth:`launchctl.flight_computer.EstimatingFlightComputer.estimate`. Writes the estimated
+    :meth:`launchctl.flight.flight_computer.EstimatingFlightComputer.estimate`. Writes the estimated
     (psi, theta, phi, p, q, r) into ``m_out`` and records the tick (with diagnostics also
     the raw samples: the gyro's rates into ``log_gyro`` and the attitude measurement
     ``q_EB`` into ``log_att``, NaN on the ticks without one). ``wk``: scratch
@@ -404,7 +404,7 @@ def fc_update(t: float, meas: np.ndarray, ref: np.ndarray, cparams: np.ndarray, 
               log_rates: np.ndarray, log_bias: np.ndarray, log_nees: np.ndarray, log_err: np.ndarray,
               log_sig: np.ndarray, log_gyro: np.ndarray, log_att: np.ndarray, cmd: np.ndarray,
               wk: np.ndarray) -> bool:
-    """The flight-computer hook (:meth:`~launchctl.flight_computer.EstimatingFlightComputer.update`):
+    """The flight-computer hook (:meth:`~launchctl.flight.flight_computer.EstimatingFlightComputer.update`):
     estimate, then the law (:func:`~launchctl.core.fcs.fcs_step`, from zero commands like
     ``CompiledLawController.step``) on the estimate. Writes ``cmd``; returns False when the law's commands
     are not finite."""
@@ -430,7 +430,7 @@ def estimate_series(t: np.ndarray, q_true: np.ndarray, w_true: np.ndarray, fi: n
                     log_bias: np.ndarray, log_nees: np.ndarray, log_err: np.ndarray,
                     log_sig: np.ndarray, log_gyro: np.ndarray, log_att: np.ndarray) -> None:
     """:func:`fc_estimate` at every record of a recorded truth (``t`` (n), ``q_true`` (n, 4),
-    ``w_true`` (n, 3)): the estimator alone, as :func:`launchctl.flight_computer.nees_campaign`
+    ``w_true`` (n, 3)): the estimator alone, as :func:`launchctl.flight.flight_computer.nees_campaign`
     runs it. ``cparams`` and ``cstate`` are not needed (no law); the rest as in :func:`run_sensed`."""
     m = np.empty(6)
     wk = workspace()
@@ -457,11 +457,11 @@ def run_sensed(t0: float, xs: np.ndarray, step0: int, n_steps: int, dt: float, p
                log_sig: np.ndarray, log_gyro: np.ndarray, log_att: np.ndarray) -> tuple[int, int, float]:
     """A whole flight on the compiled estimating flight computer (one call).
 
-    The arguments up to ``turb`` are those of ``launchctl.sim._run_python_hook`` (the
+    The arguments up to ``turb`` are those of ``launchctl.flight.sim._run_python_hook`` (the
     flight). ``meas_ref`` (12) receives the measurement and the guidance reference that
     the next flight-computer tick would see (those :func:`run_loop` returns at the end);
     with ``resume`` the flight starts from the ones it holds instead of computing them at
-    ``t0``, so a flight flown in chunks (``launchctl.sim``: its histories grow by chunks)
+    ``t0``, so a flight flown in chunks (``launchctl.flight.sim``: its histories grow by chunks)
     is the flight in one call bit for bit. Then the law (``cparams``, ``cstate``, its code in ``fi``) and the flight
     computer's state of the module docstring, updated in place, and the per-tick
     records (sized to the ticks, or empty when not recording; the diagnostics ones,

@@ -1,6 +1,6 @@
 """Bending-filter design on the frozen-time flexible models (issue 17).
 
-The filters (:class:`launchctl.bending_filter.BendingFilter`) sit on the three nozzle
+The filters (:class:`launchctl.flight.bending_filter.BendingFilter`) sit on the three nozzle
 commands of the flight computer. Per tilt channel (x, y) and slice they are a low-pass
 section at ``a`` times the first bending frequency with damping ``zeta``, and notches at
 the second and third bending frequencies; the roll channel (z) has none (a differential
@@ -38,11 +38,11 @@ from typing import Any
 
 import numpy as np
 
-from ..bending_filter import BendingFilter
-from ..errors import ConfigError
-from .flown import FlownLoopConfig, build_flown_loop, flown_slice_margins
-from .margins import siso_frequency_response
-from .requirements import MarginRequirements
+from launchctl.design.flown import FlownLoopConfig, build_flown_loop, flown_slice_margins
+from launchctl.design.margins import siso_frequency_response
+from launchctl.design.requirements import MarginRequirements
+from launchctl.errors import ConfigError
+from launchctl.flight.bending_filter import BendingFilter
 
 __all__ = ["BendingFilterRule", "FilterCheck", "check_bending_filters", "check_slice", "design_bending_filters",
            "mode_frequencies", "structural_report"]
@@ -86,7 +86,7 @@ class BendingFilterRule:
 
 def mode_frequencies(vehicle: Any, t_s: float) -> np.ndarray:
     """The open-loop bending frequencies (rad/s) at ``t_s`` from the vehicle's table."""
-    from ..structure import structural_table
+    from launchctl.vehicle.structure import structural_table
 
     tab = structural_table(vehicle)
     return np.array([np.interp(t_s, tab.t_s, tab.mode_omega_rad_s[:, j]) for j in range(tab.n_modes)])
@@ -153,7 +153,7 @@ def check_slice(flex_slice: Any, rigid_slice: Any, law: str, g: np.ndarray, cfg:
 
     Parameters
     ----------
-    flex_slice, rigid_slice : launchctl.linearize.LinearSlice
+    flex_slice, rigid_slice : launchctl.linear.linearize.LinearSlice
         The same time on the flexible path (slosh and bending states) and on the rigid one.
     """
     rule = rule or BendingFilterRule()
@@ -226,10 +226,10 @@ def design_bending_filters(flex_path: Any, rigid_path: Any, schedule: Any, law: 
 
     Parameters
     ----------
-    flex_path, rigid_path : launchctl.linearize.LinearPath
+    flex_path, rigid_path : launchctl.linear.linearize.LinearPath
         The flexible and the rigid linear paths, with the same slice times.
-    schedule : launchctl.control.GainSchedule
-    vehicle : launchctl.config.Vehicle
+    schedule : launchctl.flight.control.GainSchedule
+    vehicle : launchctl.vehicle.config.Vehicle
         The flexible vehicle (its mode table gives the filter frequencies).
 
     Returns
@@ -299,7 +299,7 @@ def structural_report(rigid_path: Any, vehicle: Any, schedule: Any, *, bending_f
                       program: Any = None, rule: BendingFilterRule | None = None,
                       req: MarginRequirements | None = None) -> dict[str, Any]:
     """The bending and slosh page of the margin report for one law (a workflow: it
-    linearizes and checks, :mod:`launchctl.design.report` draws).
+    linearizes and checks, :mod:`launchctl.outputs.margin_report` draws).
 
     The vehicle's ``[slosh]`` and ``[flex]`` are switched on, the flexible vehicle is
     linearized at the rigid path's slice times, and :func:`check_slice` runs at every slice
@@ -314,8 +314,8 @@ def structural_report(rigid_path: Any, vehicle: Any, schedule: Any, *, bending_f
         ``omega_rad_s``, ``no_filter`` and ``filter`` complex arrays), ``modes`` (per
         slice the bending frequencies, rad/s).
     """
-    from ..config import replace as vreplace
-    from ..linearize import linearize_path
+    from launchctl.linear.linearize import linearize_path
+    from launchctl.vehicle.config import replace as vreplace
 
     rule = rule or BendingFilterRule()
     req = req or MarginRequirements()

@@ -81,7 +81,7 @@ def single_thread_blas() -> Iterator[None]:
 def worker_init() -> None:
     """Initializer of a worker process: it dies with its parent
     (:func:`launchctl.lifeline.die_with_parent`), with one OpenBLAS thread."""
-    from ..lifeline import die_with_parent
+    from launchctl.lifeline import die_with_parent
 
     die_with_parent()
     blas_threads(1)

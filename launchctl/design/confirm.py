@@ -3,7 +3,7 @@
 The linear margins (:mod:`launchctl.design.margins`, :mod:`launchctl.design.flown`) are
 computed on frozen-time linear models. This module checks them on the nonlinear 6DoF:
 it flies the closed loop with a loop-gain factor ``k`` or an extra delay ``d`` inserted
-at the nozzle-command break point of one channel (:class:`launchctl.sim.LoopInsertion`),
+at the nozzle-command break point of one channel (:class:`launchctl.flight.sim.LoopInsertion`),
 excites it with a small pulse and measures whether the response grows; a bracketing
 search then finds the critical gains below 1 (``k_lo``) and above 1 (``k_hi``) and the
 critical extra delay (``d_crit``).
@@ -142,7 +142,7 @@ frequency of the 0.02 s fit are seen aliased (their growth rate is kept).
 Flown on the sensors
 --------------------
 :func:`critical_gain_estimated` runs the same search with the flight computer of the real
-flight, :class:`launchctl.flight_computer.EstimatingFlightComputer`, in place of the
+flight, :class:`launchctl.flight.flight_computer.EstimatingFlightComputer`, in place of the
 compiled law on the true state. What differs from the truth-feedback search:
 
 * **Prefix** (:func:`prepare_slice_estimated`): lift-off to ``t_on = t_s - W/2``
@@ -206,12 +206,12 @@ from typing import Any
 
 import numpy as np
 
-from ..config import Vehicle, load_vehicle
-from ..errors import ConfigError
-from ..io import json_safe
-from ..laws import get_law
-from .blas import single_thread_blas as _single_thread_blas
-from .blas import worker_init as _worker_init
+from launchctl.design.blas import single_thread_blas as _single_thread_blas
+from launchctl.design.blas import worker_init as _worker_init
+from launchctl.errors import ConfigError
+from launchctl.io import json_safe
+from launchctl.laws import get_law
+from launchctl.vehicle.config import Vehicle, load_vehicle
 
 __all__ = [
     "CHANNELS",
@@ -685,7 +685,7 @@ def _check_channel(channel: str) -> int:
 def _default_gains(law: str) -> Any:
     from pathlib import Path
 
-    from ..control import load_gains
+    from launchctl.flight.control import load_gains
 
     return load_gains(Path(__file__).resolve().parents[1] / "data" / f"gains_{law}_default.json")
 
@@ -711,7 +711,7 @@ def _slice_inputs(t_s: float, law: str, vehicle: Vehicle | None, program: Any, g
                   window_s: float) -> tuple[Vehicle, float, float, Any, Any]:
     """The vehicle, the checked slice time and window, the program and the law's schedule of a
     prefix (:func:`prepare_slice`, :func:`prepare_slice_estimated`; the defaults for None)."""
-    from ..guidance import default_program
+    from launchctl.flight.guidance import default_program
 
     veh = vehicle if vehicle is not None else load_vehicle()
     ts, w = _check_window(t_s, window_s, veh.burn_time_s)
@@ -735,7 +735,7 @@ def prepare_slice(t_s: float, law: str = "pid", *, vehicle: Vehicle | None = Non
     vehicle : Vehicle, optional
         Default: the built-in vehicle.
     program : guidance object, optional
-        Default: :func:`launchctl.guidance.default_program`.
+        Default: :func:`launchctl.flight.guidance.default_program`.
     gains : GainSchedule, optional
         Default: the shipped schedule of the law (``launchctl/data/gains_<law>_default.json``).
     window_s : float
@@ -748,8 +748,8 @@ def prepare_slice(t_s: float, law: str = "pid", *, vehicle: Vehicle | None = Non
     -------
     SliceSetup
     """
-    from ..control import compiled_kernel
-    from ..sim import simulate
+    from launchctl.flight.control import compiled_kernel
+    from launchctl.flight.sim import simulate
 
     _check_law(law)
     veh, ts, w, prog, sched = _slice_inputs(t_s, law, vehicle, program, gains, window_s)
@@ -859,7 +859,7 @@ def fly_trial(setup: SliceSetup, channel: str, *, gain: float = 1.0, delay_s: fl
     -------
     Trial
     """
-    from ..sim import GuidanceKernel, Kernel, simulate
+    from launchctl.flight.sim import GuidanceKernel, Kernel, simulate
 
     loop, g, d, ins = _trial_insertion(setup.t_on_s, channel, gain, delay_s, pulse_radps)
     t_end = setup.t_on_s + setup.window_s
@@ -881,7 +881,7 @@ def fly_trial(setup: SliceSetup, channel: str, *, gain: float = 1.0, delay_s: fl
 def _trial_insertion(t_on_s: float, channel: str, gain: Any, delay_s: Any,
                      pulse_radps: Any) -> tuple[int, float, float, Any]:
     """Checked (loop, gain, delay, LoopInsertion) of one trial at one channel."""
-    from ..sim import LoopInsertion
+    from launchctl.flight.sim import LoopInsertion
 
     loop = _check_channel(channel)
     g, d = _check_gain_delay(gain, delay_s)
@@ -1147,9 +1147,9 @@ def default_confirmation_times(path_or_nominal: Any = None, extra_s: Sequence[fl
     Parameters
     ----------
     path_or_nominal : LinearPath, SimResult or None
-        A :class:`launchctl.linearize.LinearPath`: its slice with the Mach number nearest
+        A :class:`launchctl.linear.linearize.LinearPath`: its slice with the Mach number nearest
         to 1, its slice of the largest dynamic pressure, and its slices nearest to
-        ``extra_s``. A nominal flight (:class:`launchctl.sim.SimResult`): the first
+        ``extra_s``. A nominal flight (:class:`launchctl.flight.sim.SimResult`): the first
         output time with Mach >= 1, the time of the largest dynamic pressure and
         ``extra_s``. None: the nominal PID flight of the built-in vehicle.
     extra_s : sequence of float
@@ -1160,11 +1160,11 @@ def default_confirmation_times(path_or_nominal: Any = None, extra_s: Sequence[fl
     list of float
         Sorted slice times, s (duplicates removed).
     """
-    from ..linearize import LinearPath
-    from ..sim import SimResult
+    from launchctl.flight.sim import SimResult
+    from launchctl.linear.linearize import LinearPath
 
     if path_or_nominal is None:
-        from ..guidance import default_program, fly_nominal
+        from launchctl.flight.guidance import default_program, fly_nominal
 
         path_or_nominal = fly_nominal(default_program(), load_vehicle(), "pid", _default_gains("pid"))
     if isinstance(path_or_nominal, LinearPath):
@@ -1230,7 +1230,7 @@ def confirm_margins(times: Sequence[float] | None = None, *, laws: Sequence[str]
     vehicle : Vehicle, optional
         Default: the built-in vehicle.
     program : guidance object, optional
-        Default: :func:`launchctl.guidance.default_program`.
+        Default: :func:`launchctl.flight.guidance.default_program`.
     gains : dict, optional
         Gain schedule per law; default: the shipped schedules.
     window_s : float
@@ -1258,7 +1258,7 @@ def confirm_margins(times: Sequence[float] | None = None, *, laws: Sequence[str]
     ConfirmationResult
         One row per slice, law and channel (in that order).
     """
-    from ..guidance import default_program
+    from launchctl.flight.guidance import default_program
 
     t_start = time.perf_counter()
     laws = list(laws)
@@ -1333,8 +1333,8 @@ def _check_confirm_settings(laws: list[str], channels: list[str], kinds: list[st
 def _nominal_flights(veh: Vehicle, prog: Any, scheds: dict[str, Any]) -> dict[str, Any]:
     """The nominal flight to burnout of each law's schedule in ``scheds`` (ConfigError when
     one fails)."""
-    from ..control import compiled_kernel
-    from ..sim import simulate
+    from launchctl.flight.control import compiled_kernel
+    from launchctl.flight.sim import simulate
 
     nominals = {}
     for lw, sched in scheds.items():
@@ -1382,7 +1382,7 @@ def _run_jobs(jobs: list[tuple[Any, ...]], workers: int,
         from concurrent.futures import ProcessPoolExecutor
 
         methods = multiprocessing.get_all_start_methods()
-        from ..lifeline import pool_context
+        from launchctl.lifeline import pool_context
 
         ctx = pool_context("forkserver" if "forkserver" in methods else "spawn")  # dies with this process
         with ProcessPoolExecutor(int(workers), mp_context=ctx, initializer=_worker_init) as ex:
@@ -1429,7 +1429,7 @@ class EstimatedSliceSetup:
     t_s, law, t_on_s, window_s : float, str, float, float
         As in :class:`SliceSetup`.
     seed : int
-        Seed of the sensors (:class:`launchctl.flight_computer.EstimatingFlightComputer`).
+        Seed of the sensors (:class:`launchctl.flight.flight_computer.EstimatingFlightComputer`).
     x0, gparams, cmd0 : numpy.ndarray
         State, guidance state and held command (rad) at ``t_on_s``.
     guid_code : int
@@ -1473,7 +1473,7 @@ def prepare_slice_estimated(t_s: float, law: str = "pid", *, seed: int = 1, vehi
 
     Like :func:`prepare_slice` (same ``t_on = t_s - window_s / 2`` on a flight-computer
     tick, guidance active, no plant disturbances), but the flight computer is
-    :class:`launchctl.flight_computer.EstimatingFlightComputer` (seeded gyros and
+    :class:`launchctl.flight.flight_computer.EstimatingFlightComputer` (seeded gyros and
     attitude sensor, MEKF, the law on the estimate) instead of the compiled law on the
     true state.
 
@@ -1492,10 +1492,10 @@ def prepare_slice_estimated(t_s: float, law: str = "pid", *, seed: int = 1, vehi
     -------
     EstimatedSliceSetup
     """
-    from ..control import make_controller
-    from ..flight_computer import EstimatingFlightComputer
-    from ..sensors import rotation_error
-    from ..sim import simulate
+    from launchctl.flight.control import make_controller
+    from launchctl.flight.flight_computer import EstimatingFlightComputer
+    from launchctl.flight.sensors import rotation_error
+    from launchctl.flight.sim import simulate
 
     _check_law(law)
     if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
@@ -1529,7 +1529,7 @@ def prepare_slice_estimated(t_s: float, law: str = "pid", *, seed: int = 1, vehi
 def _continue_estimated(setup: EstimatedSliceSetup, x0: np.ndarray, insertion: Any, *,
                         freeze_mass: bool = True) -> Any:
     """One continuation from ``t_on`` over the window, on a deep copy of the flight computer."""
-    from ..sim import GuidanceKernel, simulate
+    from launchctl.flight.sim import GuidanceKernel, simulate
 
     return simulate(setup.vehicle, x0=x0, t0=setup.t_on_s, controller=setup.copy_hook(),
                     guidance=GuidanceKernel(setup.guid_code, setup.gparams),
@@ -1622,7 +1622,7 @@ def critical_gain_estimated(t_s: float, law: str, channel: str, kind: str = "k_l
 
     The search of :func:`confirm_margins` (coarse grid, then Brent on the growth rate of
     the pulse response, same defaults), with the flight computer of the real flight,
-    :class:`launchctl.flight_computer.EstimatingFlightComputer` (gyros, attitude sensor,
+    :class:`launchctl.flight.flight_computer.EstimatingFlightComputer` (gyros, attitude sensor,
     MEKF, the law on the estimate), in place of the compiled law on the true state.
     What differs from the truth-feedback search, and how much it moves the critical gain
     (measured at max q for several seeds): the module docstring, section *Flown on the

@@ -9,13 +9,13 @@ attitude error in body axes. This module assembles, per slice, the whole loop th
 flies, from these blocks (signal names in brackets):
 
 ``plant``
-    the full frozen-time linearization (:class:`launchctl.linearize.LinearSlice`): all 15
+    the full frozen-time linearization (:class:`launchctl.linear.linearize.LinearSlice`): all 15
     states, translational ones included, servos included; inputs the nozzle commands
     [``xi_cmd``, ``zeta_cmd``, ``zeta_diff``], the wind [``wind_*_E``] and a body torque
     [``torque_*_B``]; outputs the sensed attitude and rates and the navigation states.
 ``guidance``
     the compiled guidance step differenced about the nominal
-    (:func:`launchctl.linearize.linearize_flight_computer`): every feedback term it has,
+    (:func:`launchctl.linear.linearize.linearize_flight_computer`): every feedback term it has,
     from the states and the wind to the reference [``psi_ref`` .. ``phi_ref_rate``]; a
     reference offset input [``*_ref_offset``] is added to the reference angles.
 ``sensors``
@@ -31,7 +31,7 @@ flies, from these blocks (signal names in brackets):
     ``dsigma/dt = k1 e + de`` (the reference moves: ``de`` is the measured rate error,
     not the derivative of ``e``); outputs [``u_x``, ``u_y``, ``u_z``].
 ``wiring``
-    the loop-output-to-nozzle signs (:data:`launchctl.linearize.CMD_SIGN`)
+    the loop-output-to-nozzle signs (:data:`launchctl.linear.linearize.CMD_SIGN`)
     [``xi_fc``, ``zeta_fc``, ``zeta_diff_fc``].
 ``hold_direct``, ``hold_state``, ``hold``
     the zero-order hold and latencies of the flight computer as Pade delays per channel
@@ -60,9 +60,10 @@ from typing import Any
 import control as ct
 import numpy as np
 
-from ..errors import ConfigError
-from ..laws import get_law
-from ..linearize import (
+from launchctl.design.margins import LoopMargins, MimoDiskMargin, loop_margins
+from launchctl.errors import ConfigError
+from launchctl.laws import get_law
+from launchctl.linear.linearize import (
     CMD_SIGN,
     ERR_NAMES,
     GUIDANCE_STATES,
@@ -72,7 +73,6 @@ from ..linearize import (
     MEAS_NAMES,
     REF_NAMES,
 )
-from .margins import LoopMargins, MimoDiskMargin, loop_margins
 
 LOOPS = ("x", "y", "z")
 NOZZLE_CMDS = ("xi_cmd", "zeta_cmd", "zeta_diff")
@@ -119,7 +119,7 @@ class FlownLoopConfig:
         so there is no computation delay.
     pade_order : int
         Order of the Pade approximation of the delay.
-    bending_filter : launchctl.bending_filter.BendingFilter, optional
+    bending_filter : launchctl.flight.bending_filter.BendingFilter, optional
         Bending filters on the three commands, in the loop before the break point at the
         nozzle command (continuous sections at the slice time).
     """
@@ -128,7 +128,7 @@ class FlownLoopConfig:
     latency_s: float = 0.0
     pade_order: int = 2
     #: The flight computer's bending filters on the commands
-    #: (:class:`launchctl.bending_filter.BendingFilter`, issue 17), or None.
+    #: (:class:`launchctl.flight.bending_filter.BendingFilter`, issue 17), or None.
     bending_filter: Any = None
 
     def __post_init__(self) -> None:
@@ -275,7 +275,7 @@ def build_flown_loop(sl: Any, law: str, g: np.ndarray, cfg: FlownLoopConfig | No
 
     Parameters
     ----------
-    sl : launchctl.linearize.LinearSlice
+    sl : launchctl.linear.linearize.LinearSlice
         The slice, with its flight-computer linearization (``sl.fc``).
     law : str
         ``pid`` or ``uir``.
@@ -409,7 +409,7 @@ def _law_block_diagonal(law: str, g: np.ndarray) -> tuple[np.ndarray, np.ndarray
 class _LoopParts:
     """The blocks :func:`build_flown_loop` assembles: the kept plant states (``A``, the
     nozzle, wind and torque inputs, the sensed outputs), the flight computer's error maps
-    (``Em``, ``Er``, ``Gw``: :attr:`launchctl.linearize.LinearSlice.fc`) and the laws."""
+    (``Em``, ``Er``, ``Gw``: :attr:`launchctl.linear.linearize.LinearSlice.fc`) and the laws."""
 
     A: np.ndarray
     Bu: np.ndarray
@@ -1095,9 +1095,9 @@ def analyse_flown(path: Any, schedule: Any, req: Any = None, cfg: FlownLoopConfi
 
     Parameters
     ----------
-    path : launchctl.linearize.LinearPath
+    path : launchctl.linear.linearize.LinearPath
         Linear path with the flight-computer linearization (``lvctl linearize``).
-    schedule : launchctl.control.GainSchedule
+    schedule : launchctl.flight.control.GainSchedule
     req : MarginRequirements, optional
     cfg : FlownLoopConfig, optional
         Default: 5 ms hold, no latency (the 100 Hz flight computer of the built-in
@@ -1110,7 +1110,7 @@ def analyse_flown(path: Any, schedule: Any, req: Any = None, cfg: FlownLoopConfi
         Per slice index, margins already computed on the same loops
         (:func:`flown_slice_margins`' ``precomputed``).
     """
-    from .requirements import MarginRequirements
+    from launchctl.design.requirements import MarginRequirements
 
     req = req or MarginRequirements()
     cfg = cfg or FlownLoopConfig()
@@ -1170,7 +1170,7 @@ def worst_table(fa: FlownAnalysis) -> str:
     """The worst flown-loop margin per break point over the flight, as a text table: per
     margin its worst value (3 significant figures, more where a failing value would look
     equal to its limit; ``!`` below the requirement) and the slice time where it is."""
-    from ..tables import Column, Table, pair, sig
+    from launchctl.tables import Column, Table, pair, sig
 
     w = fa.worst()
     req = fa.requirements
@@ -1255,7 +1255,7 @@ def prediction_table(fa: FlownAnalysis, conf: Any, *, gain_tol_dB: float = 1.0,
 def prediction_text(fa: FlownAnalysis, conf: Any) -> str:
     """:func:`prediction_table` as text: the critical loop-gain factors (predicted, flown,
     difference in dB) and the critical extra delay (predicted, flown, difference in %)."""
-    from ..tables import Column, Table, signed
+    from launchctl.tables import Column, Table, signed
 
     def err(v: Any, scale: float = 1.0) -> Any:
         return None if v is None else signed(scale * v)
@@ -1313,10 +1313,10 @@ def step_comparison(path: Any, i: int, schedule: Any, *, vehicle: Any = None, pr
     ``*_ref_offset``, rad, added to the guidance's reference). The difference is compared
     with the step response of :func:`flown_interconnect` of the same slice.
     """
-    from ..config import load_vehicle
-    from ..control import compiled_kernel
-    from ..guidance import default_program
-    from ..sim import GuidanceKernel, Kernel, simulate
+    from launchctl.flight.control import compiled_kernel
+    from launchctl.flight.guidance import default_program
+    from launchctl.flight.sim import GuidanceKernel, Kernel, simulate
+    from launchctl.vehicle.config import load_vehicle
 
     ext = (*TORQUE_INPUTS, *REF_OFFSETS)
     if input not in ext:

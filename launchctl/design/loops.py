@@ -1,6 +1,6 @@
 """Open loops L(s) = C(s) G(s) D(s) per channel and slice (python-control adapter side).
 
-``G``: the channel plant of :func:`launchctl.pcontrol.channel_plant` (servo included,
+``G``: the channel plant of :func:`launchctl.linear.pcontrol.channel_plant` (servo included,
 outputs attitude and body rate). ``C``: the flight-computer law acting on those two
 outputs, as the simulator flies it (:mod:`launchctl.core.fcs`):
 
@@ -22,8 +22,8 @@ from dataclasses import dataclass
 import control as ct
 import numpy as np
 
-from ..laws import get_law
-from ..pcontrol import channel_plant
+from launchctl.laws import get_law
+from launchctl.linear.pcontrol import channel_plant
 
 
 @dataclass(frozen=True)
@@ -100,7 +100,7 @@ def closed_loop_attitude(sl, loop: str, law: str, g: np.ndarray, cfg: LoopConfig
     runs it (:func:`launchctl.design.flown.law_matrices`, inputs the attitude error
     ``e = r - theta`` and the rate error ``de = -omega``, the rate reference being zero for
     an attitude step), the delay :func:`delay_block` on its output and the channel plant
-    :func:`launchctl.pcontrol.channel_plant`. The reference therefore passes through the
+    :func:`launchctl.linear.pcontrol.channel_plant`. The reference therefore passes through the
     law's own integrator (PID: ``kp + ki/s``; UIR: the setpoint weighting
     ``(k/mu)(k1 + k0 k1/s)`` of :func:`reference_block`) and no mode of the plant or of the
     law appears twice, so the closed loop has no pole of the open loop. (An earlier series
@@ -117,7 +117,7 @@ def closed_loop_attitude(sl, loop: str, law: str, g: np.ndarray, cfg: LoopConfig
 
     Parameters
     ----------
-    sl : launchctl.linearize.LinearSlice
+    sl : launchctl.linear.linearize.LinearSlice
         The slice.
     loop : str
         ``x`` (Phi), ``y`` (Theta) or ``z`` (Psi).
@@ -125,7 +125,7 @@ def closed_loop_attitude(sl, loop: str, law: str, g: np.ndarray, cfg: LoopConfig
         A registered law (``pid``, ``uir``, ...; :func:`launchctl.laws.law_names`).
     g : numpy.ndarray (P,)
         The law's gains of this loop at the slice time (PID ``kp, ki, kd, tf``; UIR
-        ``k0, k1, k, mu``; units in :data:`launchctl.control.PID_UNITS` / ``UIR_UNITS``).
+        ``k0, k1, k, mu``; units in :data:`launchctl.flight.control.PID_UNITS` / ``UIR_UNITS``).
     cfg : LoopConfig, optional
         The loop delay (default 20 ms, second-order Pade).
 
@@ -134,10 +134,10 @@ def closed_loop_attitude(sl, loop: str, law: str, g: np.ndarray, cfg: LoopConfig
     control.StateSpace
         SISO, input ``<angle>_ref`` (rad, e.g. ``dth_y_ref``), output the body-axis angle
         ``<angle>`` (rad, e.g. ``dth_y``); states ``law_<loop>_<state>``, ``delay_x<i>`` and
-        the plant's (:func:`launchctl.pcontrol.channel_plant`). With integral action it
+        the plant's (:func:`launchctl.linear.pcontrol.channel_plant`). With integral action it
         tracks a constant reference: ``ct.dcgain`` is 1 whenever the loop is stable.
     """
-    from .flown import law_matrices
+    from launchctl.design.flown import law_matrices
 
     cfg = cfg or LoopConfig()
     G = channel_plant(sl, loop)

@@ -7,8 +7,8 @@ from dataclasses import asdict, dataclass, fields
 from pathlib import Path
 from typing import Any
 
-from ..config import check_number
-from ..errors import ConfigError
+from launchctl.errors import ConfigError
+from launchctl.vehicle.config import check_number
 
 
 @dataclass(frozen=True)
@@ -66,7 +66,7 @@ class MarginRequirements:
 
     @classmethod
     def load(cls, path: str | Path) -> MarginRequirements:
-        from ..io import read_json
+        from launchctl.io import read_json
 
         doc = read_json(path, "requirements file")
         req = doc.get("requirements", doc)

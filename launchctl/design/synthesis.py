@@ -42,13 +42,13 @@ from typing import Any
 
 import numpy as np
 
-from ..control import GainSchedule
-from ..errors import ConfigError
-from ..linearize import LIN_STATE_INDEX
-from ..pcontrol import channel_plant
-from .loops import LoopConfig, delay_block, open_loop
-from .margins import loop_margins
-from .requirements import MarginRequirements
+from launchctl.design.loops import LoopConfig, delay_block, open_loop
+from launchctl.design.margins import loop_margins
+from launchctl.design.requirements import MarginRequirements
+from launchctl.errors import ConfigError
+from launchctl.flight.control import GainSchedule
+from launchctl.linear.linearize import LIN_STATE_INDEX
+from launchctl.linear.pcontrol import channel_plant
 
 LOOPS = ("x", "y", "z")
 OMEGA_GRID = np.logspace(-3, 3, 600)
@@ -203,7 +203,7 @@ def design_pid(path, req: MarginRequirements | None = None, cfg: LoopConfig | No
     """Loop-shaped PID schedule over the path, smoothed, then analysed.
 
     ``servo_bandwidth_rad_s`` (rad/s) defaults to the vehicle's, as recorded in the path by
-    :func:`launchctl.linearize.linearize_path`. ``progress``: called as
+    :func:`launchctl.linear.linearize.linearize_path`. ``progress``: called as
     ``progress(done, total)`` with ``total = 2 n`` for ``n`` slices: after each slice
     designed (1 to n), then after each slice of the smoothed schedule analysed (n + 1 to 2 n).
     """
@@ -265,10 +265,10 @@ def design_uir(path, req: MarginRequirements | None = None, cfg: LoopConfig | No
 
     ``servo_bandwidth_rad_s`` (rad/s) and the switching-gain cap ``k_max`` (rad, the
     nozzle limit) default to the vehicle's, as recorded in the path by
-    :func:`launchctl.linearize.linearize_path`. ``progress``: as :func:`design_pid`'s
+    :func:`launchctl.linear.linearize.linearize_path`. ``progress``: as :func:`design_pid`'s
     (``2 n`` steps: the slices designed, then analysed).
     """
-    from ..control import uir_from_pid
+    from launchctl.flight.control import uir_from_pid
 
     servo_bandwidth_rad_s = _nozzle_value(path, "servo_bandwidth_rad_s", servo_bandwidth_rad_s)
     k_max = _nozzle_value(path, "max_deflection_rad", k_max)

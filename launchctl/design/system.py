@@ -50,10 +50,7 @@ from typing import Any
 import control as ct
 import numpy as np
 
-from ..errors import ConfigError
-from ..laws import get_law
-from ..linearize import LIN_INPUTS, LIN_OUTPUTS, LIN_STATES
-from .flown import (
+from launchctl.design.flown import (
     ALL_POINTS,
     BANDWIDTH_SEPARATION,
     CHANNEL_BREAK,
@@ -68,16 +65,19 @@ from .flown import (
     flown_slices,
     prepare_loop,
 )
-from .loops import LoopConfig
-from .requirements import MarginRequirements
-from .synthesis import DesignResult, PIDDesignRule
+from launchctl.design.loops import LoopConfig
+from launchctl.design.requirements import MarginRequirements
+from launchctl.design.synthesis import DesignResult, PIDDesignRule
+from launchctl.errors import ConfigError
+from launchctl.laws import get_law
+from launchctl.linear.linearize import LIN_INPUTS, LIN_OUTPUTS, LIN_STATES
 
 #: The break points of each tilt channel checked during the guidance search.
 CHANNEL_POINTS: dict[str, tuple[str, ...]] = {
     "x": ("xi_cmd", "phi_meas", "p_meas", "phi_ref"),
     "y": ("zeta_cmd", "theta_meas", "q_meas", "theta_ref"),
 }
-#: The guidance gain (a :class:`launchctl.guidance.GravityTurn` field) each search sets, and
+#: The guidance gain (a :class:`launchctl.flight.guidance.GravityTurn` field) each search sets, and
 #: the channel whose break points it is checked at: the cross-range steering (y), the
 #: terminal guidance's freeze time-to-go (x: its gains grow as the time-to-go falls, so it
 #: flies its last correction open loop from the freeze on) and the path feedback (x).
@@ -439,8 +439,8 @@ NEW_NOMINAL_SEARCHES = ("terminal", "x")
 
 
 def _relinearize_job(path: Any, vehicle: Any, program: Any) -> Any:
-    """:func:`launchctl.linearize.relinearize_guidance` in a worker (a speculative job)."""
-    from ..linearize import relinearize_guidance
+    """:func:`launchctl.linear.linearize.relinearize_guidance` in a worker (a speculative job)."""
+    from launchctl.linear.linearize import relinearize_guidance
 
     return relinearize_guidance(path, vehicle, program)
 
@@ -462,10 +462,10 @@ def _try_gain(path: Any, vehicle: Any, program: Any, ch: str, value: float, sche
     ``kept`` (with ``keep``, for a passing candidate) is ``(path, {law: margins})``, the
     relinearized path and the margins computed on it (:func:`_check_law`). ``relinearized``
     maps programs to their relinearized paths already computed (a pure function of the
-    program: :func:`launchctl.linearize.relinearize_guidance`); a value may also be a
+    program: :func:`launchctl.linear.linearize.relinearize_guidance`); a value may also be a
     future of it (a worker's speculative relinearization). ``tail``, ``on_checked``: see
     :func:`_check_candidate`."""
-    from ..linearize import relinearize_guidance
+    from launchctl.linear.linearize import relinearize_guidance
 
     prog = replace(program, **{CHANNEL_GAIN[ch]: float(value)})
     p2 = (relinearized or {}).pop(prog, None)
@@ -503,8 +503,8 @@ def _schedule_crossrange(path: Any, vehicle: Any, program: Any, schedules: dict[
     and ``on_candidate`` (the progress): see :func:`_check_candidate`, and called with each
     rung's name before it is checked.
     """
-    from ..core import fcs
-    from ..linearize import relinearize_guidance
+    from launchctl.core import fcs
+    from launchctl.linear.linearize import relinearize_guidance
 
     w0 = float(program.crossrange_omega_rad_s)
     times = [float(s.data["t_s"]) for s in path.slices]
@@ -585,7 +585,7 @@ def _pool_worker_init(counter: Any = None) -> None:
     """A design worker's initializer: :func:`launchctl.design.blas.worker_init`, and the
     shared step counter of the progress (None: no progress)."""
     global _WORKER_STEPS
-    from .blas import worker_init
+    from launchctl.design.blas import worker_init
 
     worker_init()
     _WORKER_STEPS = counter
@@ -783,7 +783,7 @@ def turbulence_qalpha_rms(resp: np.ndarray | None, sl: Any, *, sigma_mps: float,
     spectrum at the slice's airspeed (:func:`launchctl.core.wind.dryden_psd`), trapezoid
     rule on :data:`TURBULENCE_OMEGA`; an unstable response scores infinity.
     """
-    from ..core.wind import dryden_psd
+    from launchctl.core.wind import dryden_psd
 
     if resp is None:
         return math.inf
@@ -803,10 +803,10 @@ def design_flight_control(vehicle: Any, path: Any, program: Any, *, req: MarginR
 
     Parameters
     ----------
-    vehicle : launchctl.config.Vehicle
-    path : launchctl.linearize.LinearPath
+    vehicle : launchctl.vehicle.config.Vehicle
+    path : launchctl.linear.linearize.LinearPath
         The linear path of ``program``'s nominal flight (``lvctl linearize``).
-    program : launchctl.guidance.GravityTurn
+    program : launchctl.flight.guidance.GravityTurn
         The targeted pitch program; its guidance gains are replaced by the designed ones
         (its kick, bias and nominal path are kept: the gains do not move the nominal).
     req : MarginRequirements, optional
@@ -905,7 +905,7 @@ def _design_attitude(run: _DesignRun, names: tuple[str, ...], lcfg: LoopConfig, 
     """Phase 1 of :func:`design_flight_control`: the attitude laws ``names``, side by side in
     the pool (which meanwhile relinearizes the guidance search's first candidate ``prog``)
     or one after the other."""
-    from ..linearize import relinearize_guidance
+    from launchctl.linear.linearize import relinearize_guidance
 
     path, progress, pool = run.path, run.progress, run.pool
     bw = run.vehicle.nozzle.servo_bandwidth_radps
@@ -1028,7 +1028,7 @@ def _choose_load_relief(run: _DesignRun, prog: Any, schedules: dict[str, Any]) -
     """Phase 3 of :func:`design_flight_control`: the pitch load relief of the rule's ladder
     with the smallest turbulence score over the slices of high dynamic pressure. Returns
     the program with it and the score of each candidate."""
-    from ..linearize import relinearize_guidance
+    from launchctl.linear.linearize import relinearize_guidance
 
     path, rule, pool, cfg = run.path, run.rule, run.pool, run.cfg
     q = np.array([s.data["dynamic_pressure_Pa"] for s in path.slices], dtype=float)
@@ -1081,7 +1081,7 @@ def _final_phase(run: _DesignRun, prog: Any, schedules: dict[str, Any],
     """Phase 4 of :func:`design_flight_control`: the flown-loop check of every law at every
     slice and break point of the designed program's path. Returns the path, the analyses
     and the number of margins taken from the guidance search (``reuse``)."""
-    from ..linearize import relinearize_guidance
+    from launchctl.linear.linearize import relinearize_guidance
 
     progress, pool = run.progress, run.pool
     final_path = relinearize_guidance(run.path, run.vehicle, prog)
@@ -1118,9 +1118,9 @@ def save_design(design: FlightControlDesign, out: Any, *, vehicle: Any, command:
     import json
     from pathlib import Path
 
-    from ..control import save_gains
-    from ..io import atomic_write_text, json_safe, publish_folder
-    from .synthesis import worst_margins
+    from launchctl.design.synthesis import worst_margins
+    from launchctl.flight.control import save_gains
+    from launchctl.io import atomic_write_text, json_safe, publish_folder
 
     ch = vehicle.config_hash()
     hashes = vehicle.hashes()
@@ -1169,7 +1169,7 @@ def design_to_fixed_point(vehicle: Any, program: Any, *, path: Any = None, round
     """
     import warnings
 
-    from ..linearize import linearize_path
+    from launchctl.linear.linearize import linearize_path
 
     prog = program
     p = path

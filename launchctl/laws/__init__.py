@@ -38,8 +38,8 @@ naming the known laws for an unknown name.
 
 from __future__ import annotations
 
-from .base import ControlLaw, get_law, law_names, register, unregister
-from .pid import PID
-from .uir import UIR
+from launchctl.laws.base import ControlLaw, get_law, law_names, register, unregister
+from launchctl.laws.pid import PID
+from launchctl.laws.uir import UIR
 
 __all__ = ["ControlLaw", "PID", "UIR", "get_law", "law_names", "register", "unregister"]

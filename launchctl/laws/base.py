@@ -11,11 +11,11 @@ from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
 
-from ..errors import ConfigError
+from launchctl.errors import ConfigError
 
 if TYPE_CHECKING:  # annotations only: the schedule and the design layer sit above the laws
-    from ..control import GainSchedule
-    from ..sim import Kernel
+    from launchctl.flight.control import GainSchedule
+    from launchctl.flight.sim import Kernel
 
 #: The loops of every law: x (Phi) -> xi, y (Theta) -> zeta, z (Psi) -> zeta_diff.
 LOOPS = ("x", "y", "z")
@@ -203,7 +203,7 @@ class CompiledLawController(LawController):
 
     def step(self, t: float, meas: Sequence[float], ref: Sequence[float], dt: float) -> np.ndarray:
         # the compiled code is imported when a law flies (a fast command-line start)
-        from ..core import fcs
+        from launchctl.core import fcs
 
         cmd = np.zeros(3)
         fcs.fcs_step(self.code, self._cparams, self.state, float(t), float(dt),
@@ -212,15 +212,15 @@ class CompiledLawController(LawController):
 
     def kernel(self) -> Kernel:
         """Pack for the simulator (its state starts from a copy of ``state``)."""
-        from ..sim import Kernel
+        from launchctl.flight.sim import Kernel
 
         return Kernel(self.code, self._cparams.copy(), self.state.copy(), self.law)
 
     def add_bending_filter(self, bending_filter: Any) -> None:
-        """Run the scheduled bending filters (:class:`launchctl.bending_filter.BendingFilter`)
+        """Run the scheduled bending filters (:class:`launchctl.flight.bending_filter.BendingFilter`)
         on this law's commands, in the compiled flight computer (issue 17): the law's code
         becomes :data:`launchctl.core.codes.FCS_FILTERED` around its own."""
-        from ..core.codes import FCS_FILTERED
+        from launchctl.core.codes import FCS_FILTERED
 
         if self.code == FCS_FILTERED:
             raise ConfigError("this controller already has bending filters")
@@ -248,7 +248,7 @@ class PythonLawController(LawController):
         self._t_last = None
 
     def step(self, t: float, meas: Sequence[float], ref: Sequence[float], dt: float) -> np.ndarray:
-        from ..core import fcs
+        from launchctl.core import fcs
 
         err = np.empty(6)
         fcs.attitude_error_body(np.asarray(meas, dtype=float), np.asarray(ref, dtype=float), err)

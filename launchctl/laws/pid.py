@@ -13,8 +13,8 @@ from typing import Any
 
 import numpy as np
 
-from ..core.codes import FCS_PID
-from .base import CompiledLawController, ControlLaw, Matrices, Polynomial, register
+from launchctl.core.codes import FCS_PID
+from launchctl.laws.base import CompiledLawController, ControlLaw, Matrices, Polynomial, register
 
 
 class PIDLaw(ControlLaw):
@@ -76,7 +76,7 @@ class PIDLaw(ControlLaw):
         return c_th, c_om
 
     def default_rule(self) -> Any:
-        from ..design.synthesis import PIDDesignRule
+        from launchctl.design.synthesis import PIDDesignRule
 
         return PIDDesignRule()
 
@@ -84,7 +84,7 @@ class PIDLaw(ControlLaw):
                servo_bandwidth_rad_s: float | None = None, max_deflection_rad: float | None = None,
                progress: Any = None) -> Any:
         """Loop shaping (:func:`launchctl.design.synthesis.design_pid`)."""
-        from ..design.synthesis import design_pid
+        from launchctl.design.synthesis import design_pid
 
         return design_pid(path, req, loop_config, rule, servo_bandwidth_rad_s=servo_bandwidth_rad_s, progress=progress)
 

@@ -14,8 +14,8 @@ from typing import Any
 
 import numpy as np
 
-from ..core.codes import FCS_UIR
-from .base import CompiledLawController, ControlLaw, Matrices, Polynomial, register
+from launchctl.core.codes import FCS_UIR
+from launchctl.laws.base import CompiledLawController, ControlLaw, Matrices, Polynomial, register
 
 
 class UIRLaw(ControlLaw):
@@ -67,7 +67,7 @@ class UIRLaw(ControlLaw):
         return [kk * k1, kk * k0 * k1], [1.0, 0.0]
 
     def default_rule(self) -> Any:
-        from ..design.synthesis import PIDDesignRule
+        from launchctl.design.synthesis import PIDDesignRule
 
         return PIDDesignRule(rate_filter_s=0.0)
 
@@ -75,7 +75,7 @@ class UIRLaw(ControlLaw):
                servo_bandwidth_rad_s: float | None = None, max_deflection_rad: float | None = None,
                progress: Any = None) -> Any:
         """Sliding surface and switching gain (:func:`launchctl.design.synthesis.design_uir`)."""
-        from ..design.synthesis import design_uir
+        from launchctl.design.synthesis import design_uir
 
         return design_uir(path, req, loop_config, rule, servo_bandwidth_rad_s=servo_bandwidth_rad_s,
                           k_max=max_deflection_rad, progress=progress)

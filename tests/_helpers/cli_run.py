@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from launchctl.cli import main
+from launchctl.apps.cli import main
 
 
 def run_cli(capsys: Any, argv: list[str]) -> tuple[int, str, str]:

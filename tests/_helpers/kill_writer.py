@@ -9,8 +9,8 @@ imports this file (by path) for the version builders, so the writer and the chec
 share one definition of every version.
 
 Modes: ``bytes`` (:func:`launchctl.io.atomic_write_bytes`, 48 MB payloads), ``gains``
-(:func:`launchctl.control.save_gains`), ``program`` (:meth:`GravityTurn.save`),
-``linpath`` (:meth:`LinearPath.save`), ``rrd`` (:func:`launchctl.rerun_log.write_rrd`),
+(:func:`launchctl.flight.control.save_gains`), ``program`` (:meth:`GravityTurn.save`),
+``linpath`` (:meth:`LinearPath.save`), ``rrd`` (:func:`launchctl.outputs.rerun_log.write_rrd`),
 ``store`` (:meth:`CampaignStore.write_run`, resuming from the first missing run).
 """
 
@@ -39,7 +39,7 @@ def payload(version: int, size: int = BYTES_SIZE) -> bytes:
 
 
 def schedule(version: int) -> Any:
-    from launchctl.control import GainSchedule
+    from launchctl.flight.control import GainSchedule
 
     t = np.linspace(0.0, 240.0, N_GAIN_TIMES)
     g = np.empty((3, 4, t.size))
@@ -50,7 +50,7 @@ def schedule(version: int) -> Any:
 
 
 def program(version: int) -> Any:
-    from launchctl.guidance import GravityTurn
+    from launchctl.flight.guidance import GravityTurn
 
     tt = tuple(float(v) for v in np.arange(N_PATH_POINTS) * 0.01)
     ang = tuple(float(v) for v in 0.1 * np.sin(np.arange(N_PATH_POINTS) * 1e-3 * (version + 1)))
@@ -59,7 +59,7 @@ def program(version: int) -> Any:
 
 
 def linear_path(version: int) -> Any:
-    from launchctl.linearize import LinearPath, LinearSlice
+    from launchctl.linear.linearize import LinearPath, LinearSlice
 
     sl = []
     for i in range(N_SLICES):
@@ -74,7 +74,7 @@ def linear_path(version: int) -> Any:
 
 
 def sim_result() -> Any:
-    from launchctl.sim import simulate
+    from launchctl.flight.sim import simulate
 
     return simulate(until=60.0, disturbances="all", seed=11)
 
@@ -117,7 +117,7 @@ def main(mode: str, target: str, stall: bool = False) -> None:
         def write(k: int) -> None:
             atomic_write_bytes(target, versions[k % 2])
     elif mode == "gains":
-        from launchctl.control import save_gains
+        from launchctl.flight.control import save_gains
 
         versions = [schedule(1), schedule(2)]
 
@@ -134,7 +134,7 @@ def main(mode: str, target: str, stall: bool = False) -> None:
         def write(k: int) -> None:
             versions[k % 2].save(target)
     elif mode == "rrd":
-        from launchctl.rerun_log import write_rrd
+        from launchctl.outputs.rerun_log import write_rrd
 
         r = sim_result()
 

@@ -13,13 +13,13 @@ DIR = Path(__file__).resolve().parents[1] / "data" / "margins_issue"
 
 
 def program() -> Any:
-    from launchctl.guidance import GravityTurn
+    from launchctl.flight.guidance import GravityTurn
 
     return GravityTurn.load(DIR / "pitch_program.json")
 
 
 def gains(law: str) -> Any:
-    from launchctl.control import load_gains
+    from launchctl.flight.control import load_gains
 
     return load_gains(DIR / f"gains_{law}.json")
 

@@ -9,7 +9,7 @@ import sys
 
 
 def digest(seed: int, until: float) -> dict[str, str]:
-    from launchctl.sim import simulate
+    from launchctl.flight.sim import simulate
 
     r = simulate(disturbances="all", seed=seed, until=until)
     out = {k: hashlib.sha256(getattr(r, k).tobytes()).hexdigest() for k in ("t", "x", "aux", "cmd", "ref")}

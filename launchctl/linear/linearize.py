@@ -34,13 +34,13 @@ from typing import Any
 
 import numpy as np
 
-from .config import Vehicle, load_vehicle
-from .core import fcs
-from .core import model as M
-from .core.frames import euler_from_quat, quat_multiply
-from .core.integrator import measurement_from_state
-from .core.jacobians import guidance_jacobians
-from .errors import ConfigError, TrimError
+from launchctl.core import fcs
+from launchctl.core import model as M
+from launchctl.core.frames import euler_from_quat, quat_multiply
+from launchctl.core.integrator import measurement_from_state
+from launchctl.core.jacobians import guidance_jacobians
+from launchctl.errors import ConfigError, TrimError
+from launchctl.vehicle.config import Vehicle, load_vehicle
 
 LIN_STATES = ("dx_E", "dy_E", "dz_E", "dvx_E", "dvy_E", "dvz_E", "dth_x", "dth_y", "dth_z",
               "dp_B", "dq_B", "dr_B", "dxi", "dzeta_L", "dzeta_R")
@@ -429,7 +429,7 @@ def linearize_at(vehicle: Vehicle, t_s: float, x: np.ndarray, *, rel_step: float
     ext = None
     xe = x0
     if ext_names:  # slosh and bending about rest (the structural states zero)
-        from .structure import extend_params
+        from launchctl.vehicle.structure import extend_params
 
         p = extend_params(p, vehicle, slosh=vehicle.slosh.enabled, flex=vehicle.flex.enabled)
         ext = _ext_index(ext_names)
@@ -528,7 +528,7 @@ class LinearPath:
         """
         import io as _io
 
-        from .io import atomic_write_bytes
+        from launchctl.io import atomic_write_bytes
 
         where = f"linear path file {str(path)!r}"
         if not 1 <= len(self.slices) <= MAX_SLICES:
@@ -553,7 +553,7 @@ class LinearPath:
                         raise ConfigError(f"{where}: slice {i}: flight-computer linearization lacks {k}")
                     arrays[f"s{i}_fc_{k}"] = _check_array(where, i, f"fc_{k}", fv, shapes)
             prev_t = _check_data(where, i, s.data, prev_t, len(names))
-        from .provenance import record
+        from launchctl.provenance import record
 
         if not isinstance(self.meta, dict):
             raise ConfigError(f"{where}: meta must be a dict, got {type(self.meta).__name__}")
@@ -596,7 +596,7 @@ class LinearPath:
         import io as _io
         import zipfile
 
-        from .io import read_input_bytes
+        from launchctl.io import read_input_bytes
 
         where = f"linear path file {str(path)!r}"
         raw = read_input_bytes(path, "linear path file", MAX_PATH_FILE_BYTES)
@@ -902,7 +902,7 @@ def linearize_path(vehicle: Vehicle | None = None, times: Sequence[float] | None
     ``progress``: called as ``progress(done, total)`` after each slice (the command line's
     progress bar, :class:`launchctl.progress.Steps`).
     """
-    from .guidance import default_program, fly_nominal
+    from launchctl.flight.guidance import default_program, fly_nominal
 
     veh = vehicle if vehicle is not None else load_vehicle()
     prog = program if program is not None else default_program()
@@ -972,7 +972,7 @@ def relinearize_guidance(path: LinearPath, vehicle: Vehicle | None = None, progr
         When the new program's nominal flight leaves any slice's operating point
         (its kick, bias or pitch-over differ: then linearize again).
     """
-    from .guidance import default_program, fly_nominal
+    from launchctl.flight.guidance import default_program, fly_nominal
 
     veh = vehicle if vehicle is not None else load_vehicle()
     prog = program if program is not None else default_program()

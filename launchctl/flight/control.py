@@ -20,13 +20,15 @@ from typing import Any
 
 import numpy as np
 
-from .errors import ConfigError
-from .laws import PID, UIR, get_law
-from .laws import law_names as _law_names
-from .laws.base import LOOPS as LOOPS  # x: Phi -> xi, y: Theta -> zeta, z: Psi -> zeta_diff
-from .laws.base import CompiledLawController, LawController
-from .laws.pid import PIDController
-from .laws.uir import UIRController
+from launchctl.errors import ConfigError
+from launchctl.laws import PID, UIR, get_law
+from launchctl.laws import law_names as _law_names
+from launchctl.laws.base import (
+    LOOPS as LOOPS,  # x: Phi -> xi, y: Theta -> zeta, z: Psi -> zeta_diff
+)
+from launchctl.laws.base import CompiledLawController, LawController
+from launchctl.laws.pid import PIDController
+from launchctl.laws.uir import UIRController
 
 #: The built-in laws' parameter names and units (the laws' own declarations).
 PID_PARAMS = PID.param_names
@@ -134,7 +136,7 @@ def make_controller(name: str, schedule: GainSchedule, u_max_rad: float) -> LawC
 
 
 def compiled_kernel(name: str, schedule: GainSchedule, u_max_rad: float) -> Any:
-    """The compiled simulator kernel (:class:`launchctl.sim.Kernel`) of law ``name``; a
+    """The compiled simulator kernel (:class:`launchctl.flight.sim.Kernel`) of law ``name``; a
     :class:`ConfigError` for a law without compiled code (the studies that continue a
     compiled flight from its saved state, or insert a loop change in the compiled loop)."""
     ctrl = make_controller(name, schedule, u_max_rad)
@@ -151,11 +153,11 @@ def save_gains(schedule: GainSchedule, path, extra: dict | None = None) -> None:
     """Write a gain schedule as JSON (atomically); ``extra`` adds provenance keys."""
     import json
 
-    from .io import atomic_write_text
+    from launchctl.io import atomic_write_text
 
     law = get_law(schedule.law)
     names, units = law.param_names, law.param_units
-    from .provenance import record
+    from launchctl.provenance import record
 
     doc = {"kind": GAINS_KIND, "version": 1, "law": schedule.law, **record(),
            "t_s": schedule.t_s.tolist(),
@@ -184,7 +186,7 @@ def load_gains(path) -> GainSchedule:
     The file must be a regular file of at most :data:`launchctl.io.MAX_JSON_ARTIFACT_BYTES`
     (16 MiB) holding one JSON object; the message of every error names the file.
     """
-    from .io import MAX_JSON_ARTIFACT_BYTES, read_json
+    from launchctl.io import MAX_JSON_ARTIFACT_BYTES, read_json
 
     doc = read_json(path, "gains file", MAX_JSON_ARTIFACT_BYTES)
     try:
@@ -210,7 +212,7 @@ def gains_from_dict(doc: dict, where: str = "gains") -> GainSchedule:
         raise ConfigError("gains.t_s must be a non-empty list of times in s")
     if len(t) > MAX_GAIN_TIMES:
         raise ConfigError(f"gains.t_s must hold at most {MAX_GAIN_TIMES} times, got {len(t)}")
-    from .config import check_number
+    from launchctl.vehicle.config import check_number
 
     for i, v in enumerate(t):
         check_number(f"gains.t_s[{i}]", v, "any")

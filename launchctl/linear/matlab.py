@@ -15,7 +15,7 @@ Variables (N slices; ``docs/api.md`` has the table):
 
 ``kind`` (char), ``version`` (1); ``A`` (15 x 15 x N), ``B`` (15 x 9 x N), ``C``
 (10 x 15 x N), ``D`` (10 x 9 x N), double, exactly the matrices of the
-:class:`launchctl.linearize.LinearPath`; ``StateName``, ``InputName``, ``OutputName`` and
+:class:`launchctl.linear.linearize.LinearPath`; ``StateName``, ``InputName``, ``OutputName`` and
 ``StateUnit``, ``InputUnit``, ``OutputUnit`` (column cell arrays of char); per slice
 (N x 1, double) ``t_s`` (s), ``mach`` (-), ``dynamic_pressure_Pa`` (Pa), ``airspeed_mps``
 (m/s); ``config_hash``, ``vehicle``, ``launchctl_version`` (char). A design adds, per law,
@@ -35,7 +35,7 @@ from typing import Any
 
 import numpy as np
 
-from .errors import ConfigError
+from launchctl.errors import ConfigError
 
 __all__ = ["MAT_KIND_DESIGN", "MAT_KIND_PATH", "check_mat_file", "mat_variables", "write_mat"]
 
@@ -90,7 +90,7 @@ def _stack(mats: list[np.ndarray]) -> np.ndarray:
 
 
 def _schedule_struct(law: str, schedule: Any, slice_t_s: np.ndarray) -> dict[str, Any]:
-    from .laws import get_law
+    from launchctl.laws import get_law
 
     if getattr(schedule, "law", None) != law:
         raise ConfigError(f"schedule given for law {law!r} is a {getattr(schedule, 'law', None)!r} schedule")
@@ -107,10 +107,10 @@ def mat_variables(path: Any, schedules: Mapping[str, Any] | None = None) -> dict
 
     Parameters
     ----------
-    path : launchctl.linearize.LinearPath
-        The path: 1 or more slices with the matrices of :data:`launchctl.linearize.LIN_STATES`,
+    path : launchctl.linear.linearize.LinearPath
+        The path: 1 or more slices with the matrices of :data:`launchctl.linear.linearize.LIN_STATES`,
         ``LIN_INPUTS``, ``LIN_OUTPUTS``.
-    schedules : mapping of str to launchctl.control.GainSchedule, optional
+    schedules : mapping of str to launchctl.flight.control.GainSchedule, optional
         The designed schedules by law name (``{"pid": ..., "uir": ...}``); given, the file
         is a design (``kind = 'launchctl.design'``) with one ``gains_<law>`` struct each.
 
@@ -126,8 +126,8 @@ def mat_variables(path: Any, schedules: Mapping[str, Any] | None = None) -> dict
         A path without slices, a law name that is not a MATLAB identifier, or a schedule
         of another law than its key.
     """
-    from . import __version__
-    from .linearize import (
+    from launchctl import __version__
+    from launchctl.linear.linearize import (
         LIN_INPUT_UNITS,
         LIN_INPUTS,
         LIN_OUTPUT_UNITS,
@@ -174,9 +174,9 @@ def write_mat(file: str | Path, path: Any, schedules: Mapping[str, Any] | None =
     file : str or pathlib.Path
         Target file, ending in ``.mat``; replaced atomically (temporary file in the same
         folder, fsync, ``os.replace``), so a reader sees the old file or the new one.
-    path : launchctl.linearize.LinearPath
+    path : launchctl.linear.linearize.LinearPath
         The linear path.
-    schedules : mapping of str to launchctl.control.GainSchedule, optional
+    schedules : mapping of str to launchctl.flight.control.GainSchedule, optional
         The designed schedules by law name (see :func:`mat_variables`).
     option : str
         The option that named ``file``, for error messages.
@@ -188,7 +188,7 @@ def write_mat(file: str | Path, path: Any, schedules: Mapping[str, Any] | None =
     """
     import scipy.io
 
-    from .io import atomic_write_bytes
+    from launchctl.io import atomic_write_bytes
 
     target = check_mat_file(file, option)
     buf = io.BytesIO()

@@ -7,7 +7,7 @@ from typing import Any
 
 import numpy as np
 
-from .sim import SimResult
+from launchctl.flight.sim import SimResult
 
 QBAR_AERO_PA = 1000.0  # "in the atmosphere": dynamic pressure above 1 kPa
 
@@ -104,7 +104,7 @@ def closed_loop_metrics(r: SimResult, settle_s: float | None = None,
     are taken while the dynamic pressure is above 1 kPa; saturation_fraction is the
     fraction of time any nozzle is within 0.1 % of its limit.
     """
-    from .guidance import burnout_state
+    from launchctl.flight.guidance import burnout_state
 
     if settle_s is None:
         settle_s = float(r.meta.get("transient_end_s", 0.0))

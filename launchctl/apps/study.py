@@ -29,9 +29,9 @@ from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
-from .config import load_vehicle
-from .errors import ConfigError
-from .io import atomic_write_text
+from launchctl.errors import ConfigError
+from launchctl.io import atomic_write_text
+from launchctl.vehicle.config import load_vehicle
 
 
 class _Progress:
@@ -68,7 +68,7 @@ def run_study(out_dir: str | Path, *, vehicle_path: str | None = None, force: bo
     a kill or a failure leaves the old folder as it was; with ``force`` the study's own
     entries (:data:`STUDY_ENTRIES`) are replaced and any other file in the folder is kept.
     Every path the study records is relative to its folder. ``requirements``: a
-    requirements file (:mod:`launchctl.requirements`): the design and the flown margins
+    requirements file (:mod:`launchctl.apps.requirements`): the design and the flown margins
     use its ``[margins]``, the verification flights ``[verification.nominal]`` and the
     campaigns ``[verification.dispersed]`` (default: the built-in sets).
     """
@@ -79,12 +79,12 @@ def run_study(out_dir: str | Path, *, vehicle_path: str | None = None, force: bo
             raise ConfigError(f"{name} must be an integer >= {0 if name == 'seed' else 1}, got {v!r}")
     if out.exists() and not out.is_dir():
         raise ConfigError(f"study folder {str(out)!r} exists and is not a folder")
-    from .workspace import REQUIREMENTS_FILE, VEHICLE_FILE
+    from launchctl.apps.workspace import REQUIREMENTS_FILE, VEHICLE_FILE
 
     inputs = (VEHICLE_FILE, REQUIREMENTS_FILE)  # the folder's own inputs (a workspace: --study DIR)
     if out.exists() and any(p.name not in inputs for p in out.iterdir()) and not force:
         raise ConfigError(f"study folder {out} is not empty; pass --force to overwrite it")
-    from .requirements import load_requirements
+    from launchctl.apps.requirements import load_requirements
 
     # the folder's vehicle.toml and requirements.toml are the study's unless others are given;
     # then they are kept as they are, else the study writes the ones it used
@@ -98,7 +98,7 @@ def run_study(out_dir: str | Path, *, vehicle_path: str | None = None, force: bo
     veh = load_vehicle(vehicle_path, overrides=vehicle_set)
     # the study is built in a sibling folder and swapped in whole at the end (issue 18): a
     # kill leaves the old study or the new one; the user's other files in it are kept
-    from .io import publish_folder
+    from launchctl.io import publish_folder
 
     done: dict[str, Any] = {}
 
@@ -108,8 +108,8 @@ def run_study(out_dir: str | Path, *, vehicle_path: str | None = None, force: bo
     written = tuple(name for name in inputs if not own[name] or (name == VEHICLE_FILE and vehicle_set and mine))
 
     def build(tmp: Path) -> None:
-        from .config import vehicle_toml
-        from .requirements import requirements_toml
+        from launchctl.apps.requirements import requirements_toml
+        from launchctl.vehicle.config import vehicle_toml
 
         if VEHICLE_FILE in written:
             atomic_write_text(tmp / VEHICLE_FILE, vehicle_toml(
@@ -148,7 +148,7 @@ def _build_study(out: Path, veh: Any, vehicle_path: str | None, mc_runs: int, wo
                  quiet: bool, vehicle_set: Sequence[str], reqs: Any = None,
                  vehicle_label: str | None = None) -> dict[str, Any]:
     """The study's steps, writing into ``out`` (the sibling folder :func:`run_study` swaps in)."""
-    from .requirements import load_requirements
+    from launchctl.apps.requirements import load_requirements
 
     reqs = reqs if reqs is not None else load_requirements(None)
     pr = _Progress(quiet)
@@ -184,7 +184,7 @@ def _build_study(out: Path, veh: Any, vehicle_path: str | None, mc_runs: int, wo
 def _study_target(out: Path, veh: Any, summary: dict[str, Any]) -> Any:
     """Step 1: the gravity turn targeted to the burnout target (terminal guidance on) ->
     ``pitch_program.json``; returns the targeting result."""
-    from .guidance import target_gravity_turn
+    from launchctl.flight.guidance import target_gravity_turn
 
     tres = target_gravity_turn(vehicle=veh, terminal_gain=1.0)
     program = tres.program
@@ -198,7 +198,7 @@ def _study_target(out: Path, veh: Any, summary: dict[str, Any]) -> Any:
 
 def _study_linearize(out: Path, veh: Any, program: Any, summary: dict[str, Any]) -> Any:
     """Step 2: the trim and linearization along the targeted path -> ``linear_path.npz``."""
-    from .linearize import linearize_path
+    from launchctl.linear.linearize import linearize_path
 
     path = linearize_path(veh, program=program)
     path.save(out / "linear_path.npz")
@@ -211,9 +211,9 @@ def _study_design(out: Path, veh: Any, tres: Any, path: Any, reqs: Any,
     """Step 3: the joint design of both schedules and the guidance gains -> ``design/``,
     ``gains_<law>.json`` and the designed program and path (replacing steps 1 and 2's);
     returns ``(designs by law, program, path)``."""
-    from .control import save_gains
-    from .design.synthesis import worst_margins
-    from .design.system import design_to_fixed_point, save_design
+    from launchctl.design.synthesis import worst_margins
+    from launchctl.design.system import design_to_fixed_point, save_design
+    from launchctl.flight.control import save_gains
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
@@ -233,7 +233,7 @@ def _study_design(out: Path, veh: Any, tres: Any, path: Any, reqs: Any,
     path.save(out / "linear_path.npz")
     # per law: the attitude loop alone (the design rule's own view); the flown verdict is step 4's
     summary["design"] = {law: {"all_pass": r.all_pass, "worst": worst_margins(path, r)} for law, r in designs.items()}
-    from .verify import joint_design_failures, margin_set_label
+    from launchctl.verify.verification import joint_design_failures, margin_set_label
 
     summary["joint_design"] = {"all_pass": jd.all_pass, "separation_ok": jd.separation_ok(),
                                "guidance_gains": jd.guidance_gains(), "time_s": jd.timings_s["total"],
@@ -246,9 +246,9 @@ def _study_margins(out: Path, veh: Any, designs: dict[str, Any], program: Any, p
                    pr: _Progress, summary: dict[str, Any]) -> None:
     """Step 4: the margins of the loop that flies, their nonlinear confirmation and the
     margin report of both laws -> ``margins/``."""
-    from .design.confirm import confirm_margins
-    from .design.flown import FlownLoopConfig, analyse_flown, prediction_table
-    from .design.report import write_margin_report
+    from launchctl.design.confirm import confirm_margins
+    from launchctl.design.flown import FlownLoopConfig, analyse_flown, prediction_table
+    from launchctl.outputs.margin_report import write_margin_report
 
     fcfg = FlownLoopConfig.from_vehicle(veh)
     with warnings.catch_warnings():
@@ -272,7 +272,13 @@ def _study_verification(out: Path, veh: Any, designs: dict[str, Any], program: A
                         reqs: Any, summary: dict[str, Any]) -> None:
     """Step 5: the verification flights (estimated and truth feedback, with Rerun
     recordings) and the reference steps of both laws -> ``verification/``."""
-    from .verify import VerificationReport, rrd_name, step_comparison, step_times, verify_run
+    from launchctl.outputs.rerun_log import record_verification
+    from launchctl.verify.verification import (
+        VerificationReport,
+        rrd_name,
+        step_comparison,
+        step_times,
+    )
 
     vdir = out / "verification"
     vdir.mkdir(exist_ok=True)
@@ -280,8 +286,9 @@ def _study_verification(out: Path, veh: Any, designs: dict[str, Any], program: A
     for law in designs:
         for fb in ("estimated", "truth"):
             rrd = vdir / rrd_name(law, fb, seed)
-            vrep.runs.append(verify_run(law, vehicle=veh, schedule=designs[law].schedule, program=program,
-                                        seed=seed, feedback=fb, rrd=rrd, requirements=reqs.nominal))
+            vrep.runs.append(record_verification(rrd, law, vehicle=veh, schedule=designs[law].schedule,
+                                                 program=program, seed=seed, feedback=fb,
+                                                 requirements=reqs.nominal))
         for name, ts in step_times(veh, program).items():
             c = step_comparison(law, ts, vehicle=veh, schedule=designs[law].schedule, program=program)
             c["point"] = name
@@ -302,7 +309,7 @@ def _study_verification(out: Path, veh: Any, designs: dict[str, Any], program: A
 
 
 def _verification_plots(vdir: Path, vrep: Any, tres: Any) -> None:
-    from .plots import (
+    from launchctl.outputs.plots import (
         plot_angle_errors,
         plot_attitude_and_nozzles,
         plot_trajectory_vectors,
@@ -314,7 +321,7 @@ def _verification_plots(vdir: Path, vrep: Any, tres: Any) -> None:
     save_figure(plot_angle_errors(runs), vdir / "angle_errors.png")
     first = next(iter(runs.values()))
     save_figure(plot_trajectory_vectors(first, 20.0, plane="3d"), vdir / "trajectory_3d.png")
-    from .plots import OPERATING_POINT_LABELS, new_figure, readable
+    from launchctl.outputs.plots import OPERATING_POINT_LABELS, new_figure, readable
 
     fig, axes = new_figure(1, 4, figsize=(16, 3.6))
     for ax, pt in zip(axes.ravel(), ("liftoff", "mach1", "max_q", "burnout"), strict=True):
@@ -337,10 +344,10 @@ def _verification_plots(vdir: Path, vrep: Any, tres: Any) -> None:
 def _montecarlo(out: Path, veh: Any, vehicle_path: str | None, designs: dict[str, Any], program: Any,
                 n: int, workers: int, seed: int, quiet: bool, vehicle_set: Sequence[str] = (),
                 requirements: Any = None) -> dict[str, Any]:
-    from .campaign.runner import run_campaign
-    from .control import save_gains
-    from .montecarlo import campaign_config, run_one
-    from .montecarlo_report import campaign_failures, write_mc_report
+    from launchctl.campaign.runner import run_campaign
+    from launchctl.flight.control import save_gains
+    from launchctl.outputs.montecarlo_report import campaign_failures, write_mc_report
+    from launchctl.verify.montecarlo import campaign_config, run_one
 
     mdir = out / "montecarlo"
     mdir.mkdir(exist_ok=True)
@@ -368,14 +375,14 @@ def _montecarlo(out: Path, veh: Any, vehicle_path: str | None, designs: dict[str
 # ----------------------------------------------------------------------------- verdicts
 def target_failures(target: Any, achieved: dict[str, float]) -> list[str]:
     """FAIL lines of the burnout state reached against the target's tolerances."""
-    from .verify import failed_rows, format_row, target_rows
+    from launchctl.verify.verification import failed_rows, format_row, target_rows
 
     return [format_row(r, "the target's tolerance") for r in failed_rows(target_rows(target, achieved))]
 
 
 def flown_failures(fa: Any) -> list[str]:
     """FAIL lines of a flown-loop analysis (empty when every requirement is met)."""
-    from .verify import flown_margin_rows, format_row, margin_set_label
+    from launchctl.verify.verification import flown_margin_rows, format_row, margin_set_label
 
     return [format_row(r, margin_set_label(fa.requirements)) for r in flown_margin_rows(fa)] if not fa.all_pass else []
 
@@ -384,7 +391,7 @@ def verification_set(req: Any, veh: Any) -> dict[str, Any]:
     """The requirement set of the study's verification flights: name, one-line text, values."""
     from dataclasses import asdict
 
-    from .verify import describe_requirements, requirement_set_name
+    from launchctl.verify.verification import describe_requirements, requirement_set_name
 
     return {"set": requirement_set_name(req), "text": describe_requirements(req, veh.nozzle.max_deflection_rad),
             "requirements": asdict(req)}
@@ -392,8 +399,8 @@ def verification_set(req: Any, veh: Any) -> dict[str, Any]:
 
 def verification_entries(vrep: Any, veh: Any) -> dict[str, dict[str, Any]]:
     """``{"pid/estimated": run summary + "requirement_set" + "failed_requirements" (FAIL lines)}``
-    of a :class:`launchctl.verify.VerificationReport`."""
-    from .verify import failed_rows, format_row, requirement_set_name
+    of a :class:`launchctl.verify.verification.VerificationReport`."""
+    from launchctl.verify.verification import failed_rows, format_row, requirement_set_name
 
     req = vrep.requirements
     name = requirement_set_name(req)
@@ -417,7 +424,7 @@ def study_verdicts(s: dict[str, Any]) -> list[dict[str, Any]]:
     design rule's own view) and the nonlinear confirmation of the margins (a check of the
     linear prediction).
     """
-    from .montecarlo_report import failure_lines
+    from launchctl.outputs.montecarlo_report import failure_lines
 
     out: list[dict[str, Any]] = []
     if "target" in s:
@@ -520,7 +527,7 @@ The report names the parameters that drive each failure.</p>
 
 
 def _dispersed_text() -> str:
-    from .verify import VerificationRequirements, describe_requirements
+    from launchctl.verify.verification import VerificationRequirements, describe_requirements
 
     return describe_requirements(VerificationRequirements.dispersed()).removeprefix("requirement set: dispersed ")
 
@@ -541,7 +548,7 @@ def _scaled(v: Any, k: float) -> Any:
 
 def _flown_detail(d: dict[str, Any]) -> str:
     """The summary's detail of one law's flown-loop margins: failing pairs, worst lower GM."""
-    from .tables import sig
+    from launchctl.tables import sig
 
     w = d["worst"]
     return (f" ({d['n_fail']} slice/break-point pairs fail); worst lower GM "
@@ -551,7 +558,7 @@ def _flown_detail(d: dict[str, Any]) -> str:
 
 def _alone_detail(d: dict[str, Any]) -> str:
     """The summary's detail of one law's attitude loop alone: its worst five margins."""
-    from .tables import sig
+    from launchctl.tables import sig
 
     w = d["worst"]
     return (f"; worst GM {sig(w['gain_margin_lower_dB']['value'])}/{sig(w['gain_margin_upper_dB']['value'])} dB, "
@@ -570,7 +577,7 @@ def print_summary(s: dict[str, Any]) -> None:
     the study's verdict last. Numbers have three significant figures
     (:func:`launchctl.tables.sig`; the burnout altitude and flight-path angle the figures
     their tolerance needs), each with its unit."""
-    from .tables import sig
+    from launchctl.tables import sig
 
     fails = {v["name"]: v["failed_requirements"] for v in s.get("verdicts") or study_verdicts(s)}
 

@@ -13,12 +13,12 @@ from typing import Any, Protocol, overload
 
 import numpy as np
 
-from .config import Vehicle, load_vehicle
-from .core import integrator as itg
-from .core import model as M
-from .core import sensed
-from .core.frames import euler_from_quat_array, quat_from_euler
-from .errors import ConfigError
+from launchctl.core import integrator as itg
+from launchctl.core import model as M
+from launchctl.core import sensed
+from launchctl.core.frames import euler_from_quat_array, quat_from_euler
+from launchctl.errors import ConfigError
+from launchctl.vehicle.config import Vehicle, load_vehicle
 
 DISTURBANCE_KINDS = ("aero", "thrust", "nozzle", "wind")
 
@@ -445,9 +445,9 @@ def simulate(vehicle: Vehicle | None = None, *, euler0_rad: Sequence[float] = (0
         ``burnout``, ``apogee``, ``impact``, or a time in s.
     controller : Kernel, PythonController or None
         None holds the nozzles at ``cmd0_rad`` (open loop). Objects with a ``kernel()``
-        method (:class:`launchctl.control.PIDController`, ...) are compiled laws. A hook
+        method (:class:`launchctl.flight.control.PIDController`, ...) are compiled laws. A hook
         that offers a compiled twin (``compiled_flight_computer``/``absorb_compiled``:
-        :class:`launchctl.flight_computer.EstimatingFlightComputer`) flies it in one
+        :class:`launchctl.flight.flight_computer.EstimatingFlightComputer`) flies it in one
         compiled call (:func:`launchctl.core.sensed.run_sensed`), other hooks through
         ``update`` once per flight-computer period.
     guidance : object with ``kernel() -> GuidanceKernel``, GuidanceKernel or None
@@ -468,7 +468,7 @@ def simulate(vehicle: Vehicle | None = None, *, euler0_rad: Sequence[float] = (0
         :data:`LOSS_OF_CONTROL_DEG`); ``None`` disables it. Open-loop runs have none.
     slosh, flex : bool, optional
         Propellant slosh and bending modes in the plant (issue 17,
-        :mod:`launchctl.structure`); None: as the vehicle file's ``slosh.enabled`` and
+        :mod:`launchctl.vehicle.structure`); None: as the vehicle file's ``slosh.enabled`` and
         ``flex.enabled`` say. With either on the state has
         :data:`launchctl.core.model.N_STATE_EXT` values (the structural states after the
         rigid ones; an ``x0`` of the rigid 16 is padded with zeros), and with bending on
@@ -514,7 +514,7 @@ def _set_up(veh: Vehicle, *, euler0_rad: Sequence[float], omega0_B_radps: Sequen
                       frozen_mass_time_s=frozen_mass_time_s, wind=dist.wind)
     n_state = M.N_STATE
     if use_slosh or use_flex:
-        from .structure import extend_params
+        from launchctl.vehicle.structure import extend_params
 
         p = extend_params(p, veh, slosh=use_slosh, flex=use_flex)
         n_state = M.N_STATE_EXT
@@ -843,7 +843,7 @@ def _compiled_hook(controller: Any, n_steps: int, ctrl_every: int) -> Any:
     A hook may offer one with ``compiled_flight_computer(max_ticks)`` (returning the
     arrays of :func:`launchctl.core.sensed.run_sensed`, or None to fly in Python) and
     ``absorb_compiled(arrays)`` (taking the end state back);
-    :class:`launchctl.flight_computer.EstimatingFlightComputer` does.
+    :class:`launchctl.flight.flight_computer.EstimatingFlightComputer` does.
     """
     make = getattr(controller, "compiled_flight_computer", None)
     if make is None or not hasattr(controller, "absorb_compiled"):

@@ -51,9 +51,9 @@ from typing import Any
 
 import numpy as np
 
-from .errors import ConfigError
+from launchctl.errors import ConfigError
 
-DATA_DIR = Path(__file__).parent / "data"
+DATA_DIR = Path(__file__).resolve().parents[1] / "data"
 DEFAULT_VEHICLE = DATA_DIR / "angara12.toml"
 
 
@@ -246,7 +246,7 @@ class FlexConfig:
     The mass along the vehicle is the structure (a rod whose mass per length varies
     linearly so that its CG is ``mass.structure_cg_m``) plus the two liquid columns of the
     mass table; the stiffness ``EI(station)`` is the table below, linear between its rows
-    (:mod:`launchctl.structure`).
+    (:mod:`launchctl.vehicle.structure`).
     """
 
     enabled: bool = _f("-", "bool", "bending modes in the plant (lvctl simulate --flex switches them on)")
@@ -321,7 +321,7 @@ class Vehicle:
         on: :meth:`to_dict` without :data:`OFF_DESIGN_SECTIONS` (the name, the environment a
         flight meets and the dispersion table). Files record it beside :meth:`config_hash`, so
         gains flown in a windy or dispersed variant of their vehicle are not refused
-        (:mod:`launchctl.workspace`)."""
+        (:mod:`launchctl.apps.workspace`)."""
         d = {k: v for k, v in self.to_dict().items() if k not in OFF_DESIGN_SECTIONS}
         for sec, keys in OFF_DESIGN_KEYS.items():
             d[sec] = {k: v for k, v in d[sec].items() if k not in keys}
@@ -531,7 +531,7 @@ _AERO_COLUMNS = ["mach", "CL_alpha_per_rad", "CD0", "cop_station_m", "cop_shape_
 
 def load_aero_table(path: Path, key: str = "aero.table") -> AeroTable:
     """Read an aerodynamic CSV (comment lines start with ``#``) and validate it."""
-    from .io import read_input_bytes
+    from launchctl.io import read_input_bytes
 
     raw = read_input_bytes(path, f"{key}: file")
     try:
@@ -698,7 +698,7 @@ def vehicle_from_dict(raw: dict[str, Any], base_dir: Path, source: str = "<dict>
         if sname in OPTIONAL_SECTIONS and isinstance(sec_raw, dict):
             sec_raw = {**OPTIONAL_SECTIONS[sname], **sec_raw}  # a partial section keeps the defaults
         secs[sname] = _build_section(sname, cls, sec_raw, base_dir)
-    from .dispersions import parse_dispersions
+    from launchctl.vehicle.dispersions import parse_dispersions
 
     disp = parse_dispersions(raw.get("dispersions", {}))
     veh = Vehicle(name=name, source=source, dispersions=disp, **secs)
@@ -711,7 +711,7 @@ def vehicle_from_dict(raw: dict[str, Any], base_dir: Path, source: str = "<dict>
 MAX_T_MAX_S = 3600.0
 #: Upper limit of ``simulation.t_max_s / simulation.step_s``: the number of RK4 steps a run
 #: may take (the recorded histories, the sensor noise and the flight computer's records
-#: grow by chunks: ``launchctl.sim``, so this bounds the run's time, not its allocation).
+#: grow by chunks: ``launchctl.flight.sim``, so this bounds the run's time, not its allocation).
 MAX_SIM_STEPS = 10_000_000
 
 
@@ -937,7 +937,7 @@ def merge_tables(base: Mapping[str, Any], over: Mapping[str, Any]) -> dict[str, 
 
 def _read_toml(p: Path, what: str) -> dict[str, Any]:
     """The parsed TOML of one vehicle file (any error a :class:`ConfigError` naming it)."""
-    from .io import read_input_bytes
+    from launchctl.io import read_input_bytes
 
     raw_bytes = read_input_bytes(p, what)
     try:

@@ -23,10 +23,10 @@ from typing import Any
 
 import numpy as np
 
-from .config import Vehicle, load_vehicle
-from .dispersions import PARAMETERS, apply, draw
-from .errors import ConfigError, SimulationError, TrimError
-from .laws import get_law
+from launchctl.errors import ConfigError, SimulationError, TrimError
+from launchctl.laws import get_law
+from launchctl.vehicle.config import Vehicle, load_vehicle
+from launchctl.vehicle.dispersions import PARAMETERS, apply, draw
 
 HISTORY_SIGNALS = ("attitude_error_deg", "alpha_deg", "qalpha_kPa_deg", "nozzle_angle_deg")
 SUMMARY_KEYS = ("burnout_altitude_m", "burnout_speed_mps", "burnout_flight_path_angle_deg",
@@ -45,6 +45,11 @@ CONFIG_VERSION = 2
 FILE_INPUTS = (("gains", "gains_path", "gains file"), ("program", "program_path", "pitch program"),
                ("bending_filter", "bending_filter_path", "bending filter file"))
 
+
+#: The "kind" of a campaign configuration in its store: the file format's name, kept when the
+#: module moved from ``launchctl.montecarlo`` to ``launchctl.verify.montecarlo`` (issue 16) so
+#: that the stores written before still open and keep their configuration hash.
+STORE_KIND = "launchctl.montecarlo"
 
 def campaign_config(law: str, *, vehicle_path: str | None = None, gains_path: str | None = None,
                     program_path: str | None = None, history_rate_hz: float = 1.0,
@@ -70,8 +75,8 @@ def campaign_config(law: str, *, vehicle_path: str | None = None, gains_path: st
     read from (``lvctl study`` records paths from its folder, which it builds elsewhere
     and swaps into place); the paths are for the record only.
     """
-    from .io import MAX_JSON_ARTIFACT_BYTES, json_object, read_input_bytes
-    from .verify import VerificationRequirements
+    from launchctl.io import MAX_JSON_ARTIFACT_BYTES, json_object, read_input_bytes
+    from launchctl.verify.verification import VerificationRequirements
 
     get_law(law)  # a ConfigError naming the registered laws
     hr = history_rate_hz
@@ -80,7 +85,7 @@ def campaign_config(law: str, *, vehicle_path: str | None = None, gains_path: st
     veh = load_vehicle(vehicle_path, overrides=vehicle_set)
     req = requirements or VerificationRequirements.dispersed()
     paths = {"gains_path": gains_path, "program_path": program_path, "bending_filter_path": bending_filter_path}
-    cfg: dict[str, Any] = {"kind": "launchctl.montecarlo", "version": CONFIG_VERSION, "law": law,
+    cfg: dict[str, Any] = {"kind": STORE_KIND, "version": CONFIG_VERSION, "law": law,
                            "vehicle_path": vehicle_path, "vehicle_hash": veh.config_hash(),
                            "gains_path": gains_path, "program_path": program_path,
                            "history_rate_hz": float(history_rate_hz), "requirements": asdict(req),
@@ -115,10 +120,10 @@ class CampaignInputs:
     configuration (:func:`campaign_config`)."""
 
     vehicle: Vehicle
-    schedule: Any  # launchctl.control.GainSchedule
-    program: Any  # launchctl.guidance.GravityTurn, or None: the built-in program
-    requirements: Any  # launchctl.verify.VerificationRequirements
-    bending_filter: Any  # launchctl.bending_filter.BendingFilter or None
+    schedule: Any  # launchctl.flight.control.GainSchedule
+    program: Any  # launchctl.flight.guidance.GravityTurn, or None: the built-in program
+    requirements: Any  # launchctl.verify.verification.VerificationRequirements
+    bending_filter: Any  # launchctl.flight.bending_filter.BendingFilter or None
 
 
 #: One configuration's built inputs (the configuration object itself is kept, so its
@@ -139,11 +144,11 @@ def campaign_inputs(config: Mapping[str, Any]) -> CampaignInputs:
     """
     if _INPUTS_CACHE and _INPUTS_CACHE[0] is config:
         return _INPUTS_CACHE[1]
-    from .bending_filter import BendingFilter
-    from .config import vehicle_from_dict
-    from .control import gains_from_dict, make_controller
-    from .guidance import GravityTurn
-    from .verify import VerificationRequirements, default_schedule
+    from launchctl.flight.bending_filter import BendingFilter
+    from launchctl.flight.control import gains_from_dict, make_controller
+    from launchctl.flight.guidance import GravityTurn
+    from launchctl.vehicle.config import vehicle_from_dict
+    from launchctl.verify.verification import VerificationRequirements, default_schedule
 
     if config.get("version") != CONFIG_VERSION or not isinstance(config.get("inputs"), dict):
         raise ConfigError(f"campaign configuration version {config.get('version')!r} does not embed its inputs "
@@ -236,8 +241,8 @@ LINEARIZATION_FAILED = "linearization_failed"
 
 
 def _apply_checked(veh: Vehicle, d: Mapping[str, np.ndarray]) -> tuple[Vehicle, dict[str, Any]]:
-    """:func:`launchctl.dispersions.apply`, and the drawn initial state checked as a flight checks it."""
-    from .sim import initial_state
+    """:func:`launchctl.vehicle.dispersions.apply`, and the drawn initial state checked as a flight checks it."""
+    from launchctl.flight.sim import initial_state
 
     vd, init = apply(veh, dict(d))
     initial_state(init["euler0_rad"], init["omega0_B_radps"])  # e.g. |theta| < 90 deg
@@ -247,7 +252,7 @@ def _apply_checked(veh: Vehicle, d: Mapping[str, np.ndarray]) -> tuple[Vehicle, 
 def _invalid_draw(veh: Vehicle, d: Mapping[str, np.ndarray], exc: ConfigError, req: Any,
                   seed: int) -> dict[str, Any]:
     """The result of a run whose draw is invalid (:data:`INVALID_DRAW`)."""
-    from .guidance import BurnoutTarget
+    from launchctl.flight.guidance import BurnoutTarget
 
     culprit = ""
     for name, v in d.items():  # the parameter that breaks the rule alone, if one does
@@ -269,16 +274,16 @@ def _invalid_draw(veh: Vehicle, d: Mapping[str, np.ndarray], exc: ConfigError, r
 
 
 def dispersed_flight(config: Mapping[str, Any], seed_seq: np.random.SeedSequence, *,
-                     rrd: Any = None) -> tuple[Any, dict[str, np.ndarray], int]:
+                     diagnostics: bool = False) -> tuple[Any, dict[str, np.ndarray], int]:
     """The flight of one run of a campaign: ``(verify run, draws, noise seed)``.
 
     The dispersions are drawn from the run's first seed child, the plant and sensor noise
     seeded from the second (:func:`run_seed_children`); the inputs are the copies
-    embedded in ``config`` (:func:`campaign_inputs`). ``rrd``: also write a Rerun
-    recording (a replay). A draw outside the valid range raises the ConfigError of the
+    embedded in ``config`` (:func:`campaign_inputs`). ``diagnostics``: keep the records a
+    Rerun recording wants (a replay writes one; the flight is the same). A draw outside the valid range raises the ConfigError of the
     rule it broke, with the draws on it as ``exc.draws`` and the seed as ``exc.seed``.
     """
-    from .verify import verify_run
+    from launchctl.verify.verification import verify_run
 
     inp = campaign_inputs(config)
     s_disp, s_noise = run_seed_children(seed_seq)
@@ -290,7 +295,7 @@ def dispersed_flight(config: Mapping[str, Any], seed_seq: np.random.SeedSequence
         exc.draws, exc.seed = d, seed  # type: ignore[attr-defined]
         raise
     run = verify_run(config["law"], vehicle=vd, schedule=inp.schedule, program=inp.program, seed=seed,
-                     requirements=inp.requirements, rrd=rrd, euler0_rad=init["euler0_rad"],
+                     requirements=inp.requirements, diagnostics=diagnostics, euler0_rad=init["euler0_rad"],
                      omega0_B_radps=init["omega0_B_radps"], bending_filter=inp.bending_filter)
     return run, d, seed
 
@@ -321,7 +326,7 @@ def run_one(index: int, seed_seq: np.random.SeedSequence, config: dict[str, Any]
     rate = float(config.get("history_rate_hz", 1.0))
     every = max(1, min(len(r.t), int(round(1.0 / (rate * (r.t[1] - r.t[0])))))) if len(r.t) > 1 else 1
     idx = np.arange(0, len(r.t), every)
-    from .metrics import angle_errors_rad
+    from launchctl.flight.metrics import angle_errors_rad
 
     err = np.degrees(np.linalg.norm(angle_errors_rad(r), axis=1))
     alpha = np.degrees(r["alpha_rad"])
@@ -344,15 +349,15 @@ MARGIN_VIEWS = ("flown", "alone")
 
 def _margins_of(vehicle: Vehicle, law: str, times: list[float], schedule: Any, program: Any,
                 view: str = "flown") -> dict[str, Any]:
-    from .design.synthesis import analyse
-    from .linearize import linearize_path
+    from launchctl.design.synthesis import analyse
+    from launchctl.linear.linearize import linearize_path
 
     if view not in MARGIN_VIEWS:
         raise ConfigError(f"view must be one of {', '.join(MARGIN_VIEWS)}, got {view!r}")
     path = linearize_path(vehicle, times, program=program)
     worst: dict[str, Any] = {}
     if view == "flown":
-        from .design.flown import FlownLoopConfig, analyse_flown
+        from launchctl.design.flown import FlownLoopConfig, analyse_flown
 
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
@@ -385,8 +390,8 @@ def _margins_of(vehicle: Vehicle, law: str, times: list[float], schedule: Any, p
 
 def default_margin_times(vehicle: Vehicle | None = None, program: Any = None) -> list[float]:
     """Ten slices for the robustness studies: 5 s, Ma 0.5, 0.8, 1, max q, and every 30 s after."""
-    from .guidance import default_program, fly_nominal
-    from .metrics import flight_metrics
+    from launchctl.flight.guidance import default_program, fly_nominal
+    from launchctl.flight.metrics import flight_metrics
 
     r = fly_nominal(program if program is not None else default_program(), vehicle)
     m = flight_metrics(r)
@@ -412,8 +417,8 @@ def frequency_mc(law: str, n: int, seed: int, *, vehicle: Vehicle | None = None,
     attitude channel at its nozzle command with the reference held. ``loop`` in the worst
     rows names the break point (flown) or the channel (alone).
     """
-    from .guidance import default_program
-    from .verify import default_schedule
+    from launchctl.flight.guidance import default_program
+    from launchctl.verify.verification import default_schedule
 
     veh = vehicle if vehicle is not None else load_vehicle()
     prog = program if program is not None else default_program()
@@ -460,8 +465,8 @@ def tornado(law: str, *, vehicle: Vehicle | None = None, times: list[float] | No
     otherwise zero. Linear models have no turbulence or gust (they are frozen-time):
     those rows show the effect through the trim only.
     """
-    from .guidance import default_program
-    from .verify import default_schedule
+    from launchctl.flight.guidance import default_program
+    from launchctl.verify.verification import default_schedule
 
     veh = vehicle if vehicle is not None else load_vehicle()
     prog = program if program is not None else default_program()

@@ -1,7 +1,7 @@
 """A study folder as a workspace (``--study DIR``), and the vehicle check of every input file.
 
 Every command takes ``--study DIR``. It then reads the folder's files for the inputs it
-was not given explicitly, and writes its product where :func:`launchctl.study.run_study`
+was not given explicitly, and writes its product where :func:`launchctl.apps.study.run_study`
 puts it, so the commands chain without naming a file:
 
 ====================  ==========================================  =====================================
@@ -25,7 +25,7 @@ Explicit options override the folder. An output that exists is replaced only wit
 and writes back its own, as ``lvctl study`` does).
 
 Every input file records the configuration hash of the vehicle it was made for
-(:meth:`launchctl.config.Vehicle.config_hash`); :func:`check_made_for` refuses a file
+(:meth:`launchctl.vehicle.config.Vehicle.config_hash`); :func:`check_made_for` refuses a file
 made for another vehicle in one line naming the file and how to make it again. The
 built-in program and gains were made for the built-in vehicle.
 """
@@ -36,7 +36,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from .errors import ConfigError
+from launchctl.errors import ConfigError
 
 VEHICLE_FILE = "vehicle.toml"
 REQUIREMENTS_FILE = "requirements.toml"
@@ -109,7 +109,7 @@ def check_made_for(file_hashes: Mapping[str, object], vehicle_hashes: Mapping[st
     """Refuse an input file made for another vehicle.
 
     The file's ``design_hash`` is compared with the vehicle's
-    (:meth:`~launchctl.config.Vehicle.design_hash`: the sections a design depends on, so a
+    (:meth:`~launchctl.vehicle.config.Vehicle.design_hash`: the sections a design depends on, so a
     windy or dispersed variant of the vehicle flies its gains); a file of an older
     launchctl that records only ``config_hash`` is compared on the whole configuration.
 
@@ -119,7 +119,7 @@ def check_made_for(file_hashes: Mapping[str, object], vehicle_hashes: Mapping[st
         ``{"config_hash": ..., "design_hash": ...}`` as the file records them (missing or
         empty: a hand-written file, not checked).
     vehicle_hashes
-        This command's vehicle's :meth:`~launchctl.config.Vehicle.hashes`.
+        This command's vehicle's :meth:`~launchctl.vehicle.config.Vehicle.hashes`.
     what
         How the message names the file (``--gains g.json``, ``the shipped PID gains``).
     made

@@ -19,8 +19,8 @@ example (at t = 60 s, 8 km, climbing at 300 m/s into a 20 m/s wind along x_E)::
 
     import numpy as np
     import control as ct
-    from launchctl.pcontrol import plant_nlsys
-    from launchctl.sim import initial_state
+    from launchctl.linear.pcontrol import plant_nlsys
+    from launchctl.flight.sim import initial_state
 
     plant = plant_nlsys(frozen_mass_time_s=60.0)
     x0 = initial_state()
@@ -54,9 +54,9 @@ from typing import Any
 import control as ct
 import numpy as np
 
-from .config import Vehicle, load_vehicle
-from .core import model as M
-from .core.frames import euler_from_quat
+from launchctl.core import model as M
+from launchctl.core.frames import euler_from_quat
+from launchctl.vehicle.config import Vehicle, load_vehicle
 
 #: Extra outputs after the states: Euler angles (rad) and three aerodynamic quantities.
 EULER_OUTPUT_NAMES = ("psi", "theta", "phi")
@@ -67,10 +67,12 @@ _AUX_INDEX = tuple(M.AUX_NAMES.index(n) for n in AUX_OUTPUT_NAMES)
 
 
 def _disturbance_switches(disturbances: bool | str | Sequence[str]) -> tuple[bool, bool, bool]:
-    """(aero, thrust, nozzle) switches from a bool or a :class:`~launchctl.sim.Disturbances` spec."""
+    """(aero, thrust, nozzle) switches from a bool or a :class:`~launchctl.flight.sim.Disturbances` spec."""
     if isinstance(disturbances, bool):
         return disturbances, disturbances, disturbances
-    from .sim import Disturbances  # local: sim is heavier and not needed for the bool case
+    from launchctl.flight.sim import (
+        Disturbances,  # local: sim is heavier and not needed for the bool case
+    )
 
     d = Disturbances.parse(disturbances)
     return d.aero, d.thrust, d.nozzle
@@ -81,20 +83,20 @@ def plant_nlsys(vehicle: Vehicle | None = None, *, disturbances: bool | str = Fa
     """The nonlinear 6DoF first stage as a python-control ``NonlinearIOSystem``.
 
     The update function calls :func:`launchctl.core.model.eom` (the same compiled
-    equations as :func:`launchctl.sim.simulate`); the output function evaluates the same
+    equations as :func:`launchctl.flight.sim.simulate`); the output function evaluates the same
     function for its derived quantities.
 
     Parameters
     ----------
-    vehicle : launchctl.config.Vehicle, optional
-        Vehicle data; default: the built-in vehicle (:func:`launchctl.config.load_vehicle`).
+    vehicle : launchctl.vehicle.config.Vehicle, optional
+        Vehicle data; default: the built-in vehicle (:func:`launchctl.vehicle.config.load_vehicle`).
     disturbances : bool or str, optional
         Switches of the aerodynamic, thrust and nozzle fluctuations (``True``/``False``
-        or a :class:`launchctl.sim.Disturbances` spec such as ``"aero,thrust"``).
+        or a :class:`launchctl.flight.sim.Disturbances` spec such as ``"aero,thrust"``).
         The fluctuations are random processes, not part of a deterministic ODE: the
         noise samples are held at zero here, so the switches do not change the
         dynamics (the system is the mean, undisturbed plant either way). Random
-        disturbances are flown with :func:`launchctl.sim.simulate`.
+        disturbances are flown with :func:`launchctl.flight.sim.simulate`.
     frozen_mass_time_s : float, optional
         If >= 0, mass, CG, inertia and thrust are evaluated at this flight time instead
         of the time ``t`` of the integration (frozen-time linearization), s.
@@ -186,14 +188,14 @@ def _plant_functions(veh: Vehicle, p: np.ndarray) -> tuple[Callable[..., np.ndar
 
 # --------------------------------------------------------------------------- linear models
 def slice_statespace(sl: Any, name: str | None = None) -> ct.StateSpace:
-    """A :class:`launchctl.linearize.LinearSlice` as a named ``ct.StateSpace``.
+    """A :class:`launchctl.linear.linearize.LinearSlice` as a named ``ct.StateSpace``.
 
-    States the slice's ``state_names`` (:data:`launchctl.linearize.LIN_STATES`, then any
+    States the slice's ``state_names`` (:data:`launchctl.linear.linearize.LIN_STATES`, then any
     slosh and bending states), inputs ``LIN_INPUTS``, outputs ``LIN_OUTPUTS`` (units in the
     ``*_UNITS`` tuples of that module). The operating-point data is attached as the
     attribute ``op`` (a dict).
     """
-    from .linearize import LIN_INPUTS, LIN_OUTPUTS, LIN_STATES
+    from launchctl.linear.linearize import LIN_INPUTS, LIN_OUTPUTS, LIN_STATES
 
     nm = name or f"slice_t{sl.data['t_s']:.2f}".replace(".", "_")
     states = list(getattr(sl, "state_names", LIN_STATES))
@@ -204,7 +206,7 @@ def slice_statespace(sl: Any, name: str | None = None) -> ct.StateSpace:
 
 
 def path_statespaces(path: Any) -> list[ct.StateSpace]:
-    """All slices of a :class:`launchctl.linearize.LinearPath` as named state spaces."""
+    """All slices of a :class:`launchctl.linear.linearize.LinearPath` as named state spaces."""
     return [slice_statespace(s) for s in path.slices]
 
 
@@ -220,7 +222,7 @@ def channel_plant(sl: Any, loop: str, *, rigid_only: bool = False) -> ct.StateSp
     roll, see the tests). ``rigid_only=True`` keeps only the channel's angle, rate and servo
     states (no normal-force path term). Outputs: attitude (rad) and body rate (rad/s).
     """
-    from .linearize import CHANNELS, CMD_SIGN, LIN_STATE_INDEX, LIN_STATES
+    from launchctl.linear.linearize import CHANNELS, CMD_SIGN, LIN_STATE_INDEX, LIN_STATES
 
     if loop not in CHANNELS:
         raise ValueError(f"loop must be x, y or z, got {loop!r}")
@@ -259,8 +261,8 @@ def siso(sl: Any, output: str, input: str) -> ct.StateSpace:
 # ------------------------------------------------------------------ named public API
 def _signal_units() -> dict[str, str]:
     """Unit of every signal name used by the named systems of this module."""
-    from .design import flown as F
-    from .linearize import (
+    from launchctl.design import flown as F
+    from launchctl.linear.linearize import (
         ERR_NAMES,
         ERR_UNITS,
         EXT_LIN_STATE_UNITS,
@@ -343,7 +345,7 @@ def signal_units(sys: ct.InputOutputSystem) -> dict[str, dict[str, str]]:
     launchctl.errors.ConfigError
         A signal whose name is not one of launchctl's (it has no known unit).
     """
-    from .errors import ConfigError
+    from launchctl.errors import ConfigError
 
     out: dict[str, dict[str, str]] = {}
     for kind, names in (("inputs", sys.input_labels), ("outputs", sys.output_labels)):
@@ -360,8 +362,8 @@ def slice_at(path: Any, *, t_s: float | None = None, mach: float | None = None) 
 
     Parameters
     ----------
-    path : launchctl.linearize.LinearPath
-        The path (:meth:`launchctl.linearize.LinearPath.load`).
+    path : launchctl.linear.linearize.LinearPath
+        The path (:meth:`launchctl.linear.linearize.LinearPath.load`).
     t_s : float, optional
         Flight time since liftoff, s (within 1 s of the path's first and last slices).
     mach : float, optional
@@ -369,7 +371,7 @@ def slice_at(path: Any, *, t_s: float | None = None, mach: float | None = None) 
 
     Returns
     -------
-    launchctl.linearize.LinearSlice
+    launchctl.linear.linearize.LinearSlice
         The nearest slice (its operating point in ``.data``: ``t_s``, ``mach``,
         ``dynamic_pressure_Pa``...).
 
@@ -378,16 +380,16 @@ def slice_at(path: Any, *, t_s: float | None = None, mach: float | None = None) 
     launchctl.errors.ConfigError
         Neither or both given, or a value outside the path.
     """
-    from .design.flown import slice_index
+    from launchctl.design.flown import slice_index
 
     return path.slices[slice_index(path, t_s=t_s, mach=mach)]
 
 
 def _check_schedule(schedule: Any, t_s: Any) -> float:
-    from .errors import ConfigError
+    from launchctl.errors import ConfigError
 
     if not (hasattr(schedule, "law") and hasattr(schedule, "at")):
-        raise ConfigError(f"schedule must be a launchctl.control.GainSchedule, got {type(schedule).__name__}")
+        raise ConfigError(f"schedule must be a launchctl.flight.control.GainSchedule, got {type(schedule).__name__}")
     if isinstance(t_s, bool) or not isinstance(t_s, int | float | np.floating) or not np.isfinite(t_s):
         raise ConfigError(f"t_s must be a finite flight time in s, got {t_s!r}")
     return float(t_s)
@@ -414,7 +416,7 @@ def law_statespace(law: str, g: Any, loop: str, *, name: str | None = None) -> c
     control.StateSpace
         Inputs ``e_<loop>`` (rad, body-axis attitude error) and ``de_<loop>`` (rad/s, rate
         error); output ``u_<loop>`` (rad, loop output; the nozzle command is
-        ``launchctl.linearize.CMD_SIGN[loop] * u``). States ``law_<loop>_integral`` (rad s)
+        ``launchctl.linear.linearize.CMD_SIGN[loop] * u``). States ``law_<loop>_integral`` (rad s)
         and ``law_<loop>_rate_filter`` (rad/s; absent when ``tf = 0``) for PID,
         ``law_<loop>_sigma`` (rad) for UIR inside its boundary layer; a plug-in law's own
         (:func:`launchctl.design.flown.law_matrices`).
@@ -424,9 +426,9 @@ def law_statespace(law: str, g: Any, loop: str, *, name: str | None = None) -> c
     launchctl.errors.ConfigError
         An unknown law or loop, or gains that are not 4 finite numbers.
     """
-    from .design.flown import law_matrices
-    from .errors import ConfigError
-    from .laws import get_law
+    from launchctl.design.flown import law_matrices
+    from launchctl.errors import ConfigError
+    from launchctl.laws import get_law
 
     if loop not in ("x", "y", "z"):
         raise ConfigError(f"loop must be x, y or z, got {loop!r}")
@@ -447,9 +449,9 @@ def controller_statespace(schedule: Any, t_s: float, *, name: str | None = None)
 
     Parameters
     ----------
-    schedule : launchctl.control.GainSchedule
-        The schedule (:func:`launchctl.control.load_gains`, or
-        :func:`launchctl.verify.default_schedule` for the shipped design).
+    schedule : launchctl.flight.control.GainSchedule
+        The schedule (:func:`launchctl.flight.control.load_gains`, or
+        :func:`launchctl.verify.verification.default_schedule` for the shipped design).
     t_s : float
         Flight time, s: the gains are interpolated there (``schedule.at(t_s)``; the end
         values are held outside the schedule).
@@ -470,7 +472,7 @@ def controller_statespace(schedule: Any, t_s: float, *, name: str | None = None)
     """
     from scipy.linalg import block_diag
 
-    from .design.flown import ERR_NAMES, U_NAMES
+    from launchctl.design.flown import ERR_NAMES, U_NAMES
 
     t = _check_schedule(schedule, t_s)
     g = schedule.at(t)
@@ -496,10 +498,10 @@ def flown_statespace(sl: Any, schedule: Any, cfg: Any = None, *, name: str | Non
 
     Parameters
     ----------
-    sl : launchctl.linearize.LinearSlice
+    sl : launchctl.linear.linearize.LinearSlice
         The slice (with its flight-computer linearization: any path written by
         ``lvctl linearize``).
-    schedule : launchctl.control.GainSchedule
+    schedule : launchctl.flight.control.GainSchedule
         The gain schedule flown.
     cfg : launchctl.design.flown.FlownLoopConfig, optional
         Hold and latency of the flight computer; default 5 ms hold, no latency
@@ -519,7 +521,7 @@ def flown_statespace(sl: Any, schedule: Any, cfg: Any = None, *, name: str | Non
         ``alpha`` (rad), ``a_x_B``, ``a_y_B`` (m/s^2), ``airspeed`` (m/s).
     """
     t = _check_schedule(schedule, sl.data["t_s"])
-    from .design.flown import flown_interconnect
+    from launchctl.design.flown import flown_interconnect
 
     return flown_interconnect(sl, schedule.law, schedule.at(t), cfg, name=name)
 
@@ -530,9 +532,9 @@ def loop_statespace(sl: Any, schedule: Any, point: str, cfg: Any = None, *,
 
     Parameters
     ----------
-    sl : launchctl.linearize.LinearSlice
+    sl : launchctl.linear.linearize.LinearSlice
         The slice (with its flight-computer linearization).
-    schedule : launchctl.control.GainSchedule
+    schedule : launchctl.flight.control.GainSchedule
         The gain schedule flown (gains at the slice time).
     point : str
         A break point of :data:`launchctl.design.flown.ALL_POINTS`: a nozzle command
@@ -563,8 +565,8 @@ def loop_statespace(sl: Any, schedule: Any, point: str, cfg: Any = None, *,
     launchctl.errors.ConfigError
         An unknown break point, or a slice without its flight-computer linearization.
     """
-    from .design.flown import ALL_POINTS, build_flown_loop
-    from .errors import ConfigError
+    from launchctl.design.flown import ALL_POINTS, build_flown_loop
+    from launchctl.errors import ConfigError
 
     if point not in ALL_POINTS:
         raise ConfigError(f"point must be a break point ({', '.join(ALL_POINTS)}), got {point!r}")

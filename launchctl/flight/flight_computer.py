@@ -1,9 +1,9 @@
 """A flight computer flying on its sensors: gyros + attitude measurement -> MEKF -> law.
 
 :class:`EstimatingFlightComputer` is a Python flight-computer hook
-(:class:`launchctl.sim.PythonController`): at each tick it samples the seeded sensors
+(:class:`launchctl.flight.sim.PythonController`): at each tick it samples the seeded sensors
 from the (delayed) true state, runs the estimator and calls the compiled control
-law (:class:`launchctl.control.PIDController` or ``UIRController``) on the
+law (:class:`launchctl.flight.control.PIDController` or ``UIRController``) on the
 *estimated* attitude and rates. It records the estimates and, with ``diagnostics``, the
 filter statistics and the raw sensor samples (:meth:`estimate_history`).
 
@@ -12,7 +12,7 @@ Random streams: the plant's noise comes from ``default_rng(seed)``; the sensors'
 SeedSequence), so a truth-feedback run and an estimated-feedback run with the same
 seed see the same plant disturbances.
 
-Compiled flight: :func:`launchctl.sim.simulate` flies this flight computer inside the
+Compiled flight: :func:`launchctl.flight.sim.simulate` flies this flight computer inside the
 compiled loop (:mod:`launchctl.core.sensed`: the same sensors, delay lines, MEKF
 arithmetic and law, one compiled call per flight) whenever :meth:`compiled_flight_computer`
 offers it, which is the default; it then hands the end state and the records back
@@ -32,11 +32,11 @@ from typing import Any
 
 import numpy as np
 
-from .config import Vehicle
-from .core import sensed as S
-from .core.frames import euler_from_quat, quat_from_euler
-from .estimation import AttitudeEstimator, history_length, mekf_matrices
-from .sensors import SensorSuite, qmul, small_rotation_quat
+from launchctl.core import sensed as S
+from launchctl.core.frames import euler_from_quat, quat_from_euler
+from launchctl.flight.estimation import AttitudeEstimator, history_length, mekf_matrices
+from launchctl.flight.sensors import SensorSuite, qmul, small_rotation_quat
+from launchctl.vehicle.config import Vehicle
 
 
 @dataclass
@@ -45,7 +45,7 @@ class CompiledFlightComputer:
     module's docstring): the law's parameters and state, the flight computer's state,
     the sensors' normals and the per-tick records. Built by
     :meth:`EstimatingFlightComputer.compiled_flight_computer`, flown by
-    :func:`launchctl.sim.simulate`, handed back with :meth:`EstimatingFlightComputer.absorb_compiled`."""
+    :func:`launchctl.flight.sim.simulate`, handed back with :meth:`EstimatingFlightComputer.absorb_compiled`."""
 
     cparams: np.ndarray
     cstate: np.ndarray
@@ -76,7 +76,7 @@ class CompiledFlightComputer:
     def ensure_ticks(self, n_ticks: int) -> None:
         """Room for ``n_ticks`` more ticks: the sensors' normals drawn on from ``gen`` (so
         they are the ones a single draw would give) and the records grown, the recorded
-        rows kept. A flight flown in chunks (``launchctl.sim``) calls it before each one."""
+        rows kept. A flight flown in chunks (``launchctl.flight.sim``) calls it before each one."""
         need = int(self.fi[S.FI_IR]) + S.normals_needed(n_ticks, False) + 3
         if self.rn.shape[0] < need and self.gen is not None:
             self.rn = np.concatenate([self.rn, self.gen.standard_normal(need - self.rn.shape[0])])
@@ -103,7 +103,7 @@ _LOG_KEYS = ("t", "euler", "rates", "bias", "nees", "errors", "sigmas", "gyro", 
 
 def _compilable_law(law: Any) -> bool:
     """A compiled law whose Python ``step`` is the plain :func:`~launchctl.core.fcs.fcs_step` call."""
-    from .laws.base import CompiledLawController
+    from launchctl.laws.base import CompiledLawController
 
     return isinstance(law, CompiledLawController) and type(law).step is CompiledLawController.step
 

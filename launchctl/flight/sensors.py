@@ -23,8 +23,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .config import SensorConfig
-from .core.frames import quat_apply_small, quat_multiply, quat_rotation_error, quat_small
+from launchctl.core.frames import quat_apply_small, quat_multiply, quat_rotation_error, quat_small
+from launchctl.vehicle.config import SensorConfig
 
 DEG = math.pi / 180.0
 

@@ -24,12 +24,12 @@ from typing import Any
 
 import numpy as np
 
-from .errors import ConfigError
+from launchctl.errors import ConfigError
 
 __all__ = ["BendingFilter", "section_response"]
 
 #: ``kind`` of a bending-filter file.
-FILTER_KIND = "launchctl.bending_filter"
+FILTER_KIND = "launchctl.bending_filter"  # the file format's name (kept when the module moved)
 
 
 def section_response(s: np.ndarray, wz: float, zz: float, wp: float, zp: float) -> np.ndarray:
@@ -178,13 +178,13 @@ class BendingFilter:
 
     def save(self, path: str | Path) -> None:
         """Write the JSON file atomically."""
-        from .io import atomic_write_text, json_safe
+        from launchctl.io import atomic_write_text, json_safe
 
         atomic_write_text(path, json.dumps(json_safe(self.to_dict()), indent=1) + "\n")
 
     @classmethod
     def load(cls, path: str | Path) -> BendingFilter:
-        from .io import read_input_bytes
+        from launchctl.io import read_input_bytes
 
         where = f"bending filter file {str(path)!r}"
         raw = read_input_bytes(path, "bending filter file", 64 << 20)

@@ -9,7 +9,7 @@ give keeps its default):
     ``phase_margin_min_deg``, ``delay_margin_min_s``, ``disk_alpha_min``, ...);
 ``[verification.nominal]``
     the still-air set of a nonlinear verification flight (``lvctl verify``;
-    :class:`launchctl.verify.VerificationRequirements`);
+    :class:`launchctl.verify.verification.VerificationRequirements`);
 ``[verification.dispersed]``
     the set of a dispersed flight in the dispersion table's winds (``lvctl montecarlo
     run``; :meth:`VerificationRequirements.dispersed`).
@@ -27,10 +27,10 @@ from dataclasses import asdict, dataclass, fields
 from pathlib import Path
 from typing import Any
 
-from .errors import ConfigError
+from launchctl.errors import ConfigError
 
 #: The shipped file: the built-in requirement sets.
-DEFAULT_REQUIREMENTS = Path(__file__).with_name("data") / "requirements" / "requirements.toml"
+DEFAULT_REQUIREMENTS = Path(__file__).resolve().parents[1] / "data" / "requirements" / "requirements.toml"
 
 
 @dataclass(frozen=True)
@@ -38,8 +38,8 @@ class RequirementSets:
     """The three requirement sets of a requirements file, and where they came from."""
 
     margins: Any  # launchctl.design.requirements.MarginRequirements
-    nominal: Any  # launchctl.verify.VerificationRequirements (still air)
-    dispersed: Any  # launchctl.verify.VerificationRequirements (dispersed winds)
+    nominal: Any  # launchctl.verify.verification.VerificationRequirements (still air)
+    dispersed: Any  # launchctl.verify.verification.VerificationRequirements (dispersed winds)
     source: str = "built-in"
 
 
@@ -52,8 +52,8 @@ def load_requirements(path: str | Path | None) -> RequirementSets:
         An unreadable or oversized file, TOML that does not parse, an unknown table or
         key, or a value that breaks its rule; the message names the file and the key.
     """
-    from .design.requirements import MarginRequirements
-    from .verify import VerificationRequirements
+    from launchctl.design.requirements import MarginRequirements
+    from launchctl.verify.verification import VerificationRequirements
 
     if path is None:
         return RequirementSets(MarginRequirements(), VerificationRequirements(), VerificationRequirements.dispersed())
@@ -64,7 +64,7 @@ def load_requirements(path: str | Path | None) -> RequirementSets:
         except ConfigError as exc:
             raise _named(exc, p) from None
         return RequirementSets(m, VerificationRequirements(), VerificationRequirements.dispersed(), str(p))
-    from .io import read_input_bytes
+    from launchctl.io import read_input_bytes
 
     raw = read_input_bytes(p, "requirements file", 1 << 20)
     try:
@@ -82,8 +82,8 @@ def _named(exc: ConfigError, p: Path) -> ConfigError:
 
 
 def _sets(doc: dict[str, Any], source: str) -> RequirementSets:
-    from .design.requirements import MarginRequirements
-    from .verify import VerificationRequirements
+    from launchctl.design.requirements import MarginRequirements
+    from launchctl.verify.verification import VerificationRequirements
 
     for k in doc:
         if k not in ("margins", "verification"):

@@ -1,6 +1,6 @@
 """Rerun recordings of a flight: the one module of launchctl that talks to Rerun.
 
-:func:`write_rrd` turns a :class:`launchctl.sim.SimResult` (plus, optionally, a Kalman
+:func:`write_rrd` turns a :class:`launchctl.flight.sim.SimResult` (plus, optionally, a Kalman
 filter's estimate and sensor samples) into a Rerun ``.rrd`` file that the Rerun viewer
 opens with ``rerun flight.rrd``; :func:`read_rrd_scalars`, :func:`read_rrd_components`
 and :func:`read_rrd_meta` read such a file back with Rerun's own reader
@@ -105,7 +105,7 @@ converted to Rerun's scalar-last ``xyzw``; the arrows start at the vehicle posit
 and are drawn in earth axes.
 
 (1) from the flight computer's diagnostics in the ``estimate``
-(:meth:`~launchctl.flight_computer.EstimatingFlightComputer.estimate_history` with
+(:meth:`~launchctl.flight.flight_computer.EstimatingFlightComputer.estimate_history` with
 ``diagnostics=True``: ``errors``, ``sigmas``, ``nees``, ``gyro``, ``att_meas``), on the
 filter's time axis (the attitude measurements at their own ticks only), in the units
 recorded (rad, rad/s), f32.
@@ -128,6 +128,7 @@ and body axis likewise.
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import importlib.metadata
 import json
 import math
@@ -142,12 +143,13 @@ from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
 
-from .errors import ConfigError
-from .io import atomic_write_bytes, inf_as_text, json_walk
+from launchctl.errors import ConfigError
+from launchctl.io import atomic_write_bytes, inf_as_text, json_walk
 
 if TYPE_CHECKING:  # pragma: no cover
-    from .config import Vehicle
-    from .sim import SimResult
+    from launchctl.flight.sim import SimResult
+    from launchctl.vehicle.config import Vehicle
+    from launchctl.verify.verification import VerificationRun
 
 TIMELINE = "flight_time"
 SCENE_RATE_HZ = 10.0
@@ -232,7 +234,7 @@ def _as_2d(name: str, v: Any, n: int, k: int | None = None) -> np.ndarray:
 def _check_result(result: SimResult) -> None:
     for attr in ("t", "x", "euler", "ref", "cmd", "aux"):
         if not hasattr(result, attr):
-            raise ConfigError(f"result must be a launchctl.sim.SimResult (missing .{attr})")
+            raise ConfigError(f"result must be a launchctl.flight.sim.SimResult (missing .{attr})")
     t = _as_1d("result.t", result.t)
     _check_times("result.t", t)
     n = t.size
@@ -346,7 +348,7 @@ def _wrap_deg(a: np.ndarray) -> np.ndarray:
 
 
 def _versions() -> dict[str, str]:
-    from . import __version__
+    from launchctl import __version__
 
     out = {"launchctl": __version__, "python": platform.python_version()}
     for dist in ("rerun-sdk", "numpy", "numba", "scipy"):
@@ -526,7 +528,7 @@ def _fc_series(est: dict[str, np.ndarray] | None) -> list[_Series]:
         q = est["att_meas"]
         ok = np.all(np.isfinite(q), axis=1)
         if np.any(ok):
-            from .core.frames import euler_from_quat_array
+            from launchctl.core.frames import euler_from_quat_array
 
             tq, qq = t[ok], np.ascontiguousarray(q[ok])
             out.append(_Series("sensors/attitude/q_EB", tq, qq, ["q0", "q1", "q2", "q3"], list(_PALETTE[:4])))
@@ -540,7 +542,7 @@ def _log_series(w: _Writer, r: SimResult, est: dict[str, np.ndarray] | None,
                 fc: list[_Series] | None = None) -> None:
     """Every time series of a run (attitude, errors, nozzles, aero, forces, mass, position,
     structure), then the estimate and the sensor samples."""
-    from .metrics import angle_errors_rad, error_index_history
+    from launchctl.flight.metrics import angle_errors_rad, error_index_history
 
     t = np.asarray(r.t, dtype=float)
     tc = w.time_column(t)
@@ -722,6 +724,27 @@ def _blueprint(rr: Any, rrb: Any, est: bool, sensors: list[str], fc: list[_Serie
 
 
 # ----------------------------------------------------------------------- public API
+def write_verification_rrd(path: str | os.PathLike[str], run: VerificationRun) -> VerificationRun:
+    """Write a verification run (:func:`launchctl.verify.verification.verify_run`) as a Rerun
+    recording, with its estimate (sensor samples and filter errors when it was flown with
+    ``diagnostics=True``); the run with ``rrd`` set to the file written."""
+    write_rrd(path, run.result, estimate=run.estimate,
+              recording_name=f"verify-{run.law}-{run.feedback}-seed{run.seed}",
+              extra_meta={"law": run.law, "feedback": run.feedback})
+    return dataclasses.replace(run, rrd=str(path))
+
+
+def record_verification(path: str | os.PathLike[str], law: str, **kwargs: Any) -> VerificationRun:
+    """Fly :func:`launchctl.verify.verification.verify_run` (``kwargs`` are its own) with the
+    records a recording wants, and write it to ``path`` (:func:`write_verification_rrd`).
+    The target is checked before the flight (:func:`check_rrd_target`), so a bad path costs
+    no flight."""
+    from launchctl.verify.verification import verify_run
+
+    check_rrd_target(path)
+    return write_verification_rrd(path, verify_run(law, diagnostics=True, **kwargs))
+
+
 def write_rrd(path: str | os.PathLike[str], result: SimResult, *,
               estimate: dict | None = None, sensors: dict | None = None,
               app_id: str = "launchctl", recording_name: str | None = None,
@@ -735,7 +758,7 @@ def write_rrd(path: str | os.PathLike[str], result: SimResult, *,
     path : str or path
         The ``.rrd`` file to write (replaced if it exists). Its folder must exist and be
         writable, or :class:`~launchctl.errors.ConfigError` is raised before any work.
-    result : launchctl.sim.SimResult
+    result : launchctl.flight.sim.SimResult
         The run.
     estimate : dict, optional
         A filter's estimate: ``t`` (m,) s, and any of ``euler`` (m, 3) rad (psi, theta,
@@ -760,7 +783,7 @@ def write_rrd(path: str | os.PathLike[str], result: SimResult, *,
         More key/values for the ``meta`` document.
     scene_rate_hz : float or None
         Rate of the 3D scene samples (None or <= 0: every sample).
-    vehicle : launchctl.config.Vehicle, optional
+    vehicle : launchctl.vehicle.config.Vehicle, optional
         For the body drawing (length, diameter); default: the built-in vehicle.
     arrow_length_m : float, optional
         Display length of the velocity and body-axis arrows (and of the largest lift
@@ -813,7 +836,7 @@ def _rrd_inputs(path: str | os.PathLike[str], result: SimResult, estimate: dict 
     sens = _check_sensors(sensors)
     fc = _fc_series(est)
     if vehicle is None:
-        from .config import load_vehicle
+        from launchctl.vehicle.config import load_vehicle
 
         vehicle = load_vehicle()
     body_l, body_d = float(vehicle.geometry.length_m), float(vehicle.geometry.diameter_m)

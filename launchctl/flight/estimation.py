@@ -29,8 +29,8 @@ from collections import deque
 import numpy as np
 from filterpy.kalman import KalmanFilter
 
-from .core.frames import quat_apply_small, quat_propagate, quat_rotation_error
-from .sensors import SensorSI, qconj, qmul, rotation_error, small_rotation_quat
+from launchctl.core.frames import quat_apply_small, quat_propagate, quat_rotation_error
+from launchctl.flight.sensors import SensorSI, qconj, qmul, rotation_error, small_rotation_quat
 
 
 def _exp_quat(w: np.ndarray, dt: float) -> np.ndarray:
@@ -117,7 +117,7 @@ class AttitudeEstimator:
         return float(e @ np.linalg.solve(self.kf.P, e))
 
     def euler(self) -> tuple[float, float, float]:
-        from .core.frames import euler_from_quat
+        from launchctl.core.frames import euler_from_quat
 
         return euler_from_quat(self.q)
 

@@ -1,6 +1,6 @@
 """The vehicle's structural dynamics along the flight: propellant slosh and bending (issue 17).
 
-This module sits in the vehicle layer: it reads a :class:`~launchctl.config.Vehicle`,
+This module sits in the vehicle layer: it reads a :class:`~launchctl.vehicle.config.Vehicle`,
 runs the core's structural models at times along the burn and packs their results into
 the table that the equations of motion interpolate (:func:`extend_params`; the table's
 layout is :data:`launchctl.core.model.EXT_COLS`).
@@ -42,8 +42,8 @@ from typing import Any
 
 import numpy as np
 
-from .core import model as M
-from .errors import ConfigError
+from launchctl.core import model as M
+from launchctl.errors import ConfigError
 
 __all__ = [
     "MIN_DEPTH_RATIO",
@@ -180,7 +180,7 @@ def bending_along_flight(vehicle: Any, times_s: Any = None) -> dict[str, np.ndar
         ``t_s`` (n,), ``omega_rad_s``, ``shape_gimbal``, ``slope_gimbal``, ``slope_imu``
         (n, n_modes), and ``station_m`` (nodes) with ``shape`` (n, nodes, n_modes).
     """
-    from .core.beam import beam_modes, uniform_mesh
+    from launchctl.core.beam import beam_modes, uniform_mesh
 
     f = vehicle.flex
     t = _times(vehicle) if times_s is None else np.atleast_1d(np.asarray(times_s, dtype=float))
@@ -201,7 +201,7 @@ def bending_along_flight(vehicle: Any, times_s: Any = None) -> dict[str, np.ndar
 
 
 def _slosh_rows(vehicle: Any, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    from .core.slosh import cylinder_slosh
+    from launchctl.core.slosh import cylinder_slosh
 
     R = vehicle.slosh.tank_radius_m
     m = np.zeros((t.shape[0], 2))
@@ -256,7 +256,7 @@ def extend_params(p: np.ndarray, vehicle: Any, *, slosh: bool, flex: bool) -> np
     Parameters
     ----------
     p : numpy.ndarray (N_PARAMS,)
-    vehicle : launchctl.config.Vehicle
+    vehicle : launchctl.vehicle.config.Vehicle
     slosh, flex : bool
         Which parts the equations of motion fly (the table holds both).
     """

@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from .errors import ConfigError
+from launchctl.errors import ConfigError
 
 # name -> (unit, what it acts on, components)
 PARAMETERS: dict[str, tuple[str, str, int]] = {
@@ -106,7 +106,7 @@ def parse_dispersions(raw: Any) -> tuple[Dispersion, ...]:
                 raise ConfigError(f"{key}.{k} is not a known key for a {dist} dispersion (known: {', '.join(sorted(allowed))})")
         if skey not in spec:
             raise ConfigError(f"{key}.{skey} is missing")
-        from .config import check_number
+        from launchctl.vehicle.config import check_number
 
         v = check_number(f"{key}.{skey}", spec[skey], "any")
         if v < 0:
@@ -149,7 +149,7 @@ def draw(vehicle: Any, rng: np.random.Generator, table: tuple[Dispersion, ...] |
 
 def apply(vehicle: Any, d: dict[str, np.ndarray]) -> tuple[Any, dict[str, Any]]:
     """The dispersed vehicle and the initial-condition offsets of a draw."""
-    from .config import replace
+    from launchctl.vehicle.config import replace
 
     def g(name: str, k: int = 0) -> float:
         v = d.get(name)

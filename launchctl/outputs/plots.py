@@ -4,7 +4,7 @@ Everything here uses matplotlib's object API on the Agg canvas
 (:class:`matplotlib.figure.Figure` + :class:`~matplotlib.backends.backend_agg.FigureCanvasAgg`);
 nothing touches ``pyplot``, so no global figure state is created or leaked and the
 functions are safe in scripts, tests and worker processes. Each plotting function
-takes :class:`~launchctl.sim.SimResult` objects and returns a ``Figure``;
+takes :class:`~launchctl.flight.sim.SimResult` objects and returns a ``Figure``;
 :func:`save_figure` writes it as a PNG atomically (temporary file in the same folder,
 then rename; see :func:`launchctl.io.atomic_write_bytes`).
 
@@ -30,8 +30,8 @@ from matplotlib.artist import Artist
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from .io import atomic_write_bytes
-from .sim import SimResult
+from launchctl.flight.sim import SimResult
+from launchctl.io import atomic_write_bytes
 
 RAD2DEG = 180.0 / math.pi
 
@@ -584,7 +584,7 @@ def _trajectory_plane(ax: Any, pos: np.ndarray, idx: np.ndarray, vecs: Sequence[
 def plot_angle_errors(results: Mapping[str, SimResult], *, title: str = "Attitude errors",
                       after_s: float | None = None) -> Figure:
     """Reference-minus-actual Euler-angle errors (deg), one row per result."""
-    from .metrics import angle_errors_rad
+    from launchctl.flight.metrics import angle_errors_rad
 
     fig, axes = new_figure(len(results), 1, sharex=True, title=title)
     for ax, (case, r) in zip(axes[:, 0], results.items(), strict=True):
@@ -608,7 +608,7 @@ def plot_error_index(results: Mapping[str, SimResult], *, title: str = "Error in
     With two or more results (and no ``ax`` given) a second panel shows each one minus
     the first (on the first one's time grid), where the curves themselves overlap.
     """
-    from .metrics import error_index_history
+    from launchctl.flight.metrics import error_index_history
 
     items = list(results.items())
     diff_panel = ax is None and len(items) >= 2
@@ -650,7 +650,7 @@ def plot_burnout_vs_target(results: Mapping[str, SimResult], target: Any, *,
     """Altitude, horizontal speed and flight-path angle vs time, with the burnout target.
 
     Left column: the whole flight; right column: the last ``zoom_s`` seconds, where the
-    ``target`` (a :class:`launchctl.guidance.BurnoutTarget`: altitude and flight-path
+    ``target`` (a :class:`launchctl.flight.guidance.BurnoutTarget`: altitude and flight-path
     angle with tolerances) is drawn as error bars at burnout and each result's burnout
     value is written in the legend.
     """
@@ -689,7 +689,7 @@ def plot_burnout_vs_target(results: Mapping[str, SimResult], target: Any, *,
 
 
 # ------------------------------------------------------- frequency-domain design
-# Figures of the margin report (:mod:`launchctl.design.report`). They take plain arrays
+# Figures of the margin report (:mod:`launchctl.outputs.margin_report`). They take plain arrays
 # (time series, complex frequency responses, poles) so they stay independent of the
 # design code; every axis carries its unit and every requirement is drawn as a line.
 
@@ -1265,7 +1265,7 @@ def _constant_along(v: np.ndarray, rtol: float = 1e-6) -> bool:
 
 
 # ------------------------------------------------------- Monte Carlo campaigns
-# Figures of the Monte Carlo report (:mod:`launchctl.montecarlo_report`). Plain arrays
+# Figures of the Monte Carlo report (:mod:`launchctl.outputs.montecarlo_report`). Plain arrays
 # in (envelopes, metric samples, draws); every axis carries its unit and every
 # requirement is a red dashed line.
 

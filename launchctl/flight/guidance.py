@@ -19,11 +19,11 @@ from typing import Any
 
 import numpy as np
 
-from .config import Vehicle, check_number, load_vehicle
-from .core import fcs
-from .core.model import mass_properties, pack_params
-from .errors import ConfigError, TargetingError
-from .sim import GuidanceKernel, SimResult, simulate
+from launchctl.core import fcs
+from launchctl.core.model import mass_properties, pack_params
+from launchctl.errors import ConfigError, TargetingError
+from launchctl.flight.sim import GuidanceKernel, SimResult, simulate
+from launchctl.vehicle.config import Vehicle, check_number, load_vehicle
 
 
 @dataclass(frozen=True)
@@ -327,8 +327,8 @@ class GravityTurn:
 
     def save(self, path: str | Path, extra: dict[str, Any] | None = None) -> None:
         """Write the pitch program as JSON (atomically)."""
-        from .io import atomic_write_text
-        from .provenance import record
+        from launchctl.io import atomic_write_text
+        from launchctl.provenance import record
 
         doc: dict[str, Any] = {"kind": "launchctl.pitch_program", "version": 1, "gravity_turn": self.to_dict(),
                                **record()}
@@ -352,7 +352,7 @@ class GravityTurn:
         (16 MiB) holding one JSON object with every required key, finite numbers and tables
         of at most :attr:`MAX_TABLE_ROWS` rows; any problem is a ConfigError naming the file.
         """
-        from .io import MAX_JSON_ARTIFACT_BYTES, read_json
+        from launchctl.io import MAX_JSON_ARTIFACT_BYTES, read_json
 
         doc = read_json(path, "pitch program", MAX_JSON_ARTIFACT_BYTES)
         try:
@@ -515,9 +515,9 @@ def default_gains(vehicle: Vehicle | None = None, law: str = "pid", n: int = 25,
     ``kd = (2 zeta w + p)/M_delta``, ``kp = (w^2 + 2 zeta w p)/M_delta``,
     ``ki = w^2 p / M_delta``. The design issue's tools (:mod:`launchctl.design`) replace
     this with loop shaping on the linear models. UIR: the same PID inside the boundary
-    layer (:func:`launchctl.control.uir_from_pid`) with ``k`` = the nozzle limit.
+    layer (:func:`launchctl.flight.control.uir_from_pid`) with ``k`` = the nozzle limit.
     """
-    from .control import GainSchedule, uir_from_pid
+    from launchctl.flight.control import GainSchedule, uir_from_pid
 
     veh = vehicle if vehicle is not None else load_vehicle()
     p = pack_params(veh)
@@ -557,7 +557,7 @@ class TargetingResult:
 def fly_nominal(program: GravityTurn, vehicle: Vehicle | None = None, controller: str = "pid",
                 gains=None, until: str | float = "burnout", **kw: Any) -> SimResult:
     """The nominal closed-loop flight (no disturbances) of a pitch program."""
-    from .control import make_controller
+    from launchctl.flight.control import make_controller
 
     veh = vehicle if vehicle is not None else load_vehicle()
     sched = gains if gains is not None else default_gains(veh, controller)
@@ -672,7 +672,7 @@ def _out_of_reach(tgt: BurnoutTarget, tried: list[dict[str, Any]], goal: np.ndar
         tried)
 
 
-DEFAULT_PROGRAM = Path(__file__).parent / "data" / "pitch_program_default.json"
+DEFAULT_PROGRAM = Path(__file__).resolve().parents[1] / "data" / "pitch_program_default.json"
 
 
 def default_program() -> GravityTurn:

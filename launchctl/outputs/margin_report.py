@@ -31,17 +31,17 @@ from typing import Any
 
 import numpy as np
 
-from ..control import LOOPS
-from ..errors import ConfigError
-from ..html import REPORT_CSS as _CSS
-from ..html import escape as _h
-from ..html import html_table as _html_table
-from ..html import md_escape
-from ..html import md_table as _md_table
-from ..io import json_safe
-from ..laws import get_law, law_names
-from .loops import open_loop
-from .synthesis import DesignResult, margin_rows, worst_margins
+from launchctl.design.loops import open_loop
+from launchctl.design.synthesis import DesignResult, margin_rows, worst_margins
+from launchctl.errors import ConfigError
+from launchctl.flight.control import LOOPS
+from launchctl.io import json_safe
+from launchctl.laws import get_law, law_names
+from launchctl.outputs.html import REPORT_CSS as _CSS
+from launchctl.outputs.html import escape as _h
+from launchctl.outputs.html import html_table as _html_table
+from launchctl.outputs.html import md_escape
+from launchctl.outputs.html import md_table as _md_table
 
 __all__ = ["REPORT_FILES", "write_margin_report", "verdict_text", "failures"]
 
@@ -301,7 +301,7 @@ def _marks(path: Any) -> dict[str, float]:
 
 
 def _margin_figures(path: Any, results: Mapping[str, DesignResult]) -> dict[str, Any]:
-    from .. import plots
+    from launchctl.outputs import plots
 
     t = np.array([s.data["t_s"] for s in path.slices], dtype=float)
     first = next(iter(results.values()))
@@ -346,7 +346,7 @@ def _eval(L: Any, w: float) -> complex:
 
 def _loop_curves(path: Any, res: DesignResult, law: str, i: int, omega: np.ndarray,
                  short: bool = False) -> list[Any]:
-    from ..plots import LoopCurve
+    from launchctl.outputs.plots import LoopCurve
 
     sl = path.slices[i]
     g = res.schedule.at(sl.data["t_s"])
@@ -377,7 +377,7 @@ def _op_title(path: Any, lab: str, i: int) -> str:
 
 
 def _frequency_figures(path: Any, results: Mapping[str, DesignResult]) -> dict[str, Any]:
-    from .. import plots
+    from launchctl.outputs import plots
 
     ops = operating_points(path)
     figs = {}
@@ -410,7 +410,7 @@ def _frequency_figures(path: Any, results: Mapping[str, DesignResult]) -> dict[s
 
 
 def _pole_figure(path: Any, results: Mapping[str, DesignResult]) -> Any:
-    from .. import plots
+    from launchctl.outputs import plots
 
     groups = []
     for law, res in results.items():
@@ -429,7 +429,7 @@ def _pole_figure(path: Any, results: Mapping[str, DesignResult]) -> Any:
 
 
 def _gain_figures(path: Any, results: Mapping[str, DesignResult]) -> dict[str, Any]:
-    from .. import plots
+    from launchctl.outputs import plots
 
     figs = {}
     for law, res in results.items():
@@ -473,7 +473,7 @@ def _loop_text(results: Mapping[str, DesignResult], vehicle: Any) -> list[tuple[
                  "nozzle angle zeta_diff. Margins are computed at every slice of the linear path with the "
                  "scheduled gains at the slice time."),
         ("Plant G", "The frozen-time linearization of the 6DoF model along the nominal gravity turn "
-                    "(launchctl.linearize): the channel's attitude angle and body rate, the velocity "
+                    "(launchctl.linear.linearize): the channel's attitude angle and body rate, the velocity "
                     "states (normal-force and path coupling; tilt channels only) and the nozzle servo "
                     f"(first-order lag, bandwidth {w_a}). In the atmosphere the aerodynamic moment "
                     "(M_alpha > 0, centre of pressure ahead of the centre of mass) makes the tilt "
@@ -684,7 +684,7 @@ def flown_figure_names(laws: Sequence[str], flown: bool, confirmation: bool) -> 
 
 def _point_family(point: str) -> tuple[str, str]:
     """(family, channel) of a break point, for the grid's styles."""
-    from .flown import ALL_POINTS, BREAK_POINTS
+    from launchctl.design.flown import ALL_POINTS, BREAK_POINTS
 
     side, i = ALL_POINTS[point]
     if side == "input":
@@ -700,8 +700,8 @@ def _point_family(point: str) -> tuple[str, str]:
 def _flown_requirement_figures(path: Any, flown: Mapping[str, Any]) -> dict[str, Any]:
     """Per law: every requirement against time at every break point analysed (one panel each),
     and the bandwidth separation of the guidance loops per channel and law."""
-    from .. import plots
-    from .flown import BANDWIDTH_SEPARATION
+    from launchctl.design.flown import BANDWIDTH_SEPARATION
+    from launchctl.outputs import plots
 
     figs: dict[str, Any] = {}
     for law, fa in flown.items():
@@ -753,7 +753,7 @@ def _flown_requirement_figures(path: Any, flown: Mapping[str, Any]) -> dict[str,
 
 def _flown_figures(path: Any, results: Mapping[str, DesignResult], flown: Mapping[str, Any]) -> dict[str, Any]:
     """Flown-loop margins at the nozzle commands against time, beside the attitude loop alone."""
-    from .. import plots
+    from launchctl.outputs import plots
 
     figs = {}
     for key, label, unit, req_attr, scale in FLOWN_FIGS:
@@ -832,7 +832,7 @@ def _flown_pole_rows(flown: Mapping[str, Any], path: Any) -> tuple[list[str], li
            "unstable modes (altitude frozen)", "unstable modes (altitude free)",
            "unstable or drifting (pole at 0) with the reference frozen; how many the guidance holds"]
     rows: list[list[tuple[str, bool | None]]] = []
-    from .flown import least_damped
+    from launchctl.design.flown import least_damped
 
     ops = operating_points(path)
     for law, fa in flown.items():
@@ -878,7 +878,7 @@ def _confirmation_rows(pred: Sequence[Mapping[str, Any]]) -> tuple[list[str], li
 
 
 def _confirmation_figure(pred: Sequence[Mapping[str, Any]]) -> Any:
-    from .. import plots
+    from launchctl.outputs import plots
 
     return plots.plot_predicted_vs_flown(pred)
 
@@ -1043,7 +1043,7 @@ def _render_block(b: Any, figs: Mapping[str, bytes], hp: list[str], mp: list[str
 def report_owned_names() -> set[str]:
     """Every file name a margin report can write (any laws, flown, confirmation and bending
     pages): what a new report replaces in its folder; anything else there is kept."""
-    from ..laws import law_names
+    from launchctl.laws import law_names
 
     laws = list(law_names())
     names = flown_figure_names(laws, True, True) + figure_names(laws)
@@ -1072,13 +1072,13 @@ def write_margin_report(out_dir: str | Path, path: Any, results: Mapping[str, De
         Folder of the report (created if missing). Existing report files in it are not
         overwritten unless ``force`` (:class:`~launchctl.errors.ConfigError` naming the
         file); nothing is written when one of them exists.
-    path : launchctl.linearize.LinearPath
+    path : launchctl.linear.linearize.LinearPath
         The linear models the results were analysed on.
     results : dict
         ``{"pid": DesignResult, "uir": DesignResult}`` (one or both), e.g. from
         :func:`~launchctl.design.synthesis.design_pid` or
         :func:`~launchctl.design.synthesis.analyse`.
-    vehicle : launchctl.config.Vehicle, optional
+    vehicle : launchctl.vehicle.config.Vehicle, optional
         For the config hash and the servo bandwidth (default: the built-in vehicle).
     title : str, optional
         Report title.
@@ -1100,7 +1100,7 @@ def write_margin_report(out_dir: str | Path, path: Any, results: Mapping[str, De
         figure ``"png:<name>"``.
     """
     if vehicle is None:
-        from ..config import load_vehicle
+        from launchctl.vehicle.config import load_vehicle
 
         vehicle = load_vehicle()
     _check_results(path, results)
@@ -1126,7 +1126,7 @@ def write_margin_report(out_dir: str | Path, path: Any, results: Mapping[str, De
 
     # ---- write: the folder is built beside its target and swapped in whole (a kill leaves
     # the old report or the new one, never a mix); other files in it are carried over
-    from ..io import publish_folder
+    from launchctl.io import publish_folder
 
     def build(tmp: Path) -> None:
         for name in pngs:
@@ -1157,7 +1157,7 @@ def _report_contents(laws: list[str], flown: Mapping[str, Any] | None, confirmat
     flown = {k: flown[k] for k in laws if flown and flown.get(k) is not None} or None
     pred: list[dict[str, Any]] = []
     if confirmation is not None and flown:
-        from .flown import prediction_table
+        from launchctl.design.flown import prediction_table
 
         for fa in flown.values():
             pred += prediction_table(fa, confirmation)
@@ -1171,7 +1171,7 @@ def _report_contents(laws: list[str], flown: Mapping[str, Any] | None, confirmat
 def _draw_figures(path: Any, results: Mapping[str, DesignResult], flown: Mapping[str, Any] | None,
                   pred: Sequence[Mapping[str, Any]], bending: Mapping[str, Any] | None) -> dict[str, bytes]:
     """Every figure of the margin report, drawn and encoded as PNG, by name (in report order)."""
-    from .. import plots
+    from launchctl.outputs import plots
 
     figures: dict[str, Any] = {}
     if flown:
@@ -1273,7 +1273,7 @@ def _worst_mode_gains(rows: Sequence[Mapping[str, Any]], key: str) -> np.ndarray
 
 
 def _bending_figures(bending: Mapping[str, Any]) -> dict[str, Any]:
-    from .. import plots
+    from launchctl.outputs import plots
 
     figs: dict[str, Any] = {}
     for law, pg in bending.items():

@@ -13,16 +13,16 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from .config import Vehicle, check_number, load_vehicle
-from .control import GainSchedule, load_gains, make_controller
-from .errors import ConfigError
-from .flight_computer import EstimatingFlightComputer
-from .guidance import BurnoutTarget, GravityTurn, default_program
-from .laws import get_law
-from .metrics import flight_metrics
-from .sim import SimResult, simulate
+from launchctl.errors import ConfigError
+from launchctl.flight.control import GainSchedule, load_gains, make_controller
+from launchctl.flight.flight_computer import EstimatingFlightComputer
+from launchctl.flight.guidance import BurnoutTarget, GravityTurn, default_program
+from launchctl.flight.metrics import flight_metrics
+from launchctl.flight.sim import SimResult, simulate
+from launchctl.laws import get_law
+from launchctl.vehicle.config import Vehicle, check_number, load_vehicle
 
-DATA = Path(__file__).parent / "data"
+DATA = Path(__file__).resolve().parents[1] / "data"
 
 
 def default_schedule(law: str) -> GainSchedule:
@@ -150,7 +150,7 @@ def aero_table_covers(m: Any) -> bool:
     ``min_mach``, ``max_mach``) lies within the aerodynamic table's (``aero_table_mach_min``,
     ``aero_table_mach_max``). Outside it the model holds the table's end values, so the
     flight's aerodynamics there are not data (the result carries an ``aero_extrapolated``
-    event, :func:`launchctl.sim.aero_extrapolation`). A missing metric fails."""
+    event, :func:`launchctl.flight.sim.aero_extrapolation`). A missing metric fails."""
     lo, hi, tlo, thi = (_metric(m, k) for k in ("min_mach", "max_mach", "aero_table_mach_min", "aero_table_mach_max"))
     if lo is None or hi is None or tlo is None or thi is None:
         return False
@@ -182,7 +182,7 @@ _NEGATION = {"<=": ">", ">=": "<", "==": "!=", "<": ">=", ">": "<="}
 def _fmt_value(v: Any, digits: int = 3) -> str:
     """A value of a verdict line: three significant figures (:func:`launchctl.tables.sig`),
     ``n/a`` for a missing one, a status string as it is."""
-    from .tables import sig
+    from launchctl.tables import sig
 
     return sig(v, digits)
 
@@ -195,7 +195,7 @@ def format_row(row: RequirementRow, applied: str) -> str:
     ``0.001``); both get more figures when three would make a value look equal to its
     limit (``FAIL phase_margin: 59.996 deg < 60 deg``, not ``60.0 deg < 60 deg``:
     :func:`launchctl.tables.pair`)."""
-    from .tables import pair
+    from launchctl.tables import pair
 
     unit = f" {row.unit}" if row.unit else ""
     rel = row.relation if row.passed else _NEGATION.get(row.relation, "vs")
@@ -229,7 +229,7 @@ def run_table(runs: list[VerificationRun]) -> str:
     """The terminal table of ``lvctl verify``: one row per run (law/feedback), the metrics
     with their units (lift in kN and q*alpha in kPa deg, as the requirement lines), the
     verdict last; under an estimated run, the estimation errors."""
-    from .tables import Column, Table, sig
+    from launchctl.tables import Column, Table, sig
 
     t = Table([Column("run"), *(Column(name, unit, digits) for _, name, unit, _, digits in RUN_TABLE_COLUMNS),
                Column("verdict")])
@@ -287,7 +287,7 @@ def requirement_rows(metrics: Any, requirements: VerificationRequirements, max_d
                      passes: Any = None, target: BurnoutTarget | None = None) -> list[RequirementRow]:
     """The rows (name, value, limit, unit, passed, ...) of a verification verdict.
 
-    ``metrics``: a :func:`launchctl.metrics.flight_metrics` dict or a campaign run's stored
+    ``metrics``: a :func:`launchctl.flight.metrics.flight_metrics` dict or a campaign run's stored
     metrics (the aggregate keys ``max_angle_error_deg`` etc.). One row per key of
     :meth:`VerificationRequirements.check`, in its order, compared as the check compares
     (in SI; the row shows lift in kN and q*alpha in kPa deg); ``burnout_target`` gives two
@@ -393,7 +393,7 @@ MARGIN_CHECKS = {"gain_margin_lower": ("gain_margin_lower_dB", "dB", "gain_margi
 def margin_set_label(requirements: Any, path: str | Path | None = None) -> str:
     """The label of a margin requirement set: ``requirements file F``, ``default margin
     requirements`` or ``custom margin requirements``."""
-    from .design.requirements import MarginRequirements
+    from launchctl.design.requirements import MarginRequirements
 
     if path is not None:
         return f"requirements file {path}"
@@ -499,7 +499,7 @@ def alone_worst_table(worst: dict[str, dict[str, Any]], requirements: Any) -> st
     """The worst margins of the attitude-loop-alone view (:func:`launchctl.design.synthesis.worst_margins`)
     as a text table: per margin (its unit in its name) the worst value over the flight against its
     requirement, the slice time and the loop where it is."""
-    from .tables import Column, Table, pair, sig
+    from launchctl.tables import Column, Table, pair, sig
 
     rows = {r.name: r for r in alone_margin_rows(worst, requirements)}
     t = Table([Column("margin"), Column("worst", align=">"), Column("required", align=">"), Column("at", "s"),
@@ -530,7 +530,10 @@ class VerificationRun:
     passes: dict[str, bool]
     estimate: dict[str, np.ndarray] | None = None
     wall_s: float = 0.0
+    #: the Rerun recording written of this run by its caller, or None
     rrd: str | None = None
+    #: the plant and sensor noise seed the run was flown with
+    seed: int = 1
 
     @property
     def all_pass(self) -> bool:
@@ -579,15 +582,16 @@ def rrd_name(law: str, feedback: str, seed: int) -> str:
 def verify_run(law: str, *, vehicle: Vehicle | None = None, schedule: GainSchedule | None = None,
                program: GravityTurn | None = None, seed: int = 1, feedback: str = "estimated",
                disturbances: str = "all", target: BurnoutTarget | None = None,
-               requirements: VerificationRequirements | None = None, rrd: str | Path | None = None,
+               requirements: VerificationRequirements | None = None,
                diagnostics: bool = False, bending_filter: Any = None, **sim_kwargs: Any) -> VerificationRun:
     """Fly one verification run (the targeted gravity turn, every disturbance on).
 
-    ``rrd``: also write the run as a Rerun recording (:func:`launchctl.rerun_log.write_rrd`);
-    with estimated feedback it carries the flight computer's raw sensor samples and the
-    filter's errors with their 3-sigma bounds, so the recording turns ``diagnostics`` on
-    (records only: the flight is the same). ``bending_filter``: the law's bending filters
-    (:class:`launchctl.bending_filter.BendingFilter`, issue 17), or None."""
+    ``diagnostics``: with estimated feedback, keep the flight computer's raw sensor samples
+    and the filter's errors with their 3-sigma bounds in ``estimate`` (records only: the
+    flight is the same); a Rerun recording wants them. The run writes nothing: its caller
+    writes the recording (:func:`launchctl.outputs.rerun_log.record_verification` flies and
+    writes in one call). ``bending_filter``: the law's bending filters
+    (:class:`launchctl.flight.bending_filter.BendingFilter`, issue 17), or None."""
     veh = vehicle if vehicle is not None else load_vehicle()
     sched = schedule if schedule is not None else default_schedule(law)
     prog = program if program is not None else default_program()
@@ -595,30 +599,19 @@ def verify_run(law: str, *, vehicle: Vehicle | None = None, schedule: GainSchedu
     tgt = target or BurnoutTarget()
     if feedback not in ("estimated", "truth"):
         raise ConfigError(f"feedback must be 'estimated' or 'truth', got {feedback!r}")
-    if rrd is not None:
-        from .rerun_log import check_rrd_target
-
-        check_rrd_target(rrd)
     ctrl = make_controller(law, sched, veh.nozzle.max_deflection_rad)
     if bending_filter is not None:
         if not hasattr(ctrl, "add_bending_filter"):
             raise ConfigError(f"bending filters need a compiled control law; {law!r} has none")
         ctrl.add_bending_filter(bending_filter)
-    diag = diagnostics or rrd is not None
-    fc = EstimatingFlightComputer(veh, ctrl, seed, diagnostics=diag) if feedback == "estimated" else ctrl
+    fc = EstimatingFlightComputer(veh, ctrl, seed, diagnostics=diagnostics) if feedback == "estimated" else ctrl
     t0 = time.perf_counter()
     r = simulate(veh, controller=fc, guidance=prog, disturbances=disturbances, seed=seed, **sim_kwargs)
     est = fc.estimate_history() if isinstance(fc, EstimatingFlightComputer) else None
-    rrd_path = None
-    if rrd is not None:
-        from .rerun_log import write_rrd
-
-        write_rrd(rrd, r, estimate=est, recording_name=f"verify-{law}-{feedback}-seed{seed}",
-                  extra_meta={"law": law, "feedback": feedback})
-        rrd_path = str(rrd)
     wall = time.perf_counter() - t0
     m = flight_metrics(r)
-    return VerificationRun(law, feedback, r, m, req.check(m, tgt, veh.nozzle.max_deflection_rad), est, wall, rrd_path)
+    return VerificationRun(law, feedback, r, m, req.check(m, tgt, veh.nozzle.max_deflection_rad), est, wall, None,
+                           seed=int(seed))
 
 
 # ------------------------------------------------------------------ step comparison
@@ -648,8 +641,8 @@ def step_comparison(law: str, t_step_s: float, *, vehicle: Vehicle | None = None
     """
     import control as ct
 
-    from .design.loops import LoopConfig, closed_loop_attitude
-    from .linearize import linearize_path
+    from launchctl.design.loops import LoopConfig, closed_loop_attitude
+    from launchctl.linear.linearize import linearize_path
 
     veh = vehicle if vehicle is not None else load_vehicle()
     sched = schedule if schedule is not None else default_schedule(law)
@@ -657,7 +650,7 @@ def step_comparison(law: str, t_step_s: float, *, vehicle: Vehicle | None = None
     ctrl = make_controller(law, sched, veh.nozzle.max_deflection_rad)
     amp = math.radians(amplitude_deg)
     t_end = min(t_step_s + window_s, veh.burn_time_s - 0.01)
-    from .guidance import TableGuidance
+    from launchctl.flight.guidance import TableGuidance
 
     nominal = simulate(veh, controller=ctrl, guidance=prog, until=t_end)
     table = TableGuidance.from_result(nominal)  # the guidance frozen in time: an attitude-loop test
@@ -691,8 +684,8 @@ def step_times(vehicle: Vehicle | None = None, program: GravityTurn | None = Non
     "Liftoff" is 5 s (the first slice: the vehicle must be moving), "burnout" 230 s
     (the step needs a window before the end of the burn).
     """
-    from .guidance import fly_nominal
-    from .metrics import flight_metrics as fm
+    from launchctl.flight.guidance import fly_nominal
+    from launchctl.flight.metrics import flight_metrics as fm
 
     r = fly_nominal(program if program is not None else default_program(), vehicle)
     m = fm(r)
@@ -707,7 +700,7 @@ class VerificationReport:
     requirements: VerificationRequirements = field(default_factory=VerificationRequirements)
 
     def to_dict(self) -> dict[str, Any]:
-        from .provenance import record
+        from launchctl.provenance import record
 
         return {**record(), "requirements": asdict(self.requirements),
                 "runs": [r.summary() for r in self.runs],

@@ -1,7 +1,7 @@
 """The report of a dispersed Monte Carlo campaign (``lvctl montecarlo report STORE --out DIR``).
 
 :func:`write_mc_report` reads a campaign store written by
-:func:`launchctl.campaign.run_campaign` with :func:`launchctl.montecarlo.run_one` and
+:func:`launchctl.campaign.run_campaign` with :func:`launchctl.verify.montecarlo.run_one` and
 writes, into one folder,
 
 * ``mc_report.html``: ONE self-contained file (figures embedded as base64 ``data:``
@@ -18,8 +18,8 @@ dispersion (altitude against flight-path angle) with the target box; the worst r
 their seeds and the command that replays each alone; for every requirement that fails
 in some run, the parameters that drive the failures (:func:`failure_drivers`) and where
 to act; and, if given, the worst margins of the dispersed linear models
-(:func:`launchctl.montecarlo.frequency_mc`) and the tornado charts of the margins
-(:func:`launchctl.montecarlo.tornado`).
+(:func:`launchctl.verify.montecarlo.frequency_mc`) and the tornado charts of the margins
+(:func:`launchctl.verify.montecarlo.tornado`).
 
 Failure drivers
 ---------------
@@ -48,7 +48,7 @@ from typing import Any
 
 import numpy as np
 
-from .campaign import (
+from launchctl.campaign import (
     CampaignStore,
     RunRecord,
     percentile_envelopes,
@@ -56,10 +56,11 @@ from .campaign import (
     summarize,
     zero_failure_runs,
 )
-from .campaign.stats import clopper_pearson_lower
-from .dispersions import PARAMETERS, parse_dispersions, table_rows
-from .errors import ConfigError
-from .io import inf_as_text, json_walk
+from launchctl.campaign.stats import clopper_pearson_lower
+from launchctl.errors import ConfigError
+from launchctl.io import inf_as_text, json_walk
+from launchctl.vehicle.dispersions import PARAMETERS, parse_dispersions, table_rows
+from launchctl.verify.montecarlo import STORE_KIND
 
 __all__ = [
     "CONFIDENCE",
@@ -87,7 +88,7 @@ CONFIDENCE = 0.95
 PERCENTILES = (1.0, 5.0, 50.0, 95.0, 99.0)
 N_WORST = 10
 N_DRIVERS = 3
-QBAR_AERO_KPA = 1.0  # alpha and lift count while q > 1 kPa (launchctl.metrics)
+QBAR_AERO_KPA = 1.0  # alpha and lift count while q > 1 kPa (launchctl.flight.metrics)
 FIG_ENVELOPES = "mc_envelopes"
 FIG_HISTOGRAMS = "mc_histograms"
 FIG_BURNOUT = "mc_burnout"
@@ -173,7 +174,7 @@ def _fmt(v: float, fmt: str = ".4g") -> str:
 def _open(store_path: str | Path) -> CampaignStore:
     st = CampaignStore.open(store_path)
     kind = st.config.get("kind")
-    if kind != "launchctl.montecarlo":
+    if kind != STORE_KIND:
         st.close()
         raise ConfigError(f"{str(store_path)!r} is not a launchctl.montecarlo campaign store "
                           f"(its configuration kind is {kind!r})")
@@ -182,10 +183,10 @@ def _open(store_path: str | Path) -> CampaignStore:
 
 def campaign_inputs(config: Mapping[str, Any]) -> tuple[Any, Any, Any, list[str]]:
     """``(vehicle, schedule, program, notes)`` of a campaign configuration: the copies
-    embedded in the store (:func:`launchctl.montecarlo.campaign_inputs`), never a file
+    embedded in the store (:func:`launchctl.verify.montecarlo.campaign_inputs`), never a file
     at a stored path; ``program`` is the built-in one when the campaign flew it."""
-    from .guidance import default_program
-    from .montecarlo import campaign_inputs as built
+    from launchctl.flight.guidance import default_program
+    from launchctl.verify.montecarlo import campaign_inputs as built
 
     inp = built(config)
     return inp.vehicle, inp.schedule, inp.program or default_program(), []
@@ -225,7 +226,7 @@ class _Limit:
 def requirement_limits(config: Mapping[str, Any], max_deflection_rad: float,
                        transient_end_s: float) -> tuple[dict[str, _Limit], dict[str, float]]:
     """The requirements of a campaign: label and limit text per name, and the numbers."""
-    from .guidance import BurnoutTarget
+    from launchctl.flight.guidance import BurnoutTarget
 
     r = dict(config["requirements"])
     tgt = BurnoutTarget()
@@ -466,7 +467,7 @@ def _driver_sentence(d: Mapping[str, Any]) -> str:
 
 # ----------------------------------------------------------------------------- figures
 def _envelope_panels(store: CampaignStore, nums: Mapping[str, float], rate_hz: float) -> tuple[list[Any], dict[str, Any]]:
-    from .plots import EnvelopePanel
+    from launchctl.outputs.plots import EnvelopePanel
 
     have = set(store.history_names())
     need = ("attitude_error_deg", "alpha_deg", "qalpha_kPa_deg", "nozzle_angle_deg")
@@ -525,7 +526,7 @@ def _envelope_panels(store: CampaignStore, nums: Mapping[str, float], rate_hz: f
 
 
 def _histogram_panels(runs: _Runs, nums: Mapping[str, float]) -> list[Any]:
-    from .plots import HistogramPanel
+    from launchctl.outputs.plots import HistogramPanel
 
     tgt_a = nums["target_altitude_m"] / 1e3
     tol_a = nums["burnout_altitude_tol_m"] / 1e3
@@ -559,7 +560,7 @@ def _histogram_panels(runs: _Runs, nums: Mapping[str, float]) -> list[Any]:
 
 
 def _frequency_figures(frequency: Mapping[str, Any], mreq: Any) -> Any:
-    from .plots import HistogramPanel, plot_metric_histograms
+    from launchctl.outputs.plots import HistogramPanel, plot_metric_histograms
 
     panels = []
     for k, (label, unit, attr) in MARGINS.items():
@@ -574,7 +575,7 @@ def _frequency_figures(frequency: Mapping[str, Any], mreq: Any) -> Any:
 
 
 def _tornado_figures(tornado: Mapping[str, Any], mreq: Any) -> dict[str, Any]:
-    from .plots import plot_tornado
+    from launchctl.outputs.plots import plot_tornado
 
     figs = {}
     for k, (label, unit, attr) in MARGINS.items():
@@ -643,7 +644,7 @@ def _table(hdr: Sequence[str], rows: Sequence[Sequence[tuple[str, bool | str | N
            table_id: str | None = None) -> str:
     """An HTML table of ``(text, status)`` cells: True green, False red, None plain, and
     :data:`NOT_SHOWN` (or a cell without a value, "n/a") neutral grey."""
-    from .html import escape as _h
+    from launchctl.outputs.html import escape as _h
 
     idt = f' id="{_h(table_id)}"' if table_id else ""
     out = [f'<div class="scroll"><table{idt}><thead><tr>']
@@ -664,8 +665,8 @@ def _table(hdr: Sequence[str], rows: Sequence[Sequence[tuple[str, bool | str | N
 def _html(doc: Mapping[str, Any], sections: Sequence[tuple[str, list[Any]]], figs: Mapping[str, bytes]) -> str:
     import base64
 
-    from .html import REPORT_CSS as _CSS
-    from .html import escape as _h
+    from launchctl.outputs.html import REPORT_CSS as _CSS
+    from launchctl.outputs.html import escape as _h
 
     hp = ["<!DOCTYPE html>", '<html lang="en"><head><meta charset="utf-8">',
           f"<title>{_h(doc['title'])}</title>", f"<style>{_CSS}\ncode{{background:#f3f3f3;padding:0 .2em}}{_NA_CSS}</style>",
@@ -730,7 +731,7 @@ def check_report_target(out_dir: str | Path, *, force: bool = False, frequency: 
 def _check_frequency(frequency: Any) -> None:
     if not isinstance(frequency, Mapping) or not isinstance(frequency.get("runs"), list) or \
             not isinstance(frequency.get("worst"), Mapping) or not frequency["runs"]:
-        raise ConfigError("frequency must be the result of launchctl.montecarlo.frequency_mc (keys runs, worst)")
+        raise ConfigError("frequency must be the result of launchctl.verify.montecarlo.frequency_mc (keys runs, worst)")
     for k in MARGINS:
         if k not in frequency["worst"]:
             raise ConfigError(f"frequency['worst'] lacks the margin {k!r}")
@@ -739,7 +740,7 @@ def _check_frequency(frequency: Any) -> None:
 def _check_tornado(tornado: Any) -> None:
     if not isinstance(tornado, Mapping) or not isinstance(tornado.get("rows"), list) or \
             not isinstance(tornado.get("nominal"), Mapping):
-        raise ConfigError("tornado must be the result of launchctl.montecarlo.tornado (keys nominal, rows)")
+        raise ConfigError("tornado must be the result of launchctl.verify.montecarlo.tornado (keys nominal, rows)")
     for k in MARGINS:
         if k not in tornado["nominal"]:
             raise ConfigError(f"tornado['nominal'] lacks the margin {k!r}")
@@ -764,11 +765,15 @@ def requirement_failures(config: Mapping[str, Any], runs: _Runs, max_deflection_
 
     Returns ``{"set": "dispersed" | "nominal" | "custom", "label": "dispersed set",
     "n": runs, "n_failed": runs failing some requirement, "failed": [...]}`` with one entry
-    per failed row of :func:`launchctl.verify.requirement_rows` (name, value, limit, unit,
+    per failed row of :func:`launchctl.verify.verification.requirement_rows` (name, value, limit, unit,
     relation): the worst run's value (largest value / limit; a missing value or a stopped
     flight is the worst), the run's index and the number of runs failing that row.
     """
-    from .verify import VerificationRequirements, requirement_rows, requirement_set_name
+    from launchctl.verify.verification import (
+        VerificationRequirements,
+        requirement_rows,
+        requirement_set_name,
+    )
 
     req = VerificationRequirements.from_dict(dict(config["requirements"]))
     name = requirement_set_name(req)
@@ -800,7 +805,7 @@ def requirement_failures(config: Mapping[str, Any], runs: _Runs, max_deflection_
 def failure_lines(fails: Mapping[str, Any]) -> list[str]:
     """``FAIL alpha: 12.3 deg > 10 deg in run 7 (worst of 3 of 16 runs failing) (dispersed set)``
     per failed requirement of :func:`requirement_failures`, or one ``PASS`` line."""
-    from .verify import RequirementRow, format_row
+    from launchctl.verify.verification import RequirementRow, format_row
 
     if not fails["failed"]:
         if fails["n"] == 1:
@@ -855,8 +860,8 @@ def _inputs_or_builtin(cfg: Mapping[str, Any]) -> tuple[Any, Any, Any, list[str]
     try:
         return campaign_inputs(cfg)
     except ConfigError as exc:
-        from .config import load_vehicle
-        from .guidance import default_program
+        from launchctl.flight.guidance import default_program
+        from launchctl.vehicle.config import load_vehicle
 
         return (load_vehicle(), None, default_program(),
                 [f"the campaign's inputs cannot be loaded now ({exc.message}); the nozzle limit and the "
@@ -924,7 +929,7 @@ def _report_figures(c: _Campaign, law: str, req_names: Sequence[str], drivers: M
                     frequency: Mapping[str, Any] | None, tornado: Mapping[str, Any] | None,
                     mreq: Any) -> dict[str, Any]:
     """The figures of the report by name (envelopes, histograms, burnout, drivers, margins)."""
-    from . import plots
+    from launchctl.outputs import plots
 
     runs, nums = c.runs, c.nums
     n = len(runs)
@@ -1179,7 +1184,7 @@ def _sections_flights(cfg: Mapping[str, Any], worst: Sequence[Mapping[str, Any]]
               "replays alone from its stored seed; the replay command re-runs it and checks that the result is "
               "identical to the stored one (add --rrd FILE.rrd for a Rerun recording)."),
         ("table", wh, wrows, 1, "worst-runs"),
-        ("p", "In Python: launchctl.campaign.replay_run(launchctl.montecarlo.run_one, STORE, index) or "
+        ("p", "In Python: launchctl.campaign.replay_run(launchctl.verify.montecarlo.run_one, STORE, index) or "
               "run_one(index, numpy.random.SeedSequence(entropy, spawn_key=(index,)), store.config).")]))
     return sections
 
@@ -1231,7 +1236,7 @@ def _publish_report(out: Path, paths: Mapping[str, Path], png: Mapping[str, byte
                     text_html: str) -> None:
     """Write the report folder: built beside its target and swapped in whole (a kill leaves
     the old report or the new one, never a mix); other files in it are carried over."""
-    from .io import publish_folder
+    from launchctl.io import publish_folder
 
     def build(tmp: Path) -> None:
         for key, p in paths.items():
@@ -1252,16 +1257,16 @@ def write_mc_report(store_path: str | Path, out_dir: str | Path, *, force: bool 
     Parameters
     ----------
     store_path : str or Path
-        A campaign store of :func:`launchctl.montecarlo.run_one` (its configuration kind
-        is ``launchctl.montecarlo``); it is only read.
+        A campaign store of :func:`launchctl.verify.montecarlo.run_one` (its configuration kind
+        is ``launchctl.verify.montecarlo``); it is only read.
     out_dir : str or Path
         Folder of the report (created if missing). Existing report files are not
         overwritten unless ``force`` (ConfigError naming the file; nothing written).
     frequency : dict, optional
-        :func:`launchctl.montecarlo.frequency_mc` result: the worst margins over the
+        :func:`launchctl.verify.montecarlo.frequency_mc` result: the worst margins over the
         dispersed linear models and their histograms.
     tornado : dict, optional
-        :func:`launchctl.montecarlo.tornado` result: one tornado chart per margin.
+        :func:`launchctl.verify.montecarlo.tornado` result: one tornado chart per margin.
     store_label : str, optional
         How the report names the store, in its metadata and its replay commands (default:
         ``store_path`` as given; ``lvctl study`` gives the path from the study folder).
@@ -1272,8 +1277,8 @@ def write_mc_report(store_path: str | Path, out_dir: str | Path, *, force: bool 
         Paths (str) of ``"html"``, ``"json"``, the folder ``"dir"`` and each figure
         ``"png:<name>"``.
     """
-    from . import plots
-    from .design.requirements import MarginRequirements
+    from launchctl.design.requirements import MarginRequirements
+    from launchctl.outputs import plots
 
     if frequency is not None:
         _check_frequency(frequency)
@@ -1339,12 +1344,12 @@ def replay(store_path: str | Path, index: int, *, rrd: str | Path | None = None)
     the run is flown once more with a Rerun recording written to that file (the
     recording flight's metrics are checked against the stored ones too).
     """
-    from .montecarlo import run_one
+    from launchctl.verify.montecarlo import run_one
 
     if isinstance(index, bool) or not isinstance(index, int) or index < 0:
         raise ConfigError(f"run index must be an integer >= 0, got {index!r}")
     if rrd is not None:
-        from .rerun_log import check_rrd_target
+        from launchctl.outputs.rerun_log import check_rrd_target
 
         check_rrd_target(rrd)
     with _open(store_path) as st:
@@ -1395,11 +1400,12 @@ def _differences(a: RunRecord, b: RunRecord) -> list[str]:
 
 def _fly_with_rrd(config: Mapping[str, Any], seed_seq: np.random.SeedSequence, index: int,
                   rrd: str | Path) -> dict[str, Any]:
-    """The flight of :func:`launchctl.montecarlo.run_one` again, with a Rerun recording."""
+    """The flight of :func:`launchctl.verify.montecarlo.run_one` again, with a Rerun recording."""
     import math as _m
 
-    from .montecarlo import SUMMARY_KEYS, dispersed_flight
+    from launchctl.outputs.rerun_log import write_verification_rrd
+    from launchctl.verify.montecarlo import SUMMARY_KEYS, dispersed_flight
 
-    run = dispersed_flight(config, seed_seq, rrd=rrd)[0]
+    run = write_verification_rrd(rrd, dispersed_flight(config, seed_seq, diagnostics=True)[0])
     m = run.metrics
     return {k: (float(m[k]) if m.get(k) is not None and _m.isfinite(float(m[k])) else None) for k in SUMMARY_KEYS}

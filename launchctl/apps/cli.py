@@ -24,8 +24,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, NoReturn
 
-from .errors import LaunchctlError
-from .laws import get_law, law_names
+from launchctl.errors import LaunchctlError
+from launchctl.laws import get_law, law_names
 
 
 class _Parser(argparse.ArgumentParser):
@@ -56,7 +56,7 @@ def _print_lines(lines: Sequence[str], indent: str = "") -> None:
 #: computing on a large cluster; beyond it an argument is a typo, not a plan.
 MAX_RUNS = 1_000_000
 MAX_WORKERS = 256
-#: The help of every ``--requirements`` option (one file holds every set: launchctl.requirements).
+#: The help of every ``--requirements`` option (one file holds every set: launchctl.apps.requirements).
 REQ_HELP = ("requirements file: TOML with [margins], [verification.nominal], [verification.dispersed] "
             "(launchctl/data/requirements/requirements.toml holds the built-in sets), or a margin "
             "requirements JSON")
@@ -104,7 +104,7 @@ def build_parser() -> argparse.ArgumentParser:
     """The ``lvctl`` parser: every sub-command (one helper each), then the options they share."""
     ap = _Parser(prog="lvctl", description="launchctl: design and verify the attitude control of a "
                  "thrust-vector-controlled launcher first stage (6DoF).")
-    from . import __version__
+    from launchctl import __version__
 
     ap.add_argument("--version", action="version", version=f"lvctl (launchctl) {__version__}")
     sub = ap.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
@@ -450,7 +450,7 @@ def _add_vehicle_set(parser: argparse.ArgumentParser) -> None:
 
 def _load_vehicle(a: argparse.Namespace) -> Any:
     """The vehicle of ``--vehicle`` with the ``--set`` overrides: how every command loads it."""
-    from .config import load_vehicle
+    from launchctl.vehicle.config import load_vehicle
 
     return load_vehicle(a.vehicle, overrides=_vehicle_sets(a))
 
@@ -465,7 +465,7 @@ def _vehicle_sets(a: argparse.Namespace) -> tuple[str, ...]:
 def _check_out(path: str, force: bool) -> None:
     from pathlib import Path
 
-    from .errors import ConfigError
+    from launchctl.errors import ConfigError
 
     p = Path(path)
     if p.is_dir():
@@ -478,8 +478,8 @@ def _check_out(path: str, force: bool) -> None:
 
 
 def _controller(name: str, gains_path: str | None, veh: Any) -> Any:
-    from .control import load_gains, make_controller
-    from .guidance import default_gains
+    from launchctl.flight.control import load_gains, make_controller
+    from launchctl.flight.guidance import default_gains
 
     if name == "none":
         return None
@@ -488,7 +488,7 @@ def _controller(name: str, gains_path: str | None, veh: Any) -> Any:
 
 
 def _parse_times(text: str | None) -> list[float] | None:
-    from .errors import ConfigError
+    from launchctl.errors import ConfigError
 
     if text is None:
         return None
@@ -504,8 +504,8 @@ def _parse_times(text: str | None) -> list[float] | None:
 def _cmd_linearize(a: argparse.Namespace) -> int:
     import numpy as np
 
-    from .guidance import GravityTurn, default_program
-    from .linearize import linearize_path
+    from launchctl.flight.guidance import GravityTurn, default_program
+    from launchctl.linear.linearize import linearize_path
 
     if a.out:
         _check_out(a.out, a.force)
@@ -513,14 +513,14 @@ def _cmd_linearize(a: argparse.Namespace) -> int:
     veh = _load_vehicle(a)
     prog = GravityTurn.load(a.program) if a.program else None
     _check_made_for(a, veh, program=prog if prog is not None else default_program())
-    from .progress import Steps
+    from launchctl.progress import Steps
 
     with Steps("linearize", "slices", enabled=not a.json) as steps:
         path = linearize_path(veh, _parse_times(a.times), program=prog, progress=steps)
     if a.out:
         path.save(a.out)
     if a.mat:
-        from .matlab import write_mat
+        from launchctl.linear.matlab import write_mat
 
         write_mat(a.mat, path)
     rows = []
@@ -537,7 +537,7 @@ def _cmd_linearize(a: argparse.Namespace) -> int:
         print(json.dumps({"out": a.out, "mat": a.mat, "config_hash": veh.config_hash(), "slices": rows},
                          allow_nan=False))
     else:
-        from .tables import Table, complex_text
+        from launchctl.tables import Table, complex_text
 
         tab = Table([("t", "s"), ("Mach", ""), ("qbar", "Pa"), ("unstable aero pole", "rad/s"),
                      ("M_alpha", "1/s^2"), ("M_delta", "1/s^2"), ("trim residual", ""),
@@ -559,8 +559,8 @@ def _check_mat(a: argparse.Namespace) -> None:
     ``--out`` folder (``design --controller both`` replaces that folder whole)."""
     if not a.mat:
         return
-    from .errors import ConfigError
-    from .matlab import check_mat_file
+    from launchctl.errors import ConfigError
+    from launchctl.linear.matlab import check_mat_file
 
     if a.out:
         mat, out = Path(a.mat).resolve(), Path(a.out).resolve()
@@ -575,10 +575,10 @@ def _check_mat(a: argparse.Namespace) -> None:
 
 def _design_inputs(a: argparse.Namespace) -> tuple[Any, Any, Any, Any, Any]:
     """The vehicle, the linear path, the requirements, the loop config and the program."""
-    from .design.loops import LoopConfig
-    from .errors import ConfigError
-    from .linearize import LinearPath, linearize_path
-    from .requirements import load_requirements
+    from launchctl.apps.requirements import load_requirements
+    from launchctl.design.loops import LoopConfig
+    from launchctl.errors import ConfigError
+    from launchctl.linear.linearize import LinearPath, linearize_path
 
     req = load_requirements(a.requirements).margins  # (checked before anything is computed)
     veh = _load_vehicle(a)
@@ -586,7 +586,7 @@ def _design_inputs(a: argparse.Namespace) -> tuple[Any, Any, Any, Any, Any]:
     if a.path:
         path = LinearPath.load(a.path)
     else:
-        from .progress import Steps
+        from launchctl.progress import Steps
 
         with Steps(f"{a.command}: linearize", "slices", enabled=not getattr(a, "json", False)) as steps:
             path = linearize_path(veh, program=prog, progress=steps)
@@ -601,7 +601,7 @@ def _design_inputs(a: argparse.Namespace) -> tuple[Any, Any, Any, Any, Any]:
 
 def _design_program(a: argparse.Namespace, veh: Any) -> Any:
     """The pitch program the design starts from (``--program``, else the built-in one)."""
-    from .guidance import GravityTurn, default_program
+    from launchctl.flight.guidance import GravityTurn, default_program
 
     prog = GravityTurn.load(a.program) if getattr(a, "program", None) else default_program()
     _check_made_for(a, veh, program=prog)
@@ -613,7 +613,7 @@ _TRAJECTORY_FIELDS = ("t_kick_s", "kick_rad", "pitchover_s", "blend_s", "q_exo_P
 
 
 def _check_path_program(path: Any, prog: Any, where: str) -> None:
-    from .errors import ConfigError
+    from launchctl.errors import ConfigError
 
     pm = path.meta.get("program")
     if not isinstance(pm, dict):
@@ -631,15 +631,15 @@ def _cmd_design(a: argparse.Namespace) -> int:
         return _cmd_design_both(a)
     import warnings
 
-    from .control import save_gains
-    from .design.synthesis import worst_margins
-    from .linearize import relinearize_guidance
+    from launchctl.design.synthesis import worst_margins
+    from launchctl.flight.control import save_gains
+    from launchctl.linear.linearize import relinearize_guidance
 
     _check_out(a.out, a.force)
     _check_mat(a)
     veh, path, req, cfg, prog = _design_inputs(a)
-    from .design.system import design_law
-    from .progress import Steps
+    from launchctl.design.system import design_law
+    from launchctl.progress import Steps
 
     title = get_law(a.controller).title or a.controller
     with warnings.catch_warnings(), Steps(f"design: {title}", "slices", enabled=not a.json) as steps:
@@ -651,7 +651,7 @@ def _cmd_design(a: argparse.Namespace) -> int:
     worst = worst_margins(path, res)
     # the verdict is the loop that flies (guidance and every channel closed); the design rule
     # itself works on the attitude loop alone
-    from .design.flown import FlownLoopConfig, analyse_flown
+    from launchctl.design.flown import FlownLoopConfig, analyse_flown
 
     if a.program:
         path = relinearize_guidance(path, veh, prog)  # the guidance gains of --program
@@ -666,10 +666,10 @@ def _cmd_design(a: argparse.Namespace) -> int:
                                            "worst_margins": worst,
                                            "flown_worst_gain_margin_lower_dB": flown_worst})
     if a.mat:
-        from .matlab import write_mat
+        from launchctl.linear.matlab import write_mat
 
         write_mat(a.mat, path, {a.controller: res.schedule})
-    from .verify import flown_margin_rows, format_row, margin_set_label
+    from launchctl.verify.verification import flown_margin_rows, format_row, margin_set_label
 
     label = margin_set_label(req, a.requirements)
     bad = [format_row(r, label) for r in flown_margin_rows(fa)] if not fa.all_pass else []
@@ -695,7 +695,7 @@ def _cmd_design_both(a: argparse.Namespace) -> int:
     import warnings
     from pathlib import Path
 
-    from .errors import ConfigError
+    from launchctl.errors import ConfigError
 
     out = Path(a.out)
     if out.exists() and not out.is_dir():
@@ -714,15 +714,15 @@ def _cmd_design_both(a: argparse.Namespace) -> int:
         raise ConfigError(f"output folder {str(out.parent)!r} does not exist")
     _check_mat(a)
     if getattr(a, "study_publish", False) and not a.force:
-        from .workspace import gains_file
+        from launchctl.apps.workspace import gains_file
 
         for law in law_names():
             if (a.study_dir / gains_file(law)).exists():
                 raise ConfigError(f"--study {a.study} already holds {gains_file(law)}; pass --force to replace "
                                   "the study's design")
     veh, path, req, cfg, prog = _design_inputs(a)
-    from .design.system import design_to_fixed_point, save_design
-    from .progress import Phases
+    from launchctl.design.system import design_to_fixed_point, save_design
+    from launchctl.progress import Phases
 
     # its rounds' phases on stderr (attitude laws, guidance search, final check); --json: none
     with warnings.catch_warnings(), Phases("design", enabled=not a.json) as phases:
@@ -731,7 +731,7 @@ def _cmd_design_both(a: argparse.Namespace) -> int:
     save_design(d, out, vehicle=veh, command="lvctl " + " ".join(sys.argv[1:]) if sys.argv[1:] else "lvctl design")
     published = _publish_design(a, out)
     if a.mat:
-        from .matlab import write_mat
+        from launchctl.linear.matlab import write_mat
 
         write_mat(a.mat, d.path, d.schedules)
     s = d.summary()
@@ -746,7 +746,7 @@ def _cmd_design_both(a: argparse.Namespace) -> int:
     row["design_time_s"] = round(d.timings_s["total"], 2)
     if published:
         row["study_files"] = published
-    from .verify import joint_design_failures
+    from launchctl.verify.verification import joint_design_failures
 
     bad = joint_design_failures(d, _margin_label(req, a.requirements))
     if a.json:
@@ -764,8 +764,8 @@ def _publish_design(a: argparse.Namespace, out: Path) -> list[str]:
     ``lvctl study`` lays them out); the files written."""
     if not getattr(a, "study_publish", False):
         return []
-    from .io import atomic_write_bytes
-    from .workspace import PATH_FILE, PROGRAM_FILE
+    from launchctl.apps.workspace import PATH_FILE, PROGRAM_FILE
+    from launchctl.io import atomic_write_bytes
 
     pairs = [(f, f) for f in sorted(p.name for p in out.glob("gains_*.json"))]
     pairs += [("program.json", PROGRAM_FILE), ("linear_path.npz", PATH_FILE)]
@@ -778,7 +778,7 @@ def _publish_design(a: argparse.Namespace, out: Path) -> list[str]:
 
 
 def _margin_label(req: Any, path: str | None) -> str:
-    from .verify import margin_set_label
+    from launchctl.verify.verification import margin_set_label
 
     return margin_set_label(req, path)
 
@@ -789,7 +789,7 @@ def _verdict(bad: Sequence[str], passed: str) -> None:
 
 
 def _float_list(text: str, name: str) -> list[float]:
-    from .errors import ConfigError
+    from launchctl.errors import ConfigError
 
     try:
         vals = [float(v) for v in text.split(",") if v.strip()]
@@ -802,11 +802,11 @@ def _float_list(text: str, name: str) -> list[float]:
 
 def _cmd_bending_filter(a: argparse.Namespace) -> int:
     """Design the bending filters (:func:`launchctl.design.bending.design_bending_filters`)."""
-    from .config import replace as vreplace
-    from .control import load_gains
-    from .design.bending import check_bending_filters, design_bending_filters
-    from .errors import ConfigError
-    from .linearize import LinearPath, linearize_path
+    from launchctl.design.bending import check_bending_filters, design_bending_filters
+    from launchctl.errors import ConfigError
+    from launchctl.flight.control import load_gains
+    from launchctl.linear.linearize import LinearPath, linearize_path
+    from launchctl.vehicle.config import replace as vreplace
 
     _check_out(a.out, a.force)
     veh = _load_vehicle(a)
@@ -842,8 +842,8 @@ def _margins_choices(a: argparse.Namespace, path: Any) -> tuple[tuple[str, ...] 
                                                                  list[float] | None]:
     """The break points, confirmation channels and confirmation times of ``lvctl margins``,
     checked (and ``--workers``)."""
-    from .design import flown as fl
-    from .errors import ConfigError
+    from launchctl.design import flown as fl
+    from launchctl.errors import ConfigError
 
     points = None
     if a.points:
@@ -874,19 +874,19 @@ def _margins_loop(a: argparse.Namespace, veh: Any, path: Any, prog: Any) -> tupl
     guidance; an existing report without ``--force`` and a path with structural states
     are refused.
     """
-    from .design import flown as fl
-    from .errors import ConfigError
+    from launchctl.design import flown as fl
+    from launchctl.errors import ConfigError
 
     program = None
     if a.program:
         program = prog
         if a.path:
             # the flown loop with --program's guidance gains on the path's operating points
-            from .linearize import relinearize_guidance
+            from launchctl.linear.linearize import relinearize_guidance
 
             path = relinearize_guidance(path, veh, program)
     if a.report and not a.force:
-        from .design.report import REPORT_FILES
+        from launchctl.outputs.margin_report import REPORT_FILES
 
         for f in REPORT_FILES:
             if (Path(a.report) / f).exists():
@@ -899,7 +899,7 @@ def _margins_loop(a: argparse.Namespace, veh: Any, path: Any, prog: Any) -> tupl
     if a.bending_filter:
         from dataclasses import replace as _dc_replace
 
-        from .bending_filter import BendingFilter
+        from launchctl.flight.bending_filter import BendingFilter
 
         bfilt = BendingFilter.load(a.bending_filter)
         fcfg = _dc_replace(fcfg, bending_filter=bfilt)  # the rigid margins with the filters in the loop
@@ -928,7 +928,7 @@ class _MarginRun:
 def _margins_verdict(m: _MarginRun) -> tuple[bool, list[Any]]:
     """The margin verdict (the flown loop's when analysed, else the loop alone's) and the
     requirement rows that fail it."""
-    from .verify import alone_margin_rows, flown_margin_rows
+    from launchctl.verify.verification import alone_margin_rows, flown_margin_rows
 
     if m.fa is not None:
         # the verdict: every flown-loop requirement, and the bandwidth separation of the
@@ -940,7 +940,7 @@ def _margins_verdict(m: _MarginRun) -> tuple[bool, list[Any]]:
         verdict_ok = m.res.all_pass
         bad_rows = [r for r in alone_margin_rows(m.worst, m.req) if not r.passed] if not verdict_ok else []
         if not verdict_ok and not bad_rows:  # a failure that is not one of the five margins
-            from .verify import RequirementRow
+            from launchctl.verify.verification import RequirementRow
 
             bad_rows = [RequirementRow("closed_loop_stable", "a slice unstable or not confirmed", "every slice stable",
                                        "", False, "==")]
@@ -950,8 +950,8 @@ def _margins_verdict(m: _MarginRun) -> tuple[bool, list[Any]]:
 def _margins_summary(a: argparse.Namespace, m: _MarginRun) -> tuple[dict[str, Any], bool, list[str]]:
     """``(JSON summary, verdict, FAIL lines)`` of ``lvctl margins``, the slosh and bending
     criterion included."""
-    from .design import flown as fl
-    from .verify import format_row
+    from launchctl.design import flown as fl
+    from launchctl.verify.verification import format_row
 
     verdict_ok, bad_rows = _margins_verdict(m)
     bad = [format_row(r, m.label) for r in bad_rows]
@@ -985,7 +985,7 @@ def _margins_summary(a: argparse.Namespace, m: _MarginRun) -> tuple[dict[str, An
 
 def _print_margins(a: argparse.Namespace, m: _MarginRun, verdict_ok: bool) -> None:
     """The terminal output of ``lvctl margins`` (without ``--json``), up to the FAIL lines."""
-    from .design import flown as fl
+    from launchctl.design import flown as fl
 
     fa, res, conf, structure = m.fa, m.res, m.conf, m.structure
     law = m.sched.law.upper()
@@ -1004,7 +1004,7 @@ def _print_margins(a: argparse.Namespace, m: _MarginRun, verdict_ok: bool) -> No
     if a.view != "flown":
         print(f"attitude loop alone (each channel broken alone, reference held, {m.cfg.delay_s * 1e3:.0f} ms delay): "
               f"{'all requirements met' if res.all_pass else 'requirements not met'}")
-        from .verify import alone_worst_table
+        from launchctl.verify.verification import alone_worst_table
 
         print(alone_worst_table(m.worst, m.req))
     if conf is not None:
@@ -1022,10 +1022,10 @@ def _cmd_margins(a: argparse.Namespace) -> int:
     """``lvctl margins``: the margins of a gain schedule along the flight (and the report)."""
     import warnings
 
-    from .control import load_gains
-    from .design import flown as fl
-    from .design.synthesis import analyse, margin_rows, worst_margins
-    from .io import json_safe
+    from launchctl.design import flown as fl
+    from launchctl.design.synthesis import analyse, margin_rows, worst_margins
+    from launchctl.flight.control import load_gains
+    from launchctl.io import json_safe
 
     sched = load_gains(a.gains)
     veh, path, req, cfg, prog = _design_inputs(a)
@@ -1038,22 +1038,22 @@ def _cmd_margins(a: argparse.Namespace) -> int:
         fa = fl.analyse_flown(path, sched, req, fcfg, points=points) if a.view != "alone" else None
         structure = None
         if a.structure:
-            from .design.bending import structural_report
+            from launchctl.design.bending import structural_report
 
             structure = structural_report(path, veh, sched, bending_filter=bfilt, program=prog)
     rows = margin_rows(path, res)
     worst = worst_margins(path, res)
     conf = None
     if a.confirm:
-        from .design.confirm import confirm_margins
-        from .progress import Steps
+        from launchctl.design.confirm import confirm_margins
+        from launchctl.progress import Steps
 
         with Steps("margins: nonlinear confirmation", "searches", enabled=not a.json) as steps:
             conf = confirm_margins(ctimes, laws=[sched.law], channels=channels, vehicle=veh, program=program,
                                    gains={sched.law: sched}, workers=a.workers, path=path, progress=steps)
     report = None
     if a.report:
-        from .design.report import write_margin_report
+        from launchctl.outputs.margin_report import write_margin_report
 
         report = write_margin_report(a.report, path, {sched.law: res}, veh, force=True,
                                      flown={sched.law: fa} if fa is not None else None,
@@ -1074,8 +1074,8 @@ def _cmd_margins(a: argparse.Namespace) -> int:
 def _verify_rrd_folder(a: argparse.Namespace, laws: Sequence[str]) -> None:
     """Check the recordings of ``lvctl verify --rrd DIR`` (every one, before the first
     flight) and make the folder."""
-    from .errors import ConfigError
-    from .verify import rrd_name
+    from launchctl.errors import ConfigError
+    from launchctl.verify.verification import rrd_name
 
     d = Path(a.rrd)
     if d.exists() and not d.is_dir():
@@ -1090,16 +1090,24 @@ def _verify_rrd_folder(a: argparse.Namespace, laws: Sequence[str]) -> None:
 def _verify_flights(a: argparse.Namespace, laws: Sequence[str], scheds: dict[str, Any], veh: Any, prog: Any,
                     req: Any) -> Any:
     """The verification flights of ``lvctl verify`` (estimated and truth feedback per law,
-    and the reference steps with ``--steps``) as a :class:`launchctl.verify.VerificationReport`."""
-    from .verify import VerificationReport, rrd_name, step_comparison, step_times, verify_run
+    and the reference steps with ``--steps``) as a :class:`launchctl.verify.verification.VerificationReport`."""
+    from launchctl.outputs.rerun_log import record_verification
+    from launchctl.verify.verification import (
+        VerificationReport,
+        rrd_name,
+        step_comparison,
+        step_times,
+        verify_run,
+    )
 
     rep = VerificationReport(requirements=req)
     for law in laws:
         sched = scheds[law]
         for fb in ("estimated", "truth"):
-            rrd = Path(a.rrd) / rrd_name(law, fb, a.seed) if a.rrd else None
-            rep.runs.append(verify_run(law, vehicle=veh, schedule=sched, program=prog, seed=a.seed,
-                                       feedback=fb, rrd=rrd, requirements=req))
+            kw = {"vehicle": veh, "schedule": sched, "program": prog, "seed": a.seed, "feedback": fb,
+                  "requirements": req}
+            rep.runs.append(record_verification(Path(a.rrd) / rrd_name(law, fb, a.seed), law, **kw) if a.rrd
+                            else verify_run(law, **kw))
         if a.steps:
             for name, t in step_times(veh, prog).items():
                 c = step_comparison(law, t, vehicle=veh, schedule=sched, program=prog)
@@ -1111,8 +1119,8 @@ def _verify_flights(a: argparse.Namespace, laws: Sequence[str], scheds: dict[str
 def _print_verify(rep: Any, veh: Any, label: str, set_name: str, bad: Sequence[str], n_fail: int) -> None:
     """The terminal output of ``lvctl verify`` (without ``--json``): the requirements, the
     runs, the steps, the FAIL lines and the verdict."""
-    from .tables import sig
-    from .verify import describe_requirements, run_table
+    from launchctl.tables import sig
+    from launchctl.verify.verification import describe_requirements, run_table
 
     req = rep.requirements
     print(describe_requirements(req, veh.nozzle.max_deflection_rad))
@@ -1136,18 +1144,18 @@ def _print_verify(rep: Any, veh: Any, label: str, set_name: str, bad: Sequence[s
 
 def _cmd_verify(a: argparse.Namespace) -> int:
     """``lvctl verify``: the nonlinear verification flights of one law or both."""
-    from .control import load_gains
-    from .guidance import GravityTurn
-    from .io import atomic_write_text
-    from .requirements import load_requirements
+    from launchctl.apps.requirements import load_requirements
+    from launchctl.flight.control import load_gains
+    from launchctl.flight.guidance import GravityTurn
+    from launchctl.io import atomic_write_text
 
     req = load_requirements(a.requirements).nominal
     veh = _load_vehicle(a)
     prog = GravityTurn.load(a.program) if a.program else None
     laws = ("pid", "uir") if a.controller == "both" else (a.controller,)
     gains = {"pid": a.gains_pid, "uir": a.gains_uir}
-    from .guidance import default_program
-    from .verify import default_schedule
+    from launchctl.flight.guidance import default_program
+    from launchctl.verify.verification import default_schedule
 
     scheds = {law: load_gains(gains[law]) if gains[law] else None for law in laws}
     _check_made_for(a, veh, program=prog if prog is not None else default_program(),
@@ -1157,7 +1165,7 @@ def _cmd_verify(a: argparse.Namespace) -> int:
     if a.rrd:
         _verify_rrd_folder(a, laws)
     rep = _verify_flights(a, laws, scheds, veh, prog, req)
-    from .verify import failed_rows, format_row, requirement_set_name
+    from launchctl.verify.verification import failed_rows, format_row, requirement_set_name
 
     doc = rep.to_dict()
     req = rep.requirements
@@ -1183,8 +1191,8 @@ def _cmd_verify(a: argparse.Namespace) -> int:
 
 
 def _cmd_study(a: argparse.Namespace) -> int:
-    from .errors import ConfigError
-    from .study import print_summary, run_study
+    from launchctl.apps.study import print_summary, run_study
+    from launchctl.errors import ConfigError
 
     if not (1 <= a.mc_runs <= MAX_RUNS and 1 <= a.workers <= MAX_WORKERS):
         raise ConfigError(f"--mc-runs must be in [1, {MAX_RUNS}] and --workers in [1, {MAX_WORKERS}], "
@@ -1201,9 +1209,9 @@ def _cmd_study(a: argparse.Namespace) -> int:
 
 
 def _cmd_simulate(a: argparse.Namespace) -> int:
-    from .guidance import GravityTurn, default_program
-    from .metrics import flight_metrics
-    from .sim import simulate
+    from launchctl.flight.guidance import GravityTurn, default_program
+    from launchctl.flight.metrics import flight_metrics
+    from launchctl.flight.sim import simulate
 
     veh = _load_vehicle(a)
     e = [math.radians(v) for v in a.euler0_deg]
@@ -1214,21 +1222,21 @@ def _cmd_simulate(a: argparse.Namespace) -> int:
     elif a.program:
         guidance = GravityTurn.load(a.program)
     if guidance is not None or (a.gains and ctrl_name != "none"):
-        from .control import load_gains
+        from launchctl.flight.control import load_gains
 
         _check_made_for(a, veh, program=guidance,
                         gains={ctrl_name: load_gains(a.gains)} if a.gains and ctrl_name != "none" else None)
     ctrl = _controller(ctrl_name, a.gains, veh)
     if a.bending_filter:
-        from .bending_filter import BendingFilter
-        from .errors import ConfigError
+        from launchctl.errors import ConfigError
+        from launchctl.flight.bending_filter import BendingFilter
 
         if not hasattr(ctrl, "add_bending_filter"):
             raise ConfigError("--bending-filter needs a compiled control law (--controller pid or uir)")
         ctrl.add_bending_filter(BendingFilter.load(a.bending_filter))
     r = simulate(veh, euler0_rad=e, disturbances=a.disturbances, seed=a.seed, until=a.until,
                  output_rate_hz=a.output_rate_hz, controller=ctrl, guidance=guidance)
-    from .provenance import versions
+    from launchctl.provenance import versions
 
     m = flight_metrics(r)
     m["scenario"] = a.scenario
@@ -1244,9 +1252,9 @@ def _cmd_simulate(a: argparse.Namespace) -> int:
 
 
 def _cmd_target(a: argparse.Namespace) -> int:
-    from .control import load_gains
-    from .errors import ConfigError
-    from .guidance import BurnoutTarget, target_gravity_turn
+    from launchctl.errors import ConfigError
+    from launchctl.flight.control import load_gains
+    from launchctl.flight.guidance import BurnoutTarget, target_gravity_turn
 
     if not (math.isfinite(a.terminal_gain) and 0.0 <= a.terminal_gain <= 1.0):
         raise ConfigError(f"--terminal-gain must be in [0, 1] (0: off, 1: the full terminal law), got {a.terminal_gain}")
@@ -1256,7 +1264,7 @@ def _cmd_target(a: argparse.Namespace) -> int:
     gains = load_gains(a.gains) if a.gains else None
     if gains is not None:
         _check_made_for(a, veh, gains={a.controller: gains})
-    from .progress import progress_bar
+    from launchctl.progress import progress_bar
 
     # the solve's flights are not known in advance: the count and the rate, no time left
     bar = progress_bar(None, "target", "flights", enabled=not (a.quiet or a.json))
@@ -1268,7 +1276,7 @@ def _cmd_target(a: argparse.Namespace) -> int:
     res.program.save(a.out, extra={"target": d["target"], "achieved": res.achieved,
                                    "controller": a.controller, **veh.hashes(),
                                    "flights": len(res.iterations)})
-    from .verify import failed_rows, format_row, target_rows
+    from launchctl.verify.verification import failed_rows, format_row, target_rows
 
     bad = [format_row(r, "the target's tolerance") for r in failed_rows(target_rows(tgt, res.achieved))]
     summary = {"out": a.out, "converged": res.converged, "flights": len(res.iterations),
@@ -1288,7 +1296,7 @@ def _cmd_target(a: argparse.Namespace) -> int:
 def _cmd_montecarlo(a: argparse.Namespace) -> int:
     from pathlib import Path
 
-    from .errors import ConfigError
+    from launchctl.errors import ConfigError
 
     if a.mc_command is None:
         sys.stderr.write("lvctl: error: montecarlo needs an action: run, report or replay "
@@ -1304,7 +1312,7 @@ def _cmd_montecarlo(a: argparse.Namespace) -> int:
             raise ConfigError(f"--rrd must name a .rrd file, got {a.rrd!r}")
         if p.exists() and not a.force:
             raise ConfigError(f"{a.rrd} exists; pass --force to overwrite it")
-    from .montecarlo_report import failure_lines, replay
+    from launchctl.outputs.montecarlo_report import failure_lines, replay
 
     if not 0 <= a.run <= MAX_RUN_INDEX:
         raise ConfigError(f"--run must be in [0, {MAX_RUN_INDEX}], got {a.run}")
@@ -1315,7 +1323,7 @@ def _cmd_montecarlo(a: argparse.Namespace) -> int:
         m = res["metrics"]
         print(f"run {res['index']} of {a.store_file}: status {res['status']}, seed {json.dumps(res['seed'])}, "
               f"noise seed {m.get('noise_seed')}, {res['wall_s']:.2f} s")
-        from .tables import key_value_text
+        from launchctl.tables import key_value_text
 
         for k in ("max_angle_error_deg", "rms_angle_error_deg", "max_alpha_deg", "max_qalpha_Pa_deg", "max_lift_N",
                   "max_nozzle_angle_deg", "max_abs_x_m", "burnout_altitude_m", "burnout_flight_path_angle_deg"):
@@ -1339,7 +1347,7 @@ def _cmd_montecarlo(a: argparse.Namespace) -> int:
 def _stored_vehicle_hash(store: str) -> str | None:
     """The vehicle hash a campaign store records (``None``: no store, or not a readable one;
     the runner then says why)."""
-    from .campaign.store import CampaignStore
+    from launchctl.campaign.store import CampaignStore
 
     if not Path(store).is_file():
         return None
@@ -1354,8 +1362,8 @@ def _stored_vehicle_hash(store: str) -> str | None:
 def _mc_run_config(a: argparse.Namespace) -> dict[str, Any]:
     """The campaign configuration of ``lvctl montecarlo run`` (its file paths absolute),
     after the checks of its sizes and input files."""
-    from .errors import ConfigError
-    from .montecarlo import campaign_config
+    from launchctl.errors import ConfigError
+    from launchctl.verify.montecarlo import campaign_config
 
     if not 1 <= a.runs <= MAX_RUNS:
         raise ConfigError(f"--runs must be in [1, {MAX_RUNS}], got {a.runs}")
@@ -1367,12 +1375,12 @@ def _mc_run_config(a: argparse.Namespace) -> dict[str, Any]:
     def absolute(p: str | None) -> str | None:
         return None if p is None else str(Path(p).resolve())
 
-    from .requirements import load_requirements
+    from launchctl.apps.requirements import load_requirements
 
     req = load_requirements(a.requirements).dispersed if a.requirements else None
-    from .control import load_gains
-    from .guidance import GravityTurn, default_program
-    from .verify import default_schedule
+    from launchctl.flight.control import load_gains
+    from launchctl.flight.guidance import GravityTurn, default_program
+    from launchctl.verify.verification import default_schedule
 
     veh = _load_vehicle(a)
     if not (a.resume and _stored_vehicle_hash(a.store) not in (None, veh.config_hash())):
@@ -1388,8 +1396,8 @@ def _mc_run_config(a: argparse.Namespace) -> dict[str, Any]:
 def _print_mc_run(a: argparse.Namespace, s: Any, dig: dict[str, Any], ok: bool, rate: float) -> None:
     """The terminal output of ``lvctl montecarlo run`` (without ``--json``): the campaign,
     the pass fractions, the verdict with its drivers and the worst runs."""
-    from .montecarlo_report import GOAL, failure_lines
-    from .tables import Column, Table, sig, sig_vs, signed
+    from launchctl.outputs.montecarlo_report import GOAL, failure_lines
+    from launchctl.tables import Column, Table, sig, sig_vs, signed
 
     fails = dig["failures"]
     where = f"{s.workers} process(es)" if s.mode != "dask" else f"Dask at {a.scheduler}"
@@ -1433,10 +1441,10 @@ def _print_mc_run(a: argparse.Namespace, s: Any, dig: dict[str, Any], ok: bool, 
 
 def _mc_run(a: argparse.Namespace) -> int:
     """``lvctl montecarlo run``: run (or resume) a campaign into its store and summarize it."""
-    from .campaign import RunFailedError, run_campaign
-    from .errors import SimulationError
-    from .montecarlo import changed_inputs, run_one
-    from .montecarlo_report import campaign_digest, failure_lines
+    from launchctl.campaign import RunFailedError, run_campaign
+    from launchctl.errors import SimulationError
+    from launchctl.outputs.montecarlo_report import campaign_digest, failure_lines
+    from launchctl.verify.montecarlo import changed_inputs, run_one
 
     cfg = _mc_run_config(a)
     try:
@@ -1461,16 +1469,21 @@ def _mc_run(a: argparse.Namespace) -> int:
 
 def _requirements_line(fails: dict[str, Any]) -> str:
     """``requirement set: dispersed (...)``: the set the campaign's runs were checked against."""
-    from .verify import VerificationRequirements, describe_requirements
+    from launchctl.verify.verification import VerificationRequirements, describe_requirements
 
     return describe_requirements(VerificationRequirements.from_dict(fails["requirements"]))
 
 
 def _mc_report(a: argparse.Namespace) -> int:
-    from .campaign import CampaignStore
-    from .errors import ConfigError
-    from .montecarlo import frequency_mc, tornado
-    from .montecarlo_report import campaign_inputs, check_report_target, write_mc_report
+    from launchctl.campaign import CampaignStore
+    from launchctl.errors import ConfigError
+    from launchctl.outputs.montecarlo_report import (
+        STORE_KIND,
+        campaign_inputs,
+        check_report_target,
+        write_mc_report,
+    )
+    from launchctl.verify.montecarlo import frequency_mc, tornado
 
     if a.frequency_runs < 0:
         raise ConfigError(f"--frequency-runs must be >= 0, got {a.frequency_runs}")
@@ -1479,7 +1492,7 @@ def _mc_report(a: argparse.Namespace) -> int:
     if a.frequency_runs > 0 or a.tornado:
         with CampaignStore.open(a.store_file) as st:
             cfg, seed = st.config, st.campaign_seed
-        if cfg.get("kind") != "launchctl.montecarlo":
+        if cfg.get("kind") != STORE_KIND:
             raise ConfigError(f"{a.store_file!r} is not a launchctl.montecarlo campaign store")
         veh, sched, prog, _ = campaign_inputs(cfg)
         import warnings
@@ -1493,7 +1506,7 @@ def _mc_report(a: argparse.Namespace) -> int:
                 torn = tornado(cfg["law"], vehicle=veh, schedule=sched, program=prog)
     paths = write_mc_report(a.store_file, a.out, force=a.force, frequency=freq, tornado=torn)
     doc = json.loads(open(paths["json"], encoding="utf-8").read())
-    from .montecarlo_report import failure_lines
+    from launchctl.outputs.montecarlo_report import failure_lines
 
     fails = doc["failures"]
     bad = failure_lines(fails) if fails["n_failed"] else []
@@ -1501,7 +1514,7 @@ def _mc_report(a: argparse.Namespace) -> int:
     if fr:
         for k, w in fr["worst"].items():
             if not w["pass"]:
-                from .verify import RequirementRow, format_row
+                from launchctl.verify.verification import RequirementRow, format_row
 
                 bad.append(format_row(RequirementRow(
                     k, w["value"], float(w["requirement"]), "" if w["unit"] == "-" else w["unit"], False, ">=",
@@ -1524,7 +1537,7 @@ def _mc_report(a: argparse.Namespace) -> int:
         print(f"  {r['sentence']}; {r['standing_text']}")
     if doc["frequency"]:
         for k, w in doc["frequency"]["worst"].items():
-            from .tables import sig, with_unit
+            from launchctl.tables import sig, with_unit
 
             unit = "" if w.get("unit") in (None, "-") else w["unit"]
             print(f"  worst {k} over {doc['frequency']['n']} dispersed linear models: {with_unit(w['value'], unit)} "
@@ -1538,7 +1551,7 @@ def _emit(obj: dict[str, Any], as_json: bool) -> None:
     if as_json:
         print(json.dumps(obj, sort_keys=False, allow_nan=False, default=str))
         return
-    from .tables import key_value_text
+    from launchctl.tables import key_value_text
 
     # the text view: numbers to 3 significant figures, with the unit the key's suffix names
     # (max_alpha_deg  1.08 deg; launchctl.tables.key_value_text); --json keeps every figure
@@ -1554,7 +1567,7 @@ ALLOW_OUTSIDE_HELP = ("let a path named inside a vehicle file (aero.table) leave
                       "it must resolve inside it, symbolic links followed)")
 
 
-#: Help of ``--study`` (every command; launchctl.workspace has the table of the files).
+#: Help of ``--study`` (every command; launchctl.apps.workspace has the table of the files).
 STUDY_HELP = ("study folder as a workspace: read its vehicle.toml, requirements.toml, pitch_program.json, "
               "linear_path.npz and gains_<law>.json for the inputs not given explicitly, and write this "
               "command's product there (docs/cli.md, \"Study folders\")")
@@ -1585,7 +1598,7 @@ def _study_fill(a: argparse.Namespace, dest: str, rel: str, *, read: bool = Fals
     command that writes it."""
     if getattr(a, dest, None) is not None:
         return
-    from .errors import ConfigError
+    from launchctl.errors import ConfigError
 
     p = a.study_dir / rel
     if (read or make) and not p.exists():
@@ -1597,8 +1610,8 @@ def _study_fill(a: argparse.Namespace, dest: str, rel: str, *, read: bool = Fals
 
 
 def _apply_study(a: argparse.Namespace) -> None:
-    """Fill the inputs and outputs of a command from ``--study DIR`` (launchctl.workspace)."""
-    from . import workspace as ws
+    """Fill the inputs and outputs of a command from ``--study DIR`` (launchctl.apps.workspace)."""
+    from launchctl.apps import workspace as ws
 
     a.sources = ws.Sources()
     cmd = a.mc_command if a.command == "montecarlo" else a.command
@@ -1665,7 +1678,7 @@ def _apply_study(a: argparse.Namespace) -> None:
 
 def _require_outputs(a: argparse.Namespace, cmd: str | None) -> None:
     """The outputs (and inputs) a command needs, given explicitly or by ``--study``."""
-    from .errors import ConfigError
+    from launchctl.errors import ConfigError
 
     need = {"target": ("out",), "design": ("out",), "bending-filter": ("gains", "out"), "margins": ("gains",),
             "run": ("store",), "report": ("store_file", "out"), "replay": ("store_file",)}.get(cmd or "", ())
@@ -1678,7 +1691,7 @@ def _require_outputs(a: argparse.Namespace, cmd: str | None) -> None:
     gains = getattr(a, "gains", None)
     if cmd in ("bending-filter", "margins") and law is not None and gains is not None \
             and "gains" not in a.sources.from_study:
-        from .control import load_gains
+        from launchctl.flight.control import load_gains
 
         if load_gains(gains).law != law:
             raise ConfigError(f"--controller {law} does not match --gains {gains} (a {load_gains(gains).law} "
@@ -1689,8 +1702,8 @@ def _check_made_for(a: argparse.Namespace, veh: Any, *, program: Any = None, gai
                     path: Any = None) -> None:
     """Refuse (or with ``--allow-vehicle-mismatch`` warn about) an input made for another
     vehicle configuration: the program, the gain schedules ``{law: schedule}`` and the
-    linear path of a command, each named as the user gave it (launchctl.workspace)."""
-    from .workspace import check_inputs
+    linear path of a command, each named as the user gave it (launchctl.apps.workspace)."""
+    from launchctl.apps.workspace import check_inputs
 
     src = getattr(a, "sources", None)
     # the command that makes the file again: into the study (replacing it), or a new file
@@ -1856,8 +1869,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     import os
     import sys as _sys
 
-    from . import provenance
-    from .config import ALLOW_OUTSIDE_PATHS_ENV
+    from launchctl import provenance
+    from launchctl.vehicle.config import ALLOW_OUTSIDE_PATHS_ENV
 
     ap = build_parser()
     args = list(argv if argv is not None else _sys.argv[1:])
