@@ -1869,7 +1869,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     import os
     import sys as _sys
 
-    from launchctl import provenance
+    from launchctl import interrupt, provenance
     from launchctl.vehicle.config import ALLOW_OUTSIDE_PATHS_ENV
 
     ap = build_parser()
@@ -1882,40 +1882,47 @@ def main(argv: Sequence[str] | None = None) -> int:
     env_before = os.environ.get(ALLOW_OUTSIDE_PATHS_ENV)
     if getattr(a, "allow_outside_paths", False):
         os.environ[ALLOW_OUTSIDE_PATHS_ENV] = "1"  # inherited by the campaign's worker processes
-    try:
-        _apply_study(a)  # --study DIR: the folder's files for the options not given
-        if _vehicle_sets(a):
-            _load_vehicle(a)  # a bad --set (or vehicle) is refused before anything is computed or written
-        handler = {"simulate": _cmd_simulate, "target": _cmd_target,
-                   "linearize": _cmd_linearize, "design": _cmd_design, "margins": _cmd_margins,
-                   "bending-filter": _cmd_bending_filter,
-                   "verify": _cmd_verify, "study": _cmd_study, "montecarlo": _cmd_montecarlo}[a.command]
-        return handler(a)
-    except KeyboardInterrupt:
-        sys.stderr.write(f"lvctl: {_one_line(interrupt_line(a, args), 2000)}\n")
-        return EXIT_INTERRUPTED
-    except Exception as exc:  # the one error boundary: exit 2, one line (not 1: "a requirement failed")
-        if isinstance(exc, BrokenPipeError):  # stdout closed by its reader (`lvctl ... | head`)
-            try:
-                os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # no second error at exit
-            except (OSError, ValueError):
-                pass
-        if getattr(a, "debug", False):
-            import traceback
-
-            traceback.print_exception(exc, file=sys.stderr)
+    with interrupt.watching() as ctrl_c:
         try:
-            line = failure_line(exc, a)
-        except Exception as exc2:  # noqa: BLE001 - never a traceback from the boundary itself
-            line = f"internal error ({type(exc).__name__}; {type(exc2).__name__} describing it)"
-        sys.stderr.write(f"lvctl: {_one_line(line)}\n")
-        return EXIT_BAD_INPUT
-    finally:
-        provenance.COMMAND.clear()  # only the files this command writes record it
-        if env_before is None:
-            os.environ.pop(ALLOW_OUTSIDE_PATHS_ENV, None)
-        else:
-            os.environ[ALLOW_OUTSIDE_PATHS_ENV] = env_before
+            _apply_study(a)  # --study DIR: the folder's files for the options not given
+            if _vehicle_sets(a):
+                _load_vehicle(a)  # a bad --set (or vehicle) is refused before anything is computed or written
+            handler = {"simulate": _cmd_simulate, "target": _cmd_target,
+                       "linearize": _cmd_linearize, "design": _cmd_design, "margins": _cmd_margins,
+                       "bending-filter": _cmd_bending_filter,
+                       "verify": _cmd_verify, "study": _cmd_study, "montecarlo": _cmd_montecarlo}[a.command]
+            rc = handler(a)
+            if ctrl_c.is_set():  # a Ctrl-C whose exception compiled code dropped (launchctl.interrupt)
+                raise KeyboardInterrupt
+            return rc
+        except KeyboardInterrupt:
+            sys.stderr.write(f"lvctl: {_one_line(interrupt_line(a, args), 2000)}\n")
+            return EXIT_INTERRUPTED
+        except Exception as exc:  # the one error boundary: exit 2, one line (not 1: "a requirement failed")
+            if ctrl_c.is_set():  # the failure followed a Ctrl-C that compiled code dropped
+                sys.stderr.write(f"lvctl: {_one_line(interrupt_line(a, args), 2000)}\n")
+                return EXIT_INTERRUPTED
+            if isinstance(exc, BrokenPipeError):  # stdout closed by its reader (`lvctl ... | head`)
+                try:
+                    os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # no second error at exit
+                except (OSError, ValueError):
+                    pass
+            if getattr(a, "debug", False):
+                import traceback
+
+                traceback.print_exception(exc, file=sys.stderr)
+            try:
+                line = failure_line(exc, a)
+            except Exception as exc2:  # noqa: BLE001 - never a traceback from the boundary itself
+                line = f"internal error ({type(exc).__name__}; {type(exc2).__name__} describing it)"
+            sys.stderr.write(f"lvctl: {_one_line(line)}\n")
+            return EXIT_BAD_INPUT
+        finally:
+            provenance.COMMAND.clear()  # only the files this command writes record it
+            if env_before is None:
+                os.environ.pop(ALLOW_OUTSIDE_PATHS_ENV, None)
+            else:
+                os.environ[ALLOW_OUTSIDE_PATHS_ENV] = env_before
 
 
 if __name__ == "__main__":

@@ -65,6 +65,7 @@ from typing import Any
 
 import numpy as np
 
+from launchctl import interrupt
 from launchctl.campaign.stats import clopper_pearson_lower
 from launchctl.campaign.store import (
     CampaignStore,
@@ -394,6 +395,7 @@ def summarize(store: CampaignStore | str | Path, *, worst_metric: str | None = N
 # ----------------------------------------------------------------------- execution modes
 def _serial(run_fn: RunFn, config: dict[str, Any], jobs: Iterable[tuple[int, dict[str, Any], bool]]) -> Iterator[_Outcome]:
     for index, seed, keep in jobs:
+        interrupt.check()  # a Ctrl-C that compiled code dropped stops before the next run
         yield _execute(run_fn, index, seed, config, keep)
 
 
@@ -800,6 +802,7 @@ def _run_missing(plan: _CampaignPlan, store: CampaignStore, client: Any) -> tupl
             seeds.pop(rec.index, None)
             n_new += 1
             bar.update()
+            interrupt.check()  # each run is stored whole before a (dropped) Ctrl-C stops the campaign
     finally:
         close = getattr(outcomes, "close", None)
         if close is not None:
