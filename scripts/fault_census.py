@@ -51,8 +51,11 @@ def _lvctl(argv: list[str], cwd: Path, timeout: float = 300.0, sigint_after_s: f
            ) -> tuple[int, str, str, float]:
     env = dict(os.environ, PYTHONPATH=str(REPO) + os.pathsep + os.environ.get("PYTHONPATH", ""))
     t0 = time.perf_counter()
+    # SIGINT at its default in the child, as under a terminal (a census started in the
+    # background inherits it ignored, and Python then installs no KeyboardInterrupt handler)
     p = subprocess.Popen([sys.executable, "-m", "launchctl", *argv], cwd=cwd, env=env, stdout=subprocess.PIPE,
-                         stderr=subprocess.PIPE, text=True)
+                         stderr=subprocess.PIPE, text=True,
+                         preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     if sigint_after_s is not None:
         time.sleep(sigint_after_s)
         p.send_signal(signal.SIGINT)

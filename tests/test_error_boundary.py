@@ -297,7 +297,11 @@ def test_ctrl_c_of_the_terminal_with_workers(tmp_path):
     store = tmp_path / "mc.sqlite"
     cmd = [sys.executable, "-m", "launchctl", "montecarlo", "run", "--runs", "40", "--store", str(store),
            "--workers", "2", "--quiet"]
-    p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+    # the child starts with SIGINT at its default, as under a terminal: a test run started in
+    # the background of a non-interactive shell inherits SIGINT ignored (POSIX), and Python
+    # then installs no KeyboardInterrupt handler at all
+    p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True,
+                         preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     try:
         t0 = time.time()
         n = 0

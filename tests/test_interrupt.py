@@ -27,6 +27,25 @@ pytestmark = pytest.mark.filterwarnings("ignore::pytest.PytestUnraisableExceptio
 _CMP = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.POINTER(ctypes.c_int), ctypes.POINTER(ctypes.c_int))
 
 
+@pytest.fixture(autouse=True)
+def python_sigint():
+    """Python's own SIGINT handler for each test, as in a terminal: a test run started in the
+    background of a non-interactive shell inherits SIGINT ignored (POSIX), and then neither
+    Python nor :func:`launchctl.interrupt.watching` installs a handler."""
+    old = signal.signal(signal.SIGINT, signal.default_int_handler)
+    yield
+    signal.signal(signal.SIGINT, old)
+
+
+def test_an_ignored_sigint_is_left_ignored():
+    """A process started with SIGINT ignored (nohup, a background job) keeps it so: the
+    watch installs nothing."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    with interrupt.watching():
+        assert signal.getsignal(signal.SIGINT) is signal.SIG_IGN
+    assert signal.getsignal(signal.SIGINT) is signal.SIG_IGN
+
+
 def _sigint_inside_a_ctypes_callback() -> None:
     """SIGINT delivered while Python runs a ctypes callback: its exception is dropped."""
     libc = ctypes.CDLL(ctypes.util.find_library("c"))

@@ -172,7 +172,10 @@ def test_ctrl_c_exits_130_with_one_line_and_the_store_resumes(tmp_path):
     store = tmp_path / "mc.sqlite"
     cmd = [sys.executable, "-m", "launchctl", "montecarlo", "run", "--runs", "12", "--store", str(store),
            "--workers", "1"]
-    p = subprocess.Popen(cmd, stderr=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+    # SIGINT at its default in the child, as under a terminal (a background test run inherits
+    # it ignored, and Python then installs no KeyboardInterrupt handler)
+    p = subprocess.Popen(cmd, stderr=subprocess.PIPE, stdout=subprocess.PIPE, text=True,
+                         preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     t0 = time.time()
     while not store.exists() and time.time() - t0 < 60:
         time.sleep(0.2)
