@@ -49,8 +49,9 @@ def watching() -> Iterator[threading.Event]:
     """Record Ctrl-C while the block runs (the event is set on SIGINT), and raise it as
     Python does. Only in the main thread, and only where SIGINT has Python's default
     handler (a program that set its own keeps it); the previous handler is restored on exit.
-    The KeyboardInterrupt a ctypes callback drops is not printed (it is recorded instead);
-    any other exception such a callback drops is printed as before."""
+    The record ends with the block (read it inside). The KeyboardInterrupt a ctypes callback
+    drops is not printed (it is recorded instead); any other exception such a callback drops
+    is printed as before."""
     _requested.clear()
     if threading.current_thread() is not threading.main_thread() \
             or signal.getsignal(signal.SIGINT) is not signal.default_int_handler:
@@ -69,3 +70,4 @@ def watching() -> Iterator[threading.Event]:
     finally:
         signal.signal(signal.SIGINT, previous)
         sys.unraisablehook = hook
+        _requested.clear()  # a later campaign flown from Python, outside any watch, is not stopped by it

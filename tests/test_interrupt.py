@@ -79,6 +79,9 @@ def test_a_dropped_interrupt_is_recorded_and_raised_at_the_next_check():
         with pytest.raises(KeyboardInterrupt):
             interrupt.check()
     assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # restored
+    # the record ends with the watch: a campaign flown later from Python is not stopped by it
+    assert not interrupt.requested()
+    interrupt.check()
 
 
 def test_an_ordinary_interrupt_still_raises_at_once():
