@@ -61,7 +61,7 @@ def run(out_dir: str | Path, *, small: bool = False, seed: int = 0) -> dict[str,
     for k, nm in enumerate(("oxidizer", "fuel")):
         live = tab.slosh_mass_kg[:, k] > 0
         ax.semilogy(tab.t_s[live], w_slosh[live, k], "--", label=f"slosh, {nm} tank")
-    ax.axhline(veh.nozzle.servo_bandwidth_radps, color="0.4", ls=":", label="servo bandwidth")
+    ax.axhline(veh.nozzle.servo_bandwidth_rad_s, color="0.4", ls=":", label="servo bandwidth")
     ax.set_xlabel(plots.axis_label("time", "s"))
     ax.set_ylabel(plots.axis_label("frequency", "rad/s"))
     ax.grid(True, which="both", alpha=0.3)

@@ -60,7 +60,7 @@ def run(n: int = 100, seed: int = 2026, law: str = "pid", altitude_tol_m: float 
                                "structural_mass": float(d["structural_mass"][0]), "cd0": float(d["cd0"][0])}
         for name, prog in (("off", off), ("on", on)):
             vr = verify_run(law, vehicle=vd, schedule=sched, program=prog, seed=noise_seed, feedback="truth",
-                            requirements=req, euler0_rad=init["euler0_rad"], omega0_B_radps=init["omega0_B_radps"])
+                            requirements=req, euler0_rad=init["euler0_rad"], omega0_B_rad_s=init["omega0_B_rad_s"])
             m = vr.metrics
             dh = float(m["burnout_altitude_m"]) - tgt.altitude_m
             dg = float(m["burnout_flight_path_angle_deg"]) - tgt.flight_path_angle_deg

@@ -118,7 +118,7 @@ TABLE1 = [
     ("mass", "mixture_ratio", 2.63),
     ("engine", "thrust_sl_N", 1922e3),
     ("engine", "thrust_vac_N", 2085e3),
-    ("nozzle", "max_rate_radps", 0.56),
+    ("nozzle", "max_rate_rad_s", 0.56),
     ("nozzle", "max_deflection_rad", 0.14),
     ("geometry", "reference_area_m2", 10.75),
     ("geometry", "length_m", 41.0),
@@ -158,7 +158,7 @@ def test_builtin_vehicle_derived_values(vehicle):
     # Initial mass 39,812 + 92,738 + 35,262 = 167,812 kg (model-notes hand table).
     m = vehicle.mass
     assert m.structure_mass_kg + m.oxidizer_mass_kg + m.fuel_mass_kg == 167812.0
-    assert vehicle.simulation.max_body_rate_radps == 10.0
+    assert vehicle.simulation.max_body_rate_rad_s == 10.0
 
 
 def test_builtin_aero_table_shape(vehicle):
@@ -207,7 +207,7 @@ BAD_VALUES = [
     ("frac-negative", "disturbances", "thrust_fraction", "-0.01", ("disturbances.thrust_fraction", ">= 0")),
     ("nan", "mass", "fuel_mass_kg", "nan", ("mass.fuel_mass_kg", "finite")),
     ("inf", "engine", "thrust_vac_N", "inf", ("engine.thrust_vac_N", "finite")),
-    ("minus-inf", "nozzle", "max_rate_radps", "-inf", ("nozzle.max_rate_radps", "finite")),
+    ("minus-inf", "nozzle", "max_rate_rad_s", "-inf", ("nozzle.max_rate_rad_s", "finite")),
     ("string", "mass", "oxidizer_mass_kg", '"92738.0"', ("mass.oxidizer_mass_kg", "must be a number", "str")),
     ("boolean", "nozzle", "max_deflection_rad", "true", ("nozzle.max_deflection_rad", "must be a number", "bool")),
     ("array", "geometry", "length_m", "[41.0]", ("geometry.length_m", "must be a number")),
@@ -371,7 +371,7 @@ def test_config_error_is_a_value_error(tmp_path):
         ("engine", {"thrust_sl_N": -1.0}, ("thrust_sl_N", "> 0")),
         ("engine", {"thrust_vac_N": math.nan}, ("thrust_vac_N", "finite")),
         ("mass", {"fuel_mass_kg": "35262"}, ("fuel_mass_kg", "must be a number")),
-        ("nozzle", {"max_rate_radps": True}, ("max_rate_radps", "must be a number")),
+        ("nozzle", {"max_rate_rad_s": True}, ("max_rate_rad_s", "must be a number")),
         ("disturbances", {"drag_fraction": 1.5}, ("drag_fraction", "< 1")),
         ("simulation", {"step_s": 0.0}, ("step_s", "> 0")),
     ],
@@ -435,7 +435,7 @@ def test_config_hash(vehicle):
     assert load_vehicle(DEFAULT_VEHICLE).config_hash() == h
     changed = [
         cfg.replace(vehicle, engine=cfg.replace(vehicle.engine, thrust_sl_N=1922001.0)),
-        cfg.replace(vehicle, nozzle=cfg.replace(vehicle.nozzle, servo_bandwidth_radps=30.0)),
+        cfg.replace(vehicle, nozzle=cfg.replace(vehicle.nozzle, servo_bandwidth_rad_s=30.0)),
         dataclasses.replace(vehicle, name="another name"),
     ]
     hashes = {c.config_hash() for c in changed}

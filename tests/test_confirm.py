@@ -243,9 +243,9 @@ def test_high_gain_instability_bounded_by_the_servo_is_unstable() -> None:
     (0.018 1/s measured), but the response ends about 1000 times above the pulse. The trial
     is unstable ("grown"); just below the prediction it is stable."""
     st = prepare_slice(86.31, "pid")
-    hi = fly_trial(st, "y", gain=39.81, pulse_radps=1e-3 / 39.81)
+    hi = fly_trial(st, "y", gain=39.81, pulse_rad_s=1e-3 / 39.81)
     assert not hi.stable and hi.status == "grown" and hi.search_value > 0
-    lo = fly_trial(st, "y", gain=21.0, pulse_radps=1e-3 / 21.0)
+    lo = fly_trial(st, "y", gain=21.0, pulse_rad_s=1e-3 / 21.0)
     assert lo.stable and lo.status == "done"
 
 

@@ -433,7 +433,7 @@ def test_design_takes_the_nozzle_from_the_path_not_from_angara_defaults(path):
     short = path.slices[10:13]
     rec = path.meta["nozzle"]
     veh = load_vehicle()
-    assert rec == {"servo_bandwidth_rad_s": veh.nozzle.servo_bandwidth_radps,
+    assert rec == {"servo_bandwidth_rad_s": veh.nozzle.servo_bandwidth_rad_s,
                    "max_deflection_rad": veh.nozzle.max_deflection_rad}
     other = LinearPath(short, meta={**path.meta, "nozzle": {"servo_bandwidth_rad_s": 6.0,
                                                             "max_deflection_rad": 0.05}})

@@ -3,7 +3,7 @@ up to that point: no hang, no exception, no silent garbage.
 
 Cases (see each test): a state that goes NaN (an overflowing wind sample at 5 s; an
 overflowing initial speed), a quaternion blow-up (an enormous body torque), tumbling
-(initial body rate 9 rad/s plus a torque, above ``simulation.max_body_rate_radps``),
+(initial body rate 9 rad/s plus a torque, above ``simulation.max_body_rate_rad_s``),
 ground impact (the uncontrolled, disturbed vertical flight), the ``t_max`` hard stop,
 nozzles saturated for a whole run (a PID with enormous gains and a 0.5 rad reference
 during the unpowered coast after burnout: no authority, the nozzles stay at the limit),
@@ -104,9 +104,9 @@ def test_enormous_torque_quaternion_blowup(veh):
 
 # ------------------------------------------------------------------ tumbling, impact, t_max
 def test_tumbling_stops_above_the_rate_limit(veh):
-    r = _timed(lambda: simulate(veh, until=30.0, omega0_B_radps=(9.0, 0.0, 0.0), torque_B_Nm=(1e8, 0.0, 0.0)))
+    r = _timed(lambda: simulate(veh, until=30.0, omega0_B_rad_s=(9.0, 0.0, 0.0), torque_B_Nm=(1e8, 0.0, 0.0)))
     _check_common(r, "tumbling")
-    lim = veh.simulation.max_body_rate_radps
+    lim = veh.simulation.max_body_rate_rad_s
     assert f"above the {lim:g} rad/s limit" in r.message
     w = np.linalg.norm(r.x[:, 10:13], axis=1)
     assert w[-1] > lim and np.all(w[:-1] <= lim)
@@ -233,7 +233,7 @@ def test_ten_sigma_draw_flies_and_reports(veh, sign):
 
     vd, init = apply(veh, _tail_draw(veh, sign))
     run = _timed(lambda: verify_run("pid", vehicle=vd, seed=5, euler0_rad=init["euler0_rad"],
-                                    omega0_B_radps=init["omega0_B_radps"]))
+                                    omega0_B_rad_s=init["omega0_B_rad_s"]))
     r = run.result
     assert r.status in STATUSES
     _message_time(r.message)

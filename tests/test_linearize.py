@@ -428,7 +428,7 @@ def test_vs_python_control_linearize(vehicle, path):
         for k, v in errs.items():
             assert v < 1e-4, (t, k, v)
         # the servo input block by hand: xi, zeta_L, zeta_R <- w_a (cmd), zeta_diff +-1/2
-        wa = vehicle.nozzle.servo_bandwidth_radps
+        wa = vehicle.nozzle.servo_bandwidth_rad_s
         np.testing.assert_allclose(lin.B[13:16, 0:3],
                                    [[wa, 0, 0], [0, wa, wa / 2], [0, wa, -wa / 2]], rtol=1e-6)
 

@@ -30,7 +30,7 @@ def _states(rng: np.random.Generator) -> list[tuple[float, np.ndarray, np.ndarra
     pts = [(0.0, initial_state(), np.zeros(M.N_INPUT))]
     for t in (15.0, 70.0, 150.0, 239.0):
         x = initial_state(euler0_rad=rng.uniform(-0.3, 0.3, 3),
-                          omega0_B_radps=rng.uniform(-0.05, 0.05, 3),
+                          omega0_B_rad_s=rng.uniform(-0.05, 0.05, 3),
                           r0_E_m=(rng.uniform(-500, 500), rng.uniform(-500, 500), 60.0 * t ** 1.6),
                           v0_E_mps=(rng.uniform(-50, 50), rng.uniform(-50, 50), 14.0 * t),
                           nozzle0_rad=rng.uniform(-0.1, 0.1, 3))

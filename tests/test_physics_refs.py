@@ -108,7 +108,7 @@ W0 = np.array([0.2, -0.1, 0.8])  # rad/s, |W0| = 0.83 rad/s: below the 10 rad/s 
 def torque_free(vehicle):
     # Above 85 km the density is 0 (model-notes), after burnout the thrust is 0 and the
     # mass properties are constant; gravity acts at the CG: no external moment at all.
-    x0 = initial_state(euler0_rad=(0.3, 0.2, -0.4), omega0_B_radps=W0,
+    x0 = initial_state(euler0_rad=(0.3, 0.2, -0.4), omega0_B_rad_s=W0,
                        r0_E_m=(0.0, 0.0, 200e3), v0_E_mps=(0.0, 0.0, 1000.0))
     r = simulate(vehicle, x0=x0, t0=300.0, until=400.0)
     assert r.status == "done" and r.t[0] == 300.0 and r.t[-1] == pytest.approx(400.0)

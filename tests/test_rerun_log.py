@@ -210,7 +210,7 @@ def test_estimate_and_sensors(open_loop, tmp_path):
            "euler": truth + 1e-4 * rng.standard_normal((m, 3)),
            "rates": 1e-3 * rng.standard_normal((m, 3)),
            "bias": np.full((m, 3), 1e-4)}
-    sensors = {"t": r.t, "gyro_radps": r.x[:, 10:13],
+    sensors = {"t": r.t, "gyro_rad_s": r.x[:, 10:13],
                "baro_m": {"t": r.t[::10], "values": r.x[::10, 2], "names": ["altitude"]}}
     path = tmp_path / "est.rrd"
     RL.write_rrd(path, r, estimate=est, sensors=sensors)
@@ -231,7 +231,7 @@ def test_estimate_and_sensors(open_loop, tmp_path):
     np.testing.assert_allclose(s["estimate/bias_degps"]["values"], np.degrees(est["bias"]), rtol=1e-6)
     err = s["estimate/error_deg"]["values"]
     assert np.max(np.abs(err)) < 0.1  # 1e-4 rad noise
-    np.testing.assert_allclose(s["sensors/gyro_radps"]["values"], r.x[:, 10:13], rtol=1e-6)
+    np.testing.assert_allclose(s["sensors/gyro_rad_s"]["values"], r.x[:, 10:13], rtol=1e-6)
     b = s["sensors/baro_m"]
     assert b["names"] == ["altitude"]
     np.testing.assert_allclose(b["t"], r.t[::10], atol=1e-9)
@@ -262,7 +262,7 @@ def test_flight_computer_estimate(tmp_path):
     idx = np.searchsorted(est["t"], b["t"] - 1e-9)
     np.testing.assert_allclose(b["values"][:, 2], 3 * est["sigmas"][idx, 1], rtol=1e-7)
     assert b["names"][2] == "y_plus"
-    np.testing.assert_allclose(s["sensors/gyro/omega_B_radps"]["values"][:, 2], est["gyro"][:, 2], rtol=1e-7)
+    np.testing.assert_allclose(s["sensors/gyro/omega_B_rad_s"]["values"][:, 2], est["gyro"][:, 2], rtol=1e-7)
     phi = s["attitude/phi_deg"]
     assert phi["names"] == ["true", "ref", "est"]
     assert np.nanmax(np.abs(phi["values"][:, 2] - phi["values"][:, 0])) < 1.0

@@ -69,7 +69,7 @@ def test_gyro_samples(recorded):
     h = run.estimate
     m = h["t"].size
     assert m == int(round(UNTIL_S * 100)) and h["gyro"].shape == (m, 3)
-    d = s["sensors/gyro/omega_B_radps"]  # one entity, the body axes as its series
+    d = s["sensors/gyro/omega_B_rad_s"]  # one entity, the body axes as its series
     assert d["names"] == ["x", "y", "z"] and d["values"].shape == (m, 3)
     np.testing.assert_allclose(d["t"], h["t"], rtol=0, atol=1e-9)
     assert np.array_equal(d["values"], _r32(h["gyro"]))
@@ -111,7 +111,7 @@ def test_filter_errors_and_3sigma_bounds(recorded):
     err, sig = h["errors"], h["sigmas"]
     assert err.shape == sig.shape == (m, 9)
     bound_names = ["x_plus", "x_minus", "y_plus", "y_minus", "z_plus", "z_minus"]
-    for group, unit, j0 in (("attitude_error", "rad", 0), ("gyro_bias", "radps", 3),
+    for group, unit, j0 in (("attitude_error", "rad", 0), ("gyro_bias", "rad_s", 3),
                             ("misalignment_error", "rad", 6)):
         e = s[f"estimate/{group}/error_B_{unit}"]  # every tick, true minus estimated
         assert e["names"] == ["x", "y", "z"] and e["values"].shape == (m, 3)
@@ -134,7 +134,7 @@ def test_filter_errors_and_3sigma_bounds(recorded):
     b = s["estimate/attitude_error/bounds_3sigma_B_rad"]
     assert np.sum(b["t"] < 1.0) > 2 * 10
     # the true gyro bias: slowly varying, to 1 % of its 3-sigma bound
-    tb = s["estimate/gyro_bias/true_B_radps"]
+    tb = s["estimate/gyro_bias/true_B_rad_s"]
     assert tb["names"] == ["x", "y", "z"]
     idx = _at_ticks(tb, t)
     true = h["bias"] + err[:, 3:6]
@@ -172,7 +172,7 @@ def test_cli_verify_names_its_recordings_as_the_study(tmp_path, capsys):
     for p in d.iterdir():
         assert p.stat().st_mode & 0o777 == 0o644
     s = RL.read_rrd_scalars(d / "verify_pid_estimated_seed3.rrd")
-    assert "sensors/gyro/omega_B_radps" in s and "estimate/attitude_error/bounds_3sigma_B_rad" in s
+    assert "sensors/gyro/omega_B_rad_s" in s and "estimate/attitude_error/bounds_3sigma_B_rad" in s
     # again without --force: refused before any flight, the files untouched
     before = {p.name: p.stat().st_mtime_ns for p in d.iterdir()}
     capsys.readouterr()
@@ -191,11 +191,11 @@ def test_verification_recording_within_size_budget(tmp_path):
     assert size < 20 * MB
     s = RL.read_rrd_scalars(run.rrd)
     m = run.estimate["t"].size
-    for ent in ("sensors/gyro/omega_B_radps", "estimate/attitude_error/error_B_rad",
-                "estimate/gyro_bias/error_B_radps", "estimate/misalignment_error/error_B_rad", "estimate/nees"):
+    for ent in ("sensors/gyro/omega_B_rad_s", "estimate/attitude_error/error_B_rad",
+                "estimate/gyro_bias/error_B_rad_s", "estimate/misalignment_error/error_B_rad", "estimate/nees"):
         assert s[ent]["values"].shape[0] == m  # every tick
-    for ent in ("sensors/attitude/q_EB", "sensors/attitude/euler_rad", "estimate/gyro_bias/true_B_radps",
+    for ent in ("sensors/attitude/q_EB", "sensors/attitude/euler_rad", "estimate/gyro_bias/true_B_rad_s",
                 *[f"estimate/{g}/bounds_3sigma_B_{u}" for g, u in (("attitude_error", "rad"),
-                                                                   ("gyro_bias", "radps"),
+                                                                   ("gyro_bias", "rad_s"),
                                                                    ("misalignment_error", "rad"))]):
         assert s[ent]["values"].shape[0] >= 240 * 10  # 10 Hz at least

@@ -43,7 +43,7 @@ def test_the_design_hash_ignores_the_environment_and_the_dispersions_only():
         v = load_vehicle(None, [s])
         assert v.design_hash() == base.design_hash(), s
         assert v.config_hash() != base.config_hash(), s
-    differ = ("engine.thrust_sl_N=2.0e6", "mass.structure_mass_kg=40000.0", "nozzle.servo_bandwidth_radps=20.0",
+    differ = ("engine.thrust_sl_N=2.0e6", "mass.structure_mass_kg=40000.0", "nozzle.servo_bandwidth_rad_s=20.0",
               "sensors.attitude_latency_s=0.03", "simulation.step_s=0.005", "aero.drag_alpha_k1=1.3")
     hashes = {load_vehicle(None, [s]).design_hash() for s in differ}
     assert len(hashes) == len(differ) and base.design_hash() not in hashes

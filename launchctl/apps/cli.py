@@ -645,7 +645,7 @@ def _cmd_design(a: argparse.Namespace) -> int:
     with warnings.catch_warnings(), Steps(f"design: {title}", "slices", enabled=not a.json) as steps:
         warnings.simplefilter("ignore")
         # the law's steps: each slice designed, then analysed (a slice counts whole when analysed)
-        res = design_law(a.controller, path, req, cfg, servo_bandwidth_rad_s=veh.nozzle.servo_bandwidth_radps,
+        res = design_law(a.controller, path, req, cfg, servo_bandwidth_rad_s=veh.nozzle.servo_bandwidth_rad_s,
                          max_deflection_rad=veh.nozzle.max_deflection_rad,
                          progress=lambda d, n: steps(d // 2, n // 2))
     worst = worst_margins(path, res)

@@ -183,7 +183,7 @@ def pack_params(vehicle, aero: bool = True, thrust: bool = True, nozzle: bool = 
     p[P_SREF], p[P_LREF], p[P_DREF], p[P_NOZZLE_SEP] = (g.reference_area_m2, g.length_m, g.diameter_m,
                                                 g.nozzle_separation_m)
     p[P_TSL], p[P_TVAC] = e.thrust_sl_N, e.thrust_vac_N
-    p[P_DMAX], p[P_RATE], p[P_WA] = n.max_deflection_rad, n.max_rate_radps, n.servo_bandwidth_radps
+    p[P_DMAX], p[P_RATE], p[P_WA] = n.max_deflection_rad, n.max_rate_rad_s, n.servo_bandwidth_rad_s
     p[P_K1], p[P_K2] = a.drag_alpha_k1, a.drag_alpha_k2
     p[P_SPREAD], p[P_FR_L], p[P_FR_D], p[P_FR_COP] = (d.mach_spread, d.lift_fraction,
                                                       d.drag_fraction, d.cop_fraction)

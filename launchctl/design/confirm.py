@@ -25,7 +25,7 @@ built-in gravity turn ``x`` is the pitch-plane channel and ``y`` the out-of-plan
    frozen-time linear model), the insertion active from ``t_on``, integration step
    1 ms (:data:`TRIAL_STEP_S`: the delay resolution) with the flight computer at its own
    100 Hz: one unperturbed, one with the body rate of channel ``c`` kicked by
-   ``pulse_radps`` (default 1e-3 rad/s, divided by ``k`` for ``k > 1`` so that the
+   ``pulse_rad_s`` (default 1e-3 rad/s, divided by ``k`` for ``k > 1`` so that the
    nozzle motion stays as small as at ``k = 1``, far below the servo rate limit) at
    ``t_on``. Their difference is the pulse response about the (gain- or delay-changed)
    flight; it removes the transient that the insertion itself causes. The signals are
@@ -833,7 +833,7 @@ def _check_gain_delay(gain: Any, delay_s: Any) -> tuple[float, float]:
 
 
 def fly_trial(setup: SliceSetup, channel: str, *, gain: float = 1.0, delay_s: float = 0.0,
-              pulse_radps: float = 1e-3, min_energy: float = 1e-3, freeze_mass: bool = True) -> Trial:
+              pulse_rad_s: float = 1e-3, min_energy: float = 1e-3, freeze_mass: bool = True) -> Trial:
     """Fly one trial: the unperturbed and the pulsed continuation over the window.
 
     Parameters
@@ -846,7 +846,7 @@ def fly_trial(setup: SliceSetup, channel: str, *, gain: float = 1.0, delay_s: fl
         Loop-gain factor at the channel's break point (> 0).
     delay_s : float
         Extra delay at the channel's break point, s (>= 0; resolved to 1 ms).
-    pulse_radps : float
+    pulse_rad_s : float
         Initial body-rate kick of the channel, rad/s (the search of
         :func:`confirm_margins` passes its pulse divided by ``gain`` when ``gain > 1``).
     min_energy : float
@@ -861,10 +861,10 @@ def fly_trial(setup: SliceSetup, channel: str, *, gain: float = 1.0, delay_s: fl
     """
     from launchctl.flight.sim import GuidanceKernel, Kernel, simulate
 
-    loop, g, d, ins = _trial_insertion(setup.t_on_s, channel, gain, delay_s, pulse_radps)
+    loop, g, d, ins = _trial_insertion(setup.t_on_s, channel, gain, delay_s, pulse_rad_s)
     t_end = setup.t_on_s + setup.window_s
     runs = []
-    for kick in (0.0, float(pulse_radps)):
+    for kick in (0.0, float(pulse_rad_s)):
         x0 = setup.x0.copy()
         x0[10 + loop] += kick
         runs.append(simulate(setup.vehicle, x0=x0, t0=setup.t_on_s,
@@ -875,18 +875,18 @@ def fly_trial(setup: SliceSetup, channel: str, *, gain: float = 1.0, delay_s: fl
                              output_rate_hz=1.0 / TRIAL_OUTPUT_S,
                              frozen_mass_time_s=setup.t_s if freeze_mass else -1.0,
                              insertion=ins))
-    return _trial_from_runs(runs, g, d, setup.t_on_s, setup.window_s, setup.t_s, min_energy, pulse_radps)
+    return _trial_from_runs(runs, g, d, setup.t_on_s, setup.window_s, setup.t_s, min_energy, pulse_rad_s)
 
 
 def _trial_insertion(t_on_s: float, channel: str, gain: Any, delay_s: Any,
-                     pulse_radps: Any) -> tuple[int, float, float, Any]:
+                     pulse_rad_s: Any) -> tuple[int, float, float, Any]:
     """Checked (loop, gain, delay, LoopInsertion) of one trial at one channel."""
     from launchctl.flight.sim import LoopInsertion
 
     loop = _check_channel(channel)
     g, d = _check_gain_delay(gain, delay_s)
-    if not (isinstance(pulse_radps, int | float) and math.isfinite(pulse_radps) and pulse_radps != 0):
-        raise ConfigError(f"pulse_radps must be a finite non-zero body rate in rad/s, got {pulse_radps!r}")
+    if not (isinstance(pulse_rad_s, int | float) and math.isfinite(pulse_rad_s) and pulse_rad_s != 0):
+        raise ConfigError(f"pulse_rad_s must be a finite non-zero body rate in rad/s, got {pulse_rad_s!r}")
     gains = [1.0, 1.0, 1.0]
     gains[loop] = g
     delays = [0.0, 0.0, 0.0]
@@ -995,15 +995,15 @@ class Crossing:
     note: str = ""
 
 
-def _search(setup: SliceSetup, channel: str, kind: str, *, pulse_radps: float, gain_tol_dB: float,
+def _search(setup: SliceSetup, channel: str, kind: str, *, pulse_rad_s: float, gain_tol_dB: float,
             delay_tol_s: float, gain_grid_dB: Sequence[float], delay_grid_s: Sequence[float],
             min_energy: float, freeze_mass: bool = True) -> Crossing:
     """The search of one kind at one channel with truth-feedback trials (:func:`fly_trial`)."""
     def fly(g: float, d: float, pulse: float) -> Trial:
-        return fly_trial(setup, channel, gain=g, delay_s=d, pulse_radps=pulse, min_energy=min_energy,
+        return fly_trial(setup, channel, gain=g, delay_s=d, pulse_rad_s=pulse, min_energy=min_energy,
                          freeze_mass=freeze_mass)
 
-    return _search_trials(fly, kind, pulse_radps=pulse_radps, gain_tol_dB=gain_tol_dB, delay_tol_s=delay_tol_s,
+    return _search_trials(fly, kind, pulse_rad_s=pulse_rad_s, gain_tol_dB=gain_tol_dB, delay_tol_s=delay_tol_s,
                           gain_grid_dB=gain_grid_dB, delay_grid_s=delay_grid_s)
 
 
@@ -1192,10 +1192,10 @@ def default_confirmation_times(path_or_nominal: Any = None, extra_s: Sequence[fl
 # --------------------------------------------------------------------------------------
 # The confirmation
 # --------------------------------------------------------------------------------------
-def _check_search_settings(pulse_radps: Any, gain_tol_dB: Any, delay_tol_s: Any, gain_grid_dB: Sequence[float],
+def _check_search_settings(pulse_rad_s: Any, gain_tol_dB: Any, delay_tol_s: Any, gain_grid_dB: Sequence[float],
                            delay_grid_s: Sequence[float]) -> None:
     """ConfigError for a non-positive pulse or tolerance, or a bad search grid."""
-    for nm, v in (("pulse_radps", pulse_radps), ("gain_tol_dB", gain_tol_dB), ("delay_tol_s", delay_tol_s)):
+    for nm, v in (("pulse_rad_s", pulse_rad_s), ("gain_tol_dB", gain_tol_dB), ("delay_tol_s", delay_tol_s)):
         if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
             raise ConfigError(f"{nm} must be a finite number > 0, got {v!r}")
     for nm, grid in (("gain_grid_dB", gain_grid_dB), ("delay_grid_s", delay_grid_s)):
@@ -1210,7 +1210,7 @@ def confirm_margins(times: Sequence[float] | None = None, *, laws: Sequence[str]
                     channels: Sequence[str] = ("x", "y"), kinds: Sequence[str] = KINDS,
                     vehicle: Vehicle | None = None, program: Any = None,
                     gains: dict[str, Any] | None = None, window_s: float = 12.0,
-                    pulse_radps: float = 1e-3, gain_tol_dB: float = 0.1, delay_tol_s: float = 0.002,
+                    pulse_rad_s: float = 1e-3, gain_tol_dB: float = 0.1, delay_tol_s: float = 0.002,
                     gain_grid_dB: Sequence[float] = GAIN_GRID_DB, delay_grid_s: Sequence[float] = DELAY_GRID_S,
                     min_energy: float = 1e-3, freeze_mass: bool = True, workers: int = 2,
                     path: Any = None, progress: Any = None) -> ConfirmationResult:
@@ -1235,7 +1235,7 @@ def confirm_margins(times: Sequence[float] | None = None, *, laws: Sequence[str]
         Gain schedule per law; default: the shipped schedules.
     window_s : float
         Observation window, s.
-    pulse_radps : float
+    pulse_rad_s : float
         Body-rate pulse, rad/s.
     gain_tol_dB, delay_tol_s : float
         Widths of the final brackets, dB and s.
@@ -1265,7 +1265,7 @@ def confirm_margins(times: Sequence[float] | None = None, *, laws: Sequence[str]
     channels = list(channels)
     kinds = list(kinds)
     _check_confirm_settings(laws, channels, kinds, workers)
-    _check_search_settings(pulse_radps, gain_tol_dB, delay_tol_s, gain_grid_dB, delay_grid_s)
+    _check_search_settings(pulse_rad_s, gain_tol_dB, delay_tol_s, gain_grid_dB, delay_grid_s)
     veh = vehicle if vehicle is not None else load_vehicle()
     prog = program if program is not None else default_program()
     if times is None:
@@ -1275,7 +1275,7 @@ def confirm_margins(times: Sequence[float] | None = None, *, laws: Sequence[str]
     scheds = {lw: gains[lw] if gains is not None and gains.get(lw) is not None else _default_gains(lw)
               for lw in laws}
     ts_list, setups = _slice_setups(times, laws, scheds, veh, prog, window_s)
-    opts = {"pulse_radps": float(pulse_radps), "gain_tol_dB": float(gain_tol_dB), "delay_tol_s": float(delay_tol_s),
+    opts = {"pulse_rad_s": float(pulse_rad_s), "gain_tol_dB": float(gain_tol_dB), "delay_tol_s": float(delay_tol_s),
             "gain_grid_dB": tuple(float(v) for v in gain_grid_dB), "delay_grid_s": tuple(float(v) for v in delay_grid_s),
             "min_energy": float(min_energy), "freeze_mass": bool(freeze_mass)}
     # the longest searches first (k_hi walks the furthest on its grid)
@@ -1301,7 +1301,7 @@ def _confirmation_result(setups: dict[tuple[float, str], SliceSetup], out: dict[
                 rows.append(ConfirmationRow(t, s.t_on_s, s.window_s, lw, c, s.mach, s.dynamic_pressure_Pa,
                                             out.get((t, lw, c, "k_lo")), out.get((t, lw, c, "k_hi")),
                                             out.get((t, lw, c, "delay"))))
-    meta = {"window_s": window_s, "pulse_radps": opts["pulse_radps"], "gain_tol_dB": opts["gain_tol_dB"],
+    meta = {"window_s": window_s, "pulse_rad_s": opts["pulse_rad_s"], "gain_tol_dB": opts["gain_tol_dB"],
             "delay_tol_s": opts["delay_tol_s"], "gain_grid_dB": list(opts["gain_grid_dB"]),
             "delay_grid_s": list(opts["delay_grid_s"]), "min_energy": opts["min_energy"],
             "freeze_mass": opts["freeze_mass"],
@@ -1540,7 +1540,7 @@ def _continue_estimated(setup: EstimatedSliceSetup, x0: np.ndarray, insertion: A
 
 
 def fly_trial_estimated(setup: EstimatedSliceSetup, channel: str, *, gain: float = 1.0, delay_s: float = 0.0,
-                        pulse_radps: float = 1e-3, min_energy: float = 1e-3, freeze_mass: bool = True) -> Trial:
+                        pulse_rad_s: float = 1e-3, min_energy: float = 1e-3, freeze_mass: bool = True) -> Trial:
     """:func:`fly_trial` on the estimating flight computer.
 
     The two continuations (unpulsed and pulsed) each fly a deep copy of
@@ -1550,16 +1550,16 @@ def fly_trial_estimated(setup: EstimatedSliceSetup, channel: str, *, gain: float
     on the hook's commands like on the compiled law's. Parameters as in
     :func:`fly_trial`.
     """
-    loop, g, d, ins = _trial_insertion(setup.t_on_s, channel, gain, delay_s, pulse_radps)
+    loop, g, d, ins = _trial_insertion(setup.t_on_s, channel, gain, delay_s, pulse_rad_s)
     runs = []
-    for kick in (0.0, float(pulse_radps)):
+    for kick in (0.0, float(pulse_rad_s)):
         x0 = setup.x0.copy()
         x0[10 + loop] += kick
         runs.append(_continue_estimated(setup, x0, ins, freeze_mass=freeze_mass))
-    return _trial_from_runs(runs, g, d, setup.t_on_s, setup.window_s, setup.t_s, min_energy, pulse_radps)
+    return _trial_from_runs(runs, g, d, setup.t_on_s, setup.window_s, setup.t_s, min_energy, pulse_rad_s)
 
 
-def _search_trials(fly: Callable[[float, float, float], Trial], kind: str, *, pulse_radps: float,
+def _search_trials(fly: Callable[[float, float, float], Trial], kind: str, *, pulse_rad_s: float,
                    gain_tol_dB: float, delay_tol_s: float, gain_grid_dB: Sequence[float],
                    delay_grid_s: Sequence[float]) -> Crossing:
     """Bracket and refine the critical value of ``kind`` with any trial flyer ``fly(gain, delay_s, pulse)``.
@@ -1583,7 +1583,7 @@ def _search_trials(fly: Callable[[float, float, float], Trial], kind: str, *, pu
     def fn(u: float) -> float:
         g, d = to_gd(u)
         if (g, d) not in flown:
-            flown[(g, d)] = fly(g, d, pulse_radps / max(g, 1.0))
+            flown[(g, d)] = fly(g, d, pulse_rad_s / max(g, 1.0))
         trials[u] = flown[(g, d)]
         return trials[u].search_value
 
@@ -1614,7 +1614,7 @@ def _search_trials(fly: Callable[[float, float, float], Trial], kind: str, *, pu
 
 def critical_gain_estimated(t_s: float, law: str, channel: str, kind: str = "k_lo", *, seed: int = 1,
                             vehicle: Vehicle | None = None, program: Any = None, gains: Any = None,
-                            window_s: float = 12.0, pulse_radps: float = 1e-3, gain_tol_dB: float = 0.1,
+                            window_s: float = 12.0, pulse_rad_s: float = 1e-3, gain_tol_dB: float = 0.1,
                             delay_tol_s: float = 0.002, gain_grid_dB: Sequence[float] = GAIN_GRID_DB,
                             delay_grid_s: Sequence[float] = DELAY_GRID_S, min_energy: float = 1e-3,
                             freeze_mass: bool = True, setup: EstimatedSliceSetup | None = None) -> Crossing:
@@ -1636,7 +1636,7 @@ def critical_gain_estimated(t_s: float, law: str, channel: str, kind: str = "k_l
         ``x``, ``y`` or ``z``.
     kind : str
         ``k_lo`` (default), ``k_hi`` or ``delay``.
-    pulse_radps, gain_tol_dB, delay_tol_s, gain_grid_dB, delay_grid_s, min_energy, freeze_mass
+    pulse_rad_s, gain_tol_dB, delay_tol_s, gain_grid_dB, delay_grid_s, min_energy, freeze_mass
         As in :func:`confirm_margins`.
     setup : EstimatedSliceSetup, optional
         A prefix from :func:`prepare_slice_estimated` to reuse (then ``t_s``, ``law``,
@@ -1653,7 +1653,7 @@ def critical_gain_estimated(t_s: float, law: str, channel: str, kind: str = "k_l
     _check_channel(channel)
     if kind not in KINDS:
         raise ConfigError(f"kind must be one of {', '.join(KINDS)}, got {kind!r}")
-    _check_search_settings(pulse_radps, gain_tol_dB, delay_tol_s, gain_grid_dB, delay_grid_s)
+    _check_search_settings(pulse_rad_s, gain_tol_dB, delay_tol_s, gain_grid_dB, delay_grid_s)
     if setup is None:
         setup = prepare_slice_estimated(t_s, law, seed=seed, vehicle=vehicle, program=program, gains=gains,
                                         window_s=window_s)
@@ -1666,10 +1666,10 @@ def critical_gain_estimated(t_s: float, law: str, channel: str, kind: str = "k_l
     su = setup
 
     def fly(g: float, d: float, pulse: float) -> Trial:
-        return fly_trial_estimated(su, channel, gain=g, delay_s=d, pulse_radps=pulse, min_energy=min_energy,
+        return fly_trial_estimated(su, channel, gain=g, delay_s=d, pulse_rad_s=pulse, min_energy=min_energy,
                                    freeze_mass=freeze_mass)
 
     with _single_thread_blas():
-        return _search_trials(fly, kind, pulse_radps=float(pulse_radps), gain_tol_dB=float(gain_tol_dB),
+        return _search_trials(fly, kind, pulse_rad_s=float(pulse_rad_s), gain_tol_dB=float(gain_tol_dB),
                               delay_tol_s=float(delay_tol_s), gain_grid_dB=[float(v) for v in gain_grid_dB],
                               delay_grid_s=[float(v) for v in delay_grid_s])

@@ -228,8 +228,8 @@ def design_pid(path, req: MarginRequirements | None = None, cfg: LoopConfig | No
 
 
 def uir_gain_bound(sl, loop: str, k0: float, k1: float, kd: float, *, alpha_max_rad: float = math.radians(1.0),
-                   rate_err_max_radps: float = math.radians(0.5), m_alpha_dispersion: float = 0.3,
-                   m_delta_dispersion: float = 0.05, disturbance_accel_radps2: float | None = None) -> float:
+                   rate_err_max_rad_s: float = math.radians(0.5), m_alpha_dispersion: float = 0.3,
+                   m_delta_dispersion: float = 0.05, disturbance_accel_rad_s2: float | None = None) -> float:
     """Smallest UIR gain k whose reaching condition dominates the model mismatch.
 
     Outside the boundary layer ``s ds/dt < 0`` needs
@@ -247,9 +247,9 @@ def uir_gain_bound(sl, loop: str, k0: float, k1: float, kd: float, *, alpha_max_
     servo = ix["dxi" if loop == "x" else "dzeta_L"]  # zeta: each of the two nozzles gives half
     m_delta = abs(float(sl.A[rate, servo])) * (2.0 if loop != "x" else 1.0)
     m_alpha = max(0.0, d["M_alpha_per_s2"]) if loop != "z" else 0.0
-    if disturbance_accel_radps2 is None:
-        disturbance_accel_radps2 = 3.0 * (0.001 * m_delta + 0.005 * d["thrust_N"] * 1.0 / d["J_s_kgm2"])
-    rho = (1 + m_alpha_dispersion) * m_alpha * alpha_max_rad + k1 * rate_err_max_radps + disturbance_accel_radps2
+    if disturbance_accel_rad_s2 is None:
+        disturbance_accel_rad_s2 = 3.0 * (0.001 * m_delta + 0.005 * d["thrust_N"] * 1.0 / d["J_s_kgm2"])
+    rho = (1 + m_alpha_dispersion) * m_alpha * alpha_max_rad + k1 * rate_err_max_rad_s + disturbance_accel_rad_s2
     md = (1 - m_delta_dispersion) * m_delta
     # md k > 1.1 (rho + 2 k0 k / kd)  ->  k (md - 2.2 k0 / kd) > 1.1 rho
     den = md - 2.2 * k0 / kd

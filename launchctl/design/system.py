@@ -908,7 +908,7 @@ def _design_attitude(run: _DesignRun, names: tuple[str, ...], lcfg: LoopConfig, 
     from launchctl.linear.linearize import relinearize_guidance
 
     path, progress, pool = run.path, run.progress, run.pool
-    bw = run.vehicle.nozzle.servo_bandwidth_radps
+    bw = run.vehicle.nozzle.servo_bandwidth_rad_s
     kmax = run.vehicle.nozzle.max_deflection_rad
     n_sl = len(path.slices)
     att_phase = "attitude laws " + "+".join(get_law(n).title or n for n in names)

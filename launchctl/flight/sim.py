@@ -264,7 +264,7 @@ class SimResult:
 
 CMD_NAMES = ("xi_cmd_rad", "zeta_cmd_rad", "zeta_diff_cmd_rad")
 REF_NAMES = ("psi_ref_rad", "theta_ref_rad", "phi_ref_rad",
-             "psi_ref_rate_radps", "theta_ref_rate_radps", "phi_ref_rate_radps")
+             "psi_ref_rate_rad_s", "theta_ref_rate_rad_s", "phi_ref_rate_rad_s")
 
 _UNTIL = {"burnout": itg.UNTIL_BURNOUT, "apogee": itg.UNTIL_APOGEE, "impact": itg.UNTIL_IMPACT}
 
@@ -332,7 +332,7 @@ def _vec3(name: str, v: Sequence[float]) -> np.ndarray:
 
 
 def initial_state(euler0_rad: Sequence[float] = (0.0, 0.0, 0.0),
-                  omega0_B_radps: Sequence[float] = (0.0, 0.0, 0.0),
+                  omega0_B_rad_s: Sequence[float] = (0.0, 0.0, 0.0),
                   r0_E_m: Sequence[float] = (0.0, 0.0, 0.0),
                   v0_E_mps: Sequence[float] = (0.0, 0.0, 0.0),
                   nozzle0_rad: Sequence[float] = (0.0, 0.0, 0.0)) -> np.ndarray:
@@ -344,7 +344,7 @@ def initial_state(euler0_rad: Sequence[float] = (0.0, 0.0, 0.0),
     x[0:3] = _vec3("r0_E_m", r0_E_m)
     x[3:6] = _vec3("v0_E_mps", v0_E_mps)
     x[6:10] = quat_from_euler(e[0], e[1], e[2])
-    x[10:13] = _vec3("omega0_B_radps", omega0_B_radps)
+    x[10:13] = _vec3("omega0_B_rad_s", omega0_B_rad_s)
     x[13:16] = _vec3("nozzle0_rad", nozzle0_rad)
     return x
 
@@ -419,7 +419,7 @@ def _steps(period_s: float, dt: float, name: str) -> int:
 
 
 def simulate(vehicle: Vehicle | None = None, *, euler0_rad: Sequence[float] = (0.0, 0.0, 0.0),
-             omega0_B_radps: Sequence[float] = (0.0, 0.0, 0.0), x0: np.ndarray | None = None,
+             omega0_B_rad_s: Sequence[float] = (0.0, 0.0, 0.0), x0: np.ndarray | None = None,
              t0: float = 0.0, disturbances: str | Disturbances | None = "none", seed: int | None = 0,
              until: str | float = "burnout", controller: Any = None, guidance: Any = None, step_s: float | None = None,
              output_rate_hz: float | None = None, controller_rate_hz: float | None = None,
@@ -479,7 +479,7 @@ def simulate(vehicle: Vehicle | None = None, *, euler0_rad: Sequence[float] = (0
     SimResult
     """
     veh = vehicle if vehicle is not None else load_vehicle()
-    fl = _set_up(veh, euler0_rad=euler0_rad, omega0_B_radps=omega0_B_radps, x0=x0, t0=t0,
+    fl = _set_up(veh, euler0_rad=euler0_rad, omega0_B_rad_s=omega0_B_rad_s, x0=x0, t0=t0,
                  disturbances=disturbances, seed=seed, until=until, step_s=step_s,
                  output_rate_hz=output_rate_hz, controller_rate_hz=controller_rate_hz,
                  wind_E_mps=wind_E_mps, wind_rate_hz=wind_rate_hz, torque_B_Nm=torque_B_Nm,
@@ -490,7 +490,7 @@ def simulate(vehicle: Vehicle | None = None, *, euler0_rad: Sequence[float] = (0
     return _result(fl, n_out, status, t_end, controller=controller, guidance=guidance, cstate=cstate)
 
 
-def _set_up(veh: Vehicle, *, euler0_rad: Sequence[float], omega0_B_radps: Sequence[float],
+def _set_up(veh: Vehicle, *, euler0_rad: Sequence[float], omega0_B_rad_s: Sequence[float],
             x0: np.ndarray | None, t0: float, disturbances: str | Disturbances | None, seed: int | None,
             until: str | float, step_s: float | None, output_rate_hz: float | None,
             controller_rate_hz: float | None, wind_E_mps: np.ndarray | None, wind_rate_hz: float | None,
@@ -524,7 +524,7 @@ def _set_up(veh: Vehicle, *, euler0_rad: Sequence[float], omega0_B_radps: Sequen
     turb[0] = -1.0  # no noise row filtered yet
     wind, wind_every = _wind_samples(wind_E_mps, wind_rate_hz, dt)
     torque = _vec3("torque_B_Nm", torque_B_Nm)
-    xs = _start_state(x0, euler0_rad, omega0_B_radps, n_state)
+    xs = _start_state(x0, euler0_rad, omega0_B_rad_s, n_state)
 
     # the recorded histories grow by chunks (issue 18): sized for the first chunk (the whole
     # burn and two minutes after it, or the horizon if shorter), never for t_max up front
@@ -537,7 +537,7 @@ def _set_up(veh: Vehicle, *, euler0_rad: Sequence[float], omega0_B_radps: Sequen
                    step0=step0, n_steps=n_steps, dt=dt, p=p, breaks=breaks, coefs=coefs, nz=nz, noise_to=noise_to,
                    noise_every=noise_every, wind=wind, wind_every=wind_every, torque=torque, ctrl_every=ctrl_every,
                    out_every=out_every, rec=_Records(first // out_every + 2, n_state), code=code, t_until=t_until,
-                   t_max=sim.t_max_s, max_rate=sim.max_body_rate_radps, events=events, x_end=np.empty(n_state),
+                   t_max=sim.t_max_s, max_rate=sim.max_body_rate_rad_s, events=events, x_end=np.empty(n_state),
                    turb=turb, first=first)
 
 
@@ -652,11 +652,11 @@ def _wind_samples(wind_E_mps: np.ndarray | None, wind_rate_hz: float | None, dt:
     return wind, _steps(1.0 / (wind_rate_hz if wind_rate_hz is not None else 1.0 / dt), dt, "wind_rate_hz")
 
 
-def _start_state(x0: np.ndarray | None, euler0_rad: Sequence[float], omega0_B_radps: Sequence[float],
+def _start_state(x0: np.ndarray | None, euler0_rad: Sequence[float], omega0_B_rad_s: Sequence[float],
                  n_state: int) -> np.ndarray:
     """The initial state of :func:`simulate` (from ``x0`` or the attitude and rates),
     checked, a rigid ``x0`` padded with zero structural states."""
-    xs = initial_state(euler0_rad, omega0_B_radps) if x0 is None else np.array(x0, dtype=float)
+    xs = initial_state(euler0_rad, omega0_B_rad_s) if x0 is None else np.array(x0, dtype=float)
     if xs.shape not in ((M.N_STATE,), (n_state,)) or not np.all(np.isfinite(xs)):
         raise ConfigError(f"x0 must be a finite state vector of {n_state} values"
                           + (f" (or the rigid {M.N_STATE})" if n_state != M.N_STATE else ""))

@@ -925,7 +925,7 @@ def linearize_path(vehicle: Vehicle | None = None, times: Sequence[float] | None
             progress(len(slices), len(idx))
     return LinearPath(slices, meta={**veh.hashes(), "program": prog.to_dict(),
                                     "controller": controller, "vehicle": veh.name,
-                                    "nozzle": {"servo_bandwidth_rad_s": veh.nozzle.servo_bandwidth_radps,
+                                    "nozzle": {"servo_bandwidth_rad_s": veh.nozzle.servo_bandwidth_rad_s,
                                                "max_deflection_rad": veh.nozzle.max_deflection_rad}})
 
 

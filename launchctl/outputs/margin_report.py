@@ -459,7 +459,7 @@ def _loop_text(results: Mapping[str, DesignResult], vehicle: Any) -> list[tuple[
     cfgs = {(r.loop_config.delay_s, r.loop_config.pade_order) for r in results.values()}
     delay = "; ".join(f"{d * 1e3:g} ms (Pade order {o})" for d, o in sorted(cfgs))
     try:
-        w_a = f"{float(vehicle.nozzle.servo_bandwidth_radps):g} rad/s"
+        w_a = f"{float(vehicle.nozzle.servo_bandwidth_rad_s):g} rad/s"
     except AttributeError:
         w_a = "w_a"
     first = next(iter(results.values())).requirements

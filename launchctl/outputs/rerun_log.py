@@ -76,14 +76,14 @@ entity                                        unit    series / content
 ``estimate/attitude_error/error_B_rad``       rad     [x, y, z] body axes: true minus estimated (1)
 ``estimate/attitude_error/bounds_3sigma_B_rad``  rad  [x_plus, x_minus, y_plus, y_minus, z_plus, z_minus]:
                                                       the filter's +-3 sigma (1), slow
-``estimate/gyro_bias/error_B_radps``          rad/s   [x, y, z] true minus estimated gyro bias (1)
-``estimate/gyro_bias/bounds_3sigma_B_radps``  rad/s   [x_plus, x_minus, ...] +-3 sigma (1), slow
-``estimate/gyro_bias/true_B_radps``           rad/s   [x, y, z] the true bias (estimate + error) (1), slow
+``estimate/gyro_bias/error_B_rad_s``          rad/s   [x, y, z] true minus estimated gyro bias (1)
+``estimate/gyro_bias/bounds_3sigma_B_rad_s``  rad/s   [x_plus, x_minus, ...] +-3 sigma (1), slow
+``estimate/gyro_bias/true_B_rad_s``           rad/s   [x, y, z] the true bias (estimate + error) (1), slow
 ``estimate/misalignment_error/error_B_rad``   rad     [x, y, z] the attitude sensor's misalignment error (1)
 ``estimate/misalignment_error/bounds_3sigma_B_rad``  rad  [x_plus, x_minus, ...] +-3 sigma (1), slow
 ``estimate/nees``                             --      [nees] (1)
 ``estimate/<key>``                            as given  any other estimate key (if given); f32
-``sensors/gyro/omega_B_radps``                rad/s   [x, y, z] the raw gyro samples, every tick (1)
+``sensors/gyro/omega_B_rad_s``                rad/s   [x, y, z] the raw gyro samples, every tick (1)
 ``sensors/attitude/q_EB``                     --      [q0, q1, q2, q3] the raw attitude measurements (1)
 ``sensors/attitude/euler_rad``                rad     [psi, theta, phi] their Euler angles (1)
 ``sensors/<key>``                             as given  one entity per sensor key (if given); f32
@@ -173,7 +173,7 @@ _COMMANDS = ("xi_cmd", "zeta_cmd", "zeta_diff_cmd")
 #: the series of ``nozzles/deflection_deg``: the held commands, then per nozzle demand, servo, actual
 NOZZLE_SERIES = _COMMANDS + tuple(f"{nz}_{k}" for nz in NOZZLES for k in _NOZZLE_SERIES)
 #: the filter's error-state groups: (entity name, unit suffix, first column in errors/sigmas)
-_FILTER_GROUPS = (("attitude_error", "rad", 0), ("gyro_bias", "radps", 3), ("misalignment_error", "rad", 6))
+_FILTER_GROUPS = (("attitude_error", "rad", 0), ("gyro_bias", "rad_s", 3), ("misalignment_error", "rad", 6))
 
 # series colours (RGB): true, reference, estimate; and a palette for other series
 _C_TRUE, _C_REF, _C_EST = (31, 119, 180), (150, 150, 150), (255, 127, 14)
@@ -492,10 +492,10 @@ def _fc_series(est: dict[str, np.ndarray] | None) -> list[_Series]:
     ``estimate/<group>/error_B_<unit>``: [x, y, z], the true error (true minus estimated)
     at every tick; ``estimate/<group>/bounds_3sigma_B_<unit>``: [x_plus, x_minus, y_plus,
     y_minus, z_plus, z_minus] = +-3 sigma, at the ticks of :func:`slow_indices` (to
-    ``SLOW_SIGMA_TOL`` of the bound). Also ``estimate/gyro_bias/true_B_radps``: [x, y, z]
+    ``SLOW_SIGMA_TOL`` of the bound). Also ``estimate/gyro_bias/true_B_rad_s``: [x, y, z]
     the true bias (the estimate plus the error; slow, to ``SLOW_SIGMA_TOL`` of its 3-sigma
     bound), ``estimate/nees``: [nees]. The raw sensor samples:
-    ``sensors/gyro/omega_B_radps``: [x, y, z] at every tick; ``sensors/attitude/q_EB``:
+    ``sensors/gyro/omega_B_rad_s``: [x, y, z] at every tick; ``sensors/attitude/q_EB``:
     [q0, q1, q2, q3] and ``sensors/attitude/euler_rad``: [psi, theta, phi] (its Euler
     angles) at the measurement ticks. Series missing from ``est`` are left out.
     """
@@ -519,11 +519,11 @@ def _fc_series(est: dict[str, np.ndarray] | None) -> list[_Series]:
             true = bias + err[:, cols]
             idx = (slow_indices(t, true, SLOW_SIGMA_TOL * 3.0 * sig[:, cols]) if sig is not None
                    else np.arange(t.size))
-            out.append(_Series("estimate/gyro_bias/true_B_radps", t[idx], true[idx], list(AXES), _axis_colors(1)))
+            out.append(_Series("estimate/gyro_bias/true_B_rad_s", t[idx], true[idx], list(AXES), _axis_colors(1)))
     if "nees" in est:
         out.append(_Series("estimate/nees", t, est["nees"], ["nees"], [_PALETTE[0]]))
     if "gyro" in est:
-        out.append(_Series("sensors/gyro/omega_B_radps", t, est["gyro"], list(AXES), _axis_colors(1)))
+        out.append(_Series("sensors/gyro/omega_B_rad_s", t, est["gyro"], list(AXES), _axis_colors(1)))
     if "att_meas" in est:
         q = est["att_meas"]
         ok = np.all(np.isfinite(q), axis=1)
@@ -712,7 +712,7 @@ def _blueprint(rr: Any, rrb: Any, est: bool, sensors: list[str], fc: list[_Serie
                          for e in (e_err, e_b) if e in names}
                 if shown:
                     views.append(only(f"{group} {ax}_B_{unit}", shown, names))
-        views += [ts(e) for e in fc_est if e.endswith(("/true_B_radps", "/nees"))]
+        views += [ts(e) for e in fc_est if e.endswith(("/true_B_rad_s", "/nees"))]
         tabs.append(rrb.Grid(*views, name="Filter 3-sigma"))
     if sensors or fc_sens:
         tabs.append(rrb.Grid(*[ts(e) for e in fc_sens], *[ts(f"sensors/{k}") for k in sensors],
@@ -773,7 +773,7 @@ def write_rrd(path: str | os.PathLike[str], result: SimResult, *,
     sensors : dict, optional
         Sensor samples: ``t`` (m,) s and arrays (m,) or (m, k) per key, logged as given
         (float32 precision) at ``sensors/<key>`` (name keys with their units, e.g.
-        ``gyro_radps``); or per
+        ``gyro_rad_s``); or per
         key a dict ``{"t": (m,), "values": (m, k), "names": [...]}`` with its own times.
     app_id : str
         Rerun application id.

@@ -44,6 +44,7 @@ import math
 import os
 import re
 import tomllib
+import warnings
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, fields
 from pathlib import Path
@@ -100,8 +101,8 @@ class NozzleConfig:
     """Nozzle servos (paper Eqs. 30-32, model-notes rate-limited servo)."""
 
     max_deflection_rad: float = _f("rad", "pos", "deflection limit of each nozzle angle")
-    max_rate_radps: float = _f("rad/s", "pos", "rate limit lambda")
-    servo_bandwidth_radps: float = _f("rad/s", "pos", "servo bandwidth w_a")
+    max_rate_rad_s: float = _f("rad/s", "pos", "rate limit lambda")
+    servo_bandwidth_rad_s: float = _f("rad/s", "pos", "servo bandwidth w_a")
 
 
 @dataclass(frozen=True, eq=False)
@@ -221,7 +222,7 @@ class SimulationConfig:
     output_rate_hz: float = _f("Hz", "pos", "rate of the recorded time histories")
     controller_rate_hz: float = _f("Hz", "pos", "flight-computer rate")
     t_max_s: float = _f("s", "pos", "hard stop of any run")
-    max_body_rate_radps: float = _f("rad/s", "pos", "body-rate magnitude above which the run stops as tumbling")
+    max_body_rate_rad_s: float = _f("rad/s", "pos", "body-rate magnitude above which the run stops as tumbling")
 
 
 @dataclass(frozen=True)
@@ -312,8 +313,10 @@ class Vehicle:
         return out
 
     def config_hash(self) -> str:
-        """SHA-256 of the canonical JSON of :meth:`to_dict` (first 16 hex digits)."""
-        blob = json.dumps(self.to_dict(), sort_keys=True, separators=(",", ":")).encode()
+        """SHA-256 of the canonical JSON of :meth:`to_dict` (first 16 hex digits), taken under
+        the key names of the first file format (:func:`_hash_form`): renaming a key does not
+        orphan the designs, paths and stores made before it."""
+        blob = json.dumps(_hash_form(self.to_dict()), sort_keys=True, separators=(",", ":")).encode()
         return hashlib.sha256(blob).hexdigest()[:16]
 
     def design_hash(self) -> str:
@@ -325,6 +328,7 @@ class Vehicle:
         d = {k: v for k, v in self.to_dict().items() if k not in OFF_DESIGN_SECTIONS}
         for sec, keys in OFF_DESIGN_KEYS.items():
             d[sec] = {k: v for k, v in d[sec].items() if k not in keys}
+        d = _hash_form(d)
         blob = json.dumps(d, sort_keys=True, separators=(",", ":")).encode()
         return hashlib.sha256(blob).hexdigest()[:16]
 
@@ -332,6 +336,63 @@ class Vehicle:
         """``{"config_hash": ..., "design_hash": ...}``: what every output file records of the
         vehicle it was made for."""
         return {"config_hash": self.config_hash(), "design_hash": self.design_hash()}
+
+
+#: Keys renamed since the first file format, ``(section, old): new`` (the one rad/s spelling,
+#: ``_rad_s``). A file, a ``--set`` item or an embedded vehicle may still use the old name:
+#: it is read as the new one (files and ``--set`` with a ``FutureWarning`` naming both), and
+#: the hashes are taken under the old names, so every file made before the rename keeps its
+#: configuration and design hash.
+RENAMED_KEYS: dict[tuple[str, str], str] = {
+    ("nozzle", "max_rate_radps"): "max_rate_rad_s",
+    ("nozzle", "servo_bandwidth_radps"): "servo_bandwidth_rad_s",
+    ("simulation", "max_body_rate_radps"): "max_body_rate_rad_s",
+}
+
+
+def _hash_form(d: dict[str, Any]) -> dict[str, Any]:
+    """``d`` (a :meth:`Vehicle.to_dict` or part of it) with the renamed keys under their old
+    names (:data:`RENAMED_KEYS`), the form the hashes are taken of."""
+    out = dict(d)
+    for (sec, old), new in RENAMED_KEYS.items():
+        if isinstance(out.get(sec), dict) and new in out[sec]:
+            out[sec] = {(old if k == new else k): v for k, v in out[sec].items()}
+    return out
+
+
+def migrate_keys(raw: dict[str, Any], where: str | None) -> dict[str, Any]:
+    """Rename the old keys of :data:`RENAMED_KEYS` in parsed vehicle data, in place.
+
+    Parameters
+    ----------
+    raw : dict
+        Parsed TOML of one vehicle file (or an embedded vehicle).
+    where : str or None
+        The file, named in the ``FutureWarning`` each old key gets; None renames silently
+        (a vehicle embedded by launchctl itself, e.g. in an older campaign store).
+
+    Returns
+    -------
+    dict
+        ``raw``, with each old key under its new name.
+
+    Raises
+    ------
+    ConfigError
+        When a section holds a key under both its old and its new name.
+    """
+    for (sec, old), new in RENAMED_KEYS.items():
+        table = raw.get(sec)
+        if not isinstance(table, dict) or old not in table:
+            continue
+        if new in table:
+            raise ConfigError(f"{sec}.{old} and {sec}.{new} are both given{'' if where is None else f' in {where}'}: "
+                              f"{old} is the old name of {new}; keep {new} only")
+        table[new] = table.pop(old)
+        if where is not None:
+            warnings.warn(f"{where}: {sec}.{old} is now called {sec}.{new}; it was read as {new} "
+                          f"(rename it in the file)", FutureWarning, stacklevel=2)
+    return raw
 
 
 #: Vehicle sections a nominal design does not depend on: the name, the winds and the
@@ -391,8 +452,8 @@ RANGES: dict[str, tuple[float | None, float | None, str]] = {
     "geometry.diameter_m": (None, 30.0, "the largest launchers are about 10 m wide"),
     "engine.thrust_sl_N": (None, 1e9, "1 GN, ten times the largest stage flown"),
     "engine.thrust_vac_N": (None, 1e9, "1 GN, ten times the largest stage flown"),
-    "nozzle.max_rate_radps": (None, 10.0, "about 570 deg/s; servos slew at 0.3 to 1 rad/s"),
-    "nozzle.servo_bandwidth_radps": (None, 1000.0, "servos have 10 to 100 rad/s"),
+    "nozzle.max_rate_rad_s": (None, 10.0, "about 570 deg/s; servos slew at 0.3 to 1 rad/s"),
+    "nozzle.servo_bandwidth_rad_s": (None, 1000.0, "servos have 10 to 100 rad/s"),
     "aero.drag_alpha_k1": (None, 100.0, "C_D = C_D0 + k1 alpha^k2 with C_D of order 1"),
     "aero.drag_alpha_k2": (None, 10.0, "an exponent of the drag polar, 1 to 3"),
     "disturbances.mach_spread": (None, 10.0, "the width of the transonic peak, in Mach"),
@@ -426,7 +487,7 @@ RANGES: dict[str, tuple[float | None, float | None, str]] = {
     "adjust.nozzle_misalignment_zeta_R_rad": (-0.05, 0.05, "about 3 deg: a misalignment is a fraction of a degree"),
     "environment.g_sl_mps2": (None, 100.0, "Jupiter has 25 m/s^2"),
     "environment.earth_radius_m": (1e5, 1e8, "from a small moon to beyond Jupiter"),
-    "simulation.max_body_rate_radps": (None, 1000.0, "a tumbling limit; the vehicle cannot spin faster"),
+    "simulation.max_body_rate_rad_s": (None, 1000.0, "a tumbling limit; the vehicle cannot spin faster"),
     "slosh.damping_ratio": (None, 1.0, "a slosh mode with baffles is damped by a few percent"),
     "flex.n_modes": (1, 3, "the plant carries up to three bending modes per plane"),
     "flex.damping_ratio": (None, 1.0, "structural damping is a fraction of a percent to a few percent"),
@@ -668,7 +729,9 @@ MAX_NAME_CHARS = 200
 
 
 def vehicle_from_dict(raw: dict[str, Any], base_dir: Path, source: str = "<dict>") -> Vehicle:
-    """Build and validate a :class:`Vehicle` from parsed TOML data."""
+    """Build and validate a :class:`Vehicle` from parsed TOML data (old key names of
+    :data:`RENAMED_KEYS` read as the new ones)."""
+    raw = migrate_keys({k: (dict(v) if isinstance(v, dict) else v) for k, v in raw.items()}, None)
     allowed = {"vehicle", "dispersions", *_SECTIONS}
     for k in raw:
         if k not in allowed:
@@ -992,7 +1055,7 @@ def _merged_file(p: Path) -> dict[str, Any]:
     seen: set[str] = set()
     q, what = p, "vehicle file"
     while True:
-        raw = _read_toml(q, what)
+        raw = migrate_keys(_read_toml(q, what), f"vehicle file {str(q)!r}")
         _check_inside(raw, q)
         try:
             real = os.path.realpath(q)
@@ -1054,6 +1117,12 @@ def parse_set(item: str) -> tuple[tuple[str, ...], Any]:
         raise ConfigError(f"--set {shown!r} must be SECTION.KEY=VALUE with a dotted key of letters, digits, _ and - "
                           f"(e.g. engine.thrust_sl_N=2.0e6)")
     sec = parts[0]
+    if len(parts) == 2 and (sec, parts[1]) in RENAMED_KEYS:
+        new = RENAMED_KEYS[(sec, parts[1])]
+        warnings.warn(f"--set {key}: {sec}.{parts[1]} is now called {sec}.{new}; it was read as {new}",
+                      FutureWarning, stacklevel=2)
+        parts = (sec, new)
+        key = ".".join(parts)
     allowed = ("vehicle", *_SECTIONS, "dispersions")
     if sec not in allowed:
         raise ConfigError(f"--set {key}: [{sec}] is not a known section (known: {', '.join(allowed)})")

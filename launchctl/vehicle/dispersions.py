@@ -27,8 +27,8 @@ PARAMETERS: dict[str, tuple[str, str, int]] = {
     "cl_alpha": ("fraction", "adjust.cl_alpha_scale x (1 + d)", 1),
     "cop_station": ("m", "adjust.cop_shift_m + d (toward the nose)", 1),
     "nozzle_misalignment": ("rad", "adjust.nozzle_misalignment_{xi,zeta_L,zeta_R}_rad + d (3 draws)", 3),
-    "servo_bandwidth": ("fraction", "nozzle.servo_bandwidth_radps x (1 + d)", 1),
-    "servo_rate_limit": ("fraction", "nozzle.max_rate_radps x (1 + d)", 1),
+    "servo_bandwidth": ("fraction", "nozzle.servo_bandwidth_rad_s x (1 + d)", 1),
+    "servo_rate_limit": ("fraction", "nozzle.max_rate_rad_s x (1 + d)", 1),
     "sensor_noise": ("fraction", "sensors.gyro_arw and attitude_noise x (1 + d), floor 0.1", 1),
     "sensor_bias": ("fraction", "sensors.gyro_bias, bias random walk and misalignment x (1 + d), floor 0.1", 1),
     "initial_attitude": ("rad", "initial (psi, theta, phi) + d (3 draws)", 3),
@@ -172,8 +172,8 @@ def apply(vehicle: Any, d: dict[str, np.ndarray]) -> tuple[Any, dict[str, Any]]:
                                   nozzle_misalignment_zeta_L_rad=a.nozzle_misalignment_zeta_L_rad + g("nozzle_misalignment", 1),
                                   nozzle_misalignment_zeta_R_rad=a.nozzle_misalignment_zeta_R_rad + g("nozzle_misalignment", 2)))
     n = v.nozzle
-    v = replace(v, nozzle=replace(n, servo_bandwidth_radps=n.servo_bandwidth_radps * max(0.2, 1 + g("servo_bandwidth")),
-                                  max_rate_radps=n.max_rate_radps * max(0.2, 1 + g("servo_rate_limit"))))
+    v = replace(v, nozzle=replace(n, servo_bandwidth_rad_s=n.servo_bandwidth_rad_s * max(0.2, 1 + g("servo_bandwidth")),
+                                  max_rate_rad_s=n.max_rate_rad_s * max(0.2, 1 + g("servo_rate_limit"))))
     s = v.sensors
     kn = max(0.1, 1 + g("sensor_noise"))
     kb = max(0.1, 1 + g("sensor_bias"))
@@ -199,7 +199,7 @@ def apply(vehicle: Any, d: dict[str, np.ndarray]) -> tuple[Any, dict[str, Any]]:
         sl = v.slosh
         v = replace(v, slosh=replace(sl, damping_ratio=sl.damping_ratio * max(0.1, 1 + g("slosh_damping"))))
     init = {"euler0_rad": tuple(g("initial_attitude", k) for k in range(3)),
-            "omega0_B_radps": tuple(g("initial_rate", k) for k in range(3))}
+            "omega0_B_rad_s": tuple(g("initial_rate", k) for k in range(3))}
     return v, init
 
 

@@ -245,7 +245,7 @@ def _apply_checked(veh: Vehicle, d: Mapping[str, np.ndarray]) -> tuple[Vehicle, 
     from launchctl.flight.sim import initial_state
 
     vd, init = apply(veh, dict(d))
-    initial_state(init["euler0_rad"], init["omega0_B_radps"])  # e.g. |theta| < 90 deg
+    initial_state(init["euler0_rad"], init["omega0_B_rad_s"])  # e.g. |theta| < 90 deg
     return vd, init
 
 
@@ -296,7 +296,7 @@ def dispersed_flight(config: Mapping[str, Any], seed_seq: np.random.SeedSequence
         raise
     run = verify_run(config["law"], vehicle=vd, schedule=inp.schedule, program=inp.program, seed=seed,
                      requirements=inp.requirements, diagnostics=diagnostics, euler0_rad=init["euler0_rad"],
-                     omega0_B_radps=init["omega0_B_radps"], bending_filter=inp.bending_filter)
+                     omega0_B_rad_s=init["omega0_B_rad_s"], bending_filter=inp.bending_filter)
     return run, d, seed
 
 
