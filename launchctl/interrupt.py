@@ -28,7 +28,13 @@ _requested = threading.Event()
 
 
 def requested() -> bool:
-    """True when Ctrl-C was pressed under :func:`watching` (even if its exception was lost)."""
+    """True when Ctrl-C was pressed under :func:`watching` (even if its exception was lost).
+
+    Returns
+    -------
+    bool
+        Whether SIGINT was recorded inside the current :func:`watching` block.
+    """
     return _requested.is_set()
 
 
@@ -51,7 +57,13 @@ def watching() -> Iterator[threading.Event]:
     handler (a program that set its own keeps it); the previous handler is restored on exit.
     The record ends with the block (read it inside). The KeyboardInterrupt a ctypes callback
     drops is not printed (it is recorded instead); any other exception such a callback drops
-    is printed as before."""
+    is printed as before.
+
+    Yields
+    ------
+    threading.Event
+        The record of the request: set when SIGINT arrives inside the block, cleared on exit.
+    """
     _requested.clear()
     if threading.current_thread() is not threading.main_thread() \
             or signal.getsignal(signal.SIGINT) is not signal.default_int_handler:

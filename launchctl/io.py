@@ -25,6 +25,23 @@ def json_walk(obj: Any, leaf: Callable[[Any], Any], *, mappings: type | tuple[ty
     Instances of ``mappings`` become dicts with string keys, lists and tuples become lists,
     numpy arrays become lists (with ``arrays``; without, an array is a leaf) and numpy
     scalars are unwrapped (``.item()``) before they are walked on.
+
+    Parameters
+    ----------
+    obj : object
+        The value to rebuild (nested mappings, sequences, arrays and scalars).
+    leaf : callable
+        Applied to every value that is not a container (nor, with ``arrays``, an array);
+        its result takes the value's place.
+    mappings : type or tuple of type, default dict
+        The types walked as mappings.
+    arrays : bool, default True
+        Walk numpy arrays as lists; False: an array is passed to ``leaf`` whole.
+
+    Returns
+    -------
+    object
+        The rebuilt value: dicts, lists and whatever ``leaf`` returns.
     """
     import numpy as np
 
@@ -50,7 +67,18 @@ def _finite_or_none(v: Any) -> Any:
 
 
 def inf_as_text(v: Any) -> Any:
-    """NaN as None, +-inf as the strings "inf" / "-inf", any other value unchanged."""
+    """NaN as None, +-inf as the strings "inf" / "-inf", any other value unchanged.
+
+    Parameters
+    ----------
+    v : object
+        One leaf value (a :func:`json_walk` ``leaf``).
+
+    Returns
+    -------
+    object
+        None, ``"inf"``, ``"-inf"`` or ``v`` itself.
+    """
     if isinstance(v, float):
         if math.isnan(v):
             return None
@@ -60,12 +88,38 @@ def inf_as_text(v: Any) -> Any:
 
 
 def json_safe(obj: Any) -> Any:
-    """Plain JSON data: numpy arrays to lists, numpy scalars unwrapped, non-finite floats to None."""
+    """Plain JSON data: numpy arrays to lists, numpy scalars unwrapped, non-finite floats to None.
+
+    Parameters
+    ----------
+    obj : object
+        Nested dicts, lists, tuples, numpy arrays and scalars.
+
+    Returns
+    -------
+    object
+        The same data made of dicts (string keys), lists and plain scalars.
+    """
     return json_walk(obj, _finite_or_none)
 
 
 def atomic_write_bytes(path: str | Path, data: bytes) -> None:
-    """Write ``data`` to ``path`` atomically (temp file + fsync + rename)."""
+    """Write ``data`` to ``path`` atomically (temp file + fsync + rename).
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        The file to write (replaced if it exists); its folder must exist.
+    data : bytes
+        The whole content of the file.
+
+    Raises
+    ------
+    ConfigError
+        The folder is missing (or not a folder) or no temporary file can be made in it.
+    OSError
+        The write or the rename failed (named after ``path``).
+    """
     p = Path(path)
     d = p.parent if str(p.parent) else Path(".")
     if not d.is_dir():
@@ -95,7 +149,15 @@ def atomic_write_bytes(path: str | Path, data: bytes) -> None:
 
 
 def atomic_write_text(path: str | Path, text: str) -> None:
-    """UTF-8 text version of :func:`atomic_write_bytes`."""
+    """UTF-8 text version of :func:`atomic_write_bytes`.
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        The file to write (replaced if it exists).
+    text : str
+        The whole content, written as UTF-8.
+    """
     atomic_write_bytes(path, text.encode("utf-8"))
 
 
@@ -117,6 +179,25 @@ def read_input_bytes(path: str | Path, what: str = "file", max_bytes: int = MAX_
     exhaust the memory either. The file is opened without blocking and checked again on
     the open descriptor, so one swapped for a FIFO or a device between the check and the
     read is refused too (never a hang).
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        The file to read.
+    what : str, default "file"
+        What the file is, to name it in an error (``"vehicle file"``).
+    max_bytes : int, default MAX_INPUT_BYTES
+        Size limit of the file, bytes.
+
+    Returns
+    -------
+    bytes
+        The whole content of the file.
+
+    Raises
+    ------
+    ConfigError
+        The file is missing, not a regular file, larger than ``max_bytes`` or unreadable.
     """
     import stat as _stat
 
@@ -161,13 +242,46 @@ def read_input_bytes(path: str | Path, what: str = "file", max_bytes: int = MAX_
 
 
 def read_json(path: str | Path, what: str = "file", max_bytes: int = MAX_INPUT_BYTES) -> dict[str, Any]:
-    """Read a JSON object (at most ``max_bytes``); any problem is a :class:`ConfigError` naming the file."""
+    """Read a JSON object (at most ``max_bytes``); any problem is a :class:`ConfigError` naming the file.
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        The JSON file.
+    what : str, default "file"
+        What the file is, to name it in an error.
+    max_bytes : int, default MAX_INPUT_BYTES
+        Size limit of the file, bytes.
+
+    Returns
+    -------
+    dict of str to object
+        The parsed top-level object.
+    """
     p = Path(path)
     return json_object(read_input_bytes(p, what, max_bytes), f"{what} {str(p)!r}")
 
 
 def json_object(raw: bytes, where: str) -> dict[str, Any]:
-    """The JSON object in ``raw`` (UTF-8); anything else is a :class:`ConfigError` naming ``where``."""
+    """The JSON object in ``raw`` (UTF-8); anything else is a :class:`ConfigError` naming ``where``.
+
+    Parameters
+    ----------
+    raw : bytes
+        UTF-8 encoded JSON text.
+    where : str
+        Name of the source in an error message (``"gains file 'g.json'"``).
+
+    Returns
+    -------
+    dict of str to object
+        The parsed top-level object.
+
+    Raises
+    ------
+    ConfigError
+        ``raw`` is not valid UTF-8 JSON, or its top level is not an object.
+    """
     try:
         doc = json.loads(raw.decode("utf-8"))
     except (UnicodeDecodeError, ValueError, RecursionError) as exc:
@@ -188,11 +302,25 @@ def publish_folder(build: Any, final: str | Path, *, owned: Collection[str] | No
     one, never a mix of their files; the old one is removed after the swap, and a leftover
     ``.name.*.tmp`` or ``.old`` sibling is harmless.
 
-    ``owned``: the names of the entries this output writes (a report's files). Every other
-    entry of the old folder (a user's notes, another tool's output) is carried into the
-    new one first (hard-linked where possible, else copied), so nothing the user keeps
-    there is lost. Without it the folder is the output's alone and is replaced whole.
-    ``parents``: create missing parent folders (else a missing parent is a ConfigError).
+    Parameters
+    ----------
+    build : callable
+        ``build(tmp)`` writes the outputs into the temporary folder ``tmp``
+        (a :class:`pathlib.Path`).
+    final : str or pathlib.Path
+        The folder the outputs are published as.
+    owned : collection of str or None
+        The names of the entries this output writes (a report's files). Every other
+        entry of the old folder (a user's notes, another tool's output) is carried into the
+        new one first (hard-linked where possible, else copied), so nothing the user keeps
+        there is lost. None: the folder is the output's alone and is replaced whole.
+    parents : bool, default False
+        Create missing parent folders (else a missing parent is a ConfigError).
+
+    Raises
+    ------
+    ConfigError
+        The parent folder is missing (or cannot be created), or a write or rename failed.
     """
     import shutil
 

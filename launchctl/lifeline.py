@@ -51,9 +51,19 @@ _armed = False
 def arm_parent_death_signal(sig: int = signal.SIGTERM) -> bool:
     """Linux: have the kernel send ``sig`` to this process when its parent exits.
 
-    Returns False (nothing armed) where ``prctl`` is not available. The parent is the
-    thread that created this process: every launchctl pool is created and used by one
-    thread for its whole life.
+    The parent is the thread that created this process: every launchctl pool is created
+    and used by one thread for its whole life.
+
+    Parameters
+    ----------
+    sig : int, default signal.SIGTERM
+        Signal number the kernel sends when the parent exits.
+
+    Returns
+    -------
+    bool
+        True when ``prctl(PR_SET_PDEATHSIG)`` succeeded; False (nothing armed) where
+        ``prctl`` is not available (not Linux, no libc) or the call failed.
     """
     if not sys.platform.startswith("linux"):
         return False
@@ -71,6 +81,11 @@ def die_with_parent(poll_s: float = POLL_S) -> None:
 
     Call it first in a pool initializer; a second call does nothing. See the module
     docstring for the two mechanisms.
+
+    Parameters
+    ----------
+    poll_s : float, default POLL_S
+        Period of the watchdog thread's checks of the owner and of the parent, s.
     """
     global _armed
     if _armed:
@@ -103,6 +118,17 @@ def pool_context(method: str) -> Any:
     The fork server is shared by every pool of the process and started by the first one
     that needs it: its parent-death signal is armed only when that happens in the main
     thread (a signal tied to another thread would fire when that thread ends).
+
+    Parameters
+    ----------
+    method : str
+        Start method: ``"fork"``, ``"spawn"`` or ``"forkserver"``.
+
+    Returns
+    -------
+    multiprocessing.context.BaseContext
+        The context of that start method (for ``forkserver`` with
+        :mod:`launchctl._forkserver_lifeline` added to the fork server's preload list).
     """
     ctx = multiprocessing.get_context(method)
     if method == "forkserver" and threading.current_thread() is threading.main_thread():

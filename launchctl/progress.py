@@ -70,20 +70,27 @@ def progress_bar(total: int | None, desc: str, unit: str, *, initial: int = 0, e
 
     Parameters
     ----------
-    total, initial
+    total, initial : int or None, int
         Items in all, and already done (a resumed campaign): the rate and the time left
         count only the items done here. ``total=None``: not known in advance (the
         flights of an iterative solve): the count and the rate, without a time left.
-    desc, unit
+    desc, unit : str
         The label and the unit of the items.
-    enabled
+    enabled : bool, default True
         False: nothing is drawn (``tqdm(disable=True)``; ``update`` and ``close`` still work).
-    stream
+    stream : file-like or None
         Where to draw (default ``sys.stderr``). A terminal gets the bar, anything else
         a line every ``line_interval_s`` seconds.
-    delay_s
+    line_interval_s : float, default LINE_INTERVAL_S
+        Least time between two plain lines when ``stream`` is not a terminal, s.
+    delay_s : float or None
         Nothing is drawn before this many seconds (default :data:`DELAY_S`, or
         ``LAUNCHCTL_PROGRESS_DELAY_S``); 0: at once.
+
+    Returns
+    -------
+    tqdm.tqdm
+        The bar; the caller calls ``update`` and ``close`` (or uses it as a context manager).
     """
     from tqdm import tqdm
 
@@ -129,6 +136,7 @@ class Steps:
         self.bar.update(int(done) - self.bar.n)
 
     def close(self) -> None:
+        """Close the bar, if one was made (a later call makes a new one)."""
         if self.bar is not None:
             self.bar.close()
             self.bar = None
@@ -176,6 +184,7 @@ class Phases:
             self._finished = phase
 
     def close(self) -> None:
+        """Close the current phase's bar, if any, and forget the phase."""
         if self.bar is not None:
             self.bar.close()
             self.bar = None

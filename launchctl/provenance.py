@@ -13,6 +13,12 @@ def versions() -> dict[str, str]:
     Read from the installed distributions' metadata, so that recording them imports none
     of the packages (python-control alone would pull matplotlib and scipy.signal into a
     plain simulation).
+
+    Returns
+    -------
+    dict of str to str
+        Version of each package by name (``launchctl``, ``python``, ``numpy``, ``scipy``,
+        ``numba``, ``control``, ``filterpy``); an optional package not installed is left out.
     """
     from importlib import metadata
 
@@ -31,14 +37,27 @@ COMMAND: list[str] = []  # the lvctl command line being run (set by launchctl.ap
 
 
 def command() -> str | None:
-    """The command that is writing the output (``lvctl ...``), if any: it regenerates it."""
+    """The command that is writing the output (``lvctl ...``), if any: it regenerates it.
+
+    Returns
+    -------
+    str or None
+        The shell-quoted ``lvctl`` command line, or None outside the command line.
+    """
     import shlex
 
     return "lvctl " + shlex.join(COMMAND) if COMMAND else None
 
 
 def record() -> dict[str, object]:
-    """Provenance keys every written file carries: versions and, from the CLI, the command."""
+    """Provenance keys every written file carries: versions and, from the CLI, the command.
+
+    Returns
+    -------
+    dict of str to object
+        ``software_versions`` (see :func:`versions`) and, when run from the CLI, ``command``
+        (see :func:`command`).
+    """
     out: dict[str, object] = {"software_versions": versions()}
     c = command()
     if c:

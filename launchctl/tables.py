@@ -55,7 +55,22 @@ def _is_number(v: Any) -> bool:
 
 def sig(value: Any, digits: int = 3, *, trim: bool = False) -> str:
     """``value`` to ``digits`` significant figures (the module's rule; ``trim``: drop the
-    trailing zeros of the fraction, for a number as written such as a limit)."""
+    trailing zeros of the fraction, for a number as written such as a limit).
+
+    Parameters
+    ----------
+    value : object
+        A number (float rounded, integer whole), a bool, a string (as it is) or None.
+    digits : int, default 3
+        Significant figures of a float (clipped to 1..17).
+    trim : bool, default False
+        Drop the trailing zeros of the fraction.
+
+    Returns
+    -------
+    str
+        The text of ``value`` (``"n/a"`` for None; ``nan``, ``inf``, ``-inf`` spelled out).
+    """
     if value is None:
         return "n/a"
     if isinstance(value, bool) or isinstance(value, str):
@@ -95,7 +110,20 @@ def _same(a: str, b: str) -> bool:
 def pair(value: Any, limit: Any, digits: int = 3) -> tuple[str, str]:
     """``(value, limit)`` as text: ``digits`` significant figures (the limit trimmed, see
     :func:`sig`), more for both until different numbers look different (an integer stays
-    whole)."""
+    whole).
+
+    Parameters
+    ----------
+    value, limit : object
+        The value and its limit (numbers, or anything :func:`sig` prints).
+    digits : int, default 3
+        Least significant figures of both.
+
+    Returns
+    -------
+    tuple of str
+        ``(value text, limit text)``.
+    """
     def fmt(d: int) -> tuple[str, str]:
         return sig(value, d), sig(limit, d, trim=True)
 
@@ -113,18 +141,59 @@ def pair(value: Any, limit: Any, digits: int = 3) -> tuple[str, str]:
 def sig_vs(value: Any, other: Any, digits: int = 3) -> str:
     """``value`` to ``digits`` significant figures, more if needed to look different from
     ``other`` (a ratio against 1, a probability against its goal: ``1.0014`` against 1 is
-    ``1.001``, not ``1.00``)."""
+    ``1.001``, not ``1.00``).
+
+    Parameters
+    ----------
+    value, other : object
+        The number printed, and the number it must not look equal to.
+    digits : int, default 3
+        Least significant figures.
+
+    Returns
+    -------
+    str
+        The text of ``value``.
+    """
     return pair(value, other, digits)[0]
 
 
 def signed(value: Any, digits: int = 3) -> str:
-    """:func:`sig` with its sign always written (``+0.150``, ``-25.0``; zero is ``0``)."""
+    """:func:`sig` with its sign always written (``+0.150``, ``-25.0``; zero is ``0``).
+
+    Parameters
+    ----------
+    value : object
+        The number (anything else is printed by :func:`sig` without a sign).
+    digits : int, default 3
+        Significant figures.
+
+    Returns
+    -------
+    str
+        The signed text of ``value``.
+    """
     text = sig(value, digits)
     return text if text[:1] in "+-" or not _is_number(value) or float(value) == 0 or text == "nan" else "+" + text
 
 
 def complex_text(re: float, im: float, digits: int = 3, *, tiny: float = 1e-9) -> str:
-    """A complex number (a pole) as ``+0.150+0.112j``, or ``-25.0`` when ``|im| <= tiny``."""
+    """A complex number (a pole) as ``+0.150+0.112j``, or ``-25.0`` when ``|im| <= tiny``.
+
+    Parameters
+    ----------
+    re, im : float
+        Real and imaginary parts.
+    digits : int, default 3
+        Significant figures of each part.
+    tiny : float, default 1e-9
+        Largest ``|im|`` printed as a real number.
+
+    Returns
+    -------
+    str
+        The text of the number, both parts signed.
+    """
     re, im = float(re), float(im)
     if abs(im) <= tiny:
         return signed(re, digits)
@@ -142,7 +211,18 @@ UNIT_SUFFIXES: tuple[tuple[str, str], ...] = (
 
 def unit_of_key(key: str) -> str:
     """The unit a key's suffix names (``max_lift_N`` -> ``N``, ``max_qalpha_Pa_deg`` ->
-    ``Pa deg``, ``burnout_speed_mps`` -> ``m/s``), ``""`` for none."""
+    ``Pa deg``, ``burnout_speed_mps`` -> ``m/s``), ``""`` for none.
+
+    Parameters
+    ----------
+    key : str
+        A key name ending in one of :data:`UNIT_SUFFIXES` (or not).
+
+    Returns
+    -------
+    str
+        The unit as printed, ``""`` when the key names none.
+    """
     for suffix, unit in UNIT_SUFFIXES:
         if key.endswith(suffix) and len(key) > len(suffix):
             return unit
@@ -150,14 +230,44 @@ def unit_of_key(key: str) -> str:
 
 
 def with_unit(value: Any, unit: str, digits: int = 3) -> str:
-    """``sig(value)`` followed by the unit when the value is a number (``1.23 deg``)."""
+    """``sig(value)`` followed by the unit when the value is a number (``1.23 deg``).
+
+    Parameters
+    ----------
+    value : object
+        The value (see :func:`sig`).
+    unit : str
+        The unit printed after a number; ``""`` for none.
+    digits : int, default 3
+        Significant figures.
+
+    Returns
+    -------
+    str
+        The text of the value, with its unit.
+    """
     text = sig(value, digits)
     return f"{text} {unit}" if unit and _is_number(value) else text
 
 
 def digits_for(value: Any, resolution: float, digits: int = 3) -> int:
     """The significant figures that show ``value`` to ``resolution`` (at least ``digits``):
-    155670 m to the metre is 6."""
+    155670 m to the metre is 6.
+
+    Parameters
+    ----------
+    value : object
+        The number (anything not a finite nonzero number gets ``digits``).
+    resolution : float
+        The smallest step to show, in the unit of ``value``.
+    digits : int, default 3
+        Least significant figures.
+
+    Returns
+    -------
+    int
+        Significant figures, between ``digits`` and 17.
+    """
     try:
         v = abs(float(value))
     except (TypeError, ValueError):
@@ -176,7 +286,22 @@ KEY_RESOLUTION: tuple[tuple[str, float], ...] = (("altitude_m", 1.0), ("flight_p
 def key_value_text(key: str, value: Any, digits: int = 3) -> str:
     """A value of a key/value printout: :func:`sig` with the unit the key's suffix names
     (:func:`unit_of_key`), the figures of :data:`KEY_RESOLUTION` for the keys it names; a
-    value that is not a number (a string, a list) as it is."""
+    value that is not a number (a string, a list) as it is.
+
+    Parameters
+    ----------
+    key : str
+        The key (its suffix names the unit).
+    value : object
+        The value printed.
+    digits : int, default 3
+        Least significant figures.
+
+    Returns
+    -------
+    str
+        The text of the value, with its unit.
+    """
     if value is not None and not isinstance(value, Real):
         return str(value)
     for suffix, res in KEY_RESOLUTION:
@@ -226,6 +351,24 @@ class Table:
         self._head_lines: list[str] = []
 
     def add_row(self, cells: Sequence[Any]) -> Table:
+        """Add a row.
+
+        Parameters
+        ----------
+        cells : sequence
+            One cell per column: a number (formatted by :func:`sig` with the column's
+            digits) or a string (as it is).
+
+        Returns
+        -------
+        Table
+            This table, to chain calls.
+
+        Raises
+        ------
+        ValueError
+            The row does not have one cell per column.
+        """
         if len(cells) != len(self.columns):
             raise ValueError(f"a row of {len(self.columns)} columns has {len(cells)} cells")
         self._rows.append((list(cells), []))
@@ -233,7 +376,18 @@ class Table:
 
     def add_line(self, text: str) -> Table:
         """A line of text under the last row (under the header before any row), indented to
-        the second column."""
+        the second column.
+
+        Parameters
+        ----------
+        text : str
+            The line.
+
+        Returns
+        -------
+        Table
+            This table, to chain calls.
+        """
         (self._rows[-1][1] if self._rows else self._head_lines).append(text)
         return self
 
@@ -241,6 +395,13 @@ class Table:
         return sig(cell, col.digits)
 
     def render(self) -> str:
+        """The table as text.
+
+        Returns
+        -------
+        str
+            The header line, then each row and its free lines, joined by newlines (no final one).
+        """
         texts = [[self._text(c, col) for c, col in zip(cells, self.columns, strict=True)] for cells, _ in self._rows]
         widths = [max([len(col.header), *(len(r[j]) for r in texts)]) for j, col in enumerate(self.columns)]
         aligns = []

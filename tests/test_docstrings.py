@@ -82,3 +82,12 @@ def test_properties_and_private_names_are_not_checked(tmp_path):
             pass
     '''), encoding="utf-8")
     assert [n for n, _ in dc.public_functions(mod)] == ["shown"]
+
+
+def test_every_public_function_of_the_package_has_numpydoc():
+    """Issue 16 item 5: 0 findings over ``launchctl/`` (888 when the checker was written,
+    over 583 public functions and methods)."""
+    found = dc.findings([ROOT / "launchctl"])
+    assert found == [], f"{len(found)} finding(s):\n" + "\n".join(found[:40])
+    assert len([n for f in (ROOT / "launchctl").rglob("*.py") if dc._public_module(f)
+                for n, _ in dc.public_functions(f)]) > 500  # the check saw the package

@@ -101,7 +101,13 @@ def _seed(text: str) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    """The ``lvctl`` parser: every sub-command (one helper each), then the options they share."""
+    """The ``lvctl`` parser: every sub-command (one helper each), then the options they share.
+
+    Returns
+    -------
+    argparse.ArgumentParser
+        The parser; the sub-command is stored in ``command``.
+    """
     ap = _Parser(prog="lvctl", description="launchctl: design and verify the attitude control of a "
                  "thrust-vector-controlled launcher first stage (6DoF).")
     from launchctl import __version__
@@ -1791,7 +1797,23 @@ def _one_line(text: str, limit: int = 2000) -> str:
 
 def failure_line(exc: BaseException, a: argparse.Namespace) -> str:
     """The one stderr line of a failed command (without ``lvctl: ``): what failed, naming
-    the file or the option, and why. Every exception maps to one (exit status 2)."""
+    the file or the option, and why. Every exception maps to one (exit status 2).
+
+    Parameters
+    ----------
+    exc : BaseException
+        The exception that ended the command.
+    a : argparse.Namespace
+        The parsed command line (names the command, its input files, the store or
+        scheduler).
+
+    Returns
+    -------
+    str
+        The message: a launchctl error's own text, or a line for broken pipes, memory,
+        the Dask scheduler, SQLite, OS, JSON/UTF-8 and zip errors, else an internal-error
+        line pointing to ``--debug``.
+    """
     import errno as _errno
     import json as _json
     import sqlite3
@@ -1836,7 +1858,21 @@ def interrupt_line(a: argparse.Namespace, argv: Sequence[str]) -> str:
     """The one stderr line of Ctrl-C (without ``lvctl: ``): what was kept and how to go on.
 
     Every output is written atomically and a campaign commits each finished run, so what
-    was finished is kept and nothing is half-written."""
+    was finished is kept and nothing is half-written.
+
+    Parameters
+    ----------
+    a : argparse.Namespace
+        The parsed command line.
+    argv : sequence of str
+        The command's arguments (for the resume hint of ``montecarlo run``).
+
+    Returns
+    -------
+    str
+        The message; for ``montecarlo run``, the runs the store keeps and the command that
+        resumes the campaign.
+    """
     import shlex
 
     if a.command == "montecarlo" and getattr(a, "mc_command", None) == "run":
@@ -1866,6 +1902,24 @@ def interrupt_line(a: argparse.Namespace, argv: Sequence[str]) -> str:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    """Run one ``lvctl`` command: the entry point of the command line.
+
+    Parses the arguments, applies ``--study DIR``, checks the vehicle, runs the
+    sub-command's handler. Any exception becomes one ``lvctl: ...`` line on stderr
+    (:func:`failure_line`, with the traceback under ``--debug``); Ctrl-C becomes the line
+    of :func:`interrupt_line`.
+
+    Parameters
+    ----------
+    argv : sequence of str, optional
+        The arguments without the program name (default ``sys.argv[1:]``).
+
+    Returns
+    -------
+    int
+        Exit status: the handler's (0 success, 1 a requirement failed), 2 for a bad input
+        or any error (and no command given), 130 after Ctrl-C.
+    """
     import os
     import sys as _sys
 

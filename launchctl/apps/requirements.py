@@ -46,6 +46,18 @@ class RequirementSets:
 def load_requirements(path: str | Path | None) -> RequirementSets:
     """Read a requirements file (None: the built-in sets).
 
+    Parameters
+    ----------
+    path : str or pathlib.Path or None
+        A TOML requirements file, an older ``.json`` margin requirements file (the
+        verification sets then built-in), or None.
+
+    Returns
+    -------
+    RequirementSets
+        The margin, nominal and dispersed verification sets, and their source (the path,
+        or ``"built-in"``).
+
     Raises
     ------
     ConfigError
@@ -110,7 +122,19 @@ def _sets(doc: dict[str, Any], source: str) -> RequirementSets:
 
 
 def requirements_toml(sets: RequirementSets | None = None) -> str:
-    """A requirements file holding ``sets`` (default: the built-in ones), every key written."""
+    """A requirements file holding ``sets`` (default: the built-in ones), every key written.
+
+    Parameters
+    ----------
+    sets : RequirementSets, optional
+        The sets to write (None: :func:`load_requirements` of None).
+
+    Returns
+    -------
+    str
+        TOML text with the ``[margins]``, ``[verification.nominal]`` and
+        ``[verification.dispersed]`` tables, every value as a float.
+    """
     s = sets or load_requirements(None)
 
     def table(obj: Any) -> list[str]:

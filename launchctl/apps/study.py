@@ -71,6 +71,43 @@ def run_study(out_dir: str | Path, *, vehicle_path: str | None = None, force: bo
     requirements file (:mod:`launchctl.apps.requirements`): the design and the flown margins
     use its ``[margins]``, the verification flights ``[verification.nominal]`` and the
     campaigns ``[verification.dispersed]`` (default: the built-in sets).
+
+    Parameters
+    ----------
+    out_dir : str or pathlib.Path
+        The study folder (created, with its parents, when missing). Its own
+        ``vehicle.toml`` and ``requirements.toml`` are used when no others are given.
+    vehicle_path : str, optional
+        A vehicle file (default: the folder's ``vehicle.toml``, else the built-in vehicle).
+    force : bool
+        Replace the study's entries of a folder that is not empty.
+    mc_runs : int
+        Monte Carlo runs per law (>= 1, default 16).
+    workers : int
+        Worker processes of the campaigns and of the margin confirmation (>= 1, default 2).
+    seed : int
+        Seed of the verification flights and the campaigns (>= 0, default 1).
+    quiet : bool
+        No progress lines on stderr.
+    vehicle_set : sequence of str
+        ``SECTION.KEY=VALUE`` overrides of the vehicle file.
+    requirements : str or pathlib.Path, optional
+        A requirements file (default: the folder's ``requirements.toml``, else the
+        built-in sets).
+
+    Returns
+    -------
+    dict
+        The study summary (also written as ``summary.json``): vehicle, configuration hash,
+        seed, the results of each step (``target``, ``slices``, ``design``, ``joint_design``,
+        ``flown``, ``confirmation``, ``verification``, ``montecarlo``, ...), ``timing_s``,
+        ``total_s`` (s), the ``verdicts`` (:func:`study_verdicts`) and ``all_pass``.
+
+    Raises
+    ------
+    ConfigError
+        A bad ``mc_runs``, ``workers`` or ``seed``; ``out_dir`` is a file, or not empty
+        without ``force``; or a bad vehicle or requirements file.
     """
     out = Path(out_dir)
     # every input is checked before anything is computed
@@ -374,21 +411,59 @@ def _montecarlo(out: Path, veh: Any, vehicle_path: str | None, designs: dict[str
 
 # ----------------------------------------------------------------------------- verdicts
 def target_failures(target: Any, achieved: dict[str, float]) -> list[str]:
-    """FAIL lines of the burnout state reached against the target's tolerances."""
+    """FAIL lines of the burnout state reached against the target's tolerances.
+
+    Parameters
+    ----------
+    target : launchctl.flight.guidance.BurnoutTarget
+        The burnout target with its altitude and flight-path-angle tolerances.
+    achieved : dict of str to float
+        The burnout state reached: ``altitude_m`` (m) and ``flight_path_angle_deg`` (deg).
+
+    Returns
+    -------
+    list of str
+        One line per requirement not met (empty when both are).
+    """
     from launchctl.verify.verification import failed_rows, format_row, target_rows
 
     return [format_row(r, "the target's tolerance") for r in failed_rows(target_rows(target, achieved))]
 
 
 def flown_failures(fa: Any) -> list[str]:
-    """FAIL lines of a flown-loop analysis (empty when every requirement is met)."""
+    """FAIL lines of a flown-loop analysis (empty when every requirement is met).
+
+    Parameters
+    ----------
+    fa : launchctl.design.flown.FlownAnalysis
+        The analysis (:func:`launchctl.design.flown.analyse_flown`).
+
+    Returns
+    -------
+    list of str
+        One line per failed margin, naming the requirement set.
+    """
     from launchctl.verify.verification import flown_margin_rows, format_row, margin_set_label
 
     return [format_row(r, margin_set_label(fa.requirements)) for r in flown_margin_rows(fa)] if not fa.all_pass else []
 
 
 def verification_set(req: Any, veh: Any) -> dict[str, Any]:
-    """The requirement set of the study's verification flights: name, one-line text, values."""
+    """The requirement set of the study's verification flights: name, one-line text, values.
+
+    Parameters
+    ----------
+    req : launchctl.verify.verification.VerificationRequirements
+        The set.
+    veh : launchctl.vehicle.config.Vehicle
+        The vehicle (its nozzle deflection limit is named in the text).
+
+    Returns
+    -------
+    dict
+        ``set`` (``nominal``, ``dispersed`` or ``custom``), ``text`` (one line) and
+        ``requirements`` (the set's values, by field name).
+    """
     from dataclasses import asdict
 
     from launchctl.verify.verification import describe_requirements, requirement_set_name
@@ -399,7 +474,21 @@ def verification_set(req: Any, veh: Any) -> dict[str, Any]:
 
 def verification_entries(vrep: Any, veh: Any) -> dict[str, dict[str, Any]]:
     """``{"pid/estimated": run summary + "requirement_set" + "failed_requirements" (FAIL lines)}``
-    of a :class:`launchctl.verify.verification.VerificationReport`."""
+    of a :class:`launchctl.verify.verification.VerificationReport`.
+
+    Parameters
+    ----------
+    vrep : launchctl.verify.verification.VerificationReport
+        The verification flights and their requirement set.
+    veh : launchctl.vehicle.config.Vehicle
+        The vehicle (its nozzle deflection limit).
+
+    Returns
+    -------
+    dict of str to dict
+        Per ``"<law>/<feedback>"``: the run's summary, its ``requirement_set`` name and its
+        ``failed_requirements`` lines.
+    """
     from launchctl.verify.verification import failed_rows, format_row, requirement_set_name
 
     req = vrep.requirements
@@ -423,6 +512,16 @@ def study_verdicts(s: dict[str, Any]) -> list[dict[str, Any]]:
     meets the dispersed set). Informational, not verdicts: the attitude loop alone (the
     design rule's own view) and the nonlinear confirmation of the margins (a check of the
     linear prediction).
+
+    Parameters
+    ----------
+    s : dict
+        A study summary (:func:`run_study`); the steps it lacks give no verdict.
+
+    Returns
+    -------
+    list of dict
+        The verdicts, in the order above.
     """
     from launchctl.outputs.montecarlo_report import failure_lines
 
@@ -534,7 +633,19 @@ def _dispersed_text() -> str:
 
 def crossrange_text(gg: dict[str, Any]) -> str:
     """The cross-range steering of designed guidance gains, its schedule's ramps included:
-    ``0.1 rad/s, 0.14 from 140-170 s``."""
+    ``0.1 rad/s, 0.14 from 140-170 s``.
+
+    Parameters
+    ----------
+    gg : dict
+        Designed guidance gains: ``crossrange_omega_rad_s`` (rad/s) and optionally
+        ``crossrange_schedule``, a list of ``(t_s, omega_rad_s)`` rows.
+
+    Returns
+    -------
+    str
+        The constant frequency, then one ``", <w> from <t0>-<t1> s"`` per ramp of the schedule.
+    """
     sched = gg.get("crossrange_schedule") or []
     steps = "".join(f", {w1:g} from {t0:g}-{t1:g} s"
                     for (t0, w0), (t1, w1) in zip(sched, sched[1:], strict=False) if w1 != w0)
@@ -576,7 +687,13 @@ def print_summary(s: dict[str, Any]) -> None:
     failed requirement under it (with its value, its limit and the set that applied), and
     the study's verdict last. Numbers have three significant figures
     (:func:`launchctl.tables.sig`; the burnout altitude and flight-path angle the figures
-    their tolerance needs), each with its unit."""
+    their tolerance needs), each with its unit.
+
+    Parameters
+    ----------
+    s : dict
+        A study summary (:func:`run_study`), printed to stdout.
+    """
     from launchctl.tables import sig
 
     fails = {v["name"]: v["failed_requirements"] for v in s.get("verdicts") or study_verdicts(s)}

@@ -51,22 +51,66 @@ ALLOW_MISMATCH_FLAG = "--allow-vehicle-mismatch"
 
 
 def gains_file(law: str) -> str:
-    """The gains of ``law`` in a study folder."""
+    """The gains of ``law`` in a study folder.
+
+    Parameters
+    ----------
+    law : str
+        A registered law's name (e.g. ``"pid"``).
+
+    Returns
+    -------
+    str
+        ``gains_<law>.json``, relative to the folder.
+    """
     return f"gains_{law}.json"
 
 
 def store_file(law: str) -> str:
-    """The campaign store of ``law`` in a study folder."""
+    """The campaign store of ``law`` in a study folder.
+
+    Parameters
+    ----------
+    law : str
+        A registered law's name.
+
+    Returns
+    -------
+    str
+        ``montecarlo/campaign_<law>.sqlite``, relative to the folder.
+    """
     return f"{MONTECARLO_DIR}/campaign_{law}.sqlite"
 
 
 def mc_report_dir(law: str) -> str:
-    """The campaign report folder of ``law`` in a study folder."""
+    """The campaign report folder of ``law`` in a study folder.
+
+    Parameters
+    ----------
+    law : str
+        A registered law's name.
+
+    Returns
+    -------
+    str
+        ``montecarlo/report_<law>``, relative to the folder.
+    """
     return f"{MONTECARLO_DIR}/report_{law}"
 
 
 def bending_filter_file(law: str) -> str:
-    """The bending filters of ``law`` in a study folder."""
+    """The bending filters of ``law`` in a study folder.
+
+    Parameters
+    ----------
+    law : str
+        A registered law's name.
+
+    Returns
+    -------
+    str
+        ``bending_filter_<law>.json``, relative to the folder.
+    """
     return f"bending_filter_{law}.json"
 
 
@@ -80,7 +124,25 @@ class Sources:
 
     def label(self, dest: str, flag: str, value: str | None, default: str) -> str:
         """How a message names an input: ``--gains FILE``, ``DIR/gains_pid.json (from --study
-        DIR)`` or ``default`` (a built-in file)."""
+        DIR)`` or ``default`` (a built-in file).
+
+        Parameters
+        ----------
+        dest : str
+            The option's destination name (a key of ``from_study`` when read from the folder).
+        flag : str
+            The option as typed (e.g. ``--gains``).
+        value : str or None
+            The file used (None: the built-in one).
+        default : str
+            How to name the built-in file.
+
+        Returns
+        -------
+        str
+            ``default`` when ``value`` is None, ``"<value> (from --study DIR)"`` when it came
+            from the folder, else ``"<flag> <value>"``.
+        """
         if value is None:
             return default
         if dest in self.from_study:
@@ -90,7 +152,26 @@ class Sources:
 
 def study_folder(path: str, *, create: bool) -> Path:
     """The folder of ``--study``: an existing folder, or (``create``, for a command that writes
-    into it) a new one in an existing folder."""
+    into it) a new one in an existing folder.
+
+    Parameters
+    ----------
+    path : str
+        The folder given to ``--study``.
+    create : bool
+        Create the folder when it does not exist (its parent must exist).
+
+    Returns
+    -------
+    pathlib.Path
+        The folder.
+
+    Raises
+    ------
+    ConfigError
+        ``path`` is a file, does not exist (and not ``create``), or its parent does not
+        exist.
+    """
     p = Path(path)
     if p.exists() and not p.is_dir():
         raise ConfigError(f"--study {path} is not a folder")
@@ -154,7 +235,28 @@ def check_made_for(file_hashes: Mapping[str, object], vehicle_hashes: Mapping[st
 def check_inputs(checks: Mapping[str, tuple[Mapping[str, object], str, str]], vehicle_hashes: Mapping[str, str],
                  allow: bool) -> list[str]:
     """:func:`check_made_for` of several files: ``{what: (file_hashes, made, regenerate)}``;
-    the warnings (``allow``) in order."""
+    the warnings (``allow``) in order.
+
+    Parameters
+    ----------
+    checks : mapping of str to (mapping, str, str)
+        Per file name (as the message names it): the hashes it records, the verb and how
+        to make it again (see :func:`check_made_for`).
+    vehicle_hashes : mapping of str to str
+        This command's vehicle's hashes.
+    allow : bool
+        ``--allow-vehicle-mismatch``: warn instead of refusing.
+
+    Returns
+    -------
+    list of str
+        The warning lines, in the order of ``checks`` (empty when all match).
+
+    Raises
+    ------
+    ConfigError
+        A file was made for another vehicle and ``allow`` is false.
+    """
     out = []
     for what, (h, made, regen) in checks.items():
         w = check_made_for(h, vehicle_hashes, what, made, regen, allow)

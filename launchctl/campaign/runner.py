@@ -156,7 +156,29 @@ def _worker_run(index: int, seed: dict[str, Any], keep: bool) -> _Outcome:
 # ----------------------------------------------------------------------- options
 def campaign_options(config: Mapping[str, Any], *, worst_metric: str | None = None,
                      worst_direction: str | None = None, n_worst: int | None = None) -> dict[str, Any]:
-    """The engine options: ``config["campaign"]`` overridden by the non-None arguments."""
+    """The engine options: ``config["campaign"]`` overridden by the non-None arguments.
+
+    Parameters
+    ----------
+    config : mapping
+        The campaign configuration; its optional ``campaign`` table holds the keys below.
+    worst_metric : str, optional
+        Metric name the worst runs are ranked by (default: none, the first failing runs).
+    worst_direction : str, optional
+        ``max`` (default: the largest value is the worst) or ``min``.
+    n_worst : int, optional
+        How many worst runs to keep, >= 0 (default 5).
+
+    Returns
+    -------
+    dict
+        ``worst_metric``, ``worst_direction`` and ``n_worst``, validated.
+
+    Raises
+    ------
+    ConfigError
+        For a ``campaign`` entry that is not a table, an unknown key, or a bad value.
+    """
     raw = config.get("campaign", {}) if isinstance(config, Mapping) else {}
     if not isinstance(raw, Mapping):
         raise ConfigError(f"campaign must be a table of {list(_OPTION_KEYS)}, got {type(raw).__name__}")
@@ -219,6 +241,14 @@ class RequirementStats:
     confidence: float
 
     def to_dict(self) -> dict[str, Any]:
+        """The statistics as plain data.
+
+        Returns
+        -------
+        dict
+            ``passes``, ``n``, ``fraction``, ``lower_bound`` and ``confidence`` (the name is
+            the key it is stored under).
+        """
         return {"passes": self.passes, "n": self.n, "fraction": self.fraction,
                 "lower_bound": self.lower_bound, "confidence": self.confidence}
 
@@ -234,9 +264,24 @@ class WorstRun:
     failed: list[str]
 
     def seed_sequence(self) -> np.random.SeedSequence:
+        """The run's seed, rebuilt from its stored form.
+
+        Returns
+        -------
+        numpy.random.SeedSequence
+            The seed to replay the run with (:func:`replay_run`).
+        """
         return seed_from_info(self.seed)
 
     def to_dict(self) -> dict[str, Any]:
+        """The run as plain data.
+
+        Returns
+        -------
+        dict
+            ``index``, ``seed`` (entropy and spawn key), ``status``, ``value`` (of the worst
+            metric) and ``failed`` (requirement names).
+        """
         return {"index": self.index, "seed": self.seed, "status": self.status,
                 "value": self.value, "failed": self.failed}
 
@@ -279,6 +324,14 @@ class CampaignSummary:
         return self.n_done == self.n_runs
 
     def to_dict(self) -> dict[str, Any]:
+        """The summary as plain (JSON-ready) data.
+
+        Returns
+        -------
+        dict
+            Every field (requirement statistics and worst runs as their ``to_dict``) and
+            ``complete``.
+        """
         return {"store_path": self.store_path, "name": self.name, "config_hash": self.config_hash,
                 "campaign_seed": self.campaign_seed, "n_runs": self.n_runs, "n_done": self.n_done,
                 "complete": self.complete, "status_counts": self.status_counts,
@@ -325,7 +378,24 @@ def _badness(value: Any, direction: str) -> float:
 def summarize(store: CampaignStore | str | Path, *, worst_metric: str | None = None,
               worst_direction: str | None = None, n_worst: int | None = None,
               confidence: float = 0.95) -> CampaignSummary:
-    """Summary of the runs in a store (one streaming pass; memory independent of n)."""
+    """Summary of the runs in a store (one streaming pass; memory independent of n).
+
+    Parameters
+    ----------
+    store : CampaignStore or str or Path
+        An open store, or the path of one (opened and closed here).
+    worst_metric, worst_direction, n_worst : optional
+        Override the store configuration's ranking of the worst runs
+        (:func:`campaign_options`).
+    confidence : float, optional
+        Confidence of the Clopper-Pearson lower bounds (default 0.95).
+
+    Returns
+    -------
+    CampaignSummary
+        Status counts, per-requirement statistics, the worst runs and the runs' total wall
+        time; the call's own counters (``n_new``, ``wall_s``, ...) are zero or None.
+    """
     own = not isinstance(store, CampaignStore)
     st = CampaignStore.open(store) if not isinstance(store, CampaignStore) else store
     try:
@@ -829,6 +899,29 @@ def replay_run(run_fn: RunFn, store: CampaignStore | str | Path, index: int, *,
 
     The result equals the stored record (``==``: status, metrics, passes, seed, and the
     histories bit for bit when both are present) if the run function is deterministic.
+
+    Parameters
+    ----------
+    run_fn : callable
+        The campaign's run function, ``run_fn(index, seed_seq, config) -> result``.
+    store : CampaignStore or str or Path
+        An open store, or the path of one (opened and closed here).
+    index : int
+        The run's index.
+    histories : bool, optional
+        Keep the replayed run's time histories in the record (default True).
+
+    Returns
+    -------
+    RunRecord
+        The new record (not written to the store).
+
+    Raises
+    ------
+    ConfigError
+        When the run is not in the store, or the run function raises a ConfigError.
+    RunFailedError
+        When the run function raises anything else.
     """
     own = not isinstance(store, CampaignStore)
     st = CampaignStore.open(store) if not isinstance(store, CampaignStore) else store

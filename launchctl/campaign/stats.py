@@ -44,7 +44,27 @@ __all__ = [
 
 
 def check_count(name: str, value: Any, minimum: int) -> int:
-    """``value`` as an int (an integer, not a bool, >= ``minimum``), else a ConfigError naming ``name``."""
+    """``value`` as an int (an integer, not a bool, >= ``minimum``), else a ConfigError naming ``name``.
+
+    Parameters
+    ----------
+    name : str
+        The value's name in the message.
+    value : Any
+        The value to check (any :class:`numbers.Integral` but bool).
+    minimum : int
+        Smallest value allowed.
+
+    Returns
+    -------
+    int
+        ``value`` as an int.
+
+    Raises
+    ------
+    ConfigError
+        When ``value`` is not an integer or is below ``minimum``.
+    """
     if isinstance(value, bool) or not isinstance(value, numbers.Integral):
         raise ConfigError(f"{name} must be an integer, got {value!r}")
     v = operator.index(value)
@@ -75,6 +95,25 @@ def clopper_pearson_lower(successes: int, n: int, confidence: float = 0.95) -> f
 
     ``B^-1(1 - confidence; k, n - k + 1)``; 0 for ``k = 0`` and exactly
     ``(1 - confidence) ** (1 / n)`` for ``k = n``.
+
+    Parameters
+    ----------
+    successes : int
+        Passing runs ``k``, in [0, n].
+    n : int
+        Runs, >= 1.
+    confidence : float, optional
+        Confidence level, in (0, 1) (default 0.95).
+
+    Returns
+    -------
+    float
+        The lower bound ``p_L`` on the pass probability, in [0, 1).
+
+    Raises
+    ------
+    ConfigError
+        For counts that are not integers in range or a confidence outside (0, 1).
     """
     k, n_ = _k_n(successes, n)
     c = _open_unit("confidence", confidence)
@@ -92,6 +131,25 @@ def clopper_pearson_interval(k: int, n: int, confidence: float = 0.95) -> tuple[
 
     ``lower = B^-1(a/2; k, n - k + 1)`` (0 for ``k = 0``) and
     ``upper = B^-1(1 - a/2; k + 1, n - k)`` (1 for ``k = n``), ``a = 1 - confidence``.
+
+    Parameters
+    ----------
+    k : int
+        Passing runs, in [0, n].
+    n : int
+        Runs, >= 1.
+    confidence : float, optional
+        Two-sided confidence level, in (0, 1) (default 0.95).
+
+    Returns
+    -------
+    lower, upper : float
+        The interval on the pass probability, ``0 <= lower <= upper <= 1``.
+
+    Raises
+    ------
+    ConfigError
+        For counts that are not integers in range or a confidence outside (0, 1).
     """
     k_, n_ = _k_n(k, n)
     c = _open_unit("confidence", confidence)
@@ -108,6 +166,23 @@ def zero_failure_runs(reliability: float, confidence: float = 0.95) -> int:
 
     ``ceil(ln(1 - confidence) / ln(reliability))``, guarded against rounding: the result is
     the smallest ``n`` with ``reliability ** n <= 1 - confidence``.
+
+    Parameters
+    ----------
+    reliability : float
+        Pass probability to show, in (0, 1).
+    confidence : float, optional
+        Confidence level, in (0, 1) (default 0.95).
+
+    Returns
+    -------
+    int
+        The number of runs, >= 1 (59 for 0.95 at 95 %).
+
+    Raises
+    ------
+    ConfigError
+        For a reliability or confidence outside (0, 1).
     """
     r = _open_unit("reliability", reliability)
     c = _open_unit("confidence", confidence)
@@ -165,10 +240,22 @@ def percentile_envelopes(t_grid: Any, histories: Iterable[tuple[Any, Any]],
         generator (e.g. :meth:`CampaignStore.histories`): only the interpolated grid values
         (G floats per run) are kept.
     percentiles : sequence of float in [0, 100]
+        The percentiles to compute (default 1, 5, 50, 95, 99).
     outside : ``"nan"`` or ``"hold"``
         A grid time outside a run's time span: ``"nan"`` leaves the run out there (a run
         that ended early does not vote after its end); ``"hold"`` holds its first/last
         value.
+
+    Returns
+    -------
+    Envelopes
+        The grid, the percentiles, their values (P, G) or (P, G, K), the count of runs
+        covering each grid time and the number of histories.
+
+    Raises
+    ------
+    ConfigError
+        For a bad grid, percentile, ``outside`` or history, or no history at all.
     """
     grid = np.asarray(t_grid, dtype=np.float64)
     if grid.ndim != 1 or grid.size < 1:

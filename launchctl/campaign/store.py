@@ -171,6 +171,26 @@ def canonical_json(obj: Any, where: str = "config", *, allow_nan: bool = False) 
     Numpy scalars and arrays are accepted and stored as numbers and lists. ``allow_nan``:
     NaN and infinities are written as ``NaN``/``Infinity`` (Python's JSON reads them back
     exactly); otherwise they are a ConfigError.
+
+    Parameters
+    ----------
+    obj : Any
+        Numbers, strings, booleans, None, lists, tuples and dicts with string keys (numpy
+        scalars and arrays too).
+    where : str, optional
+        What ``obj`` is, named in messages (default ``config``).
+    allow_nan : bool, optional
+        Write NaN and infinities instead of refusing them (default False).
+
+    Returns
+    -------
+    str
+        The JSON text (UTF-8 characters kept, not escaped).
+
+    Raises
+    ------
+    ConfigError
+        For a value that is not JSON-like, or a non-finite number without ``allow_nan``.
     """
     plain = _plain(obj, where)
     try:
@@ -181,7 +201,23 @@ def canonical_json(obj: Any, where: str = "config", *, allow_nan: bool = False) 
 
 
 def config_hash(config: Mapping[str, Any]) -> str:
-    """SHA-256 (hex) of :func:`canonical_json` of ``config``."""
+    """SHA-256 (hex) of :func:`canonical_json` of ``config``.
+
+    Parameters
+    ----------
+    config : mapping
+        A JSON-like campaign configuration (finite numbers only).
+
+    Returns
+    -------
+    str
+        64 lowercase hex digits.
+
+    Raises
+    ------
+    ConfigError
+        When ``config`` is not a mapping or not JSON-like.
+    """
     if not isinstance(config, Mapping):
         raise ConfigError(f"config must be a dict, got {type(config).__name__}")
     return hashlib.sha256(canonical_json(config).encode("utf-8")).hexdigest()
@@ -209,13 +245,36 @@ def run_seed(campaign_seed: int, index: int) -> np.random.SeedSequence:
     This is the same object as ``SeedSequence(campaign_seed).spawn(n)[index]`` (for any
     ``n > index``) but costs O(1) and does not depend on the number of runs, so run
     ``index`` gets the same random numbers whoever runs it, in whatever order.
+
+    Parameters
+    ----------
+    campaign_seed : int
+        The campaign's seed.
+    index : int
+        The run's index.
+
+    Returns
+    -------
+    numpy.random.SeedSequence
+        The run's seed.
     """
     return np.random.SeedSequence(campaign_seed, spawn_key=(index,))
 
 
 def seed_info(ss: np.random.SeedSequence) -> dict[str, Any]:
     """A seed sequence as plain JSON data (entropy, spawn key, pool size): what the store
-    keeps per run, so that the run can be flown again bit for bit."""
+    keeps per run, so that the run can be flown again bit for bit.
+
+    Parameters
+    ----------
+    ss : numpy.random.SeedSequence
+        The seed.
+
+    Returns
+    -------
+    dict
+        ``entropy`` (int, or list of int), ``spawn_key`` (list of int) and ``pool_size``.
+    """
     ent = ss.entropy
     if not isinstance(ent, int):  # a sequence of ints (not made by this engine, but valid)
         ent = [int(e) for e in np.atleast_1d(np.asarray(ent, dtype=object))]
@@ -224,7 +283,18 @@ def seed_info(ss: np.random.SeedSequence) -> dict[str, Any]:
 
 
 def seed_from_info(info: Mapping[str, Any]) -> np.random.SeedSequence:
-    """The seed sequence of :func:`seed_info`'s data."""
+    """The seed sequence of :func:`seed_info`'s data.
+
+    Parameters
+    ----------
+    info : mapping
+        ``entropy``, ``spawn_key`` and ``pool_size`` (:func:`seed_info`).
+
+    Returns
+    -------
+    numpy.random.SeedSequence
+        The same seed as the one ``info`` was made of.
+    """
     return np.random.SeedSequence(info["entropy"], spawn_key=tuple(info["spawn_key"]),
                                   pool_size=info["pool_size"])
 
@@ -301,11 +371,23 @@ class RunRecord:
         return [k for k, v in self.passes.items() if not v]
 
     def seed_sequence(self) -> np.random.SeedSequence:
-        """The run's :class:`numpy.random.SeedSequence` (replays the run alone)."""
+        """The run's :class:`numpy.random.SeedSequence` (replays the run alone).
+
+        Returns
+        -------
+        numpy.random.SeedSequence
+            Rebuilt from :attr:`seed`.
+        """
         return seed_from_info(self.seed)
 
     def result_key(self) -> str:
-        """Canonical JSON of the deterministic part (index, seed, status, metrics, passes)."""
+        """Canonical JSON of the deterministic part (index, seed, status, metrics, passes).
+
+        Returns
+        -------
+        str
+            Sorted keys, no spaces, NaN and infinities written as ``NaN``/``Infinity``.
+        """
         return json.dumps({"index": self.index, "seed": self.seed, "status": self.status,
                            "metrics": self.metrics, "passes": self.passes},
                           sort_keys=True, separators=(",", ":"), allow_nan=True)
@@ -330,7 +412,15 @@ class RunRecord:
         return True
 
     def to_dict(self) -> dict[str, Any]:
-        """JSON-like dict of the record without the histories (their names are listed)."""
+        """JSON-like dict of the record without the histories (their names are listed).
+
+        Returns
+        -------
+        dict
+            ``index``, ``seed``, ``status``, ``metrics``, ``passes``, ``all_pass``,
+            ``wall_s``, ``finished_utc`` and ``histories`` (sorted names, or None when not
+            loaded).
+        """
         return {"index": self.index, "seed": self.seed, "status": self.status,
                 "metrics": self.metrics, "passes": self.passes, "all_pass": self.all_pass,
                 "wall_s": self.wall_s, "finished_utc": self.finished_utc,
@@ -342,10 +432,36 @@ class RunRecord:
                     keep_histories: bool = True) -> RunRecord:
         """Check a run function's result and turn it into a record (as the store will hold it).
 
-        ``result`` must be a dict with ``status`` (str), ``metrics`` (dict of str -> JSON-like)
-        and ``passes`` (dict of str -> bool), optionally ``histories`` (dict of name ->
-        ``(t, y)``); numpy values are converted, the histories to float32, and the metrics
-        and passes pass through JSON, so the record equals its stored copy exactly.
+        Numpy values are converted, the histories to float32, and the metrics and passes
+        pass through JSON, so the record equals its stored copy exactly.
+
+        Parameters
+        ----------
+        index : int
+            The run's index.
+        seed : numpy.random.SeedSequence or mapping
+            The run's seed, or its :func:`seed_info` form.
+        result : dict
+            The run function's result: ``status`` (str), ``metrics`` (dict of str ->
+            JSON-like) and ``passes`` (dict of str -> bool), optionally ``histories`` (dict
+            of name -> ``(t, y)``, ``t`` (N,), ``y`` (N,) or (N, K)).
+        wall_s : float, optional
+            Time spent in the run function, s (default 0).
+        finished_utc : str, optional
+            When the run finished, UTC ISO 8601 (default: now).
+        keep_histories : bool, optional
+            Keep the histories in the record (default True; they are checked either way);
+            False leaves ``histories`` None.
+
+        Returns
+        -------
+        RunRecord
+            The record.
+
+        Raises
+        ------
+        ConfigError
+            When the result is not of that form.
         """
         where = f"run_fn result of run {index}"
         if not isinstance(result, Mapping):
@@ -440,7 +556,18 @@ def _remove(p: Path) -> None:
 
 
 def store_exists_error(path: Path) -> ConfigError:
-    """The error of a new store whose file is there already (neither resumed nor forced)."""
+    """The error of a new store whose file is there already (neither resumed nor forced).
+
+    Parameters
+    ----------
+    path : Path
+        The store's path.
+
+    Returns
+    -------
+    ConfigError
+        The error (not raised), pointing to ``--resume`` and ``--force``.
+    """
     return ConfigError(f"campaign store {str(path)!r} already exists "
                        "(--resume continues it, --force overwrites it; resume=True, force=True in Python)")
 
@@ -550,7 +677,19 @@ class StoreLock:
         return f"pid {text}" if text.isdigit() else "a process of unknown pid"
 
     def acquire(self) -> StoreLock:
-        """Take the lock (ConfigError if another writer holds it); returns self."""
+        """Take the lock (ConfigError if another writer holds it); returns self.
+
+        Returns
+        -------
+        StoreLock
+            This lock, held (at once if it already was; without ``fcntl`` no lock is taken).
+
+        Raises
+        ------
+        ConfigError
+            When another writer holds the lock (naming its pid), the folder is missing, or
+            the lock file cannot be opened or is not a regular file.
+        """
         if self._fd is not None:
             return self
         try:
@@ -790,9 +929,37 @@ class CampaignStore:
         """Create a new store at ``path`` and open it.
 
         An existing file at ``path`` is a ConfigError unless ``force`` (then it is replaced,
-        with its WAL/SHM side files). ``name`` defaults to ``config["name"]`` if that is a
-        string, else the file's stem;
-        ``extra_versions`` are added to the software versions (e.g. the run function).
+        with its WAL/SHM side files). The file is written aside and moved into place, so a
+        crash never leaves a half-made store at ``path``.
+
+        Parameters
+        ----------
+        path : str or Path
+            The store file (its folder must exist).
+        config : mapping
+            The JSON-like campaign configuration (stored as canonical JSON, with its hash).
+        campaign_seed : int
+            The campaign's seed, >= 0.
+        n_runs : int
+            Planned number of runs, in [1, :data:`MAX_STORE_RUNS`].
+        force : bool, optional
+            Replace an existing file (default False).
+        name : str, optional
+            The campaign's name; defaults to ``config["name"]`` if that is a non-empty
+            string, else the file's stem.
+        extra_versions : mapping, optional
+            Added to the software versions (e.g. the run function).
+
+        Returns
+        -------
+        CampaignStore
+            The new store, open.
+
+        Raises
+        ------
+        ConfigError
+            For bad arguments, a missing folder, an existing file without ``force``, or a
+            folder that cannot be written.
         """
         p = Path(path)
         seed = check_count("campaign_seed", campaign_seed, 0)
@@ -828,6 +995,23 @@ class CampaignStore:
         the whole store is too (:meth:`verify`), so a damaged store is a ConfigError naming
         the first damaged record before anything reads it. Opening writes nothing: a store
         of another configuration is left as it was.
+
+        Parameters
+        ----------
+        path : str or Path
+            The store file.
+        verify : bool, optional
+            Check the whole store (default True).
+
+        Returns
+        -------
+        CampaignStore
+            The store, open.
+
+        Raises
+        ------
+        ConfigError
+            When the file does not exist, is not a store, or is damaged.
         """
         p = Path(path)
         if not p.exists():
@@ -872,6 +1056,11 @@ class CampaignStore:
         caught; a changed metric is left to :func:`~launchctl.campaign.replay_run`, which
         names it). The schema and the campaign row (its fields, and the configuration
         against its hash) were checked on open.
+
+        Returns
+        -------
+        int
+            The number of runs in the store.
 
         Raises
         ------
@@ -986,7 +1175,18 @@ class CampaignStore:
 
     # ------------------------------------------------------------------ checks
     def check_config(self, config: Mapping[str, Any]) -> None:
-        """ConfigError unless ``config`` hashes to this store's configuration (nothing written)."""
+        """ConfigError unless ``config`` hashes to this store's configuration (nothing written).
+
+        Parameters
+        ----------
+        config : mapping
+            The configuration to compare (through :func:`config_hash`).
+
+        Raises
+        ------
+        ConfigError
+            Naming both hashes when they differ.
+        """
         h = config_hash(config)
         if h != self.config_hash:
             raise ConfigError(f"store {str(self.path)!r} belongs to another configuration "
@@ -996,8 +1196,23 @@ class CampaignStore:
                        extend: bool = False) -> None:
         """:meth:`check_config`, and the campaign seed and number of runs must match.
 
-        ``extend``: a larger ``n_runs`` than the store's is accepted too (the caller then
-        :meth:`extend`-s the store); a smaller one is always a ConfigError naming both numbers.
+        Parameters
+        ----------
+        config : mapping
+            The configuration to compare.
+        campaign_seed : int
+            The campaign seed to compare.
+        n_runs : int
+            The number of runs to compare.
+        extend : bool, optional
+            Accept a larger ``n_runs`` than the store's too (the caller then
+            :meth:`extend`-s the store); a smaller one is always a ConfigError naming both
+            numbers. Default False.
+
+        Raises
+        ------
+        ConfigError
+            On any mismatch.
         """
         self.check_config(config)
         seed = check_count("campaign_seed", campaign_seed, 0)
@@ -1022,6 +1237,17 @@ class CampaignStore:
         still the value this store was opened with); a crash leaves the old or the new
         count, either a consistent store. The caller should hold the :class:`StoreLock`.
         ``n_runs`` equal to the current count does nothing; a smaller one is a ConfigError.
+
+        Parameters
+        ----------
+        n_runs : int
+            The new planned number of runs, in [current, :data:`MAX_STORE_RUNS`].
+
+        Raises
+        ------
+        ConfigError
+            For a smaller or too large count, a store changed since it was opened, or an
+            SQLite failure.
         """
         n = check_count("n_runs", n_runs, 1)
         if n > MAX_STORE_RUNS:
@@ -1078,11 +1304,23 @@ class CampaignStore:
         return int(self.conn.execute("SELECT COUNT(*) FROM runs").fetchone()[0])
 
     def done_indices(self) -> set[int]:
-        """Indices of the runs in the store."""
+        """Indices of the runs in the store.
+
+        Returns
+        -------
+        set of int
+            The stored run indices.
+        """
         return {int(r[0]) for r in self.conn.execute("SELECT run_index FROM runs")}
 
     def done_mask(self) -> np.ndarray:
-        """Boolean array (n_runs,): True where the run is in the store (1 byte per run)."""
+        """Boolean array (n_runs,): True where the run is in the store (1 byte per run).
+
+        Returns
+        -------
+        numpy.ndarray (n_runs,) of bool
+            ``mask[i]`` is True when run ``i`` is stored.
+        """
         mask = np.zeros(self.n_runs, dtype=bool)
         cur = self.conn.execute("SELECT run_index FROM runs")
         try:
@@ -1094,7 +1332,13 @@ class CampaignStore:
         return mask
 
     def missing_indices(self) -> list[int]:
-        """Indices 0..n_runs-1 not in the store, increasing."""
+        """Indices 0..n_runs-1 not in the store, increasing.
+
+        Returns
+        -------
+        list of int
+            The missing run indices.
+        """
         return [int(i) for i in np.flatnonzero(~self.done_mask())]
 
     def write_run(self, index: int, record: RunRecord) -> None:
@@ -1102,6 +1346,19 @@ class CampaignStore:
 
         A run index already in the store, or outside 0..n_runs-1, is a ConfigError (the
         store is unchanged).
+
+        Parameters
+        ----------
+        index : int
+            The run's index; it must equal ``record.index``.
+        record : RunRecord
+            The run (:meth:`RunRecord.from_result`); its histories, if any, are stored as
+            float32 with their digest.
+
+        Raises
+        ------
+        ConfigError
+            For a bad or duplicate index, or a record that is not a :class:`RunRecord`.
         """
         i = check_count("run index", index, 0)
         if i >= self.n_runs:
@@ -1150,7 +1407,20 @@ class CampaignStore:
     _COLS = "run_index, seed_entropy, status, metrics, passes, wall_s, finished_utc"
 
     def get(self, index: int, *, histories: bool = True) -> RunRecord:
-        """The record of run ``index`` (ConfigError if it is not in the store, or damaged)."""
+        """The record of run ``index`` (ConfigError if it is not in the store, or damaged).
+
+        Parameters
+        ----------
+        index : int
+            The run's index.
+        histories : bool, optional
+            Load its histories too (default True; else ``histories`` is None).
+
+        Returns
+        -------
+        RunRecord
+            The stored record.
+        """
         try:
             row = self.conn.execute(f"SELECT {self._COLS} FROM runs WHERE run_index = ?",
                                     (int(index),)).fetchone()
@@ -1161,7 +1431,18 @@ class CampaignStore:
             raise self._read_error(exc) from None
 
     def runs(self, *, histories: bool = False) -> Iterator[RunRecord]:
-        """The records in index order, streamed (histories loaded only if asked)."""
+        """The records in index order, streamed (histories loaded only if asked).
+
+        Parameters
+        ----------
+        histories : bool, optional
+            Load each run's histories (default False: ``histories`` is None).
+
+        Yields
+        ------
+        RunRecord
+            One record per stored run, by increasing index.
+        """
         try:
             cur = self.conn.execute(f"SELECT {self._COLS} FROM runs ORDER BY run_index")
         except sqlite3.Error as exc:
@@ -1188,7 +1469,18 @@ class CampaignStore:
                 np.frombuffer(yb, dtype=HISTORY_DTYPE).reshape(shp).copy())
 
     def run_histories(self, index: int) -> dict[str, History]:
-        """The histories stored for run ``index`` (float32 arrays; ``{}`` if none)."""
+        """The histories stored for run ``index`` (float32 arrays; ``{}`` if none).
+
+        Parameters
+        ----------
+        index : int
+            The run's index.
+
+        Returns
+        -------
+        dict of str to (numpy.ndarray, numpy.ndarray)
+            Name to ``(t, y)``: ``t`` (N,), ``y`` (N,) or (N, K), float32, in name order.
+        """
         out: dict[str, History] = {}
         try:
             for name, dtype, n, shape, tb, yb in self.conn.execute(
@@ -1200,11 +1492,32 @@ class CampaignStore:
         return out
 
     def history_names(self) -> list[str]:
-        """Names of the stored histories."""
+        """Names of the stored histories.
+
+        Returns
+        -------
+        list of str
+            The distinct names over all runs, sorted.
+        """
         return [r[0] for r in self.conn.execute("SELECT DISTINCT name FROM histories ORDER BY name")]
 
     def histories(self, name: str, indices: Iterable[int] | None = None) -> Iterator[tuple[int, np.ndarray, np.ndarray]]:
-        """``(run_index, t, y)`` of one history over the runs, in index order, streamed."""
+        """``(run_index, t, y)`` of one history over the runs, in index order, streamed.
+
+        Parameters
+        ----------
+        name : str
+            The history's name.
+        indices : iterable of int, optional
+            Only these runs (default: every run that has the history).
+
+        Yields
+        ------
+        run_index : int
+            The run.
+        t, y : numpy.ndarray
+            Its history: ``t`` (N,), ``y`` (N,) or (N, K), float32.
+        """
         wanted = None if indices is None else {int(i) for i in indices}
         try:
             cur = self.conn.execute("SELECT run_index, dtype, n, y_shape, t, y FROM histories "
@@ -1230,14 +1543,43 @@ class CampaignStore:
 
     def envelopes(self, name: str, t_grid: Any, percentiles: Iterable[float] = (1, 5, 50, 95, 99),
                   *, outside: str = "nan") -> Envelopes:
-        """:func:`~launchctl.campaign.stats.percentile_envelopes` of one stored history."""
+        """:func:`~launchctl.campaign.stats.percentile_envelopes` of one stored history.
+
+        Parameters
+        ----------
+        name : str
+            The history's name (:meth:`history_names`).
+        t_grid : array_like (G,)
+            Increasing grid times.
+        percentiles : iterable of float, optional
+            Percentiles in [0, 100] (default 1, 5, 50, 95, 99).
+        outside : str, optional
+            ``nan`` (default) or ``hold``, as in
+            :func:`~launchctl.campaign.stats.percentile_envelopes`.
+
+        Returns
+        -------
+        Envelopes
+            The envelopes over every run that has the history.
+
+        Raises
+        ------
+        ConfigError
+            When no run has a history of that name.
+        """
         if name not in self.history_names():
             raise ConfigError(f"no history {name!r} in the store (have {self.history_names()})")
         return percentile_envelopes(t_grid, ((t, y) for _, t, y in self.histories(name)),
                                     tuple(percentiles), outside=outside)
 
     def integrity_ok(self) -> bool:
-        """SQLite's ``PRAGMA integrity_check`` says ok."""
+        """SQLite's ``PRAGMA integrity_check`` says ok.
+
+        Returns
+        -------
+        bool
+            True when the first line of the check is ``ok``.
+        """
         return bool(self.conn.execute("PRAGMA integrity_check").fetchone()[0] == "ok")
 
     def __repr__(self) -> str:

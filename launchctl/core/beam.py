@@ -226,6 +226,22 @@ class BeamModes:
         The derivative of the Hermite field of :meth:`shape_at` (equal to :attr:`slope`
         at the nodes), rad / sqrt(kg) per unit modal coordinate; the argument, the
         shape of the result and the errors are those of :meth:`shape_at`.
+
+        Parameters
+        ----------
+        station_m : float or array_like
+            Station(s), m, within ``[station_m[0], station_m[-1]]``.
+
+        Returns
+        -------
+        np.ndarray
+            ``(n_modes,)`` for a scalar station, ``(*station.shape, n_modes)`` otherwise;
+            rad / sqrt(kg) per unit modal coordinate.
+
+        Raises
+        ------
+        ValueError
+            A station outside the beam or not finite.
         """
         return self._field(station_m, derivative=True)
 

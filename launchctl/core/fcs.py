@@ -74,6 +74,18 @@ def attitude_error_body(meas: np.ndarray, ref: np.ndarray, err: np.ndarray) -> N
     ``err[0:3]`` = small-angle rotation from the actual to the reference body frame,
     in body axes; ``err[3:6]`` = ``omega_ref_B - omega_B`` where ``omega_ref_B`` comes
     from the reference Euler rates.
+
+    Parameters
+    ----------
+    meas : numpy.ndarray
+        Measurement, shape (6,): Euler angles (psi, theta, phi), rad, and body rates
+        (p, q, r), rad/s.
+    ref : numpy.ndarray
+        Reference, shape (6,): Euler angles (psi, theta, phi), rad, and Euler-angle rates
+        (dpsi, dtheta, dphi), rad/s (as written by :func:`guidance_ref`).
+    err : numpy.ndarray
+        Output, shape (6,), written in place: attitude error (rad) then rate error
+        (rad/s), body axes.
     """
     q = quat_from_euler(meas[0], meas[1], meas[2])
     r = quat_from_euler(ref[0], ref[1], ref[2])
@@ -95,7 +107,26 @@ def attitude_error_body(meas: np.ndarray, ref: np.ndarray, err: np.ndarray) -> N
 @njit(cache=True)
 def interval(g: np.ndarray, t0: int, n: int, t: float) -> tuple[int, float]:
     """Interval ``j`` and fraction ``f`` of ``t`` in the increasing times ``g[t0:t0+n]``
-    (clamped: ``(0, 0)`` before, ``(n - 2, 1)`` after; ``(0, 0)`` for a single time)."""
+    (clamped: ``(0, 0)`` before, ``(n - 2, 1)`` after; ``(0, 0)`` for a single time).
+
+    Parameters
+    ----------
+    g : numpy.ndarray
+        Flat parameter array holding the times.
+    t0 : int
+        Index in ``g`` of the first time.
+    n : int
+        Number of times.
+    t : float
+        Time to locate, s.
+
+    Returns
+    -------
+    j : int
+        Interval index, in ``[0, n - 2]``.
+    f : float
+        Fraction of ``t`` in the interval ``[g[t0 + j], g[t0 + j + 1]]``, in [0, 1].
+    """
     if n < 2 or t <= g[t0]:
         return 0, 0.0
     if t >= g[t0 + n - 1]:
@@ -113,7 +144,24 @@ def interval(g: np.ndarray, t0: int, n: int, t: float) -> tuple[int, float]:
 
 @njit(cache=True)
 def schedule_value(cparams: np.ndarray, loop: int, k: int, t: float) -> float:
-    """Gain ``k`` of ``loop`` at time ``t``, linear in time, end values held."""
+    """Gain ``k`` of ``loop`` at time ``t``, linear in time, end values held.
+
+    Parameters
+    ----------
+    cparams : numpy.ndarray
+        Law parameters ``[n, u_max, t_0 .. t_{n-1}, g[loop][param][n]]`` (module docstring).
+    loop : int
+        Loop 0, 1, 2 (body x, y, z).
+    k : int
+        Gain index 0-3 (PID: kp, ki, kd, tf; UIR: k0, k1, k, mu).
+    t : float
+        Time since liftoff, s.
+
+    Returns
+    -------
+    float
+        The scheduled gain, in that gain's unit.
+    """
     n = int(cparams[0])
     base = 2 + n + (loop * 4 + k) * n
     if n == 1:
@@ -131,6 +179,35 @@ def pid_update(kp: float, ki: float, kd: float, tf: float, u_max: float, dt: flo
     constant ``tf`` (exact discretisation; ``tf = 0``: no filter), and ``I`` integrates
     ``e`` (forward Euler) only while the output is not saturated in the direction of
     ``e``. The output is limited to ``+-u_max``.
+
+    Parameters
+    ----------
+    kp : float
+        Proportional gain, rad/rad.
+    ki : float
+        Integral gain, rad/(rad s).
+    kd : float
+        Derivative (rate) gain, rad/(rad/s).
+    tf : float
+        Time constant of the rate filter, s (0: no filter).
+    u_max : float
+        Output limit, rad.
+    dt : float
+        Flight-computer period, s.
+    e : float
+        Attitude error of this loop, rad.
+    de : float
+        Rate error of this loop, rad/s.
+    state : numpy.ndarray
+        PID state ``[I_x, I_y, I_z, D_x, D_y, D_z, initialised]``, updated in place; the
+        filter starts at ``de`` while ``initialised`` is 0.
+    loop : int
+        Loop 0, 1, 2 (body x, y, z).
+
+    Returns
+    -------
+    float
+        Loop output, rad, within ``+-u_max``.
     """
     if tf > 0.0:
         if state[6] == 0.0:
@@ -162,6 +239,32 @@ def uir_update(k0: float, k1: float, k: float, mu: float, dt: float, e: float, d
     reference minus measurement, so ``u = k sat(s/mu)`` is Khalil's ``-k sat(s/mu)``
     written for ``e_K = -e``. Inside the boundary layer it is the PID
     ``(k/mu)[(k0 + k1) e + k0 k1 int(e) + de]``.
+
+    Parameters
+    ----------
+    k0 : float
+        Integrator gain, 1/s.
+    k1 : float
+        Sliding-surface gain on the error, 1/s.
+    k : float
+        Output amplitude, rad.
+    mu : float
+        Boundary-layer width, rad/s.
+    dt : float
+        Flight-computer period, s.
+    e : float
+        Attitude error of this loop, rad.
+    de : float
+        Rate error of this loop, rad/s.
+    state : numpy.ndarray
+        UIR state ``[sigma_x, sigma_y, sigma_z]``, updated in place.
+    loop : int
+        Loop 0, 1, 2 (body x, y, z).
+
+    Returns
+    -------
+    float
+        Loop output, rad, within ``+-k``.
     """
     sig = state[loop]
     s = k0 * sig + k1 * e + de
@@ -183,6 +286,27 @@ def fcs_step(code: int, cparams: np.ndarray, cstate: np.ndarray, t: float, dt: f
     :data:`FCS_FILTERED` wraps a law: ``cparams = [law code, n_p, n_s, the law's n_p
     parameters, the filter table]``, ``cstate = [the law's n_s states, the filter's
     states]``; the law runs, then :func:`bending_filter_step` on its commands.
+
+    Parameters
+    ----------
+    code : int
+        Control code (:data:`FCS_HOLD`, :data:`FCS_PID`, :data:`FCS_UIR`,
+        :data:`FCS_FILTERED`).
+    cparams : numpy.ndarray
+        Law parameters (module docstring), or the filtered layout above.
+    cstate : numpy.ndarray
+        Law state (and filter states), updated in place.
+    t : float
+        Time since liftoff, s.
+    dt : float
+        Flight-computer period, s.
+    meas : numpy.ndarray
+        Measurement, shape (6,): Euler angles, rad, and body rates, rad/s.
+    ref : numpy.ndarray
+        Reference, shape (6,): Euler angles, rad, and their rates, rad/s.
+    cmd : numpy.ndarray
+        Nozzle commands ``(xi_cmd, zeta_cmd, zeta_diff)``, shape (3,), rad, updated in place
+        (left unchanged by the hold law).
     """
     if code == FCS_FILTERED:
         inner = int(cparams[0])
@@ -205,7 +329,26 @@ def biquad_coefficients(wz: float, zz: float, wp: float, zp: float, dt: float) -
     """Tustin coefficients ``(n0, n1, n2, d1, d2)`` (``d0 = 1``) of the unit-DC-gain section
     ``(wp^2 / wz^2) (s^2 + 2 zz wz s + wz^2) / (s^2 + 2 zp wp s + wp^2)`` (a notch for
     ``wz = wp``), or of the low-pass ``wp^2 / (s^2 + 2 zp wp s + wp^2)`` for ``wz = 0``,
-    prewarped at ``wp`` (exact there) for the period ``dt`` (s)."""
+    prewarped at ``wp`` (exact there) for the period ``dt`` (s).
+
+    Parameters
+    ----------
+    wz : float
+        Zero frequency, rad/s (0: low-pass section).
+    zz : float
+        Zero damping ratio.
+    wp : float
+        Pole frequency, rad/s (> 0).
+    zp : float
+        Pole damping ratio.
+    dt : float
+        Sample period, s.
+
+    Returns
+    -------
+    n0, n1, n2, d1, d2 : float
+        Numerator and denominator coefficients of the discrete section, ``d0 = 1``.
+    """
     c = wp / math.tan(0.5 * wp * dt)
     if wz > 0.0:
         k = wp * wp / (wz * wz)
@@ -227,6 +370,20 @@ def bending_filter_step(fp: np.ndarray, fs: np.ndarray, t: float, dt: float, cmd
     and section, ``(w_z, zeta_z, w_p, zeta_p)`` (:func:`biquad_coefficients`), the values
     linear in time between rows (end rows held); ``fs`` the two states per channel and
     section (direct form II transposed).
+
+    Parameters
+    ----------
+    fp : numpy.ndarray
+        Filter table ``[n_rows, n_sect, rows...]``, each row ``1 + 3 n_sect`` x
+        :data:`BF_SECTION` values; a section with ``w_p <= 0`` is skipped.
+    fs : numpy.ndarray
+        Filter states, shape (``6 n_sect``,), updated in place.
+    t : float
+        Time since liftoff, s (selects the row).
+    dt : float
+        Flight-computer period, s.
+    cmd : numpy.ndarray
+        Commands, shape (3,), rad, filtered in place.
     """
     n_rows = int(fp[0])
     n_sect = int(fp[1])
@@ -268,7 +425,29 @@ def bending_filter_step(fp: np.ndarray, fs: np.ndarray, t: float, dt: float, cmd
 def law_step(code: int, cparams: np.ndarray, cstate: np.ndarray, t: float, dt: float,
              meas: np.ndarray, ref: np.ndarray, cmd: np.ndarray) -> None:
     """One update of the compiled law ``code`` (:data:`FCS_PID`, :data:`FCS_UIR`; hold
-    otherwise): writes the nozzle commands ``cmd`` (3, rad)."""
+    otherwise): writes the nozzle commands ``cmd`` (3, rad).
+
+    The loop outputs go to ``cmd`` with the signs :data:`CMD_SIGN`.
+
+    Parameters
+    ----------
+    code : int
+        Law code (:data:`FCS_PID` or :data:`FCS_UIR`; any other code holds ``cmd``).
+    cparams : numpy.ndarray
+        Law parameters ``[n, u_max, t_0 .. t_{n-1}, g[loop][param][n]]``.
+    cstate : numpy.ndarray
+        Law state (PID: 7 values, UIR: 3), updated in place.
+    t : float
+        Time since liftoff, s.
+    dt : float
+        Flight-computer period, s.
+    meas : numpy.ndarray
+        Measurement, shape (6,): Euler angles, rad, and body rates, rad/s.
+    ref : numpy.ndarray
+        Reference, shape (6,): Euler angles, rad, and their rates, rad/s.
+    cmd : numpy.ndarray
+        Nozzle commands, shape (3,), rad, written in place.
+    """
     if code == FCS_HOLD:
         return
     err = np.empty(6)
@@ -307,6 +486,18 @@ def crossrange_omega(gparams: np.ndarray, t: float) -> float:
 
     The schedule ``[GT_XR_N:GT_PATH]`` when it has rows (linear in time, end values held),
     otherwise the constant ``gparams[9]``.
+
+    Parameters
+    ----------
+    gparams : numpy.ndarray
+        Code-1 guidance parameters (:func:`guidance_ref`).
+    t : float
+        Time since liftoff, s.
+
+    Returns
+    -------
+    float
+        Steering frequency, rad/s (0: cross-range steering off).
     """
     if gparams.shape[0] >= GT_PREFIX:
         n = int(gparams[GT_XR_N])
@@ -342,7 +533,19 @@ T_TS, T_TF, T_AF, T_BF, T_FF, T_FN, T_FT, T_EH, T_EG = range(14, 23)
 
 @njit(cache=True)
 def terminal_offset(gparams: np.ndarray) -> int:
-    """Index of the terminal-guidance block in a code-1 ``gparams``, or -1 if absent/off."""
+    """Index of the terminal-guidance block in a code-1 ``gparams``, or -1 if absent/off.
+
+    Parameters
+    ----------
+    gparams : numpy.ndarray
+        Code-1 guidance parameters (:func:`guidance_ref`).
+
+    Returns
+    -------
+    int
+        Index ``T0`` of the block (after the path table), or -1 when ``gparams`` is too
+        short or the block's gain is not positive.
+    """
     if gparams.shape[0] < GT_PATH_N + 1:
         return -1
     n = int(gparams[GT_PATH_N])
@@ -361,6 +564,22 @@ def nominal_pitch(gparams: np.ndarray, t0: int, tt: float) -> tuple[float, float
     ``t_bias0`` the *nominal* flight's bias start (terminal block), so that ``P`` is a
     function of time alone. The slope is the table's (piecewise constant) plus the bias
     ramp's.
+
+    Parameters
+    ----------
+    gparams : numpy.ndarray
+        Code-1 guidance parameters with the path table and the terminal block.
+    t0 : int
+        Index of the terminal block (:func:`terminal_offset`).
+    tt : float
+        Time since liftoff, s.
+
+    Returns
+    -------
+    pitch : float
+        Nominal pitch from the vertical, rad.
+    rate : float
+        Its time derivative, rad/s.
     """
     n = int(gparams[GT_PATH_N])
     p = _table_lookup(gparams, GT_PATH_N, tt)
@@ -385,6 +604,27 @@ def terminal_time_to_go(gparams: np.ndarray, t0: int, t: float, aux: np.ndarray)
     engine), so ``t_go = m_p / mdot``; the mass is ``m = m_s + m_p`` with the nominal
     structural (burnout) mass ``m_s`` and ``tau = m / mdot``. nan when the flow cannot be
     estimated.
+
+    Parameters
+    ----------
+    gparams : numpy.ndarray
+        Code-1 guidance parameters with the terminal block.
+    t0 : int
+        Index of the terminal block (:func:`terminal_offset`).
+    t : float
+        Time since liftoff, s.
+    aux : numpy.ndarray
+        Derived quantities of :func:`launchctl.core.model.eom` (the fuel and oxidizer
+        masses are read), shape (N_AUX,).
+
+    Returns
+    -------
+    t_go : float
+        Time to propellant depletion, s.
+    tau : float
+        Mass time constant ``m / mdot``, s.
+    m : float
+        Estimated vehicle mass, kg.
     """
     mp = aux[38] + aux[39]
     burned = gparams[t0 + T_MP0] - mp
@@ -407,6 +647,31 @@ def terminal_predict(gparams: np.ndarray, t0: int, t: float, x: np.ndarray, aux:
     constant ``tau``, thrust along the pitch ``chi(s) = P(t + s) + a + b s`` (s the time
     from now), up to ``t_go``. Fixed-step RK4 with ``n`` steps (smooth in the state).
     ``out = [z, v_y, v_z, dz/da, dv_y/da, dv_z/da, dz/db, dv_y/db, dv_z/db]`` at burnout.
+
+    Parameters
+    ----------
+    gparams : numpy.ndarray
+        Code-1 guidance parameters with the terminal block.
+    t0 : int
+        Index of the terminal block (:func:`terminal_offset`).
+    t : float
+        Time since liftoff, s.
+    x : numpy.ndarray
+        State (altitude ``x[2]``, m, and earth velocity ``x[4:6]``, m/s, are read).
+    aux : numpy.ndarray
+        Derived quantities of :func:`launchctl.core.model.eom` (gravity is read).
+    tgo : float
+        Time to go to burnout, s.
+    tau : float
+        Mass time constant, s.
+    a0 : float
+        Present thrust acceleration, m/s^2.
+    a : float
+        Constant pitch correction, rad.
+    b : float
+        Pitch-rate correction, rad/s.
+    out : numpy.ndarray
+        Output, shape (9,), written in place (m, m/s and their derivatives by a, b).
     """
     n = int(gparams[t0 + T_NSTEP])
     re = gparams[t0 + T_RE]
@@ -466,7 +731,37 @@ def terminal_solve(gparams: np.ndarray, t0: int, t: float, x: np.ndarray, aux: n
     The errors are taken relative to the calibration table (the same predictor's errors
     along the targeted nominal flight, a function of time): on the nominal vehicle the
     predictor's model errors (drag, lift, the thrust's pressure term) cancel and the
-    term has nothing to correct."""
+    term has nothing to correct.
+
+    Parameters
+    ----------
+    gparams : numpy.ndarray
+        Code-1 guidance parameters with the terminal block and its calibration table.
+    t0 : int
+        Index of the terminal block (:func:`terminal_offset`).
+    t : float
+        Time since liftoff, s.
+    x : numpy.ndarray
+        State vector.
+    aux : numpy.ndarray
+        Derived quantities of :func:`launchctl.core.model.eom`.
+    tgo : float
+        Time to go to burnout, s.
+    tau : float
+        Mass time constant, s.
+    a0 : float
+        Present thrust acceleration, m/s^2.
+    diag : numpy.ndarray
+        Output, shape (2,), written in place: ``[e_alt_m, e_fpa_rad]``.
+
+    Returns
+    -------
+    a : float
+        Constant pitch correction, rad.
+    b : float
+        Pitch-rate correction, rad/s.
+        Both are 0 when the Jacobian is singular or not finite.
+    """
     cal_h = 0.0
     cal_g = 0.0
     c0 = t0 + TERM_LEN
@@ -516,6 +811,32 @@ def terminal_term(gparams: np.ndarray, t0: int, t: float, x: np.ndarray, aux: np
     ``max(1/k, dt/t_filter)``, stored in ``gparams``): the engine's thrust fluctuation
     (0.5 % per sample) would otherwise move the predicted burnout by hundreds of metres
     from one tick to the next.
+
+    Parameters
+    ----------
+    gparams : numpy.ndarray
+        Code-1 guidance parameters with the terminal block; its state values (filtered
+        thrust, freeze, telemetry) are updated in place.
+    t0 : int
+        Index of the terminal block (:func:`terminal_offset`).
+    t : float
+        Time since liftoff, s.
+    x : numpy.ndarray
+        State vector.
+    aux : numpy.ndarray
+        Derived quantities of :func:`launchctl.core.model.eom` (masses, axial specific
+        force, dynamic pressure, gravity are read).
+    pitch : float
+        Pitch of the open-loop program, rad from the vertical.
+    rate : float
+        Its rate, rad/s.
+
+    Returns
+    -------
+    pitch : float
+        Blended pitch, rad (the input unchanged when ``t_go`` cannot be estimated).
+    rate : float
+        Blended pitch rate, rad/s.
     """
     tgo, tau, m = terminal_time_to_go(gparams, t0, t, aux)
     if not math.isfinite(tgo):
@@ -751,6 +1072,24 @@ def guidance_ref(code: int, gparams: np.ndarray, t: float, x: np.ndarray, aux: n
     pitch is blended toward the targeted nominal pitch plus a predictor-corrector
     correction that nulls the predicted burnout altitude and flight-path-angle errors.
     Programs without the block fly exactly as before.
+
+    Parameters
+    ----------
+    code : int
+        Guidance code (:data:`GUID_ZERO`, :data:`GUID_GRAVITY_TURN`, :data:`GUID_TABLE`).
+    gparams : numpy.ndarray
+        Guidance parameters as above; code 1's state values are advanced in place.
+    t : float
+        Time since liftoff, s.
+    x : numpy.ndarray
+        State vector (position, earth velocity and attitude are read).
+    aux : numpy.ndarray
+        Derived quantities of :func:`launchctl.core.model.eom` at ``(t, x)`` (wind,
+        dynamic pressure, specific force, gravity, masses).
+    u : numpy.ndarray
+        Input vector, shape (9,); not read by the present codes.
+    ref : numpy.ndarray
+        Output, shape (6,), written in place.
     """
     for i in range(6):
         ref[i] = 0.0
@@ -770,6 +1109,24 @@ def replay_guidance(code: int, gparams: np.ndarray, t: np.ndarray, x: np.ndarray
     flight loop advances it; ``t``, ``x``, ``aux`` are the records of a flight made at the
     flight-computer rate. Ticks after the last wanted time are not replayed; wanted times
     after the last record get the final state.
+
+    Parameters
+    ----------
+    code : int
+        Guidance code (see :func:`guidance_ref`).
+    gparams : numpy.ndarray
+        Guidance parameters and state at the first record, advanced in place.
+    t : numpy.ndarray
+        Recorded tick times, shape (n,), s.
+    x : numpy.ndarray
+        Recorded states, shape (n, n_state).
+    aux : numpy.ndarray
+        Recorded derived quantities, shape (n, N_AUX).
+    want_t : numpy.ndarray
+        Wanted times, shape (m,), s, ascending. As the loop is written, a tick within
+        1e-9 s of a wanted time is replayed before that time's row is taken.
+    out : numpy.ndarray
+        Output, shape (m, gparams.size), written in place.
     """
     ref = np.zeros(6)
     u = np.zeros(9)

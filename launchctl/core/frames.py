@@ -81,7 +81,19 @@ def dcm_eb_elements(q0: float, q1: float, q2: float, q3: float) -> tuple[float, 
                                                                       float, float, float, float]:
     """The nine elements of ``dcm_EB`` (row by row) of the unit quaternion ``q_EB``
     (scalar first): the one implementation of the body-to-earth matrix, for scalar code
-    (:func:`launchctl.core.model.eom`) and for :func:`dcm_eb_from_quat`."""
+    (:func:`launchctl.core.model.eom`) and for :func:`dcm_eb_from_quat`.
+
+    Parameters
+    ----------
+    q0, q1, q2, q3 : float
+        Components of the unit quaternion ``q_EB``, scalar ``q0`` first.
+
+    Returns
+    -------
+    tuple of float
+        ``(c00, c01, c02, c10, c11, c12, c20, c21, c22)``, the elements of ``dcm_EB``
+        (``v_E = dcm_EB @ v_B``) in row-major order.
+    """
     return (q0 * q0 + q1 * q1 - q2 * q2 - q3 * q3, 2.0 * (q1 * q2 - q0 * q3), 2.0 * (q1 * q3 + q0 * q2),
             2.0 * (q1 * q2 + q0 * q3), q0 * q0 - q1 * q1 + q2 * q2 - q3 * q3, 2.0 * (q2 * q3 - q0 * q1),
             2.0 * (q1 * q3 - q0 * q2), 2.0 * (q2 * q3 + q0 * q1), q0 * q0 - q1 * q1 - q2 * q2 + q3 * q3)
@@ -89,7 +101,18 @@ def dcm_eb_elements(q0: float, q1: float, q2: float, q3: float) -> tuple[float, 
 
 @njit(cache=True)
 def quat_multiply(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Hamilton product ``a (x) b`` of scalar-first quaternions."""
+    """Hamilton product ``a (x) b`` of scalar-first quaternions.
+
+    Parameters
+    ----------
+    a, b : numpy.ndarray
+        Quaternions ``[q0, q1, q2, q3]``, shape (4,), scalar first.
+
+    Returns
+    -------
+    numpy.ndarray
+        The product ``a (x) b``, shape (4,); not renormalised.
+    """
     out = np.empty(4)
     out[0] = a[0] * b[0] - a[1] * b[1] - a[2] * b[2] - a[3] * b[3]
     out[1] = a[0] * b[1] + a[1] * b[0] + a[2] * b[3] - a[3] * b[2]
@@ -131,6 +154,16 @@ def euler_from_dcm_be(r: np.ndarray) -> tuple[float, float, float]:
     """Euler angles (psi, theta, phi), rad, from ``dcm_BE`` (inverse of Eq. 2).
 
     ``theta = -asin(r[0, 2])`` in [-pi/2, pi/2]; psi and phi in (-pi, pi].
+
+    Parameters
+    ----------
+    r : numpy.ndarray
+        Earth-to-body matrix ``dcm_BE``, shape (3, 3), ``v_B = dcm_BE @ v_E``.
+
+    Returns
+    -------
+    psi, theta, phi : float
+        Z-Y-X Euler angles, rad.
     """
     s = -r[0, 2]
     if s > 1.0:
@@ -148,6 +181,16 @@ def euler_from_quat(q: np.ndarray) -> tuple[float, float, float]:
     """Euler angles (psi, theta, phi), rad, of a quaternion ``q_EB``.
 
     Replaces the garbled paper Eq. 34; the quaternion is normalised first.
+
+    Parameters
+    ----------
+    q : numpy.ndarray
+        Quaternion ``q_EB`` ``[q0, q1, q2, q3]``, shape (4,), scalar first; need not be unit.
+
+    Returns
+    -------
+    psi, theta, phi : float
+        Z-Y-X Euler angles, rad (see :func:`euler_from_dcm_be` for the ranges).
     """
     n = math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
     qn = q / n
@@ -156,7 +199,20 @@ def euler_from_quat(q: np.ndarray) -> tuple[float, float, float]:
 
 @njit(cache=True)
 def quat_derivative(q: np.ndarray, omega_b: np.ndarray) -> np.ndarray:
-    """Paper Eq. 35: ``dq/dt = 1/2 q (x) [0, omega_B]``, 1/s."""
+    """Paper Eq. 35: ``dq/dt = 1/2 q (x) [0, omega_B]``, 1/s.
+
+    Parameters
+    ----------
+    q : numpy.ndarray
+        Quaternion ``q_EB``, shape (4,), scalar first.
+    omega_b : numpy.ndarray
+        Body angular rate ``omega_B`` about the body x, y, z axes, shape (3,), rad/s.
+
+    Returns
+    -------
+    numpy.ndarray
+        ``dq/dt``, shape (4,), 1/s.
+    """
     q0, q1, q2, q3 = q[0], q[1], q[2], q[3]
     p, r_, s = omega_b[0], omega_b[1], omega_b[2]
     out = np.empty(4)
@@ -175,6 +231,18 @@ def euler_rates(psi: float, theta: float, phi: float, omega_b: np.ndarray) -> tu
                  cos(phi) dtheta + sin(phi) cos(theta) dpsi,
                  -sin(phi) dtheta + cos(phi) cos(theta) dpsi]`` (Diebel 2006, Eq. 2.47 form),
     inverted; singular at theta = +-pi/2.
+
+    Parameters
+    ----------
+    psi, theta, phi : float
+        Z-Y-X Euler angles, rad (``psi`` does not enter the result).
+    omega_b : numpy.ndarray
+        Body angular rate ``omega_B``, shape (3,), rad/s.
+
+    Returns
+    -------
+    dpsi, dtheta, dphi : float
+        Euler-angle rates, rad/s.
     """
     p, q, r = omega_b[0], omega_b[1], omega_b[2]
     cph, sph = math.cos(phi), math.sin(phi)
@@ -189,7 +257,22 @@ def euler_rates(psi: float, theta: float, phi: float, omega_b: np.ndarray) -> tu
 def body_rates_from_euler_rates(
     theta: float, phi: float, dpsi: float, dtheta: float, dphi: float
 ) -> np.ndarray:
-    """Body rates ``omega_B``, rad/s, from Z-Y-X Euler-angle rates."""
+    """Body rates ``omega_B``, rad/s, from Z-Y-X Euler-angle rates.
+
+    Inverse of :func:`euler_rates`.
+
+    Parameters
+    ----------
+    theta, phi : float
+        Euler tilt angles, rad (the roll angle psi does not enter).
+    dpsi, dtheta, dphi : float
+        Euler-angle rates, rad/s.
+
+    Returns
+    -------
+    numpy.ndarray
+        ``omega_B``, shape (3,), rad/s.
+    """
     cph, sph = math.cos(phi), math.sin(phi)
     cth, sth = math.cos(theta), math.sin(theta)
     w = np.empty(3)
@@ -200,7 +283,19 @@ def body_rates_from_euler_rates(
 
 
 def euler_from_quat_array(q: np.ndarray) -> np.ndarray:
-    """Vectorised :func:`euler_from_quat` for an (n, 4) array; returns (n, 3) (psi, theta, phi), rad."""
+    """Vectorised :func:`euler_from_quat` for an (n, 4) array; returns (n, 3) (psi, theta, phi), rad.
+
+    Parameters
+    ----------
+    q : numpy.ndarray
+        Quaternions ``q_EB``, scalar first, shape (n, 4) or anything reshapeable to it
+        (e.g. a single (4,) quaternion); each row is normalised first.
+
+    Returns
+    -------
+    numpy.ndarray
+        Euler angles ``(psi, theta, phi)`` per row, shape (n, 3), rad.
+    """
     q = np.asarray(q, dtype=float).reshape(-1, 4)
     q = q / np.linalg.norm(q, axis=1, keepdims=True)
     q0, q1, q2, q3 = q[:, 0], q[:, 1], q[:, 2], q[:, 3]
@@ -219,7 +314,18 @@ def euler_from_quat_array(q: np.ndarray) -> np.ndarray:
 
 @njit(cache=True)
 def quat_small(e: np.ndarray) -> np.ndarray:
-    """Unit quaternion of a small body-axis rotation ``e`` (rad): [1, e/2] normalised."""
+    """Unit quaternion of a small body-axis rotation ``e`` (rad): [1, e/2] normalised.
+
+    Parameters
+    ----------
+    e : numpy.ndarray
+        Small rotation vector about the body axes, shape (3,), rad.
+
+    Returns
+    -------
+    numpy.ndarray
+        Unit quaternion, shape (4,), scalar first.
+    """
     q = np.empty(4)
     q[0] = 1.0
     q[1] = 0.5 * e[0]
@@ -231,7 +337,20 @@ def quat_small(e: np.ndarray) -> np.ndarray:
 
 @njit(cache=True)
 def quat_apply_small(q: np.ndarray, e: np.ndarray) -> np.ndarray:
-    """``q (x) quat_small(e)``, renormalised."""
+    """``q (x) quat_small(e)``, renormalised.
+
+    Parameters
+    ----------
+    q : numpy.ndarray
+        Quaternion ``q_EB``, shape (4,), scalar first.
+    e : numpy.ndarray
+        Small body-axis rotation to apply, shape (3,), rad.
+
+    Returns
+    -------
+    numpy.ndarray
+        Corrected unit quaternion, shape (4,).
+    """
     r = quat_multiply(q, quat_small(e))
     n = math.sqrt(r[0] * r[0] + r[1] * r[1] + r[2] * r[2] + r[3] * r[3])
     return r / n
@@ -239,7 +358,25 @@ def quat_apply_small(q: np.ndarray, e: np.ndarray) -> np.ndarray:
 
 @njit(cache=True)
 def quat_propagate(q: np.ndarray, w: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
-    """Propagate ``q`` by the body rate ``w`` (rad/s) held over ``dt``: (q (x) dq, dq)."""
+    """Propagate ``q`` by the body rate ``w`` (rad/s) held over ``dt``: (q (x) dq, dq).
+
+    Parameters
+    ----------
+    q : numpy.ndarray
+        Quaternion ``q_EB``, shape (4,), scalar first.
+    w : numpy.ndarray
+        Body angular rate ``omega_B``, shape (3,), rad/s, held constant over the step.
+    dt : float
+        Step, s.
+
+    Returns
+    -------
+    q_new : numpy.ndarray
+        ``q (x) dq``, shape (4,) (not renormalised).
+    dq : numpy.ndarray
+        Exact increment quaternion of the rotation ``w * dt``, shape (4,); below a
+        1e-12 rad angle the first-order ``[1, w dt / 2]``.
+    """
     ax, ay, az = w[0] * dt, w[1] * dt, w[2] * dt
     th = math.sqrt(ax * ax + ay * ay + az * az)
     dq = np.empty(4)
@@ -253,7 +390,20 @@ def quat_propagate(q: np.ndarray, w: np.ndarray, dt: float) -> tuple[np.ndarray,
 
 @njit(cache=True)
 def quat_rotation_error(q_from: np.ndarray, q_to: np.ndarray) -> np.ndarray:
-    """Small body-axis rotation (rad) from ``q_from`` to ``q_to``: 2 sgn vec(conj(q_from) (x) q_to)."""
+    """Small body-axis rotation (rad) from ``q_from`` to ``q_to``: 2 sgn vec(conj(q_from) (x) q_to).
+
+    The sign ``sgn`` is that of the scalar part, so the shorter rotation is returned.
+
+    Parameters
+    ----------
+    q_from, q_to : numpy.ndarray
+        Unit quaternions ``q_EB``, shape (4,), scalar first.
+
+    Returns
+    -------
+    numpy.ndarray
+        Rotation vector about the body axes of ``q_from``, shape (3,), rad (small-angle).
+    """
     a = q_from
     b = q_to
     d0 = a[0] * b[0] + a[1] * b[1] + a[2] * b[2] + a[3] * b[3]

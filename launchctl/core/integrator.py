@@ -64,7 +64,35 @@ UNTIL_TIME = 3
 def rk4_step(t: float, x: np.ndarray, u: np.ndarray, h: float, p: np.ndarray, breaks: np.ndarray,
              coefs: np.ndarray, noise: np.ndarray, aux: np.ndarray, xout: np.ndarray,
              work: np.ndarray, work_aux: np.ndarray) -> None:
-    """One classical RK4 step of :func:`launchctl.core.model.eom`; ``aux`` gets stage-1 values."""
+    """One classical RK4 step of :func:`launchctl.core.model.eom`; ``aux`` gets stage-1 values.
+
+    The inputs ``u`` and the noise row are held over the step.
+
+    Parameters
+    ----------
+    t : float
+        Time at the start of the step, s.
+    x : numpy.ndarray
+        State at ``t``, shape (n_state,) (16 or 36); not modified.
+    u : numpy.ndarray
+        Input vector, shape (9,) (see :mod:`launchctl.core.model`).
+    h : float
+        Step, s.
+    p : numpy.ndarray
+        Parameters from :func:`~launchctl.core.model.pack_params`.
+    breaks, coefs : numpy.ndarray
+        Aerodynamic splines from :func:`~launchctl.core.model.aero_spline`.
+    noise : numpy.ndarray
+        Held noise row, shape (N_NOISE,).
+    aux : numpy.ndarray
+        Output, shape (N_AUX,): the derived quantities at ``(t, x)``.
+    xout : numpy.ndarray
+        Output, shape (n_state,): the state at ``t + h``.
+    work : numpy.ndarray
+        Scratch, shape (5, n_state).
+    work_aux : numpy.ndarray
+        Scratch, shape (N_AUX,).
+    """
     n = x.shape[0]
     k1 = work[0]
     k2 = work[1]
@@ -91,7 +119,19 @@ def measurement_from_state(t: float, x: np.ndarray, p: np.ndarray, meas: np.ndar
     """What the flight computer senses of the true state ``x`` at time ``t`` (s): ``meas`` =
     (psi, theta, phi, p, q, r), the Euler angles of ``q_EB`` (rad) and the body rates
     (rad/s), as seen at the IMU station: with bending on, the local rotation of the bent
-    structure there and its rate are added (:func:`~launchctl.core.model.imu_flex_rotation`)."""
+    structure there and its rate are added (:func:`~launchctl.core.model.imu_flex_rotation`).
+
+    Parameters
+    ----------
+    t : float
+        Time since liftoff, s.
+    x : numpy.ndarray
+        True state, shape (16,) or (36,).
+    p : numpy.ndarray
+        Parameters (possibly extended with the structural table).
+    meas : numpy.ndarray
+        Output, shape (6,), written in place.
+    """
     ax, ay, rx, ry = imu_flex_rotation(t, x, p)
     if ax == 0.0 and ay == 0.0 and rx == 0.0 and ry == 0.0:
         psi, theta, phi = euler_from_quat(x[6:10])
@@ -117,7 +157,35 @@ def hook_view(t: float, x: np.ndarray, u: np.ndarray, p: np.ndarray, breaks: np.
     ``nz``: the measurement ``meas`` and the guidance reference ``ref`` (``xd``, ``aux``:
     scratch). The reference comes from a scratch copy of the guidance state: the tick that
     follows calls the guidance again at this same time and state, and a stateful guidance
-    (the terminal guidance's thrust average) must advance once per tick, as in one run."""
+    (the terminal guidance's thrust average) must advance once per tick, as in one run.
+
+    Parameters
+    ----------
+    t : float
+        Time since liftoff, s.
+    x : numpy.ndarray
+        True state, shape (16,) or (36,).
+    u : numpy.ndarray
+        Input vector, shape (9,).
+    p : numpy.ndarray
+        Parameters from :func:`~launchctl.core.model.pack_params`.
+    breaks, coefs : numpy.ndarray
+        Aerodynamic splines from :func:`~launchctl.core.model.aero_spline`.
+    nz : numpy.ndarray
+        Held noise row, shape (N_NOISE,), the turbulence velocities already added.
+    xd : numpy.ndarray
+        Scratch for the state derivative, shape (n_state,).
+    aux : numpy.ndarray
+        Scratch for the derived quantities, shape (N_AUX,).
+    guid_code : int
+        Guidance code (:func:`~launchctl.core.fcs.guidance_ref`).
+    gparams : numpy.ndarray
+        Guidance parameters and state; not modified (a copy is advanced).
+    meas : numpy.ndarray
+        Output, shape (6,): Euler angles, rad, and body rates, rad/s, at the IMU.
+    ref : numpy.ndarray
+        Output, shape (6,): reference Euler angles, rad, and their rates, rad/s.
+    """
     eom(t, x, u, p, breaks, coefs, nz, xd, aux)
     guidance_ref(guid_code, gparams.copy(), t, x, aux, u, ref)
     measurement_from_state(t, x, p, meas)
@@ -132,7 +200,41 @@ def hook_start(t: float, x: np.ndarray, step: int, dt: float, p: np.ndarray, bre
     flight-computer period at a time (a hook) sees at ``(t, x)``, global step ``step``
     (later ones come back from :func:`run_loop`): the held command ``cmd``, the wind
     sample and the noise row with the Dryden filter advanced (``turb``) to this step, then
-    :func:`hook_view`."""
+    :func:`hook_view`.
+
+    Parameters
+    ----------
+    t : float
+        Time since liftoff, s.
+    x : numpy.ndarray
+        True state, shape (16,) or (36,).
+    step : int
+        Global integration-step index of ``t``.
+    dt : float
+        Integration step, s.
+    p : numpy.ndarray
+        Parameters from :func:`~launchctl.core.model.pack_params`.
+    breaks, coefs : numpy.ndarray
+        Aerodynamic splines from :func:`~launchctl.core.model.aero_spline`.
+    nz : numpy.ndarray
+        Noise array, shape (n_rows, N_NOISE), one row held for ``noise_every`` steps.
+    noise_every : int
+        Integration steps per noise row.
+    wind : numpy.ndarray
+        Wind-input samples, shape (n_w, 3), m/s, earth frame (may be empty).
+    wind_every : int
+        Integration steps per wind sample.
+    cmd : numpy.ndarray
+        Held nozzle command, shape (3,), rad.
+    turb : numpy.ndarray
+        Dryden filter state (N_TURB, or empty), advanced in place to this step.
+    guid_code : int
+        Guidance code.
+    gparams : numpy.ndarray
+        Guidance parameters and state; not modified.
+    meas, ref : numpy.ndarray
+        Outputs, shape (6,) each, as in :func:`hook_view`.
+    """
     aux = np.empty(N_AUX)
     xd = np.empty(x.shape[0])
     u = np.zeros(9)
@@ -180,9 +282,90 @@ def run_loop(t0: float, x0: np.ndarray, step0: int, n_steps_max: int, dt: float,
     velocities are added to the held turbulence columns
     (:func:`~launchctl.core.model.turbulence_update`).
 
+    Parameters
+    ----------
+    t0 : float
+        Start time, s.
+    x0 : numpy.ndarray
+        State at ``t0``, shape (16,) or (36,); not modified.
+    step0 : int
+        Global step index of ``t0``.
+    n_steps_max : int
+        Largest number of steps of this call.
+    dt : float
+        Integration step, s.
+    p : numpy.ndarray
+        Parameters from :func:`~launchctl.core.model.pack_params`.
+    breaks, coefs : numpy.ndarray
+        Aerodynamic splines from :func:`~launchctl.core.model.aero_spline`.
+    noise : numpy.ndarray
+        Noise array, shape (n_rows, N_NOISE) (may have no rows); the last row is held
+        past the end.
+    noise_every : int
+        Integration steps per noise row.
+    wind : numpy.ndarray
+        Wind-input samples, shape (n_w, 3), m/s, earth frame (may be empty); the last is
+        held past the end.
+    wind_every : int
+        Integration steps per wind sample.
+    torque_b : numpy.ndarray
+        Constant external torque, shape (3,), N m, body axes.
+    ctrl_every : int
+        Integration steps per flight-computer tick.
+    fcs_code : int
+        Control code (:func:`~launchctl.core.fcs.fcs_step`).
+    cparams : numpy.ndarray
+        Control-law parameters.
+    cstate : numpy.ndarray
+        Control-law state, updated in place.
+    guid_code : int
+        Guidance code (:func:`~launchctl.core.fcs.guidance_ref`).
+    gparams : numpy.ndarray
+        Guidance parameters and state, advanced in place.
+    cmd : numpy.ndarray
+        Held nozzle command, shape (3,), rad, updated in place.
+    out_every : int
+        Integration steps per recorded row.
+    out_start : int
+        First row of the records to write.
+    out_t, out_x, out_aux, out_cmd, out_ref : numpy.ndarray
+        Records, written in place: time (n_rec,), s; state (n_rec, n_state); derived
+        quantities (n_rec, N_AUX); command (n_rec, 3), rad; reference (n_rec, 6).
+        Recording stops when they are full.
+    until_code : int
+        Stop condition, an ``UNTIL_*`` code (burnout, apogee, impact, time).
+    t_until : float
+        Stop time for :data:`UNTIL_TIME`, s.
+    t_max : float
+        Time limit, s (status :data:`T_MAX`).
+    max_rate : float
+        Body-rate limit, rad/s (status :data:`TUMBLING`).
+    events : numpy.ndarray
+        Event times and apogee altitude, shape (4,), s and m, updated in place.
+    x_end : numpy.ndarray
+        Output, shape (n_state,): the state at the end.
+    meas_out, ref_out : numpy.ndarray
+        Outputs, shape (6,) each: measurement and reference at the end.
+    brk : numpy.ndarray
+        Break-point insertion, shape (0,) or (7,).
+    hist : numpy.ndarray
+        Command history of the break-point insertion, shape (n, 4), updated in place.
+    max_att_err : float
+        Loss-of-control limit on the attitude-error angle, rad (``inf``: none).
+    turb : numpy.ndarray
+        Dryden filter state, shape (N_TURB,) or empty, updated in place.
+
     Returns
     -------
-    (n_out, status, t_end, steps_done)
+    n_out : int
+        Index after the last record row written (``out_start`` plus the rows written).
+    status : int
+        Status code (:data:`RUNNING` when ``n_steps_max`` steps ran without an event).
+    t_end : float
+        Time at the end, s.
+    steps_done : int
+        Index of the last step reached plus one (a step stopped by the loss-of-control
+        check, before its integration, is counted).
     """
     x = x0.copy()
     n_state = x0.shape[0]

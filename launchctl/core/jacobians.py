@@ -73,7 +73,46 @@ def guidance_jacobians(t_s: float, x0: np.ndarray, u0: np.ndarray, p: np.ndarray
     """``(ref0, guid_x, guid_w, guid_s)``: the reference at the operating point and its
     central differences by the linear states (steps ``steps_x``), the wind (``steps_w``,
     m/s) and the cross-range integral (step 1 m s, when ``with_integral``); the angle
-    differences wrapped to (-pi, pi]."""
+    differences wrapped to (-pi, pi].
+
+    Parameters
+    ----------
+    t_s : float
+        Time of the operating point, s.
+    x0 : numpy.ndarray
+        Full state at the operating point, shape (16,) or (36,).
+    u0 : numpy.ndarray
+        Input vector at the operating point, shape (9,).
+    p : numpy.ndarray
+        Parameters from :func:`~launchctl.core.model.pack_params`.
+    br, co : numpy.ndarray
+        Aerodynamic splines (breaks, coefficients) from
+        :func:`~launchctl.core.model.aero_spline`.
+    guid_code : int
+        Guidance code (:func:`~launchctl.core.fcs.guidance_ref`).
+    gparams : numpy.ndarray
+        Guidance parameters and state; not modified (each evaluation uses a copy, with
+        the cross-range integral's Euler step disabled).
+    steps_x : numpy.ndarray
+        Difference steps of the n (15) linear states: position (m), velocity (m/s),
+        small body-axis rotation (rad), body rates (rad/s), nozzle angles (rad).
+    steps_w : numpy.ndarray
+        Difference steps of the earth-frame wind input, shape (3,), m/s.
+    with_integral : bool
+        Also differentiate by the cross-range integral (code 1 with ``k_i > 0``).
+
+    Returns
+    -------
+    ref0 : numpy.ndarray
+        Reference (psi, theta, phi, dpsi, dtheta, dphi) at the operating point, shape (6,).
+    guid_x : numpy.ndarray
+        d(reference)/d(linear states), shape (6, n).
+    guid_w : numpy.ndarray
+        d(reference)/d(wind_E), shape (6, 3), per m/s.
+    guid_s : numpy.ndarray
+        d(reference)/d(cross-range integral), shape (6, 1), per m s (zero without
+        ``with_integral``).
+    """
     n = steps_x.size
     z0 = np.zeros(n)
     w0 = np.zeros(3)

@@ -165,13 +165,21 @@ def pack_params(vehicle, aero: bool = True, thrust: bool = True, nozzle: bool = 
     Parameters
     ----------
     vehicle : launchctl.vehicle.config.Vehicle
+        The vehicle (mass, geometry, engine, nozzle, aero, disturbances, environment,
+        wind and adjustments).
     aero, thrust, nozzle : bool
         Switch the aerodynamic, thrust and nozzle-vibration fluctuations on or off.
-    wind : bool
-        Switch the vehicle file's wind (profile, shear, gust, turbulence) on or off.
     frozen_mass_time_s : float
         If >= 0, mass properties and the thrust law are evaluated at this time instead
-        of the simulation time (frozen-time linearization), s.
+        of the simulation time (frozen-time linearization), s. Default -1: not frozen.
+    wind : bool
+        Switch the vehicle file's wind (profile, shear, gust, turbulence) on or off.
+
+    Returns
+    -------
+    numpy.ndarray
+        Parameter array, shape (:data:`N_PARAMS`,), indexed by the ``P_*`` constants; the
+        structural fields (``P_SW_SLOSH`` onward) are left zero (rigid vehicle).
     """
     m, g, e, n, a, d, env = (vehicle.mass, vehicle.geometry, vehicle.engine, vehicle.nozzle,
                               vehicle.aero, vehicle.disturbances, vehicle.environment)
@@ -211,6 +219,11 @@ def pack_params(vehicle, aero: bool = True, thrust: bool = True, nozzle: bool = 
 def aero_spline(vehicle) -> tuple[np.ndarray, np.ndarray]:
     """Modified-Akima spline coefficients of the four Mach tables.
 
+    Parameters
+    ----------
+    vehicle : launchctl.vehicle.config.Vehicle
+        The vehicle; its ``aero.table`` holds the Mach breakpoints and the four tables.
+
     Returns
     -------
     breaks : numpy.ndarray (n,)
@@ -230,7 +243,24 @@ def aero_spline(vehicle) -> tuple[np.ndarray, np.ndarray]:
 
 @njit(cache=True)
 def spline_eval(breaks: np.ndarray, coefs: np.ndarray, k: int, x: float) -> float:
-    """Evaluate table ``k`` of :func:`aero_spline` at ``x``; end values held outside."""
+    """Evaluate table ``k`` of :func:`aero_spline` at ``x``; end values held outside.
+
+    Parameters
+    ----------
+    breaks : numpy.ndarray
+        Mach breakpoints, shape (n,), increasing.
+    coefs : numpy.ndarray
+        Spline coefficients, shape (4, 4, n-1), as returned by :func:`aero_spline`.
+    k : int
+        Table: 0 C_L_alpha (1/rad), 1 C_D0 (-), 2 CoP station (m), 3 CoP shape b (-).
+    x : float
+        Mach number, clamped to ``[breaks[0], breaks[-1]]``.
+
+    Returns
+    -------
+    float
+        Value of table ``k``, in that table's unit.
+    """
     n = breaks.shape[0]
     if x <= breaks[0]:
         x = breaks[0]
@@ -251,7 +281,20 @@ def spline_eval(breaks: np.ndarray, coefs: np.ndarray, k: int, x: float) -> floa
 @njit(cache=True, inline="always")
 def tank_cg_stations(mf: float, mo: float, p: np.ndarray) -> tuple[float, float]:
     """CG stations of the fuel and oxidizer (m from the base) at masses ``mf``, ``mo`` (kg):
-    linear in each tank's fill fraction (paper Eq. 23)."""
+    linear in each tank's fill fraction (paper Eq. 23).
+
+    Parameters
+    ----------
+    mf, mo : float
+        Fuel and oxidizer masses, kg.
+    p : numpy.ndarray
+        Parameters from :func:`pack_params` (initial masses and CG stations of the tanks).
+
+    Returns
+    -------
+    z_f, z_o : float
+        CG stations of the fuel and of the oxidizer, m from the base.
+    """
     mf0, mo0 = p[P_MF0], p[P_MO0]
     return ((1.0 - mf / mf0) * p[P_ZF1] + (mf / mf0) * p[P_ZF0],
             (1.0 - mo / mo0) * p[P_ZO1] + (mo / mo0) * p[P_ZO0])
@@ -260,6 +303,14 @@ def tank_cg_stations(mf: float, mo: float, p: np.ndarray) -> tuple[float, float]
 @njit(cache=True)
 def mass_properties(t: float, p: np.ndarray) -> tuple[float, float, float, float, float, float]:
     """Mass, CG station and inertia at time ``t`` (paper Eqs. 21-28, model-notes reading).
+
+    Parameters
+    ----------
+    t : float
+        Time since liftoff, s; replaced by the frozen time ``p[P_T_MASS]`` when that is
+        >= 0, and clamped to >= 0. The tanks are empty from the burn time on.
+    p : numpy.ndarray
+        Parameters from :func:`pack_params`.
 
     Returns
     -------
@@ -304,7 +355,24 @@ def mass_properties(t: float, p: np.ndarray) -> tuple[float, float, float, float
 
 @njit(cache=True)
 def thrust_total(t: float, rho: float, p: np.ndarray) -> float:
-    """Total nominal thrust, N: paper Eq. 18, zero after burnout."""
+    """Total nominal thrust, N: paper Eq. 18, zero after burnout.
+
+    Linear in the density between the vacuum and sea-level thrusts.
+
+    Parameters
+    ----------
+    t : float
+        Time since liftoff, s (the frozen time ``p[P_T_MASS]`` when that is >= 0).
+    rho : float
+        Air density, kg/m^3.
+    p : numpy.ndarray
+        Parameters from :func:`pack_params`.
+
+    Returns
+    -------
+    float
+        Thrust of both nozzles together, N, without fluctuation.
+    """
     tt = t
     if p[P_T_MASS] >= 0.0:
         tt = p[P_T_MASS]
@@ -321,6 +389,19 @@ def wind_model_E(alt: float, p: np.ndarray) -> tuple[float, float, float]:
     the peak at the ground rising as sin^2 to the peak at ``peak_altitude_m``, then a
     Gaussian decay of 7.5 km width), plus a linear shear layer and a discrete 1-cos
     gust (MIL-F-8785C) through a layer, all blowing toward the azimuth (0: +Y, pi/2: +X).
+
+    Parameters
+    ----------
+    alt : float
+        Altitude ``z_E``, m (negative values are taken as 0).
+    p : numpy.ndarray
+        Parameters from :func:`pack_params` (the ``P_W_*``, ``P_SH_*``, ``P_G_*`` fields).
+
+    Returns
+    -------
+    w_x, w_y, w_z : float
+        Wind velocity in the earth frame, m/s (``w_z`` always 0); all zero when the
+        wind switch ``p[P_SW_WIND]`` is off.
     """
     if p[P_SW_WIND] == 0.0:
         return 0.0, 0.0, 0.0
@@ -360,6 +441,16 @@ def dryden_lateral_qd(h: float) -> tuple[float, float, float]:
         Q11 = (1 - e^{-2h}) / 2
         Q12 = 1/4 - e^{-2h} (h/2 + 1/4)
         Q22 = 1/4 - e^{-2h} (h^2/2 + h/2 + 1/4)     (= h^3/3 - h^4/2 + ... for small h)
+
+    Parameters
+    ----------
+    h : float
+        Step in normalized time, ``V T / L`` (dimensionless, >= 0).
+
+    Returns
+    -------
+    Q11, Q12, Q22 : float
+        Elements of the symmetric 2x2 process-noise covariance (unit-intensity drive).
     """
     em = math.expm1(-2.0 * h)  # e^{-2h} - 1, exact for small h
     q11 = -0.5 * em
@@ -384,6 +475,21 @@ def dryden_tick(turb: np.ndarray, h: float, sigma: float, nrow: np.ndarray, init
     (at ``V = 0`` the field is frozen). ``init`` draws the state from the stationary
     distribution instead of stepping. Axes as in the earth frame: ``u`` (along the mostly
     vertical path) to z, ``v`` to x, ``w`` to y. Writes ``turb[1:9]`` (see :data:`N_TURB`).
+
+    Parameters
+    ----------
+    turb : numpy.ndarray
+        Dryden filter state, shape (:data:`N_TURB`,), updated in place (``turb[0]`` is
+        not touched).
+    h : float
+        Step in normalized time, ``V T / L`` (dimensionless).
+    sigma : float
+        Turbulence intensity, m/s.
+    nrow : numpy.ndarray
+        One row of the noise array, shape (:data:`N_NOISE`,); only its five Dryden
+        columns are read.
+    init : bool
+        Draw the state from the stationary distribution instead of stepping it.
     """
     k = NZ_TURB_WHITE
     nu, nva, nvb, nwa, nwb = nrow[k], nrow[k + 1], nrow[k + 2], nrow[k + 3], nrow[k + 4]
@@ -420,6 +526,26 @@ def turbulence_update(turb: np.ndarray, j: int, noise: np.ndarray, x: np.ndarray
     row once, in order, with the airspeed relative to the mean wind (the vehicle file's
     profile and ``u[3:6]``) at ``x``. The first row seen starts the state in the stationary
     distribution. Nothing is done when the intensity ``p[P_TURB_SIGMA]`` is zero.
+
+    Parameters
+    ----------
+    turb : numpy.ndarray
+        Dryden filter state, shape (:data:`N_TURB`,), updated in place; ``turb[0]`` is
+        the last noise row filtered (-1: none yet). Nothing is done if it is shorter.
+    j : int
+        Index of the held noise row to bring the filter to; rows at or before
+        ``turb[0]`` are not filtered again.
+    noise : numpy.ndarray
+        Noise array, shape (n_rows, :data:`N_NOISE`).
+    x : numpy.ndarray
+        State, shape (16,) or (36,) (position and earth velocity are read).
+    u : numpy.ndarray
+        Input vector, shape (9,) (the wind input ``u[3:6]``, m/s, earth frame, is read).
+    p : numpy.ndarray
+        Parameters from :func:`pack_params` (intensity ``P_TURB_SIGMA``, m/s, and scale
+        length ``P_TURB_L``, m).
+    period_s : float
+        Hold period of one noise row, s (the step ``T`` of the filter).
     """
     sigma = p[P_TURB_SIGMA]
     if sigma <= 0.0 or turb.shape[0] < N_TURB:
@@ -440,7 +566,18 @@ def turbulence_update(turb: np.ndarray, j: int, noise: np.ndarray, x: np.ndarray
 
 @njit(cache=True, inline="always")
 def unit_quaternion(x: np.ndarray) -> tuple[float, float, float, float]:
-    """``q_EB`` of the state, normalized (the integrator lets its norm drift)."""
+    """``q_EB`` of the state, normalized (the integrator lets its norm drift).
+
+    Parameters
+    ----------
+    x : numpy.ndarray
+        State vector; ``x[6:10]`` is the quaternion ``q_EB``, scalar first.
+
+    Returns
+    -------
+    q0, q1, q2, q3 : float
+        Components of the unit quaternion ``q_EB``.
+    """
     qn = math.sqrt(x[6] * x[6] + x[7] * x[7] + x[8] * x[8] + x[9] * x[9])
     return x[6] / qn, x[7] / qn, x[8] / qn, x[9] / qn
 
@@ -454,6 +591,28 @@ def propulsion(t: float, rho: float, zcg: float, x: np.ndarray, noise: np.ndarra
     (N) with their fluctuation, the nozzle angles (rad) with vibration and misalignment,
     and the thrust force ``F_B`` (N) and moment ``sum(r_nozzle_B x F_nozzle_B)`` (N m),
     ``r_L = (0, +d/2, -zcg)``, ``r_R = (0, -d/2, -zcg)``.
+
+    Parameters
+    ----------
+    t : float
+        Time since liftoff, s.
+    rho : float
+        Air density, kg/m^3 (sets the thrust, Eq. 18).
+    zcg : float
+        CG station, m from the base (the nozzles sit at station 0).
+    x : numpy.ndarray
+        State; the servo angles ``x[13:16]`` (xi, zeta_L, zeta_R), rad, are read.
+    noise : numpy.ndarray
+        Held noise row, shape (:data:`N_NOISE`,); columns 3-4 (thrust) and 5-7
+        (vibration) are read.
+    p : numpy.ndarray
+        Parameters from :func:`pack_params`.
+
+    Returns
+    -------
+    tuple of float
+        ``(T_L, T_R, xi, zeta_L, zeta_R, F_x, F_y, F_z, M_x, M_y, M_z)`` as above
+        (N, rad, N body axes, N m body axes about the CG).
     """
     tnom = thrust_total(t, rho, p)
     sw_t = p[P_SW_THRUST] * p[P_FR_T]
@@ -477,7 +636,28 @@ def propulsion(t: float, rho: float, zcg: float, x: np.ndarray, noise: np.ndarra
 def wind_E(alt: float, u: np.ndarray, noise: np.ndarray, p: np.ndarray) -> tuple[float, float, float]:
     """The wind (m/s, earth frame): the vehicle file's profile (:func:`wind_model_E`), the
     wind input ``u[3:6]`` and the turbulence velocities (noise columns 10-12), the latter
-    faded out linearly above ``turb_top``."""
+    faded out linearly above ``turb_top``.
+
+    The turbulence is full up to ``turb_top`` and falls linearly to zero at twice that
+    altitude; it is off when ``turb_top <= 0`` or the wind switch is off.
+
+    Parameters
+    ----------
+    alt : float
+        Altitude ``z_E``, m.
+    u : numpy.ndarray
+        Input vector, shape (9,); ``u[3:6]`` is the wind input, m/s, earth frame.
+    noise : numpy.ndarray
+        Held noise row, shape (:data:`N_NOISE`,); columns 10-12 are the turbulence
+        velocities, m/s, earth frame.
+    p : numpy.ndarray
+        Parameters from :func:`pack_params`.
+
+    Returns
+    -------
+    w_x, w_y, w_z : float
+        Total wind velocity in the earth frame, m/s.
+    """
     wx_e, wy_e, wz_e = wind_model_E(alt, p)
     ft = p[P_SW_WIND] * min(1.0, max(0.0, 2.0 - alt / p[P_TURB_TOP])) if p[P_TURB_TOP] > 0.0 else 0.0
     return wx_e + (u[3] + ft * noise[10]), wy_e + (u[4] + ft * noise[11]), wz_e + (u[5] + ft * noise[12])
@@ -487,7 +667,22 @@ def wind_E(alt: float, u: np.ndarray, noise: np.ndarray, p: np.ndarray) -> tuple
 def air_velocity_B(x: np.ndarray, wx_e: float, wy_e: float, wz_e: float,
                    c: tuple[float, float, float, float, float, float, float, float, float]
                    ) -> tuple[float, float, float]:
-    """The air-relative velocity in body axes, ``v_air_B = dcm_EB^T (v_E - wind_E)`` (m/s)."""
+    """The air-relative velocity in body axes, ``v_air_B = dcm_EB^T (v_E - wind_E)`` (m/s).
+
+    Parameters
+    ----------
+    x : numpy.ndarray
+        State; the earth velocity ``x[3:6]``, m/s, is read.
+    wx_e, wy_e, wz_e : float
+        Wind velocity in the earth frame, m/s.
+    c : tuple of float
+        The nine elements of ``dcm_EB``, row-major (:func:`~launchctl.core.frames.dcm_eb_elements`).
+
+    Returns
+    -------
+    v_x, v_y, v_z : float
+        Air-relative velocity in the body frame, m/s.
+    """
     vax = x[3] - wx_e
     vay = x[4] - wy_e
     vaz = x[5] - wz_e
@@ -506,6 +701,31 @@ def aerodynamics(vbx: float, vby: float, vbz: float, vair: float, mach: float, q
     M_y, M_z)``: the angle of attack (rad), coefficients, lift and drag (N), the CoP
     station and arm (m), the lift ``L_B`` and the aerodynamic force ``F_B`` (N, body
     axes) and the moment ``r_cp_B x F_B`` (N m) with ``r_cp_B = (0, 0, arm)``.
+
+    Parameters
+    ----------
+    vbx, vby, vbz : float
+        Air-relative velocity in the body frame, m/s.
+    vair : float
+        Airspeed (the norm of that velocity), m/s; below 1e-9 only the buffet acts.
+    mach : float
+        Mach number.
+    qbar : float
+        Dynamic pressure, Pa.
+    zcg : float
+        CG station, m from the base.
+    noise : numpy.ndarray
+        Held noise row, shape (:data:`N_NOISE`,); columns 0-2 (C_L, C_D, CoP arm) and
+        8-9 (buffet) are read.
+    p : numpy.ndarray
+        Parameters from :func:`pack_params`.
+    breaks, coefs : numpy.ndarray
+        Mach splines from :func:`aero_spline`.
+
+    Returns
+    -------
+    tuple of float
+        The 16 values listed above; ``lift`` includes the buffet force.
     """
     fax = 0.0
     fay = 0.0
@@ -573,7 +793,24 @@ def aerodynamics(vbx: float, vby: float, vbz: float, vair: float, mach: float, q
 @njit(cache=True, inline="always")
 def translational_accel_E(c: tuple[float, float, float, float, float, float, float, float, float],
                           fbx: float, fby: float, fbz: float, m: float, g: float) -> tuple[float, float, float]:
-    """Eq. 3 in the earth frame: ``dcm_EB F_B / m`` with gravity along -Z (m/s^2)."""
+    """Eq. 3 in the earth frame: ``dcm_EB F_B / m`` with gravity along -Z (m/s^2).
+
+    Parameters
+    ----------
+    c : tuple of float
+        The nine elements of ``dcm_EB``, row-major.
+    fbx, fby, fbz : float
+        Total external force (thrust and aerodynamics) in the body frame, N.
+    m : float
+        Mass, kg.
+    g : float
+        Gravitational acceleration, m/s^2.
+
+    Returns
+    -------
+    a_x, a_y, a_z : float
+        Acceleration ``dv_E/dt`` in the earth frame, m/s^2.
+    """
     return ((c[0] * fbx + c[1] * fby + c[2] * fbz) / m, (c[3] * fbx + c[4] * fby + c[5] * fbz) / m,
             (c[6] * fbx + c[7] * fby + c[8] * fbz) / m - g)
 
@@ -581,7 +818,20 @@ def translational_accel_E(c: tuple[float, float, float, float, float, float, flo
 @njit(cache=True, inline="always")
 def quaternion_rates(q0: float, q1: float, q2: float, q3: float, wx: float, wy: float,
                      wz: float) -> tuple[float, float, float, float]:
-    """Eq. 35: ``dq_EB/dt = 1/2 q_EB (x) [0, omega_B]`` (same as frames.quat_derivative)."""
+    """Eq. 35: ``dq_EB/dt = 1/2 q_EB (x) [0, omega_B]`` (same as frames.quat_derivative).
+
+    Parameters
+    ----------
+    q0, q1, q2, q3 : float
+        Quaternion ``q_EB``, scalar first.
+    wx, wy, wz : float
+        Body rates ``omega_B``, rad/s.
+
+    Returns
+    -------
+    tuple of float
+        ``dq_EB/dt`` (4 components), 1/s.
+    """
     return (0.5 * (-q1 * wx - q2 * wy - q3 * wz), 0.5 * (q0 * wx + q2 * wz - q3 * wy),
             0.5 * (q0 * wy - q1 * wz + q3 * wx), 0.5 * (q0 * wz + q1 * wy - q2 * wx))
 
@@ -590,14 +840,50 @@ def quaternion_rates(q0: float, q1: float, q2: float, q3: float, wx: float, wy: 
 def body_rate_rates(wx: float, wy: float, wz: float, mx: float, my: float, mz: float, js: float,
                     jzz: float) -> tuple[float, float, float]:
     """Eq. 6 with ``J = diag(J_s, J_s, J_zz)`` (kg m^2): ``d omega_B/dt`` (rad/s^2) from the
-    body moments (N m)."""
+    body moments (N m).
+
+    Parameters
+    ----------
+    wx, wy, wz : float
+        Body rates ``omega_B``, rad/s.
+    mx, my, mz : float
+        Total moment about the CG in the body frame, N m.
+    js : float
+        Transverse moment of inertia ``J_s`` (about body x and y), kg m^2.
+    jzz : float
+        Roll moment of inertia ``J_zz`` (about the long axis z), kg m^2.
+
+    Returns
+    -------
+    tuple of float
+        ``d omega_B/dt`` (3 components), rad/s^2.
+    """
     return (mx - wy * wz * (jzz - js)) / js, (my - wx * wz * (js - jzz)) / js, mz / jzz
 
 
 @njit(cache=True, inline="always")
 def servo_rates(x: np.ndarray, u: np.ndarray, p: np.ndarray) -> tuple[float, float, float]:
     """Eqs. 30-31 as a rate-limited, saturated first-order servo per nozzle angle (rad/s):
-    xi from ``xi_cmd``, zeta_L and zeta_R from ``zeta_cmd +- zeta_diff / 2``."""
+    xi from ``xi_cmd``, zeta_L and zeta_R from ``zeta_cmd +- zeta_diff / 2``.
+
+    Each command is saturated to ``+-P_DMAX`` (rad); the rate ``P_WA (cmd - angle)``
+    (``P_WA``, rad/s, the servo bandwidth) is limited to ``+-P_RATE`` (rad/s).
+
+    Parameters
+    ----------
+    x : numpy.ndarray
+        State; the servo angles ``x[13:16]`` (xi, zeta_L, zeta_R), rad, are read.
+    u : numpy.ndarray
+        Input vector, shape (9,); the commands ``u[0:3]`` (xi_cmd, zeta_cmd, zeta_diff),
+        rad, are read.
+    p : numpy.ndarray
+        Parameters from :func:`pack_params`.
+
+    Returns
+    -------
+    tuple of float
+        Rates of xi, zeta_L, zeta_R, rad/s.
+    """
     dmax = p[P_DMAX]
     rate = p[P_RATE]
     wa = p[P_WA]
@@ -612,7 +898,23 @@ def servo_rates(x: np.ndarray, u: np.ndarray, p: np.ndarray) -> tuple[float, flo
 def ext_row(t: float, p: np.ndarray) -> tuple[int, float]:
     """Where time ``t`` (s; the frozen time ``P_T_MASS`` when it is set) falls in the
     structural table: ``(index of its first value in p, weight of the next row)``, linear
-    between rows, the end rows held."""
+    between rows, the end rows held.
+
+    Parameters
+    ----------
+    t : float
+        Time since liftoff, s.
+    p : numpy.ndarray
+        Parameters extended with the structural table (``P_EXT_ROWS`` >= 2 rows of
+        :data:`EXT_COLS` values every ``P_EXT_DT`` s).
+
+    Returns
+    -------
+    b : int
+        Index in ``p`` of the first value of the row at or before ``t``.
+    w : float
+        Interpolation weight of the next row, in [0, 1].
+    """
     if p[P_T_MASS] >= 0.0:
         t = p[P_T_MASS]
     n = int(p[P_EXT_ROWS])
@@ -631,13 +933,44 @@ def ext_row(t: float, p: np.ndarray) -> tuple[int, float]:
 
 @njit(cache=True, inline="always")
 def ext_at(p: np.ndarray, b: int, w: float, col: int) -> float:
-    """Column ``col`` of the structural table at the place ``(b, w)`` of :func:`ext_row`."""
+    """Column ``col`` of the structural table at the place ``(b, w)`` of :func:`ext_row`.
+
+    Parameters
+    ----------
+    p : numpy.ndarray
+        Parameters extended with the structural table.
+    b : int
+        Index of the row's first value in ``p`` (from :func:`ext_row`).
+    w : float
+        Weight of the next row (from :func:`ext_row`).
+    col : int
+        Column, an ``E_*`` offset (below :data:`EXT_COLS`).
+
+    Returns
+    -------
+    float
+        The linearly interpolated value, in that column's unit (kg, m, rad/s, ...).
+    """
     return (1.0 - w) * p[b + col] + w * p[b + EXT_COLS + col]
 
 
 @njit(cache=True, inline="always")
 def has_structure(x: np.ndarray, p: np.ndarray) -> bool:
-    """True when the state carries the slosh and bending states and either is switched on."""
+    """True when the state carries the slosh and bending states and either is switched on.
+
+    Parameters
+    ----------
+    x : numpy.ndarray
+        State vector, shape (16,) or (:data:`N_STATE_EXT`,).
+    p : numpy.ndarray
+        Parameters, possibly extended with the structural table.
+
+    Returns
+    -------
+    bool
+        ``x`` has :data:`N_STATE_EXT` entries, ``p`` the structural table, and
+        ``P_SW_SLOSH`` or ``P_SW_FLEX`` is positive.
+    """
     return x.shape[0] >= N_STATE_EXT and p.shape[0] > N_PARAMS and (p[P_SW_SLOSH] > 0.0 or p[P_SW_FLEX] > 0.0)
 
 
@@ -784,6 +1117,35 @@ def structure_rates(t: float, x: np.ndarray, m: float, zcg: float, js: float, jz
     part's, with the rotation terms; the pendulum angle is measured from the body axis, so
     the body's angular acceleration enters its equation too). The translational motion (of the vehicle's CG,
     slosh masses included) is Eq. 3 unchanged: the slosh forces are internal.
+
+    Parameters
+    ----------
+    t : float
+        Time since liftoff, s (selects the structural table row).
+    x : numpy.ndarray
+        Extended state, shape (:data:`N_STATE_EXT`,).
+    m : float
+        Mass of the whole vehicle, kg.
+    zcg : float
+        CG station, m from the base.
+    js, jzz : float
+        Transverse and roll moments of inertia, kg m^2.
+    ftx, fty, ftz : float
+        Thrust force, N, body axes.
+    fbx, fby, fbz : float
+        Total external force (thrust and aerodynamics), N, body axes.
+    mx, my, mz : float
+        Total external moment about the CG, N m, body axes.
+    p : numpy.ndarray
+        Parameters extended with the structural table.
+    xdot : numpy.ndarray
+        State derivative, shape (:data:`N_STATE_EXT`,); ``xdot[16:36]`` is written.
+
+    Returns
+    -------
+    tuple of float
+        ``(dF_x, dF_y, domega_x, domega_y, domega_z)``: the follower force, N, body axes
+        (zero with bending off), and the body angular acceleration, rad/s^2.
     """
     b, w = ext_row(t, p)
     dfx, dfy = _bending_rates(x, p, b, w, ftx, fty, ftz, xdot)
@@ -803,7 +1165,24 @@ def structure_rates(t: float, x: np.ndarray, m: float, zcg: float, js: float, jz
 def imu_flex_rotation(t: float, x: np.ndarray, p: np.ndarray) -> tuple[float, float, float, float]:
     """The bending seen at the IMU station: the local rotation of the structure about body
     x and y (rad) and its rate (rad/s). A deflection along +x tilts the local axis toward
-    +x, a rotation about +y; along +y, a rotation about -x. Zero when bending is off."""
+    +x, a rotation about +y; along +y, a rotation about -x. Zero when bending is off.
+
+    Parameters
+    ----------
+    t : float
+        Time since liftoff, s (selects the structural table row).
+    x : numpy.ndarray
+        State vector, shape (16,) or (:data:`N_STATE_EXT`,).
+    p : numpy.ndarray
+        Parameters, possibly extended with the structural table.
+
+    Returns
+    -------
+    a_x, a_y : float
+        Local rotation of the structure at the IMU about body x and y, rad.
+    r_x, r_y : float
+        Its rates about body x and y, rad/s.
+    """
     if not has_structure(x, p) or p[P_SW_FLEX] <= 0.0:
         return 0.0, 0.0, 0.0, 0.0
     b, w = ext_row(t, p)

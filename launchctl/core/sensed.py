@@ -101,19 +101,54 @@ N_WK = 6  # scratch matrices of the filter (see :func:`workspace`)
 
 @njit(cache=True)
 def workspace() -> np.ndarray:
-    """Scratch of the flight computer (:data:`N_WK`, 9, 9), allocated once per flight."""
+    """Scratch of the flight computer (:data:`N_WK`, 9, 9), allocated once per flight.
+
+    Returns
+    -------
+    numpy.ndarray
+        Zeros, shape (:data:`N_WK`, 9, 9).
+    """
     return np.zeros((N_WK, 9, 9))
 
 
 def normals_needed(n_ticks: int, fresh: bool) -> int:
-    """An upper bound of the normals ``n_ticks`` ticks draw (6 + at most 3 per tick, 3 at the first)."""
+    """An upper bound of the normals ``n_ticks`` ticks draw (6 + at most 3 per tick, 3 at the first).
+
+    Parameters
+    ----------
+    n_ticks : int
+        Number of flight-computer ticks.
+    fresh : bool
+        The estimator is not initialised yet (its first tick draws the 3 normals of the
+        initial alignment error).
+
+    Returns
+    -------
+    int
+        ``9 n_ticks`` plus 3 when ``fresh``.
+    """
     return 9 * int(n_ticks) + (3 if fresh else 0)
 
 
 @njit(cache=True)
 def delay_push(buf: np.ndarray, n: int, row: np.ndarray) -> int:
     """Append ``row`` to the delay line ``buf`` (oldest first) holding ``n`` rows; the
-    oldest row drops out when it is full (a ``deque(maxlen)``). Returns the new count."""
+    oldest row drops out when it is full (a ``deque(maxlen)``). Returns the new count.
+
+    Parameters
+    ----------
+    buf : numpy.ndarray
+        Delay line, shape (L, k), updated in place.
+    n : int
+        Rows it holds now (at most L).
+    row : numpy.ndarray
+        Row to append, shape (k,).
+
+    Returns
+    -------
+    int
+        Rows it holds afterwards, ``min(n + 1, L)``.
+    """
     m = buf.shape[0]
     if n < m:
         for i in range(buf.shape[1]):
@@ -131,7 +166,30 @@ def delay_push(buf: np.ndarray, n: int, row: np.ndarray) -> int:
 def gyro_sample(omega_true: np.ndarray, bias: np.ndarray, rn: np.ndarray, ir: int,
                 s_arw: float, s_brw: float, out: np.ndarray) -> int:
     """One gyro sample into ``out`` (rad/s) and one step of the bias random walk
-    (:meth:`launchctl.flight.sensors.SensorSuite.gyro`); uses ``rn[ir:ir + 6]``, returns ``ir + 6``."""
+    (:meth:`launchctl.flight.sensors.SensorSuite.gyro`); uses ``rn[ir:ir + 6]``, returns ``ir + 6``.
+
+    Parameters
+    ----------
+    omega_true : numpy.ndarray
+        True body rate, shape (3,), rad/s.
+    bias : numpy.ndarray
+        True gyro bias, shape (3,), rad/s; stepped in place by its random walk after use.
+    rn : numpy.ndarray
+        Standard normals of the flight, shape (n,).
+    ir : int
+        Index of the next unused normal.
+    s_arw : float
+        Rate-noise standard deviation per sample, rad/s.
+    s_brw : float
+        Bias random-walk increment standard deviation per sample, rad/s.
+    out : numpy.ndarray
+        Output, shape (3,): the measured rate, rad/s.
+
+    Returns
+    -------
+    int
+        Index of the next unused normal, ``ir + 6``.
+    """
     for i in range(3):
         out[i] = omega_true[i] + bias[i] + rn[ir + i] * s_arw
     for i in range(3):
@@ -143,7 +201,26 @@ def gyro_sample(omega_true: np.ndarray, bias: np.ndarray, rn: np.ndarray, ir: in
 def attitude_sample(q_true: np.ndarray, mis: np.ndarray, rn: np.ndarray, ir: int,
                     att_sigma: float) -> np.ndarray:
     """One attitude sample ``q_true (x) dq(m + v)`` (:meth:`launchctl.flight.sensors.SensorSuite.attitude`);
-    uses ``rn[ir:ir + 3]``."""
+    uses ``rn[ir:ir + 3]``.
+
+    Parameters
+    ----------
+    q_true : numpy.ndarray
+        True attitude ``q_EB``, shape (4,), scalar first.
+    mis : numpy.ndarray
+        Sensor misalignment ``m``, shape (3,), rad, body axes.
+    rn : numpy.ndarray
+        Standard normals of the flight, shape (n,).
+    ir : int
+        Index of the next unused normal (the caller advances it by 3).
+    att_sigma : float
+        Attitude noise standard deviation ``v``, rad, per axis.
+
+    Returns
+    -------
+    numpy.ndarray
+        Measured attitude ``q_EB``, shape (4,), unit.
+    """
     e = np.empty(3)
     for i in range(3):
         e[i] = mis[i] + rn[ir + i] * att_sigma
@@ -166,7 +243,17 @@ def _matmul(a: np.ndarray, b: np.ndarray, out: np.ndarray, bt: bool = False) -> 
 @njit(cache=True)
 def inv3(s: np.ndarray, out: np.ndarray, scratch: np.ndarray) -> None:
     """Inverse of a 3x3 matrix by LU with partial pivoting (as LAPACK's gesv on the
-    identity, which numpy's ``inv`` calls). ``scratch`` (5, >= 3): work space."""
+    identity, which numpy's ``inv`` calls). ``scratch`` (5, >= 3): work space.
+
+    Parameters
+    ----------
+    s : numpy.ndarray
+        Matrix to invert, shape (3, 3); not modified.
+    out : numpy.ndarray
+        Output, shape (3, 3): the inverse.
+    scratch : numpy.ndarray
+        Work space, shape (5, >= 3).
+    """
     a = scratch[0:3, 0:3]
     y = scratch[3, 0:3]
     piv = scratch[4, 0:3]
@@ -228,7 +315,21 @@ def _add_into(a: np.ndarray, b: np.ndarray) -> None:
 @njit(cache=True)
 def kf_predict(x: np.ndarray, P: np.ndarray, F: np.ndarray, Q: np.ndarray, wk: np.ndarray) -> None:
     """filterpy ``KalmanFilter.predict(F=F, Q=Q)``: ``x = F x``, ``P = (F P) F^T + Q``.
-    ``wk`` (:data:`N_WK`, n, n): scratch."""
+    ``wk`` (:data:`N_WK`, n, n): scratch.
+
+    Parameters
+    ----------
+    x : numpy.ndarray
+        State, shape (n,), updated in place.
+    P : numpy.ndarray
+        Covariance, shape (n, n), updated in place.
+    F : numpy.ndarray
+        Transition matrix, shape (n, n).
+    Q : numpy.ndarray
+        Process noise covariance, shape (n, n).
+    wk : numpy.ndarray
+        Scratch, shape (:data:`N_WK`, n, n).
+    """
     n = x.shape[0]
     xn = wk[0, 0]
     for i in range(n):
@@ -247,7 +348,23 @@ def kf_update(x: np.ndarray, P: np.ndarray, H: np.ndarray, R: np.ndarray, z: np.
               wk: np.ndarray) -> None:
     """filterpy ``KalmanFilter.update(z)``: ``y = z - H x``, ``S = H P H^T + R``,
     ``K = P H^T S^-1``, ``x = x + K y``, Joseph form ``P = (I - K H) P (I - K H)^T + K R K^T``
-    (the measurement of dimension 3). ``wk`` (:data:`N_WK`, n, n): scratch."""
+    (the measurement of dimension 3). ``wk`` (:data:`N_WK`, n, n): scratch.
+
+    Parameters
+    ----------
+    x : numpy.ndarray
+        State, shape (n,), updated in place.
+    P : numpy.ndarray
+        Covariance, shape (n, n), updated in place.
+    H : numpy.ndarray
+        Measurement matrix, shape (3, n).
+    R : numpy.ndarray
+        Measurement noise covariance, shape (3, 3).
+    z : numpy.ndarray
+        Measurement, shape (3,).
+    wk : numpy.ndarray
+        Scratch, shape (:data:`N_WK`, n, n), n >= 5.
+    """
     n = x.shape[0]
     m = z.shape[0]
     y = wk[0, 0, :m]
@@ -284,7 +401,38 @@ def kf_update(x: np.ndarray, P: np.ndarray, H: np.ndarray, R: np.ndarray, z: np.
 @njit(cache=True)
 def mekf_predict(fs: np.ndarray, P: np.ndarray, F: np.ndarray, Q: np.ndarray, dq_buf: np.ndarray,
                  n_dq: int, gyro: np.ndarray, dt: float, wk: np.ndarray) -> int:
-    """:meth:`launchctl.flight.estimation.AttitudeEstimator.predict`; returns the new history count."""
+    """:meth:`launchctl.flight.estimation.AttitudeEstimator.predict`; returns the new history count.
+
+    Propagates the estimated attitude with the bias-corrected gyro rate, stores that rate
+    and the increment, rewrites the rate block ``F[0:3, 0:3]`` and predicts the filter.
+
+    Parameters
+    ----------
+    fs : numpy.ndarray
+        Float state (:data:`N_FS`), updated in place (estimated quaternion, last rate,
+        error state).
+    P : numpy.ndarray
+        Filter covariance, shape (9, 9), updated in place.
+    F : numpy.ndarray
+        Transition matrix, shape (9, 9); its rate block is rewritten.
+    Q : numpy.ndarray
+        Process noise covariance, shape (9, 9).
+    dq_buf : numpy.ndarray
+        History of gyro increment quaternions, shape (M, 4), oldest first, updated in place.
+    n_dq : int
+        Rows it holds now.
+    gyro : numpy.ndarray
+        Gyro sample, shape (3,), rad/s.
+    dt : float
+        Flight-computer period, s.
+    wk : numpy.ndarray
+        Scratch (:func:`workspace`).
+
+    Returns
+    -------
+    int
+        Rows of ``dq_buf`` held afterwards.
+    """
     w = np.empty(3)
     for i in range(3):
         w[i] = gyro[i] - fs[FS_BIAS_E + i]
@@ -303,7 +451,30 @@ def mekf_predict(fs: np.ndarray, P: np.ndarray, F: np.ndarray, Q: np.ndarray, dq
 def mekf_update(fs: np.ndarray, P: np.ndarray, H: np.ndarray, R: np.ndarray, dq_buf: np.ndarray,
                 n_dq: int, q_meas: np.ndarray, latency_steps: int, wk: np.ndarray) -> None:
     """:meth:`launchctl.flight.estimation.AttitudeEstimator.update` (latency compensation, the
-    filter update, the reset of the error state into the nominal one)."""
+    filter update, the reset of the error state into the nominal one).
+
+    Parameters
+    ----------
+    fs : numpy.ndarray
+        Float state (:data:`N_FS`), updated in place (estimated quaternion, bias and
+        misalignment; the error state is reset to zero).
+    P : numpy.ndarray
+        Filter covariance, shape (9, 9), updated in place.
+    H : numpy.ndarray
+        Measurement matrix, shape (3, 9).
+    R : numpy.ndarray
+        Measurement noise covariance, shape (3, 3), rad^2.
+    dq_buf : numpy.ndarray
+        History of gyro increment quaternions, shape (M, 4), oldest first.
+    n_dq : int
+        Rows it holds.
+    q_meas : numpy.ndarray
+        Attitude measurement ``q_EB``, shape (4,), taken ``latency_steps`` ticks ago.
+    latency_steps : int
+        Its latency, ticks: the last that many increments are applied to it.
+    wk : numpy.ndarray
+        Scratch (:func:`workspace`).
+    """
     qm = q_meas.copy()
     if latency_steps > 0:
         for r in range(max(0, n_dq - latency_steps), n_dq):
@@ -331,7 +502,43 @@ def fc_estimate(t: float, q_true: np.ndarray, w_true: np.ndarray, fi: np.ndarray
     (psi, theta, phi, p, q, r) into ``m_out`` and records the tick (with diagnostics also
     the raw samples: the gyro's rates into ``log_gyro`` and the attitude measurement
     ``q_EB`` into ``log_att``, NaN on the ticks without one). ``wk``: scratch
-    (:func:`workspace`)."""
+    (:func:`workspace`).
+
+    Parameters
+    ----------
+    t : float
+        Time of the tick, s.
+    q_true : numpy.ndarray
+        True attitude ``q_EB``, shape (4,), scalar first.
+    w_true : numpy.ndarray
+        True body rate, shape (3,), rad/s.
+    fi, fp, fs : numpy.ndarray
+        Integer state and configuration (:data:`N_FI`), float parameters
+        (:data:`N_FP`) and float state (:data:`N_FS`) of the module docstring.
+    P, F, Q : numpy.ndarray
+        Filter covariance, transition matrix and process noise, shape (9, 9).
+    H : numpy.ndarray
+        Measurement matrix, shape (3, 9).
+    R : numpy.ndarray
+        Measurement noise covariance, shape (3, 3).
+    truth_q, truth_w : numpy.ndarray
+        Delay lines of the true attitude (L, 4) and rates (L, 3), rad/s.
+    dq_buf : numpy.ndarray
+        History of gyro increments, shape (M, 4).
+    rn : numpy.ndarray
+        Standard normals of the flight; ``fi[FI_IR]`` is advanced past those used.
+    log_t, log_euler, log_rates, log_bias : numpy.ndarray
+        Per-tick records (when ``fi[FI_RECORD]``): time (n,), s; estimated Euler angles
+        (n, 3), rad; estimated rates (n, 3), rad/s; estimated bias (n, 3), rad/s.
+    log_nees, log_err, log_sig, log_gyro, log_att : numpy.ndarray
+        Diagnostics records (when ``fi[FI_DIAG]``): NEES (n,); true error state (n, 9);
+        filter standard deviations (n, 9); gyro samples (n, 3), rad/s; attitude
+        measurements (n, 4).
+    m_out : numpy.ndarray
+        Output, shape (6,): estimated (psi, theta, phi), rad, and (p, q, r), rad/s.
+    wk : numpy.ndarray
+        Scratch (:func:`workspace`).
+    """
     k = fi[FI_K]
     n = delay_push(truth_q, fi[FI_NTRUTH], q_true)
     delay_push(truth_w, fi[FI_NTRUTH], w_true)
@@ -407,7 +614,42 @@ def fc_update(t: float, meas: np.ndarray, ref: np.ndarray, cparams: np.ndarray, 
     """The flight-computer hook (:meth:`~launchctl.flight.flight_computer.EstimatingFlightComputer.update`):
     estimate, then the law (:func:`~launchctl.core.fcs.fcs_step`, from zero commands like
     ``CompiledLawController.step``) on the estimate. Writes ``cmd``; returns False when the law's commands
-    are not finite."""
+    are not finite.
+
+    Parameters
+    ----------
+    t : float
+        Time of the tick, s.
+    meas : numpy.ndarray
+        True measurement of the tick, shape (6,): Euler angles, rad, and body rates, rad/s
+        (the sensors sample it).
+    ref : numpy.ndarray
+        Guidance reference, shape (6,): Euler angles, rad, and their rates, rad/s.
+    cparams, cstate : numpy.ndarray
+        Law parameters and state (:func:`~launchctl.core.fcs.fcs_step`); the state is
+        updated in place. The law's code is ``fi[FI_LAW]``.
+    fi, fp, fs : numpy.ndarray
+        Integer, float-parameter and float-state arrays of the module docstring.
+    P, F, Q, H, R : numpy.ndarray
+        Filter matrices, as in :func:`fc_estimate`.
+    truth_q, truth_w, dq_buf : numpy.ndarray
+        Delay lines and gyro-increment history, as in :func:`fc_estimate`.
+    rn : numpy.ndarray
+        Standard normals of the flight.
+    log_t, log_euler, log_rates, log_bias : numpy.ndarray
+        Per-tick records, as in :func:`fc_estimate`.
+    log_nees, log_err, log_sig, log_gyro, log_att : numpy.ndarray
+        Diagnostics records, as in :func:`fc_estimate`.
+    cmd : numpy.ndarray
+        Output, shape (3,): the nozzle commands, rad (zero with the hold law).
+    wk : numpy.ndarray
+        Scratch (:func:`workspace`).
+
+    Returns
+    -------
+    bool
+        False when a command is not finite.
+    """
     m = wk[0, 8, 0:6]
     q_true = quat_from_euler(meas[0], meas[1], meas[2])
     fc_estimate(t, q_true, meas[3:6], fi, fp, fs, P, F, Q, H, R, truth_q, truth_w, dq_buf, rn,
@@ -431,7 +673,30 @@ def estimate_series(t: np.ndarray, q_true: np.ndarray, w_true: np.ndarray, fi: n
                     log_sig: np.ndarray, log_gyro: np.ndarray, log_att: np.ndarray) -> None:
     """:func:`fc_estimate` at every record of a recorded truth (``t`` (n), ``q_true`` (n, 4),
     ``w_true`` (n, 3)): the estimator alone, as :func:`launchctl.flight.flight_computer.nees_campaign`
-    runs it. ``cparams`` and ``cstate`` are not needed (no law); the rest as in :func:`run_sensed`."""
+    runs it. ``cparams`` and ``cstate`` are not needed (no law); the rest as in :func:`run_sensed`.
+
+    Parameters
+    ----------
+    t : numpy.ndarray
+        Record times, shape (n,), s.
+    q_true : numpy.ndarray
+        True attitudes ``q_EB``, shape (n, 4).
+    w_true : numpy.ndarray
+        True body rates, shape (n, 3), rad/s.
+    fi, fp, fs : numpy.ndarray
+        Integer, float-parameter and float-state arrays of the module docstring,
+        updated in place.
+    P, F, Q, H, R : numpy.ndarray
+        Filter matrices, as in :func:`fc_estimate`.
+    truth_q, truth_w, dq_buf : numpy.ndarray
+        Delay lines and gyro-increment history, as in :func:`fc_estimate`.
+    rn : numpy.ndarray
+        Standard normals.
+    log_t, log_euler, log_rates, log_bias : numpy.ndarray
+        Per-tick records, as in :func:`fc_estimate`.
+    log_nees, log_err, log_sig, log_gyro, log_att : numpy.ndarray
+        Diagnostics records, as in :func:`fc_estimate`.
+    """
     m = np.empty(6)
     wk = workspace()
     for k in range(t.shape[0]):
@@ -472,9 +737,89 @@ def run_sensed(t0: float, xs: np.ndarray, step0: int, n_steps: int, dt: float, p
     of each period. When the law returns a non-finite command the flight stops there
     with ``fi[FI_BAD]`` set (the caller raises, as the Python driver does).
 
+    Parameters
+    ----------
+    t0 : float
+        Start time, s.
+    xs : numpy.ndarray
+        State at ``t0``, shape (16,) or (36,); not modified.
+    step0 : int
+        Global step index of ``t0``.
+    n_steps : int
+        Integration steps to fly.
+    dt : float
+        Integration step, s.
+    p : numpy.ndarray
+        Parameters from :func:`~launchctl.core.model.pack_params`.
+    breaks, coefs : numpy.ndarray
+        Aerodynamic splines from :func:`~launchctl.core.model.aero_spline`.
+    nz : numpy.ndarray
+        Noise array, shape (n_rows, N_NOISE).
+    noise_every : int
+        Integration steps per noise row.
+    wind : numpy.ndarray
+        Wind-input samples, shape (n_w, 3), m/s, earth frame (may be empty).
+    wind_every : int
+        Integration steps per wind sample.
+    torque : numpy.ndarray
+        Constant external torque, shape (3,), N m, body axes.
+    ctrl_every : int
+        Integration steps per flight-computer tick.
+    cmd : numpy.ndarray
+        Held nozzle command, shape (3,), rad, updated in place.
+    out_every : int
+        Integration steps per recorded row.
+    out_t, out_x, out_aux, out_cmd, out_ref : numpy.ndarray
+        Records from row 0, as in :func:`~launchctl.core.integrator.run_loop`.
+    code : int
+        Stop condition, an ``UNTIL_*`` code of :mod:`launchctl.core.integrator`.
+    t_until : float
+        Stop time for ``UNTIL_TIME``, s.
+    t_max : float
+        Time limit, s.
+    max_rate : float
+        Body-rate limit, rad/s.
+    events : numpy.ndarray
+        Event times and apogee altitude, shape (4,), updated in place.
+    x_end : numpy.ndarray
+        Output, shape (n_state,): the state at the end.
+    guid_code : int
+        Guidance code.
+    gparams : numpy.ndarray
+        Guidance parameters and state, advanced in place.
+    brk, hist : numpy.ndarray
+        Break-point insertion and its command history (:func:`run_loop`).
+    att_lim : float
+        Loss-of-control limit on the attitude-error angle, rad (``inf``: none).
+    turb : numpy.ndarray
+        Dryden filter state, shape (N_TURB,) or empty, updated in place.
+    resume : bool
+        Start from the measurement and reference held in ``meas_ref``.
+    meas_ref : numpy.ndarray
+        Measurement and reference, shape (12,), read with ``resume`` and written at the end.
+    cparams, cstate : numpy.ndarray
+        Law parameters and state (the law's code is ``fi[FI_LAW]``).
+    fi, fp, fs : numpy.ndarray
+        Integer, float-parameter and float-state arrays of the module docstring.
+    P, F, Q, H, R : numpy.ndarray
+        Filter matrices, as in :func:`fc_estimate`.
+    truth_q, truth_w, dq_buf : numpy.ndarray
+        Delay lines and gyro-increment history, as in :func:`fc_estimate`.
+    rn : numpy.ndarray
+        Standard normals drawn in advance (module docstring).
+    log_t, log_euler, log_rates, log_bias : numpy.ndarray
+        Per-tick records, as in :func:`fc_estimate`.
+    log_nees, log_err, log_sig, log_gyro, log_att : numpy.ndarray
+        Diagnostics records, as in :func:`fc_estimate`.
+
     Returns
     -------
-    (n_out, status, t_end)
+    n_out : int
+        Rows of the records written.
+    status : int
+        Status code of :mod:`launchctl.core.integrator`.
+    t_end : float
+        Time at the end, s.
     """
     x = xs.copy()
     t = t0

@@ -317,6 +317,23 @@ def hinge_height_m(radius_m: float, depth_m: float) -> float:
 
     The closed form of ``z_1 + L`` (for ``depth_m > 0``); :func:`cylinder_slosh` adds the
     two terms instead so that the hinge stays finite at ``h = 0``.
+
+    Parameters
+    ----------
+    radius_m : float
+        Tank radius ``R``, m (> 0).
+    depth_m : float
+        Liquid depth ``h``, m (> 0).
+
+    Returns
+    -------
+    float
+        Hinge height of the first-mode pendulum above the tank bottom, m.
+
+    Raises
+    ------
+    ValueError
+        A value not finite or not positive.
     """
     r = _finite("radius_m", radius_m)
     h = _finite("depth_m", depth_m)

@@ -164,7 +164,22 @@ def wind_profile_shape(alt_m, peak_alt_m: float = DEFAULT_PEAK_ALT_M):
 
 def steady_wind_speed(alt_m, peak_speed_mps: float = DEFAULT_PEAK_WIND_MPS,
                       peak_alt_m: float = DEFAULT_PEAK_ALT_M):
-    """Steady horizontal wind speed ``peak_speed_mps * wind_profile_shape(h)``, m/s."""
+    """Steady horizontal wind speed ``peak_speed_mps * wind_profile_shape(h)``, m/s.
+
+    Parameters
+    ----------
+    alt_m : float or array_like
+        Geometric altitude, m (negative values are taken as 0).
+    peak_speed_mps : float
+        Peak (jet-stream) speed, m/s (default 50 m/s).
+    peak_alt_m : float
+        Altitude of the maximum, m (> 0; default 11 km).
+
+    Returns
+    -------
+    float or numpy.ndarray
+        Wind speed, m/s, same shape as ``alt_m``.
+    """
     return peak_speed_mps * wind_profile_shape(alt_m, peak_alt_m)
 
 
@@ -172,6 +187,16 @@ def horizontal_direction_E(azimuth_rad: float) -> np.ndarray:
     """Unit earth-frame vector of a horizontal wind blowing toward ``azimuth_rad``.
 
     ``(sin az, cos az, 0)``: 0 -> +Y (downrange, tailwind), pi/2 -> +X (crosswind).
+
+    Parameters
+    ----------
+    azimuth_rad : float
+        Direction the wind blows toward, rad, from +Y toward +X.
+
+    Returns
+    -------
+    numpy.ndarray
+        Unit vector, shape (3,), earth frame.
     """
     return np.array([math.sin(azimuth_rad), math.cos(azimuth_rad), 0.0])
 
@@ -213,10 +238,26 @@ def one_minus_cos_gust(alt_m, start_alt_m: float, length_m: float, amplitude_mps
     back to 0 at ``start_alt_m + 2 d_m``. The same function of the distance travelled
     along the path applies to a non-vertical path (pass the path coordinate).
 
+    Parameters
+    ----------
+    alt_m : float or array_like
+        Altitude (or path coordinate), m.
+    start_alt_m : float
+        Altitude where the gust layer starts, m.
+    length_m : float
+        Gust half-length ``d_m``, m (> 0).
+    amplitude_mps : float
+        Gust amplitude ``V_m``, m/s.
+
     Returns
     -------
     float or numpy.ndarray
         Gust speed, m/s, same shape as ``alt_m``.
+
+    Raises
+    ------
+    ValueError
+        ``length_m`` not positive.
     """
     _require_positive("length_m", length_m)
     x = np.asarray(alt_m, dtype=float) - start_alt_m
@@ -230,10 +271,26 @@ def linear_shear(alt_m, base_alt_m: float, depth_m: float, delta_speed_mps: floa
     0 below ``base_alt_m``, rising linearly to ``delta_speed_mps`` at
     ``base_alt_m + depth_m`` (shear ``delta_speed_mps / depth_m`` 1/s) and held above.
 
+    Parameters
+    ----------
+    alt_m : float or array_like
+        Altitude, m.
+    base_alt_m : float
+        Altitude of the layer's base, m.
+    depth_m : float
+        Depth of the layer, m (> 0).
+    delta_speed_mps : float
+        Speed increment across the layer, m/s.
+
     Returns
     -------
     float or numpy.ndarray
         Speed increment, m/s, same shape as ``alt_m``.
+
+    Raises
+    ------
+    ValueError
+        ``depth_m`` not positive.
     """
     _require_positive("depth_m", depth_m)
     frac = np.clip((np.asarray(alt_m, dtype=float) - base_alt_m) / depth_m, 0.0, 1.0)
@@ -266,6 +323,16 @@ def dryden_psd(omega_rad_s, sigma_mps: float, L_m: float, V_mps: float,
         Intensity (m/s), scale length (m), airspeed (m/s).
     kind : {"longitudinal", "lateral"}
         ``Phi_u`` or ``Phi_v`` (= ``Phi_w``).
+
+    Returns
+    -------
+    float or numpy.ndarray
+        PSD, (m/s)^2 / (rad/s), same shape as ``omega_rad_s``.
+
+    Raises
+    ------
+    ValueError
+        Unknown ``kind``, or ``L_m`` or ``V_mps`` not positive.
     """
     _check_dryden_args(L_m, V_mps, kind)
     tau = L_m / V_mps
@@ -284,6 +351,28 @@ def dryden_shaping_filter(sigma_mps: float, L_m: float, V_mps: float,
     Driven by white noise of intensity ``WHITE_NOISE_INTENSITY`` (= pi, one-sided PSD 1
     in rad/s), the output has PSD :func:`dryden_psd`. Longitudinal: 1 state;
     lateral: 2 states (controllable canonical form).
+
+    Parameters
+    ----------
+    sigma_mps : float
+        RMS intensity, m/s.
+    L_m : float
+        Scale length, m (> 0).
+    V_mps : float
+        Airspeed, m/s (> 0).
+    kind : {"longitudinal", "lateral"}
+        ``H_u`` or ``H_v`` (= ``H_w``).
+
+    Returns
+    -------
+    A, B, C : numpy.ndarray
+        State-space matrices, shapes (n, n), (n, 1), (1, n) with n = 1 (longitudinal) or
+        2 (lateral); the output is in m/s, time in s.
+
+    Raises
+    ------
+    ValueError
+        Unknown ``kind``, or ``L_m`` or ``V_mps`` not positive.
     """
     _check_dryden_args(L_m, V_mps, kind)
     tau = L_m / V_mps
@@ -320,9 +409,19 @@ def mil_f_8785c_turbulence_params(alt_m: float, w20_mps: float = W20_MODERATE_MP
     ``W20`` is the wind speed at 20 ft: 15/30/45 kt for light/moderate/severe
     (``W20_LIGHT_MPS`` ...).
 
+    Parameters
+    ----------
+    alt_m : float
+        Altitude, m.
+    w20_mps : float
+        Wind speed at 20 ft, m/s (default 30 kt, moderate).
+    sigma_high_mps : float
+        Intensity above 2000 ft, m/s (default 2 m/s).
+
     Returns
     -------
     sigma_mps, L_m : tuple of 3 floats each, for the (u, v, w) axes.
+        Intensities, m/s, and scale lengths, m.
     """
     h_ft = max(alt_m / FT, 10.0)
     lo_ft, hi_ft = 1000.0, 2000.0
@@ -415,12 +514,45 @@ class DrydenTurbulence:
                       w20_mps: float = W20_MODERATE_MPS,
                       sigma_high_mps: float = DRYDEN_SIGMA_DEFAULT_MPS,
                       method: str = "exact") -> DrydenTurbulence:
-        """Parameters frozen at ``alt_m`` by :func:`mil_f_8785c_turbulence_params`."""
+        """Parameters frozen at ``alt_m`` by :func:`mil_f_8785c_turbulence_params`.
+
+        Parameters
+        ----------
+        alt_m : float
+            Altitude where intensities and scale lengths are taken, m.
+        V_mps : float
+            Airspeed, m/s (> 0).
+        dt_s : float
+            Sample time, s (> 0).
+        w20_mps : float
+            Wind speed at 20 ft, m/s (default 30 kt, moderate).
+        sigma_high_mps : float
+            Intensity above 2000 ft, m/s (default 2 m/s).
+        method : {"exact", "zoh"}
+            Discretisation.
+
+        Returns
+        -------
+        DrydenTurbulence
+            The turbulence model with those frozen parameters.
+        """
         sigma, L = mil_f_8785c_turbulence_params(alt_m, w20_mps, sigma_high_mps)
         return cls(V_mps=V_mps, dt_s=dt_s, sigma_mps=sigma, L_m=L, method=method)
 
     def psd(self, omega_rad_s) -> np.ndarray:
-        """Continuous one-sided PSDs of the three axes, shape ``omega.shape + (3,)``."""
+        """Continuous one-sided PSDs of the three axes, shape ``omega.shape + (3,)``.
+
+        Parameters
+        ----------
+        omega_rad_s : float or array_like
+            Temporal angular frequency, rad/s.
+
+        Returns
+        -------
+        numpy.ndarray
+            PSDs of the (u, v, w) axes (:func:`dryden_psd`), (m/s)^2 / (rad/s), shape
+            ``omega.shape + (3,)``.
+        """
         return np.stack([dryden_psd(np.asarray(omega_rad_s, dtype=float), s, L,
                                     self.V_mps, k)
                          for s, L, k in zip(self.sigma_mps, self.L_m, self.kinds,  # type: ignore[union-attr, arg-type, return-value, index]
@@ -465,7 +597,13 @@ class DrydenTurbulence:
                           n_pre=n_pre, reach=reach)
 
     def stationary_variance(self) -> np.ndarray:
-        """Variance of the discrete output per axis, (m/s)^2 (= sigma^2 for "exact")."""
+        """Variance of the discrete output per axis, (m/s)^2 (= sigma^2 for "exact").
+
+        Returns
+        -------
+        numpy.ndarray
+            Variances of the (u, v, w) axes, shape (3,), (m/s)^2.
+        """
         return np.array([(am.C @ am.P @ am.C.T)[0, 0] for am in self.axis_models])
 
     def generate(self, n_steps: int, rng: np.random.Generator) -> np.ndarray:
@@ -474,6 +612,25 @@ class DrydenTurbulence:
         Sample ``k`` is at time ``k * dt_s``; the state starts in its stationary
         distribution. All randomness comes from ``rng`` (same generator state ->
         bit-identical output); each call draws a new independent realisation.
+
+        Parameters
+        ----------
+        n_steps : int
+            Number of samples (>= 0).
+        rng : numpy.random.Generator
+            Source of the random numbers.
+
+        Returns
+        -------
+        numpy.ndarray
+            Turbulence velocities of the (u, v, w) axes, shape (n_steps, 3), m/s.
+
+        Raises
+        ------
+        TypeError
+            ``rng`` is not a ``numpy.random.Generator``.
+        ValueError
+            ``n_steps`` negative.
         """
         if not isinstance(rng, np.random.Generator):
             raise TypeError("rng must be a numpy.random.Generator")

@@ -80,12 +80,31 @@ class BendingFilterRule:
             raise ConfigError("bending filter rule: design_every must be >= 1 and n_band >= 10")
 
     def candidates(self) -> list[tuple[float, float]]:
-        """``(low-pass ratio, damping)`` pairs, in a fixed order."""
+        """``(low-pass ratio, damping)`` pairs, in a fixed order.
+
+        Returns
+        -------
+        list of (float, float)
+            Every ``(a, zeta)`` of ``lowpass_ratios`` x ``lowpass_zetas``, ratio-major.
+        """
         return [(a, z) for a in self.lowpass_ratios for z in self.lowpass_zetas]
 
 
 def mode_frequencies(vehicle: Any, t_s: float) -> np.ndarray:
-    """The open-loop bending frequencies (rad/s) at ``t_s`` from the vehicle's table."""
+    """The open-loop bending frequencies (rad/s) at ``t_s`` from the vehicle's table.
+
+    Parameters
+    ----------
+    vehicle : launchctl.vehicle.config.Vehicle
+        The vehicle (its structural table, :func:`launchctl.vehicle.structure.structural_table`).
+    t_s : float
+        Flight time, s (the table is interpolated linearly, end values held).
+
+    Returns
+    -------
+    numpy.ndarray (n_modes,)
+        Frequency of each bending mode, rad/s.
+    """
     from launchctl.vehicle.structure import structural_table
 
     tab = structural_table(vehicle)
@@ -130,7 +149,20 @@ class FilterCheck:
         return not self.failed
 
     def score(self, req: MarginRequirements) -> float:
-        """The smallest rigid margin over its requirement (>= 1: every one met)."""
+        """The smallest rigid margin over its requirement (>= 1: every one met).
+
+        Parameters
+        ----------
+        req : MarginRequirements
+            The requirements the rigid margins are divided by.
+
+        Returns
+        -------
+        float
+            ``min`` over the tilt channels and the five margins (gains, phase, delay, disk)
+            of margin / requirement; a non-finite ratio counts as 0, and 0 when there is no
+            rigid margin.
+        """
         vals = []
         for m in self.rigid.values():
             vals += [m["gain_margin_lower_dB"] / req.gain_margin_min_dB, m["gain_margin_upper_dB"] / req.gain_margin_min_dB,
@@ -140,6 +172,14 @@ class FilterCheck:
         return float(min(vals)) if vals else 0.0
 
     def to_dict(self) -> dict[str, Any]:
+        """The check as a JSON-ready dictionary.
+
+        Returns
+        -------
+        dict
+            The fields (``t_s``, ``mode_gain_dB``, ``mode1_phase_distance_deg``,
+            ``closed_loop_stable``, ``rigid``, ``failed``) and ``ok``.
+        """
         return {"t_s": self.t_s, "mode_gain_dB": self.mode_gain_dB,
                 "mode1_phase_distance_deg": self.mode1_phase_distance_deg,
                 "closed_loop_stable": self.closed_loop_stable, "rigid": self.rigid, "failed": list(self.failed),
@@ -155,6 +195,24 @@ def check_slice(flex_slice: Any, rigid_slice: Any, law: str, g: np.ndarray, cfg:
     ----------
     flex_slice, rigid_slice : launchctl.linear.linearize.LinearSlice
         The same time on the flexible path (slosh and bending states) and on the rigid one.
+    law : str
+        A registered law (``pid``, ``uir``, ...).
+    g : numpy.ndarray (3, 4)
+        The law's gains per loop at the slice time (``GainSchedule.at``).
+    cfg : FlownLoopConfig
+        Timing of the flown loop, with the filters to check in ``cfg.bending_filter``.
+    vehicle : launchctl.vehicle.config.Vehicle
+        The flexible vehicle (its mode table gives the nominal bending frequencies).
+    rule : BendingFilterRule, optional
+        The criterion's dispersion, bands and margins (default :class:`BendingFilterRule`).
+    req : MarginRequirements, optional
+        The rigid-body requirements (default :class:`MarginRequirements`).
+
+    Returns
+    -------
+    FilterCheck
+        Worst gain per mode (dB) and mode-1 phase distance (deg) per tilt channel, closed-loop
+        stability over the dispersions, the rigid margins, and the failed criteria.
     """
     rule = rule or BendingFilterRule()
     req = req or MarginRequirements()
@@ -229,13 +287,29 @@ def design_bending_filters(flex_path: Any, rigid_path: Any, schedule: Any, law: 
     flex_path, rigid_path : launchctl.linear.linearize.LinearPath
         The flexible and the rigid linear paths, with the same slice times.
     schedule : launchctl.flight.control.GainSchedule
+        The law's gain schedule (taken at each slice time).
+    law : str
+        The law's registered name.
     vehicle : launchctl.vehicle.config.Vehicle
         The flexible vehicle (its mode table gives the filter frequencies).
+    rule : BendingFilterRule, optional
+        Filter family, criterion and design sampling (default :class:`BendingFilterRule`).
+    req : MarginRequirements, optional
+        The rigid-body requirements (default :class:`MarginRequirements`).
+    cfg : FlownLoopConfig, optional
+        Timing of the flown loop (default :meth:`FlownLoopConfig.from_vehicle`); its
+        ``bending_filter`` is replaced by each candidate.
 
     Returns
     -------
     (BendingFilter, rows)
-        The schedule, and per design slice the chosen candidate with its check.
+        The schedule, and per design slice the chosen candidate with its check
+        (``t_s``, ``lowpass_ratio``, ``lowpass_zeta``, ``check``: :meth:`FilterCheck.to_dict`).
+
+    Raises
+    ------
+    ConfigError
+        When the two paths have different slices or slice times.
     """
     rule = rule or BendingFilterRule()
     req = req or MarginRequirements()
@@ -288,7 +362,32 @@ def check_bending_filters(flex_path: Any, rigid_path: Any, schedule: Any, law: s
                           bending_filter: BendingFilter | None, *, rule: BendingFilterRule | None = None,
                           req: MarginRequirements | None = None,
                           cfg: FlownLoopConfig | None = None) -> list[FilterCheck]:
-    """:func:`check_slice` at every slice with ``bending_filter`` (None: no filter)."""
+    """:func:`check_slice` at every slice with ``bending_filter`` (None: no filter).
+
+    Parameters
+    ----------
+    flex_path, rigid_path : launchctl.linear.linearize.LinearPath
+        The flexible and the rigid linear paths, slice by slice at the same times.
+    schedule : launchctl.flight.control.GainSchedule
+        The law's gain schedule.
+    law : str
+        The law's registered name.
+    vehicle : launchctl.vehicle.config.Vehicle
+        The flexible vehicle.
+    bending_filter : BendingFilter or None
+        The filters to check; None checks the loop without filters.
+    rule : BendingFilterRule, optional
+        The criterion (default :class:`BendingFilterRule`).
+    req : MarginRequirements, optional
+        The rigid-body requirements (default :class:`MarginRequirements`).
+    cfg : FlownLoopConfig, optional
+        Timing of the flown loop (default :meth:`FlownLoopConfig.from_vehicle`).
+
+    Returns
+    -------
+    list of FilterCheck
+        One per slice, in order.
+    """
     base = replace(cfg or FlownLoopConfig.from_vehicle(vehicle), bending_filter=bending_filter)
     return [check_slice(fs, rs, law, schedule.at(float(fs.data["t_s"])), base, vehicle, rule, req)
             for fs, rs in zip(flex_path.slices, rigid_path.slices, strict=True)]
@@ -306,13 +405,31 @@ def structural_report(rigid_path: Any, vehicle: Any, schedule: Any, *, bending_f
     without and with ``bending_filter``; the loop at the nozzle command ``zeta_cmd`` at
     max q is evaluated densely for the Bode figure.
 
+    Parameters
+    ----------
+    rigid_path : launchctl.linear.linearize.LinearPath
+        The rigid linear path (its slice times are linearized again on the flexible vehicle).
+    vehicle : launchctl.vehicle.config.Vehicle
+        The vehicle (its slosh and flex switched on here).
+    schedule : launchctl.flight.control.GainSchedule
+        The law's gain schedule (its ``law`` names the law).
+    bending_filter : BendingFilter, optional
+        The filters to check besides the unfiltered loop (default: none).
+    program : launchctl.flight.guidance.GravityTurn, optional
+        The guidance program of the linearization (default: the built-in one).
+    rule : BendingFilterRule, optional
+        The criterion (default :class:`BendingFilterRule`).
+    req : MarginRequirements, optional
+        The rigid-body requirements (default :class:`MarginRequirements`).
+
     Returns
     -------
     dict
         ``law``, ``filter`` (its dict or None), ``rows`` (per slice: the unfiltered and
-        filtered checks' dicts), ``n_pass``, ``n_pass_unfiltered``, ``bode`` (``t_s``,
-        ``omega_rad_s``, ``no_filter`` and ``filter`` complex arrays), ``modes`` (per
-        slice the bending frequencies, rad/s).
+        filtered checks' dicts, and ``modes_rad_s``: the bending frequencies, rad/s),
+        ``n_pass`` (None without a filter), ``n_pass_unfiltered``, ``bode`` (``t_s``,
+        ``omega_rad_s``, ``no_filter`` and ``filter`` complex arrays), ``criterion``
+        (the rule's ``dispersion``, ``gain_margin_dB``, ``phase_margin_deg``, ``band``).
     """
     from launchctl.linear.linearize import linearize_path
     from launchctl.vehicle.config import replace as vreplace

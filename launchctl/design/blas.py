@@ -57,6 +57,18 @@ def blas_threads(n: int | None) -> int | None:
     in spinning threads (measured: 25 ms single-threaded, 1.2 s with two threads beside
     a busy process, per SVD). ``n = None`` only reads the count. Without an OpenBLAS
     (another BLAS, or no ``/proc``) nothing is changed and None is returned.
+
+    Parameters
+    ----------
+    n : int or None
+        Thread count to set in every OpenBLAS library loaded in this process; None only
+        reads the current count.
+
+    Returns
+    -------
+    int or None
+        The thread count before the call (of the first OpenBLAS found), or None when no
+        OpenBLAS is loaded.
     """
     prev = None
     for fg, fs in _blas_funcs():
@@ -69,7 +81,14 @@ def blas_threads(n: int | None) -> int | None:
 
 @contextmanager
 def single_thread_blas() -> Iterator[None]:
-    """OpenBLAS held to one thread inside the block, restored after."""
+    """OpenBLAS held to one thread inside the block, restored after.
+
+    Yields
+    ------
+    None
+        Control to the ``with`` block; on exit the previous thread count is restored
+        (when an OpenBLAS was found and it was not already one).
+    """
     prev = blas_threads(1)
     try:
         yield

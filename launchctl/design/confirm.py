@@ -1087,7 +1087,16 @@ class ConfirmationRow:
                 if c and c.note]
 
     def to_dict(self) -> dict[str, Any]:
-        """JSON-ready (no NaN: None)."""
+        """JSON-ready (no NaN: None).
+
+        Returns
+        -------
+        dict
+            The row's fields and derived values (``k_lo``, ``k_lo_dB``, ``k_hi``, ``k_hi_dB``,
+            ``d_crit_s``, ``n_flights``, ``notes``), and each search as ``<kind>_search``
+            (the :class:`Crossing`'s fields, its trials as dicts of ``gain``, ``delay_s``,
+            ``value``, ``status``; None when not searched).
+        """
         d: dict[str, Any] = {"t_s": self.t_s, "t_on_s": self.t_on_s, "window_s": self.window_s, "law": self.law,
                              "channel": self.channel, "mach": self.mach,
                              "dynamic_pressure_Pa": self.dynamic_pressure_Pa,
@@ -1112,19 +1121,54 @@ class ConfirmationResult:
     meta: dict[str, Any] = field(default_factory=dict)
 
     def row(self, t_s: float, law: str, channel: str) -> ConfirmationRow:
-        """The row of a slice (nearest time), law and channel."""
+        """The row of a slice (nearest time), law and channel.
+
+        Parameters
+        ----------
+        t_s : float
+            Slice time, s (the row nearest in time is returned).
+        law : str
+            Control law.
+        channel : str
+            ``x``, ``y`` or ``z``.
+
+        Returns
+        -------
+        ConfirmationRow
+            The row of that law and channel whose ``t_s`` is nearest.
+
+        Raises
+        ------
+        ConfigError
+            When there is no row for the law and channel.
+        """
         cand = [r for r in self.rows if r.law == law and r.channel == channel]
         if not cand:
             raise ConfigError(f"no row for law {law!r}, channel {channel!r}")
         return min(cand, key=lambda r: abs(r.t_s - t_s))
 
     def to_dict(self) -> dict[str, Any]:
-        """JSON-ready (no NaN: None)."""
+        """JSON-ready (no NaN: None).
+
+        Returns
+        -------
+        dict
+            ``kind`` (``launchctl.margin_confirmation``), ``version`` (1), ``meta`` and
+            ``rows`` (:meth:`ConfirmationRow.to_dict` each).
+        """
         return json_safe({"kind": "launchctl.margin_confirmation", "version": 1, "meta": self.meta,
                        "rows": [r.to_dict() for r in self.rows]})
 
     def table(self) -> str:
-        """A plain-text table (one line per row)."""
+        """A plain-text table (one line per row).
+
+        Returns
+        -------
+        str
+            A header line, then per row: time (s), Mach, dynamic pressure (kPa), law,
+            channel, ``k_lo`` and its dB, ``k_hi`` and its dB, ``d_crit_s`` (s), flights and
+            the notes (``-`` for a value not found).
+        """
         def f(v: float | None, fmt: str) -> str:
             return format(v, fmt) if v is not None else "-"
 
@@ -1394,7 +1438,20 @@ def _run_jobs(jobs: list[tuple[Any, ...]], workers: int,
 
 
 def main(argv: Sequence[str] | None = None) -> int:  # pragma: no cover - measurement helper
-    """Run the default confirmation and print the table and the wall time."""
+    """Run the default confirmation and print the table and the wall time.
+
+    Parameters
+    ----------
+    argv : sequence of str, optional
+        Command-line arguments (default ``sys.argv[1:]``): ``--workers`` (default 2),
+        ``--window`` (trial window, s; default 12) and ``--json`` (a file to write the
+        result to).
+
+    Returns
+    -------
+    int
+        The exit status, 0.
+    """
     import argparse
     import json
 
@@ -1460,7 +1517,13 @@ class EstimatedSliceSetup:
     vehicle: Vehicle = field(repr=False)
 
     def copy_hook(self) -> Any:
-        """A deep copy of the flight computer at ``t_on_s`` (the vehicle is shared, not copied)."""
+        """A deep copy of the flight computer at ``t_on_s`` (the vehicle is shared, not copied).
+
+        Returns
+        -------
+        EstimatingFlightComputer
+            A copy of ``hook`` to fly one continuation.
+        """
         import copy
 
         return copy.deepcopy(self.hook, memo={id(self.vehicle): self.vehicle})
@@ -1547,8 +1610,30 @@ def fly_trial_estimated(setup: EstimatedSliceSetup, channel: str, *, gain: float
     ``setup.hook``: both start from the same filter state and draw the same sensor
     noise sequence, so their difference is the pulse response of the loop through
     the sensors and the filter, without the noise (to first order). The insertion acts
-    on the hook's commands like on the compiled law's. Parameters as in
-    :func:`fly_trial`.
+    on the hook's commands like on the compiled law's.
+
+    Parameters
+    ----------
+    setup : EstimatedSliceSetup
+        From :func:`prepare_slice_estimated`.
+    channel : str
+        ``x``, ``y`` or ``z``.
+    gain : float
+        Loop-gain factor at the channel's break point (> 0).
+    delay_s : float
+        Extra delay at the channel's break point, s (>= 0; resolved to 1 ms).
+    pulse_rad_s : float
+        Initial body-rate kick of the channel, rad/s.
+    min_energy : float
+        See :func:`growth_rate`.
+    freeze_mass : bool
+        Freeze the mass properties and thrust at the slice time (default); False flies
+        them as they evolve.
+
+    Returns
+    -------
+    Trial
+        The two continuations' growth rate, frequency, status and search value.
     """
     loop, g, d, ins = _trial_insertion(setup.t_on_s, channel, gain, delay_s, pulse_rad_s)
     runs = []

@@ -152,12 +152,34 @@ class FlownLoopConfig:
         and ``z/(z - a)`` forms, a half-period *lead* against the continuous law) or after
         (UIR: forward Euler, ``1/(z - 1)``, a half-period lag). Added to the hold: 0 for
         PID, a whole period for UIR (plus the latency).
+
+        Parameters
+        ----------
+        law : str
+            A registered law (:meth:`launchctl.laws.ControlLaw.state_path_delay_s`).
+
+        Returns
+        -------
+        float
+            The delay of the path through the law's states, s.
         """
         return get_law(law).state_path_delay_s(self.hold_s, self.latency_s)
 
     @classmethod
     def from_vehicle(cls, vehicle: Any) -> FlownLoopConfig:
-        """The timing of ``vehicle``'s flight computer and sensors."""
+        """The timing of ``vehicle``'s flight computer and sensors.
+
+        Parameters
+        ----------
+        vehicle : launchctl.vehicle.config.Vehicle
+            The vehicle (``simulation.controller_rate_hz``, ``sensors.gyro_latency_s``).
+
+        Returns
+        -------
+        FlownLoopConfig
+            ``hold_s`` half the flight-computer period, ``latency_s`` the gyro latency,
+            default Pade order and no bending filter.
+        """
         return cls(hold_s=0.5 / vehicle.simulation.controller_rate_hz,
                    latency_s=float(vehicle.sensors.gyro_latency_s))
 
@@ -167,15 +189,42 @@ def law_matrices(law: str, g: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.nd
     """State space of one channel's law as flown, inputs (e, de), output u
     (:meth:`launchctl.laws.ControlLaw.flown_matrices`).
 
-    Returns ``(A, B, C, D, state_names)``; PID states ``integral`` (rad s) and ``rate_filter``
-    (rad/s; absent when ``tf = 0``), UIR state ``sigma`` (rad).
+    Parameters
+    ----------
+    law : str
+        A registered law (``pid``, ``uir``, ...).
+    g : numpy.ndarray (P,)
+        The law's gains of one loop (PID ``kp, ki, kd, tf``; UIR ``k0, k1, k, mu``).
+
+    Returns
+    -------
+    A, B, C, D : numpy.ndarray
+        The law's state space: ``A`` (m, m), ``B`` (m, 2) from (e rad, de rad/s), ``C``
+        (1, m), ``D`` (1, 2) to u (rad).
+    state_names : list of str
+        PID states ``integral`` (rad s) and ``rate_filter`` (rad/s; absent when ``tf = 0``),
+        UIR state ``sigma`` (rad).
     """
     return get_law(law).flown_matrices(np.asarray(g, dtype=float))
 
 
 def delay_matrices(cfg: FlownLoopConfig, delay_s: float | None = None) -> tuple[np.ndarray, np.ndarray,
                                                                                 np.ndarray, np.ndarray]:
-    """SISO Pade delay of ``delay_s`` (default ``cfg.delay_s``) as (A, B, C, D) (unit gain for 0)."""
+    """SISO Pade delay of ``delay_s`` (default ``cfg.delay_s``) as (A, B, C, D) (unit gain for 0).
+
+    Parameters
+    ----------
+    cfg : FlownLoopConfig
+        Its ``pade_order``, and its ``delay_s`` (hold plus latency) when ``delay_s`` is None.
+    delay_s : float, optional
+        The delay, s.
+
+    Returns
+    -------
+    A, B, C, D : numpy.ndarray
+        (n, n), (n, 1), (1, n), (1, 1) with ``n = pade_order``; ``n = 0`` and ``D = 1`` for a
+        delay <= 0. Copies: the caller may modify them.
+    """
     tau = cfg.delay_s if delay_s is None else float(delay_s)
     if tau <= 0:
         return np.zeros((0, 0)), np.zeros((0, 1)), np.zeros((1, 0)), np.ones((1, 1))
@@ -236,6 +285,27 @@ class FlownLoop:
 
         ``H = (A_rest, B_s, C_s, 0)`` maps the injected signal to the computed one; the
         closed loop is ``A_rest + B_s C_s``.
+
+        Parameters
+        ----------
+        point : str
+            A break point of :data:`ALL_POINTS` (its side is broken), or a side: ``input``
+            (the three nozzle commands), ``output`` (the six sensed angles and rates) or
+            ``guidance`` (the three guidance angle outputs).
+
+        Returns
+        -------
+        A_rest : numpy.ndarray (N, N)
+            State matrix with the signals of that side cut (every other loop closed).
+        B_s : numpy.ndarray (N, k)
+            Input matrix of the injected signals (k = 3, 6 or 3).
+        C_s : numpy.ndarray (k, N)
+            Output matrix of the same signals computed upstream of the cut.
+
+        Raises
+        ------
+        ConfigError
+            For an unknown break point.
         """
         if point not in ALL_POINTS and point not in ("input", "output", "guidance"):
             raise ConfigError(f"unknown break point {point!r} (known: {', '.join(ALL_POINTS)})")
@@ -248,7 +318,25 @@ class FlownLoop:
         return self.A0 + self.Bv @ self.Cv, self.Bm + self.Bv @ self.Dvm, self.Cm
 
     def loop(self, point: str) -> ct.StateSpace:
-        """SISO loop ``L`` at one break point with every other loop closed."""
+        """SISO loop ``L`` at one break point with every other loop closed.
+
+        Parameters
+        ----------
+        point : str
+            A break point of :data:`ALL_POINTS` (e.g. ``zeta_cmd``, ``theta_meas``,
+            ``theta_ref``).
+
+        Returns
+        -------
+        control.StateSpace
+            ``L = -H`` (negative-feedback convention), not reduced; signal in the unit of
+            the break point (rad or rad/s).
+
+        Raises
+        ------
+        ConfigError
+            For an unknown break point.
+        """
         if point not in ALL_POINTS:
             raise ConfigError(f"unknown break point {point!r} (known: {', '.join(ALL_POINTS)})")
         a, b, c = self.broken(point)
@@ -258,7 +346,23 @@ class FlownLoop:
         return ct.ss(ai, -b[:, [i]], c[[i], :], np.zeros((1, 1)))
 
     def loop_mimo(self, side: str) -> ct.StateSpace:
-        """MIMO loop ``L`` at the plant input (3 x 3) or output (6 x 6), loops all broken there."""
+        """MIMO loop ``L`` at the plant input (3 x 3) or output (6 x 6), loops all broken there.
+
+        Parameters
+        ----------
+        side : str
+            ``input`` (the nozzle commands) or ``output`` (the sensed angles and rates).
+
+        Returns
+        -------
+        control.StateSpace
+            ``L = -H``, 3 x 3 or 6 x 6, no feedthrough.
+
+        Raises
+        ------
+        ConfigError
+            For another side.
+        """
         if side not in ("input", "output"):
             raise ConfigError(f"side must be input or output, got {side!r}")
         a, b, c = self.broken(side)
@@ -293,6 +397,18 @@ def build_flown_loop(sl: Any, law: str, g: np.ndarray, cfg: FlownLoopConfig | No
     guidance_feedback : bool
         False removes the guidance's state feedback (the reference frozen at its nominal,
         as the attitude-loop-alone view assumes), to show which modes the guidance holds.
+
+    Returns
+    -------
+    FlownLoop
+        The loop's matrices: plant states something reads, law states, hold states (and
+        the bending filter's, if any), external inputs wind (m/s), body torque (N m) and
+        reference offsets (rad).
+
+    Raises
+    ------
+    ConfigError
+        When the slice has no flight-computer linearization or ``g`` is not (3, 4).
     """
     _check_slice(sl)
     cfg = cfg or FlownLoopConfig()
@@ -521,6 +637,25 @@ def flown_interconnect(sl: Any, law: str, g: np.ndarray, cfg: FlownLoopConfig | 
     ``a_x_B``, ``a_y_B``, ``airspeed``). Any transfer function can be pulled out by name,
     e.g. ``sys["theta_meas", "torque_y_B"]``; to break a loop, rebuild with
     :func:`build_flown_loop` and :meth:`FlownLoop.loop`.
+
+    Parameters
+    ----------
+    sl : launchctl.linear.linearize.LinearSlice
+        The slice, with its flight-computer linearization (``sl.fc``).
+    law : str
+        A registered law (``pid``, ``uir``, ...).
+    g : numpy.ndarray (3, P)
+        The law's gains per loop at the slice time (``GainSchedule.at``).
+    cfg : FlownLoopConfig, optional
+        Hold, latency and bending filter; default 5 ms hold, no latency.
+    name : str, optional
+        Name of the system (default ``flown_<law>_t<time>``).
+
+    Returns
+    -------
+    control.InterconnectedSystem
+        The closed flown loop, inputs and outputs as above. Unlike
+        :func:`build_flown_loop`, the altitude is not frozen and no state is dropped.
     """
     _check_slice(sl)
     cfg = cfg or FlownLoopConfig()
@@ -620,6 +755,21 @@ def classify_poles(fl: FlownLoop, *, slow_rad_s: float = 0.1) -> dict[str, Any]:
     *path* (translational) modes are slower than ``slow_rad_s``; the guidance holds such
     a mode when it is stable with the guidance and unstable with the guidance's feedback
     removed (the frozen reference), and "does not hold" it when it stays unstable.
+
+    Parameters
+    ----------
+    fl : FlownLoop
+        The flown loop of one slice (:func:`build_flown_loop`).
+    slow_rad_s : float, optional
+        Modulus below which an unstable eigenvalue is a path mode, rad/s (default 0.1).
+
+    Returns
+    -------
+    dict
+        ``n`` (number of eigenvalues), ``max_real_rad_s``, ``unstable`` (per unstable
+        eigenvalue: ``real_rad_s``, ``imag_rad_s``, ``time_to_double_s``, the three
+        ``dominant_states``, ``path_mode``), ``n_unstable`` and ``neutral`` (eigenvalues
+        of modulus below 1e-6 rad/s with their dominant states).
     """
     a = fl.a_closed
     ev, vec = np.linalg.eig(a)
@@ -657,6 +807,42 @@ def flown_slice_margins(sl: Any, law: str, g: np.ndarray, cfg: FlownLoopConfig |
     points to their ``(LoopMargins, verified)`` already computed on this very loop (the
     guidance search's, see :func:`launchctl.design.system.design_flight_control`): those
     points are taken as given (only with the default grid and ``nyquist=False``).
+
+    Parameters
+    ----------
+    sl : launchctl.linear.linearize.LinearSlice
+        The slice, with its flight-computer linearization (``sl.fc``).
+    law : str
+        A registered law (``pid``, ``uir``, ...).
+    g : numpy.ndarray (3, 4)
+        The law's gains per loop at the slice time (``GainSchedule.at``).
+    cfg : FlownLoopConfig, optional
+        Hold, latency and bending filter; default 5 ms hold, no latency.
+    points : tuple of str, optional
+        Break points to analyse (default every one of :data:`BREAK_POINTS`; the guidance
+        points of :data:`GUIDANCE_POINTS` only when named).
+    mimo : bool, optional
+        Also the simultaneous disk margins at the plant input and output (default True).
+    omega : numpy.ndarray, optional
+        Frequency grid, rad/s (default :data:`FLOWN_OMEGA`).
+    nyquist : bool, optional
+        Also count the Nyquist encirclements (default False).
+    mode_study : bool, optional
+        Add the eigenvalues with the altitude free and without the guidance's feedback
+        (default True).
+    precomputed : dict, optional
+        Break point to ``(LoopMargins, verified)`` already computed on this loop.
+
+    Returns
+    -------
+    FlownSliceMargins
+        Per break point the margins and their eigenvalue check, the MIMO disk margins
+        (None without ``mimo``), the closed-loop eigenvalues and their classification.
+
+    Raises
+    ------
+    ConfigError
+        For an unknown break point, or ``precomputed`` with ``omega`` or ``nyquist``.
     """
     if precomputed and (omega is not None or nyquist):
         raise ConfigError("precomputed margins hold only for the default grid without the Nyquist count")
@@ -733,6 +919,21 @@ def verify_margins(L: ct.StateSpace, m: LoopMargins, *, rel: float = 0.02) -> di
     at 10 s of delay. This replaces the Nyquist encirclement count as the consistency
     check of the flown loops, where chains of integrators (vacuum, cross-range) split
     numerically around the origin and make the count fragile.
+
+    Parameters
+    ----------
+    L : control.StateSpace
+        The SISO loop the margins were computed on (strictly proper: its ``D`` is not used).
+    m : LoopMargins
+        Its margins (:func:`launchctl.design.margins.loop_margins`).
+    rel : float, optional
+        Relative distance from each boundary at which stability is tested (default 0.02).
+
+    Returns
+    -------
+    dict of str to bool
+        ``gain_margin_lower``, ``gain_margin_upper`` and ``delay_margin``: whether each
+        boundary checks out; all False when the nominal closed loop is unstable.
     """
     if not m.closed_loop_stable:
         return {"gain_margin_lower": False, "gain_margin_upper": False, "delay_margin": False}
@@ -781,6 +982,17 @@ def prepare_loop(L: ct.StateSpace) -> ct.StateSpace:
        mode sits on the imaginary axis for every gain and would leave the margins
        undefined; the deflation changes ``L(jw)`` by at most ``|C v| |w^H B| / |jw - lam|``,
        which is below 1e-6 of ``|L|`` for these weakly coupled modes.
+
+    Parameters
+    ----------
+    L : control.StateSpace
+        A loop (SISO or square MIMO, negative-feedback convention).
+
+    Returns
+    -------
+    control.StateSpace
+        The reduced loop, its fixed neutral modes deflated (step 2 only for a loop
+        without feedthrough).
     """
     L = ct.minreal(L, tol=1e-8, verbose=False)
     A, B, C, D = (np.asarray(M, dtype=float) for M in (L.A, L.B, L.C, L.D))
@@ -849,6 +1061,21 @@ def multiloop_disk_margin(L: ct.StateSpace, omega: np.ndarray | None = None) -> 
     (a full coupled perturbation). The tests compare it with python-control's
     :func:`control.disk_margins` (slycot ``ab13md``), which is exact for up to three loops
     but costs about 0.3 s per frequency for six loops.
+
+    Parameters
+    ----------
+    L : control.StateSpace
+        Square MIMO loop (n x n), negative-feedback convention.
+    omega : numpy.ndarray, optional
+        Frequency grid, rad/s (default :data:`MIMO_OMEGA`), refined around lightly damped
+        closed-loop modes.
+
+    Returns
+    -------
+    MimoDiskMargin
+        ``alpha``, the disk's gain and phase margins, the frequency of the worst point
+        (rad/s), ``alpha_unstructured`` and whether the closed loop is stable (if not,
+        alpha is 0).
     """
     A, B, C, D = (np.asarray(M, dtype=float) for M in (L.A, L.B, L.C, L.D))
     n = C.shape[0]
@@ -953,6 +1180,19 @@ class FlownAnalysis:
         The requirement set of :class:`~launchctl.design.requirements.MarginRequirements`;
         the consistency check is ``margins_verified`` (:func:`verify_margins`, eigenvalues)
         instead of the Nyquist count.
+
+        Parameters
+        ----------
+        i : int
+            Slice index in :attr:`slices`.
+        point : str
+            An analysed break point (:attr:`points`).
+
+        Returns
+        -------
+        dict of str to bool
+            ``closed_loop_stable``, ``gain_margin_lower``, ``gain_margin_upper``,
+            ``phase_margin``, ``delay_margin``, ``disk_margin`` and ``margins_verified``.
         """
         s = self.slices[i]
         c = self.requirements.check(s.siso[point])
@@ -965,6 +1205,14 @@ class FlownAnalysis:
         return all(all(self.check(i, p).values()) for i in range(len(self.slices)) for p in self.points)
 
     def failures(self) -> list[dict[str, Any]]:
+        """Every (slice, break point) that misses a requirement.
+
+        Returns
+        -------
+        list of dict
+            ``t_s`` (s), ``point`` and ``failed`` (the names of the failed checks of
+            :meth:`check`), in slice then break-point order; empty when all pass.
+        """
         out = []
         for i, s in enumerate(self.slices):
             for p in self.points:
@@ -974,7 +1222,17 @@ class FlownAnalysis:
         return out
 
     def worst(self) -> dict[str, dict[str, Any]]:
-        """Per break point, the worst value of each margin over the flight and where."""
+        """Per break point, the worst value of each margin over the flight and where.
+
+        Returns
+        -------
+        dict
+            ``worst[point][margin]`` for the first five :data:`FLOWN_KEYS` (gain margins,
+            phase, delay, disk alpha): ``value`` (None when not finite: an unstable loop is
+            the worst), ``unit``, ``t_s`` (s), ``mach`` and ``infinite`` (the margin is
+            infinite at every slice). With MIMO margins, also ``mimo_input`` /
+            ``mimo_output``: ``{"disk_margin_alpha": {value, unit, t_s, mach}}``.
+        """
         out: dict[str, dict[str, Any]] = {}
         for p in self.points:
             out[p] = {}
@@ -1000,7 +1258,16 @@ class FlownAnalysis:
         return out
 
     def rows(self) -> list[dict[str, Any]]:
-        """One row per slice and break point (JSON-ready)."""
+        """One row per slice and break point (JSON-ready).
+
+        Returns
+        -------
+        list of dict
+            ``t_s`` (s), ``point``, ``side``, ``mach``, ``dynamic_pressure_Pa``, each margin
+            of :data:`FLOWN_KEYS` (None when not finite), ``closed_loop_stable``,
+            ``nyquist_encirclements``, ``open_loop_unstable_poles``, ``nyquist_consistent``,
+            ``verified`` (:func:`verify_margins`), ``pass`` (:meth:`check`) and ``all_pass``.
+        """
         rows = []
         for i, s in enumerate(self.slices):
             for p in self.points:
@@ -1028,6 +1295,14 @@ class FlownAnalysis:
         (the loop broken at the guidance's angle output, every other loop closed). The
         rule: at least :data:`BANDWIDTH_SEPARATION` at every slice (a guidance loop with no
         crossover is separated by definition).
+
+        Returns
+        -------
+        dict
+            ``required_ratio`` and ``channels``: per tilt channel (``x``, ``y``) analysed,
+            ``guidance_point``, ``attitude_point``, ``rows`` (per slice ``t_s``,
+            ``attitude_crossover_rad_s``, ``guidance_crossover_rad_s``, ``ratio`` (None when
+            infinite) and ``ok``), ``worst`` (the row of smallest ratio) and ``all_ok``.
         """
         out: dict[str, Any] = {"required_ratio": BANDWIDTH_SEPARATION, "channels": {}}
         for ch, gp in CHANNEL_GUIDANCE.items():
@@ -1047,7 +1322,16 @@ class FlownAnalysis:
         return out
 
     def slice_rows(self) -> list[dict[str, Any]]:
-        """One row per slice: MIMO disk margins and the closed-loop eigenvalues."""
+        """One row per slice: MIMO disk margins and the closed-loop eigenvalues.
+
+        Returns
+        -------
+        list of dict
+            ``t_s`` (s), ``mach``, ``mimo_input_alpha``, ``mimo_output_alpha`` and their
+            ``_unstructured`` values (None without MIMO margins), ``poles_real``,
+            ``poles_imag`` (rad/s), ``least_damped`` (:func:`least_damped`), ``unstable``,
+            ``unfrozen_unstable`` (None without the mode study) and ``n_held_by_guidance``.
+        """
         out = []
         for s in self.slices:
             out.append({"t_s": s.t_s, "mach": _num(s.data.get("mach", math.nan)),
@@ -1067,6 +1351,16 @@ class FlownAnalysis:
         return out
 
     def to_dict(self) -> dict[str, Any]:
+        """The whole analysis as JSON-ready data.
+
+        Returns
+        -------
+        dict
+            ``law``, ``all_pass``, ``requirements``, ``config`` (``hold_s``, ``latency_s``,
+            ``pade_order``), ``break_points`` (point to side), ``bandwidth_separation``
+            (:meth:`separation`), ``worst``, ``failures``, ``rows`` and ``slices``
+            (:meth:`slice_rows`).
+        """
         return {"law": self.law, "all_pass": self.all_pass, "requirements": self.requirements.to_dict(),
                 "config": {"hold_s": self.config.hold_s, "latency_s": self.config.latency_s,
                            "pade_order": self.config.pade_order},
@@ -1077,7 +1371,20 @@ class FlownAnalysis:
 
 
 def least_damped(poles: np.ndarray) -> dict[str, float] | None:
-    """The oscillatory closed-loop pole of smallest damping ratio (above 0.05 rad/s)."""
+    """The oscillatory closed-loop pole of smallest damping ratio (above 0.05 rad/s).
+
+    Parameters
+    ----------
+    poles : numpy.ndarray of complex
+        Closed-loop eigenvalues, rad/s (only those with imaginary part above 0.05 rad/s
+        are considered).
+
+    Returns
+    -------
+    dict or None
+        ``freq_rad_s`` (modulus), ``damping`` (``-Re/|p|``), ``real_rad_s``, ``imag_rad_s``;
+        None when no pole qualifies.
+    """
     p = np.asarray(poles)
     p = p[(p.imag > 0.05)]
     if p.size == 0:
@@ -1098,7 +1405,9 @@ def analyse_flown(path: Any, schedule: Any, req: Any = None, cfg: FlownLoopConfi
     path : launchctl.linear.linearize.LinearPath
         Linear path with the flight-computer linearization (``lvctl linearize``).
     schedule : launchctl.flight.control.GainSchedule
+        The gain schedule (taken at each slice time; its ``law`` names the law).
     req : MarginRequirements, optional
+        The requirements (default :class:`~launchctl.design.requirements.MarginRequirements`).
     cfg : FlownLoopConfig, optional
         Default: 5 ms hold, no latency (the 100 Hz flight computer of the built-in
         vehicle); use :meth:`FlownLoopConfig.from_vehicle` for another vehicle.
@@ -1109,6 +1418,17 @@ def analyse_flown(path: Any, schedule: Any, req: Any = None, cfg: FlownLoopConfi
     precomputed : dict, optional
         Per slice index, margins already computed on the same loops
         (:func:`flown_slice_margins`' ``precomputed``).
+
+    Returns
+    -------
+    FlownAnalysis
+        The margins of every slice (the mode study at :func:`mode_study_slices`), with the
+        requirements, the configuration and the path's metadata.
+
+    Raises
+    ------
+    ConfigError
+        When the path has no slices.
     """
     from launchctl.design.requirements import MarginRequirements
 
@@ -1123,7 +1443,19 @@ def analyse_flown(path: Any, schedule: Any, req: Any = None, cfg: FlownLoopConfi
 
 def mode_study_slices(path: Any) -> set[int]:
     """The slices of :func:`analyse_flown`'s mode study (altitude free, guidance feedback
-    removed): the operating points the report shows, liftoff, Ma 1, max q and burnout."""
+    removed): the operating points the report shows, liftoff, Ma 1, max q and burnout.
+
+    Parameters
+    ----------
+    path : launchctl.linear.linearize.LinearPath
+        The linear path.
+
+    Returns
+    -------
+    set of int
+        Slice indices: the first, the last, the one nearest Mach 1 and the one of largest
+        dynamic pressure.
+    """
     mach = np.array([s.data["mach"] for s in path.slices])
     q = np.array([s.data["dynamic_pressure_Pa"] for s in path.slices])
     return {0, len(path.slices) - 1, int(np.argmin(np.abs(mach - 1.0))), int(np.argmax(q))}
@@ -1135,7 +1467,30 @@ def flown_slices(path: Any, schedule: Any, cfg: FlownLoopConfig, indices: Sequen
                  ) -> list[FlownSliceMargins]:
     """:func:`flown_slice_margins` of the slices ``indices`` of ``path`` as
     :func:`analyse_flown` computes them (its mode study included): a part of the analysis,
-    for a pool of workers to share (:func:`launchctl.design.system.design_flight_control`)."""
+    for a pool of workers to share (:func:`launchctl.design.system.design_flight_control`).
+
+    Parameters
+    ----------
+    path : launchctl.linear.linearize.LinearPath
+        The linear path, with the flight-computer linearization.
+    schedule : launchctl.flight.control.GainSchedule
+        The gain schedule (its ``law`` names the law).
+    cfg : FlownLoopConfig
+        Timing of the flown loop.
+    indices : sequence of int
+        The slices to analyse.
+    mimo : bool, optional
+        Also the MIMO disk margins (default True).
+    points : tuple of str, optional
+        Break points (default all of :data:`BREAK_POINTS`).
+    precomputed : dict, optional
+        Per slice index, margins already computed on the same loops.
+
+    Returns
+    -------
+    list of FlownSliceMargins
+        One per index, in the order of ``indices``.
+    """
     study = mode_study_slices(path)
     out = []
     for i in indices:
@@ -1146,7 +1501,27 @@ def flown_slices(path: Any, schedule: Any, cfg: FlownLoopConfig, indices: Sequen
 
 
 def slice_index(path: Any, *, t_s: float | None = None, mach: float | None = None) -> int:
-    """Index of the slice nearest a flight time or a Mach number; outside the flight: ConfigError."""
+    """Index of the slice nearest a flight time or a Mach number; outside the flight: ConfigError.
+
+    Parameters
+    ----------
+    path : launchctl.linear.linearize.LinearPath
+        The linear path.
+    t_s : float, optional
+        Flight time, s (within 1 s of the path's first and last slices).
+    mach : float, optional
+        Mach number (within the path's range).
+
+    Returns
+    -------
+    int
+        Index of the nearest slice.
+
+    Raises
+    ------
+    ConfigError
+        When not exactly one of ``t_s`` and ``mach`` is given, or it is outside the path.
+    """
     ts = np.array([s.data["t_s"] for s in path.slices])
     if (t_s is None) == (mach is None):
         raise ConfigError("give exactly one of t_s and mach to pick a slice")
@@ -1169,7 +1544,18 @@ _WORST_COLS = (("gain_margin_lower_dB", "GM lo dB", ".2f"), ("gain_margin_upper_
 def worst_table(fa: FlownAnalysis) -> str:
     """The worst flown-loop margin per break point over the flight, as a text table: per
     margin its worst value (3 significant figures, more where a failing value would look
-    equal to its limit; ``!`` below the requirement) and the slice time where it is."""
+    equal to its limit; ``!`` below the requirement) and the slice time where it is.
+
+    Parameters
+    ----------
+    fa : FlownAnalysis
+        The analysis (its requirements give the limits).
+
+    Returns
+    -------
+    str
+        The table, then a line per simultaneous disk margin analysed, then a legend.
+    """
     from launchctl.tables import Column, Table, pair, sig
 
     w = fa.worst()
@@ -1216,6 +1602,25 @@ def prediction_table(fa: FlownAnalysis, conf: Any, *, gain_tol_dB: float = 1.0,
     above 1 and the critical extra delay, the prediction at the nearest slice, the
     difference in dB (gains) and relative (delay), and whether it is within
     ``gain_tol_dB`` and ``delay_tol``.
+
+    Parameters
+    ----------
+    fa : FlownAnalysis
+        The flown-loop analysis of one law (its nozzle-command break points are used).
+    conf : launchctl.design.confirm.ConfirmationResult
+        The nonlinear confirmation (its rows of other laws are skipped).
+    gain_tol_dB : float, optional
+        Largest gain difference counted as agreement, dB (default 1).
+    delay_tol : float, optional
+        Largest relative delay difference counted as agreement (default 0.15).
+
+    Returns
+    -------
+    list of dict
+        Per row: ``t_s``, ``slice_t_s`` (s), ``law``, ``channel``, ``break_point``;
+        ``k_lo_predicted``, ``k_lo_flown``, ``k_lo_error_dB``, ``k_lo_ok`` and the same for
+        ``k_hi``; ``d_crit_predicted_s``, ``d_crit_flown_s``, ``d_crit_error_rel``,
+        ``d_crit_ok`` (None where a value is missing or not finite).
     """
     rows = []
     ts = fa.t_s
@@ -1254,7 +1659,20 @@ def prediction_table(fa: FlownAnalysis, conf: Any, *, gain_tol_dB: float = 1.0,
 
 def prediction_text(fa: FlownAnalysis, conf: Any) -> str:
     """:func:`prediction_table` as text: the critical loop-gain factors (predicted, flown,
-    difference in dB) and the critical extra delay (predicted, flown, difference in %)."""
+    difference in dB) and the critical extra delay (predicted, flown, difference in %).
+
+    Parameters
+    ----------
+    fa : FlownAnalysis
+        The flown-loop analysis of one law.
+    conf : launchctl.design.confirm.ConfirmationResult
+        The nonlinear confirmation.
+
+    Returns
+    -------
+    str
+        The rendered table, one line per row of :func:`prediction_table` (default tolerances).
+    """
     from launchctl.tables import Column, Table, signed
 
     def err(v: Any, scale: float = 1.0) -> Any:
@@ -1312,6 +1730,43 @@ def step_comparison(path: Any, i: int, schedule: Any, *, vehicle: Any = None, pr
     step (a constant body torque ``torque_*_B``, N m, or a reference offset
     ``*_ref_offset``, rad, added to the guidance's reference). The difference is compared
     with the step response of :func:`flown_interconnect` of the same slice.
+
+    Parameters
+    ----------
+    path : launchctl.linear.linearize.LinearPath
+        The linear path, with the flight-computer linearization.
+    i : int
+        Slice index.
+    schedule : launchctl.flight.control.GainSchedule
+        The gain schedule flown (its ``law`` names the law).
+    vehicle : launchctl.vehicle.config.Vehicle, optional
+        The vehicle (default: the built-in one).
+    program : launchctl.flight.guidance.GravityTurn, optional
+        The guidance program (default: the built-in one).
+    input : str, optional
+        ``torque_x_B`` .. ``torque_z_B`` or ``psi_ref_offset`` .. ``phi_ref_offset``
+        (default ``torque_y_B``).
+    amplitude : float, optional
+        Step size, N m or rad (non-zero; default 2e4 N m).
+    duration_s : float, optional
+        Window after the step, s (in (0, 60]; default 10).
+    outputs : tuple of str, optional
+        Sensed signals compared (``theta_meas``, ``phi_meas``, ``psi_meas``, ``p_meas``,
+        ``q_meas``, ``r_meas``; rad or rad/s).
+    cfg : FlownLoopConfig, optional
+        Timing of the linear flown loop (default 5 ms hold, no latency).
+
+    Returns
+    -------
+    StepComparison
+        The linear and nonlinear responses on the nonlinear output times, the error of
+        each relative to its nonlinear peak, and the flight status.
+
+    Raises
+    ------
+    ConfigError
+        For a bad input, output, amplitude or duration, a failed nominal flight, or a
+        reference step with a program that is not a gravity turn.
     """
     from launchctl.flight.control import compiled_kernel
     from launchctl.flight.guidance import default_program

@@ -35,7 +35,19 @@ class LoopConfig:
 
 
 def delay_block(cfg: LoopConfig) -> ct.StateSpace:
-    """Pade model of the loop delay (a shared, cached system: do not modify it)."""
+    """Pade model of the loop delay (a shared, cached system: do not modify it).
+
+    Parameters
+    ----------
+    cfg : LoopConfig
+        The loop delay ``delay_s`` (s) and the Pade order ``pade_order``.
+
+    Returns
+    -------
+    control.StateSpace
+        SISO Pade approximation of ``exp(-delay_s s)`` (``pade_order`` states); a static
+        unit gain when ``delay_s <= 0``.
+    """
     return _delay_block(float(cfg.delay_s), int(cfg.pade_order))
 
 
@@ -50,7 +62,21 @@ def _delay_block(delay_s: float, order: int) -> ct.StateSpace:
 def law_blocks(law: str, g: np.ndarray) -> tuple[ct.TransferFunction, ct.TransferFunction]:
     """(C_theta, C_omega): the law's transfer functions from attitude error and rate error
     (:meth:`launchctl.laws.ControlLaw.transfer_functions`; from its matrices when the law
-    gives none)."""
+    gives none).
+
+    Parameters
+    ----------
+    law : str
+        A registered law (``pid``, ``uir``, ...; :func:`launchctl.laws.law_names`).
+    g : numpy.ndarray (P,)
+        The law's gains of this loop (PID ``kp, ki, kd, tf``; UIR ``k0, k1, k, mu``).
+
+    Returns
+    -------
+    C_theta, C_omega : control.TransferFunction
+        SISO transfer functions from the attitude error (rad) and from the rate error
+        (rad/s) to the loop output u (rad).
+    """
     tfs = get_law(law).transfer_functions(g)
     if tfs is None:
         row = law_row(law, g)
@@ -63,13 +89,50 @@ def law_row(law: str, g: np.ndarray) -> ct.StateSpace:
     """The law as one 1 x 2 state space acting on (attitude error, rate error), from the
     law's matrices (:meth:`launchctl.laws.ControlLaw.attitude_matrices`; PID
     ``kp e + ki int(e) + kd x_f`` with ``tf dx_f/dt = de - x_f``, UIR
-    ``(k/mu)((k0 + k1) e + k0 k1 int(e) + de)``)."""
+    ``(k/mu)((k0 + k1) e + k0 k1 int(e) + de)``).
+
+    Parameters
+    ----------
+    law : str
+        A registered law (``pid``, ``uir``, ...; :func:`launchctl.laws.law_names`).
+    g : numpy.ndarray (P,)
+        The law's gains of this loop (PID ``kp, ki, kd, tf``; UIR ``k0, k1, k, mu``).
+
+    Returns
+    -------
+    control.StateSpace
+        Two inputs (attitude error e, rad; rate error de, rad/s), one output (u, rad).
+    """
     return ct.ss(*get_law(law).attitude_matrices(g))
 
 
 def open_loop(sl, loop: str, law: str, g: np.ndarray, cfg: LoopConfig | None = None,
               plant: ct.StateSpace | None = None) -> ct.StateSpace:
-    """Minimal SISO open loop at the plant input of one channel of one slice."""
+    """Minimal SISO open loop at the plant input of one channel of one slice.
+
+    Parameters
+    ----------
+    sl : launchctl.linear.linearize.LinearSlice
+        The slice.
+    loop : str
+        ``x`` (Phi), ``y`` (Theta) or ``z`` (Psi).
+    law : str
+        A registered law (``pid``, ``uir``, ...; :func:`launchctl.laws.law_names`).
+    g : numpy.ndarray (P,)
+        The law's gains of this loop at the slice time (PID ``kp, ki, kd, tf``; UIR
+        ``k0, k1, k, mu``).
+    cfg : LoopConfig, optional
+        The loop delay (default 20 ms, second-order Pade).
+    plant : control.StateSpace, optional
+        The channel plant to use (outputs attitude and body rate); default
+        :func:`launchctl.linear.pcontrol.channel_plant` of ``sl`` and ``loop``.
+
+    Returns
+    -------
+    control.StateSpace
+        ``L = D K G`` from the plant input u (rad) round the loop back to the law's delayed
+        output (rad), reduced by :func:`control.minreal` (tolerance 1e-9).
+    """
     cfg = cfg or LoopConfig()
     G = plant if plant is not None else channel_plant(sl, loop)
     # one realization of the plant (the two outputs share its states): L = D K G
@@ -86,6 +149,18 @@ def reference_block(law: str, g: np.ndarray) -> ct.TransferFunction:
     enters through ``(k/mu)(k1 + k0 k1/s)`` only, while the feedback sees the full
     ``(k/mu)(k0 + k1 + k0 k1/s + s)``: a setpoint-weighted PID (same loop, same margins,
     less overshoot to a reference step).
+
+    Parameters
+    ----------
+    law : str
+        A registered law (``pid``, ``uir``, ...; :func:`launchctl.laws.law_names`).
+    g : numpy.ndarray (P,)
+        The law's gains of this loop (PID ``kp, ki, kd, tf``; UIR ``k0, k1, k, mu``).
+
+    Returns
+    -------
+    control.TransferFunction
+        SISO, from the attitude reference (rad) to the law output u (rad).
     """
     ref = get_law(law).reference_tf(g)
     if ref is not None:

@@ -505,7 +505,27 @@ def siso_frequency_response(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: floa
                             omega: np.ndarray) -> np.ndarray:
     """``D + C (j w I - A)^-1 B`` of a SISO state space at the frequencies ``omega`` (rad/s),
     robust to an ill-conditioned (or defective) eigenvector basis: one Hessenberg reduction,
-    then :func:`_hessenberg_solve` (O(n^2) per frequency, compiled); inf at a pole."""
+    then :func:`_hessenberg_solve` (O(n^2) per frequency, compiled); inf at a pole.
+
+    Parameters
+    ----------
+    A : numpy.ndarray (n, n)
+        State matrix.
+    B : numpy.ndarray (n,) or (n, 1)
+        Input matrix.
+    C : numpy.ndarray (n,) or (1, n)
+        Output matrix.
+    D : float
+        Feedthrough.
+    omega : numpy.ndarray
+        Frequencies, rad/s (any shape; flattened).
+
+    Returns
+    -------
+    numpy.ndarray (m,) of complex
+        The frequency response at each of the ``m`` frequencies of ``omega`` (flattened);
+        ``inf`` where it is not finite (at a pole).
+    """
     A = np.asarray(A, dtype=float)
     H, Q = hessenberg(A, calc_q=True)
     b = Q.T @ np.asarray(B, dtype=float).reshape(-1)

@@ -53,10 +53,35 @@ class MarginRequirements:
             raise ConfigError(f"requirements.disk_alpha_min must be < 2 (alpha is dimensionless), got {self.disk_alpha_min}")
 
     def to_dict(self) -> dict[str, float]:
+        """The requirements as a plain dictionary (JSON-ready).
+
+        Returns
+        -------
+        dict of str to float
+            Field name (unit in the name: ``_dB``, ``_deg``, ``_s``) to its value.
+        """
         return asdict(self)
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> MarginRequirements:
+        """Requirements from a dictionary; missing keys take the defaults.
+
+        Parameters
+        ----------
+        d : dict of str to Any
+            Field name to value, e.g. ``{"gain_margin_min_dB": 6.0}``; each value must be a
+            positive finite number in the unit its name carries.
+
+        Returns
+        -------
+        MarginRequirements
+            The requirements, validated.
+
+        Raises
+        ------
+        ConfigError
+            On an unknown key or a value that is not a positive number in range.
+        """
         known = {f.name for f in fields(cls)}
         for k in d:
             if k not in known:
@@ -66,6 +91,24 @@ class MarginRequirements:
 
     @classmethod
     def load(cls, path: str | Path) -> MarginRequirements:
+        """Requirements read from a JSON file.
+
+        Parameters
+        ----------
+        path : str or Path
+            JSON file holding the table of requirements, either at the top level or under a
+            ``"requirements"`` key.
+
+        Returns
+        -------
+        MarginRequirements
+            The requirements, validated by :meth:`from_dict`.
+
+        Raises
+        ------
+        ConfigError
+            When the file cannot be read, is not a JSON object, or holds a bad table.
+        """
         from launchctl.io import read_json
 
         doc = read_json(path, "requirements file")
@@ -76,7 +119,20 @@ class MarginRequirements:
         return cls.from_dict(req)
 
     def check(self, m: Any) -> dict[str, bool]:
-        """Pass/fail of a :class:`~launchctl.design.margins.LoopMargins` per requirement."""
+        """Pass/fail of a :class:`~launchctl.design.margins.LoopMargins` per requirement.
+
+        Parameters
+        ----------
+        m : LoopMargins
+            Margins of one loop (one slice, one channel).
+
+        Returns
+        -------
+        dict of str to bool
+            ``closed_loop_stable``, ``gain_margin_lower``, ``gain_margin_upper``,
+            ``phase_margin``, ``delay_margin``, ``disk_margin`` and ``nyquist_consistent``;
+            every margin check fails when the closed loop is unstable.
+        """
         ok_cl = bool(m.closed_loop_stable)
         return {
             "closed_loop_stable": ok_cl,

@@ -83,14 +83,55 @@ def _solve_kp_kd(G, w_c: float, pm_deg: float, w_i: float, tf: float, D) -> tupl
 
 
 def unstable_pole(G) -> float:
-    """Largest real part of the channel plant's poles (0 if stable), rad/s."""
+    """Largest real part of the channel plant's poles (0 if stable), rad/s.
+
+    Parameters
+    ----------
+    G : control.StateSpace
+        The channel plant (:func:`launchctl.linear.pcontrol.channel_plant`).
+
+    Returns
+    -------
+    float
+        ``max(0, max Re(eig(A)))``, rad/s.
+    """
     p = np.linalg.eigvals(G.A)
     return float(max(0.0, p.real.max()))
 
 
 def design_pid_slice(sl, loop: str, rule: PIDDesignRule, req: MarginRequirements,
                      cfg: LoopConfig, servo_bw: float) -> tuple[np.ndarray, Any]:
-    """PID gains (kp, ki, kd, tf) for one channel of one slice, and their margins."""
+    """PID gains (kp, ki, kd, tf) for one channel of one slice, and their margins.
+
+    Parameters
+    ----------
+    sl : launchctl.linear.linearize.LinearSlice
+        The slice.
+    loop : str
+        ``x`` (Phi), ``y`` (Theta) or ``z`` (Psi); the z loop has no aerodynamic pole.
+    rule : PIDDesignRule
+        The loop-shaping rule (crossover factor, PM target, integral corner, rate filter).
+    req : MarginRequirements
+        Requirements a design must meet to be accepted at once.
+    cfg : LoopConfig
+        The loop delay.
+    servo_bw : float
+        Servo bandwidth, rad/s; the crossover is capped at ``rule.servo_fraction * servo_bw``.
+
+    Returns
+    -------
+    g : numpy.ndarray (4,)
+        ``kp, ki, kd, tf`` (units :data:`launchctl.flight.control.PID_UNITS`): the rule's
+        design when it passes, else the passing (or most stable) design of the search over
+        crossover factor and PM target with the largest disk margin.
+    margins : LoopMargins
+        The margins of that design's open loop.
+
+    Raises
+    ------
+    RuntimeError
+        When no candidate gives positive kp and kd.
+    """
     G = channel_plant(sl, loop)
     D = delay_block(cfg)
     p_a = unstable_pole(G) if loop != "z" else 0.0
@@ -121,7 +162,22 @@ def design_pid_slice(sl, loop: str, rule: PIDDesignRule, req: MarginRequirements
 
 def smooth_schedule(t: np.ndarray, g: np.ndarray, keep: tuple[int, ...] = ()) -> np.ndarray:
     """3-slice moving average in time of the log-gains (per loop and parameter); the
-    parameters ``keep`` (indices) and any with a non-positive value are left as they are."""
+    parameters ``keep`` (indices) and any with a non-positive value are left as they are.
+
+    Parameters
+    ----------
+    t : numpy.ndarray (n,)
+        Slice times, s (fewer than 3: nothing is smoothed).
+    g : numpy.ndarray (L, P, n)
+        Gains per loop, parameter and slice.
+    keep : tuple of int, optional
+        Parameter indices not to smooth (default none).
+
+    Returns
+    -------
+    numpy.ndarray (L, P, n)
+        The smoothed gains (a copy; the end slices keep their values).
+    """
     out = g.copy()
     if len(t) < 3:
         return out
@@ -156,8 +212,25 @@ def analyse(path, schedule: GainSchedule, req: MarginRequirements | None = None,
             cfg: LoopConfig | None = None, progress: Any = None) -> DesignResult:
     """Margins of a schedule at every slice and channel (gains taken at the slice time).
 
-    ``progress``: called as ``progress(done, total)`` after each slice (a progress bar,
-    :class:`launchctl.progress.Steps`)."""
+    Parameters
+    ----------
+    path : launchctl.linear.linearize.LinearPath
+        The linear models along the flight.
+    schedule : GainSchedule
+        The gain schedule to analyse.
+    req : MarginRequirements, optional
+        Requirements checked at each slice and channel (default :class:`MarginRequirements`).
+    cfg : LoopConfig, optional
+        The loop delay (default 20 ms, second-order Pade).
+    progress : callable, optional
+        Called as ``progress(done, total)`` after each slice (a progress bar,
+        :class:`launchctl.progress.Steps`).
+
+    Returns
+    -------
+    DesignResult
+        The schedule with its margins and pass/fail keyed by ``(slice index, loop)``.
+    """
     req = req or MarginRequirements()
     cfg = cfg or LoopConfig()
     margins: dict[tuple[int, str], Any] = {}
@@ -202,10 +275,35 @@ def design_pid(path, req: MarginRequirements | None = None, cfg: LoopConfig | No
                progress: Any = None) -> DesignResult:
     """Loop-shaped PID schedule over the path, smoothed, then analysed.
 
-    ``servo_bandwidth_rad_s`` (rad/s) defaults to the vehicle's, as recorded in the path by
-    :func:`launchctl.linear.linearize.linearize_path`. ``progress``: called as
-    ``progress(done, total)`` with ``total = 2 n`` for ``n`` slices: after each slice
-    designed (1 to n), then after each slice of the smoothed schedule analysed (n + 1 to 2 n).
+    Parameters
+    ----------
+    path : launchctl.linear.linearize.LinearPath
+        The linear models along the flight.
+    req : MarginRequirements, optional
+        Requirements (default :class:`MarginRequirements`).
+    cfg : LoopConfig, optional
+        The loop delay (default 20 ms, second-order Pade).
+    rule : PIDDesignRule, optional
+        The loop-shaping rule (default :class:`PIDDesignRule`).
+    servo_bandwidth_rad_s : float, optional
+        Servo bandwidth, rad/s; defaults to the vehicle's, as recorded in the path by
+        :func:`launchctl.linear.linearize.linearize_path`.
+    progress : callable, optional
+        Called as ``progress(done, total)`` with ``total = 2 n`` for ``n`` slices: after each
+        slice designed (1 to n), then after each slice of the smoothed schedule analysed
+        (n + 1 to 2 n).
+
+    Returns
+    -------
+    DesignResult
+        The smoothed ``pid`` schedule (the rate filter ``tf`` is not smoothed) and its
+        margins; ``info["raw_gains"]`` holds the per-slice gains before smoothing,
+        shape (3, 4, n).
+
+    Raises
+    ------
+    ConfigError
+        When the servo bandwidth is neither given nor recorded in the path, or not > 0.
     """
     servo_bandwidth_rad_s = _nozzle_value(path, "servo_bandwidth_rad_s", servo_bandwidth_rad_s)
     req = req or MarginRequirements()
@@ -240,6 +338,33 @@ def uir_gain_bound(sl, loop: str, k0: float, k1: float, kd: float, *, alpha_max_
     ``d_max`` the 3-sigma disturbance acceleration (nozzle vibration and thrust
     imbalance: ``3 (0.001 M_delta + 0.005 T d_T/(2 J))`` by default) and a reaching
     margin eta = 10 % of the sum. Solved for k (it appears on both sides through mu).
+
+    Parameters
+    ----------
+    sl : launchctl.linear.linearize.LinearSlice
+        The slice (``M_alpha_per_s2``, ``thrust_N``, ``J_s_kgm2`` from its data, M_delta
+        from its ``A``; the z loop has no aerodynamic term).
+    loop : str
+        ``x``, ``y`` or ``z``.
+    k0, k1 : float
+        Sliding-surface roots, 1/s.
+    kd : float
+        The equivalent PID's derivative gain ``k/mu``, rad/(rad/s).
+    alpha_max_rad : float, optional
+        Largest angle of attack to dominate, rad (default 1 deg).
+    rate_err_max_rad_s : float, optional
+        Largest rate error, rad/s (default 0.5 deg/s).
+    m_alpha_dispersion, m_delta_dispersion : float, optional
+        Relative 3-sigma dispersions of M_alpha (default 0.3) and M_delta (default 0.05).
+    disturbance_accel_rad_s2 : float, optional
+        3-sigma disturbance angular acceleration, rad/s^2 (default: from M_delta and the
+        thrust, as above).
+
+    Returns
+    -------
+    float
+        The gain bound k, rad; ``inf`` when no k satisfies the condition
+        (``(1 - m_delta_dispersion) M_delta <= 2.2 k0 / kd``).
     """
     d = sl.data
     ix = LIN_STATE_INDEX
@@ -263,10 +388,41 @@ def design_uir(path, req: MarginRequirements | None = None, cfg: LoopConfig | No
                k_max: float | None = None, progress: Any = None) -> DesignResult:
     """UIR schedule: sliding surface from loop shaping, k from the mismatch bound.
 
-    ``servo_bandwidth_rad_s`` (rad/s) and the switching-gain cap ``k_max`` (rad, the
-    nozzle limit) default to the vehicle's, as recorded in the path by
-    :func:`launchctl.linear.linearize.linearize_path`. ``progress``: as :func:`design_pid`'s
-    (``2 n`` steps: the slices designed, then analysed).
+    Parameters
+    ----------
+    path : launchctl.linear.linearize.LinearPath
+        The linear models along the flight.
+    req : MarginRequirements, optional
+        Requirements (default :class:`MarginRequirements`).
+    cfg : LoopConfig, optional
+        The loop delay (default 20 ms, second-order Pade).
+    rule : PIDDesignRule, optional
+        The loop-shaping rule of the surface; must have ``rate_filter_s = 0`` (default
+        :class:`PIDDesignRule` with ``rate_filter_s = 0``). The integral corner is lowered
+        (by 1.5, then 2.5) when the surface's roots would be complex.
+    servo_bandwidth_rad_s : float, optional
+        Servo bandwidth, rad/s; defaults to the vehicle's, as recorded in the path by
+        :func:`launchctl.linear.linearize.linearize_path`.
+    k_max : float, optional
+        Switching-gain cap, rad (the nozzle limit); defaults to the vehicle's, as recorded
+        in the path. The gain is ``min(k_max, 1.5 k_bound)``.
+    progress : callable, optional
+        As :func:`design_pid`'s (``2 n`` steps: the slices designed, then analysed).
+
+    Returns
+    -------
+    DesignResult
+        The ``uir`` schedule (surface k0, k1 and ``k/mu`` smoothed, k kept from the bound)
+        and its margins; ``info["k_bound"]`` (3, n) holds the bounds of
+        :func:`uir_gain_bound`, rad, and ``info["k_bound_exceeds_authority"]`` whether any
+        exceeds ``k_max``.
+
+    Raises
+    ------
+    ValueError
+        When ``rule.rate_filter_s`` is not 0.
+    ConfigError
+        When the servo bandwidth or ``k_max`` is neither given nor recorded, or not > 0.
     """
     from launchctl.flight.control import uir_from_pid
 
@@ -325,7 +481,23 @@ def _num(v: float) -> float | None:
 
 
 def margin_rows(path, res: DesignResult) -> list[dict[str, Any]]:
-    """One row per slice and channel: operating point, margins, and pass/fail."""
+    """One row per slice and channel: operating point, margins, and pass/fail.
+
+    Parameters
+    ----------
+    path : launchctl.linear.linearize.LinearPath
+        The linear path the result was analysed on.
+    res : DesignResult
+        The analysed schedule (:func:`analyse`).
+
+    Returns
+    -------
+    list of dict
+        Per slice and loop: ``slice``, ``t_s`` (s), ``loop``, ``mach``,
+        ``dynamic_pressure_Pa``, each margin of :data:`MARGIN_KEYS` (None when not finite),
+        ``nyquist_encirclements``, ``open_loop_unstable_poles``, ``closed_loop_stable``,
+        ``pass`` (per requirement) and ``all_pass``.
+    """
     rows = []
     for i, sl in enumerate(path.slices):
         for lp in LOOPS:
@@ -344,7 +516,22 @@ def margin_rows(path, res: DesignResult) -> list[dict[str, Any]]:
 
 
 def worst_margins(path, res: DesignResult) -> dict[str, dict[str, Any]]:
-    """The worst value of each margin over the flight with its slice and channel."""
+    """The worst value of each margin over the flight with its slice and channel.
+
+    Parameters
+    ----------
+    path : launchctl.linear.linearize.LinearPath
+        The linear path the result was analysed on.
+    res : DesignResult
+        The analysed schedule (:func:`analyse`).
+
+    Returns
+    -------
+    dict of str to dict
+        For each of the first five :data:`MARGIN_KEYS` (gain margins, phase, delay, disk
+        alpha): ``value`` (None when not finite; an unstable loop counts as the worst),
+        ``unit``, ``t_s`` (s), ``loop`` and ``mach`` of the worst slice.
+    """
     out = {}
     for k, unit in MARGIN_KEYS[:5]:
         best = None

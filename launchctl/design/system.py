@@ -222,7 +222,14 @@ class FlightControlDesign:
         return {law: res.schedule for law, res in self.attitude.items()}
 
     def separation_ok(self) -> bool:
-        """The bandwidth-separation rule at every slice, both tilt channels, both laws."""
+        """The bandwidth-separation rule at every slice, both tilt channels, both laws.
+
+        Returns
+        -------
+        bool
+            True when every attitude / guidance crossover ratio of the flown analyses is at
+            least ``rule.separation_ratio`` (a guidance loop without crossover passes).
+        """
         for fa in self.flown.values():
             for ch in fa.separation()["channels"].values():
                 if not all(r["ratio"] is None or r["ratio"] >= self.rule.separation_ratio for r in ch["rows"]):
@@ -235,6 +242,16 @@ class FlightControlDesign:
         return all(fa.all_pass for fa in self.flown.values()) and self.separation_ok()
 
     def guidance_gains(self) -> dict[str, Any]:
+        """The designed guidance gains of the program (plain data).
+
+        Returns
+        -------
+        dict
+            ``crossrange_omega_rad_s`` (rad/s), ``crossrange_integral_rad_per_m_s``,
+            ``path_gain``, ``pitch_load_relief``, ``crossrange_load_relief``; with the terminal
+            guidance on, ``terminal_freeze_s`` (s); with a cross-range schedule,
+            ``crossrange_schedule`` as ``[t_s, omega_rad_s]`` rows.
+        """
         p = self.program
         out: dict[str, Any] = {"crossrange_omega_rad_s": p.crossrange_omega_rad_s,
                "crossrange_integral_rad_per_m_s": p.crossrange_integral_rad_per_m_s, "path_gain": p.path_gain,
@@ -248,7 +265,17 @@ class FlightControlDesign:
         return out
 
     def summary(self) -> dict[str, Any]:
-        """Plain data: the guidance gains, the verdicts, the worst margins, the search."""
+        """Plain data: the guidance gains, the verdicts, the worst margins, the search.
+
+        Returns
+        -------
+        dict
+            ``all_pass``, ``separation_ok``, ``guidance_gains`` (:meth:`guidance_gains`),
+            ``rule``, ``search``, ``load_relief``, ``timings_s``, and ``laws``: per law
+            ``flown_all_pass``, ``flown_failures`` (count), ``alone_all_pass`` (the attitude
+            loop alone), ``worst`` (per break point, the worst value of each margin) and
+            ``separation_worst_ratio`` (per tilt channel).
+        """
         out: dict[str, Any] = {"all_pass": self.all_pass, "separation_ok": self.separation_ok(),
                                "guidance_gains": self.guidance_gains(), "rule": asdict(self.rule),
                                "search": self.search, "load_relief": self.load_relief,
@@ -557,7 +584,34 @@ def design_law(law: str, path: Any, req: MarginRequirements | None = None, loop_
     with its progress: ``progress(done, total)`` in steps (the built-in laws: ``2 n`` for
     ``n`` slices, each slice designed, then analysed). A law whose ``design`` takes no
     ``progress`` (a plug-in) is designed without it, and its steps (``2 n``) are reported
-    when it is done. The progress changes nothing in the design."""
+    when it is done. The progress changes nothing in the design.
+
+    Parameters
+    ----------
+    law : str
+        A registered law (:func:`launchctl.laws.law_names`).
+    path : launchctl.linear.linearize.LinearPath
+        The linear models along the flight.
+    req : MarginRequirements, optional
+        Requirements (default: the law's, usually :class:`MarginRequirements`).
+    loop_config : LoopConfig, optional
+        The loop delay of the attitude-loop design (default: the law's, 20 ms).
+    rule : Any, optional
+        The law's design rule (the built-in laws: a :class:`PIDDesignRule`); None: its
+        default rule.
+    servo_bandwidth_rad_s : float, optional
+        Servo bandwidth, rad/s (default: recorded in the path).
+    max_deflection_rad : float, optional
+        Nozzle deflection limit, rad (the UIR's switching-gain cap; default: recorded in the
+        path).
+    progress : callable, optional
+        ``progress(done, total)``, as above.
+
+    Returns
+    -------
+    DesignResult
+        The law's designed schedule with its margins.
+    """
     import inspect
 
     obj = get_law(law)
@@ -735,6 +789,23 @@ def wind_alpha_system(sl: Any, law: str, g: np.ndarray, cfg: FlownLoopConfig) ->
     same transfer from python-control's named interconnect (the tests compare the two); it
     is used instead when alpha reads a state the flown loop drops (the altitude, when the
     vehicle file's steady wind varies with it at the operating point).
+
+    Parameters
+    ----------
+    sl : launchctl.linear.linearize.LinearSlice
+        The slice, with its linearized flight computer (``sl.fc``).
+    law : str
+        A registered law.
+    g : numpy.ndarray (3, 4)
+        The law's gains per loop at the slice time.
+    cfg : FlownLoopConfig
+        Timing of the flown loop.
+
+    Returns
+    -------
+    control.StateSpace
+        SISO, input the cross-range wind ``wind_y_E`` (m/s), output the angle of attack
+        alpha (rad).
     """
     fl = build_flown_loop(sl, law, g, cfg)
     i_a = LIN_OUTPUTS.index("alpha")
@@ -759,14 +830,49 @@ def wind_alpha_system(sl: Any, law: str, g: np.ndarray, cfg: FlownLoopConfig) ->
 def wind_alpha_interconnect(sl: Any, law: str, g: np.ndarray, cfg: FlownLoopConfig) -> ct.StateSpace:
     """alpha / wind_y_E from the named python-control interconnect of the flown loop
     (:func:`launchctl.design.flown.flown_interconnect`), altitude frozen: the second
-    implementation of :func:`wind_alpha_system`."""
+    implementation of :func:`wind_alpha_system`.
+
+    Parameters
+    ----------
+    sl : launchctl.linear.linearize.LinearSlice
+        The slice, with its linearized flight computer (``sl.fc``).
+    law : str
+        A registered law.
+    g : numpy.ndarray (3, P)
+        The law's gains per loop at the slice time.
+    cfg : FlownLoopConfig
+        Timing of the flown loop.
+
+    Returns
+    -------
+    control.StateSpace
+        SISO, ``wind_y_E`` (m/s) to alpha (rad), not reduced.
+    """
     sys = flown_interconnect(_frozen_altitude(sl), law, g, cfg)
     return ct.ss(sys[["alpha"], ["wind_y_E"]])
 
 
 def wind_alpha_response(sl: Any, law: str, g: np.ndarray, cfg: FlownLoopConfig) -> np.ndarray | None:
     """Frequency response alpha / wind_y_E (rad per m/s) of the flown loop on
-    :data:`TURBULENCE_OMEGA`, altitude frozen; None when that transfer is unstable."""
+    :data:`TURBULENCE_OMEGA`, altitude frozen; None when that transfer is unstable.
+
+    Parameters
+    ----------
+    sl : launchctl.linear.linearize.LinearSlice
+        The slice, with its linearized flight computer (``sl.fc``).
+    law : str
+        A registered law.
+    g : numpy.ndarray (3, 4)
+        The law's gains per loop at the slice time.
+    cfg : FlownLoopConfig
+        Timing of the flown loop.
+
+    Returns
+    -------
+    numpy.ndarray (400,) of complex or None
+        ``H(j w)`` at each frequency of :data:`TURBULENCE_OMEGA`, rad per m/s; None when the
+        minimal realization has a pole with real part above 1e-8 rad/s.
+    """
     # minimal realization with the neutral modes the wind cannot move deflated (as the margins)
     G = prepare_loop(wind_alpha_system(sl, law, g, cfg))
     # unstable: a pole in the right half-plane (a neutral mode left by the deflation, e.g.
@@ -782,6 +888,23 @@ def turbulence_qalpha_rms(resp: np.ndarray | None, sl: Any, *, sigma_mps: float,
     ``RMS^2 = q^2 integral |H(j w)|^2 Phi(w) dw`` with ``Phi`` the MIL-F-8785C lateral
     spectrum at the slice's airspeed (:func:`launchctl.core.wind.dryden_psd`), trapezoid
     rule on :data:`TURBULENCE_OMEGA`; an unstable response scores infinity.
+
+    Parameters
+    ----------
+    resp : numpy.ndarray (400,) of complex or None
+        alpha / wind_y_E on :data:`TURBULENCE_OMEGA`, rad per m/s
+        (:func:`wind_alpha_response`); None: unstable.
+    sl : launchctl.linear.linearize.LinearSlice
+        The slice (its ``airspeed_mps`` and ``dynamic_pressure_Pa``).
+    sigma_mps : float
+        Turbulence intensity, m/s.
+    length_m : float
+        Turbulence scale length, m.
+
+    Returns
+    -------
+    float
+        RMS of ``q alpha``, Pa rad; ``inf`` when ``resp`` is None.
     """
     from launchctl.core.wind import dryden_psd
 
@@ -804,6 +927,8 @@ def design_flight_control(vehicle: Any, path: Any, program: Any, *, req: MarginR
     Parameters
     ----------
     vehicle : launchctl.vehicle.config.Vehicle
+        The vehicle: its nozzle's servo bandwidth and deflection limit set the attitude
+        designs, its timing the default flown loop.
     path : launchctl.linear.linearize.LinearPath
         The linear path of ``program``'s nominal flight (``lvctl linearize``).
     program : launchctl.flight.guidance.GravityTurn
@@ -811,6 +936,16 @@ def design_flight_control(vehicle: Any, path: Any, program: Any, *, req: MarginR
         (its kick, bias and nominal path are kept: the gains do not move the nominal).
     req : MarginRequirements, optional
         The flown-loop requirements (default: 6 dB, 30 deg, 100 ms, disk 0.5).
+    loop_config : LoopConfig, optional
+        The loop delay of the attitude-loop-alone designs (default :class:`LoopConfig`,
+        20 ms).
+    pid_rule, uir_rule : PIDDesignRule, optional
+        The PID and UIR loop-shaping rules (default: each law's own).
+    rule : GuidanceDesignRule, optional
+        The guidance rule: ladders, separation ratio, allowances, load-relief score
+        (default :class:`GuidanceDesignRule`).
+    flown_config : FlownLoopConfig, optional
+        Timing of the flown loop (default :meth:`FlownLoopConfig.from_vehicle`).
     laws : sequence of str
         The registered control laws to design (:mod:`launchctl.laws`; default PID and
         UIR); the guidance gains must hold for every one of them.
@@ -830,6 +965,19 @@ def design_flight_control(vehicle: Any, path: Any, program: Any, *, req: MarginR
         search"`` (the slices checked over the candidates, not known in advance; ``note``
         names the candidate under test; it ends with a call with ``done == total``) and
         ``"final check"`` (the slices analysed, every law). The design does not depend on it.
+
+    Returns
+    -------
+    FlightControlDesign
+        The attitude designs, the program with the designed guidance gains, the path of
+        the final check (the guidance relinearized on that program), the flown analyses,
+        the search table, the load-relief scores and the timings.
+
+    Raises
+    ------
+    ConfigError
+        For a path without slices, a program without a nominal path table, or no (or an
+        unknown) law.
     """
     req = req or MarginRequirements()
     rule = rule or GuidanceDesignRule()
@@ -1114,7 +1262,19 @@ def save_design(design: FlightControlDesign, out: Any, *, vehicle: Any, command:
     ``gains_pid.json``, ``gains_uir.json`` (gain schedules, with the flown verdict and worst
     margins), ``program.json`` (the pitch program with the designed guidance gains),
     ``linear_path.npz`` (the path the final check used: the program's slices with its
-    guidance linearized) and ``design.json`` (:meth:`FlightControlDesign.summary`)."""
+    guidance linearized) and ``design.json`` (:meth:`FlightControlDesign.summary`).
+
+    Parameters
+    ----------
+    design : FlightControlDesign
+        The design to write (one ``gains_<law>.json`` per designed law).
+    out : str or pathlib.Path
+        The output folder; it is replaced as a whole.
+    vehicle : launchctl.vehicle.config.Vehicle
+        The vehicle designed for: its hashes are stamped into every file.
+    command : str, optional
+        The command line that made the design, recorded in the files (default empty).
+    """
     import json
     from pathlib import Path
 
@@ -1157,10 +1317,29 @@ def design_to_fixed_point(vehicle: Any, program: Any, *, path: Any = None, round
     is linearized again on the designed program and the design repeated until the program
     no longer changes (the ladders are discrete: usually the second round). The result's
     schedules are then exactly what the design gives on its own program's path.
-    ``path``: the linear path of ``program`` if already computed. ``progress``: as
-    :func:`design_flight_control`'s, each phase named after its round (``"round 1 guidance
-    search"``), with the rounds' linearizations (``"round 2 linearize"``, in slices); e.g.
-    :class:`launchctl.progress.Phases`. The design does not depend on it.
+
+    Parameters
+    ----------
+    vehicle : launchctl.vehicle.config.Vehicle
+        The vehicle.
+    program : launchctl.flight.guidance.GravityTurn
+        The targeted pitch program of the first round.
+    path : launchctl.linear.linearize.LinearPath, optional
+        The linear path of ``program`` if already computed (default: linearized here).
+    rounds : int, optional
+        Most design rounds (default 4).
+    progress : callable, optional
+        As :func:`design_flight_control`'s, each phase named after its round (``"round 1
+        guidance search"``), with the rounds' linearizations (``"round 2 linearize"``, in
+        slices); e.g. :class:`launchctl.progress.Phases`. The design does not depend on it.
+    **kw
+        Further keywords of :func:`design_flight_control` (``req``, ``rule``, ``workers``,
+        ``laws``, ...).
+
+    Returns
+    -------
+    FlightControlDesign
+        The design of the last round, whose program equals the one it was designed on.
 
     Raises
     ------

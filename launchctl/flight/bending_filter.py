@@ -33,7 +33,22 @@ FILTER_KIND = "launchctl.bending_filter"  # the file format's name (kept when th
 
 
 def section_response(s: np.ndarray, wz: float, zz: float, wp: float, zp: float) -> np.ndarray:
-    """The continuous section's response at the complex frequencies ``s`` (1 for an empty one)."""
+    """The continuous section's response at the complex frequencies ``s`` (1 for an empty one).
+
+    Parameters
+    ----------
+    s : numpy.ndarray
+        Complex frequencies (any shape), rad/s.
+    wz, zz : float
+        Zero frequency (rad/s; 0: the low-pass) and damping ratio.
+    wp, zp : float
+        Pole frequency (rad/s; 0: an empty section) and damping ratio.
+
+    Returns
+    -------
+    numpy.ndarray
+        The complex response, shape of ``s`` (unit DC gain).
+    """
     s = np.asarray(s, dtype=complex)
     if wp <= 0:
         return np.ones_like(s)
@@ -104,7 +119,18 @@ class BendingFilter:
         return 3 * self.n_sect * 2
 
     def at(self, t: float) -> np.ndarray:
-        """The sections (3, n_sect, 4) at time ``t`` (s): linear between rows, end rows held."""
+        """The sections (3, n_sect, 4) at time ``t`` (s): linear between rows, end rows held.
+
+        Parameters
+        ----------
+        t : float
+            Flight time, s.
+
+        Returns
+        -------
+        numpy.ndarray (3, n_sect, 4)
+            ``(w_z, zeta_z, w_p, zeta_p)`` per channel and section (a copy).
+        """
         if self.t_s.size == 1 or t <= self.t_s[0]:
             return self.sections[0].copy()
         if t >= self.t_s[-1]:
@@ -114,7 +140,22 @@ class BendingFilter:
         return (1.0 - w) * self.sections[j] + w * self.sections[j + 1]
 
     def response(self, t: float, channel: int, omega_rad_s: np.ndarray) -> np.ndarray:
-        """The continuous filter of ``channel`` (0, 1, 2) at ``t`` at the frequencies ``omega``."""
+        """The continuous filter of ``channel`` (0, 1, 2) at ``t`` at the frequencies ``omega``.
+
+        Parameters
+        ----------
+        t : float
+            Flight time of the schedule, s.
+        channel : int
+            0, 1, 2: the x, y, z loop's command.
+        omega_rad_s : numpy.ndarray
+            Angular frequencies (any shape), rad/s.
+
+        Returns
+        -------
+        numpy.ndarray
+            Complex frequency response of the channel's cascade, shape of ``omega_rad_s``.
+        """
         s = 1j * np.asarray(omega_rad_s, dtype=float)
         h = np.ones_like(s)
         for sec in self.at(t)[channel]:
@@ -123,7 +164,18 @@ class BendingFilter:
 
     def matrices(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """The three channels' continuous filters at ``t`` as one block-diagonal (A, B, C, D),
-        3 inputs, 3 outputs (numpy only)."""
+        3 inputs, 3 outputs (numpy only).
+
+        Parameters
+        ----------
+        t : float
+            Flight time of the schedule, s.
+
+        Returns
+        -------
+        A, B, C, D : numpy.ndarray
+            Shapes (n, n), (n, 3), (3, n), (3, 3), with n two states per non-empty section.
+        """
         blocks = []
         for ch in range(3):
             A = np.zeros((0, 0))
@@ -156,18 +208,51 @@ class BendingFilter:
         return Af, Bf, Cf, Df
 
     def pack(self) -> np.ndarray:
-        """The flat table of :func:`launchctl.core.fcs.bending_filter_step`."""
+        """The flat table of :func:`launchctl.core.fcs.bending_filter_step`.
+
+        Returns
+        -------
+        numpy.ndarray (2 + n * (1 + 12 n_sect),)
+            ``[n, n_sect]`` then per row its time (s) and its sections flattened in the order
+            (channel, section, field).
+        """
         rows = np.hstack([self.t_s[:, None], self.sections.reshape(self.t_s.size, -1)])
         return np.concatenate([[float(self.t_s.size), float(self.n_sect)], rows.ravel()])
 
     def to_dict(self) -> dict[str, Any]:
-        """Plain data (JSON)."""
+        """Plain data (JSON).
+
+        Returns
+        -------
+        dict
+            ``kind``, ``version``, ``t_s``, ``section_fields``, ``channels``, ``sections``
+            (nested lists) and ``meta``.
+        """
         return {"kind": FILTER_KIND, "version": 1, "t_s": self.t_s.tolist(),
                 "section_fields": ["w_z_rad_s", "zeta_z", "w_p_rad_s", "zeta_p"],
                 "channels": ["x", "y", "z"], "sections": self.sections.tolist(), "meta": self.meta or {}}
 
     @classmethod
     def from_dict(cls, doc: Any, where: str = "bending filter") -> BendingFilter:
+        """The filter of plain data (the inverse of :meth:`to_dict`).
+
+        Parameters
+        ----------
+        doc : object
+            The parsed JSON: a dict of ``kind`` :data:`FILTER_KIND`.
+        where : str, default "bending filter"
+            Name of the source in an error message.
+
+        Returns
+        -------
+        BendingFilter
+            The checked filter.
+
+        Raises
+        ------
+        ConfigError
+            Wrong kind, missing or non-numeric ``t_s``/``sections``, or a check failed.
+        """
         if not isinstance(doc, dict) or doc.get("kind") != FILTER_KIND:
             raise ConfigError(f"{where}: kind must be {FILTER_KIND}")
         try:
@@ -177,13 +262,36 @@ class BendingFilter:
             raise ConfigError(f"{where}: t_s and sections must be numbers ({exc.__class__.__name__})") from None
 
     def save(self, path: str | Path) -> None:
-        """Write the JSON file atomically."""
+        """Write the JSON file atomically.
+
+        Parameters
+        ----------
+        path : str or pathlib.Path
+            The file written (replaced if it exists).
+        """
         from launchctl.io import atomic_write_text, json_safe
 
         atomic_write_text(path, json.dumps(json_safe(self.to_dict()), indent=1) + "\n")
 
     @classmethod
     def load(cls, path: str | Path) -> BendingFilter:
+        """Read a filter file written by :meth:`save`.
+
+        Parameters
+        ----------
+        path : str or pathlib.Path
+            The JSON file (at most 64 MiB).
+
+        Returns
+        -------
+        BendingFilter
+            The checked filter.
+
+        Raises
+        ------
+        ConfigError
+            The file cannot be read, is not JSON, or is not a valid filter.
+        """
         from launchctl.io import read_input_bytes
 
         where = f"bending filter file {str(path)!r}"

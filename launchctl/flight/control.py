@@ -84,7 +84,25 @@ class GainSchedule:
 
     @classmethod
     def constant(cls, per_loop: Sequence[Sequence[float]], law: str = "pid") -> GainSchedule:
-        """Fixed gains: ``per_loop[loop] = (p0, p1, ...)``, the law's parameters."""
+        """Fixed gains: ``per_loop[loop] = (p0, p1, ...)``, the law's parameters.
+
+        Parameters
+        ----------
+        per_loop : sequence of sequence of float, shape (3, P)
+            The law's ``P`` parameters for loops x, y, z, in the law's units.
+        law : str, default "pid"
+            The law's registered name.
+
+        Returns
+        -------
+        GainSchedule
+            A one-row schedule at t = 0 s (held for the whole flight).
+
+        Raises
+        ------
+        ConfigError
+            ``per_loop`` is not 3 x P, or the gains break the law's rules.
+        """
         g = np.asarray(per_loop, dtype=float)
         n = get_law(law).n_params
         if g.shape != (3, n):
@@ -92,7 +110,18 @@ class GainSchedule:
         return cls(np.array([0.0]), g[:, :, None].copy(), law)
 
     def at(self, t: float) -> np.ndarray:
-        """Gains (3, P) at time t."""
+        """Gains (3, P) at time t.
+
+        Parameters
+        ----------
+        t : float
+            Flight time, s.
+
+        Returns
+        -------
+        numpy.ndarray (3, P)
+            ``gains[loop, param]``, interpolated linearly (end values held).
+        """
         out = np.empty(self.gains.shape[:2])
         for lp in range(3):
             for k in range(self.gains.shape[1]):
@@ -100,7 +129,19 @@ class GainSchedule:
         return out
 
     def pack(self, u_max: float) -> np.ndarray:
-        """The ``cparams`` array of :mod:`launchctl.core.fcs`."""
+        """The ``cparams`` array of :mod:`launchctl.core.fcs`.
+
+        Parameters
+        ----------
+        u_max : float
+            Nozzle deflection limit, rad.
+
+        Returns
+        -------
+        numpy.ndarray (2 + n + 3 P n,)
+            ``[n, u_max]``, the ``n`` times (s), then ``gains`` flattened in the order
+            (loop, param, time).
+        """
         n = self.t_s.size
         return np.concatenate(([float(n), float(u_max)], self.t_s, self.gains.reshape(-1)))
 
@@ -112,9 +153,26 @@ def uir_from_pid(kp: float, ki: float, kd: float, k: float) -> tuple[float, floa
     ``k/mu = kd``, ``k0 + k1 = kp/kd``, ``k0 k1 = ki/kd``: k0 and k1 are the roots of
     ``z^2 - (kp/kd) z + ki/kd``. They must be real: ``kp^2 >= 4 ki kd``.
 
+    Parameters
+    ----------
+    kp : float
+        Proportional gain, rad/rad.
+    ki : float
+        Integral gain, rad/(rad s).
+    kd : float
+        Derivative gain, rad/(rad/s).
+    k : float
+        The UIR's switching gain, rad (kept as given).
+
     Returns
     -------
-    (k0, k1, k, mu)
+    (k0, k1, k, mu) : tuple of float
+        Surface roots k0 <= k1 (1/s), ``k`` (rad) and the boundary layer ``mu = k / kd`` (rad/s).
+
+    Raises
+    ------
+    ConfigError
+        A gain is not > 0, or ``kp^2 < 4 ki kd`` (complex roots).
     """
     if kd <= 0 or kp <= 0 or ki <= 0 or k <= 0:
         raise ConfigError("uir_from_pid needs kp, ki, kd, k > 0")
@@ -131,14 +189,49 @@ def uir_from_pid(kp: float, ki: float, kd: float, k: float) -> tuple[float, floa
 
 def make_controller(name: str, schedule: GainSchedule, u_max_rad: float) -> LawController:
     """The flight object of the registered law ``name`` for ``schedule`` (nozzle limit
-    ``u_max_rad``, rad): compiled for PID and UIR, Python for a law without compiled code."""
+    ``u_max_rad``, rad): compiled for PID and UIR, Python for a law without compiled code.
+
+    Parameters
+    ----------
+    name : str
+        The law's registered name.
+    schedule : GainSchedule
+        Its gains.
+    u_max_rad : float
+        Nozzle deflection limit, rad.
+
+    Returns
+    -------
+    LawController
+        The law's flight object (a :class:`CompiledLawController` for a compiled law).
+    """
     return get_law(name).controller(schedule, u_max_rad)
 
 
 def compiled_kernel(name: str, schedule: GainSchedule, u_max_rad: float) -> Any:
     """The compiled simulator kernel (:class:`launchctl.flight.sim.Kernel`) of law ``name``; a
     :class:`ConfigError` for a law without compiled code (the studies that continue a
-    compiled flight from its saved state, or insert a loop change in the compiled loop)."""
+    compiled flight from its saved state, or insert a loop change in the compiled loop).
+
+    Parameters
+    ----------
+    name : str
+        The law's registered name.
+    schedule : GainSchedule
+        Its gains.
+    u_max_rad : float
+        Nozzle deflection limit, rad.
+
+    Returns
+    -------
+    launchctl.flight.sim.Kernel
+        The law's code with copies of its parameter and initial-state arrays.
+
+    Raises
+    ------
+    ConfigError
+        The law has no compiled code.
+    """
     ctrl = make_controller(name, schedule, u_max_rad)
     if not isinstance(ctrl, CompiledLawController):
         raise ConfigError(f"this study flies compiled laws only; the {name} law has no compiled code "
@@ -150,7 +243,18 @@ GAINS_KIND = "launchctl.gains"
 
 
 def save_gains(schedule: GainSchedule, path, extra: dict | None = None) -> None:
-    """Write a gain schedule as JSON (atomically); ``extra`` adds provenance keys."""
+    """Write a gain schedule as JSON (atomically); ``extra`` adds provenance keys.
+
+    Parameters
+    ----------
+    schedule : GainSchedule
+        The schedule written (its ``meta`` too; the configuration and design hashes at the
+        top level).
+    path : str or pathlib.Path
+        The file written (replaced if it exists).
+    extra : dict or None
+        Top-level keys added to the document (they override the written ones).
+    """
     import json
 
     from launchctl.io import atomic_write_text
@@ -185,6 +289,16 @@ def load_gains(path) -> GainSchedule:
 
     The file must be a regular file of at most :data:`launchctl.io.MAX_JSON_ARTIFACT_BYTES`
     (16 MiB) holding one JSON object; the message of every error names the file.
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        The gains file.
+
+    Returns
+    -------
+    GainSchedule
+        The checked schedule (``meta`` with the file's configuration and design hashes).
     """
     from launchctl.io import MAX_JSON_ARTIFACT_BYTES, read_json
 
@@ -198,7 +312,26 @@ def load_gains(path) -> GainSchedule:
 
 
 def gains_from_dict(doc: dict, where: str = "gains") -> GainSchedule:
-    """Validate and build a :class:`GainSchedule` from its JSON form."""
+    """Validate and build a :class:`GainSchedule` from its JSON form.
+
+    Parameters
+    ----------
+    doc : dict
+        The parsed document (``kind`` :data:`GAINS_KIND`, ``law``, ``t_s``, ``loops``, and
+        optionally ``units``, ``meta``, ``config_hash``, ``design_hash``).
+    where : str, default "gains"
+        Name of the source in an error message.
+
+    Returns
+    -------
+    GainSchedule
+        The checked schedule.
+
+    Raises
+    ------
+    ConfigError
+        Any missing, unknown or invalid key.
+    """
     import json
 
     if doc.get("kind") != GAINS_KIND:

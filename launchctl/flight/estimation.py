@@ -46,7 +46,19 @@ def mekf_matrices(si: SensorSI) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.
     """The filter's initial covariance ``P0`` (9, 9), measurement matrix ``H`` (3, 9),
     measurement noise ``R`` (3, 3), process noise ``Q`` (9, 9) and the constant part of
     the transition matrix ``F`` (9, 9): shared by :class:`AttitudeEstimator` and the
-    compiled flight computer (:mod:`launchctl.core.sensed`), so both start from the same bits."""
+    compiled flight computer (:mod:`launchctl.core.sensed`), so both start from the same bits.
+
+    Parameters
+    ----------
+    si : SensorSI
+        The sensor magnitudes (SI); the gyro period is the filter's step.
+
+    Returns
+    -------
+    P0, H, R, Q, F : numpy.ndarray
+        Shapes (9, 9), (3, 9), (3, 3), (9, 9), (9, 9): ``F`` holds the identity and the
+        bias block ``-I dt``; its attitude block is set from the rate at each step.
+    """
     P0 = np.diag([si.init_sigma**2] * 3 + [max(si.bias_sigma, 1e-12) ** 2] * 3
                  + [max(si.mis_sigma, 1e-12) ** 2] * 3)
     H = np.hstack([np.eye(3), np.zeros((3, 3)), np.eye(3)])
@@ -59,7 +71,18 @@ def mekf_matrices(si: SensorSI) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.
 
 
 def history_length(si: SensorSI) -> int:
-    """Length of the gyro-increment history that compensates the attitude latency."""
+    """Length of the gyro-increment history that compensates the attitude latency.
+
+    Parameters
+    ----------
+    si : SensorSI
+        The sensor magnitudes (attitude latency and gyro period, s).
+
+    Returns
+    -------
+    int
+        ``round(att_latency / gyro_period) + 1`` gyro increments, at least 1.
+    """
     return max(1, int(round(si.att_latency / si.gyro_period)) + 1)
 
 
@@ -79,7 +102,13 @@ class AttitudeEstimator:
         self._hist: deque[np.ndarray] = deque(maxlen=history_length(si))
 
     def predict(self, omega_gyro: np.ndarray) -> None:
-        """Propagate one gyro period with a gyro sample (rad/s)."""
+        """Propagate one gyro period with a gyro sample (rad/s).
+
+        Parameters
+        ----------
+        omega_gyro : numpy.ndarray (3,)
+            Measured body rate omega_B, rad/s (the bias estimate is subtracted).
+        """
         dt = self.si.gyro_period
         w = omega_gyro - self.bias
         self.omega = w
@@ -92,7 +121,16 @@ class AttitudeEstimator:
         self.kf.predict(F=F, Q=self._Q)
 
     def update(self, q_meas: np.ndarray, latency_steps: int = 0) -> None:
-        """Fuse one attitude measurement valid ``latency_steps`` gyro periods ago."""
+        """Fuse one attitude measurement valid ``latency_steps`` gyro periods ago.
+
+        Parameters
+        ----------
+        q_meas : numpy.ndarray (4,)
+            Measured attitude quaternion q_EB, scalar first.
+        latency_steps : int, default 0
+            Gyro periods since the measurement's time of validity: it is rotated forward
+            by the last that many gyro increments.
+        """
         qm = np.array(q_meas, dtype=float)
         if latency_steps > 0:
             hist = list(self._hist)[-latency_steps:]
@@ -108,15 +146,52 @@ class AttitudeEstimator:
         self.kf.x[:] = 0.0
 
     def errors(self, q_true: np.ndarray, bias_true: np.ndarray, mis_true: np.ndarray) -> np.ndarray:
-        """True estimation error in the filter's error coordinates (9,)."""
+        """True estimation error in the filter's error coordinates (9,).
+
+        Parameters
+        ----------
+        q_true : numpy.ndarray (4,)
+            True attitude quaternion q_EB, scalar first.
+        bias_true : numpy.ndarray (3,)
+            True gyro bias, rad/s.
+        mis_true : numpy.ndarray (3,)
+            True attitude-measurement misalignment (small body-axis rotation), rad.
+
+        Returns
+        -------
+        numpy.ndarray (9,)
+            ``[dtheta (rad, estimate to truth), dbias (rad/s), dmisalignment (rad)]``, truth minus estimate.
+        """
         return np.concatenate([rotation_error(self.q, q_true), bias_true - self.bias, mis_true - self.mis])
 
     def nees(self, q_true: np.ndarray, bias_true: np.ndarray, mis_true: np.ndarray) -> float:
-        """Normalised estimation error squared e^T P^-1 e (chi-square with 9 dof if consistent)."""
+        """Normalised estimation error squared e^T P^-1 e (chi-square with 9 dof if consistent).
+
+        Parameters
+        ----------
+        q_true : numpy.ndarray (4,)
+            True attitude quaternion q_EB, scalar first.
+        bias_true : numpy.ndarray (3,)
+            True gyro bias, rad/s.
+        mis_true : numpy.ndarray (3,)
+            True attitude-measurement misalignment, rad.
+
+        Returns
+        -------
+        float
+            The NEES of the error :meth:`errors` against the filter's covariance.
+        """
         e = self.errors(q_true, bias_true, mis_true)
         return float(e @ np.linalg.solve(self.kf.P, e))
 
     def euler(self) -> tuple[float, float, float]:
+        """The estimated attitude as Euler angles.
+
+        Returns
+        -------
+        (psi, theta, phi) : tuple of float
+            Z-Y-X Euler angles of the estimated q_EB, rad.
+        """
         from launchctl.core.frames import euler_from_quat
 
         return euler_from_quat(self.q)

@@ -76,7 +76,13 @@ class CompiledFlightComputer:
     def ensure_ticks(self, n_ticks: int) -> None:
         """Room for ``n_ticks`` more ticks: the sensors' normals drawn on from ``gen`` (so
         they are the ones a single draw would give) and the records grown, the recorded
-        rows kept. A flight flown in chunks (``launchctl.flight.sim``) calls it before each one."""
+        rows kept. A flight flown in chunks (``launchctl.flight.sim``) calls it before each one.
+
+        Parameters
+        ----------
+        n_ticks : int
+            Flight-computer ticks of the next chunk.
+        """
         need = int(self.fi[S.FI_IR]) + S.normals_needed(n_ticks, False) + 3
         if self.rn.shape[0] < need and self.gen is not None:
             self.rn = np.concatenate([self.rn, self.gen.standard_normal(need - self.rn.shape[0])])
@@ -91,7 +97,14 @@ class CompiledFlightComputer:
                 setattr(self, name, new)
 
     def arrays(self) -> tuple[np.ndarray, ...]:
-        """The flight-computer arguments of :func:`~launchctl.core.sensed.run_sensed`, in order."""
+        """The flight-computer arguments of :func:`~launchctl.core.sensed.run_sensed`, in order.
+
+        Returns
+        -------
+        tuple of numpy.ndarray
+            ``cparams, cstate, fi, fp, fs, P, F, Q, H, R, truth_q, truth_w, dq_buf, rn`` and
+            the nine ``log_*`` records (the arrays themselves: the compiled call updates them).
+        """
         return (self.cparams, self.cstate, self.fi, self.fp, self.fs, self.P, self.F, self.Q, self.H,
                 self.R, self.truth_q, self.truth_w, self.dq_buf, self.rn, self.log_t, self.log_euler,
                 self.log_rates, self.log_bias, self.log_nees, self.log_err, self.log_sig, self.log_gyro,
@@ -197,7 +210,26 @@ class EstimatingFlightComputer:
         return self._log("att_meas")
 
     def estimate(self, t: float, q_true: np.ndarray, w_true: np.ndarray) -> np.ndarray:
-        """One tick of sensors and estimator on the truth; returns (psi, theta, phi, p, q, r)."""
+        """One tick of sensors and estimator on the truth; returns (psi, theta, phi, p, q, r).
+
+        The first tick initialises the estimator at the true attitude rotated by a drawn
+        alignment error; later ticks propagate it with the gyro sample, and the ticks of
+        the attitude rate fuse a measurement. Records the tick when ``record`` is on.
+
+        Parameters
+        ----------
+        t : float
+            Flight time, s.
+        q_true : numpy.ndarray (4,)
+            True attitude quaternion q_EB, scalar first.
+        w_true : numpy.ndarray (3,)
+            True body rates omega_B, rad/s.
+
+        Returns
+        -------
+        numpy.ndarray (6,)
+            Estimated Euler angles (rad) and body rates (gyro minus estimated bias, rad/s).
+        """
         self._truth.append((q_true, w_true.copy()))
         n = len(self._truth)
         _, w_g = self._truth[max(0, n - 1 - self.gyro_lag)]
@@ -234,7 +266,23 @@ class EstimatingFlightComputer:
         return np.array([psi, theta, phi, rates[0], rates[1], rates[2]])
 
     def update(self, t: float, meas: np.ndarray, ref: np.ndarray) -> np.ndarray:
-        """The flight-computer hook: estimate from the sensors, then the law on the estimate."""
+        """The flight-computer hook: estimate from the sensors, then the law on the estimate.
+
+        Parameters
+        ----------
+        t : float
+            Flight time, s.
+        meas : numpy.ndarray (6,)
+            True ``(psi, theta, phi, p, q, r)`` from the simulator, rad and rad/s (the
+            sensors' truth).
+        ref : numpy.ndarray (6,)
+            Guidance reference (psi, theta, phi and their rates), rad and rad/s.
+
+        Returns
+        -------
+        numpy.ndarray (3,)
+            The law's nozzle commands ``(xi_cmd, zeta_cmd, zeta_diff)``, rad.
+        """
         q_true = quat_from_euler(meas[0], meas[1], meas[2])
         m = self.estimate(t, q_true, meas[3:6])
         return self.law.step(t, m, ref, self.dt)
@@ -243,7 +291,19 @@ class EstimatingFlightComputer:
     def compiled_flight_computer(self, max_ticks: int) -> CompiledFlightComputer | None:
         """This flight computer's state as the arrays of the compiled flight
         (:func:`launchctl.core.sensed.run_sensed`), for at most ``max_ticks`` ticks; None
-        when it flies in Python (``compiled=False``, or a law that is not a compiled one)."""
+        when it flies in Python (``compiled=False``, or a law that is not a compiled one).
+
+        Parameters
+        ----------
+        max_ticks : int
+            Flight-computer ticks the arrays are sized for (sensor normals and records;
+            :meth:`CompiledFlightComputer.ensure_ticks` grows them).
+
+        Returns
+        -------
+        CompiledFlightComputer or None
+            The arrays, drawn from a copy of this object's generator.
+        """
         if not self.compiled or not _compilable_law(self.law):
             return None
         return self._compiled_arrays(max_ticks)
@@ -320,7 +380,13 @@ class EstimatingFlightComputer:
         :meth:`compiled_flight_computer`: afterwards the object is as after the same
         flight on the Python hook (sensors, generator, delay line, estimator, law
         state, records; filterpy's scratch attributes such as ``kf.K`` or ``kf.y``
-        are not refreshed)."""
+        are not refreshed).
+
+        Parameters
+        ----------
+        c : CompiledFlightComputer
+            The arrays after the compiled flight.
+        """
         fi, fs = c.fi, c.fs
         si = self.sensors.si
         self.k = int(fi[S.FI_K])
@@ -365,6 +431,11 @@ class EstimatingFlightComputer:
         ``gyro`` (m, 3) rad/s, the raw gyro samples (body x, y, z, the bias not removed);
         ``att_meas`` (m, 4), the raw attitude measurement ``q_EB`` (scalar first), NaN on
         the ticks without one.
+
+        Returns
+        -------
+        dict of str to numpy.ndarray
+            The arrays above, by key, Python-flight rows first, then the compiled flights'.
         """
         rows = self._rows
         out = {"t": np.array(rows["t"]), "euler": np.array(rows["euler"]).reshape(-1, 3),
@@ -382,11 +453,30 @@ def nees_campaign(vehicle: Vehicle, t: np.ndarray, q_true: np.ndarray, w_true: n
                   seeds: range | list[int], *, compiled: bool = False) -> dict[str, np.ndarray]:
     """Run the sensors and the estimator on one recorded truth for many seeds.
 
-    Returns the NEES per run and step (``nees``, shape (runs, n)) and the estimation
-    errors (``errors``, (runs, n, 9)). The flight is the same; only the sensor noise,
-    biases, misalignment and alignment error change with the seed (Bar-Shalom's
-    Monte-Carlo consistency test). ``compiled``: the compiled estimator
-    (:func:`launchctl.core.sensed.estimate_series`) instead of the Python one on filterpy.
+    The flight is the same; only the sensor noise, biases, misalignment and alignment
+    error change with the seed (Bar-Shalom's Monte-Carlo consistency test).
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+        Its sensor section.
+    t : numpy.ndarray (n,)
+        Tick times of the recorded truth, s (one per gyro period).
+    q_true : numpy.ndarray (n, 4)
+        True attitude quaternions q_EB, scalar first.
+    w_true : numpy.ndarray (n, 3)
+        True body rates omega_B, rad/s.
+    seeds : range or list of int
+        One run per seed (sensor stream ``default_rng([seed, 1])``).
+    compiled : bool, default False
+        The compiled estimator (:func:`launchctl.core.sensed.estimate_series`) instead of the
+        Python one on filterpy.
+
+    Returns
+    -------
+    dict of str to numpy.ndarray
+        ``nees`` (runs, n), the NEES per run and step, and ``errors`` (runs, n, 9), the
+        estimation errors (true minus estimated, :meth:`AttitudeEstimator.errors`).
     """
     nees = np.empty((len(seeds), len(t)))
     errs = np.empty((len(seeds), len(t), 9))

@@ -154,7 +154,18 @@ class GravityTurn:
                               f"(the frequency the flight starts with), got {ws[0]} and {self.crossrange_omega_rad_s}")
 
     def crossrange_omega_at(self, t_s: float) -> float:
-        """The cross-range steering frequency at ``t_s`` (rad/s; the schedule, or the constant)."""
+        """The cross-range steering frequency at ``t_s`` (rad/s; the schedule, or the constant).
+
+        Parameters
+        ----------
+        t_s : float
+            Flight time, s.
+
+        Returns
+        -------
+        float
+            The frequency the compiled guidance uses at that time, rad/s.
+        """
         return float(fcs.crossrange_omega(self.kernel().gparams, float(t_s)))
 
     def _check_terminal(self) -> None:
@@ -213,6 +224,16 @@ class GravityTurn:
         return self.t_kick_s + self.pitchover_s + self.blend_s
 
     def kernel(self) -> GuidanceKernel:
+        """The program packed for the compiled guidance (:func:`launchctl.core.fcs.guidance_ref`).
+
+        Returns
+        -------
+        GuidanceKernel
+            Code :data:`launchctl.core.fcs.GUID_GRAVITY_TURN` and its ``gparams``: the
+            :data:`launchctl.core.fcs.GT_PREFIX` fixed values (with the cross-range schedule),
+            then the nominal path table when the path feedback or the terminal guidance is
+            on, then the terminal block when it is on.
+        """
         g = np.array([self.t_kick_s, self.kick_rad, self.pitchover_s, self.blend_s,
                       self.q_exo_Pa, self.bias_rad, self.bias_ramp_s, math.nan, 0.0,
                       self.crossrange_omega_rad_s, self.crossrange_tilt_limit_rad,
@@ -267,6 +288,33 @@ class GravityTurn:
         become the calibration table (``terminal_calibration_*``, every 2 s): the term then
         nulls the burnout errors *relative to the targeted nominal*, and on the nominal
         vehicle it has nothing to correct.
+
+        Parameters
+        ----------
+        vehicle : Vehicle, optional
+            The nominal vehicle (default: the built-in one).
+        target : BurnoutTarget, optional
+            The burnout altitude and flight-path angle to null (default :class:`BurnoutTarget`).
+        gain : float, default 1.0
+            ``terminal_gain``, in [0, 1].
+        controller : str, default "pid"
+            The attitude law of the nominal flight (:func:`fly_nominal`).
+        gains : GainSchedule, optional
+            Its gains (default :func:`default_gains`).
+        calibrate : bool, default True
+            Measure the calibration table on the nominal flight.
+        **fields
+            Other ``terminal_*`` fields, with or without the prefix.
+
+        Returns
+        -------
+        GravityTurn
+            A copy of this program with the terminal fields set.
+
+        Raises
+        ------
+        ConfigError
+            A keyword that is not a terminal field, or invalid terminal fields.
         """
         veh = vehicle if vehicle is not None else load_vehicle()
         tgt = target if target is not None else BurnoutTarget()
@@ -298,7 +346,23 @@ class GravityTurn:
         return out
 
     def with_nominal_path(self, r: SimResult, gain: float = 1.5, every_s: float = 1.0) -> GravityTurn:
-        """This program with path feedback on the inertial path angle of the flight ``r``."""
+        """This program with path feedback on the inertial path angle of the flight ``r``.
+
+        Parameters
+        ----------
+        r : SimResult
+            The nominal flight whose path angle ``atan2(v_y, v_z)`` (from the vertical, earth
+            frame E) becomes the table ``gamma_nom(t)``.
+        gain : float, default 1.5
+            ``path_gain``, the path feedback's gain (rad per rad of path-angle error).
+        every_s : float, default 1.0
+            Spacing of the table's rows, s (from 0 to the flight's last record).
+
+        Returns
+        -------
+        GravityTurn
+            A copy with ``path_gain``, ``nominal_path_t_s`` and ``nominal_path_angle_rad`` set.
+        """
         keep = np.concatenate(([True], np.diff(r.t) > 1e-9))
         t = r.t[keep]
         tt = np.arange(0.0, t[-1], every_s)
@@ -307,7 +371,20 @@ class GravityTurn:
                        nominal_path_angle_rad=tuple(float(v) for v in gam))
 
     def with_step(self, t_s: float, step_rad: tuple[float, float, float]) -> GuidanceKernel:
-        """This program with a reference step (psi, theta, phi) added from ``t_s`` on."""
+        """This program with a reference step (psi, theta, phi) added from ``t_s`` on.
+
+        Parameters
+        ----------
+        t_s : float
+            Time the step starts, s.
+        step_rad : (psi, theta, phi)
+            Step added to the reference angles, rad.
+
+        Returns
+        -------
+        GuidanceKernel
+            The program's compiled guidance with the step.
+        """
         k = self.kernel()
         g = k.gparams.copy()
         g[11] = t_s
@@ -315,6 +392,13 @@ class GravityTurn:
         return GuidanceKernel(k.guid_code, g)
 
     def to_dict(self) -> dict[str, Any]:
+        """The program's fields as plain data (the ``gravity_turn`` table of its file).
+
+        Returns
+        -------
+        dict of str to object
+            Every field but ``config_hash`` and ``design_hash``, the tables as lists.
+        """
         d = asdict(self)
         d.pop("config_hash")
         d.pop("design_hash")
@@ -326,7 +410,15 @@ class GravityTurn:
         return d
 
     def save(self, path: str | Path, extra: dict[str, Any] | None = None) -> None:
-        """Write the pitch program as JSON (atomically)."""
+        """Write the pitch program as JSON (atomically).
+
+        Parameters
+        ----------
+        path : str or pathlib.Path
+            The file written (replaced if it exists).
+        extra : dict, optional
+            Top-level keys added to the document (they override the written ones).
+        """
         from launchctl.io import atomic_write_text
         from launchctl.provenance import record
 
@@ -351,6 +443,16 @@ class GravityTurn:
         The file must be a regular file of at most :data:`launchctl.io.MAX_JSON_ARTIFACT_BYTES`
         (16 MiB) holding one JSON object with every required key, finite numbers and tables
         of at most :attr:`MAX_TABLE_ROWS` rows; any problem is a ConfigError naming the file.
+
+        Parameters
+        ----------
+        path : str or pathlib.Path
+            The pitch program file.
+
+        Returns
+        -------
+        GravityTurn
+            The checked program (with the file's configuration and design hashes).
         """
         from launchctl.io import MAX_JSON_ARTIFACT_BYTES, read_json
 
@@ -365,7 +467,20 @@ class GravityTurn:
     @classmethod
     def from_dict(cls, doc: Any, where: str = "pitch program") -> GravityTurn:
         """A pitch program from its JSON form (as :meth:`save` writes it; a campaign store
-        embeds it so); every problem is a ConfigError naming ``where``."""
+        embeds it so); every problem is a ConfigError naming ``where``.
+
+        Parameters
+        ----------
+        doc : object
+            The parsed document (``kind``, ``gravity_turn``, optional hashes).
+        where : str, default "pitch program"
+            Name of the source in an error message.
+
+        Returns
+        -------
+        GravityTurn
+            The checked program.
+        """
         if not isinstance(doc, dict):
             raise ConfigError(f"{where}: a pitch program must be a JSON object")
         try:
@@ -453,17 +568,49 @@ class TableGuidance:
         self.t_s, self.euler_rad = t, e
 
     def kernel(self) -> GuidanceKernel:
+        """The table packed for the compiled guidance.
+
+        Returns
+        -------
+        GuidanceKernel
+            Code :data:`launchctl.core.fcs.GUID_TABLE` and ``gparams = [n, t (n), psi (n),
+            theta (n), phi (n)]`` (s, rad).
+        """
         return GuidanceKernel(fcs.GUID_TABLE, np.concatenate(([float(self.t_s.size)], self.t_s,
                                                                 self.euler_rad.T.reshape(-1))))
 
     def with_step(self, t_s: float, step_rad: tuple[float, float, float]) -> GuidanceKernel:
-        """This table with a reference step (psi, theta, phi) added from ``t_s`` on."""
+        """This table with a reference step (psi, theta, phi) added from ``t_s`` on.
+
+        Parameters
+        ----------
+        t_s : float
+            Time the step starts, s.
+        step_rad : (psi, theta, phi)
+            Step added to the reference angles, rad.
+
+        Returns
+        -------
+        GuidanceKernel
+            The table's compiled guidance with ``[t_s, step_rad]`` appended.
+        """
         k = self.kernel()
         return GuidanceKernel(k.guid_code, np.concatenate((k.gparams, [t_s, *step_rad])))
 
     @classmethod
     def from_result(cls, r: SimResult) -> TableGuidance:
-        """The reference a run flew, as a table (guidance frozen in time)."""
+        """The reference a run flew, as a table (guidance frozen in time).
+
+        Parameters
+        ----------
+        r : SimResult
+            The run (its recorded reference angles; repeated times are dropped).
+
+        Returns
+        -------
+        TableGuidance
+            The reference (psi, theta, phi) at the run's record times.
+        """
         keep = np.concatenate(([True], np.diff(r.t) > 1e-9))
         return cls(r.t[keep], r.ref[keep, :3])
 
@@ -495,7 +642,19 @@ class BurnoutTarget:
 
 
 def burnout_state(r: SimResult) -> dict[str, float]:
-    """Altitude, speeds and flight-path angle (above the horizontal) at the end of a run."""
+    """Altitude, speeds and flight-path angle (above the horizontal) at the end of a run.
+
+    Parameters
+    ----------
+    r : SimResult
+        The run (its last record).
+
+    Returns
+    -------
+    dict of str to float
+        ``altitude_m``, ``speed_mps``, ``horizontal_speed_mps``, ``vertical_speed_mps``,
+        ``flight_path_angle_deg`` and ``downrange_m`` (earth frame E, Z up, Y downrange).
+    """
     v = r.v_E[-1]
     vh = math.hypot(v[0], v[1])
     return {"altitude_m": float(r.r_E[-1, 2]), "speed_mps": float(np.linalg.norm(v)),
@@ -516,6 +675,28 @@ def default_gains(vehicle: Vehicle | None = None, law: str = "pid", n: int = 25,
     ``ki = w^2 p / M_delta``. The design issue's tools (:mod:`launchctl.design`) replace
     this with loop shaping on the linear models. UIR: the same PID inside the boundary
     layer (:func:`launchctl.flight.control.uir_from_pid`) with ``k`` = the nozzle limit.
+
+    Parameters
+    ----------
+    vehicle : Vehicle, optional
+        Default: the built-in vehicle.
+    law : str, default "pid"
+        ``"pid"``; any other name gets the UIR parameters (k0, k1, k, mu).
+    n : int, default 25
+        Schedule times, evenly spaced from 0 to burnout.
+    omega_rad_s : float, default 2.5
+        Closed-loop natural frequency w, rad/s.
+    zeta : float, default 0.7
+        Closed-loop damping ratio.
+    p_int_rad_s : float, default 0.5
+        Real closed-loop pole p of the integral action, rad/s.
+    tf_s : float, default 0.02
+        PID derivative filter time constant, s.
+
+    Returns
+    -------
+    GainSchedule
+        Gains (3, 4, n) of ``law`` at the n times.
     """
     from launchctl.flight.control import GainSchedule, uir_from_pid
 
@@ -549,6 +730,14 @@ class TargetingResult:
     iterations: list[dict[str, Any]] = field(default_factory=list)
 
     def to_dict(self) -> dict[str, Any]:
+        """Plain data (JSON).
+
+        Returns
+        -------
+        dict of str to object
+            ``program`` (:meth:`GravityTurn.to_dict`), ``target``, ``achieved``, ``converged``
+            and ``iterations``.
+        """
         return {"program": self.program.to_dict(), "target": asdict(self.target),
                 "achieved": self.achieved, "converged": self.converged,
                 "iterations": self.iterations}
@@ -556,7 +745,28 @@ class TargetingResult:
 
 def fly_nominal(program: GravityTurn, vehicle: Vehicle | None = None, controller: str = "pid",
                 gains=None, until: str | float = "burnout", **kw: Any) -> SimResult:
-    """The nominal closed-loop flight (no disturbances) of a pitch program."""
+    """The nominal closed-loop flight (no disturbances) of a pitch program.
+
+    Parameters
+    ----------
+    program : GravityTurn
+        The pitch program flown.
+    vehicle : Vehicle, optional
+        Default: the built-in vehicle.
+    controller : str, default "pid"
+        The attitude law's registered name.
+    gains : GainSchedule, optional
+        Its gains (default :func:`default_gains` for ``controller``).
+    until : str or float, default "burnout"
+        The stop (see :func:`launchctl.flight.sim.simulate`).
+    **kw
+        Other keywords of :func:`launchctl.flight.sim.simulate`.
+
+    Returns
+    -------
+    SimResult
+        The flight.
+    """
     from launchctl.flight.control import make_controller
 
     veh = vehicle if vehicle is not None else load_vehicle()
@@ -584,8 +794,34 @@ def target_gravity_turn(target: BurnoutTarget | None = None, vehicle: Vehicle | 
     has the term on (``start``'s terminal fields, or :meth:`GravityTurn.with_terminal_guidance`
     on ``vehicle`` and ``target`` with this gain), and ``achieved`` is its flight.
 
-    ``progress``: called with no argument after each flight of the solve (``lvctl target``
-    passes a progress bar's ``update``).
+    Parameters
+    ----------
+    target : BurnoutTarget, optional
+        Default :class:`BurnoutTarget` (120 km, 20 deg).
+    vehicle : Vehicle, optional
+        Default: the built-in vehicle.
+    controller : str, default "pid"
+        The attitude law's registered name.
+    gains : GainSchedule, optional
+        Its gains (default :func:`default_gains` for ``controller``).
+    start : GravityTurn, optional
+        The program whose other fields are kept and whose kick and bias start the solve
+        (default :class:`GravityTurn`).
+    max_iter : int, default 40
+        The solve stops after ``3 max_iter`` evaluations.
+    path_gain : float, default 1.5
+        Path feedback gain of the returned program (:meth:`GravityTurn.with_nominal_path`).
+    terminal_gain : float, optional
+        Terminal guidance gain of the returned program (default: ``start``'s).
+    progress : callable, optional
+        Called with no argument after each flight of the solve (``lvctl target`` passes a
+        progress bar's ``update``).
+
+    Returns
+    -------
+    TargetingResult
+        The targeted program (path table, vehicle hashes, terminal guidance if on), the
+        target, the burnout state of its nominal flight, and the tries.
 
     Raises
     ------
@@ -677,5 +913,11 @@ DEFAULT_PROGRAM = Path(__file__).resolve().parents[1] / "data" / "pitch_program_
 
 def default_program() -> GravityTurn:
     """The built-in pitch program: the output of ``lvctl target`` for the default target
-    on the built-in vehicle with the default PID schedule (re-checked by the tests)."""
+    on the built-in vehicle with the default PID schedule (re-checked by the tests).
+
+    Returns
+    -------
+    GravityTurn
+        The program of :data:`DEFAULT_PROGRAM`.
+    """
     return GravityTurn.load(DEFAULT_PROGRAM)

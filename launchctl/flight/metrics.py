@@ -23,6 +23,19 @@ def flight_metrics(r: SimResult) -> dict[str, Any]:
     ``max_alpha_deg`` is taken while the dynamic pressure is above 1 kPa (where alpha
     matters); ``max_alpha_any_deg`` over the whole run. ``mach1_time_s`` is the first
     upward crossing of Ma = 1 (linearly interpolated).
+
+    Parameters
+    ----------
+    r : SimResult
+        The flown run.
+
+    Returns
+    -------
+    dict of str to object
+        Status, events, dynamic pressure, Mach, alpha, position and speed metrics (the
+        closed-loop ones of :func:`closed_loop_metrics` too when ``r.meta["closed_loop"]``,
+        slosh and modal amplitudes when the state has them), the seed, disturbances and
+        configuration hash; a non-finite float is None.
     """
     t = r.t
     qbar = r["dynamic_pressure_Pa"]
@@ -81,13 +94,35 @@ ANGLES = ("psi", "theta", "phi")
 
 
 def angle_errors_rad(r: SimResult) -> np.ndarray:
-    """Euler-angle errors reference minus actual, (n, 3) rad, wrapped to (-pi, pi]."""
+    """Euler-angle errors reference minus actual, (n, 3) rad, wrapped to (-pi, pi].
+
+    Parameters
+    ----------
+    r : SimResult
+        The flown run (its ``ref`` and ``euler`` records).
+
+    Returns
+    -------
+    numpy.ndarray (n, 3)
+        Errors of (psi, theta, phi) at each record, rad.
+    """
     e = r.ref[:, :3] - r.euler
     return (e + np.pi) % (2 * np.pi) - np.pi
 
 
 def error_index_history(r: SimResult) -> np.ndarray:
-    """The paper's error index: cumulative integral of sqrt(sum of squared angle errors), deg s."""
+    """The paper's error index: cumulative integral of sqrt(sum of squared angle errors), deg s.
+
+    Parameters
+    ----------
+    r : SimResult
+        The flown run.
+
+    Returns
+    -------
+    numpy.ndarray (n,)
+        The index at each record (trapezoidal rule, 0 at the first), deg s.
+    """
     en = np.degrees(np.linalg.norm(angle_errors_rad(r), axis=1))
     out = np.zeros_like(en)
     if len(en) > 1:
@@ -103,6 +138,24 @@ def closed_loop_metrics(r: SimResult, settle_s: float | None = None,
     guidance in ``r.meta``: kick time + pitch-over + blend). Lift, alpha and q*alpha
     are taken while the dynamic pressure is above 1 kPa; saturation_fraction is the
     fraction of time any nozzle is within 0.1 % of its limit.
+
+    Parameters
+    ----------
+    r : SimResult
+        The closed-loop run.
+    settle_s : float or None
+        Time after which the angle errors count, s; None: ``r.meta["transient_end_s"]``
+        (0 without it).
+    max_deflection_rad : float or None
+        Nozzle limit of the saturation fraction, rad; None: ``r.meta["max_deflection_rad"]``
+        (no limit, fraction 0, without it).
+
+    Returns
+    -------
+    dict of str to object
+        ``burnout_*`` state (:func:`launchctl.flight.guidance.burnout_state`), the error index,
+        maximum and RMS angle errors per angle and overall, lift, q*alpha, nozzle angle,
+        saturation fraction and the transonic and subsonic RMS errors (None without records).
     """
     from launchctl.flight.guidance import burnout_state
 

@@ -46,6 +46,18 @@ class SensorSI:
 
     @classmethod
     def from_config(cls, s: SensorConfig) -> SensorSI:
+        """The SI magnitudes of a vehicle file's sensor section (the module's conversions).
+
+        Parameters
+        ----------
+        s : SensorConfig
+            The sensor configuration (deg, deg/h, deg/sqrt(h), Hz, s).
+
+        Returns
+        -------
+        SensorSI
+            The same magnitudes in rad and s (rates as periods).
+        """
         return cls(arw=s.gyro_arw_deg_per_rt_h * DEG / 60.0,
                    bias_sigma=s.gyro_bias_deg_per_h * DEG / 3600.0,
                    brw=s.gyro_bias_rw_deg_per_h_per_rt_h * DEG / 3600.0 / 60.0,
@@ -56,21 +68,66 @@ class SensorSI:
 
 
 def small_rotation_quat(e: np.ndarray) -> np.ndarray:
-    """Unit quaternion of a small body-axis rotation vector ``e`` (rad): [1, e/2] normalised."""
+    """Unit quaternion of a small body-axis rotation vector ``e`` (rad): [1, e/2] normalised.
+
+    Parameters
+    ----------
+    e : numpy.ndarray (3,)
+        Small rotation vector, body axes, rad.
+
+    Returns
+    -------
+    numpy.ndarray (4,)
+        Unit quaternion, scalar first.
+    """
     return quat_small(np.asarray(e, dtype=float))
 
 
 def qmul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Hamilton product of scalar-first quaternions (the core's compiled one)."""
+    """Hamilton product of scalar-first quaternions (the core's compiled one).
+
+    Parameters
+    ----------
+    a, b : numpy.ndarray (4,)
+        Quaternions, scalar first.
+
+    Returns
+    -------
+    numpy.ndarray (4,)
+        ``a (x) b``.
+    """
     return quat_multiply(a, b)
 
 
 def qconj(q: np.ndarray) -> np.ndarray:
+    """Conjugate of a scalar-first quaternion (the inverse of a unit one).
+
+    Parameters
+    ----------
+    q : numpy.ndarray (4,)
+        Quaternion, scalar first.
+
+    Returns
+    -------
+    numpy.ndarray (4,)
+        ``[q0, -q1, -q2, -q3]``.
+    """
     return np.array([q[0], -q[1], -q[2], -q[3]])
 
 
 def rotation_error(q_from: np.ndarray, q_to: np.ndarray) -> np.ndarray:
-    """Small body-axis rotation (rad) taking attitude ``q_from`` to ``q_to``: 2 sgn vec(conj(q_from) q_to)."""
+    """Small body-axis rotation (rad) taking attitude ``q_from`` to ``q_to``: 2 sgn vec(conj(q_from) q_to).
+
+    Parameters
+    ----------
+    q_from, q_to : numpy.ndarray (4,)
+        Attitude quaternions q_EB, scalar first.
+
+    Returns
+    -------
+    numpy.ndarray (3,)
+        The rotation vector in body axes of ``q_from``, rad.
+    """
     return quat_rotation_error(q_from, q_to)
 
 
@@ -89,13 +146,35 @@ class SensorSuite:
         self._s_brw = si.brw * math.sqrt(si.gyro_period)
 
     def gyro(self, omega_true: np.ndarray) -> np.ndarray:
-        """One gyro sample (rad/s); advances the bias random walk by one gyro period."""
+        """One gyro sample (rad/s); advances the bias random walk by one gyro period.
+
+        Parameters
+        ----------
+        omega_true : numpy.ndarray (3,)
+            True (delayed) body rate omega_B, rad/s.
+
+        Returns
+        -------
+        numpy.ndarray (3,)
+            Measured body rate: truth + bias + white noise, rad/s.
+        """
         w = self.rng.standard_normal(6)
         meas = omega_true + self.bias + w[0:3] * self._s_arw
         self.bias = self.bias + w[3:6] * self._s_brw
         return meas
 
     def attitude(self, q_true: np.ndarray) -> np.ndarray:
-        """One attitude sample: a unit quaternion q_EB."""
+        """One attitude sample: a unit quaternion q_EB.
+
+        Parameters
+        ----------
+        q_true : numpy.ndarray (4,)
+            True (delayed) attitude quaternion q_EB, scalar first.
+
+        Returns
+        -------
+        numpy.ndarray (4,)
+            ``q_true`` rotated by the misalignment plus white noise (body axes).
+        """
         v = self.rng.standard_normal(3) * self.si.att_sigma
         return quat_apply_small(q_true, self.misalignment + v)

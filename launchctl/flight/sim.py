@@ -74,7 +74,20 @@ class LoopInsertion:
         object.__setattr__(self, "delay_s", d)
 
     def arrays(self, ctrl_period_s: float) -> tuple[np.ndarray, np.ndarray]:
-        """The ``brk`` and ``hist`` arrays of :func:`launchctl.core.integrator.run_loop`."""
+        """The ``brk`` and ``hist`` arrays of :func:`launchctl.core.integrator.run_loop`.
+
+        Parameters
+        ----------
+        ctrl_period_s : float
+            Flight-computer period, s (sizes the command history of the delay).
+
+        Returns
+        -------
+        brk : numpy.ndarray (7,)
+            ``[t_on_s, gain x, y, z, delay_s x, y, z]``.
+        hist : numpy.ndarray (n + 1, 4)
+            Zeroed history of the delayed commands, ``n = ceil(max(delay_s) / ctrl_period_s) + 3``.
+        """
         n = int(math.ceil(max(self.delay_s) / ctrl_period_s)) + 3
         return (np.array([self.t_on_s, *self.gain, *self.delay_s], dtype=float),
                 np.zeros((n + 1, 4)))
@@ -95,6 +108,22 @@ class Disturbances:
 
         ``wind`` switches on the vehicle file's ``[wind]`` section (zero in the built-in
         vehicle, so ``all`` changes nothing there).
+
+        Parameters
+        ----------
+        spec : str, sequence of str, Disturbances or None
+            The text (or its items); a :class:`Disturbances` is returned as it is; None,
+            ``"none"`` and an empty list: all off.
+
+        Returns
+        -------
+        Disturbances
+            The switches.
+
+        Raises
+        ------
+        ConfigError
+            An unknown kind.
         """
         if spec is None:
             return cls()
@@ -130,7 +159,24 @@ class PythonController(Protocol):
     the commands ``(xi_cmd, zeta_cmd, zeta_diff)`` in rad, held until the next call.
     """
 
-    def update(self, t: float, meas: np.ndarray, ref: np.ndarray) -> Sequence[float]: ...
+    def update(self, t: float, meas: np.ndarray, ref: np.ndarray) -> Sequence[float]:
+        """One flight-computer tick.
+
+        Parameters
+        ----------
+        t : float
+            Flight time, s.
+        meas : numpy.ndarray (6,)
+            Measured ``(psi, theta, phi, p, q, r)``, rad and rad/s (body rates omega_B).
+        ref : numpy.ndarray (6,)
+            Guidance reference ``(psi, theta, phi)`` and their rates, rad and rad/s.
+
+        Returns
+        -------
+        sequence of float
+            The 3 finite commands ``(xi_cmd, zeta_cmd, zeta_diff)``, rad, held until the next tick.
+        """
+        ...
 
 
 @dataclass(frozen=True)
@@ -229,7 +275,24 @@ class SimResult:
     nozzle_rad = _StatePart("nozzle", "Nozzle servo angles xi, zeta_L, zeta_R (n, 3), rad.")
 
     def signal(self, name: str) -> np.ndarray:
-        """Time history of a named signal (see :meth:`signals`)."""
+        """Time history of a named signal (see :meth:`signals`).
+
+        Parameters
+        ----------
+        name : str
+            A state, auxiliary, structural-state, Euler-angle (``psi_rad``, ...), command
+            (:data:`CMD_NAMES`) or reference (:data:`REF_NAMES`) name.
+
+        Returns
+        -------
+        numpy.ndarray (n,)
+            The signal at each output time, in the unit :meth:`signals` gives.
+
+        Raises
+        ------
+        KeyError
+            An unknown name, or a structural state of a rigid-vehicle run.
+        """
         if name in M.STATE_NAMES:
             return self.x[:, M.STATE_NAMES.index(name)]
         if name in M.AUX_NAMES:
@@ -249,7 +312,14 @@ class SimResult:
 
     @staticmethod
     def signals() -> dict[str, str]:
-        """All signal names with their units."""
+        """All signal names with their units.
+
+        Returns
+        -------
+        dict of str to str
+            Unit of each name :meth:`signal` accepts (states, structural states, auxiliary
+            signals, Euler angles, commands, reference).
+        """
         out = dict(zip(M.STATE_NAMES, M.STATE_UNITS, strict=True))
         out.update(dict(zip(M.EXT_STATE_NAMES, M.EXT_STATE_UNITS, strict=True)))
         out.update(dict(M.AUX_SIGNALS))
@@ -307,7 +377,27 @@ def aero_extrapolation(t: np.ndarray, mach: np.ndarray, table_mach: np.ndarray) 
 
 
 def parse_until(until: str | float) -> tuple[int, float, str]:
-    """``burnout``, ``apogee``, ``impact`` or a time in seconds."""
+    """``burnout``, ``apogee``, ``impact`` or a time in seconds.
+
+    Parameters
+    ----------
+    until : str or float
+        An event name, or a stop time > 0 s (a number or its text).
+
+    Returns
+    -------
+    code : int
+        The integrator's stop code (:mod:`launchctl.core.integrator` ``UNTIL_*``).
+    t_until : float
+        The stop time, s (NaN for an event).
+    text : str
+        The stop as written in results (``"burnout"``, ``"60"``).
+
+    Raises
+    ------
+    ConfigError
+        Neither an event nor a finite time > 0.
+    """
     if isinstance(until, str) and until in _UNTIL:
         return _UNTIL[until], math.nan, until
     try:
@@ -336,7 +426,31 @@ def initial_state(euler0_rad: Sequence[float] = (0.0, 0.0, 0.0),
                   r0_E_m: Sequence[float] = (0.0, 0.0, 0.0),
                   v0_E_mps: Sequence[float] = (0.0, 0.0, 0.0),
                   nozzle0_rad: Sequence[float] = (0.0, 0.0, 0.0)) -> np.ndarray:
-    """State vector from an initial attitude (psi, theta, phi) and rates."""
+    """State vector from an initial attitude (psi, theta, phi) and rates.
+
+    Parameters
+    ----------
+    euler0_rad : 3 floats
+        Attitude (psi, theta, phi), rad; theta inside (-pi/2, pi/2).
+    omega0_B_rad_s : 3 floats
+        Body rates omega_B, rad/s.
+    r0_E_m : 3 floats
+        Position in the earth frame E, m.
+    v0_E_mps : 3 floats
+        Velocity in the earth frame E, m/s.
+    nozzle0_rad : 3 floats
+        Nozzle servo angles (xi, zeta_L, zeta_R), rad.
+
+    Returns
+    -------
+    numpy.ndarray (16,)
+        The rigid state ``[r_E, v_E, q_EB, omega_B, nozzle]``.
+
+    Raises
+    ------
+    ConfigError
+        A value is not 3 finite numbers, or theta is outside (-90, 90) deg.
+    """
     e = _vec3("euler0_rad", euler0_rad)
     if abs(e[1]) >= math.pi / 2:
         raise ConfigError(f"euler0 theta must be inside (-90, 90) deg, got {math.degrees(e[1]):g}")
@@ -365,6 +479,21 @@ def draw_noise(vehicle: Vehicle, n: int, seed: int | None) -> np.ndarray:
     ``disturbances.aero_correlation_time_s`` (still unit variance):
     ``n_k = a n_{k-1} + sqrt(1 - a^2) w_k``, ``a = exp(-T_s / tau)``.
     A flight draws them as it goes (:class:`NoiseStream`), the same rows bit for bit.
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+        Its turbulence, disturbance sample rate and aerodynamic correlation time.
+    n : int
+        Rows (noise samples, one per ``disturbances.sample_rate_hz`` period).
+    seed : int or None
+        Seed of the white columns (None: fresh entropy).
+
+    Returns
+    -------
+    numpy.ndarray (n, N_NOISE)
+        The noise rows (:data:`launchctl.core.model.N_NOISE` columns: unit variance, the
+        turbulence-velocity columns zero).
     """
     return NoiseStream(vehicle, seed, n).rows[:n]
 
@@ -385,7 +514,18 @@ class NoiseStream:
         self._draw(n)
 
     def ensure(self, n: int) -> np.ndarray:
-        """At least ``n`` rows; returns :attr:`rows`."""
+        """At least ``n`` rows; returns :attr:`rows`.
+
+        Parameters
+        ----------
+        n : int
+            Rows needed.
+
+        Returns
+        -------
+        numpy.ndarray (m, N_NOISE)
+            All the rows drawn so far, ``m >= n``.
+        """
         have = self.rows.shape[0]
         if n > have:
             self._draw(max(n, int(have * 1.5) + 1) - have)
@@ -437,6 +577,13 @@ def simulate(vehicle: Vehicle | None = None, *, euler0_rad: Sequence[float] = (0
         Default: the built-in vehicle.
     euler0_rad : (psi, theta, phi)
         Initial attitude, rad (ignored when ``x0`` is given).
+    omega0_B_rad_s : 3 floats
+        Initial body rates omega_B, rad/s (ignored when ``x0`` is given).
+    x0 : numpy.ndarray, optional
+        Initial state (:func:`initial_state`'s layout, unit quaternion; 16 values or
+        :data:`launchctl.core.model.N_STATE_EXT`), to continue a flight.
+    t0 : float
+        Start time, s (the flight time of ``x0``).
     disturbances : str or Disturbances
         ``none``, ``all`` or a comma list of ``aero``, ``thrust``, ``nozzle``, ``wind``.
     seed : int
@@ -452,13 +599,24 @@ def simulate(vehicle: Vehicle | None = None, *, euler0_rad: Sequence[float] = (0
         ``update`` once per flight-computer period.
     guidance : object with ``kernel() -> GuidanceKernel``, GuidanceKernel or None
         Attitude reference; None: vertical, zero roll.
+    step_s : float, optional
+        Integration (RK4) step, s; default the vehicle's ``simulation.step_s`` (``flex.step_s``
+        with bending on).
+    output_rate_hz, controller_rate_hz : float, optional
+        Rates of the records and of the flight computer, Hz (each period a whole number of
+        steps); default the vehicle's ``simulation`` values.
     wind_E_mps : numpy.ndarray (n, 3), optional
         Earth-frame wind samples at ``wind_rate_hz``, held between samples.
+    wind_rate_hz : float, optional
+        Rate of the wind samples, Hz; default one sample per step.
     torque_B_Nm : 3 floats
         Constant external body torque, N m.
+    cmd0_rad : 3 floats
+        Initial held nozzle command ``(xi_cmd, zeta_cmd, zeta_diff)``, rad (the whole
+        flight's command in open loop).
     frozen_mass_time_s : float
         If >= 0, mass properties and thrust are frozen at that time (for linear studies).
-    noise : numpy.ndarray (n, 13), optional
+    noise : numpy.ndarray (n, N_NOISE), optional
         Standard-normal samples to use instead of drawing them from ``seed``.
     insertion : LoopInsertion, optional
         A loop-gain factor and extra delay at the nozzle-command break point (for the

@@ -63,7 +63,19 @@ class ControlLaw:
 
     def check_gains(self, gains: np.ndarray) -> None:
         """Raise :class:`ConfigError` naming ``gains.<loop>.<param>`` and its rule when a
-        value of ``gains[loop, param, i]`` breaks the parameter's rule or is not finite."""
+        value of ``gains[loop, param, i]`` breaks the parameter's rule or is not finite.
+
+        Parameters
+        ----------
+        gains : numpy.ndarray (3, n_params, n)
+            A schedule's parameters per loop (x, y, z), parameter and time, in the units
+            of ``param_units``.
+
+        Raises
+        ------
+        ConfigError
+            A value is not finite or breaks its parameter's rule (``param_rules``).
+        """
         for lp, ln in enumerate(LOOPS):
             for k, (nm, rule) in enumerate(zip(self.param_names, self.param_rules, strict=True)):
                 v = gains[lp, k]
@@ -77,7 +89,26 @@ class ControlLaw:
 
     # ------------------------------------------------------------------ flight
     def controller(self, schedule: GainSchedule, u_max_rad: float) -> LawController:
-        """The flight object of this law for ``schedule``, limited to ``u_max_rad`` (rad)."""
+        """The flight object of this law for ``schedule``, limited to ``u_max_rad`` (rad).
+
+        Parameters
+        ----------
+        schedule : launchctl.flight.control.GainSchedule
+            A gain schedule of this law.
+        u_max_rad : float
+            Nozzle deflection limit, rad (> 0).
+
+        Returns
+        -------
+        LawController
+            A :class:`CompiledLawController` when the law has an ``fcs_code``, else a
+            :class:`PythonLawController`.
+
+        Raises
+        ------
+        ConfigError
+            The schedule is of another law, or ``u_max_rad`` is not a positive number.
+        """
         if self.fcs_code is not None:
             return CompiledLawController(self, schedule, u_max_rad)
         return PythonLawController(self, schedule, u_max_rad)
@@ -110,7 +141,21 @@ class ControlLaw:
     # ------------------------------------------------------------------ linear blocks
     def flown_matrices(self, g: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, list[str]]:
         """One loop's law as flown: ``(A, B, C, D, state_names)`` from (attitude error rad,
-        rate error rad/s) to the loop output (rad); ``g`` the loop's parameters."""
+        rate error rad/s) to the loop output (rad); ``g`` the loop's parameters.
+
+        Parameters
+        ----------
+        g : numpy.ndarray (n_params,)
+            The loop's parameters, in the units of ``param_units``.
+
+        Returns
+        -------
+        A, B, C, D : numpy.ndarray
+            The state space, shapes (n, n), (n, 2), (1, n), (1, 2), inputs (attitude error,
+            rate error), output the loop output.
+        state_names : list of str
+            The names of its n states.
+        """
         raise NotImplementedError
 
     def state_path_delay_s(self, hold_s: float, latency_s: float) -> float:
@@ -119,26 +164,82 @@ class ControlLaw:
         Default: a law whose states are updated after use (forward Euler), a whole period
         (twice the hold) plus the latency. See
         :meth:`launchctl.design.flown.FlownLoopConfig.state_path_delay_s`.
+
+        Parameters
+        ----------
+        hold_s : float
+            Delay of the zero-order hold, s (half the flight-computer period).
+        latency_s : float
+            Sensor latency, s.
+
+        Returns
+        -------
+        float
+            The delay of the path through the law's states, s.
         """
         return float(2.0 * hold_s + latency_s)
 
     def attitude_matrices(self, g: np.ndarray) -> Matrices:
-        """The 1 x 2 law of the attitude-loop-alone view (default: the flown realization)."""
+        """The 1 x 2 law of the attitude-loop-alone view (default: the flown realization).
+
+        Parameters
+        ----------
+        g : numpy.ndarray (n_params,)
+            The loop's parameters.
+
+        Returns
+        -------
+        A, B, C, D : numpy.ndarray
+            State space from (attitude error rad, rate error rad/s) to the loop output
+            (rad), shapes (n, n), (n, 2), (1, n), (1, 2).
+        """
         a, b, c, d, _ = self.flown_matrices(g)
         return a, b, c, d
 
     def transfer_functions(self, g: np.ndarray) -> tuple[Polynomial, Polynomial] | None:
         """``((num, den) from the attitude error, (num, den) from the rate error)``, or None
-        (then built from :meth:`attitude_matrices`)."""
+        (then built from :meth:`attitude_matrices`).
+
+        Parameters
+        ----------
+        g : numpy.ndarray (n_params,)
+            The loop's parameters.
+
+        Returns
+        -------
+        tuple of two (num, den) or None
+            Polynomial coefficients (highest power first, lists of float) of the law's
+            transfer functions from the attitude error and from the rate error to the loop
+            output; the default is None.
+        """
         return None
 
     def reference_tf(self, g: np.ndarray) -> Polynomial | None:
-        """How the attitude reference enters the law, ``(num, den)``; None: as the error."""
+        """How the attitude reference enters the law, ``(num, den)``; None: as the error.
+
+        Parameters
+        ----------
+        g : numpy.ndarray (n_params,)
+            The loop's parameters.
+
+        Returns
+        -------
+        (num, den) or None
+            Transfer function from the attitude reference to the loop output (polynomial
+            coefficients, highest power first); the default is None.
+        """
         return None
 
     # ------------------------------------------------------------------ design
     def default_rule(self) -> Any:
-        """The design rule used when none is given (None: the law has no rule)."""
+        """The design rule used when none is given (None: the law has no rule).
+
+        Returns
+        -------
+        object or None
+            The law's default rule (e.g. a :class:`launchctl.design.synthesis.PIDDesignRule`);
+            the default is None.
+        """
         return None
 
     def design(self, path: Any, req: Any = None, loop_config: Any = None, rule: Any = None, *,
@@ -149,7 +250,35 @@ class ControlLaw:
         ``progress`` (optional): called as ``progress(done, total)`` as the design goes (the
         built-in laws: ``2 n`` steps for ``n`` slices, each slice designed then analysed);
         a law may leave it out of its signature (:func:`launchctl.design.system.design_law`
-        then reports the law's steps when it is done)."""
+        then reports the law's steps when it is done).
+
+        Parameters
+        ----------
+        path : launchctl.linear.linearize.LinearPath
+            The linear models along the flight.
+        req : launchctl.design.requirements.MarginRequirements, optional
+            Margin requirements (the rule's default when None).
+        loop_config : launchctl.design.loops.LoopConfig, optional
+            The loop delay model (the rule's default when None).
+        rule : object, optional
+            The design rule (:meth:`default_rule` when None).
+        servo_bandwidth_rad_s : float, optional
+            Servo bandwidth, rad/s (default: the one recorded in the path).
+        max_deflection_rad : float, optional
+            Nozzle deflection limit, rad (default: the one recorded in the path).
+        progress : callable, optional
+            Called as ``progress(done, total)``.
+
+        Returns
+        -------
+        launchctl.design.synthesis.DesignResult
+            The designed schedule and its margins.
+
+        Raises
+        ------
+        ConfigError
+            Always, in the base class: the law has no design rule.
+        """
         raise ConfigError(f"the {self.name} law has no design rule: give it a gain schedule")
 
     def __repr__(self) -> str:
@@ -188,6 +317,11 @@ class LawController:
             reference, rad and rad/s.
         dt : float
             Flight-computer period, s.
+
+        Returns
+        -------
+        numpy.ndarray (3,)
+            Nozzle commands ``(xi_cmd, zeta_cmd, zeta_diff)``, rad.
         """
         raise NotImplementedError
 
@@ -202,6 +336,23 @@ class CompiledLawController(LawController):
         self._cparams = schedule.pack(self.u_max_rad)
 
     def step(self, t: float, meas: Sequence[float], ref: Sequence[float], dt: float) -> np.ndarray:
+        """One update by the compiled law (:func:`launchctl.core.fcs.fcs_step`), from zero commands.
+
+        Parameters
+        ----------
+        t : float
+            Time, s.
+        meas, ref : 6 floats
+            (psi, theta, phi, p, q, r) measured and (psi, theta, phi, dpsi, dtheta, dphi)
+            reference, rad and rad/s.
+        dt : float
+            Flight-computer period, s.
+
+        Returns
+        -------
+        numpy.ndarray (3,)
+            Nozzle commands ``(xi_cmd, zeta_cmd, zeta_diff)``, rad; ``state`` is updated.
+        """
         # the compiled code is imported when a law flies (a fast command-line start)
         from launchctl.core import fcs
 
@@ -211,7 +362,13 @@ class CompiledLawController(LawController):
         return cmd
 
     def kernel(self) -> Kernel:
-        """Pack for the simulator (its state starts from a copy of ``state``)."""
+        """Pack for the simulator (its state starts from a copy of ``state``).
+
+        Returns
+        -------
+        launchctl.flight.sim.Kernel
+            The law's code, a copy of its parameter array ``cparams`` and of its state.
+        """
         from launchctl.flight.sim import Kernel
 
         return Kernel(self.code, self._cparams.copy(), self.state.copy(), self.law)
@@ -219,7 +376,19 @@ class CompiledLawController(LawController):
     def add_bending_filter(self, bending_filter: Any) -> None:
         """Run the scheduled bending filters (:class:`launchctl.flight.bending_filter.BendingFilter`)
         on this law's commands, in the compiled flight computer (issue 17): the law's code
-        becomes :data:`launchctl.core.codes.FCS_FILTERED` around its own."""
+        becomes :data:`launchctl.core.codes.FCS_FILTERED` around its own.
+
+        Parameters
+        ----------
+        bending_filter : launchctl.flight.bending_filter.BendingFilter
+            The filter schedule; its packed table is appended to the parameters and its
+            ``n_state`` zero states to ``state``.
+
+        Raises
+        ------
+        ConfigError
+            The controller already has bending filters.
+        """
         from launchctl.core.codes import FCS_FILTERED
 
         if self.code == FCS_FILTERED:
@@ -244,10 +413,29 @@ class PythonLawController(LawController):
         self._t_last: float | None = None
 
     def reset(self) -> None:
+        """Zero the internal state and forget the time of the last call."""
         super().reset()
         self._t_last = None
 
     def step(self, t: float, meas: Sequence[float], ref: Sequence[float], dt: float) -> np.ndarray:
+        """One update by :meth:`ControlLaw.update` on the body-axis errors, gains at ``t``.
+
+        Parameters
+        ----------
+        t : float
+            Time, s (the schedule is evaluated there).
+        meas, ref : 6 floats
+            (psi, theta, phi, p, q, r) measured and (psi, theta, phi, dpsi, dtheta, dphi)
+            reference, rad and rad/s.
+        dt : float
+            Flight-computer period, s.
+
+        Returns
+        -------
+        numpy.ndarray (3,)
+            Nozzle commands ``(xi_cmd, zeta_cmd, zeta_diff)``, rad: the loop outputs times
+            :data:`LOOP_SIGNS`.
+        """
         from launchctl.core import fcs
 
         err = np.empty(6)
@@ -257,7 +445,20 @@ class PythonLawController(LawController):
         return np.array([LOOP_SIGNS[k] * float(u[k]) for k in range(3)])
 
     def update(self, t: float, meas: Sequence[float], ref: Sequence[float]) -> np.ndarray:
-        """The simulator's hook: :meth:`step` with the period since the previous call."""
+        """The simulator's hook: :meth:`step` with the period since the previous call.
+
+        Parameters
+        ----------
+        t : float
+            Time, s.
+        meas, ref : 6 floats
+            Measurement and reference, as in :meth:`step`.
+
+        Returns
+        -------
+        numpy.ndarray (3,)
+            Nozzle commands, rad (the first call uses a period of 0).
+        """
         dt = 0.0 if self._t_last is None else float(t) - self._t_last
         self._t_last = float(t)
         return self.step(t, meas, ref, dt)
@@ -268,7 +469,28 @@ _REGISTRY: dict[str, ControlLaw] = {}
 
 
 def register(law: ControlLaw, *, replace: bool = False) -> ControlLaw:
-    """Add ``law`` to the registry under ``law.name`` (``replace`` an existing one)."""
+    """Add ``law`` to the registry under ``law.name`` (``replace`` an existing one).
+
+    Parameters
+    ----------
+    law : ControlLaw
+        The law instance.
+    replace : bool
+        Replace a law already registered under that name (default False: an error).
+
+    Returns
+    -------
+    ControlLaw
+        ``law`` itself.
+
+    Raises
+    ------
+    ConfigError
+        ``law`` is not a :class:`ControlLaw`; its name is not a lower-case identifier or
+        is a command-line keyword (``both``, ``none``, ``all``); its parameter names,
+        units and rules differ in length or are empty; a rule is not in
+        :data:`PARAM_RULES`; or the name is taken and ``replace`` is False.
+    """
     if not isinstance(law, ControlLaw):
         raise ConfigError(f"register() needs a ControlLaw instance, got {type(law).__name__}")
     name = law.name
@@ -290,12 +512,34 @@ def register(law: ControlLaw, *, replace: bool = False) -> ControlLaw:
 
 
 def unregister(name: str) -> None:
-    """Remove a law from the registry (a test's plug-in)."""
+    """Remove a law from the registry (a test's plug-in).
+
+    Parameters
+    ----------
+    name : str
+        The law's name; an unknown name is ignored.
+    """
     _REGISTRY.pop(name, None)
 
 
 def get_law(name: str) -> ControlLaw:
-    """The registered law called ``name``; :class:`ConfigError` naming the known ones."""
+    """The registered law called ``name``; :class:`ConfigError` naming the known ones.
+
+    Parameters
+    ----------
+    name : str
+        The law's name (e.g. ``"pid"``).
+
+    Returns
+    -------
+    ControlLaw
+        The registered instance.
+
+    Raises
+    ------
+    ConfigError
+        No law of that name (or ``name`` is not a string).
+    """
     law = _REGISTRY.get(name) if isinstance(name, str) else None
     if law is None:
         raise ConfigError(f"controller must be one of {', '.join(repr(n) for n in _REGISTRY)}, got {name!r}")
@@ -303,5 +547,11 @@ def get_law(name: str) -> ControlLaw:
 
 
 def law_names() -> tuple[str, ...]:
-    """The registered laws' names, in registration order (the built-ins first)."""
+    """The registered laws' names, in registration order (the built-ins first).
+
+    Returns
+    -------
+    tuple of str
+        The names.
+    """
     return tuple(_REGISTRY)

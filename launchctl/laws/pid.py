@@ -32,10 +32,39 @@ class PIDLaw(ControlLaw):
     plot_ls_alt = ":"
 
     def controller(self, schedule: Any, u_max_rad: float) -> PIDController:
+        """The compiled PID flight object for ``schedule``.
+
+        Parameters
+        ----------
+        schedule : launchctl.flight.control.GainSchedule
+            A ``pid`` gain schedule.
+        u_max_rad : float
+            Nozzle deflection limit, rad (> 0).
+
+        Returns
+        -------
+        PIDController
+            The controller.
+        """
         return PIDController(schedule, u_max_rad)
 
     def flown_matrices(self, g: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, list[str]]:
-        """States ``integral`` (rad s) and ``rate_filter`` (rad/s; absent when ``tf = 0``)."""
+        """States ``integral`` (rad s) and ``rate_filter`` (rad/s; absent when ``tf = 0``).
+
+        Parameters
+        ----------
+        g : numpy.ndarray (4,)
+            ``kp, ki, kd, tf`` of the loop.
+
+        Returns
+        -------
+        A, B, C, D : numpy.ndarray
+            State space from (attitude error rad, rate error rad/s) to the loop output
+            (rad): ``u = kp e + ki integral + kd rate_filter`` (``kd de`` directly when
+            ``tf = 0``).
+        state_names : list of str
+            ``["integral", "rate_filter"]`` or ``["integral"]``.
+        """
         kp, ki, kd, tf = (float(v) for v in np.asarray(g, dtype=float))
         if tf > 0:
             return (np.array([[0.0, 0.0], [0.0, -1.0 / tf]]), np.array([[1.0, 0.0], [0.0, 1.0 / tf]]),
@@ -44,12 +73,37 @@ class PIDLaw(ControlLaw):
 
     def state_path_delay_s(self, hold_s: float, latency_s: float) -> float:
         """The integral and the rate filter are updated with the current sample before use
-        (``z/(z - 1)``, ``z/(z - a)``): a half-period lead that cancels the hold."""
+        (``z/(z - 1)``, ``z/(z - a)``): a half-period lead that cancels the hold.
+
+        Parameters
+        ----------
+        hold_s : float
+            Delay of the zero-order hold, s (half the flight-computer period).
+        latency_s : float
+            Sensor latency, s.
+
+        Returns
+        -------
+        float
+            ``latency_s``, s.
+        """
         return float(max(0.0, hold_s + -hold_s) + latency_s)
 
     def attitude_matrices(self, g: np.ndarray) -> Matrices:
         """``kp e + ki int(e) + kd x_f`` with ``tf dx_f/dt = de - x_f``; the integral only
-        when ``ki > 0``, the filter only when ``tf > 0``."""
+        when ``ki > 0``, the filter only when ``tf > 0``.
+
+        Parameters
+        ----------
+        g : numpy.ndarray (4,)
+            ``kp, ki, kd, tf`` of the loop.
+
+        Returns
+        -------
+        A, B, C, D : numpy.ndarray
+            State space from (attitude error rad, rate error rad/s) to the loop output
+            (rad), shapes (n, n), (n, 2), (1, n), (1, 2) with n = 0, 1 or 2.
+        """
         kp, ki, kd, tf = (float(v) for v in g)
         b: list[list[float]] = []
         c: list[float] = []
@@ -69,13 +123,33 @@ class PIDLaw(ControlLaw):
         return A, np.array(b, dtype=float).reshape(n, 2), np.array(c, dtype=float).reshape(1, n), np.array([d])
 
     def transfer_functions(self, g: np.ndarray) -> tuple[Polynomial, Polynomial]:
-        """``kp + ki/s`` on the attitude error, ``kd/(tf s + 1)`` on the rate error."""
+        """``kp + ki/s`` on the attitude error, ``kd/(tf s + 1)`` on the rate error.
+
+        Parameters
+        ----------
+        g : numpy.ndarray (4,)
+            ``kp, ki, kd, tf`` of the loop.
+
+        Returns
+        -------
+        c_theta, c_omega : tuple of (list of float, list of float)
+            ``(num, den)`` (highest power first) from the attitude error and from the rate
+            error to the loop output; the integral only when ``ki > 0``, the filter only
+            when ``tf > 0``.
+        """
         kp, ki, kd, tf = (float(v) for v in g)
         c_th = ([kp, ki], [1.0, 0.0]) if ki > 0 else ([kp], [1.0])
         c_om = ([kd], [tf, 1.0]) if tf > 0 else ([kd], [1.0])
         return c_th, c_om
 
     def default_rule(self) -> Any:
+        """The default loop-shaping rule.
+
+        Returns
+        -------
+        launchctl.design.synthesis.PIDDesignRule
+            ``PIDDesignRule()`` with its defaults.
+        """
         from launchctl.design.synthesis import PIDDesignRule
 
         return PIDDesignRule()
@@ -83,7 +157,30 @@ class PIDLaw(ControlLaw):
     def design(self, path: Any, req: Any = None, loop_config: Any = None, rule: Any = None, *,
                servo_bandwidth_rad_s: float | None = None, max_deflection_rad: float | None = None,
                progress: Any = None) -> Any:
-        """Loop shaping (:func:`launchctl.design.synthesis.design_pid`)."""
+        """Loop shaping (:func:`launchctl.design.synthesis.design_pid`).
+
+        Parameters
+        ----------
+        path : launchctl.linear.linearize.LinearPath
+            The linear models along the flight.
+        req : launchctl.design.requirements.MarginRequirements, optional
+            Margin requirements (default: ``MarginRequirements()``).
+        loop_config : launchctl.design.loops.LoopConfig, optional
+            The loop delay (default 20 ms, second-order Pade).
+        rule : launchctl.design.synthesis.PIDDesignRule, optional
+            The loop-shaping rule (default ``PIDDesignRule()``).
+        servo_bandwidth_rad_s : float, optional
+            Servo bandwidth, rad/s (default: the one recorded in the path).
+        max_deflection_rad : float, optional
+            Not used by the PID rule.
+        progress : callable, optional
+            Called as ``progress(done, total)``, ``total = 2 n`` for ``n`` slices.
+
+        Returns
+        -------
+        launchctl.design.synthesis.DesignResult
+            The smoothed ``pid`` schedule and its margins.
+        """
         from launchctl.design.synthesis import design_pid
 
         return design_pid(path, req, loop_config, rule, servo_bandwidth_rad_s=servo_bandwidth_rad_s, progress=progress)

@@ -116,7 +116,20 @@ def _vehicle_ops(vehicle: Vehicle, t: float):
 
 def structural_lin_states(vehicle: Vehicle) -> tuple[str, ...]:
     """The structural states of the vehicle's linear models (:data:`EXT_LIN_STATES` that
-    its ``[slosh]`` and ``[flex]`` switch on); empty for a rigid vehicle."""
+    its ``[slosh]`` and ``[flex]`` switch on); empty for a rigid vehicle.
+
+    Parameters
+    ----------
+    vehicle : launchctl.vehicle.config.Vehicle
+        The vehicle (its ``slosh.enabled``, ``flex.enabled`` and ``flex.n_modes``).
+
+    Returns
+    -------
+    tuple of str
+        The slosh angles and rates (all four tanks-and-planes) when slosh is on, then the
+        modal coordinates and their rates of ``flex.n_modes`` modes per plane when bending
+        is on.
+    """
     out: list[str] = []
     if vehicle.slosh.enabled:
         out += [n for n in EXT_LIN_STATES if n.startswith("slosh_")]
@@ -203,10 +216,36 @@ def trim(vehicle: Vehicle, t_s: float, x: np.ndarray, *, torque_B_Nm: Sequence[f
     (dimensionless); success needs it below ``tol`` AND the commands inside the
     nozzle limits.
 
+    Parameters
+    ----------
+    vehicle : launchctl.vehicle.config.Vehicle
+        The vehicle (no disturbances; mass and thrust frozen at ``t_s``).
+    t_s : float
+        Frozen time, s.
+    x : numpy.ndarray
+        State, shape (16,) or more (only the 16 rigid states are used; their servo angles
+        are replaced).
+    torque_B_Nm : sequence of 3 floats
+        External body torque, N m (default zero).
+    wind_E_mps : sequence of 3 floats
+        Wind in the earth frame, m/s (default zero).
+    tol : float
+        Tolerance on the largest scaled residual (default 1e-9).
+    max_iter : int
+        Most Newton iterations (default 30).
+
+    Returns
+    -------
+    TrimResult
+        The trimmed rigid state (16,) with the servos on the commands, the input (9,) with
+        the commands ``(xi_cmd, zeta_cmd, zeta_diff)`` (rad), the largest scaled residual
+        and the residual vector (3,), and the iterations used.
+
     Raises
     ------
     TrimError
-        When no command inside the limits balances the moment (carries the residuals).
+        When no command inside the limits balances the moment (carries the residuals),
+        there is no thrust (after burnout) or the control Jacobian is singular.
     """
     p, br, co = _vehicle_ops(vehicle, t_s)
     dmax = vehicle.nozzle.max_deflection_rad
@@ -304,6 +343,25 @@ class LinearSlice:
         return (*LIN_STATE_UNITS, *(ext[n] for n in self.state_names[len(LIN_STATES):]))
 
     def index(self, kind: str, name: str) -> int:
+        """Position of a named state, input or output of the slice's matrices.
+
+        Parameters
+        ----------
+        kind : {"state", "input", "output"}
+            Which signals: :attr:`state_names`, :data:`LIN_INPUTS` or :data:`LIN_OUTPUTS`.
+        name : str
+            The signal's name (e.g. ``"dth_x"``, ``"xi_cmd"``, ``"phi"``).
+
+        Returns
+        -------
+        int
+            Its index.
+
+        Raises
+        ------
+        ConfigError
+            An unknown name (the message lists the known ones).
+        """
         names = {"state": self.state_names, "input": LIN_INPUTS, "output": LIN_OUTPUTS}[kind]
         if name not in names:
             raise ConfigError(f"unknown {kind} {name!r} (known: {', '.join(names)})")
@@ -316,6 +374,22 @@ class LinearSlice:
         the channel's loop output u (rad; the nozzle command is ``CMD_SIGN[loop] * u``)
         and outputs (body-axis angle, body rate). The translational states are dropped:
         their coupling into the attitude is the slow path-angle dynamics (see docs).
+
+        Parameters
+        ----------
+        loop : {"x", "y", "z"}
+            The channel (:data:`CHANNELS`).
+
+        Returns
+        -------
+        A, B, C, D : numpy.ndarray
+            Shapes (k, k), (k, 1), (2, k), (2, 1) with k = 3 (x: servo ``dxi``) or 4
+            (y, z: servos ``dzeta_L``, ``dzeta_R``); outputs in rad and rad/s.
+
+        Raises
+        ------
+        ConfigError
+            ``loop`` is not x, y or z.
         """
         if loop not in CHANNELS:
             raise ConfigError(f"loop must be x, y or z, got {loop!r}")
@@ -342,6 +416,27 @@ def guidance_states(program: Any, r: Any, times: Sequence[float]) -> list[np.nda
     replaying :func:`launchctl.core.fcs.guidance_ref` over the nominal flight ``r``'s
     records, which are the flight-computer ticks (same states and ``aux`` as the loop
     saw), so the linearization uses exactly the state the flight had at each time.
+
+    Parameters
+    ----------
+    program : launchctl.flight.guidance.GravityTurn or TableGuidance
+        The guidance program (anything with a ``kernel()`` giving a
+        :class:`~launchctl.flight.sim.GuidanceKernel`).
+    r : launchctl.flight.sim.SimResult
+        The nominal flight of ``program``, recorded at the flight-computer rate.
+    times : sequence of float
+        Times, s, in any order.
+
+    Returns
+    -------
+    list of numpy.ndarray
+        The guidance parameter array at each time (from
+        :func:`launchctl.core.fcs.replay_guidance`), in the order of ``times``.
+
+    Raises
+    ------
+    ConfigError
+        The flight was not recorded at the flight-computer rate.
     """
     gk = program.kernel()
     g = np.array(gk.gparams, dtype=float)
@@ -371,6 +466,24 @@ def linearize_flight_computer(vehicle: Vehicle, t_s: float, x0: np.ndarray, u0: 
     (navigation is exact for the guidance, as in the simulator) and the auxiliary
     quantities :func:`launchctl.core.model.eom` computes from it (specific force,
     gravity, air-relative velocity, dynamic pressure).
+
+    Parameters
+    ----------
+    vehicle : launchctl.vehicle.config.Vehicle
+        The vehicle (no disturbances, mass and thrust frozen at ``t_s``).
+    t_s : float
+        Time of the operating point, s.
+    x0 : numpy.ndarray
+        Full (trimmed) state at the operating point, shape (16,).
+    u0 : numpy.ndarray
+        Input at the operating point, shape (9,).
+    guid_code : int
+        Guidance code (:func:`launchctl.core.fcs.guidance_ref`).
+    gparams : numpy.ndarray
+        Guidance parameters with the state at ``t_s`` (:func:`guidance_states`).
+    rel_step : float
+        Relative difference step (times :data:`STEP_SCALE` for the states and
+        :data:`INPUT_SCALE` for the wind).
 
     Returns
     -------
@@ -417,7 +530,35 @@ def linearize_flight_computer(vehicle: Vehicle, t_s: float, x0: np.ndarray, u0: 
 
 def linearize_at(vehicle: Vehicle, t_s: float, x: np.ndarray, *, rel_step: float = DEFAULT_REL_STEP,
                  trim_first: bool = True) -> LinearSlice:
-    """Trim at ``x`` then linearize by central differences (frozen time ``t_s``)."""
+    """Trim at ``x`` then linearize by central differences (frozen time ``t_s``).
+
+    Parameters
+    ----------
+    vehicle : launchctl.vehicle.config.Vehicle
+        The vehicle; its slosh and bending, when on, add the structural states about rest.
+    t_s : float
+        Frozen time, s.
+    x : numpy.ndarray
+        State of the nominal flight at ``t_s``, shape (16,) or (36,) (the structural
+        states are ignored).
+    rel_step : float
+        Relative difference step (times :data:`STEP_SCALE`, :data:`EXT_STEP_SCALE` and
+        :data:`INPUT_SCALE`).
+    trim_first : bool
+        Trim (:func:`trim`) before linearizing (default); otherwise about ``x`` as given
+        with zero inputs (``trim_residual`` NaN).
+
+    Returns
+    -------
+    LinearSlice
+        ``A`` (n, n), ``B`` (n, 9), ``C`` (10, n), ``D`` (10, 9) with n = 15 plus the
+        structural states, the operating point and its ``data``; ``fc`` is None.
+
+    Raises
+    ------
+    TrimError
+        When ``trim_first`` and the trim fails.
+    """
     x = np.asarray(x, dtype=float)[:M.N_STATE]  # the structural states (issue 17) about rest
     if trim_first:
         tr = trim(vehicle, t_s, x)
@@ -512,11 +653,36 @@ class LinearPath:
         return np.array([s.data["t_s"] for s in self.slices])
 
     def data(self, key: str, t: float | np.ndarray) -> float | np.ndarray:
-        """Operating-point datum ``key`` interpolated linearly in time."""
+        """Operating-point datum ``key`` interpolated linearly in time.
+
+        Parameters
+        ----------
+        key : str
+            A key of the slices' ``data`` (e.g. ``"dynamic_pressure_Pa"``).
+        t : float or numpy.ndarray
+            Time(s), s; the end values are held outside the slices.
+
+        Returns
+        -------
+        float or numpy.ndarray
+            The datum, in its own unit, shaped as ``t``.
+        """
         vals = np.array([s.data[key] for s in self.slices], dtype=float)
         return np.interp(t, self.times, vals)
 
     def nearest(self, t: float) -> LinearSlice:
+        """The slice whose time is nearest ``t``.
+
+        Parameters
+        ----------
+        t : float
+            Time, s.
+
+        Returns
+        -------
+        LinearSlice
+            That slice (the first of two equally near).
+        """
         return self.slices[int(np.argmin(np.abs(self.times - t)))]
 
     def save(self, path: str | Path, extra: dict[str, Any] | None = None) -> None:
@@ -525,6 +691,19 @@ class LinearPath:
         The path is checked first with the rules of :meth:`load` (every array's shape
         against the named signals, finite values, the operating-point data and the
         metadata): a path :meth:`load` would refuse is a ConfigError, and nothing is written.
+
+        Parameters
+        ----------
+        path : str or pathlib.Path
+            The file to write (atomically).
+        extra : dict, optional
+            Entries added to the metadata (after the provenance record).
+
+        Raises
+        ------
+        ConfigError
+            The path breaks a rule of :meth:`load`, its data is not plain JSON, or the file
+            would exceed :data:`MAX_PATH_FILE_BYTES`.
         """
         import io as _io
 
@@ -592,6 +771,21 @@ class LinearPath:
         anything is allocated; every value finite; 1 to :data:`MAX_SLICES` slices; each
         slice's data record holds :data:`REQUIRED_DATA` (finite numbers, ``t_s``
         increasing) and the other documented keys, when present, are valid too.
+
+        Parameters
+        ----------
+        path : str or pathlib.Path
+            The ``.npz`` file.
+
+        Returns
+        -------
+        LinearPath
+            The slices (with their flight-computer linearization when stored) and metadata.
+
+        Raises
+        ------
+        ConfigError
+            The file is missing, too large, damaged or breaks a rule above.
         """
         import io as _io
         import zipfile
@@ -698,7 +892,20 @@ MAX_PATH_FILE_BYTES = 64 << 20
 MAX_SLICES = 10_000
 def path_shapes(n_states: int = len(LIN_STATES)) -> dict[str, tuple[int, ...]]:
     """The shape of every array of a slice with ``n_states`` states (the rigid
-    :data:`LIN_STATES` and any structural ones; the guidance reads the rigid states only)."""
+    :data:`LIN_STATES` and any structural ones; the guidance reads the rigid states only).
+
+    Parameters
+    ----------
+    n_states : int
+        Number of states of the slice (default 15, a rigid slice).
+
+    Returns
+    -------
+    dict of str to tuple of int
+        Shapes of ``A``, ``B``, ``C``, ``D``, ``x0``, ``u0`` and of the flight-computer
+        arrays ``fc_guid_x``, ``fc_guid_w``, ``fc_err_meas``, ``fc_err_ref``, ``fc_ref0``,
+        ``fc_guid_s``.
+    """
     return {
         "A": (n_states, n_states), "B": (n_states, len(LIN_INPUTS)),
         "C": (len(LIN_OUTPUTS), n_states), "D": (len(LIN_OUTPUTS), len(LIN_INPUTS)),
@@ -715,7 +922,25 @@ PATH_SHAPES: dict[str, tuple[int, ...]] = path_shapes()
 
 def check_state_names(where: str, names: Any) -> tuple[str, ...]:
     """A slice's state names: :data:`LIN_STATES`, then structural states of
-    :data:`EXT_LIN_STATES` in their order, each at most once."""
+    :data:`EXT_LIN_STATES` in their order, each at most once.
+
+    Parameters
+    ----------
+    where : str
+        What is checked, for the error message (e.g. ``"linear path file 'p.npz'"``).
+    names : object
+        The state names to check (a list or tuple of str).
+
+    Returns
+    -------
+    tuple of str
+        The names.
+
+    Raises
+    ------
+    ConfigError
+        ``names`` is not a list of strings or breaks the rule above.
+    """
     if not isinstance(names, list | tuple) or any(not isinstance(n, str) for n in names):
         raise ConfigError(f"{where}: states must be a list of names")
     names = tuple(names)
@@ -881,7 +1106,24 @@ def _check_meta(where: str, meta: Any) -> None:
 
 
 def default_times(r_nominal, step_s: float = 5.0, start_s: float = 5.0) -> list[float]:
-    """Every ``step_s`` from ``start_s`` to burnout, plus the times of Ma = 1 and max q."""
+    """Every ``step_s`` from ``start_s`` to burnout, plus the times of Ma = 1 and max q.
+
+    Also 0.01 s before the end when the last time is more than 1 s before it.
+
+    Parameters
+    ----------
+    r_nominal : launchctl.flight.sim.SimResult
+        The nominal flight (its times and its ``mach`` and ``dynamic_pressure_Pa`` signals).
+    step_s : float
+        Spacing, s (default 5).
+    start_s : float
+        First time, s (default 5).
+
+    Returns
+    -------
+    list of float
+        Sorted, distinct times, s, rounded to 0.01 s.
+    """
     t_end = float(r_nominal.t[-1])
     times = list(np.arange(start_s, t_end - 1e-6, step_s))
     mach = r_nominal["mach"]
@@ -901,6 +1143,38 @@ def linearize_path(vehicle: Vehicle | None = None, times: Sequence[float] | None
 
     ``progress``: called as ``progress(done, total)`` after each slice (the command line's
     progress bar, :class:`launchctl.progress.Steps`).
+
+    Parameters
+    ----------
+    vehicle : launchctl.vehicle.config.Vehicle, optional
+        The vehicle (default: the built-in one).
+    times : sequence of float, optional
+        Times, s, within the nominal flight (default :func:`default_times`); each slice is
+        taken at the nearest recorded tick.
+    program : launchctl.flight.guidance.GravityTurn, optional
+        The pitch program (default :func:`launchctl.flight.guidance.default_program`).
+    controller : str
+        The attitude law of the nominal flight (default ``"pid"``).
+    gains : launchctl.flight.control.GainSchedule, optional
+        Its gains (default: the law's default gains).
+    rel_step : float
+        Relative difference step.
+    progress : callable, optional
+        Called as ``progress(done, total)``.
+
+    Returns
+    -------
+    LinearPath
+        One slice per time, each with its flight-computer linearization ``fc``; the
+        metadata holds the vehicle's hashes and name, the program, the controller and
+        the nozzle's servo bandwidth (rad/s) and deflection limit (rad).
+
+    Raises
+    ------
+    ConfigError
+        The nominal flight fails or a time is outside it.
+    TrimError
+        A slice cannot be trimmed.
     """
     from launchctl.flight.guidance import default_program, fly_nominal
 
@@ -966,11 +1240,32 @@ def relinearize_guidance(path: LinearPath, vehicle: Vehicle | None = None, progr
     without re-trimming (a few hundredths of a second per slice instead of the whole
     linearization).
 
+    Parameters
+    ----------
+    path : LinearPath
+        The linearized path (its plant slices are kept).
+    vehicle : launchctl.vehicle.config.Vehicle, optional
+        The vehicle of the path (default: the built-in one).
+    program : launchctl.flight.guidance.GravityTurn, optional
+        The new pitch program (default :func:`launchctl.flight.guidance.default_program`).
+    controller : str
+        The attitude law of the nominal flight (default ``"pid"``).
+    gains : launchctl.flight.control.GainSchedule, optional
+        Its gains (default: the law's default gains).
+    rel_step : float
+        Relative difference step.
+
+    Returns
+    -------
+    LinearPath
+        The same slices with ``fc`` recomputed; metadata ``program`` replaced.
+
     Raises
     ------
     ConfigError
         When the new program's nominal flight leaves any slice's operating point
-        (its kick, bias or pitch-over differ: then linearize again).
+        (its kick, bias or pitch-over differ: then linearize again), the nominal flight
+        fails, or the path has no slices.
     """
     from launchctl.flight.guidance import default_program, fly_nominal
 

@@ -194,6 +194,18 @@ def slice_statespace(sl: Any, name: str | None = None) -> ct.StateSpace:
     slosh and bending states), inputs ``LIN_INPUTS``, outputs ``LIN_OUTPUTS`` (units in the
     ``*_UNITS`` tuples of that module). The operating-point data is attached as the
     attribute ``op`` (a dict).
+
+    Parameters
+    ----------
+    sl : launchctl.linear.linearize.LinearSlice
+        The slice.
+    name : str, optional
+        System name (default ``slice_t<t_s>`` with the time's dot replaced by ``_``).
+
+    Returns
+    -------
+    control.StateSpace
+        The slice's ``A, B, C, D`` with named signals and the attribute ``op``.
     """
     from launchctl.linear.linearize import LIN_INPUTS, LIN_OUTPUTS, LIN_STATES
 
@@ -206,7 +218,18 @@ def slice_statespace(sl: Any, name: str | None = None) -> ct.StateSpace:
 
 
 def path_statespaces(path: Any) -> list[ct.StateSpace]:
-    """All slices of a :class:`launchctl.linear.linearize.LinearPath` as named state spaces."""
+    """All slices of a :class:`launchctl.linear.linearize.LinearPath` as named state spaces.
+
+    Parameters
+    ----------
+    path : launchctl.linear.linearize.LinearPath
+        The path.
+
+    Returns
+    -------
+    list of control.StateSpace
+        :func:`slice_statespace` of each slice, in time order.
+    """
     return [slice_statespace(s) for s in path.slices]
 
 
@@ -221,6 +244,26 @@ def channel_plant(sl: Any, loop: str, *, rigid_only: bool = False) -> ct.StateSp
     slower than the attitude loops) and the other channels' states (decoupled at zero
     roll, see the tests). ``rigid_only=True`` keeps only the channel's angle, rate and servo
     states (no normal-force path term). Outputs: attitude (rad) and body rate (rad/s).
+
+    Parameters
+    ----------
+    sl : launchctl.linear.linearize.LinearSlice
+        The slice.
+    loop : {"x", "y", "z"}
+        The channel.
+    rigid_only : bool
+        Keep only the channel's angle, rate and servo states (default False).
+
+    Returns
+    -------
+    control.StateSpace
+        Named system ``plant_<loop>_t<t_s>``: input ``u_<loop>`` (rad), outputs the
+        body-axis attitude error state (rad) and the body rate (rad/s).
+
+    Raises
+    ------
+    ValueError
+        ``loop`` is not x, y or z.
     """
     from launchctl.linear.linearize import CHANNELS, CMD_SIGN, LIN_STATE_INDEX, LIN_STATES
 
@@ -253,7 +296,22 @@ def channel_plant(sl: Any, loop: str, *, rigid_only: bool = False) -> ct.StateSp
 
 
 def siso(sl: Any, output: str, input: str) -> ct.StateSpace:
-    """One input-output pair of the full slice model, e.g. ``siso(sl, "phi", "xi_cmd")``."""
+    """One input-output pair of the full slice model, e.g. ``siso(sl, "phi", "xi_cmd")``.
+
+    Parameters
+    ----------
+    sl : launchctl.linear.linearize.LinearSlice
+        The slice.
+    output : str
+        An output name of :data:`launchctl.linear.linearize.LIN_OUTPUTS`.
+    input : str
+        An input name of :data:`launchctl.linear.linearize.LIN_INPUTS`.
+
+    Returns
+    -------
+    control.StateSpace
+        The single-input, single-output subsystem (all the slice's states).
+    """
     full = slice_statespace(sl)
     return full[output, input]
 

@@ -30,12 +30,38 @@ dl dt{font-weight:bold;margin-top:.5em}
 
 
 def escape(s: Any) -> str:
-    """``s`` as HTML text (``& < > " '`` as entities)."""
+    """``s`` as HTML text (``& < > " '`` as entities).
+
+    Parameters
+    ----------
+    s : object
+        Any value (its ``str``).
+
+    Returns
+    -------
+    str
+        The escaped text.
+    """
     return html.escape(str(s))
 
 
 def cell(val: str, ok: bool | None, *, left: bool = False) -> str:
-    """One ``<td>`` with the pass/fail colour of ``ok`` (None: none); ``left``-aligned."""
+    """One ``<td>`` with the pass/fail colour of ``ok`` (None: none); ``left``-aligned.
+
+    Parameters
+    ----------
+    val : str
+        The cell's text (escaped here).
+    ok : bool or None
+        True: the pass colour (class ``ok``); False: the fail colour (``fail``); None: none.
+    left : bool, default False
+        Left-align the cell (class ``l``).
+
+    Returns
+    -------
+    str
+        The ``<td>`` element.
+    """
     cls = [] if ok is None else ["ok" if ok else "fail"]
     if left:
         cls.append("l")
@@ -45,7 +71,22 @@ def cell(val: str, ok: bool | None, *, left: bool = False) -> str:
 
 def html_table(hdr: Sequence[str], rows: Sequence[Sequence[tuple[str, bool | None]]], n_left: int = 1) -> str:
     """A scrolling HTML table: header ``hdr``, rows of ``(text, ok)`` cells, the first
-    ``n_left`` columns left-aligned."""
+    ``n_left`` columns left-aligned.
+
+    Parameters
+    ----------
+    hdr : sequence of str
+        The column headers (escaped here).
+    rows : sequence of sequence of (str, bool or None)
+        Per row, per column, the text and its pass/fail state (see :func:`cell`).
+    n_left : int, default 1
+        Number of leading columns aligned left.
+
+    Returns
+    -------
+    str
+        The table in a ``<div class="scroll">``, on one line.
+    """
     out = ['<div class="scroll"><table><thead><tr>']
     left = ' class="l"'
     out += [f"<th{left if k < n_left else ''}>{escape(h)}</th>" for k, h in enumerate(hdr)]
@@ -64,13 +105,38 @@ def md_escape(text: str) -> str:
     """User text (a vehicle name) for a Markdown document: HTML-significant characters
     (``& < > " '``) as entities, so that a viewer that renders inline HTML shows
     ``<script>`` instead of running it, and Markdown punctuation backslash-escaped; line
-    breaks become spaces (one paragraph)."""
+    breaks become spaces (one paragraph).
+
+    Parameters
+    ----------
+    text : str
+        The user text (any value: its ``str``).
+
+    Returns
+    -------
+    str
+        The escaped one-line text.
+    """
     t = "".join("\\" + ch if ch in MD_SPECIAL else ch for ch in " ".join(str(text).split()))
     return html.escape(t, quote=True)
 
 
 def md_table(hdr: Sequence[str], rows: Sequence[Sequence[tuple[str, bool | None]]]) -> str:
-    """A Markdown table: header ``hdr``, rows of ``(text, ok)`` cells (a failing cell in bold)."""
+    """A Markdown table: header ``hdr``, rows of ``(text, ok)`` cells (a failing cell in bold).
+
+    Parameters
+    ----------
+    hdr : sequence of str
+        The column headers.
+    rows : sequence of sequence of (str, bool or None)
+        Per row, per column, the text and its pass/fail state; a cell with ``ok`` False
+        reads ``**text FAIL**``. Only ``|`` is escaped in headers and cells.
+
+    Returns
+    -------
+    str
+        The table's lines joined by newlines (no final one).
+    """
 
     def md_cell(v: str, ok: bool | None) -> str:
         v = v.replace("|", "\\|")

@@ -162,7 +162,19 @@ def _check_results(path: Any, results: Mapping[str, DesignResult]) -> None:
 
 
 def operating_points(path: Any) -> list[tuple[str, int]]:
-    """(label, slice index) of lift-off (first slice), Ma = 1, max q and burnout (last)."""
+    """(label, slice index) of lift-off (first slice), Ma = 1, max q and burnout (last).
+
+    Parameters
+    ----------
+    path : launchctl.linear.linearize.LinearPath
+        The linear path (each slice's ``mach`` and ``dynamic_pressure_Pa``).
+
+    Returns
+    -------
+    list of (str, int)
+        The points in that order; Ma = 1 only when the path crosses it; points on the same
+        slice are merged into one label (``"max q = burnout (last slice)"``).
+    """
     mach = np.array([s.data["mach"] for s in path.slices], dtype=float)
     qbar = np.array([s.data["dynamic_pressure_Pa"] for s in path.slices], dtype=float)
     pts = [("lift-off (first slice)", 0)]
@@ -193,7 +205,20 @@ def _runs(idx: Sequence[int]) -> list[tuple[int, int]]:
 
 
 def failures(path: Any, res: DesignResult) -> dict[str, dict[str, list[int]]]:
-    """Failing slices per check and channel: ``{check: {loop: [slice, ...]}}``."""
+    """Failing slices per check and channel: ``{check: {loop: [slice, ...]}}``.
+
+    Parameters
+    ----------
+    path : launchctl.linear.linearize.LinearPath
+        The linear path the result was analysed on (not read).
+    res : DesignResult
+        The analysed design (its ``passes`` per slice and loop).
+
+    Returns
+    -------
+    dict of str to dict of str to list of int
+        Only the checks and loops that fail somewhere, the slices in increasing order.
+    """
     out: dict[str, dict[str, list[int]]] = {}
     for (i, lp), ps in sorted(res.passes.items()):
         for k, ok in ps.items():
@@ -227,7 +252,22 @@ def _req_text(res: DesignResult, key: str) -> str:
 
 
 def verdict_text(path: Any, res: DesignResult, law: str) -> str:
-    """One line: "PID: all requirements met at all 51 slices x 3 channels", or what fails where."""
+    """One line: "PID: all requirements met at all 51 slices x 3 channels", or what fails where.
+
+    Parameters
+    ----------
+    path : launchctl.linear.linearize.LinearPath
+        The linear path the result was analysed on (slice times for the failures).
+    res : DesignResult
+        The analysed design.
+    law : str
+        The law's registered name (its display name leads the line).
+
+    Returns
+    -------
+    str
+        The verdict line.
+    """
     n = len(path.slices)
     name = LAW_NAMES.get(law, law.upper())
     if res.all_pass:
@@ -246,7 +286,22 @@ def _where(path: Any, i: int, lp: str) -> dict[str, Any]:
 
 
 def requirement_table(path: Any, res: DesignResult) -> list[dict[str, Any]]:
-    """Per requirement: required value, worst achieved value (display unit), where, pass."""
+    """Per requirement: required value, worst achieved value (display unit), where, pass.
+
+    Parameters
+    ----------
+    path : launchctl.linear.linearize.LinearPath
+        The linear path the result was analysed on.
+    res : DesignResult
+        The analysed design (margins, passes and requirements).
+
+    Returns
+    -------
+    list of dict
+        One row per margin requirement, then closed-loop stability and Nyquist consistency:
+        ``requirement``, ``label``, ``unit``, ``required_min``, ``worst`` (None: unstable),
+        ``worst_text``, ``where`` (slice, time, loop, Mach, dynamic pressure), ``n_fail``, ``pass``.
+    """
     rows = []
     n = len(path.slices)
     for r in REQS:
@@ -674,6 +729,23 @@ _POINT_STYLE = {"input": "-", "angle": "--", "rate": ":", "guidance": "-."}
 
 
 def flown_figure_names(laws: Sequence[str], flown: bool, confirmation: bool) -> list[str]:
+    """Stems of the PNG files of the flown-loop and confirmation pages of a report.
+
+    Parameters
+    ----------
+    laws : sequence of str
+        The laws with a flown-loop analysis.
+    flown : bool
+        The report has the flown-loop pages.
+    confirmation : bool
+        The report has the nonlinear confirmation figure.
+
+    Returns
+    -------
+    list of str
+        ``flown_<margin>`` per :data:`FLOWN_FIGS`, ``flown_requirements_<law>`` per law and
+        ``flown_separation`` (with ``flown``), then ``confirmation``.
+    """
     names = [f"flown_{k}" for k, *_ in FLOWN_FIGS] if flown else []
     if flown:
         names += [f"flown_requirements_{law}" for law in laws] + ["flown_separation"]
@@ -1042,7 +1114,13 @@ def _render_block(b: Any, figs: Mapping[str, bytes], hp: list[str], mp: list[str
 # ----------------------------------------------------------------------------- entry point
 def report_owned_names() -> set[str]:
     """Every file name a margin report can write (any laws, flown, confirmation and bending
-    pages): what a new report replaces in its folder; anything else there is kept."""
+    pages): what a new report replaces in its folder; anything else there is kept.
+
+    Returns
+    -------
+    set of str
+        The PNG file names of every registered law and :data:`REPORT_FILES`.
+    """
     from launchctl.laws import law_names
 
     laws = list(law_names())
@@ -1052,7 +1130,19 @@ def report_owned_names() -> set[str]:
 
 
 def figure_names(laws: Sequence[str]) -> list[str]:
-    """Stems of the PNG files of a report on ``laws`` (the order they are drawn)."""
+    """Stems of the PNG files of a report on ``laws`` (the order they are drawn).
+
+    Parameters
+    ----------
+    laws : sequence of str
+        The laws of the report.
+
+    Returns
+    -------
+    list of str
+        The margin-versus-time figures, then per law ``bode``, ``nyquist``, ``nyquistfull``,
+        then ``poles`` and per law ``gains``.
+    """
     names = [r.fname for r in REQS]
     names += [f"{k}_{law}" for law in laws for k in ("bode", "nyquist", "nyquistfull")]
     names.append("poles")
@@ -1080,6 +1170,8 @@ def write_margin_report(out_dir: str | Path, path: Any, results: Mapping[str, De
         :func:`~launchctl.design.synthesis.analyse`.
     vehicle : launchctl.vehicle.config.Vehicle, optional
         For the config hash and the servo bandwidth (default: the built-in vehicle).
+    force : bool, default False
+        Replace existing report files in ``out_dir``.
     title : str, optional
         Report title.
     flown : dict, optional

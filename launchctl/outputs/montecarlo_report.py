@@ -184,7 +184,24 @@ def _open(store_path: str | Path) -> CampaignStore:
 def campaign_inputs(config: Mapping[str, Any]) -> tuple[Any, Any, Any, list[str]]:
     """``(vehicle, schedule, program, notes)`` of a campaign configuration: the copies
     embedded in the store (:func:`launchctl.verify.montecarlo.campaign_inputs`), never a file
-    at a stored path; ``program`` is the built-in one when the campaign flew it."""
+    at a stored path; ``program`` is the built-in one when the campaign flew it.
+
+    Parameters
+    ----------
+    config : mapping
+        The store's configuration (``launchctl.verify.montecarlo`` kind).
+
+    Returns
+    -------
+    vehicle : launchctl.vehicle.config.Vehicle
+        The nominal vehicle.
+    schedule : launchctl.flight.control.GainSchedule
+        The gains flown.
+    program : launchctl.flight.guidance.GravityTurn
+        The pitch program flown.
+    notes : list of str
+        Notes for the report (empty here).
+    """
     from launchctl.flight.guidance import default_program
     from launchctl.verify.montecarlo import campaign_inputs as built
 
@@ -225,7 +242,25 @@ class _Limit:
 
 def requirement_limits(config: Mapping[str, Any], max_deflection_rad: float,
                        transient_end_s: float) -> tuple[dict[str, _Limit], dict[str, float]]:
-    """The requirements of a campaign: label and limit text per name, and the numbers."""
+    """The requirements of a campaign: label and limit text per name, and the numbers.
+
+    Parameters
+    ----------
+    config : mapping
+        The store's configuration (its ``requirements`` table).
+    max_deflection_rad : float
+        The vehicle's nozzle limit, rad.
+    transient_end_s : float
+        Time after which the attitude errors count (the program's pitch-over end), s.
+
+    Returns
+    -------
+    limits : dict of str to _Limit
+        Label and limit text of each requirement, by name.
+    numbers : dict of str to float
+        The configuration's requirement values, the burnout target (``target_altitude_m``,
+        ``target_fpa_deg``), ``nozzle_limit_deg``, ``nozzle_max_deg`` and ``transient_end_s``.
+    """
     from launchctl.flight.guidance import BurnoutTarget
 
     r = dict(config["requirements"])
@@ -291,7 +326,18 @@ class _Runs:
 
 
 def load_runs(store: CampaignStore) -> _Runs:
-    """Every run of ``store`` (metrics, passes, seeds; no histories), in index order."""
+    """Every run of ``store`` (metrics, passes, seeds; no histories), in index order.
+
+    Parameters
+    ----------
+    store : CampaignStore
+        An open campaign store.
+
+    Returns
+    -------
+    _Runs
+        Index, seed, status, metrics, passes, wall time (s) and finish time of each run.
+    """
     idx: list[int] = []
     seeds: list[dict[str, Any]] = []
     status: list[str] = []
@@ -410,9 +456,25 @@ def _features(runs: _Runs, table: Mapping[str, Any]) -> list[tuple[str, str, str
 def failure_drivers(runs: _Runs, req: str, table: Mapping[str, Any], top: int = N_DRIVERS) -> dict[str, Any]:
     """The drawn parameters most associated with failing ``req`` (see the module docstring).
 
-    Returns ``{"requirement", "failures", "n", "ranked": [...all groups...], "top": [...],
-    "bonferroni_p"}``; each entry has ``parameter`` (group), ``feature``, ``unit``,
-    ``mean_fail``, ``mean_pass``, ``shift_sigma``, ``r``, ``p_value``, ``significant``.
+    Parameters
+    ----------
+    runs : _Runs
+        The campaign's runs (:func:`load_runs`), their ``draw.*`` metrics.
+    req : str
+        The requirement's name.
+    table : mapping
+        The campaign's dispersions by parameter name (their ``distribution``).
+    top : int, default N_DRIVERS
+        Entries kept in ``top``.
+
+    Returns
+    -------
+    dict
+        ``{"requirement", "failures", "n", "ranked": [...all groups...], "top": [...],
+        "bonferroni_p"}``; each entry has ``parameter`` (group), ``feature``, ``unit``,
+        ``mean_fail``, ``mean_pass``, ``std``, ``shift_sigma``, ``r``, ``p_value``,
+        ``significant``. ``ranked`` and ``top`` are empty (and ``bonferroni_p`` missing)
+        when no run or every run fails.
     """
     from scipy.stats import t as student_t
 
@@ -616,7 +678,22 @@ def pass_fraction_rows(stats: Mapping[str, Mapping[str, Any]],
     all of them together. A requirement met in every run whose goal is not shown (too
     few runs) is no failure: its lower-bound and standing cells are :data:`NOT_SHOWN`
     (grey), not red. The first cell is the requirement's label with its key in
-    parentheses (``attitude error, max (attitude_error_max)``)."""
+    parentheses (``attitude error, max (attitude_error_max)``).
+
+    Parameters
+    ----------
+    stats : mapping
+        Per requirement name and ``"(all requirements)"``: its pass statistics (``label``,
+        ``limit``, ``passes``, ``failures``, ``n``, ``fraction``, ``lower_bound``, ``standing``).
+    names : sequence of str
+        The requirements, in table order.
+
+    Returns
+    -------
+    list of list of (str, bool or str or None)
+        Per row: requirement, limit, passes, failures, runs, pass fraction, lower bound and
+        standing; status True green, False red, :data:`NOT_SHOWN` grey, None plain.
+    """
     rows: list[list[tuple[str, bool | str | None]]] = []
     states: dict[str, bool | str] = {"shown": True, "not shown": NOT_SHOWN}
     for k in [*names, "(all requirements)"]:
@@ -634,7 +711,20 @@ def verdict_state(stats: Mapping[str, Mapping[str, Any]], names: Sequence[str]) 
     """The colour of the verdict box, in agreement with the pass-fraction cells it
     summarises: False (red) when a requirement failed in some run, :data:`NOT_SHOWN`
     (grey) when none failed but the goal is not shown for every requirement, True
-    (green) when it is shown for every one."""
+    (green) when it is shown for every one.
+
+    Parameters
+    ----------
+    stats : mapping
+        Pass statistics per requirement name (``failures``, ``standing``).
+    names : sequence of str
+        The requirements summarised.
+
+    Returns
+    -------
+    bool or str
+        False, :data:`NOT_SHOWN` or True.
+    """
     if any(stats[k]["failures"] > 0 for k in names):
         return False
     return True if all(stats[k]["standing"] == "shown" for k in names) else NOT_SHOWN
@@ -703,7 +793,22 @@ def _html(doc: Mapping[str, Any], sections: Sequence[tuple[str, list[Any]]], fig
 
 # ----------------------------------------------------------------------------- entry points
 def report_paths(out_dir: str | Path, *, frequency: bool = False, tornado: bool = False) -> dict[str, Path]:
-    """The files :func:`write_mc_report` writes into ``out_dir`` (key -> path)."""
+    """The files :func:`write_mc_report` writes into ``out_dir`` (key -> path).
+
+    Parameters
+    ----------
+    out_dir : str or pathlib.Path
+        The report folder.
+    frequency : bool, default False
+        The report has the frequency-domain margins figure.
+    tornado : bool, default False
+        The report has the tornado charts (one per margin).
+
+    Returns
+    -------
+    dict of str to pathlib.Path
+        ``"json"``, ``"html"`` and ``"png:<name>"`` per figure.
+    """
     out = Path(out_dir)
     names = [FIG_ENVELOPES, FIG_HISTOGRAMS, FIG_BURNOUT, FIG_DRIVERS]
     if frequency:
@@ -718,7 +823,22 @@ def report_paths(out_dir: str | Path, *, frequency: bool = False, tornado: bool 
 def check_report_target(out_dir: str | Path, *, force: bool = False, frequency: bool = False,
                         tornado: bool = False) -> None:
     """ConfigError if the report cannot be written there (a file in the way, or existing
-    report files without ``force``); nothing is written."""
+    report files without ``force``); nothing is written.
+
+    Parameters
+    ----------
+    out_dir : str or pathlib.Path
+        The report folder.
+    force : bool, default False
+        Existing report files may be replaced.
+    frequency, tornado : bool, default False
+        The report's optional figures (see :func:`report_paths`).
+
+    Raises
+    ------
+    ConfigError
+        ``out_dir`` is a file, or (without ``force``) a report file exists.
+    """
     out = Path(out_dir)
     if out.exists() and not out.is_dir():
         raise ConfigError(f"report folder {str(out)!r} exists and is not a folder")
@@ -763,11 +883,25 @@ def _timing(runs: _Runs) -> dict[str, Any]:
 def requirement_failures(config: Mapping[str, Any], runs: _Runs, max_deflection_rad: float) -> dict[str, Any]:
     """The failed requirements of a campaign, as the terminal names them.
 
-    Returns ``{"set": "dispersed" | "nominal" | "custom", "label": "dispersed set",
-    "n": runs, "n_failed": runs failing some requirement, "failed": [...]}`` with one entry
-    per failed row of :func:`launchctl.verify.verification.requirement_rows` (name, value, limit, unit,
-    relation): the worst run's value (largest value / limit; a missing value or a stopped
-    flight is the worst), the run's index and the number of runs failing that row.
+    Parameters
+    ----------
+    config : mapping
+        The store's configuration (its ``requirements`` table).
+    runs : _Runs
+        The runs (:func:`load_runs`).
+    max_deflection_rad : float
+        The vehicle's nozzle limit, rad.
+
+    Returns
+    -------
+    dict
+        ``{"set": "dispersed" | "nominal" | "custom", "label": "dispersed set",
+        "requirements": {...}, "n": runs, "n_failed": runs failing some requirement,
+        "failed": [...]}`` with one entry per failed row of
+        :func:`launchctl.verify.verification.requirement_rows` (name, value, limit, unit,
+        relation): the worst run's value (largest value / limit; a missing value or a stopped
+        flight is the worst), the run's index (``run``), the number of runs failing that
+        row (``failures``) and ``n``.
     """
     from launchctl.verify.verification import (
         VerificationRequirements,
@@ -804,7 +938,18 @@ def requirement_failures(config: Mapping[str, Any], runs: _Runs, max_deflection_
 
 def failure_lines(fails: Mapping[str, Any]) -> list[str]:
     """``FAIL alpha: 12.3 deg > 10 deg in run 7 (worst of 3 of 16 runs failing) (dispersed set)``
-    per failed requirement of :func:`requirement_failures`, or one ``PASS`` line."""
+    per failed requirement of :func:`requirement_failures`, or one ``PASS`` line.
+
+    Parameters
+    ----------
+    fails : mapping
+        The result of :func:`requirement_failures`.
+
+    Returns
+    -------
+    list of str
+        The terminal lines.
+    """
     from launchctl.verify.verification import RequirementRow, format_row
 
     if not fails["failed"]:
@@ -826,7 +971,19 @@ def failure_lines(fails: Mapping[str, Any]) -> list[str]:
 
 
 def campaign_failures(store_path: str | Path) -> dict[str, Any]:
-    """:func:`requirement_failures` of a campaign store."""
+    """:func:`requirement_failures` of a campaign store.
+
+    Parameters
+    ----------
+    store_path : str or pathlib.Path
+        A Monte Carlo campaign store (only read).
+
+    Returns
+    -------
+    dict
+        See :func:`requirement_failures` (the nozzle limit of the stored vehicle, or of the
+        built-in one when the stored inputs cannot be loaded).
+    """
     with _open(store_path) as st:
         cfg = st.config
         runs = load_runs(st)
@@ -837,7 +994,22 @@ def campaign_failures(store_path: str | Path) -> dict[str, Any]:
 def campaign_digest(store_path: str | Path, *, n_worst: int = 5) -> dict[str, Any]:
     """What ``lvctl montecarlo run`` prints after the engine's summary: the worst runs by
     requirement ratio (with seeds and replay commands) and the top driver of each
-    requirement that fails in some run."""
+    requirement that fails in some run.
+
+    Parameters
+    ----------
+    store_path : str or pathlib.Path
+        A Monte Carlo campaign store (only read).
+    n_worst : int, default 5
+        Worst runs listed.
+
+    Returns
+    -------
+    dict
+        ``requirements`` (pass statistics per requirement), ``worst`` (the worst runs, with
+        replay commands), ``drivers`` (top driver per partly failed requirement),
+        ``timing``, ``notes`` and ``failures`` (:func:`requirement_failures`).
+    """
     with _open(store_path) as st:
         cfg = st.config
         runs = load_runs(st)
@@ -1262,6 +1434,8 @@ def write_mc_report(store_path: str | Path, out_dir: str | Path, *, force: bool 
     out_dir : str or Path
         Folder of the report (created if missing). Existing report files are not
         overwritten unless ``force`` (ConfigError naming the file; nothing written).
+    force : bool, default False
+        Replace existing report files.
     frequency : dict, optional
         :func:`launchctl.verify.montecarlo.frequency_mc` result: the worst margins over the
         dispersed linear models and their histograms.
@@ -1338,11 +1512,29 @@ def _describe(v: np.ndarray) -> dict[str, Any]:
 def replay(store_path: str | Path, index: int, *, rrd: str | Path | None = None) -> dict[str, Any]:
     """Re-run run ``index`` of a store alone and compare it with the stored record.
 
-    Returns ``{"index", "identical", "differences", "status", "passes", "metrics",
-    "seed", "rrd"}``; ``identical`` compares status, metrics, passes, seed and the
-    histories bit for bit (:class:`~launchctl.campaign.RunRecord` equality). With ``rrd``
-    the run is flown once more with a Rerun recording written to that file (the
-    recording flight's metrics are checked against the stored ones too).
+    Parameters
+    ----------
+    store_path : str or pathlib.Path
+        A Monte Carlo campaign store (only read).
+    index : int
+        The run's index, in ``[0, n_runs)``.
+    rrd : str or pathlib.Path, optional
+        Also fly the run once more with a Rerun recording written to that file (the
+        recording flight's metrics are checked against the stored ones too).
+
+    Returns
+    -------
+    dict
+        ``{"index", "identical", "differences", "status", "passes", "failed", "metrics",
+        "seed", "wall_s", "rrd", "failures"}`` (and ``rrd_flight_identical`` with ``rrd``);
+        ``identical`` compares status, metrics, passes, seed and the histories bit for bit
+        (:class:`~launchctl.campaign.RunRecord` equality); ``failures`` is
+        :func:`requirement_failures` of the replayed run.
+
+    Raises
+    ------
+    ConfigError
+        A bad index or ``rrd`` target, or not a Monte Carlo store.
     """
     from launchctl.verify.montecarlo import run_one
 

@@ -66,7 +66,28 @@ COLORS = ("tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple", "tab:b
 def new_figure(nrows: int = 1, ncols: int = 1, *, figsize: tuple[float, float] | None = None,
                sharex: bool | str = False, title: str | None = None,
                projection: str | None = None) -> tuple[Figure, np.ndarray]:
-    """A pyplot-free figure on an Agg canvas and its axes as a 2-D array."""
+    """A pyplot-free figure on an Agg canvas and its axes as a 2-D array.
+
+    Parameters
+    ----------
+    nrows, ncols : int, default 1
+        Grid of axes.
+    figsize : (float, float), optional
+        Figure size, inches; default 5.2 per column + 0.8 wide, 2.6 per row + 1.0 high.
+    sharex : bool or str, default False
+        As :meth:`matplotlib.figure.Figure.subplots`.
+    title : str, optional
+        Figure title (``suptitle``).
+    projection : str, optional
+        Projection of every axes (``"3d"``, ``"polar"``).
+
+    Returns
+    -------
+    fig : matplotlib.figure.Figure
+        The figure (constrained layout).
+    axes : numpy.ndarray (nrows, ncols)
+        Its axes.
+    """
     if figsize is None:
         figsize = (5.2 * ncols + 0.8, 2.6 * nrows + 1.0)
     fig = Figure(figsize=figsize, layout="constrained")
@@ -81,7 +102,20 @@ def new_figure(nrows: int = 1, ncols: int = 1, *, figsize: tuple[float, float] |
 
 
 def figure_png_bytes(fig: Figure, dpi: int = 110) -> bytes:
-    """The figure rendered as PNG bytes."""
+    """The figure rendered as PNG bytes.
+
+    Parameters
+    ----------
+    fig : matplotlib.figure.Figure
+        The figure (given an Agg canvas if it has none).
+    dpi : int, default 110
+        Resolution, dots per inch.
+
+    Returns
+    -------
+    bytes
+        The PNG file's content.
+    """
     if fig.canvas is None or not isinstance(fig.canvas, FigureCanvasAgg):
         FigureCanvasAgg(fig)
     buf = io.BytesIO()
@@ -90,7 +124,22 @@ def figure_png_bytes(fig: Figure, dpi: int = 110) -> bytes:
 
 
 def save_figure(fig: Figure, path: str | Path, *, dpi: int = 110) -> Path:
-    """Write ``fig`` as a PNG at ``path`` atomically (creating the folder); returns the path."""
+    """Write ``fig`` as a PNG at ``path`` atomically (creating the folder); returns the path.
+
+    Parameters
+    ----------
+    fig : matplotlib.figure.Figure
+        The figure.
+    path : str or pathlib.Path
+        The file; another suffix is replaced by ``.png``.
+    dpi : int, default 110
+        Resolution, dots per inch.
+
+    Returns
+    -------
+    pathlib.Path
+        The file written.
+    """
     p = Path(path)
     if p.suffix.lower() != ".png":
         p = p.with_suffix(".png")
@@ -117,13 +166,39 @@ def _values(r: SimResult, name: str | Callable[[SimResult], np.ndarray]) -> np.n
 
 
 def time_window(r: SimResult, t_start_s: float = -math.inf, t_end_s: float = math.inf) -> SimResult:
-    """A copy of ``r`` holding only the samples with ``t_start_s <= t <= t_end_s``."""
+    """A copy of ``r`` holding only the samples with ``t_start_s <= t <= t_end_s``.
+
+    Parameters
+    ----------
+    r : SimResult
+        The run.
+    t_start_s, t_end_s : float
+        The window, s (default: unbounded).
+
+    Returns
+    -------
+    SimResult
+        The run restricted to the window (time, states, auxiliaries, commands, reference).
+    """
     k = (r.t >= t_start_s) & (r.t <= t_end_s)
     return dataclasses.replace(r, t=r.t[k], x=r.x[k], aux=r.aux[k], cmd=r.cmd[k], ref=r.ref[k])
 
 
 def axis_label(quantity: str, unit: str) -> str:
-    """``"quantity [unit]"`` (``[-]`` for dimensionless)."""
+    """``"quantity [unit]"`` (``[-]`` for dimensionless).
+
+    Parameters
+    ----------
+    quantity : str
+        The quantity's name.
+    unit : str
+        Its unit; ``""`` for dimensionless.
+
+    Returns
+    -------
+    str
+        The axis label.
+    """
     return f"{quantity} [{unit or '-'}]"
 
 
@@ -166,7 +241,18 @@ _SNAKE = re.compile(r"(?<![A-Za-z0-9_])[a-z]{2,}[a-z0-9]*(?:_[a-z0-9]+)+(?![A-Za
 def readable(text: str) -> str:
     """``text`` with every snake_case code identifier in words (:data:`READABLE_NAMES`,
     else the underscores as spaces): ``"max_q"`` -> ``"Max q"``,
-    ``"|wind_peak|"`` -> ``"|wind peak|"``. Symbols such as ``zeta_L`` are kept."""
+    ``"|wind_peak|"`` -> ``"|wind peak|"``. Symbols such as ``zeta_L`` are kept.
+
+    Parameters
+    ----------
+    text : str
+        Any text (its ``str``).
+
+    Returns
+    -------
+    str
+        The text for a figure.
+    """
     text = str(text)
     if text in READABLE_NAMES:
         return READABLE_NAMES[text]
@@ -239,7 +325,18 @@ def _mark_layout(ax: Any) -> _MarkLabelLayout:
 
 
 def mark_labels(ax: Any) -> list[Any]:
-    """The label annotations of the time markers of ``ax`` (:func:`mark_time`)."""
+    """The label annotations of the time markers of ``ax`` (:func:`mark_time`).
+
+    Parameters
+    ----------
+    ax : matplotlib.axes.Axes
+        The axes.
+
+    Returns
+    -------
+    list of matplotlib.text.Annotation
+        In the order they were added; empty without markers.
+    """
     lay = getattr(ax, "_launchctl_mark_layout", None)
     return [] if lay is None else [a for a, _ in lay.labels]
 
@@ -252,6 +349,24 @@ def mark_time(ax: Any, t_s: float | None, label: str, color: str = "0.4", row: i
     row unless that would overlap another marker's label, else in the first row below
     where it fits (``row`` is the lowest row it may take). Markers close in time (Ma = 1
     and max q) thus never write over each other, whatever the axis limits.
+
+    Parameters
+    ----------
+    ax : matplotlib.axes.Axes
+        The axes.
+    t_s : float or None
+        The marker's x value (a time, s, on time axes).
+    label : str
+        The marker's label.
+    color : str, default "0.4"
+        Colour of the line and label.
+    row : int, default 0
+        Lowest label row allowed (0: the top row).
+
+    Returns
+    -------
+    matplotlib.text.Annotation or None
+        The label, None when nothing was drawn.
     """
     if t_s is None or not math.isfinite(t_s):
         return None
@@ -267,7 +382,15 @@ def mark_time(ax: Any, t_s: float | None, label: str, color: str = "0.4", row: i
 
 def mark_times(ax: Any, marks: Mapping[str, float | None] | None) -> None:
     """:func:`mark_time` for each ``label: time``; labels that would collide go to
-    different rows (see :func:`mark_time`)."""
+    different rows (see :func:`mark_time`).
+
+    Parameters
+    ----------
+    ax : matplotlib.axes.Axes
+        The axes.
+    marks : mapping of str to float or None, optional
+        Label to x value (a time, s); None or NaN values are skipped.
+    """
     for lab, te in (marks or {}).items():
         mark_time(ax, te, lab)
 
@@ -279,8 +402,27 @@ def plot_time_histories(results: Mapping[str, SimResult], signals: Sequence[Sign
                         figsize: tuple[float, float] | None = None) -> Figure:
     """One panel per signal against time, one line per result (legend: the dict keys).
 
-    ``events`` maps a label to a time marked on every panel (e.g. burnout);
-    ``styles`` maps a result key to extra ``Axes.plot`` keyword arguments.
+    Parameters
+    ----------
+    results : mapping of str to SimResult
+        The runs, by legend label.
+    signals : sequence of SignalSpec
+        ``(name, scale, unit_label[, quantity_label])`` per panel (see the module docstring).
+    title : str, default ""
+        Figure title.
+    ncols : int, default 1
+        Columns of panels.
+    events : mapping of str to float, optional
+        Maps a label to a time (s) marked on every panel (e.g. burnout).
+    styles : mapping of str to mapping, optional
+        Maps a result key to extra ``Axes.plot`` keyword arguments.
+    figsize : (float, float), optional
+        Figure size, inches (default: :func:`new_figure`'s).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure.
     """
     n = len(signals)
     nrows = int(math.ceil(n / ncols))
@@ -316,7 +458,27 @@ def plot_xy(results: Mapping[str, SimResult], x: SignalSpec, ys: Sequence[Signal
             xmarks: Mapping[str, float] | None = None) -> Figure:
     """One panel per ``ys`` signal against the ``x`` signal (e.g. drag vs Mach).
 
-    ``xmarks`` maps labels to x values marked with dotted vertical lines.
+    Parameters
+    ----------
+    results : mapping of str to SimResult
+        The runs, by legend label.
+    x : SignalSpec
+        The abscissa signal.
+    ys : sequence of SignalSpec
+        One ordinate signal per panel.
+    title : str, default ""
+        Figure title.
+    figsize : (float, float), optional
+        Figure size, inches.
+    xlim : (float, float), optional
+        Abscissa limits, in the scaled unit of ``x``.
+    xmarks : mapping of str to float, optional
+        Maps labels to x values marked with dotted vertical lines.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure.
     """
     xname, xscale, xunit, xlabel = _spec(x)
     fig, axes = new_figure(len(ys), 1, title=title, figsize=figsize)
@@ -337,12 +499,35 @@ def plot_xy(results: Mapping[str, SimResult], x: SignalSpec, ys: Sequence[Signal
 
 
 def unwrapped_euler_deg(r: SimResult) -> np.ndarray:
-    """Euler angles (psi, theta, phi), deg, unwrapped in time (a tumbling body keeps counting)."""
+    """Euler angles (psi, theta, phi), deg, unwrapped in time (a tumbling body keeps counting).
+
+    Parameters
+    ----------
+    r : SimResult
+        The run.
+
+    Returns
+    -------
+    numpy.ndarray (n, 3)
+        The angles at each record, deg.
+    """
     return np.degrees(np.unwrap(r.euler, axis=0))
 
 
 def euler_rates_degps(r: SimResult) -> np.ndarray:
-    """Time derivatives of the unwrapped Euler angles, deg/s (finite differences)."""
+    """Time derivatives of the unwrapped Euler angles, deg/s (finite differences).
+
+    Parameters
+    ----------
+    r : SimResult
+        The run.
+
+    Returns
+    -------
+    numpy.ndarray (n, 3)
+        d(psi, theta, phi)/dt at each record (``numpy.gradient``), deg/s; zeros for fewer
+        than 2 records.
+    """
     e = unwrapped_euler_deg(r)
     if len(r.t) < 2:
         return np.zeros_like(e)
@@ -351,7 +536,24 @@ def euler_rates_degps(r: SimResult) -> np.ndarray:
 
 def plot_attitude(results: Mapping[str, SimResult], *, title: str = "Attitude",
                   reference: bool = True, unwrap: bool = True) -> Figure:
-    """Psi, Theta, Phi vs time for each result, with the guidance reference dashed."""
+    """Psi, Theta, Phi vs time for each result, with the guidance reference dashed.
+
+    Parameters
+    ----------
+    results : mapping of str to SimResult
+        The runs, by legend label.
+    title : str, default "Attitude"
+        Figure title.
+    reference : bool, default True
+        Draw the reference of the closed-loop runs.
+    unwrap : bool, default True
+        Unwrap the angles in time (:func:`unwrapped_euler_deg`).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        Three panels (deg against s).
+    """
     fig, axes = new_figure(3, 1, sharex=True, title=title)
     names = ("Psi (roll)", "Theta", "Phi")
     for j, (case, r) in enumerate(results.items()):
@@ -378,7 +580,24 @@ def plot_attitude_and_nozzles(results: Mapping[str, SimResult], *,
                               vibration: bool = False) -> Figure:
     """The paper's Fig. 10: one row per result; left the Euler angles (actual solid,
     guidance reference dashed), right the nozzle angles: the servo positions, or with
-    ``vibration`` the actual angles including the nozzle-vibration disturbance."""
+    ``vibration`` the actual angles including the nozzle-vibration disturbance.
+
+    Parameters
+    ----------
+    results : mapping of str to SimResult
+        The runs, one row each.
+    title : str, default "Attitude and thrust vectoring"
+        Figure title.
+    marks : mapping of str to float, optional
+        Label to time (s) marked on every panel.
+    vibration : bool, default False
+        Plot the actual nozzle angles (``*_act_rad``) instead of the servo positions.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure (deg against s).
+    """
     fig, axes = new_figure(len(results), 2, sharex=True, title=title,
                            figsize=(12.5, 3.4 * len(results) + 0.8))
     names = ("Psi", "Theta", "Phi")
@@ -414,6 +633,22 @@ def plot_phase_portraits(results: Mapping[str, SimResult], *, angles: Sequence[s
 
     Each trajectory starts at a circle and ends at a cross; with ``until_abs_deg`` it
     ends where the angle first leaves ``[-until_abs_deg, until_abs_deg]``.
+
+    Parameters
+    ----------
+    results : mapping of str to SimResult
+        The runs, by legend label.
+    angles : sequence of str, default ("phi",)
+        ``"psi"``, ``"theta"`` and/or ``"phi"``, one panel each.
+    title : str, default "Phase portraits"
+        Figure title.
+    until_abs_deg : float, optional
+        Cut each trajectory where ``|angle|`` first exceeds it, deg.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure.
     """
     idx = {"psi": 0, "theta": 1, "phi": 2}
     names = {"psi": "Psi", "theta": "Theta", "phi": "Phi"}
@@ -441,7 +676,18 @@ def plot_phase_portraits(results: Mapping[str, SimResult], *, angles: Sequence[s
 
 # --------------------------------------------------------------- trajectory
 def body_axis_E(r: SimResult) -> np.ndarray:
-    """Unit body vector (the long axis, body z) in earth components, (n, 3)."""
+    """Unit body vector (the long axis, body z) in earth components, (n, 3).
+
+    Parameters
+    ----------
+    r : SimResult
+        The run (its quaternions q_EB).
+
+    Returns
+    -------
+    numpy.ndarray (n, 3)
+        The body z axis in the earth frame E at each record.
+    """
     q0, q1, q2, q3 = r.q_EB.T
     return np.column_stack([2.0 * (q1 * q3 + q0 * q2), 2.0 * (q2 * q3 - q0 * q1),
                             q0 * q0 - q1 * q1 - q2 * q2 + q3 * q3])
@@ -454,17 +700,52 @@ def _unit(v: np.ndarray) -> np.ndarray:
 
 
 def velocity_dir_E(r: SimResult) -> np.ndarray:
-    """Unit inertial velocity in earth components (zero when at rest), (n, 3)."""
+    """Unit inertial velocity in earth components (zero when at rest), (n, 3).
+
+    Parameters
+    ----------
+    r : SimResult
+        The run.
+
+    Returns
+    -------
+    numpy.ndarray (n, 3)
+        Direction of v_E at each record (earth frame E).
+    """
     return _unit(r.v_E)
 
 
 def lift_dir_E(r: SimResult) -> np.ndarray:
-    """Unit lift direction in earth components (zero when the lift is zero), (n, 3)."""
+    """Unit lift direction in earth components (zero when the lift is zero), (n, 3).
+
+    Parameters
+    ----------
+    r : SimResult
+        The run (its ``lift_x_E``, ``lift_y_E``, ``lift_z_E`` signals).
+
+    Returns
+    -------
+    numpy.ndarray (n, 3)
+        Direction of the lift at each record (earth frame E).
+    """
     return _unit(np.column_stack([r["lift_x_E"], r["lift_y_E"], r["lift_z_E"]]))
 
 
 def sample_indices(t: np.ndarray, every_s: float) -> np.ndarray:
-    """Indices of the first sample at or after each multiple of ``every_s``."""
+    """Indices of the first sample at or after each multiple of ``every_s``.
+
+    Parameters
+    ----------
+    t : numpy.ndarray (n,)
+        Sample times, s, increasing.
+    every_s : float
+        Spacing, s (the multiples counted from ``t[0]``).
+
+    Returns
+    -------
+    numpy.ndarray of int
+        Unique increasing indices (the last sample for a multiple past the end).
+    """
     if len(t) == 0:
         return np.zeros(0, dtype=int)
     marks = np.arange(t[0], t[-1] + 1e-9, every_s)
@@ -487,6 +768,35 @@ def plot_trajectory_vectors(result: SimResult, every_s: float, *, plane: str = "
     true) or ``"3d"``. Arrows are drawn every ``every_s`` seconds with a common length
     ``arrow_fraction`` of the trajectory's extent; lift arrows are omitted where the
     lift is zero. Positions are multiplied by ``scale`` and labelled in ``unit``.
+
+    Parameters
+    ----------
+    result : SimResult
+        The run.
+    every_s : float
+        Time between two sets of arrows, s.
+    plane : str, default "yz"
+        ``"yz"``, ``"xz"``, ``"xy"`` or ``"3d"``.
+    title : str
+        Figure title (when the figure is made here).
+    arrow_fraction : float, default 0.07
+        Arrow length as a fraction of the trajectory's largest extent.
+    scale : float, default 1e-3
+        Factor from m to the plotted unit.
+    unit : str, default "km"
+        Label of the plotted unit.
+    ax : matplotlib.axes.Axes, optional
+        Draw on these axes (3-D ones for ``"3d"``) instead of a new figure.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure drawn on (``ax``'s figure when given).
+
+    Raises
+    ------
+    ValueError
+        An unknown ``plane``.
     """
     r = result
     pos = r.r_E * scale
@@ -583,7 +893,22 @@ def _trajectory_plane(ax: Any, pos: np.ndarray, idx: np.ndarray, vecs: Sequence[
 # ----------------------------------------------------------- closed loop
 def plot_angle_errors(results: Mapping[str, SimResult], *, title: str = "Attitude errors",
                       after_s: float | None = None) -> Figure:
-    """Reference-minus-actual Euler-angle errors (deg), one row per result."""
+    """Reference-minus-actual Euler-angle errors (deg), one row per result.
+
+    Parameters
+    ----------
+    results : mapping of str to SimResult
+        The closed-loop runs, one row each.
+    title : str, default "Attitude errors"
+        Figure title.
+    after_s : float, optional
+        End of the pitch-over transient, s, marked on each panel.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure.
+    """
     from launchctl.flight.metrics import angle_errors_rad
 
     fig, axes = new_figure(len(results), 1, sharex=True, title=title)
@@ -607,6 +932,22 @@ def plot_error_index(results: Mapping[str, SimResult], *, title: str = "Error in
 
     With two or more results (and no ``ax`` given) a second panel shows each one minus
     the first (on the first one's time grid), where the curves themselves overlap.
+
+    Parameters
+    ----------
+    results : mapping of str to SimResult
+        The closed-loop runs, by legend label (the first is the reference of the differences).
+    title : str, default "Error index"
+        Figure title (when the figure is made here).
+    ax : matplotlib.axes.Axes, optional
+        Draw the index on these axes (no difference panel).
+    marks : mapping of str to float, optional
+        Label to time (s) marked on the panels.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure drawn on (deg s against s).
     """
     from launchctl.flight.metrics import error_index_history
 
@@ -653,6 +994,22 @@ def plot_burnout_vs_target(results: Mapping[str, SimResult], target: Any, *,
     ``target`` (a :class:`launchctl.flight.guidance.BurnoutTarget`: altitude and flight-path
     angle with tolerances) is drawn as error bars at burnout and each result's burnout
     value is written in the legend.
+
+    Parameters
+    ----------
+    results : mapping of str to SimResult
+        The runs, by legend label.
+    target : BurnoutTarget
+        The burnout target.
+    title : str, default "Burnout state vs target"
+        Figure title.
+    zoom_s : float, default 20.0
+        Length of the right column's window before the last burnout, s.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The 3 x 2 figure.
     """
     fig, axes = new_figure(3, 2, title=title, figsize=(12.0, 9.0))
     t_bo = max(float(r.t[-1]) for r in results.values()) if results else 0.0
@@ -746,6 +1103,30 @@ def plot_margins_vs_time(series: Mapping[str, tuple[np.ndarray, np.ndarray]], *,
     limit on that side) are drawn as triangles at the top edge and ``nan`` values
     (closed loop unstable: no margin) as red crosses at the bottom edge. ``marks`` maps
     labels to times drawn as dotted vertical lines (e.g. Ma = 1, max q).
+
+    Parameters
+    ----------
+    series : mapping of str to (numpy.ndarray, numpy.ndarray)
+        Label to (flight times, s; margin values, in ``unit``).
+    quantity, unit : str
+        The margin's name and unit (the y-axis label).
+    requirement : float, optional
+        The lower bound, in ``unit``.
+    title : str, default ""
+        Figure title (none when empty).
+    styles : mapping of str to mapping, optional
+        Label to extra ``Axes.plot`` keyword arguments.
+    marks : mapping of str to float or None, optional
+        Label to time, s.
+    ylim : (float or None, float or None), optional
+        y-axis limits (None: automatic on that side).
+    figsize : (float, float), default (10.0, 4.6)
+        Figure size, inches.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure, legend outside right.
     """
     fig, axes = new_figure(1, 1, title=title or None, figsize=figsize)
     _margin_axis(axes[0, 0], series, quantity=quantity, unit=unit, requirement=requirement, styles=styles,
@@ -769,7 +1150,26 @@ def plot_margin_grid(panels: Sequence[MarginPanel], *, title: str = "", ncols: i
                      styles: Mapping[str, Mapping[str, Any]] | None = None,
                      marks: Mapping[str, float | None] | None = None) -> Figure:
     """Several margins against flight time (one panel each, as :func:`plot_margins_vs_time`),
-    one shared legend (the series labels are the same in every panel)."""
+    one shared legend (the series labels are the same in every panel).
+
+    Parameters
+    ----------
+    panels : sequence of MarginPanel
+        One panel each.
+    title : str, default ""
+        Figure title (none when empty).
+    ncols : int, default 2
+        Columns of panels.
+    styles : mapping of str to mapping, optional
+        Series label to extra ``Axes.plot`` keyword arguments.
+    marks : mapping of str to float or None, optional
+        Label to time (s) marked on every panel.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure (legend in a spare panel, else below).
+    """
     n = len(panels)
     nrows = (n + ncols - 1) // ncols
     fig, axes = new_figure(nrows, ncols, title=title or None, figsize=(6.2 * ncols, 3.4 * nrows))
@@ -861,6 +1261,22 @@ def plot_bode(panels: Sequence[LoopPanel], *, title: str = "",
     on the branch where the gain-crossover phase lies in (-360, 0]) with the
     -180 deg (+- 360 k) lines. Gain crossovers are marked with circles and phase
     crossovers with crosses on both rows.
+
+    Parameters
+    ----------
+    panels : sequence of LoopPanel
+        One column each.
+    title : str, default ""
+        Figure title (none when empty).
+    omega_lim : (float, float), optional
+        Frequency limits, rad/s.
+    figsize : (float, float), optional
+        Figure size, inches (default 4.4 per column + 1.0 wide, 7.0 high).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The 2 x n figure.
     """
     n = len(panels)
     fig, axes = new_figure(2, n, title=title or None, sharex="col",
@@ -935,7 +1351,18 @@ def _nyquist_window(curves: Sequence[LoopCurve], half_min: float = 1.6,
 def compress_magnitude(z: np.ndarray | complex) -> np.ndarray:
     """``z |z|^-1 log2(1 + |z|)``: a radial map that keeps the angle, the unit circle and
     the point -1 (so encirclements of -1 are unchanged) and shrinks large magnitudes
-    logarithmically -- the whole Nyquist curve of a loop with integrators fits on a page."""
+    logarithmically -- the whole Nyquist curve of a loop with integrators fits on a page.
+
+    Parameters
+    ----------
+    z : numpy.ndarray or complex
+        Loop response values (any shape).
+
+    Returns
+    -------
+    numpy.ndarray
+        The mapped complex values, shape of ``z`` (0 maps to 0).
+    """
     z = np.asarray(z, dtype=complex)
     r = np.abs(z)
     with np.errstate(invalid="ignore", divide="ignore"):
@@ -1059,6 +1486,26 @@ def plot_nyquist(panels: Sequence[LoopPanel], *, title: str = "", ncols: int = 2
     the contour is closed, for a curve with ``origin_poles = m > 0``, by a dotted arc
     turning clockwise by ``m x 180 deg`` from the ``w < 0`` end to the ``w > 0`` end (the
     image of the indentation around s = 0; its radius stands for infinity).
+
+    Parameters
+    ----------
+    panels : sequence of LoopPanel
+        One axes each.
+    title : str, default ""
+        Figure title (none when empty).
+    ncols : int, default 2
+        Columns of axes.
+    windows : sequence of ((float, float), (float, float)) or None, optional
+        Per panel ``(xlim, ylim)``, or None for the automatic window.
+    arrows : int, default 3
+        Direction arrows per curve.
+    compressed : bool, default False
+        Draw the whole curve through :func:`compress_magnitude`.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure.
     """
     n = len(panels)
     nrows = int(math.ceil(n / ncols))
@@ -1107,6 +1554,24 @@ def plot_pole_map(groups: Sequence[tuple[str, np.ndarray, np.ndarray]], *, title
     a pole that barely moves along the flight shows as concentric rings (every slice
     visible, none covered by a later one). Poles outside ``xlim``/``ylim`` are counted
     in the panel's note, not drawn.
+
+    Parameters
+    ----------
+    groups : sequence of (str, numpy.ndarray, numpy.ndarray)
+        Per panel its title, the times (s) and the poles (complex, rad/s), same length.
+    title : str, default ""
+        Figure title (none when empty).
+    ncols : int, default 3
+        Columns of panels.
+    xlim, ylim : (float, float), optional
+        Real and imaginary axis limits, rad/s (the right half-plane shaded with ``xlim``).
+    color_label : str, default "flight time t [s]"
+        Label of the colour bar.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure.
     """
     from matplotlib import colormaps
     from matplotlib.colors import Normalize
@@ -1178,6 +1643,31 @@ def plot_gain_schedule(t_s: np.ndarray, gains: np.ndarray, names: Sequence[str],
     time constant) and has no extra lines gets no panel: its value is stated in a note
     under the title instead (unless every parameter is constant). Panels are titled with
     the parameter's name in words (:data:`PARAMETER_LABELS`) and its unit.
+
+    Parameters
+    ----------
+    t_s : numpy.ndarray (n,)
+        Schedule times, s.
+    gains : numpy.ndarray (channels, P, n)
+        The scheduled gains.
+    names, units : sequence of str
+        The ``P`` parameters' names (the law's ``param_names``) and units.
+    title : str, default ""
+        Figure title.
+    channels : sequence of str, default ("x", "y", "z")
+        Channel names, one per first index of ``gains``.
+    raw : numpy.ndarray, optional
+        Gains of the same shape drawn dotted.
+    extras : mapping of int to sequence of (str, numpy.ndarray, numpy.ndarray, mapping), optional
+        Per parameter index, extra ``(label, t, values, style)`` lines.
+    marks : mapping of str to float or None, optional
+        Label to time (s) marked on every panel.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure; its attribute ``launchctl_constant_parameters`` lists the parameters
+        without a panel.
     """
     g = np.asarray(gains, dtype=float)
     npar = g.shape[1]
@@ -1244,12 +1734,34 @@ PARAMETER_LABELS: dict[str, tuple[str, str]] = {
 
 
 def parameter_label(name: str) -> str:
-    """A gain-schedule parameter in words (``"kp"`` -> ``"proportional gain k_p"``)."""
+    """A gain-schedule parameter in words (``"kp"`` -> ``"proportional gain k_p"``).
+
+    Parameters
+    ----------
+    name : str
+        The parameter's name (a law's ``param_names`` entry).
+
+    Returns
+    -------
+    str
+        Its label (:data:`PARAMETER_LABELS`, else :func:`readable`).
+    """
     return PARAMETER_LABELS[name][0] if name in PARAMETER_LABELS else readable(name)
 
 
 def parameter_symbol(name: str) -> str:
-    """A gain-schedule parameter's symbol (``"kp"`` -> ``"k_p"``)."""
+    """A gain-schedule parameter's symbol (``"kp"`` -> ``"k_p"``).
+
+    Parameters
+    ----------
+    name : str
+        The parameter's name (a law's ``param_names`` entry).
+
+    Returns
+    -------
+    str
+        Its symbol (:data:`PARAMETER_LABELS`, else :func:`readable`).
+    """
     return PARAMETER_LABELS[name][1] if name in PARAMETER_LABELS else readable(name)
 
 
@@ -1305,6 +1817,22 @@ def plot_percentile_envelopes(panels: Sequence[EnvelopePanel], *, title: str = "
     Shaded bands: 1-99 % and 5-95 %; the median as a line; the 99 % envelope as a thin
     line (the worst 1 % lies above it). Requirements are red dashed lines; ``log``
     panels have a logarithmic value axis (for a requirement far above the data).
+
+    Parameters
+    ----------
+    panels : sequence of EnvelopePanel
+        One panel each.
+    title : str, default ""
+        Figure title (none when empty).
+    ncols : int, default 2
+        Columns of panels.
+    n_runs : int, optional
+        Number of runs, written in the figure's lower right corner.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure.
     """
     n = len(panels)
     nrows = int(math.ceil(n / ncols))
@@ -1470,6 +1998,20 @@ def plot_metric_histograms(panels: Sequence[HistogramPanel], *, title: str = "",
     axes, where no bar can cover it; the count axis has integer ticks. A line further
     than 2.5 data spans from the data is not drawn to scale (it would squeeze the
     histogram into one bar) but named in the notes, with the largest (smallest) value.
+
+    Parameters
+    ----------
+    panels : sequence of HistogramPanel
+        One panel each.
+    title : str, default ""
+        Figure title (none when empty).
+    ncols : int, default 3
+        Columns of panels.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure.
     """
     n = len(panels)
     nrows = int(math.ceil(n / ncols))
@@ -1492,6 +2034,29 @@ def plot_burnout_dispersion(altitude_km: np.ndarray, fpa_deg: np.ndarray, ok: np
     ``ok`` colours the points (blue: met, red crosses: failed); the red dashed box is the
     requirement (target +- tolerances), ``inner_box`` (altitude km, fpa deg half-widths)
     an optional tighter box (e.g. the guidance's own targeting tolerance).
+
+    Parameters
+    ----------
+    altitude_km, fpa_deg : numpy.ndarray (n,)
+        Burnout altitude (km) and flight-path angle above the horizontal (deg) per run
+        (NaN: no burnout state).
+    ok : numpy.ndarray of bool (n,)
+        Per run, whether it met the requirements.
+    target_altitude_km, target_fpa_deg : float
+        The target, km and deg.
+    tol_altitude_km, tol_fpa_deg : float
+        Its half-widths, km and deg.
+    inner_box : (float, float), optional
+        Half-widths (km, deg) of the tighter box.
+    labels : (str, str)
+        Legend labels of the met and failed runs.
+    title : str, default "Burnout dispersion"
+        Figure title.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure.
     """
     from matplotlib.patches import Rectangle
 
@@ -1537,6 +2102,20 @@ def plot_driver_bars(groups: Mapping[str, Sequence[tuple[str, float]]], *, quant
 
     ``groups[requirement]`` is a list of ``(parameter label, score)``, drawn top-down in
     the given order (e.g. the point-biserial correlation of each draw with failure).
+
+    Parameters
+    ----------
+    groups : mapping of str to sequence of (str, float)
+        Requirement to its ``(parameter label, score)`` rows.
+    quantity, unit : str
+        The score's name and unit (the x-axis label).
+    title : str, default ""
+        Figure title (none when empty).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        One panel per requirement (a note when ``groups`` is empty).
     """
     n = max(1, len(groups))
     rows = max((len(v) for v in groups.values()), default=1)
@@ -1570,6 +2149,26 @@ def plot_tornado(nominal: float, rows: Sequence[tuple[str, float, float]], *, qu
     the bar length (largest on top). Bars are drawn from the nominal to each value (the
     -3 sigma side blue, the +3 sigma side orange); infinite values (no limit on that
     side, or an unstable loop: -inf) are drawn to the edge with an arrow mark.
+
+    Parameters
+    ----------
+    nominal : float
+        The nominal value, in ``unit``.
+    rows : sequence of (str, float, float)
+        Per parameter its label and the values at -3 and +3 sigma.
+    quantity, unit : str
+        The value's name and unit (the x-axis label).
+    requirement : float, optional
+        A lower bound, drawn as a red dashed line.
+    title : str, default ""
+        Figure title (none when empty).
+    labels : (str, str), default ("-3 sigma", "+3 sigma")
+        Legend labels of the two sides.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure.
     """
     def span(r: tuple[str, float, float]) -> float:
         d = [abs(v - nominal) for v in r[1:] if math.isfinite(v)]
@@ -1614,6 +2213,24 @@ def plot_predicted_vs_flown(rows: Sequence[Mapping[str, Any]], *, gain_tol_dB: f
     identity line and a +-``gain_tol_dB`` band. Right: the critical extra delay in ms with
     a +-``delay_tol`` relative band. Colour: channel; marker: law (circle PID, square UIR);
     filled: the lower gain / the delay, open: the upper gain.
+
+    Parameters
+    ----------
+    rows : sequence of mapping
+        The prediction table's rows (``law``, ``channel``, ``k_lo_predicted``, ``k_lo_flown``,
+        ``k_hi_predicted``, ``k_hi_flown``, ``d_crit_predicted_s``, ``d_crit_flown_s``; a
+        missing or non-positive value is skipped).
+    gain_tol_dB : float, default 1.0
+        Half-width of the gain band, dB.
+    delay_tol : float, default 0.15
+        Relative half-width of the delay band.
+    title : str, default ""
+        Figure title (a default one when empty).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The 1 x 2 figure.
     """
     fig, axes = new_figure(1, 2, figsize=(11.0, 4.8),
                            title=title or "Critical loop gain and delay: flown-loop prediction vs nonlinear 6DoF")
@@ -1675,6 +2292,13 @@ def plot_step_study(errors: Mapping[str, Mapping[str, float]], *, title: str = "
     ----------
     errors : mapping
         ``{step_s as text: {signal: error relative to the reference's peak}}``.
+    title : str, default "Step study"
+        Title of the axes.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure, with a slope-4 (RK4) reference line for two steps or more.
     """
     fig, axes = new_figure(figsize=(7.0, 4.6))
     ax = axes[0, 0]

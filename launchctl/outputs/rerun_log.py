@@ -188,6 +188,21 @@ def check_rrd_target(path: str | os.PathLike[str]) -> Path:
     folder does not exist, is not a folder or is not writable, or if it is a directory.
 
     :func:`write_rrd` calls this first; callers may call it before a long run.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The ``.rrd`` file to be written.
+
+    Returns
+    -------
+    pathlib.Path
+        The absolute path.
+
+    Raises
+    ------
+    ConfigError
+        Not a path, a directory, or a missing, non-folder or non-writable parent folder.
     """
     try:
         p = Path(os.fspath(path))
@@ -321,7 +336,20 @@ def _ns(t: np.ndarray) -> np.ndarray:
 
 def scene_indices(t: np.ndarray, rate_hz: float | None = SCENE_RATE_HZ) -> np.ndarray:
     """Indices of the samples kept for the 3D scene: the first sample of every
-    ``1 / rate_hz`` interval, plus the last sample. ``rate_hz`` None or <= 0: all."""
+    ``1 / rate_hz`` interval, plus the last sample. ``rate_hz`` None or <= 0: all.
+
+    Parameters
+    ----------
+    t : numpy.ndarray (n,)
+        Sample times, s, increasing.
+    rate_hz : float or None, default SCENE_RATE_HZ
+        Rate of the kept samples, Hz.
+
+    Returns
+    -------
+    numpy.ndarray of int
+        Increasing indices into ``t``.
+    """
     t = np.asarray(t, dtype=float)
     n = t.size
     if rate_hz is None or rate_hz <= 0 or n < 2:
@@ -372,7 +400,23 @@ def _jsonable(v: Any) -> Any:
 
 
 def run_metadata(result: SimResult, extra_meta: Mapping[str, Any] | None = None) -> dict[str, Any]:
-    """The metadata written at ``meta``: status, message, seed, config hash, versions, ..."""
+    """The metadata written at ``meta``: status, message, seed, config hash, versions, ...
+
+    Parameters
+    ----------
+    result : SimResult
+        The run (an attribute it lacks is None, or empty for ``events`` and ``sim``).
+    extra_meta : mapping, optional
+        More key/values, stored under ``extra``.
+
+    Returns
+    -------
+    dict of str to object
+        JSON data: ``status``, ``success``, ``message``, ``seed``, ``config_hash``,
+        ``disturbances``, ``until``, ``t_final_s``, ``n_samples``, ``events``, ``sim`` (the
+        result's ``meta``), ``versions``, ``command`` and ``extra``; arrays and other
+        objects as their text, NaN as None, infinities as ``"inf"``/``"-inf"``.
+    """
     meta = {
         "status": getattr(result, "status", None),
         "success": getattr(result, "success", None),
@@ -462,6 +506,22 @@ def slow_indices(t: np.ndarray, values: np.ndarray, tol: Any, *, rate_hz: float 
     the straight line between them (what the viewer draws) misses a sample of ``values``
     (n,) or (n, k) by more than ``tol`` (a scalar, per column (k,), or per sample (n, k);
     a NaN counts as a miss). So every sample is kept or within ``tol`` of the line drawn.
+
+    Parameters
+    ----------
+    t : numpy.ndarray (n,)
+        Sample times, s, increasing.
+    values : numpy.ndarray (n,) or (n, k)
+        The series.
+    tol : float or numpy.ndarray
+        Largest miss of the drawn line, in the unit of ``values``: scalar, (k,) or (n, k).
+    rate_hz : float, default SLOW_RATE_HZ
+        Rate of the base samples, Hz.
+
+    Returns
+    -------
+    numpy.ndarray of int
+        Increasing indices of the kept samples.
     """
     t = np.asarray(t, dtype=float)
     n = t.size
@@ -727,7 +787,20 @@ def _blueprint(rr: Any, rrb: Any, est: bool, sensors: list[str], fc: list[_Serie
 def write_verification_rrd(path: str | os.PathLike[str], run: VerificationRun) -> VerificationRun:
     """Write a verification run (:func:`launchctl.verify.verification.verify_run`) as a Rerun
     recording, with its estimate (sensor samples and filter errors when it was flown with
-    ``diagnostics=True``); the run with ``rrd`` set to the file written."""
+    ``diagnostics=True``); the run with ``rrd`` set to the file written.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The ``.rrd`` file (see :func:`write_rrd`).
+    run : VerificationRun
+        The run; its law and feedback go into the metadata and the recording's name.
+
+    Returns
+    -------
+    VerificationRun
+        A copy of ``run`` with ``rrd = str(path)``.
+    """
     write_rrd(path, run.result, estimate=run.estimate,
               recording_name=f"verify-{run.law}-{run.feedback}-seed{run.seed}",
               extra_meta={"law": run.law, "feedback": run.feedback})
@@ -738,7 +811,23 @@ def record_verification(path: str | os.PathLike[str], law: str, **kwargs: Any) -
     """Fly :func:`launchctl.verify.verification.verify_run` (``kwargs`` are its own) with the
     records a recording wants, and write it to ``path`` (:func:`write_verification_rrd`).
     The target is checked before the flight (:func:`check_rrd_target`), so a bad path costs
-    no flight."""
+    no flight.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The ``.rrd`` file.
+    law : str
+        The control law's registered name.
+    **kwargs
+        Other keywords of :func:`launchctl.verify.verification.verify_run` (not ``diagnostics``,
+        always on).
+
+    Returns
+    -------
+    VerificationRun
+        The flown run, ``rrd`` set to the file written.
+    """
     from launchctl.verify.verification import verify_run
 
     check_rrd_target(path)
@@ -924,6 +1013,13 @@ def _list_column(col: Any) -> np.ndarray | list[Any]:
 def read_rrd_scalars(path: str | os.PathLike[str], *, timeline: str = TIMELINE) -> dict[str, dict[str, Any]]:
     """Every scalar entity of an ``.rrd`` file, read with Rerun's reader.
 
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The ``.rrd`` file.
+    timeline : str, default TIMELINE
+        The timeline whose times are read (s).
+
     Returns
     -------
     dict
@@ -963,6 +1059,15 @@ def read_rrd_components(path: str | os.PathLike[str], entity: str, *,
                         timeline: str = TIMELINE) -> dict[str, dict[str, Any]]:
     """All components of one entity (e.g. ``world/vehicle``), read with Rerun's reader.
 
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The ``.rrd`` file.
+    entity : str
+        The entity path (with or without the leading ``/``).
+    timeline : str, default TIMELINE
+        The timeline whose times are read (s).
+
     Returns
     -------
     dict
@@ -993,7 +1098,23 @@ def read_rrd_components(path: str | os.PathLike[str], entity: str, *,
 
 
 def read_rrd_meta(path: str | os.PathLike[str]) -> dict[str, Any]:
-    """The run metadata stored at ``meta`` (the JSON block of the text document)."""
+    """The run metadata stored at ``meta`` (the JSON block of the text document).
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The ``.rrd`` file.
+
+    Returns
+    -------
+    dict of str to object
+        The metadata (:func:`run_metadata`).
+
+    Raises
+    ------
+    ConfigError
+        The file has no ``meta`` document, or it has no JSON block.
+    """
     comps = read_rrd_components(path, "meta")
     if "TextDocument:text" not in comps:
         raise ConfigError(f"rerun file {path}: no meta document")

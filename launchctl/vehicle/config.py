@@ -117,6 +117,14 @@ class AeroTable:
     source: str = ""
 
     def as_dict(self) -> dict[str, list[float]]:
+        """The table as plain lists, under the column names of the aero table file.
+
+        Returns
+        -------
+        dict of str to list of float
+            ``mach``, ``CL_alpha_per_rad`` (1/rad), ``CD0``, ``cop_station_m`` (m) and
+            ``cop_shape_b``, one value per Mach row.
+        """
         return {
             "mach": self.mach.tolist(),
             "CL_alpha_per_rad": self.cl_alpha_per_rad.tolist(),
@@ -298,7 +306,15 @@ class Vehicle:
         return (m.oxidizer_mass_kg + m.fuel_mass_kg) / m.propellant_flow_kgps
 
     def to_dict(self) -> dict[str, Any]:
-        """Plain-data form (the aero table inlined), the basis of :meth:`config_hash`."""
+        """Plain-data form (the aero table inlined), the basis of :meth:`config_hash`.
+
+        Returns
+        -------
+        dict
+            ``vehicle`` (``{"name": ...}``), one table per section (fields to values; an
+            optional section switched off is left out) and ``dispersions`` (name to
+            :meth:`Dispersion.to_dict <launchctl.vehicle.dispersions.Dispersion.to_dict>`).
+        """
         out: dict[str, Any] = {"vehicle": {"name": self.name}}
         for sec in _SECTIONS:
             obj = getattr(self, sec)
@@ -315,7 +331,13 @@ class Vehicle:
     def config_hash(self) -> str:
         """SHA-256 of the canonical JSON of :meth:`to_dict` (first 16 hex digits), taken under
         the key names of the first file format (:func:`_hash_form`): renaming a key does not
-        orphan the designs, paths and stores made before it."""
+        orphan the designs, paths and stores made before it.
+
+        Returns
+        -------
+        str
+            16 lowercase hex digits.
+        """
         blob = json.dumps(_hash_form(self.to_dict()), sort_keys=True, separators=(",", ":")).encode()
         return hashlib.sha256(blob).hexdigest()[:16]
 
@@ -324,7 +346,13 @@ class Vehicle:
         on: :meth:`to_dict` without :data:`OFF_DESIGN_SECTIONS` (the name, the environment a
         flight meets and the dispersion table). Files record it beside :meth:`config_hash`, so
         gains flown in a windy or dispersed variant of their vehicle are not refused
-        (:mod:`launchctl.apps.workspace`)."""
+        (:mod:`launchctl.apps.workspace`).
+
+        Returns
+        -------
+        str
+            16 lowercase hex digits.
+        """
         d = {k: v for k, v in self.to_dict().items() if k not in OFF_DESIGN_SECTIONS}
         for sec, keys in OFF_DESIGN_KEYS.items():
             d[sec] = {k: v for k, v in d[sec].items() if k not in keys}
@@ -334,7 +362,13 @@ class Vehicle:
 
     def hashes(self) -> dict[str, str]:
         """``{"config_hash": ..., "design_hash": ...}``: what every output file records of the
-        vehicle it was made for."""
+        vehicle it was made for.
+
+        Returns
+        -------
+        dict of str to str
+            :meth:`config_hash` and :meth:`design_hash`.
+        """
         return {"config_hash": self.config_hash(), "design_hash": self.design_hash()}
 
 
@@ -508,7 +542,18 @@ AERO_RANGES: dict[str, tuple[float | None, float | None, str]] = {
 
 def range_text(lo: float | None, hi: float | None) -> str:
     """``<= 1e+07``, ``in [-0.05, 0.05]``, ``>= 100000`` or ``""``: a range as the docs and
-    the messages write it."""
+    the messages write it.
+
+    Parameters
+    ----------
+    lo, hi : float or None
+        Lower and upper bounds (None: unbounded on that side).
+
+    Returns
+    -------
+    str
+        The range in words, empty when both are None.
+    """
     if lo is not None and hi is not None:
         return f"in [{lo:g}, {hi:g}]"
     if hi is not None:
@@ -522,6 +567,24 @@ def check_number(key: str, value: Any, rule: str,
                  bounds: tuple[float | None, float | None, str] | None = None) -> float:
     """Validate one numeric value against a rule (and a range, ``bounds``: ``(lo, hi, why)``
     as in :data:`RANGES`); return it as float.
+
+    Parameters
+    ----------
+    key : str
+        The value's name in messages (e.g. ``nozzle.max_rate_rad_s``).
+    value : Any
+        The value; it must be an int or float (not a bool) and finite.
+    rule : str
+        ``pos`` (> 0), ``nonneg`` (>= 0), ``frac`` (in [0, 1)); any other (e.g. ``any``):
+        finite only.
+    bounds : tuple, optional
+        ``(lo, hi, why)``: the inclusive range (None: unbounded on that side) and the reason
+        the message gives.
+
+    Returns
+    -------
+    float
+        ``value`` as a float.
 
     Raises
     ------
@@ -551,7 +614,22 @@ def check_number(key: str, value: Any, rule: str,
 
 def vehicle_number(key: str, value: Any, rule: str) -> float:
     """:func:`check_number` of a vehicle key ``section.name``: its rule and its range
-    (:data:`RANGES`)."""
+    (:data:`RANGES`).
+
+    Parameters
+    ----------
+    key : str
+        The key, ``section.name`` (its range looked up in :data:`RANGES`, if any).
+    value : Any
+        The value.
+    rule : str
+        The rule of :func:`check_number`.
+
+    Returns
+    -------
+    float
+        ``value`` as a float.
+    """
     return check_number(key, value, rule, RANGES.get(key))
 
 
@@ -563,9 +641,26 @@ def vehicle_value(key: str, value: Any, rule: str) -> Any:
     """Validate any vehicle value by its rule: the numbers of :func:`vehicle_number`, and the
     ``bool``, ``count`` and list rules of the module docstring.
 
+    Parameters
+    ----------
+    key : str
+        The key, ``section.name``.
+    value : Any
+        The value as read from the file.
+    rule : str
+        ``bool``, ``count`` (a whole number >= 1), ``pos_list`` (2 to :data:`MAX_LIST_LEN`
+        numbers > 0), ``increasing_list`` (numbers >= 0, strictly increasing), or a rule
+        of :func:`check_number`.
+
     Returns
     -------
     float, bool, int or tuple of float
+        The validated value.
+
+    Raises
+    ------
+    ConfigError
+        Naming ``key`` and the rule broken.
     """
     if rule == "bool":
         if not isinstance(value, bool):
@@ -591,7 +686,26 @@ _AERO_COLUMNS = ["mach", "CL_alpha_per_rad", "CD0", "cop_station_m", "cop_shape_
 
 
 def load_aero_table(path: Path, key: str = "aero.table") -> AeroTable:
-    """Read an aerodynamic CSV (comment lines start with ``#``) and validate it."""
+    """Read an aerodynamic CSV (comment lines start with ``#``) and validate it.
+
+    Parameters
+    ----------
+    path : Path
+        The CSV file: header ``mach,CL_alpha_per_rad,CD0,cop_station_m,cop_shape_b``, then
+        at least 4 rows with Mach strictly increasing from >= 0.
+    key : str, optional
+        The vehicle key named in messages (default ``aero.table``).
+
+    Returns
+    -------
+    AeroTable
+        The table (read-only arrays), ``source`` the path.
+
+    Raises
+    ------
+    ConfigError
+        When the file cannot be read or a rule of the table is broken.
+    """
     from launchctl.io import read_input_bytes
 
     raw = read_input_bytes(path, f"{key}: file")
@@ -642,6 +756,23 @@ def aero_table_from_dict(doc: Any, key: str = "aero.table") -> AeroTable:
     "cop_shape_b": [...]}``: the columns of the CSV form, every rule of
     :func:`load_aero_table` applied. This is how a campaign store embeds its vehicle
     (issue 18: a replay never reads a file named in the store).
+
+    Parameters
+    ----------
+    doc : dict
+        The five columns, lists of numbers of equal length.
+    key : str, optional
+        The vehicle key named in messages (default ``aero.table``).
+
+    Returns
+    -------
+    AeroTable
+        The table (read-only arrays), ``source`` ``"<embedded>"``.
+
+    Raises
+    ------
+    ConfigError
+        For an unknown or missing column, unequal lengths, or a rule of the table broken.
     """
     if not isinstance(doc, dict):
         raise ConfigError(f"{key} must be a file name or a table of columns, got {type(doc).__name__}")
@@ -730,7 +861,28 @@ MAX_NAME_CHARS = 200
 
 def vehicle_from_dict(raw: dict[str, Any], base_dir: Path, source: str = "<dict>") -> Vehicle:
     """Build and validate a :class:`Vehicle` from parsed TOML data (old key names of
-    :data:`RENAMED_KEYS` read as the new ones)."""
+    :data:`RENAMED_KEYS` read as the new ones).
+
+    Parameters
+    ----------
+    raw : dict
+        The parsed vehicle file: ``[vehicle]`` (``name``), every required section, the
+        optional ``[slosh]`` and ``[flex]`` (defaults filled in) and ``[dispersions]``.
+    base_dir : Path
+        Folder that relative file names (the aerodynamic table) are resolved against.
+    source : str, optional
+        Where the data came from, kept as :attr:`Vehicle.source` (default ``"<dict>"``).
+
+    Returns
+    -------
+    Vehicle
+        The validated vehicle (:func:`validate_vehicle`).
+
+    Raises
+    ------
+    ConfigError
+        Naming the first unknown, missing or invalid section or key.
+    """
     raw = migrate_keys({k: (dict(v) if isinstance(v, dict) else v) for k, v in raw.items()}, None)
     allowed = {"vehicle", "dispersions", *_SECTIONS}
     for k in raw:
@@ -779,7 +931,18 @@ MAX_SIM_STEPS = 10_000_000
 
 
 def validate_vehicle(v: Vehicle) -> None:
-    """Cross-field rules (each names its keys). Called by the loader and by :func:`replace`."""
+    """Cross-field rules (each names its keys). Called by the loader and by :func:`replace`.
+
+    Parameters
+    ----------
+    v : Vehicle
+        The vehicle to check.
+
+    Raises
+    ------
+    ConfigError
+        Naming the keys of the first rule broken.
+    """
     m = v.mass
     ratio = m.oxidizer_mass_kg / m.fuel_mass_kg
     if abs(ratio - m.mixture_ratio) > 0.01 * m.mixture_ratio:
@@ -1028,7 +1191,13 @@ ALLOW_OUTSIDE_PATHS_ENV = "LAUNCHCTL_ALLOW_OUTSIDE_PATHS"
 
 
 def outside_paths_allowed() -> bool:
-    """True when ``lvctl --allow-outside-paths`` (:data:`ALLOW_OUTSIDE_PATHS_ENV` = 1) is in force."""
+    """True when ``lvctl --allow-outside-paths`` (:data:`ALLOW_OUTSIDE_PATHS_ENV` = 1) is in force.
+
+    Returns
+    -------
+    bool
+        Whether the environment variable :data:`ALLOW_OUTSIDE_PATHS_ENV` is ``"1"``.
+    """
     return os.environ.get(ALLOW_OUTSIDE_PATHS_ENV, "") == "1"
 
 
@@ -1193,7 +1362,20 @@ def _toml_value(v: Any, where: str) -> str:
 def vehicle_toml(vehicle: Vehicle, header: str = "") -> str:
     """The vehicle as a self-contained vehicle file (:meth:`Vehicle.to_dict`: every key, the aero
     table inline, no base): loaded again it is the same vehicle, with the same
-    :meth:`~Vehicle.config_hash` and dispersion order. ``header``: comment lines on top."""
+    :meth:`~Vehicle.config_hash` and dispersion order.
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+        The vehicle to write.
+    header : str, optional
+        Text written on top, each of its lines as a ``#`` comment (default none).
+
+    Returns
+    -------
+    str
+        The TOML text, ending with a newline.
+    """
     lines = [f"# {ln}" for ln in header.splitlines()]
     for sec, body in vehicle.to_dict().items():
         lines.append(f"\n[{sec}]")
@@ -1249,6 +1431,25 @@ def replace(obj: Any, **changes: Any) -> Any:
 
     ``replace(vehicle.engine, thrust_sl_N=2.0e6)``; for a whole vehicle use
     ``replace(vehicle, engine=...)``.
+
+    Parameters
+    ----------
+    obj : Any
+        A frozen dataclass: a :class:`Vehicle` or one of its sections.
+    **changes
+        Field names and their new values; each field with a validation rule is checked
+        like a vehicle file's key.
+
+    Returns
+    -------
+    Any
+        A new object of the same type; a new :class:`Vehicle` is also checked by
+        :func:`validate_vehicle`.
+
+    Raises
+    ------
+    ConfigError
+        When a value breaks its rule or the vehicle a cross-field rule.
     """
     section = {cls: name for name, cls in _SECTIONS.items()}.get(type(obj), type(obj).__name__)
     for f in fields(obj):

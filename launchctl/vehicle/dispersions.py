@@ -74,10 +74,33 @@ class Dispersion:
     unit: str
 
     def to_dict(self) -> dict[str, Any]:
+        """The row as in the vehicle file's ``[dispersions]`` table.
+
+        Returns
+        -------
+        dict
+            ``distribution``, ``sigma3`` (normal, half-normal) or ``half_width`` (uniform),
+            and ``unit``.
+        """
         key = "half_width" if self.distribution == "uniform" else "sigma3"
         return {"distribution": self.distribution, key: self.scale, "unit": self.unit}
 
     def draw(self, rng: np.random.Generator, n: int) -> np.ndarray:
+        """``n`` random values of this dispersion.
+
+        Parameters
+        ----------
+        rng : numpy.random.Generator
+            The random generator drawn from.
+        n : int
+            Number of values (the parameter's component count).
+
+        Returns
+        -------
+        numpy.ndarray (n,)
+            Normal with sigma ``scale / 3``, its absolute value (half-normal), or uniform
+            in ``[-scale, scale]``; in the parameter's unit.
+        """
         if self.distribution == "normal":
             return rng.standard_normal(n) * (self.scale / 3.0)
         if self.distribution == "halfnormal":
@@ -86,7 +109,25 @@ class Dispersion:
 
 
 def parse_dispersions(raw: Any) -> tuple[Dispersion, ...]:
-    """Validate the ``[dispersions]`` table (unknown names, bad sigmas: ConfigError)."""
+    """Validate the ``[dispersions]`` table (unknown names, bad sigmas: ConfigError).
+
+    Parameters
+    ----------
+    raw : dict
+        The table as read from TOML: parameter name (:data:`PARAMETERS`) to an inline
+        table of ``distribution``, ``sigma3`` or ``half_width`` (>= 0; a fraction < 1, others
+        at most :data:`MAX_WIDTH`) and ``unit`` (the parameter's own).
+
+    Returns
+    -------
+    tuple of Dispersion
+        One per entry, in table order.
+
+    Raises
+    ------
+    ConfigError
+        Naming the first bad entry or key.
+    """
     if not isinstance(raw, dict):
         raise ConfigError(f"[dispersions] must be a table, got {type(raw).__name__}")
     out = []
@@ -130,6 +171,30 @@ def draw(vehicle: Any, rng: np.random.Generator, table: tuple[Dispersion, ...] |
     Every parameter is always drawn (so a run's draws do not depend on which are later
     switched off); ``only`` keeps one parameter and zeroes the others (sensitivity runs);
     ``fixed`` overrides values.
+
+    Parameters
+    ----------
+    vehicle : launchctl.vehicle.config.Vehicle
+        The vehicle whose ``dispersions`` table is drawn (unless ``table`` is given).
+    rng : numpy.random.Generator
+        The random generator (one per run).
+    table : tuple of Dispersion, optional
+        The table to draw instead of the vehicle's.
+    only : str, optional
+        The one parameter to keep (the others are zeroed after the draw).
+    fixed : dict of str to numpy.ndarray, optional
+        Values that replace the drawn ones (any parameter of :data:`PARAMETERS`, even one
+        not in the table).
+
+    Returns
+    -------
+    dict of str to numpy.ndarray
+        Parameter name to its values (shape (components,), the parameter's unit).
+
+    Raises
+    ------
+    ConfigError
+        When ``only`` is not in the table or a ``fixed`` name is unknown.
     """
     tab = vehicle.dispersions if table is None else table
     d = {x.name: x.draw(rng, PARAMETERS[x.name][2]) for x in tab}
@@ -148,7 +213,24 @@ def draw(vehicle: Any, rng: np.random.Generator, table: tuple[Dispersion, ...] |
 
 
 def apply(vehicle: Any, d: dict[str, np.ndarray]) -> tuple[Any, dict[str, Any]]:
-    """The dispersed vehicle and the initial-condition offsets of a draw."""
+    """The dispersed vehicle and the initial-condition offsets of a draw.
+
+    Parameters
+    ----------
+    vehicle : launchctl.vehicle.config.Vehicle
+        The nominal vehicle.
+    d : dict of str to numpy.ndarray
+        A draw (:func:`draw`); a missing parameter counts as 0 (the wind fields then keep
+        the vehicle's values).
+
+    Returns
+    -------
+    vehicle : launchctl.vehicle.config.Vehicle
+        The dispersed vehicle (each parameter acting as :data:`PARAMETERS` says).
+    init : dict
+        ``euler0_rad`` (psi, theta, phi offsets, rad) and ``omega0_B_rad_s`` (body-rate
+        offsets, rad/s), tuples of 3.
+    """
     from launchctl.vehicle.config import replace
 
     def g(name: str, k: int = 0) -> float:
@@ -204,7 +286,19 @@ def apply(vehicle: Any, d: dict[str, np.ndarray]) -> tuple[Any, dict[str, Any]]:
 
 
 def table_rows(vehicle: Any) -> list[dict[str, Any]]:
-    """The dispersion table for reports: name, distribution, scale, unit, what it acts on."""
+    """The dispersion table for reports: name, distribution, scale, unit, what it acts on.
+
+    Parameters
+    ----------
+    vehicle : launchctl.vehicle.config.Vehicle
+        The vehicle (its ``dispersions``).
+
+    Returns
+    -------
+    list of dict
+        Per row: ``name``, ``distribution``, ``scale``, ``scale_kind`` (``3-sigma`` or
+        ``half-width``), ``unit`` and ``acts_on``.
+    """
     return [{"name": d.name, "distribution": d.distribution,
              "scale": d.scale, "scale_kind": "half-width" if d.distribution == "uniform" else "3-sigma",
              "unit": d.unit, "acts_on": PARAMETERS[d.name][1]} for d in vehicle.dispersions]

@@ -93,7 +93,15 @@ class StructuralTable:
         return int(self.mode_omega_rad_s.shape[1])
 
     def pack(self) -> np.ndarray:
-        """The rows of the table in the layout of :data:`launchctl.core.model.EXT_COLS`, flat."""
+        """The rows of the table in the layout of :data:`launchctl.core.model.EXT_COLS`, flat.
+
+        Returns
+        -------
+        numpy.ndarray (n * EXT_COLS,)
+            Row by row (one row per time): per tank the slosh mass, length and hinge
+            station, then the mode frequencies, gimbal shapes and slopes, IMU slopes;
+            unused columns zero.
+        """
         n = self.t_s.shape[0]
         tab = np.zeros((n, M.EXT_COLS))
         for k in range(2):
@@ -112,6 +120,19 @@ def structure_line_density(vehicle: Any) -> tuple[float, float]:
     """``(a, b)`` of the structure's mass per length ``a + b s`` (kg/m, kg/m^2; ``s`` the
     station, m from the base): the rod of ``geometry.length_m`` with the structure's mass
     and CG station.
+
+    Parameters
+    ----------
+    vehicle : launchctl.vehicle.config.Vehicle
+        The vehicle (``geometry.length_m``, ``mass.structure_mass_kg``,
+        ``mass.structure_cg_m``).
+
+    Returns
+    -------
+    a : float
+        Mass per length at the base, kg/m.
+    b : float
+        Its slope along the vehicle, kg/m^2.
 
     Raises
     ------
@@ -135,7 +156,21 @@ def structure_line_density(vehicle: Any) -> tuple[float, float]:
 def liquid_columns(vehicle: Any, t_s: float) -> list[tuple[float, float, float]]:
     """Per tank (oxidizer, fuel): ``(mass_kg, bottom_station_m, depth_m)`` of its liquid
     column at time ``t_s`` (paper Eqs. 21-26 as :func:`launchctl.core.model.mass_properties`
-    reads them)."""
+    reads them).
+
+    Parameters
+    ----------
+    vehicle : launchctl.vehicle.config.Vehicle
+        The vehicle.
+    t_s : float
+        Flight time, s.
+
+    Returns
+    -------
+    list of (float, float, float)
+        Two tuples, oxidizer then fuel: liquid mass (kg), station of the column's bottom
+        (the tank's final CG, m from the base) and column depth (m).
+    """
     p = M.pack_params(vehicle)
     _, _, _, _, mf, mo = M.mass_properties(float(t_s), p)
     zf, zo = M.tank_cg_stations(mf, mo, p)
@@ -146,7 +181,24 @@ def liquid_columns(vehicle: Any, t_s: float) -> list[tuple[float, float, float]]
 
 def element_mass_per_length(vehicle: Any, nodes: np.ndarray, t_s: float, ab: tuple[float, float]) -> np.ndarray:
     """Mass per length of each element (kg/m): the element's average of the structure and the
-    liquid columns."""
+    liquid columns.
+
+    Parameters
+    ----------
+    vehicle : launchctl.vehicle.config.Vehicle
+        The vehicle.
+    nodes : numpy.ndarray (n_elements + 1,)
+        Node stations, m from the base, increasing.
+    t_s : float
+        Flight time, s (the liquid columns at that time).
+    ab : tuple of float
+        ``(a, b)`` of the structure's linear mass per length (:func:`structure_line_density`).
+
+    Returns
+    -------
+    numpy.ndarray (n_elements,)
+        Mass per length of each element, kg/m.
+    """
     a, b = ab
     lo, hi = nodes[:-1], nodes[1:]
     lam = a + b * 0.5 * (lo + hi)
@@ -173,6 +225,13 @@ def _times(vehicle: Any) -> np.ndarray:
 def bending_along_flight(vehicle: Any, times_s: Any = None) -> dict[str, np.ndarray]:
     """The bending modes of :func:`launchctl.core.beam.beam_modes` at ``times_s`` (default:
     the table's times).
+
+    Parameters
+    ----------
+    vehicle : launchctl.vehicle.config.Vehicle
+        The vehicle (its ``flex`` section, geometry and mass).
+    times_s : array_like, optional
+        Flight times, s (default: every ``flex.table_dt_s`` from 0 to burnout).
 
     Returns
     -------
@@ -245,7 +304,18 @@ def _cached_table(key: _Key) -> StructuralTable:
 
 
 def structural_table(vehicle: Any) -> StructuralTable:
-    """The slosh and bending table of ``vehicle`` (computed once per distinct structure)."""
+    """The slosh and bending table of ``vehicle`` (computed once per distinct structure).
+
+    Parameters
+    ----------
+    vehicle : launchctl.vehicle.config.Vehicle
+        The vehicle; the cache key is its mass, geometry, slosh and flex sections.
+
+    Returns
+    -------
+    StructuralTable
+        The table from lift-off to burnout (shared: do not modify its arrays).
+    """
     return _cached_table(_Key(vehicle))
 
 
@@ -256,9 +326,17 @@ def extend_params(p: np.ndarray, vehicle: Any, *, slosh: bool, flex: bool) -> np
     Parameters
     ----------
     p : numpy.ndarray (N_PARAMS,)
+        The packed parameters (only the first ``N_PARAMS`` are used).
     vehicle : launchctl.vehicle.config.Vehicle
+        The vehicle whose structural table is appended.
     slosh, flex : bool
         Which parts the equations of motion fly (the table holds both).
+
+    Returns
+    -------
+    numpy.ndarray (N_PARAMS + rows * EXT_COLS,)
+        The parameters with the structural switches, mode count, table size and step,
+        damping ratios set, followed by :meth:`StructuralTable.pack`.
     """
     tab = structural_table(vehicle)
     q = np.array(p[:M.N_PARAMS], dtype=float)

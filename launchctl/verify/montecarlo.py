@@ -67,13 +67,44 @@ def campaign_config(law: str, *, vehicle_path: str | None = None, gains_path: st
     replay or a report of a store copied elsewhere flies the embedded copies. The paths
     are kept for the record only.
 
-    The default requirements are :meth:`VerificationRequirements.dispersed`, the set
-    of a flight in the dispersion table's wind environment. ``vehicle_set`` holds the
-    ``--set SECTION.KEY=VALUE`` overrides of the vehicle file (stored when given).
-    ``bending_filter_path``: the bending filters every run's law flies (issue 17).
-    ``path_labels``: what to record for a ``*_path`` key instead of the path the file was
-    read from (``lvctl study`` records paths from its folder, which it builds elsewhere
-    and swaps into place); the paths are for the record only.
+    Parameters
+    ----------
+    law : str
+        The registered control law every run flies.
+    vehicle_path : str, optional
+        The vehicle file (default: the built-in vehicle).
+    gains_path : str, optional
+        The gain schedule file (default: the law's built-in schedule).
+    program_path : str, optional
+        The pitch program file (default: the built-in program).
+    history_rate_hz : float, optional
+        Sample rate of the stored time histories, Hz, in [0.01, 100] (default 1).
+    requirements : VerificationRequirements, optional
+        The requirements each run is checked against; default
+        :meth:`VerificationRequirements.dispersed`, the set of a flight in the dispersion
+        table's wind environment.
+    vehicle_set : sequence of str, optional
+        The ``--set SECTION.KEY=VALUE`` overrides of the vehicle file (stored when given).
+    bending_filter_path : str, optional
+        The bending filters every run's law flies (issue 17).
+    path_labels : mapping of str to str, optional
+        What to record for a ``*_path`` key instead of the path the file was read from
+        (``lvctl study`` records paths from its folder, which it builds elsewhere and swaps
+        into place); the paths are for the record only.
+
+    Returns
+    -------
+    dict
+        ``kind``, ``version``, ``law``, the paths, ``vehicle_hash``, ``history_rate_hz``,
+        ``requirements``, ``dispersions``, ``inputs`` (the embedded vehicle, dispersion
+        order and files) and ``input_sha256``; every input is built once
+        (:func:`campaign_inputs`) to check it.
+
+    Raises
+    ------
+    ConfigError
+        For an unknown law, a bad history rate, an unreadable or invalid input, or a
+        ``path_labels`` key that is not a given path of the campaign.
     """
     from launchctl.io import MAX_JSON_ARTIFACT_BYTES, json_object, read_input_bytes
     from launchctl.verify.verification import VerificationRequirements
@@ -134,6 +165,18 @@ _INPUTS_CACHE: list[Any] = []
 def campaign_inputs(config: Mapping[str, Any]) -> CampaignInputs:
     """Build (and check) the inputs of a campaign from its embedded copies.
 
+    Parameters
+    ----------
+    config : mapping
+        A campaign configuration (:func:`campaign_config`); the inputs of the last one
+        built are cached (by identity).
+
+    Returns
+    -------
+    CampaignInputs
+        The vehicle, the gain schedule (the law's built-in one when none is embedded), the
+        program (None: the built-in one), the requirements and the bending filter (or None).
+
     Raises
     ------
     ConfigError
@@ -193,7 +236,21 @@ def campaign_inputs(config: Mapping[str, Any]) -> CampaignInputs:
 def changed_inputs(stored: Mapping[str, Any], fresh: Mapping[str, Any]) -> list[str]:
     """What differs between a store's configuration and the one the command line gives now,
     in words (``gains file 'g.json' changed since the campaign began (sha256 1a2b.. -> 3c4d..)``):
-    the message of a refused ``--resume``. Empty when they are equal."""
+    the message of a refused ``--resume``. Empty when they are equal.
+
+    Parameters
+    ----------
+    stored : mapping
+        The configuration stored with the campaign.
+    fresh : mapping
+        The configuration built from the command line now (:func:`campaign_config`).
+
+    Returns
+    -------
+    list of str
+        One sentence per difference: the version, each file input, the vehicle hash, then
+        every other key (the embedded copies and dispersions are covered by the hashes).
+    """
     out: list[str] = []
     if stored.get("version") != fresh.get("version"):
         return [f"the store's configuration is version {stored.get('version')!r}, this launchctl writes "
@@ -225,7 +282,18 @@ def _short(v: Any) -> str:
 
 def run_seed_children(seed_seq: np.random.SeedSequence) -> tuple[np.random.SeedSequence, np.random.SeedSequence]:
     """A run's two independent seeds: the dispersion draw's and the noise's (its spawn key
-    extended by 0 and 1), so a replay redraws both from the run's stored seed."""
+    extended by 0 and 1), so a replay redraws both from the run's stored seed.
+
+    Parameters
+    ----------
+    seed_seq : numpy.random.SeedSequence
+        The run's seed.
+
+    Returns
+    -------
+    draw_seed, noise_seed : numpy.random.SeedSequence
+        Same entropy, spawn keys extended by 0 (the dispersion draw) and 1 (the noise).
+    """
     base = tuple(seed_seq.spawn_key)
     return (np.random.SeedSequence(seed_seq.entropy, spawn_key=base + (0,)),
             np.random.SeedSequence(seed_seq.entropy, spawn_key=base + (1,)))
@@ -279,9 +347,32 @@ def dispersed_flight(config: Mapping[str, Any], seed_seq: np.random.SeedSequence
 
     The dispersions are drawn from the run's first seed child, the plant and sensor noise
     seeded from the second (:func:`run_seed_children`); the inputs are the copies
-    embedded in ``config`` (:func:`campaign_inputs`). ``diagnostics``: keep the records a
-    Rerun recording wants (a replay writes one; the flight is the same). A draw outside the valid range raises the ConfigError of the
-    rule it broke, with the draws on it as ``exc.draws`` and the seed as ``exc.seed``.
+    embedded in ``config`` (:func:`campaign_inputs`).
+
+    Parameters
+    ----------
+    config : mapping
+        The campaign configuration (:func:`campaign_config`).
+    seed_seq : numpy.random.SeedSequence
+        The run's seed.
+    diagnostics : bool, optional
+        Keep the records a Rerun recording wants (a replay writes one; the flight is the
+        same). Default False.
+
+    Returns
+    -------
+    run : VerificationRun
+        The dispersed flight with its metrics and verdicts (:func:`verify_run`).
+    draws : dict of str to numpy.ndarray
+        The drawn dispersions (:func:`launchctl.vehicle.dispersions.draw`).
+    noise_seed : int
+        The seed of the plant and sensor noise (31 bits).
+
+    Raises
+    ------
+    ConfigError
+        For a draw outside the valid range: the error of the rule it broke, with the draws
+        on it as ``exc.draws`` and the seed as ``exc.seed``.
     """
     from launchctl.verify.verification import verify_run
 
@@ -304,7 +395,26 @@ def run_one(index: int, seed_seq: np.random.SeedSequence, config: dict[str, Any]
     """One dispersed verification flight of a campaign (:func:`dispersed_flight`) as the
     campaign engine stores it: status, summary metrics, draws, requirement verdicts and
     the histories at ``history_rate_hz``. An invalid draw is a failed run
-    (:data:`INVALID_DRAW`), and the campaign goes on."""
+    (:data:`INVALID_DRAW`), and the campaign goes on.
+
+    Parameters
+    ----------
+    index : int
+        The run's index in the campaign (the engine's signature; not used by the flight).
+    seed_seq : numpy.random.SeedSequence
+        The run's seed.
+    config : dict
+        The campaign configuration (:func:`campaign_config`).
+
+    Returns
+    -------
+    dict
+        ``status`` (the flight's, or :data:`INVALID_DRAW`), ``metrics`` (the
+        :data:`SUMMARY_KEYS`, None when not finite; ``status``, ``noise_seed`` and the
+        draws as ``draw.<name>`` or ``draw.<name>[i]``), ``passes`` (requirement to bool)
+        and ``histories`` (each of :data:`HISTORY_SIGNALS` as ``(t_s, values)`` arrays;
+        empty for an invalid draw).
+    """
     try:
         run, d, seed = dispersed_flight(config, seed_seq)
     except ConfigError as exc:
@@ -389,7 +499,21 @@ def _margins_of(vehicle: Vehicle, law: str, times: list[float], schedule: Any, p
 
 
 def default_margin_times(vehicle: Vehicle | None = None, program: Any = None) -> list[float]:
-    """Ten slices for the robustness studies: 5 s, Ma 0.5, 0.8, 1, max q, and every 30 s after."""
+    """Ten slices for the robustness studies: 5 s, Ma 0.5, 0.8, 1, max q, and every 30 s after.
+
+    Parameters
+    ----------
+    vehicle : Vehicle, optional
+        The vehicle of the nominal flight (default: the built-in one).
+    program : launchctl.flight.guidance.GravityTurn, optional
+        The pitch program (default: the built-in one).
+
+    Returns
+    -------
+    list of float
+        Flight times, s, sorted, rounded to 0.01 s: 5, the times of Mach 0.5, 0.8 and 1 and
+        of max q on the nominal flight, then 120, 150, 180, 210 and 235.
+    """
     from launchctl.flight.guidance import default_program, fly_nominal
     from launchctl.flight.metrics import flight_metrics
 
@@ -416,6 +540,34 @@ def frequency_mc(law: str, n: int, seed: int, *, vehicle: Vehicle | None = None,
     and the sensed angles and rates), guidance and every channel closed; ``"alone"``: each
     attitude channel at its nozzle command with the reference held. ``loop`` in the worst
     rows names the break point (flown) or the channel (alone).
+
+    Parameters
+    ----------
+    law : str
+        The registered control law.
+    n : int
+        Number of dispersed models.
+    seed : int
+        Seed of the study (model ``k`` draws from child ``k`` of ``SeedSequence(seed)``,
+        as a campaign's run ``k``).
+    vehicle : Vehicle, optional
+        The nominal vehicle (default: the built-in one).
+    times : list of float, optional
+        Slice times, s (default :func:`default_margin_times`).
+    schedule : launchctl.flight.control.GainSchedule, optional
+        The gain schedule (default: the law's built-in one).
+    program : launchctl.flight.guidance.GravityTurn, optional
+        The pitch program (default: the built-in one).
+    view : str, optional
+        ``flown`` (default) or ``alone``.
+
+    Returns
+    -------
+    dict
+        ``law``, ``n``, ``seed``, ``view``, ``times_s``, ``runs`` (per model ``index``,
+        ``status``, ``draws``, ``worst`` per margin and ``all_pass``), ``worst`` (per margin
+        of :data:`MARGIN_NAMES`: ``value``, ``run``, ``t_s``, ``loop``), ``pass_fraction``
+        and ``status_counts``.
     """
     from launchctl.flight.guidance import default_program
     from launchctl.verify.verification import default_schedule
@@ -464,6 +616,29 @@ def tornado(law: str, *, vehicle: Vehicle | None = None, times: list[float] | No
     0 and pi (tailwind / headwind) with the wind peak at its 3-sigma; the winds are
     otherwise zero. Linear models have no turbulence or gust (they are frozen-time):
     those rows show the effect through the trim only.
+
+    Parameters
+    ----------
+    law : str
+        The registered control law.
+    vehicle : Vehicle, optional
+        The nominal vehicle (default: the built-in one); its dispersion table gives the
+        parameters and their 3-sigma values.
+    times : list of float, optional
+        Slice times, s (default :func:`default_margin_times`).
+    schedule : launchctl.flight.control.GainSchedule, optional
+        The gain schedule (default: the law's built-in one).
+    program : launchctl.flight.guidance.GravityTurn, optional
+        The pitch program (default: the built-in one).
+
+    Returns
+    -------
+    dict
+        ``law``, ``times_s``, ``nominal`` (worst value of each margin of
+        :data:`MARGIN_NAMES`, flown loop) and ``rows``: per parameter ``name``, ``unit``,
+        ``scale``, and the worst margins at ``minus`` and ``plus``. Parameters with no
+        effect on a frozen-time attitude model (wind azimuth, turbulence, gusts, sensors,
+        initial conditions) are skipped.
     """
     from launchctl.flight.guidance import default_program
     from launchctl.verify.verification import default_schedule

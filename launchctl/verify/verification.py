@@ -27,7 +27,23 @@ DATA = Path(__file__).resolve().parents[1] / "data"
 
 def default_schedule(law: str) -> GainSchedule:
     """The shipped designed schedule of ``law`` (``lvctl design`` output on the built-in
-    vehicle; the tests re-run the design and check the shipped file against it)."""
+    vehicle; the tests re-run the design and check the shipped file against it).
+
+    Parameters
+    ----------
+    law : str
+        A registered control law.
+
+    Returns
+    -------
+    GainSchedule
+        The schedule read from ``data/gains_<law>_default.json``.
+
+    Raises
+    ------
+    ConfigError
+        For an unknown law, or a law without a shipped schedule.
+    """
     get_law(law)  # a ConfigError naming the registered laws
     f = DATA / f"gains_{law}_default.json"
     if not f.is_file():
@@ -71,7 +87,24 @@ class VerificationRequirements:
 
     @classmethod
     def from_dict(cls, d: Any) -> VerificationRequirements:
-        """Validated construction from plain data (unknown keys: ConfigError)."""
+        """Validated construction from plain data (unknown keys: ConfigError).
+
+        Parameters
+        ----------
+        d : dict
+            Field name to value (positive numbers, in the units of the names); missing
+            fields take the defaults (the nominal set).
+
+        Returns
+        -------
+        VerificationRequirements
+            The requirement set.
+
+        Raises
+        ------
+        ConfigError
+            When ``d`` is not a dict, has an unknown key, or a value that is not > 0.
+        """
         if not isinstance(d, dict):
             raise ConfigError("verification requirements must be a table")
         known = set(cls.__dataclass_fields__)
@@ -98,6 +131,11 @@ class VerificationRequirements:
         * out-of-plane drift |X| <= 1 km (the upper stage's guidance takes it out);
         * burnout within 1 km / 0.2 deg of the target (as the default set: the terminal
           guidance closes the loop on it; the design issue's floor for 99 % of runs).
+
+        Returns
+        -------
+        VerificationRequirements
+            The dispersed set.
         """
         return cls(max_angle_error_deg=2.0, rms_angle_error_deg=0.5, max_alpha_deg=10.0,
                    max_qalpha_Pa_deg=150_000.0, max_lift_N=150_000.0, max_nozzle_fraction=0.8,
@@ -114,6 +152,23 @@ class VerificationRequirements:
 
         A metric that is missing, None (a diverged run's non-finite value), NaN or not a
         number fails its requirement; it never raises.
+
+        Parameters
+        ----------
+        m : dict
+            Flight metrics (:func:`launchctl.flight.metrics.flight_metrics`, per-angle
+            attitude errors included).
+        target : BurnoutTarget
+            The burnout altitude (m) and flight-path angle (deg) aimed at.
+        max_deflection_rad : float
+            The nozzle deflection limit, rad.
+
+        Returns
+        -------
+        dict of str to bool
+            ``attitude_error_max``, ``attitude_error_rms``, ``alpha``, ``qalpha``, ``lift``,
+            ``nozzle_saturation``, ``out_of_plane``, ``burnout_target``, ``completed`` and
+            ``aero_table_covers_flight``.
         """
         ang = ("psi", "theta", "phi")
 
@@ -150,7 +205,18 @@ def aero_table_covers(m: Any) -> bool:
     ``min_mach``, ``max_mach``) lies within the aerodynamic table's (``aero_table_mach_min``,
     ``aero_table_mach_max``). Outside it the model holds the table's end values, so the
     flight's aerodynamics there are not data (the result carries an ``aero_extrapolated``
-    event, :func:`launchctl.flight.sim.aero_extrapolation`). A missing metric fails."""
+    event, :func:`launchctl.flight.sim.aero_extrapolation`). A missing metric fails.
+
+    Parameters
+    ----------
+    m : dict
+        Flight metrics (or a campaign run's stored metrics).
+
+    Returns
+    -------
+    bool
+        Whether the flight's Mach range is inside the table's (to :data:`AERO_MACH_TOL`).
+    """
     lo, hi, tlo, thi = (_metric(m, k) for k in ("min_mach", "max_mach", "aero_table_mach_min", "aero_table_mach_max"))
     if lo is None or hi is None or tlo is None or thi is None:
         return False
@@ -194,7 +260,21 @@ def format_row(row: RequirementRow, applied: str) -> str:
     The value has three significant figures and the limit is shown as written (``10``,
     ``0.001``); both get more figures when three would make a value look equal to its
     limit (``FAIL phase_margin: 59.996 deg < 60 deg``, not ``60.0 deg < 60 deg``:
-    :func:`launchctl.tables.pair`)."""
+    :func:`launchctl.tables.pair`).
+
+    Parameters
+    ----------
+    row : RequirementRow
+        The requirement row.
+    applied : str
+        The label of the requirement set, shown in the parenthesis.
+
+    Returns
+    -------
+    str
+        One line; a failing row shows the negated relation (a status value reads
+        ``value, required limit``).
+    """
     from launchctl.tables import pair
 
     unit = f" {row.unit}" if row.unit else ""
@@ -228,7 +308,18 @@ RUN_TABLE_COLUMNS: tuple[tuple[str, str, str, float, int], ...] = (
 def run_table(runs: list[VerificationRun]) -> str:
     """The terminal table of ``lvctl verify``: one row per run (law/feedback), the metrics
     with their units (lift in kN and q*alpha in kPa deg, as the requirement lines), the
-    verdict last; under an estimated run, the estimation errors."""
+    verdict last; under an estimated run, the estimation errors.
+
+    Parameters
+    ----------
+    runs : list of VerificationRun
+        The runs, one row each, in order.
+
+    Returns
+    -------
+    str
+        The rendered table (columns :data:`RUN_TABLE_COLUMNS`).
+    """
     from launchctl.tables import Column, Table, sig
 
     t = Table([Column("run"), *(Column(name, unit, digits) for _, name, unit, _, digits in RUN_TABLE_COLUMNS),
@@ -250,7 +341,18 @@ def run_table(runs: list[VerificationRun]) -> str:
 
 def requirement_set_name(req: VerificationRequirements) -> str:
     """``nominal`` (the default, still-air set), ``dispersed`` (:meth:`VerificationRequirements.dispersed`,
-    the Monte Carlo's) or ``custom`` (any other values)."""
+    the Monte Carlo's) or ``custom`` (any other values).
+
+    Parameters
+    ----------
+    req : VerificationRequirements
+        The requirement set.
+
+    Returns
+    -------
+    str
+        ``nominal``, ``dispersed`` or ``custom``.
+    """
     if req == VerificationRequirements():
         return "nominal"
     if req == VerificationRequirements.dispersed():
@@ -260,7 +362,22 @@ def requirement_set_name(req: VerificationRequirements) -> str:
 
 def describe_requirements(req: VerificationRequirements, max_deflection_rad: float | None = None,
                           target: BurnoutTarget | None = None) -> str:
-    """One line: the set's name and its limits."""
+    """One line: the set's name and its limits.
+
+    Parameters
+    ----------
+    req : VerificationRequirements
+        The requirement set.
+    max_deflection_rad : float, optional
+        The nozzle deflection limit, rad; when given the nozzle limit is also shown in deg.
+    target : BurnoutTarget, optional
+        The burnout target (default :class:`BurnoutTarget`).
+
+    Returns
+    -------
+    str
+        ``requirement set: <name> (...)`` with every limit in display units.
+    """
     tgt = target or BurnoutTarget()
     noz = (f"{100 * req.max_nozzle_fraction:g} % of the limit"
            + (f" ({req.max_nozzle_fraction * math.degrees(max_deflection_rad):.3g} deg)"
@@ -287,14 +404,33 @@ def requirement_rows(metrics: Any, requirements: VerificationRequirements, max_d
                      passes: Any = None, target: BurnoutTarget | None = None) -> list[RequirementRow]:
     """The rows (name, value, limit, unit, passed, ...) of a verification verdict.
 
-    ``metrics``: a :func:`launchctl.flight.metrics.flight_metrics` dict or a campaign run's stored
-    metrics (the aggregate keys ``max_angle_error_deg`` etc.). One row per key of
-    :meth:`VerificationRequirements.check`, in its order, compared as the check compares
-    (in SI; the row shows lift in kN and q*alpha in kPa deg); ``burnout_target`` gives two
-    rows (altitude and flight-path angle error) and ``nozzle_saturation`` a second one when
-    a nozzle sat at its limit. A missing metric fails its row. ``passes`` (the check's own
-    dict), when given, overrides ``passed`` of a requirement it fails whose rows all pass
-    (the check is authoritative), so that the rows never say less than the verdict.
+    One row per key of :meth:`VerificationRequirements.check`, in its order, compared as
+    the check compares (in SI; the row shows lift in kN and q*alpha in kPa deg);
+    ``burnout_target`` gives two rows (altitude and flight-path angle error) and
+    ``nozzle_saturation`` a second one when a nozzle sat at its limit. A missing metric
+    fails its row.
+
+    Parameters
+    ----------
+    metrics : dict
+        A :func:`launchctl.flight.metrics.flight_metrics` dict or a campaign run's stored
+        metrics (the aggregate keys ``max_angle_error_deg`` etc.).
+    requirements : VerificationRequirements
+        The requirement set.
+    max_deflection_rad : float
+        The nozzle deflection limit, rad.
+    passes : dict of str to bool, optional
+        The check's own dict; when given, it overrides ``passed`` of a requirement it fails
+        whose rows all pass (the check is authoritative), so that the rows never say less
+        than the verdict. A store made before ``aero_table_covers_flight`` (no such key)
+        gets no aero rows.
+    target : BurnoutTarget, optional
+        The burnout target (default :class:`BurnoutTarget`).
+
+    Returns
+    -------
+    list of RequirementRow
+        The rows, in the check's order, then ``completed`` and the aero-table rows.
     """
     req = requirements
     tgt = target or BurnoutTarget()
@@ -343,7 +479,19 @@ def requirement_rows(metrics: Any, requirements: VerificationRequirements, max_d
 
 def aero_rows(metrics: Any) -> list[RequirementRow]:
     """The rows of ``aero_table_covers_flight``: the flight's largest Mach against the
-    table's last one, and (only when it fails) its smallest against the table's first."""
+    table's last one, and (only when it fails) its smallest against the table's first.
+
+    Parameters
+    ----------
+    metrics : dict
+        Flight metrics (``min_mach``, ``max_mach``, ``aero_table_mach_min``,
+        ``aero_table_mach_max``).
+
+    Returns
+    -------
+    list of RequirementRow
+        One or two rows (Mach is dimensionless: no unit).
+    """
     lo, hi, tlo, thi = (_metric(metrics, k) for k in ("min_mach", "max_mach", "aero_table_mach_min",
                                                       "aero_table_mach_max"))
     span = "" if tlo is None or thi is None else f"(the aero table spans Mach {tlo:g} to {thi:g}; its end values are " \
@@ -357,7 +505,21 @@ def aero_rows(metrics: Any) -> list[RequirementRow]:
 
 
 def target_rows(target: BurnoutTarget, achieved: dict[str, float]) -> list[RequirementRow]:
-    """The burnout state reached by a targeted program against its target and tolerances."""
+    """The burnout state reached by a targeted program against its target and tolerances.
+
+    Parameters
+    ----------
+    target : BurnoutTarget
+        The target and its tolerances (``altitude_tol_m``, ``fpa_tol_deg``).
+    achieved : dict of str to float
+        The burnout state reached: ``altitude_m`` and ``flight_path_angle_deg`` (a missing
+        or non-finite value fails its row).
+
+    Returns
+    -------
+    list of RequirementRow
+        The altitude error (km) and the flight-path angle error (deg) rows.
+    """
     alt = _metric(achieved, "altitude_m")
     fpa = _metric(achieved, "flight_path_angle_deg")
     rows = []
@@ -379,6 +541,18 @@ def target_rows(target: BurnoutTarget, achieved: dict[str, float]) -> list[Requi
 
 
 def failed_rows(rows: list[RequirementRow]) -> list[RequirementRow]:
+    """The rows that fail.
+
+    Parameters
+    ----------
+    rows : list of RequirementRow
+        Verdict rows.
+
+    Returns
+    -------
+    list of RequirementRow
+        Those with ``passed`` False, in order.
+    """
     return [r for r in rows if not r.passed]
 
 
@@ -392,7 +566,20 @@ MARGIN_CHECKS = {"gain_margin_lower": ("gain_margin_lower_dB", "dB", "gain_margi
 
 def margin_set_label(requirements: Any, path: str | Path | None = None) -> str:
     """The label of a margin requirement set: ``requirements file F``, ``default margin
-    requirements`` or ``custom margin requirements``."""
+    requirements`` or ``custom margin requirements``.
+
+    Parameters
+    ----------
+    requirements : MarginRequirements
+        The margin requirement set.
+    path : str or Path, optional
+        The file it was read from, if any (then the label names it).
+
+    Returns
+    -------
+    str
+        The label.
+    """
     from launchctl.design.requirements import MarginRequirements
 
     if path is not None:
@@ -404,7 +591,18 @@ def flown_margin_rows(fa: Any) -> list[RequirementRow]:
     """The FAILED rows of a flown-loop analysis (:class:`launchctl.design.flown.FlownAnalysis`):
     per break point and requirement, the worst value over the failing slices (with where and
     how many), and per tilt channel analysed with its guidance point, the bandwidth
-    separation when it is not met. Empty when every requirement is met."""
+    separation when it is not met. Empty when every requirement is met.
+
+    Parameters
+    ----------
+    fa : launchctl.design.flown.FlownAnalysis
+        The flown-loop analysis.
+
+    Returns
+    -------
+    list of RequirementRow
+        The failing rows (margins in dB, deg, s or dimensionless), each with where it is.
+    """
     req = fa.requirements
     rows: list[RequirementRow] = []
     for p in fa.points:
@@ -448,9 +646,24 @@ def flown_margin_rows(fa: Any) -> list[RequirementRow]:
 
 
 def joint_design_failures(d: Any, label: str) -> list[str]:
-    """FAIL lines of a joint design (:class:`launchctl.design.system.JointDesign`): the flown-loop
-    requirements of each law (``label``: the margin set) and the design rule's bandwidth
-    separation."""
+    """FAIL lines of a joint design (:class:`launchctl.design.system.FlightControlDesign`): the
+    flown-loop requirements of each law (``label``: the margin set) and the design rule's
+    bandwidth separation.
+
+    Parameters
+    ----------
+    d : launchctl.design.system.FlightControlDesign
+        The joint design.
+    label : str
+        The label of the margin requirement set (:func:`margin_set_label`).
+
+    Returns
+    -------
+    list of str
+        :func:`format_row` lines, each tagged with its law (``[PID]``); the bandwidth
+        separation lines (per law and channel: the worst failing slice and how many fail)
+        only when the design's separation rule is not met. Empty when all pass.
+    """
     out: list[str] = []
     for law, fa in d.flown.items():
         rows = flown_margin_rows(fa) if not fa.all_pass else []
@@ -470,7 +683,21 @@ def joint_design_failures(d: Any, label: str) -> list[str]:
 
 
 def alone_margin_rows(worst: dict[str, dict[str, Any]], requirements: Any) -> list[RequirementRow]:
-    """The rows of the attitude-loop-alone view from :func:`launchctl.design.synthesis.worst_margins`."""
+    """The rows of the attitude-loop-alone view from :func:`launchctl.design.synthesis.worst_margins`.
+
+    Parameters
+    ----------
+    worst : dict
+        :func:`launchctl.design.synthesis.worst_margins` (margin key to ``value``, ``unit``,
+        ``t_s``, ``loop``; ``value`` None: closed loop unstable).
+    requirements : MarginRequirements
+        The margin requirements.
+
+    Returns
+    -------
+    list of RequirementRow
+        One ``>=`` row per margin with a requirement (gain margins, phase, delay, disk).
+    """
     lim = {"gain_margin_lower_dB": requirements.gain_margin_min_dB, "gain_margin_upper_dB": requirements.gain_margin_min_dB,
            "phase_margin_deg": requirements.phase_margin_min_deg, "delay_margin_s": requirements.delay_margin_min_s,
            "disk_margin_alpha": requirements.disk_alpha_min}
@@ -498,7 +725,20 @@ _MARGIN_NAMES = {"gain_margin_lower_dB": "gain margin lower", "gain_margin_upper
 def alone_worst_table(worst: dict[str, dict[str, Any]], requirements: Any) -> str:
     """The worst margins of the attitude-loop-alone view (:func:`launchctl.design.synthesis.worst_margins`)
     as a text table: per margin (its unit in its name) the worst value over the flight against its
-    requirement, the slice time and the loop where it is."""
+    requirement, the slice time and the loop where it is.
+
+    Parameters
+    ----------
+    worst : dict
+        :func:`launchctl.design.synthesis.worst_margins`.
+    requirements : MarginRequirements
+        The margin requirements.
+
+    Returns
+    -------
+    str
+        The rendered table with a legend line (``!``: below the requirement).
+    """
     from launchctl.tables import Column, Table, pair, sig
 
     rows = {r.name: r for r in alone_margin_rows(worst, requirements)}
@@ -540,10 +780,33 @@ class VerificationRun:
         return all(self.passes.values())
 
     def rows(self, requirements: VerificationRequirements, max_deflection_rad: float) -> list[RequirementRow]:
-        """The verdict rows of this run against ``requirements`` (:func:`requirement_rows`)."""
+        """The verdict rows of this run against ``requirements`` (:func:`requirement_rows`).
+
+        Parameters
+        ----------
+        requirements : VerificationRequirements
+            The requirement set.
+        max_deflection_rad : float
+            The nozzle deflection limit, rad.
+
+        Returns
+        -------
+        list of RequirementRow
+            The rows, consistent with this run's ``passes``.
+        """
         return requirement_rows(self.metrics, requirements, max_deflection_rad, passes=self.passes)
 
     def summary(self) -> dict[str, Any]:
+        """Plain data of the run for reports.
+
+        Returns
+        -------
+        dict
+            ``law``, ``feedback``, ``all_pass``, ``passes``, ``wall_s`` (s), ``rrd``, the
+            main metrics (status, burnout state, attitude errors, loads, nozzle, seed,
+            ``config_hash``; None when missing) and, for an estimated run,
+            ``estimator`` (:func:`estimator_stats`).
+        """
         keep = ("status", "message", "burnout_altitude_m", "burnout_speed_mps", "burnout_flight_path_angle_deg",
                 "burnout_horizontal_speed_mps", "error_index", "max_angle_error_deg", "rms_angle_error_deg",
                 "max_abs_x_m", "max_lift_N", "max_alpha_deg", "max_qalpha_Pa_deg", "max_nozzle_angle_deg",
@@ -557,7 +820,22 @@ class VerificationRun:
 
 
 def estimator_stats(r: SimResult, est: dict[str, np.ndarray]) -> dict[str, Any]:
-    """Estimation error RMS per Euler angle (deg) and body rate (deg/s), against the truth."""
+    """Estimation error RMS per Euler angle (deg) and body rate (deg/s), against the truth.
+
+    Parameters
+    ----------
+    r : SimResult
+        The flight (the truth).
+    est : dict of str to numpy.ndarray
+        The estimate history: ``t`` (n,) s, ``euler`` (n, 3) rad, ``rates`` (n, 3) rad/s,
+        optionally ``nees`` (n,); each sample is compared with the nearest output sample.
+
+    Returns
+    -------
+    dict
+        ``rms_error_<psi|theta|phi>_deg``, ``rms_error_<p|q|r>_degps`` and, with NEES
+        samples, ``nees_mean``.
+    """
     te = np.interp(est["t"], r.t, np.arange(len(r.t)))
     idx = np.clip(np.round(te).astype(int), 0, len(r.t) - 1)
     e = est["euler"] - r.euler[idx]
@@ -575,7 +853,22 @@ def estimator_stats(r: SimResult, est: dict[str, np.ndarray]) -> dict[str, Any]:
 def rrd_name(law: str, feedback: str, seed: int) -> str:
     """The file name of a verification run's Rerun recording, the one scheme of
     ``lvctl verify --rrd DIR`` and ``lvctl study`` (``verification/``):
-    ``verify_<law>_<feedback>_seed<seed>.rrd``, e.g. ``verify_pid_estimated_seed1.rrd``."""
+    ``verify_<law>_<feedback>_seed<seed>.rrd``, e.g. ``verify_pid_estimated_seed1.rrd``.
+
+    Parameters
+    ----------
+    law : str
+        The control law.
+    feedback : str
+        ``estimated`` or ``truth``.
+    seed : int
+        The run's noise seed.
+
+    Returns
+    -------
+    str
+        The file name (no folder).
+    """
     return f"verify_{law}_{feedback}_seed{int(seed)}.rrd"
 
 
@@ -586,12 +879,53 @@ def verify_run(law: str, *, vehicle: Vehicle | None = None, schedule: GainSchedu
                diagnostics: bool = False, bending_filter: Any = None, **sim_kwargs: Any) -> VerificationRun:
     """Fly one verification run (the targeted gravity turn, every disturbance on).
 
-    ``diagnostics``: with estimated feedback, keep the flight computer's raw sensor samples
-    and the filter's errors with their 3-sigma bounds in ``estimate`` (records only: the
-    flight is the same); a Rerun recording wants them. The run writes nothing: its caller
-    writes the recording (:func:`launchctl.outputs.rerun_log.record_verification` flies and
-    writes in one call). ``bending_filter``: the law's bending filters
-    (:class:`launchctl.flight.bending_filter.BendingFilter`, issue 17), or None."""
+    The run writes nothing: its caller writes the recording
+    (:func:`launchctl.outputs.rerun_log.record_verification` flies and writes in one call).
+
+    Parameters
+    ----------
+    law : str
+        The registered control law.
+    vehicle : Vehicle, optional
+        The vehicle (default: the built-in one).
+    schedule : GainSchedule, optional
+        The gain schedule (default :func:`default_schedule`).
+    program : GravityTurn, optional
+        The pitch program (default: the built-in one).
+    seed : int, optional
+        Plant and sensor noise seed (default 1).
+    feedback : str, optional
+        ``estimated`` (default: the law on the estimating flight computer, sensors and
+        filter) or ``truth`` (the law on the true state).
+    disturbances : str, optional
+        Which disturbances the simulator applies: ``all`` (default), ``none`` or a comma
+        list of kinds (:func:`launchctl.flight.sim.simulate`).
+    target : BurnoutTarget, optional
+        The burnout target checked (default :class:`BurnoutTarget`).
+    requirements : VerificationRequirements, optional
+        The requirement set (default: the nominal set).
+    diagnostics : bool, optional
+        With estimated feedback, keep the flight computer's raw sensor samples and the
+        filter's errors with their 3-sigma bounds in ``estimate`` (records only: the flight
+        is the same); a Rerun recording wants them.
+    bending_filter : BendingFilter, optional
+        The law's bending filters (:class:`launchctl.flight.bending_filter.BendingFilter`,
+        issue 17), or None; they need a compiled law.
+    **sim_kwargs
+        Further keywords of :func:`launchctl.flight.sim.simulate` (e.g. ``euler0_rad``,
+        ``omega0_B_rad_s``).
+
+    Returns
+    -------
+    VerificationRun
+        The flight, its metrics, the requirement verdicts, the estimate history (None for
+        truth feedback), the wall time and the seed.
+
+    Raises
+    ------
+    ConfigError
+        For a bad ``feedback``, or bending filters on a law without compiled code.
+    """
     veh = vehicle if vehicle is not None else load_vehicle()
     sched = schedule if schedule is not None else default_schedule(law)
     prog = program if program is not None else default_program()
@@ -616,7 +950,24 @@ def verify_run(law: str, *, vehicle: Vehicle | None = None, schedule: GainSchedu
 
 # ------------------------------------------------------------------ step comparison
 def step_metrics(t: np.ndarray, y: np.ndarray, band: float = 0.05) -> dict[str, float]:
-    """Overshoot (%) and settling time (s, into +-band of the final value) of a unit step."""
+    """Overshoot (%) and settling time (s, into +-band of the final value) of a unit step.
+
+    Parameters
+    ----------
+    t : numpy.ndarray (n,)
+        Times, s, from the step.
+    y : numpy.ndarray (n,)
+        The response.
+    band : float, optional
+        Settling band, a fraction of the final value (default 0.05).
+
+    Returns
+    -------
+    dict of str to float
+        ``overshoot_pct`` (nan for a final value 0), ``settling_time_s`` (time of the first
+        sample after the last one outside the band; nan when the last sample is outside)
+        and ``final`` (the mean of the last 5 % of the samples, at least 3).
+    """
     final = float(np.mean(y[-max(3, len(y) // 20):]))
     peak = float(np.max(y))
     over = max(0.0, (peak - final) / final * 100.0) if final != 0 else math.nan
@@ -638,6 +989,32 @@ def step_comparison(law: str, t_step_s: float, *, vehicle: Vehicle | None = None
     slice nearest ``t_step_s`` (:func:`launchctl.design.loops.closed_loop_attitude`)
     with the simulator's actual loop delay (half the flight-computer period, its
     zero-order hold). Both are measured by :func:`step_metrics`.
+
+    Parameters
+    ----------
+    law : str
+        The registered control law.
+    t_step_s : float
+        Flight time of the step, s.
+    vehicle : Vehicle, optional
+        The vehicle (default: the built-in one).
+    schedule : GainSchedule, optional
+        The gain schedule (default :func:`default_schedule`).
+    program : GravityTurn, optional
+        The pitch program (default: the built-in one).
+    amplitude_deg : float, optional
+        Step on the phi reference, deg (default 0.5).
+    window_s : float, optional
+        Response window, s (default 8; cut 0.01 s before burnout).
+    path : launchctl.linear.linearize.LinearPath, optional
+        A linear path to take the slice from (default: linearized at ``t_step_s``).
+
+    Returns
+    -------
+    dict
+        ``law``, ``t_step_s``, ``slice_t_s``, ``mach``, ``amplitude_deg``, ``nonlinear``
+        and ``linear`` (:func:`step_metrics`), ``overshoot_rel_diff``, ``settling_rel_diff``,
+        and the normalized responses ``t`` (s from the step), ``y_nonlinear``, ``y_linear``.
     """
     import control as ct
 
@@ -683,6 +1060,18 @@ def step_times(vehicle: Vehicle | None = None, program: GravityTurn | None = Non
 
     "Liftoff" is 5 s (the first slice: the vehicle must be moving), "burnout" 230 s
     (the step needs a window before the end of the burn).
+
+    Parameters
+    ----------
+    vehicle : Vehicle, optional
+        The vehicle of the nominal flight (default: the built-in one).
+    program : GravityTurn, optional
+        The pitch program (default: the built-in one).
+
+    Returns
+    -------
+    dict of str to float
+        ``liftoff``, ``mach1``, ``max_q`` and ``burnout``, s (rounded to 0.01 s).
     """
     from launchctl.flight.guidance import fly_nominal
     from launchctl.flight.metrics import flight_metrics as fm
@@ -700,6 +1089,15 @@ class VerificationReport:
     requirements: VerificationRequirements = field(default_factory=VerificationRequirements)
 
     def to_dict(self) -> dict[str, Any]:
+        """The report as JSON-ready data.
+
+        Returns
+        -------
+        dict
+            The provenance record (:func:`launchctl.provenance.record`), ``requirements``,
+            ``runs`` (:meth:`VerificationRun.summary` each), ``steps`` (without the response
+            arrays) and ``all_pass`` (every estimated-feedback run passes).
+        """
         from launchctl.provenance import record
 
         return {**record(), "requirements": asdict(self.requirements),
