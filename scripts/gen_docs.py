@@ -113,6 +113,14 @@ def vehicle_doc() -> str:
                 rule += f", {C.range_text(lo, hi)} ({why})"
             out.append(f"| {sec}.{f.name} | {f.metadata['unit']} | {val} | {rule} | "
                        f"{f.metadata['doc']} |")
+    renamed = ", ".join(f"`{sec}.{old}`" for (sec, old) in C.RENAMED_KEYS)
+    out += ["", "### Renamed keys", "",
+            f"These keys were spelt `_radps` before every rad/s name became `_rad_s`: {renamed}.",
+            "A file or a `--set` item that still uses an old name is read as the new one, with a",
+            "`FutureWarning` naming both; giving both names is an error. The configuration and design",
+            "hashes are taken under the old names, so designs, linear paths and campaign stores made",
+            "before the rename keep matching their vehicle (`launchctl.vehicle.config.RENAMED_KEYS`,",
+            "`tests/test_key_migration.py`)."]
     out += ["", "## Aerodynamic table (CSV)", "",
             "Header `mach,CL_alpha_per_rad,CD0,cop_station_m,cop_shape_b`; lines starting with `#`",
             "are comments; at least 4 rows; Mach strictly increasing from >= 0; C_L_alpha and C_D0",
