@@ -29,7 +29,7 @@ import math
 import numpy as np
 from numba import njit
 
-from launchctl.core.fcs import attitude_error_body, fcs_step, guidance_ref
+from launchctl.core.fcs import FCS_HOLD, attitude_error_body, fcs_step, guidance_ref
 from launchctl.core.frames import euler_from_quat, quat_multiply, quat_small
 from launchctl.core.model import (
     N_AUX,
@@ -41,6 +41,7 @@ from launchctl.core.model import (
     imu_flex_rotation,
     turbulence_update,
 )
+from launchctl.core.sensed import FI_BAD, SensedFC, fc_update
 
 # status codes
 RUNNING = 0
@@ -263,7 +264,7 @@ def run_loop(t0: float, x0: np.ndarray, step0: int, n_steps_max: int, dt: float,
              until_code: int, t_until: float, t_max: float, max_rate: float,
              events: np.ndarray, x_end: np.ndarray, meas_out: np.ndarray,
              ref_out: np.ndarray, brk: np.ndarray, hist: np.ndarray,
-             max_att_err: float, turb: np.ndarray) -> tuple[int, int, float, int]:
+             max_att_err: float, turb: np.ndarray, fc: SensedFC) -> tuple[int, int, float, int]:
     """Integrate from ``(t0, x0)`` for at most ``n_steps_max`` steps.
 
     ``step0`` is the global step index of ``t0`` (it selects the held noise sample and
@@ -281,6 +282,17 @@ def run_loop(t0: float, x0: np.ndarray, step0: int, n_steps_max: int, dt: float,
     so that a run split into segments filters each noise row once; at every step its
     velocities are added to the held turbulence columns
     (:func:`~launchctl.core.model.turbulence_update`).
+
+    ``fc`` is the compiled estimating flight computer (a :class:`launchctl.core.sensed.SensedFC`
+    of its arrays; :func:`launchctl.core.sensed.no_flight_computer` when there is none, ``fi``
+    empty). With one, it runs at the first step of the call and at every
+    flight-computer tick before the step, on the measurement and reference of the end of the
+    previous period held in ``meas_out`` and ``ref_out`` (in: those of ``t0``), and writes
+    ``cmd``; the law of ``fcs_code`` is then the hold law. Each tick's time is the previous
+    tick's plus its steps (``t0 + k dt`` restarted at every tick), as when a hook drives the
+    loop one period per call, so that this one call equals that driver bit for bit
+    (:func:`run_sensed`). A non-finite command stops the call before its step, with
+    ``fi[FI_BAD]`` set and ``x_end`` the state then.
 
     Parameters
     ----------
@@ -354,6 +366,9 @@ def run_loop(t0: float, x0: np.ndarray, step0: int, n_steps_max: int, dt: float,
         Loss-of-control limit on the attitude-error angle, rad (``inf``: none).
     turb : numpy.ndarray
         Dryden filter state, shape (N_TURB,) or empty, updated in place.
+    fc : SensedFC
+        The compiled flight computer's arrays (:class:`launchctl.core.sensed.SensedFC`),
+        updated in place; ``fi`` empty: none.
 
     Returns
     -------
@@ -386,10 +401,30 @@ def run_loop(t0: float, x0: np.ndarray, step0: int, n_steps_max: int, dt: float,
     status = RUNNING
     t = t0
     t_burn = p[P_TBURN]
+    # the compiled estimating flight computer (fc), its view scratch and tick time base
+    sensed = fc.fi.shape[0] > 0
+    fc_xd = np.empty(n_state if sensed else 0)
+    fc_aux = np.empty(N_AUX if sensed else 0)
+    fc_g = np.empty(gparams.shape[0] if sensed else 0)
+    tb = t0
+    kb = 0
+    t_next = t0
     k = 0
     for k in range(n_steps_max):
         step = step0 + k
-        t = t0 + k * dt
+        if sensed and k > 0 and step % ctrl_every == 0:
+            tb = t_next  # a new period starts from the last one's end time
+            kb = k
+        t = tb + (k - kb) * dt
+        if sensed and (k == 0 or step % ctrl_every == 0):
+            if not fc_update(t, meas_out, ref_out, fc.cparams, fc.cstate, fc.fi, fc.fp, fc.fs, fc.P, fc.F,
+                             fc.Q, fc.H, fc.R, fc.truth_q, fc.truth_w, fc.dq_buf, fc.rn, fc.log_t,
+                             fc.log_euler, fc.log_rates, fc.log_bias, fc.log_nees, fc.log_err, fc.log_sig,
+                             fc.log_gyro, fc.log_att, cmd, fc.wk):
+                fc.fi[FI_BAD] = 1
+                for i in range(n_state):
+                    x_end[i] = x[i]
+                return n_out, status, t, k
         # held noise and wind samples
         if noise.shape[0] > 0:
             j = step // noise_every
@@ -452,7 +487,7 @@ def run_loop(t0: float, x0: np.ndarray, step0: int, n_steps_max: int, dt: float,
                             break
                 u[c] = brk[1 + c] * v
         # one step, split at burnout
-        t_next = t0 + (k + 1) * dt
+        t_next = tb + (k + 1 - kb) * dt
         if t < t_burn and t_next > t_burn:
             # thrust stays on through every stage of the sub-step that ends at burnout
             p_on = p.copy()
@@ -521,6 +556,13 @@ def run_loop(t0: float, x0: np.ndarray, step0: int, n_steps_max: int, dt: float,
         if t >= t_max - 1e-9:
             status = T_MAX
             break
+        if sensed and (step + 1) % ctrl_every == 0 and k + 1 < n_steps_max:
+            # what the flight computer's next tick sees: the view at the end of this period
+            # (this step's inputs and noise row; the guidance on a scratch copy)
+            eom(t, x, u, p, breaks, coefs, nz, fc_xd, fc_aux)
+            fc_g[:] = gparams
+            guidance_ref(guid_code, fc_g, t, x, fc_aux, u, ref_out)
+            measurement_from_state(t, x, p, meas_out)
     for i in range(n_state):
         x_end[i] = x[i]
     # what a flight-computer hook needs at the end of the segment: measurement and reference.
@@ -532,3 +574,92 @@ def run_loop(t0: float, x0: np.ndarray, step0: int, n_steps_max: int, dt: float,
         guidance_ref(guid_code, gparams.copy(), t, x, aux, u, ref_out)
         measurement_from_state(t, x, p, meas_out)
     return n_out, status, t, k + 1
+
+
+@njit(cache=True)
+def run_sensed(t0: float, xs: np.ndarray, step0: int, n_steps: int, dt: float, p: np.ndarray,
+               breaks: np.ndarray, coefs: np.ndarray, nz: np.ndarray, noise_every: int,
+               wind: np.ndarray, wind_every: int, torque: np.ndarray, ctrl_every: int,
+               cmd: np.ndarray, out_every: int, out_t: np.ndarray, out_x: np.ndarray,
+               out_aux: np.ndarray, out_cmd: np.ndarray, out_ref: np.ndarray, code: int,
+               t_until: float, t_max: float, max_rate: float, events: np.ndarray,
+               x_end: np.ndarray, guid_code: int, gparams: np.ndarray, brk: np.ndarray,
+               hist: np.ndarray, att_lim: float, turb: np.ndarray, resume: bool, meas_ref: np.ndarray,
+               fc: SensedFC) -> tuple[int, int, float]:
+    """A whole flight (or one chunk of it) on the compiled estimating flight computer, in one
+    call of :func:`run_loop`.
+
+    The arguments up to ``turb`` are those of :func:`run_loop` (the flight). ``meas_ref``
+    (12) holds the measurement and the guidance reference that the next flight-computer
+    tick sees; with ``resume`` the flight starts from the ones it holds (a later chunk:
+    ``launchctl.flight.sim`` grows its histories by chunks, each ending on a tick), else
+    they are those of ``t0`` (:func:`hook_start`). At the end it holds those of the end
+    state. ``fc`` is the flight computer (:class:`launchctl.core.sensed.SensedFC`), updated
+    in place. When the law returns a non-finite command the flight stops there with
+    ``fc.fi[FI_BAD]`` set (the caller raises, as the Python driver does).
+
+    Parameters
+    ----------
+    t0 : float
+        Start time, s.
+    xs : numpy.ndarray
+        Start state (not modified).
+    step0 : int
+        Global step index of ``t0``.
+    n_steps : int
+        Steps to fly at most.
+    dt : float
+        Integration step, s.
+    p, breaks, coefs, nz, noise_every, wind, wind_every, torque, ctrl_every, cmd, out_every : object
+        As in :func:`run_loop` (``nz``: the noise rows; ``torque``: the body torque, N m).
+    out_t, out_x, out_aux, out_cmd, out_ref : numpy.ndarray
+        Record arrays, filled from row 0.
+    code : int
+        Until code.
+    t_until, t_max, max_rate : float
+        As in :func:`run_loop` (s, s, rad/s).
+    events, x_end : numpy.ndarray
+        As in :func:`run_loop`.
+    guid_code : int
+        Guidance code.
+    gparams, brk, hist : numpy.ndarray
+        As in :func:`run_loop`.
+    att_lim : float
+        Loss-of-control limit, rad.
+    turb : numpy.ndarray
+        Dryden filter state.
+    resume : bool
+        Start from the measurement and reference in ``meas_ref``.
+    meas_ref : numpy.ndarray
+        Measurement and reference (12), in (with ``resume``) and out.
+    fc : SensedFC
+        The flight computer's arrays, updated in place.
+
+    Returns
+    -------
+    n_out : int
+        Rows of the records written.
+    status : int
+        Status code.
+    t_end : float
+        Time at the end, s.
+    """
+    meas = np.empty(6)
+    ref = np.zeros(6)
+    if resume:  # a later chunk: the tick sees what the end of the previous one left
+        for i in range(6):
+            meas[i] = meas_ref[i]
+            ref[i] = meas_ref[6 + i]
+    else:
+        hook_start(t0, xs, step0, dt, p, breaks, coefs, nz, noise_every, wind, wind_every, cmd, turb,
+                   guid_code, gparams, meas, ref)
+    dummy_p = np.zeros(1)
+    n_out, status, t, k = run_loop(
+        t0, xs, step0, n_steps, dt, p, breaks, coefs, nz, noise_every, wind, wind_every, torque,
+        ctrl_every, FCS_HOLD, dummy_p, dummy_p, guid_code, gparams, cmd, out_every, 0, out_t, out_x,
+        out_aux, out_cmd, out_ref, code, t_until, t_max, max_rate, events, x_end, meas, ref,
+        brk, hist, att_lim, turb, fc)
+    for i in range(6):
+        meas_ref[i] = meas[i]
+        meas_ref[6 + i] = ref[i]
+    return n_out, status, t

@@ -4,12 +4,13 @@ The compiled twin of :class:`launchctl.flight.flight_computer.EstimatingFlightCo
 sensor models :mod:`launchctl.flight.sensors`, its filter :mod:`launchctl.flight.estimation` on
 filterpy): the same operations in the same order, so that a flight flown here equals
 the Python reference to rounding (the filter's matrix products and the 3x3 inverse
-are written out here; numpy calls BLAS/LAPACK for them). :func:`run_sensed` flies a
-whole flight in one call, driving :func:`launchctl.core.integrator.run_loop` one
-flight-computer period at a time exactly as the Python hook driver
-(``launchctl.flight.sim._run_python_hook``) does: the same integration step, the same
-measurement and guidance reference handed to the flight computer, the same
-break-point insertion, loss-of-control check and events.
+are written out here; numpy calls BLAS/LAPACK for them). :func:`launchctl.core.integrator.run_sensed` flies a
+whole flight in one call: :func:`launchctl.core.integrator.run_loop` runs :func:`fc_update`
+at every flight-computer tick (the arrays as one :class:`SensedFC`), exactly as the Python
+hook driver (``launchctl.flight.sim._run_python_hook``) runs the Python flight computer
+between its one-period calls: the same integration step and tick times, the same
+measurement and guidance reference handed to the flight computer, the same break-point
+insertion, loss-of-control check and events.
 
 Random numbers: the sensors' standard normals come in one array ``rn``, drawn in
 advance from the flight computer's generator (``default_rng([seed, 1])`` after the
@@ -45,6 +46,7 @@ State arrays (all updated in place):
 from __future__ import annotations
 
 import math
+from collections import namedtuple
 
 import numpy as np
 from numba import njit
@@ -59,7 +61,6 @@ from launchctl.core.frames import (
     quat_rotation_error,
     quat_small,
 )
-from launchctl.core.integrator import RUNNING, hook_start, run_loop
 
 # integer state and configuration ``fi``
 FI_K = 0
@@ -97,6 +98,31 @@ N_FS = 28
 
 
 N_WK = 6  # scratch matrices of the filter (see :func:`workspace`)
+
+#: The compiled estimating flight computer as :func:`launchctl.core.integrator.run_loop` takes
+#: it: the law's parameters and state (its code in ``fi[FI_LAW]``), the state arrays of the
+#: module docstring, the sensors' normals ``rn``, the per-tick records (``log_*``, as in
+#: :func:`fc_estimate`) and the scratch ``wk`` (:func:`workspace`). A numba-compatible
+#: named tuple: the loop reads each array by its name.
+SensedFC = namedtuple("SensedFC", (
+    "cparams", "cstate", "fi", "fp", "fs", "P", "F", "Q", "H", "R", "truth_q", "truth_w", "dq_buf", "rn",
+    "log_t", "log_euler", "log_rates", "log_bias", "log_nees", "log_err", "log_sig", "log_gyro", "log_att",
+    "wk"))
+
+
+def no_flight_computer() -> SensedFC:
+    """The :class:`SensedFC` of a flight without the compiled estimating flight computer:
+    empty arrays of the same kinds (``fi`` empty), so that :func:`~launchctl.core.integrator.run_loop`
+    is compiled once for both.
+
+    Returns
+    -------
+    SensedFC
+        Empty arrays (1-D, 2-D and 3-D as the flight computer's).
+    """
+    v, m = np.zeros(0), np.zeros((0, 0))
+    return SensedFC(v, v, np.zeros(0, dtype=np.int64), v, v, m, m, m, m, m, m, m, m, v,
+                    v, m, m, m, v, m, m, m, m, np.zeros((0, 0, 0)))
 
 
 @njit(cache=True)
@@ -703,163 +729,3 @@ def estimate_series(t: np.ndarray, q_true: np.ndarray, w_true: np.ndarray, fi: n
         fc_estimate(t[k], q_true[k], w_true[k], fi, fp, fs, P, F, Q, H, R, truth_q, truth_w, dq_buf, rn,
                     log_t, log_euler, log_rates, log_bias, log_nees, log_err, log_sig, log_gyro, log_att,
                     m, wk)
-
-
-@njit(cache=True)
-def run_sensed(t0: float, xs: np.ndarray, step0: int, n_steps: int, dt: float, p: np.ndarray,
-               breaks: np.ndarray, coefs: np.ndarray, nz: np.ndarray, noise_every: int,
-               wind: np.ndarray, wind_every: int, torque: np.ndarray, ctrl_every: int,
-               cmd: np.ndarray, out_every: int, out_t: np.ndarray, out_x: np.ndarray,
-               out_aux: np.ndarray, out_cmd: np.ndarray, out_ref: np.ndarray, code: int,
-               t_until: float, t_max: float, max_rate: float, events: np.ndarray,
-               x_end: np.ndarray, guid_code: int, gparams: np.ndarray, brk: np.ndarray,
-               hist: np.ndarray, att_lim: float, turb: np.ndarray, resume: bool, meas_ref: np.ndarray,
-               cparams: np.ndarray, cstate: np.ndarray, fi: np.ndarray, fp: np.ndarray,
-               fs: np.ndarray, P: np.ndarray, F: np.ndarray, Q: np.ndarray, H: np.ndarray,
-               R: np.ndarray, truth_q: np.ndarray, truth_w: np.ndarray, dq_buf: np.ndarray,
-               rn: np.ndarray, log_t: np.ndarray, log_euler: np.ndarray, log_rates: np.ndarray,
-               log_bias: np.ndarray, log_nees: np.ndarray, log_err: np.ndarray,
-               log_sig: np.ndarray, log_gyro: np.ndarray, log_att: np.ndarray) -> tuple[int, int, float]:
-    """A whole flight on the compiled estimating flight computer (one call).
-
-    The arguments up to ``turb`` are those of ``launchctl.flight.sim._run_python_hook`` (the
-    flight). ``meas_ref`` (12) receives the measurement and the guidance reference that
-    the next flight-computer tick would see (those :func:`run_loop` returns at the end);
-    with ``resume`` the flight starts from the ones it holds instead of computing them at
-    ``t0``, so a flight flown in chunks (``launchctl.flight.sim``: its histories grow by chunks)
-    is the flight in one call bit for bit. Then the law (``cparams``, ``cstate``, its code in ``fi``) and the flight
-    computer's state of the module docstring, updated in place, and the per-tick
-    records (sized to the ticks, or empty when not recording; the diagnostics ones,
-    ``log_nees`` to ``log_att``, empty without diagnostics). Like the Python driver,
-    :func:`~launchctl.core.integrator.run_loop` is called one flight-computer period
-    at a time with the hold law, the flight computer's commands held in ``cmd``; the
-    measurement and reference handed to it are the ones ``run_loop`` returns at the end
-    of each period. When the law returns a non-finite command the flight stops there
-    with ``fi[FI_BAD]`` set (the caller raises, as the Python driver does).
-
-    Parameters
-    ----------
-    t0 : float
-        Start time, s.
-    xs : numpy.ndarray
-        State at ``t0``, shape (16,) or (36,); not modified.
-    step0 : int
-        Global step index of ``t0``.
-    n_steps : int
-        Integration steps to fly.
-    dt : float
-        Integration step, s.
-    p : numpy.ndarray
-        Parameters from :func:`~launchctl.core.model.pack_params`.
-    breaks, coefs : numpy.ndarray
-        Aerodynamic splines from :func:`~launchctl.core.model.aero_spline`.
-    nz : numpy.ndarray
-        Noise array, shape (n_rows, N_NOISE).
-    noise_every : int
-        Integration steps per noise row.
-    wind : numpy.ndarray
-        Wind-input samples, shape (n_w, 3), m/s, earth frame (may be empty).
-    wind_every : int
-        Integration steps per wind sample.
-    torque : numpy.ndarray
-        Constant external torque, shape (3,), N m, body axes.
-    ctrl_every : int
-        Integration steps per flight-computer tick.
-    cmd : numpy.ndarray
-        Held nozzle command, shape (3,), rad, updated in place.
-    out_every : int
-        Integration steps per recorded row.
-    out_t, out_x, out_aux, out_cmd, out_ref : numpy.ndarray
-        Records from row 0, as in :func:`~launchctl.core.integrator.run_loop`.
-    code : int
-        Stop condition, an ``UNTIL_*`` code of :mod:`launchctl.core.integrator`.
-    t_until : float
-        Stop time for ``UNTIL_TIME``, s.
-    t_max : float
-        Time limit, s.
-    max_rate : float
-        Body-rate limit, rad/s.
-    events : numpy.ndarray
-        Event times and apogee altitude, shape (4,), updated in place.
-    x_end : numpy.ndarray
-        Output, shape (n_state,): the state at the end.
-    guid_code : int
-        Guidance code.
-    gparams : numpy.ndarray
-        Guidance parameters and state, advanced in place.
-    brk, hist : numpy.ndarray
-        Break-point insertion and its command history (:func:`run_loop`).
-    att_lim : float
-        Loss-of-control limit on the attitude-error angle, rad (``inf``: none).
-    turb : numpy.ndarray
-        Dryden filter state, shape (N_TURB,) or empty, updated in place.
-    resume : bool
-        Start from the measurement and reference held in ``meas_ref``.
-    meas_ref : numpy.ndarray
-        Measurement and reference, shape (12,), read with ``resume`` and written at the end.
-    cparams, cstate : numpy.ndarray
-        Law parameters and state (the law's code is ``fi[FI_LAW]``).
-    fi, fp, fs : numpy.ndarray
-        Integer, float-parameter and float-state arrays of the module docstring.
-    P, F, Q, H, R : numpy.ndarray
-        Filter matrices, as in :func:`fc_estimate`.
-    truth_q, truth_w, dq_buf : numpy.ndarray
-        Delay lines and gyro-increment history, as in :func:`fc_estimate`.
-    rn : numpy.ndarray
-        Standard normals drawn in advance (module docstring).
-    log_t, log_euler, log_rates, log_bias : numpy.ndarray
-        Per-tick records, as in :func:`fc_estimate`.
-    log_nees, log_err, log_sig, log_gyro, log_att : numpy.ndarray
-        Diagnostics records, as in :func:`fc_estimate`.
-
-    Returns
-    -------
-    n_out : int
-        Rows of the records written.
-    status : int
-        Status code of :mod:`launchctl.core.integrator`.
-    t_end : float
-        Time at the end, s.
-    """
-    x = xs.copy()
-    t = t0
-    step = step0
-    n_out = 0
-    done = 0
-    status = RUNNING
-    dummy_p = np.zeros(1)
-    meas = np.empty(6)
-    ref = np.zeros(6)
-    if resume:  # a later chunk: the tick sees what the end of the previous one left
-        for i in range(6):
-            meas[i] = meas_ref[i]
-            ref[i] = meas_ref[6 + i]
-    else:  # the first measurement and reference; later ones come back from run_loop
-        hook_start(t, x, step, dt, p, breaks, coefs, nz, noise_every, wind, wind_every, cmd, turb,
-                   guid_code, gparams, meas, ref)
-    wk = workspace()
-    while done < n_steps:
-        ok = fc_update(t, meas, ref, cparams, cstate, fi, fp, fs, P, F, Q, H, R, truth_q, truth_w,
-                       dq_buf, rn, log_t, log_euler, log_rates, log_bias, log_nees, log_err, log_sig,
-                       log_gyro, log_att, cmd, wk)
-        if not ok:
-            fi[FI_BAD] = 1
-            for i in range(x.shape[0]):
-                x_end[i] = x[i]
-            return n_out, status, t
-        n = min(ctrl_every - (step % ctrl_every), n_steps - done)
-        n_out, status, t, k = run_loop(
-            t, x, step, n, dt, p, breaks, coefs, nz, noise_every, wind, wind_every, torque,
-            ctrl_every, 0, dummy_p, dummy_p, guid_code, gparams, cmd, out_every, n_out, out_t, out_x,
-            out_aux, out_cmd, out_ref, code, t_until, t_max, max_rate, events, x_end, meas, ref,
-            brk, hist, att_lim, turb)
-        for i in range(x.shape[0]):
-            x[i] = x_end[i]
-        step += k
-        done += k
-        if status != RUNNING:
-            break
-    for i in range(6):
-        meas_ref[i] = meas[i]
-        meas_ref[6 + i] = ref[i]
-    return n_out, status, t

@@ -41,7 +41,7 @@ from launchctl.vehicle.config import Vehicle
 
 @dataclass
 class CompiledFlightComputer:
-    """The arrays of :func:`launchctl.core.sensed.run_sensed` for one flight (see that
+    """The arrays of :func:`launchctl.core.integrator.run_sensed` for one flight (see that
     module's docstring): the law's parameters and state, the flight computer's state,
     the sensors' normals and the per-tick records. Built by
     :meth:`EstimatingFlightComputer.compiled_flight_computer`, flown by
@@ -96,19 +96,20 @@ class CompiledFlightComputer:
                 new[:old.shape[0]] = old
                 setattr(self, name, new)
 
-    def arrays(self) -> tuple[np.ndarray, ...]:
-        """The flight-computer arguments of :func:`~launchctl.core.sensed.run_sensed`, in order.
+    def arrays(self) -> S.SensedFC:
+        """The flight-computer argument of :func:`~launchctl.core.integrator.run_sensed`.
 
         Returns
         -------
-        tuple of numpy.ndarray
-            ``cparams, cstate, fi, fp, fs, P, F, Q, H, R, truth_q, truth_w, dq_buf, rn`` and
-            the nine ``log_*`` records (the arrays themselves: the compiled call updates them).
+        launchctl.core.sensed.SensedFC
+            ``cparams, cstate, fi, fp, fs, P, F, Q, H, R, truth_q, truth_w, dq_buf, rn``, the
+            nine ``log_*`` records (the arrays themselves: the compiled call updates them) and
+            a fresh scratch ``wk`` (:func:`launchctl.core.sensed.workspace`).
         """
-        return (self.cparams, self.cstate, self.fi, self.fp, self.fs, self.P, self.F, self.Q, self.H,
-                self.R, self.truth_q, self.truth_w, self.dq_buf, self.rn, self.log_t, self.log_euler,
-                self.log_rates, self.log_bias, self.log_nees, self.log_err, self.log_sig, self.log_gyro,
-                self.log_att)
+        return S.SensedFC(self.cparams, self.cstate, self.fi, self.fp, self.fs, self.P, self.F, self.Q, self.H,
+                          self.R, self.truth_q, self.truth_w, self.dq_buf, self.rn, self.log_t, self.log_euler,
+                          self.log_rates, self.log_bias, self.log_nees, self.log_err, self.log_sig,
+                          self.log_gyro, self.log_att, np.zeros((S.N_WK, 9, 9)))
 
 
 _LOG_KEYS = ("t", "euler", "rates", "bias", "nees", "errors", "sigmas", "gyro", "att_meas")
@@ -290,7 +291,7 @@ class EstimatingFlightComputer:
     # ------------------------------------------------------------------ compiled flight
     def compiled_flight_computer(self, max_ticks: int) -> CompiledFlightComputer | None:
         """This flight computer's state as the arrays of the compiled flight
-        (:func:`launchctl.core.sensed.run_sensed`), for at most ``max_ticks`` ticks; None
+        (:func:`launchctl.core.integrator.run_sensed`), for at most ``max_ticks`` ticks; None
         when it flies in Python (``compiled=False``, or a law that is not a compiled one).
 
         Parameters
@@ -488,7 +489,8 @@ def nees_campaign(vehicle: Vehicle, t: np.ndarray, q_true: np.ndarray, w_true: n
         fc = EstimatingFlightComputer(vehicle, None, int(s), record=True, diagnostics=True, compiled=compiled)
         if compiled:
             c = fc._compiled_arrays(len(tt))
-            S.estimate_series(tt, qq, ww, *c.arrays()[2:])
+            a = c.arrays()
+            S.estimate_series(tt, qq, ww, *(getattr(a, f) for f in S.SensedFC._fields if f not in ("cparams", "cstate", "wk")))
             fc.absorb_compiled(c)
             h = fc.estimate_history()
             nees[i] = h["nees"]

@@ -20,6 +20,10 @@ from launchctl.core.frames import euler_from_quat_array, quat_from_euler
 from launchctl.errors import ConfigError
 from launchctl.vehicle.config import Vehicle, load_vehicle
 
+#: The flight-computer argument of ``run_loop`` for a flight without the compiled estimating
+#: flight computer (empty arrays; read only).
+_NO_FC = sensed.no_flight_computer()
+
 DISTURBANCE_KINDS = ("aero", "thrust", "nozzle", "wind")
 
 STATUS_TEXT = {
@@ -595,7 +599,7 @@ def simulate(vehicle: Vehicle | None = None, *, euler0_rad: Sequence[float] = (0
         method (:class:`launchctl.flight.control.PIDController`, ...) are compiled laws. A hook
         that offers a compiled twin (``compiled_flight_computer``/``absorb_compiled``:
         :class:`launchctl.flight.flight_computer.EstimatingFlightComputer`) flies it in one
-        compiled call (:func:`launchctl.core.sensed.run_sensed`), other hooks through
+        compiled call (:func:`launchctl.core.integrator.run_sensed`), other hooks through
         ``update`` once per flight-computer period.
     guidance : object with ``kernel() -> GuidanceKernel``, GuidanceKernel or None
         Attitude reference; None: vertical, zero roll.
@@ -897,7 +901,8 @@ def _fly_kernel(fl: _Flight, k: Kernel, cstate: np.ndarray) -> tuple[int, int, f
             t_end, x_seg, fl.step0 + done, seg, fl.dt, fl.p, fl.breaks, fl.coefs, nz, fl.noise_every, fl.wind,
             fl.wind_every, fl.torque, fl.ctrl_every, k.fcs_code, k.cparams, cstate, fl.gk.guid_code, fl.gparams,
             fl.cmd, fl.out_every, n_out, rec.t, rec.x, rec.aux, rec.cmd, rec.ref, fl.code, fl.t_until, fl.t_max,
-            fl.max_rate, fl.events, fl.x_end, np.empty(6), np.empty(6), fl.brk, fl.hist, fl.att_lim, fl.turb)
+            fl.max_rate, fl.events, fl.x_end, np.empty(6), np.empty(6), fl.brk, fl.hist, fl.att_lim, fl.turb,
+            _NO_FC)
         done += k_done
         if status != itg.RUNNING or done >= fl.n_steps:
             return n_out, status, t_end, nz
@@ -921,12 +926,12 @@ def _fly_compiled_hook(fl: _Flight, controller: Any, cfc: Any) -> tuple[int, int
             rec.ensure(n_out + seg // fl.out_every + 2)
             cfc.ensure_ticks(-(-seg // fl.ctrl_every) + 1)
             nz = fl.noise_to(fl.step0 + done + seg)
-            n_new, status, t_end = sensed.run_sensed(
+            n_new, status, t_end = itg.run_sensed(
                 t_end, x_seg, fl.step0 + done, seg, fl.dt, fl.p, fl.breaks, fl.coefs, nz, fl.noise_every, fl.wind,
                 fl.wind_every, fl.torque, fl.ctrl_every, fl.cmd, fl.out_every, rec.t[n_out:], rec.x[n_out:],
                 rec.aux[n_out:], rec.cmd[n_out:], rec.ref[n_out:], fl.code, fl.t_until, fl.t_max, fl.max_rate,
                 fl.events, fl.x_end, fl.gk.guid_code, fl.gparams, fl.brk, fl.hist, fl.att_lim, fl.turb, done > 0,
-                meas_ref, *cfc.arrays())
+                meas_ref, cfc.arrays())
             n_out += n_new  # (its records start at row n_out of the histories)
             done += seg
             if status != itg.RUNNING or done >= fl.n_steps or cfc.fi[sensed.FI_BAD]:
@@ -999,7 +1004,7 @@ def _compiled_hook(controller: Any, n_steps: int, ctrl_every: int) -> Any:
     """The compiled twin of a Python flight-computer hook, or None.
 
     A hook may offer one with ``compiled_flight_computer(max_ticks)`` (returning the
-    arrays of :func:`launchctl.core.sensed.run_sensed`, or None to fly in Python) and
+    arrays of :func:`launchctl.core.integrator.run_sensed`, or None to fly in Python) and
     ``absorb_compiled(arrays)`` (taking the end state back);
     :class:`launchctl.flight.flight_computer.EstimatingFlightComputer` does.
     """
@@ -1113,7 +1118,7 @@ def _run_python_hook(ctrl: Any, t0: float, xs: np.ndarray, step0: int, n_steps: 
             t, x, step, n, dt, p, breaks, coefs, nz, noise_every, wind, wind_every, torque,
             ctrl_every, 0, dummy_p, dummy_p, guid_code, gparams, cmd, out_every, n_out, rec.t, rec.x,
             rec.aux, rec.cmd, rec.ref, code, t_until, t_max, max_rate, events, x_end, meas, ref,
-            brk, hist, att_lim, turb)
+            brk, hist, att_lim, turb, _NO_FC)
         x[:] = x_end
         step += k
         done += k
