@@ -272,7 +272,8 @@ def run_loop(t0: float, x0: np.ndarray, step0: int, n_steps_max: int, dt: float,
     burnout time, apogee time, apogee altitude, impact time (nan until they happen).
     ``cmd`` (3) is the held nozzle command, updated in place by the flight computer.
     ``meas_out`` and ``ref_out`` (6 each) receive the measured attitude and rates and the
-    guidance reference at the final state (for a Python flight-computer hook).
+    guidance reference at the final state, as the tick of the next step evaluates them (its
+    noise row, wind and Dryden filter: for a flight-computer hook).
     ``brk`` (0 or 7) is the break-point insertion of the module docstring; ``hist``
     (n, 4) is its command history (rows ``t, cmd_x, cmd_y, cmd_z``, a ring buffer
     filled at the flight-computer ticks; ``hist[0, 0]`` counts the rows written, and
@@ -285,13 +286,13 @@ def run_loop(t0: float, x0: np.ndarray, step0: int, n_steps_max: int, dt: float,
 
     ``fc`` is the compiled estimating flight computer (a :class:`launchctl.core.sensed.SensedFC`
     of its arrays; :func:`launchctl.core.sensed.no_flight_computer` when there is none, ``fi``
-    empty). With one, it runs at the first step of the call and at every
-    flight-computer tick before the step, on the measurement and reference of the end of the
-    previous period held in ``meas_out`` and ``ref_out`` (in: those of ``t0``), and writes
-    ``cmd``; the law of ``fcs_code`` is then the hold law. Each tick's time is the previous
-    tick's plus its steps (``t0 + k dt`` restarted at every tick), as when a hook drives the
-    loop one period per call, so that this one call equals that driver bit for bit
-    (:func:`run_sensed`). A non-finite command stops the call before its step, with
+    empty). With one, it takes the law's place at every flight-computer tick, on the tick's
+    measurement and reference, and writes ``cmd`` (a call that starts inside a period runs
+    it first on ``meas_out`` and ``ref_out``). Each tick's time is the previous tick's plus
+    its steps (``t0 + k dt`` restarted at every tick), as when a hook drives the loop one
+    period per call, so that this one call equals that driver bit for bit
+    (:func:`run_sensed`; the hook is handed, in ``meas_out`` and ``ref_out``, what the next
+    tick evaluates). A non-finite command stops the call before its step, with
     ``fi[FI_BAD]`` set and ``x_end`` the state then.
 
     Parameters
@@ -401,11 +402,8 @@ def run_loop(t0: float, x0: np.ndarray, step0: int, n_steps_max: int, dt: float,
     status = RUNNING
     t = t0
     t_burn = p[P_TBURN]
-    # the compiled estimating flight computer (fc), its view scratch and tick time base
+    # the compiled estimating flight computer (fc) and the tick time base
     sensed = fc.fi.shape[0] > 0
-    fc_xd = np.empty(n_state if sensed else 0)
-    fc_aux = np.empty(N_AUX if sensed else 0)
-    fc_g = np.empty(gparams.shape[0] if sensed else 0)
     tb = t0
     kb = 0
     t_next = t0
@@ -416,12 +414,10 @@ def run_loop(t0: float, x0: np.ndarray, step0: int, n_steps_max: int, dt: float,
             tb = t_next  # a new period starts from the last one's end time
             kb = k
         t = tb + (k - kb) * dt
-        if sensed and (k == 0 or step % ctrl_every == 0):
-            if not fc_update(t, meas_out, ref_out, fc.cparams, fc.cstate, fc.fi, fc.fp, fc.fs, fc.P, fc.F,
-                             fc.Q, fc.H, fc.R, fc.truth_q, fc.truth_w, fc.dq_buf, fc.rn, fc.log_t,
-                             fc.log_euler, fc.log_rates, fc.log_bias, fc.log_nees, fc.log_err, fc.log_sig,
-                             fc.log_gyro, fc.log_att, cmd, fc.wk):
-                fc.fi[FI_BAD] = 1
+        if sensed and k == 0 and step % ctrl_every != 0:
+            # a call that starts inside a period: the flight computer runs first, on the
+            # measurement and reference it is handed (as a hook driver's would)
+            if not _fc_tick(t, meas_out, ref_out, cmd, fc):
                 for i in range(n_state):
                     x_end[i] = x[i]
                 return n_out, status, t, k
@@ -454,7 +450,13 @@ def run_loop(t0: float, x0: np.ndarray, step0: int, n_steps_max: int, dt: float,
             eom(t, x, u, p, breaks, coefs, nz, xn, aux)
             guidance_ref(guid_code, gparams, t, x, aux, u, ref)
             measurement_from_state(t, x, p, meas)
-            fcs_step(fcs_code, cparams, cstate, t, ctrl_every * dt, meas, ref, cmd)
+            if sensed:
+                if not _fc_tick(t, meas, ref, cmd, fc):
+                    for i in range(n_state):
+                        x_end[i] = x[i]
+                    return n_out, status, t, k
+            else:
+                fcs_step(fcs_code, cparams, cstate, t, ctrl_every * dt, meas, ref, cmd)
             if max_att_err < math.inf:
                 attitude_error_body(meas, ref, errv)
                 ang = math.sqrt(errv[0] ** 2 + errv[1] ** 2 + errv[2] ** 2)
@@ -556,24 +558,48 @@ def run_loop(t0: float, x0: np.ndarray, step0: int, n_steps_max: int, dt: float,
         if t >= t_max - 1e-9:
             status = T_MAX
             break
-        if sensed and (step + 1) % ctrl_every == 0 and k + 1 < n_steps_max:
-            # what the flight computer's next tick sees: the view at the end of this period
-            # (this step's inputs and noise row; the guidance on a scratch copy)
-            eom(t, x, u, p, breaks, coefs, nz, fc_xd, fc_aux)
-            fc_g[:] = gparams
-            guidance_ref(guid_code, fc_g, t, x, fc_aux, u, ref_out)
-            measurement_from_state(t, x, p, meas_out)
     for i in range(n_state):
         x_end[i] = x[i]
-    # what a flight-computer hook needs at the end of the segment: measurement and reference.
-    # The reference comes from a scratch copy of the guidance state: the next segment's first
+    # what a flight-computer hook needs at the end of the segment: the measurement and
+    # reference of the next step's tick, with that step's noise row, wind and Dryden filter
+    # (the filter advanced now filters that row once: the next step skips it), i.e. what the
+    # tick evaluates in one run (the nozzle commands and torques do not enter aux). The
+    # reference comes from a scratch copy of the guidance state: the next segment's first
     # tick calls the guidance again at this same time and state, and a stateful guidance
     # (the terminal guidance's thrust average) must advance once per tick, as in one run
     if status != NONFINITE:
+        sn = step0 + k + 1
+        if noise.shape[0] > 0:
+            j = min(sn // noise_every, noise.shape[0] - 1)
+            for i in range(nz.shape[0]):
+                nz[i] = noise[j, i]
+            if use_turb:
+                turbulence_update(turb, j, noise, x, u, p, noise_every * dt)
+                nz[NZ_TURB_VEL] += turb[6]
+                nz[NZ_TURB_VEL + 1] += turb[7]
+                nz[NZ_TURB_VEL + 2] += turb[8]
+        if wind.shape[0] > 0:
+            jw = min(sn // wind_every, wind.shape[0] - 1)
+            u[3] = wind[jw, 0]
+            u[4] = wind[jw, 1]
+            u[5] = wind[jw, 2]
         eom(t, x, u, p, breaks, coefs, nz, xn, aux)
         guidance_ref(guid_code, gparams.copy(), t, x, aux, u, ref_out)
         measurement_from_state(t, x, p, meas_out)
     return n_out, status, t, k + 1
+
+
+@njit(cache=True)
+def _fc_tick(t: float, meas: np.ndarray, ref: np.ndarray, cmd: np.ndarray, fc: SensedFC) -> bool:
+    """One tick of the compiled estimating flight computer (:func:`launchctl.core.sensed.fc_update`)
+    on the measurement and reference of the tick, writing ``cmd``; False (and ``fc.fi[FI_BAD]``
+    set) when the law's commands are not finite."""
+    ok = fc_update(t, meas, ref, fc.cparams, fc.cstate, fc.fi, fc.fp, fc.fs, fc.P, fc.F, fc.Q, fc.H, fc.R,
+                   fc.truth_q, fc.truth_w, fc.dq_buf, fc.rn, fc.log_t, fc.log_euler, fc.log_rates, fc.log_bias,
+                   fc.log_nees, fc.log_err, fc.log_sig, fc.log_gyro, fc.log_att, cmd, fc.wk)
+    if not ok:
+        fc.fi[FI_BAD] = 1
+    return ok
 
 
 @njit(cache=True)
