@@ -12,10 +12,10 @@ from typing import Any
 
 from bench_sim import best_of, one_core
 
+from launchctl.apps.recordings import record_verification
 from launchctl.flight.control import make_controller
 from launchctl.flight.guidance import default_program
 from launchctl.flight.sim import simulate
-from launchctl.outputs.rerun_log import record_verification
 from launchctl.vehicle.config import load_vehicle
 from launchctl.verify.verification import default_schedule
 

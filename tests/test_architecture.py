@@ -219,6 +219,34 @@ def test_the_contract_can_fail():
 LONG_FUNCTIONS = {("launchctl/core/integrator.py", "run_loop"), ("launchctl/core/model.py", "eom")}
 
 
+#: The functions that fly or compute a result (workflows). Reports read results and draw:
+#: no module of ``outputs/`` imports one (issue 16: the Monte Carlo report used to re-fly a
+#: run for its replay; the replay is now :mod:`launchctl.verify.replay`).
+WORKFLOWS = {
+    "launchctl.flight.sim": {"simulate"},
+    "launchctl.verify.verification": {"verify_run", "step_comparison"},
+    "launchctl.verify.montecarlo": {"run_one", "dispersed_flight", "frequency_mc"},
+    "launchctl.verify.replay": {"replay_stored_run"},
+    "launchctl.campaign": {"replay_run", "run_campaign"},
+    "launchctl.campaign.runner": {"replay_run", "run_campaign"},
+    "launchctl.design.confirm": {"confirm_margins"},
+    "launchctl.linear.linearize": {"linearize_path"},
+}
+
+
+@pytest.mark.parametrize("mod", sorted(m for m in MODULES if m.startswith("launchctl.outputs")))
+def test_reports_do_not_fly(mod):
+    flying = [f"{tgt}.{n}" for tgt, names, _ in _imports(mod) for n in names if n in WORKFLOWS.get(tgt, ())]
+    assert flying == [], f"{mod} imports workflows: {flying}"
+
+
+def test_the_report_rule_can_fail():
+    """The rule sees an import of a workflow (the check is not vacuous)."""
+    src = "from launchctl.verify.verification import verify_run\n"
+    node = ast.parse(src).body[0]
+    assert node.names[0].name in WORKFLOWS[node.module]
+
+
 def _docstring_lines(node: ast.FunctionDef | ast.AsyncFunctionDef) -> int:
     first = node.body[0]
     if isinstance(first, ast.Expr) and isinstance(first.value, ast.Constant) and isinstance(first.value.value, str):

@@ -23,11 +23,12 @@ from launchctl.outputs.montecarlo_report import (
     campaign_digest,
     campaign_failures,
     failure_drivers,
-    replay,
+    replay_summary,
     write_mc_report,
 )
 from launchctl.vehicle.config import DEFAULT_VEHICLE, load_vehicle
 from launchctl.verify.montecarlo import MARGIN_NAMES
+from launchctl.verify.replay import replay_stored_run
 
 SEED = 11
 N_RUNS = 6
@@ -186,7 +187,7 @@ def test_replay_of_the_worst_run_is_identical(pool_store, tmp_path, capsys):
     i = worst["index"]
     with CampaignStore.open(pool_store) as st:
         stored = st.get(i)
-    res = replay(pool_store, i)
+    res = replay_summary(replay_stored_run(pool_store, i))
     assert res["identical"] and not res["differences"]
     assert json.dumps(res["metrics"], sort_keys=True) == json.dumps(stored.metrics, sort_keys=True)
     assert res["passes"] == stored.passes and res["seed"] == stored.seed == worst["seed"]

@@ -1,6 +1,6 @@
 """Issue 15: the verification recordings carry the sensing, and one naming scheme.
 
-A verification run written with ``record_verification(path, ...)`` is read back with Rerun's own
+A verification run written with ``launchctl.apps.recordings.record_verification(path, ...)`` is read back with Rerun's own
 reader (``rerun.chunk.RrdReader``, through :func:`launchctl.outputs.rerun_log.read_rrd_scalars`):
 the raw sensor samples (gyro rates at every flight-computer tick, the attitude
 measurement at its own ticks) and the Kalman filter's errors with their 3-sigma bounds
@@ -20,10 +20,10 @@ import numpy as np
 import pytest
 
 from launchctl.apps import cli
+from launchctl.apps.recordings import record_verification
 from launchctl.core.frames import euler_from_quat_array
 from launchctl.flight.flight_computer import EstimatingFlightComputer
 from launchctl.outputs import rerun_log as RL
-from launchctl.outputs.rerun_log import record_verification
 from launchctl.vehicle.config import load_vehicle
 from launchctl.verify.verification import rrd_name
 

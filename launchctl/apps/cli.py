@@ -1097,7 +1097,7 @@ def _verify_flights(a: argparse.Namespace, laws: Sequence[str], scheds: dict[str
                     req: Any) -> Any:
     """The verification flights of ``lvctl verify`` (estimated and truth feedback per law,
     and the reference steps with ``--steps``) as a :class:`launchctl.verify.verification.VerificationReport`."""
-    from launchctl.outputs.rerun_log import record_verification
+    from launchctl.apps.recordings import record_verification
     from launchctl.verify.verification import (
         VerificationReport,
         rrd_name,
@@ -1318,11 +1318,21 @@ def _cmd_montecarlo(a: argparse.Namespace) -> int:
             raise ConfigError(f"--rrd must name a .rrd file, got {a.rrd!r}")
         if p.exists() and not a.force:
             raise ConfigError(f"{a.rrd} exists; pass --force to overwrite it")
-    from launchctl.outputs.montecarlo_report import failure_lines, replay
+    from launchctl.outputs.montecarlo_report import failure_lines, replay_summary
+    from launchctl.verify.replay import replay_stored_run
 
     if not 0 <= a.run <= MAX_RUN_INDEX:
         raise ConfigError(f"--run must be in [0, {MAX_RUN_INDEX}], got {a.run}")
-    res = replay(a.store_file, a.run, rrd=a.rrd)
+    if a.rrd:
+        from launchctl.outputs.rerun_log import check_rrd_target
+
+        check_rrd_target(a.rrd)
+    rp = replay_stored_run(a.store_file, a.run, recording=bool(a.rrd))
+    if a.rrd:  # the workflow flew it; the writer is called here
+        from launchctl.outputs.rerun_log import write_verification_rrd
+
+        write_verification_rrd(a.rrd, rp.recording)
+    res = replay_summary(rp, rrd=a.rrd)
     if a.json:
         print(json.dumps(res, allow_nan=True, default=str))
     else:
@@ -1484,12 +1494,11 @@ def _mc_report(a: argparse.Namespace) -> int:
     from launchctl.campaign import CampaignStore
     from launchctl.errors import ConfigError
     from launchctl.outputs.montecarlo_report import (
-        STORE_KIND,
         campaign_inputs,
         check_report_target,
         write_mc_report,
     )
-    from launchctl.verify.montecarlo import frequency_mc, tornado
+    from launchctl.verify.montecarlo import STORE_KIND, frequency_mc, tornado
 
     if a.frequency_runs < 0:
         raise ConfigError(f"--frequency-runs must be >= 0, got {a.frequency_runs}")

@@ -309,7 +309,7 @@ def _study_verification(out: Path, veh: Any, designs: dict[str, Any], program: A
                         reqs: Any, summary: dict[str, Any]) -> None:
     """Step 5: the verification flights (estimated and truth feedback, with Rerun
     recordings) and the reference steps of both laws -> ``verification/``."""
-    from launchctl.outputs.rerun_log import record_verification
+    from launchctl.apps.recordings import record_verification
     from launchctl.verify.verification import (
         VerificationReport,
         rrd_name,

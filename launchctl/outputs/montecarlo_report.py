@@ -50,9 +50,7 @@ import numpy as np
 
 from launchctl.campaign import (
     CampaignStore,
-    RunRecord,
     percentile_envelopes,
-    replay_run,
     summarize,
     zero_failure_runs,
 )
@@ -60,7 +58,7 @@ from launchctl.campaign.stats import clopper_pearson_lower
 from launchctl.errors import ConfigError
 from launchctl.io import inf_as_text, json_walk
 from launchctl.vehicle.dispersions import PARAMETERS, parse_dispersions, table_rows
-from launchctl.verify.montecarlo import STORE_KIND
+from launchctl.verify.replay import StoredRunReplay, open_store
 
 __all__ = [
     "CONFIDENCE",
@@ -72,7 +70,7 @@ __all__ = [
     "failure_drivers",
     "failure_lines",
     "load_runs",
-    "replay",
+    "replay_summary",
     "report_paths",
     "requirement_failures",
     "requirement_limits",
@@ -172,13 +170,7 @@ def _fmt(v: float, fmt: str = ".4g") -> str:
 
 
 def _open(store_path: str | Path) -> CampaignStore:
-    st = CampaignStore.open(store_path)
-    kind = st.config.get("kind")
-    if kind != STORE_KIND:
-        st.close()
-        raise ConfigError(f"{str(store_path)!r} is not a launchctl.montecarlo campaign store "
-                          f"(its configuration kind is {kind!r})")
-    return st
+    return open_store(store_path)
 
 
 def campaign_inputs(config: Mapping[str, Any]) -> tuple[Any, Any, Any, list[str]]:
@@ -1509,95 +1501,32 @@ def _describe(v: np.ndarray) -> dict[str, Any]:
 
 
 # ----------------------------------------------------------------------------- replay
-def replay(store_path: str | Path, index: int, *, rrd: str | Path | None = None) -> dict[str, Any]:
-    """Re-run run ``index`` of a store alone and compare it with the stored record.
+def replay_summary(rp: StoredRunReplay, rrd: str | Path | None = None) -> dict[str, Any]:
+    """What ``lvctl montecarlo replay`` prints of a replayed run (:func:`launchctl.verify.replay.replay_stored_run`).
 
     Parameters
     ----------
-    store_path : str or pathlib.Path
-        A Monte Carlo campaign store (only read).
-    index : int
-        The run's index, in ``[0, n_runs)``.
+    rp : StoredRunReplay
+        The stored run flown again.
     rrd : str or pathlib.Path, optional
-        Also fly the run once more with a Rerun recording written to that file (the
-        recording flight's metrics are checked against the stored ones too).
+        The Rerun recording the caller wrote of ``rp.recording`` (None: none).
 
     Returns
     -------
     dict
-        ``{"index", "identical", "differences", "status", "passes", "failed", "metrics",
-        "seed", "wall_s", "rrd", "failures"}`` (and ``rrd_flight_identical`` with ``rrd``);
-        ``identical`` compares status, metrics, passes, seed and the histories bit for bit
-        (:class:`~launchctl.campaign.RunRecord` equality); ``failures`` is
-        :func:`requirement_failures` of the replayed run.
-
-    Raises
-    ------
-    ConfigError
-        A bad index or ``rrd`` target, or not a Monte Carlo store.
+        ``index``, ``identical``, ``differences``, ``status``, ``passes``, ``failed``, ``metrics``,
+        ``seed``, ``wall_s``, ``failures`` (:func:`requirement_failures` of the replayed run)
+        and ``rrd``; with a recording also ``rrd_flight_identical``.
     """
-    from launchctl.verify.montecarlo import run_one
-
-    if isinstance(index, bool) or not isinstance(index, int) or index < 0:
-        raise ConfigError(f"run index must be an integer >= 0, got {index!r}")
-    if rrd is not None:
-        from launchctl.outputs.rerun_log import check_rrd_target
-
-        check_rrd_target(rrd)
-    with _open(store_path) as st:
-        if index >= st.n_runs:
-            raise ConfigError(f"run {index} is not in the store {str(store_path)!r}: the run index must be in "
-                              f"[0, {st.n_runs - 1}] (its {st.n_runs} runs)")
-        stored = st.get(index, histories=True)
-        cfg = st.config
-        rec = replay_run(run_one, st, index, histories=bool(stored.histories))
-    if not stored.histories:
-        rec.histories = None
-    diffs = _differences(stored, rec)
-    one = _Runs(np.array([index]), [rec.seed], [rec.status], [rec.metrics], [rec.passes], np.array([rec.wall_s]), [""])
+    rec, cfg = rp.replayed, rp.config
+    one = _Runs(np.array([rp.index]), [rec.seed], [rec.status], [rec.metrics], [rec.passes], np.array([rec.wall_s]),
+                [""])
     veh = _inputs_or_builtin(cfg)[0]
-    out: dict[str, Any] = {"index": index, "identical": rec == stored and not diffs, "differences": diffs,
+    out: dict[str, Any] = {"index": rp.index, "identical": rp.identical, "differences": rp.differences,
                            "status": rec.status, "passes": rec.passes, "failed": rec.failed,
                            "metrics": rec.metrics, "seed": rec.seed, "wall_s": rec.wall_s, "rrd": None,
                            "failures": requirement_failures(cfg, one, veh.nozzle.max_deflection_rad)}
     if rrd is not None:
-        m = _fly_with_rrd(cfg, stored.seed_sequence(), index, rrd)
-        keys = ("max_angle_error_deg", "max_alpha_deg", "max_lift_N", "max_abs_x_m", "burnout_altitude_m")
-        same = all(m.get(k) == stored.metrics.get(k) for k in keys)
         out["rrd"] = str(rrd)
-        out["rrd_flight_identical"] = same
+        out["rrd_flight_identical"] = rp.recording_identical
     return out
-
-
-def _differences(a: RunRecord, b: RunRecord) -> list[str]:
-    d = []
-    if a.status != b.status:
-        d.append(f"status {a.status!r} -> {b.status!r}")
-    if a.seed != b.seed:
-        d.append("seed")
-    for k in sorted(set(a.metrics) | set(b.metrics)):
-        va, vb = a.metrics.get(k), b.metrics.get(k)
-        if json.dumps(va, allow_nan=True) != json.dumps(vb, allow_nan=True):
-            d.append(f"metric {k}: {va!r} -> {vb!r}")
-    for k in sorted(set(a.passes) | set(b.passes)):
-        if a.passes.get(k) != b.passes.get(k):
-            d.append(f"requirement {k}: {a.passes.get(k)} -> {b.passes.get(k)}")
-    if a.histories and b.histories:
-        for k in sorted(set(a.histories) | set(b.histories)):
-            ha, hb = a.histories.get(k), b.histories.get(k)
-            if ha is None or hb is None or ha[0].tobytes() != hb[0].tobytes() or ha[1].tobytes() != hb[1].tobytes():
-                d.append(f"history {k}")
-    return d
-
-
-def _fly_with_rrd(config: Mapping[str, Any], seed_seq: np.random.SeedSequence, index: int,
-                  rrd: str | Path) -> dict[str, Any]:
-    """The flight of :func:`launchctl.verify.montecarlo.run_one` again, with a Rerun recording."""
-    import math as _m
-
-    from launchctl.outputs.rerun_log import write_verification_rrd
-    from launchctl.verify.montecarlo import SUMMARY_KEYS, dispersed_flight
-
-    run = write_verification_rrd(rrd, dispersed_flight(config, seed_seq, diagnostics=True)[0])
-    m = run.metrics
-    return {k: (float(m[k]) if m.get(k) is not None and _m.isfinite(float(m[k])) else None) for k in SUMMARY_KEYS}

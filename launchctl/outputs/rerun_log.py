@@ -807,33 +807,6 @@ def write_verification_rrd(path: str | os.PathLike[str], run: VerificationRun) -
     return dataclasses.replace(run, rrd=str(path))
 
 
-def record_verification(path: str | os.PathLike[str], law: str, **kwargs: Any) -> VerificationRun:
-    """Fly :func:`launchctl.verify.verification.verify_run` (``kwargs`` are its own) with the
-    records a recording wants, and write it to ``path`` (:func:`write_verification_rrd`).
-    The target is checked before the flight (:func:`check_rrd_target`), so a bad path costs
-    no flight.
-
-    Parameters
-    ----------
-    path : str or os.PathLike
-        The ``.rrd`` file.
-    law : str
-        The control law's registered name.
-    **kwargs
-        Other keywords of :func:`launchctl.verify.verification.verify_run` (not ``diagnostics``,
-        always on).
-
-    Returns
-    -------
-    VerificationRun
-        The flown run, ``rrd`` set to the file written.
-    """
-    from launchctl.verify.verification import verify_run
-
-    check_rrd_target(path)
-    return write_verification_rrd(path, verify_run(law, diagnostics=True, **kwargs))
-
-
 def write_rrd(path: str | os.PathLike[str], result: SimResult, *,
               estimate: dict | None = None, sensors: dict | None = None,
               app_id: str = "launchctl", recording_name: str | None = None,

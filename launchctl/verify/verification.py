@@ -880,7 +880,7 @@ def verify_run(law: str, *, vehicle: Vehicle | None = None, schedule: GainSchedu
     """Fly one verification run (the targeted gravity turn, every disturbance on).
 
     The run writes nothing: its caller writes the recording
-    (:func:`launchctl.outputs.rerun_log.record_verification` flies and writes in one call).
+    (:func:`launchctl.apps.recordings.record_verification` flies and writes in one call).
 
     Parameters
     ----------
