@@ -293,3 +293,21 @@ def test_joint_design_takes_the_plugin(laws, path):
     assert len(fa.slices) == 3 and all(set(s.siso) >= {"xi_cmd", "zeta_cmd", "theta_ref"} for s in fa.slices)
     with pytest.raises(ConfigError, match="controller must be one of"):
         design_flight_control(load_vehicle(), path, default_program(), laws=("nope",), workers=1)
+
+
+def test_hand_tuned_defaults_come_from_the_law_or_a_clear_error(laws):
+    """``default_gains`` asks the law (``ControlLaw.from_pid``): the built-in laws turn the
+    rigid-body PID into their parameters (UIR: the same boundary-layer law, checked against
+    ``uir_from_pid``); a plug-in without the hook gets one line saying what to do."""
+    from launchctl.flight.control import uir_from_pid
+    from launchctl.flight.guidance import default_gains
+    from launchctl.vehicle.config import load_vehicle
+
+    u_max = load_vehicle().nozzle.max_deflection_rad
+    pid, uir = default_gains(law="pid", n=3), default_gains(law="uir", n=3)
+    for lp in range(3):
+        kp, ki, kd, tf = pid.gains[lp, :, 1]
+        assert tf == 0.02  # the default derivative filter
+        assert tuple(uir.gains[lp, :, 1]) == uir_from_pid(kp, ki, kd, u_max)
+    with pytest.raises(ConfigError, match="control law 'pdlead' has no hand-tuned default schedule"):
+        default_gains(law="pdlead", n=3)

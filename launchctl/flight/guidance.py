@@ -681,7 +681,8 @@ def default_gains(vehicle: Vehicle | None = None, law: str = "pid", n: int = 25,
     vehicle : Vehicle, optional
         Default: the built-in vehicle.
     law : str, default "pid"
-        ``"pid"``; any other name gets the UIR parameters (k0, k1, k, mu).
+        A registered law (:func:`launchctl.laws.get_law`); its ``from_pid`` turns each loop's
+        PID into its parameters (PID: itself; UIR: the equivalent boundary-layer law).
     n : int, default 25
         Schedule times, evenly spaced from 0 to burnout.
     omega_rad_s : float, default 2.5
@@ -698,8 +699,10 @@ def default_gains(vehicle: Vehicle | None = None, law: str = "pid", n: int = 25,
     GainSchedule
         Gains (3, 4, n) of ``law`` at the n times.
     """
-    from launchctl.flight.control import GainSchedule, uir_from_pid
+    from launchctl.flight.control import GainSchedule
+    from launchctl.laws import get_law
 
+    rule = get_law(law)  # the law turns each loop's PID into its own parameters (ControlLaw.from_pid)
     veh = vehicle if vehicle is not None else load_vehicle()
     p = pack_params(veh)
     t = np.linspace(0.0, veh.burn_time_s, n)
@@ -712,10 +715,7 @@ def default_gains(vehicle: Vehicle | None = None, law: str = "pid", n: int = 25,
             kd = (2 * zeta * omega_rad_s + p_int_rad_s) / md[lp]
             kp = (omega_rad_s**2 + 2 * zeta * omega_rad_s * p_int_rad_s) / md[lp]
             ki = omega_rad_s**2 * p_int_rad_s / md[lp]
-            if law == "pid":
-                g[lp, :, i] = (kp, ki, kd, tf_s)
-            else:
-                g[lp, :, i] = uir_from_pid(kp, ki, kd, veh.nozzle.max_deflection_rad)
+            g[lp, :, i] = rule.from_pid(kp, ki, kd, tf_s, veh.nozzle.max_deflection_rad)
     return GainSchedule(t, g, law)
 
 

@@ -231,6 +231,37 @@ class ControlLaw:
         return None
 
     # ------------------------------------------------------------------ design
+    def from_pid(self, kp: float, ki: float, kd: float, tf_s: float, max_deflection_rad: float) -> tuple[float, ...]:
+        """This law's parameters for one loop of the hand-tuned default schedule
+        (:func:`launchctl.flight.guidance.default_gains`), from the PID that places that loop's
+        rigid-body poles.
+
+        Parameters
+        ----------
+        kp : float
+            Proportional gain, rad of nozzle per rad of attitude error.
+        ki : float
+            Integral gain, 1/s per rad.
+        kd : float
+            Derivative gain, s.
+        tf_s : float
+            Time constant of the derivative filter, s.
+        max_deflection_rad : float
+            The nozzle's deflection limit, rad.
+
+        Returns
+        -------
+        tuple of float
+            The law's parameters, in :attr:`param_names` order.
+
+        Raises
+        ------
+        ConfigError
+            By default: the law has no hand-tuned default (design it, or give a gains file).
+        """
+        raise ConfigError(f"control law {self.name!r} has no hand-tuned default schedule: design one "
+                          f"(lvctl design) or give a gains file")
+
     def default_rule(self) -> Any:
         """The design rule used when none is given (None: the law has no rule).
 

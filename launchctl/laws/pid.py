@@ -142,6 +142,25 @@ class PIDLaw(ControlLaw):
         c_om = ([kd], [tf, 1.0]) if tf > 0 else ([kd], [1.0])
         return c_th, c_om
 
+    def from_pid(self, kp: float, ki: float, kd: float, tf_s: float, max_deflection_rad: float) -> tuple[float, ...]:
+        """The PID itself: ``(kp, ki, kd, tf)``.
+
+        Parameters
+        ----------
+        kp, ki, kd : float
+            PID gains (rad/rad, 1/s per rad, s).
+        tf_s : float
+            Derivative filter time constant, s.
+        max_deflection_rad : float
+            Nozzle limit, rad (not used).
+
+        Returns
+        -------
+        tuple of float
+            ``(kp, ki, kd, tf_s)``.
+        """
+        return (kp, ki, kd, tf_s)
+
     def default_rule(self) -> Any:
         """The default loop-shaping rule.
 

@@ -147,6 +147,28 @@ class UIRLaw(ControlLaw):
         kk = k / mu
         return [kk * k1, kk * k0 * k1], [1.0, 0.0]
 
+    def from_pid(self, kp: float, ki: float, kd: float, tf_s: float, max_deflection_rad: float) -> tuple[float, ...]:
+        """The UIR whose boundary-layer law is the PID (:func:`launchctl.flight.control.uir_from_pid`),
+        with ``k`` the nozzle limit.
+
+        Parameters
+        ----------
+        kp, ki, kd : float
+            PID gains (rad/rad, 1/s per rad, s).
+        tf_s : float
+            Derivative filter time constant, s (the UIR has none: not used).
+        max_deflection_rad : float
+            Nozzle limit, rad: the UIR's ``k``.
+
+        Returns
+        -------
+        tuple of float
+            ``(k0, k1, k, mu)``.
+        """
+        from launchctl.flight.control import uir_from_pid
+
+        return uir_from_pid(kp, ki, kd, max_deflection_rad)
+
     def default_rule(self) -> Any:
         """The default rule of the sliding surface: loop shaping without a rate filter.
 
