@@ -3,7 +3,7 @@
 The built-in vehicle's bending modes (:func:`launchctl.vehicle.structure.bending_along_flight`) and
 slosh pendulums (:func:`launchctl.vehicle.structure.structural_table`) along the gravity turn
 flown by the shipped PID schedule: the slosh frequency is ``sqrt(f_ax / L)`` with the
-flight's axial specific force ``f_ax`` (``accel_z_B``). Prints the table of
+flight's axial specific force ``f_ax`` (``specific_force_z_B``). Prints the table of
 ``docs/flex.md`` and draws ``structure_along_flight.png`` (frequencies against time, with
 the servo bandwidth). Run: ``python analyses/structure_along_flight.py --out DIR``.
 """
@@ -40,12 +40,12 @@ def run(out_dir: str | Path, *, small: bool = False, seed: int = 0) -> dict[str,
     r = simulate(veh, controller=ctrl, guidance=default_program(), output_rate_hz=10.0 if small else 100.0)
     tab = structural_table(veh)
     b = bending_along_flight(veh, tab.t_s)
-    f_ax = np.interp(tab.t_s, r.t, r["accel_z_B"])
+    f_ax = np.interp(tab.t_s, r.t, r["specific_force_z_B"])
     w_slosh = np.sqrt(np.clip(f_ax, 0.0, None)[:, None] / tab.slosh_length_m)
     rows = []
     bt = bending_along_flight(veh, TIMES_S)
     for i, t in enumerate(TIMES_S):
-        fa = float(np.interp(t, r.t, r["accel_z_B"]))
+        fa = float(np.interp(t, r.t, r["specific_force_z_B"]))
         m_k = [float(np.interp(t, tab.t_s, tab.slosh_mass_kg[:, k])) for k in range(2)]
         l_k = [float(np.interp(t, tab.t_s, tab.slosh_length_m[:, k])) for k in range(2)]
         rows.append({"t_s": t, "bending_hz": (bt["omega_rad_s"][i] / (2 * math.pi)).tolist(),

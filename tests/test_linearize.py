@@ -626,7 +626,7 @@ def test_trim_residual_every_slice(vehicle, path):
         aux = np.empty(M.N_AUX)
         M.eom(t, s.x0, u, p, br, co, np.zeros(M.N_NOISE), xd, aux)
         m, zcg, js, jzz, _, _ = M.mass_properties(t, p)
-        thrust = aux[M.A_T]
+        thrust = aux[M.A_THRUST_N]
         hy = 0.5 * vehicle.geometry.nozzle_separation_m
         # full authority: T z_cg / J_s (pitch, yaw), 2 (T/2) hy / J_zz (roll, zeta_diff)
         auth = np.array([thrust * zcg / js, thrust * zcg / js, thrust * hy / (2 * jzz)]) * dmax

@@ -363,7 +363,7 @@ def _aero_accel(vehicle, v_e):
     xd = np.empty(M.N_STATE)
     aux = np.empty(M.N_AUX)
     M.eom(300.0, x, np.zeros(M.N_INPUT), p, breaks, coefs, np.zeros(M.N_NOISE), xd, aux)
-    return xd[3:6] + np.array([0.0, 0.0, aux[M.A_G]]), xd[10:13], aux
+    return xd[3:6] + np.array([0.0, 0.0, aux[M.A_GRAVITY_MPS2]]), xd[10:13], aux
 
 
 @pytest.mark.parametrize("eps", [1e-3, 1e-6, 1e-9])
@@ -372,7 +372,7 @@ def test_aero_force_continuous_through_alpha_zero(vehicle, eps):
     ap, wp, _ = _aero_accel(vehicle, np.array([0.0, eps * 100.0, 100.0]))
     am, wm, _ = _aero_accel(vehicle, np.array([0.0, -eps * 100.0, 100.0]))
     a0, w0, aux0 = _aero_accel(vehicle, np.array([0.0, 0.0, 100.0]))
-    assert aux0[M.A_ALPHA] == 0.0 and aux0[M.A_LIFT] == 0.0
+    assert aux0[M.A_ALPHA_RAD] == 0.0 and aux0[M.A_LIFT_N] == 0.0
     assert np.all(np.isfinite(a0)) and np.all(np.isfinite(w0))
     # the lift is linear in alpha ~ eps: the jump between +eps and -eps is O(eps)
     assert np.max(np.abs(ap - am)) < 50.0 * eps
@@ -383,7 +383,7 @@ def test_aero_force_continuous_through_alpha_180(vehicle):
     eps = 1e-7
     ap, wp, auxp = _aero_accel(vehicle, np.array([0.0, eps * 100.0, -100.0]))
     am, wm, _ = _aero_accel(vehicle, np.array([0.0, -eps * 100.0, -100.0]))
-    assert auxp[M.A_ALPHA] == pytest.approx(math.pi, abs=1e-6)
+    assert auxp[M.A_ALPHA_RAD] == pytest.approx(math.pi, abs=1e-6)
     assert np.max(np.abs(ap - am)) < 1e-3
 
 
@@ -431,4 +431,4 @@ def test_eom_is_its_small_models_in_the_documented_order():
                                                  prop[10] + aero[15] + u[8], js, jzz),
                                M.servo_rates(x, u, p)))
         assert np.array_equal(xd, want)
-        assert aux[M.A_ALPHA] == aero[0] and aux[M.A_MACH] == vair / a and aux[M.A_TL] == prop[0]
+        assert aux[M.A_ALPHA_RAD] == aero[0] and aux[M.A_MACH] == vair / a and aux[M.A_THRUST_L_N] == prop[0]

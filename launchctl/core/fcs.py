@@ -42,10 +42,25 @@ from numba import njit
 
 from launchctl.core.codes import FCS_FILTERED, FCS_HOLD, FCS_PID, FCS_UIR
 from launchctl.core.frames import body_rates_from_euler_rates, quat_from_euler
+from launchctl.core.model import (
+    A_DYNAMIC_PRESSURE_PA,
+    A_FUEL_MASS_KG,
+    A_GRAVITY_MPS2,
+    A_OXIDIZER_MASS_KG,
+    A_SPECIFIC_FORCE_X_B,
+    A_SPECIFIC_FORCE_Y_B,
+    A_SPECIFIC_FORCE_Z_B,
+    A_WIND_X_E,
+    A_WIND_Y_E,
+    A_WIND_Z_E,
+)
 
 GUID_ZERO = 0
 GUID_GRAVITY_TURN = 1
 GUID_TABLE = 2
+#: Code-2 layout: ``[n, t (n), psi (n), theta (n), phi (n)]`` (s, rad), then an optional step.
+GTAB_N = 0
+GTAB_T = 1
 #: Code-1 layout: the fixed prefix ``[0:17]`` (see :func:`guidance_ref`), then the cross-range
 #: integral ``[17]`` gain ``k_i`` (rad of tilt per m s; 0: off), ``[18]`` its state (the time
 #: integral of the cross-range position, m s) and ``[19]`` the time of its last update (s,
@@ -53,9 +68,26 @@ GUID_TABLE = 2
 #: (0: the constant frequency of ``[9]``; at most :data:`GT_XR_MAX`), ``[21:29]`` its times
 #: (s) and ``[29:37]`` its frequencies (rad/s), linear in time, end values held,
 #: then the path table from :data:`GT_PATH` on: ``[k_path, n, t[n], gamma[n]]``.
-GT_XI_GAIN = 17
-GT_XI = 18
-GT_XI_T = 19
+#: The fixed prefix of code 1, by name (the ``GT_S_`` entries are the guidance's own state,
+#: advanced by :func:`guidance_ref`; :meth:`launchctl.flight.guidance.GravityTurn.kernel`
+#: writes them at their start values).
+GT_T_KICK_S = 0             # start of the pitch kick, s
+GT_KICK_RAD = 1             # kick angle, rad
+GT_PITCHOVER_S = 2          # end of the kick, s
+GT_BLEND_S = 3              # blend into the gravity turn, s
+GT_Q_EXO_PA = 4             # dynamic pressure below which the exo-atmospheric bias starts, Pa
+GT_BIAS_RAD = 5             # exo-atmospheric pitch bias, rad
+GT_BIAS_RAMP_S = 6          # its ramp time, s
+GT_S_BIAS_START_S = 7       # state: time the bias started, s (nan until then)
+GT_S_QBAR_MAX_PA = 8        # state: largest dynamic pressure so far, Pa
+GT_XR_OMEGA_RAD_S = 9       # constant cross-range steering frequency, rad/s
+GT_XR_TILT_LIMIT_RAD = 10   # limit of the cross-range tilt, rad
+GT_STEP_T_S = 11            # optional reference step: its time, s (inf: none), then psi, theta, phi (rad)
+GT_XR_LOAD_RELIEF = 15      # cross-range load relief (rad per rad of sideslip)
+GT_PITCH_LOAD_RELIEF = 16   # pitch load relief fraction
+GT_XI_GAIN = 17             # cross-range integral gain, rad of tilt per m s
+GT_XI = 18                  # state: the cross-range integral, m s
+GT_XI_T = 19                # state: the time of its last update, s (nan at first)
 GT_XR_N = 20
 GT_XR_MAX = 8
 GT_XR_T = 21
@@ -485,7 +517,7 @@ def crossrange_omega(gparams: np.ndarray, t: float) -> float:
     """Cross-range steering frequency (rad/s) of a code-1 ``gparams`` at time ``t``.
 
     The schedule ``[GT_XR_N:GT_PATH]`` when it has rows (linear in time, end values held),
-    otherwise the constant ``gparams[9]``.
+    otherwise the constant ``gparams[GT_XR_OMEGA_RAD_S]``.
 
     Parameters
     ----------
@@ -506,7 +538,7 @@ def crossrange_omega(gparams: np.ndarray, t: float) -> float:
             j, f = interval(gparams, GT_XR_T, n, t)
             w0 = gparams[GT_XR_W + j]
             return w0 + f * (gparams[GT_XR_W + j + 1] - w0)  # exact where the rows are equal
-    return gparams[9]
+    return gparams[GT_XR_OMEGA_RAD_S]
 
 
 @njit(cache=True)
@@ -588,9 +620,9 @@ def nominal_pitch(gparams: np.ndarray, t0: int, tt: float) -> tuple[float, float
     dp = 0.0
     if n >= 2 and tt > gparams[t1] and tt < gparams[t1 + n - 1]:
         dp = (gparams[t1 + n + j + 1] - gparams[t1 + n + j]) / (gparams[t1 + j + 1] - gparams[t1 + j])
-    c, dc = _smooth((tt - gparams[t0 + T_TB]) / gparams[6])
-    p += gparams[5] * c
-    dp += gparams[5] * dc / gparams[6]
+    c, dc = _smooth((tt - gparams[t0 + T_TB]) / gparams[GT_BIAS_RAMP_S])
+    p += gparams[GT_BIAS_RAD] * c
+    dp += gparams[GT_BIAS_RAD] * dc / gparams[GT_BIAS_RAMP_S]
     return p, dp
 
 
@@ -626,7 +658,7 @@ def terminal_time_to_go(gparams: np.ndarray, t0: int, t: float, aux: np.ndarray)
     m : float
         Estimated vehicle mass, kg.
     """
-    mp = aux[38] + aux[39]
+    mp = aux[A_FUEL_MASS_KG] + aux[A_OXIDIZER_MASS_KG]
     burned = gparams[t0 + T_MP0] - mp
     if t <= 0.0 or burned <= 0.0:
         return math.nan, math.nan, math.nan
@@ -675,7 +707,7 @@ def terminal_predict(gparams: np.ndarray, t0: int, t: float, x: np.ndarray, aux:
     """
     n = int(gparams[t0 + T_NSTEP])
     re = gparams[t0 + T_RE]
-    g0 = aux[6] * (re + x[2]) ** 2
+    g0 = aux[A_GRAVITY_MPS2] * (re + x[2]) ** 2
     h = tgo / n
     s = np.empty(9)
     k = np.empty((4, 9))
@@ -841,7 +873,7 @@ def terminal_term(gparams: np.ndarray, t0: int, t: float, x: np.ndarray, aux: np
     tgo, tau, m = terminal_time_to_go(gparams, t0, t, aux)
     if not math.isfinite(tgo):
         return pitch, rate
-    f_meas = aux[37] * m
+    f_meas = aux[A_SPECIFIC_FORCE_Z_B] * m
     k = gparams[t0 + T_FN]
     if k <= 0.0:
         gparams[t0 + T_FF] = f_meas
@@ -874,7 +906,7 @@ def terminal_term(gparams: np.ndarray, t0: int, t: float, x: np.ndarray, aux: np
     lim = gparams[t0 + T_MAXC]
     if gparams[t0 + T_QL] > 0.0:
         # less authority in denser air: L / sqrt(1 + (q / q_L)^2)
-        r_q = aux[2] / gparams[t0 + T_QL]
+        r_q = aux[A_DYNAMIC_PRESSURE_PA] / gparams[t0 + T_QL]
         lim = lim / math.sqrt(1.0 + r_q * r_q)
     th = math.tanh(a / lim)
     ca = lim * th
@@ -896,28 +928,28 @@ def _turn_pitch(gparams: np.ndarray, t: float, x: np.ndarray, aux: np.ndarray, k
     blend onto the (load-relieved, path-corrected) velocity direction, the exo-atmospheric
     bias and the terminal term of :func:`guidance_ref`; ``(pitch, rate)`` unchanged while
     the speed in the Y-Z plane is below 1 m/s. Advances the bias and terminal state."""
-    q_exo, bias, t_bias = gparams[4], gparams[5], gparams[6]
+    q_exo, bias, t_bias = gparams[GT_Q_EXO_PA], gparams[GT_BIAS_RAD], gparams[GT_BIAS_RAMP_S]
     # air-relative velocity direction in the Y-Z plane, and its rate
     # inertial velocity direction (the gravity turn), plus the load-relief fraction
     # k_lr of the air-relative direction's offset from it (k_lr = 1: alpha -> 0)
     vy = x[4]
     vz = x[5]
     v2 = vy * vy + vz * vz
-    k_lr = gparams[16] if gparams.shape[0] >= 17 else 0.0
+    k_lr = gparams[GT_PITCH_LOAD_RELIEF] if gparams.shape[0] > GT_PITCH_LOAD_RELIEF else 0.0
     if v2 > 1.0:
         gam = math.atan2(vy, vz)
-        vay_, vaz_ = x[4] - aux[41], x[5] - aux[42]
+        vay_, vaz_ = x[4] - aux[A_WIND_Y_E], x[5] - aux[A_WIND_Z_E]
         if vay_ * vay_ + vaz_ * vaz_ > 1.0:
             d_air = math.atan2(vay_, vaz_) - gam
             d_air = (d_air + math.pi) % (2.0 * math.pi) - math.pi
             gam = gam + k_lr * d_air
         # d(gamma)/dt from the acceleration: a_E = C_EB f_B + g
         q0, q1, q2, q3 = x[6], x[7], x[8], x[9]
-        fbx, fby, fbz = aux[35], aux[36], aux[37]
+        fbx, fby, fbz = aux[A_SPECIFIC_FORCE_X_B], aux[A_SPECIFIC_FORCE_Y_B], aux[A_SPECIFIC_FORCE_Z_B]
         ay = (2.0 * (q1 * q2 + q0 * q3) * fbx + (q0 * q0 - q1 * q1 + q2 * q2 - q3 * q3) * fby
               + 2.0 * (q2 * q3 - q0 * q1) * fbz)
         az = (2.0 * (q1 * q3 - q0 * q2) * fbx + 2.0 * (q2 * q3 + q0 * q1) * fby
-              + (q0 * q0 - q1 * q1 - q2 * q2 + q3 * q3) * fbz) - aux[6]
+              + (q0 * q0 - q1 * q1 - q2 * q2 + q3 * q3) * fbz) - aux[A_GRAVITY_MPS2]
         dgam = (vz * ay - vy * az) / v2
         # path feedback: steer the inertial path angle onto the nominal one
         if gparams.shape[0] >= GT_PATH_N + 1 and gparams[GT_PATH] > 0.0:
@@ -928,20 +960,21 @@ def _turn_pitch(gparams: np.ndarray, t: float, x: np.ndarray, aux: np.ndarray, k
         pitch = (1.0 - b) * kick + b * gam
         rate = b * dgam + db / t_bl * (gam - kick)
         # exo-atmospheric pitch bias
-        if math.isnan(gparams[7]) and aux[2] < q_exo and t > t_end + t_bl and vz > 0.0 and gparams[8] > q_exo:
-            gparams[7] = t
-        if aux[2] > gparams[8]:
-            gparams[8] = aux[2]
-        if not math.isnan(gparams[7]):
-            c, dc = _smooth((t - gparams[7]) / t_bias)
+        if math.isnan(gparams[GT_S_BIAS_START_S]) and aux[A_DYNAMIC_PRESSURE_PA] < q_exo and t > t_end + t_bl \
+                and vz > 0.0 and gparams[GT_S_QBAR_MAX_PA] > q_exo:
+            gparams[GT_S_BIAS_START_S] = t
+        if aux[A_DYNAMIC_PRESSURE_PA] > gparams[GT_S_QBAR_MAX_PA]:
+            gparams[GT_S_QBAR_MAX_PA] = aux[A_DYNAMIC_PRESSURE_PA]
+        if not math.isnan(gparams[GT_S_BIAS_START_S]):
+            c, dc = _smooth((t - gparams[GT_S_BIAS_START_S]) / t_bias)
             pitch += bias * c
             rate += bias * dc / t_bias
         # closed-loop terminal guidance (optional block after the path table), from
         # the dynamic pressure falling below its start value after max q on
         t0 = terminal_offset(gparams)
         if t0 >= 0:
-            if (math.isnan(gparams[t0 + T_TS]) and aux[2] < gparams[t0 + T_QS] and t > t_end + t_bl
-                    and vz > 0.0 and gparams[8] > gparams[t0 + T_QS]):
+            if (math.isnan(gparams[t0 + T_TS]) and aux[A_DYNAMIC_PRESSURE_PA] < gparams[t0 + T_QS] and t > t_end + t_bl
+                    and vz > 0.0 and gparams[GT_S_QBAR_MAX_PA] > gparams[t0 + T_QS]):
                 gparams[t0 + T_TS] = t
             if not math.isnan(gparams[t0 + T_TS]):
                 pitch, rate = terminal_term(gparams, t0, t, x, aux, pitch, rate)
@@ -951,8 +984,8 @@ def _turn_pitch(gparams: np.ndarray, t: float, x: np.ndarray, aux: np.ndarray, k
 @njit(cache=True, inline="always")
 def _crossrange_tilt(gparams: np.ndarray, t: float, x: np.ndarray, aux: np.ndarray, w_xr: float) -> float:
     """Code-1 cross-range steering tilt (rad) of :func:`guidance_ref` at the steering
-    frequency ``w_xr`` (rad/s), limited to ``gparams[10]``; advances the cross-range integral."""
-    lim = gparams[10]
+    frequency ``w_xr`` (rad/s), limited to ``gparams[GT_XR_TILT_LIMIT_RAD]``; advances the cross-range integral."""
+    lim = gparams[GT_XR_TILT_LIMIT_RAD]
     # PD on the cross-range position and velocity, plus (k_i > 0) a tilt proportional
     # to the integral of the position: a type-2 loop that holds X at zero against a
     # constant tilt error (the attitude sensor's misalignment) whatever the thrust
@@ -961,7 +994,7 @@ def _crossrange_tilt(gparams: np.ndarray, t: float, x: np.ndarray, aux: np.ndarr
     k_i = gparams[GT_XI_GAIN] if gparams.shape[0] >= GT_PREFIX else 0.0
     xi = gparams[GT_XI] if k_i > 0.0 else 0.0
     acc = -(2.0 * w_xr * x[3] + w_xr * w_xr * x[0])
-    d = acc / aux[37] - k_i * xi
+    d = acc / aux[A_SPECIFIC_FORCE_Z_B] - k_i * xi
     limited = False
     if d > lim:
         d = lim
@@ -990,7 +1023,7 @@ def _add_reference_step(gparams: np.ndarray, at: int, t: float, ref: np.ndarray)
 @njit(cache=True, inline="always")
 def _gravity_turn_ref(gparams: np.ndarray, t: float, x: np.ndarray, aux: np.ndarray, ref: np.ndarray) -> None:
     """The code-1 reference of :func:`guidance_ref` (the gravity turn) into ``ref``."""
-    t_kick, kick, t_po, t_bl = gparams[0], gparams[1], gparams[2], gparams[3]
+    t_kick, kick, t_po, t_bl = gparams[GT_T_KICK_S], gparams[GT_KICK_RAD], gparams[GT_PITCHOVER_S], gparams[GT_BLEND_S]
     w, dw = _smooth((t - t_kick) / t_po)
     pitch = kick * w
     rate = kick * dw / t_po
@@ -1002,16 +1035,16 @@ def _gravity_turn_ref(gparams: np.ndarray, t: float, x: np.ndarray, aux: np.ndar
     # out of the Y-Z plane: after the pitch-over, follow the air-relative velocity's
     # out-of-plane angle; from liftoff, steer the cross-range position and velocity
     # back to zero (navigation is assumed exact for the guidance)
-    vx = x[3] - aux[40]
-    vyz = math.sqrt((x[4] - aux[41]) ** 2 + (x[5] - aux[42]) ** 2)
+    vx = x[3] - aux[A_WIND_X_E]
+    vyz = math.sqrt((x[4] - aux[A_WIND_Y_E]) ** 2 + (x[5] - aux[A_WIND_Z_E]) ** 2)
     out = 0.0
     if t > t_end and vyz > 1.0 and gparams.shape[0] >= 16:
         b, _ = _smooth((t - t_end) / t_bl)
         vyz_in = math.sqrt(x[4] ** 2 + x[5] ** 2)
         out = b * (math.atan2(x[3], vyz_in)
-                   + gparams[15] * (math.atan2(vx, vyz) - math.atan2(x[3], vyz_in)))
+                   + gparams[GT_XR_LOAD_RELIEF] * (math.atan2(vx, vyz) - math.atan2(x[3], vyz_in)))
     w_xr = crossrange_omega(gparams, t)
-    if w_xr > 0.0 and aux[37] > 1.0:
+    if w_xr > 0.0 and aux[A_SPECIFIC_FORCE_Z_B] > 1.0:
         out += _crossrange_tilt(gparams, t, x, aux, w_xr)
     s_th = math.sin(out) / math.cos(pitch)
     if s_th > 1.0:
@@ -1019,23 +1052,23 @@ def _gravity_turn_ref(gparams: np.ndarray, t: float, x: np.ndarray, aux: np.ndar
     elif s_th < -1.0:
         s_th = -1.0
     ref[1] = math.asin(s_th)
-    # an optional reference step (psi, theta, phi) from gparams[11] on
-    _add_reference_step(gparams, 11, t, ref)
+    # an optional reference step (psi, theta, phi) from gparams[GT_STEP_T_S] on
+    _add_reference_step(gparams, GT_STEP_T_S, t, ref)
 
 
 @njit(cache=True, inline="always")
 def _table_ref(gparams: np.ndarray, t: float, ref: np.ndarray) -> None:
     """The code-2 reference of :func:`guidance_ref` (a table linear in time) into ``ref``."""
-    n = int(gparams[0])
-    j, f = interval(gparams, 1, n, t)
-    dtj = gparams[2 + j] - gparams[1 + j]
-    inside = t > gparams[1] and t < gparams[n]
+    n = int(gparams[GTAB_N])
+    j, f = interval(gparams, GTAB_T, n, t)
+    dtj = gparams[GTAB_T + j + 1] - gparams[GTAB_T + j]
+    inside = t > gparams[GTAB_T] and t < gparams[GTAB_T + n - 1]
     for a in range(3):
-        base = 1 + n * (a + 1)
+        base = GTAB_T + n * (a + 1)  # the psi, theta, phi columns after the times
         ref[a] = gparams[base + j] * (1.0 - f) + gparams[base + j + 1] * f
         ref[3 + a] = (gparams[base + j + 1] - gparams[base + j]) / dtj if inside else 0.0
     # an optional reference step (psi, theta, phi) appended after the table
-    _add_reference_step(gparams, 1 + 4 * n, t, ref)
+    _add_reference_step(gparams, GTAB_T + 4 * n, t, ref)
 
 
 @njit(cache=True)
@@ -1063,7 +1096,7 @@ def guidance_ref(code: int, gparams: np.ndarray, t: float, x: np.ndarray, aux: n
     the step is added to the reference angles (for step-response tests). Code 2: a table
     ``[n, t_0..t_{n-1}, psi[n], theta[n], phi[n] (, t_step, step_psi, step_theta, step_phi)]``,
     linear in time, rates by the slope, with an optional reference step.
-    ``gparams[7]`` (code 1) carries the bias start time, set by the loop (nan until then).
+    ``gparams[GT_S_BIAS_START_S]`` (code 1) carries the bias start time, set by the loop (nan until then).
 
     Optional closed-loop terminal guidance (code 1): a block of :data:`TERM_LEN` values
     after the path table (the table is then always present, ``k_path`` possibly 0), then

@@ -99,16 +99,56 @@ AUX_SIGNALS = (
     ("xi_act_rad", "rad"), ("zeta_L_act_rad", "rad"), ("zeta_R_act_rad", "rad"),
     ("lift_x_E", "N"), ("lift_y_E", "N"), ("lift_z_E", "N"),
     ("drag_x_E", "N"), ("drag_y_E", "N"), ("drag_z_E", "N"),
-    ("accel_x_B", "m/s^2"), ("accel_y_B", "m/s^2"), ("accel_z_B", "m/s^2"),
+    ("specific_force_x_B", "m/s^2"), ("specific_force_y_B", "m/s^2"), ("specific_force_z_B", "m/s^2"),
     ("fuel_mass_kg", "kg"), ("oxidizer_mass_kg", "kg"),
     ("wind_x_E", "m/s"), ("wind_y_E", "m/s"), ("wind_z_E", "m/s"),
 )
 AUX_NAMES = tuple(n for n, _ in AUX_SIGNALS)
 N_AUX = len(AUX_SIGNALS)
-(A_ALPHA, A_MACH, A_QBAR, A_VAIR, A_RHO, A_SOUND, A_G, A_LIFT, A_DRAG, A_CL, A_CD,
- A_TL, A_TR, A_T, A_MASS, A_CG, A_JS, A_JZZ, A_XCP, A_ARM,
- A_MAX, A_MAY, A_MAZ, A_MTX, A_MTY, A_MTZ, A_XI, A_ZL, A_ZR,
- A_LX, A_LY, A_LZ, A_DX, A_DY, A_DZ, A_AX, A_AY, A_AZ, A_MF, A_MO, A_WX, A_WY, A_WZ) = range(N_AUX)
+#: Index of each signal in ``aux`` (:data:`AUX_SIGNALS`): ``A_`` and the signal's name.
+A_ALPHA_RAD = 0
+A_MACH = 1
+A_DYNAMIC_PRESSURE_PA = 2
+A_AIRSPEED_MPS = 3
+A_DENSITY_KGPM3 = 4
+A_SPEED_OF_SOUND_MPS = 5
+A_GRAVITY_MPS2 = 6
+A_LIFT_N = 7
+A_DRAG_N = 8
+A_CL = 9
+A_CD = 10
+A_THRUST_L_N = 11
+A_THRUST_R_N = 12
+A_THRUST_N = 13
+A_MASS_KG = 14
+A_CG_M = 15
+A_J_S_KGM2 = 16
+A_J_ZZ_KGM2 = 17
+A_COP_STATION_M = 18
+A_COP_ARM_M = 19
+A_M_AERO_X_B = 20
+A_M_AERO_Y_B = 21
+A_M_AERO_Z_B = 22
+A_M_THRUST_X_B = 23
+A_M_THRUST_Y_B = 24
+A_M_THRUST_Z_B = 25
+A_XI_ACT_RAD = 26
+A_ZETA_L_ACT_RAD = 27
+A_ZETA_R_ACT_RAD = 28
+A_LIFT_X_E = 29
+A_LIFT_Y_E = 30
+A_LIFT_Z_E = 31
+A_DRAG_X_E = 32
+A_DRAG_Y_E = 33
+A_DRAG_Z_E = 34
+A_SPECIFIC_FORCE_X_B = 35
+A_SPECIFIC_FORCE_Y_B = 36
+A_SPECIFIC_FORCE_Z_B = 37
+A_FUEL_MASS_KG = 38
+A_OXIDIZER_MASS_KG = 39
+A_WIND_X_E = 40
+A_WIND_Y_E = 41
+A_WIND_Z_E = 42
 
 # ---------------------------------------------------------------- parameter layout
 (P_MS, P_MO0, P_MF0, P_MDOT, P_RATIO, P_ZS, P_ZF0, P_ZF1, P_ZO0, P_ZO1,
@@ -1265,47 +1305,47 @@ def eom(t: float, x: np.ndarray, u: np.ndarray, p: np.ndarray, breaks: np.ndarra
     xdot[13], xdot[14], xdot[15] = servo_rates(x, u, p)
 
     # --- derived quantities ---------------------------------------------------------------
-    aux[A_ALPHA] = alpha
+    aux[A_ALPHA_RAD] = alpha
     aux[A_MACH] = mach
-    aux[A_QBAR] = qbar
-    aux[A_VAIR] = vair
-    aux[A_RHO] = rho
-    aux[A_SOUND] = a_sound
-    aux[A_G] = g
-    aux[A_LIFT] = lift
-    aux[A_DRAG] = drag
+    aux[A_DYNAMIC_PRESSURE_PA] = qbar
+    aux[A_AIRSPEED_MPS] = vair
+    aux[A_DENSITY_KGPM3] = rho
+    aux[A_SPEED_OF_SOUND_MPS] = a_sound
+    aux[A_GRAVITY_MPS2] = g
+    aux[A_LIFT_N] = lift
+    aux[A_DRAG_N] = drag
     aux[A_CL] = cl
     aux[A_CD] = cd
-    aux[A_TL] = t_l
-    aux[A_TR] = t_r
-    aux[A_T] = math.sqrt(ftx * ftx + fty * fty + ftz * ftz)
-    aux[A_MASS] = m
-    aux[A_CG] = zcg
-    aux[A_JS] = js
-    aux[A_JZZ] = jzz
-    aux[A_XCP] = xcp
-    aux[A_ARM] = arm
-    aux[A_MAX] = max_
-    aux[A_MAY] = may
-    aux[A_MAZ] = maz
-    aux[A_MTX] = mtx
-    aux[A_MTY] = mty
-    aux[A_MTZ] = mtz
-    aux[A_XI] = xi
-    aux[A_ZL] = zl
-    aux[A_ZR] = zr
-    aux[A_LX] = c[0] * lbx + c[1] * lby + c[2] * lbz
-    aux[A_LY] = c[3] * lbx + c[4] * lby + c[5] * lbz
-    aux[A_LZ] = c[6] * lbx + c[7] * lby + c[8] * lbz
+    aux[A_THRUST_L_N] = t_l
+    aux[A_THRUST_R_N] = t_r
+    aux[A_THRUST_N] = math.sqrt(ftx * ftx + fty * fty + ftz * ftz)
+    aux[A_MASS_KG] = m
+    aux[A_CG_M] = zcg
+    aux[A_J_S_KGM2] = js
+    aux[A_J_ZZ_KGM2] = jzz
+    aux[A_COP_STATION_M] = xcp
+    aux[A_COP_ARM_M] = arm
+    aux[A_M_AERO_X_B] = max_
+    aux[A_M_AERO_Y_B] = may
+    aux[A_M_AERO_Z_B] = maz
+    aux[A_M_THRUST_X_B] = mtx
+    aux[A_M_THRUST_Y_B] = mty
+    aux[A_M_THRUST_Z_B] = mtz
+    aux[A_XI_ACT_RAD] = xi
+    aux[A_ZETA_L_ACT_RAD] = zl
+    aux[A_ZETA_R_ACT_RAD] = zr
+    aux[A_LIFT_X_E] = c[0] * lbx + c[1] * lby + c[2] * lbz
+    aux[A_LIFT_Y_E] = c[3] * lbx + c[4] * lby + c[5] * lbz
+    aux[A_LIFT_Z_E] = c[6] * lbx + c[7] * lby + c[8] * lbz
     dbx, dby, dbz = fax - lbx, fay - lby, faz - lbz
-    aux[A_DX] = c[0] * dbx + c[1] * dby + c[2] * dbz
-    aux[A_DY] = c[3] * dbx + c[4] * dby + c[5] * dbz
-    aux[A_DZ] = c[6] * dbx + c[7] * dby + c[8] * dbz
-    aux[A_AX] = fbx / m
-    aux[A_AY] = fby / m
-    aux[A_AZ] = fbz / m
-    aux[A_MF] = mf
-    aux[A_MO] = mo
-    aux[A_WX] = wx_e
-    aux[A_WY] = wy_e
-    aux[A_WZ] = wz_e
+    aux[A_DRAG_X_E] = c[0] * dbx + c[1] * dby + c[2] * dbz
+    aux[A_DRAG_Y_E] = c[3] * dbx + c[4] * dby + c[5] * dbz
+    aux[A_DRAG_Z_E] = c[6] * dbx + c[7] * dby + c[8] * dbz
+    aux[A_SPECIFIC_FORCE_X_B] = fbx / m
+    aux[A_SPECIFIC_FORCE_Y_B] = fby / m
+    aux[A_SPECIFIC_FORCE_Z_B] = fbz / m
+    aux[A_FUEL_MASS_KG] = mf
+    aux[A_OXIDIZER_MASS_KG] = mo
+    aux[A_WIND_X_E] = wx_e
+    aux[A_WIND_Y_E] = wy_e
+    aux[A_WIND_Z_E] = wz_e

@@ -234,11 +234,15 @@ class GravityTurn:
             then the nominal path table when the path feedback or the terminal guidance is
             on, then the terminal block when it is on.
         """
-        g = np.array([self.t_kick_s, self.kick_rad, self.pitchover_s, self.blend_s,
-                      self.q_exo_Pa, self.bias_rad, self.bias_ramp_s, math.nan, 0.0,
-                      self.crossrange_omega_rad_s, self.crossrange_tilt_limit_rad,
-                      math.inf, 0.0, 0.0, 0.0, self.crossrange_load_relief, self.pitch_load_relief,
-                      self.crossrange_integral_rad_per_m_s, 0.0, math.nan])
+        g = np.zeros(fcs.GT_XR_N)
+        g[fcs.GT_T_KICK_S], g[fcs.GT_KICK_RAD] = self.t_kick_s, self.kick_rad
+        g[fcs.GT_PITCHOVER_S], g[fcs.GT_BLEND_S] = self.pitchover_s, self.blend_s
+        g[fcs.GT_Q_EXO_PA], g[fcs.GT_BIAS_RAD], g[fcs.GT_BIAS_RAMP_S] = self.q_exo_Pa, self.bias_rad, self.bias_ramp_s
+        g[fcs.GT_S_BIAS_START_S], g[fcs.GT_S_QBAR_MAX_PA] = math.nan, 0.0  # the guidance's state
+        g[fcs.GT_XR_OMEGA_RAD_S], g[fcs.GT_XR_TILT_LIMIT_RAD] = self.crossrange_omega_rad_s, self.crossrange_tilt_limit_rad
+        g[fcs.GT_STEP_T_S] = math.inf  # no reference step (GT_STEP_T_S + 1..3 stay 0)
+        g[fcs.GT_XR_LOAD_RELIEF], g[fcs.GT_PITCH_LOAD_RELIEF] = self.crossrange_load_relief, self.pitch_load_relief
+        g[fcs.GT_XI_GAIN], g[fcs.GT_XI], g[fcs.GT_XI_T] = self.crossrange_integral_rad_per_m_s, 0.0, math.nan
         xr = np.zeros(1 + 2 * fcs.GT_XR_MAX)
         n = len(self.crossrange_schedule_t_s)
         xr[0] = n

@@ -191,8 +191,8 @@ def _outputs(x: np.ndarray, aux: np.ndarray, t_s: float = 0.0, p: np.ndarray | N
         measurement_from_state(t_s, x, p, meas)
         psi, theta, phi = meas[0], meas[1], meas[2]
         rates = (meas[3], meas[4], meas[5])
-    return np.array([psi, theta, phi, rates[0], rates[1], rates[2], aux[M.A_ALPHA],
-                     aux[M.A_AX], aux[M.A_AY], aux[M.A_VAIR]])
+    return np.array([psi, theta, phi, rates[0], rates[1], rates[2], aux[M.A_ALPHA_RAD],
+                     aux[M.A_SPECIFIC_FORCE_X_B], aux[M.A_SPECIFIC_FORCE_Y_B], aux[M.A_AIRSPEED_MPS]])
 
 
 @dataclass
@@ -412,7 +412,7 @@ def guidance_states(program: Any, r: Any, times: Sequence[float]) -> list[np.nda
     """The compiled guidance's parameter array (with its internal state) at ``times``.
 
     The guidance keeps state between ticks (the start time of the exo-atmospheric bias
-    and the largest dynamic pressure so far, ``gparams[7:9]``). It is rebuilt by
+    and the largest dynamic pressure so far, ``gparams[GT_S_BIAS_START_S]`` and ``gparams[GT_S_QBAR_MAX_PA]``). It is rebuilt by
     replaying :func:`launchctl.core.fcs.guidance_ref` over the nominal flight ``r``'s
     records, which are the flight-computer ticks (same states and ``aux`` as the loop
     saw), so the linearization uses exactly the state the flight had at each time.
@@ -620,11 +620,11 @@ def linearize_at(vehicle: Vehicle, t_s: float, x: np.ndarray, *, rel_step: float
     sub = [ix[n] for n in ("dvx_E", "dvy_E", "dvz_E", "dth_x", "dp_B")]
     p_aero = float(max(0.0, np.linalg.eigvals(A[np.ix_(sub, sub)]).real.max()))
     data = {
-        "t_s": float(t_s), "altitude_m": float(x0[2]), "airspeed_mps": float(aux0[M.A_VAIR]),
-        "mach": float(aux0[M.A_MACH]), "dynamic_pressure_Pa": float(aux0[M.A_QBAR]),
+        "t_s": float(t_s), "altitude_m": float(x0[2]), "airspeed_mps": float(aux0[M.A_AIRSPEED_MPS]),
+        "mach": float(aux0[M.A_MACH]), "dynamic_pressure_Pa": float(aux0[M.A_DYNAMIC_PRESSURE_PA]),
         "mass_kg": float(m_), "cg_m": float(zcg), "J_s_kgm2": float(js), "J_zz_kgm2": float(jzz),
-        "cop_arm_m": float(aux0[M.A_ARM]), "thrust_N": float(aux0[M.A_T]),
-        "alpha_rad": float(aux0[M.A_ALPHA]),
+        "cop_arm_m": float(aux0[M.A_COP_ARM_M]), "thrust_N": float(aux0[M.A_THRUST_N]),
+        "alpha_rad": float(aux0[M.A_ALPHA_RAD]),
         "M_alpha_per_s2": mal, "M_delta_per_s2": float(A[ix["dp_B"], ix["dxi"]]),
         "unstable_aero_pole_rad_s": p_aero,
         "sqrt_M_alpha_rad_s": math.sqrt(mal) if mal > 0 else 0.0,
