@@ -46,6 +46,7 @@ from launchctl.linear.linearize import (
 )
 from launchctl.linear.pcontrol import channel_plant, plant_nlsys, siso, slice_statespace
 from launchctl.vehicle.config import load_vehicle
+from launchctl.vehicle.packing import aero_spline, pack_params
 
 S = {n: i for i, n in enumerate(LIN_STATES)}   # linear state index by name
 U = {n: i for i, n in enumerate(LIN_INPUTS)}   # input index by name
@@ -132,8 +133,8 @@ def _hand_model(vehicle, sl: LinearSlice) -> dict[str, float]:
     """
     t = sl.data["t_s"]
     x0 = sl.x0
-    p = M.pack_params(vehicle, aero=False, thrust=False, nozzle=False, frozen_mass_time_s=t)
-    br, co = M.aero_spline(vehicle)
+    p = pack_params(vehicle, aero=False, thrust=False, nozzle=False, frozen_mass_time_s=t)
+    br, co = aero_spline(vehicle)
     m, zcg, js, jzz, _, _ = M.mass_properties(t, p)
     _, _, rho, a_sound = us76(float(x0[2]))
     thrust = M.thrust_total(t, rho, p)
@@ -377,8 +378,8 @@ def _blocks(sl: LinearSlice, A16: np.ndarray, B16: np.ndarray, C16: np.ndarray |
 def _central_16(vehicle, sl: LinearSlice) -> tuple[np.ndarray, np.ndarray]:
     """Our own central difference of eom on the 16-state form (frozen time)."""
     t = sl.data["t_s"]
-    p = M.pack_params(vehicle, aero=False, thrust=False, nozzle=False, frozen_mass_time_s=t)
-    br, co = M.aero_spline(vehicle)
+    p = pack_params(vehicle, aero=False, thrust=False, nozzle=False, frozen_mass_time_s=t)
+    br, co = aero_spline(vehicle)
     noise = np.zeros(M.N_NOISE)
     aux = np.empty(M.N_AUX)
 
@@ -612,7 +613,7 @@ def test_trim_residual_every_slice(vehicle, path):
     """data['trim_residual'] < 1e-9, and recomputed from eom: the angular accelerations
     at (x0, u0), scaled by the full nozzle authority, with the servos at rest on the
     commands (xi = xi_cmd, zeta_L/R = zeta_cmd +- zeta_diff / 2)."""
-    br, co = M.aero_spline(vehicle)
+    br, co = aero_spline(vehicle)
     dmax = vehicle.nozzle.max_deflection_rad
     for s in path.slices:
         t = s.data["t_s"]
@@ -621,7 +622,7 @@ def test_trim_residual_every_slice(vehicle, path):
         assert s.x0[13] == u[0]
         assert s.x0[14] == pytest.approx(u[1] + 0.5 * u[2], abs=1e-15)
         assert s.x0[15] == pytest.approx(u[1] - 0.5 * u[2], abs=1e-15)
-        p = M.pack_params(vehicle, aero=False, thrust=False, nozzle=False, frozen_mass_time_s=t)
+        p = pack_params(vehicle, aero=False, thrust=False, nozzle=False, frozen_mass_time_s=t)
         xd = np.empty(M.N_STATE)
         aux = np.empty(M.N_AUX)
         M.eom(t, s.x0, u, p, br, co, np.zeros(M.N_NOISE), xd, aux)
@@ -639,7 +640,7 @@ def test_trim_by_hand_with_a_torque(vehicle):
     z_cg T sin(xi) + tau_x = 0 and -z_cg T sin(zeta) + tau_y = 0 (Eqs. 15-17 as sum r x F)."""
     x = initial_state(r0_E_m=(0.0, 0.0, 1000.0), v0_E_mps=(0.0, 0.0, 100.0))
     t = 60.0
-    p = M.pack_params(vehicle, aero=False, thrust=False, nozzle=False, frozen_mass_time_s=t)
+    p = pack_params(vehicle, aero=False, thrust=False, nozzle=False, frozen_mass_time_s=t)
     m, zcg, js, jzz, _, _ = M.mass_properties(t, p)
     _, _, rho, _ = us76(1000.0)
     thrust = M.thrust_total(t, rho, p)
@@ -742,7 +743,7 @@ def test_liftoff_is_finite(vehicle):
     assert sl.data["M_alpha_per_s2"] == 0.0  # qbar = 0: no aerodynamic moment
     assert sl.data["trim_residual"] == 0.0
     assert np.all(sl.u0[0:3] == 0.0)
-    p = M.pack_params(vehicle, aero=False, thrust=False, nozzle=False, frozen_mass_time_s=0.0)
+    p = pack_params(vehicle, aero=False, thrust=False, nozzle=False, frozen_mass_time_s=0.0)
     m, zcg, js, _, _, _ = M.mass_properties(0.0, p)
     assert sl.A[S["dp_B"], S["dxi"]] == pytest.approx(vehicle.engine.thrust_sl_N * zcg / js, rel=1e-6)
 

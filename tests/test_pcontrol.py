@@ -13,6 +13,7 @@ from launchctl.core.frames import euler_from_quat
 from launchctl.flight.sim import initial_state, simulate
 from launchctl.linear.pcontrol import OUTPUT_NAMES, plant_nlsys
 from launchctl.vehicle.config import load_vehicle
+from launchctl.vehicle.packing import aero_spline, pack_params
 
 
 @pytest.fixture(scope="module")
@@ -54,8 +55,8 @@ def test_signal_names(plant):
 
 
 def test_updfcn_equals_eom(vehicle, plant):
-    p = M.pack_params(vehicle, aero=False, thrust=False, nozzle=False)
-    breaks, coefs = M.aero_spline(vehicle)
+    p = pack_params(vehicle, aero=False, thrust=False, nozzle=False)
+    breaks, coefs = aero_spline(vehicle)
     noise = np.zeros(M.N_NOISE)
     for t, x, u in _states(np.random.default_rng(7)):
         xd = np.empty(M.N_STATE)

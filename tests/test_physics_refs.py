@@ -16,10 +16,11 @@ import pytest
 from launchctl.core import model as M
 from launchctl.core.atmosphere import gravity
 from launchctl.core.frames import dcm_eb_from_quat, quat_multiply
-from launchctl.core.model import mass_properties, pack_params
+from launchctl.core.model import mass_properties
 from launchctl.errors import ConfigError
 from launchctl.flight.sim import initial_state, simulate
 from launchctl.vehicle.config import load_vehicle, replace
+from launchctl.vehicle.packing import aero_spline, pack_params
 
 # Paper Table 1 (model-notes "Vehicle data"), the independent inputs of the hand values.
 M_S = 39812.0          # kg, structure
@@ -355,7 +356,7 @@ def test_rk4_fourth_order(convergence_runs):
 def _aero_accel(vehicle, v_e):
     """Earth-frame acceleration + g from eom at 3 km, body axis = earth Z, after burnout."""
     p = pack_params(vehicle, aero=False, thrust=False, nozzle=False)
-    breaks, coefs = M.aero_spline(vehicle)
+    breaks, coefs = aero_spline(vehicle)
     x = np.zeros(M.N_STATE)
     x[2] = 3000.0
     x[3:6] = v_e
@@ -396,8 +397,8 @@ def test_eom_is_its_small_models_in_the_documented_order():
     from launchctl.core.frames import dcm_eb_elements, dcm_eb_from_quat
 
     veh = load_vehicle()
-    p = M.pack_params(veh)
-    br, co = M.aero_spline(veh)
+    p = pack_params(veh)
+    br, co = aero_spline(veh)
     rng = np.random.default_rng(7)
     for _ in range(50):
         x = np.zeros(16)
@@ -415,7 +416,7 @@ def test_eom_is_its_small_models_in_the_documented_order():
         M.eom(t, x, u, p, br, co, noise, xd, aux)
         # 1. atmosphere, 2. mass, attitude, 3. propulsion, 4. wind and aerodynamics, 5. accelerations
         _, _, rho, a = us76(x[2])
-        g = gravity(x[2], p[M.P_GSL], p[M.P_RE])
+        g = gravity(x[2], p[M.P_G_SL_MPS2], p[M.P_EARTH_RADIUS_M])
         m, zcg, js, jzz, _, _ = M.mass_properties(t, p)
         qq = M.unit_quaternion(x)
         c = dcm_eb_elements(*qq)

@@ -36,6 +36,7 @@ from launchctl.core.frames import quat_from_euler, quat_rotation_error
 from launchctl.core.integrator import measurement_from_state
 from launchctl.flight.sim import initial_state, simulate
 from launchctl.vehicle.config import load_vehicle
+from launchctl.vehicle.packing import aero_spline, pack_params
 from launchctl.vehicle.structure import (
     bending_along_flight,
     element_mass_per_length,
@@ -67,11 +68,11 @@ def test_rigid_results_unchanged_when_off(vehicle):
     r1 = simulate(vehicle, until=30.0, slosh=False, flex=False)
     assert r1.x.shape[1] == M.N_STATE
     np.testing.assert_array_equal(r0.x, r1.x)
-    p = M.pack_params(vehicle)
+    p = pack_params(vehicle)
     q = extend_params(p, vehicle, slosh=False, flex=False)
     x16 = r0.x[-1]
     x36 = np.concatenate([x16, np.zeros(M.N_STATE_EXT - M.N_STATE)])
-    br, co = M.aero_spline(vehicle)
+    br, co = aero_spline(vehicle)
     d16, d36 = np.empty(16), np.empty(36)
     a16, a36 = np.empty(M.N_AUX), np.empty(M.N_AUX)
     u = np.zeros(9)
@@ -101,7 +102,7 @@ def test_mass_distribution_reproduces_the_mass_table(vehicle):
     L = vehicle.geometry.length_m
     assert a > 0 and a + b * L > 0
     assert (a * L + b * L * L / 2) == pytest.approx(vehicle.mass.structure_mass_kg, rel=1e-12)
-    p = M.pack_params(vehicle)
+    p = pack_params(vehicle)
     nodes = uniform_mesh(L, 400)
     mid = 0.5 * (nodes[1:] + nodes[:-1])
     for t in (0.0, 60.0, 150.0, 230.0):
@@ -169,7 +170,7 @@ def test_slosh_coupled_to_the_free_vehicle_against_the_hand_model(vacuum):
     follow the hand-derived linear model within 1 % of their peaks over 12 s (about
     seven periods)."""
     veh = load_vehicle(overrides=[*VACUUM, "slosh.damping_ratio=0"])
-    p = M.pack_params(veh, frozen_mass_time_s=0.0)
+    p = pack_params(veh, frozen_mass_time_s=0.0)
     Mm, K = _slosh_hand_model(veh, 0.0, p)
     A = np.zeros((8, 8))
     A[:4, 4:] = np.eye(4)
@@ -198,7 +199,7 @@ def test_bending_modes_with_the_follower_thrust_against_the_hand_model(vacuum):
     eta`` within 0.5 % of the peak over 3 s; the y-plane and slosh stay at rest."""
     veh = load_vehicle(overrides=[*VACUUM, "flex.damping_ratio=0"])
     t = 60.0
-    q = extend_params(M.pack_params(veh, frozen_mass_time_s=t), veh, slosh=False, flex=True)
+    q = extend_params(pack_params(veh, frozen_mass_time_s=t), veh, slosh=False, flex=True)
     b, w = M.ext_row(t, q)
     om = np.array([M.ext_at(q, b, w, M.E_MODE_OMEGA + j) for j in range(3)])
     phg = np.array([M.ext_at(q, b, w, M.E_MODE_PHI_G + j) for j in range(3)])
@@ -226,7 +227,7 @@ def test_imu_sees_the_mode_slope(vehicle):
     """measurement_from_state: eta along x tilts the sensed attitude about +y by
     ``sigma_imu eta``; eta along y about -x; the rates the same with eta'."""
     t = 50.0
-    q = extend_params(M.pack_params(vehicle), vehicle, slosh=False, flex=True)
+    q = extend_params(pack_params(vehicle), vehicle, slosh=False, flex=True)
     b, w = M.ext_row(t, q)
     s1 = M.ext_at(q, b, w, M.E_MODE_SIG_IMU)
     x = np.concatenate([initial_state(), np.zeros(20)])
@@ -323,7 +324,7 @@ def test_linear_slices_carry_the_named_structural_states(flex_path):
     ss = slice_statespace(sl)
     assert ss.nstates == 35 and "eta_x1" in ss.state_labels
     # the modes' open-loop poles: the table's frequencies with the modal damping (0.5 %)
-    q = extend_params(M.pack_params(veh, frozen_mass_time_s=30.0), veh, slosh=True, flex=True)
+    q = extend_params(pack_params(veh, frozen_mass_time_s=30.0), veh, slosh=True, flex=True)
     b, w = M.ext_row(30.0, q)
     w1 = M.ext_at(q, b, w, M.E_MODE_OMEGA)
     ev = np.linalg.eigvals(sl.A)
@@ -404,7 +405,7 @@ def test_rigid_designed_loops_destabilize_the_first_bending_mode(flex_path):
         fl = F.build_flown_loop(sl, law, sched.at(30.0))
         ev = np.linalg.eigvals(fl.a_closed)
         k = int(np.argmax(ev.real))
-        q = extend_params(M.pack_params(veh, frozen_mass_time_s=30.0), veh, slosh=True, flex=True)
+        q = extend_params(pack_params(veh, frozen_mass_time_s=30.0), veh, slosh=True, flex=True)
         b, w = M.ext_row(30.0, q)
         w1 = M.ext_at(q, b, w, M.E_MODE_OMEGA)
         assert ev[k].real > 0.5 and abs(abs(ev[k].imag) - w1) < 0.15 * w1, (law, ev[k])

@@ -26,6 +26,7 @@ from launchctl.flight import sim
 from launchctl.flight.control import make_controller
 from launchctl.flight.guidance import default_gains, default_program
 from launchctl.vehicle.config import load_vehicle
+from launchctl.vehicle.packing import pack_params
 
 A_LAT = np.array([[-1.0, 0.0], [1.0, -1.0]])
 B_LAT = np.array([[1.0], [0.0]])
@@ -154,7 +155,7 @@ def test_flight_turbulence_equals_a_second_implementation_at_the_flown_airspeed(
     dt = 0.01
     n = len(r.t) - 1  # the last record is the appended final state
     noise = sim.draw_noise(veh, n + 10, 4)
-    p = M.pack_params(veh, aero=False, thrust=False, nozzle=False, wind=True)
+    p = pack_params(veh, aero=False, thrust=False, nozzle=False, wind=True)
     prof = np.array([M.wind_model_E(float(z), p) for z in r.x[:n, 2]])
     v_air = np.linalg.norm(r.x[:n, 3:6] - prof, axis=1)
     h = v_air * dt / veh.wind.turbulence_length_m

@@ -35,8 +35,8 @@ from launchctl.core.model import (
     N_AUX,
     N_TURB,
     NZ_TURB_VEL,
-    P_TBURN,
-    P_TURB_SIGMA,
+    P_BURN_TIME_S,
+    P_TURBULENCE_SIGMA_MPS,
     eom,
     imu_flex_rotation,
     turbulence_update,
@@ -80,9 +80,9 @@ def rk4_step(t: float, x: np.ndarray, u: np.ndarray, h: float, p: np.ndarray, br
     h : float
         Step, s.
     p : numpy.ndarray
-        Parameters from :func:`~launchctl.core.model.pack_params`.
+        Parameters from :func:`~launchctl.vehicle.packing.pack_params`.
     breaks, coefs : numpy.ndarray
-        Aerodynamic splines from :func:`~launchctl.core.model.aero_spline`.
+        Aerodynamic splines from :func:`~launchctl.vehicle.packing.aero_spline`.
     noise : numpy.ndarray
         Held noise row, shape (N_NOISE,).
     aux : numpy.ndarray
@@ -169,9 +169,9 @@ def hook_view(t: float, x: np.ndarray, u: np.ndarray, p: np.ndarray, breaks: np.
     u : numpy.ndarray
         Input vector, shape (9,).
     p : numpy.ndarray
-        Parameters from :func:`~launchctl.core.model.pack_params`.
+        Parameters from :func:`~launchctl.vehicle.packing.pack_params`.
     breaks, coefs : numpy.ndarray
-        Aerodynamic splines from :func:`~launchctl.core.model.aero_spline`.
+        Aerodynamic splines from :func:`~launchctl.vehicle.packing.aero_spline`.
     nz : numpy.ndarray
         Held noise row, shape (N_NOISE,), the turbulence velocities already added.
     xd : numpy.ndarray
@@ -214,9 +214,9 @@ def hook_start(t: float, x: np.ndarray, step: int, dt: float, p: np.ndarray, bre
     dt : float
         Integration step, s.
     p : numpy.ndarray
-        Parameters from :func:`~launchctl.core.model.pack_params`.
+        Parameters from :func:`~launchctl.vehicle.packing.pack_params`.
     breaks, coefs : numpy.ndarray
-        Aerodynamic splines from :func:`~launchctl.core.model.aero_spline`.
+        Aerodynamic splines from :func:`~launchctl.vehicle.packing.aero_spline`.
     nz : numpy.ndarray
         Noise array, shape (n_rows, N_NOISE), one row held for ``noise_every`` steps.
     noise_every : int
@@ -308,9 +308,9 @@ def run_loop(t0: float, x0: np.ndarray, step0: int, n_steps_max: int, dt: float,
     dt : float
         Integration step, s.
     p : numpy.ndarray
-        Parameters from :func:`~launchctl.core.model.pack_params`.
+        Parameters from :func:`~launchctl.vehicle.packing.pack_params`.
     breaks, coefs : numpy.ndarray
-        Aerodynamic splines from :func:`~launchctl.core.model.aero_spline`.
+        Aerodynamic splines from :func:`~launchctl.vehicle.packing.aero_spline`.
     noise : numpy.ndarray
         Noise array, shape (n_rows, N_NOISE) (may have no rows); the last row is held
         past the end.
@@ -395,13 +395,13 @@ def run_loop(t0: float, x0: np.ndarray, step0: int, n_steps_max: int, dt: float,
     work_aux = np.empty(N_AUX)
     errv = np.empty(6)
     use_brk = brk.shape[0] >= 7
-    use_turb = turb.shape[0] >= N_TURB and p[P_TURB_SIGMA] > 0.0
+    use_turb = turb.shape[0] >= N_TURB and p[P_TURBULENCE_SIGMA_MPS] > 0.0
     n_hist = hist.shape[0] - 1
     n_out = out_start
     n_out_max = out_t.shape[0]
     status = RUNNING
     t = t0
-    t_burn = p[P_TBURN]
+    t_burn = p[P_BURN_TIME_S]
     # the compiled estimating flight computer (fc) and the tick time base
     sensed = fc.fi.shape[0] > 0
     tb = t0
@@ -493,7 +493,7 @@ def run_loop(t0: float, x0: np.ndarray, step0: int, n_steps_max: int, dt: float,
         if t < t_burn and t_next > t_burn:
             # thrust stays on through every stage of the sub-step that ends at burnout
             p_on = p.copy()
-            p_on[P_TBURN] = t_next + dt
+            p_on[P_BURN_TIME_S] = t_next + dt
             rk4_step(t, x, u, t_burn - t, p_on, breaks, coefs, nz, aux, xn, work, work_aux)
             if until_code == UNTIL_BURNOUT:
                 t_next = t_burn

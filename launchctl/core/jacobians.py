@@ -84,10 +84,10 @@ def guidance_jacobians(t_s: float, x0: np.ndarray, u0: np.ndarray, p: np.ndarray
     u0 : numpy.ndarray
         Input vector at the operating point, shape (9,).
     p : numpy.ndarray
-        Parameters from :func:`~launchctl.core.model.pack_params`.
+        Parameters from :func:`~launchctl.vehicle.packing.pack_params`.
     br, co : numpy.ndarray
         Aerodynamic splines (breaks, coefficients) from
-        :func:`~launchctl.core.model.aero_spline`.
+        :func:`~launchctl.vehicle.packing.aero_spline`.
     guid_code : int
         Guidance code (:func:`~launchctl.core.fcs.guidance_ref`).
     gparams : numpy.ndarray

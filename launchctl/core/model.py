@@ -40,7 +40,7 @@ that drive the Dryden filter of the flight loop (:func:`turbulence_update`). The
 loop writes the filter's output into columns 10-12 (added to whatever they held), so
 ``eom`` itself never filters: it reads velocities.
 
-Parameters are a flat float64 array built by :func:`pack_params` from a
+Parameters are a flat float64 array built by :func:`launchctl.vehicle.packing.pack_params` from a
 :class:`launchctl.vehicle.config.Vehicle`; indices are the ``P_*`` constants.
 """
 
@@ -50,7 +50,6 @@ import math
 
 import numpy as np
 from numba import njit
-from scipy.interpolate import Akima1DInterpolator
 
 from launchctl.core.atmosphere import RHO_SL, gravity, us76
 from launchctl.core.frames import dcm_eb_elements
@@ -151,19 +150,76 @@ A_WIND_Y_E = 41
 A_WIND_Z_E = 42
 
 # ---------------------------------------------------------------- parameter layout
-(P_MS, P_MO0, P_MF0, P_MDOT, P_RATIO, P_ZS, P_ZF0, P_ZF1, P_ZO0, P_ZO1,
- P_SREF, P_LREF, P_DREF, P_NOZZLE_SEP, P_TSL, P_TVAC, P_DMAX, P_RATE, P_WA,
- P_K1, P_K2, P_SPREAD, P_FR_L, P_FR_D, P_FR_COP, P_FR_T, P_VIB,
- P_GSL, P_RE, P_TBURN, P_SW_AERO, P_SW_THRUST, P_SW_NOZZLE, P_T_MASS, P_BUFFET,
- P_SW_WIND, P_W_PEAK, P_W_AZ, P_W_PEAK_ALT, P_SH_BASE, P_SH_DEPTH, P_SH_DV, P_G_START, P_G_LEN, P_G_AMP,
- P_TURB_TOP, P_J_SCALE, P_CLA_SCALE, P_CD0_SCALE, P_COP_SHIFT, P_MIS_XI, P_MIS_ZL, P_MIS_ZR,
- P_TURB_SIGMA, P_TURB_L,
- P_SW_SLOSH, P_SW_FLEX, P_N_MODES, P_EXT_ROWS, P_EXT_DT, P_SLOSH_ZETA, P_FLEX_ZETA) = range(62)
+#: Index of each entry of the parameter array (:func:`launchctl.vehicle.packing.pack_params`):
+#: ``P_`` and the quantity with its unit; the comment is where it comes from (the vehicle file's
+#: ``section.key`` or what it switches).
+P_STRUCTURE_MASS_KG = 0  # mass.structure_mass_kg
+P_OXIDIZER_MASS_KG = 1  # mass.oxidizer_mass_kg (at lift-off)
+P_FUEL_MASS_KG = 2  # mass.fuel_mass_kg (at lift-off)
+P_PROPELLANT_FLOW_KGPS = 3  # mass.propellant_flow_kgps
+P_MIXTURE_RATIO = 4  # mass.mixture_ratio
+P_STRUCTURE_CG_M = 5  # mass.structure_cg_m
+P_FUEL_CG_INITIAL_M = 6  # mass.fuel_cg_initial_m
+P_FUEL_CG_FINAL_M = 7  # mass.fuel_cg_final_m
+P_OXIDIZER_CG_INITIAL_M = 8  # mass.oxidizer_cg_initial_m
+P_OXIDIZER_CG_FINAL_M = 9  # mass.oxidizer_cg_final_m
+P_REFERENCE_AREA_M2 = 10  # geometry.reference_area_m2
+P_LENGTH_M = 11  # geometry.length_m
+P_DIAMETER_M = 12  # geometry.diameter_m
+P_NOZZLE_SEPARATION_M = 13  # geometry.nozzle_separation_m
+P_THRUST_SL_N = 14  # engine.thrust_sl_N
+P_THRUST_VAC_N = 15  # engine.thrust_vac_N
+P_MAX_DEFLECTION_RAD = 16  # nozzle.max_deflection_rad
+P_MAX_RATE_RAD_S = 17  # nozzle.max_rate_rad_s
+P_SERVO_BANDWIDTH_RAD_S = 18  # nozzle.servo_bandwidth_rad_s
+P_DRAG_ALPHA_K1 = 19  # aero.drag_alpha_k1
+P_DRAG_ALPHA_K2 = 20  # aero.drag_alpha_k2
+P_MACH_SPREAD = 21  # disturbances.mach_spread
+P_LIFT_FRACTION = 22  # disturbances.lift_fraction
+P_DRAG_FRACTION = 23  # disturbances.drag_fraction
+P_COP_FRACTION = 24  # disturbances.cop_fraction
+P_THRUST_FRACTION = 25  # disturbances.thrust_fraction
+P_NOZZLE_VIBRATION_RAD = 26  # disturbances.nozzle_vibration_rad
+P_G_SL_MPS2 = 27  # environment.g_sl_mps2
+P_EARTH_RADIUS_M = 28  # environment.earth_radius_m
+P_BURN_TIME_S = 29  # Vehicle.burn_time_s
+P_SW_AERO = 30  # aerodynamic fluctuations on (1) or off (0)
+P_SW_THRUST = 31  # thrust fluctuations on (1) or off (0)
+P_SW_NOZZLE = 32  # nozzle vibration on (1) or off (0)
+P_FROZEN_MASS_TIME_S = 33  # frozen-time linearization: mass and thrust at this time, s (-1: not frozen)
+P_BUFFET_CN = 34  # disturbances.buffet_cn
+P_SW_WIND = 35  # the vehicle file's wind on (1) or off (0)
+P_WIND_PEAK_SPEED_MPS = 36  # wind.peak_speed_mps
+P_WIND_AZIMUTH_RAD = 37  # wind.azimuth_rad
+P_WIND_PEAK_ALTITUDE_M = 38  # wind.peak_altitude_m
+P_SHEAR_BASE_ALTITUDE_M = 39  # wind.shear_base_altitude_m
+P_SHEAR_DEPTH_M = 40  # wind.shear_depth_m
+P_SHEAR_DELTA_MPS = 41  # wind.shear_delta_mps
+P_GUST_START_ALTITUDE_M = 42  # wind.gust_start_altitude_m
+P_GUST_LENGTH_M = 43  # wind.gust_length_m
+P_GUST_AMPLITUDE_MPS = 44  # wind.gust_amplitude_mps
+P_TURBULENCE_TOP_ALTITUDE_M = 45  # wind.turbulence_top_altitude_m
+P_INERTIA_SCALE = 46  # adjust.inertia_scale
+P_CL_ALPHA_SCALE = 47  # adjust.cl_alpha_scale
+P_CD0_SCALE = 48  # adjust.cd0_scale
+P_COP_SHIFT_M = 49  # adjust.cop_shift_m
+P_NOZZLE_MISALIGNMENT_XI_RAD = 50  # adjust.nozzle_misalignment_xi_rad
+P_NOZZLE_MISALIGNMENT_ZETA_L_RAD = 51  # adjust.nozzle_misalignment_zeta_L_rad
+P_NOZZLE_MISALIGNMENT_ZETA_R_RAD = 52  # adjust.nozzle_misalignment_zeta_R_rad
+P_TURBULENCE_SIGMA_MPS = 53  # wind.turbulence_sigma_mps
+P_TURBULENCE_LENGTH_M = 54  # wind.turbulence_length_m
+P_SW_SLOSH = 55  # slosh on (1) or off (0)
+P_SW_FLEX = 56  # bending on (1) or off (0)
+P_N_MODES = 57  # bending modes per plane
+P_EXT_ROWS = 58  # rows of the structural table
+P_EXT_DT_S = 59  # its time step, s
+P_SLOSH_DAMPING_RATIO = 60  # slosh.damping_ratio
+P_FLEX_DAMPING_RATIO = 61  # flex.damping_ratio
 N_PARAMS = 62
 """Length of the parameter array of a rigid vehicle. With slosh or bending on
 (``P_SW_SLOSH``, ``P_SW_FLEX`` > 0) the structural table follows it
 (:func:`launchctl.vehicle.structure.extend_params`): ``P_EXT_ROWS`` rows of :data:`EXT_COLS`
-values at the times ``k * P_EXT_DT`` (s, from lift-off), interpolated linearly in time
+values at the times ``k * P_EXT_DT_S`` (s, from lift-off), interpolated linearly in time
 (the end rows held outside)."""
 
 # ---------------------------------------------------------------- structural extension (issue 17)
@@ -198,99 +254,16 @@ EXT_STATE_NAMES = (
 EXT_STATE_UNITS = ("rad",) * 4 + ("rad/s",) * 4 + ("m kg^0.5",) * 6 + ("m kg^0.5/s",) * 6
 
 
-def pack_params(vehicle, aero: bool = True, thrust: bool = True, nozzle: bool = True,
-                frozen_mass_time_s: float = -1.0, wind: bool = True) -> np.ndarray:
-    """Flatten a :class:`~launchctl.vehicle.config.Vehicle` into the parameter array of :func:`eom`.
-
-    Parameters
-    ----------
-    vehicle : launchctl.vehicle.config.Vehicle
-        The vehicle (mass, geometry, engine, nozzle, aero, disturbances, environment,
-        wind and adjustments).
-    aero, thrust, nozzle : bool
-        Switch the aerodynamic, thrust and nozzle-vibration fluctuations on or off.
-    frozen_mass_time_s : float
-        If >= 0, mass properties and the thrust law are evaluated at this time instead
-        of the simulation time (frozen-time linearization), s. Default -1: not frozen.
-    wind : bool
-        Switch the vehicle file's wind (profile, shear, gust, turbulence) on or off.
-
-    Returns
-    -------
-    numpy.ndarray
-        Parameter array, shape (:data:`N_PARAMS`,), indexed by the ``P_*`` constants; the
-        structural fields (``P_SW_SLOSH`` onward) are left zero (rigid vehicle).
-    """
-    m, g, e, n, a, d, env = (vehicle.mass, vehicle.geometry, vehicle.engine, vehicle.nozzle,
-                              vehicle.aero, vehicle.disturbances, vehicle.environment)
-    p = np.zeros(N_PARAMS)
-    p[P_MS], p[P_MO0], p[P_MF0] = m.structure_mass_kg, m.oxidizer_mass_kg, m.fuel_mass_kg
-    p[P_MDOT], p[P_RATIO], p[P_ZS] = m.propellant_flow_kgps, m.mixture_ratio, m.structure_cg_m
-    p[P_ZF0], p[P_ZF1] = m.fuel_cg_initial_m, m.fuel_cg_final_m
-    p[P_ZO0], p[P_ZO1] = m.oxidizer_cg_initial_m, m.oxidizer_cg_final_m
-    p[P_SREF], p[P_LREF], p[P_DREF], p[P_NOZZLE_SEP] = (g.reference_area_m2, g.length_m, g.diameter_m,
-                                                g.nozzle_separation_m)
-    p[P_TSL], p[P_TVAC] = e.thrust_sl_N, e.thrust_vac_N
-    p[P_DMAX], p[P_RATE], p[P_WA] = n.max_deflection_rad, n.max_rate_rad_s, n.servo_bandwidth_rad_s
-    p[P_K1], p[P_K2] = a.drag_alpha_k1, a.drag_alpha_k2
-    p[P_SPREAD], p[P_FR_L], p[P_FR_D], p[P_FR_COP] = (d.mach_spread, d.lift_fraction,
-                                                      d.drag_fraction, d.cop_fraction)
-    p[P_FR_T], p[P_VIB] = d.thrust_fraction, d.nozzle_vibration_rad
-    p[P_GSL], p[P_RE] = env.g_sl_mps2, env.earth_radius_m
-    p[P_TBURN] = vehicle.burn_time_s
-    p[P_SW_AERO], p[P_SW_THRUST], p[P_SW_NOZZLE] = float(aero), float(thrust), float(nozzle)
-    p[P_T_MASS] = frozen_mass_time_s
-    p[P_BUFFET] = d.buffet_cn
-    w = vehicle.wind
-    p[P_SW_WIND] = float(wind)
-    p[P_W_PEAK], p[P_W_AZ], p[P_W_PEAK_ALT] = w.peak_speed_mps, w.azimuth_rad, w.peak_altitude_m
-    p[P_SH_BASE], p[P_SH_DEPTH], p[P_SH_DV] = w.shear_base_altitude_m, w.shear_depth_m, w.shear_delta_mps
-    p[P_G_START], p[P_G_LEN], p[P_G_AMP] = w.gust_start_altitude_m, w.gust_length_m, w.gust_amplitude_mps
-    p[P_TURB_TOP] = w.turbulence_top_altitude_m
-    p[P_TURB_SIGMA], p[P_TURB_L] = w.turbulence_sigma_mps, w.turbulence_length_m
-    j = vehicle.adjust
-    p[P_J_SCALE], p[P_CLA_SCALE], p[P_CD0_SCALE], p[P_COP_SHIFT] = (j.inertia_scale, j.cl_alpha_scale,
-                                                                    j.cd0_scale, j.cop_shift_m)
-    p[P_MIS_XI], p[P_MIS_ZL], p[P_MIS_ZR] = (j.nozzle_misalignment_xi_rad, j.nozzle_misalignment_zeta_L_rad,
-                                             j.nozzle_misalignment_zeta_R_rad)
-    return p
-
-
-def aero_spline(vehicle) -> tuple[np.ndarray, np.ndarray]:
-    """Modified-Akima spline coefficients of the four Mach tables.
-
-    Parameters
-    ----------
-    vehicle : launchctl.vehicle.config.Vehicle
-        The vehicle; its ``aero.table`` holds the Mach breakpoints and the four tables.
-
-    Returns
-    -------
-    breaks : numpy.ndarray (n,)
-        Mach breakpoints.
-    coefs : numpy.ndarray (4, 4, n-1)
-        ``coefs[k, j, i]``: table k (C_L_alpha, C_D0, CoP station, CoP shape b),
-        power ``3 - j`` on interval i (scipy ``PPoly`` layout).
-    """
-    t = vehicle.aero.table
-    tabs = (t.cl_alpha_per_rad, t.cd0, t.cop_station_m, t.cop_shape_b)
-    coefs = np.empty((4, 4, len(t.mach) - 1))
-    for k, y in enumerate(tabs):
-        s = Akima1DInterpolator(t.mach, y, method="makima")
-        coefs[k] = s.c
-    return np.ascontiguousarray(t.mach, dtype=float), coefs
-
-
 @njit(cache=True)
 def spline_eval(breaks: np.ndarray, coefs: np.ndarray, k: int, x: float) -> float:
-    """Evaluate table ``k`` of :func:`aero_spline` at ``x``; end values held outside.
+    """Evaluate table ``k`` of :func:`launchctl.vehicle.packing.aero_spline` at ``x``; end values held outside.
 
     Parameters
     ----------
     breaks : numpy.ndarray
         Mach breakpoints, shape (n,), increasing.
     coefs : numpy.ndarray
-        Spline coefficients, shape (4, 4, n-1), as returned by :func:`aero_spline`.
+        Spline coefficients, shape (4, 4, n-1), as returned by :func:`launchctl.vehicle.packing.aero_spline`.
     k : int
         Table: 0 C_L_alpha (1/rad), 1 C_D0 (-), 2 CoP station (m), 3 CoP shape b (-).
     x : float
@@ -328,16 +301,16 @@ def tank_cg_stations(mf: float, mo: float, p: np.ndarray) -> tuple[float, float]
     mf, mo : float
         Fuel and oxidizer masses, kg.
     p : numpy.ndarray
-        Parameters from :func:`pack_params` (initial masses and CG stations of the tanks).
+        Parameters from :func:`launchctl.vehicle.packing.pack_params` (initial masses and CG stations of the tanks).
 
     Returns
     -------
     z_f, z_o : float
         CG stations of the fuel and of the oxidizer, m from the base.
     """
-    mf0, mo0 = p[P_MF0], p[P_MO0]
-    return ((1.0 - mf / mf0) * p[P_ZF1] + (mf / mf0) * p[P_ZF0],
-            (1.0 - mo / mo0) * p[P_ZO1] + (mo / mo0) * p[P_ZO0])
+    mf0, mo0 = p[P_FUEL_MASS_KG], p[P_OXIDIZER_MASS_KG]
+    return ((1.0 - mf / mf0) * p[P_FUEL_CG_FINAL_M] + (mf / mf0) * p[P_FUEL_CG_INITIAL_M],
+            (1.0 - mo / mo0) * p[P_OXIDIZER_CG_FINAL_M] + (mo / mo0) * p[P_OXIDIZER_CG_INITIAL_M])
 
 
 @njit(cache=True)
@@ -347,10 +320,10 @@ def mass_properties(t: float, p: np.ndarray) -> tuple[float, float, float, float
     Parameters
     ----------
     t : float
-        Time since liftoff, s; replaced by the frozen time ``p[P_T_MASS]`` when that is
+        Time since liftoff, s; replaced by the frozen time ``p[P_FROZEN_MASS_TIME_S]`` when that is
         >= 0, and clamped to >= 0. The tanks are empty from the burn time on.
     p : numpy.ndarray
-        Parameters from :func:`pack_params`.
+        Parameters from :func:`launchctl.vehicle.packing.pack_params`.
 
     Returns
     -------
@@ -365,15 +338,15 @@ def mass_properties(t: float, p: np.ndarray) -> tuple[float, float, float, float
     rod of length L_ref about its own CG, and the parallel-axis distance of the
     structure is ``z_CG - z_CG_s`` (Eq. 27a and 28 corrected). J_zz is Eq. 25.
     """
-    if p[P_T_MASS] >= 0.0:
-        t = p[P_T_MASS]
+    if p[P_FROZEN_MASS_TIME_S] >= 0.0:
+        t = p[P_FROZEN_MASS_TIME_S]
     if t < 0.0:
         t = 0.0
-    ms, mo0, mf0, mdot, ratio = p[P_MS], p[P_MO0], p[P_MF0], p[P_MDOT], p[P_RATIO]
+    ms, mo0, mf0, mdot, ratio = p[P_STRUCTURE_MASS_KG], p[P_OXIDIZER_MASS_KG], p[P_FUEL_MASS_KG], p[P_PROPELLANT_FLOW_KGPS], p[P_MIXTURE_RATIO]
     burned = mdot * t
     mf = mf0 - burned / (1.0 + ratio)
     mo = mo0 - burned * ratio / (1.0 + ratio)
-    if t >= p[P_TBURN]:
+    if t >= p[P_BURN_TIME_S]:
         mf = 0.0
         mo = 0.0
     if mf < 0.0:
@@ -382,15 +355,15 @@ def mass_properties(t: float, p: np.ndarray) -> tuple[float, float, float, float
         mo = 0.0
     m = ms + mf + mo
     zf, zo = tank_cg_stations(mf, mo, p)
-    zcg = (p[P_ZS] * ms + zf * mf + zo * mo) / m
-    jzz = m * p[P_DREF] * p[P_DREF] / 8.0
-    lf = 2.0 * (zf - p[P_ZF1])
-    lo = 2.0 * (zo - p[P_ZO1])
-    ds = zcg - p[P_ZS]
+    zcg = (p[P_STRUCTURE_CG_M] * ms + zf * mf + zo * mo) / m
+    jzz = m * p[P_DIAMETER_M] * p[P_DIAMETER_M] / 8.0
+    lf = 2.0 * (zf - p[P_FUEL_CG_FINAL_M])
+    lo = 2.0 * (zo - p[P_OXIDIZER_CG_FINAL_M])
+    ds = zcg - p[P_STRUCTURE_CG_M]
     df = zcg - zf
     do = zcg - zo
-    js = (ms * p[P_LREF] ** 2 + mf * lf * lf + mo * lo * lo) / 12.0 + ms * ds * ds + mf * df * df + mo * do * do
-    return m, zcg, js * p[P_J_SCALE], jzz * p[P_J_SCALE], mf, mo
+    js = (ms * p[P_LENGTH_M] ** 2 + mf * lf * lf + mo * lo * lo) / 12.0 + ms * ds * ds + mf * df * df + mo * do * do
+    return m, zcg, js * p[P_INERTIA_SCALE], jzz * p[P_INERTIA_SCALE], mf, mo
 
 
 @njit(cache=True)
@@ -402,11 +375,11 @@ def thrust_total(t: float, rho: float, p: np.ndarray) -> float:
     Parameters
     ----------
     t : float
-        Time since liftoff, s (the frozen time ``p[P_T_MASS]`` when that is >= 0).
+        Time since liftoff, s (the frozen time ``p[P_FROZEN_MASS_TIME_S]`` when that is >= 0).
     rho : float
         Air density, kg/m^3.
     p : numpy.ndarray
-        Parameters from :func:`pack_params`.
+        Parameters from :func:`launchctl.vehicle.packing.pack_params`.
 
     Returns
     -------
@@ -414,11 +387,11 @@ def thrust_total(t: float, rho: float, p: np.ndarray) -> float:
         Thrust of both nozzles together, N, without fluctuation.
     """
     tt = t
-    if p[P_T_MASS] >= 0.0:
-        tt = p[P_T_MASS]
-    if tt >= p[P_TBURN]:
+    if p[P_FROZEN_MASS_TIME_S] >= 0.0:
+        tt = p[P_FROZEN_MASS_TIME_S]
+    if tt >= p[P_BURN_TIME_S]:
         return 0.0
-    return p[P_TVAC] + (p[P_TSL] - p[P_TVAC]) * rho / RHO_SL
+    return p[P_THRUST_VAC_N] + (p[P_THRUST_SL_N] - p[P_THRUST_VAC_N]) * rho / RHO_SL
 
 
 @njit(cache=True)
@@ -435,7 +408,7 @@ def wind_model_E(alt: float, p: np.ndarray) -> tuple[float, float, float]:
     alt : float
         Altitude ``z_E``, m (negative values are taken as 0).
     p : numpy.ndarray
-        Parameters from :func:`pack_params` (the ``P_W_*``, ``P_SH_*``, ``P_G_*`` fields).
+        Parameters from :func:`launchctl.vehicle.packing.pack_params` (the ``P_W_*``, ``P_SH_*``, ``P_G_*`` fields).
 
     Returns
     -------
@@ -446,21 +419,21 @@ def wind_model_E(alt: float, p: np.ndarray) -> tuple[float, float, float]:
     if p[P_SW_WIND] == 0.0:
         return 0.0, 0.0, 0.0
     h = alt if alt > 0.0 else 0.0
-    hp = p[P_W_PEAK_ALT]
+    hp = p[P_WIND_PEAK_ALTITUDE_M]
     if h <= hp:
         sh = 0.15 + 0.85 * math.sin(0.5 * math.pi * h / hp) ** 2
     else:
         sh = math.exp(-(((h - hp) / 7500.0) ** 2))
-    speed = p[P_W_PEAK] * sh
+    speed = p[P_WIND_PEAK_SPEED_MPS] * sh
     # shear: 0 below the base, linear through the depth, the full increment above
-    f = (h - p[P_SH_BASE]) / p[P_SH_DEPTH]
+    f = (h - p[P_SHEAR_BASE_ALTITUDE_M]) / p[P_SHEAR_DEPTH_M]
     if f > 0.0:
-        speed += p[P_SH_DV] * (f if f < 1.0 else 1.0)
+        speed += p[P_SHEAR_DELTA_MPS] * (f if f < 1.0 else 1.0)
     # 1-cos gust over [start, start + 2 length]
-    g = h - p[P_G_START]
-    if 0.0 <= g <= 2.0 * p[P_G_LEN]:
-        speed += 0.5 * p[P_G_AMP] * (1.0 - math.cos(math.pi * g / p[P_G_LEN]))
-    return speed * math.sin(p[P_W_AZ]), speed * math.cos(p[P_W_AZ]), 0.0
+    g = h - p[P_GUST_START_ALTITUDE_M]
+    if 0.0 <= g <= 2.0 * p[P_GUST_LENGTH_M]:
+        speed += 0.5 * p[P_GUST_AMPLITUDE_MPS] * (1.0 - math.cos(math.pi * g / p[P_GUST_LENGTH_M]))
+    return speed * math.sin(p[P_WIND_AZIMUTH_RAD]), speed * math.cos(p[P_WIND_AZIMUTH_RAD]), 0.0
 
 
 DRYDEN_P_LAT = ((0.5, 0.25), (0.25, 0.25))
@@ -565,7 +538,7 @@ def turbulence_update(turb: np.ndarray, j: int, noise: np.ndarray, x: np.ndarray
     Called by the flight loop at every step with the held noise row ``j``; it filters each
     row once, in order, with the airspeed relative to the mean wind (the vehicle file's
     profile and ``u[3:6]``) at ``x``. The first row seen starts the state in the stationary
-    distribution. Nothing is done when the intensity ``p[P_TURB_SIGMA]`` is zero.
+    distribution. Nothing is done when the intensity ``p[P_TURBULENCE_SIGMA_MPS]`` is zero.
 
     Parameters
     ----------
@@ -582,12 +555,12 @@ def turbulence_update(turb: np.ndarray, j: int, noise: np.ndarray, x: np.ndarray
     u : numpy.ndarray
         Input vector, shape (9,) (the wind input ``u[3:6]``, m/s, earth frame, is read).
     p : numpy.ndarray
-        Parameters from :func:`pack_params` (intensity ``P_TURB_SIGMA``, m/s, and scale
-        length ``P_TURB_L``, m).
+        Parameters from :func:`launchctl.vehicle.packing.pack_params` (intensity ``P_TURBULENCE_SIGMA_MPS``, m/s, and scale
+        length ``P_TURBULENCE_LENGTH_M``, m).
     period_s : float
         Hold period of one noise row, s (the step ``T`` of the filter).
     """
-    sigma = p[P_TURB_SIGMA]
+    sigma = p[P_TURBULENCE_SIGMA_MPS]
     if sigma <= 0.0 or turb.shape[0] < N_TURB:
         return
     last = int(turb[0])
@@ -595,7 +568,7 @@ def turbulence_update(turb: np.ndarray, j: int, noise: np.ndarray, x: np.ndarray
         return
     wx, wy, wz = wind_model_E(x[2], p)
     vx, vy, vz = x[3] - wx - u[3], x[4] - wy - u[4], x[5] - wz - u[5]
-    h = math.sqrt(vx * vx + vy * vy + vz * vz) * period_s / p[P_TURB_L]
+    h = math.sqrt(vx * vx + vy * vy + vz * vz) * period_s / p[P_TURBULENCE_LENGTH_M]
     if last < 0:
         dryden_tick(turb, h, sigma, noise[j], True)
     else:
@@ -646,7 +619,7 @@ def propulsion(t: float, rho: float, zcg: float, x: np.ndarray, noise: np.ndarra
         Held noise row, shape (:data:`N_NOISE`,); columns 3-4 (thrust) and 5-7
         (vibration) are read.
     p : numpy.ndarray
-        Parameters from :func:`pack_params`.
+        Parameters from :func:`launchctl.vehicle.packing.pack_params`.
 
     Returns
     -------
@@ -655,17 +628,17 @@ def propulsion(t: float, rho: float, zcg: float, x: np.ndarray, noise: np.ndarra
         (N, rad, N body axes, N m body axes about the CG).
     """
     tnom = thrust_total(t, rho, p)
-    sw_t = p[P_SW_THRUST] * p[P_FR_T]
+    sw_t = p[P_SW_THRUST] * p[P_THRUST_FRACTION]
     t_l = 0.5 * tnom * (1.0 + sw_t * noise[3])
     t_r = 0.5 * tnom * (1.0 + sw_t * noise[4])
-    vib = p[P_SW_NOZZLE] * p[P_VIB]
-    xi = x[13] + vib * noise[5] + p[P_MIS_XI]
-    zl = x[14] + vib * noise[6] + p[P_MIS_ZL]
-    zr = x[15] + vib * noise[7] + p[P_MIS_ZR]
+    vib = p[P_SW_NOZZLE] * p[P_NOZZLE_VIBRATION_RAD]
+    xi = x[13] + vib * noise[5] + p[P_NOZZLE_MISALIGNMENT_XI_RAD]
+    zl = x[14] + vib * noise[6] + p[P_NOZZLE_MISALIGNMENT_ZETA_L_RAD]
+    zr = x[15] + vib * noise[7] + p[P_NOZZLE_MISALIGNMENT_ZETA_R_RAD]
     sxi, cxi = math.sin(xi), math.cos(xi)
     fl0, fl1, fl2 = t_l * math.sin(zl), t_l * sxi, t_l * math.cos(zl) * cxi
     fr0, fr1, fr2 = t_r * math.sin(zr), t_r * sxi, t_r * math.cos(zr) * cxi
-    hy = 0.5 * p[P_NOZZLE_SEP]
+    hy = 0.5 * p[P_NOZZLE_SEPARATION_M]
     mtx = (hy * fl2 + zcg * fl1) + (-hy * fr2 + zcg * fr1)
     mty = (-zcg * fl0) + (-zcg * fr0)
     mtz = (-hy * fl0) + (hy * fr0)
@@ -691,7 +664,7 @@ def wind_E(alt: float, u: np.ndarray, noise: np.ndarray, p: np.ndarray) -> tuple
         Held noise row, shape (:data:`N_NOISE`,); columns 10-12 are the turbulence
         velocities, m/s, earth frame.
     p : numpy.ndarray
-        Parameters from :func:`pack_params`.
+        Parameters from :func:`launchctl.vehicle.packing.pack_params`.
 
     Returns
     -------
@@ -699,7 +672,7 @@ def wind_E(alt: float, u: np.ndarray, noise: np.ndarray, p: np.ndarray) -> tuple
         Total wind velocity in the earth frame, m/s.
     """
     wx_e, wy_e, wz_e = wind_model_E(alt, p)
-    ft = p[P_SW_WIND] * min(1.0, max(0.0, 2.0 - alt / p[P_TURB_TOP])) if p[P_TURB_TOP] > 0.0 else 0.0
+    ft = p[P_SW_WIND] * min(1.0, max(0.0, 2.0 - alt / p[P_TURBULENCE_TOP_ALTITUDE_M])) if p[P_TURBULENCE_TOP_ALTITUDE_M] > 0.0 else 0.0
     return wx_e + (u[3] + ft * noise[10]), wy_e + (u[4] + ft * noise[11]), wz_e + (u[5] + ft * noise[12])
 
 
@@ -758,9 +731,9 @@ def aerodynamics(vbx: float, vby: float, vbz: float, vair: float, mach: float, q
         Held noise row, shape (:data:`N_NOISE`,); columns 0-2 (C_L, C_D, CoP arm) and
         8-9 (buffet) are read.
     p : numpy.ndarray
-        Parameters from :func:`pack_params`.
+        Parameters from :func:`launchctl.vehicle.packing.pack_params`.
     breaks, coefs : numpy.ndarray
-        Mach splines from :func:`aero_spline`.
+        Mach splines from :func:`launchctl.vehicle.packing.aero_spline`.
 
     Returns
     -------
@@ -775,12 +748,12 @@ def aerodynamics(vbx: float, vby: float, vbz: float, vair: float, mach: float, q
     drag = 0.0
     cl = 0.0
     cd = 0.0
-    xcp = spline_eval(breaks, coefs, 2, mach) + p[P_COP_SHIFT]
+    xcp = spline_eval(breaks, coefs, 2, mach) + p[P_COP_SHIFT_M]
     arm = xcp - zcg
     lbx = 0.0
     lby = 0.0
     lbz = 0.0
-    fluct = p[P_SW_AERO] * math.exp(-((mach - 1.0) / p[P_SPREAD]) ** 2)  # Eq. 12
+    fluct = p[P_SW_AERO] * math.exp(-((mach - 1.0) / p[P_MACH_SPREAD]) ** 2)  # Eq. 12
     if vair > 1e-9:
         ux, uy, uz = vbx / vair, vby / vair, vbz / vair
         cz = uz
@@ -801,17 +774,17 @@ def aerodynamics(vbx: float, vby: float, vbz: float, vair: float, mach: float, q
             a_over_s = 1.0 + a_lift * a_lift / 6.0
         else:
             a_over_s = a_lift / sa
-        cla = spline_eval(breaks, coefs, 0, mach) * p[P_CLA_SCALE]
+        cla = spline_eval(breaks, coefs, 0, mach) * p[P_CL_ALPHA_SCALE]
         cd0 = spline_eval(breaks, coefs, 1, mach) * p[P_CD0_SCALE]
         bshape = spline_eval(breaks, coefs, 3, mach)
-        cl = cla * a_lift * (1.0 + p[P_FR_L] * fluct * noise[0])                 # Eqs. 11a, 13a
-        cd = (cd0 + p[P_K1] * alpha ** p[P_K2]) * (1.0 + p[P_FR_D] * fluct * noise[1])  # 11b, 13b
+        cl = cla * a_lift * (1.0 + p[P_LIFT_FRACTION] * fluct * noise[0])                 # Eqs. 11a, 13a
+        cd = (cd0 + p[P_DRAG_ALPHA_K1] * alpha ** p[P_DRAG_ALPHA_K2]) * (1.0 + p[P_DRAG_FRACTION] * fluct * noise[1])  # 11b, 13b
         xcp = xcp * (1.0 + alpha) ** bshape                                          # 11c (our reading)
-        arm = (xcp - zcg) * (1.0 + p[P_FR_COP] * fluct * noise[2])                # 13c
-        lift = qbar * p[P_SREF] * cl                                                  # 10a
-        drag = qbar * p[P_SREF] * cd                                                  # 10b
+        arm = (xcp - zcg) * (1.0 + p[P_COP_FRACTION] * fluct * noise[2])                # 13c
+        lift = qbar * p[P_REFERENCE_AREA_M2] * cl                                                  # 10a
+        drag = qbar * p[P_REFERENCE_AREA_M2] * cd                                                  # 10b
         # lift along the body axis' component normal to V (Eq. 8): c - (c.u) u, norm sin(alpha)
-        lmag = qbar * p[P_SREF] * cla * a_over_s * (1.0 + p[P_FR_L] * fluct * noise[0])
+        lmag = qbar * p[P_REFERENCE_AREA_M2] * cla * a_over_s * (1.0 + p[P_LIFT_FRACTION] * fluct * noise[0])
         lbx = -uz * ux * lmag
         lby = -uz * uy * lmag
         lbz = (1.0 - uz * uz) * lmag
@@ -820,8 +793,8 @@ def aerodynamics(vbx: float, vby: float, vbz: float, vair: float, mach: float, q
         faz = lbz - drag * uz
     # transonic buffet: a zero-mean transverse force at the CoP, even at alpha = 0
     # (our addition; Eq. 12 shape, sigma = buffet_cn q S at Ma = 1), counted as lift
-    bfx = qbar * p[P_SREF] * p[P_BUFFET] * fluct * noise[8]
-    bfy = qbar * p[P_SREF] * p[P_BUFFET] * fluct * noise[9]
+    bfx = qbar * p[P_REFERENCE_AREA_M2] * p[P_BUFFET_CN] * fluct * noise[8]
+    bfy = qbar * p[P_REFERENCE_AREA_M2] * p[P_BUFFET_CN] * fluct * noise[9]
     lbx += bfx
     lby += bfy
     fax += bfx
@@ -906,8 +879,8 @@ def servo_rates(x: np.ndarray, u: np.ndarray, p: np.ndarray) -> tuple[float, flo
     """Eqs. 30-31 as a rate-limited, saturated first-order servo per nozzle angle (rad/s):
     xi from ``xi_cmd``, zeta_L and zeta_R from ``zeta_cmd +- zeta_diff / 2``.
 
-    Each command is saturated to ``+-P_DMAX`` (rad); the rate ``P_WA (cmd - angle)``
-    (``P_WA``, rad/s, the servo bandwidth) is limited to ``+-P_RATE`` (rad/s).
+    Each command is saturated to ``+-P_MAX_DEFLECTION_RAD`` (rad); the rate ``P_SERVO_BANDWIDTH_RAD_S (cmd - angle)``
+    (``P_SERVO_BANDWIDTH_RAD_S``, rad/s, the servo bandwidth) is limited to ``+-P_MAX_RATE_RAD_S`` (rad/s).
 
     Parameters
     ----------
@@ -917,16 +890,16 @@ def servo_rates(x: np.ndarray, u: np.ndarray, p: np.ndarray) -> tuple[float, flo
         Input vector, shape (9,); the commands ``u[0:3]`` (xi_cmd, zeta_cmd, zeta_diff),
         rad, are read.
     p : numpy.ndarray
-        Parameters from :func:`pack_params`.
+        Parameters from :func:`launchctl.vehicle.packing.pack_params`.
 
     Returns
     -------
     tuple of float
         Rates of xi, zeta_L, zeta_R, rad/s.
     """
-    dmax = p[P_DMAX]
-    rate = p[P_RATE]
-    wa = p[P_WA]
+    dmax = p[P_MAX_DEFLECTION_RAD]
+    rate = p[P_MAX_RATE_RAD_S]
+    wa = p[P_SERVO_BANDWIDTH_RAD_S]
     dsr0 = min(max(u[0], -dmax), dmax)
     dsr1 = min(max(u[1] + 0.5 * u[2], -dmax), dmax)
     dsr2 = min(max(u[1] - 0.5 * u[2], -dmax), dmax)
@@ -936,7 +909,7 @@ def servo_rates(x: np.ndarray, u: np.ndarray, p: np.ndarray) -> tuple[float, flo
 
 @njit(cache=True, inline="always")
 def ext_row(t: float, p: np.ndarray) -> tuple[int, float]:
-    """Where time ``t`` (s; the frozen time ``P_T_MASS`` when it is set) falls in the
+    """Where time ``t`` (s; the frozen time ``P_FROZEN_MASS_TIME_S`` when it is set) falls in the
     structural table: ``(index of its first value in p, weight of the next row)``, linear
     between rows, the end rows held.
 
@@ -946,7 +919,7 @@ def ext_row(t: float, p: np.ndarray) -> tuple[int, float]:
         Time since liftoff, s.
     p : numpy.ndarray
         Parameters extended with the structural table (``P_EXT_ROWS`` >= 2 rows of
-        :data:`EXT_COLS` values every ``P_EXT_DT`` s).
+        :data:`EXT_COLS` values every ``P_EXT_DT_S`` s).
 
     Returns
     -------
@@ -955,10 +928,10 @@ def ext_row(t: float, p: np.ndarray) -> tuple[int, float]:
     w : float
         Interpolation weight of the next row, in [0, 1].
     """
-    if p[P_T_MASS] >= 0.0:
-        t = p[P_T_MASS]
+    if p[P_FROZEN_MASS_TIME_S] >= 0.0:
+        t = p[P_FROZEN_MASS_TIME_S]
     n = int(p[P_EXT_ROWS])
-    u = t / p[P_EXT_DT]
+    u = t / p[P_EXT_DT_S]
     if u <= 0.0:
         i = 0
         w = 0.0
@@ -1035,7 +1008,7 @@ def _bending_rates(x: np.ndarray, p: np.ndarray, b: int, w: float, ftx: float, f
     dfy = ftz * sy
     gx = ftx + dfx
     gy = fty + dfy
-    zt = p[P_FLEX_ZETA]
+    zt = p[P_FLEX_DAMPING_RATIO]
     for i in range(MAX_MODES):
         om = ext_at(p, b, w, E_MODE_OMEGA + i) if i < nm else 0.0  # the same mode in both planes
         phg = ext_at(p, b, w, E_MODE_PHI_G + i) if i < nm else 0.0
@@ -1060,7 +1033,7 @@ def _slosh_loads(x: np.ndarray, p: np.ndarray, b: int, w: float, m: float, zcg: 
     moved to the rigid part's CG, plus the pendulums'), given the external force ``fb*``
     (the follower force included). Returns ``(m_rig, z_rig, js_rig, fsx, fsy, mx, my,
     l_0, l_1, hinge_0, hinge_1)``."""
-    zt = p[P_SLOSH_ZETA]
+    zt = p[P_SLOSH_DAMPING_RATIO]
     mk0 = ext_at(p, b, w, E_SLOSH_M)
     mk1 = ext_at(p, b, w, 3 + E_SLOSH_M)
     lk0 = ext_at(p, b, w, E_SLOSH_L)
@@ -1107,7 +1080,7 @@ def _slosh_rates(x: np.ndarray, p: np.ndarray, b: int, w: float, m: float, zcg: 
     wx, wy, wz = x[10], x[11], x[12]
     f_ax = fbz / m
     fa = max(f_ax, 1e-3)
-    zt = p[P_SLOSH_ZETA]
+    zt = p[P_SLOSH_DAMPING_RATIO]
     m_rig, z_rig, js_rig, fsx, fsy, mx, my, lk0, lk1, hk0, hk1 = _slosh_loads(
         x, p, b, w, m, zcg, js, f_ax, fa, fbx, fby, mx, my)
     w0, w1, w2 = body_rate_rates(wx, wy, wz, mx, my, mz, js_rig, jzz)
@@ -1253,9 +1226,9 @@ def eom(t: float, x: np.ndarray, u: np.ndarray, p: np.ndarray, breaks: np.ndarra
     u : numpy.ndarray (9)
         Nozzle commands (rad), wind in the earth frame (m/s), body torque (N m).
     p : numpy.ndarray
-        Parameters from :func:`pack_params`.
+        Parameters from :func:`launchctl.vehicle.packing.pack_params`.
     breaks, coefs : numpy.ndarray
-        Aerodynamic splines from :func:`aero_spline`.
+        Aerodynamic splines from :func:`launchctl.vehicle.packing.aero_spline`.
     noise : numpy.ndarray (18)
         Held samples: ten standard normals scaled here by the disturbance magnitudes
         and the switches in ``p``, then three turbulence velocities (m/s); the last five
@@ -1266,7 +1239,7 @@ def eom(t: float, x: np.ndarray, u: np.ndarray, p: np.ndarray, breaks: np.ndarra
     # --- 1. atmosphere and gravity --------------------------------------------------
     alt = x[2]
     _, _, rho, a_sound = us76(alt)
-    g = gravity(alt, p[P_GSL], p[P_RE])
+    g = gravity(alt, p[P_G_SL_MPS2], p[P_EARTH_RADIUS_M])
     # --- 2. mass balance --------------------------------------------------------------
     m, zcg, js, jzz, mf, mo = mass_properties(t, p)
     # --- attitude: the unit quaternion and dcm_EB (scalar code: no allocation) -----------

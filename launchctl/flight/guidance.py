@@ -20,10 +20,11 @@ from typing import Any
 import numpy as np
 
 from launchctl.core import fcs
-from launchctl.core.model import mass_properties, pack_params
+from launchctl.core.model import mass_properties
 from launchctl.errors import ConfigError, TargetingError
 from launchctl.flight.sim import GuidanceKernel, SimResult, simulate
 from launchctl.vehicle.config import Vehicle, check_number, load_vehicle
+from launchctl.vehicle.packing import pack_params
 
 
 @dataclass(frozen=True)

@@ -19,6 +19,7 @@ from launchctl.core import sensed
 from launchctl.core.frames import euler_from_quat_array, quat_from_euler
 from launchctl.errors import ConfigError
 from launchctl.vehicle.config import Vehicle, load_vehicle
+from launchctl.vehicle.packing import aero_spline, pack_params
 
 #: The flight-computer argument of ``run_loop`` for a flight without the compiled estimating
 #: flight computer (empty arrays; read only).
@@ -672,7 +673,7 @@ def _set_up(veh: Vehicle, *, euler0_rad: Sequence[float], omega0_B_rad_s: Sequen
     if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0):
         raise ConfigError(f"seed must be an integer >= 0, got {seed!r}")
     n_steps, step0 = _horizon(veh, code, t_until, t0, dt)
-    p = M.pack_params(veh, aero=dist.aero, thrust=dist.thrust, nozzle=dist.nozzle,
+    p = pack_params(veh, aero=dist.aero, thrust=dist.thrust, nozzle=dist.nozzle,
                       frozen_mass_time_s=frozen_mass_time_s, wind=dist.wind)
     n_state = M.N_STATE
     if use_slosh or use_flex:
@@ -680,7 +681,7 @@ def _set_up(veh: Vehicle, *, euler0_rad: Sequence[float], omega0_B_rad_s: Sequen
 
         p = extend_params(p, veh, slosh=use_slosh, flex=use_flex)
         n_state = M.N_STATE_EXT
-    breaks, coefs = M.aero_spline(veh)
+    breaks, coefs = aero_spline(veh)
     nz, noise_to = _noise_feed(veh, dist, noise, seed, step0 + n_steps, noise_every)
     turb = np.zeros(M.N_TURB)
     turb[0] = -1.0  # no noise row filtered yet

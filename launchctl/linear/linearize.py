@@ -41,6 +41,7 @@ from launchctl.core.integrator import measurement_from_state
 from launchctl.core.jacobians import guidance_jacobians
 from launchctl.errors import ConfigError, TrimError
 from launchctl.vehicle.config import Vehicle, load_vehicle
+from launchctl.vehicle.packing import aero_spline, pack_params
 
 LIN_STATES = ("dx_E", "dy_E", "dz_E", "dvx_E", "dvy_E", "dvz_E", "dth_x", "dth_y", "dth_z",
               "dp_B", "dq_B", "dr_B", "dxi", "dzeta_L", "dzeta_R")
@@ -103,11 +104,11 @@ _SPLINE_CACHE: dict[int, tuple[Vehicle, np.ndarray, np.ndarray]] = {}
 
 
 def _vehicle_ops(vehicle: Vehicle, t: float):
-    p = M.pack_params(vehicle, aero=False, thrust=False, nozzle=False, frozen_mass_time_s=t)
+    p = pack_params(vehicle, aero=False, thrust=False, nozzle=False, frozen_mass_time_s=t)
     hit = _SPLINE_CACHE.get(id(vehicle))
     if hit is not None and hit[0] is vehicle:
         return p, hit[1], hit[2]
-    breaks, coefs = M.aero_spline(vehicle)
+    breaks, coefs = aero_spline(vehicle)
     if len(_SPLINE_CACHE) > 8:
         _SPLINE_CACHE.clear()
     _SPLINE_CACHE[id(vehicle)] = (vehicle, breaks, coefs)

@@ -57,6 +57,7 @@ import numpy as np
 from launchctl.core import model as M
 from launchctl.core.frames import euler_from_quat
 from launchctl.vehicle.config import Vehicle, load_vehicle
+from launchctl.vehicle.packing import aero_spline, pack_params
 
 #: Extra outputs after the states: Euler angles (rad) and three aerodynamic quantities.
 EULER_OUTPUT_NAMES = ("psi", "theta", "phi")
@@ -139,7 +140,7 @@ def plant_nlsys(vehicle: Vehicle | None = None, *, disturbances: bool | str = Fa
     """
     veh = vehicle if vehicle is not None else load_vehicle()
     aero, thrust, nozzle = _disturbance_switches(disturbances)
-    p = M.pack_params(veh, aero=aero, thrust=thrust, nozzle=nozzle,
+    p = pack_params(veh, aero=aero, thrust=thrust, nozzle=nozzle,
                       frozen_mass_time_s=float(frozen_mass_time_s))
     updfcn, outfcn = _plant_functions(veh, p)
     return ct.nlsys(updfcn, outfcn, states=list(M.STATE_NAMES), inputs=list(M.INPUT_NAMES),
@@ -157,7 +158,7 @@ def _vector(v: np.ndarray, n: int) -> np.ndarray:
 def _plant_functions(veh: Vehicle, p: np.ndarray) -> tuple[Callable[..., np.ndarray], Callable[..., np.ndarray]]:
     """The update and output functions of :func:`plant_nlsys`: :func:`launchctl.core.model.eom`
     on the packed parameters ``p`` of ``veh``, the fluctuation samples held at zero."""
-    breaks, coefs = M.aero_spline(veh)
+    breaks, coefs = aero_spline(veh)
     noise = np.zeros(M.N_NOISE)
     aux = np.empty(M.N_AUX)          # scratch for the update function
     eom = M.eom

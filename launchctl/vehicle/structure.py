@@ -44,6 +44,7 @@ import numpy as np
 
 from launchctl.core import model as M
 from launchctl.errors import ConfigError
+from launchctl.vehicle.packing import pack_params
 
 __all__ = [
     "MIN_DEPTH_RATIO",
@@ -171,7 +172,7 @@ def liquid_columns(vehicle: Any, t_s: float) -> list[tuple[float, float, float]]
         Two tuples, oxidizer then fuel: liquid mass (kg), station of the column's bottom
         (the tank's final CG, m from the base) and column depth (m).
     """
-    p = M.pack_params(vehicle)
+    p = pack_params(vehicle)
     _, _, _, _, mf, mo = M.mass_properties(float(t_s), p)
     zf, zo = M.tank_cg_stations(mf, mo, p)
     m = vehicle.mass
@@ -320,7 +321,7 @@ def structural_table(vehicle: Any) -> StructuralTable:
 
 
 def extend_params(p: np.ndarray, vehicle: Any, *, slosh: bool, flex: bool) -> np.ndarray:
-    """The parameter array ``p`` of :func:`launchctl.core.model.pack_params` with slosh and/or
+    """The parameter array ``p`` of :func:`launchctl.vehicle.packing.pack_params` with slosh and/or
     bending switched on and the structural table appended (a new array).
 
     Parameters
@@ -344,7 +345,7 @@ def extend_params(p: np.ndarray, vehicle: Any, *, slosh: bool, flex: bool) -> np
     q[M.P_SW_FLEX] = float(flex)
     q[M.P_N_MODES] = float(tab.n_modes)
     q[M.P_EXT_ROWS] = float(tab.t_s.shape[0])
-    q[M.P_EXT_DT] = float(tab.t_s[1] - tab.t_s[0])
-    q[M.P_SLOSH_ZETA] = vehicle.slosh.damping_ratio
-    q[M.P_FLEX_ZETA] = vehicle.flex.damping_ratio
+    q[M.P_EXT_DT_S] = float(tab.t_s[1] - tab.t_s[0])
+    q[M.P_SLOSH_DAMPING_RATIO] = vehicle.slosh.damping_ratio
+    q[M.P_FLEX_DAMPING_RATIO] = vehicle.flex.damping_ratio
     return np.concatenate([q, tab.pack()])
