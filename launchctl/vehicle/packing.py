@@ -4,19 +4,25 @@ The vehicle layer's side of :func:`launchctl.core.model.eom`: :func:`pack_params
 :class:`~launchctl.vehicle.config.Vehicle` into the float64 array the compiled core reads by
 its named indices (``launchctl.core.model.P_*``), and :func:`aero_spline` fits the Mach tables
 (scipy's modified Akima) into the piecewise-polynomial coefficients the core evaluates
-(:func:`launchctl.core.model.spline_eval`). The core itself imports no scipy and no vehicle
+(:func:`launchctl.core.model.spline_eval`), kept between processes in :func:`cache_dir` (a
+warm start does not import scipy.interpolate). The core itself imports no scipy and no vehicle
 object. The structural extension of the array (slosh, bending) is
 :func:`launchctl.vehicle.structure.extend_params`.
 """
 
 from __future__ import annotations
 
+import hashlib
+import io
+import os
+from pathlib import Path
+
 import numpy as np
-from scipy.interpolate import Akima1DInterpolator
 
 from launchctl.core import model as M
+from launchctl.io import atomic_write_bytes
 
-__all__ = ["aero_spline", "pack_params"]
+__all__ = ["CACHE_DIR_ENV", "aero_spline", "cache_dir", "pack_params"]
 
 
 def pack_params(vehicle, aero: bool = True, thrust: bool = True, nozzle: bool = True,
@@ -95,8 +101,69 @@ def aero_spline(vehicle) -> tuple[np.ndarray, np.ndarray]:
     """
     t = vehicle.aero.table
     tabs = (t.cl_alpha_per_rad, t.cd0, t.cop_station_m, t.cop_shape_b)
-    coefs = np.empty((4, 4, len(t.mach) - 1))
-    for k, y in enumerate(tabs):
-        s = Akima1DInterpolator(t.mach, y, method="makima")
-        coefs[k] = s.c
-    return np.ascontiguousarray(t.mach, dtype=float), coefs
+    breaks = np.ascontiguousarray(t.mach, dtype=float)
+    path = _spline_cache_file(breaks, tabs)
+    coefs = _cached_coefs(path, breaks.size)
+    if coefs is None:
+        from scipy.interpolate import Akima1DInterpolator  # 0.3 s to import: only on a cache miss
+
+        coefs = np.empty((4, 4, len(t.mach) - 1))
+        for k, y in enumerate(tabs):
+            s = Akima1DInterpolator(t.mach, y, method="makima")
+            coefs[k] = s.c
+        _store_coefs(path, coefs)
+    return breaks, coefs
+
+
+#: Where the fitted splines are kept between processes (like numba's compiled functions):
+#: ``$LAUNCHCTL_CACHE_DIR``, else ``$XDG_CACHE_HOME/launchctl``, else ``~/.cache/launchctl``.
+CACHE_DIR_ENV = "LAUNCHCTL_CACHE_DIR"
+
+
+def cache_dir() -> Path:
+    """The folder of launchctl's cached derived data (:data:`CACHE_DIR_ENV`).
+
+    Returns
+    -------
+    pathlib.Path
+        The folder (it may not exist yet).
+    """
+    env = os.environ.get(CACHE_DIR_ENV)
+    if env:
+        return Path(env)
+    xdg = os.environ.get("XDG_CACHE_HOME")
+    return (Path(xdg) if xdg else Path.home() / ".cache") / "launchctl"
+
+
+def _spline_cache_file(breaks: np.ndarray, tabs: tuple[np.ndarray, ...]) -> Path:
+    """The cache file of one aero table's splines: named by the SHA-256 of the table's values
+    and of the scipy version that fits them."""
+    from importlib.metadata import version
+
+    h = hashlib.sha256(f"makima-v1 scipy {version('scipy')}".encode())
+    for a in (breaks, *tabs):
+        h.update(np.ascontiguousarray(a, dtype=float).tobytes())
+    return cache_dir() / f"aero_spline_{h.hexdigest()[:32]}.npy"
+
+
+def _cached_coefs(path: Path, n: int) -> np.ndarray | None:
+    """The cached coefficients, or None (no file, unreadable, or not the expected array)."""
+    try:
+        c = np.load(path, allow_pickle=False)
+    except (OSError, ValueError):
+        return None
+    if c.dtype != np.float64 or c.shape != (4, 4, n - 1) or not np.all(np.isfinite(c)):
+        return None
+    return np.ascontiguousarray(c)
+
+
+def _store_coefs(path: Path, coefs: np.ndarray) -> None:
+    """Keep the coefficients for the next process (written whole, or not at all: a
+    read-only or full disk only costs the next process the fit)."""
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        buf = io.BytesIO()
+        np.save(buf, coefs, allow_pickle=False)
+        atomic_write_bytes(path, buf.getvalue())
+    except OSError:
+        pass
