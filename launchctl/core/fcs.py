@@ -282,12 +282,8 @@ def uir_update(k0: float, k1: float, k: float, mu: float, dt: float, e: float, d
         Output amplitude, rad.
     mu : float
         Boundary-layer width, rad/s.
-    dt : float
-        Flight-computer period, s.
-    e : float
-        Attitude error of this loop, rad.
-    de : float
-        Rate error of this loop, rad/s.
+    dt, e, de
+        As in :func:`pid_update`.
     state : numpy.ndarray
         UIR state ``[sigma_x, sigma_y, sigma_z]``, updated in place.
     loop : int
@@ -469,14 +465,10 @@ def law_step(code: int, cparams: np.ndarray, cstate: np.ndarray, t: float, dt: f
         Law parameters ``[n, u_max, t_0 .. t_{n-1}, g[loop][param][n]]``.
     cstate : numpy.ndarray
         Law state (PID: 7 values, UIR: 3), updated in place.
-    t : float
-        Time since liftoff, s.
-    dt : float
-        Flight-computer period, s.
-    meas : numpy.ndarray
-        Measurement, shape (6,): Euler angles, rad, and body rates, rad/s.
-    ref : numpy.ndarray
-        Reference, shape (6,): Euler angles, rad, and their rates, rad/s.
+    t, dt
+        As in :func:`fcs_step`.
+    meas, ref
+        As in :func:`fcs_step`.
     cmd : numpy.ndarray
         Nozzle commands, shape (3,), rad, written in place.
     """
@@ -682,12 +674,8 @@ def terminal_predict(gparams: np.ndarray, t0: int, t: float, x: np.ndarray, aux:
 
     Parameters
     ----------
-    gparams : numpy.ndarray
-        Code-1 guidance parameters with the terminal block.
-    t0 : int
-        Index of the terminal block (:func:`terminal_offset`).
-    t : float
-        Time since liftoff, s.
+    gparams, t0, t
+        As in :func:`terminal_time_to_go`.
     x : numpy.ndarray
         State (altitude ``x[2]``, m, and earth velocity ``x[4:6]``, m/s, are read).
     aux : numpy.ndarray
@@ -769,20 +757,14 @@ def terminal_solve(gparams: np.ndarray, t0: int, t: float, x: np.ndarray, aux: n
     ----------
     gparams : numpy.ndarray
         Code-1 guidance parameters with the terminal block and its calibration table.
-    t0 : int
-        Index of the terminal block (:func:`terminal_offset`).
-    t : float
-        Time since liftoff, s.
+    t0, t
+        As in :func:`terminal_time_to_go`.
     x : numpy.ndarray
         State vector.
     aux : numpy.ndarray
         Derived quantities of :func:`launchctl.core.model.eom`.
-    tgo : float
-        Time to go to burnout, s.
-    tau : float
-        Mass time constant, s.
-    a0 : float
-        Present thrust acceleration, m/s^2.
+    tgo, tau, a0
+        As in :func:`terminal_predict`.
     diag : numpy.ndarray
         Output, shape (2,), written in place: ``[e_alt_m, e_fpa_rad]``.
 
@@ -849,12 +831,8 @@ def terminal_term(gparams: np.ndarray, t0: int, t: float, x: np.ndarray, aux: np
     gparams : numpy.ndarray
         Code-1 guidance parameters with the terminal block; its state values (filtered
         thrust, freeze, telemetry) are updated in place.
-    t0 : int
-        Index of the terminal block (:func:`terminal_offset`).
-    t : float
-        Time since liftoff, s.
-    x : numpy.ndarray
-        State vector.
+    t0, t, x
+        As in :func:`terminal_solve`.
     aux : numpy.ndarray
         Derived quantities of :func:`launchctl.core.model.eom` (masses, axial specific
         force, dynamic pressure, gravity are read).

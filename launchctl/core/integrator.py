@@ -162,16 +162,12 @@ def hook_view(t: float, x: np.ndarray, u: np.ndarray, p: np.ndarray, breaks: np.
 
     Parameters
     ----------
-    t : float
-        Time since liftoff, s.
-    x : numpy.ndarray
-        True state, shape (16,) or (36,).
+    t, x
+        As in :func:`measurement_from_state`.
     u : numpy.ndarray
         Input vector, shape (9,).
-    p : numpy.ndarray
-        Parameters from :func:`~launchctl.vehicle.packing.pack_params`.
-    breaks, coefs : numpy.ndarray
-        Aerodynamic splines from :func:`~launchctl.vehicle.packing.aero_spline`.
+    p, breaks, coefs
+        As in :func:`rk4_step`.
     nz : numpy.ndarray
         Held noise row, shape (N_NOISE,), the turbulence velocities already added.
     xd : numpy.ndarray
@@ -205,18 +201,14 @@ def hook_start(t: float, x: np.ndarray, step: int, dt: float, p: np.ndarray, bre
 
     Parameters
     ----------
-    t : float
-        Time since liftoff, s.
-    x : numpy.ndarray
-        True state, shape (16,) or (36,).
+    t, x
+        As in :func:`measurement_from_state`.
     step : int
         Global integration-step index of ``t``.
     dt : float
         Integration step, s.
-    p : numpy.ndarray
-        Parameters from :func:`~launchctl.vehicle.packing.pack_params`.
-    breaks, coefs : numpy.ndarray
-        Aerodynamic splines from :func:`~launchctl.vehicle.packing.aero_spline`.
+    p, breaks, coefs
+        As in :func:`rk4_step`.
     nz : numpy.ndarray
         Noise array, shape (n_rows, N_NOISE), one row held for ``noise_every`` steps.
     noise_every : int
@@ -305,12 +297,8 @@ def run_loop(t0: float, x0: np.ndarray, step0: int, n_steps_max: int, dt: float,
         Global step index of ``t0``.
     n_steps_max : int
         Largest number of steps of this call.
-    dt : float
-        Integration step, s.
-    p : numpy.ndarray
-        Parameters from :func:`~launchctl.vehicle.packing.pack_params`.
-    breaks, coefs : numpy.ndarray
-        Aerodynamic splines from :func:`~launchctl.vehicle.packing.aero_spline`.
+    dt, p, breaks, coefs
+        As in :func:`hook_start`.
     noise : numpy.ndarray
         Noise array, shape (n_rows, N_NOISE) (may have no rows); the last row is held
         past the end.

@@ -1184,10 +1184,8 @@ def imu_flex_rotation(t: float, x: np.ndarray, p: np.ndarray) -> tuple[float, fl
     ----------
     t : float
         Time since liftoff, s (selects the structural table row).
-    x : numpy.ndarray
-        State vector, shape (16,) or (:data:`N_STATE_EXT`,).
-    p : numpy.ndarray
-        Parameters, possibly extended with the structural table.
+    x, p
+        As in :func:`has_structure`.
 
     Returns
     -------

@@ -378,10 +378,8 @@ def kf_update(x: np.ndarray, P: np.ndarray, H: np.ndarray, R: np.ndarray, z: np.
 
     Parameters
     ----------
-    x : numpy.ndarray
-        State, shape (n,), updated in place.
-    P : numpy.ndarray
-        Covariance, shape (n, n), updated in place.
+    x, P
+        As in :func:`kf_predict`.
     H : numpy.ndarray
         Measurement matrix, shape (3, n).
     R : numpy.ndarray
@@ -712,16 +710,12 @@ def estimate_series(t: np.ndarray, q_true: np.ndarray, w_true: np.ndarray, fi: n
     fi, fp, fs : numpy.ndarray
         Integer, float-parameter and float-state arrays of the module docstring,
         updated in place.
-    P, F, Q, H, R : numpy.ndarray
-        Filter matrices, as in :func:`fc_estimate`.
-    truth_q, truth_w, dq_buf : numpy.ndarray
-        Delay lines and gyro-increment history, as in :func:`fc_estimate`.
+    P, F, Q, H, R, truth_q, truth_w, dq_buf
+        As in :func:`fc_update`.
     rn : numpy.ndarray
         Standard normals.
-    log_t, log_euler, log_rates, log_bias : numpy.ndarray
-        Per-tick records, as in :func:`fc_estimate`.
-    log_nees, log_err, log_sig, log_gyro, log_att : numpy.ndarray
-        Diagnostics records, as in :func:`fc_estimate`.
+    log_t, log_euler, log_rates, log_bias, log_nees, log_err, log_sig, log_gyro, log_att
+        As in :func:`fc_update`.
     """
     m = np.empty(6)
     wk = workspace()

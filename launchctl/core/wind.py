@@ -524,10 +524,8 @@ class DrydenTurbulence:
             Airspeed, m/s (> 0).
         dt_s : float
             Sample time, s (> 0).
-        w20_mps : float
-            Wind speed at 20 ft, m/s (default 30 kt, moderate).
-        sigma_high_mps : float
-            Intensity above 2000 ft, m/s (default 2 m/s).
+        w20_mps, sigma_high_mps
+            As in :func:`mil_f_8785c_turbulence_params`.
         method : {"exact", "zoh"}
             Discretisation.
 

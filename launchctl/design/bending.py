@@ -417,10 +417,8 @@ def structural_report(rigid_path: Any, vehicle: Any, schedule: Any, *, bending_f
         The filters to check besides the unfiltered loop (default: none).
     program : launchctl.flight.guidance.GravityTurn, optional
         The guidance program of the linearization (default: the built-in one).
-    rule : BendingFilterRule, optional
-        The criterion (default :class:`BendingFilterRule`).
-    req : MarginRequirements, optional
-        The rigid-body requirements (default :class:`MarginRequirements`).
+    rule, req
+        As in :func:`check_bending_filters`.
 
     Returns
     -------

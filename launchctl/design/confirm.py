@@ -1271,10 +1271,8 @@ def confirm_margins(times: Sequence[float] | None = None, *, laws: Sequence[str]
         ``x``, ``y`` and/or ``z``.
     kinds : sequence of str
         ``k_lo``, ``k_hi`` and/or ``delay``.
-    vehicle : Vehicle, optional
-        Default: the built-in vehicle.
-    program : guidance object, optional
-        Default: :func:`launchctl.flight.guidance.default_program`.
+    vehicle, program
+        As in :func:`prepare_slice`.
     gains : dict, optional
         Gain schedule per law; default: the shipped schedules.
     window_s : float
@@ -1616,12 +1614,8 @@ def fly_trial_estimated(setup: EstimatedSliceSetup, channel: str, *, gain: float
     ----------
     setup : EstimatedSliceSetup
         From :func:`prepare_slice_estimated`.
-    channel : str
-        ``x``, ``y`` or ``z``.
-    gain : float
-        Loop-gain factor at the channel's break point (> 0).
-    delay_s : float
-        Extra delay at the channel's break point, s (>= 0; resolved to 1 ms).
+    channel, gain, delay_s
+        As in :func:`fly_trial`.
     pulse_rad_s : float
         Initial body-rate kick of the channel, rad/s.
     min_energy : float

@@ -810,10 +810,8 @@ def flown_slice_margins(sl: Any, law: str, g: np.ndarray, cfg: FlownLoopConfig |
 
     Parameters
     ----------
-    sl : launchctl.linear.linearize.LinearSlice
-        The slice, with its flight-computer linearization (``sl.fc``).
-    law : str
-        A registered law (``pid``, ``uir``, ...).
+    sl, law
+        As in :func:`flown_interconnect`.
     g : numpy.ndarray (3, 4)
         The law's gains per loop at the slice time (``GainSchedule.at``).
     cfg : FlownLoopConfig, optional

@@ -93,10 +93,8 @@ def law_row(law: str, g: np.ndarray) -> ct.StateSpace:
 
     Parameters
     ----------
-    law : str
-        A registered law (``pid``, ``uir``, ...; :func:`launchctl.laws.law_names`).
-    g : numpy.ndarray (P,)
-        The law's gains of this loop (PID ``kp, ki, kd, tf``; UIR ``k0, k1, k, mu``).
+    law, g
+        As in :func:`law_blocks`.
 
     Returns
     -------
@@ -152,10 +150,8 @@ def reference_block(law: str, g: np.ndarray) -> ct.TransferFunction:
 
     Parameters
     ----------
-    law : str
-        A registered law (``pid``, ``uir``, ...; :func:`launchctl.laws.law_names`).
-    g : numpy.ndarray (P,)
-        The law's gains of this loop (PID ``kp, ki, kd, tf``; UIR ``k0, k1, k, mu``).
+    law, g
+        As in :func:`law_blocks`.
 
     Returns
     -------
@@ -192,10 +188,8 @@ def closed_loop_attitude(sl, loop: str, law: str, g: np.ndarray, cfg: LoopConfig
 
     Parameters
     ----------
-    sl : launchctl.linear.linearize.LinearSlice
-        The slice.
-    loop : str
-        ``x`` (Phi), ``y`` (Theta) or ``z`` (Psi).
+    sl, loop
+        As in :func:`open_loop`.
     law : str
         A registered law (``pid``, ``uir``, ...; :func:`launchctl.laws.law_names`).
     g : numpy.ndarray (P,)

@@ -390,12 +390,8 @@ def design_uir(path, req: MarginRequirements | None = None, cfg: LoopConfig | No
 
     Parameters
     ----------
-    path : launchctl.linear.linearize.LinearPath
-        The linear models along the flight.
-    req : MarginRequirements, optional
-        Requirements (default :class:`MarginRequirements`).
-    cfg : LoopConfig, optional
-        The loop delay (default 20 ms, second-order Pade).
+    path, req, cfg
+        As in :func:`design_pid`.
     rule : PIDDesignRule, optional
         The loop-shaping rule of the surface; must have ``rate_filter_s = 0`` (default
         :class:`PIDDesignRule` with ``rate_filter_s = 0``). The integral corner is lowered
@@ -520,10 +516,8 @@ def worst_margins(path, res: DesignResult) -> dict[str, dict[str, Any]]:
 
     Parameters
     ----------
-    path : launchctl.linear.linearize.LinearPath
-        The linear path the result was analysed on.
-    res : DesignResult
-        The analysed schedule (:func:`analyse`).
+    path, res
+        As in :func:`margin_rows`.
 
     Returns
     -------

@@ -834,10 +834,8 @@ def wind_alpha_interconnect(sl: Any, law: str, g: np.ndarray, cfg: FlownLoopConf
 
     Parameters
     ----------
-    sl : launchctl.linear.linearize.LinearSlice
-        The slice, with its linearized flight computer (``sl.fc``).
-    law : str
-        A registered law.
+    sl, law
+        As in :func:`wind_alpha_system`.
     g : numpy.ndarray (3, P)
         The law's gains per loop at the slice time.
     cfg : FlownLoopConfig
@@ -858,14 +856,8 @@ def wind_alpha_response(sl: Any, law: str, g: np.ndarray, cfg: FlownLoopConfig) 
 
     Parameters
     ----------
-    sl : launchctl.linear.linearize.LinearSlice
-        The slice, with its linearized flight computer (``sl.fc``).
-    law : str
-        A registered law.
-    g : numpy.ndarray (3, 4)
-        The law's gains per loop at the slice time.
-    cfg : FlownLoopConfig
-        Timing of the flown loop.
+    sl, law, g, cfg
+        As in :func:`wind_alpha_system`.
 
     Returns
     -------

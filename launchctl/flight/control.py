@@ -215,12 +215,8 @@ def compiled_kernel(name: str, schedule: GainSchedule, u_max_rad: float) -> Any:
 
     Parameters
     ----------
-    name : str
-        The law's registered name.
-    schedule : GainSchedule
-        Its gains.
-    u_max_rad : float
-        Nozzle deflection limit, rad.
+    name, schedule, u_max_rad
+        As in :func:`make_controller`.
 
     Returns
     -------

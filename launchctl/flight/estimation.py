@@ -169,10 +169,8 @@ class AttitudeEstimator:
 
         Parameters
         ----------
-        q_true : numpy.ndarray (4,)
-            True attitude quaternion q_EB, scalar first.
-        bias_true : numpy.ndarray (3,)
-            True gyro bias, rad/s.
+        q_true, bias_true
+            As in :meth:`AttitudeEstimator.errors`.
         mis_true : numpy.ndarray (3,)
             True attitude-measurement misalignment, rad.
 

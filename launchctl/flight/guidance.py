@@ -589,10 +589,8 @@ class TableGuidance:
 
         Parameters
         ----------
-        t_s : float
-            Time the step starts, s.
-        step_rad : (psi, theta, phi)
-            Step added to the reference angles, rad.
+        t_s, step_rad
+            As in :meth:`GravityTurn.with_step`.
 
         Returns
         -------
@@ -805,10 +803,8 @@ def target_gravity_turn(target: BurnoutTarget | None = None, vehicle: Vehicle | 
         Default :class:`BurnoutTarget` (120 km, 20 deg).
     vehicle : Vehicle, optional
         Default: the built-in vehicle.
-    controller : str, default "pid"
-        The attitude law's registered name.
-    gains : GainSchedule, optional
-        Its gains (default :func:`default_gains` for ``controller``).
+    controller, gains
+        As in :func:`fly_nominal`.
     start : GravityTurn, optional
         The program whose other fields are kept and whose kick and bias start the solve
         (default :class:`GravityTurn`).

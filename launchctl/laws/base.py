@@ -371,13 +371,8 @@ class CompiledLawController(LawController):
 
         Parameters
         ----------
-        t : float
-            Time, s.
-        meas, ref : 6 floats
-            (psi, theta, phi, p, q, r) measured and (psi, theta, phi, dpsi, dtheta, dphi)
-            reference, rad and rad/s.
-        dt : float
-            Flight-computer period, s.
+        t, meas, ref, dt
+            As in :meth:`LawController.step`.
 
         Returns
         -------
@@ -455,11 +450,8 @@ class PythonLawController(LawController):
         ----------
         t : float
             Time, s (the schedule is evaluated there).
-        meas, ref : 6 floats
-            (psi, theta, phi, p, q, r) measured and (psi, theta, phi, dpsi, dtheta, dphi)
-            reference, rad and rad/s.
-        dt : float
-            Flight-computer period, s.
+        meas, ref, dt
+            As in :meth:`LawController.step`.
 
         Returns
         -------

@@ -1249,12 +1249,8 @@ def relinearize_guidance(path: LinearPath, vehicle: Vehicle | None = None, progr
         The vehicle of the path (default: the built-in one).
     program : launchctl.flight.guidance.GravityTurn, optional
         The new pitch program (default :func:`launchctl.flight.guidance.default_program`).
-    controller : str
-        The attitude law of the nominal flight (default ``"pid"``).
-    gains : launchctl.flight.control.GainSchedule, optional
-        Its gains (default: the law's default gains).
-    rel_step : float
-        Relative difference step.
+    controller, gains, rel_step
+        As in :func:`linearize_path`.
 
     Returns
     -------

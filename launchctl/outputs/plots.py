@@ -1822,10 +1822,8 @@ def plot_percentile_envelopes(panels: Sequence[EnvelopePanel], *, title: str = "
     ----------
     panels : sequence of EnvelopePanel
         One panel each.
-    title : str, default ""
-        Figure title (none when empty).
-    ncols : int, default 2
-        Columns of panels.
+    title, ncols
+        As in :func:`plot_margin_grid`.
     n_runs : int, optional
         Number of runs, written in the figure's lower right corner.
 
@@ -2003,10 +2001,8 @@ def plot_metric_histograms(panels: Sequence[HistogramPanel], *, title: str = "",
     ----------
     panels : sequence of HistogramPanel
         One panel each.
-    title : str, default ""
-        Figure title (none when empty).
-    ncols : int, default 3
-        Columns of panels.
+    title, ncols
+        As in :func:`plot_pole_map`.
 
     Returns
     -------

@@ -624,10 +624,8 @@ def tornado(law: str, *, vehicle: Vehicle | None = None, times: list[float] | No
     vehicle : Vehicle, optional
         The nominal vehicle (default: the built-in one); its dispersion table gives the
         parameters and their 3-sigma values.
-    times : list of float, optional
-        Slice times, s (default :func:`default_margin_times`).
-    schedule : launchctl.flight.control.GainSchedule, optional
-        The gain schedule (default: the law's built-in one).
+    times, schedule
+        As in :func:`frequency_mc`.
     program : launchctl.flight.guidance.GravityTurn, optional
         The pitch program (default: the built-in one).
 

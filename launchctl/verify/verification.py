@@ -784,10 +784,8 @@ class VerificationRun:
 
         Parameters
         ----------
-        requirements : VerificationRequirements
-            The requirement set.
-        max_deflection_rad : float
-            The nozzle deflection limit, rad.
+        requirements, max_deflection_rad
+            As in :func:`requirement_rows`.
 
         Returns
         -------
@@ -996,12 +994,8 @@ def step_comparison(law: str, t_step_s: float, *, vehicle: Vehicle | None = None
         The registered control law.
     t_step_s : float
         Flight time of the step, s.
-    vehicle : Vehicle, optional
-        The vehicle (default: the built-in one).
-    schedule : GainSchedule, optional
-        The gain schedule (default :func:`default_schedule`).
-    program : GravityTurn, optional
-        The pitch program (default: the built-in one).
+    vehicle, schedule, program
+        As in :func:`verify_run`.
     amplitude_deg : float, optional
         Step on the phi reference, deg (default 0.5).
     window_s : float, optional
