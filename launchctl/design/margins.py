@@ -409,11 +409,11 @@ def _eval(L: System, s: complex | np.ndarray) -> np.ndarray:
     lam, res, _, d = _modal(L)
     if lam is not None:
         if isinstance(s, complex | float | int):
-            # one frequency (the root and peak refinements): the same sum without the
-            # array reshaping, about 2.5x faster per call
-            with np.errstate(all="ignore"):
-                # summed in order, as the array path sums its (n, 1) terms
-                v = d + sum((res / (s - lam)).tolist())
+            # one frequency (the root and peak refinements): the same sum, compiled
+            # (:func:`_modal_at`: numpy's complex division, summed in order as the array
+            # path sums its (n, 1) terms, so both give the same bits)
+            sc = complex(s)
+            v = _modal_at(res, lam, d, sc.real, sc.imag)
             return np.asarray(v if cmath.isfinite(v) else complex(np.inf))
         sa = np.asarray(s, dtype=np.complex128)
         with np.errstate(all="ignore"):
@@ -426,6 +426,49 @@ def _eval(L: System, s: complex | np.ndarray) -> np.ndarray:
         warnings.simplefilter("ignore")
         val = L(s, warn_infinite=False)
     return np.asarray(val, dtype=np.complex128)
+
+
+@njit(cache=True, error_model="numpy")
+def _modal_at(res: np.ndarray, lam: np.ndarray, d: complex, s_re: float, s_im: float) -> complex:
+    """``d + sum_i res_i / (s - lam_i)`` at one point ``s = s_re + j s_im``, the terms added in
+    order, each quotient by numpy's complex division (Smith's method with the reciprocal
+    scale, as numpy's ``complex128`` divide loop), so the value equals the array path of
+    :func:`_eval` (and the former ``d + sum((res / (s - lam)).tolist())``) bit for bit;
+    inf or nan at a pole.
+
+    Parameters
+    ----------
+    res, lam : numpy.ndarray
+        Residues and poles of the modal form, complex, shape (n,).
+    d : complex
+        Feedthrough.
+    s_re, s_im : float
+        Real and imaginary parts of the point, rad/s.
+
+    Returns
+    -------
+    complex
+        The value of the loop transfer function there.
+    """
+    acc_re = 0.0
+    acc_im = 0.0
+    for i in range(res.shape[0]):
+        a_re, a_im = res[i].real, res[i].imag
+        b_re, b_im = s_re - lam[i].real, s_im - lam[i].imag
+        if abs(b_re) >= abs(b_im):
+            if b_re == 0.0 and b_im == 0.0:
+                q_re, q_im = a_re / abs(b_re), a_im / abs(b_re)
+            else:
+                rat = b_im / b_re
+                scl = 1.0 / (b_re + b_im * rat)
+                q_re, q_im = (a_re + a_im * rat) * scl, (a_im - a_re * rat) * scl
+        else:
+            rat = b_re / b_im
+            scl = 1.0 / (b_im + b_re * rat)
+            q_re, q_im = (a_re * rat + a_im) * scl, (a_im * rat - a_re) * scl
+        acc_re += q_re
+        acc_im += q_im
+    return complex(d.real + acc_re, d.imag + acc_im)
 
 
 _RESOLVENT_CACHE: dict[int, tuple[object, tuple[Any, ...]]] = {}
