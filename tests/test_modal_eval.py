@@ -18,11 +18,13 @@ def test_compiled_modal_sum_is_numpys_bit_for_bit():
                + 1j * rng.standard_normal(n) * 10 ** rng.uniform(-3, 3, n))
         res = rng.standard_normal(n) * 10 ** rng.uniform(-3, 3, n) + 1j * rng.standard_normal(n)
         d = complex(rng.standard_normal(), 0.0)
-        s = complex(0.0, 10 ** rng.uniform(-3, 3))
-        ref = d + sum((res / (s - lam)).tolist())  # numpy's complex division, summed in order
-        arr = d + np.sum(res[:, None] / (np.array([s])[None, :] - lam[:, None]), axis=0)[0]  # the grid path
-        got = MG._modal_at(res, lam, d, s.real, s.imag)
-        assert got == ref == arr, (n, got, ref, arr)
+        grid = 1j * 10 ** np.sort(rng.uniform(-3, 3, 5))
+        # the grid path of _eval: a (n, m) block summed along its rows (in order, per column)
+        arr = d + np.sum(res[:, None] / (grid[None, :] - lam[:, None]), axis=0)
+        for k, s in enumerate(grid.tolist()):
+            ref = d + sum((res / (s - lam)).tolist())  # numpy's complex division, summed in order
+            got = MG._modal_at(res, lam, d, s.real, s.imag)
+            assert got == ref == complex(arr[k]), (n, got, ref, arr[k])
 
 
 def test_at_a_pole_the_value_is_not_finite_and_eval_says_inf():
