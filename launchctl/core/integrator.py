@@ -660,11 +660,13 @@ def run_sensed(t0: float, xs: np.ndarray, step0: int, n_steps: int, dt: float, p
     """
     meas = np.empty(6)
     ref = np.zeros(6)
+    # only a call that starts inside a period hands the flight computer these; at a tick the
+    # loop evaluates the tick's own measurement and reference
     if resume:  # a later chunk: the tick sees what the end of the previous one left
         for i in range(6):
             meas[i] = meas_ref[i]
             ref[i] = meas_ref[6 + i]
-    else:
+    elif step0 % ctrl_every != 0:
         hook_start(t0, xs, step0, dt, p, breaks, coefs, nz, noise_every, wind, wind_every, cmd, turb,
                    guid_code, gparams, meas, ref)
     dummy_p = np.zeros(1)

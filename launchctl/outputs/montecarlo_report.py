@@ -169,10 +169,6 @@ def _fmt(v: float, fmt: str = ".4g") -> str:
     return format(v, fmt)
 
 
-def _open(store_path: str | Path) -> CampaignStore:
-    return open_store(store_path)
-
-
 def campaign_inputs(config: Mapping[str, Any]) -> tuple[Any, Any, Any, list[str]]:
     """``(vehicle, schedule, program, notes)`` of a campaign configuration: the copies
     embedded in the store (:func:`launchctl.verify.montecarlo.campaign_inputs`), never a file
@@ -976,7 +972,7 @@ def campaign_failures(store_path: str | Path) -> dict[str, Any]:
         See :func:`requirement_failures` (the nozzle limit of the stored vehicle, or of the
         built-in one when the stored inputs cannot be loaded).
     """
-    with _open(store_path) as st:
+    with open_store(store_path) as st:
         cfg = st.config
         runs = load_runs(st)
     veh, _, _, _ = _inputs_or_builtin(cfg)
@@ -1002,7 +998,7 @@ def campaign_digest(store_path: str | Path, *, n_worst: int = 5) -> dict[str, An
         replay commands), ``drivers`` (top driver per partly failed requirement),
         ``timing``, ``notes`` and ``failures`` (:func:`requirement_failures`).
     """
-    with _open(store_path) as st:
+    with open_store(store_path) as st:
         cfg = st.config
         runs = load_runs(st)
         table = {d.name: d for d in parse_dispersions(cfg.get("dispersions", {}))}
@@ -1052,7 +1048,7 @@ class _Campaign:
 
 def _read_campaign(store_path: str | Path, store_label: str | None) -> _Campaign:
     """Read the runs, the configuration and the envelopes of a store for the report."""
-    st = _open(store_path)
+    st = open_store(store_path)
     try:
         cfg = st.config
         runs = load_runs(st)
